@@ -1,0 +1,16 @@
+# apps: the `cubreach` command line (verbs) and the `cubreachd` daemon.
+add_library(cubreach_app_common STATIC common/daemon_config.cc)
+target_include_directories(cubreach_app_common PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(cubreach_app_common PUBLIC cubreach::core cubreach::rt cubreach::hal
+                      cubreach::hal_fake PRIVATE cubreach_build_options)
+
+add_executable(cubreach
+  cubreach/main.cc
+  cubreach/config_verbs.cc
+  cubreach/demo_verb.cc)
+target_link_libraries(cubreach PRIVATE cubreach_app_common CLI11::CLI11 cubreach_build_options)
+
+add_executable(cubreachd cubreachd/main.cc)
+target_link_libraries(cubreachd PRIVATE cubreach_app_common CLI11::CLI11 cubreach_build_options)
+
+install(TARGETS cubreach cubreachd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,38 @@
+#include "apps/common/daemon_config.h"
+
+#include "hal/fake/fake_robot.h"
+
+namespace cubreach::app {
+
+DaemonConfig LoadDaemonConfig(const std::filesystem::path& file) {
+  DaemonConfig config = config::LoadFile<DaemonConfig>(file);
+  hal::Robots().Check(config.robot);
+  return config;
+}
+
+std::string EffectiveConfig(const DaemonConfig& config) {
+  YAML::Node root = config::Codec<DaemonConfig>::Dump(config);
+  root["robot"]["options"] = YAML::Load(hal::Robots().Check(config.robot));
+  YAML::Emitter out;
+  out << root;
+  return out.c_str();
+}
+
+void RegisterBackends() {
+  static const bool once = [] {
+    hal::fake::RegisterBackend();
+    return true;
+  }();
+  (void)once;
+}
+
+}  // namespace cubreach::app
+
+namespace cubreach::config {
+void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
+  f->Add("loop", &app::DaemonConfig::loop, "The fixed-rate control loop");
+  f->Add("realtime", &app::DaemonConfig::realtime, "Real-time set-up of the loop thread");
+  f->Add("logging", &app::DaemonConfig::logging, "Log level and sinks");
+  f->Add("robot", &app::DaemonConfig::robot, "Which robot backend drives the joints");
+}
+}  // namespace cubreach::config

@@ -1,0 +1,20 @@
+#pragma once
+
+/// @file
+/// Each group of `cubreach` verbs lives in its own file and adds itself to the command line
+/// through one of these functions (called from main.cc).
+
+#include <CLI/CLI.hpp>
+
+namespace cubreach::cli {
+
+void AddConfigVerbs(CLI::App* app);
+void AddDemoVerb(CLI::App* app);
+
+/// Thrown by a verb to end the program with `code` after printing `message` on stderr.
+struct ExitError {
+  int code;
+  std::string message;
+};
+
+}  // namespace cubreach::cli

@@ -1,0 +1,1 @@
+# control: (added by its issue)

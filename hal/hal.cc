@@ -1,0 +1,104 @@
+#include <fmt/format.h>
+
+#include "hal/backend_registry.h"
+#include "hal/robot.h"
+#include "hal/types.h"
+#include "rt/clock.h"
+
+namespace cubreach::hal {
+
+const char* ToString(Status status) {
+  switch (status) {
+    case Status::kOk: return "ok";
+    case Status::kUnsupported: return "unsupported";
+    case Status::kInvalidArgument: return "invalid argument";
+    case Status::kNotEnabled: return "not enabled";
+    case Status::kFault: return "fault";
+    case Status::kBusy: return "busy";
+    case Status::kTimeout: return "timeout";
+  }
+  return "?";
+}
+
+const char* ToString(ControlMode mode) {
+  switch (mode) {
+    case ControlMode::kIdle: return "idle";
+    case ControlMode::kPosition: return "position";
+    case ControlMode::kDirect: return "direct";
+    case ControlMode::kVelocity: return "velocity";
+  }
+  return "?";
+}
+
+std::string DescribeFaults(FaultMask faults) {
+  if (faults == kNoFault) return "none";
+  static constexpr std::pair<JointFault, const char*> kNames[] = {
+      {kFaultSilent, "silent"},        {kFaultDevice, "device fault"},
+      {kFaultBusOff, "bus-off"},       {kFaultLimit, "beyond limits"},
+      {kFaultCommunication, "commands not delivered"},
+  };
+  std::string text;
+  for (const auto& [bit, name] : kNames) {
+    if ((faults & bit) != 0) text += (text.empty() ? "" : ", ") + std::string(name);
+  }
+  return text.empty() ? fmt::format("unknown (0x{:x})", faults) : text;
+}
+
+JointGroup* Robot::joint_group(std::string_view name) const {
+  for (const auto& group : groups_) {
+    if (group->name() == name) return group.get();
+  }
+  return nullptr;
+}
+
+std::vector<std::string> Robot::joint_group_names() const {
+  std::vector<std::string> names;
+  for (const auto& group : groups_) names.push_back(group->name());
+  return names;
+}
+
+void Robot::AddJointGroup(std::unique_ptr<JointGroup> group) { groups_.push_back(std::move(group)); }
+
+std::int64_t Robot::now_ns() const { return rt::MonotonicNanos(); }
+
+template <typename Product>
+const typename Registry<Product>::Entry& Registry<Product>::Get(
+    std::string_view name, const config::Section* where) const {
+  const auto it = entries_.find(name);
+  if (it == entries_.end()) {
+    std::string known;
+    for (const auto& [n, e] : entries_) known += (known.empty() ? "" : ", ") + n;
+    const std::string message = fmt::format("unknown backend '{}'; known: {}", name,
+                                            known.empty() ? "none registered" : known);
+    if (where == nullptr || !where->node.IsDefined()) {
+      throw config::ConfigError("", 0, 0, "backend", message);
+    }
+    config::Context ctx(where->file, where->key);
+    ctx.Push("backend");
+    const YAML::Node at = where->node["backend"];
+    ctx.Fail(at.IsDefined() ? at : where->node, message);
+  }
+  return it->second;
+}
+template class Registry<Robot>;
+template class Registry<StereoCamera>;
+
+RobotRegistry& Robots() {
+  static RobotRegistry registry;
+  return registry;
+}
+
+CameraRegistry& Cameras() {
+  static CameraRegistry registry;
+  return registry;
+}
+
+}  // namespace cubreach::hal
+
+namespace cubreach::config {
+void Schema<hal::BackendSelection>::Describe(Fields<hal::BackendSelection>* f) {
+  f->Add("backend", &hal::BackendSelection::backend, "Name of the backend", NonEmpty{});
+  f->Add("options", &hal::BackendSelection::options,
+         "The backend's own options (see `cubreach config defaults --backend NAME`)");
+}
+}  // namespace cubreach::config

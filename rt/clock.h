@@ -1,0 +1,36 @@
+#pragma once
+
+/// @file
+/// CLOCK_MONOTONIC in integer nanoseconds, the time base of the control loop.
+
+#include <time.h>
+
+#include <cstdint>
+
+namespace cubreach::rt {
+
+constexpr std::int64_t kNanosPerSecond = 1'000'000'000;
+
+inline std::int64_t ToNanos(const timespec& t) {
+  return static_cast<std::int64_t>(t.tv_sec) * kNanosPerSecond + t.tv_nsec;
+}
+
+inline timespec ToTimespec(std::int64_t nanos) {
+  timespec t{};
+  t.tv_sec = static_cast<time_t>(nanos / kNanosPerSecond);
+  t.tv_nsec = static_cast<long>(nanos % kNanosPerSecond);
+  if (t.tv_nsec < 0) {  // keep tv_nsec in [0, 1e9)
+    t.tv_nsec += kNanosPerSecond;
+    t.tv_sec -= 1;
+  }
+  return t;
+}
+
+/// Now on CLOCK_MONOTONIC [ns].
+inline std::int64_t MonotonicNanos() {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return ToNanos(t);
+}
+
+}  // namespace cubreach::rt

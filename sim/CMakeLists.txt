@@ -1,0 +1,1 @@
+# sim: (added by its issue)

@@ -1,0 +1,1 @@
+# vision: (added by its issue)
