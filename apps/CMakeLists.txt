@@ -3,11 +3,21 @@ add_library(cubreach_app_common STATIC common/daemon_config.cc)
 target_include_directories(cubreach_app_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_app_common PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::hal_fake PRIVATE cubreach_build_options)
+# The module libraries, as they exist.
+foreach(module drivers vision control sim)
+  if(TARGET cubreach_${module})
+    target_link_libraries(cubreach_app_common PUBLIC cubreach::${module})
+  endif()
+endforeach()
 
+# Each module's verbs live in cubreach/<module>_verbs.cc (declared in cubreach/verbs.h).
 add_executable(cubreach
   cubreach/main.cc
   cubreach/config_verbs.cc
-  cubreach/demo_verb.cc)
+  cubreach/demo_verb.cc
+  cubreach/anfis_verbs.cc
+  cubreach/vision_verbs.cc
+  cubreach/sim_verbs.cc)
 target_link_libraries(cubreach PRIVATE cubreach_app_common CLI11::CLI11 cubreach_build_options)
 
 add_executable(cubreachd cubreachd/main.cc)

@@ -1,1 +1,6 @@
-
+# Benchmarks: each prints its figures side by side with its anchor, from the same run.
+foreach(module rt anfis vision sim can reach daemon)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+    add_subdirectory(${module})
+  endif()
+endforeach()

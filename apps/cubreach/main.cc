@@ -19,6 +19,9 @@ int main(int argc, char** argv) {
   cubreach::app::RegisterBackends();
   cubreach::cli::AddConfigVerbs(&app);
   cubreach::cli::AddDemoVerb(&app);
+  cubreach::cli::AddAnfisVerbs(&app);
+  cubreach::cli::AddVisionVerbs(&app);
+  cubreach::cli::AddSimVerbs(&app);
 
   try {
     app.parse(argc, argv);

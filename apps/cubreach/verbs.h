@@ -10,6 +10,9 @@ namespace cubreach::cli {
 
 void AddConfigVerbs(CLI::App* app);
 void AddDemoVerb(CLI::App* app);
+void AddAnfisVerbs(CLI::App* app);   // anfis_verbs.cc: train, eval, export, import
+void AddVisionVerbs(CLI::App* app);  // vision_verbs.cc: learn-color, detect, fit-ellipse
+void AddSimVerbs(CLI::App* app);     // sim_verbs.cc: sim
 
 /// Thrown by a verb to end the program with `code` after printing `message` on stderr.
 struct ExitError {
