@@ -1,0 +1,1 @@
+# kinematics: (added by the simulator issue)
