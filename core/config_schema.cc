@@ -23,7 +23,7 @@ ConfigError::ConfigError(std::string file, int line, int column, std::string key
       message_(std::move(message)) {}
 
 Context::Context(std::string file, std::string base_key) : file_(std::move(file)) {
-  if (!base_key.empty()) path_.push_back(std::move(base_key));
+  if (!base_key.empty()) Push(std::move(base_key));
 }
 
 std::string Context::Key() const {
@@ -39,7 +39,12 @@ void Context::Fail(const YAML::Node& node, const std::string& message) const {
   int line = 0;
   int column = 0;
   if (node.IsDefined()) {
-    const YAML::Mark mark = node.Mark();
+    YAML::Mark mark = node.Mark();
+    if (node.IsNull() && !marks_.empty() && !marks_.back().is_null()) {
+      // An empty value: point at its key (the column just after "key:").
+      mark = marks_.back();
+      mark.column += static_cast<int>(path_.back().size()) + 1;
+    }
     if (mark.line >= 0) {
       line = mark.line + 1;
       column = mark.column + 1;

@@ -70,8 +70,16 @@ class Context {
   Context(std::string file, std::string base_key);
 
   const std::string& file() const { return file_; }
-  void Push(std::string segment) { path_.push_back(std::move(segment)); }
-  void Pop() { path_.pop_back(); }
+  /// Enters key `segment`; `key_mark` (where the key is written) locates errors about an
+  /// empty value, whose own position yaml-cpp reports as the start of the next line.
+  void Push(std::string segment, YAML::Mark key_mark = YAML::Mark::null_mark()) {
+    path_.push_back(std::move(segment));
+    marks_.push_back(key_mark);
+  }
+  void Pop() {
+    path_.pop_back();
+    marks_.pop_back();
+  }
   /// The dotted key of the value being loaded ("" at the document root).
   std::string Key() const;
   /// Throws a ConfigError located at `node`.
@@ -80,6 +88,7 @@ class Context {
  private:
   std::string file_;
   std::vector<std::string> path_;
+  std::vector<YAML::Mark> marks_;
 };
 
 /// Renders a node briefly for "got ..." in messages.
@@ -454,6 +463,8 @@ class Fields {
   static std::optional<std::string> RunCheck(const Check& check, const M& value) {
     if constexpr (std::is_same_v<Check, Required>) {
       return std::nullopt;
+    } else if constexpr (internal::IsOptional<M>::value) {
+      return value ? check(*value) : std::nullopt;  // an absent optional passes every check
     } else {
       return check(value);
     }
@@ -492,7 +503,7 @@ struct SchemaCodec {
         ctx->Fail(key_node, fmt::format("unknown key '{}'; expected one of: {}", key,
                                         KeyList(fields)));
       }
-      ctx->Push(key);
+      ctx->Push(key, key_node.Mark());
       entry->load(it->second, out, ctx);
       ctx->Pop();
     }

@@ -1,0 +1,245 @@
+#include "core/config_schema.h"
+
+#include <gtest/gtest.h>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace cubreach::config {
+namespace {
+
+enum class Color { kRed, kGreen };
+
+struct Inner {
+  double gain{1.0};
+  std::vector<int> cpus{};
+  std::array<double, 3> offset{0, 0, 0};
+  std::optional<double> limit{};
+};
+
+struct Outer {
+  std::string name{"default"};
+  int count{3};
+  bool enabled{false};
+  Color color{Color::kRed};
+  Inner inner{};
+  double lo{0.0};
+  double hi{1.0};
+  std::map<std::string, Inner> named{};
+};
+
+struct WithRequired {
+  std::string id{};
+  int value{0};
+};
+
+}  // namespace
+
+template <>
+struct EnumNames<Color> {
+  static constexpr std::array<std::pair<Color, std::string_view>, 2> kNames{
+      {{Color::kRed, "red"}, {Color::kGreen, "green"}}};
+};
+template <>
+struct Schema<Inner> {
+  static void Describe(Fields<Inner>* f) {
+    f->Add("gain", &Inner::gain, "A gain", Range{0.0, 10.0});
+    f->Add("cpus", &Inner::cpus, "CPUs", EachInRange{0, 7});
+    f->Add("offset", &Inner::offset, "Offset [m]");
+    f->Add("limit", &Inner::limit, "Optional limit", Positive{});
+  }
+};
+template <>
+struct Schema<Outer> {
+  static void Describe(Fields<Outer>* f) {
+    f->Add("name", &Outer::name, "Name", NonEmpty{});
+    f->Add("count", &Outer::count, "Count", Range{0, 100});
+    f->Add("enabled", &Outer::enabled, "Enabled");
+    f->Add("color", &Outer::color, "Colour");
+    f->Add("inner", &Outer::inner, "Inner section");
+    f->Add("lo", &Outer::lo, "Low bound");
+    f->Add("hi", &Outer::hi, "High bound");
+    f->Add("named", &Outer::named, "Named inner sections");
+    f->Validate([](const Outer& o) -> std::optional<Problem> {
+      if (o.lo < o.hi) return std::nullopt;
+      return Problem{"hi", "expected hi > lo"};
+    });
+  }
+};
+template <>
+struct Schema<WithRequired> {
+  static void Describe(Fields<WithRequired>* f) {
+    f->Add("id", &WithRequired::id, "Identifier", Required{});
+    f->Add("value", &WithRequired::value, "Value");
+  }
+};
+
+namespace {
+
+TEST(ConfigSchema, DefaultsWhenKeysAreAbsent) {
+  const Outer o = LoadString<Outer>("count: 5\n", "t.yaml");
+  EXPECT_EQ(o.count, 5);
+  EXPECT_EQ(o.name, "default");
+  EXPECT_DOUBLE_EQ(o.inner.gain, 1.0);
+  EXPECT_FALSE(o.inner.limit.has_value());
+}
+
+TEST(ConfigSchema, LoadsEveryKindOfValue) {
+  const Outer o = LoadString<Outer>(R"(
+name: arm
+count: 7
+enabled: true
+color: green
+inner: {gain: 2.5, cpus: [0, 3], offset: [0.1, -0.2, 3e-3], limit: 4}
+lo: -1
+hi: 2
+named:
+  a: {gain: 3}
+  b: {}
+)",
+                                    "t.yaml");
+  EXPECT_EQ(o.name, "arm");
+  EXPECT_EQ(o.count, 7);
+  EXPECT_TRUE(o.enabled);
+  EXPECT_EQ(o.color, Color::kGreen);
+  EXPECT_DOUBLE_EQ(o.inner.gain, 2.5);
+  EXPECT_EQ(o.inner.cpus, (std::vector<int>{0, 3}));
+  EXPECT_DOUBLE_EQ(o.inner.offset[2], 3e-3);
+  ASSERT_TRUE(o.inner.limit.has_value());
+  EXPECT_DOUBLE_EQ(*o.inner.limit, 4.0);
+  ASSERT_EQ(o.named.size(), 2u);
+  EXPECT_DOUBLE_EQ(o.named.at("a").gain, 3.0);
+  EXPECT_DOUBLE_EQ(o.named.at("b").gain, 1.0);
+}
+
+TEST(ConfigSchema, DumpReadsBackToTheSameValues) {
+  Outer o;
+  o.name = "x";
+  o.inner.gain = 0.1 + 0.2;  // not representable exactly: must still round-trip
+  o.inner.limit = 1e-9;
+  o.named["k"].cpus = {1, 2};
+  const Outer back = LoadString<Outer>(ToYaml(o), "dump.yaml");
+  EXPECT_EQ(back.name, "x");
+  EXPECT_EQ(back.inner.gain, o.inner.gain);
+  EXPECT_EQ(back.inner.limit, o.inner.limit);
+  EXPECT_EQ(back.named.at("k").cpus, o.named.at("k").cpus);
+}
+
+TEST(ConfigSchema, DocumentsEveryKeyWithItsDefault) {
+  const std::string doc = DocumentDefaults<Outer>();
+  EXPECT_NE(doc.find("# A gain (a number)\n  gain: 1\n"), std::string::npos) << doc;
+  EXPECT_NE(doc.find("color: red"), std::string::npos) << doc;
+  EXPECT_NE(doc.find("one of: red, green"), std::string::npos) << doc;
+}
+
+/// One malformed document and what the error must say about it.
+struct BadCase {
+  const char* what;
+  const char* yaml;
+  int line;
+  int column;
+  const char* key;
+  const char* message;  // a part of the message
+};
+
+class BadConfig : public ::testing::TestWithParam<BadCase> {};
+
+TEST_P(BadConfig, NamesFileLineColumnKeyAndExpectation) {
+  const BadCase& c = GetParam();
+  try {
+    (void)LoadString<Outer>(c.yaml, "bad.yaml");
+    FAIL() << c.what << ": no error";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.file(), "bad.yaml");
+    EXPECT_EQ(e.line(), c.line) << e.what();
+    EXPECT_EQ(e.column(), c.column) << e.what();
+    EXPECT_EQ(e.key(), c.key) << e.what();
+    EXPECT_NE(e.message().find(c.message), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bad.yaml:"), std::string::npos);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    TenKindsAndMore, BadConfig,
+    ::testing::Values(
+        BadCase{"syntax", "count: [1, 2\n", 2, 1, "", "YAML syntax error"},
+        BadCase{"unknown key", "count: 1\ncuont: 2\n", 2, 1, "cuont",
+                "unknown key 'cuont'; expected one of: name, count"},
+        BadCase{"unknown nested key", "inner:\n  gian: 2\n", 2, 3, "inner.gian",
+                "unknown key 'gian'"},
+        BadCase{"wrong type", "count: many\n", 1, 8, "count", "expected an integer, got 'many'"},
+        BadCase{"fraction for integer", "count: 2.5\n", 1, 8, "count", "expected an integer"},
+        BadCase{"out of range", "count: 101\n", 1, 8, "count",
+                "expected a value in [0, 100], got 101"},
+        BadCase{"bad enum", "color: blue\n", 1, 8, "color",
+                "expected one of: red, green, got 'blue'"},
+        BadCase{"duplicate key", "count: 1\ncount: 2\n", 2, 1, "count", "duplicate key"},
+        BadCase{"mapping for scalar", "count: {a: 1}\n", 1, 8, "count",
+                "expected an integer, got a mapping"},
+        BadCase{"scalar for mapping", "inner: 3\n", 1, 8, "inner",
+                "expected a mapping with keys gain, cpus, offset, limit, got '3'"},
+        BadCase{"bad list element", "inner: {cpus: [1, x]}\n", 1, 19, "inner.cpus[1]",
+                "expected an integer, got 'x'"},
+        BadCase{"list element out of range", "inner: {cpus: [1, 9]}\n", 1, 15, "inner.cpus",
+                "element 1 is 9"},
+        BadCase{"wrong array length", "inner: {offset: [1, 2]}\n", 1, 17, "inner.offset",
+                "a list of exactly 3"},
+        BadCase{"not finite", "inner: {gain: .nan}\n", 1, 15, "inner.gain",
+                "expected a number, got '.nan'"},
+        BadCase{"bad boolean", "enabled: yes\n", 1, 10, "enabled",
+                "expected a boolean (true or false), got 'yes'"},
+        BadCase{"empty value", "name:\n", 1, 6, "name", "expected a string, got nothing"},
+        BadCase{"check on a string", "name: ''\n", 1, 7, "name", "expected a non-empty value"},
+        BadCase{"optional value check", "inner: {limit: -1}\n", 1, 16, "inner.limit",
+                "expected a value > 0"},
+        BadCase{"cross-field", "lo: 2\nhi: 1\n", 2, 5, "hi", "expected hi > lo"},
+        BadCase{"map entry error", "named:\n  a: {gain: 11}\n", 2, 13, "named.a.gain",
+                "expected a value in [0, 10]"},
+        BadCase{"integer too large", "count: 99999999999\n", 1, 8, "count", "does not fit"},
+        BadCase{"top level not a mapping", "- 1\n- 2\n", 1, 1, "", "expected a mapping"}));
+
+TEST(ConfigSchema, MissingRequiredKeyIsNamed) {
+  try {
+    (void)LoadString<WithRequired>("value: 1\n", "req.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.line(), 1);
+    EXPECT_NE(e.message().find("missing required key 'id'"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ConfigSchema, EmptyDocumentAndMissingFileAreErrors) {
+  EXPECT_THROW((void)LoadString<Outer>("", "empty.yaml"), ConfigError);
+  EXPECT_THROW((void)LoadString<Outer>("# only a comment\n", "empty.yaml"), ConfigError);
+  try {
+    (void)LoadFile<Outer>("/nonexistent/cubreach.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.file(), "/nonexistent/cubreach.yaml");
+    EXPECT_NE(e.message().find("cannot open"), std::string::npos);
+  }
+}
+
+TEST(ConfigSchema, SectionIsLoadedLaterWithItsOwnLocation) {
+  struct Holder {
+    Section section{};
+  };
+  YAML::Node root = ParseYaml("a:\n  b:\n    gain: 20\n", "s.yaml");
+  Context ctx("s.yaml");
+  Section s;
+  ctx.Push("a");
+  ctx.Push("b");
+  Codec<Section>::Load(root["a"]["b"], &s, &ctx);
+  try {
+    (void)LoadSection<Inner>(s);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "a.b.gain");
+    EXPECT_EQ(e.line(), 3);
+    EXPECT_EQ(e.column(), 11);
+  }
+}
+
+}  // namespace
+}  // namespace cubreach::config

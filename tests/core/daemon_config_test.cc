@@ -1,0 +1,56 @@
+#include "apps/common/daemon_config.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace cubreach::app {
+namespace {
+
+std::filesystem::path WriteTemp(const std::string& name, const std::string& text) {
+  const auto path = std::filesystem::temp_directory_path() / name;
+  std::ofstream(path) << text;
+  return path;
+}
+
+TEST(DaemonConfig, ShippedExampleIsValid) {
+  RegisterBackends();
+  const DaemonConfig c = LoadDaemonConfig(std::string(CUBREACH_SOURCE_DIR) + "/config/fake.yaml");
+  EXPECT_EQ(c.robot.backend, "fake");
+  const std::string effective = EffectiveConfig(c);
+  EXPECT_NE(effective.find("num_joints: 7"), std::string::npos) << effective;
+  EXPECT_NE(effective.find("time_constant_s"), std::string::npos) << "defaults of the backend shown";
+}
+
+TEST(DaemonConfig, UnknownBackendIsLocated) {
+  RegisterBackends();
+  const auto path = WriteTemp("cubreach-unknown-backend.yaml", "loop: {period_s: 0.002}\nrobot:\n  backend: sims\n");
+  try {
+    (void)LoadDaemonConfig(path);
+    FAIL();
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), path.string());
+    EXPECT_EQ(e.line(), 3);
+    EXPECT_EQ(e.key(), "robot.backend");
+    EXPECT_NE(e.message().find("unknown backend 'sims'; known: fake"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DaemonConfig, BackendOptionErrorIsLocatedInsideTheOptions) {
+  RegisterBackends();
+  const auto path = WriteTemp("cubreach-bad-options.yaml",
+                              "robot:\n  backend: fake\n  options:\n    groups:\n      arm: "
+                              "{num_joints: 7, min_position: 1, max_position: -1}\n");
+  try {
+    (void)LoadDaemonConfig(path);
+    FAIL();
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.line(), 5);
+    EXPECT_EQ(e.key(), "robot.options.groups.arm.max_position");
+    EXPECT_NE(e.message().find("max_position > min_position"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace cubreach::app
