@@ -310,7 +310,17 @@ template <typename T>
 struct Codec<T> {
   using Element = typename T::mapped_type;
   static std::string TypeName() { return "a mapping (each value " + Codec<Element>::TypeName() + ")"; }
-  static void Load(const YAML::Node& node, T* out, Context* ctx);
+  static void Load(const YAML::Node& node, T* out, Context* ctx) {
+    if (!node.IsMap()) ctx->Fail(node, "expected " + TypeName() + ", got " + Describe(node));
+    out->clear();
+    for (auto it = node.begin(); it != node.end(); ++it) {
+      const std::string key = it->first.Scalar();
+      ctx->Push(key, it->first.Mark());
+      if (out->count(key) != 0) ctx->Fail(it->first, "duplicate key");
+      Codec<Element>::Load(it->second, &(*out)[key], ctx);
+      ctx->Pop();
+    }
+  }
   static YAML::Node Dump(const T& value) {
     YAML::Node node(YAML::NodeType::Map);
     for (const auto& [key, element] : value) node[key] = Codec<Element>::Dump(element);
@@ -552,20 +562,6 @@ struct SchemaCodec {
 
 template <HasSchema T>
 struct Codec<T> : SchemaCodec<T> {};
-
-template <typename T>
-  requires internal::IsStringMap<T>::value
-void Codec<T>::Load(const YAML::Node& node, T* out, Context* ctx) {
-  if (!node.IsMap()) ctx->Fail(node, "expected " + TypeName() + ", got " + Describe(node));
-  out->clear();
-  for (auto it = node.begin(); it != node.end(); ++it) {
-    const std::string key = it->first.Scalar();
-    ctx->Push(key);
-    if (out->count(key) != 0) ctx->Fail(it->first, "duplicate key");
-    Codec<Element>::Load(it->second, &(*out)[key], ctx);
-    ctx->Pop();
-  }
-}
 
 // ---------------------------------------------------------------------------------------------
 // Entry points.

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages cubreach needs to build, test and run, if any are missing.
+# Idempotent; runs apt-get as root, or through sudo otherwise.
+set -euo pipefail
+
+packages=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git clang clang-format libclang-rt-14-dev
+  # libraries
+  libeigen3-dev libopencv-dev libode-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
+  nlohmann-json3-dev libcli11-dev libsystemd-dev libreaderwriterqueue-dev
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
+  # tests, benchmarks, reports
+  libgtest-dev libgmock-dev libbenchmark-dev libfuzzylite-dev rt-tests gnuplot-nox
+  # CAN: can-utils, and a user-mode Linux kernel with vcan for hosts whose kernel has no CAN
+  can-utils user-mode-linux kmod iproute2
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if ((${#missing[@]} == 0)); then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+
+sudo=()
+if [[ $(id -u) -ne 0 ]]; then
+  command -v sudo >/dev/null || { echo "install-deps: need root or sudo to install: ${missing[*]}" >&2; exit 1; }
+  sudo=(sudo)
+fi
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+"${sudo[@]}" apt-get update -qq
+"${sudo[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
