@@ -1,0 +1,9 @@
+# Application-level tests: the installed package is usable from another project, and the CLI
+# behaves as documented.
+add_test(NAME apps.install_and_find_package
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(apps.install_and_find_package PROPERTIES LABELS apps TIMEOUT 600)
+
+add_test(NAME apps.config_check_reports_file_line_key
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/config_check_test.sh $<TARGET_FILE:cubreach> ${PROJECT_SOURCE_DIR})
+set_tests_properties(apps.config_check_reports_file_line_key PROPERTIES LABELS apps TIMEOUT 60)

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# `cubreach config check`: accepts every shipped daemon config, and for a bad file exits 2 with
+# the file, line, column and key in the message.
+set -euo pipefail
+cubreach=$1
+source_dir=$2
+for f in "$source_dir"/config/*.yaml; do
+  "$cubreach" config check "$f" >/dev/null
+done
+bad=$(mktemp /tmp/cubreach-bad.XXXXXX.yaml)
+trap 'rm -f "$bad"' EXIT
+printf 'loop:\n  period_s: 0.001\nrealtime:\n  priority: 120\n' >"$bad"
+set +e
+out=$("$cubreach" config check "$bad" 2>&1)
+status=$?
+set -e
+[[ $status -eq 2 ]] || { echo "expected exit 2, got $status: $out"; exit 1; }
+[[ $out == *"$bad:4:13: realtime.priority: expected a value in [0, 99], got 120"* ]] || { echo "unexpected: $out"; exit 1; }
+"$cubreach" config defaults | grep -q "overrun_policy: skip_missed"
