@@ -1,1 +1,22 @@
-# control: (added by its issue)
+# control: the controller's building blocks. One library, cubreach::control; each sub-module
+# lists its sources in its own block below.
+
+# --- anfis: the ANFIS network (model, RT inference with gradient, grid partition and
+# subtractive clustering, hybrid training, RLS adaptation, model file, .fis I/O).
+set(CUBREACH_CONTROL_ANFIS_SOURCES
+  anfis/model.cc
+  anfis/dataset.cc
+  anfis/thread_pool.cc
+  anfis/least_squares.cc
+  anfis/structure.cc
+  anfis/training.cc
+  anfis/rls.cc
+  anfis/model_file.cc
+  anfis/fis_io.cc)
+set(CUBREACH_CONTROL_ANFIS_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt)
+
+# --- forward_model, babbling, servo, gaze, safety: (added by their issues)
+
+cubreach_add_library(control
+  SOURCES ${CUBREACH_CONTROL_ANFIS_SOURCES}
+  PUBLIC_DEPS cubreach::core cubreach::rt Threads::Threads ${CUBREACH_CONTROL_ANFIS_DEPS})
