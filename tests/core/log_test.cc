@@ -34,7 +34,8 @@ TEST(Log, AsyncLoggerWritesToTheConfiguredFileAndNeverBlocksOnOverflow) {
   std::ifstream in(file);
   std::stringstream text;
   text << in.rdbuf();
-  EXPECT_NE(text.str().find("first message 1"), std::string::npos);
+  // The oldest messages are the ones dropped: the newest always reaches the file.
+  EXPECT_NE(text.str().find("flood 199999"), std::string::npos);
   std::filesystem::remove(file);
 }
 
