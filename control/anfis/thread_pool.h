@@ -40,15 +40,18 @@ class ThreadPool {
     RunErased(num_tasks, trampoline, static_cast<void*>(&fn));
   }
 
-  /// Splits [0, count) into about size() contiguous ranges and calls fn(begin, end, worker)
-  /// once per range.
+  /// Splits [0, count) into size() contiguous ranges (fewer if count is smaller) and calls
+  /// fn(begin, end, part) once per range, part in [0, size()). Per-part scratch and partial
+  /// sums indexed by `part` give results that do not depend on which thread ran which range,
+  /// so reductions over parts in part order are deterministic.
   template <typename Fn>
   void ParallelFor(std::int64_t count, Fn&& fn) {
-    const int parts = static_cast<int>(std::min<std::int64_t>(size(), std::max<std::int64_t>(count, 1)));
-    Run(parts, [&](int task, int worker) {
+    const int parts =
+        static_cast<int>(std::min<std::int64_t>(size(), std::max<std::int64_t>(count, 1)));
+    Run(parts, [&](int task, int /*worker*/) {
       const std::int64_t begin = count * task / parts;
       const std::int64_t end = count * (task + 1) / parts;
-      if (begin < end) fn(begin, end, worker);
+      if (begin < end) fn(begin, end, task);
     });
   }
 

@@ -128,10 +128,15 @@ TrainResult Train(const Model& initial, const Dataset& train, const Dataset* che
   bool warned_rank = false;
 
   for (int epoch = 0; epoch < options.epochs; ++epoch) {
-    // Forward pass: layers 1–3 stored, consequents by least squares.
+    // Forward pass: layers 1–3 stored, consequents by least squares. (A worker may run more
+    // than one task, so its sums are cleared here, not per task.)
+    for (Worker& w : workers) {
+      w.eq.Clear();
+      w.sse = 0.0;
+      std::fill(w.grad.begin(), w.grad.end(), 0.0);
+    }
     pool.ParallelFor(num_samples, [&](std::int64_t begin, std::int64_t end, int wi) {
       Worker& w = workers[Sz(wi)];
-      w.eq.Clear();
       for (std::int64_t s = begin; s < end; ++s) {
         const int si = static_cast<int>(s);
         const std::span<double> wb(wbar.data() + Sz(s) * Sz(num_rules), Sz(num_rules));
@@ -158,8 +163,6 @@ TrainResult Train(const Model& initial, const Dataset& train, const Dataset* che
     const std::span<const double> cons = model.consequents();
     pool.ParallelFor(num_samples, [&](std::int64_t begin, std::int64_t end, int wi) {
       Worker& w = workers[Sz(wi)];
-      w.sse = 0.0;
-      std::fill(w.grad.begin(), w.grad.end(), 0.0);
       double* mf_sum = w.mf_sum.data();
       double* f = w.f.data();
       for (std::int64_t s = begin; s < end; ++s) {

@@ -1,0 +1,6 @@
+# control/anfis tests (ctest -L anfis).
+set(ANFIS_TEST_DEPS cubreach::control)
+
+cubreach_add_test(anfis_model_test LABELS anfis SOURCES model_test.cc DEPS ${ANFIS_TEST_DEPS})
+cubreach_add_test(anfis_rt_test LABELS anfis SOURCES rt_test.cc DEPS ${ANFIS_TEST_DEPS})
+cubreach_add_test(anfis_training_test LABELS anfis SOURCES training_test.cc DEPS ${ANFIS_TEST_DEPS})
