@@ -20,7 +20,18 @@ add_executable(cubreach
   cubreach/sim_verbs.cc)
 target_link_libraries(cubreach PRIVATE cubreach_app_common CLI11::CLI11 cubreach_build_options)
 
+# The daemon's parts (control socket and protocol, systemd notification), also used by
+# `cubreach ctl` and the tests.
+add_library(cubreachd_core STATIC
+  cubreachd/protocol.cc
+  cubreachd/control_socket.cc
+  cubreachd/systemd_notify.cc)
+target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(cubreachd_core PUBLIC cubreach::core nlohmann_json::nlohmann_json
+                      PRIVATE PkgConfig::SYSTEMD cubreach_build_options)
+
 add_executable(cubreachd cubreachd/main.cc)
-target_link_libraries(cubreachd PRIVATE cubreach_app_common CLI11::CLI11 cubreach_build_options)
+target_link_libraries(cubreachd PRIVATE cubreachd_core cubreach_app_common CLI11::CLI11
+                      cubreach_build_options)
 
 install(TARGETS cubreach cubreachd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

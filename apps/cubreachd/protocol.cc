@@ -1,0 +1,156 @@
+#include "apps/cubreachd/protocol.h"
+
+#include <array>
+#include <utility>
+
+#include <fmt/format.h>
+
+namespace cubreach::daemon {
+
+namespace {
+constexpr std::array<std::pair<Command, std::string_view>, 10> kCommands{{
+    {Command::kStatus, "status"},
+    {Command::kBabble, "babble"},
+    {Command::kTrain, "train"},
+    {Command::kTrack, "track"},
+    {Command::kReach, "reach"},
+    {Command::kHold, "hold"},
+    {Command::kIdle, "idle"},
+    {Command::kReload, "reload"},
+    {Command::kRecord, "record"},
+    {Command::kShutdown, "shutdown"},
+}};
+
+std::string CommandList() {
+  std::string names;
+  for (const auto& [c, name] : kCommands) names += (names.empty() ? "" : ", ") + std::string(name);
+  return names;
+}
+
+using json = nlohmann::json;
+
+// Keys each command accepts besides "id" and "command".
+bool KeyAllowed(Command command, const std::string& key) {
+  switch (command) {
+    case Command::kBabble: return key == "poses";
+    case Command::kReach: return key == "target" || key == "file";
+    case Command::kRecord: return key == "action";
+    default: return false;
+  }
+}
+}  // namespace
+
+std::string_view ToString(Command command) {
+  for (const auto& [c, name] : kCommands) {
+    if (c == command) return name;
+  }
+  return "?";
+}
+
+std::variant<Request, ProtocolError> ParseRequest(std::string_view line) {
+  if (line.size() > kMaxRequestBytes) {
+    return ProtocolError{0, fmt::format("request of {} bytes exceeds the limit of {}", line.size(),
+                                        kMaxRequestBytes)};
+  }
+  const json doc = json::parse(line.begin(), line.end(), nullptr, /*allow_exceptions=*/false);
+  if (doc.is_discarded()) return ProtocolError{0, "request is not valid JSON"};
+  if (!doc.is_object()) return ProtocolError{0, "request must be a JSON object"};
+
+  Request request;
+  if (const auto it = doc.find("id"); it != doc.end()) {
+    if (!it->is_number_integer()) return ProtocolError{0, "'id' must be an integer"};
+    request.id = it->get<std::int64_t>();
+  }
+  const auto command = doc.find("command");
+  if (command == doc.end() || !command->is_string()) {
+    return ProtocolError{request.id, "missing string 'command'; expected one of: " + CommandList()};
+  }
+  const std::string& name = command->get_ref<const std::string&>();
+  bool known = false;
+  for (const auto& [c, n] : kCommands) {
+    if (n == name) {
+      request.command = c;
+      known = true;
+    }
+  }
+  if (!known) {
+    return ProtocolError{request.id,
+                         fmt::format("unknown command '{}'; expected one of: {}", name, CommandList())};
+  }
+  for (const auto& [key, value] : doc.items()) {
+    if (key == "id" || key == "command") continue;
+    if (!KeyAllowed(request.command, key)) {
+      return ProtocolError{request.id, fmt::format("'{}' takes no argument '{}'", name, key)};
+    }
+  }
+
+  switch (request.command) {
+    case Command::kBabble:
+      if (const auto it = doc.find("poses"); it != doc.end()) {
+        if (!it->is_number_integer() || it->get<std::int64_t>() < 1 || it->get<std::int64_t>() > 1'000'000) {
+          return ProtocolError{request.id, "'poses' must be an integer in [1, 1000000]"};
+        }
+        request.poses = static_cast<int>(it->get<std::int64_t>());
+      }
+      break;
+    case Command::kReach: {
+      const auto target = doc.find("target");
+      if (target != doc.end()) {
+        if (!target->is_string() || (*target != "ball" && *target != "pose")) {
+          return ProtocolError{request.id, "'target' must be \"ball\" or \"pose\""};
+        }
+        request.target = *target == "ball" ? ReachTarget::kBall : ReachTarget::kPose;
+      }
+      const auto file = doc.find("file");
+      if (file != doc.end()) {
+        if (!file->is_string() || file->get_ref<const std::string&>().empty()) {
+          return ProtocolError{request.id, "'file' must be a non-empty string"};
+        }
+        request.file = file->get<std::string>();
+      }
+      if (request.target == ReachTarget::kPose && request.file.empty()) {
+        return ProtocolError{request.id, "reach pose needs 'file' (five target points per eye)"};
+      }
+      if (request.target == ReachTarget::kBall && !request.file.empty()) {
+        return ProtocolError{request.id, "reach ball takes no 'file'"};
+      }
+      break;
+    }
+    case Command::kRecord: {
+      const auto action = doc.find("action");
+      if (action == doc.end() || !action->is_string() || (*action != "start" && *action != "stop")) {
+        return ProtocolError{request.id, "record needs 'action': \"start\" or \"stop\""};
+      }
+      request.record_start = *action == "start";
+      break;
+    }
+    default: break;
+  }
+  return request;
+}
+
+std::string FormatRequest(const Request& request) {
+  json doc = {{"id", request.id}, {"command", std::string(ToString(request.command))}};
+  switch (request.command) {
+    case Command::kBabble:
+      if (request.poses) doc["poses"] = *request.poses;
+      break;
+    case Command::kReach:
+      doc["target"] = request.target == ReachTarget::kBall ? "ball" : "pose";
+      if (!request.file.empty()) doc["file"] = request.file;
+      break;
+    case Command::kRecord: doc["action"] = request.record_start ? "start" : "stop"; break;
+    default: break;
+  }
+  return doc.dump();
+}
+
+json OkReply(std::int64_t id, json result) {
+  return {{"id", id}, {"ok", true}, {"result", std::move(result)}};
+}
+
+json ErrorReply(std::int64_t id, std::string_view message) {
+  return {{"id", id}, {"ok", false}, {"error", std::string(message)}};
+}
+
+}  // namespace cubreach::daemon

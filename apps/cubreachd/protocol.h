@@ -1,0 +1,56 @@
+#pragma once
+
+/// @file
+/// The control protocol of cubreachd: one JSON object per line over a local Unix socket.
+///
+/// Request:  {"id": 7, "command": "reach", "target": "ball"}
+/// Reply:    {"id": 7, "ok": true, "result": {...}}   or   {"id": 7, "ok": false, "error": "..."}
+///
+/// Commands and their arguments (docs/daemon.md has the full table):
+///   status | babble [poses: int] | train | track | reach [target: "ball" | "pose", file: str]
+///   | hold | idle | reload | record [action: "start" | "stop"] | shutdown
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <variant>
+
+#include <nlohmann/json.hpp>
+
+namespace cubreach::daemon {
+
+/// Requests longer than this are refused (and the connection closed).
+inline constexpr std::size_t kMaxRequestBytes = 64 * 1024;
+
+enum class Command { kStatus, kBabble, kTrain, kTrack, kReach, kHold, kIdle, kReload, kRecord, kShutdown };
+std::string_view ToString(Command command);
+
+enum class ReachTarget { kBall, kPose };
+
+struct Request {
+  std::int64_t id{0};  ///< echoed in the reply; 0 when the client gave none
+  Command command{Command::kStatus};
+  std::optional<int> poses;  ///< babble: number of poses (default from config)
+  ReachTarget target{ReachTarget::kBall};
+  std::string file;     ///< reach pose: file with five target points per eye
+  bool record_start{true};
+};
+
+struct ProtocolError {
+  std::int64_t id{0};
+  std::string message;
+};
+
+/// Parses one request line (without its newline). Never throws: anything malformed,
+/// oversized, of the wrong type or unknown becomes a ProtocolError saying what was expected.
+std::variant<Request, ProtocolError> ParseRequest(std::string_view line);
+
+/// A request as a line (what `cubreach ctl` sends).
+std::string FormatRequest(const Request& request);
+
+nlohmann::json OkReply(std::int64_t id, nlohmann::json result);
+nlohmann::json ErrorReply(std::int64_t id, std::string_view message);
+
+}  // namespace cubreach::daemon

@@ -1,0 +1,1 @@
+cubreach_add_fuzzer(daemon_request SOURCES daemon_request_fuzz.cc DEPS cubreachd_core)

@@ -1,0 +1,3 @@
+cubreach_add_test(daemon_tests LABELS daemon
+  SOURCES protocol_test.cc control_socket_test.cc systemd_notify_test.cc
+  DEPS cubreachd_core)

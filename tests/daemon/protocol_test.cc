@@ -1,0 +1,79 @@
+#include "apps/cubreachd/protocol.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+namespace cubreach::daemon {
+namespace {
+
+Request Parse(std::string_view line) {
+  auto parsed = ParseRequest(line);
+  if (auto* error = std::get_if<ProtocolError>(&parsed)) {
+    ADD_FAILURE() << line << ": " << error->message;
+    return {};
+  }
+  return std::get<Request>(parsed);
+}
+
+std::string ErrorOf(std::string_view line) {
+  auto parsed = ParseRequest(line);
+  if (auto* error = std::get_if<ProtocolError>(&parsed)) return error->message;
+  ADD_FAILURE() << "accepted: " << line;
+  return {};
+}
+
+TEST(Protocol, ParsesEveryCommand) {
+  EXPECT_EQ(Parse(R"({"command":"status"})").command, Command::kStatus);
+  const Request babble = Parse(R"({"id": 4, "command":"babble","poses":250})");
+  EXPECT_EQ(babble.id, 4);
+  EXPECT_EQ(babble.command, Command::kBabble);
+  EXPECT_EQ(babble.poses, 250);
+  EXPECT_FALSE(Parse(R"({"command":"babble"})").poses.has_value());
+  const Request pose = Parse(R"({"command":"reach","target":"pose","file":"targets.yaml"})");
+  EXPECT_EQ(pose.target, ReachTarget::kPose);
+  EXPECT_EQ(pose.file, "targets.yaml");
+  EXPECT_EQ(Parse(R"({"command":"reach"})").target, ReachTarget::kBall);
+  EXPECT_FALSE(Parse(R"({"command":"record","action":"stop"})").record_start);
+  for (const char* name : {"train", "track", "hold", "idle", "reload", "shutdown"}) {
+    EXPECT_EQ(ToString(Parse(std::string(R"({"command":")") + name + "\"}").command), name);
+  }
+}
+
+TEST(Protocol, FormatThenParseIsIdentity) {
+  Request r;
+  r.id = 9;
+  r.command = Command::kReach;
+  r.target = ReachTarget::kPose;
+  r.file = "a b.yaml";
+  const Request back = Parse(FormatRequest(r));
+  EXPECT_EQ(back.id, 9);
+  EXPECT_EQ(back.command, Command::kReach);
+  EXPECT_EQ(back.file, "a b.yaml");
+}
+
+TEST(Protocol, MalformedRequestsSayWhatWasExpected) {
+  EXPECT_EQ(ErrorOf("status"), "request is not valid JSON");
+  EXPECT_EQ(ErrorOf("[1,2]"), "request must be a JSON object");
+  EXPECT_NE(ErrorOf(R"({"id":1})").find("missing string 'command'; expected one of: status, babble"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf(R"({"command":"jump"})").find("unknown command 'jump'"), std::string::npos);
+  EXPECT_EQ(ErrorOf(R"({"command":"babble","poses":0})"), "'poses' must be an integer in [1, 1000000]");
+  EXPECT_EQ(ErrorOf(R"({"command":"babble","poses":"ten"})"), "'poses' must be an integer in [1, 1000000]");
+  EXPECT_EQ(ErrorOf(R"({"command":"status","poses":3})"), "'status' takes no argument 'poses'");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"pose"})"),
+            "reach pose needs 'file' (five target points per eye)");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"moon"})"), "'target' must be \"ball\" or \"pose\"");
+  EXPECT_EQ(ErrorOf(R"({"command":"record"})"), "record needs 'action': \"start\" or \"stop\"");
+  EXPECT_EQ(ErrorOf(R"({"id":"x","command":"status"})"), "'id' must be an integer");
+  EXPECT_NE(ErrorOf(std::string(kMaxRequestBytes + 1, ' ')).find("exceeds the limit"), std::string::npos);
+}
+
+TEST(Protocol, ErrorKeepsTheRequestId) {
+  auto parsed = ParseRequest(R"({"id": 77, "command":"nope"})");
+  ASSERT_TRUE(std::holds_alternative<ProtocolError>(parsed));
+  EXPECT_EQ(std::get<ProtocolError>(parsed).id, 77);
+}
+
+}  // namespace
+}  // namespace cubreach::daemon
