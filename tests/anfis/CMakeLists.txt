@@ -6,3 +6,6 @@ cubreach_add_test(anfis_rt_test LABELS anfis SOURCES rt_test.cc DEPS ${ANFIS_TES
 cubreach_add_test(anfis_training_test LABELS anfis SOURCES training_test.cc DEPS ${ANFIS_TEST_DEPS})
 cubreach_add_test(anfis_structure_test LABELS anfis SOURCES structure_test.cc DEPS ${ANFIS_TEST_DEPS})
 cubreach_add_test(anfis_io_test LABELS anfis SOURCES io_test.cc DEPS ${ANFIS_TEST_DEPS})
+cubreach_add_test(anfis_fuzzylite_test LABELS anfis SOURCES fuzzylite_test.cc
+                  DEPS ${ANFIS_TEST_DEPS} PkgConfig::FUZZYLITE)
+cubreach_add_test(anfis_rls_test LABELS anfis SOURCES rls_test.cc DEPS ${ANFIS_TEST_DEPS})
