@@ -17,8 +17,10 @@ add_executable(cubreach
   cubreach/demo_verb.cc
   cubreach/anfis_verbs.cc
   cubreach/vision_verbs.cc
-  cubreach/sim_verbs.cc)
-target_link_libraries(cubreach PRIVATE cubreach_app_common CLI11::CLI11 cubreach_build_options)
+  cubreach/sim_verbs.cc
+  cubreach/ctl_verb.cc)
+target_link_libraries(cubreach PRIVATE cubreach_app_common cubreachd_core CLI11::CLI11
+                      cubreach_build_options)
 
 # The daemon's parts (control socket and protocol, systemd notification), also used by
 # `cubreach ctl` and the tests.

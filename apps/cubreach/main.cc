@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   cubreach::cli::AddAnfisVerbs(&app);
   cubreach::cli::AddVisionVerbs(&app);
   cubreach::cli::AddSimVerbs(&app);
+  cubreach::cli::AddCtlVerb(&app);
 
   try {
     app.parse(argc, argv);

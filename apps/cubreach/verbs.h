@@ -13,6 +13,7 @@ void AddDemoVerb(CLI::App* app);
 void AddAnfisVerbs(CLI::App* app);   // anfis_verbs.cc: train, eval, export, import
 void AddVisionVerbs(CLI::App* app);  // vision_verbs.cc: learn-color, detect, fit-ellipse
 void AddSimVerbs(CLI::App* app);     // sim_verbs.cc: sim
+void AddCtlVerb(CLI::App* app);      // ctl_verb.cc: ctl (client of cubreachd)
 
 /// Thrown by a verb to end the program with `code` after printing `message` on stderr.
 struct ExitError {

@@ -1,0 +1,101 @@
+// `cubreach ctl COMMAND [ARGS]`: the client of cubreachd's control socket.
+
+#include <fmt/format.h>
+
+#include <nlohmann/json.hpp>
+
+#include "apps/cubreach/verbs.h"
+#include "apps/cubreachd/control_socket.h"
+#include "apps/cubreachd/protocol.h"
+
+namespace cubreach::cli {
+
+namespace {
+
+struct CtlOptions {
+  std::string socket{"/run/cubreach/cubreachd.sock"};
+  int timeout_ms{5000};
+  bool json{false};
+};
+
+void Send(const CtlOptions& options, const daemon::Request& request) {
+  const std::string reply_line =
+      daemon::SendRequest(options.socket, daemon::FormatRequest(request), options.timeout_ms);
+  const nlohmann::json reply = nlohmann::json::parse(reply_line, nullptr, false);
+  if (reply.is_discarded() || !reply.is_object()) {
+    throw ExitError{1, "cubreachd sent a malformed reply: " + reply_line};
+  }
+  if (options.json) {
+    fmt::print("{}\n", reply.dump(2));
+  } else if (reply.value("ok", false)) {
+    const auto result = reply.find("result");
+    if (result != reply.end() && !result->is_null()) fmt::print("{}\n", result->dump(2));
+  }
+  if (!reply.value("ok", false)) {
+    throw ExitError{1, "cubreachd: " + reply.value("error", std::string("request failed"))};
+  }
+}
+
+}  // namespace
+
+void AddCtlVerb(CLI::App* app) {
+  auto options = std::make_shared<CtlOptions>();
+  CLI::App* ctl = app->add_subcommand("ctl", "Command a running cubreachd over its control socket");
+  ctl->add_option("--socket", options->socket, "Control socket of the daemon")->capture_default_str();
+  ctl->add_option("--timeout-ms", options->timeout_ms, "How long to wait for the reply")->capture_default_str();
+  ctl->add_flag("--json", options->json, "Print the whole reply as JSON");
+  ctl->require_subcommand(1);
+
+  auto simple = [&](const char* name, const char* help, daemon::Command command) {
+    ctl->add_subcommand(name, help)->callback([options, command] {
+      daemon::Request request;
+      request.command = command;
+      Send(*options, request);
+    });
+  };
+  simple("status", "State, loop timing, faults, model and dataset", daemon::Command::kStatus);
+  simple("train", "Train the forward model on the dataset (in the background)", daemon::Command::kTrain);
+  simple("track", "Track the ball with the head", daemon::Command::kTrack);
+  simple("hold", "Hold the arm where it is", daemon::Command::kHold);
+  simple("idle", "Idle the arm (also acknowledges a FAULT)", daemon::Command::kIdle);
+  simple("reload", "Re-read the config file (tunables swap in between cycles)", daemon::Command::kReload);
+  simple("shutdown", "Arm to its safe state, flush, exit", daemon::Command::kShutdown);
+
+  auto poses = std::make_shared<int>(0);
+  CLI::App* babble = ctl->add_subcommand("babble", "Babble the arm through N safe poses");
+  babble->add_option("N", *poses, "Number of poses (default: the config's)")->check(CLI::Range(1, 1000000));
+  babble->callback([options, poses] {
+    daemon::Request request;
+    request.command = daemon::Command::kBabble;
+    if (*poses > 0) request.poses = *poses;
+    Send(*options, request);
+  });
+
+  auto target = std::make_shared<std::vector<std::string>>();
+  CLI::App* reach = ctl->add_subcommand("reach", "Reach the ball, or a target pose: reach [ball | pose FILE]");
+  reach->add_option("TARGET", *target, "ball (default), or: pose FILE")->expected(0, 2);
+  reach->callback([options, target] {
+    daemon::Request request;
+    request.command = daemon::Command::kReach;
+    if (!target->empty() && (*target)[0] == "pose") {
+      if (target->size() != 2) throw ExitError{2, "reach pose needs a FILE"};
+      request.target = daemon::ReachTarget::kPose;
+      request.file = (*target)[1];
+    } else if (!target->empty() && ((*target)[0] != "ball" || target->size() != 1)) {
+      throw ExitError{2, "expected: reach [ball | pose FILE]"};
+    }
+    Send(*options, request);
+  });
+
+  auto action = std::make_shared<std::string>();
+  CLI::App* record = ctl->add_subcommand("record", "Start or stop the per-cycle telemetry recorder");
+  record->add_option("ACTION", *action, "start | stop")->required()->check(CLI::IsMember({"start", "stop"}));
+  record->callback([options, action] {
+    daemon::Request request;
+    request.command = daemon::Command::kRecord;
+    request.record_start = *action == "start";
+    Send(*options, request);
+  });
+}
+
+}  // namespace cubreach::cli
