@@ -1,1 +1,18 @@
-# drivers: (added by its issue)
+# drivers: SocketCAN (socketcan/), the iCub CAN protocol, the `can` and `replay` HAL backends
+# and the virtual iCub boards (icub_can/).
+cubreach_add_library(drivers
+  SOURCES
+    socketcan/error_frame.cc
+    socketcan/raw_socket.cc
+    socketcan/memory_bus.cc
+    socketcan/candump_log.cc
+    socketcan/recorder.cc
+    socketcan/replay_bus.cc
+    icub_can/codec.cc
+    icub_can/bus_config.cc
+    icub_can/bus_load.cc
+    icub_can/host_bus.cc
+    icub_can/can_backend.cc
+    icub_can/virtual_board.cc
+    icub_can/virtual_board_server.cc
+  PUBLIC_DEPS cubreach::core cubreach::rt cubreach::hal Threads::Threads fmt::fmt)

@@ -1,5 +1,6 @@
 #include "apps/common/daemon_config.h"
 
+#include "drivers/icub_can/can_backend.h"
 #include "hal/fake/fake_robot.h"
 
 namespace cubreach::app {
@@ -21,6 +22,7 @@ std::string EffectiveConfig(const DaemonConfig& config) {
 void RegisterBackends() {
   static const bool once = [] {
     hal::fake::RegisterBackend();
+    icub_can::RegisterBackends();  // can, replay
     return true;
   }();
   (void)once;
