@@ -14,7 +14,7 @@
 namespace cubreach::anfis {
 
 namespace {
-using Json = nlohmann::json;
+using Json = nlohmann::ordered_json;  // keeps "format" and "version" first
 
 // Reads typed values out of a parsed document, naming the JSON pointer on any error.
 class Reader {
