@@ -9,11 +9,14 @@ set(CUBREACH_CONTROL_ANFIS_SOURCES
   anfis/thread_pool.cc
   anfis/least_squares.cc
   anfis/structure.cc
+  anfis/cluster_kernel.cc
   anfis/training.cc
   anfis/rls.cc
   anfis/model_file.cc
   anfis/fis_io.cc)
 set(CUBREACH_CONTROL_ANFIS_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt)
+# The clustering kernel is the O(N²) hot loop: fully optimised and vectorised in every build.
+set_source_files_properties(anfis/cluster_kernel.cc PROPERTIES COMPILE_OPTIONS "-O3")
 
 # --- forward_model, babbling, servo, gaze, safety: (added by their issues)
 

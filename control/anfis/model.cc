@@ -215,6 +215,15 @@ void Model::SetPremiseParams(std::span<const double> params) {
 
 void Model::RefreshDerived() {
   const std::size_t count = mf_type_.size();
+  // Detect the clustered structure (see per_rule_gauss_).
+  {
+    std::vector<int> uses(count + 1, 0);
+    for (int m : rule_mf_) ++uses[Sz(m)];
+    per_rule_gauss_ = uses[count] == 0;
+    for (std::size_t m = 0; m < count && per_rule_gauss_; ++m) {
+      per_rule_gauss_ = mf_type_[m] == MfType::kGauss && uses[m] == 1;
+    }
+  }
   mf_c_.resize(count);
   mf_k_.resize(count);
   mf_b_.resize(count);
@@ -232,6 +241,17 @@ void Model::RefreshDerived() {
       mf_k_[m] = 1.0 / p[0];
       mf_b_[m] = p[1];
       all_gauss_ = false;
+    }
+  }
+  rule_c_.clear();
+  rule_k_.clear();
+  if (per_rule_gauss_) {
+    for (int i = 0; i < num_rules_; ++i) {
+      for (int j = 0; j < num_inputs_; ++j) {
+        const std::size_t m = Sz(rule_mf(i, j));
+        rule_c_.push_back(mf_c_[m]);
+        rule_k_.push_back(mf_k_[m]);
+      }
     }
   }
 }
@@ -263,6 +283,41 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
     if (!std::isfinite(x[j])) return false;
   }
   const int num_mf = num_mfs();
+  double* w = ws->normalized_.data();
+  if (per_rule_gauss_) {
+    // Clustered fast path: log w_i = −Σ_j (x_j − c_ij)² k_ij over contiguous rows.
+    const double* rc = rule_c_.data();
+    const double* rk = rule_k_.data();
+    double* gx = ws->mf_dx_.data();
+    double scale = -kInf;
+    for (int i = 0; i < num_rules_; ++i) {
+      const std::size_t row = Sz(i) * Sz(n);
+      double s = 0.0;
+      for (int j = 0; j < n; ++j) {
+        const double d = x[j] - rc[row + Sz(j)];
+        s -= d * d * rk[row + Sz(j)];
+      }
+      if (want_dx) {  // rule-major here (each MF belongs to one rule): no scatter, no gather
+        for (int j = 0; j < n; ++j) gx[row + Sz(j)] = -2.0 * (x[j] - rc[row + Sz(j)]) * rk[row + Sz(j)];
+      }
+      w[i] = s;
+      scale = std::max(scale, s);
+    }
+    double total = 0.0;
+    double peak = 0.0;
+    for (int i = 0; i < num_rules_; ++i) {
+      w[i] = std::exp(w[i] - scale);
+      total += w[i];
+      peak = std::max(peak, w[i]);
+    }
+    ws->last_num_rules_ = num_rules_;
+    ws->last_log_scale_ = scale;
+    ws->last_max_scaled_ = peak;
+    if (!(total > 0.0) || !std::isfinite(total)) return false;
+    const double inv = 1.0 / total;
+    for (int i = 0; i < num_rules_; ++i) w[i] *= inv;
+    return true;
+  }
   double* le = ws->mf_log_.data();
   double* mul = ws->mf_mul_.data();
   double* gx = ws->mf_dx_.data();
@@ -287,8 +342,11 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
         mul[m] = 1.0;
         if (want_dx) gx[m] = -2.0 * d * k[m];
       } else {
-        const double r = d * k[m];
-        const double mu = 1.0 / (1.0 + std::pow(r * r, b[m]));
+        const double t = d * k[m] * d * k[m];
+        // t^b as exp(b ln t): a few ulp from pow() and about twice as fast; t = 0 keeps pow's
+        // conventions (0^0 = 1).
+        const double u = t > 0.0 ? std::exp(b[m] * std::log(t)) : std::pow(t, b[m]);
+        const double mu = 1.0 / (1.0 + u);
         le[m] = 0.0;
         mul[m] = mu;
         // ∂ log μ/∂x = −2b(1 − μ)/(x − c); 0 at x = c (the toolbox's special case).
@@ -301,7 +359,6 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
   gx[num_mf] = 0.0;
   // Layer 2: firing strengths w_i = exp(Σ log-part) · Π mul-part, scaled by exp(−max log-part).
   const int* idx = rule_mf_.data();
-  double* w = ws->normalized_.data();
   double scale = 0.0;
   if (!all_gbell_) {
     scale = -kInf;
@@ -378,7 +435,14 @@ double Model::Run(const double* x, double* dy_dx, int num_partials, Workspace* w
       const int* r = idx + Sz(i) * Sz(n);
       const double* p = cons + Sz(i) * stride;
       const double t = wbar[i] * (f[i] - y);
-      if (first) {
+      if (per_rule_gauss_) {  // ∂ log μ/∂x stored rule-major by Layers123
+        const double* g = gx + Sz(i) * Sz(n);
+        if (first) {
+          for (int j = 0; j < num_partials; ++j) dy_dx[j] += t * g[j] + wbar[i] * p[j];
+        } else {
+          for (int j = 0; j < num_partials; ++j) dy_dx[j] += t * g[j];
+        }
+      } else if (first) {
         for (int j = 0; j < num_partials; ++j) dy_dx[j] += t * gx[r[j]] + wbar[i] * p[j];
       } else {
         for (int j = 0; j < num_partials; ++j) dy_dx[j] += t * gx[r[j]];

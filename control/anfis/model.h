@@ -243,6 +243,11 @@ class Model {
   std::vector<double> mf_b_;
   bool all_gauss_{true};
   bool all_gbell_{true};
+  // Clustered (genfis2) structure: all Gaussian, every MF used by exactly one rule, no "don't
+  // care". Layer 1–2 then run rule-major over contiguous centres and 1/(2σ²), without gathers.
+  bool per_rule_gauss_{false};
+  std::vector<double> rule_c_;  // num_rules × num_inputs
+  std::vector<double> rule_k_;  // num_rules × num_inputs
   // Per rule.
   std::vector<int> rule_mf_;  // num_rules × num_inputs; num_mfs() = don't care
   std::vector<double> consequents_;  // num_rules × (num_inputs + 1)

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <fmt/format.h>
 
+#include "control/anfis/cluster_kernel.h"
 #include "control/anfis/least_squares.h"
 #include "control/anfis/thread_pool.h"
 
@@ -185,22 +186,28 @@ Clusters SubtractiveClustering(std::span<const double> points, int num_dims,
     own_pool = std::make_unique<ThreadPool>(1);
     pool = own_pool.get();
   }
-  std::vector<Eigen::ArrayXd> scratch(Sz(pool->size()), Eigen::ArrayXd(num_points));
-  pool->ParallelFor(num_points, [&](std::int64_t begin, std::int64_t end, int worker) {
-    Eigen::ArrayXd& d2 = scratch[Sz(worker)];
-    for (std::int64_t i = begin; i < end; ++i) {
-      d2.setZero();
-      for (int k = 0; k < num_dims; ++k) {
-        d2 += ((x.col(k) - x(i, k)) * accum[Sz(k)]).square();
+  const double* cols = x.data();
+  const std::size_t stride = Sz(num_points);
+  pool->ParallelFor(num_points, [&](std::int64_t begin, std::int64_t end, int) {
+    constexpr int kChunk = 32;  // centres sharing one sweep over the points
+    std::vector<double> centres(Sz(kChunk) * Sz(num_dims));
+    double sums[kChunk];
+    for (std::int64_t i0 = begin; i0 < end; i0 += kChunk) {
+      const int m = static_cast<int>(std::min<std::int64_t>(kChunk, end - i0));
+      for (int c = 0; c < m; ++c) {
+        for (int k = 0; k < num_dims; ++k) centres[Sz(c) * Sz(num_dims) + Sz(k)] = x(i0 + c, k);
       }
-      potential[i] = (-4.0 * d2).exp().sum();
+      detail::GaussianKernelSums(cols, stride, stride, num_dims, centres.data(), m, accum.data(),
+                                 sums);
+      for (int c = 0; c < m; ++c) potential[i0 + c] = sums[c];
     }
   });
   Eigen::Index max_index = 0;
   const double ref = potential.maxCoeff(&max_index);
   double max_pot = ref;
   std::vector<int> centres;
-  Eigen::ArrayXd& d2 = scratch[0];
+  Eigen::ArrayXd deduct(num_points);
+  std::vector<double> centre(Sz(num_dims));
   while (max_pot > 0.0) {
     const double ratio = max_pot / ref;
     int decision = 0;  // 0 stop, 1 accept, 2 drop this point
@@ -222,9 +229,10 @@ Clusters SubtractiveClustering(std::span<const double> points, int num_dims,
     if (decision == 1) {
       const int ci = static_cast<int>(max_index);
       centres.push_back(ci);
-      d2.setZero();
-      for (int k = 0; k < num_dims; ++k) d2 += ((x.col(k) - x(ci, k)) * squash[Sz(k)]).square();
-      potential = (potential - max_pot * (-4.0 * d2).exp()).max(0.0);
+      for (int k = 0; k < num_dims; ++k) centre[Sz(k)] = x(ci, k);
+      detail::GaussianKernelRow(cols, stride, stride, num_dims, centre.data(), squash.data(),
+                                deduct.data());
+      potential = (potential - max_pot * deduct).max(0.0);
     } else {
       potential[max_index] = 0.0;
     }

@@ -1,0 +1,11 @@
+# control/anfis benchmarks: ours beside fuzzylite (inference) and beside the issue's goal
+# (training), from the same run.
+add_executable(anfis_inference_bench inference_bench.cc)
+target_link_libraries(anfis_inference_bench PRIVATE cubreach::control PkgConfig::FUZZYLITE
+                      cubreach_build_options)
+target_compile_definitions(anfis_inference_bench PRIVATE CUBREACH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_target_properties(anfis_inference_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+add_executable(anfis_training_bench training_bench.cc)
+target_link_libraries(anfis_training_bench PRIVATE cubreach::control cubreach_build_options)
+set_target_properties(anfis_training_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
