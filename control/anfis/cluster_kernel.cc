@@ -127,3 +127,51 @@ void GaussianKernelSums(const double* cols, std::size_t stride, std::size_t coun
 }
 
 }  // namespace cubreach::anfis::detail
+
+namespace cubreach::anfis::detail {
+
+CUBREACH_VECTOR_CLONES
+void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols,
+                     double* g, std::size_t ldg) {
+  // GCC/Clang vector extension: four doubles, one AVX2 register (two SSE2 ones in the baseline).
+  typedef double V4 __attribute__((vector_size(32)));
+  for (std::size_t c = 0; c < cols; c += 2) {
+    const double* c0 = a + c * ld;
+    const double* c1 = c0 + ld;
+    for (std::size_t r = c - c % 4; r < cols; r += 4) {
+      const double* r0 = a + r * ld;
+      V4 acc[4][2] = {};
+      for (std::size_t s = 0; s < rows; s += 4) {
+        V4 x0;
+        std::memcpy(&x0, r0 + s, sizeof x0);
+        V4 x1;
+        std::memcpy(&x1, r0 + ld + s, sizeof x1);
+        V4 x2;
+        std::memcpy(&x2, r0 + 2 * ld + s, sizeof x2);
+        V4 x3;
+        std::memcpy(&x3, r0 + 3 * ld + s, sizeof x3);
+        V4 y0;
+        std::memcpy(&y0, c0 + s, sizeof y0);
+        V4 y1;
+        std::memcpy(&y1, c1 + s, sizeof y1);
+        acc[0][0] += x0 * y0;
+        acc[1][0] += x1 * y0;
+        acc[2][0] += x2 * y0;
+        acc[3][0] += x3 * y0;
+        acc[0][1] += x0 * y1;
+        acc[1][1] += x1 * y1;
+        acc[2][1] += x2 * y1;
+        acc[3][1] += x3 * y1;
+      }
+      for (std::size_t i = 0; i < 4; ++i) {
+        for (std::size_t j = 0; j < 2; ++j) {
+          const V4& v = acc[i][j];
+          g[(c + j) * ldg + r + i] += (v[0] + v[1]) + (v[2] + v[3]);
+        }
+      }
+    }
+  }
+}
+
+}  // namespace cubreach::anfis::detail
+

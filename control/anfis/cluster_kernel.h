@@ -24,3 +24,14 @@ void GaussianKernelSums(const double* cols, std::size_t stride, std::size_t coun
                         const double* centres, int num_centres, const double* mult, double* sums);
 
 }  // namespace cubreach::anfis::detail
+
+namespace cubreach::anfis::detail {
+
+/// G += AᵀA for a column-major block A (`rows` × `cols`, leading dimension `ld`), G column-major
+/// `ldg` × `ldg`. `rows` must be a multiple of 4 and `cols` a multiple of 4, both padded with
+/// zeros by the caller. Only entries with row ≥ column (the lower triangle, in 4 × 2 tiles that
+/// may spill into the upper one) are meaningful.
+void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols,
+                     double* g, std::size_t ldg);
+
+}  // namespace cubreach::anfis::detail

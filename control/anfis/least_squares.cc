@@ -4,46 +4,72 @@
 #include <cmath>
 
 #include <Eigen/Cholesky>
+
+#include "control/anfis/cluster_kernel.h"
 #include <fmt/format.h>
 
 namespace cubreach::anfis {
 
 NormalEquations::NormalEquations(int num_params, int block_rows)
-    : gram_(Eigen::MatrixXd::Zero(num_params, num_params)),
+    : padded_((num_params + 3) / 4 * 4),
+      gram_(Eigen::MatrixXd::Zero(padded_, padded_)),
       rhs_(Eigen::VectorXd::Zero(num_params)),
-      block_(block_rows, num_params),
-      block_y_(block_rows) {}
+      block_(Eigen::MatrixXd::Zero((block_rows + 3) / 4 * 4, padded_)),
+      block_y_(Eigen::VectorXd::Zero((block_rows + 3) / 4 * 4)),
+      row_(static_cast<std::size_t>(num_params)) {}
 
 void NormalEquations::Clear() {
   gram_.setZero();
   rhs_.setZero();
   fill_ = 0;
+  row_pending_ = false;
+}
+
+void NormalEquations::CommitRow() {
+  // Column-major block: each parameter's values over the samples are contiguous for the kernel.
+  for (std::size_t p = 0; p < row_.size(); ++p) block_(fill_, static_cast<Eigen::Index>(p)) = row_[p];
+  ++fill_;
+  row_pending_ = false;
 }
 
 double* NormalEquations::NextRow(double y) {
+  if (row_pending_) CommitRow();
   if (fill_ == block_.rows()) Flush();
   block_y_[fill_] = y;
-  return block_.row(fill_++).data();
+  row_pending_ = true;
+  return row_.data();
 }
 
 void NormalEquations::Flush() {
+  if (row_pending_) CommitRow();
   if (fill_ == 0) return;
-  const auto rows = block_.topRows(fill_);
-  gram_.selfadjointView<Eigen::Lower>().rankUpdate(rows.transpose());
-  rhs_.noalias() += rows.transpose() * block_y_.head(fill_);
+  const int rows = (fill_ + 3) / 4 * 4;  // zero-padded to the kernel's multiple of 4
+  for (int r = fill_; r < rows; ++r) {
+    block_.row(r).setZero();
+    block_y_[r] = 0.0;
+  }
+  detail::GramLowerUpdate(block_.data(), static_cast<std::size_t>(block_.rows()),
+                          static_cast<std::size_t>(rows), static_cast<std::size_t>(padded_),
+                          gram_.data(), static_cast<std::size_t>(padded_));
+  rhs_.noalias() += block_.topLeftCorner(fill_, rhs_.size()).transpose() * block_y_.head(fill_);
   fill_ = 0;
 }
 
 void NormalEquations::Merge(const NormalEquations& other) {
-  gram_.triangularView<Eigen::Lower>() += other.gram_;
+  gram_ += other.gram_;
   rhs_ += other.rhs_;
+}
+
+Eigen::MatrixXd NormalEquations::Gram() const {
+  const Eigen::Index p = rhs_.size();
+  return gram_.topLeftCorner(p, p).selfadjointView<Eigen::Lower>();
 }
 
 LeastSquaresSolution SolveNormalEquations(const NormalEquations& eq, double ridge,
                                           double fallback_ridge) {
   const int p = eq.num_params();
   LeastSquaresSolution out;
-  Eigen::MatrixXd g = eq.gram().selfadjointView<Eigen::Lower>();
+  Eigen::MatrixXd g = eq.Gram();
   {
     const Eigen::LDLT<Eigen::MatrixXd> diag(g);
     const Eigen::VectorXd d = diag.vectorD().cwiseAbs();

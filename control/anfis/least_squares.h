@@ -9,6 +9,8 @@
 
 #include <Eigen/Core>
 
+#include <vector>
+
 namespace cubreach::anfis {
 
 /// One worker's share of AᵀA and Aᵀy. The regressor rows are written into a preallocated block
@@ -29,15 +31,20 @@ class NormalEquations {
   void Merge(const NormalEquations& other);
 
   int num_params() const { return static_cast<int>(rhs_.size()); }
-  /// Lower triangle of AᵀA (after Flush).
-  const Eigen::MatrixXd& gram() const { return gram_; }
+  /// AᵀA, symmetric (after Flush).
+  Eigen::MatrixXd Gram() const;
   const Eigen::VectorXd& rhs() const { return rhs_; }
 
  private:
-  Eigen::MatrixXd gram_;
+  void CommitRow();
+
+  int padded_{0};  // num_params rounded up to a multiple of 4
+  Eigen::MatrixXd gram_;  // padded × padded, lower triangle meaningful
   Eigen::VectorXd rhs_;
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> block_;
+  Eigen::MatrixXd block_;  // block_rows × padded, column-major: a column is one parameter
   Eigen::VectorXd block_y_;
+  std::vector<double> row_;  // the row being filled
+  bool row_pending_{false};
   int fill_{0};
 };
 

@@ -56,7 +56,7 @@ void RlsAdapter::Prime(const Model& model, const Dataset& data, double ridge) {
     model.BuildRegressor(data.input(s), wbar_, {row, Sz(num_params_)});
   }
   eq.Flush();
-  Eigen::MatrixXd g = eq.gram().selfadjointView<Eigen::Lower>();
+  Eigen::MatrixXd g = eq.Gram();
   g.diagonal().array() += ridge;
   const Eigen::MatrixXd inv = g.ldlt().solve(Eigen::MatrixXd::Identity(num_params_, num_params_));
   for (int r = 0; r < num_params_; ++r) {

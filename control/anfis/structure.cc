@@ -188,20 +188,40 @@ Clusters SubtractiveClustering(std::span<const double> points, int num_dims,
   }
   const double* cols = x.data();
   const std::size_t stride = Sz(num_points);
-  pool->ParallelFor(num_points, [&](std::int64_t begin, std::int64_t end, int) {
-    constexpr int kChunk = 32;  // centres sharing one sweep over the points
-    std::vector<double> centres(Sz(kChunk) * Sz(num_dims));
-    double sums[kChunk];
-    for (std::int64_t i0 = begin; i0 < end; i0 += kChunk) {
-      const int m = static_cast<int>(std::min<std::int64_t>(kChunk, end - i0));
-      for (int c = 0; c < m; ++c) {
-        for (int k = 0; k < num_dims; ++k) centres[Sz(c) * Sz(num_dims) + Sz(k)] = x(i0 + c, k);
+  // Each pair is evaluated once (e_ij = e_ji) in cache-sized tiles; row block I goes to part
+  // I mod parts, each part sums into its own array and the parts are added in order, so the
+  // result does not depend on thread timing.
+  constexpr std::size_t kTile = 256;
+  const std::size_t num_blocks = (stride + kTile - 1) / kTile;
+  const int parts = pool->size();
+  std::vector<std::vector<double>> part_sums(Sz(parts));
+  pool->Run(parts, [&](int part, int) {
+    std::vector<double>& sums = part_sums[Sz(part)];
+    sums.assign(stride, 0.0);
+    std::vector<double> centre(Sz(num_dims));
+    std::vector<double> e(kTile);
+    for (std::size_t bi = Sz(part); bi < num_blocks; bi += Sz(parts)) {
+      const std::size_t i0 = bi * kTile;
+      const std::size_t i1 = std::min(stride, i0 + kTile);
+      for (std::size_t bj = bi; bj < num_blocks; ++bj) {
+        const std::size_t j0 = bj * kTile;
+        const std::size_t j1 = std::min(stride, j0 + kTile);
+        for (std::size_t i = i0; i < i1; ++i) {
+          const std::size_t js = bj == bi ? i + 1 : j0;  // the diagonal tile: j > i only
+          if (js >= j1) continue;
+          for (int k = 0; k < num_dims; ++k) centre[Sz(k)] = cols[Sz(k) * stride + i];
+          sums[i] += detail::GaussianKernelRow(cols + js, stride, j1 - js, num_dims,
+                                               centre.data(), accum.data(), e.data());
+          for (std::size_t j = js; j < j1; ++j) sums[j] += e[j - js];
+        }
       }
-      detail::GaussianKernelSums(cols, stride, stride, num_dims, centres.data(), m, accum.data(),
-                                 sums);
-      for (int c = 0; c < m; ++c) potential[i0 + c] = sums[c];
     }
   });
+  for (std::size_t i = 0; i < stride; ++i) {
+    double p = 1.0;  // exp(0): every point is at distance 0 from itself
+    for (int part = 0; part < parts; ++part) p += part_sums[Sz(part)][i];
+    potential[static_cast<Eigen::Index>(i)] = p;
+  }
   Eigen::Index max_index = 0;
   const double ref = potential.maxCoeff(&max_index);
   double max_pot = ref;
