@@ -139,7 +139,8 @@ std::string ModelToJson(const Model& model, const Provenance& p) {
   prov["step_sizes"] = p.step_sizes;
   prov["notes"] = p.notes;
   doc["provenance"] = prov;
-  return doc.dump(2) + "\n";
+  // Names imported from .fis files may not be UTF-8: replace bad bytes rather than fail.
+  return doc.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 ModelFile ModelFromJson(std::string_view text, const std::string& source) {

@@ -69,6 +69,8 @@ inline void ModelSlot::Publish(std::unique_ptr<const Model> model) {
 }
 
 inline const Model* ModelSlot::Acquire() noexcept {
+  // A plain load first: the common case (nothing new) costs no read-modify-write.
+  if (pending_.load(std::memory_order_relaxed) == nullptr) return current_;
   const Model* fresh = pending_.exchange(nullptr, std::memory_order_acq_rel);
   if (fresh != nullptr) {
     if (current_ != nullptr && !retired_.TryPush(current_)) {
