@@ -14,6 +14,9 @@
 #include "control/anfis/model.h"
 #include "control/anfis/model_slot.h"
 #include "control/anfis/rls.h"
+#include "control/anfis/structure.h"
+#include "control/anfis/thread_pool.h"
+#include "control/anfis/training.h"
 #include "tests/anfis/test_models.h"
 
 #if defined(__GNUC__) && !defined(__clang__)
@@ -144,6 +147,39 @@ TEST(AnfisRealTime, ModelSlotReaderAllocatesAndFreesNothing) {
   EXPECT_NE(m, nullptr);
   EXPECT_EQ(slot.Acquire(), m);
   EXPECT_EQ(Allocations(), before);
+}
+
+TEST(AnfisRealTime, TrainingAllocatesNothingPerSample) {
+  // The same training on 400 and on 1600 samples makes the same number of allocations: every
+  // buffer is sized once per run or per epoch, none per sample.
+  auto make = [](int n) {
+    std::mt19937_64 rng(4);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    Dataset d(3, "d");
+    d.Reserve(n);
+    for (int i = 0; i < n; ++i) {
+      const double x[3] = {u(rng), u(rng), u(rng)};
+      d.Add(x, std::sin(x[0]) + x[1] * x[2]);
+    }
+    return d;
+  };
+  const Dataset small = make(400);
+  const Dataset large = make(1600);
+  const Model initial = GridPartition(small, {});
+  ThreadPool pool(2);
+  TrainOptions options;
+  options.epochs = 4;
+  options.pool = &pool;
+  auto count = [&](const Dataset& d) {
+    const long before = Allocations();
+    const TrainResult r = Train(initial, d, &d, options);
+    EXPECT_EQ(r.epochs_run, 4);
+    return Allocations() - before;
+  };
+  const long a = count(small);
+  const long b = count(large);
+  EXPECT_EQ(a, b) << "allocations grow with the number of samples";
+  EXPECT_GT(a, 0);
 }
 
 }  // namespace
