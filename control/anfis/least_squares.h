@@ -19,7 +19,7 @@ namespace cubreach::anfis {
 class NormalEquations {
  public:
   NormalEquations() = default;
-  NormalEquations(int num_params, int block_rows = 128);
+  NormalEquations(int num_params, int block_rows = 256);
 
   /// Zeroes the sums (keeps the buffers).
   void Clear();
