@@ -31,8 +31,6 @@ AxisAddress AddressOf(const JointConfig& j) {
   return AxisAddress{static_cast<std::uint8_t>(j.board), static_cast<std::uint8_t>(j.axis)};
 }
 
-bool Delivered(socketcan::SendResult r) { return r == socketcan::SendResult::kSent; }
-
 }  // namespace
 
 CanJointGroup::CanJointGroup(std::string name, const GroupConfig& config, HostBus* bus)
@@ -55,6 +53,7 @@ CanJointGroup::CanJointGroup(std::string name, const GroupConfig& config, HostBu
   last_target_ticks_.assign(n, 0);
   last_speed_.assign(n, 0);
   target_sent_.assign(n, false);
+  tx_.assign(n, Frame{});
 }
 
 bool CanJointGroup::SupportsMode(hal::ControlMode mode) const {
@@ -80,7 +79,7 @@ std::uint8_t CanJointGroup::ModeByte(hal::ControlMode mode) {
 hal::Status CanJointGroup::Read(hal::JointState* state) {
   if (state->position.size() != joints_.size()) return hal::Status::kInvalidArgument;
   bus_->Poll();
-  const std::int64_t now = rt::MonotonicNanos();
+  const std::int64_t now = bus_->last_poll_ns();
   std::int64_t newest = 0;
   hal::FaultMask any = hal::kNoFault;
   for (std::size_t i = 0; i < joints_.size(); ++i) {
@@ -104,16 +103,14 @@ hal::Status CanJointGroup::Emit(std::int64_t now_ns) {
   }
   last_emit_ns_ = now_ns;
   ++command_cycles_;
-  bool undelivered = false;
-  bool refused = false;
   const int shift = bus_->config().velocity_shift;
+  std::size_t count = 0;
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     const JointConfig& j = *joints_[i];
     const AxisAddress to = AddressOf(j);
-    socketcan::SendResult r = socketcan::SendResult::kSent;
     switch (mode_) {
       case hal::ControlMode::kDirect:
-        r = bus_->Send(Encode(SetCommandPosition{to, RadiansToTicks(position_command_[i], j)}));
+        tx_[count++] = Encode(SetCommandPosition{to, RadiansToTicks(position_command_[i], j)});
         break;
       case hal::ControlMode::kPosition: {
         const std::int32_t target = RadiansToTicks(position_command_[i], j);
@@ -122,14 +119,12 @@ hal::Status CanJointGroup::Emit(std::int64_t now_ns) {
         const std::int16_t speed = std::max<std::int16_t>(1, SaturateI16(ticks_s / 10.0));
         if (target_sent_[i] && target == last_target_ticks_[i] && speed == last_speed_[i] &&
             !bus_->config().position_move_every_cycle) {
-          continue;
+          break;
         }
-        r = bus_->Send(Encode(PositionMove{to, target, speed}));
-        if (r != socketcan::SendResult::kError) {
-          target_sent_[i] = true;
-          last_target_ticks_[i] = target;
-          last_speed_[i] = speed;
-        }
+        tx_[count++] = Encode(PositionMove{to, target, speed});
+        target_sent_[i] = true;
+        last_target_ticks_[i] = target;
+        last_speed_[i] = speed;
         break;
       }
       case hal::ControlMode::kVelocity: {
@@ -138,16 +133,20 @@ hal::Status CanJointGroup::Emit(std::int64_t now_ns) {
         const double accel_ticks_s2 =
             10.0 * std::abs(RadPerSecondToTicksPerSecond(limits_[i].max_velocity, j));
         const std::int16_t accel = std::max<std::int16_t>(1, SaturateI16(factor * accel_ticks_s2 / 1e6));
-        r = bus_->Send(Encode(VelocityMove{to, SaturateI16(factor * ticks_s / 1000.0), accel}));
+        tx_[count++] = Encode(VelocityMove{to, SaturateI16(factor * ticks_s / 1000.0), accel});
         break;
       }
-      case hal::ControlMode::kIdle: continue;
+      case hal::ControlMode::kIdle: break;
     }
-    undelivered |= !Delivered(r);
-    refused |= r == socketcan::SendResult::kDropped || r == socketcan::SendResult::kError;
   }
-  bus_->NoteCommandCycle(undelivered);
-  return refused ? hal::Status::kBusy : hal::Status::kOk;
+  if (count == 0) return hal::Status::kOk;
+  const socketcan::BatchResult r = bus_->SendBatch(std::span<const Frame>(tx_.data(), count));
+  bus_->NoteCommandCycle(!r.all_sent());
+  if (r.errors > 0) {
+    // A refused POSITION_MOVE must go out again next period.
+    std::fill(target_sent_.begin(), target_sent_.end(), false);
+  }
+  return r.dropped + r.errors > 0 ? hal::Status::kBusy : hal::Status::kOk;
 }
 
 hal::Status CanJointGroup::WritePositions(std::span<const double> positions) {
@@ -211,12 +210,20 @@ hal::Status CanJointGroup::SetControlMode(hal::ControlMode mode) {
 hal::Status CanJointGroup::Enable() {
   enabled_ = true;
   if (mode_ == hal::ControlMode::kIdle) return hal::Status::kOk;
+  const std::int64_t since = rt::MonotonicNanos();
+  const std::int64_t deadline = since + static_cast<std::int64_t>(bus_->config().status_timeout_s * 1e9);
+  bus_->Poll();
+  std::vector<bool> already(joints_.size());  // a board already in the mode sends no new STATUS
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    already[i] = bus_->axis(*joints_[i]).mode == ModeByte(mode_);
+  }
   SetControlMode(mode_);
   if (bus_->passive()) return hal::Status::kOk;
-  const double timeout = bus_->config().status_timeout_s;
   hal::Status status = hal::Status::kOk;
-  for (const JointConfig* j : joints_) {
-    if (!bus_->WaitForMode(*j, ModeByte(mode_), timeout)) {
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    const JointConfig* j = joints_[i];
+    if (already[i]) continue;
+    if (!bus_->WaitForMode(*j, ModeByte(mode_), since, deadline)) {
       status = bus_->axis(*j).mode == mode::kHwFault ? hal::Status::kFault : hal::Status::kTimeout;
     }
   }
@@ -226,13 +233,15 @@ hal::Status CanJointGroup::Enable() {
 hal::Status CanJointGroup::Disable() {
   mode_ = hal::ControlMode::kIdle;
   enabled_ = false;
+  const std::int64_t since = rt::MonotonicNanos();
+  const std::int64_t deadline = since + static_cast<std::int64_t>(bus_->config().status_timeout_s * 1e9);
   SendModeToAll(hal::ControlMode::kIdle);
   if (bus_->passive()) return hal::Status::kOk;
   hal::Status status = hal::Status::kOk;
   for (const JointConfig* j : joints_) {
     const std::uint8_t m = bus_->axis(*j).mode;
-    if (m == mode::kHwFault) continue;  // a faulted board stays so until forceIdle
-    if (!bus_->WaitForMode(*j, mode::kIdle, bus_->config().status_timeout_s)) status = hal::Status::kTimeout;
+    if (m == mode::kHwFault || m == mode::kIdle) continue;  // hwFault stays so until forceIdle
+    if (!bus_->WaitForMode(*j, mode::kIdle, since, deadline)) status = hal::Status::kTimeout;
   }
   return status;
 }

@@ -76,7 +76,12 @@ void HostBus::Poll() {
 void HostBus::PollLocked() {
   bus_->Flush();
   const std::int64_t mono = rt::MonotonicNanos();
-  const std::int64_t offset = RealtimeNanos() - mono;
+  last_poll_ns_ = mono;
+  if (offset_sampled_ns_ < 0 || mono - offset_sampled_ns_ > 1'000'000'000) {
+    realtime_offset_ns_ = RealtimeNanos() - mono;
+    offset_sampled_ns_ = mono;
+  }
+  const std::int64_t offset = realtime_offset_ns_;
   for (int batch = 0; batch < 8; ++batch) {
     const std::size_t n = bus_->Receive(rx_batch_);
     for (std::size_t i = 0; i < n; ++i) {
@@ -91,6 +96,17 @@ void HostBus::PollLocked() {
 socketcan::SendResult HostBus::Send(const Frame& frame) {
   if (!TryLock()) return socketcan::SendResult::kError;
   const socketcan::SendResult result = bus_->Send(frame);
+  Unlock();
+  return result;
+}
+
+socketcan::BatchResult HostBus::SendBatch(std::span<const Frame> frames) {
+  if (!TryLock()) {
+    socketcan::BatchResult refused;
+    refused.errors = frames.size();
+    return refused;
+  }
+  const socketcan::BatchResult result = bus_->SendBatch(frames);
   Unlock();
   return result;
 }
@@ -267,15 +283,14 @@ std::optional<Message> HostBus::Request(const Frame& request, double timeout_s) 
   return reply;
 }
 
-bool HostBus::WaitForMode(const JointConfig& joint, std::uint8_t mode_byte, double timeout_s) {
+bool HostBus::WaitForMode(const JointConfig& joint, std::uint8_t mode_byte, std::int64_t since_ns,
+                          std::int64_t deadline) {
   Lock();
-  const std::int64_t start = rt::MonotonicNanos();
-  const std::int64_t deadline = start + SecondsToNanos(timeout_s);
   bool ok = false;
   while (true) {
     PollLocked();
     const AxisState& a = boards_[joint.board].axis[joint.axis];
-    if (a.mode == mode_byte && a.status_stamp_ns >= start) {
+    if (a.mode == mode_byte && a.status_stamp_ns >= since_ns) {
       ok = true;
       break;
     }

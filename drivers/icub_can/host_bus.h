@@ -86,6 +86,10 @@ class HostBus {
   /// Receives everything pending (up to 512 frames) and updates the state.
   void Poll();
   socketcan::SendResult Send(const Frame& frame);
+  /// Several frames with one system call.
+  socketcan::BatchResult SendBatch(std::span<const Frame> frames);
+  /// CLOCK_MONOTONIC of the last Poll (saves a clock read per cycle).
+  std::int64_t last_poll_ns() const { return last_poll_ns_; }
   /// The joint's fault bits now (silent, device, bus-off, communication).
   hal::FaultMask Faults(const JointConfig& joint, std::int64_t now_ns) const;
   const AxisState& axis(const JointConfig& joint) const {
@@ -106,8 +110,10 @@ class HostBus {
   bool SendBlocking(const Frame& frame, double timeout_s);
   /// Sends `request` and waits for the reply with the same opcode and axis from that board.
   std::optional<Message> Request(const Frame& request, double timeout_s);
-  /// Waits until STATUS reports `mode_byte` for the axis (true) or the timeout passes.
-  bool WaitForMode(const JointConfig& joint, std::uint8_t mode_byte, double timeout_s);
+  /// Waits until a STATUS received after `since_ns` (monotonic) reports `mode_byte` for the
+  /// axis (true), or until `deadline_ns`.
+  bool WaitForMode(const JointConfig& joint, std::uint8_t mode_byte, std::int64_t since_ns,
+                   std::int64_t deadline_ns);
   /// Waits until every configured board has sent POSITION after `since_ns` (monotonic).
   bool WaitForPositions(std::int64_t since_ns, double timeout_s, std::string* missing);
 
@@ -145,6 +151,10 @@ class HostBus {
   std::array<Frame, 64> rx_batch_{};
   HostStats stats_{};
   int undelivered_cycles_{0};
+  std::int64_t last_poll_ns_{0};
+  std::int64_t realtime_offset_ns_{0};   // CLOCK_REALTIME − CLOCK_MONOTONIC
+  std::int64_t offset_sampled_ns_{-1};   // refreshed once a second: clock reads cost a
+                                         // system call each on some kernels (user-mode Linux)
   // The reply a non-real-time Request waits for (touched only while holding busy_).
   bool awaiting_{false};
   bool awaiting_any_data0_{false};

@@ -28,6 +28,7 @@ struct BoardServer::ServedBus {
   std::atomic<int> pending_restart{0};
   std::deque<std::pair<std::int64_t, Frame>> delayed;
   std::vector<Frame> outgoing;
+  std::vector<Frame> batch;
   std::array<Frame, 64> rx{};
 };
 
@@ -109,9 +110,11 @@ BoardServer::BoardServer(const std::vector<BusConfig>& buses, hal::Robot* world,
       served->boards[address] = std::make_unique<VirtualBoard>(
           address, type,
           std::array<const JointConfig*, 2>{served->bindings[address][0].config,
-                                            served->bindings[address][1].config});
+                                            served->bindings[address][1].config},
+          options_.identity);
     }
-    served->outgoing.reserve(256);
+    served->outgoing.reserve(1024);
+    served->batch.reserve(1024);
     served->bus = factory(served->config);
     buses_.push_back(std::move(served));
   }
@@ -199,48 +202,59 @@ void BoardServer::ApplyScenario(double elapsed_s) {
   }
 }
 
-void BoardServer::Transmit(ServedBus* bus, const Frame& frame, std::int64_t now_ns) {
-  const std::uint8_t source = IdSource(frame.id);
-  if (!frame.error() && bus->silenced[source].load(std::memory_order_relaxed)) {
+bool BoardServer::Damage(ServedBus* bus, Frame* f) {
+  const std::uint8_t source = IdSource(f->id);
+  if (!f->error() && bus->silenced[source].load(std::memory_order_relaxed)) {
     silenced_.fetch_add(1, std::memory_order_relaxed);
-    return;
+    return false;
   }
-  Frame f = frame;
-  if (!f.error()) {
-    std::uniform_real_distribution<double> uniform(0.0, 1.0);
-    const double drop = drop_share_.load(std::memory_order_relaxed);
-    if (drop > 0 && uniform(rng_) < drop) {
-      dropped_.fetch_add(1, std::memory_order_relaxed);
-      return;
-    }
-    const double corrupt = corrupt_share_.load(std::memory_order_relaxed);
-    if (corrupt > 0 && uniform(rng_) < corrupt) {
-      // A damaged frame a receiver can recognise: shortened by 1..len bytes (a POSITION of 8
-      // bytes arrives with fewer) and its payload scrambled. A real controller drops such a
-      // frame on its CRC; here the protocol decoder must.
-      std::uniform_int_distribution<int> cut(1, std::max<int>(1, f.len));
-      f.len = static_cast<std::uint8_t>(f.len >= 1 ? f.len - cut(rng_) : 1);
-      for (auto& byte : f.data) byte = static_cast<std::uint8_t>(byte ^ 0xA5);
-      corrupted_.fetch_add(1, std::memory_order_relaxed);
-    }
+  if (f->error()) return true;
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const double drop = drop_share_.load(std::memory_order_relaxed);
+  if (drop > 0 && uniform(rng_) < drop) {
+    dropped_.fetch_add(1, std::memory_order_relaxed);
+    return false;
   }
+  const double corrupt = corrupt_share_.load(std::memory_order_relaxed);
+  if (corrupt > 0 && uniform(rng_) < corrupt) {
+    // A damaged frame a receiver can recognise: shortened by 1..len bytes (a POSITION of 8
+    // bytes arrives with fewer) and its payload scrambled. A real controller drops such a
+    // frame on its CRC; here the protocol decoder must.
+    std::uniform_int_distribution<int> cut(1, std::max<int>(1, f->len));
+    f->len = static_cast<std::uint8_t>(f->len >= 1 ? f->len - cut(rng_) : 1);
+    for (auto& byte : f->data) byte = static_cast<std::uint8_t>(byte ^ 0xA5);
+    corrupted_.fetch_add(1, std::memory_order_relaxed);
+  }
+  return true;
+}
+
+void BoardServer::TransmitAll(std::int64_t real_now) {
   const std::int64_t latency = latency_ns_.load(std::memory_order_relaxed);
-  if (latency > 0 || !bus->delayed.empty()) {
-    bus->delayed.emplace_back(now_ns + latency, f);
-    delayed_.fetch_add(1, std::memory_order_relaxed);
-    return;
-  }
-  const socketcan::SendResult r = bus->bus->Send(f);
-  if (r == socketcan::SendResult::kSent || r == socketcan::SendResult::kQueued) {
-    frames_out_.fetch_add(1, std::memory_order_relaxed);
-  } else {
-    send_failures_.fetch_add(1, std::memory_order_relaxed);
+  for (auto& bus : buses_) {
+    bus->batch.clear();
+    // Frames delayed earlier go first, to keep each board's order.
+    while (!bus->delayed.empty() && bus->delayed.front().first <= real_now) {
+      bus->batch.push_back(bus->delayed.front().second);
+      bus->delayed.pop_front();
+    }
+    for (Frame f : bus->outgoing) {
+      if (!Damage(bus.get(), &f)) continue;
+      if (latency > 0 || !bus->delayed.empty()) {
+        bus->delayed.emplace_back(real_now + latency, f);
+        delayed_.fetch_add(1, std::memory_order_relaxed);
+      } else {
+        bus->batch.push_back(f);
+      }
+    }
+    bus->outgoing.clear();
+    if (bus->batch.empty()) continue;
+    const socketcan::BatchResult r = bus->bus->SendBatch(bus->batch);
+    frames_out_.fetch_add(r.sent + r.queued, std::memory_order_relaxed);
+    send_failures_.fetch_add(r.dropped + r.errors, std::memory_order_relaxed);
   }
 }
 
-void BoardServer::Tick(std::int64_t now_ns) {
-  ApplyScenario(static_cast<double>(now_ns - start_ns_) * 1e-9);
-  // 1. Injections made from other threads.
+void BoardServer::ApplyInjections() {
   for (auto& bus : buses_) {
     for (int address = 0; address < 16; ++address) {
       VirtualBoard* b = bus->boards[address].get();
@@ -262,7 +276,9 @@ void BoardServer::Tick(std::int64_t now_ns) {
       bus->outgoing.push_back(socketcan::EncodeErrorFrame(info));
     }
   }
-  // 2. What the host sent.
+}
+
+void BoardServer::ReceiveAll() {
   for (auto& bus : buses_) {
     Sink sink(&bus->outgoing);
     bus->bus->Flush();
@@ -278,9 +294,12 @@ void BoardServer::Tick(std::int64_t now_ns) {
       if (n < bus->rx.size()) break;
     }
   }
-  // 3. The world as it is now.
+}
+
+void BoardServer::Tick() {
+  // The world as it is now.
   for (auto& g : groups_) g->group->Read(&g->state);
-  // 4. The boards' control loops.
+  // The boards' control loops.
   for (auto& bus : buses_) {
     Sink sink(&bus->outgoing);
     for (int address = 0; address < 16; ++address) {
@@ -305,7 +324,7 @@ void BoardServer::Tick(std::int64_t now_ns) {
       }
     }
   }
-  // 5. Drive the world: direct mode while any axis of a group is powered, idle otherwise.
+  // Drive the world: direct mode while any axis of a group is powered, idle otherwise.
   // A group has one mode, so its unpowered joints are told to stay where they are.
   for (auto& g : groups_) {
     const bool any = std::any_of(g->driven.begin(), g->driven.end(), [](bool d) { return d; });
@@ -327,48 +346,48 @@ void BoardServer::Tick(std::int64_t now_ns) {
     }
   }
   if (options_.step_world) world_->Step(tick_ns_);
-  // 6. Out with the replies and broadcasts (through the injected faults), and what is due.
-  for (auto& bus : buses_) {
-    for (const Frame& f : bus->outgoing) Transmit(bus.get(), f, now_ns);
-    bus->outgoing.clear();
-    while (!bus->delayed.empty() && bus->delayed.front().first <= now_ns) {
-      const socketcan::SendResult r = bus->bus->Send(bus->delayed.front().second);
-      if (r == socketcan::SendResult::kSent || r == socketcan::SendResult::kQueued) {
-        frames_out_.fetch_add(1, std::memory_order_relaxed);
-      } else {
-        send_failures_.fetch_add(1, std::memory_order_relaxed);
-      }
-      bus->delayed.pop_front();
-    }
-  }
   ticks_.fetch_add(1, std::memory_order_relaxed);
+}
+
+void BoardServer::Cycle(std::int64_t ticks, std::int64_t world_ns) {
+  ApplyInjections();
+  ReceiveAll();
+  for (std::int64_t k = 0; k < ticks; ++k) {
+    ApplyScenario(static_cast<double>(world_ns + k * tick_ns_) * 1e-9);
+    Tick();
+  }
+  TransmitAll(rt::MonotonicNanos());
 }
 
 void BoardServer::Run(const std::atomic<bool>* stop) {
   start_ns_ = rt::MonotonicNanos();
   next_event_ = 0;
+  // The boards' time advances in 1 ms ticks, run in batches of one wake period: each wake
+  // receives what the host sent, runs the ticks due since the last wake (more when the
+  // thread was held up, up to 100 ms of them), and sends what the boards produced. Few
+  // system calls per wake matter where they are expensive (user-mode Linux: ~0.2 ms each).
+  const std::int64_t wake_ns = std::max(tick_ns_, static_cast<std::int64_t>(options_.wake_period_s * 1e9));
+  const std::int64_t max_ticks = std::max<std::int64_t>(100'000'000 / tick_ns_, wake_ns / tick_ns_);
+  std::int64_t done = 0;  // ticks run since start
   std::int64_t next = start_ns_;
-  // Ticks run in the world's time: a late wake-up runs the missed ticks at once (up to 50 ms
-  // of them), so the boards' 5 ms broadcasts keep their average rate.
-  constexpr std::int64_t kMaxCatchUp = 50;
   while (!stop->load(std::memory_order_acquire)) {
-    next += tick_ns_;
+    next += wake_ns;
     const timespec wake = rt::ToTimespec(next);
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &wake, nullptr) == EINTR) {
     }
-    std::int64_t now = rt::MonotonicNanos();
-    Tick(next);
-    std::int64_t behind = (now - next) / tick_ns_;
-    if (behind > kMaxCatchUp) {
-      skipped_ticks_.fetch_add(static_cast<std::uint64_t>(behind - kMaxCatchUp), std::memory_order_relaxed);
-      next += (behind - kMaxCatchUp) * tick_ns_;
-      behind = kMaxCatchUp;
+    const std::int64_t now = rt::MonotonicNanos();
+    std::int64_t due = (now - start_ns_) / tick_ns_ - done;
+    if (due > max_ticks) {
+      skipped_ticks_.fetch_add(static_cast<std::uint64_t>(due - max_ticks), std::memory_order_relaxed);
+      done += due - max_ticks;
+      due = max_ticks;
     }
-    for (; behind > 0 && !stop->load(std::memory_order_relaxed); --behind) {
-      next += tick_ns_;
-      late_ticks_.fetch_add(1, std::memory_order_relaxed);
-      Tick(next);
+    if (due > wake_ns / tick_ns_) {
+      late_ticks_.fetch_add(static_cast<std::uint64_t>(due - wake_ns / tick_ns_), std::memory_order_relaxed);
     }
+    if (now > next + wake_ns) next = now - (now - start_ns_) % wake_ns;  // re-phase after a stall
+    Cycle(due, done * tick_ns_);
+    done += due;
   }
 }
 

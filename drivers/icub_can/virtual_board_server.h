@@ -54,9 +54,14 @@ struct FaultScenario {
 
 struct BoardServerOptions {
   double tick_s{0.001};   ///< the boards' control loop (1 ms on the DSP56F807)
+  /// The server wakes this often and runs the ticks due since the last wake at once: what the
+  /// host sends is answered within a wake period, broadcasts go out at the wake after their
+  /// slot. 1 ms is the firmware's own rhythm; longer periods cost fewer system calls.
+  double wake_period_s{0.001};
   bool step_world{true};  ///< advance a lock-step world (sim, fake) by one tick per tick
   std::uint64_t seed{1};  ///< for the drop/corrupt draws
   FaultScenario faults{};
+  FirmwareIdentity identity{};  ///< what every board reports (protocol version, firmware)
 };
 
 /// Not copyable. Start/Stop/Run from one controlling thread; the injection methods and
@@ -117,10 +122,14 @@ class BoardServer {
   struct WorldGroup;
   class Sink;
 
-  void Tick(std::int64_t now_ns);
+  void Cycle(std::int64_t ticks, std::int64_t world_ns);
+  void ApplyInjections();
+  void ReceiveAll();
+  void Tick();
+  void TransmitAll(std::int64_t real_now);
+  bool Damage(ServedBus* bus, Frame* frame);  // false: the frame is lost
   void ApplyScenario(double elapsed_s);
   void Apply(const FaultEvent& e);
-  void Transmit(ServedBus* bus, const Frame& frame, std::int64_t now_ns);
   ServedBus* Find(const std::string& interface);
 
   std::vector<std::unique_ptr<ServedBus>> buses_;

@@ -24,6 +24,23 @@ enum class SendResult {
 };
 const char* ToString(SendResult result);
 
+/// What happened to a batch handed to Bus::SendBatch.
+struct BatchResult {
+  std::size_t sent{0};
+  std::size_t queued{0};
+  std::size_t dropped{0};
+  std::size_t errors{0};
+  bool all_sent() const { return queued == 0 && dropped == 0 && errors == 0; }
+  void Add(SendResult r) {
+    switch (r) {
+      case SendResult::kSent: ++sent; break;
+      case SendResult::kQueued: ++queued; break;
+      case SendResult::kDropped: ++dropped; break;
+      case SendResult::kError: ++errors; break;
+    }
+  }
+};
+
 /// Error state of the CAN controller, as error frames report it.
 enum class ControllerState {
   kActive,   ///< error-active: normal operation
@@ -82,6 +99,14 @@ class Bus {
 
   /// Sends `frame` now, or queues it when the bus is not draining. Real-time safe.
   virtual SendResult Send(const Frame& frame) = 0;
+
+  /// Sends several frames in order, with as few system calls as the endpoint allows (one
+  /// sendmmsg for a socket). Same queueing rules as Send. Real-time safe.
+  virtual BatchResult SendBatch(std::span<const Frame> frames) {
+    BatchResult result;
+    for (const Frame& f : frames) result.Add(Send(f));
+    return result;
+  }
 
   /// Retries the queued frames, oldest first; returns how many left the queue. Real-time safe.
   virtual std::size_t Flush() = 0;

@@ -11,6 +11,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <cstring>
@@ -109,6 +110,10 @@ struct RawSocket::Buffers {
   std::array<iovec, kBatch> iov{};
   std::array<can_frame, kBatch> frames{};
   std::array<std::array<char, kControlBytes>, kBatch> control{};
+  // For sendmmsg.
+  std::array<mmsghdr, kBatch> tx_headers{};
+  std::array<iovec, kBatch> tx_iov{};
+  std::array<can_frame, kBatch> tx_frames{};
 };
 static_assert(CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t)) <= 64,
               "control buffer too small");
@@ -219,6 +224,10 @@ RawSocket::RawSocket(const SocketOptions& options)
   for (std::size_t i = 0; i < kBatch; ++i) {
     b.iov[i].iov_base = &b.frames[i];
     b.iov[i].iov_len = sizeof(can_frame);
+    b.tx_iov[i].iov_base = &b.tx_frames[i];
+    b.tx_iov[i].iov_len = sizeof(can_frame);
+    b.tx_headers[i].msg_hdr.msg_iov = &b.tx_iov[i];
+    b.tx_headers[i].msg_hdr.msg_iovlen = 1;
   }
   fd_ = sock.release();
 }
@@ -243,6 +252,13 @@ RawSocket::WriteOutcome RawSocket::WriteOne(const Frame& frame) {
   return WriteOutcome::kFailed;
 }
 
+SendResult RawSocket::Defer(const Frame& frame) {
+  ++stats_.tx_deferred;
+  if (tx_queue_.Push(frame)) return SendResult::kQueued;
+  ++stats_.tx_dropped;
+  return SendResult::kDropped;
+}
+
 SendResult RawSocket::Send(const Frame& frame) {
   if (!tx_queue_.empty()) Flush();
   if (tx_queue_.empty()) {
@@ -252,10 +268,41 @@ SendResult RawSocket::Send(const Frame& frame) {
       case WriteOutcome::kRetryLater: break;
     }
   }
-  ++stats_.tx_deferred;
-  if (tx_queue_.Push(frame)) return SendResult::kQueued;
-  ++stats_.tx_dropped;
-  return SendResult::kDropped;
+  return Defer(frame);
+}
+
+BatchResult RawSocket::SendBatch(std::span<const Frame> frames) {
+  BatchResult result;
+  if (!tx_queue_.empty()) Flush();
+  Buffers& b = *buffers_;
+  std::size_t next = 0;
+  // Frames behind a non-empty queue wait their turn, to keep the order on the bus.
+  while (next < frames.size() && tx_queue_.empty()) {
+    const std::size_t n = std::min(frames.size() - next, kBatch);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Frame& f = frames[next + i];
+      can_frame& cf = b.tx_frames[i];
+      cf = can_frame{};
+      cf.can_id = f.id;
+      cf.len = f.len > CAN_MAX_DLEN ? CAN_MAX_DLEN : f.len;
+      std::memcpy(cf.data, f.data.data(), cf.len);
+      b.tx_headers[i].msg_len = 0;
+    }
+    const int r = ::sendmmsg(fd_, b.tx_headers.data(), static_cast<unsigned>(n), MSG_DONTWAIT);
+    if (r > 0) {
+      next += static_cast<std::size_t>(r);
+      result.sent += static_cast<std::size_t>(r);
+      stats_.tx_frames += static_cast<std::uint64_t>(r);
+      continue;
+    }
+    const int e = r < 0 ? errno : EIO;
+    if (e == ENOBUFS || e == EAGAIN || e == EWOULDBLOCK || e == EINTR) break;
+    ++stats_.tx_errors;  // this frame is refused for good; go on with the next
+    ++result.errors;
+    ++next;
+  }
+  for (; next < frames.size(); ++next) result.Add(Defer(frames[next]));
+  return result;
 }
 
 std::size_t RawSocket::Flush() {

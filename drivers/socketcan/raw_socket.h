@@ -73,6 +73,7 @@ class RawSocket final : public Bus {
 
   const std::string& name() const override { return options_.interface; }
   SendResult Send(const Frame& frame) override;
+  BatchResult SendBatch(std::span<const Frame> frames) override;
   std::size_t Flush() override;
   std::size_t Receive(std::span<Frame> out) override;
   bool WaitReadable(std::int64_t timeout_ns) override;
@@ -85,6 +86,7 @@ class RawSocket final : public Bus {
  private:
   enum class WriteOutcome { kSent, kRetryLater, kFailed };
   WriteOutcome WriteOne(const Frame& frame);
+  SendResult Defer(const Frame& frame);
 
   static constexpr std::size_t kBatch = 64;
   // cmsg room for a timespec (SO_TIMESTAMPNS) and a uint32 (SO_RXQ_OVFL), with headers.

@@ -87,6 +87,19 @@ SendResult RecordingBus::Send(const Frame& frame) {
   return result;
 }
 
+BatchResult RecordingBus::SendBatch(std::span<const Frame> frames) {
+  const BatchResult result = inner_->SendBatch(frames);
+  const std::int64_t now = RealtimeNanos();
+  // Refused frames are not known individually; they are rare and counted by the inner bus.
+  const std::size_t recorded = frames.size() - result.errors;
+  for (std::size_t i = 0; i < recorded; ++i) {
+    Frame stamped = frames[i];
+    stamped.stamp_ns = now;
+    recorder_->Record(stamped);
+  }
+  return result;
+}
+
 std::size_t RecordingBus::Receive(std::span<Frame> out) {
   const std::size_t n = inner_->Receive(out);
   for (std::size_t i = 0; i < n; ++i) recorder_->Record(out[i]);

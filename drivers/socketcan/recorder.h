@@ -62,6 +62,7 @@ class RecordingBus final : public Bus {
   RecordingBus(Bus* inner, CandumpRecorder* recorder) : inner_(inner), recorder_(recorder) {}
   const std::string& name() const override { return inner_->name(); }
   SendResult Send(const Frame& frame) override;
+  BatchResult SendBatch(std::span<const Frame> frames) override;
   std::size_t Flush() override { return inner_->Flush(); }
   std::size_t Receive(std::span<Frame> out) override;
   bool WaitReadable(std::int64_t timeout_ns) override { return inner_->WaitReadable(timeout_ns); }

@@ -3,5 +3,60 @@
 # user-mode kernel costs seconds, so not once per test case).
 cubreach_add_test(can_unit_tests LABELS can
   SOURCES codec_test.cc socketcan_pure_test.cc bus_config_test.cc virtual_board_test.cc
-  DEPS cubreach::drivers cubreach_app_common
+  DEPS cubreach::drivers
   TIMEOUT 120)
+
+# cubreach_add_vcan_test(<name> SOURCES ... DEPS ... [FILTER <gtest filter>]
+#                        [HOST_ONLY_FILTER <gtest filter>] [TIMEOUT s])
+# One executable, one ctest entry run through run-in-uml.sh (FILTER selects what needs vcan).
+# AddressSanitizer cannot run inside user-mode Linux (its fixed shadow mapping, up to
+# 0x10007fff8000, does not fit in UML's 512 GiB user address space), so in an ASan build the
+# entry runs, on a host without vcan, only HOST_ONLY_FILTER on the host; without one it is not
+# registered (its logic is covered by the executable's Memory/* variants, see below).
+set(CUBREACH_VCAN_RUNNER ${PROJECT_SOURCE_DIR}/tests/vcan/run-in-uml.sh)
+function(cubreach_add_vcan_test name)
+  cmake_parse_arguments(ARG "" "FILTER;HOST_ONLY_FILTER;TIMEOUT" "SOURCES;DEPS" ${ARGN})
+  if(NOT ARG_FILTER)
+    set(ARG_FILTER "*")
+  endif()
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 90)
+  endif()
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main
+                        cubreach_build_options)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+  target_compile_definitions(${name} PRIVATE CUBREACH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  set(host_only "")
+  if(CUBREACH_SANITIZE MATCHES "address")
+    if(NOT ARG_HOST_ONLY_FILTER)
+      message(STATUS "${name}: not registered in this AddressSanitizer build (ASan cannot run "
+                     "inside user-mode Linux)")
+      return()
+    endif()
+    set(host_only --host-only-args "--gtest_filter=${ARG_HOST_ONLY_FILTER}")
+  endif()
+  add_test(NAME ${name}
+           COMMAND ${CUBREACH_VCAN_RUNNER} --timeout ${ARG_TIMEOUT} ${host_only} --
+                   $<TARGET_FILE:${name}> --gtest_color=no --gtest_filter=${ARG_FILTER})
+  math(EXPR ctest_timeout "${ARG_TIMEOUT} + 15")
+  set_tests_properties(${name} PROPERTIES LABELS "can;vcan" TIMEOUT ${ctest_timeout}
+                       WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+endfunction()
+
+cubreach_add_vcan_test(can_socket_vcan_tests
+  SOURCES raw_socket_vcan_test.cc
+  DEPS cubreach::drivers
+  HOST_ONLY_FILTER "SocketErrors.*")
+
+cubreach_add_vcan_test(can_boards_tests
+  SOURCES boards_test.cc
+  DEPS cubreach::drivers cubreach::hal_fake
+  FILTER "Vcan*"
+  TIMEOUT 150)
+# The same tests on the in-process MemoryBus, on the host (and under ASan): one entry, as the
+# Rig of each test runs for a second or so.
+add_test(NAME can_boards_memory_tests
+         COMMAND can_boards_tests --gtest_color=no --gtest_filter=Memory/*)
+set_tests_properties(can_boards_memory_tests PROPERTIES LABELS can TIMEOUT 120
+                     WORKING_DIRECTORY ${PROJECT_BINARY_DIR})

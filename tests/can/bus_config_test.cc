@@ -9,14 +9,27 @@
 #include <stdexcept>
 #include <string>
 
-#include "apps/common/daemon_config.h"
 #include "core/config_schema.h"
 #include "drivers/icub_can/bus_config.h"
 #include "drivers/icub_can/bus_load.h"
 #include "drivers/icub_can/can_backend.h"
+#include "hal/backend_registry.h"
 
 namespace cubreach::icub_can {
 namespace {
+
+// The `robot:` section of a daemon config, checked by its backend as `cubreach config check`
+// does (without linking the applications).
+hal::BackendSelection CheckRobotSection(const std::filesystem::path& file) {
+  const YAML::Node root = config::ParseYamlFile(file);
+  config::Section robot;
+  robot.node = root["robot"];
+  robot.file = file.string();
+  robot.key = "robot";
+  hal::BackendSelection selection = config::LoadSection<hal::BackendSelection>(robot);
+  hal::Robots().Check(selection);
+  return selection;
+}
 
 JointConfig Joint(double encoder, double zero_deg, double min_deg = -90, double max_deg = 90) {
   JointConfig j;
@@ -158,7 +171,7 @@ TEST(BusLoadCheck, ConfigCheckLocatesTheRefusal) {
     std::ofstream(path) << text;
   }
   try {
-    app::LoadDaemonConfig(path);
+    CheckRobotSection(path);
     FAIL() << "6 joints at 1 kHz + 3 boards is 6000+600 frames/s = 89 %";
   } catch (const config::ConfigError& e) {
     EXPECT_EQ(e.key(), "robot.options.buses[0].command_period_s");
@@ -178,9 +191,9 @@ TEST(ExampleConfigs, LoadAndFit) {
       continue;
     }
     SCOPED_TRACE(entry.path().string());
-    const app::DaemonConfig c = app::LoadDaemonConfig(entry.path());
-    EXPECT_EQ(c.robot.backend, "can");
-    const auto options = config::LoadSection<CanBackendOptions>(c.robot.options);
+    const hal::BackendSelection robot = CheckRobotSection(entry.path());
+    EXPECT_EQ(robot.backend, "can");
+    const auto options = config::LoadSection<CanBackendOptions>(robot.options);
     for (const BusConfig& bus : options.buses) {
       EXPECT_LE(EstimateBusLoad(bus).share, bus.max_bus_load);
       if (bus.groups.count("right_arm") != 0) {

@@ -111,7 +111,9 @@ TEST(Vcan, DeliversFramesWithKernelTimestampsAndCounts) {
     EXPECT_TRUE(SameContents(got[i], Data(0x100 + static_cast<std::uint32_t>(i), 8)));
     EXPECT_GE(got[i].stamp_ns, before);
     EXPECT_LE(got[i].stamp_ns, after);
-    if (i > 0) EXPECT_GE(got[i].stamp_ns, got[i - 1].stamp_ns);
+    if (i > 0) {
+      EXPECT_GE(got[i].stamp_ns, got[i - 1].stamp_ns);
+    }
   }
   EXPECT_EQ(tx.stats().tx_frames, 10u);
   EXPECT_EQ(rx.stats().rx_frames, 10u);

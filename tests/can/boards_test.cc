@@ -1,0 +1,726 @@
+// The `can` backend against virtual iCub boards in front of fake joint groups, through a real
+// kernel's vcan (run-in-uml.sh) and, for builds that cannot reach one (AddressSanitizer),
+// through the in-process MemoryBus: `Vcan/...` and `Memory/...` run the same tests. `VcanTools`
+// drives the boards with can-utils (cansend, candump, canplayer).
+
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <sys/types.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iterator>
+#include <map>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "core/config_schema.h"
+#include "drivers/icub_can/can_backend.h"
+#include "drivers/icub_can/discovery.h"
+#include "drivers/icub_can/virtual_board_server.h"
+#include "drivers/socketcan/candump_log.h"
+#include "drivers/socketcan/memory_bus.h"
+#include "drivers/socketcan/raw_socket.h"
+#include "hal/backend_registry.h"
+#include "hal/fake/fake_robot.h"
+#include "rt/clock.h"
+
+namespace cubreach::icub_can {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+
+enum class Transport { kVcan, kMemory };
+
+std::vector<BusConfig> ExampleBuses() {
+  struct File {
+    config::Section robot;
+  };
+  const auto root = config::ParseYamlFile(std::filesystem::path(CUBREACH_SOURCE_DIR) / "config" /
+                                          "can" / "vcan-right-arm-head.yaml");
+  config::Section options;
+  options.node = root["robot"]["options"];
+  options.file = "vcan-right-arm-head.yaml";
+  options.key = "robot.options";
+  std::vector<BusConfig> buses = config::LoadSection<CanBackendOptions>(options).buses;
+  // A window of 40 broadcast periods (200 ms) instead of 3: these tests are about other
+  // things, and under user-mode Linux on a loaded machine the emulated boards' 5 ms rhythm
+  // can slip by more than 15 ms. ASilencedBoardIsDetectedWithinItsWindow uses the default.
+  for (BusConfig& bus : buses) bus.silence_periods = 40;
+  return buses;
+}
+
+hal::fake::FakeRobotOptions WorldFor(const std::vector<BusConfig>& buses) {
+  hal::fake::FakeRobotOptions o;
+  o.groups.clear();
+  o.cameras = false;
+  for (const BusConfig& bus : buses) {
+    for (const auto& [name, group] : bus.groups) {
+      hal::fake::FakeGroupOptions g;
+      g.num_joints = static_cast<int>(group.joints.size());
+      g.min_position = 1e9;
+      g.max_position = -1e9;
+      g.max_velocity = 0;
+      for (const JointConfig& j : group.joints) {
+        g.min_position = std::min(g.min_position, j.min_deg * kRadPerDeg);
+        g.max_position = std::max(g.max_position, j.max_deg * kRadPerDeg);
+        g.max_velocity = std::max(g.max_velocity, j.max_velocity_deg_s * kRadPerDeg);
+      }
+      o.groups[name] = g;
+    }
+  }
+  return o;
+}
+
+/// World + boards + host, on one transport.
+class Rig {
+ public:
+  Rig(Transport transport, std::vector<BusConfig> buses, BoardServerOptions server_options = {},
+      bool start_boards = true)
+      : transport_(transport), buses_(std::move(buses)) {
+    world_ = std::make_unique<hal::fake::FakeRobot>(WorldFor(buses_));
+    server_ = std::make_unique<BoardServer>(buses_, world_.get(), BoardFactory(), server_options);
+    if (start_boards) server_->Start();
+  }
+  ~Rig() {
+    robot_.reset();
+    server_->Stop();
+  }
+
+  CanRobot& Host() {
+    if (!robot_) robot_ = std::make_unique<CanRobot>(CanBackendOptions{buses_}, HostFactory());
+    return *robot_;
+  }
+  void ResetHost() { robot_.reset(); }
+  BoardServer& boards() { return *server_; }
+  hal::fake::FakeRobot& world() { return *world_; }
+  const std::vector<BusConfig>& buses() const { return buses_; }
+
+  BusFactory HostFactory() {
+    if (transport_ == Transport::kVcan) return OpenSocketCan;
+    return [this](const BusConfig& bus) -> std::unique_ptr<socketcan::Bus> {
+      return Hub(bus.interface)->Connect();
+    };
+  }
+  BusFactory BoardFactory() {
+    if (transport_ == Transport::kVcan) return OpenBoardSocket;
+    return [this](const BusConfig& bus) -> std::unique_ptr<socketcan::Bus> {
+      socketcan::MemoryBusHub::EndpointOptions o;
+      o.error_frames = false;
+      return Hub(bus.interface)->Connect(o);
+    };
+  }
+  std::unique_ptr<socketcan::Bus> Tap(const std::string& iface) {
+    if (transport_ == Transport::kVcan) {
+      socketcan::SocketOptions o;
+      o.interface = iface;
+      return std::make_unique<socketcan::RawSocket>(o);
+    }
+    return Hub(iface)->Connect();
+  }
+
+ private:
+  std::shared_ptr<socketcan::MemoryBusHub> Hub(const std::string& iface) {
+    auto& hub = hubs_[iface];
+    if (!hub) hub = std::make_shared<socketcan::MemoryBusHub>(iface);
+    return hub;
+  }
+
+  Transport transport_;
+  std::vector<BusConfig> buses_;
+  std::map<std::string, std::shared_ptr<socketcan::MemoryBusHub>> hubs_;
+  std::unique_ptr<hal::fake::FakeRobot> world_;
+  std::unique_ptr<BoardServer> server_;
+  std::unique_ptr<CanRobot> robot_;
+};
+
+/// Runs `body(t)` every `period` for `duration`, at absolute times.
+template <typename Body>
+void Every(std::chrono::milliseconds period, std::chrono::milliseconds duration, Body body) {
+  const auto start = Clock::now();
+  auto next = start;
+  while (next - start < duration) {
+    body(std::chrono::duration<double>(next - start).count());
+    next += period;
+    std::this_thread::sleep_until(next);
+  }
+}
+
+hal::JointState ReadAll(hal::JointGroup* g) {
+  hal::JointState s;
+  s.Resize(g->num_joints());
+  g->Read(&s);
+  return s;
+}
+
+double Center(const hal::JointLimits& l) { return 0.5 * (l.min_position + l.max_position); }
+
+class Boards : public ::testing::TestWithParam<Transport> {};
+
+TEST_P(Boards, OpenSequenceConfiguresEveryBoard) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot& robot = rig.Host();
+  ASSERT_EQ(robot.num_buses(), 2u);
+  EXPECT_EQ(robot.joint_group_names(), (std::vector<std::string>{"right_arm", "head", "torso"}));
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  ASSERT_NE(arm, nullptr);
+  ASSERT_EQ(arm->num_joints(), 7u);
+  const hal::JointState s = ReadAll(arm);
+  EXPECT_EQ(s.any_fault(), hal::kNoFault) << hal::DescribeFaults(s.any_fault());
+  rig.boards().Stop();  // read the boards' state while they are still
+  for (int address = 1; address <= 4; ++address) {
+    const VirtualBoard* b = rig.boards().board(0, address);
+    ASSERT_NE(b, nullptr);
+    EXPECT_TRUE(b->protocol_acknowledged()) << address;
+    EXPECT_EQ(b->broadcast_mask(), 0x15u) << "position | status | overflow";
+    EXPECT_EQ(b->mode(0), mode::kIdle);
+  }
+  // Limits in ticks, ordered although the encoder factor is negative.
+  const JointConfig& elbow = rig.buses()[0].groups.at("right_arm").joints[3];
+  EXPECT_EQ(rig.boards().board(0, 2)->limits(1), LimitTicks(elbow));
+}
+
+TEST_P(Boards, DirectSetpointsGiveTheSameMotionAsDrivingTheJointGroupDirectly) {
+  Rig rig(GetParam(), ExampleBuses());
+  hal::JointGroup* arm = rig.Host().joint_group("right_arm");
+  ASSERT_EQ(arm->SetControlMode(hal::ControlMode::kDirect), hal::Status::kOk);
+  ASSERT_EQ(arm->Enable(), hal::Status::kOk);
+  const std::size_t n = arm->num_joints();
+  std::this_thread::sleep_for(300ms);  // powering up clips out-of-range joints into their limits
+  const hal::JointState start = ReadAll(arm);
+  ASSERT_EQ(start.any_fault(), hal::kNoFault) << hal::DescribeFaults(start.any_fault());
+
+  // Set-points: from where the arm is to the middle of each range, then a 0.5 Hz sine.
+  std::vector<double> command(n);
+  auto profile = [&](double t, std::size_t i) {
+    const double c = Center(arm->limits()[i]);
+    const double a = 0.15 * (arm->limits()[i].max_position - arm->limits()[i].min_position);
+    const double blend = std::min(1.0, t / 0.5);
+    return start.position[i] + blend * (c - start.position[i]) + (t > 0.5 ? a * std::sin(M_PI * (t - 0.5)) : 0);
+  };
+  struct Sample {
+    double t;
+    std::vector<double> command, measured;
+  };
+  std::vector<Sample> samples;
+  Every(5ms, 2500ms, [&](double t) {
+    for (std::size_t i = 0; i < n; ++i) command[i] = t < 2.0 ? profile(t, i) : profile(2.0, i);
+    const hal::JointState s = ReadAll(arm);
+    ASSERT_NE(arm->WritePositions(command), hal::Status::kInvalidArgument);
+    samples.push_back({t, command, s.position});
+  });
+  const hal::JointState end = ReadAll(arm);
+  EXPECT_EQ(end.any_fault(), hal::kNoFault) << hal::DescribeFaults(end.any_fault());
+
+  // The same set-points given straight to a fake joint group of the same kind, in 1 ms steps.
+  hal::fake::FakeRobot direct(WorldFor(rig.buses()));
+  hal::fake::FakeJointGroup* g = direct.fake_group("right_arm");
+  g->SetPositions(start.position);
+  g->Enable();
+  g->SetControlMode(hal::ControlMode::kDirect);
+  std::vector<std::vector<double>> reference;  // [ms][joint]
+  std::size_t k = 0;
+  hal::JointState ds;
+  ds.Resize(n);
+  for (int ms = 0; ms <= 2500; ++ms) {
+    while (k + 1 < samples.size() && samples[k + 1].t <= ms * 1e-3) ++k;
+    g->WritePositions(samples[k].command);
+    direct.Step(1'000'000);
+    g->Read(&ds);
+    reference.push_back(ds.position);
+  }
+  // The CAN path adds a transport delay (command period, board tick, the 5 ms broadcast period
+  // and the next read); compare against the direct motion delayed by the delay that fits best.
+  auto rms_at = [&](int lag_ms) {
+    double sum = 0;
+    int count = 0;
+    for (const Sample& sample : samples) {
+      const int ms = static_cast<int>(std::lround(sample.t * 1e3)) - lag_ms;
+      if (sample.t < 0.3 || ms < 0 || ms >= static_cast<int>(reference.size())) continue;
+      for (std::size_t i = 0; i < n; ++i) {
+        const double d = sample.measured[i] - reference[ms][i];
+        sum += d * d;
+        ++count;
+      }
+    }
+    return std::sqrt(sum / std::max(1, count));
+  };
+  int best_lag = 0;
+  for (int lag = 0; lag <= 60; ++lag) {
+    if (rms_at(lag) < rms_at(best_lag)) best_lag = lag;
+  }
+  const double rms = rms_at(best_lag);
+  std::printf("CAN path vs direct: delay %d ms, RMS %.5f rad (%.5f rad without the delay)\n",
+              best_lag, rms, rms_at(0));
+  EXPECT_LE(best_lag, 40) << "transport delay of the CAN path [ms]";
+  // 0.3 % of the motion's 0.4 rad amplitude on a quiet machine; the bound leaves room for a
+  // loaded one, where the emulated boards' rhythm slips.
+  EXPECT_LT(rms, 0.015) << "RMS difference to the directly driven group, delayed by " << best_lag
+                        << " ms [rad] (" << rms_at(0) << " without delay)";
+  for (std::size_t i = 0; i < n; ++i) {
+    const JointConfig& j = rig.buses()[0].groups.at("right_arm").joints[i];
+    const double quantum = 1.0 / std::abs(j.encoder) * kRadPerDeg;
+    EXPECT_NEAR(end.position[i], command[i], 0.002 + quantum) << "joint " << i << " reached its set-point";
+    EXPECT_NEAR(end.position[i], reference.back()[i], 0.002 + quantum) << "joint " << i << " as driven directly";
+  }
+}
+
+TEST_P(Boards, PositionMoveReachesTheTargetAndTheFirmwareClipsToTheLimits) {
+  Rig rig(GetParam(), ExampleBuses());
+  hal::JointGroup* arm = rig.Host().joint_group("right_arm");
+  ASSERT_EQ(arm->SetControlMode(hal::ControlMode::kPosition), hal::Status::kOk);
+  ASSERT_EQ(arm->Enable(), hal::Status::kOk);
+  const std::size_t n = arm->num_joints();
+  std::vector<double> speeds(n, 1.0);  // rad/s
+  ASSERT_EQ(arm->SetReferenceVelocities(speeds), hal::Status::kOk);
+  std::vector<double> target(n);
+  for (std::size_t i = 0; i < n; ++i) target[i] = Center(arm->limits()[i]) + 0.1;
+  target[3] = arm->limits()[3].max_position + 0.5;  // beyond the elbow's limit
+  std::size_t moves = 0;
+  Every(5ms, 2500ms, [&](double) {
+    ReadAll(arm);  // a control cycle reads, then writes
+    if (arm->WritePositions(target) == hal::Status::kOk) ++moves;
+  });
+  const hal::JointState s = ReadAll(arm);
+  for (std::size_t i = 0; i < n; ++i) {
+    EXPECT_EQ(s.faults[i], hal::kNoFault) << i << ": " << hal::DescribeFaults(s.faults[i]);
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const double want = i == 3 ? arm->limits()[3].max_position : target[i];
+    EXPECT_NEAR(s.position[i], want, 0.003) << "joint " << i;
+  }
+  EXPECT_GT(moves, 100u);
+}
+
+TEST_P(Boards, VelocityCommandsMoveAndStopWhenTheyStop) {
+  Rig rig(GetParam(), ExampleBuses());
+  hal::JointGroup* head = rig.Host().joint_group("head");
+  ASSERT_EQ(head->SetControlMode(hal::ControlMode::kVelocity), hal::Status::kOk);
+  ASSERT_EQ(head->Enable(), hal::Status::kOk);
+  std::this_thread::sleep_for(200ms);
+  const hal::JointState before = ReadAll(head);
+  std::vector<double> v(head->num_joints(), 0.0);
+  v[2] = 0.2;  // neck yaw, rad/s
+  Every(5ms, 500ms, [&](double) {
+    ReadAll(head);
+    head->WriteVelocities(v);
+  });
+  const hal::JointState moved = ReadAll(head);
+  EXPECT_NEAR(moved.position[2] - before.position[2], 0.1, 0.03);
+  EXPECT_NEAR(moved.velocity[2], 0.2, 0.05);
+  EXPECT_NEAR(moved.position[0], before.position[0], 0.002);
+  // No more VELOCITY_MOVE: the boards' velocity timeout (100 ms) stops the joint.
+  std::this_thread::sleep_for(300ms);
+  const hal::JointState a = ReadAll(head);
+  std::this_thread::sleep_for(100ms);
+  const hal::JointState b = ReadAll(head);
+  EXPECT_NEAR(a.position[2], b.position[2], 0.002);
+}
+
+TEST_P(Boards, ASilencedBoardIsDetectedWithinItsWindow) {
+  std::vector<BusConfig> buses = ExampleBuses();
+  for (BusConfig& bus : buses) bus.silence_periods = BusConfig{}.silence_periods;  // 3
+  Rig rig(GetParam(), buses);
+  CanRobot& robot = rig.Host();
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  const BusConfig& bus = rig.buses()[0];
+  const double window = bus.silence_periods * BroadcastPeriod(bus, 2);  // 15 ms
+  ASSERT_EQ(ReadAll(arm).any_fault(), hal::kNoFault);
+  const std::int64_t silenced_at = rt::MonotonicNanos();
+  rig.boards().SilenceBoard("vcan0", 2, true);
+  std::int64_t detected_at = 0;
+  hal::JointState s;
+  s.Resize(arm->num_joints());
+  while (rt::MonotonicNanos() - silenced_at < 500'000'000) {
+    arm->Read(&s);
+    if ((s.faults[2] & hal::kFaultSilent) != 0 && (s.faults[3] & hal::kFaultSilent) != 0) {
+      detected_at = rt::MonotonicNanos();
+      break;
+    }
+    std::this_thread::sleep_for(500us);
+  }
+  ASSERT_NE(detected_at, 0) << "board 2's joints never faulted";
+  const double after_ms = (detected_at - silenced_at) * 1e-6;
+  const double since_last_ms = (detected_at - robot.host_bus(0).board(2).last_position_ns) * 1e-6;
+  std::printf("silence detected %.1f ms after it began, %.1f ms after the last POSITION "
+              "(window %.0f ms)\n", after_ms, since_last_ms, window * 1e3);
+  // Within the window of the silence (plus polling and scheduling slack), and not before the
+  // window had passed since the board was last heard.
+  EXPECT_LE(after_ms, window * 1e3 + 10.0);
+  EXPECT_GE(since_last_ms, window * 1e3);
+  for (std::size_t j : {0u, 1u, 4u, 5u, 6u}) {
+    EXPECT_EQ(s.faults[j] & hal::kFaultSilent, 0u) << "joint " << j << " is on another board";
+  }
+  EXPECT_EQ(s.faults[2], hal::kFaultSilent) << hal::DescribeFaults(s.faults[2]);
+  rig.boards().SilenceBoard("vcan0", 2, false);
+  std::this_thread::sleep_for(30ms);
+  EXPECT_EQ(ReadAll(arm).any_fault(), hal::kNoFault) << "the board talks again";
+}
+
+TEST_P(Boards, CorruptFramesAreCountedAndDropped) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot& robot = rig.Host();
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  HostBus& host = robot.host_bus(0);
+  const std::uint64_t malformed_before = host.stats().malformed;
+  const hal::JointState truth = ReadAll(arm);
+  rig.boards().SetCorruptShare(0.3);
+  double worst = 0;
+  Every(2ms, 600ms, [&](double) {
+    ReadAll(robot.joint_group("head"));
+    const hal::JointState s = ReadAll(arm);
+    for (std::size_t i = 0; i < s.position.size(); ++i) {
+      worst = std::max(worst, std::abs(s.position[i] - truth.position[i]));
+    }
+  });
+  rig.boards().SetCorruptShare(0.0);
+  std::this_thread::sleep_for(20ms);
+  ReadAll(arm);
+  ReadAll(robot.joint_group("head"));
+  const std::uint64_t corrupted = rig.boards().stats().corrupted;
+  const std::uint64_t malformed = host.stats().malformed + robot.host_bus(1).stats().malformed - malformed_before;
+  EXPECT_GT(corrupted, 100u);
+  EXPECT_EQ(malformed, corrupted) << "every damaged frame was recognised and dropped";
+  EXPECT_LT(worst, 1e-9) << "no damaged value reached the joint state";
+}
+
+TEST_P(Boards, LatencyDelaysEveryBoardFrameAndDropsAreLost) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot& robot = rig.Host();
+  HostBus& host = robot.host_bus(0);
+  const JointConfig& joint = *host.joints()[0];
+  const Frame request = Encode(GetEncoderPosition{{1, 0}});
+  auto round_trip = [&] {
+    const auto t0 = Clock::now();
+    const auto reply = host.Request(request, 0.5);
+    EXPECT_TRUE(reply.has_value());
+    if (reply) {
+      EXPECT_TRUE(std::holds_alternative<EncoderPositionReply>(*reply));
+    }
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+  };
+  const double fast = round_trip();
+  rig.boards().SetLatency(0.040);
+  const double slow = round_trip();
+  rig.boards().SetLatency(0.0);
+  EXPECT_GE(slow, 40.0);
+  EXPECT_LT(fast, 40.0);
+  EXPECT_EQ(host.axis(joint).mode, mode::kIdle);
+  // Dropping: what the boards lose never arrives.
+  std::this_thread::sleep_for(60ms);  // the delayed frames are out
+  auto tap = rig.Tap("vcan0");
+  rig.boards().SetDropShare(0.5);
+  const auto before = rig.boards().stats();
+  std::this_thread::sleep_for(400ms);
+  rig.boards().SetDropShare(0.0);
+  const auto after = rig.boards().stats();
+  std::array<Frame, 64> batch;
+  std::size_t received = 0;
+  while (std::size_t k = tap->Receive(batch)) received += k;
+  const double dropped = static_cast<double>(after.dropped - before.dropped);
+  const double sent = static_cast<double>(after.frames_out - before.frames_out);
+  EXPECT_NEAR(dropped / (dropped + sent), 0.5, 0.08);
+  EXPECT_GT(received, 0u);
+}
+
+TEST_P(Boards, StatusFaultFlagsAndBusOffFaultTheJoints) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot& robot = rig.Host();
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  hal::JointGroup* head = robot.joint_group("head");
+  rig.boards().SetFaultFlags("vcan0", 3, 1, axis_fault::kOverCurrent);
+  std::this_thread::sleep_for(30ms);
+  hal::JointState s = ReadAll(arm);
+  EXPECT_EQ(s.faults[5], hal::kFaultDevice) << hal::DescribeFaults(s.faults[5]);
+  EXPECT_EQ(s.faults[4], hal::kNoFault);
+  EXPECT_EQ(robot.can_group("right_arm")->board_mode(5), mode::kHwFault);
+  hal::JointState hs = ReadAll(head);
+  EXPECT_EQ(hs.any_fault(), hal::kNoFault);
+  // A bus-off on the head's bus (as the host's controller would report it).
+  rig.boards().InjectBusOff("vcan1");
+  std::this_thread::sleep_for(20ms);
+  hs = ReadAll(head);
+  for (hal::FaultMask f : hs.faults) EXPECT_NE(f & hal::kFaultBusOff, 0u);
+  EXPECT_EQ(ReadAll(arm).faults[0], hal::kNoFault) << "the arm's bus is fine";
+  EXPECT_EQ(robot.host_bus(1).bus_state().controller, socketcan::ControllerState::kBusOff);
+  rig.boards().InjectRestart("vcan1");
+  std::this_thread::sleep_for(20ms);
+  EXPECT_EQ(ReadAll(head).any_fault(), hal::kNoFault);
+  // A board reporting bus-off in its own STATUS CAN byte.
+  rig.boards().SetCanStatus("vcan1", 5, can_status::kBusOff);
+  std::this_thread::sleep_for(20ms);
+  const hal::JointState ts = ReadAll(robot.joint_group("torso"));
+  EXPECT_EQ(ts.faults[0], hal::kFaultBusOff);
+  EXPECT_EQ(ts.faults[1], hal::kNoFault);
+}
+
+TEST_P(Boards, RecordedTrafficReplaysTheSameMotion) {
+  const auto log = std::filesystem::temp_directory_path() /
+                   (std::string("cubreach_record_") + (GetParam() == Transport::kVcan ? "vcan" : "mem") + ".log");
+  std::filesystem::remove(log);
+  std::vector<BusConfig> buses = ExampleBuses();
+  buses.resize(1);
+  buses[0].record = log.string();
+  std::vector<std::pair<double, double>> recorded;  // (t, joint 0)
+  {
+    Rig rig(GetParam(), buses);
+    hal::JointGroup* arm = rig.Host().joint_group("right_arm");
+    arm->SetControlMode(hal::ControlMode::kDirect);
+    ASSERT_EQ(arm->Enable(), hal::Status::kOk);
+    std::vector<double> command(arm->num_joints());
+    const hal::JointState start = ReadAll(arm);
+    Every(5ms, 800ms, [&](double t) {
+      for (std::size_t i = 0; i < command.size(); ++i) command[i] = start.position[i] - 0.3 * t;
+      arm->WritePositions(command);
+      recorded.emplace_back(t, ReadAll(arm).position[0]);
+    });
+    rig.ResetHost();  // closes the log
+  }
+  ASSERT_TRUE(std::filesystem::exists(log)) << "the log is renamed into place when closed";
+  EXPECT_FALSE(std::filesystem::exists(log.string() + ".part"));
+  const auto frames = socketcan::ReadCandumpLog(log);
+  std::size_t commands = 0, positions = 0;
+  for (const auto& f : frames) {
+    EXPECT_EQ(f.iface, "vcan0");
+    const Decoded d = Decode(f.frame);
+    commands += std::holds_alternative<SetCommandPosition>(d.message);
+    positions += std::holds_alternative<PositionBroadcast>(d.message);
+  }
+  EXPECT_GT(commands, 7u * 50);  // 160 cycles, fewer when a slow machine bunches them
+  EXPECT_GT(positions, 4u * 100);
+
+  // The replay backend plays it back: the joint passes the same positions at the same times.
+  hal::BackendSelection sel;
+  sel.backend = "replay";
+  YAML::Node bus_node = YAML::Load(config::ToYaml(buses[0]));
+  bus_node["record"] = "";
+  sel.options.node["log"] = log.string();
+  sel.options.node["buses"].push_back(bus_node);
+  RegisterBackends();
+  std::unique_ptr<hal::Robot> replay = hal::Robots().Create(sel);
+  EXPECT_EQ(replay->backend(), "replay");
+  hal::JointGroup* arm = replay->joint_group("right_arm");
+  // Align on the first recorded motion: the replay starts at the log's first frame.
+  std::vector<std::pair<double, double>> replayed;
+  Every(5ms, 1500ms, [&](double t) { replayed.emplace_back(t, ReadAll(arm).position[0]); });
+  const double low = std::min_element(recorded.begin(), recorded.end(), [](auto& a, auto& b) {
+                       return a.second < b.second;
+                     })->second;
+  const double lowest_replayed = std::min_element(replayed.begin(), replayed.end(), [](auto& a, auto& b) {
+                                   return a.second < b.second;
+                                 })->second;
+  EXPECT_NEAR(lowest_replayed, low, 0.003) << "the replay reaches the same end of the motion";
+  EXPECT_LT(replayed.back().second, replayed[replayed.size() / 8].second - 0.1) << "and moves";
+  std::filesystem::remove(log);
+}
+
+TEST_P(Boards, DiscoveryFindsEveryBoardAndStopsThem) {
+  Rig rig(GetParam(), ExampleBuses());
+  auto tap = rig.Tap("vcan1");
+  const std::vector<BootloaderReply> found = Discover(tap.get(), 0.1);
+  ASSERT_EQ(found.size(), 5u);
+  const int expected[] = {1, 2, 3, 5, 6};
+  for (std::size_t i = 0; i < found.size(); ++i) {
+    EXPECT_EQ(found[i].from, expected[i]);
+    EXPECT_EQ(found[i].board_type, kBoardType4dc);
+  }
+  std::this_thread::sleep_for(30ms);
+  std::array<Frame, 64> batch;
+  while (tap->Receive(batch) > 0) {
+  }
+  std::this_thread::sleep_for(30ms);
+  EXPECT_EQ(tap->Receive(batch), 0u) << "the MC4 clears its broadcast masks on the bootloader broadcast";
+}
+
+TEST_P(Boards, OpenExplainsWhatIsMissing) {
+  {
+    Rig rig(GetParam(), ExampleBuses(), {}, /*start_boards=*/false);
+    try {
+      rig.Host();
+      FAIL() << "opened a bus without boards";
+    } catch (const std::runtime_error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("board 1 (axis 0, joint r_shoulder_pitch) did not answer "
+                          "GET_FIRMWARE_VERSION within 300 ms"),
+                std::string::npos)
+          << what;
+      EXPECT_NE(what.find("cubreach can serve-boards --iface vcan0"), std::string::npos) << what;
+    }
+  }
+  BoardServerOptions old;
+  old.identity.protocol_minor = 5;
+  Rig rig(GetParam(), ExampleBuses(), old);
+  try {
+    rig.Host();
+    FAIL() << "accepted boards with protocol 1.5";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("speaks CAN protocol 1.5 and did not acknowledge ours; "
+                                         "cubreach needs 1.6"),
+              std::string::npos)
+        << e.what();
+  }
+  std::vector<BusConfig> busy = ExampleBuses();
+  busy[0].command_period_s = 0.001;
+  Rig loaded(GetParam(), busy);
+  EXPECT_THROW(loaded.Host(), std::invalid_argument) << "over the bus-load budget";
+}
+
+INSTANTIATE_TEST_SUITE_P(Vcan, Boards, ::testing::Values(Transport::kVcan));
+INSTANTIATE_TEST_SUITE_P(Memory, Boards, ::testing::Values(Transport::kMemory));
+
+// ---- can-utils against the virtual boards (vcan only). --------------------------------------
+
+std::string Run(const std::string& command) {
+  std::string out;
+  if (FILE* p = popen(command.c_str(), "r")) {
+    char buf[4096];
+    while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+    pclose(p);
+  }
+  return out;
+}
+
+/// Starts `command` in the background with its output in `output`; returns its pid.
+pid_t Background(const std::string& command, const std::filesystem::path& output) {
+  const std::string pid = Run(fmt::format("{} > {} 2>&1 & echo $!", command, output.string()));
+  return static_cast<pid_t>(std::stol(pid));
+}
+
+/// Waits until `path` contains `needle` (a background candump is really listening).
+bool WaitForText(const std::filesystem::path& path, const std::string& needle,
+                 std::chrono::milliseconds timeout, const std::function<void()>& poke = {}) {
+  const auto deadline = Clock::now() + timeout;
+  while (Clock::now() < deadline) {
+    if (poke) poke();
+    std::ifstream in(path);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (text.find(needle) != std::string::npos) return true;
+    std::this_thread::sleep_for(50ms);
+  }
+  return false;
+}
+
+std::string Le32(std::int32_t v) {
+  return fmt::format("{:02X}{:02X}{:02X}{:02X}", v & 0xFF, (v >> 8) & 0xFF, (v >> 16) & 0xFF,
+                     (v >> 24) & 0xFF);
+}
+
+TEST(VcanTools, CansendDrivesBoardOneAndCandumpShowsPositionsConvergingToTheTarget) {
+  std::vector<BusConfig> buses = ExampleBuses();
+  buses.resize(1);
+  hal::fake::FakeRobot world(WorldFor(buses));
+  BoardServer server(buses, &world, OpenBoardSocket);
+  server.Start();
+  const auto dump = std::filesystem::temp_directory_path() / "cubreach_candump_positions.log";
+  const auto setup = std::filesystem::temp_directory_path() / "cubreach_setup.log";
+  // The set-up the host's open sequence would do, played by canplayer in one go (a process
+  // start costs about a second under user-mode Linux): broadcast policy, the seven PID gains
+  // the firmware wants before it powers up, and the protocol handshake.
+  {
+    std::ofstream out(setup);
+    for (const char* frame : {
+             "001#4905000000",  // SET_BCAST_POLICY position | status
+             "001#1E007D",      // SET_P_GAIN 32000
+             "001#203200",      // SET_D_GAIN 50
+             "001#220000",      // SET_I_GAIN 0
+             "001#243505",      // SET_ILIM_GAIN 1333
+             "001#260000",      // SET_OFFSET 0
+             "001#280D00",      // SET_SCALE 13
+             "001#2A3505",      // SET_TLIM 1333
+             "001#5B0106",      // GET_FIRMWARE_VERSION, host protocol 1.6
+         }) {
+      out << "(0.000000) vcan0 " << frame << "\n";
+    }
+  }
+  ASSERT_EQ(std::system(fmt::format("canplayer -t -I {}", setup.string()).c_str()), 0);
+  // candump: POSITION broadcasts of board 1 only (id 0x111).
+  const pid_t candump = Background("timeout 60 candump -L vcan0,111:7FF", dump);
+  ASSERT_TRUE(WaitForText(dump, "vcan0 111#", 20s)) << "candump did not start";
+  const std::int32_t target = 2500;  // ticks: about -40 deg on the shoulder pitch
+  ASSERT_EQ(std::system("cansend vcan0 001#0901"), 0);  // SET_CONTROL_MODE position
+  // POSITION_MOVE to 2500 ticks at speed 100 (x 10 ticks/s: 1000 ticks/s, about 0.45 s).
+  ASSERT_EQ(std::system(("cansend vcan0 001#1B" + Le32(target) + "6400").c_str()), 0);
+  std::this_thread::sleep_for(2000ms);
+  kill(candump, SIGINT);  // timeout passes it on to candump, which flushes and exits
+  std::this_thread::sleep_for(300ms);
+  server.Stop();
+  const VirtualBoard* board = server.board(0, 1);
+  ASSERT_NE(board, nullptr);
+  EXPECT_EQ(board->mode(0), mode::kPosition);
+  const auto frames = socketcan::ReadCandumpLog(dump);
+  std::vector<std::int32_t> axis0;
+  for (const auto& f : frames) {
+    ASSERT_EQ(f.frame.id, 0x111u);
+    axis0.push_back(std::get<PositionBroadcast>(Decode(f.frame).message).position_ticks[0]);
+  }
+  ASSERT_GT(axis0.size(), 200u) << "a POSITION every 5 ms";
+  const std::int32_t first = axis0.front();
+  EXPECT_GT(std::abs(first - target), 300) << "the joint started away from the target";
+  EXPECT_NEAR(axis0.back(), target, 2);
+  // Converging: the distance to the target never grows by more than a tick.
+  for (std::size_t i = 1; i < axis0.size(); ++i) {
+    ASSERT_LE(std::abs(axis0[i] - target), std::abs(axis0[i - 1] - target) + 1) << i;
+  }
+  std::filesystem::remove(dump);
+  std::filesystem::remove(setup);
+}
+
+TEST(VcanTools, CanplayerPlaysOurRecordingAndCandumpReadsIt) {
+  const auto log = std::filesystem::temp_directory_path() / "cubreach_record_tools.log";
+  std::vector<BusConfig> buses = ExampleBuses();
+  buses.resize(1);
+  buses[0].record = log.string();
+  {
+    hal::fake::FakeRobot world(WorldFor(buses));
+    BoardServer server(buses, &world, OpenBoardSocket);
+    server.Start();
+    CanRobot robot(CanBackendOptions{buses});
+    std::this_thread::sleep_for(300ms);
+    server.Stop();
+  }
+  const auto ours = socketcan::ReadCandumpLog(log);
+  ASSERT_GT(ours.size(), 100u);
+  // canplayer sends the log's vcan0 lines on vcan1; candump -L records them. Marker frames
+  // (0x7FE, 0x7FD) from our own socket tell when candump listens and when it has seen all.
+  const auto theirs_file = std::filesystem::temp_directory_path() / "cubreach_record_tools_dump.log";
+  const pid_t candump = Background("timeout 60 candump -L vcan1", theirs_file);
+  socketcan::SocketOptions o;
+  o.interface = "vcan1";
+  socketcan::RawSocket marker(o);
+  Frame begin;
+  begin.id = 0x7FE;
+  ASSERT_TRUE(WaitForText(theirs_file, "7FE#", 20s, [&] { marker.Send(begin); }));
+  ASSERT_EQ(std::system(fmt::format("canplayer -I {} vcan1=vcan0", log.string()).c_str()), 0);
+  Frame end;
+  end.id = 0x7FD;
+  marker.Send(end);
+  ASSERT_TRUE(WaitForText(theirs_file, "7FD#", 20s));
+  kill(candump, SIGINT);
+  std::this_thread::sleep_for(200ms);
+  std::vector<socketcan::LoggedFrame> theirs;
+  for (auto& f : socketcan::ReadCandumpLog(theirs_file)) {
+    if (f.frame.id != 0x7FE && f.frame.id != 0x7FD) theirs.push_back(f);
+  }
+  ASSERT_EQ(theirs.size(), ours.size());
+  for (std::size_t i = 0; i < ours.size(); ++i) {
+    ASSERT_TRUE(socketcan::SameContents(ours[i].frame, theirs[i].frame)) << i;
+    EXPECT_EQ(theirs[i].iface, "vcan1");
+  }
+  std::filesystem::remove(log);
+  std::filesystem::remove(theirs_file);
+}
+
+}  // namespace
+}  // namespace cubreach::icub_can
