@@ -58,7 +58,8 @@ anfis::GridOptions ParseGrid(const std::string& text) {
     } else if (type == "gauss") {
       grid.mf_type = anfis::MfType::kGauss;
     } else {
-      throw ExitError{2, fmt::format("--grid {}: unknown MF type '{}' (gbell or gauss)", text, type)};
+      throw ExitError{2,
+                      fmt::format("--grid {}: unknown MF type '{}' (gbell or gauss)", text, type)};
     }
   }
   return grid;
@@ -177,13 +178,16 @@ void AddAnfisVerbs(CLI::App* app) {
 
   auto t = std::make_shared<TrainArgs>();
   CLI::App* train = verb->add_subcommand(
-      "train", "Build a model (grid partition or subtractive clustering) and train it with Jang's "
-               "hybrid rule. Data: one sample per line, the last column the output.");
+      "train",
+      "Build a model (grid partition or subtractive clustering) and train it with Jang's "
+      "hybrid rule. Data: one sample per line, the last column the output.");
   train->add_option("--train", t->train, "Training data file")->required();
-  train->add_option("--check", t->check, "Checking data file (the model of lowest checking "
-                                         "error is kept)");
-  auto* grid = train->add_option("--grid", t->grid, "Grid partition: N MFs per input, "
-                                                    "N[:gbell|gauss] (gbell by default)");
+  train->add_option("--check", t->check,
+                    "Checking data file (the model of lowest checking "
+                    "error is kept)");
+  auto* grid = train->add_option("--grid", t->grid,
+                                 "Grid partition: N MFs per input, "
+                                 "N[:gbell|gauss] (gbell by default)");
   auto* cluster = train->add_option("--cluster", t->cluster,
                                     "Subtractive clustering with this radius in (0, 1]");
   grid->excludes(cluster);
@@ -215,7 +219,8 @@ void AddAnfisVerbs(CLI::App* app) {
   });
 
   auto out = std::make_shared<std::string>();
-  CLI::App* imp = verb->add_subcommand("import", "Read a MATLAB .fis Sugeno system into a model file");
+  CLI::App* imp =
+      verb->add_subcommand("import", "Read a MATLAB .fis Sugeno system into a model file");
   imp->add_option("--fis", *fis, "The .fis file to read")->required();
   imp->add_option("--out", *out, "Model file to write")->required();
   imp->callback([fis, out] {

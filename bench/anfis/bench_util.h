@@ -18,7 +18,8 @@ double NsPerOp(int repeats, long per_run, Fn&& fn) {
     const auto start = std::chrono::steady_clock::now();
     fn();
     const auto stop = std::chrono::steady_clock::now();
-    t.push_back(std::chrono::duration<double, std::nano>(stop - start).count() / static_cast<double>(per_run));
+    t.push_back(std::chrono::duration<double, std::nano>(stop - start).count() /
+                static_cast<double>(per_run));
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];

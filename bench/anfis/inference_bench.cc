@@ -23,7 +23,8 @@ Model ForwardModelShape(std::mt19937_64& rng) {
   for (int j = 0; j < 9; ++j) {
     InputVariable in{"x" + std::to_string(j + 1), -1.0, 1.0, {}};
     for (int i = 0; i < 30; ++i) {
-      in.mfs.push_back({"in" + std::to_string(j + 1) + "mf" + std::to_string(i + 1), MfType::kGauss,
+      in.mfs.push_back({"in" + std::to_string(j + 1) + "mf" + std::to_string(i + 1),
+                        MfType::kGauss,
                         {0.5 / std::sqrt(8.0) * 2.0, u(rng)}});
     }
     spec.inputs.push_back(in);
@@ -52,7 +53,8 @@ void Run(const char* title, const Model& model, std::mt19937_64& rng) {
   }
   std::unique_ptr<fl::Engine> engine(fl::FisImporter().fromString(FormatFis(model)));
   std::vector<fl::InputVariable*> inputs;
-  for (int j = 0; j < n; ++j) inputs.push_back(engine->getInputVariable(static_cast<std::size_t>(j)));
+  for (int j = 0; j < n; ++j)
+    inputs.push_back(engine->getInputVariable(static_cast<std::size_t>(j)));
   fl::OutputVariable* output = engine->getOutputVariable(0);
   Workspace ws(model);
   std::vector<double> grad(static_cast<std::size_t>(n));
@@ -62,14 +64,16 @@ void Run(const char* title, const Model& model, std::mt19937_64& rng) {
   double max_diff = 0.0;
   for (int s = 0; s < kSamples; ++s) {
     const std::span<const double> x(xs.data() + s * n, static_cast<std::size_t>(n));
-    for (int j = 0; j < n; ++j) inputs[static_cast<std::size_t>(j)]->setValue(x[static_cast<std::size_t>(j)]);
+    for (int j = 0; j < n; ++j)
+      inputs[static_cast<std::size_t>(j)]->setValue(x[static_cast<std::size_t>(j)]);
     engine->process();
     max_diff = std::max(max_diff, std::fabs(output->getValue() - model.Evaluate(x, &ws)));
   }
   const int kRepeats = 7;
   const double fl_ns = bench::NsPerOp(kRepeats, kSamples, [&] {
     for (int s = 0; s < kSamples; ++s) {
-      for (int j = 0; j < n; ++j) inputs[static_cast<std::size_t>(j)]->setValue(xs[static_cast<std::size_t>(s * n + j)]);
+      for (int j = 0; j < n; ++j)
+        inputs[static_cast<std::size_t>(j)]->setValue(xs[static_cast<std::size_t>(s * n + j)]);
       engine->process();
       sink = sink + output->getValue();
     }
@@ -81,14 +85,16 @@ void Run(const char* title, const Model& model, std::mt19937_64& rng) {
   });
   const double grad_ns = bench::NsPerOp(kRepeats, kSamples, [&] {
     for (int s = 0; s < kSamples; ++s) {
-      sink = sink + model.EvaluateWithGradient({xs.data() + s * n, static_cast<std::size_t>(n)}, grad, &ws);
+      sink = sink + model.EvaluateWithGradient({xs.data() + s * n, static_cast<std::size_t>(n)},
+                                               grad, &ws);
     }
   });
   const int partial = std::min(n, 6);
   const double grad6_ns = bench::NsPerOp(kRepeats, kSamples, [&] {
     for (int s = 0; s < kSamples; ++s) {
-      sink = sink + model.EvaluateWithGradient({xs.data() + s * n, static_cast<std::size_t>(n)},
-                                               {grad.data(), static_cast<std::size_t>(partial)}, &ws);
+      sink =
+          sink + model.EvaluateWithGradient({xs.data() + s * n, static_cast<std::size_t>(n)},
+                                            {grad.data(), static_cast<std::size_t>(partial)}, &ws);
     }
   });
   const double batch_ns = bench::NsPerOp(kRepeats, kSamples, [&] {
@@ -110,8 +116,9 @@ void Run(const char* title, const Model& model, std::mt19937_64& rng) {
   bench::PrintRow("EvaluateBatch vs process() loop", batch_ns, fl_ns, 20.0);
   bench::PrintRow("EvaluateBatchWithGradient vs process() loop", batch_grad_ns, fl_ns, 5.0);
   if (n == 9) {
-    std::printf("  forward-model cycle: 20 x EvaluateWithGradient(6) = %.2f us of a 1000 us cycle\n",
-                20.0 * grad6_ns / 1000.0);
+    std::printf(
+        "  forward-model cycle: 20 x EvaluateWithGradient(6) = %.2f us of a 1000 us cycle\n",
+        20.0 * grad6_ns / 1000.0);
   }
 }
 
@@ -121,12 +128,16 @@ void Run(const char* title, const Model& model, std::mt19937_64& rng) {
 int main() {
   using namespace cubreach::anfis;
   fl::fuzzylite::setMachEps(0.0);
-  std::printf("anfis inference benchmark (fuzzylite %s, machEps 0; median of 7 runs of 4096 samples)\n",
-              fl::fuzzylite::version().c_str());
+  std::printf(
+      "anfis inference benchmark (fuzzylite %s, machEps 0; median of 7 runs of 4096 samples)\n",
+      fl::fuzzylite::version().c_str());
   std::mt19937_64 rng(1);
-  const Model mg = ReadFis(std::filesystem::path(CUBREACH_SOURCE_DIR) / "tests/data/anfis/jang-mg-trained.fis");
+  const Model mg =
+      ReadFis(std::filesystem::path(CUBREACH_SOURCE_DIR) / "tests/data/anfis/jang-mg-trained.fis");
   Run("Mackey-Glass shape (Jang's trained model)", mg, rng);
   Run("forward-model shape (genfis2-like, random)", ForwardModelShape(rng), rng);
-  std::printf("\nAnchor from the reference: ~5 us (2.9-4.9 us measured) per fuzzylite process() on the 16-rule engine.\n");
+  std::printf(
+      "\nAnchor from the reference: ~5 us (2.9-4.9 us measured) per fuzzylite process() on the "
+      "16-rule engine.\n");
   return 0;
 }

@@ -72,8 +72,10 @@ int main(int argc, char** argv) {
   const Dataset data = MakeData(25000, 7);
   const Dataset check = MakeData(5000, 8);
   ThreadPool pool(0);
-  std::printf("anfis training benchmark: %d samples x %d inputs, cluster radius %g, %d epochs, %d threads\n",
-              data.num_samples(), data.num_inputs(), radius, epochs, pool.size());
+  std::printf(
+      "anfis training benchmark: %d samples x %d inputs, cluster radius %g, %d epochs, %d "
+      "threads\n",
+      data.num_samples(), data.num_inputs(), radius, epochs, pool.size());
   const double c0 = CpuSeconds();
   const auto t0 = std::chrono::steady_clock::now();
   ClusterOptions options;
@@ -92,14 +94,16 @@ int main(int argc, char** argv) {
   for (const auto& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
   const double total = Seconds(t0, t2);
   std::printf("  rules %d, parameters %d\n", initial.num_rules(), initial.num_params());
-  std::printf("  subtractive clustering + genfis2 LS   %7.2f s wall  %7.2f s CPU\n", Seconds(t0, t1),
-              c1 - c0);
-  std::printf("  %d hybrid epochs                       %7.2f s wall  %7.2f s CPU (%.1f ms/epoch wall)\n",
-              r.epochs_run, Seconds(t1, t2), c2 - c1, 1000.0 * Seconds(t1, t2) / r.epochs_run);
+  std::printf("  subtractive clustering + genfis2 LS   %7.2f s wall  %7.2f s CPU\n",
+              Seconds(t0, t1), c1 - c0);
+  std::printf(
+      "  %d hybrid epochs                       %7.2f s wall  %7.2f s CPU (%.1f ms/epoch wall)\n",
+      r.epochs_run, Seconds(t1, t2), c2 - c1, 1000.0 * Seconds(t1, t2) / r.epochs_run);
   std::printf("  RMSE (px) train %.4f -> %.4f, check %.4f -> %.4f\n", r.train_rmse.front(),
               r.best_train_rmse, r.check_rmse.front(), r.best_check_rmse);
-  std::printf("  %-38s %7.2f s wall  %7.2f s CPU   goal <= %4.1f s wall  ratio goal/ours %.2f  (%s)\n",
-              "total", total, c2 - c0, 10.0, 10.0 / total, total <= 10.0 ? "met" : "NOT met");
+  std::printf(
+      "  %-38s %7.2f s wall  %7.2f s CPU   goal <= %4.1f s wall  ratio goal/ours %.2f  (%s)\n",
+      "total", total, c2 - c0, 10.0, 10.0 / total, total <= 10.0 ? "met" : "NOT met");
   std::printf("  (CPU / wall = %.2f of %d cores: below %d the machine was shared during the run)\n",
               (c2 - c0) / total, pool.size(), pool.size());
   return 0;

@@ -6,7 +6,8 @@
 #include <cstring>
 
 // Built for AVX2+FMA and for the baseline, dispatched at load time (GCC ifunc), where supported.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && \
+    !defined(__SANITIZE_ADDRESS__)
 #define CUBREACH_VECTOR_CLONES __attribute__((target_clones("arch=haswell", "default")))
 #else
 #define CUBREACH_VECTOR_CLONES
@@ -59,12 +60,15 @@ inline double ExpCore(double x) {
 }
 }  // namespace
 
-double ExpNonPositive(double x) { return ExpCore<true>(x); }
+double ExpNonPositive(double x) {
+  return ExpCore<true>(x);
+}
 
 namespace {
 template <bool kClamp>
-CUBREACH_VECTOR_CLONES double KernelRow(const double* cols, std::size_t stride, std::size_t count, int dims,
-                         const double* centre, const double* mult, double* out) {
+CUBREACH_VECTOR_CLONES double KernelRow(const double* cols, std::size_t stride, std::size_t count,
+                                        int dims, const double* centre, const double* mult,
+                                        double* out) {
   double sum = 0.0;
   double lane_sum[kBlock] = {};
   std::size_t p = 0;
@@ -119,9 +123,9 @@ void GaussianKernelSums(const double* cols, std::size_t stride, std::size_t coun
   for (std::size_t p0 = 0; p0 < count; p0 += kPointBlock) {
     const std::size_t n = std::min(kPointBlock, count - p0);
     for (int c = 0; c < num_centres; ++c) {
-      sums[c] += GaussianKernelRow(cols + p0, stride, n, dims,
-                                   centres + static_cast<std::size_t>(c) * static_cast<std::size_t>(dims),
-                                   mult, nullptr);
+      sums[c] += GaussianKernelRow(
+          cols + p0, stride, n, dims,
+          centres + static_cast<std::size_t>(c) * static_cast<std::size_t>(dims), mult, nullptr);
     }
   }
 }
@@ -131,8 +135,8 @@ void GaussianKernelSums(const double* cols, std::size_t stride, std::size_t coun
 namespace cubreach::anfis::detail {
 
 CUBREACH_VECTOR_CLONES
-void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols,
-                     double* g, std::size_t ldg) {
+void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols, double* g,
+                     std::size_t ldg) {
   // GCC/Clang vector extension: four doubles, one AVX2 register (two SSE2 ones in the baseline).
   typedef double V4 __attribute__((vector_size(32)));
   for (std::size_t c = 0; c < cols; c += 2) {
@@ -174,4 +178,3 @@ void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::siz
 }
 
 }  // namespace cubreach::anfis::detail
-

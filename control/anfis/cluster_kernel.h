@@ -31,7 +31,7 @@ namespace cubreach::anfis::detail {
 /// `ldg` × `ldg`. `rows` must be a multiple of 4 and `cols` a multiple of 4, both padded with
 /// zeros by the caller. Only entries with row ≥ column (the lower triangle, in 4 × 2 tiles that
 /// may spill into the upper one) are meaningful.
-void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols,
-                     double* g, std::size_t ldg);
+void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols, double* g,
+                     std::size_t ldg);
 
 }  // namespace cubreach::anfis::detail

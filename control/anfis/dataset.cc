@@ -14,12 +14,15 @@
 namespace cubreach::anfis {
 
 namespace {
-std::size_t Sz(int v) { return static_cast<std::size_t>(v); }
+std::size_t Sz(int v) {
+  return static_cast<std::size_t>(v);
+}
 }  // namespace
 
 Dataset::Dataset(int num_inputs, std::string source)
     : num_inputs_(num_inputs), source_(std::move(source)) {
-  if (num_inputs <= 0) throw AnfisError(fmt::format("{}: a dataset needs at least one input", source_));
+  if (num_inputs <= 0)
+    throw AnfisError(fmt::format("{}: a dataset needs at least one input", source_));
 }
 
 Dataset::Dataset(std::vector<double> inputs, std::vector<double> outputs, int num_inputs,
@@ -28,15 +31,17 @@ Dataset::Dataset(std::vector<double> inputs, std::vector<double> outputs, int nu
       inputs_(std::move(inputs)),
       outputs_(std::move(outputs)),
       source_(std::move(source)) {
-  if (num_inputs <= 0) throw AnfisError(fmt::format("{}: a dataset needs at least one input", source_));
+  if (num_inputs <= 0)
+    throw AnfisError(fmt::format("{}: a dataset needs at least one input", source_));
   if (inputs_.size() != outputs_.size() * Sz(num_inputs)) {
-    throw AnfisError(fmt::format("{}: {} input values do not make {} samples of {} inputs",
-                                 source_, inputs_.size(), outputs_.size(), num_inputs));
+    throw AnfisError(fmt::format("{}: {} input values do not make {} samples of {} inputs", source_,
+                                 inputs_.size(), outputs_.size(), num_inputs));
   }
   for (int s = 0; s < num_samples(); ++s) {
     for (int j = 0; j < num_inputs_; ++j) {
       if (!std::isfinite(input(s)[Sz(j)])) {
-        throw AnfisError(fmt::format("{}: sample {} input {} is not finite", source_, s + 1, j + 1));
+        throw AnfisError(
+            fmt::format("{}: sample {} input {} is not finite", source_, s + 1, j + 1));
       }
     }
     if (!std::isfinite(outputs_[Sz(s)])) {
@@ -52,8 +57,8 @@ void Dataset::Add(std::span<const double> x, double y) {
   }
   for (std::size_t j = 0; j < x.size(); ++j) {
     if (!std::isfinite(x[j])) {
-      throw AnfisError(fmt::format("{}: sample {} input {} is not finite", source_,
-                                   num_samples() + 1, j + 1));
+      throw AnfisError(
+          fmt::format("{}: sample {} input {} is not finite", source_, num_samples() + 1, j + 1));
     }
   }
   if (!std::isfinite(y)) {
@@ -126,8 +131,8 @@ Dataset LoadDataset(const std::filesystem::path& path, int expected_inputs) {
   return data;
 }
 
-std::pair<Dataset, Dataset> SplitDataset(const Dataset& data, double check_fraction,
-                                         SplitMode mode, std::uint64_t seed) {
+std::pair<Dataset, Dataset> SplitDataset(const Dataset& data, double check_fraction, SplitMode mode,
+                                         std::uint64_t seed) {
   if (!(check_fraction > 0.0 && check_fraction < 1.0)) {
     throw AnfisError(fmt::format("{}: the checking fraction must be in (0, 1), got {}",
                                  data.source(), check_fraction));

@@ -41,9 +41,7 @@ class Dataset {
   const std::string& source() const { return source_; }
   void set_source(std::string source) { source_ = std::move(source); }
   /// The source line of sample s (1-based) when loaded from a file, else 0.
-  int source_line(int s) const {
-    return lines_.empty() ? 0 : lines_[static_cast<std::size_t>(s)];
-  }
+  int source_line(int s) const { return lines_.empty() ? 0 : lines_[static_cast<std::size_t>(s)]; }
 
   /// Column minimum and maximum of input j (or of the output for j = num_inputs()).
   std::pair<double, double> ColumnRange(int j) const;

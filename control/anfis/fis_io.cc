@@ -46,7 +46,8 @@ struct Section {
 // A cursor over one value, reporting errors at the right column.
 class Cursor {
  public:
-  Cursor(const std::string& source, const Entry& e) : source_(source), text_(e.value), line_(e.line), col0_(e.column) {}
+  Cursor(const std::string& source, const Entry& e)
+      : source_(source), text_(e.value), line_(e.line), col0_(e.column) {}
 
   [[noreturn]] void Fail(const std::string& message) const {
     throw FisError(source_, line_, col0_ + static_cast<int>(pos_), message);
@@ -77,8 +78,9 @@ class Cursor {
   double Number() {
     SkipSpace();
     const std::size_t start = pos_;
-    while (pos_ < text_.size() && (std::isalnum(static_cast<unsigned char>(text_[pos_])) ||
-                                   text_[pos_] == '.' || text_[pos_] == '-' || text_[pos_] == '+')) {
+    while (pos_ < text_.size() &&
+           (std::isalnum(static_cast<unsigned char>(text_[pos_])) || text_[pos_] == '.' ||
+            text_[pos_] == '-' || text_[pos_] == '+')) {
       ++pos_;
     }
     const char* first = text_.data() + start;
@@ -156,7 +158,8 @@ std::vector<Section> SplitSections(std::string_view text, const std::string& sou
       continue;
     }
     if (line.find('\0') != std::string::npos) {
-      throw FisError(source, line_no, static_cast<int>(line.find('\0')) + 1, "NUL character in the file");
+      throw FisError(source, line_no, static_cast<int>(line.find('\0')) + 1,
+                     "NUL character in the file");
     }
     if (line[b] == '[') {
       const std::size_t close = line.find(']', b);
@@ -177,7 +180,8 @@ std::vector<Section> SplitSections(std::string_view text, const std::string& sou
     } else if (sections.empty()) {
       throw FisError(source, line_no, static_cast<int>(b) + 1, "text before the first section");
     } else if (sections.back().name == "rules") {
-      sections.back().rule_lines.push_back({line.substr(b, e - b), line_no, static_cast<int>(b) + 1});
+      sections.back().rule_lines.push_back(
+          {line.substr(b, e - b), line_no, static_cast<int>(b) + 1});
     } else {
       const std::size_t eq = line.find('=', b);
       if (eq == std::string::npos || eq >= e) {
@@ -296,15 +300,17 @@ Model ParseFis(std::string_view text, const std::string& source) {
                      "Mamdani systems are not supported: ANFIS models are Sugeno (Type='sugeno')");
     }
     if (type != "sugeno") {
-      throw FisError(source, e.line, e.column, fmt::format("unsupported system type '{}' (sugeno)", type));
+      throw FisError(source, e.line, e.column,
+                     fmt::format("unsupported system type '{}' (sugeno)", type));
     }
   }
   const int num_inputs = NeedCount(sys, "numinputs", source, "NumInputs", 1, 1000);
   const int num_outputs = NeedCount(sys, "numoutputs", source, "NumOutputs", 0, 1000);
   if (num_outputs != 1) {
     const Entry& e = Need(sys, "numoutputs", source, "NumOutputs");
-    throw FisError(source, e.line, e.column,
-                   fmt::format("{} outputs: only single-output systems are supported", num_outputs));
+    throw FisError(
+        source, e.line, e.column,
+        fmt::format("{} outputs: only single-output systems are supported", num_outputs));
   }
   const int num_rules = NeedCount(sys, "numrules", source, "NumRules", 1, 1000000);
   auto check_method = [&](const char* key, const char* display,
@@ -327,9 +333,11 @@ Model ParseFis(std::string_view text, const std::string& source) {
   check_method("aggmethod", "AggMethod", {"max", "sum", "probor"}, "use max, sum or probor");
 
   for (int j = 1; j <= num_inputs; ++j) {
-    const Section& s = FindSection(sections, fmt::format("input{}", j), source, fmt::format("Input{}", j));
+    const Section& s =
+        FindSection(sections, fmt::format("input{}", j), source, fmt::format("Input{}", j));
     InputVariable in;
-    in.name = s.entries.count("name") != 0 ? NeedString(s, "name", source, "Name") : fmt::format("input{}", j);
+    in.name = s.entries.count("name") != 0 ? NeedString(s, "name", source, "Name")
+                                           : fmt::format("input{}", j);
     std::tie(in.range_min, in.range_max) = NeedRange(s, source);
     const int num_mfs = NeedCount(s, "nummfs", source, "NumMFs", 1, 100000);
     for (int k = 1; k <= num_mfs; ++k) {
@@ -344,12 +352,15 @@ Model ParseFis(std::string_view text, const std::string& source) {
         mf.type = MfType::kGauss;
         expected = 2;
       } else {
-        throw FisError(source, p.entry->line, p.entry->column,
-                       fmt::format("membership function type '{}' is not supported (gbellmf, gaussmf)", p.type));
+        throw FisError(
+            source, p.entry->line, p.entry->column,
+            fmt::format("membership function type '{}' is not supported (gbellmf, gaussmf)",
+                        p.type));
       }
       if (p.params.size() != expected) {
-        throw FisError(source, p.entry->line, p.entry->column,
-                       fmt::format("{} takes {} parameters, found {}", p.type, expected, p.params.size()));
+        throw FisError(
+            source, p.entry->line, p.entry->column,
+            fmt::format("{} takes {} parameters, found {}", p.type, expected, p.params.size()));
       }
       if (p.params[0] == 0.0) {
         throw FisError(source, p.entry->line, p.entry->column,
@@ -362,7 +373,8 @@ Model ParseFis(std::string_view text, const std::string& source) {
   }
 
   const Section& out = FindSection(sections, "output1", source, "Output1");
-  spec.output.name = out.entries.count("name") != 0 ? NeedString(out, "name", source, "Name") : "output";
+  spec.output.name =
+      out.entries.count("name") != 0 ? NeedString(out, "name", source, "Name") : "output";
   std::tie(spec.output.range_min, spec.output.range_max) = NeedRange(out, source);
   const int num_out_mfs = NeedCount(out, "nummfs", source, "NumMFs", 1, 1000000);
   std::vector<ParsedMf> out_mfs;
@@ -379,8 +391,9 @@ Model ParseFis(std::string_view text, const std::string& source) {
       any_linear = true;
     } else if (p.type == "constant") {
       if (p.params.size() != 1) {
-        throw FisError(source, p.entry->line, p.entry->column,
-                       fmt::format("a constant output takes 1 parameter, found {}", p.params.size()));
+        throw FisError(
+            source, p.entry->line, p.entry->column,
+            fmt::format("a constant output takes 1 parameter, found {}", p.params.size()));
       }
     } else {
       throw FisError(source, p.entry->line, p.entry->column,
@@ -394,14 +407,16 @@ Model ParseFis(std::string_view text, const std::string& source) {
 
   const Section& rules = FindSection(sections, "rules", source, "Rules");
   if (static_cast<int>(rules.rule_lines.size()) != num_rules) {
-    throw FisError(source, rules.line, 1,
-                   fmt::format("[Rules] has {} rules, NumRules says {}", rules.rule_lines.size(), num_rules));
+    throw FisError(
+        source, rules.line, 1,
+        fmt::format("[Rules] has {} rules, NumRules says {}", rules.rule_lines.size(), num_rules));
   }
   for (const Entry& line : rules.rule_lines) {
     Cursor c(source, line);
     Rule rule;
     for (int j = 0; j < num_inputs; ++j) {
-      if (c.Peek() == ',') c.Fail(fmt::format("the rule tests {} inputs, the system has {}", j, num_inputs));
+      if (c.Peek() == ',')
+        c.Fail(fmt::format("the rule tests {} inputs, the system has {}", j, num_inputs));
       const int k = c.Integer();
       if (k < 0) c.Fail("negated antecedents (NOT) are not supported");
       if (k > static_cast<int>(spec.inputs[static_cast<std::size_t>(j)].mfs.size())) {
@@ -412,11 +427,13 @@ Model ParseFis(std::string_view text, const std::string& source) {
     c.Expect(',');
     const int o = c.Integer();
     if (o <= 0 || o > num_out_mfs) {
-      c.Fail(fmt::format("the consequent must name an output MF in 1..{}, found {}", num_out_mfs, o));
+      c.Fail(
+          fmt::format("the consequent must name an output MF in 1..{}, found {}", num_out_mfs, o));
     }
     c.Expect('(');
     const double weight = c.Number();
-    if (weight != 1.0) c.Fail(fmt::format("rule weight {} is not supported (ANFIS rules weigh 1)", weight));
+    if (weight != 1.0)
+      c.Fail(fmt::format("rule weight {} is not supported (ANFIS rules weigh 1)", weight));
     c.Expect(')');
     c.Expect(':');
     const int connection = c.Integer();
@@ -490,7 +507,8 @@ std::string FormatFis(const Model& model) {
   s += "\n[Rules]\n";
   for (std::size_t i = 0; i < spec.rules.size(); ++i) {
     std::string line;
-    for (int k : spec.rules[i].antecedent) line += fmt::format("{} ", k == Rule::kDontCare ? 0 : k + 1);
+    for (int k : spec.rules[i].antecedent)
+      line += fmt::format("{} ", k == Rule::kDontCare ? 0 : k + 1);
     line.pop_back();
     s += fmt::format("{}, {} (1) : 1\n", line, i + 1);
   }

@@ -5,8 +5,8 @@
 
 #include <Eigen/Cholesky>
 
-#include "control/anfis/cluster_kernel.h"
 #include <fmt/format.h>
+#include "control/anfis/cluster_kernel.h"
 
 namespace cubreach::anfis {
 
@@ -27,7 +27,8 @@ void NormalEquations::Clear() {
 
 void NormalEquations::CommitRow() {
   // Column-major block: each parameter's values over the samples are contiguous for the kernel.
-  for (std::size_t p = 0; p < row_.size(); ++p) block_(fill_, static_cast<Eigen::Index>(p)) = row_[p];
+  for (std::size_t p = 0; p < row_.size(); ++p)
+    block_(fill_, static_cast<Eigen::Index>(p)) = row_[p];
   ++fill_;
   row_pending_ = false;
 }

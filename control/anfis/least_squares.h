@@ -38,7 +38,7 @@ class NormalEquations {
  private:
   void CommitRow();
 
-  int padded_{0};  // num_params rounded up to a multiple of 4
+  int padded_{0};         // num_params rounded up to a multiple of 4
   Eigen::MatrixXd gram_;  // padded × padded, lower triangle meaningful
   Eigen::VectorXd rhs_;
   Eigen::MatrixXd block_;  // block_rows × padded, column-major: a column is one parameter

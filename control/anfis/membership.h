@@ -21,7 +21,9 @@ enum class MfType : std::uint8_t {
 std::string_view MfTypeName(MfType type);
 
 /// Number of parameters of a membership function of this type (3 for gbell, 2 for gauss).
-constexpr int NumMfParams(MfType type) { return type == MfType::kGbell ? 3 : 2; }
+constexpr int NumMfParams(MfType type) {
+  return type == MfType::kGbell ? 3 : 2;
+}
 
 /// Generalised bell μ = 1 / (1 + |(x − c)/a|^{2b}). The power is taken of the squared ratio
 /// (`pow(r·r, b)`, as the toolbox does), so non-integer b never meets a negative base.
@@ -39,9 +41,9 @@ inline double Gauss(double x, double sigma, double c) {
 /// Partial derivatives of log μ for one membership function at one x. Multiplying by μ gives
 /// the derivatives of μ itself (∂μ/∂θ = μ · ∂ log μ/∂θ).
 struct LogMfDerivatives {
-  double mu{0.0};       ///< μ(x)
+  double mu{0.0};        ///< μ(x)
   double d_params[3]{};  ///< ∂ log μ / ∂(a, b, c) for gbell, ∂ log μ / ∂(σ, c) for gauss
-  double d_x{0.0};      ///< ∂ log μ / ∂x
+  double d_x{0.0};       ///< ∂ log μ / ∂x
 };
 
 /// gbell, with the toolbox's special cases: at x = c the derivatives with respect to b, c and x

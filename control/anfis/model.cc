@@ -11,7 +11,9 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::size_t Sz(int v) { return static_cast<std::size_t>(v); }
+std::size_t Sz(int v) {
+  return static_cast<std::size_t>(v);
+}
 
 void CheckFinite(double v, const std::string& what) {
   if (!std::isfinite(v)) throw AnfisError(fmt::format("{} is not finite ({})", what, v));
@@ -25,7 +27,9 @@ std::string_view MfTypeName(MfType type) {
 // ---------------------------------------------------------------------------------------------
 // Workspace
 
-Workspace::Workspace(const Model& model) { Reserve(model); }
+Workspace::Workspace(const Model& model) {
+  Reserve(model);
+}
 
 Workspace::Workspace(int max_inputs, int max_rules, int max_mfs) {
   Reserve(max_inputs, max_rules, max_mfs);
@@ -76,8 +80,8 @@ Model::Model(const ModelSpec& spec) {
     CheckFinite(in.range_min, where + " range minimum");
     CheckFinite(in.range_max, where + " range maximum");
     if (in.range_min > in.range_max) {
-      throw AnfisError(fmt::format("{} has range [{}, {}] with min > max", where, in.range_min,
-                                   in.range_max));
+      throw AnfisError(
+          fmt::format("{} has range [{}, {}] with min > max", where, in.range_min, in.range_max));
     }
     input_names_.push_back(in.name);
     input_ranges_.push_back(in.range_min);
@@ -121,8 +125,8 @@ Model::Model(const ModelSpec& spec) {
         continue;
       }
       if (k < 0 || k >= count) {
-        throw AnfisError(fmt::format("{} uses MF {} of input {}, which has {} MFs", where, k + 1,
-                                     j + 1, count));
+        throw AnfisError(
+            fmt::format("{} uses MF {} of input {}, which has {} MFs", where, k + 1, j + 1, count));
       }
       rule_mf_.push_back(input_mf_begin_[Sz(j)] + k);
       any = true;
@@ -298,7 +302,8 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
         s -= d * d * rk[row + Sz(j)];
       }
       if (want_dx) {  // rule-major here (each MF belongs to one rule): no scatter, no gather
-        for (int j = 0; j < n; ++j) gx[row + Sz(j)] = -2.0 * (x[j] - rc[row + Sz(j)]) * rk[row + Sz(j)];
+        for (int j = 0; j < n; ++j)
+          gx[row + Sz(j)] = -2.0 * (x[j] - rc[row + Sz(j)]) * rk[row + Sz(j)];
       }
       w[i] = s;
       scale = std::max(scale, s);
@@ -530,8 +535,7 @@ void Model::EvaluateBatchWithGradient(std::span<const double> inputs, std::span<
       outputs[s] = kNaN;
       continue;
     }
-    outputs[s] = Run<true>(inputs.data() + s * n, gradients.data() + s * n, num_inputs_,
-                           workspace);
+    outputs[s] = Run<true>(inputs.data() + s * n, gradients.data() + s * n, num_inputs_, workspace);
   }
 }
 

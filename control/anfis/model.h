@@ -108,9 +108,9 @@ class Workspace {
 
  private:
   friend class Model;
-  std::vector<double> mf_log_;  // per MF (+1 "don't care" slot): log-domain part (gauss)
-  std::vector<double> mf_mul_;  // per MF (+1): multiplicative part (gbell μ)
-  std::vector<double> mf_dx_;   // per MF (+1): ∂ log μ / ∂x
+  std::vector<double> mf_log_;      // per MF (+1 "don't care" slot): log-domain part (gauss)
+  std::vector<double> mf_mul_;      // per MF (+1): multiplicative part (gbell μ)
+  std::vector<double> mf_dx_;       // per MF (+1): ∂ log μ / ∂x
   std::vector<double> normalized_;  // per rule: log w_i, then w_i, then w̄_i
   std::vector<double> rule_out_;    // per rule: f_i
   int max_inputs_{0};
@@ -178,9 +178,7 @@ class Model {
   int input_mf_end(int j) const { return input_mf_begin_[static_cast<std::size_t>(j) + 1]; }
 
   double input_range_min(int j) const { return input_ranges_[2 * static_cast<std::size_t>(j)]; }
-  double input_range_max(int j) const {
-    return input_ranges_[2 * static_cast<std::size_t>(j) + 1];
-  }
+  double input_range_max(int j) const { return input_ranges_[2 * static_cast<std::size_t>(j) + 1]; }
   /// Replaces the informative input range of input j.
   void SetInputRange(int j, double min, double max);
   double output_range_min() const { return output_range_[0]; }
@@ -249,7 +247,7 @@ class Model {
   std::vector<double> rule_c_;  // num_rules × num_inputs
   std::vector<double> rule_k_;  // num_rules × num_inputs
   // Per rule.
-  std::vector<int> rule_mf_;  // num_rules × num_inputs; num_mfs() = don't care
+  std::vector<int> rule_mf_;         // num_rules × num_inputs; num_mfs() = don't care
   std::vector<double> consequents_;  // num_rules × (num_inputs + 1)
   // Names and ranges (not used by evaluation).
   std::vector<std::string> input_names_;

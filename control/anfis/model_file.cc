@@ -57,7 +57,8 @@ class Reader {
   std::vector<double> Numbers(const Json& v, const std::string& where) const {
     Array(v, where);
     std::vector<double> out;
-    for (std::size_t i = 0; i < v.size(); ++i) out.push_back(Number(v[i], fmt::format("{}/{}", where, i)));
+    for (std::size_t i = 0; i < v.size(); ++i)
+      out.push_back(Number(v[i], fmt::format("{}/{}", where, i)));
     return out;
   }
   std::pair<double, double> Range(const Json& v, const std::string& where) const {
@@ -124,10 +125,10 @@ std::string ModelToJson(const Model& model, const Provenance& p) {
   prov["created_by"] = p.created_by;
   prov["created_utc"] = p.created_utc;
   prov["structure"] = p.structure;
-  prov["train_data"] = {{"source", p.train_data}, {"hash", p.train_data_hash},
-                        {"samples", p.train_samples}};
-  prov["check_data"] = {{"source", p.check_data}, {"hash", p.check_data_hash},
-                        {"samples", p.check_samples}};
+  prov["train_data"] = {
+      {"source", p.train_data}, {"hash", p.train_data_hash}, {"samples", p.train_samples}};
+  prov["check_data"] = {
+      {"source", p.check_data}, {"hash", p.check_data_hash}, {"samples", p.check_samples}};
   prov["epochs_requested"] = p.epochs_requested;
   prov["epochs_run"] = p.epochs_run;
   prov["initial_step"] = p.initial_step;
@@ -188,7 +189,8 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
       } else if (type == "gauss") {
         mf.type = MfType::kGauss;
       } else {
-        rd.Fail(wm + "/type", fmt::format("unsupported membership function type '{}' (gbell or gauss)", type));
+        rd.Fail(wm + "/type",
+                fmt::format("unsupported membership function type '{}' (gbell or gauss)", type));
       }
       mf.params = rd.Numbers(rd.Member(mfs[k], wm, "params"), wm + "/params");
       if (static_cast<int>(mf.params.size()) != NumMfParams(mf.type)) {
@@ -210,7 +212,8 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
     Rule rule;
     const Json& ante = rd.Array(rd.Member(rules[i], w, "antecedent"), w + "/antecedent");
     if (ante.size() != spec.inputs.size()) {
-      rd.Fail(w + "/antecedent", fmt::format("{} entries for {} inputs", ante.size(), spec.inputs.size()));
+      rd.Fail(w + "/antecedent",
+              fmt::format("{} entries for {} inputs", ante.size(), spec.inputs.size()));
     }
     for (std::size_t j = 0; j < ante.size(); ++j) {
       const int k = rd.Integer(ante[j], fmt::format("{}/antecedent/{}", w, j));
@@ -241,16 +244,20 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
     if (!pj.is_object()) rd.Fail("/provenance", "expected an object");
     Provenance& p = file.provenance;
     auto str = [&](const char* key, std::string* dst) {
-      if (const Json* v = rd.Optional(pj, key)) *dst = rd.String(*v, fmt::format("/provenance/{}", key));
+      if (const Json* v = rd.Optional(pj, key))
+        *dst = rd.String(*v, fmt::format("/provenance/{}", key));
     };
     auto num = [&](const char* key, double* dst) {
-      if (const Json* v = rd.Optional(pj, key)) *dst = rd.Number(*v, fmt::format("/provenance/{}", key));
+      if (const Json* v = rd.Optional(pj, key))
+        *dst = rd.Number(*v, fmt::format("/provenance/{}", key));
     };
     auto integer = [&](const char* key, int* dst) {
-      if (const Json* v = rd.Optional(pj, key)) *dst = rd.Integer(*v, fmt::format("/provenance/{}", key));
+      if (const Json* v = rd.Optional(pj, key))
+        *dst = rd.Integer(*v, fmt::format("/provenance/{}", key));
     };
     auto nums = [&](const char* key, std::vector<double>* dst) {
-      if (const Json* v = rd.Optional(pj, key)) *dst = rd.Numbers(*v, fmt::format("/provenance/{}", key));
+      if (const Json* v = rd.Optional(pj, key))
+        *dst = rd.Numbers(*v, fmt::format("/provenance/{}", key));
     };
     auto data = [&](const char* key, std::string* src, std::string* hash, int* samples) {
       const Json* v = rd.Optional(pj, key);
@@ -285,13 +292,15 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
   return file;
 }
 
-void SaveModel(const std::filesystem::path& path, const Model& model, const Provenance& provenance) {
+void SaveModel(const std::filesystem::path& path, const Model& model,
+               const Provenance& provenance) {
   files::WriteFileAtomically(path, ModelToJson(model, provenance));
 }
 
 ModelFile LoadModel(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw ModelFileError(fmt::format("{}: cannot open the model file for reading", path.string()));
+  if (!in)
+    throw ModelFileError(fmt::format("{}: cannot open the model file for reading", path.string()));
   std::ostringstream text;
   text << in.rdbuf();
   if (in.bad()) throw ModelFileError(fmt::format("{}: read error", path.string()));

@@ -30,9 +30,9 @@ inline constexpr int kModelFormatVersion = 1;
 /// How a model came to be. Every field is optional in the file.
 struct Provenance {
   std::string created_by{"cubreach"};
-  std::string created_utc;  ///< ISO 8601
-  std::string structure;    ///< e.g. "grid 2 gbell", "cluster 0.5", "import x.fis"
-  std::string train_data;   ///< source name (path)
+  std::string created_utc;      ///< ISO 8601
+  std::string structure;        ///< e.g. "grid 2 gbell", "cluster 0.5", "import x.fis"
+  std::string train_data;       ///< source name (path)
   std::string train_data_hash;  ///< Dataset::Hash()
   int train_samples{0};
   std::string check_data;
@@ -44,7 +44,7 @@ struct Provenance {
   double error_goal{0.0};
   /// Epoch the stored parameters come from (1-based; 0 = untrained).
   int chosen_epoch{0};
-  std::string chosen_by;  ///< "training error" or "checking error"
+  std::string chosen_by;           ///< "training error" or "checking error"
   std::vector<double> train_rmse;  ///< per epoch
   std::vector<double> check_rmse;  ///< per epoch
   std::vector<double> step_sizes;  ///< per epoch

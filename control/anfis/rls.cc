@@ -2,15 +2,17 @@
 
 #include <cmath>
 
-#include <Eigen/Cholesky>
 #include <fmt/format.h>
+#include <Eigen/Cholesky>
 
 #include "control/anfis/least_squares.h"
 
 namespace cubreach::anfis {
 
 namespace {
-std::size_t Sz(int v) { return static_cast<std::size_t>(v); }
+std::size_t Sz(int v) {
+  return static_cast<std::size_t>(v);
+}
 }  // namespace
 
 RlsAdapter::RlsAdapter(const Model& model, const RlsOptions& options)
@@ -25,8 +27,8 @@ RlsAdapter::RlsAdapter(const Model& model, const RlsOptions& options)
       wbar_(Sz(num_rules_)) {
   set_forgetting_factor(options.forgetting_factor);
   if (!(options.initial_covariance > 0.0)) {
-    throw AnfisError(fmt::format("RLS: the initial covariance must be > 0, got {}",
-                                 options.initial_covariance));
+    throw AnfisError(
+        fmt::format("RLS: the initial covariance must be > 0, got {}", options.initial_covariance));
   }
   Reset();
 }
@@ -40,7 +42,8 @@ void RlsAdapter::set_forgetting_factor(double lambda) {
 
 void RlsAdapter::Reset() {
   std::fill(s_.begin(), s_.end(), 0.0);
-  for (int i = 0; i < num_params_; ++i) s_[Sz(i) * Sz(num_params_) + Sz(i)] = options_.initial_covariance;
+  for (int i = 0; i < num_params_; ++i)
+    s_[Sz(i) * Sz(num_params_) + Sz(i)] = options_.initial_covariance;
 }
 
 void RlsAdapter::Prime(const Model& model, const Dataset& data, double ridge) {

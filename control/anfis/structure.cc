@@ -4,8 +4,8 @@
 #include <cmath>
 #include <memory>
 
-#include <Eigen/Core>
 #include <fmt/format.h>
+#include <Eigen/Core>
 
 #include "control/anfis/cluster_kernel.h"
 #include "control/anfis/least_squares.h"
@@ -14,7 +14,9 @@
 namespace cubreach::anfis {
 
 namespace {
-std::size_t Sz(int v) { return static_cast<std::size_t>(v); }
+std::size_t Sz(int v) {
+  return static_cast<std::size_t>(v);
+}
 
 void CheckNoConstantInput(const Dataset& data) {
   for (int j = 0; j < data.num_inputs(); ++j) {
@@ -33,8 +35,8 @@ Model GridPartition(const Dataset& data, const GridOptions& options) {
   const int n = data.num_inputs();
   if (data.num_samples() == 0) throw AnfisError(data.source() + ": no samples");
   if (options.num_mfs.size() != 1 && static_cast<int>(options.num_mfs.size()) != n) {
-    throw AnfisError(fmt::format("grid partition: {} MF counts given for {} inputs",
-                                 options.num_mfs.size(), n));
+    throw AnfisError(
+        fmt::format("grid partition: {} MF counts given for {} inputs", options.num_mfs.size(), n));
   }
   if (!options.input_ranges.empty() && static_cast<int>(options.input_ranges.size()) != n) {
     throw AnfisError(fmt::format("grid partition: {} input ranges given for {} inputs",
@@ -49,11 +51,13 @@ Model GridPartition(const Dataset& data, const GridOptions& options) {
   for (int j = 0; j < n; ++j) {
     const int m = options.num_mfs.size() == 1 ? options.num_mfs[0] : options.num_mfs[Sz(j)];
     if (m < 2) {
-      throw AnfisError(fmt::format("grid partition: input {} needs at least 2 MFs, got {}", j + 1, m));
+      throw AnfisError(
+          fmt::format("grid partition: input {} needs at least 2 MFs, got {}", j + 1, m));
     }
     counts.push_back(m);
     num_rules *= m;
-    const auto range = options.input_ranges.empty() ? data.ColumnRange(j) : options.input_ranges[Sz(j)];
+    const auto range =
+        options.input_ranges.empty() ? data.ColumnRange(j) : options.input_ranges[Sz(j)];
     if (!(range.second > range.first)) {
       throw AnfisError(fmt::format("grid partition: input {} range [{}, {}] is empty", j + 1,
                                    range.first, range.second));
@@ -78,7 +82,8 @@ Model GridPartition(const Dataset& data, const GridOptions& options) {
     spec.inputs.push_back(std::move(in));
   }
   if (num_rules > 1e6) {
-    throw AnfisError(fmt::format("grid partition: {} rules is too many; use clustering", num_rules));
+    throw AnfisError(
+        fmt::format("grid partition: {} rules is too many; use clustering", num_rules));
   }
   const auto [ymin, ymax] = data.ColumnRange(n);
   spec.output = {"output", ymin, ymax};
@@ -110,9 +115,9 @@ Clusters SubtractiveClustering(std::span<const double> points, int num_dims,
   } else if (static_cast<int>(options.radii.size()) == num_dims) {
     radii = options.radii;
   } else {
-    throw AnfisError(fmt::format(
-        "subtractive clustering: {} radii given; give one, or one per dimension ({})",
-        options.radii.size(), num_dims));
+    throw AnfisError(
+        fmt::format("subtractive clustering: {} radii given; give one, or one per dimension ({})",
+                    options.radii.size(), num_dims));
   }
   for (std::size_t k = 0; k < radii.size(); ++k) {
     if (!(radii[k] > 0.0 && radii[k] <= 1.0)) {
@@ -158,9 +163,10 @@ Clusters SubtractiveClustering(std::span<const double> points, int num_dims,
       out.max[Sz(k)] = options.bounds[Sz(k)].second;
       if (!(out.max[Sz(k)] != out.min[Sz(k)]) || !std::isfinite(out.min[Sz(k)]) ||
           !std::isfinite(out.max[Sz(k)])) {
-        throw AnfisError(fmt::format("subtractive clustering: bounds of dimension {} have a data "
-                                     "range of zero",
-                                     k + 1));
+        throw AnfisError(
+            fmt::format("subtractive clustering: bounds of dimension {} have a data "
+                        "range of zero",
+                        k + 1));
       }
     }
   }
@@ -210,8 +216,8 @@ Clusters SubtractiveClustering(std::span<const double> points, int num_dims,
           const std::size_t js = bj == bi ? i + 1 : j0;  // the diagonal tile: j > i only
           if (js >= j1) continue;
           for (int k = 0; k < num_dims; ++k) centre[Sz(k)] = cols[Sz(k) * stride + i];
-          sums[i] += detail::GaussianKernelRow(cols + js, stride, j1 - js, num_dims,
-                                               centre.data(), accum.data(), e.data());
+          sums[i] += detail::GaussianKernelRow(cols + js, stride, j1 - js, num_dims, centre.data(),
+                                               accum.data(), e.data());
           for (std::size_t j = js; j < j1; ++j) sums[j] += e[j - js];
         }
       }

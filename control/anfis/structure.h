@@ -55,7 +55,9 @@ struct Clusters {
   std::vector<double> sigmas;
   std::vector<double> min;  ///< normalisation bounds actually used
   std::vector<double> max;
-  int num_clusters() const { return num_dims == 0 ? 0 : static_cast<int>(centers.size()) / num_dims; }
+  int num_clusters() const {
+    return num_dims == 0 ? 0 : static_cast<int>(centers.size()) / num_dims;
+  }
 };
 
 /// subclust on row-major points (num_points × num_dims). Exactly the toolbox's accept/reject

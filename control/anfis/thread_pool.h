@@ -4,8 +4,8 @@
 /// A small fixed pool of worker threads for the batch work of training (split over samples).
 /// Not for the real-time thread: Run() blocks on a condition variable.
 
-#include <condition_variable>
 #include <algorithm>
+#include <condition_variable>
 #include <cstdint>
 #include <exception>
 #include <mutex>

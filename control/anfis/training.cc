@@ -11,8 +11,12 @@
 namespace cubreach::anfis {
 
 namespace {
-std::size_t Sz(int v) { return static_cast<std::size_t>(v); }
-std::size_t Sz(std::int64_t v) { return static_cast<std::size_t>(v); }
+std::size_t Sz(int v) {
+  return static_cast<std::size_t>(v);
+}
+std::size_t Sz(std::int64_t v) {
+  return static_cast<std::size_t>(v);
+}
 
 std::string SampleName(const Dataset& data, int s) {
   return data.source_line(s) > 0 ? fmt::format("{}:{}", data.source(), data.source_line(s))
@@ -86,7 +90,8 @@ TrainResult Train(const Model& initial, const Dataset& train, const Dataset* che
   if (check != nullptr && check->num_samples() == 0) {
     throw AnfisError(check->source() + ": the checking data have no samples");
   }
-  if (options.epochs < 1) throw AnfisError(fmt::format("epochs must be ≥ 1, got {}", options.epochs));
+  if (options.epochs < 1)
+    throw AnfisError(fmt::format("epochs must be ≥ 1, got {}", options.epochs));
   if (!(options.initial_step > 0.0) || !std::isfinite(options.initial_step)) {
     throw AnfisError(fmt::format("the step size must be > 0, got {}", options.initial_step));
   }
@@ -141,9 +146,10 @@ TrainResult Train(const Model& initial, const Dataset& train, const Dataset* che
         const int si = static_cast<int>(s);
         const std::span<double> wb(wbar.data() + Sz(s) * Sz(num_rules), Sz(num_rules));
         if (!model.NormalizedFiring(train.input(si), wb, &w.ws)) {
-          throw AnfisError(fmt::format("{}: no rule fires for this sample (epoch {}); the "
-                                       "membership functions do not cover the data",
-                                       SampleName(train, si), epoch + 1));
+          throw AnfisError(
+              fmt::format("{}: no rule fires for this sample (epoch {}); the "
+                          "membership functions do not cover the data",
+                          SampleName(train, si), epoch + 1));
         }
         double* row = w.eq.NextRow(train.output(si));
         model.BuildRegressor(train.input(si), wb, {row, Sz(num_cons)});

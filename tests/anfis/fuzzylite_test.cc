@@ -48,7 +48,7 @@ class FuzzyliteTest : public ::testing::Test {
 TEST_F(FuzzyliteTest, ExportedModelsMatchOnRandomInputs) {
   std::mt19937_64 rng(2024);
   std::vector<Model> models;
-  models.push_back(RandomModel(rng, 4, true, 2, 0, MfType::kGbell, false));   // Mackey–Glass shape
+  models.push_back(RandomModel(rng, 4, true, 2, 0, MfType::kGbell, false));  // Mackey–Glass shape
   models.push_back(RandomModel(rng, 9, false, 0, 30, MfType::kGauss, false));  // forward model
   models.push_back(RandomModel(rng, 3, true, 3, 0, MfType::kGauss, true, Order::kZero));
   models.push_back(RandomModel(rng, 2, true, 4, 0, MfType::kGbell, true));

@@ -26,9 +26,10 @@ using testing::RandomModel;
 const fs::path kSource(CUBREACH_SOURCE_DIR);
 
 fs::path TempDir() {
-  const fs::path dir = fs::temp_directory_path() /
-                       ("anfis_io_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-                        "_" + ::testing::UnitTest::GetInstance()->current_test_info()->name());
+  const fs::path dir =
+      fs::temp_directory_path() /
+      ("anfis_io_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+       ::testing::UnitTest::GetInstance()->current_test_info()->name());
   fs::create_directories(dir);
   return dir;
 }
@@ -119,18 +120,30 @@ TEST(AnfisModelFile, TrainedModelKeepsItsProvenance) {
 
 TEST(AnfisModelFile, BadFilesNameTheLocation) {
   const std::string good = ModelToJson(SomeModels()[0]);
-  EXPECT_NE(ErrorOf([] { LoadModel("/nonexistent/m.json"); }).find("/nonexistent/m.json: cannot open"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { ModelFromJson("{\n  \"format\": ,\n}", "m.json"); }).find("m.json:2:"), std::string::npos);
+  EXPECT_NE(
+      ErrorOf([] { LoadModel("/nonexistent/m.json"); }).find("/nonexistent/m.json: cannot open"),
+      std::string::npos);
+  EXPECT_NE(ErrorOf([] { ModelFromJson("{\n  \"format\": ,\n}", "m.json"); }).find("m.json:2:"),
+            std::string::npos);
   std::string s = good;
   s.replace(s.find("\"version\": 1"), 12, "\"version\": 7");
-  EXPECT_NE(ErrorOf([&] { ModelFromJson(s, "m.json"); }).find("m.json: /version: version 7 is not supported"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              ModelFromJson(s, "m.json");
+            }).find("m.json: /version: version 7 is not supported"),
+            std::string::npos);
   s = good;
   s.replace(s.find("\"gbell\""), 7, "\"trimf\"");
-  EXPECT_NE(ErrorOf([&] { ModelFromJson(s, "m.json"); }).find("/inputs/0/mfs/0/type: unsupported membership function type 'trimf'"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              ModelFromJson(s, "m.json");
+            }).find("/inputs/0/mfs/0/type: unsupported membership function type 'trimf'"),
+            std::string::npos);
   s = good;
   s.replace(s.find("\"antecedent\""), 12, "\"antecedant\"");
-  EXPECT_NE(ErrorOf([&] { ModelFromJson(s, "m.json"); }).find("/rules/0: missing key 'antecedent'"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { ModelFromJson("[1, 2]", "m.json"); }).find("m.json: /: expected a JSON object"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ModelFromJson(s, "m.json"); }).find("/rules/0: missing key 'antecedent'"),
+            std::string::npos);
+  EXPECT_NE(
+      ErrorOf([] { ModelFromJson("[1, 2]", "m.json"); }).find("m.json: /: expected a JSON object"),
+      std::string::npos);
 }
 
 TEST(AnfisFis, RoundTripReproducesOutputsExactly) {
@@ -163,21 +176,36 @@ TEST(AnfisFis, UnsupportedFeaturesAreClearErrors) {
     s.replace(pos, from.size(), to);
     return ErrorOf([&] { ParseFis(s, "in.fis"); });
   };
-  EXPECT_NE(with("Type='sugeno'", "Type='mamdani'").find("in.fis:3:6: Mamdani systems are not supported"), std::string::npos);
-  EXPECT_NE(with("'gbellmf'", "'trimf'").find("membership function type 'trimf' is not supported"), std::string::npos);
-  EXPECT_NE(with("AndMethod='prod'", "AndMethod='min'").find("AndMethod='min' is not supported"), std::string::npos);
-  EXPECT_NE(with("DefuzzMethod='wtaver'", "DefuzzMethod='wtsum'").find("DefuzzMethod='wtsum' is not supported"), std::string::npos);
-  EXPECT_NE(with("1 1 1 1, 1 (1) : 1", "1 1 1 1, 1 (1) : 2").find("OR rules are not supported"), std::string::npos);
-  EXPECT_NE(with("1 1 1 1, 1 (1) : 1", "1 1 1 1, 1 (0.5) : 1").find("rule weight 0.5 is not supported"), std::string::npos);
-  EXPECT_NE(with("1 1 1 1, 1 (1) : 1", "-1 1 1 1, 1 (1) : 1").find("negated antecedents"), std::string::npos);
-  EXPECT_NE(with("NumOutputs=1", "NumOutputs=2").find("only single-output systems"), std::string::npos);
+  EXPECT_NE(
+      with("Type='sugeno'", "Type='mamdani'").find("in.fis:3:6: Mamdani systems are not supported"),
+      std::string::npos);
+  EXPECT_NE(with("'gbellmf'", "'trimf'").find("membership function type 'trimf' is not supported"),
+            std::string::npos);
+  EXPECT_NE(with("AndMethod='prod'", "AndMethod='min'").find("AndMethod='min' is not supported"),
+            std::string::npos);
+  EXPECT_NE(with("DefuzzMethod='wtaver'", "DefuzzMethod='wtsum'")
+                .find("DefuzzMethod='wtsum' is not supported"),
+            std::string::npos);
+  EXPECT_NE(with("1 1 1 1, 1 (1) : 1", "1 1 1 1, 1 (1) : 2").find("OR rules are not supported"),
+            std::string::npos);
+  EXPECT_NE(
+      with("1 1 1 1, 1 (1) : 1", "1 1 1 1, 1 (0.5) : 1").find("rule weight 0.5 is not supported"),
+      std::string::npos);
+  EXPECT_NE(with("1 1 1 1, 1 (1) : 1", "-1 1 1 1, 1 (1) : 1").find("negated antecedents"),
+            std::string::npos);
+  EXPECT_NE(with("NumOutputs=1", "NumOutputs=2").find("only single-output systems"),
+            std::string::npos);
   EXPECT_NE(with("[Rules]", "[Rulez]").find(": expected Key=Value"), std::string::npos);
   const std::string no_rules = base.substr(0, base.find("[Rules]"));
-  EXPECT_NE(ErrorOf([&] { ParseFis(no_rules, "in.fis"); }).find("in.fis:0:0: missing section [Rules]"), std::string::npos);
+  EXPECT_NE(
+      ErrorOf([&] { ParseFis(no_rules, "in.fis"); }).find("in.fis:0:0: missing section [Rules]"),
+      std::string::npos);
   const std::string bad_number = with("NumMFs=2", "NumMFs=2x");
   EXPECT_NE(bad_number.find("in.fis:17:8: '2x' is not a number"), std::string::npos) << bad_number;
-  EXPECT_NE(with("'linear',[", "'trapmf',[").find("output membership function type 'trapmf'"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { ReadFis("/nonexistent.fis"); }).find("/nonexistent.fis:0:0: cannot open"), std::string::npos);
+  EXPECT_NE(with("'linear',[", "'trapmf',[").find("output membership function type 'trapmf'"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([] { ReadFis("/nonexistent.fis"); }).find("/nonexistent.fis:0:0: cannot open"),
+            std::string::npos);
 }
 
 TEST(AnfisFis, ConstantOutputsAndDontCareImport) {
@@ -186,7 +214,8 @@ TEST(AnfisFis, ConstantOutputsAndDontCareImport) {
       "AndMethod='prod'\nDefuzzMethod='wtaver'\n\n"
       "[Input1]\nName='a'\nRange=[0 1]\nNumMFs=1\nMF1='a1':'gaussmf',[0.3 0.2]\n\n"
       "[Input2]\nName='b'\nRange=[0 1]\nNumMFs=1\nMF1='b1':'gbellmf',[0.5 2 0.7]\n\n"
-      "[Output1]\nName='y'\nRange=[0 1]\nNumMFs=2\nMF1='c':'constant',[0.25]\nMF2='l':'linear',[1 2 3]\n\n"
+      "[Output1]\nName='y'\nRange=[0 1]\nNumMFs=2\nMF1='c':'constant',[0.25]\nMF2='l':'linear',[1 "
+      "2 3]\n\n"
       "[Rules]\n1 0, 1 (1) : 1\n1 1, 2 (1) : 1\n";
   const Model m = ParseFis(text, "t.fis");
   EXPECT_EQ(m.order(), Order::kFirst);  // a linear output makes the model first order
@@ -200,13 +229,21 @@ TEST(AnfisFis, ConstantOutputsAndDontCareImport) {
 TEST(AnfisData, BadRowsNameFileLineAndColumn) {
   const fs::path dir = TempDir();
   WriteText(dir / "nan.dat", "1 2 3\n4 nan 6\n");
-  EXPECT_NE(ErrorOf([&] { LoadDataset(dir / "nan.dat"); }).find("nan.dat:2:3: 'nan' is not a finite number"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              LoadDataset(dir / "nan.dat");
+            }).find("nan.dat:2:3: 'nan' is not a finite number"),
+            std::string::npos);
   WriteText(dir / "inf.dat", "1,2,3\n4,5,inf\n");
   EXPECT_NE(ErrorOf([&] { LoadDataset(dir / "inf.dat"); }).find("inf.dat:2:5:"), std::string::npos);
   WriteText(dir / "short.dat", "1 2 3\n4 5\n");
-  EXPECT_NE(ErrorOf([&] { LoadDataset(dir / "short.dat"); }).find("short.dat:2:4: row has 2 columns"), std::string::npos);
+  EXPECT_NE(
+      ErrorOf([&] { LoadDataset(dir / "short.dat"); }).find("short.dat:2:4: row has 2 columns"),
+      std::string::npos);
   WriteText(dir / "one.dat", "1\n2\n");
-  EXPECT_NE(ErrorOf([&] { LoadDataset(dir / "one.dat"); }).find("one.dat:1:2: row has 1 columns, expected at least 2"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              LoadDataset(dir / "one.dat");
+            }).find("one.dat:1:2: row has 1 columns, expected at least 2"),
+            std::string::npos);
   WriteText(dir / "ok.dat", "% comment\n1\t2, 3\n\n4 5 6\n");
   const Dataset d = LoadDataset(dir / "ok.dat");
   EXPECT_EQ(d.num_samples(), 2);
@@ -233,7 +270,8 @@ TEST(AnfisData, SplitsAreDisjointAndDeterministic) {
   const auto tail = SplitDataset(d, 0.1, SplitMode::kTail).second;
   EXPECT_EQ(tail.output(0), 90.0);
   EXPECT_THROW(SplitDataset(d, 1.5), AnfisError);
-  EXPECT_THROW(Dataset(std::vector<double>{1, 2, NAN}, std::vector<double>{1, 2, 3}, 1), AnfisError);
+  EXPECT_THROW(Dataset(std::vector<double>{1, 2, NAN}, std::vector<double>{1, 2, 3}, 1),
+               AnfisError);
 }
 
 }  // namespace

@@ -27,7 +27,8 @@ double DirectEvaluate(const Model& model, const std::vector<double>& x) {
     double w = 1.0;
     for (std::size_t j = 0; j < x.size(); ++j) {
       if (rule.antecedent[j] == Rule::kDontCare) continue;
-      const MembershipFunction& mf = spec.inputs[j].mfs[static_cast<std::size_t>(rule.antecedent[j])];
+      const MembershipFunction& mf =
+          spec.inputs[j].mfs[static_cast<std::size_t>(rule.antecedent[j])];
       w *= mf.type == MfType::kGbell ? Gbell(x[j], mf.params[0], mf.params[1], mf.params[2])
                                      : Gauss(x[j], mf.params[0], mf.params[1]);
     }
@@ -64,9 +65,12 @@ TEST(AnfisMembership, DerivativesMatchFiniteDifferences) {
     const double mu = Gbell(x, a, b, c);
     const double h = 1e-6;
     EXPECT_NEAR(d.mu, mu, 1e-15);
-    EXPECT_NEAR(mu * d.d_params[0], (Gbell(x, a + h, b, c) - Gbell(x, a - h, b, c)) / (2 * h), 1e-7);
-    EXPECT_NEAR(mu * d.d_params[1], (Gbell(x, a, b + h, c) - Gbell(x, a, b - h, c)) / (2 * h), 1e-7);
-    EXPECT_NEAR(mu * d.d_params[2], (Gbell(x, a, b, c + h) - Gbell(x, a, b, c - h)) / (2 * h), 1e-7);
+    EXPECT_NEAR(mu * d.d_params[0], (Gbell(x, a + h, b, c) - Gbell(x, a - h, b, c)) / (2 * h),
+                1e-7);
+    EXPECT_NEAR(mu * d.d_params[1], (Gbell(x, a, b + h, c) - Gbell(x, a, b - h, c)) / (2 * h),
+                1e-7);
+    EXPECT_NEAR(mu * d.d_params[2], (Gbell(x, a, b, c + h) - Gbell(x, a, b, c - h)) / (2 * h),
+                1e-7);
     EXPECT_NEAR(mu * d.d_x, (Gbell(x + h, a, b, c) - Gbell(x - h, a, b, c)) / (2 * h), 1e-7);
     const double s = a;
     const LogMfDerivatives g = GaussLogDerivatives(x, s, c);
@@ -100,9 +104,9 @@ TEST(AnfisModel, EvaluateMatchesDirectLayers) {
   for (int trial = 0; trial < 30; ++trial) {
     const bool grid = trial % 2 == 0;
     const Order order = trial % 5 == 4 ? Order::kZero : Order::kFirst;
-    const Model model = RandomModel(rng, 1 + trial % 4, grid, 2 + trial % 2, 3 + trial % 5,
-                                    trial % 3 == 0 ? MfType::kGauss : MfType::kGbell,
-                                    trial % 3 == 2, order);
+    const Model model =
+        RandomModel(rng, 1 + trial % 4, grid, 2 + trial % 2, 3 + trial % 5,
+                    trial % 3 == 0 ? MfType::kGauss : MfType::kGbell, trial % 3 == 2, order);
     Workspace ws(model);
     for (int k = 0; k < 20; ++k) {
       const std::vector<double> x = RandomInput(rng, model.num_inputs());
@@ -157,7 +161,8 @@ TEST(AnfisModel, PartialGradientComputesOnlyTheFirstInputs) {
   const double y_full = model.EvaluateWithGradient(x, full, &ws);
   const double y6 = model.EvaluateWithGradient(x, first6, &ws);
   EXPECT_EQ(y_full, y6);
-  for (int j = 0; j < 6; ++j) EXPECT_EQ(full[static_cast<std::size_t>(j)], first6[static_cast<std::size_t>(j)]);
+  for (int j = 0; j < 6; ++j)
+    EXPECT_EQ(full[static_cast<std::size_t>(j)], first6[static_cast<std::size_t>(j)]);
 }
 
 TEST(AnfisModel, FarInputsStayDefinedWhereEveryFiringStrengthUnderflows) {
@@ -181,7 +186,8 @@ TEST(AnfisModel, BadCallsReturnNaNWithoutThrowing) {
   std::vector<double> grad(3, 0.0);
   EXPECT_TRUE(std::isnan(model.Evaluate(std::vector<double>{1.0, 2.0}, &ws)));
   EXPECT_TRUE(std::isnan(model.Evaluate(std::vector<double>{1.0, NAN, 0.0}, &ws)));
-  EXPECT_TRUE(std::isnan(model.EvaluateWithGradient(std::vector<double>{1.0, INFINITY, 0.0}, grad, &ws)));
+  EXPECT_TRUE(
+      std::isnan(model.EvaluateWithGradient(std::vector<double>{1.0, INFINITY, 0.0}, grad, &ws)));
   for (double g : grad) EXPECT_TRUE(std::isnan(g));
   Workspace small(1, 1, 1);
   EXPECT_FALSE(small.Fits(model));
@@ -210,14 +216,16 @@ TEST(AnfisModel, BatchMatchesSingle) {
     std::vector<double> g(4);
     EXPECT_EQ(ys[static_cast<std::size_t>(s)], model.EvaluateWithGradient(x, g, &ws));
     EXPECT_EQ(ys2[static_cast<std::size_t>(s)], ys[static_cast<std::size_t>(s)]);
-    for (int j = 0; j < 4; ++j) EXPECT_EQ(g[static_cast<std::size_t>(j)], grads[static_cast<std::size_t>(4 * s + j)]);
+    for (int j = 0; j < 4; ++j)
+      EXPECT_EQ(g[static_cast<std::size_t>(j)], grads[static_cast<std::size_t>(4 * s + j)]);
   }
 }
 
 TEST(AnfisModel, DontCareAntecedentIsIgnored) {
   ModelSpec spec;
-  spec.inputs = {{"a", 0, 1, {{"a1", MfType::kGauss, {0.3, 0.0}}, {"a2", MfType::kGauss, {0.3, 1.0}}}},
-                 {"b", 0, 1, {{"b1", MfType::kGbell, {0.5, 2.0, 0.5}}}}};
+  spec.inputs = {
+      {"a", 0, 1, {{"a1", MfType::kGauss, {0.3, 0.0}}, {"a2", MfType::kGauss, {0.3, 1.0}}}},
+      {"b", 0, 1, {{"b1", MfType::kGbell, {0.5, 2.0, 0.5}}}}};
   spec.rules = {{{0, Rule::kDontCare}, {1.0, 0.0, 0.0}, "r1"}, {{1, 0}, {0.0, 2.0, 1.0}, "r2"}};
   const Model model(spec);
   Workspace ws(model);
@@ -229,8 +237,11 @@ TEST(AnfisModel, DontCareAntecedentIsIgnored) {
   std::vector<double> g(2);
   model.EvaluateWithGradient(x, g, &ws);
   const double h = 1e-6;
-  EXPECT_NEAR(g[1], (model.Evaluate(std::vector<double>{0.4, 0.9 + h}, &ws) -
-                     model.Evaluate(std::vector<double>{0.4, 0.9 - h}, &ws)) / (2 * h), 1e-6);
+  EXPECT_NEAR(g[1],
+              (model.Evaluate(std::vector<double>{0.4, 0.9 + h}, &ws) -
+               model.Evaluate(std::vector<double>{0.4, 0.9 - h}, &ws)) /
+                  (2 * h),
+              1e-6);
 }
 
 TEST(AnfisModel, InvalidSpecsAreRejectedWithTheirLocation) {

@@ -13,7 +13,9 @@
 namespace cubreach::anfis {
 namespace {
 
-double Target(double a, double b) { return std::sin(2.0 * a) + 0.5 * a * b; }
+double Target(double a, double b) {
+  return std::sin(2.0 * a) + 0.5 * a * b;
+}
 
 Dataset Samples(int n, std::uint64_t seed, double shift = 0.0) {
   std::mt19937_64 rng(seed);
@@ -40,7 +42,8 @@ TEST(AnfisRls, WithoutForgettingItIsTheToolboxLeastSquares) {
   }
   FitConsequents(&batch, data, nullptr, 1e-6);
   for (std::size_t p = 0; p < batch.consequents().size(); ++p) {
-    EXPECT_NEAR(rls_model.consequents()[p], batch.consequents()[p], 1e-5 * (1.0 + std::fabs(batch.consequents()[p])));
+    EXPECT_NEAR(rls_model.consequents()[p], batch.consequents()[p],
+                1e-5 * (1.0 + std::fabs(batch.consequents()[p])));
   }
   EXPECT_NEAR(EvaluateRmse(rls_model, data), EvaluateRmse(batch, data), 1e-8);
 }

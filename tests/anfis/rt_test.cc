@@ -38,10 +38,18 @@ void* operator new[](std::size_t size) {
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
   throw std::bad_alloc();
 }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
 
 namespace cubreach::anfis {
 namespace {
@@ -49,7 +57,9 @@ namespace {
 using testing::RandomInput;
 using testing::RandomModel;
 
-long Allocations() { return g_allocations.load(std::memory_order_relaxed); }
+long Allocations() {
+  return g_allocations.load(std::memory_order_relaxed);
+}
 
 TEST(AnfisRealTime, CounterSeesAllocations) {
   const long before = Allocations();
@@ -78,7 +88,8 @@ TEST(AnfisRealTime, EvaluationAllocatesNothing) {
     for (int k = 0; k < 1000; ++k) {
       x[0] = 0.001 * k;
       sink += m.Evaluate(xi, &ws);
-      sink += m.EvaluateWithGradient(xi, std::span<double>(grad.data(), 6 < m.num_inputs() ? 6 : 1), &ws);
+      sink += m.EvaluateWithGradient(xi, std::span<double>(grad.data(), 6 < m.num_inputs() ? 6 : 1),
+                                     &ws);
       sink += ws.max_firing_strength();
     }
     m.EvaluateBatch(std::span<const double>(batch_x.data(), nb), batch_y, &ws);

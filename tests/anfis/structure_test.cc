@@ -6,8 +6,8 @@
 #include <filesystem>
 #include <random>
 
-#include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <Eigen/Dense>
 
 #include "control/anfis/thread_pool.h"
 
@@ -15,7 +15,8 @@ namespace cubreach::anfis {
 namespace {
 
 Dataset MackeyGlass(const char* file) {
-  return LoadDataset(std::filesystem::path(CUBREACH_SOURCE_DIR) / "tests/data/jang-mackey-glass" / file, 4);
+  return LoadDataset(
+      std::filesystem::path(CUBREACH_SOURCE_DIR) / "tests/data/jang-mackey-glass" / file, 4);
 }
 
 TEST(AnfisGrid, SincInitialMembershipFunctions) {
@@ -80,7 +81,8 @@ TEST(AnfisGrid, BadOptions) {
 }
 
 // subclust written out with loops, as the toolbox's commented-out reference code.
-std::vector<std::vector<double>> NaiveSubclust(const std::vector<std::vector<double>>& pts, double r) {
+std::vector<std::vector<double>> NaiveSubclust(const std::vector<std::vector<double>>& pts,
+                                               double r) {
   const std::size_t n = pts.size();
   const std::size_t d = pts[0].size();
   std::vector<double> lo(d, 1e300);
@@ -147,12 +149,14 @@ TEST(AnfisCluster, MatchesTheLoopFormOfSubclust) {
   std::mt19937_64 rng(42);
   std::normal_distribution<double> noise(0.0, 0.08);
   std::uniform_int_distribution<int> blob(0, 4);
-  const double centres[5][3] = {{0, 0, 0}, {1, 0.2, 0.5}, {0.3, 1, 0.9}, {0.8, 0.8, 0.1}, {0.5, 0.5, 0.5}};
+  const double centres[5][3] = {
+      {0, 0, 0}, {1, 0.2, 0.5}, {0.3, 1, 0.9}, {0.8, 0.8, 0.1}, {0.5, 0.5, 0.5}};
   std::vector<std::vector<double>> pts;
   std::vector<double> flat;
   for (int i = 0; i < 300; ++i) {
     const int b = blob(rng);
-    std::vector<double> p{centres[b][0] + noise(rng), centres[b][1] + noise(rng), centres[b][2] + noise(rng)};
+    std::vector<double> p{centres[b][0] + noise(rng), centres[b][1] + noise(rng),
+                          centres[b][2] + noise(rng)};
     pts.push_back(p);
     flat.insert(flat.end(), p.begin(), p.end());
   }
@@ -165,11 +169,16 @@ TEST(AnfisCluster, MatchesTheLoopFormOfSubclust) {
     ASSERT_EQ(ours.num_clusters(), static_cast<int>(naive.size())) << "radius " << r;
     for (int c = 0; c < ours.num_clusters(); ++c) {
       for (int k = 0; k < 3; ++k) {
-        EXPECT_EQ(ours.centers[static_cast<std::size_t>(3 * c + k)], naive[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)]);
+        EXPECT_EQ(ours.centers[static_cast<std::size_t>(3 * c + k)],
+                  naive[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)]);
       }
     }
     for (int k = 0; k < 3; ++k) {
-      EXPECT_NEAR(ours.sigmas[static_cast<std::size_t>(k)], r * (ours.max[static_cast<std::size_t>(k)] - ours.min[static_cast<std::size_t>(k)]) / std::sqrt(8.0), 1e-15);
+      EXPECT_NEAR(
+          ours.sigmas[static_cast<std::size_t>(k)],
+          r * (ours.max[static_cast<std::size_t>(k)] - ours.min[static_cast<std::size_t>(k)]) /
+              std::sqrt(8.0),
+          1e-15);
     }
   }
   ClusterOptions small;
@@ -239,7 +248,8 @@ TEST(AnfisGenfis2, OneGaussianRulePerClusterWithLeastSquaresConsequents) {
     const auto range = data.ColumnRange(j);
     EXPECT_EQ(spec.inputs[static_cast<std::size_t>(j)].range_min, range.first);
     for (int i = 0; i < r; ++i) {
-      const MembershipFunction& mf = spec.inputs[static_cast<std::size_t>(j)].mfs[static_cast<std::size_t>(i)];
+      const MembershipFunction& mf =
+          spec.inputs[static_cast<std::size_t>(j)].mfs[static_cast<std::size_t>(i)];
       EXPECT_EQ(mf.type, MfType::kGauss);
       EXPECT_DOUBLE_EQ(mf.params[0], 0.5 * (range.second - range.first) / std::sqrt(8.0));
       EXPECT_EQ(mf.params[1], c.centers[static_cast<std::size_t>(3 * i + j)]);
@@ -261,7 +271,8 @@ TEST(AnfisGenfis2, OneGaussianRulePerClusterWithLeastSquaresConsequents) {
   }
   const Eigen::VectorXd theta = a.colPivHouseholderQr().solve(y);
   for (int p = 0; p < 3 * r; ++p) {
-    EXPECT_NEAR(model.consequents()[static_cast<std::size_t>(p)], theta[p], 1e-7 * (1.0 + std::fabs(theta[p])));
+    EXPECT_NEAR(model.consequents()[static_cast<std::size_t>(p)], theta[p],
+                1e-7 * (1.0 + std::fabs(theta[p])));
   }
   EXPECT_EQ(spec.name, "sug21");
   EXPECT_EQ(spec.inputs[1].mfs[0].name, "in2mf1");

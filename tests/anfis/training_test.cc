@@ -16,7 +16,9 @@
 namespace cubreach::anfis {
 namespace {
 
-double Sinc(double u) { return u == 0.0 ? 1.0 : std::sin(u) / u; }
+double Sinc(double u) {
+  return u == 0.0 ? 1.0 : std::sin(u) / u;
+}
 
 // Jang's example 1: z = sinc(x)·sinc(y) on the 11 × 11 grid of step 2 over [−10, 10]².
 Dataset SincData() {
@@ -49,7 +51,8 @@ Dataset ThreeInputData(double start, double stop, const std::string& name) {
 }
 
 Dataset MackeyGlass(const char* file) {
-  return LoadDataset(std::filesystem::path(CUBREACH_SOURCE_DIR) / "tests/data/jang-mackey-glass" / file, 4);
+  return LoadDataset(
+      std::filesystem::path(CUBREACH_SOURCE_DIR) / "tests/data/jang-mackey-glass" / file, 4);
 }
 
 TEST(AnfisStepSize, FollowsTheToolboxRule) {
@@ -136,9 +139,10 @@ TEST(AnfisTraining, MackeyGlassReachesJangsErrors) {
   const TrainResult r = Train(initial, train, &check, options);
   const double trn = EvaluateRmse(r.best(), train);
   const double chk = EvaluateRmse(r.best(), check);
-  std::printf("Mackey-Glass: train RMSE %.6f, check RMSE %.6f (best check epoch %d); "
-              "first epoch %.6f / %.6f\n",
-              trn, chk, r.best_check_epoch, r.train_rmse.front(), r.check_rmse.front());
+  std::printf(
+      "Mackey-Glass: train RMSE %.6f, check RMSE %.6f (best check epoch %d); "
+      "first epoch %.6f / %.6f\n",
+      trn, chk, r.best_check_epoch, r.train_rmse.front(), r.check_rmse.front());
   EXPECT_LE(trn, 0.0020);
   EXPECT_LE(chk, 0.0020);
 }
@@ -162,7 +166,8 @@ TEST(AnfisTraining, ReportsTheToolboxBookkeeping) {
   double k = 0.01;
   for (int i = 0; i < 30; ++i) {
     EXPECT_DOUBLE_EQ(r.step_sizes[static_cast<std::size_t>(i)], k) << "epoch " << i + 1;
-    EXPECT_EQ(reports[static_cast<std::size_t>(i)].train_rmse, r.train_rmse[static_cast<std::size_t>(i)]);
+    EXPECT_EQ(reports[static_cast<std::size_t>(i)].train_rmse,
+              r.train_rmse[static_cast<std::size_t>(i)]);
     k = rule.Update(r.train_rmse, i, k);
   }
   // Snapshots are the minima of the reported errors, and reproduce them.
@@ -225,7 +230,8 @@ TEST(AnfisTraining, ZeroOrderModelsTrain) {
   EXPECT_EQ(r.train_model.order(), Order::kZero);
   EXPECT_LT(r.best_train_rmse, r.train_rmse.front());
   for (int i = 0; i < r.train_model.num_rules(); ++i) {
-    for (int j = 0; j < 2; ++j) EXPECT_EQ(r.train_model.consequents()[static_cast<std::size_t>(3 * i + j)], 0.0);
+    for (int j = 0; j < 2; ++j)
+      EXPECT_EQ(r.train_model.consequents()[static_cast<std::size_t>(3 * i + j)], 0.0);
   }
 }
 
@@ -241,7 +247,9 @@ TEST(AnfisTraining, BadInputsAreClearErrors) {
     Train(initial, data.Subset(few, "few.dat"), nullptr, {});
     FAIL();
   } catch (const AnfisError& e) {
-    EXPECT_NE(std::string(e.what()).find("few.dat: 60 samples are fewer than the model's 72"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("few.dat: 60 samples are fewer than the model's 72"),
+              std::string::npos)
+        << e.what();
   }
   // A constant input column.
   Dataset flat(2, "flat.dat");
@@ -250,7 +258,8 @@ TEST(AnfisTraining, BadInputsAreClearErrors) {
     GridPartition(flat, grid);
     FAIL();
   } catch (const AnfisError& e) {
-    EXPECT_NE(std::string(e.what()).find("flat.dat: input column 2 is constant"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("flat.dat: input column 2 is constant"), std::string::npos)
+        << e.what();
   }
   // Mismatched inputs and bad options.
   EXPECT_THROW(Train(initial, ThreeInputData(1, 6, "x"), nullptr, {}), AnfisError);
@@ -276,7 +285,10 @@ TEST(AnfisTraining, RankDeficientLeastSquaresIsRegularisedAndReported) {
   options.epochs = 5;
   const TrainResult r = Train(initial, data, nullptr, options);
   ASSERT_FALSE(r.warnings.empty());
-  EXPECT_NE(r.warnings[0].find("collinear.dat (epoch 1): the consequent least-squares problem is rank deficient"), std::string::npos) << r.warnings[0];
+  EXPECT_NE(r.warnings[0].find(
+                "collinear.dat (epoch 1): the consequent least-squares problem is rank deficient"),
+            std::string::npos)
+      << r.warnings[0];
   EXPECT_TRUE(std::isfinite(r.best_train_rmse));
   EXPECT_LT(r.best_train_rmse, 0.1);
 }
