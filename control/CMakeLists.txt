@@ -18,8 +18,35 @@ set(CUBREACH_CONTROL_ANFIS_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json fmt::
 # The clustering kernel is the O(N²) hot loop: fully optimised and vectorised in every build.
 set_source_files_properties(anfis/cluster_kernel.cc PROPERTIES COMPILE_OPTIONS "-O3")
 
-# --- forward_model, babbling, servo, gaze, safety: (added by their issues)
+# --- learning (issue 7, learning half): motor babbling (Sobol' poses, the RT babbler), the
+# babbling dataset file and coverage, the ANFIS forward model (bundle file, training, RT Predict,
+# online RLS adaptation).
+set(CUBREACH_CONTROL_LEARNING_SOURCES
+  babbling/sobol.cc
+  babbling/babbler.cc
+  dataset.cc
+  forward_model.cc
+  forward_model/bundle.cc
+  forward_model/training.cc)
+set(CUBREACH_CONTROL_LEARNING_DEPS cubreach::hal cubreach::vision)
+
+# --- reaching (issue 7, reaching half): gaze and triangulation, the image servo (with Broyden
+# updates and the ball's pre-grasp target), the set-point limiter, the feature estimator, the
+# real-time controller, and the oracle feature model from the exact kinematics.
+set(CUBREACH_CONTROL_REACHING_SOURCES
+  safety/setpoint_limiter.cc
+  gaze/stereo_rig.cc
+  gaze/gaze_controller.cc
+  servo/image_servo.cc
+  servo/broyden.cc
+  servo/reach_target.cc
+  estimator.cc
+  controller.cc
+  oracle_model.cc)
+set(CUBREACH_CONTROL_REACHING_DEPS cubreach::kinematics cubreach::vision cubreach::hal)
 
 cubreach_add_library(control
-  SOURCES ${CUBREACH_CONTROL_ANFIS_SOURCES}
-  PUBLIC_DEPS cubreach::core cubreach::rt Threads::Threads ${CUBREACH_CONTROL_ANFIS_DEPS})
+  SOURCES ${CUBREACH_CONTROL_ANFIS_SOURCES} ${CUBREACH_CONTROL_LEARNING_SOURCES}
+          ${CUBREACH_CONTROL_REACHING_SOURCES}
+  PUBLIC_DEPS cubreach::core cubreach::rt Threads::Threads ${CUBREACH_CONTROL_ANFIS_DEPS}
+              ${CUBREACH_CONTROL_LEARNING_DEPS} ${CUBREACH_CONTROL_REACHING_DEPS})

@@ -1,0 +1,473 @@
+#include "control/babbling/babbler.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace cubreach::control {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRad = kPi / 180.0;
+constexpr int kArmJoints = 7;
+std::size_t Sz(int i) { return static_cast<std::size_t>(i); }
+
+// A counter-based generator (SplitMix64 finaliser): the uniform sample of (index, dimension)
+// needs no state, so a resumed session draws the same poses as an uninterrupted one.
+double UniformAt(std::uint64_t seed, std::uint64_t index, int dim) noexcept {
+  std::uint64_t z = seed + 0x9E3779B97F4A7C15ull * (index * 8 + static_cast<std::uint64_t>(dim) + 1);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  z ^= z >> 31;
+  return static_cast<double>(z >> 11) * (1.0 / 9007199254740992.0);  // [0, 1)
+}
+
+}  // namespace
+
+bool PassesGate(const vision::Detection& d, const MarkerQualityGate& gate) noexcept {
+  if (!d.found) return false;
+  if (d.area_px < gate.min_area_px) return false;
+  if (d.boundary_points < gate.min_boundary_points) return false;
+  if (d.fit_rms_px > gate.max_fit_rms_px) return false;
+  if (d.border_fraction > gate.max_border_fraction) return false;
+  if (d.inlier_fraction < gate.min_inlier_fraction) return false;
+  if (!(d.semi_minor_px > 0.0) || d.semi_major_px > gate.max_axis_ratio * d.semi_minor_px) return false;
+  return std::isfinite(d.u_px) && std::isfinite(d.v_px);
+}
+
+void ExtractMarkers(const vision::StereoDetections& detections,
+                    std::span<const int> marker_objects, const MarkerQualityGate& gate,
+                    Capture* capture) noexcept {
+  const int n = static_cast<int>(std::min<std::size_t>(marker_objects.size(), Sz(kMaxMarkers)));
+  capture->num_markers = n;
+  capture->capture_ns = std::max(detections.eyes[0].capture_ns, detections.eyes[1].capture_ns);
+  for (int m = 0; m < n; ++m) {
+    MarkerCapture& mc = capture->markers[Sz(m)];
+    mc = MarkerCapture{};
+    const int object = marker_objects[Sz(m)];
+    for (int e = 0; e < 2; ++e) {
+      const vision::EyeDetections& eye = detections.eyes[Sz(e)];
+      if (object < 0 || object >= eye.num_objects || object >= vision::kMaxObjects) continue;
+      const vision::Detection& d = eye.objects[Sz(object)];
+      if (!PassesGate(d, gate)) continue;
+      mc.seen[Sz(e)] = true;
+      mc.u_px[Sz(e)] = d.u_px;
+      mc.v_px[Sz(e)] = d.v_px;
+    }
+  }
+}
+
+hal::Status ApplyArmCommand(const ArmCommand& command, hal::JointGroup* arm) noexcept {
+  if (!command.new_target) return hal::Status::kOk;
+  const hal::Status speeds = arm->SetReferenceVelocities(command.reference_speed);
+  if (speeds != hal::Status::kOk && speeds != hal::Status::kUnsupported) return speeds;
+  return arm->WritePositions(command.position);
+}
+
+const char* ToString(BabblerPhase phase) {
+  switch (phase) {
+    case BabblerPhase::kIdle: return "idle";
+    case BabblerPhase::kMoving: return "moving";
+    case BabblerPhase::kSettling: return "settling";
+    case BabblerPhase::kCapturing: return "capturing";
+    case BabblerPhase::kDone: return "done";
+  }
+  return "?";
+}
+
+Babbler::Babbler(const BabblingConfig& config, std::span<const hal::JointLimits> arm_limits,
+                 FeatureModel* predictor, std::array<hal::CameraIntrinsics, 2> cameras)
+    : config_(config), predictor_(predictor), cameras_(cameras) {
+  auto fail = [](const std::string& key, const std::string& message) {
+    throw std::invalid_argument(fmt::format("babbling: {}: {}", key, message));
+  };
+  if (arm_limits.size() != Sz(kArmJoints)) {
+    fail("arm", fmt::format("expected the 7 limits of the arm, got {}", arm_limits.size()));
+  }
+  const double margin = config.limit_margin_deg * kRad;
+  if (!(margin >= 0.0)) fail("limit_margin_deg", "must be ≥ 0");
+  for (int j = 0; j < kArmJoints; ++j) {
+    limit_min_[Sz(j)] = arm_limits[Sz(j)].min_position + margin;
+    limit_max_[Sz(j)] = arm_limits[Sz(j)].max_position - margin;
+    if (!(limit_min_[Sz(j)] <= limit_max_[Sz(j)])) {
+      fail("limit_margin_deg", fmt::format("leaves no room on joint {}", j));
+    }
+  }
+  for (int j = 0; j < kNumModelJoints; ++j) {
+    const double lo = config.box_min_deg[Sz(j)] * kRad;
+    const double hi = config.box_max_deg[Sz(j)] * kRad;
+    if (!std::isfinite(lo) || !std::isfinite(hi) || lo > hi) {
+      fail(fmt::format("box_min_deg[{}]", j), "must be finite and ≤ box_max_deg");
+    }
+    box_min_[j] = std::max(lo, limit_min_[Sz(j)]);
+    box_max_[j] = std::min(hi, limit_max_[Sz(j)]);
+    if (!(box_min_[j] <= box_max_[j])) {
+      fail(fmt::format("box_min_deg[{}]", j),
+           fmt::format("the box [{}, {}] deg lies outside the joint's limits less the margin "
+                       "[{:.1f}, {:.1f}] deg",
+                       config.box_min_deg[Sz(j)], config.box_max_deg[Sz(j)],
+                       limit_min_[Sz(j)] / kRad, limit_max_[Sz(j)] / kRad));
+    }
+  }
+  wrist_yaw_ = config.wrist_yaw_deg * kRad;
+  if (!(wrist_yaw_ >= limit_min_[6] && wrist_yaw_ <= limit_max_[6])) {
+    fail("wrist_yaw_deg", fmt::format("{} deg is outside the wrist yaw's limits less the margin "
+                                      "[{:.1f}, {:.1f}] deg",
+                                      config.wrist_yaw_deg, limit_min_[6] / kRad,
+                                      limit_max_[6] / kRad));
+  }
+  if (config.marker_objects.empty() || config.marker_objects.size() > Sz(kMaxMarkers)) {
+    fail("marker_objects", fmt::format("expected 1 to {} entries", kMaxMarkers));
+  }
+  for (int o : config.marker_objects) {
+    if (o < 0 || o >= vision::kMaxObjects) {
+      fail("marker_objects", fmt::format("object index {} is not in [0, {})", o, vision::kMaxObjects));
+    }
+  }
+  if (config.num_poses < 0) fail("num_poses", "must be ≥ 0");
+  if (!(config.reference_speed_deg_s > 0.0)) fail("reference_speed_deg_s", "must be > 0");
+  if (config.predicted_in_view && predictor == nullptr) {
+    fail("predicted_in_view", "needs a feature model to predict with");
+  }
+  marker_objects_ = config.marker_objects;
+}
+
+JointVector Babbler::PoseAt(std::int64_t index) const noexcept {
+  std::array<double, kNumModelJoints> unit{};
+  if (config_.sampling == BabblingSampling::kSobol) {
+    SobolSequence s = sobol_;
+    s.Seek(static_cast<std::uint64_t>(std::max<std::int64_t>(index, 0)));
+    s.Next(unit);
+  } else {
+    for (int j = 0; j < kNumModelJoints; ++j) {
+      unit[Sz(j)] = UniformAt(config_.seed, static_cast<std::uint64_t>(index), j);
+    }
+  }
+  JointVector q;
+  for (int j = 0; j < kNumModelJoints; ++j) {
+    q[j] = std::clamp(box_min_[j] + unit[Sz(j)] * (box_max_[j] - box_min_[j]), box_min_[j], box_max_[j]);
+  }
+  return q;
+}
+
+void Babbler::Start(std::int64_t first_index) noexcept {
+  first_index_ = std::max<std::int64_t>(first_index, 0);
+  index_ = first_index_;
+  end_index_ = first_index_ + config_.num_poses;
+  sobol_.Seek(static_cast<std::uint64_t>(index_));
+  head_ref_valid_ = false;
+  pending_valid_ = false;
+  next_index_.store(index_, std::memory_order_relaxed);
+  for (auto* c : {&poses_visited_, &captures_, &skipped_, &empty_, &unreached_count_, &timeouts_,
+                  &head_waits_, &ring_full_}) {
+    c->store(0, std::memory_order_relaxed);
+  }
+  // The first Cycle picks the first target.
+  phase_start_ns_ = 0;
+  phase_.store(index_ < end_index_ ? BabblerPhase::kCapturing : BabblerPhase::kDone,
+               std::memory_order_release);
+  // kCapturing with no pose in hand means "pick the next target" (see Cycle).
+  unreached_ = false;
+  capture_after_ns_ = -1;
+}
+
+void Babbler::Stop() noexcept { phase_.store(BabblerPhase::kIdle, std::memory_order_release); }
+
+bool Babbler::InView(const JointVector& q) noexcept {
+  predictor_->Predict(q, &predicted_, nullptr);
+  const int n = std::min<int>(static_cast<int>(marker_objects_.size()), kNumMarkers);
+  int in_view = 0;
+  const double margin = config_.view_margin_px;
+  for (int m = 0; m < n; ++m) {
+    bool both = true;
+    for (int e = 0; e < 2; ++e) {
+      const double u = predicted_[FeatureIndex(m, 2 * e)];
+      const double v = predicted_[FeatureIndex(m, 2 * e + 1)];
+      const hal::CameraIntrinsics& k = cameras_[Sz(e)];
+      both = both && std::isfinite(u) && std::isfinite(v) && u >= margin &&
+             u <= k.width - 1 - margin && v >= margin && v <= k.height - 1 - margin;
+    }
+    if (both) ++in_view;
+  }
+  return in_view >= config_.min_markers_in_view;
+}
+
+bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcept {
+  for (int tries = 0; index_ < end_index_; ++tries) {
+    if (tries >= std::max(config_.max_skips_per_cycle, 1)) return false;  // go on next cycle
+    std::array<double, kNumModelJoints> unit{};
+    if (config_.sampling == BabblingSampling::kSobol) {
+      sobol_.Seek(static_cast<std::uint64_t>(index_));
+      sobol_.Next(unit);
+    } else {
+      for (int j = 0; j < kNumModelJoints; ++j) {
+        unit[Sz(j)] = UniformAt(config_.seed, static_cast<std::uint64_t>(index_), j);
+      }
+    }
+    JointVector q;
+    for (int j = 0; j < kNumModelJoints; ++j) {
+      q[j] = std::clamp(box_min_[j] + unit[Sz(j)] * (box_max_[j] - box_min_[j]), box_min_[j],
+                        box_max_[j]);
+    }
+    next_index_.store(index_, std::memory_order_relaxed);
+    if (config_.predicted_in_view && !InView(q)) {
+      Bump(skipped_);
+      ++index_;
+      continue;
+    }
+    for (int j = 0; j < kNumModelJoints; ++j) target_[Sz(j)] = q[j];
+    target_[6] = wrist_yaw_;
+    // Scale the speeds so that all joints arrive together (a straight line in joint space).
+    double longest = 0.0;
+    for (int j = 0; j < kArmJoints; ++j) {
+      const double from = j < static_cast<int>(input.arm_position.size()) ? input.arm_position[Sz(j)] : target_[Sz(j)];
+      longest = std::max(longest, std::fabs(target_[Sz(j)] - from));
+    }
+    const double v_max = config_.reference_speed_deg_s * kRad;
+    const double v_min = std::min(config_.min_reference_speed_deg_s * kRad, v_max);
+    for (int j = 0; j < kArmJoints; ++j) {
+      // Never a set-point beyond the limits less the margin, whatever the box says.
+      target_[Sz(j)] = std::clamp(target_[Sz(j)], limit_min_[Sz(j)], limit_max_[Sz(j)]);
+      const double from = j < static_cast<int>(input.arm_position.size()) ? input.arm_position[Sz(j)] : target_[Sz(j)];
+      const double share = longest > 0.0 ? std::fabs(target_[Sz(j)] - from) / longest : 1.0;
+      command->reference_speed[Sz(j)] = std::max(v_max * share, v_min);
+      command->position[Sz(j)] = target_[Sz(j)];
+    }
+    command->new_target = true;
+    return true;
+  }
+  return false;
+}
+
+BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noexcept {
+  command->new_target = false;
+  BabblerPhase phase = phase_.load(std::memory_order_relaxed);
+  if (phase == BabblerPhase::kIdle || phase == BabblerPhase::kDone) return phase;
+  if (input.arm_position.size() < Sz(kArmJoints) || input.arm_velocity.size() < Sz(kArmJoints)) {
+    return phase;  // nothing sensible to do without the arm's state
+  }
+  if (!head_ref_valid_ && input.head_position.size() >= 6) {
+    for (int i = 0; i < 6; ++i) head_ref_[Sz(i)] = input.head_position[Sz(i)];
+    head_ref_valid_ = true;
+  }
+  const std::int64_t now = input.now_ns;
+  auto set_phase = [&](BabblerPhase p) {
+    phase = p;
+    phase_start_ns_ = now;
+    phase_.store(p, std::memory_order_release);
+  };
+  auto max_speed = [&]() {
+    double v = 0.0;
+    for (int j = 0; j < kArmJoints; ++j) v = std::max(v, std::fabs(input.arm_velocity[Sz(j)]));
+    return v;
+  };
+  auto next_pose = [&]() {
+    if (pending_valid_ || capture_after_ns_ >= 0) {
+      // The pose just finished (captured, empty or given up).
+      Bump(poses_visited_);
+      ++index_;
+      next_index_.store(index_, std::memory_order_relaxed);
+    }
+    pending_valid_ = false;
+    capture_after_ns_ = -1;
+    unreached_ = false;
+    if (index_ >= end_index_) {
+      set_phase(BabblerPhase::kDone);
+      return;
+    }
+    if (NextTarget(input, command)) {
+      set_phase(BabblerPhase::kMoving);
+    } else if (index_ >= end_index_) {
+      set_phase(BabblerPhase::kDone);
+    }
+    // else: every candidate this cycle was out of view; try more next cycle (still kCapturing
+    // with nothing pending).
+  };
+
+  const double settle_speed = config_.settle_speed_deg_s * kRad;
+  switch (phase) {
+    case BabblerPhase::kMoving: {
+      bool arrived = max_speed() < settle_speed;
+      for (int j = 0; j < kArmJoints && arrived; ++j) {
+        arrived = std::fabs(input.arm_position[Sz(j)] - target_[Sz(j)]) <= config_.arrive_tolerance_deg * kRad;
+      }
+      const double elapsed_s = static_cast<double>(now - phase_start_ns_) * 1e-9;
+      if (arrived) {
+        set_phase(BabblerPhase::kSettling);
+        settle_start_ns_ = now;
+      } else if (elapsed_s > config_.move_timeout_s) {
+        if (max_speed() < settle_speed) {
+          unreached_ = true;  // stopped short (e.g. against the table): capture it where it is
+          set_phase(BabblerPhase::kSettling);
+          settle_start_ns_ = now;
+        } else if (elapsed_s > 2.0 * config_.move_timeout_s) {
+          Bump(timeouts_);
+          capture_after_ns_ = 0;  // mark the pose as finished
+          next_pose();
+        }
+      }
+      break;
+    }
+    case BabblerPhase::kSettling: {
+      if (max_speed() >= settle_speed) settle_start_ns_ = now;
+      if (static_cast<double>(now - settle_start_ns_) * 1e-9 >= config_.settle_s) {
+        set_phase(BabblerPhase::kCapturing);
+        capture_after_ns_ = now;
+        if (unreached_) Bump(unreached_count_);
+      }
+      break;
+    }
+    case BabblerPhase::kCapturing: {
+      if (capture_after_ns_ < 0 && !pending_valid_) {
+        next_pose();  // no pose in hand: pick one
+        break;
+      }
+      if (!pending_valid_) {
+        const vision::StereoDetections* d = input.detections;
+        const bool fresh = d != nullptr && d->eyes[0].capture_ns >= capture_after_ns_ &&
+                           d->eyes[1].capture_ns >= capture_after_ns_ && d->sequence != 0;
+        if (!fresh) {
+          if (static_cast<double>(now - phase_start_ns_) * 1e-9 > config_.capture_timeout_s) {
+            Bump(timeouts_);
+            next_pose();
+          }
+          break;
+        }
+        bool head_ok = head_ref_valid_ && input.head_position.size() >= 6;
+        for (int i = 0; i < 6 && head_ok; ++i) {
+          head_ok = std::fabs(input.head_position[Sz(i)] - head_ref_[Sz(i)]) <=
+                    config_.head_tolerance_deg * kRad;
+        }
+        if (!head_ok) {
+          Bump(head_waits_);
+          break;
+        }
+        pending_.pose = index_;
+        for (int j = 0; j < kNumModelJoints; ++j) pending_.q[Sz(j)] = input.arm_position[Sz(j)];
+        for (int i = 0; i < 6; ++i) {
+          pending_.head[Sz(i)] = Sz(i) < input.head_position.size() ? input.head_position[Sz(i)] : 0.0;
+        }
+        ExtractMarkers(*d, marker_objects_, config_.gate, &pending_);
+        pending_valid_ = true;
+        if (pending_.num_seen() < config_.min_markers_seen) {
+          Bump(empty_);
+          next_pose();
+          break;
+        }
+      }
+      if (!ring_.TryPush(pending_)) {
+        Bump(ring_full_);  // the writer is behind: hold the pose and try again next cycle
+        break;
+      }
+      Bump(captures_);
+      next_pose();
+      break;
+    }
+    case BabblerPhase::kIdle:
+    case BabblerPhase::kDone:
+      break;
+  }
+  return phase;
+}
+
+BabblerStats Babbler::stats() const {
+  BabblerStats s;
+  s.next_index = next_index_.load(std::memory_order_relaxed);
+  s.poses_visited = poses_visited_.load(std::memory_order_relaxed);
+  s.captures = captures_.load(std::memory_order_relaxed);
+  s.skipped_out_of_view = skipped_.load(std::memory_order_relaxed);
+  s.empty = empty_.load(std::memory_order_relaxed);
+  s.unreached = unreached_count_.load(std::memory_order_relaxed);
+  s.timeouts = timeouts_.load(std::memory_order_relaxed);
+  s.head_waits = head_waits_.load(std::memory_order_relaxed);
+  s.ring_full = ring_full_.load(std::memory_order_relaxed);
+  return s;
+}
+
+double Babbler::progress() const {
+  const std::int64_t total = end_index_ - first_index_;
+  if (total <= 0) return 1.0;
+  const std::int64_t at = next_index_.load(std::memory_order_relaxed) - first_index_;
+  return std::clamp(static_cast<double>(at) / static_cast<double>(total), 0.0, 1.0);
+}
+
+}  // namespace cubreach::control
+
+namespace cubreach::config {
+
+void Schema<control::MarkerQualityGate>::Describe(Fields<control::MarkerQualityGate>* f) {
+  using G = control::MarkerQualityGate;
+  f->Add("min_area_px", &G::min_area_px, "Smallest blob learnt from [px]", Range(1, 1 << 24));
+  f->Add("min_boundary_points", &G::min_boundary_points, "Fewest boundary points of the fit",
+         Range(5, 1 << 24));
+  f->Add("max_fit_rms_px", &G::max_fit_rms_px, "Largest RMS boundary distance to the ellipse [px]",
+         Positive{});
+  f->Add("max_border_fraction", &G::max_border_fraction,
+         "Largest share of the blob's boundary on the image border", Range(0.0, 1.0));
+  f->Add("min_inlier_fraction", &G::min_inlier_fraction,
+         "Smallest share of the boundary the robust fit keeps", Range(0.0, 1.0));
+  f->Add("max_axis_ratio", &G::max_axis_ratio, "Largest semi-major / semi-minor axis ratio",
+         Range(1.0, 100.0));
+}
+
+void Schema<control::BabblingConfig>::Describe(Fields<control::BabblingConfig>* f) {
+  using B = control::BabblingConfig;
+  f->Add("box_min_deg", &B::box_min_deg,
+         "Lower corner of the joint box, q0 … q5 in board order [deg]");
+  f->Add("box_max_deg", &B::box_max_deg, "Upper corner of the joint box [deg]");
+  f->Add("limit_margin_deg", &B::limit_margin_deg,
+         "The box is clipped to the joint limits less this margin [deg]", Range(0.0, 45.0));
+  f->Add("wrist_yaw_deg", &B::wrist_yaw_deg, "Where the wrist yaw is held [deg]");
+  f->Add("sampling", &B::sampling, "Pose sequence: sobol (low discrepancy) or uniform (seeded)");
+  f->Add("seed", &B::seed, "Seed of the uniform samples");
+  f->Add("num_poses", &B::num_poses, "Poses per session", Range(0, 10000000));
+  f->Add("reference_speed_deg_s", &B::reference_speed_deg_s,
+         "Speed of the longest joint move; the others arrive at the same time [deg/s]",
+         Range(0.1, 500.0));
+  f->Add("min_reference_speed_deg_s", &B::min_reference_speed_deg_s,
+         "Slowest reference speed given to a joint [deg/s]", Range(0.01, 500.0));
+  f->Add("arrive_tolerance_deg", &B::arrive_tolerance_deg,
+         "A move has arrived when every joint is this close to its target [deg]", Positive{});
+  f->Add("move_timeout_s", &B::move_timeout_s,
+         "After this, a stopped arm is captured where it is [s]", Positive{});
+  f->Add("settle_s", &B::settle_s, "Time every joint must be still before a capture [s]",
+         Range(0.0, 10.0));
+  f->Add("settle_speed_deg_s", &B::settle_speed_deg_s, "Still means slower than this [deg/s]",
+         Positive{});
+  f->Add("capture_timeout_s", &B::capture_timeout_s,
+         "A pose with no usable frame after this is skipped [s]", Positive{});
+  f->Add("predicted_in_view", &B::predicted_in_view,
+         "Skip poses whose markers a feature model predicts outside the images");
+  f->Add("min_markers_in_view", &B::min_markers_in_view,
+         "With predicted_in_view: markers that must be predicted in both images", Range(1, 8));
+  f->Add("view_margin_px", &B::view_margin_px, "Predicted markers this close to the border count "
+         "as out of view [px]", Range(0.0, 1000.0));
+  f->Add("max_skips_per_cycle", &B::max_skips_per_cycle,
+         "Poses predicted out of view skipped per control cycle at most", Range(1, 100000));
+  f->Add("min_markers_seen", &B::min_markers_seen,
+         "A capture with fewer markers seen is not recorded", Range(1, 8));
+  f->Add("marker_objects", &B::marker_objects,
+         "Vision object index (in the pipeline's objects) of each hand marker, in marker order",
+         EachInRange(0, 7));
+  f->Add("gate", &B::gate, "When a marker detection is good enough to learn from");
+  f->Add("head_tolerance_deg", &B::head_tolerance_deg,
+         "How far the head may be from its pose at the start before captures wait [deg]",
+         Positive{});
+  f->Validate([](const B& b) -> std::optional<Problem> {
+    for (std::size_t j = 0; j < b.box_min_deg.size(); ++j) {
+      if (b.box_min_deg[j] > b.box_max_deg[j]) {
+        return Problem{"box_min_deg", fmt::format("element {} ({}) is above box_max_deg's ({})", j,
+                                                  b.box_min_deg[j], b.box_max_deg[j])};
+      }
+    }
+    if (b.marker_objects.empty() || b.marker_objects.size() > 8) {
+      return Problem{"marker_objects", "expected 1 to 8 object indices"};
+    }
+    return std::nullopt;
+  });
+}
+
+}  // namespace cubreach::config

@@ -1,0 +1,253 @@
+#pragma once
+
+/// @file
+/// Motor babbling (D3.5 §2): the arm visits poses spread over a safe joint box, and at each one
+/// the hand markers' image positions are captured from the vision detections, with the head
+/// held still. The Babbler is a real-time component: the controller calls Cycle() once per
+/// control cycle (BABBLE mode) with the arm and head state and the latest detections; Cycle
+/// returns the arm's position set-points and reference speeds when a new move starts, and puts
+/// each capture into a preallocated ring that a non-real-time thread drains (TryPopCapture, then
+/// DatasetWriter::Append). Cycle never allocates, locks, blocks, throws or logs.
+///
+/// One pose: move (position mode, reference speeds scaled so that every joint arrives at the
+/// same time) → arrived (within arrive_tolerance of the target and slow) or move_timeout (then it
+/// is captured where it stopped, e.g. against the table, as long as it is still) → settle (every
+/// joint slower than settle_speed for settle_s) → capture (the first stereo detection whose both
+/// images were taken after settling; each marker kept only if it passes the quality gate).
+/// The joint angles recorded are the measured ones, not the targets.
+///
+/// Poses come from a Sobol' sequence (or seeded uniform samples) scaled to the joint box; the box
+/// is clipped to the arm's limits less limit_margin, so no set-point ever crosses a limit.
+/// Optionally a feature model (a previous forward model, or the simulator's oracle) predicts where
+/// the markers would appear and poses that would put fewer than min_markers_in_view of them in
+/// both images are skipped without moving.
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "control/babbling/sobol.h"
+#include "control/dataset.h"
+#include "control/feature_model.h"
+#include "core/config_schema.h"
+#include "hal/joint_group.h"
+#include "rt/spsc_ring.h"
+#include "vision/detection.h"
+
+namespace cubreach::control {
+
+/// When a marker detection is good enough to learn from. Markers cut by the image border or
+/// half hidden by the hand give a biased centre; these figures reject them.
+struct MarkerQualityGate {
+  int min_area_px{12};             ///< smaller blobs are too noisy
+  int min_boundary_points{12};     ///< boundary points the ellipse fit used
+  double max_fit_rms_px{0.35};     ///< RMS distance of the boundary points to the ellipse
+  double max_border_fraction{0.0};  ///< share of the boundary on the image border
+  double min_inlier_fraction{0.9};  ///< share of the boundary the robust fit kept
+  double max_axis_ratio{1.6};       ///< semi-major / semi-minor (a sphere images nearly round)
+};
+
+/// True when `d` is found and passes `gate`. Real-time safe.
+bool PassesGate(const vision::Detection& d, const MarkerQualityGate& gate) noexcept;
+
+/// Fills capture->markers[0 … marker_objects.size()) from `detections`: marker m is vision
+/// object marker_objects[m] (an index into the pipeline's objects), seen in an eye when its
+/// detection there passes `gate`. Sets num_markers and capture_ns (the later eye's). Real-time
+/// safe.
+void ExtractMarkers(const vision::StereoDetections& detections,
+                    std::span<const int> marker_objects, const MarkerQualityGate& gate,
+                    Capture* capture) noexcept;
+
+enum class BabblingSampling { kSobol, kUniform };
+
+/// Babbling settings. Angles in degrees here (the keys say so), radians everywhere in code.
+struct BabblingConfig {
+  /// The joint box for q0 … q5 (board order: shoulder pitch, roll, yaw, elbow, wrist
+  /// pronosupination, wrist pitch) [deg]. The defaults keep the right hand over the table in
+  /// front of the default head pose, inside the iCub's limits.
+  std::array<double, kNumModelJoints> box_min_deg{-70.0, 15.0, 10.0, 45.0, -35.0, -40.0};
+  std::array<double, kNumModelJoints> box_max_deg{-30.0, 55.0, 55.0, 95.0, 15.0, 0.0};
+  /// The box is clipped to each joint's limits less this margin [deg].
+  double limit_margin_deg{5.0};
+  /// Where the wrist yaw (the seventh joint, not a model input) is held [deg].
+  double wrist_yaw_deg{0.0};
+  BabblingSampling sampling{BabblingSampling::kSobol};
+  /// Seeds the uniform samples (Sobol' points are deterministic).
+  std::uint64_t seed{1};
+  /// Poses in a session (a resumed session counts from its start index).
+  int num_poses{2000};
+  /// Reference speed of the joint with the longest move; the others are slowed so that all
+  /// arrive together [deg/s].
+  double reference_speed_deg_s{80.0};
+  double min_reference_speed_deg_s{2.0};
+  double arrive_tolerance_deg{0.5};
+  double move_timeout_s{4.0};
+  double settle_s{0.08};
+  double settle_speed_deg_s{0.5};
+  /// Giving up on a pose that yields no usable frame [s].
+  double capture_timeout_s{1.0};
+  /// Skip poses whose markers the predictor would put outside the images (needs a predictor).
+  bool predicted_in_view{false};
+  int min_markers_in_view{3};
+  double view_margin_px{6.0};
+  /// Candidates tried per cycle when skipping poses predicted out of view.
+  int max_skips_per_cycle{32};
+  /// A capture with fewer markers seen (in either eye) is not recorded.
+  int min_markers_seen{1};
+  /// Vision object index (PipelineConfig::objects) of each hand marker, in marker order.
+  std::vector<int> marker_objects{1, 2, 3, 4, 5};
+  MarkerQualityGate gate{};
+  /// The head must stay within this of where it was when babbling started [deg]; captures wait
+  /// while it is not.
+  double head_tolerance_deg{0.3};
+};
+
+/// What the controller gives Cycle. Spans are read during the call only.
+struct BabblerInput {
+  std::int64_t now_ns{0};
+  std::span<const double> arm_position;   ///< 7 arm joints, board order [rad]
+  std::span<const double> arm_velocity;   ///< 7 [rad/s]
+  std::span<const double> head_position;  ///< 6 head joints [rad]
+  /// The latest detections (null when there are none yet); the same object may come again.
+  const vision::StereoDetections* detections{nullptr};
+};
+
+/// What Cycle asks of the arm. When new_target is set, write reference_speed (SetReferenceVelocities)
+/// and then position (WritePositions) in position mode; otherwise leave the arm alone.
+struct ArmCommand {
+  bool new_target{false};
+  std::array<double, 7> position{};         ///< [rad], inside the limits less the margin
+  std::array<double, 7> reference_speed{};  ///< [rad/s]
+};
+
+/// Writes `command` to `arm` when it has a new target (real-time safe as the HAL is).
+hal::Status ApplyArmCommand(const ArmCommand& command, hal::JointGroup* arm) noexcept;
+
+enum class BabblerPhase : int { kIdle, kMoving, kSettling, kCapturing, kDone };
+const char* ToString(BabblerPhase phase);
+
+/// Counters, readable from any thread while babbling runs.
+struct BabblerStats {
+  std::int64_t next_index{0};      ///< the pose index being visited (or next)
+  std::int64_t poses_visited{0};   ///< since Start
+  std::int64_t captures{0};        ///< queued for the writer
+  std::int64_t skipped_out_of_view{0};
+  std::int64_t empty{0};           ///< captured but fewer than min_markers_seen markers passed
+  std::int64_t unreached{0};       ///< the move timed out; captured where the arm stopped
+  std::int64_t timeouts{0};        ///< no usable frame (or the arm never stopped): skipped
+  std::int64_t head_waits{0};      ///< cycles a capture waited for the head
+  std::int64_t ring_full{0};       ///< cycles a capture waited for space in the ring
+};
+
+/// Not copyable or movable (atomics, a large ring): hold it by unique_ptr. Cycle and Start from
+/// the real-time thread; TryPopCapture from one other thread; stats() and phase() from any.
+class Babbler {
+ public:
+  static constexpr std::size_t kRingCapacity = 256;
+
+  /// Checks `config` against the arm's limits (7, board order): std::invalid_argument naming
+  /// the key when the clipped box is empty for a joint, the wrist yaw is outside its limits less
+  /// the margin, marker_objects is empty or too long, or a value is out of range. `predictor`
+  /// (may be null; not owned) and `cameras` (left, right) are used by predicted_in_view.
+  Babbler(const BabblingConfig& config, std::span<const hal::JointLimits> arm_limits,
+          FeatureModel* predictor = nullptr,
+          std::array<hal::CameraIntrinsics, 2> cameras = {});
+  Babbler(const Babbler&) = delete;
+  Babbler& operator=(const Babbler&) = delete;
+
+  const BabblingConfig& config() const { return config_; }
+  /// The effective joint box [rad] (the configured one clipped to the limits less the margin).
+  const JointVector& box_min() const { return box_min_; }
+  const JointVector& box_max() const { return box_max_; }
+  double wrist_yaw() const { return wrist_yaw_; }
+
+  /// Starts (or restarts) babbling at pose `first_index` of the sequence (e.g. a dataset's
+  /// next_pose() to resume) for config().num_poses poses. Real-time safe.
+  void Start(std::int64_t first_index = 0) noexcept;
+  /// Back to idle (the arm stays where it is). Real-time safe.
+  void Stop() noexcept;
+
+  /// One control cycle. Real-time safe. Returns the phase after the cycle.
+  BabblerPhase Cycle(const BabblerInput& input, ArmCommand* command) noexcept;
+
+  /// The joint targets of pose `index` (6 model joints) [rad]. Real-time safe for Sobol' (a seek
+  /// per call: O(32 · 6)).
+  JointVector PoseAt(std::int64_t index) const noexcept;
+
+  /// Writer side: takes the oldest capture. Any one non-real-time thread.
+  bool TryPopCapture(Capture* capture) { return ring_.TryPop(capture); }
+
+  BabblerPhase phase() const { return phase_.load(std::memory_order_acquire); }
+  bool done() const { return phase() == BabblerPhase::kDone; }
+  BabblerStats stats() const;
+  /// Fraction of the session's poses visited, in [0, 1].
+  double progress() const;
+
+ private:
+  bool NextTarget(const BabblerInput& input, ArmCommand* command) noexcept;
+  bool InView(const JointVector& q) noexcept;
+  void Bump(std::atomic<std::int64_t>& counter) noexcept {
+    counter.store(counter.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
+  }
+
+  BabblingConfig config_;
+  FeatureModel* predictor_{nullptr};
+  std::array<hal::CameraIntrinsics, 2> cameras_{};
+  JointVector box_min_{JointVector::Zero()};
+  JointVector box_max_{JointVector::Zero()};
+  std::array<double, 7> limit_min_{};
+  std::array<double, 7> limit_max_{};
+  double wrist_yaw_{0.0};
+  std::vector<int> marker_objects_;
+
+  // Real-time state.
+  SobolSequence sobol_{kNumModelJoints};
+  std::int64_t index_{0};
+  std::int64_t end_index_{0};
+  std::int64_t first_index_{0};
+  std::array<double, 7> target_{};
+  std::int64_t phase_start_ns_{0};
+  std::int64_t settle_start_ns_{0};
+  std::int64_t capture_after_ns_{0};
+  bool unreached_{false};
+  bool head_ref_valid_{false};
+  std::array<double, 6> head_ref_{};
+  FeatureVector predicted_{FeatureVector::Zero()};
+  Capture pending_{};
+  bool pending_valid_{false};
+  std::atomic<BabblerPhase> phase_{BabblerPhase::kIdle};
+
+  std::atomic<std::int64_t> next_index_{0};
+  std::atomic<std::int64_t> poses_visited_{0};
+  std::atomic<std::int64_t> captures_{0};
+  std::atomic<std::int64_t> skipped_{0};
+  std::atomic<std::int64_t> empty_{0};
+  std::atomic<std::int64_t> unreached_count_{0};
+  std::atomic<std::int64_t> timeouts_{0};
+  std::atomic<std::int64_t> head_waits_{0};
+  std::atomic<std::int64_t> ring_full_{0};
+
+  rt::SpscRing<Capture, kRingCapacity> ring_;
+};
+
+}  // namespace cubreach::control
+
+namespace cubreach::config {
+template <>
+struct EnumNames<control::BabblingSampling> {
+  static constexpr std::array<std::pair<control::BabblingSampling, std::string_view>, 2> kNames{{
+      {control::BabblingSampling::kSobol, "sobol"},
+      {control::BabblingSampling::kUniform, "uniform"},
+  }};
+};
+template <>
+struct Schema<control::MarkerQualityGate> {
+  static void Describe(Fields<control::MarkerQualityGate>* f);
+};
+template <>
+struct Schema<control::BabblingConfig> {
+  static void Describe(Fields<control::BabblingConfig>* f);
+};
+}  // namespace cubreach::config
