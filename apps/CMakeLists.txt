@@ -18,7 +18,8 @@ add_executable(cubreach
   cubreach/anfis_verbs.cc
   cubreach/vision_verbs.cc
   cubreach/sim_verbs.cc
-  cubreach/ctl_verb.cc)
+  cubreach/ctl_verb.cc
+  cubreach/can_verbs.cc)
 target_link_libraries(cubreach PRIVATE cubreach_app_common cubreachd_core CLI11::CLI11
                       cubreach_build_options)
 

@@ -16,4 +16,5 @@ cubreach_add_library(drivers
     icub_can/virtual_board.cc
     icub_can/virtual_board_server.cc
     icub_can/discovery.cc
+    icub_can/describe.cc
   PUBLIC_DEPS cubreach::core cubreach::rt cubreach::hal Threads::Threads fmt::fmt)

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   cubreach::cli::AddVisionVerbs(&app);
   cubreach::cli::AddSimVerbs(&app);
   cubreach::cli::AddCtlVerb(&app);
+  cubreach::cli::AddCanVerbs(&app);
 
   try {
     app.parse(argc, argv);

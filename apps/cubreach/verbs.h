@@ -14,6 +14,7 @@ void AddAnfisVerbs(CLI::App* app);   // anfis_verbs.cc: train, eval, export, imp
 void AddVisionVerbs(CLI::App* app);  // vision_verbs.cc: learn-color, detect, fit-ellipse
 void AddSimVerbs(CLI::App* app);     // sim_verbs.cc: sim
 void AddCtlVerb(CLI::App* app);      // ctl_verb.cc: ctl (client of cubreachd)
+void AddCanVerbs(CLI::App* app);     // can_verbs.cc: can serve-boards, dump, discover, load
 
 /// Thrown by a verb to end the program with `code` after printing `message` on stderr.
 struct ExitError {

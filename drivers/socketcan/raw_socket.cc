@@ -201,8 +201,13 @@ RawSocket::RawSocket(const SocketOptions& options)
   const int on = 1;
   SetOption(sock.fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof(on), "SO_RXQ_OVFL", iface);
   if (options_.receive_buffer_bytes > 0) {
-    SetOption(sock.fd, SOL_SOCKET, SO_RCVBUF, &options_.receive_buffer_bytes, sizeof(int),
-              "SO_RCVBUF", iface);
+    const bool forced = options_.force_receive_buffer &&
+                        ::setsockopt(sock.fd, SOL_SOCKET, SO_RCVBUFFORCE,
+                                     &options_.receive_buffer_bytes, sizeof(int)) == 0;
+    if (!forced) {
+      SetOption(sock.fd, SOL_SOCKET, SO_RCVBUF, &options_.receive_buffer_bytes, sizeof(int),
+                "SO_RCVBUF", iface);
+    }
   }
   if (options_.send_buffer_bytes > 0) {
     SetOption(sock.fd, SOL_SOCKET, SO_SNDBUF, &options_.send_buffer_bytes, sizeof(int),

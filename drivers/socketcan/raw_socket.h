@@ -36,6 +36,9 @@ struct SocketOptions {
   bool receive_own{false};              ///< this socket also receives what it sent
   bool timestamps{true};                ///< SO_TIMESTAMPNS receive stamps
   int receive_buffer_bytes{0};          ///< SO_RCVBUF; 0 keeps the kernel default
+  /// Exceed net.core.rmem_max with SO_RCVBUFFORCE when permitted (CAP_NET_ADMIN), for bursts;
+  /// falls back to SO_RCVBUF otherwise.
+  bool force_receive_buffer{false};
   int send_buffer_bytes{0};             ///< SO_SNDBUF; 0 keeps the default. A small one turns a full socket into EAGAIN
   std::size_t tx_queue_frames{256};     ///< frames kept while the kernel does not take them
 };
@@ -88,7 +91,9 @@ class RawSocket final : public Bus {
   WriteOutcome WriteOne(const Frame& frame);
   SendResult Defer(const Frame& frame);
 
-  static constexpr std::size_t kBatch = 64;
+  // Frames per recvmmsg/sendmmsg call (UIO_MAXIOV is 1024): where a system call is expensive
+  // (user-mode Linux) the batch size is what sets the throughput.
+  static constexpr std::size_t kBatch = 1024;
   // cmsg room for a timespec (SO_TIMESTAMPNS) and a uint32 (SO_RXQ_OVFL), with headers.
   static constexpr std::size_t kControlBytes = 64;
 
