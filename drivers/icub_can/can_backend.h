@@ -70,7 +70,6 @@ class CanJointGroup final : public hal::JointGroup {
   std::vector<std::int16_t> last_speed_;
   std::vector<bool> target_sent_;
   std::vector<Frame> tx_;  // one cycle's frames, sized at construction
-  bool have_command_{false};
   std::int64_t period_ns_;
   std::int64_t last_emit_ns_{0};
   std::uint64_t command_cycles_{0};

@@ -281,7 +281,8 @@ void VirtualBoard::Handle(const Message& message, FrameSink* out) {
             }
           },
           [&](const SetSpeedEstimShift& m) {
-            if (Axis* a = axis_of(m.to)) a->jnt_vel_shift = m.joint_velocity;
+            // The firmware takes any byte; a shift beyond 15 would overflow its 16-bit maths.
+            if (Axis* a = axis_of(m.to)) a->jnt_vel_shift = std::min<std::uint8_t>(m.joint_velocity, 15);
           },
           [&](const StopTrajectory& m) {
             Axis* a = axis_of(m.to);

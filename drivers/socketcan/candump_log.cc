@@ -94,6 +94,8 @@ std::optional<LoggedFrame> ParseCandumpLine(std::string_view line, std::string* 
     seconds = seconds * 10 + static_cast<std::uint64_t>(line[i++] - '0');
   }
   if (digits == 0) return fail(i, "expected the timestamp's seconds");
+  // Nanoseconds since 1970 must fit in 64 bits (until the year 2262).
+  if (seconds > 9'223'372'035ULL) return fail(i - digits, "timestamp beyond the year 2262");
   if (i >= line.size() || line[i] != '.') return fail(i, "expected '.' in the timestamp");
   ++i;
   std::uint64_t fraction = 0;
