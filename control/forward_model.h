@@ -159,14 +159,14 @@ struct TrainProgress {
 struct TrainForwardOptions {
   /// Subtractive clustering range of influence, in the unit hyperbox, for every input and the
   /// output (a smaller radius, more rules).
-  double radius{0.3};
+  double radius{0.85};
   /// Per dimension instead (9 inputs then the output); overrides radius when not empty.
   std::vector<double> radii;
   double squash{1.25};
   double accept{0.5};
   double reject{0.15};
   /// Hybrid-rule epochs (the parameters of the epoch with the lowest held-out error are kept).
-  int epochs{20};
+  int epochs{40};
   double initial_step{0.01};
   double step_decrease{0.9};
   double step_increase{1.1};

@@ -237,6 +237,8 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
       command->position[Sz(j)] = target_[Sz(j)];
     }
     command->new_target = true;
+    // When the move should be over: the longest joint at its speed, plus time to accelerate.
+    move_duration_s_ = (v_max > 0.0 ? longest / v_max : 0.0) + 0.25;
     return true;
   }
   return false;
@@ -298,16 +300,16 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
       if (arrived) {
         set_phase(BabblerPhase::kSettling);
         settle_start_ns_ = now;
-      } else if (elapsed_s > config_.move_timeout_s) {
-        if (max_speed() < settle_speed) {
-          unreached_ = true;  // stopped short (e.g. against the table): capture it where it is
-          set_phase(BabblerPhase::kSettling);
-          settle_start_ns_ = now;
-        } else if (elapsed_s > 2.0 * config_.move_timeout_s) {
-          Bump(timeouts_);
-          capture_after_ns_ = 0;  // mark the pose as finished
-          next_pose();
-        }
+      } else if (elapsed_s > move_duration_s_ && max_speed() < settle_speed) {
+        // Stopped short of the target after the move should have ended (gravity against a
+        // stiff-enough loop, or the table): capture it where it is; the angles are measured.
+        unreached_ = true;
+        set_phase(BabblerPhase::kSettling);
+        settle_start_ns_ = now;
+      } else if (elapsed_s > move_duration_s_ + config_.move_timeout_s) {
+        Bump(timeouts_);  // still moving long after it should have arrived: give the pose up
+        capture_after_ns_ = 0;  // mark the pose as finished
+        next_pose();
       }
       break;
     }
@@ -432,7 +434,8 @@ void Schema<control::BabblingConfig>::Describe(Fields<control::BabblingConfig>* 
   f->Add("arrive_tolerance_deg", &B::arrive_tolerance_deg,
          "A move has arrived when every joint is this close to its target [deg]", Positive{});
   f->Add("move_timeout_s", &B::move_timeout_s,
-         "After this, a stopped arm is captured where it is [s]", Positive{});
+         "A move still under way this long after it should have ended is given up [s]",
+         Positive{});
   f->Add("settle_s", &B::settle_s, "Time every joint must be still before a capture [s]",
          Range(0.0, 10.0));
   f->Add("settle_speed_deg_s", &B::settle_speed_deg_s, "Still means slower than this [deg/s]",

@@ -10,8 +10,9 @@
 /// DatasetWriter::Append). Cycle never allocates, locks, blocks, throws or logs.
 ///
 /// One pose: move (position mode, reference speeds scaled so that every joint arrives at the
-/// same time) → arrived (within arrive_tolerance of the target and slow) or move_timeout (then it
-/// is captured where it stopped, e.g. against the table, as long as it is still) → settle (every
+/// same time) → arrived (within arrive_tolerance of the target and slow, or still once the move
+/// should have ended: then it is captured where it stopped, e.g. against the table; given up when
+/// still moving move_timeout later) → settle (every
 /// joint slower than settle_speed for settle_s) → capture (the first stereo detection whose both
 /// images were taken after settling; each marker kept only if it passes the quality gate).
 /// The joint angles recorded are the measured ones, not the targets.
@@ -65,10 +66,12 @@ enum class BabblingSampling { kSobol, kUniform };
 /// Babbling settings. Angles in degrees here (the keys say so), radians everywhere in code.
 struct BabblingConfig {
   /// The joint box for q0 … q5 (board order: shoulder pitch, roll, yaw, elbow, wrist
-  /// pronosupination, wrist pitch) [deg]. The defaults keep the right hand over the table in
-  /// front of the default head pose, inside the iCub's limits.
-  std::array<double, kNumModelJoints> box_min_deg{-70.0, 15.0, 10.0, 45.0, -35.0, -40.0};
-  std::array<double, kNumModelJoints> box_max_deg{-30.0, 55.0, 55.0, 95.0, 15.0, 0.0};
+  /// pronosupination, wrist pitch) [deg]. The defaults (20° wide on every joint) keep the right
+  /// hand above the table and in view of both eyes at the default scenario's head pose (at least
+  /// four markers for ~95 % of a 30° box around the same centre), inside the iCub's limits less
+  /// the margin; docs/forward-model.md says how they were chosen.
+  std::array<double, kNumModelJoints> box_min_deg{-33.0, 37.0, 33.0, 70.0, 18.0, -35.0};
+  std::array<double, kNumModelJoints> box_max_deg{-13.0, 57.0, 53.0, 90.0, 38.0, -15.0};
   /// The box is clipped to each joint's limits less this margin [deg].
   double limit_margin_deg{5.0};
   /// Where the wrist yaw (the seventh joint, not a model input) is held [deg].
@@ -83,7 +86,9 @@ struct BabblingConfig {
   double reference_speed_deg_s{80.0};
   double min_reference_speed_deg_s{2.0};
   double arrive_tolerance_deg{0.5};
-  double move_timeout_s{4.0};
+  /// A move still under way this long after it should have ended is given up [s]. A move that
+  /// stopped short of its target once it should have ended is captured where it stopped.
+  double move_timeout_s{2.0};
   double settle_s{0.08};
   double settle_speed_deg_s{0.5};
   /// Giving up on a pose that yields no usable frame [s].
@@ -211,6 +216,7 @@ class Babbler {
   std::int64_t phase_start_ns_{0};
   std::int64_t settle_start_ns_{0};
   std::int64_t capture_after_ns_{0};
+  double move_duration_s_{0.0};
   bool unreached_{false};
   bool head_ref_valid_{false};
   std::array<double, 6> head_ref_{};

@@ -159,8 +159,17 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
     anfis::Model initial;
     for (int attempt = 0;; ++attempt) {
       warnings.clear();
-      initial = anfis::Genfis2(train, co, &pool, &warnings);
-      if (options.max_rules <= 0 || initial.num_rules() <= options.max_rules || attempt >= 20) break;
+      bool too_many = false;
+      try {
+        initial = anfis::Genfis2(train, co, &pool, &warnings);
+        too_many = options.max_rules > 0 && initial.num_rules() > options.max_rules;
+      } catch (const anfis::AnfisError&) {
+        // So many clusters that the consequents outnumber the samples: a larger radius will
+        // find fewer; give up only when the radius cannot grow.
+        if (attempt >= 30 || co.radii.front() >= 1.0) throw;
+        too_many = true;
+      }
+      if (!too_many || attempt >= 30) break;
       bool grown = false;
       for (double& r : co.radii) {
         const double next = std::min(1.0, r * 1.15);
