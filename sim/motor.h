@@ -21,7 +21,8 @@ struct MotorParameters {
   double max_velocity{1.0};       ///< [rad/s]
   double max_acceleration{20.0};  ///< of the trajectory generator [rad/s²]
   double max_torque{1.0};         ///< [N·m]
-  double idle_friction{0.05};     ///< [N·m]
+  double idle_friction{0.3};      ///< gearbox friction when unpowered [N·m]
+  double idle_damping{0.3};       ///< and its viscous part [N·m·s/rad]
   double position_gain{60.0};     ///< [1/s]
   double velocity_timeout{0.1};   ///< [s], 0 = never
 };
@@ -32,6 +33,9 @@ class MotorBoard {
   struct Output {
     double velocity{0.0};    ///< joint velocity to hold over the next step [rad/s]
     double max_torque{0.0};  ///< torque the motor may apply for it [N·m]
+    /// Idle: the torque grows by this much per rad/s of joint speed (a viscous brake that the
+    /// world applies through the same velocity constraint, so it is unconditionally stable).
+    double damping{0.0};
   };
 
   MotorBoard() = default;
@@ -81,8 +85,12 @@ class MotorBoard {
     if (!enabled_ || mode_ == hal::ControlMode::kIdle) {
       reference_ = position;
       reference_velocity_ = 0.0;
-      return {0.0, p_.idle_friction};
+      return {0.0, p_.idle_friction, p_.idle_damping};
     }
+    // The loop acts on the error to the reference at the start of the step, and the reference
+    // then moves on by its velocity: an ideal joint follows the reference exactly (no lead, no
+    // overshoot) and an error decays by (1 − gain·dt) per step.
+    const double error_now = reference_ - position;
     double feedforward = 0.0;
     switch (mode_) {
       case hal::ControlMode::kPosition: {
@@ -96,12 +104,13 @@ class MotorBoard {
         const double next = reference_ + reference_velocity_ * dt;
         // Arrive exactly: never step past the target.
         if ((target_ - next) * error <= 0.0 || std::abs(error) < 1e-12) {
+          reference_velocity_ = (target_ - reference_) / dt;
           reference_ = target_;
-          reference_velocity_ = 0.0;
         } else {
           reference_ = next;
         }
         feedforward = reference_velocity_;
+        if (reference_ == target_) reference_velocity_ = 0.0;
         break;
       }
       case hal::ControlMode::kDirect:
@@ -114,24 +123,24 @@ class MotorBoard {
         const double dv = p_.max_acceleration * dt;
         reference_velocity_ =
             std::clamp(wanted, reference_velocity_ - dv, reference_velocity_ + dv);
-        reference_ += reference_velocity_ * dt;
-        if (reference_ > p_.max_position || reference_ < p_.min_position) {
-          reference_ = std::clamp(reference_, p_.min_position, p_.max_position);
-          reference_velocity_ = 0.0;
-        }
-        feedforward = reference_velocity_;
+        const double next =
+            std::clamp(reference_ + reference_velocity_ * dt, p_.min_position, p_.max_position);
+        feedforward = (next - reference_) / dt;
+        if (next != reference_ + reference_velocity_ * dt) reference_velocity_ = 0.0;
+        reference_ = next;
         break;
       }
       case hal::ControlMode::kIdle:
         break;
     }
-    double velocity = feedforward + p_.position_gain * (reference_ - position);
+    double velocity = feedforward + p_.position_gain * error_now;
+    if (mode_ == hal::ControlMode::kDirect) velocity = p_.position_gain * (target_ - position);
     velocity = std::clamp(velocity, -p_.max_velocity, p_.max_velocity);
     // Approach a limit no faster than the position loop would settle onto it, so that the joint
     // cannot cross it within a step; beyond it (pushed there), drive back.
     velocity = std::min(velocity, p_.position_gain * (p_.max_position - position));
     velocity = std::max(velocity, p_.position_gain * (p_.min_position - position));
-    return {velocity, p_.max_torque};
+    return {velocity, p_.max_torque, 0.0};
   }
 
  private:

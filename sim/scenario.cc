@@ -386,6 +386,9 @@ void Schema<MotorConfig>::Describe(Fields<MotorConfig>* f) {
          "Acceleration limit of the trajectory generator [deg/s²]", Positive{});
   f->Add("position_gain", &MotorConfig::position_gain,
          "Gain of the position loop [1/s] (velocity per unit position error)", Range{1.0, 200.0});
+  f->Add("idle_damping_nms", &MotorConfig::idle_damping_nms,
+         "Viscous joint friction when idle or disabled [N·m·s/rad] (the gearbox's backdrive)",
+         Range{0.0, 100.0});
   f->Add("idle_friction_nm", &MotorConfig::idle_friction_nm,
          "Joint friction when idle or disabled [N·m]", Range{0.0, 100.0});
   f->Add("velocity_timeout_s", &MotorConfig::velocity_timeout_s,

@@ -57,7 +57,8 @@ struct MotorConfig {
   double reference_velocity_deg_s{40.0};     ///< speed of position-mode moves until set
   double max_acceleration_deg_s2{1500.0};    ///< trajectory generator's acceleration limit
   double position_gain{60.0};                ///< [1/s] velocity per unit position error of the loop
-  double idle_friction_nm{0.05};             ///< joint friction when idle or disabled [N·m]
+  double idle_friction_nm{0.3};              ///< gearbox friction when idle or disabled [N·m]
+  double idle_damping_nms{0.3};              ///< its viscous part [N·m·s/rad]
   double velocity_timeout_s{0.1};  ///< velocity mode stops without a new command; 0 = never
 };
 
@@ -75,9 +76,10 @@ struct RobotConfig {
   bool left_arm{false};                                      ///< simulate the left arm too
   bool torso_locked{true};  ///< torso joints held at torso_deg, commands refused
   std::array<double, 3> torso_deg{0.0, 0.0, 0.0};  ///< yaw, roll, pitch
-  std::array<double, 7> right_arm_deg{-40.0, 30.0, 20.0, 60.0, 0.0, 0.0, 0.0};
+  std::array<double, 7> right_arm_deg{-5.0, 85.0, 45.0, 95.0, -25.0, -35.0, 5.0};
   std::array<double, 7> left_arm_deg{-20.0, 20.0, 0.0, 30.0, 0.0, 0.0, 0.0};
-  std::array<double, 6> head_deg{-30.0, 0.0, 0.0, -20.0, 0.0, 5.0};
+  /// The head pose the demo babbles with: looking down at the table in front of the right hand.
+  std::array<double, 6> head_deg{-32.0, 0.0, -16.0, -25.0, 0.0, 11.0};
   std::vector<MarkerConfig> markers;  ///< on the right hand; defaults in the constructor
   MotorConfig arm_motors{};
   MotorConfig head_motors{};
@@ -105,7 +107,7 @@ struct BallConfig {
   bool enabled{true};
   Colour colour{0.9, 0.1, 0.1};
   double radius{0.04};
-  std::array<double, 3> position{0.28, -0.12, 0.59};
+  std::array<double, 3> position{0.25, -0.10, 0.59};
   double mass{0.05};
   bool fixed{false};  ///< held in place (a static body) instead of free to roll
 };
@@ -154,8 +156,8 @@ struct EyeCameraConfig {
 };
 
 struct WorldCameraConfig {
-  std::array<double, 3> position{1.25, -0.95, 1.35};
-  std::array<double, 3> look_at{0.2, 0.0, 0.7};
+  std::array<double, 3> position{0.95, -0.8, 1.15};
+  std::array<double, 3> look_at{0.15, -0.05, 0.68};
   int width{640};
   int height{480};
   double vertical_fov_deg{45.0};

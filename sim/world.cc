@@ -2,11 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdarg>
+#include <cstdio>
 #include <limits>
+#include <mutex>
 #include <numbers>
 #include <stdexcept>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include "kinematics/camera.h"
 #include "sim/environment.h"
@@ -22,6 +26,30 @@ double Rad(double deg) {
   return deg * kPi / 180.0;
 }
 constexpr int kMaxContactsPerPair = 8;
+
+/// ODE reports internal errors (a singular matrix, a NaN quaternion…) through handlers that
+/// abort by default; turn them into exceptions so that a blow-up stops the world instead.
+struct OdeError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+[[noreturn]] void ThrowOdeError(int errnum, const char* msg, va_list ap) {
+  std::array<char, 512> text{};
+  std::vsnprintf(text.data(), text.size(), msg, ap);
+  throw OdeError(fmt::format("ODE error {}: {}", errnum, text.data()));
+}
+void LogOdeMessage(int errnum, const char* msg, va_list ap) {
+  std::array<char, 512> text{};
+  std::vsnprintf(text.data(), text.size(), msg, ap);
+  spdlog::debug("ODE message {}: {}", errnum, text.data());
+}
+void InstallOdeHandlers() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    dSetErrorHandler(&ThrowOdeError);
+    dSetDebugHandler(&ThrowOdeError);
+    dSetMessageHandler(&LogOdeMessage);
+  });
+}
 
 enum class Owner { kRobot, kStatic, kBall, kObject };
 
@@ -154,7 +182,9 @@ struct World::Impl {
     // No self-collisions (as iCub_SIM's default), nothing between two static geoms.
     if (ta->owner == Owner::kRobot && tb->owner == Owner::kRobot) return;
     dBodyID ba = dGeomGetBody(a), bb = dGeomGetBody(b);
-    if (ba == nullptr && bb == nullptr) return;
+    const bool dynamic_a = ba != nullptr && dBodyIsKinematic(ba) == 0;
+    const bool dynamic_b = bb != nullptr && dBodyIsKinematic(bb) == 0;
+    if (!dynamic_a && !dynamic_b) return;
     std::array<dContact, kMaxContactsPerPair> contacts{};
     const int n = dCollide(a, b, kMaxContactsPerPair, &contacts[0].geom, sizeof(dContact));
     for (int i = 0; i < n; ++i) {
@@ -175,6 +205,7 @@ World::World(const Scenario& scenario)
     throw config::ConfigError(scenario_.source, 0, 0, problem->key, problem->message);
   }
   ode::EnsureInitialised();
+  InstallOdeHandlers();
   step_ns_ = std::llround(scenario_.physics.step_s * 1e9);
   const PhysicsConfig& ph = scenario_.physics;
   Impl& m = *impl_;
@@ -229,10 +260,19 @@ World::World(const Scenario& scenario)
     dJointSetHingeAnchor(j, h.anchor_World.x(), h.anchor_World.y(), h.anchor_World.z());
     dJointSetHingeAxis(j, h.axis_World.x(), h.axis_World.y(), h.axis_World.z());
     // The stops, in ODE's angle (zero at the initial pose), a margin inside the limits.
+    // The mechanical stops sit a margin inside the published limits: ODE's stops act once a
+    // joint has reached them (a step late), and the margin takes up that overshoot, so the
+    // encoders never read beyond the limits. The boards never drive into a stop (MotorBoard
+    // approaches its range's ends asymptotically), so they matter for idle joints, collisions
+    // and joints dragged by their neighbours.
     dJointSetHingeParam(j, dParamLoStop, h.min_position + margin - h.initial);
     dJointSetHingeParam(j, dParamHiStop, h.max_position - margin - h.initial);
-    dJointSetHingeParam(j, dParamStopERP, 0.5);
-    dJointSetHingeParam(j, dParamStopCFM, 1e-8);
+    dJointSetHingeParam(j, dParamStopERP, 0.8);
+    dJointSetHingeParam(j, dParamStopCFM, 0.0);
+    dJointSetHingeParam(j, dParamBounce, 0.0);
+    // At a stop ODE applies a powered motor's torque explicitly; scaled down when the motor
+    // drives away from the stop, so that a joint does not jump off it.
+    dJointSetHingeParam(j, dParamFudgeFactor, 0.2);
     dJointSetHingeParam(j, dParamFMax, 0.0);
     m.hinges.push_back(j);
     m.hinge_initial.push_back(h.initial);
@@ -248,18 +288,16 @@ World::World(const Scenario& scenario)
     scene_.shapes.push_back({s, -1});
   }
   if (scenario_.ball.enabled) {
+    // A body either way, so that the ball can be moved (SetBallPosition); a fixed ball is a
+    // kinematic body: it pushes but is not pushed.
     const Shape ball = BallShape(scenario_.ball);
-    if (scenario_.ball.fixed) {
-      m.AddStatic(ball, Owner::kBall);
-      scene_.shapes.push_back({ball, -1});
-    } else {
-      Shape local = ball;
-      local.X_FrameShape = Eigen::Isometry3d::Identity();
-      m.ball_entity =
-          m.AddEntity("ball", ball.X_FrameShape, {local}, scenario_.ball.mass, Owner::kBall);
-      m.ball_body = m.entities.back().body;
-      scene_.shapes.push_back({local, m.ball_entity});
-    }
+    Shape local = ball;
+    local.X_FrameShape = Eigen::Isometry3d::Identity();
+    m.ball_entity =
+        m.AddEntity("ball", ball.X_FrameShape, {local}, scenario_.ball.mass, Owner::kBall);
+    m.ball_body = m.entities.back().body;
+    if (scenario_.ball.fixed) dBodySetKinematic(m.ball_body);
+    scene_.shapes.push_back({local, m.ball_entity});
   }
   for (std::size_t i = 0; i < scenario_.objects.size(); ++i) {
     const ObjectConfig& o = scenario_.objects[i];
@@ -309,6 +347,7 @@ void World::BuildGroups() {
       p.max_acceleration = Rad(motors.max_acceleration_deg_s2);
       p.max_torque = motors.max_torque_nm.at(j);
       p.idle_friction = motors.idle_friction_nm;
+      p.idle_damping = motors.idle_damping_nms;
       p.position_gain = motors.position_gain;
       p.velocity_timeout = motors.velocity_timeout_s;
       MotorBoard board(p, initial_board.at(j));
@@ -466,20 +505,23 @@ void World::RunBoards() {
     const std::size_t n = g.boards.size();
     JointArray q{};
     ReadBoard(g, &q, nullptr);
-    std::array<double, kMaxGroupJoints> velocity{}, torque{};
+    std::array<double, kMaxGroupJoints> velocity{}, torque{}, damping{};
     for (std::size_t j = 0; j < n; ++j) {
       const MotorBoard::Output out = g.boards[j].Update(q[j], dt, now);
       velocity[j] = out.velocity;
       torque[j] = out.max_torque;
+      damping[j] = out.damping;
     }
     for (std::size_t h = 0; h < g.hinges.size(); ++h) {
-      double w = 0.0, f = 0.0;
+      double w = 0.0, f = 0.0, b = 0.0;
       for (std::size_t j = 0; j < n; ++j) {
         if (g.to_hinge[h][j] == 0.0) continue;
         w += g.to_hinge[h][j] * velocity[j];
         f = std::max(f, torque[j]);
+        b = std::max(b, damping[j]);
       }
       dJointID joint = impl_->hinges[static_cast<std::size_t>(g.hinges[h])];
+      if (b > 0.0) f += b * std::abs(dJointGetHingeAngleRate(joint));
       dJointSetHingeParam(joint, dParamVel, w);
       dJointSetHingeParam(joint, dParamFMax, f);
     }
@@ -540,11 +582,23 @@ bool World::CheckHealth() {
 bool World::Step() {
   if (!failure_.empty()) return false;
   Impl& m = *impl_;
-  ApplyCommands();
-  RunBoards();
-  dSpaceCollide(m.space, &m, &Impl::NearCallback);
-  dWorldStep(m.world, scenario_.physics.step_s);
-  dJointGroupEmpty(m.contacts);
+  // Check before ODE integrates too: it asserts (aborts) on a non-finite state.
+  if (!CheckHealth()) {
+    UpdateStates();
+    return false;
+  }
+  try {
+    ApplyCommands();
+    RunBoards();
+    dSpaceCollide(m.space, &m, &Impl::NearCallback);
+    dWorldStep(m.world, scenario_.physics.step_s);
+    dJointGroupEmpty(m.contacts);
+  } catch (const OdeError& e) {
+    failure_ = fmt::format("physics blew up at t = {:.3f} s (step {}): {}; the simulation stopped",
+                           static_cast<double>(time_ns_) * 1e-9, steps_, e.what());
+    UpdateStates();
+    return false;
+  }
   time_ns_ += step_ns_;
   ++steps_;
   const bool healthy = CheckHealth();
@@ -597,6 +651,13 @@ Eigen::Isometry3d World::X_WorldHandFromPhysics(Side side) const {
   return ode::BodyPose(e.body) * e.X_BodyFrame;
 }
 
+Eigen::Isometry3d World::X_WorldEyeFromPhysics(Side eye) const {
+  const int body = model_.layout.eye_bodies[static_cast<std::size_t>(eye)];
+  const Impl::Entity& e = impl_->entities[static_cast<std::size_t>(
+      impl_->entity_of_model_body[static_cast<std::size_t>(body)])];
+  return ode::BodyPose(e.body) * e.X_BodyFrame;
+}
+
 Eigen::Isometry3d World::X_WorldHandFromEncoders(Side side) const {
   return kin_.X_WorldHand(side, TorsoAngles(), ArmAngles(side));
 }
@@ -608,21 +669,16 @@ Eigen::Isometry3d World::X_WorldCamera(Side eye) const {
 Eigen::Vector3d World::BallPosition() const {
   if (!scenario_.ball.enabled)
     return Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
-  if (impl_->ball_body != nullptr) return ode::FromOdeVector(dBodyGetPosition(impl_->ball_body));
-  return ode::FromOdeVector(dGeomGetPosition(impl_->ball_geom));
+  return ode::FromOdeVector(dBodyGetPosition(impl_->ball_body));
 }
 
 bool World::SetBallPosition(const Eigen::Vector3d& p) {
   if (!scenario_.ball.enabled || !p.allFinite()) return false;
   const Eigen::Vector3d before = BallPosition();
   auto place = [&](const Eigen::Vector3d& at) {
-    if (impl_->ball_body != nullptr) {
-      dBodySetPosition(impl_->ball_body, at.x(), at.y(), at.z());
-      dBodySetLinearVel(impl_->ball_body, 0, 0, 0);
-      dBodySetAngularVel(impl_->ball_body, 0, 0, 0);
-    } else {
-      dGeomSetPosition(impl_->ball_geom, at.x(), at.y(), at.z());
-    }
+    dBodySetPosition(impl_->ball_body, at.x(), at.y(), at.z());
+    dBodySetLinearVel(impl_->ball_body, 0, 0, 0);
+    dBodySetAngularVel(impl_->ball_body, 0, 0, 0);
   };
   place(p);
   for (dGeomID g : impl_->geoms) {

@@ -116,6 +116,8 @@ class World {
   Eigen::Isometry3d X_WorldHandFromPhysics(kinematics::Side side) const;
   /// Pose of a hand frame from the DH forward kinematics of the encoders, in the world.
   Eigen::Isometry3d X_WorldHandFromEncoders(kinematics::Side side) const;
+  /// Pose of an eye's frame (its camera frame) from the physics (the eye body as ODE holds it).
+  Eigen::Isometry3d X_WorldEyeFromPhysics(kinematics::Side eye) const;
   /// Eye camera pose from the head kinematics and the encoders.
   Eigen::Isometry3d X_WorldCamera(kinematics::Side eye) const;
   /// Board angles now [rad].

@@ -2,6 +2,7 @@
 
 #include "drivers/icub_can/can_backend.h"
 #include "hal/fake/fake_robot.h"
+#include "sim/sim_robot.h"
 
 namespace cubreach::app {
 
@@ -22,6 +23,7 @@ std::string EffectiveConfig(const DaemonConfig& config) {
 void RegisterBackends() {
   static const bool once = [] {
     hal::fake::RegisterBackend();
+    sim::RegisterBackend();
     icub_can::RegisterBackends();  // can, replay
     return true;
   }();

@@ -1,0 +1,5 @@
+# The simulator: scenarios, motor boards, the ODE world (DH agreement, limits, determinism,
+# blow-ups), the renderer (ball centroid against the ground truth), the runner and the backend.
+cubreach_add_test(sim_tests LABELS sim
+  SOURCES scenario_test.cc motor_test.cc world_test.cc render_test.cc simulation_test.cc
+  DEPS cubreach::sim opencv_imgcodecs nlohmann_json::nlohmann_json)
