@@ -2,6 +2,8 @@
 
 // Timing helpers for the anfis benchmarks: median of repeated runs, printed beside an anchor.
 
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,16 +12,22 @@
 
 namespace cubreach::anfis::bench {
 
-/// Median over `repeats` runs of fn() (which performs `per_run` operations), in ns per operation.
+inline double ThreadCpuNs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e9 * static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec);
+}
+
+/// Median over `repeats` runs of fn() (which performs `per_run` operations), in ns per operation
+/// of this thread's CPU time: time the thread spent preempted on a shared machine is not
+/// counted, so ours and the anchor are compared on the same footing.
 template <typename Fn>
 double NsPerOp(int repeats, long per_run, Fn&& fn) {
   std::vector<double> t;
   for (int r = 0; r < repeats; ++r) {
-    const auto start = std::chrono::steady_clock::now();
+    const double start = ThreadCpuNs();
     fn();
-    const auto stop = std::chrono::steady_clock::now();
-    t.push_back(std::chrono::duration<double, std::nano>(stop - start).count() /
-                static_cast<double>(per_run));
+    t.push_back((ThreadCpuNs() - start) / static_cast<double>(per_run));
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];

@@ -129,7 +129,7 @@ int main() {
   using namespace cubreach::anfis;
   fl::fuzzylite::setMachEps(0.0);
   std::printf(
-      "anfis inference benchmark (fuzzylite %s, machEps 0; median of 7 runs of 4096 samples)\n",
+      "anfis inference benchmark (fuzzylite %s, machEps 0; median of 7 runs of 4096 samples, thread CPU time)\n",
       fl::fuzzylite::version().c_str());
   std::mt19937_64 rng(1);
   const Model mg =
