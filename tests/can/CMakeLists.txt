@@ -60,3 +60,15 @@ add_test(NAME can_boards_memory_tests
          COMMAND can_boards_tests --gtest_color=no --gtest_filter=Memory/*)
 set_tests_properties(can_boards_memory_tests PROPERTIES LABELS can TIMEOUT 120
                      WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+
+# The boards in front of the ODE simulation (sim/), when it is built.
+if(TARGET cubreach_sim)
+  cubreach_add_vcan_test(can_sim_tests
+    SOURCES sim_test.cc
+    DEPS cubreach::drivers cubreach::hal_fake cubreach::sim
+    FILTER "Vcan*"
+    TIMEOUT 120)
+  add_test(NAME can_sim_memory_tests COMMAND can_sim_tests --gtest_color=no --gtest_filter=Memory/*)
+  set_tests_properties(can_sim_memory_tests PROPERTIES LABELS can TIMEOUT 120
+                       WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+endif()
