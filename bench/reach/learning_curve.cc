@@ -1,0 +1,285 @@
+// Learning curve of the forward model: held-out RMSE per output against the number of babbling
+// poses (100, 200, 500, 1000, 2000, 5000), with the training time per size.
+//
+// The data come from babbling on the simulator (ODE physics, EGL rendering, the vision pipeline on
+// the rendered images, lock-step), once for the largest size; each size trains on a prefix of the
+// same Sobol' sequence and is scored on the same held-out poses (a separate stretch of the
+// sequence). Beside each figure, the anchor from the same run: the same recipe trained on the
+// simulator's exact marker projections at the same poses (ground truth, not vision), which
+// separates the model's own approximation error from the detection noise, and the floor
+// (1 px RMS per output from at most 2,000 poses).
+//
+//   learning_curve [--sizes 100,200,500,1000,2000,5000] [--held-out 500] [--radius R]
+//                  [--epochs N]
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "control/babbling/babbler.h"
+#include "control/dataset.h"
+#include "control/forward_model.h"
+#include "sim/renderer.h"
+#include "sim/scenario.h"
+#include "sim/sim_robot.h"
+#include "sim/simulation.h"
+#include "vision/color_database.h"
+#include "vision/color_model.h"
+#include "vision/pipeline.h"
+
+namespace {
+
+using namespace cubreach;
+using namespace cubreach::control;
+std::size_t Sz(int i) { return static_cast<std::size_t>(i); }
+
+double Since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+// Colours learnt from rendered views with ground-truth masks (as in the simulator test).
+std::vector<std::string> LearnSceneColours(sim::Simulation* simulation, hal::Robot* robot,
+                                           sim::Renderer* renderer, hal::JointGroup* arm,
+                                           const Babbler& babbler, vision::ColorDatabase* db) {
+  sim::World& world = simulation->world();
+  const int num_markers = static_cast<int>(world.scenario().robot.markers.size());
+  std::vector<std::vector<cv::Mat>> images(Sz(num_markers + 1)), masks(Sz(num_markers + 1));
+  sim::ScenePose pose;
+  sim::GroundTruth truth = world.MakeGroundTruth();
+  for (int view = 0; view < 8; ++view) {
+    const JointVector q = babbler.PoseAt(97 * view + 3);
+    std::array<double, 7> target{};
+    for (int j = 0; j < 6; ++j) target[Sz(j)] = q[j];
+    target[6] = babbler.wrist_yaw();
+    arm->WritePositions(target);
+    for (int t = 0; t < 1500; ++t) robot->Step(1'000'000);
+    world.CapturePose(&pose);
+    world.ComputeGroundTruth(&truth);
+    cv::Mat left, right;
+    renderer->RenderStereo(pose, &left, &right);
+    const hal::CameraIntrinsics& k = truth.intrinsics;
+    for (int i = 0; i <= num_markers; ++i) {
+      const sim::PointTruth& p = i == 0 ? static_cast<const sim::PointTruth&>(truth.ball)
+                                        : static_cast<const sim::PointTruth&>(truth.markers[Sz(i - 1)]);
+      const double radius = i == 0 ? truth.ball.radius : truth.markers[Sz(i - 1)].radius;
+      if (i == 0 && !truth.ball.present) continue;
+      for (int e = 0; e < 2; ++e) {
+        if (!p.visible(e == 0 ? hal::Eye::kLeft : hal::Eye::kRight)) continue;
+        const double z = (truth.X_WorldCamera[Sz(e)].inverse() * p.p_World).z();
+        const double r_px = k.fx * radius / z - 1.0;
+        const Eigen::Vector2d& uv = p.uv[Sz(e)];
+        if (r_px < 2.0 || uv.x() < r_px + 2 || uv.y() < r_px + 2 || uv.x() > k.width - r_px - 3 ||
+            uv.y() > k.height - r_px - 3) {
+          continue;
+        }
+        cv::Mat mask = cv::Mat::zeros(left.size(), CV_8UC1);
+        cv::circle(mask, cv::Point(static_cast<int>(std::lround(uv.x())), static_cast<int>(std::lround(uv.y()))),
+                   static_cast<int>(r_px), cv::Scalar(255), cv::FILLED);
+        images[Sz(i)].push_back(e == 0 ? left.clone() : right.clone());
+        masks[Sz(i)].push_back(mask);
+      }
+    }
+  }
+  std::vector<std::string> names;
+  for (int i = 0; i <= num_markers; ++i) {
+    const std::string name = i == 0 ? "ball" : world.scenario().robot.markers[Sz(i - 1)].name;
+    if (images[Sz(i)].empty()) {
+      if (i == 0) continue;  // no ball in view: the pipeline looks for the markers only
+      throw std::runtime_error("colour learning: marker " + name + " never in view");
+    }
+    cv::Mat all_images, all_masks;
+    cv::hconcat(images[Sz(i)], all_images);
+    cv::hconcat(masks[Sz(i)], all_masks);
+    db->Put(vision::LearnColor(all_images, all_masks, name));
+    names.push_back(name);
+  }
+  return names;
+}
+
+// Babbles `count` poses from index `first` on the simulator; returns the vision dataset and, in
+// `exact`, the same poses with the true projections of the markers the vision kept.
+BabblingDataset Babble(std::int64_t first, int count, BabblingDataset* exact) {
+  sim::Scenario scenario;
+  scenario.name = "default";
+  sim::SimulationOptions sopt;
+  sopt.render = false;
+  auto simulation = std::make_shared<sim::Simulation>(scenario, sopt);
+  auto robot = sim::MakeSimRobot(simulation);
+  sim::Renderer renderer(simulation->scene());
+  hal::JointGroup* arm = robot->joint_group(hal::kRightArm);
+  hal::JointGroup* head = robot->joint_group(hal::kHead);
+  for (hal::JointGroup* g : {arm, head}) {
+    g->Enable();
+    g->SetControlMode(hal::ControlMode::kPosition);
+  }
+  hal::JointState arm_state, head_state;
+  arm_state.Resize(arm->num_joints());
+  head_state.Resize(head->num_joints());
+  head->Read(&head_state);
+  head->WritePositions(head_state.position);
+  BabblingConfig bc;
+  bc.num_poses = count;
+  const std::vector<hal::JointLimits> limits(arm->limits().begin(), arm->limits().end());
+  auto babbler = std::make_unique<Babbler>(bc, limits);
+  vision::ColorDatabase colours;
+  const std::vector<std::string> names =
+      LearnSceneColours(simulation.get(), robot.get(), &renderer, arm, *babbler, &colours);
+  vision::PipelineConfig pc;
+  for (const std::string& n : names) pc.objects.push_back({.color = n});
+  vision::Pipeline pipeline(colours, pc);
+  bc.marker_objects.clear();
+  for (int m = 0; m < static_cast<int>(scenario.robot.markers.size()); ++m) {
+    bc.marker_objects.push_back(static_cast<int>(names.size() - scenario.robot.markers.size()) + m);
+  }
+  babbler = std::make_unique<Babbler>(bc, limits);
+  DatasetHeader header;
+  header.robot = scenario.name;
+  for (int j = 0; j < 6; ++j) header.joint_names.push_back(arm->joint_names()[Sz(j)]);
+  header.held_joint = {arm->joint_names()[6], babbler->wrist_yaw()};
+  for (int i = 0; i < 6; ++i) header.head_rad[Sz(i)] = head_state.position[Sz(i)];
+  const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
+  header.cameras = {DatasetCamera::FromIntrinsics(k), DatasetCamera::FromIntrinsics(k)};
+  for (const auto& m : scenario.robot.markers) header.markers.push_back({m.name, m.position});
+  BabblingDataset data(header, "simulator");
+  *exact = BabblingDataset(header, "simulator ground truth");
+
+  sim::ScenePose pose;
+  sim::GroundTruth truth = simulation->world().MakeGroundTruth();
+  sim::GroundTruth frame_truth = truth;
+  hal::StereoFrame frame;
+  vision::StereoDetections detections{};
+  bool have = false;
+  std::int64_t last_frame = -33'333'333;
+  babbler->Start(first);
+  ArmCommand cmd;
+  while (!babbler->done() && simulation->healthy()) {
+    const std::int64_t now = robot->now_ns();
+    arm->Read(&arm_state);
+    head->Read(&head_state);
+    if (babbler->phase() == BabblerPhase::kCapturing && now - last_frame >= 33'333'333) {
+      simulation->world().CapturePose(&pose);
+      simulation->world().ComputeGroundTruth(&frame_truth);
+      renderer.RenderStereo(pose, &frame.left, &frame.right);
+      frame.left_capture_ns = frame.right_capture_ns = now;
+      ++frame.sequence;
+      pipeline.Detect(frame, nullptr, &detections);
+      detections.eyes[0].capture_ns = detections.eyes[1].capture_ns = now;
+      detections.sequence = frame.sequence;
+      have = true;
+      last_frame = now;
+    }
+    babbler->Cycle({now, arm_state.position, arm_state.velocity, head_state.position,
+                    have ? &detections : nullptr},
+                   &cmd);
+    ApplyArmCommand(cmd, arm);
+    robot->Step(1'000'000);
+    Capture c;
+    while (babbler->TryPopCapture(&c)) {
+      data.Add(c);
+      // The same markers, at their true projections (the frame's instant).
+      Capture t = c;
+      for (int m = 0; m < c.num_markers; ++m) {
+        for (int e = 0; e < 2; ++e) {
+          if (!c.markers[Sz(m)].seen[Sz(e)]) continue;
+          t.markers[Sz(m)].u_px[Sz(e)] = frame_truth.markers[Sz(m)].uv[Sz(e)].x();
+          t.markers[Sz(m)].v_px[Sz(e)] = frame_truth.markers[Sz(m)].uv[Sz(e)].y();
+        }
+      }
+      exact->Add(t);
+    }
+  }
+  if (!simulation->healthy()) throw std::runtime_error("the simulation failed: " + simulation->failure());
+  return data;
+}
+
+BabblingDataset Prefix(const BabblingDataset& d, std::int64_t first, int poses) {
+  BabblingDataset out(d.header(), d.source());
+  for (const Observation& o : d.observations()) {
+    if (o.pose < first + poses) out.Add(o);
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<int> sizes = {100, 200, 500, 1000, 2000, 5000};
+  int held_out = 500;
+  TrainForwardOptions options;
+  options.check_fraction = 0.0;  // scored on the separate held-out poses instead
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "%s needs a value\n", a.c_str());
+        std::exit(2);
+      }
+      return argv[++i];
+    };
+    if (a == "--sizes") {
+      sizes.clear();
+      std::string s = next();
+      for (std::size_t p = 0; p < s.size();) {
+        const std::size_t c = s.find(',', p);
+        sizes.push_back(std::atoi(s.substr(p, c - p).c_str()));
+        p = c == std::string::npos ? s.size() : c + 1;
+      }
+    } else if (a == "--held-out") {
+      held_out = std::atoi(next().c_str());
+    } else if (a == "--radius") {
+      options.radius = std::atof(next().c_str());
+    } else if (a == "--epochs") {
+      options.epochs = std::atoi(next().c_str());
+    } else {
+      std::fprintf(stderr, "usage: %s [--sizes a,b,...] [--held-out N] [--radius R] [--epochs N]\n", argv[0]);
+      return 2;
+    }
+  }
+  std::sort(sizes.begin(), sizes.end());
+  const int largest = sizes.back();
+  constexpr std::int64_t kHeldOutFirst = 1 << 20;  // a stretch of the sequence no size reaches
+
+  std::printf("Forward-model learning curve on the simulator (default scenario, 320x240 eyes).\n");
+  const auto t0 = std::chrono::steady_clock::now();
+  BabblingDataset exact_train, exact_check;
+  const BabblingDataset train = Babble(0, largest, &exact_train);
+  const double babble_s = Since(t0);
+  const auto t1 = std::chrono::steady_clock::now();
+  const BabblingDataset check = Babble(kHeldOutFirst, held_out, &exact_check);
+  std::printf("babbled %d + %d held-out poses in %.1f + %.1f s (%d + %d with a marker in view)\n\n",
+              largest, held_out, babble_s, Since(t1), train.num_poses(), check.num_poses());
+
+  std::printf("%6s %7s | %-31s | %-31s | %6s %8s\n", "poses", "obs", "held-out RMSE, vision [px]",
+              "anchor: exact projections [px]", "rules", "train s");
+  std::printf("%6s %7s | %7s %7s %7s %7s | %7s %7s %7s %7s | %6s %8s\n", "", "", "u_L", "v_L", "u_R",
+              "v_R", "u_L", "v_L", "u_R", "v_R", "(u_L)", "");
+  bool floor_met = true;
+  for (int n : sizes) {
+    const BabblingDataset d = Prefix(train, 0, n);
+    const BabblingDataset de = Prefix(exact_train, 0, n);
+    const auto ts = std::chrono::steady_clock::now();
+    const ForwardModelBundle b = TrainForwardModel(d, options);
+    const double train_s = Since(ts);
+    const ForwardModelBundle be = TrainForwardModel(de, options);
+    const auto r = EvaluateForwardModel(b, check);
+    const auto re = EvaluateForwardModel(be, exact_check);
+    std::printf("%6d %7zu | %7.3f %7.3f %7.3f %7.3f | %7.3f %7.3f %7.3f %7.3f | %6d %8.2f\n", n,
+                d.observations().size(), r[0], r[1], r[2], r[3], re[0], re[1], re[2], re[3],
+                b.report.outputs[0].rules, train_s);
+    if (n <= 2000 && n >= 1000) {
+      for (double v : r) floor_met = floor_met && v < 1.0;
+    }
+  }
+  std::printf("\nissue floor: < 1 px RMS per output from at most 2,000 poses: %s\n",
+              floor_met ? "met" : "NOT met");
+  return 0;
+}
