@@ -33,7 +33,9 @@ TEST(DaemonConfig, UnknownBackendIsLocated) {
     EXPECT_EQ(e.file(), path.string());
     EXPECT_EQ(e.line(), 3);
     EXPECT_EQ(e.key(), "robot.backend");
-    EXPECT_NE(e.message().find("unknown backend 'sims'; known: fake"), std::string::npos) << e.what();
+    // The message lists every registered backend, whichever modules are built.
+    EXPECT_NE(e.message().find("unknown backend 'sims'; known: "), std::string::npos) << e.what();
+    EXPECT_NE(e.message().find("fake"), std::string::npos) << e.what();
   }
 }
 
