@@ -1,5 +1,6 @@
 #include "control/dataset.h"
 
+#include <cstdlib>
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -423,9 +424,35 @@ BabblingDataset ParseBabblingDataset(std::string_view text, const std::string& s
     out.observations_.push_back(o);
   }
   if (torn_line != 0) {
+    // The torn line may belong to the last pose (a pose is several lines, appended together):
+    // that pose is then incomplete and dropped too, so that a resumed session visits it again.
+    // When the torn line's pose cannot be read, the last pose is dropped to be safe.
+    const std::string_view torn = text.substr(body_text.size());
+    const std::size_t end_of_token = torn.find_first_of(" \t");
+    std::int64_t torn_pose = -1;
+    if (end_of_token != std::string_view::npos) {
+      const std::string token(torn.substr(0, end_of_token));
+      char* end = nullptr;
+      const long long v = std::strtoll(token.c_str(), &end, 10);
+      if (end != token.c_str() && *end == '\0') torn_pose = v;
+    }
+    out.complete_lines_ = torn_line - 1;
+    std::string dropped;
+    if (!out.observations_.empty()) {
+      const std::int64_t last = out.observations_.back().pose;
+      if (torn_pose < 0 || torn_pose == last) {
+        std::size_t first = out.observations_.size();
+        while (first > 0 && out.observations_[first - 1].pose == last) --first;
+        out.complete_lines_ = out.observations_[first].line - 1;
+        out.observations_.erase(out.observations_.begin() + static_cast<std::ptrdiff_t>(first),
+                                out.observations_.end());
+        dropped = fmt::format(", with the rest of pose {} (lines {}–{})", last,
+                              out.complete_lines_ + 1, torn_line - 1);
+      }
+    }
     out.warnings_.push_back(fmt::format(
-        "{}:{}: the last record has no end of line (an interrupted write); it was ignored", source,
-        torn_line));
+        "{}:{}: the last record has no end of line (an interrupted write); it was ignored{}",
+        source, torn_line, dropped));
   }
   return out;
 }
@@ -467,9 +494,11 @@ DatasetWriter::DatasetWriter(const std::filesystem::path& path, const DatasetHea
         "{}: cannot resume: the file was babbled with another set-up ({}); use another file",
         path.string(), *diff));
   }
-  if (!text.empty() && text.back() != '\n') {
-    // Drop the torn record so that the next append starts on a line of its own.
-    files::WriteFileAtomically(path, std::string_view(text).substr(0, text.rfind('\n') + 1));
+  if (dataset_.complete_lines() > 0) {
+    // Drop the torn record (and its pose) so that the next append starts on a line of its own.
+    std::size_t keep = 0;
+    for (int l = 0; l < dataset_.complete_lines(); ++l) keep = text.find('\n', keep) + 1;
+    files::WriteFileAtomically(path, std::string_view(text).substr(0, keep));
   }
   next_pose_ = dataset_.next_pose();
 }

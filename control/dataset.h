@@ -176,6 +176,9 @@ class BabblingDataset {
   const std::string& source() const { return source_; }
   /// Remarks from loading (e.g. a torn last record that was dropped).
   const std::vector<std::string>& warnings() const { return warnings_; }
+  /// Lines of the text that hold the loaded records completely (header included): 0 when the
+  /// whole text was used; otherwise a torn last record, and the pose it belonged to, follow.
+  int complete_lines() const { return complete_lines_; }
   int num_markers() const { return static_cast<int>(header_.markers.size()); }
 
   /// Adds the markers seen in `capture` (one observation per marker seen in at least one eye),
@@ -204,6 +207,7 @@ class BabblingDataset {
   std::vector<Observation> observations_;
   std::string source_{"<memory>"};
   std::vector<std::string> warnings_;
+  int complete_lines_{0};
 };
 
 /// Reads a dataset file. Throws DatasetError (FILE:LINE:COLUMN) for a missing or malformed
