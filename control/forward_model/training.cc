@@ -120,7 +120,7 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
   tr.seed = options.seed;
 
   anfis::ThreadPool pool(options.num_threads);
-  // Progress weights: clustering ≈ 30 %, training ≈ 70 % of each output's time.
+  // Progress weights: clustering ≈ 30 %, training ≈ 65 %, evaluating the rest of each output's time.
   auto fraction = [&](int output, double within) {
     return (output + within) / kFeaturesPerMarker;
   };
@@ -200,7 +200,7 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
       to.stop = options.stop;
       to.on_epoch = [&](const anfis::EpochReport& e) {
         report(TrainProgress::Stage::kTraining, f, e.epoch, orep.rules, e.train_rmse, e.check_rmse,
-               fraction(f, 0.3 + 0.7 * e.epoch / std::max(e.num_epochs, 1)));
+               fraction(f, 0.3 + 0.65 * e.epoch / std::max(e.num_epochs, 1)));
       };
       anfis::TrainResult result =
           anfis::Train(initial, train, check.num_samples() > 0 ? &check : nullptr, to);
