@@ -153,10 +153,10 @@ JointVector Babbler::PoseAt(std::int64_t index) const noexcept {
   return q;
 }
 
-void Babbler::Start(std::int64_t first_index) noexcept {
+void Babbler::Start(std::int64_t first_index, std::int64_t num_poses) noexcept {
   first_index_ = std::max<std::int64_t>(first_index, 0);
   index_ = first_index_;
-  end_index_ = first_index_ + config_.num_poses;
+  end_index_ = first_index_ + (num_poses < 0 ? config_.num_poses : num_poses);
   sobol_.Seek(static_cast<std::uint64_t>(index_));
   head_ref_valid_ = false;
   pending_valid_ = false;
@@ -345,6 +345,10 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
         }
         if (!head_ok) {
           Bump(head_waits_);
+          if (static_cast<double>(now - phase_start_ns_) * 1e-9 > config_.capture_timeout_s) {
+            Bump(timeouts_);  // the head did not come back: give the pose up
+            next_pose();
+          }
           break;
         }
         pending_.pose = index_;

@@ -169,8 +169,9 @@ class Babbler {
   double wrist_yaw() const { return wrist_yaw_; }
 
   /// Starts (or restarts) babbling at pose `first_index` of the sequence (e.g. a dataset's
-  /// next_pose() to resume) for config().num_poses poses. Real-time safe.
-  void Start(std::int64_t first_index = 0) noexcept;
+  /// next_pose() to resume) for `num_poses` poses (negative: config().num_poses). Real-time
+  /// safe.
+  void Start(std::int64_t first_index = 0, std::int64_t num_poses = -1) noexcept;
   /// Back to idle (the arm stays where it is). Real-time safe.
   void Stop() noexcept;
 
