@@ -5,12 +5,16 @@
 cubreach_add_library(vision
   SOURCES
     blob.cc
+    calibration_io.cc
     color_database.cc
     color_model.cc
     detection.cc
     ellipse/ellipse.cc
     ellipse/fit.cc
+    image_io.cc
     pipeline.cc
+    point_list.cc
+    stereo.cc
   PUBLIC_DEPS cubreach::core cubreach::rt cubreach::hal Eigen3::Eigen opencv_core opencv_imgproc
   PRIVATE_DEPS opencv_imgcodecs)
 

@@ -1,12 +1,16 @@
 #include "vision/blob.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <numbers>
 
 namespace cubreach::vision::internal {
 
 namespace {
 
+// The blob must cover at least this fraction of the fitted ellipse's area.
+constexpr double kMinFill = 0.3;
 // A fitted ellipse much larger than its blob is not the blob's outline (e.g. a thin straight
 // streak fitted by a huge flat ellipse).
 constexpr double kMaxAxisOverBox = 4.0;
@@ -17,17 +21,19 @@ constexpr double kMinTrimDistanceSubpixelPx = 0.5;
 constexpr double kTrimSigmas = 3.0;
 // Least colour difference (Euclidean, BGR grey levels) across an edge for locating it.
 constexpr double kMinEdgeContrast = 20.0;
-// Consensus search for occlusions: points within this (Sampson) distance of a trial fit count
-// for it; the turn is cut into this many sectors.
-constexpr double kConsensusDistancePx = 1.0;
+// Consensus search for occlusions: the turn is cut into this many sectors.
 constexpr int kSectors = 16;
-constexpr double kOcclusionRmsPx = 0.4;
 // The inner reference colour must be within acos(√0.95) ≈ 13° of the object's colour
 // direction.
 constexpr double kMinChromaCos2 = 0.95;
+// A sample between the references may differ from the best mixture of the two by this
+// fraction of the edge's contrast.
+constexpr double kMaxModelResidual = 0.2;
 // The background beyond the outer reference may change by this fraction of the edge's
 // contrast at most.
 constexpr double kMaxOuterChange = 0.25;
+// Second pass: stop when a round moves centre and axes by less than this in total [px].
+constexpr double kSnapConvergedPx = 0.05;
 // Second pass: how far from the first fit's outline an edge is looked for [px].
 constexpr double kMaxSnapDistancePx = 6.0;
 
@@ -112,6 +118,18 @@ bool LocateEdge(const ImageView& im, int x, int y, int dx, int dy, int lo, int h
     const double p[3] = {c[k][0] - bg[0], c[k][1] - bg[1], c[k][2] - bg[2]};
     return dot(p, d) / dd;
   };
+  if (shading_free) {
+    // Every sample between the references must be a mixture of the two (a third colour
+    // means another edge nearby, and a crossing that is not the object's).
+    const double limit2 = kMaxModelResidual * kMaxModelResidual * contrast2;
+    for (int k = in + 1; k < out; ++k) {
+      const double pa = dot(a_hat, c[k]), pb = dot(bg, c[k]);
+      const double alpha = (bb * pa - ab * pb) / det, beta = (pb - ab * pa) / det;
+      double r[3];
+      for (int i = 0; i < 3; ++i) r[i] = c[k][i] - alpha * a_hat[i] - beta * bg[i];
+      if (dot(r, r) > limit2) return false;
+    }
+  }
   // The crossing of ½ nearest to the step: at the step first, then beside it.
   const int order[3] = {j, j - 1, j + 1};
   for (int a : order) {
@@ -164,6 +182,8 @@ void Fail(DetectionStatus status, FitStatus fit, Detection* out) {
 const std::vector<Point2d>* FitRobust(const std::vector<Point2d>& pts, bool robust,
                                       double min_trim_px, const FitOptions& options,
                                       BlobScratch* scratch, FitResult* fit) {
+  // The consensus distance scales with the points' accuracy (crack or sub-pixel points).
+  const double consensus_px = min_trim_px;
   *fit = FitEllipse(pts, options);
   if (!fit->ok() || !robust) return &pts;
   const std::vector<Point2d>* used = &pts;
@@ -173,78 +193,88 @@ const std::vector<Point2d>* FitRobust(const std::vector<Point2d>& pts, bool robu
   std::vector<double>& sorted = scratch->sorted;
   // Trimming cannot recover when a large part of the points is wrong (an occluder hiding a
   // cap of the ball puts its straight edge into the outline): the fit through everything is
-  // then pulled so far that the wrong points look no worse than the right ones. If fewer
-  // than 90 % of the points are near the fit (or the truncated RMS distance exceeds
-// kOcclusionRmsPx), try fits that leave out an angular sector
-  // (2 to 6 sixteenths of the turn around the points' centroid, every start) and keep the one
-  // with the most points near it.
-  // MSAC score: Σ min(d², T²) over all points (lower is better); also counts the points
-  // within T.
-  auto consensus = [&](const Conic& q, double* cost) {
-    int count = 0;
+  // then pulled so far that the wrong points look no worse than the right ones. The points
+  // are grouped into 16 angular sectors around their centroid; when fewer than 90 % of them
+  // are within the consensus distance T of the fit, or the points of some sector are on
+  // average farther than T from it (a systematic deviation, not noise), fits that leave out
+  // 2, 4 or 6 adjacent sectors (every start) are tried, and the one with the lowest MSAC
+  // score Σ min(d², T²) over all points is kept.
+  const double t2 = consensus_px * consensus_px;
+  auto score = [&](const Conic& q) {
     double sum = 0.0;
-    const double t2 = kConsensusDistancePx * kConsensusDistancePx;
     for (const Point2d& p : pts) {
       const double d = q.SampsonDistance(p.x, p.y);
-      const double d2 = std::min(d * d, t2);
-      sum += d2;
-      if (d2 < t2) ++count;
+      sum += std::min(d * d, t2);
     }
-    *cost = sum;
-    return count;
+    return sum;
   };
-  double best_cost = 0.0;
-  int best_count = consensus(fit->conic, &best_cost);
   bool occluded = false;  // a sector was left out: trim at the consensus distance from now on
-  const double n = static_cast<double>(pts.size());
-  if (pts.size() >= 20 &&
-      (best_count < 0.9 * n || best_cost > kOcclusionRmsPx * kOcclusionRmsPx * n)) {
+  if (pts.size() >= 20) {
     double mx = 0.0, my = 0.0;
     for (const Point2d& p : pts) mx += p.x, my += p.y;
     mx /= static_cast<double>(pts.size()), my /= static_cast<double>(pts.size());
     std::vector<std::uint8_t>& sector = scratch->sectors;
     sector.resize(pts.size());
+    std::array<double, kSectors> sector_sum{};
+    std::array<int, kSectors> sector_count{};
+    int near = 0;
     for (std::size_t i = 0; i < pts.size(); ++i) {
-      const double a = std::atan2(pts[i].y - my, pts[i].x - mx) + 3.14159265358979323846;
-      sector[i] = static_cast<std::uint8_t>(std::min(kSectors - 1, static_cast<int>(a * kSectors / 6.283185307179586)));
+      const double a = std::atan2(pts[i].y - my, pts[i].x - mx) + std::numbers::pi;
+      const int k = std::min(kSectors - 1, static_cast<int>(a * (kSectors / (2.0 * std::numbers::pi))));
+      sector[i] = static_cast<std::uint8_t>(k);
+      const double d = std::abs(fit->conic.SampsonDistance(pts[i].x, pts[i].y));
+      if (d <= consensus_px) ++near;
+      sector_sum[static_cast<std::size_t>(k)] += std::min(d, 4.0 * consensus_px);
+      ++sector_count[static_cast<std::size_t>(k)];
     }
-    for (int width = 2; width <= 6; width += 2) {
-      for (int start = 0; start < kSectors; ++start) {
-        candidate.clear();
-        for (std::size_t i = 0; i < pts.size(); ++i) {
-          if ((sector[i] - start + kSectors) % kSectors >= width) candidate.push_back(pts[i]);
-        }
-        if (candidate.size() < 10) continue;
-        const FitResult trial = FitEllipse(candidate, options);
-        if (!trial.ok()) continue;
-        double cost = 0.0;
-        const int count = consensus(trial.conic, &cost);
-        (void)count;
-        if (cost < best_cost) {
-          best_cost = cost;
-          *fit = trial;
-          occluded = true;
+    bool systematic = false;
+    for (int k = 0; k < kSectors; ++k) {
+      const int c = sector_count[static_cast<std::size_t>(k)];
+      if (c >= 3 && sector_sum[static_cast<std::size_t>(k)] > consensus_px * c) systematic = true;
+    }
+    if (systematic || near < 0.9 * static_cast<double>(pts.size())) {
+      // Candidates are only ranked, so the cheaper Halíř–Flusser solution of the same
+      // criterion serves; the kept subset is refitted with the caller's method below.
+      FitOptions trial_options = options;
+      trial_options.method = FitMethod::kHalirFlusser;
+      double best = score(fit->conic);
+      for (int width = 2; width <= 6; width += 2) {
+        for (int start = 0; start < kSectors; ++start) {
+          candidate.clear();
+          for (std::size_t i = 0; i < pts.size(); ++i) {
+            if ((sector[i] - start + kSectors) % kSectors >= width) candidate.push_back(pts[i]);
+          }
+          if (candidate.size() < 10) continue;
+          const FitResult trial = FitEllipse(candidate, trial_options);
+          if (!trial.ok()) continue;
+          const double cost = score(trial.conic);
+          if (cost < best) {
+            best = cost;
+            *fit = trial;
+            occluded = true;
+          }
         }
       }
     }
   }
   for (int round = 0; round < 4; ++round) {
-    const EllipseFrame frame(fit->ellipse);
+    // Sampson distances: first-order orthogonal distances, accurate near the curve and far
+    // cheaper than the exact ones.
     res.resize(pts.size());
     for (std::size_t i = 0; i < pts.size(); ++i) {
-      res[i] = std::abs(frame.ClosestPoint(pts[i]).distance);
+      res[i] = std::abs(fit->conic.SampsonDistance(pts[i].x, pts[i].y));
     }
     sorted.assign(res.begin(), res.end());
     const auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
     std::nth_element(sorted.begin(), mid, sorted.end());
     // With a part of the points known to be wrong, the median is no measure of the noise.
     const double threshold =
-        occluded ? kConsensusDistancePx : std::max(min_trim_px, kTrimSigmas * 1.4826 * *mid);
+        occluded ? consensus_px : std::max(min_trim_px, kTrimSigmas * 1.4826 * *mid);
     candidate.clear();
     for (std::size_t i = 0; i < pts.size(); ++i) {
       if (res[i] <= threshold) candidate.push_back(pts[i]);
     }
-    if (candidate.size() == used->size()) break;                            // converged
+    if (candidate.size() == used->size() && !(occluded && round == 0)) break;  // converged
     if (candidate.size() < 5 || 2 * candidate.size() < pts.size()) break;  // keep this fit
     const FitResult refit = FitEllipse(candidate, options);
     if (!refit.ok()) break;
@@ -305,7 +335,6 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
       return;
     }
     Point2d p{x + 0.5 * dx, y + 0.5 * dy};
-    if (subpixel) LocateEdge(im, x, y, dx, dy, -1, 2, &p);
     pts.push_back(p);
     cracks.push_back({x, y, dx, dy});
   };
@@ -344,6 +373,7 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
 
   FitOptions options;
   options.method = method;
+  options.compute_rms = false;  // only the final fit's is reported
   FitResult fit;
   const std::vector<Point2d>* used =
       FitRobust(pts, object.robust, kMinTrimDistancePx, options, scratch, &fit);
@@ -352,8 +382,19 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
     return;
   }
   int considered = usable;
+  // A blob that fills little of its ellipse is not an ellipse's image (a thin streak along an
+  // edge between two other colours, say); a ball cut in half by the border still fills half.
+  const auto fills = [&](const Ellipse& e) {
+    return static_cast<double>(area) >= kMinFill * std::numbers::pi * e.a * e.b;
+  };
+  if (!fills(fit.ellipse)) {
+    Fail(DetectionStatus::kFitFailed, FitStatus::kNotAnEllipse, out);
+    return;
+  }
   Ellipse ellipse = fit.ellipse;
-  if (object.refine) RefineEllipseGeometric(*used, 30, &ellipse);
+  // Without the second pass this is the final fit; with it, the algebraic fit is a good
+  // enough prediction of where to look for the edges.
+  if (object.refine && !subpixel) RefineEllipseGeometric(*used, 30, &ellipse);
   if (subpixel) {
     // Second pass, twice: the segmented blob may end inside the object where its colours
     // fade (a dark limb, a shadow), or outside it; look for each crack's edge again near
@@ -379,12 +420,19 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
       kept.assign(used2->begin(), used2->end());
       used = &kept;
       considered = static_cast<int>(snapped.size());
+      const Ellipse before = ellipse;
       ellipse = second.ellipse;
       if (object.refine) RefineEllipseGeometric(kept, 30, &ellipse);
+      // A second round only when the first moved the outline noticeably.
+      if (std::abs(ellipse.cx - before.cx) + std::abs(ellipse.cy - before.cy) +
+              std::abs(ellipse.a - before.a) + std::abs(ellipse.b - before.b) <
+          kSnapConvergedPx) {
+        break;
+      }
     }
   }
-  const double box = std::hypot(static_cast<double>(b.width), static_cast<double>(b.height));
-  if (!(ellipse.a <= kMaxAxisOverBox * box + 2.0)) {
+  const double box = std::sqrt(static_cast<double>(b.width) * b.width + static_cast<double>(b.height) * b.height);
+  if (!(ellipse.a <= kMaxAxisOverBox * box + 2.0) || !fills(ellipse)) {
     Fail(DetectionStatus::kFitFailed, FitStatus::kNotAnEllipse, out);
     return;
   }

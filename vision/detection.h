@@ -96,7 +96,7 @@ using EyeWindows = std::array<SearchWindow, kMaxObjects>;
 /// One object to detect.
 struct ObjectConfig {
   std::string color;           ///< name in the colour database
-  double min_likelihood{0.1};  ///< back-projection threshold, fraction of the histogram peak
+  double min_likelihood{0.02};  ///< back-projection threshold, fraction of the histogram peak
   int open_size{3};            ///< morphological opening kernel side: 1 (none), 3, 5 or 7
   int min_area_px{6};          ///< smaller blobs are "too small"
   bool subpixel{true};         ///< locate boundary points on the image's edge, sub-pixel

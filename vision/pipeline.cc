@@ -19,6 +19,8 @@ namespace {
 constexpr int kCells = 1 << 15;           // 32 × 32 × 32 cells of 8 × 8 × 8 colours
 constexpr std::uint16_t kMixed = 0x8000;  // level-1 entry points to a level-2 block
 constexpr std::uint64_t kBytes = 0x0101010101010101ull;
+// Blobs tried, largest first, until one is an ellipse.
+constexpr int kMaxCandidates = 3;
 
 inline std::uint64_t Load64(const std::uint8_t* p) {
   std::uint64_t v;
@@ -350,29 +352,50 @@ void Pipeline::Impl::DetectObject(int i, const Rect& region, const internal::Ima
     const Run& r = rs[static_cast<std::size_t>(k)];
     area[static_cast<std::size_t>(Find(rs, k))] += r.x1 - r.x0 + 1;
   }
-  std::int32_t best = 0;
-  for (std::int32_t k = 1; k < n; ++k) {
-    if (area[static_cast<std::size_t>(k)] > area[static_cast<std::size_t>(best)]) best = k;
+  // The largest blobs (ties: the one whose first run comes first), tried in turn until one
+  // is an ellipse: a thin streak of the colour along the edge between two other colours may
+  // be larger than a small marker.
+  std::array<std::int32_t, kMaxCandidates> candidates;
+  candidates.fill(-1);
+  for (std::int32_t k = 0; k < n; ++k) {
+    if (Find(rs, k) != k) continue;  // roots only
+    std::int32_t c = k;
+    for (std::size_t slot = 0; slot < candidates.size() && c >= 0; ++slot) {
+      const std::int32_t held = candidates[slot];
+      if (held < 0 || area[static_cast<std::size_t>(c)] > area[static_cast<std::size_t>(held)]) {
+        candidates[slot] = c;
+        c = held;
+      }
+    }
   }
-  // Bounding box and mask of the chosen component.
-  int x0 = width, y0 = height, x1 = -1, y1 = -1;
-  for (std::int32_t k = best; k < n; ++k) {
-    const Run& r = rs[static_cast<std::size_t>(k)];
-    if (Find(rs, k) != best) continue;
-    x0 = std::min(x0, static_cast<int>(r.x0)), x1 = std::max(x1, static_cast<int>(r.x1));
-    y0 = std::min(y0, static_cast<int>(r.y)), y1 = std::max(y1, static_cast<int>(r.y));
+  Detection first;
+  bool first_touches = false;
+  for (std::size_t slot = 0; slot < candidates.size() && candidates[slot] >= 0; ++slot) {
+    const std::int32_t best = candidates[slot];
+    // Bounding box and mask of the component.
+    int x0 = width, y0 = height, x1 = -1, y1 = -1;
+    for (std::int32_t k = best; k < n; ++k) {
+      const Run& r = rs[static_cast<std::size_t>(k)];
+      if (Find(rs, k) != best) continue;
+      x0 = std::min(x0, static_cast<int>(r.x0)), x1 = std::max(x1, static_cast<int>(r.x1));
+      y0 = std::min(y0, static_cast<int>(r.y)), y1 = std::max(y1, static_cast<int>(r.y));
+    }
+    const int bw = x1 - x0 + 1, bh = y1 - y0 + 1;
+    blob.assign(static_cast<std::size_t>(bw) * static_cast<std::size_t>(bh), 0);
+    for (std::int32_t k = best; k < n; ++k) {
+      const Run& r = rs[static_cast<std::size_t>(k)];
+      if (Find(rs, k) != best) continue;
+      std::memset(blob.data() + static_cast<std::size_t>(r.y - y0) * static_cast<std::size_t>(bw) + (r.x0 - x0), 1,
+                  static_cast<std::size_t>(r.x1 - r.x0 + 1));
+    }
+    internal::BlobMask mask{blob.data(), bw, Rect{x0, y0, bw, bh}};
+    MeasureAndFit(mask, region, image, config.objects[static_cast<std::size_t>(i)], config.method,
+                  &scratch, out, touches_edge);
+    if (out->found || out->status == DetectionStatus::kTooSmall) return;
+    if (slot == 0) first = *out, first_touches = *touches_edge;
   }
-  const int bw = x1 - x0 + 1, bh = y1 - y0 + 1;
-  blob.assign(static_cast<std::size_t>(bw) * static_cast<std::size_t>(bh), 0);
-  for (std::int32_t k = best; k < n; ++k) {
-    const Run& r = rs[static_cast<std::size_t>(k)];
-    if (Find(rs, k) != best) continue;
-    std::memset(blob.data() + static_cast<std::size_t>(r.y - y0) * static_cast<std::size_t>(bw) + (r.x0 - x0), 1,
-                static_cast<std::size_t>(r.x1 - r.x0 + 1));
-  }
-  internal::BlobMask mask{blob.data(), bw, Rect{x0, y0, bw, bh}};
-  MeasureAndFit(mask, region, image, config.objects[static_cast<std::size_t>(i)], config.method,
-                &scratch, out, touches_edge);
+  *out = first;  // none is an ellipse: report the largest
+  *touches_edge = first_touches;
 }
 
 void Pipeline::Impl::ProcessRegion(const cv::Mat& bgr, const Rect& region, std::uint8_t bits,
@@ -568,8 +591,8 @@ void DetectReference(const cv::Mat& bgr, std::span<const ColorModel> models,
       det.status = DetectionStatus::kNoPixels;
       continue;
     }
-    // The largest component; among equals, the one whose first pixel comes first in raster
-    // order.
+    // The largest components (among equals, the one whose first pixel comes first in raster
+    // order), tried in turn until one is an ellipse.
     std::vector<int> first(static_cast<std::size_t>(count), -1);
     for (int y = 0, k = 0; y < labels.rows; ++y) {
       const int* row = labels.ptr<int>(y);
@@ -577,18 +600,26 @@ void DetectReference(const cv::Mat& bgr, std::span<const ColorModel> models,
         if (row[x] > 0 && first[static_cast<std::size_t>(row[x])] < 0) first[static_cast<std::size_t>(row[x])] = k;
       }
     }
-    int best = 1;
-    for (int l = 2; l < count; ++l) {
-      const int a = stats.at<int>(l, cv::CC_STAT_AREA), ab = stats.at<int>(best, cv::CC_STAT_AREA);
-      if (a > ab || (a == ab && first[static_cast<std::size_t>(l)] < first[static_cast<std::size_t>(best)])) best = l;
+    std::vector<int> order;
+    for (int l = 1; l < count; ++l) order.push_back(l);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+      const int aa = stats.at<int>(a, cv::CC_STAT_AREA), ab = stats.at<int>(b, cv::CC_STAT_AREA);
+      return aa != ab ? aa > ab : first[static_cast<std::size_t>(a)] < first[static_cast<std::size_t>(b)];
+    });
+    Detection largest;
+    for (std::size_t slot = 0; slot < order.size() && slot < static_cast<std::size_t>(kMaxCandidates); ++slot) {
+      const int best = order[slot];
+      const Rect box{stats.at<int>(best, cv::CC_STAT_LEFT), stats.at<int>(best, cv::CC_STAT_TOP),
+                     stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT)};
+      cv::Mat component = labels(cv::Rect(box.x, box.y, box.width, box.height)) == best;
+      internal::BlobMask blob{component.ptr<std::uint8_t>(), static_cast<int>(component.step[0]), box};
+      bool touches = false;
+      const internal::ImageView view{bgr.ptr<std::uint8_t>(), bgr.step[0], bgr.cols, bgr.rows};
+      MeasureAndFit(blob, image, view, o, config.method, &scratch, &det, &touches);
+      if (det.found || det.status == DetectionStatus::kTooSmall) break;
+      if (slot == 0) largest = det;
+      det = largest;
     }
-    const Rect box{stats.at<int>(best, cv::CC_STAT_LEFT), stats.at<int>(best, cv::CC_STAT_TOP),
-                   stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT)};
-    cv::Mat component = labels(cv::Rect(box.x, box.y, box.width, box.height)) == best;
-    internal::BlobMask blob{component.ptr<std::uint8_t>(), static_cast<int>(component.step[0]), box};
-    bool touches = false;
-    const internal::ImageView view{bgr.ptr<std::uint8_t>(), bgr.step[0], bgr.cols, bgr.rows};
-    MeasureAndFit(blob, image, view, o, config.method, &scratch, &det, &touches);
   }
 }
 

@@ -122,7 +122,7 @@ double EberlyRoot(double r0, double z0, double z1, double g) {
     const double dh = -2.0 * (q0 * q0 * i0 + q1 * q1 * i1);
     double next = dh < 0.0 ? s - h / dh : 0.5 * (s0 + s1);
     if (!(next > s0 && next < s1)) next = 0.5 * (s0 + s1);
-    if (std::abs(next - s) <= 1e-13 * std::max(1.0, std::abs(s)) || next == s0 || next == s1) {
+    if (std::abs(next - s) <= 1e-11 * std::max(1.0, std::abs(s)) || next == s0 || next == s1) {
       return next;
     }
     s = next;

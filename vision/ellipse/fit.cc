@@ -50,7 +50,7 @@ std::string DescribeFailure(const FitResult& r) {
     case FitStatus::kOk: return "ok";
     case FitStatus::kTooFewPoints:
       return fmt::format("too few points ({}; at least 5 are needed)", r.num_points);
-    case FitStatus::kNonFinite: return "a coordinate is not a finite number";
+    case FitStatus::kNonFinite: return "a coordinate is not a finite number (or beyond ±1e15)";
     case FitStatus::kCollinear:
       return fmt::format("the {} points are collinear (or all the same point)", r.num_points);
     case FitStatus::kUnderdetermined:
@@ -81,6 +81,8 @@ Matrix6d ConstraintMatrix() {
 
 double ConstraintValue(const Vector6d& t) { return 4.0 * t(0) * t(2) - t(1) * t(1); }
 
+constexpr double kMaxCoordinate = 1e15;
+
 // x̂ = (x − mx)/sx: Maini §3.1 (the midrange and half-range of the data).
 struct Normalisation {
   double mx{0.0}, my{0.0}, sx{1.0}, sy{1.0};
@@ -93,7 +95,11 @@ FitStatus CheckPoints(std::span<const Point2d> pts, Normalisation* norm) {
   double min_x = pts[0].x, max_x = pts[0].x, min_y = pts[0].y, max_y = pts[0].y;
   double mean_x = 0.0, mean_y = 0.0;
   for (const Point2d& p : pts) {
-    if (!std::isfinite(p.x) || !std::isfinite(p.y)) return FitStatus::kNonFinite;
+    // Beyond ±1e15 the fourth powers in the scatter matrix lose all precision (and overflow
+    // further out); no image has such coordinates.
+    if (!(std::abs(p.x) <= kMaxCoordinate) || !(std::abs(p.y) <= kMaxCoordinate)) {
+      return FitStatus::kNonFinite;
+    }
     min_x = std::min(min_x, p.x), max_x = std::max(max_x, p.x);
     min_y = std::min(min_y, p.y), max_y = std::max(max_y, p.y);
     mean_x += p.x, mean_y += p.y;
@@ -489,7 +495,7 @@ FitResult FitEllipse(std::span<const Point2d> points, const FitOptions& options)
     result.refine_iterations =
         RefineEllipseGeometric(points, options.refine_max_iterations, &result.ellipse);
   }
-  result.rms_distance = RmsDistance(points, result.ellipse);
+  if (options.compute_rms) result.rms_distance = RmsDistance(points, result.ellipse);
   return result;
 }
 

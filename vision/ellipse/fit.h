@@ -35,6 +35,8 @@ struct FitOptions {
   /// centre, axes and angle). The refined fit is kept only when it lowers the cost.
   bool refine{false};
   int refine_max_iterations{30};
+  /// Compute FitResult::rms_distance (N exact point-to-ellipse distances).
+  bool compute_rms{true};
 
   /// EDFE: below this reciprocal condition number of the normalised scatter matrix
   /// (λmin/λmax) the eigenvalue cannot be located reliably and the fit is averaged over
@@ -54,7 +56,7 @@ struct FitOptions {
 enum class FitStatus {
   kOk,
   kTooFewPoints,   ///< fewer than 5 points
-  kNonFinite,      ///< a coordinate is NaN or infinite
+  kNonFinite,      ///< a coordinate is NaN, infinite or beyond ±1e15
   kCollinear,      ///< all points on one line (or all the same point)
   kUnderdetermined,  ///< the points do not determine one conic (e.g. fewer than 5 distinct)
   kNotAnEllipse,   ///< the points lie on a conic that is not an ellipse

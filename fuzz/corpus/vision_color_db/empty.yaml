@@ -1,0 +1,3 @@
+format: cubreach-color-database
+version: 1
+colors: []

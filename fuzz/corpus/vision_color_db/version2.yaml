@@ -1,0 +1,2 @@
+format: cubreach-color-database
+version: 2

@@ -1,0 +1,187 @@
+// The `cubreach vision` verbs, run as a user runs them: learn-color (mask and region),
+// detect (text, JSON, overlay), fit-ellipse (standard input), and their bad-input errors.
+
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "vision/ellipse/ellipse.h"
+#include "vision/testing/synthetic_scene.h"
+
+namespace cubreach::vision {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::Ball;
+using testing::HsvToBgr;
+using testing::RenderScene;
+using testing::SceneOptions;
+
+struct Result {
+  int code;
+  std::string out, err;
+};
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / fmt::format("cubreach-vision-cli-{}", ::getpid());
+    fs::create_directories(dir_);
+    SceneOptions o;
+    o.avoid_hues = {2.0};
+    o.seed = 5;
+    ball_ = {171.3, 96.6, 24.0, HsvToBgr(2.0, 0.85, 0.9)};
+    auto scene = RenderScene(o, std::span<const Ball>(&ball_, 1));
+    cv::imwrite((dir_ / "scene.png").string(), scene.bgr);
+    cv::imwrite((dir_ / "mask.png").string(), scene.visible_masks[0]);
+    o.seed = 6;
+    const Ball other{100.2, 150.9, 20.0, ball_.bgr};
+    cv::imwrite((dir_ / "other.png").string(), RenderScene(o, std::span<const Ball>(&other, 1)).bgr);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  Result Run(const std::string& args, const std::string& stdin_text = "") {
+    const fs::path in = dir_ / "stdin.txt", out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
+    std::ofstream(in) << stdin_text;
+    const std::string command = fmt::format("cd '{}' && '{}' {} < '{}' > '{}' 2> '{}'", dir_.string(),
+                                            CUBREACH_CLI, args, in.string(), out.string(), err.string());
+    const int status = std::system(command.c_str());
+    auto slurp = [](const fs::path& p) {
+      std::ifstream f(p);
+      std::stringstream s;
+      s << f.rdbuf();
+      return s.str();
+    };
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(out), slurp(err)};
+  }
+
+  fs::path dir_;
+  Ball ball_;
+};
+
+TEST_F(Cli, LearnsDetectsAndDrawsTheBall) {
+  Result r = Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("learned colour 'ball'"), std::string::npos);
+  r = Run("vision learn-color --image scene.png --roi 165,90,12,12 --name ball-core --db colors.yaml");
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("replacing"), std::string::npos);
+
+  r = Run("vision detect --image other.png --db colors.yaml --color ball --json --overlay out.png");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j.size(), 1u);
+  EXPECT_TRUE(j[0]["found"].get<bool>());
+  EXPECT_NEAR(j[0]["center"][0].get<double>(), 100.2, 0.3);
+  EXPECT_NEAR(j[0]["center"][1].get<double>(), 150.9, 0.3);
+  EXPECT_NEAR(j[0]["semi_axes"][0].get<double>(), 20.0, 0.7);
+  const cv::Mat overlay = cv::imread((dir_ / "out.png").string());
+  const cv::Mat original = cv::imread((dir_ / "other.png").string());
+  ASSERT_FALSE(overlay.empty());
+  EXPECT_EQ(overlay.size(), original.size());
+  // The ellipse is drawn in green on the ball's outline.
+  const cv::Vec3b on_outline = overlay.at<cv::Vec3b>(151, 120);
+  EXPECT_GT(on_outline[1], 150) << on_outline;
+
+  r = Run("vision detect --image other.png --db colors.yaml --color ball");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("ball: centre (100."), std::string::npos) << r.out;
+}
+
+TEST_F(Cli, FitsAnEllipseToPointsOnStandardInput) {
+  const Ellipse e{50.0, 40.0, 30.0, 10.0, 0.5};
+  std::string points;
+  for (int i = 0; i < 40; ++i) {
+    const Point2d p = e.PointAt(0.1 + 0.15 * i);
+    points += fmt::format("{:.9f} {:.9f}\n", p.x, p.y);
+  }
+  for (const char* method : {"edfe", "halir-flusser"}) {
+    const Result r = Run(fmt::format("vision fit-ellipse --method {}", method), points);
+    ASSERT_EQ(r.code, 0) << r.err;
+    double cx, cy, a, b, angle;
+    std::istringstream in(r.out);
+    ASSERT_TRUE(in >> cx >> cy >> a >> b >> angle) << r.out;
+    EXPECT_NEAR(cx, 50.0, 1e-4);
+    EXPECT_NEAR(cy, 40.0, 1e-4);
+    EXPECT_NEAR(a, 30.0, 1e-4);
+    EXPECT_NEAR(b, 10.0, 1e-4);
+    EXPECT_NEAR(angle, 0.5 * 180.0 / 3.14159265358979, 1e-3);
+  }
+  const Result refined = Run("vision fit-ellipse --refine", points);
+  EXPECT_EQ(refined.code, 0) << refined.err;
+  const Result few = Run("vision fit-ellipse", "1 2\n3 4\n5 1\n");
+  EXPECT_EQ(few.code, 1);
+  EXPECT_NE(few.err.find("too few points (3"), std::string::npos) << few.err;
+  const Result line = Run("vision fit-ellipse", "0 0\n1 1\n2 2\n3 3\n4 4\n5 5\n");
+  EXPECT_EQ(line.code, 1);
+  EXPECT_NE(line.err.find("collinear"), std::string::npos) << line.err;
+  const Result bad = Run("vision fit-ellipse", "1 2\n3 4\n5 six\n");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("<stdin>:3:3"), std::string::npos) << bad.err;
+  const Result method = Run("vision fit-ellipse --method magic", points);
+  EXPECT_EQ(method.code, 2);
+  EXPECT_NE(method.err.find("edfe, b2ac or halir-flusser"), std::string::npos);
+}
+
+TEST_F(Cli, BadInputGetsAClearError) {
+  ASSERT_EQ(Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml").code, 0);
+  Result r = Run("vision detect --image scene.png --db colors.yaml --color purple");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("unknown colour 'purple'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("known colours: ball"), std::string::npos) << r.err;
+
+  std::ofstream(dir_ / "empty.png").close();
+  r = Run("vision detect --image empty.png --db colors.yaml --color ball");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("empty.png"), std::string::npos) << r.err;
+  r = Run("vision detect --image nothere.png --db colors.yaml --color ball");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("nothere.png: no such image file"), std::string::npos) << r.err;
+
+  std::ofstream(dir_ / "corrupt.yaml") << "format: cubreach-color-database\nversion: 1\ncolors:\n"
+                                          "  - name: x\n    hue_bins: zero\n";
+  r = Run("vision detect --image scene.png --db corrupt.yaml --color ball");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("corrupt.yaml:5:"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("hue_bins"), std::string::npos) << r.err;
+  // learn-color does not overwrite a corrupt database.
+  r = Run("vision learn-color --image scene.png --mask mask.png --name ball --db corrupt.yaml");
+  EXPECT_EQ(r.code, 2);
+  std::ifstream still(dir_ / "corrupt.yaml");
+  std::stringstream text;
+  text << still.rdbuf();
+  EXPECT_NE(text.str().find("hue_bins: zero"), std::string::npos);
+
+  r = Run("vision learn-color --image scene.png --roi 1,2,3 --name x --db colors.yaml");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("X,Y,W,H"), std::string::npos) << r.err;
+  r = Run("vision learn-color --image scene.png --name x --db colors.yaml");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--mask"), std::string::npos) << r.err;
+  r = Run("vision learn-color --image scene.png --roi 310,230,40,40 --name x --db colors.yaml");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("not inside"), std::string::npos) << r.err;
+
+  // Not found is a result: exit code 1, and the reason.
+  const cv::Mat grey(240, 320, CV_8UC3, cv::Scalar(90, 90, 90));
+  cv::imwrite((dir_ / "grey.png").string(), grey);
+  r = Run("vision detect --image grey.png --db colors.yaml --color ball --json");
+  EXPECT_EQ(r.code, 1);
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j[0]["found"].get<bool>());
+  EXPECT_EQ(j[0]["status"].get<std::string>(), "no pixels of the colour");
+}
+
+}  // namespace
+}  // namespace cubreach::vision
