@@ -44,14 +44,14 @@ Colour Named(const std::string& name) {
 
 RobotConfig::RobotConfig() {
   // Five markers on the right hand, in the hand frame (x towards the fingers, +z out of the
-  // palm, −y the thumb's side): on the palm, on the back, at the finger tips, and on both
+  // palm, −y the thumb's side): on the palm, on the back, on the back of the finger tips, and on both
   // sides, so that any view of the hand shows at least three of them.
   markers = {
       {"palm", Named("green"), {0.0, 0.0, -0.003}, 0.009},
       {"back", Named("blue"), {-0.01, 0.0, -0.047}, 0.009},
-      {"fingertips", Named("yellow"), {0.095, 0.0, -0.025}, 0.009},
+      {"fingertips", Named("yellow"), {0.08, 0.0, -0.042}, 0.009},
       {"thumb_side", Named("cyan"), {0.0, -0.038, -0.025}, 0.009},
-      {"little_side", Named("magenta"), {0.0, 0.038, -0.025}, 0.009},
+      {"little_side", Named("magenta"), {0.02, 0.034, -0.042}, 0.009},
   };
   // Per-joint defaults: max velocities and torques of the iCub's boards, roughly.
   arm_motors.max_velocity_deg_s = {100, 100, 100, 100, 150, 150, 150};

@@ -315,6 +315,9 @@ World::World(const Scenario& scenario)
   scene_.num_bodies = static_cast<int>(m.entities.size());
   m.ray = dCreateRay(nullptr, 1.0);
 
+  hinge_angle_.assign(m.hinges.size(), 0.0);
+  hinge_rate_.assign(m.hinges.size(), 0.0);
+  RefreshHinges();
   BuildGroups();
   UpdateStates();
 }
@@ -439,9 +442,14 @@ void World::GetState(std::size_t group, GroupState* state) const {
   *state = groups_.at(group).state;
 }
 
-double World::HingeAngle(int hinge) const {
-  const auto h = static_cast<std::size_t>(hinge);
-  return impl_->hinge_initial[h] + dJointGetHingeAngle(impl_->hinges[h]);
+double World::HingeAngle(int hinge) const { return hinge_angle_[static_cast<std::size_t>(hinge)]; }
+
+void World::RefreshHinges() {
+  // Read once per step: ODE computes each angle from the bodies' quaternions (an atan2).
+  for (std::size_t h = 0; h < impl_->hinges.size(); ++h) {
+    hinge_angle_[h] = impl_->hinge_initial[h] + dJointGetHingeAngle(impl_->hinges[h]);
+    hinge_rate_[h] = dJointGetHingeAngleRate(impl_->hinges[h]);
+  }
 }
 
 void World::ReadBoard(const GroupRuntime& g, JointArray* q, JointArray* qd) const {
@@ -455,8 +463,8 @@ void World::ReadBoard(const GroupRuntime& g, JointArray* q, JointArray* qd) cons
   }
   std::array<double, kMaxGroupJoints> hq{}, hqd{};
   for (std::size_t h = 0; h < g.hinges.size(); ++h) {
-    hq[h] = HingeAngle(g.hinges[h]);
-    hqd[h] = dJointGetHingeAngleRate(impl_->hinges[static_cast<std::size_t>(g.hinges[h])]);
+    hq[h] = hinge_angle_[static_cast<std::size_t>(g.hinges[h])];
+    hqd[h] = hinge_rate_[static_cast<std::size_t>(g.hinges[h])];
   }
   for (std::size_t j = 0; j < n; ++j) {
     double p = 0.0, v = 0.0;
@@ -520,8 +528,9 @@ void World::RunBoards() {
         f = std::max(f, torque[j]);
         b = std::max(b, damping[j]);
       }
-      dJointID joint = impl_->hinges[static_cast<std::size_t>(g.hinges[h])];
-      if (b > 0.0) f += b * std::abs(dJointGetHingeAngleRate(joint));
+      const auto index = static_cast<std::size_t>(g.hinges[h]);
+      dJointID joint = impl_->hinges[index];
+      if (b > 0.0) f += b * std::abs(hinge_rate_[index]);
       dJointSetHingeParam(joint, dParamVel, w);
       dJointSetHingeParam(joint, dParamFMax, f);
     }
@@ -601,6 +610,7 @@ bool World::Step() {
   }
   time_ns_ += step_ns_;
   ++steps_;
+  RefreshHinges();
   const bool healthy = CheckHealth();
   UpdateStates();
   return healthy;

@@ -157,6 +157,7 @@ class World {
   bool CheckHealth();
   void ReadBoard(const GroupRuntime& g, JointArray* q, JointArray* qd) const;
   double HingeAngle(int hinge) const;
+  void RefreshHinges();
 
   Scenario scenario_;
   kinematics::IcubKinematics kin_;
@@ -164,6 +165,7 @@ class World {
   SceneDescription scene_;
   std::unique_ptr<Impl> impl_;
   std::vector<GroupRuntime> groups_;
+  std::vector<double> hinge_angle_, hinge_rate_;  // read once per step
   int right_arm_group_{-1}, left_arm_group_{-1}, head_group_{-1}, torso_group_{-1};
   std::int64_t step_ns_{1'000'000};
   std::int64_t time_ns_{0};

@@ -76,6 +76,12 @@ int RunSimulation(const SimRunOptions& options, const SimClients& clients) {
   std::optional<sim::Recorder> recorder;
   if (!options.record.empty()) {
     recorder.emplace(options.record, *simulation);
+    // The pair of the initial instant already exists in lock-step (it comes later when paced).
+    hal::StereoFrame first;
+    sim::GroundTruth first_truth;
+    if (simulation->WaitFrame(0, 0, &first, &first_truth) == hal::Status::kOk) {
+      recorder->Record(first, first_truth);
+    }
     simulation->SetFrameCallback(
         [&recorder](const hal::StereoFrame& frame, const sim::GroundTruth& truth) {
           recorder->Record(frame, truth);

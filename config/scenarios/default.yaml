@@ -15,9 +15,9 @@ robot:
   markers:                               # on the right hand, hand frame [m]
     - {name: palm, colour: green, position: [0.0, 0.0, -0.003]}
     - {name: back, colour: blue, position: [-0.01, 0.0, -0.047]}
-    - {name: fingertips, colour: yellow, position: [0.095, 0.0, -0.025]}
+    - {name: fingertips, colour: yellow, position: [0.08, 0.0, -0.042]}
     - {name: thumb_side, colour: cyan, position: [0.0, -0.038, -0.025]}
-    - {name: little_side, colour: magenta, position: [0.0, 0.038, -0.025]}
+    - {name: little_side, colour: magenta, position: [0.02, 0.034, -0.042]}
 
 table:
   enabled: true

@@ -3,3 +3,10 @@
 cubreach_add_test(sim_tests LABELS sim
   SOURCES scenario_test.cc motor_test.cc world_test.cc render_test.cc simulation_test.cc
   DEPS cubreach::sim opencv_imgcodecs nlohmann_json::nlohmann_json)
+
+# `cubreach sim` end to end (needs the whole command line built).
+if(TARGET cubreach)
+  cubreach_add_test(sim_cli_tests LABELS sim SOURCES cli_test.cc DEPS opencv_imgcodecs)
+  target_compile_definitions(sim_cli_tests PRIVATE CUBREACH_BINARY="$<TARGET_FILE:cubreach>")
+  add_dependencies(sim_cli_tests cubreach)
+endif()
