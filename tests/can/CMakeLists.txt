@@ -69,6 +69,22 @@ if(TARGET cubreach_sim)
     FILTER "Vcan*"
     TIMEOUT 120)
   add_test(NAME can_sim_memory_tests COMMAND can_sim_tests --gtest_color=no --gtest_filter=Memory/*)
-  set_tests_properties(can_sim_memory_tests PROPERTIES LABELS can TIMEOUT 120
+  # Real-time board ticks against a lock-step reference: alone, so that a loaded machine does
+  # not slow the boards' clock behind the wall clock the test samples with.
+  set_tests_properties(can_sim_memory_tests PROPERTIES LABELS can TIMEOUT 120 RUN_SERIAL TRUE
+                       WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+endif()
+
+# The command line, end to end (needs the cubreach executable).
+if(TARGET cubreach)
+  set(cli_host_only "")
+  if(CUBREACH_SANITIZE MATCHES "address")
+    set(cli_host_only --host-only-args --host-only)
+  endif()
+  add_test(NAME can_cli_tests
+           COMMAND ${CUBREACH_VCAN_RUNNER} --timeout 150 ${cli_host_only} --
+                   ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:cubreach>
+                   ${PROJECT_SOURCE_DIR})
+  set_tests_properties(can_cli_tests PROPERTIES LABELS "can;vcan" TIMEOUT 165
                        WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 endif()
