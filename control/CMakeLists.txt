@@ -30,9 +30,23 @@ set(CUBREACH_CONTROL_LEARNING_SOURCES
   forward_model/training.cc)
 set(CUBREACH_CONTROL_LEARNING_DEPS cubreach::hal cubreach::vision)
 
-# --- servo, gaze, safety: (added by their issues)
+# --- reaching (issue 7, reaching half): gaze and triangulation, the image servo (with Broyden
+# updates and the ball's pre-grasp target), the set-point limiter, the feature estimator, the
+# real-time controller, and the oracle feature model from the exact kinematics.
+set(CUBREACH_CONTROL_REACHING_SOURCES
+  safety/setpoint_limiter.cc
+  gaze/stereo_rig.cc
+  gaze/gaze_controller.cc
+  servo/image_servo.cc
+  servo/broyden.cc
+  servo/reach_target.cc
+  estimator.cc
+  controller.cc
+  oracle_model.cc)
+set(CUBREACH_CONTROL_REACHING_DEPS cubreach::kinematics cubreach::vision cubreach::hal)
 
 cubreach_add_library(control
   SOURCES ${CUBREACH_CONTROL_ANFIS_SOURCES} ${CUBREACH_CONTROL_LEARNING_SOURCES}
+          ${CUBREACH_CONTROL_REACHING_SOURCES}
   PUBLIC_DEPS cubreach::core cubreach::rt Threads::Threads ${CUBREACH_CONTROL_ANFIS_DEPS}
-              ${CUBREACH_CONTROL_LEARNING_DEPS})
+              ${CUBREACH_CONTROL_LEARNING_DEPS} ${CUBREACH_CONTROL_REACHING_DEPS})

@@ -148,7 +148,8 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
     }
 
     // Structure by subtractive clustering. The radius is grown while the rule count exceeds
-    // max_rules, so that Predict and the RLS covariance stay bounded.
+    // max_rules (so that Predict and the RLS covariance stay bounded) or the parameters outnumber
+    // the training samples.
     report(TrainProgress::Stage::kClustering, f, 0, 0, 0.0, std::nullopt, fraction(f, 0.0));
     anfis::ClusterOptions co;
     co.radii = options.radii.empty() ? std::vector<double>{options.radius} : options.radii;
@@ -163,6 +164,8 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
       try {
         initial = anfis::Genfis2(train, co, &pool, &warnings);
         too_many = options.max_rules > 0 && initial.num_rules() > options.max_rules;
+        // The hybrid rule needs at least as many samples as modifiable parameters.
+        too_many = too_many || (options.epochs > 0 && initial.num_params() > train.num_samples());
       } catch (const anfis::AnfisError&) {
         // So many clusters that the consequents outnumber the samples: a larger radius will
         // find fewer; give up only when the radius cannot grow.

@@ -1,0 +1,89 @@
+#include "control/estimator.h"
+
+#include <cmath>
+
+namespace cubreach::control {
+
+void FeatureEstimator::Reset() {
+  history_.Clear();
+  ResetBias();
+}
+
+void FeatureEstimator::ResetBias() {
+  bias_.setZero();
+  initialised_.fill(false);
+  last_innovation_rms_ = 0.0;
+}
+
+void FeatureEstimator::RecordJoints(std::int64_t stamp_ns, const JointVector& q) {
+  history_.Record(stamp_ns, q);
+}
+
+int FeatureEstimator::Correct(const FeatureMeasurement& m, std::int64_t now_ns,
+                              FeatureModel* model, JointVector* q_capture) {
+  if (model == nullptr) return 0;
+  if (static_cast<double>(now_ns - m.capture_ns) * 1e-9 > config_.max_age_s) return 0;
+  JointVector q;
+  if (!JointsAt(m.capture_ns, &q)) return 0;
+  if (q_capture != nullptr) *q_capture = q;
+  FeatureVector predicted;
+  model->Predict(q, &predicted, nullptr);
+  int accepted = 0;
+  double sum2 = 0.0;
+  int n = 0;
+  for (int marker = 0; marker < kNumMarkers; ++marker) {
+    for (int eye = 0; eye < 2; ++eye) {
+      const int i = FeatureIndex(marker, 2 * eye);
+      const auto point = static_cast<std::size_t>(2 * marker + eye);
+      if (!m.valid[static_cast<std::size_t>(i)] || !m.valid[static_cast<std::size_t>(i + 1)]) {
+        continue;
+      }
+      if (!std::isfinite(predicted(i)) || !std::isfinite(predicted(i + 1))) continue;
+      const double iu = m.features(i) - predicted(i) - bias_(i);
+      const double iv = m.features(i + 1) - predicted(i + 1) - bias_(i + 1);
+      if (initialised_[point] && std::hypot(iu, iv) > config_.gate_px) {
+        ++rejected_;
+        continue;
+      }
+      sum2 += iu * iu + iv * iv;
+      n += 2;
+      if (!initialised_[point]) {
+        bias_(i) = m.features(i) - predicted(i);
+        bias_(i + 1) = m.features(i + 1) - predicted(i + 1);
+        initialised_[point] = true;
+      } else {
+        bias_(i) += config_.bias_rate * iu;
+        bias_(i + 1) += config_.bias_rate * iv;
+      }
+      if (std::hypot(bias_(i), bias_(i + 1)) > config_.max_bias_px) {
+        // The model is far off here; better to trust it than a runaway correction, and let
+        // the next measurement start the point afresh.
+        bias_(i) = bias_(i + 1) = 0.0;
+        initialised_[point] = false;
+      }
+      ++accepted;
+      ++accepted_;
+    }
+  }
+  last_innovation_rms_ = n > 0 ? std::sqrt(sum2 / n) : 0.0;
+  return accepted;
+}
+
+void FeatureEstimator::Estimate(const FeatureVector& predicted, FeatureVector* estimate) const {
+  *estimate = predicted + bias_;
+}
+
+}  // namespace cubreach::control
+
+namespace cubreach::config {
+void Schema<control::EstimatorConfig>::Describe(Fields<control::EstimatorConfig>* f) {
+  using C = control::EstimatorConfig;
+  f->Add("bias_rate", &C::bias_rate, "Fraction of each frame's innovation taken into the bias",
+         Range{0.01, 1.0});
+  f->Add("gate_px", &C::gate_px, "Reject a point this far from its prediction [px]",
+         Range{0.1, 1000.0});
+  f->Add("max_age_s", &C::max_age_s, "Ignore frames older than this [s]", Range{0.0, 10.0});
+  f->Add("max_bias_px", &C::max_bias_px, "A bias beyond this restarts the point [px]",
+         Range{0.1, 1000.0});
+}
+}  // namespace cubreach::config

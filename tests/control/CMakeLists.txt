@@ -1,0 +1,16 @@
+# control tests (ctest -L control).
+
+# --- learning (issue 7): babbling, the dataset file, the forward model (incl. the simulator run:
+# ODE + EGL rendering + the vision pipeline, lock-step). The simulator run's size follows
+# CUBREACH_LEARNING_SIM_POSES (default 1500; 300 under the sanitizers, see docs/forward-model.md).
+cubreach_add_test(control_learning_tests LABELS control TIMEOUT 900
+  SOURCES babbling_test.cc dataset_test.cc forward_model_test.cc
+  DEPS cubreach::control cubreach::sim cubreach::hal_fake cubreach::vision cubreach::kinematics)
+
+# --- reaching (issue 7): the set-point limiter, stereo geometry and gaze, the image servo (with
+# the oracle model), the estimator, the controller, and the simulator runs (gaze centres and
+# triangulates the ball, the servo reaches fixed scenarios, `cubreach demo --quick`).
+cubreach_add_test(control_reaching_tests LABELS control TIMEOUT 600
+  SOURCES safety_test.cc gaze_test.cc servo_test.cc estimator_test.cc controller_test.cc
+          reach_sim_test.cc
+  DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo)

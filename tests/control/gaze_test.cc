@@ -1,0 +1,241 @@
+// Stereo geometry and the gaze controller, against the exact kinematics: triangulation, the
+// image of a sphere's centre from its outline, the head image Jacobian, and a head that turns
+// until a ball is centred in both eyes (kinematic head, frames at 30 Hz with a delay).
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "control/gaze/gaze_controller.h"
+#include "control/gaze/stereo_rig.h"
+#include "kinematics/camera.h"
+#include "kinematics/icub.h"
+
+namespace cubreach::control {
+namespace {
+
+namespace kin = cubreach::kinematics;
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+const std::array<double, 3> kTorso{0.0, 0.0, 0.0};
+// The demo's babbling head pose.
+const std::array<double, 6> kHead{-32 * kDeg, 0.0, -16 * kDeg, -25 * kDeg, 0.0, 11 * kDeg};
+
+// A point 0.35 m ahead of the fixed rig's left eye, slightly off axis.
+Eigen::Vector3d PointAhead(const StereoRig& rig, double x, double y, double z) {
+  return rig.X_RootCamera[0] * Eigen::Vector3d(x, y, z);
+}
+
+TEST(StereoRig, TriangulatesExactAndNoisyPoints) {
+  const kin::IcubKinematics kinematics;
+  const hal::CameraIntrinsics k;
+  const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, kHead, k);
+  EXPECT_NEAR(rig.baseline(), 0.068, 0.002);  // the iCub's eyes are 68 mm apart
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> lateral(-0.08, 0.08), depth(0.2, 0.6);
+  std::normal_distribution<double> noise(0.0, 0.25);
+  double worst_exact = 0.0, sum2_noisy = 0.0;
+  int n = 0;
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector3d p = PointAhead(rig, lateral(rng), lateral(rng), depth(rng));
+    StereoPoint uv;
+    ASSERT_TRUE(rig.ProjectBoth(p, &uv));
+    const Triangulation t = Triangulate(rig, uv);
+    ASSERT_TRUE(t.valid);
+    worst_exact = std::max(worst_exact, (t.p_Root - p).norm());
+    EXPECT_LT(t.reprojection_rms_px, 1e-6);
+    StereoPoint noisy = uv;
+    for (auto& e : noisy) e += Eigen::Vector2d(noise(rng), noise(rng));
+    const Triangulation tn = Triangulate(rig, noisy);
+    ASSERT_TRUE(tn.valid);
+    sum2_noisy += (tn.p_Root - p).squaredNorm();
+    ++n;
+    EXPECT_GT(tn.reprojection_rms_px, 0.0);
+  }
+  EXPECT_LT(worst_exact, 1e-9);
+  // 0.25 px noise at ≤ 0.6 m with a 68 mm baseline: a few millimetres at most.
+  EXPECT_LT(std::sqrt(sum2_noisy / n), 0.004);
+}
+
+TEST(StereoRig, RejectsParallelAndDivergingRays) {
+  const kin::IcubKinematics kinematics;
+  const hal::CameraIntrinsics k;
+  const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, kHead, k);
+  const Eigen::Vector3d p = PointAhead(rig, 0.0, 0.0, 0.4);
+  StereoPoint uv;
+  ASSERT_TRUE(rig.ProjectBoth(p, &uv));
+  StereoPoint diverging = uv;
+  diverging[0].x() -= 60.0;  // left ray turned left, right ray right: they cross behind
+  diverging[1].x() += 60.0;
+  EXPECT_FALSE(Triangulate(rig, diverging).valid);
+  StereoPoint nan = uv;
+  nan[1].x() = NAN;
+  EXPECT_FALSE(Triangulate(rig, nan).valid);
+}
+
+TEST(StereoRig, SphereCentreFromItsOutline) {
+  hal::CameraIntrinsics k;
+  double worst = 0.0, largest_shift = 0.0;
+  for (double x : {-0.15, -0.05, 0.0, 0.1, 0.18}) {
+    for (double y : {-0.1, 0.0, 0.12}) {
+      const Eigen::Vector3d c(x, y, 0.4);
+      kin::ImageEllipse e;
+      ASSERT_TRUE(kin::ProjectSphere(k, c, 0.04, &e));
+      Eigen::Vector2d centre, projected;
+      double alpha = 0.0;
+      ASSERT_TRUE(SphereCentreImage(k, e.centre, e.semi_major, e.semi_minor, e.angle, &centre, &alpha));
+      ASSERT_TRUE(kin::Project(k, c, &projected));
+      worst = std::max(worst, (centre - projected).norm());
+      largest_shift = std::max(largest_shift, (e.centre - projected).norm());
+      EXPECT_NEAR(std::sin(alpha), 0.04 / c.norm(), 1e-6);
+    }
+  }
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_GT(largest_shift, 0.3);  // the correction matters off axis
+  Eigen::Vector2d out;
+  EXPECT_FALSE(SphereCentreImage(k, {160, 120}, 0.0, 3.0, 0.0, &out));
+}
+
+TEST(StereoRig, HeadImageJacobianMatchesFiniteDifferences) {
+  const kin::IcubKinematics kinematics;
+  const hal::CameraIntrinsics k;
+  const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, kHead, k);
+  const Eigen::Vector3d p = PointAhead(rig, 0.05, -0.03, 0.45);
+  for (int eye = 0; eye < 2; ++eye) {
+    Eigen::Vector2d uv;
+    Eigen::Matrix<double, 2, 6> J;
+    ASSERT_TRUE(HeadImageJacobian(kinematics, kTorso, kHead, eye, k, p, &uv, &J));
+    Eigen::Vector2d direct;
+    ASSERT_TRUE(rig.Project(p, eye, &direct));
+    EXPECT_LT((uv - direct).norm(), 1e-9);
+    for (int j = 0; j < 6; ++j) {
+      const double h = 1e-6;
+      std::array<double, 6> plus = kHead, minus = kHead;
+      plus[static_cast<std::size_t>(j)] += h;
+      minus[static_cast<std::size_t>(j)] -= h;
+      Eigen::Vector2d up, um;
+      ASSERT_TRUE(StereoRig::FromHead(kinematics, kTorso, plus, k).Project(p, eye, &up));
+      ASSERT_TRUE(StereoRig::FromHead(kinematics, kTorso, minus, k).Project(p, eye, &um));
+      const Eigen::Vector2d fd = (up - um) / (2 * h);
+      EXPECT_LT((J.col(j) - fd).norm(), 1e-4 * std::max(1.0, fd.norm())) << "eye " << eye << " joint " << j;
+    }
+  }
+}
+
+// A head that follows its commands with a first-order lag, frames every 1/30 s delivered
+// 30 ms late, the ball's image from the exact kinematics at the capture instant.
+struct GazeRun {
+  bool centred{false};
+  double time_s{0.0};
+  double final_error_px{0.0};
+  double estimate_error_m{0.0};
+};
+
+GazeRun RunGaze(const Eigen::Vector3d& p_RootBall, const std::array<double, 6>& start) {
+  const kin::IcubKinematics kinematics;
+  const hal::CameraIntrinsics k;
+  GazeController gaze;
+  HeadVector lo, hi;
+  const auto joints = kin::HeadBoardJoints();
+  for (int j = 0; j < 6; ++j) {
+    lo(j) = joints[static_cast<std::size_t>(j)].min_position + 3 * kDeg;
+    hi(j) = joints[static_cast<std::size_t>(j)].max_position - 3 * kDeg;
+  }
+  GazeConfig config;
+  gaze.Configure(kinematics, kTorso, k, lo, hi, config);
+  HeadVector q, cmd;
+  for (int j = 0; j < 6; ++j) q(j) = cmd(j) = start[static_cast<std::size_t>(j)];
+  gaze.Start(0.0);
+  const double dt = 0.002;
+  const double frame_period = 1.0 / 30.0, latency = 0.03;
+  std::vector<std::pair<double, BallObservation>> in_flight;
+  double next_frame = 0.0;
+  GazeRun run;
+  for (int step = 0; step < 5000; ++step) {
+    const double t = step * dt;
+    if (t >= next_frame) {
+      BallObservation obs;
+      obs.capture_ns = static_cast<std::int64_t>(t * 1e9);
+      obs.head = q;
+      std::array<double, 6> qa{};
+      for (int j = 0; j < 6; ++j) qa[static_cast<std::size_t>(j)] = q(j);
+      const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, qa, k);
+      for (int e = 0; e < 2; ++e) {
+        Eigen::Vector2d uv;
+        obs.seen[static_cast<std::size_t>(e)] = rig.Project(p_RootBall, e, &uv) && kin::InImage(k, uv);
+        obs.uv[static_cast<std::size_t>(e)] = uv;
+      }
+      in_flight.push_back({t + latency, obs});
+      next_frame += frame_period;
+    }
+    while (!in_flight.empty() && in_flight.front().first <= t) {
+      gaze.Observe(in_flight.front().second, t);
+      in_flight.erase(in_flight.begin());
+    }
+    HeadVector next;
+    gaze.Step(t, dt, q, cmd, &next);
+    if (std::getenv("GAZE_DEBUG") != nullptr && step % 100 == 0) {
+      fprintf(stderr, "t=%.2f status=%s pred=(%.1f,%.1f)(%.1f,%.1f) q=%s\n", t, ToString(gaze.status()),
+              gaze.predicted()[0].x(), gaze.predicted()[0].y(), gaze.predicted()[1].x(), gaze.predicted()[1].y(),
+              [&] { std::string s; for (int j = 0; j < 6; ++j) s += std::to_string(next(j) / kDeg) + " "; return s; }().c_str());
+    }
+    cmd = next;
+    q += (1.0 - std::exp(-dt * 60.0)) * (cmd - q);  // the motors' position loop
+    if (gaze.status() == GazeStatus::kCentred) {
+      run.centred = true;
+      run.time_s = t;
+      break;
+    }
+  }
+  std::array<double, 6> qa{};
+  for (int j = 0; j < 6; ++j) qa[static_cast<std::size_t>(j)] = q(j);
+  const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, qa, k);
+  StereoPoint uv;
+  if (rig.ProjectBoth(p_RootBall, &uv)) {
+    run.final_error_px = std::max((uv[0] - Eigen::Vector2d(k.cx, k.cy)).norm(),
+                                  (uv[1] - Eigen::Vector2d(k.cx, k.cy)).norm());
+  }
+  Eigen::Vector3d mean;
+  double spread = 0.0;
+  int frames = 0;
+  if (gaze.centred_estimate(&mean, &spread, &frames)) run.estimate_error_m = (mean - p_RootBall).norm();
+  return run;
+}
+
+TEST(GazeController, CentresTheBallInBothEyesAndTriangulatesIt) {
+  const kin::IcubKinematics kinematics;
+  const hal::CameraIntrinsics k;
+  const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, kHead, k);
+  // Ball positions around the view of the babbling pose, seen by both eyes at the start.
+  const std::array<Eigen::Vector3d, 4> balls{PointAhead(rig, 0.06, 0.04, 0.38),
+                                             PointAhead(rig, -0.07, -0.05, 0.30),
+                                             PointAhead(rig, 0.02, 0.08, 0.55),
+                                             PointAhead(rig, -0.03, 0.0, 0.25)};
+  for (const auto& p : balls) {
+    const GazeRun run = RunGaze(p, kHead);
+    EXPECT_TRUE(run.centred) << p.transpose();
+    EXPECT_LT(run.time_s, 4.0);
+    EXPECT_LT(run.final_error_px, 2.0);
+    EXPECT_LT(run.estimate_error_m, 1e-3);  // exact images: only the averaging's lag remains
+  }
+}
+
+TEST(GazeController, SearchesWhenTheBallIsNeverSeen) {
+  const kin::IcubKinematics kinematics;
+  GazeController gaze;
+  HeadVector lo = HeadVector::Constant(-1.0), hi = HeadVector::Constant(1.0);
+  gaze.Configure(kinematics, kTorso, {}, lo, hi, {});
+  gaze.Start(0.0);
+  HeadVector q = HeadVector::Zero(), next;
+  EXPECT_EQ(gaze.Step(0.0, 0.001, q, q, &next), GazeStatus::kSearching);
+  EXPECT_EQ(next, q);  // holds
+  BallObservation none;
+  gaze.Observe(none, 0.01);
+  EXPECT_EQ(gaze.Step(0.02, 0.001, q, q, &next), GazeStatus::kSearching);
+  EXPECT_FALSE(gaze.ball_known());
+}
+
+}  // namespace
+}  // namespace cubreach::control
