@@ -10,6 +10,16 @@ foreach(module kinematics drivers vision control sim)
   endif()
 endforeach()
 
+# --- demo (issue 7): the experiment on the simulator (colour learning, the lock-step rig with
+# vision in the loop, reach episodes measured against ground truth), its configuration and the
+# run report. Used by `cubreach demo`, its tests and bench/reach.
+add_library(cubreach_demo STATIC common/reach_session.cc common/report.cc common/demo_config.cc)
+target_include_directories(cubreach_demo PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(cubreach_demo PUBLIC cubreach::control cubreach::sim cubreach::vision
+                      nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs
+                      PRIVATE cubreach_build_options)
+# --- end demo
+
 # Each module's verbs live in cubreach/<module>_verbs.cc (declared in cubreach/verbs.h).
 add_executable(cubreach
   cubreach/main.cc
@@ -20,7 +30,7 @@ add_executable(cubreach
   cubreach/sim_verbs.cc
   cubreach/ctl_verb.cc
   cubreach/can_verbs.cc)
-target_link_libraries(cubreach PRIVATE cubreach_app_common cubreachd_core CLI11::CLI11
+target_link_libraries(cubreach PRIVATE cubreach_demo cubreach_app_common cubreachd_core CLI11::CLI11
                       cubreach_build_options)
 
 # The daemon's parts (control socket and protocol, systemd notification), also used by

@@ -1,18 +1,468 @@
-// `cubreach demo`: the main job. Until the reach issue lands it says what is missing.
+// `cubreach demo`: the main job. On the simulator, in one process: learn the colours, babble,
+// train the forward model, find and triangulate the ball, reach it, and write a report.
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <memory>
+#include <numbers>
+#include <optional>
+#include <set>
+#include <string>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
+#include "apps/common/demo_config.h"
+#include "apps/common/reach_session.h"
+#include "apps/common/report.h"
 #include "apps/cubreach/verbs.h"
+#include "control/babbling/babbler.h"
+#include "control/dataset.h"
+#include "control/forward_model.h"
+#include "core/atomic_file.h"
+#include "sim/scenario.h"
+#include "sim/sim_robot.h"
+#include "vision/pipeline.h"
 
 namespace cubreach::cli {
 
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+constexpr double kDegToRad = std::numbers::pi / 180.0;
+
+struct DemoOptions {
+  std::string config;
+  bool quick{false};
+  int targets{0};  // 0 = the config's
+  bool json{false};
+  std::string out;
+  std::string model;  // reuse a trained model file: no babbling, no training
+  bool oracle{false};
+  std::string jacobian;
+  std::uint64_t seed{0};
+};
+
+// Progress on stderr (stdout is the --json summary's).
+class Progress {
+ public:
+  Progress() : start_(std::chrono::steady_clock::now()) {}
+  double elapsed() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  template <typename... Args>
+  void Say(fmt::format_string<Args...> format, Args&&... args) {
+    fmt::print(stderr, "[{:6.1f} s] {}\n", elapsed(), fmt::format(format, std::forward<Args>(args)...));
+    std::fflush(stderr);
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+std::string UtcNow() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buffer[32];
+  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buffer;
+}
+
+std::string DefaultOutDir() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  localtime_r(&t, &tm);
+  char buffer[64];
+  std::strftime(buffer, sizeof buffer, "runs/demo-%Y%m%d-%H%M%S", &tm);
+  return buffer;
+}
+
+std::array<double, 7> Rad(const std::array<double, 7>& deg) {
+  std::array<double, 7> r{};
+  for (std::size_t i = 0; i < 7; ++i) r[i] = deg[i] * kDegToRad;
+  return r;
+}
+
+json Vec(const std::array<double, 3>& v) { return json::array({v[0], v[1], v[2]}); }
+
+// The dataset header for the scenario's robot babbling at the fixed head pose.
+control::DatasetHeader MakeHeader(const sim::Scenario& scenario, const sim::SimRobot& robot,
+                                  double wrist_yaw) {
+  control::DatasetHeader h;
+  h.robot = scenario.name;
+  const hal::JointGroup* arm = robot.joint_group(hal::kRightArm);
+  const auto names = arm->joint_names();
+  for (int j = 0; j < control::kNumModelJoints; ++j) h.joint_names.push_back(names[static_cast<std::size_t>(j)]);
+  h.held_joint.name = names[6];
+  h.held_joint.position_rad = wrist_yaw;
+  for (int j = 0; j < 6; ++j) h.head_rad[static_cast<std::size_t>(j)] = scenario.robot.head_deg[static_cast<std::size_t>(j)] * kDegToRad;
+  for (int j = 0; j < 3; ++j) h.torso_rad[static_cast<std::size_t>(j)] = scenario.robot.torso_deg[static_cast<std::size_t>(j)] * kDegToRad;
+  const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
+  h.cameras = {control::DatasetCamera::FromIntrinsics(k), control::DatasetCamera::FromIntrinsics(k)};
+  for (const auto& m : scenario.robot.markers) h.markers.push_back({m.name, m.position});
+  return h;
+}
+
+// Babbles through the controller's babble mode into the dataset file (resuming it).
+json Babble(demo::LockStepRig& rig, control::Babbler& babbler, control::DatasetWriter& writer,
+            int wanted_poses, Progress& progress) {
+  json out;
+  const std::int64_t start = writer.next_pose();
+  const int remaining = std::max<int>(0, wanted_poses - writer.dataset().num_poses());
+  out["resumed_poses"] = writer.dataset().num_poses();
+  if (remaining == 0) {
+    progress.Say("babbling: {} poses already in {}", writer.dataset().num_poses(), writer.path().string());
+  } else {
+    rig.controller().AttachBabbler(&babbler, remaining);
+    control::ModeRequest request;
+    request.mode = control::Mode::kBabble;
+    request.babble_first_index = start;
+    std::vector<control::Capture> batch;
+    double next_report = 0.0;
+    const double sim_start = rig.now_s();
+    auto drain = [&] {
+      control::Capture c;
+      while (babbler.TryPopCapture(&c)) batch.push_back(c);
+      if (batch.size() >= 32) {
+        writer.Append(batch);
+        batch.clear();
+      }
+      if (progress.elapsed() >= next_report) {
+        next_report = progress.elapsed() + 5.0;
+        progress.Say("babbling: {:5.1f} % ({} poses visited, {} captured, {:.0f} s simulated)",
+                     100.0 * babbler.progress(), babbler.stats().poses_visited,
+                     babbler.stats().captures, rig.now_s() - sim_start);
+      }
+    };
+    const double timeout = remaining * (babbler.config().move_timeout_s + babbler.config().settle_s +
+                                        babbler.config().capture_timeout_s + 0.5);
+    rig.Request(request, timeout, drain);
+    drain();
+    control::Capture c;
+    while (babbler.TryPopCapture(&c)) batch.push_back(c);
+    writer.Append(batch);
+    rig.controller().AttachBabbler(nullptr, 0);
+    const control::BabblerStats s = babbler.stats();
+    out["visited"] = s.poses_visited;
+    out["captures"] = s.captures;
+    out["skipped_empty"] = s.empty;
+    out["unreached"] = s.unreached;
+    out["timeouts"] = s.timeouts;
+    out["sim_time_s"] = rig.now_s() - sim_start;
+  }
+  return out;
+}
+
+void WriteBabblingData(const fs::path& run_dir, const control::BabblingDataset& data) {
+  std::vector<std::vector<double>> rows;
+  std::set<std::int64_t> seen;
+  for (const auto& o : data.observations()) {
+    if (!seen.insert(o.pose).second) continue;
+    std::vector<double> row{static_cast<double>(o.pose)};
+    for (int j = 0; j < control::kNumModelJoints; ++j) row.push_back(o.q(j));
+    rows.push_back(std::move(row));
+  }
+  report::WriteTable(run_dir / "data" / "babbling_poses.tsv", {"pose", "q0", "q1", "q2", "q3", "q4", "q5"}, rows);
+}
+
+json ModelReport(const fs::path& run_dir, const control::ForwardModelBundle& bundle) {
+  json m;
+  m["kind"] = "anfis-forward-model";
+  m["poses"] = bundle.report.poses;
+  m["observations"] = bundle.report.observations;
+  m["training_s"] = bundle.report.seconds;
+  m["worst_check_rmse_px"] = bundle.report.worst_check_rmse_px();
+  std::vector<std::vector<double>> rows;
+  std::size_t epochs = 0;
+  const char* short_names[] = {"u_L", "v_L", "u_R", "v_R"};
+  for (std::size_t o = 0; o < bundle.report.outputs.size(); ++o) {
+    const auto& r = bundle.report.outputs[o];
+    m["outputs"].push_back({{"name", r.name}, {"rules", r.rules}, {"train_rmse_px", r.train_rmse_px},
+                            {"check_rmse_px", r.check_rmse_px}, {"check_max_px", r.check_max_error_px},
+                            {"epochs", r.epochs_run}});
+    rows.push_back({static_cast<double>(o), static_cast<double>(r.rules), r.train_rmse_px, r.check_rmse_px,
+                    r.check_max_error_px});
+    epochs = std::max({epochs, r.train_curve.size(), r.check_curve.size()});
+  }
+  // model_accuracy.tsv: name in column 1 for gnuplot's xtic: written by hand.
+  std::string text = "# output index rules train_rmse_px check_rmse_px check_max_px\n";
+  for (std::size_t o = 0; o < rows.size(); ++o) {
+    text += fmt::format("{}\t{}\t{:.6g}\t{:.6g}\t{:.6g}\n", short_names[o], static_cast<int>(rows[o][1]), rows[o][2],
+                        rows[o][3], rows[o][4]);
+  }
+  // Columns: output, rules, train, check, max → gnuplot uses 3:xtic(1), 4, 5 — keep rules in 2.
+  fs::create_directories(run_dir / "data");
+  files::WriteFileAtomically(run_dir / "data" / "model_accuracy.tsv", text);
+  std::vector<std::vector<double>> curves;
+  for (std::size_t e = 0; e < epochs; ++e) {
+    std::vector<double> row{static_cast<double>(e + 1)};
+    for (const auto& r : bundle.report.outputs) {
+      row.push_back(e < r.train_curve.size() ? r.train_curve[e] : std::nan(""));
+      row.push_back(e < r.check_curve.size() ? r.check_curve[e] : std::nan(""));
+    }
+    curves.push_back(std::move(row));
+  }
+  if (!curves.empty()) {
+    report::WriteTable(run_dir / "data" / "training_curves.tsv",
+                       {"epoch", "uL_train", "uL_check", "vL_train", "vL_check", "uR_train", "uR_check", "vR_train", "vR_check"},
+                       curves);
+  }
+  return m;
+}
+
+json ReachJson(const demo::ReachResult& r, const json& pictures) {
+  json j;
+  j["index"] = r.index;
+  j["success"] = r.success;
+  j["outcome"] = control::ToString(r.outcome);
+  j["servo"] = control::ToString(r.servo);
+  j["tracked"] = r.tracked;
+  j["track_time_s"] = r.track_time_s;
+  j["p_world_ball"] = Vec(r.p_WorldBall);
+  j["p_world_ball_estimate"] = Vec(r.p_WorldBallEstimate);
+  j["triangulation_error_mm"] = 1000.0 * r.triangulation_error_m;
+  j["image_error_px"] = r.image_error_px;
+  j["true_image_error_px"] = std::isfinite(r.true_image_error_px) ? json(r.true_image_error_px) : json(nullptr);
+  j["hand_target_distance_mm"] =
+      std::isfinite(r.hand_target_distance_m) ? json(1000.0 * r.hand_target_distance_m) : json(nullptr);
+  j["hand_ball_distance_mm"] = 1000.0 * r.hand_ball_distance_m;
+  j["ball_displacement_mm"] = 1000.0 * r.ball_displacement_m;
+  j["steps"] = r.steps;
+  j["time_s"] = r.time_s;
+  if (!pictures.is_null()) j["pictures"] = pictures;
+  return j;
+}
+
+int RunDemo(const DemoOptions& opt) {
+  Progress progress;
+  json summary;
+  summary["format"] = "cubreach-demo-run";
+  summary["version"] = 1;
+  summary["created_utc"] = UtcNow();
+  summary["quick"] = opt.quick;
+
+  // --- configuration
+  demo::DemoConfig cfg;
+  if (!opt.config.empty()) {
+    cfg = config::LoadFile<demo::DemoConfig>(opt.config);
+  } else if (fs::exists("config/demo.yaml")) {
+    cfg = config::LoadFile<demo::DemoConfig>("config/demo.yaml");
+  }
+  if (opt.targets > 0) cfg.targets = opt.targets;
+  if (opt.seed != 0) cfg.seed = opt.seed;
+  if (!opt.jacobian.empty()) {
+    cfg.controller.jacobian = config::LoadString<control::JacobianSource>(opt.jacobian, "--jacobian");
+  }
+  const demo::StageSizes& sizes = opt.quick ? cfg.quick : cfg.full;
+  sim::Scenario scenario = cfg.scenario.empty() ? sim::Scenario{} : sim::LoadScenario(cfg.scenario);
+  control::BabblingConfig babbling = config::LoadSection<control::BabblingConfig>(cfg.babbling);
+  babbling.marker_objects = {1, 2, 3, 4, 5};
+  // One set-up for the model and the servo: the head pose the scenario babbles with, the
+  // babbling's wrist yaw and joint box.
+  for (std::size_t i = 0; i < 6; ++i) cfg.controller.fixed_head_deg[i] = scenario.robot.head_deg[i];
+  cfg.controller.fixed_wrist_yaw_deg = babbling.wrist_yaw_deg;
+  cfg.controller.arm_box_min_deg.assign(babbling.box_min_deg.begin(), babbling.box_min_deg.end());
+  cfg.controller.arm_box_max_deg.assign(babbling.box_max_deg.begin(), babbling.box_max_deg.end());
+  cfg.controller.ball_object = demo::kBallObject;
+  cfg.controller.marker_objects = {1, 2, 3, 4, 5};
+  cfg.controller.ball_target.ball_radius_m = scenario.ball.radius;
+  cfg.controller.ball_target.marker_radius_m = scenario.robot.markers.at(0).radius;
+  std::array<double, 7> home = Rad(cfg.home_deg);
+  home[6] = babbling.wrist_yaw_deg * kDegToRad;
+
+  const fs::path run_dir = opt.out.empty() ? fs::path(DefaultOutDir()) : fs::path(opt.out);
+  fs::create_directories(run_dir);
+  progress.Say("cubreach demo{} → {}", opt.quick ? " --quick" : "", run_dir.string());
+  summary["scenario"] = {{"name", scenario.name}, {"source", scenario.source}};
+  const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
+  summary["cameras"] = {{"width", k.width}, {"height", k.height}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy}};
+  summary["markers"] = json::array();
+  for (const auto& m : scenario.robot.markers) summary["markers"].push_back(m.name);
+  summary["servo"] = {{"converged_px", cfg.controller.servo.converged_px},
+                      {"jacobian", control::ToString(cfg.controller.jacobian)}};
+  json timing;
+
+  // --- the simulator
+  sim::SimulationOptions sim_options;
+  sim_options.render = true;
+  auto simulation = std::make_shared<sim::Simulation>(scenario, sim_options);
+  auto robot = sim::MakeSimRobot(simulation);
+
+  // --- colours
+  double t = progress.elapsed();
+  std::vector<std::array<double, 7>> postures;
+  for (const auto& p : cfg.colour_postures_deg) postures.push_back(Rad(p));
+  demo::ColourLearningResult colours = demo::LearnColours(*robot, postures, cfg.colour_mask_shrink);
+  colours.database.Save(run_dir / "colors.yaml");
+  report::WritePng(run_dir / "pictures" / "colour-masks.png", colours.sample);
+  summary["colours"]["views"] = colours.views;
+  const auto colour_names = demo::ObjectColourNames(scenario);
+  for (std::size_t i = 0; i < colour_names.size(); ++i) {
+    summary["colours"]["objects"].push_back({{"name", colour_names[i]}, {"pixels", colours.pixels[i]}});
+  }
+  timing["colours_s"] = progress.elapsed() - t;
+  progress.Say("colours: learnt {} colours from {} rendered stereo views → colors.yaml", colour_names.size(),
+               colours.views);
+  vision::Pipeline pipeline(colours.database, demo::DemoPipelineConfig(scenario));
+
+  // --- the controller on the simulator, vision in the loop
+  demo::RigOptions rig_options;
+  rig_options.control_period_s = cfg.control_period_s;
+  rig_options.vision_latency_s = cfg.vision_latency_s;
+  rig_options.search_windows = cfg.search_windows;
+  demo::LockStepRig rig(robot.get(), &pipeline, cfg.controller, rig_options);
+  summary["joint_names"] = json::array();
+  for (const auto& n : robot->joint_group(hal::kRightArm)->joint_names()) summary["joint_names"].push_back(n);
+
+  // --- the model: learnt (babble + train), loaded, or the oracle
+  std::unique_ptr<control::FeatureModel> model;
+  std::unique_ptr<control::ForwardModelAdapter> adapter;
+  std::optional<control::BabblingDataset> dataset;
+  if (opt.oracle) {
+    std::array<double, 6> head{};
+    for (std::size_t i = 0; i < 6; ++i) head[i] = cfg.controller.fixed_head_deg[i] * kDegToRad;
+    model = std::make_unique<control::OracleModel>(
+        simulation->kinematics(), demo::OracleConfig(scenario, head, cfg.controller.fixed_wrist_yaw_deg * kDegToRad));
+    summary["model"] = {{"kind", "oracle"}};
+    progress.Say("model: the oracle (exact kinematics) — a diagnostic run, nothing is learnt");
+  } else if (!opt.model.empty()) {
+    auto forward = control::ForwardModel::Load(opt.model);
+    summary["model"] = ModelReport(run_dir, forward->bundle());
+    summary["model"]["source"] = opt.model;
+    model = std::move(forward);
+    progress.Say("model: loaded {}", opt.model);
+  } else {
+    t = progress.elapsed();
+    babbling.num_poses = sizes.babble_poses;
+    const auto limits = robot->joint_group(hal::kRightArm)->limits();
+    control::Babbler babbler(babbling, limits, nullptr, {k, k});
+    control::DatasetWriter writer(run_dir / "babble.dat", MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad));
+    progress.Say("babbling: {} poses in the box [{}] … [{}] deg", sizes.babble_poses,
+                 fmt::join(babbling.box_min_deg, ", "), fmt::join(babbling.box_max_deg, ", "));
+    summary["babbling"] = Babble(rig, babbler, writer, sizes.babble_poses, progress);
+    dataset = writer.dataset();
+    timing["babbling_s"] = progress.elapsed() - t;
+    const control::CoverageSummary coverage = control::SummarizeCoverage(
+        *dataset, std::vector<double>(babbler.box_min().data(), babbler.box_min().data() + 6),
+        std::vector<double>(babbler.box_max().data(), babbler.box_max().data() + 6));
+    summary["babbling"]["poses"] = coverage.poses;
+    summary["babbling"]["observations"] = coverage.observations;
+    summary["babbling"]["box_cell_fraction"] = coverage.box_cell_fraction;
+    summary["babbling"]["image_cell_fraction"] = {coverage.eyes[0].cell_fraction, coverage.eyes[1].cell_fraction};
+    summary["babbling"]["coverage_text"] = coverage.ToText();
+    WriteBabblingData(run_dir, *dataset);
+    progress.Say("babbling: {} poses, {} observations in babble.dat", coverage.poses, coverage.observations);
+
+    t = progress.elapsed();
+    control::TrainForwardOptions train;
+    train.radius = sizes.training.radius;
+    train.epochs = sizes.training.epochs;
+    train.check_fraction = sizes.training.check_fraction;
+    train.max_rules = sizes.training.max_rules;
+    train.seed = sizes.training.seed;
+    double next = 0.0;
+    train.on_progress = [&](const control::TrainProgress& p) {
+      if (progress.elapsed() < next && p.stage != control::TrainProgress::Stage::kDone) return;
+      next = progress.elapsed() + 5.0;
+      progress.Say("training: {}", p.Describe());
+    };
+    control::ForwardModelBundle bundle = control::TrainForwardModel(*dataset, train);
+    control::SaveForwardModel(run_dir / "model.json", bundle);
+    summary["model"] = ModelReport(run_dir, bundle);
+    timing["training_s"] = progress.elapsed() - t;
+    progress.Say("training: done, worst held-out RMSE {:.2f} px → model.json", bundle.report.worst_check_rmse_px());
+    auto forward = std::make_unique<control::ForwardModel>(std::move(bundle));
+    adapter = std::make_unique<control::ForwardModelAdapter>(forward.get(), control::AdaptationOptions{}, &*dataset);
+    model = std::move(forward);
+  }
+  rig.controller().SetModel(model.get());
+  if (adapter) rig.controller().AttachAdapter(adapter.get());
+
+  // --- reaches
+  t = progress.elapsed();
+  std::vector<Eigen::Vector3d> balls;
+  if (cfg.targets > 1) balls = demo::SampleReachableBalls(scenario, cfg.controller, cfg.targets - 1, cfg.seed);
+  demo::ReachOptions reach_options;
+  reach_options.track_timeout_s = cfg.track_timeout_s;
+  reach_options.reach_timeout_s = cfg.reach_timeout_s;
+  reach_options.success_distance_m = cfg.success_distance_m;
+  int succeeded = 0;
+  summary["reaches"] = json::array();
+  for (int i = 1; i <= cfg.targets; ++i) {
+    if (i > 1) {
+      const Eigen::Vector3d& p = balls[static_cast<std::size_t>(i - 2)];
+      if (!simulation->world().SetBallPosition(p)) {
+        progress.Say("reach {}: the ball cannot be put at ({:.3f}, {:.3f}, {:.3f}); skipped", i, p.x(), p.y(), p.z());
+        continue;
+      }
+    }
+    reach_options.pictures = i <= 3;
+    demo::ReachResult r = demo::RunReach(rig, home, reach_options, i);
+    if (adapter) adapter->Process();
+    json pictures;
+    if (reach_options.pictures) {
+      for (const auto& [when, p] : {std::pair{"start", &r.start}, std::pair{"end", &r.end}}) {
+        for (const auto& [what, image] : {std::pair{"world", &p->world}, std::pair{"left", &p->left}, std::pair{"right", &p->right}}) {
+          if (image->empty()) continue;
+          const std::string file = fmt::format("pictures/reach-{:02d}-{}-{}.png", i, when, what);
+          report::WritePng(run_dir / file, *image);
+          pictures[when][what] = file;
+        }
+      }
+    }
+    report::WriteReachTelemetry(run_dir, i, r.telemetry);
+    summary["reaches"].push_back(ReachJson(r, pictures));
+    if (r.success) ++succeeded;
+    progress.Say("reach {}/{}: {} — {} after {:.2f} s ({} steps), image error {:.2f} px (truth {:.2f}), palm {:.1f} mm "
+                 "from its pre-grasp point, triangulation error {:.1f} mm",
+                 i, cfg.targets, r.success ? "reached" : "FAILED", control::ToString(r.servo), r.time_s, r.steps,
+                 r.image_error_px, r.true_image_error_px, 1000.0 * r.hand_target_distance_m,
+                 1000.0 * r.triangulation_error_m);
+  }
+  timing["reaching_s"] = progress.elapsed() - t;
+  summary["result"] = {{"reaches", cfg.targets}, {"succeeded", succeeded}, {"all_succeeded", succeeded == cfg.targets}};
+  if (adapter) {
+    const control::AdaptationStats a = adapter->stats();
+    summary["adaptation"] = {{"frames", a.frames}, {"updates", a.updates}, {"published", a.published},
+                             {"mean_abs_error_px", a.mean_abs_error_px}};
+  }
+  timing["total_s"] = progress.elapsed();
+  summary["timing"] = timing;
+  report::WriteSummary(run_dir, summary);
+  const report::ReportFiles files = report::WriteReport(run_dir);
+  for (const auto& w : files.warnings) progress.Say("report: {}", w);
+  progress.Say("report: {} ({} plots); {} of {} reaches succeeded", files.markdown.string(), files.plots.size(),
+               succeeded, cfg.targets);
+  if (opt.json) fmt::print("{}\n", summary.dump(2));
+  return succeeded == cfg.targets ? 0 : 1;
+}
+
+}  // namespace
+
 void AddDemoVerb(CLI::App* app) {
+  auto opt = std::make_shared<DemoOptions>();
   CLI::App* demo = app->add_subcommand(
-      "demo", "Simulated robot babbles, learns its forward model, reaches the ball, writes a report");
-  demo->callback([] {
-    throw ExitError{3,
-                    "the demo is not built yet: it needs the simulator (sim/), the ANFIS forward "
-                    "model (control/anfis) and the vision pipeline (vision/)"};
+      "demo", "Simulated robot learns its colours, babbles, learns its forward model, finds and "
+              "triangulates the ball, reaches it, and writes a report");
+  demo->add_option("--config", opt->config, "Demo configuration (default: config/demo.yaml if present)");
+  demo->add_flag("--quick", opt->quick, "A small version (fewer babbling poses and epochs), for tests");
+  demo->add_option("--targets", opt->targets, "Reach N ball positions (the scenario's, then random reachable ones)")
+      ->check(CLI::Range(1, 10000));
+  demo->add_flag("--json", opt->json, "Print the summary as JSON on stdout");
+  demo->add_option("--out", opt->out, "Report folder (default: runs/demo-DATE-TIME)");
+  demo->add_option("--model", opt->model, "Use this trained model file instead of babbling and training");
+  demo->add_flag("--oracle", opt->oracle, "Diagnostic: servo with the exact kinematics instead of a learnt model");
+  demo->add_option("--jacobian", opt->jacobian, "Servo Jacobian: model, model+broyden or broyden");
+  demo->add_option("--seed", opt->seed, "Seed of the random ball positions");
+  demo->callback([opt] {
+    const int code = RunDemo(*opt);
+    if (code != 0) throw ExitError{code, "not every reach succeeded (see the report)"};
   });
 }
 

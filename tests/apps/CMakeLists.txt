@@ -7,3 +7,10 @@ set_tests_properties(apps.install_and_find_package PROPERTIES LABELS apps TIMEOU
 add_test(NAME apps.config_check_reports_file_line_key
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/config_check_test.sh $<TARGET_FILE:cubreach> ${PROJECT_SOURCE_DIR})
 set_tests_properties(apps.config_check_reports_file_line_key PROPERTIES LABELS apps TIMEOUT 60)
+
+# The main job, small (about two minutes in a release build; too slow under the sanitizers).
+if(NOT CUBREACH_SANITIZE)
+  add_test(NAME apps.demo_quick
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_quick_test.sh $<TARGET_FILE:cubreach>)
+  set_tests_properties(apps.demo_quick PROPERTIES LABELS "apps;control" TIMEOUT 900)
+endif()

@@ -143,6 +143,9 @@ struct BadCase {
   const char* message;  // a part of the message
 };
 
+// Test names show the case, not its bytes.
+void PrintTo(const BadCase& c, std::ostream* os) { *os << c.what; }
+
 class BadConfig : public ::testing::TestWithParam<BadCase> {};
 
 TEST_P(BadConfig, NamesFileLineColumnKeyAndExpectation) {

@@ -1,0 +1,78 @@
+#pragma once
+
+/// @file
+/// The configuration of `cubreach demo` (config/demo.yaml): the scenario, the lock-step rig,
+/// colour learning, babbling and training sizes (full and --quick), the controller, and the
+/// reaches. Loaded with config::Schema, so every error names file, line, column and key.
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "control/controller.h"
+#include "core/config_schema.h"
+
+namespace cubreach::demo {
+
+/// The forward model's training recipe (control::TrainForwardOptions' tunable part).
+struct TrainingSettings {
+  double radius{0.3};         ///< subtractive clustering radius (unit hyperbox)
+  int epochs{20};             ///< hybrid-rule epochs
+  double check_fraction{0.2};  ///< poses held out
+  int max_rules{60};
+  std::uint64_t seed{1};
+};
+
+/// The sizes that --quick replaces.
+struct StageSizes {
+  int babble_poses{1200};
+  TrainingSettings training{};
+};
+
+struct DemoConfig {
+  /// Scenario file; empty = the built-in default (that of config/scenarios/default.yaml).
+  std::string scenario{};
+  double control_period_s{0.002};  ///< controller cycle in the lock-step run [s]
+  double vision_latency_s{0.03};   ///< capture → detections delivered to the controller [s]
+  bool search_windows{false};      ///< restrict vision to windows around the predictions
+  /// Arm postures (board order [deg]) whose rendered views the colours are learnt from.
+  // In the babbling box the palm faces the table and the back the eyes; turned by the wrist's
+  // pronosupination the palm shows. Views of both, so that every marker is seen.
+  std::vector<std::array<double, 7>> colour_postures_deg{
+      {-23.0, 47.0, 43.0, 80.0, 28.0, -25.0, 5.0},
+      {-23.0, 47.0, 43.0, 60.0, 28.0, -25.0, 5.0},
+      {-23.0, 47.0, 43.0, 80.0, -10.0, -25.0, 5.0},
+      {-23.0, 47.0, 43.0, 80.0, -45.0, -25.0, 5.0}};
+  double colour_mask_shrink{0.7};  ///< of the true outlines, to leave out edge pixels
+  /// The babbling engine's settings (control::BabblingConfig; babbling.num_poses is set from
+  /// full/quick below).
+  config::Section babbling{};
+  StageSizes full{};
+  StageSizes quick{250, {0.35, 8, 0.2, 40, 1}};
+  control::ControllerConfig controller{};
+  /// Where the arm waits while the head looks for the ball (board order [deg]).
+  std::array<double, 7> home_deg{-50.0, 35.0, 30.0, 70.0, -10.0, -20.0, 0.0};
+  int targets{1};  ///< reaches (the first at the scenario's ball, then random positions)
+  std::uint64_t seed{1};  ///< of the random ball positions
+  double track_timeout_s{8.0};
+  double reach_timeout_s{25.0};
+  double success_distance_m{0.01};
+};
+
+}  // namespace cubreach::demo
+
+namespace cubreach::config {
+template <>
+struct Schema<demo::TrainingSettings> {
+  static void Describe(Fields<demo::TrainingSettings>* f);
+};
+template <>
+struct Schema<demo::StageSizes> {
+  static void Describe(Fields<demo::StageSizes>* f);
+};
+template <>
+struct Schema<demo::DemoConfig> {
+  static void Describe(Fields<demo::DemoConfig>* f);
+};
+}  // namespace cubreach::config

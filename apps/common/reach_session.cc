@@ -1,0 +1,552 @@
+#include "apps/common/reach_session.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <random>
+#include <stdexcept>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "control/servo/reach_target.h"
+#include "kinematics/camera.h"
+#include "kinematics/icub.h"
+#include "vision/color_model.h"
+
+namespace cubreach::demo {
+
+namespace kin = cubreach::kinematics;
+using control::kNumFeatures;
+using control::kNumMarkers;
+
+namespace {
+constexpr double kDegToRad = std::numbers::pi / 180.0;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+hal::JointGroup* Group(sim::SimRobot& robot, std::string_view name) {
+  hal::JointGroup* g = robot.joint_group(name);
+  if (g == nullptr) throw std::runtime_error(fmt::format("the simulated robot has no '{}' group", name));
+  return g;
+}
+
+// Steps the lock-step world until the arm's position-mode move is done (or `timeout_s`).
+void MoveArm(sim::SimRobot& robot, const std::array<double, 7>& posture, double timeout_s) {
+  auto* arm = dynamic_cast<sim::SimJointGroup*>(Group(robot, hal::kRightArm));
+  if (arm == nullptr) throw std::runtime_error("the right arm is not a simulated group");
+  if (!arm->enabled() && arm->Enable() != hal::Status::kOk) throw std::runtime_error("cannot enable the arm");
+  if (arm->SetControlMode(hal::ControlMode::kPosition) != hal::Status::kOk) {
+    throw std::runtime_error("the arm refuses position mode");
+  }
+  if (arm->WritePositions(posture) != hal::Status::kOk) throw std::runtime_error("the arm refuses the posture");
+  const std::int64_t step = 10'000'000;
+  for (double t = 0.0; t < timeout_s; t += 0.01) {
+    robot.Step(step);
+    if (arm->motion_done()) break;
+  }
+  for (int i = 0; i < 20; ++i) robot.Step(step);  // let it settle
+}
+
+// The outline of object `object` in eye `eye`, or false.
+bool Outline(const sim::GroundTruth& truth, int eye, int object, kin::ImageEllipse* e) {
+  const auto ei = static_cast<std::size_t>(eye);
+  if (object == kBallObject) {
+    if (!truth.ball.present || !truth.ball.outline_valid[ei]) return false;
+    *e = truth.ball.outline[ei];
+    return true;
+  }
+  const auto& m = truth.markers.at(static_cast<std::size_t>(object - kFirstMarkerObject));
+  const Eigen::Vector3d p_cam = truth.X_WorldCamera[ei].inverse() * m.p_World;
+  return kin::ProjectSphere(truth.intrinsics, p_cam, m.radius, e);
+}
+
+void FillEllipse(cv::Mat* mask, const kin::ImageEllipse& e, double scale) {
+  const int shift = 4;
+  const double f = 1 << shift;
+  cv::ellipse(*mask, cv::Point(static_cast<int>(std::lround(e.centre.x() * f)), static_cast<int>(std::lround(e.centre.y() * f))),
+              cv::Size(static_cast<int>(std::lround(e.semi_major * scale * f)),
+                       static_cast<int>(std::lround(e.semi_minor * scale * f))),
+              e.angle * 180.0 / std::numbers::pi, 0.0, 360.0, cv::Scalar(255), cv::FILLED, cv::LINE_8,
+              shift);
+}
+
+const sim::PointTruth& PointOf(const sim::GroundTruth& truth, int object) {
+  if (object == kBallObject) return truth.ball;
+  return truth.markers.at(static_cast<std::size_t>(object - kFirstMarkerObject));
+}
+
+}  // namespace
+
+std::vector<std::string> ObjectColourNames(const sim::Scenario& scenario) {
+  if (scenario.robot.markers.size() != static_cast<std::size_t>(kNumMarkers)) {
+    throw std::invalid_argument(fmt::format("the scenario's robot has {} markers; the demo needs {}",
+                                            scenario.robot.markers.size(), kNumMarkers));
+  }
+  std::vector<std::string> names{"ball"};
+  for (const auto& m : scenario.robot.markers) names.push_back(m.name);
+  return names;
+}
+
+vision::PipelineConfig DemoPipelineConfig(const sim::Scenario& scenario) {
+  vision::PipelineConfig config;
+  for (const std::string& name : ObjectColourNames(scenario)) {
+    vision::ObjectConfig o;
+    o.color = name;
+    o.min_likelihood = 0.1;
+    o.min_area_px = name == "ball" ? 20 : 6;
+    config.objects.push_back(o);
+  }
+  return config;
+}
+
+cv::Mat TruthMask(const sim::GroundTruth& truth, int eye, int object, double shrink) {
+  const hal::CameraIntrinsics& k = truth.intrinsics;
+  cv::Mat mask(k.height, k.width, CV_8UC1, cv::Scalar(0));
+  const sim::PointTruth& p = PointOf(truth, object);
+  if (!p.visible(eye == 0 ? hal::Eye::kLeft : hal::Eye::kRight)) return {};
+  kin::ImageEllipse e;
+  if (!Outline(truth, eye, object, &e)) return {};
+  FillEllipse(&mask, e, shrink);
+  // Leave out whatever another object may cover: its whole outline, a little grown.
+  const int num_objects = 1 + static_cast<int>(truth.markers.size());
+  for (int other = 0; other < num_objects; ++other) {
+    if (other == object) continue;
+    kin::ImageEllipse o;
+    if (!Outline(truth, eye, other, &o)) continue;
+    // Only objects nearer the eye can hide this one.
+    const Eigen::Vector3d eye_position = truth.X_WorldCamera[static_cast<std::size_t>(eye)].translation();
+    if ((PointOf(truth, other).p_World - eye_position).norm() > (p.p_World - eye_position).norm()) continue;
+    cv::Mat cover(mask.size(), CV_8UC1, cv::Scalar(0));
+    FillEllipse(&cover, o, 1.3);
+    mask.setTo(0, cover);
+  }
+  return cv::countNonZero(mask) > 0 ? mask : cv::Mat{};
+}
+
+ColourLearningResult LearnColours(sim::SimRobot& robot,
+                                  const std::vector<std::array<double, 7>>& arm_postures,
+                                  double mask_shrink) {
+  sim::Simulation& simulation = robot.simulation();
+  const std::vector<std::string> names = ObjectColourNames(simulation.scenario());
+  const int num_objects = static_cast<int>(names.size());
+  std::vector<cv::Mat> images;
+  std::vector<std::vector<cv::Mat>> masks(static_cast<std::size_t>(num_objects));
+  ColourLearningResult result;
+  hal::StereoFrame frame;
+  sim::GroundTruth truth;
+  for (const auto& posture : arm_postures) {
+    MoveArm(robot, posture, 5.0);
+    // The next frame rendered after the arm stopped.
+    const std::uint64_t after = frame.sequence;
+    bool got = false;
+    for (int i = 0; i < 100 && !got; ++i) {
+      robot.Step(5'000'000);
+      got = simulation.WaitFrame(after, 0, &frame, &truth) == hal::Status::kOk;
+    }
+    if (!got) throw std::runtime_error("the simulation rendered no frame for colour learning");
+    for (int eye = 0; eye < 2; ++eye) {
+      images.push_back(frame.image(eye == 0 ? hal::Eye::kLeft : hal::Eye::kRight).clone());
+      for (int o = 0; o < num_objects; ++o) {
+        cv::Mat m = TruthMask(truth, eye, o, mask_shrink);
+        if (m.empty()) m = cv::Mat(images.back().size(), CV_8UC1, cv::Scalar(0));
+        masks[static_cast<std::size_t>(o)].push_back(m);
+      }
+    }
+    if (result.sample.empty()) {
+      result.sample = frame.left.clone();
+      for (int o = 0; o < num_objects; ++o) {
+        std::vector<std::vector<cv::Point>> contours;
+        cv::findContours(masks[static_cast<std::size_t>(o)][0].clone(), contours, cv::RETR_EXTERNAL,
+                         cv::CHAIN_APPROX_NONE);
+        cv::drawContours(result.sample, contours, -1, cv::Scalar(255, 255, 255), 1);
+      }
+    }
+    ++result.views;
+  }
+  cv::Mat all;
+  cv::hconcat(images, all);
+  for (int o = 0; o < num_objects; ++o) {
+    cv::Mat mask;
+    cv::hconcat(masks[static_cast<std::size_t>(o)], mask);
+    vision::ColorModel model = vision::LearnColor(all, mask, names[static_cast<std::size_t>(o)]);
+    model.source = fmt::format("simulator '{}', {} rendered stereo views, ground-truth masks",
+                               simulation.scenario().name, result.views);
+    result.pixels.push_back(static_cast<int>(model.pixels));
+    result.database.Put(std::move(model));
+  }
+  return result;
+}
+
+control::OracleModelConfig OracleConfig(const sim::Scenario& scenario,
+                                        const std::array<double, 6>& head_rad,
+                                        double wrist_yaw_rad) {
+  control::OracleModelConfig c;
+  c.arm = kin::Side::kRight;
+  for (int i = 0; i < 3; ++i) c.torso[static_cast<std::size_t>(i)] = scenario.robot.torso_deg[static_cast<std::size_t>(i)] * kDegToRad;
+  c.wrist_yaw = wrist_yaw_rad;
+  c.head = head_rad;
+  c.intrinsics = sim::EyeIntrinsics(scenario.cameras);
+  const auto names = ObjectColourNames(scenario);  // checks the marker count
+  for (int m = 0; m < kNumMarkers; ++m) {
+    const auto& p = scenario.robot.markers[static_cast<std::size_t>(m)].position;
+    c.p_HandMarker[static_cast<std::size_t>(m)] = Eigen::Vector3d(p[0], p[1], p[2]);
+  }
+  return c;
+}
+
+// ----- LockStepRig -----
+
+LockStepRig::LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
+                         const control::ControllerConfig& config, const RigOptions& options)
+    : robot_(robot),
+      pipeline_(pipeline),
+      options_(options),
+      period_ns_(static_cast<std::int64_t>(std::llround(options.control_period_s * 1e9))) {
+  if (period_ns_ <= 0) throw std::invalid_argument("control period must be positive");
+  if (robot_->simulation().options().paced) throw std::invalid_argument("the rig needs a lock-step simulation");
+  hal::JointGroup* arm = Group(*robot_, hal::kRightArm);
+  hal::JointGroup* head = Group(*robot_, hal::kHead);
+  hal::JointGroup* torso = robot_->joint_group(hal::kTorso);
+  for (hal::JointGroup* g : {arm, head}) {
+    if (!g->enabled() && g->Enable() != hal::Status::kOk) {
+      throw std::runtime_error(fmt::format("cannot enable the '{}' group", g->name()));
+    }
+  }
+  controller_ = std::make_unique<control::Controller>(
+      config, robot_->simulation().kinematics(), robot_->simulation().scene().eye_intrinsics, arm,
+      head, torso);
+  truth_ = robot_->simulation().world().MakeGroundTruth();
+  in_flight_.reserve(64);
+  telemetry_.reserve(1 << 16);
+}
+
+LockStepRig::~LockStepRig() = default;
+
+void LockStepRig::StartRecording() {
+  telemetry_.clear();
+  truth_log_.clear();
+  recording_ = true;
+}
+
+void LockStepRig::Step() {
+  const std::int64_t now = robot_->now_ns();
+  // Detections whose time has come, as the vision thread would have published them.
+  std::size_t due = 0;
+  while (due < in_flight_.size() && in_flight_[due].deliver_ns <= now) ++due;
+  if (due > 0) {
+    controller_->detections().Write(in_flight_[due - 1].detections);
+    in_flight_.erase(in_flight_.begin(), in_flight_.begin() + static_cast<std::ptrdiff_t>(due));
+  }
+  controller_->Cycle(now, options_.control_period_s);
+  robot_->Step(period_ns_);
+  Vision();
+  control::TelemetryRecord record;
+  while (controller_->PopTelemetry(&record)) {
+    if (recording_) telemetry_.push_back(record);
+  }
+  controller_->PollStatus(&status_);
+}
+
+void LockStepRig::Vision() {
+  if (robot_->simulation().WaitFrame(frame_.sequence, 0, &frame_, &truth_) != hal::Status::kOk) return;
+  std::array<vision::EyeWindows, 2> windows{};
+  bool use_windows = false;
+  auto& hints = controller_->hints();
+  hints.Update();
+  const control::VisionHints& h = hints.read_buffer();
+  if (options_.search_windows && h.valid) {
+    use_windows = true;
+    for (int e = 0; e < 2; ++e) {
+      for (int m = 0; m < kNumMarkers; ++m) {
+        const double u = h.markers[static_cast<std::size_t>(control::FeatureIndex(m, 2 * e))];
+        const double v = h.markers[static_cast<std::size_t>(control::FeatureIndex(m, 2 * e + 1))];
+        if (std::isfinite(u) && std::isfinite(v)) {
+          windows[static_cast<std::size_t>(e)][static_cast<std::size_t>(kFirstMarkerObject + m)] =
+              vision::SearchWindow::Around(u, v, options_.window_half_size_px);
+        }
+      }
+    }
+  }
+  vision::StereoDetections detections;
+  pipeline_->Detect(frame_, use_windows ? &windows : nullptr, &detections);
+  ++frames_processed_;
+  last_detections_ = detections;
+  const std::int64_t capture = frame_.capture_ns();
+  in_flight_.push_back(
+      {capture + static_cast<std::int64_t>(std::llround(options_.vision_latency_s * 1e9)), detections});
+  if (recording_) {
+    FrameTruth t;
+    t.time_ns = capture;
+    for (int m = 0; m < kNumMarkers; ++m) {
+      const auto& mk = truth_.markers[static_cast<std::size_t>(m)];
+      t.markers[static_cast<std::size_t>(m)] = {mk.uv[0].x(), mk.uv[0].y(), mk.uv[1].x(), mk.uv[1].y()};
+    }
+    t.p_WorldBall = {truth_.ball.p_World.x(), truth_.ball.p_World.y(), truth_.ball.p_World.z()};
+    const Eigen::Vector3d& palm = truth_.markers[0].p_World;
+    t.p_WorldPalm = {palm.x(), palm.y(), palm.z()};
+    truth_log_.push_back(t);
+  }
+}
+
+bool LockStepRig::RunUntil(const std::function<bool(const control::ControllerStatus&)>& done,
+                           double timeout_s, const std::function<void()>& each) {
+  const double end = now_s() + timeout_s;
+  while (now_s() < end) {
+    Step();
+    if (each) each();
+    if (done(status_)) return true;
+    if (!robot_->simulation().healthy()) {
+      throw std::runtime_error("the simulation failed: " + robot_->simulation().failure());
+    }
+  }
+  return false;
+}
+
+bool LockStepRig::Request(control::ModeRequest request, double timeout_s,
+                          const std::function<void()>& each) {
+  request.id = next_id_++;
+  if (!controller_->RequestMode(request)) throw std::runtime_error("the controller's request queue is full");
+  const std::uint64_t id = request.id;
+  return RunUntil([id](const control::ControllerStatus& s) { return s.done_id == id; }, timeout_s, each);
+}
+
+// ----- pictures -----
+
+namespace {
+void DrawEye(cv::Mat* image, const vision::EyeDetections& d,
+             const std::array<double, kNumFeatures>* targets, int eye) {
+  const int scale = 2;
+  cv::resize(*image, *image, cv::Size(), scale, scale, cv::INTER_NEAREST);
+  const int shift = 4;
+  const double f = scale * (1 << shift);
+  // Pixel centre u of the small image is at scale·u + (scale − 1)/2 in the enlarged one.
+  auto point = [&](double u, double v) {
+    const double g = 1 << shift, o = 0.5 * (scale - 1);
+    return cv::Point(static_cast<int>(std::lround((scale * u + o) * g)),
+                     static_cast<int>(std::lround((scale * v + o) * g)));
+  };
+  for (int o = 0; o < d.num_objects; ++o) {
+    const vision::Detection& det = d.objects[static_cast<std::size_t>(o)];
+    if (!det.found) continue;
+    const bool ball = o == kBallObject;
+    const cv::Scalar colour = ball ? cv::Scalar(255, 255, 255) : cv::Scalar(0, 200, 0);
+    // The fitted ellipse (D3.5 Fig. 5b for the ball), and its centre.
+    cv::ellipse(*image, point(det.u_px, det.v_px),
+                cv::Size(static_cast<int>(std::lround(det.semi_major_px * f)),
+                         static_cast<int>(std::lround(det.semi_minor_px * f))),
+                det.angle_rad * 180.0 / std::numbers::pi, 0, 360, colour, ball ? 2 : 1, cv::LINE_AA, shift);
+    if (!ball) cv::circle(*image, point(det.u_px, det.v_px), 4 << shift, cv::Scalar(0, 255, 0), 1, cv::LINE_AA, shift);
+  }
+  if (targets != nullptr) {
+    for (int m = 0; m < kNumMarkers; ++m) {
+      const double u = (*targets)[static_cast<std::size_t>(control::FeatureIndex(m, 2 * eye))];
+      const double v = (*targets)[static_cast<std::size_t>(control::FeatureIndex(m, 2 * eye + 1))];
+      if (!std::isfinite(u) || !std::isfinite(v)) continue;
+      const cv::Point p(static_cast<int>(std::lround(scale * u + 0.5 * (scale - 1))),
+                        static_cast<int>(std::lround(scale * v + 0.5 * (scale - 1))));
+      cv::drawMarker(*image, p, cv::Scalar(255, 80, 0), cv::MARKER_CROSS, 14, 2, cv::LINE_AA);
+    }
+  }
+}
+}  // namespace
+
+Pictures TakePictures(sim::Simulation& simulation, const hal::StereoFrame& frame,
+                      const vision::StereoDetections& detections,
+                      const std::array<double, kNumFeatures>* targets) {
+  Pictures p;
+  sim::Snapshot snapshot = simulation.TakeSnapshot();
+  p.world = snapshot.world.clone();
+  p.left = (frame.left.empty() ? snapshot.left : frame.left).clone();
+  p.right = (frame.right.empty() ? snapshot.right : frame.right).clone();
+  DrawEye(&p.left, detections.eyes[0], targets, 0);
+  DrawEye(&p.right, detections.eyes[1], targets, 1);
+  return p;
+}
+
+// ----- reach episodes -----
+
+namespace {
+std::array<double, 3> ToArray(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+}  // namespace
+
+ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const ReachOptions& options,
+                     int index, const Eigen::Vector3d* p_RootBallGiven) {
+  ReachResult r;
+  r.index = index;
+  control::Controller& controller = rig.controller();
+  const control::ControllerConfig& config = controller.config();
+  const kin::IcubKinematics& kinematics = rig.simulation().kinematics();
+
+  // Home, head at the fixed pose.
+  control::ModeRequest hold;
+  hold.mode = control::Mode::kHold;
+  hold.has_arm_target = true;
+  hold.arm_target = home;
+  hold.has_head_target = true;
+  for (int j = 0; j < 6; ++j) hold.head_target[static_cast<std::size_t>(j)] = controller.fixed_head()(j);
+  rig.Request(hold, options.home_timeout_s);
+
+  const sim::GroundTruth truth0 = rig.simulation().Truth();
+  r.p_WorldBall = ToArray(truth0.ball.p_World);
+  const Eigen::Vector3d p_RootBallTrue = kinematics.X_RootWorld() * truth0.ball.p_World;
+
+  Eigen::Vector3d p_RootBall = p_RootBallTrue;
+  if (p_RootBallGiven == nullptr) {
+    control::ModeRequest track;
+    track.mode = control::Mode::kTrack;
+    const double t0 = rig.now_s();
+    r.tracked = rig.Request(track, options.track_timeout_s);
+    r.track_time_s = rig.now_s() - t0;
+    const control::ControllerStatus& s = rig.status();
+    p_RootBall = Eigen::Vector3d(s.p_RootBall[0], s.p_RootBall[1], s.p_RootBall[2]);
+    r.triangulation_spread_m = s.ball_spread_m;
+    if (!r.tracked && !s.ball_known) {
+      r.outcome = control::Outcome::kNoBall;
+      return r;
+    }
+  } else {
+    p_RootBall = *p_RootBallGiven;
+    r.tracked = true;
+  }
+  r.p_WorldBallEstimate = ToArray(kinematics.X_WorldRoot() * p_RootBall);
+  r.triangulation_error_m = (p_RootBall - p_RootBallTrue).norm();
+
+  control::ModeRequest reach;
+  reach.mode = control::Mode::kReach;
+  reach.reach = control::ReachKind::kBall;
+  reach.has_arm_target = true;
+  reach.arm_target = home;
+  reach.has_ball = true;
+  reach.p_RootBall = ToArray(p_RootBall);
+  rig.StartRecording();
+  bool pictured = false;
+  auto each = [&] {
+    if (options.pictures && !pictured && rig.status().phase == control::Phase::kServoing &&
+        rig.last_frame().sequence > 0) {
+      r.start = TakePictures(rig.simulation(), rig.last_frame(), rig.last_detections(), nullptr);
+      pictured = true;
+    }
+  };
+  rig.Request(reach, options.reach_timeout_s, each);
+  rig.StopRecording();
+  const control::ControllerStatus& s = rig.status();
+  r.outcome = s.outcome;
+  r.servo = s.servo;
+  r.image_error_px = s.servo_error_px;
+  r.steps = s.converged_steps;
+  r.time_s = s.converged_s;
+  r.telemetry = rig.telemetry();
+  r.frame_truth = rig.frame_truth();
+  r.target.fill(kNaN);
+  if (!r.telemetry.empty()) r.target = r.telemetry.back().target;
+
+  const sim::GroundTruth truth1 = rig.simulation().Truth();
+  r.ball_displacement_m = (truth1.ball.p_World - truth0.ball.p_World).norm();
+  const Eigen::Vector3d palm_World = truth1.markers[0].p_World;
+  r.hand_ball_distance_m = (palm_World - truth1.ball.p_World).norm();
+  const Eigen::Vector3d approach_World(config.ball_target.approach_world[0], config.ball_target.approach_world[1],
+                                       config.ball_target.approach_world[2]);
+  const control::BallTarget bt = control::MakeBallTarget(
+      controller.fixed_rig(), p_RootBall, kinematics.X_RootWorld().linear() * approach_World, config.ball_target);
+  r.hand_target_distance_m = bt.valid ? (kinematics.X_WorldRoot() * bt.p_RootPalm - palm_World).norm() : kNaN;
+  // The palm marker's true image against its targets, where the cameras are at the fixed pose.
+  r.true_image_error_px = 0.0;
+  for (int e = 0; e < 2; ++e) {
+    const Eigen::Vector2d target(r.target[static_cast<std::size_t>(2 * e)], r.target[static_cast<std::size_t>(2 * e + 1)]);
+    r.true_image_error_px = std::max(r.true_image_error_px, (truth1.markers[0].uv[static_cast<std::size_t>(e)] - target).norm());
+  }
+  if (!std::isfinite(r.true_image_error_px)) r.true_image_error_px = kNaN;
+  r.success = r.outcome == control::Outcome::kSucceeded && s.servo == control::ServoStatus::kConverged &&
+              std::isfinite(r.hand_target_distance_m) && r.hand_target_distance_m < options.success_distance_m;
+  if (options.pictures) {
+    r.end = TakePictures(rig.simulation(), rig.last_frame(), rig.last_detections(), &r.target);
+    if (!pictured) r.start = r.end;
+  }
+  return r;
+}
+
+// ----- reachable balls -----
+
+std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
+                                                  const control::ControllerConfig& config, int count,
+                                                  std::uint64_t seed) {
+  std::array<double, 6> head{};
+  for (int i = 0; i < 6; ++i) head[static_cast<std::size_t>(i)] = config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
+  const control::OracleModelConfig oc = OracleConfig(scenario, head, config.fixed_wrist_yaw_deg * kDegToRad);
+  const kin::IcubKinematics kinematics = sim::ScenarioKinematics(scenario.robot);
+  control::OracleModel oracle(kinematics, oc);
+  const auto joints = kin::ArmBoardJoints(kin::Side::kRight, kin::ParseHardwareVersion(scenario.robot.arm_version));
+  control::JointVector lo, hi;
+  for (int j = 0; j < control::kNumModelJoints; ++j) {
+    const auto k = static_cast<std::size_t>(j);
+    const double margin = config.arm_limits.position_margin_deg * kDegToRad;
+    lo(j) = joints[k].min_position + margin;
+    hi(j) = joints[k].max_position - margin;
+    if (config.arm_box_min_deg.size() == 6) lo(j) = std::max(lo(j), config.arm_box_min_deg[k] * kDegToRad);
+    if (config.arm_box_max_deg.size() == 6) hi(j) = std::min(hi(j), config.arm_box_max_deg[k] * kDegToRad);
+  }
+  const control::JointVector start = 0.5 * (lo + hi);
+  const Eigen::Vector3d approach_World(config.ball_target.approach_world[0], config.ball_target.approach_world[1],
+                                       config.ball_target.approach_world[2]);
+  const Eigen::Vector3d approach_Root = kinematics.X_RootWorld().linear() * approach_World.normalized();
+  const double r_ball = scenario.ball.radius;
+  const double table_z = scenario.table.top_centre[2];
+  const hal::CameraIntrinsics k = oc.intrinsics;
+  std::mt19937_64 rng(seed);
+  // The part of the table in front of the right hand.
+  std::uniform_real_distribution<double> ux(0.12, 0.42), uy(-0.34, 0.06);
+  std::vector<Eigen::Vector3d> balls;
+  for (int attempt = 0; attempt < 200 * count && static_cast<int>(balls.size()) < count; ++attempt) {
+    const Eigen::Vector3d p_World(ux(rng), uy(rng), table_z + r_ball);
+    const Eigen::Vector3d p_Root = kinematics.X_RootWorld() * p_World;
+    // Wholly in view of both eyes, with room around it.
+    bool in_view = true;
+    for (int e = 0; e < 2 && in_view; ++e) {
+      kin::ImageEllipse outline;
+      in_view = kin::ProjectSphere(k, oracle.rig().X_CameraRoot[static_cast<std::size_t>(e)] * p_Root, r_ball, &outline);
+      const double margin = outline.semi_major + 8.0;
+      in_view = in_view && outline.centre.x() > margin && outline.centre.x() < k.width - margin &&
+                outline.centre.y() > margin && outline.centre.y() < k.height - margin;
+    }
+    if (!in_view) continue;
+    // Reachable: the oracle servo converges there from the box centre, clear of ball and table.
+    const control::BallTarget target = control::MakeBallTarget(oracle.rig(), p_Root, approach_Root, config.ball_target);
+    if (!target.valid) continue;
+    control::ImageServo servo;
+    control::ServoConfig sc = config.servo;
+    servo.Configure(sc, lo, hi);
+    servo.Start(target.servo);
+    control::JointVector q = start, cmd = start;
+    control::ServoInput in;
+    in.dt_s = 0.004;
+    control::ServoStatus status = control::ServoStatus::kRunning;
+    for (int i = 0; i < 6000 && status == control::ServoStatus::kRunning; ++i) {
+      oracle.Predict(q, &in.features, &in.jacobian);
+      in.q_command = cmd;
+      control::JointVector next;
+      status = servo.Step(in, &next);
+      cmd = next;
+      q += (1.0 - std::exp(-in.dt_s * 60.0)) * (cmd - q);
+    }
+    if (status != control::ServoStatus::kConverged) continue;
+    std::array<Eigen::Vector3d, kNumMarkers> markers;
+    oracle.MarkerPositions(q, &markers);
+    bool clear = true;
+    control::FeatureVector s;
+    oracle.Predict(q, &s, nullptr);
+    for (int m = 0; m < kNumMarkers; ++m) {
+      const Eigen::Vector3d w = kinematics.X_WorldRoot() * markers[static_cast<std::size_t>(m)];
+      clear = clear && (w - p_World).norm() > r_ball + 0.012 && w.z() > table_z + 0.012;
+    }
+    // The palm marker must be seen at the end (it is what the servo's error is measured on).
+    clear = clear && kin::InImage(k, s.segment<2>(0)) && kin::InImage(k, s.segment<2>(2));
+    if (clear) balls.push_back(p_World);
+  }
+  if (static_cast<int>(balls.size()) < count) {
+    throw std::runtime_error(fmt::format("found only {} reachable ball positions of {} asked", balls.size(), count));
+  }
+  return balls;
+}
+
+}  // namespace cubreach::demo

@@ -1,0 +1,210 @@
+#pragma once
+
+/// @file
+/// D3.5's experiment on the simulator, as pieces the demo (`cubreach demo`), its tests and the
+/// reach benchmark share:
+///   - the vision objects and colour learning from rendered images with ground-truth masks;
+///   - the oracle feature model of a scenario (for tests and the benchmark only);
+///   - LockStepRig: the simulator, the vision pipeline and the controller in one lock-step loop
+///     (vision results are delivered to the controller a configurable latency after their
+///     capture, as a vision thread would deliver them);
+///   - reach episodes: look at the ball (track), reach it, and measure the result against the
+///     simulator's ground truth.
+///
+/// Everything here is non-real-time glue around real-time parts; it may allocate and throw.
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+
+#include "control/controller.h"
+#include "control/oracle_model.h"
+#include "sim/sim_robot.h"
+#include "sim/simulation.h"
+#include "vision/color_database.h"
+#include "vision/pipeline.h"
+
+namespace cubreach::demo {
+
+/// Pipeline object 0 is the ball, objects 1 … 5 the markers (kinematics marker order).
+inline constexpr int kBallObject = 0;
+inline constexpr int kFirstMarkerObject = 1;
+
+/// The colour names the demo learns: "ball" and the scenario's marker names.
+std::vector<std::string> ObjectColourNames(const sim::Scenario& scenario);
+
+/// The pipeline configuration for the ball and the five markers.
+vision::PipelineConfig DemoPipelineConfig(const sim::Scenario& scenario);
+
+/// A mask (CV_8UC1) of where `truth` says object `object` (kBallObject or a marker object)
+/// is in eye `eye`: its exact outline (ProjectSphere) scaled by `shrink`, so that the edge
+/// pixels (blended with the background) are left out; empty when the object's centre is
+/// hidden, behind the eye or outside the image.
+cv::Mat TruthMask(const sim::GroundTruth& truth, int eye, int object, double shrink);
+
+struct ColourLearningResult {
+  vision::ColorDatabase database;
+  std::vector<int> pixels;  ///< per object: pixels learnt from
+  int views{0};             ///< stereo pairs used
+  cv::Mat sample;           ///< one eye image with the masks outlined (for the report)
+};
+
+/// Learns every object's colour from the frames the simulation renders at the given arm
+/// postures (board order [rad], moved to in position mode): D3.5's colour database made from
+/// "images of interest" — here rendered images with ground-truth masks. Lock-step only.
+ColourLearningResult LearnColours(sim::SimRobot& robot,
+                                  const std::vector<std::array<double, 7>>& arm_postures,
+                                  double mask_shrink = 0.7);
+
+/// The oracle feature model for the scenario's robot at head pose `head_rad` with the wrist
+/// yaw at `wrist_yaw_rad`.
+control::OracleModelConfig OracleConfig(const sim::Scenario& scenario,
+                                        const std::array<double, 6>& head_rad,
+                                        double wrist_yaw_rad);
+
+struct RigOptions {
+  double control_period_s{0.002};  ///< controller cycle (the physics steps at the scenario's)
+  double vision_latency_s{0.03};   ///< capture → detections delivered to the controller
+  bool search_windows{true};       ///< restrict the search around the controller's hints
+  double window_half_size_px{40.0};
+};
+
+/// Truth sampled at each frame, for the report.
+struct FrameTruth {
+  std::int64_t time_ns{0};
+  std::array<std::array<double, 4>, control::kNumMarkers> markers{};  ///< true (u_L, v_L, u_R, v_R)
+  std::array<double, 3> p_WorldBall{};
+  std::array<double, 3> p_WorldPalm{};
+};
+
+/// The controller over the simulator with vision in the loop, in lock-step. Not copyable.
+class LockStepRig {
+ public:
+  /// `robot` (lock-step, rendering) and `pipeline` must outlive the rig. Enables the arm and
+  /// head groups; makes the controller.
+  LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
+              const control::ControllerConfig& config, const RigOptions& options = {});
+  ~LockStepRig();
+  LockStepRig(const LockStepRig&) = delete;
+  LockStepRig& operator=(const LockStepRig&) = delete;
+
+  control::Controller& controller() { return *controller_; }
+  sim::SimRobot& robot() { return *robot_; }
+  sim::Simulation& simulation() { return robot_->simulation(); }
+  const RigOptions& options() const { return options_; }
+
+  /// One control period: deliver due detections, run the cycle, step the world, run vision
+  /// on any new frame.
+  void Step();
+  /// Steps until `done(status)` holds or `timeout_s` of simulated time passed; `each` (optional)
+  /// runs after every cycle. Returns whether `done` held.
+  bool RunUntil(const std::function<bool(const control::ControllerStatus&)>& done,
+                double timeout_s, const std::function<void()>& each = {});
+  /// Sends a request with a fresh id and runs until it is done (done_id) or `timeout_s`.
+  bool Request(control::ModeRequest request, double timeout_s,
+               const std::function<void()>& each = {});
+
+  double now_s() const { return static_cast<double>(robot_->now_ns()) * 1e-9; }
+  const control::ControllerStatus& status() const { return status_; }
+  /// The last frame that went through vision, and its detections.
+  const hal::StereoFrame& last_frame() const { return frame_; }
+  const vision::StereoDetections& last_detections() const { return last_detections_; }
+
+  /// Records telemetry and per-frame truth while on (cleared by StartRecording).
+  void StartRecording();
+  void StopRecording() { recording_ = false; }
+  const std::vector<control::TelemetryRecord>& telemetry() const { return telemetry_; }
+  const std::vector<FrameTruth>& frame_truth() const { return truth_log_; }
+  std::uint64_t frames_processed() const { return frames_processed_; }
+
+ private:
+  struct InFlight {
+    std::int64_t deliver_ns{0};
+    vision::StereoDetections detections{};
+  };
+  void Vision();
+
+  sim::SimRobot* robot_;
+  vision::Pipeline* pipeline_;
+  RigOptions options_;
+  std::unique_ptr<control::Controller> controller_;
+  std::int64_t period_ns_;
+  std::uint64_t next_id_{1};
+  control::ControllerStatus status_{};
+  hal::StereoFrame frame_;
+  sim::GroundTruth truth_;
+  vision::StereoDetections last_detections_{};
+  std::vector<InFlight> in_flight_;
+  bool recording_{false};
+  std::vector<control::TelemetryRecord> telemetry_;
+  std::vector<FrameTruth> truth_log_;
+  std::uint64_t frames_processed_{0};
+};
+
+/// A picture of one instant: world view and both eyes, with the detections drawn on the eyes
+/// (the ball's fitted ellipse as in D3.5 Fig. 5, the markers' ellipses, the targets).
+struct Pictures {
+  cv::Mat world;
+  cv::Mat left;
+  cv::Mat right;
+};
+/// Takes the world view from the simulation and draws `detections` and `targets` (u_L, v_L,
+/// u_R, v_R per marker; NaN = none) on copies of `frame`'s images.
+Pictures TakePictures(sim::Simulation& simulation, const hal::StereoFrame& frame,
+                      const vision::StereoDetections& detections,
+                      const std::array<double, control::kNumFeatures>* targets);
+
+struct ReachOptions {
+  double track_timeout_s{8.0};
+  double reach_timeout_s{25.0};
+  double home_timeout_s{6.0};
+  bool pictures{false};
+  /// A reach counts as a success when the servo converged and, by ground truth, the palm
+  /// marker is within this of its pre-grasp point [m].
+  double success_distance_m{0.01};
+};
+
+/// What one reach did, measured against the simulator's ground truth.
+struct ReachResult {
+  int index{0};
+  std::array<double, 3> p_WorldBall{};           ///< true, at the start
+  std::array<double, 3> p_WorldBallEstimate{};   ///< triangulated while tracking
+  double triangulation_error_m{-1.0};
+  double triangulation_spread_m{0.0};
+  bool tracked{false};
+  double track_time_s{0.0};
+  control::Outcome outcome{control::Outcome::kNone};
+  control::ServoStatus servo{control::ServoStatus::kIdle};
+  bool success{false};
+  double image_error_px{0.0};       ///< servo's (estimated features), largest controlled point
+  double true_image_error_px{0.0};  ///< truth: palm marker's projections vs targets, largest
+  double hand_target_distance_m{0.0};  ///< truth: palm marker to its pre-grasp point
+  double hand_ball_distance_m{0.0};    ///< truth: palm marker centre to ball centre
+  double ball_displacement_m{0.0};     ///< truth: how far the ball moved during the reach
+  std::int64_t steps{-1};  ///< servo cycles to convergence
+  double time_s{-1.0};     ///< simulated time to convergence
+  std::array<double, control::kNumFeatures> target{};
+  std::vector<control::TelemetryRecord> telemetry;  ///< during the reach
+  std::vector<FrameTruth> frame_truth;
+  Pictures start, end;  ///< when ReachOptions::pictures
+};
+
+/// Looks at the ball (track), then reaches it. `home` (board order [rad]) is where the arm
+/// waits during tracking. When `ball` is given, tracking is skipped and that root-frame
+/// position is reached (the benchmark reuses one triangulation for several Jacobians).
+ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const ReachOptions& options,
+                     int index, const Eigen::Vector3d* p_RootBall = nullptr);
+
+/// Random ball positions on the table that are in view of both eyes at the fixed head pose
+/// and whose pre-grasp point the oracle servo reaches inside the servo's box (a kinematic check,
+/// no physics): "reachable". Deterministic for a seed.
+std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
+                                                  const control::ControllerConfig& config,
+                                                  int count, std::uint64_t seed);
+
+}  // namespace cubreach::demo
