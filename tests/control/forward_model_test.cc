@@ -555,8 +555,13 @@ TEST(AdaptationTest, AdaptedNetworksReachTheRealTimeReaderWithoutBlocking) {
   FeatureJacobian J;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
   std::size_t next = 0;
-  while ((next < frames.size() || last_version < static_cast<std::uint64_t>(adapter.stats().published)) &&
-         std::chrono::steady_clock::now() < deadline) {
+  // Until every frame is posted and processed, and the reader has seen the last publication.
+  auto pending = [&] {
+    const AdaptationStats a = adapter.stats();
+    return next < frames.size() || a.frames < static_cast<std::int64_t>(frames.size()) ||
+           last_version < static_cast<std::uint64_t>(a.published);
+  };
+  while (pending() && std::chrono::steady_clock::now() < deadline) {
     testing::ArmAllocationCounter(true);
     for (int cycle = 0; cycle < 20; ++cycle) {
       JointVector q;

@@ -108,10 +108,17 @@ export -p | grep -v -E '^declare -x (PWD|OLDPWD|SHLVL|_)=' > "$work/env.sh"
 printf '%q ' "$@" > "$work/cmd.sh"
 inner_timeout=$((timeout_s > 30 ? timeout_s - 15 : timeout_s * 2 / 3))
 
-# Paths under /tmp are hidden by the guest's tmpfs on /tmp: mount them again from the host.
+# Paths under /tmp are hidden by the guest's tmpfs on /tmp: mount them again from the host,
+# each by its top folder under /tmp (a checkout in /tmp/X has its sources beside its build).
 remount=""
 for p in "$work" "$PWD" "$(dirname "$(command -v "$1" 2>/dev/null || echo "$1")")"; do
-  case "$p" in /tmp/*|/tmp) remount+=" $(printf '%q' "$p")" ;; esac
+  case "$p" in
+    /tmp/*)
+      top=${p#/tmp/}
+      top=/tmp/${top%%/*}
+      case " $remount " in *" $(printf '%q' "$top") "*) ;; *) remount+=" $(printf '%q' "$top")" ;; esac
+      ;;
+  esac
 done
 
 cat > "$work/init.sh" <<INIT
