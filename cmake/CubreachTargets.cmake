@@ -11,7 +11,10 @@ target_compile_options(cubreach_build_options INTERFACE
   $<$<COMPILE_LANGUAGE:CXX>:${CUBREACH_WARNINGS}>)
 if(CUBREACH_SANITIZE)
   target_compile_options(cubreach_build_options INTERFACE
-    -fsanitize=${CUBREACH_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+    -fsanitize=${CUBREACH_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all
+    # GCC's flow analysis under the sanitizers reports uninitialised members inside libstdc++
+    # (std::regex's std::function states) that are not; the release build keeps the warning.
+    $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
   target_link_options(cubreach_build_options INTERFACE -fsanitize=${CUBREACH_SANITIZE})
 endif()
 install(TARGETS cubreach_build_options EXPORT cubreachTargets)
