@@ -182,6 +182,8 @@ void ControlSocket::Serve() {
       break;
     }
     if (fds[0].revents != 0) break;  // Stop()
+    // Clients accepted below are polled from the next round on: fds has none of their events.
+    const std::size_t polled = fds.size() - 2;
 
     if (fds[1].revents & POLLIN) {
       const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
@@ -206,7 +208,7 @@ void ControlSocket::Serve() {
       }
     }
 
-    for (std::size_t i = 0; i < clients.size(); ++i) {
+    for (std::size_t i = 0; i < polled; ++i) {
       const short revents = fds[i + 2].revents;
       Client& client = clients[i];
       if (revents == 0) continue;

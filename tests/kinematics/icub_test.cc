@@ -122,7 +122,8 @@ TEST(IcubChains, EyeFrameIsTheOpenCvCameraFrame) {
     EXPECT_GT(X.translation().z(), 0.9);  // head height: root 0.5976 m + ~0.35 m
   }
   // Positive neck pitch and tilt look up, positive neck yaw looks left, positive version right.
-  auto axis = [&](HeadAngles h) {
+  // A vector, not an expression into the temporary pose.
+  auto axis = [&](HeadAngles h) -> Eigen::Vector3d {
     return kin.X_WorldCamera(Side::kLeft, torso, h).linear().col(2);
   };
   head = {0.3, 0, 0, 0, 0, 0};
