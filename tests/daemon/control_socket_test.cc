@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <string>
@@ -103,19 +104,27 @@ TEST(ControlSocket, RefusesAPeerOfAnotherUser) {
   ControlSocketOptions options;
   options.path = SocketPath("peers");
   options.mode = 0666;
-  ControlSocket socket(options, EchoHandler);
-  socket.Start();
+  // Fork before the server thread exists (a child forked from a threaded process may inherit
+  // locks held by other threads, the allocator's among them); the child waits for the socket.
   const pid_t child = ::fork();
   ASSERT_GE(child, 0);
   if (child == 0) {
     if (::setgid(65534) != 0 || ::setuid(65534) != 0) ::_exit(10);
-    try {
-      const std::string reply = SendRequest(options.path, R"({"command":"status"})", 2000);
-      ::_exit(reply.find("permission denied") != std::string::npos ? 0 : 11);
-    } catch (...) {
-      ::_exit(12);
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      try {
+        const std::string reply = SendRequest(options.path, R"({"command":"status"})", 2000);
+        ::_exit(reply.find("permission denied") != std::string::npos ? 0 : 11);
+      } catch (const std::system_error& e) {
+        if (e.code().value() != ENOENT && e.code().value() != ECONNREFUSED) ::_exit(12);
+        ::usleep(20'000);  // not listening yet
+      } catch (...) {
+        ::_exit(12);
+      }
     }
+    ::_exit(12);
   }
+  ControlSocket socket(options, EchoHandler);
+  socket.Start();
   int status = 0;
   ::waitpid(child, &status, 0);
   ASSERT_TRUE(WIFEXITED(status));
