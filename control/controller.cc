@@ -335,6 +335,19 @@ void Controller::ApplyRequest(const ModeRequest& r, std::int64_t now_ns) {
   }
 }
 
+bool Controller::HeadAt(const std::array<double, 6>& head_target) const {
+  const double tol = config_.posture_tolerance_deg * kDegToRad;
+  const double vtol = config_.settle_velocity_deg_s * kDegToRad;
+  for (std::size_t j = 0; j < 6; ++j) {
+    // Targets outside the limiter's box are clamped: measure against what can be reached.
+    const double target =
+        std::clamp(head_target[j], head_limiter_.min_position(static_cast<int>(j)),
+                   head_limiter_.max_position(static_cast<int>(j)));
+    if (std::abs(head_q_[j] - target) >= tol || std::abs(head_state_.velocity[j]) >= vtol) return false;
+  }
+  return true;
+}
+
 bool Controller::Settled(const std::array<double, 7>& arm_target, double dt_s) {
   const double tol = config_.posture_tolerance_deg * kDegToRad;
   const double vtol = config_.settle_velocity_deg_s * kDegToRad;
@@ -345,12 +358,7 @@ bool Controller::Settled(const std::array<double, 7>& arm_target, double dt_s) {
                                      arm_limiter_.max_position(static_cast<int>(j)));
     there = there && std::abs(arm_q_[j] - target) < tol && std::abs(arm_state_.velocity[j]) < vtol;
   }
-  for (std::size_t j = 0; j < 6; ++j) {
-    const double target =
-        std::clamp(head_desired_[j], head_limiter_.min_position(static_cast<int>(j)),
-                   head_limiter_.max_position(static_cast<int>(j)));
-    there = there && std::abs(head_q_[j] - target) < tol && std::abs(head_state_.velocity[j]) < vtol;
-  }
+  there = there && HeadAt(head_desired_);
   settled_for_s_ = there ? settled_for_s_ + dt_s : 0.0;
   return settled_for_s_ + 1e-12 >= config_.settle_s;
 }
@@ -370,17 +378,8 @@ void Controller::StepBabbler(std::int64_t now_ns, double dt_s) {
   head_desired_ = request_.head_target;
   if (!babbler_started_) {
     // The babbler holds the head where it finds it: bring it to the fixed pose first.
-    const double tol = config_.posture_tolerance_deg * kDegToRad;
-    const double vtol = config_.settle_velocity_deg_s * kDegToRad;
-    bool there = true;
-    for (std::size_t j = 0; j < 6; ++j) {
-      const double target =
-          std::clamp(head_desired_[j], head_limiter_.min_position(static_cast<int>(j)),
-                     head_limiter_.max_position(static_cast<int>(j)));
-      there = there && std::abs(head_q_[j] - target) < tol && std::abs(head_state_.velocity[j]) < vtol;
-    }
     phase_ = Phase::kMoving;
-    if (!there) return;
+    if (!HeadAt(head_desired_)) return;
     babbling_->Start(request_.babble_first_index, babble_poses_.load(std::memory_order_relaxed));
     babbler_started_ = true;
   }

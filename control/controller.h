@@ -290,6 +290,8 @@ class Controller {
   void StartServo(std::int64_t now_ns);
   void Finish(Phase phase, Outcome outcome);
   bool Settled(const std::array<double, 7>& arm_target, double dt_s);
+  /// The head is at `head_target` (clamped into its limiter's box) and still.
+  bool HeadAt(const std::array<double, 6>& head_target) const;
   void WriteCommands(double dt_s);
   void Publish(std::int64_t now_ns);
 

@@ -348,6 +348,9 @@ struct Codec<Section> {
 /// Value within [lo, hi].
 template <typename N>
 struct Range {
+  // A constructor (not an aggregate) so that Range(lo, hi) also builds with clang 14, which has
+  // no parenthesised aggregate initialisation.
+  constexpr Range(N low, N high) : lo(low), hi(high) {}
   N lo;
   N hi;
   template <typename V>
@@ -380,6 +383,7 @@ struct NonEmpty {
 /// Every element of a list within [lo, hi].
 template <typename N>
 struct EachInRange {
+  constexpr EachInRange(N low, N high) : lo(low), hi(high) {}
   N lo;
   N hi;
   template <typename V>
