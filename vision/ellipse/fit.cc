@@ -305,6 +305,12 @@ FitResult FitB2ac(std::span<const Point2d> pts) {
   FitResult result;
   result.num_points = static_cast<int>(pts.size());
   const Matrix6d s = Scatter(pts, Normalisation::Identity(), nullptr);
+  // Raw coordinates (as published) overflow the scatter matrix for huge inputs, and Eigen's QZ
+  // never returns on a non-finite matrix (found by fuzzing).
+  if (!s.allFinite()) {
+    result.status = FitStatus::kNoSolution;
+    return result;
+  }
   result.condition_number = ConditionNumber(s);
   const Eigen::GeneralizedEigenSolver<Matrix6d> ges(s, ConstraintMatrix(), true);
   if (ges.info() != Eigen::Success) {
