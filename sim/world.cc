@@ -64,6 +64,10 @@ struct GeomTag {
 
 struct World::Impl {
   dWorldID world{nullptr};
+  // ODE's default step threading is one process-wide object with no locking (Debian builds
+  // ODE without ODE_EXT_mt_collisions): two worlds stepped in two threads corrupt it. Each
+  // world owns its own self-threaded implementation instead.
+  dThreadingImplementationID threading{nullptr};
   dSpaceID space{nullptr};
   dJointGroupID contacts{nullptr};
   dGeomID floor{nullptr};
@@ -92,6 +96,7 @@ struct World::Impl {
     if (contacts != nullptr) dJointGroupDestroy(contacts);
     if (space != nullptr) dSpaceDestroy(space);  // destroys the geoms in it
     if (world != nullptr) dWorldDestroy(world);  // and the bodies and joints
+    if (threading != nullptr) dThreadingFreeImplementation(threading);
   }
 
   dGeomID AddGeom(const Shape& shape, Owner owner) {
@@ -210,6 +215,9 @@ World::World(const Scenario& scenario)
   const PhysicsConfig& ph = scenario_.physics;
   Impl& m = *impl_;
   m.world = dWorldCreate();
+  m.threading = dThreadingAllocateSelfThreadedImplementation();
+  dWorldSetStepThreadingImplementation(m.world, dThreadingImplementationGetFunctions(m.threading),
+                                       m.threading);
   dWorldSetGravity(m.world, ph.gravity[0], ph.gravity[1], ph.gravity[2]);
   dWorldSetERP(m.world, ph.erp);
   dWorldSetCFM(m.world, ph.cfm);

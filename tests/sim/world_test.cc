@@ -3,6 +3,8 @@
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -259,6 +261,28 @@ TEST(World, SameScenarioAndCommandsGiveABitIdenticalTrajectory) {
   EXPECT_EQ(0, std::memcmp(a.data(), b.data(), a.size() * sizeof(double)));
   ASSERT_EQ(a.size(), c.size());
   EXPECT_NE(0, std::memcmp(a.data(), c.data(), a.size() * sizeof(double)));  // the check can fail
+}
+
+TEST(World, WorldsSteppedInParallelThreadsGiveTheSequentialTrajectories) {
+  // The CAN boards step one world in their thread while a test or tool steps another: ODE's
+  // default step threading is process-wide and unlocked, and sharing it crashed (found under
+  // user-mode Linux). Each world has its own; parallel runs must equal sequential ones.
+  int steps = 0;
+  const std::vector<double> alone_3 = ScriptedRun(3, &steps);
+  const std::vector<double> alone_4 = ScriptedRun(4, &steps);
+  for (int round = 0; round < 3; ++round) {
+    std::vector<double> parallel_3, parallel_4;
+    int steps_3 = 0, steps_4 = 0;
+    std::thread other([&] { parallel_4 = ScriptedRun(4, &steps_4); });
+    parallel_3 = ScriptedRun(3, &steps_3);
+    other.join();
+    ASSERT_EQ(parallel_3.size(), alone_3.size());
+    ASSERT_EQ(parallel_4.size(), alone_4.size());
+    EXPECT_EQ(0, std::memcmp(parallel_3.data(), alone_3.data(), alone_3.size() * sizeof(double)))
+        << "round " << round;
+    EXPECT_EQ(0, std::memcmp(parallel_4.data(), alone_4.data(), alone_4.size() * sizeof(double)))
+        << "round " << round;
+  }
 }
 
 TEST(World, ABlowUpStopsTheSimulationWithAClearError) {

@@ -166,6 +166,13 @@ if [[ -f "$work/rc" ]]; then
   rc=$(cat "$work/rc")
   if grep -q '^guest:' "$work/setup.log" 2>/dev/null; then cat "$work/setup.log" >&2; fi
   [[ "$rc" =~ ^[0-9]+$ ]] || rc=125
+  # Output redirected to a file is block-buffered: a crash loses what the command printed last.
+  if [[ "$rc" -gt 128 ]]; then
+    say "the command died of signal $((rc - 128)) inside user-mode Linux" \
+        "(its last buffered output is lost; run it under gdb -batch -ex run -ex bt to see where)"
+  elif [[ "$rc" -eq 124 ]]; then
+    say "the command ran past its ${inner_timeout}s limit inside user-mode Linux"
+  fi
   exit "$rc"
 fi
 if [[ $uml_status -eq 124 || $uml_status -eq 137 ]]; then
