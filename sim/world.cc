@@ -450,7 +450,9 @@ void World::GetState(std::size_t group, GroupState* state) const {
   *state = groups_.at(group).state;
 }
 
-double World::HingeAngle(int hinge) const { return hinge_angle_[static_cast<std::size_t>(hinge)]; }
+double World::HingeAngle(int hinge) const {
+  return hinge_angle_[static_cast<std::size_t>(hinge)];
+}
 
 void World::RefreshHinges() {
   // Read once per step: ODE computes each angle from the bodies' quaternions (an atan2).

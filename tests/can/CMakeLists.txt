@@ -70,10 +70,9 @@ if(TARGET cubreach_sim)
     TIMEOUT 120)
   add_test(NAME can_sim_memory_tests COMMAND can_sim_tests --gtest_color=no --gtest_filter=Memory/*)
   # Real-time board ticks against a lock-step reference: alone, so that a loaded machine does
-  # not slow the boards' clock behind the wall clock the test samples with. Disabled: on a loaded
-  # machine it fails (the boards' clock falls behind) and once it hung for 30 minutes in the
-  # memory bus's rig; the Vcan/ variant (can_sim_tests) is the one that runs.
-  set_tests_properties(can_sim_memory_tests PROPERTIES DISABLED TRUE LABELS can TIMEOUT 120 RUN_SERIAL TRUE
+  # not slow the boards' clock behind the wall clock the test samples with. (It once hung for
+  # 30 minutes: the two ODE worlds shared ODE's process-wide step threading, fixed in sim/world.)
+  set_tests_properties(can_sim_memory_tests PROPERTIES LABELS can TIMEOUT 120 RUN_SERIAL TRUE
                        WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 endif()
 
