@@ -9,14 +9,18 @@ set(CUBREACH_CONTROL_ANFIS_SOURCES
   anfis/thread_pool.cc
   anfis/least_squares.cc
   anfis/structure.cc
-  anfis/cluster_kernel.cc
+  anfis/vector_kernels.cc
   anfis/training.cc
   anfis/rls.cc
   anfis/model_file.cc
   anfis/fis_io.cc)
 set(CUBREACH_CONTROL_ANFIS_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json fmt::fmt)
-# The clustering kernel is the O(N²) hot loop: fully optimised and vectorised in every build.
-set_source_files_properties(anfis/cluster_kernel.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# The hot loops (the clustering and Gram kernels, inference in the RT cycle, the training
+# passes) are fully optimised and vectorised in every build: at -O2, inference is 2x slower.
+set_source_files_properties(anfis/model.cc anfis/training.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# The kernels' clamps and selects vectorise only when comparisons are not treated as trapping
+# (nothing here reads the floating-point exception flags).
+set_source_files_properties(anfis/vector_kernels.cc PROPERTIES COMPILE_OPTIONS "-O3;-fno-trapping-math")
 
 # --- learning (issue 7, learning half): motor babbling (Sobol' poses, the RT babbler), the
 # babbling dataset file and coverage, the ANFIS forward model (bundle file, training, RT Predict,

@@ -6,53 +6,44 @@
 #include <Eigen/Cholesky>
 
 #include <fmt/format.h>
-#include "control/anfis/cluster_kernel.h"
+#include "control/anfis/vector_kernels.h"
 
 namespace cubreach::anfis {
 
 NormalEquations::NormalEquations(int num_params, int block_rows)
     : padded_((num_params + 3) / 4 * 4),
+      block_rows_(std::max(1, block_rows)),
       gram_(Eigen::MatrixXd::Zero(padded_, padded_)),
       rhs_(Eigen::VectorXd::Zero(num_params)),
-      block_(Eigen::MatrixXd::Zero((block_rows + 3) / 4 * 4, padded_)),
-      block_y_(Eigen::VectorXd::Zero((block_rows + 3) / 4 * 4)),
-      row_(static_cast<std::size_t>(num_params)) {}
+      block_(static_cast<std::size_t>(block_rows_) * static_cast<std::size_t>(padded_), 0.0),
+      block_y_(static_cast<std::size_t>(block_rows_), 0.0) {}
 
 void NormalEquations::Clear() {
   gram_.setZero();
   rhs_.setZero();
   fill_ = 0;
-  row_pending_ = false;
-}
-
-void NormalEquations::CommitRow() {
-  // Column-major block: each parameter's values over the samples are contiguous for the kernel.
-  for (std::size_t p = 0; p < row_.size(); ++p)
-    block_(fill_, static_cast<Eigen::Index>(p)) = row_[p];
-  ++fill_;
-  row_pending_ = false;
 }
 
 double* NormalEquations::NextRow(double y) {
-  if (row_pending_) CommitRow();
-  if (fill_ == block_.rows()) Flush();
-  block_y_[fill_] = y;
-  row_pending_ = true;
-  return row_.data();
+  if (fill_ == block_rows_) Flush();
+  // The padding columns are never handed out, so they stay zero for the kernel.
+  double* row = block_.data() + static_cast<std::size_t>(fill_) * static_cast<std::size_t>(padded_);
+  std::fill_n(row, rhs_.size(), 0.0);
+  block_y_[static_cast<std::size_t>(fill_)] = y;
+  ++fill_;
+  return row;
 }
 
 void NormalEquations::Flush() {
-  if (row_pending_) CommitRow();
   if (fill_ == 0) return;
-  const int rows = (fill_ + 3) / 4 * 4;  // zero-padded to the kernel's multiple of 4
-  for (int r = fill_; r < rows; ++r) {
-    block_.row(r).setZero();
-    block_y_[r] = 0.0;
+  const auto padded = static_cast<std::size_t>(padded_);
+  detail::GramLowerUpdate(block_.data(), padded, static_cast<std::size_t>(fill_), padded,
+                          gram_.data(), padded);
+  for (int r = 0; r < fill_; ++r) {
+    const Eigen::Map<const Eigen::VectorXd> row(
+        block_.data() + static_cast<std::size_t>(r) * padded, rhs_.size());
+    rhs_.noalias() += block_y_[static_cast<std::size_t>(r)] * row;
   }
-  detail::GramLowerUpdate(block_.data(), static_cast<std::size_t>(block_.rows()),
-                          static_cast<std::size_t>(rows), static_cast<std::size_t>(padded_),
-                          gram_.data(), static_cast<std::size_t>(padded_));
-  rhs_.noalias() += block_.topLeftCorner(fill_, rhs_.size()).transpose() * block_y_.head(fill_);
   fill_ = 0;
 }
 

@@ -13,17 +13,19 @@
 
 namespace cubreach::anfis {
 
-/// One worker's share of AᵀA and Aᵀy. The regressor rows are written into a preallocated block
-/// and folded in with a symmetric rank-k update every `block_rows` samples, so adding a sample
-/// never allocates. Copyable and movable.
+/// One worker's share of AᵀA and Aᵀy. The regressor rows are written into a preallocated
+/// row-major block and folded in with a symmetric rank-k update every `block_rows` samples, so
+/// adding a sample never allocates. Copyable and movable.
 class NormalEquations {
  public:
   NormalEquations() = default;
-  NormalEquations(int num_params, int block_rows = 256);
+  /// 64 rows of up to ~300 parameters stay in a core's L2 cache during the update.
+  NormalEquations(int num_params, int block_rows = 64);
 
   /// Zeroes the sums (keeps the buffers).
   void Clear();
-  /// The row to fill for the next sample, whose target is y.
+  /// The row (num_params values, zeroed) to fill for the next sample, whose target is y. Valid
+  /// until the next call of NextRow or Flush.
   double* NextRow(double y);
   /// Folds pending rows into the sums.
   void Flush();
@@ -36,15 +38,12 @@ class NormalEquations {
   const Eigen::VectorXd& rhs() const { return rhs_; }
 
  private:
-  void CommitRow();
-
-  int padded_{0};         // num_params rounded up to a multiple of 4
+  int padded_{0};  // num_params rounded up to a multiple of 4
+  int block_rows_{0};
   Eigen::MatrixXd gram_;  // padded × padded, lower triangle meaningful
   Eigen::VectorXd rhs_;
-  Eigen::MatrixXd block_;  // block_rows × padded, column-major: a column is one parameter
-  Eigen::VectorXd block_y_;
-  std::vector<double> row_;  // the row being filled
-  bool row_pending_{false};
+  std::vector<double> block_;  // block_rows × padded, row-major: a row is one sample
+  std::vector<double> block_y_;
   int fill_{0};
 };
 

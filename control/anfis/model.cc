@@ -5,6 +5,8 @@
 
 #include <fmt/format.h>
 
+#include "control/anfis/vector_kernels.h"
+
 namespace cubreach::anfis {
 
 namespace {
@@ -310,8 +312,9 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
     }
     double total = 0.0;
     double peak = 0.0;
+    for (int i = 0; i < num_rules_; ++i) w[i] -= scale;
+    detail::ExpNonPositiveBatch(w, num_rules_);
     for (int i = 0; i < num_rules_; ++i) {
-      w[i] = std::exp(w[i] - scale);
       total += w[i];
       peak = std::max(peak, w[i]);
     }
@@ -340,6 +343,13 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
   } else {
     const double* b = mf_b_.data();
     const MfType* type = mf_type_.data();
+    // Bells: t = ((x − c)/a)² into mul, then t^b into le for all MFs in one vectorised pass
+    // (a Gaussian's t = 1 gives 1, unused).
+    for (int m = 0; m < num_mf; ++m) {
+      const double d = x[in[m]] - c[m];
+      mul[m] = type[m] == MfType::kGauss ? 1.0 : d * k[m] * d * k[m];
+    }
+    detail::PowBatch(mul, b, le, num_mf);
     for (int m = 0; m < num_mf; ++m) {
       const double d = x[in[m]] - c[m];
       if (type[m] == MfType::kGauss) {
@@ -347,11 +357,7 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
         mul[m] = 1.0;
         if (want_dx) gx[m] = -2.0 * d * k[m];
       } else {
-        const double t = d * k[m] * d * k[m];
-        // t^b as exp(b ln t): a few ulp from pow() and about twice as fast; t = 0 keeps pow's
-        // conventions (0^0 = 1).
-        const double u = t > 0.0 ? std::exp(b[m] * std::log(t)) : std::pow(t, b[m]);
-        const double mu = 1.0 / (1.0 + u);
+        const double mu = 1.0 / (1.0 + le[m]);
         le[m] = 0.0;
         mul[m] = mu;
         // ∂ log μ/∂x = −2b(1 − μ)/(x − c); 0 at x = c (the toolbox's special case).
@@ -374,7 +380,8 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
       w[i] = s;
       scale = std::max(scale, s);
     }
-    for (int i = 0; i < num_rules_; ++i) w[i] = std::exp(w[i] - scale);
+    for (int i = 0; i < num_rules_; ++i) w[i] -= scale;
+    detail::ExpNonPositiveBatch(w, num_rules_);
   } else {
     for (int i = 0; i < num_rules_; ++i) w[i] = 1.0;
   }

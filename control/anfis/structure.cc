@@ -7,7 +7,7 @@
 #include <fmt/format.h>
 #include <Eigen/Core>
 
-#include "control/anfis/cluster_kernel.h"
+#include "control/anfis/vector_kernels.h"
 #include "control/anfis/least_squares.h"
 #include "control/anfis/thread_pool.h"
 

@@ -1,4 +1,4 @@
-#include "control/anfis/cluster_kernel.h"
+#include "control/anfis/vector_kernels.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,9 +6,11 @@
 #include <cstring>
 
 // Built for AVX2+FMA and for the baseline, dispatched at load time (GCC ifunc), where supported.
+// x86-64-v3 (AVX2, FMA, BMI2...) is dispatched on the CPU's features; "arch=haswell" would be
+// dispatched on the CPU model, and so never taken on AMD or on later Intel cores.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && \
     !defined(__SANITIZE_ADDRESS__)
-#define CUBREACH_VECTOR_CLONES __attribute__((target_clones("arch=haswell", "default")))
+#define CUBREACH_VECTOR_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define CUBREACH_VECTOR_CLONES
 #endif
@@ -62,6 +64,72 @@ inline double ExpCore(double x) {
 
 double ExpNonPositive(double x) {
   return ExpCore<true>(x);
+}
+
+CUBREACH_VECTOR_CLONES void ExpNonPositiveBatch(double* v, int count) {
+  for (int i = 0; i < count; ++i) v[i] = ExpCore<true>(v[i]);
+}
+
+namespace {
+// ln t for a positive normal t: t = 2^e·m with m in [√½, √2), ln m = 2 atanh(s) with
+// s = (m − 1)/(m + 1), |s| ≤ 0.172, summed to s²¹¹ (truncation < 1e-18). Branch-free.
+inline double LogPositiveNormal(double t) {
+  constexpr double kLn2Hi = 6.93147180369123816490e-01;
+  constexpr double kLn2Lo = 1.90821492927058770002e-10;
+  constexpr double kSqrt2 = 1.4142135623730951;
+  constexpr double kTwo52 = 4503599627370496.0;
+  std::uint64_t bits;
+  std::memcpy(&bits, &t, sizeof bits);
+  // The biased exponent as a double, without an int64 → double conversion (none in AVX2).
+  const std::uint64_t e_bits = (bits >> 52) | 0x4330000000000000ULL;
+  double e;
+  std::memcpy(&e, &e_bits, sizeof e);
+  e -= kTwo52 + 1023.0;
+  const std::uint64_t m_bits = (bits & 0x000fffffffffffffULL) | 0x3ff0000000000000ULL;
+  double m;
+  std::memcpy(&m, &m_bits, sizeof m);
+  const bool high = m > kSqrt2;
+  m = high ? 0.5 * m : m;
+  e = high ? e + 1.0 : e;
+  const double s = (m - 1.0) / (m + 1.0);
+  const double z = s * s;
+  double p = 1.0 / 23.0;
+  p = p * z + 1.0 / 21.0;
+  p = p * z + 1.0 / 19.0;
+  p = p * z + 1.0 / 17.0;
+  p = p * z + 1.0 / 15.0;
+  p = p * z + 1.0 / 13.0;
+  p = p * z + 1.0 / 11.0;
+  p = p * z + 1.0 / 9.0;
+  p = p * z + 1.0 / 7.0;
+  p = p * z + 1.0 / 5.0;
+  p = p * z + 1.0 / 3.0;
+  const double log_m = 2.0 * s + 2.0 * s * z * p;
+  return e * kLn2Hi + (e * kLn2Lo + log_m);
+}
+}  // namespace
+
+CUBREACH_VECTOR_CLONES void PowBatch(const double* t, const double* b, double* out, int count) {
+  constexpr double kMinNormal = 2.2250738585072014e-308;
+  constexpr double kMaxFinite = 1.7976931348623157e308;
+  constexpr double kExpMax = 709.0;  // exp(709) < DBL_MAX; above, std::pow decides
+  auto special = [&](int i, double y) {
+    return !(t[i] >= kMinNormal && t[i] <= kMaxFinite) || !(y <= kExpMax);  // y NaN too
+  };
+  // Bitwise & and |, not && and ||: no branches, so that the loop vectorises.
+  int any_special = 0;
+  for (int i = 0; i < count; ++i) {
+    const bool normal = (t[i] >= kMinNormal) & (t[i] <= kMaxFinite);
+    const double y = b[i] * LogPositiveNormal(normal ? t[i] : 1.0);
+    any_special |= static_cast<int>(!normal) | static_cast<int>(!(y <= kExpMax));
+    out[i] = ExpCore<true>(std::min(y, kExpMax));
+  }
+  if (any_special != 0) {  // rare: x at a bell's centre, or far out on a steep one
+    for (int i = 0; i < count; ++i) {
+      const bool normal = t[i] >= kMinNormal && t[i] <= kMaxFinite;
+      if (special(i, b[i] * LogPositiveNormal(normal ? t[i] : 1.0))) out[i] = std::pow(t[i], b[i]);
+    }
+  }
 }
 
 namespace {
@@ -130,50 +198,49 @@ void GaussianKernelSums(const double* cols, std::size_t stride, std::size_t coun
   }
 }
 
-}  // namespace cubreach::anfis::detail
+namespace {
+// GCC/Clang vector extension: four doubles, one AVX2 register (two SSE2 ones in the baseline).
+typedef double V4 __attribute__((vector_size(32)));
+// The same, for unaligned loads and stores straight from the matrices. (A memcpy into an
+// array of V4 went through the stack in halves, and the stalls on it cost a factor of two.)
+// Declared with the type, not auto: deduction drops the alignment attribute.
+typedef double V4Unaligned __attribute__((vector_size(32), aligned(8), may_alias));
 
-namespace cubreach::anfis::detail {
+// G[c..c+3][r..r+4M) += Σ_s A[s][c+k] · A[s][r..r+4M): an outer-product tile held in 4·M
+// registers while the samples stream by (4 broadcasts and M loads per 4·M FMAs), so the kernel
+// runs at the FMA units' rate rather than at the caches'. Inlined into each clone.
+template <int M>
+[[gnu::always_inline]] inline void GramTile(const double* a, std::size_t lda, std::size_t rows,
+                                            std::size_t c, std::size_t r, double* g,
+                                            std::size_t ldg) {
+  V4 acc[4][M] = {};
+  for (std::size_t s = 0; s < rows; ++s) {
+    const double* row = a + s * lda;
+    const V4Unaligned* x = reinterpret_cast<const V4Unaligned*>(row + r);
+    for (int k = 0; k < 4; ++k) {
+      const double b = row[c + static_cast<std::size_t>(k)];
+      for (int m = 0; m < M; ++m) acc[k][m] += b * x[m];
+    }
+  }
+  for (int k = 0; k < 4; ++k) {
+    V4Unaligned* out =
+        reinterpret_cast<V4Unaligned*>(g + (c + static_cast<std::size_t>(k)) * ldg + r);
+    for (int m = 0; m < M; ++m) out[m] += acc[k][m];
+  }
+}
+}  // namespace
 
 CUBREACH_VECTOR_CLONES
-void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols, double* g,
-                     std::size_t ldg) {
-  // GCC/Clang vector extension: four doubles, one AVX2 register (two SSE2 ones in the baseline).
-  typedef double V4 __attribute__((vector_size(32)));
-  for (std::size_t c = 0; c < cols; c += 2) {
-    const double* c0 = a + c * ld;
-    const double* c1 = c0 + ld;
-    for (std::size_t r = c - c % 4; r < cols; r += 4) {
-      const double* r0 = a + r * ld;
-      V4 acc[4][2] = {};
-      for (std::size_t s = 0; s < rows; s += 4) {
-        V4 x0;
-        std::memcpy(&x0, r0 + s, sizeof x0);
-        V4 x1;
-        std::memcpy(&x1, r0 + ld + s, sizeof x1);
-        V4 x2;
-        std::memcpy(&x2, r0 + 2 * ld + s, sizeof x2);
-        V4 x3;
-        std::memcpy(&x3, r0 + 3 * ld + s, sizeof x3);
-        V4 y0;
-        std::memcpy(&y0, c0 + s, sizeof y0);
-        V4 y1;
-        std::memcpy(&y1, c1 + s, sizeof y1);
-        acc[0][0] += x0 * y0;
-        acc[1][0] += x1 * y0;
-        acc[2][0] += x2 * y0;
-        acc[3][0] += x3 * y0;
-        acc[0][1] += x0 * y1;
-        acc[1][1] += x1 * y1;
-        acc[2][1] += x2 * y1;
-        acc[3][1] += x3 * y1;
-      }
-      for (std::size_t i = 0; i < 4; ++i) {
-        for (std::size_t j = 0; j < 2; ++j) {
-          const V4& v = acc[i][j];
-          g[(c + j) * ldg + r + i] += (v[0] + v[1]) + (v[2] + v[3]);
-        }
-      }
+void GramLowerUpdate(const double* a, std::size_t lda, std::size_t rows, std::size_t cols,
+                     double* g, std::size_t ldg) {
+  for (std::size_t c = 0; c < cols; c += 4) {
+    std::size_t r = c;
+    for (; r + 12 <= cols; r += 12) GramTile<3>(a, lda, rows, c, r, g, ldg);
+    if (r + 8 <= cols) {
+      GramTile<2>(a, lda, rows, c, r, g, ldg);
+      r += 8;
     }
+    if (r + 4 <= cols) GramTile<1>(a, lda, rows, c, r, g, ldg);
   }
 }
 

@@ -1,9 +1,10 @@
 #pragma once
 
 /// @file
-/// The O(N²) inner loop of subtractive clustering: Σ_p exp(−4 Σ_k ((x_pk − c_k) m_k)²) over
-/// column-major points. Separate so that it can be compiled for the widest vector unit the
-/// CPU has (chosen at run time) without touching any other code.
+/// The vectorised inner loops of ANFIS: the O(N²) kernel sums of subtractive clustering, the
+/// Gram update of the consequent least squares, and the exp and pow of the membership
+/// functions at inference. Separate so that they can be compiled for the widest vector unit
+/// the CPU has (chosen at run time) without touching any other code.
 
 #include <cstddef>
 
@@ -11,6 +12,15 @@ namespace cubreach::anfis::detail {
 
 /// exp(x) for x ≤ 0, within 2 ulp of std::exp; 0 below −708 (where exp(x) < 3.1e-308).
 double ExpNonPositive(double x);
+
+/// v[i] = ExpNonPositive(v[i]) for i < count (each v[i] ≤ 0).
+void ExpNonPositiveBatch(double* v, int count);
+
+/// out[i] = t[i]^b[i] for i < count, as exp(b ln t) (a few ulp of b·ln t from std::pow; 0 where
+/// b ln t < −708, i.e. below the normal range); t = 0, subnormal, infinite, NaN or negative,
+/// and results beyond exp(709), take std::pow's result. `out` must not
+/// overlap `t` or `b`.
+void PowBatch(const double* t, const double* b, double* out, int count);
 
 /// Writes out[p] = exp(−4 Σ_k ((cols[k·stride + p] − centre[k]) · mult[k])²) for p < count and
 /// returns Σ_p out[p]. `out` may be null (then only the sum is returned).
@@ -27,11 +37,11 @@ void GaussianKernelSums(const double* cols, std::size_t stride, std::size_t coun
 
 namespace cubreach::anfis::detail {
 
-/// G += AᵀA for a column-major block A (`rows` × `cols`, leading dimension `ld`), G column-major
-/// `ldg` × `ldg`. `rows` must be a multiple of 4 and `cols` a multiple of 4, both padded with
-/// zeros by the caller. Only entries with row ≥ column (the lower triangle, in 4 × 2 tiles that
-/// may spill into the upper one) are meaningful.
-void GramLowerUpdate(const double* a, std::size_t ld, std::size_t rows, std::size_t cols, double* g,
-                     std::size_t ldg);
+/// G += AᵀA for a row-major block A (`rows` × `cols`, one sample per row, row stride `lda`), G
+/// column-major `ldg` × `ldg`. `cols` must be a multiple of 4, padded with zeros by the caller.
+/// Only entries with row ≥ column (the lower triangle, in tiles of 4 columns that may spill into
+/// the upper one) are meaningful.
+void GramLowerUpdate(const double* a, std::size_t lda, std::size_t rows, std::size_t cols,
+                     double* g, std::size_t ldg);
 
 }  // namespace cubreach::anfis::detail

@@ -3,6 +3,7 @@
 
 #include "control/anfis/training.h"
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -10,11 +11,46 @@
 
 #include <gtest/gtest.h>
 
+#include "control/anfis/least_squares.h"
 #include "control/anfis/structure.h"
 #include "control/anfis/thread_pool.h"
 
 namespace cubreach::anfis {
 namespace {
+
+// The blocked normal equations against Eigen's AᵀA and Aᵀy: sizes that are not multiples of
+// the kernel's tiles, several block flushes, rows left pending at Flush, and a merge.
+TEST(NormalEquations, MatchAPlainGramAndRightHandSide) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal;
+  for (const auto [params, rows, block] :
+       {std::array<int, 3>{1, 3, 64}, {5, 70, 16}, {13, 130, 64}, {30, 1000, 64}, {301, 200, 33}}) {
+    Eigen::MatrixXd a(rows, params);
+    Eigen::VectorXd y(rows);
+    for (int r = 0; r < rows; ++r) {
+      y[r] = normal(rng);
+      for (int c = 0; c < params; ++c) a(r, c) = normal(rng);
+    }
+    NormalEquations first(params, block), second(params, block);
+    for (int r = 0; r < rows; ++r) {
+      NormalEquations& eq = r % 3 == 0 ? second : first;
+      double* row = eq.NextRow(y[r]);
+      for (int c = 0; c < params; ++c) row[c] = a(r, c);
+    }
+    first.Flush();
+    second.Flush();
+    first.Merge(second);
+    const Eigen::MatrixXd gram = a.transpose() * a;
+    const Eigen::VectorXd rhs = a.transpose() * y;
+    const double scale = gram.cwiseAbs().maxCoeff();
+    EXPECT_LE((first.Gram() - gram).cwiseAbs().maxCoeff(), 1e-12 * scale)
+        << params << " parameters, " << rows << " rows";
+    EXPECT_LE((first.rhs() - rhs).cwiseAbs().maxCoeff(), 1e-12 * rhs.cwiseAbs().maxCoeff())
+        << params << " parameters, " << rows << " rows";
+    first.Clear();
+    EXPECT_EQ(first.Gram().cwiseAbs().maxCoeff(), 0.0);
+  }
+}
 
 double Sinc(double u) {
   return u == 0.0 ? 1.0 : std::sin(u) / u;
