@@ -115,7 +115,7 @@ bool PeerPolicy::Allows(uid_t uid, gid_t gid, std::string* why) const {
 
 ControlSocket::ControlSocket(const ControlSocketOptions& options, Handler handler)
     : options_(options), handler_(std::move(handler)), policy_(options.group) {
-  const sockaddr_un address = MakeAddress(options_.path);
+  (void)MakeAddress(options_.path);  // refuses a path too long for a Unix socket
   std::error_code ignored;
   std::filesystem::create_directories(options_.path.parent_path(), ignored);
   // A socket file left by a previous run that nobody listens on any more is removed.
@@ -134,18 +134,33 @@ ControlSocket::ControlSocket(const ControlSocketOptions& options, Handler handle
   }
   listen_fd_ = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
   if (listen_fd_ < 0) ThrowErrno("cannot create the control socket");
-  // Created without group/other access; the configured mode is applied once it exists.
+  // Bound under a temporary name without group/other access, given its group and mode, put
+  // to listening, and only then renamed into place: a client finds either no socket or the
+  // finished one, never one with the wrong mode or not yet listening.
+  const std::filesystem::path staging = options_.path.string() + fmt::format(".{}.tmp", ::getpid());
+  const sockaddr_un staging_address = MakeAddress(staging);
+  ::unlink(staging.c_str());
   const mode_t previous = ::umask(0177);
-  const int bound = ::bind(listen_fd_, reinterpret_cast<const sockaddr*>(&address), sizeof(address));
+  const int bound =
+      ::bind(listen_fd_, reinterpret_cast<const sockaddr*>(&staging_address), sizeof(staging_address));
   ::umask(previous);
-  if (bound != 0) ThrowErrno(fmt::format("cannot bind the control socket '{}'", options_.path.string()));
-  if (policy_.has_group() && ::chown(options_.path.c_str(), static_cast<uid_t>(-1), policy_.group_id()) != 0) {
-    ThrowErrno(fmt::format("cannot give '{}' to group '{}'", options_.path.string(), options_.group));
+  if (bound != 0) ThrowErrno(fmt::format("cannot bind the control socket '{}'", staging.string()));
+  auto fail = [&](const std::string& what) {
+    const int error = errno;
+    ::unlink(staging.c_str());
+    errno = error;
+    ThrowErrno(what);
+  };
+  if (policy_.has_group() && ::chown(staging.c_str(), static_cast<uid_t>(-1), policy_.group_id()) != 0) {
+    fail(fmt::format("cannot give '{}' to group '{}'", options_.path.string(), options_.group));
   }
-  if (::chmod(options_.path.c_str(), options_.mode) != 0) {
-    ThrowErrno(fmt::format("cannot set the mode of '{}'", options_.path.string()));
+  if (::chmod(staging.c_str(), options_.mode) != 0) {
+    fail(fmt::format("cannot set the mode of '{}'", options_.path.string()));
   }
-  if (::listen(listen_fd_, 16) != 0) ThrowErrno("cannot listen on the control socket");
+  if (::listen(listen_fd_, 16) != 0) fail("cannot listen on the control socket");
+  if (::rename(staging.c_str(), options_.path.c_str()) != 0) {
+    fail(fmt::format("cannot put the control socket at '{}'", options_.path.string()));
+  }
   wake_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
   if (wake_fd_ < 0) ThrowErrno("eventfd");
 }
