@@ -19,7 +19,9 @@ namespace {
 constexpr double kDegToRad = std::numbers::pi / 180.0;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-hal::Status Worse(hal::Status a, hal::Status b) { return a != hal::Status::kOk ? a : b; }
+hal::Status Worse(hal::Status a, hal::Status b) {
+  return a != hal::Status::kOk ? a : b;
+}
 
 HeadVector ToHead(const std::array<double, 6>& a) {
   HeadVector v;
@@ -33,47 +35,70 @@ void FromHead(const HeadVector& v, std::array<double, 6>* a) {
 
 const char* ToString(Mode mode) {
   switch (mode) {
-    case Mode::kIdle: return "idle";
-    case Mode::kHold: return "hold";
-    case Mode::kBabble: return "babble";
-    case Mode::kTrack: return "track";
-    case Mode::kReach: return "reach";
+    case Mode::kIdle:
+      return "idle";
+    case Mode::kHold:
+      return "hold";
+    case Mode::kBabble:
+      return "babble";
+    case Mode::kTrack:
+      return "track";
+    case Mode::kReach:
+      return "reach";
   }
   return "?";
 }
 
 const char* ToString(JacobianSource source) {
   switch (source) {
-    case JacobianSource::kModel: return "model";
-    case JacobianSource::kModelBroyden: return "model+broyden";
-    case JacobianSource::kBroyden: return "broyden";
+    case JacobianSource::kModel:
+      return "model";
+    case JacobianSource::kModelBroyden:
+      return "model+broyden";
+    case JacobianSource::kBroyden:
+      return "broyden";
   }
   return "?";
 }
 
 const char* ToString(Phase phase) {
   switch (phase) {
-    case Phase::kNone: return "none";
-    case Phase::kMoving: return "moving";
-    case Phase::kSettled: return "settled";
-    case Phase::kHeadToFixed: return "head-to-fixed";
-    case Phase::kProbing: return "probing";
-    case Phase::kServoing: return "servoing";
-    case Phase::kDone: return "done";
-    case Phase::kFailed: return "failed";
+    case Phase::kNone:
+      return "none";
+    case Phase::kMoving:
+      return "moving";
+    case Phase::kSettled:
+      return "settled";
+    case Phase::kHeadToFixed:
+      return "head-to-fixed";
+    case Phase::kProbing:
+      return "probing";
+    case Phase::kServoing:
+      return "servoing";
+    case Phase::kDone:
+      return "done";
+    case Phase::kFailed:
+      return "failed";
   }
   return "?";
 }
 
 const char* ToString(Outcome outcome) {
   switch (outcome) {
-    case Outcome::kNone: return "none";
-    case Outcome::kSucceeded: return "succeeded";
-    case Outcome::kNoModel: return "no-model";
-    case Outcome::kNoBall: return "no-ball";
-    case Outcome::kBadTarget: return "bad-target";
-    case Outcome::kServoFailed: return "servo-failed";
-    case Outcome::kHalError: return "hal-error";
+    case Outcome::kNone:
+      return "none";
+    case Outcome::kSucceeded:
+      return "succeeded";
+    case Outcome::kNoModel:
+      return "no-model";
+    case Outcome::kNoBall:
+      return "no-ball";
+    case Outcome::kBadTarget:
+      return "bad-target";
+    case Outcome::kServoFailed:
+      return "servo-failed";
+    case Outcome::kHalError:
+      return "hal-error";
   }
   return "?";
 }
@@ -102,7 +127,8 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
   }
   auto check_object = [](int i, const char* what) {
     if (i < 0 || i >= vision::kMaxObjects) {
-      throw std::invalid_argument(fmt::format("controller: {} object index {} out of range", what, i));
+      throw std::invalid_argument(
+          fmt::format("controller: {} object index {} out of range", what, i));
     }
   };
   check_object(config.ball_object, "ball");
@@ -118,13 +144,15 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
   torso_state_.Resize(kin::kTorsoJoints);
 
   for (int i = 0; i < 3; ++i) {
-    torso_angles_[static_cast<std::size_t>(i)] = config.torso_deg[static_cast<std::size_t>(i)] * kDegToRad;
+    torso_angles_[static_cast<std::size_t>(i)] =
+        config.torso_deg[static_cast<std::size_t>(i)] * kDegToRad;
   }
   if (torso_ != nullptr) {
     torso_->Read(&torso_state_);
     std::copy_n(torso_state_.position.begin(), 3, torso_angles_.begin());
   }
-  for (int i = 0; i < 6; ++i) fixed_head_(i) = config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
+  for (int i = 0; i < 6; ++i)
+    fixed_head_(i) = config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
   fixed_wrist_yaw_ = config.fixed_wrist_yaw_deg * kDegToRad;
   std::array<double, 6> fixed_head{};
   FromHead(fixed_head_, &fixed_head);
@@ -157,9 +185,13 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
 
 Controller::~Controller() = default;
 
-bool Controller::RequestMode(const ModeRequest& request) { return requests_.TryPush(request); }
+bool Controller::RequestMode(const ModeRequest& request) {
+  return requests_.TryPush(request);
+}
 
-void Controller::SetModel(FeatureModel* model) { model_.store(model, std::memory_order_release); }
+void Controller::SetModel(FeatureModel* model) {
+  model_.store(model, std::memory_order_release);
+}
 
 void Controller::AttachBabbler(Babbler* babbler, std::int64_t num_poses) {
   babble_poses_.store(num_poses, std::memory_order_relaxed);
@@ -199,8 +231,8 @@ void Controller::Cycle(std::int64_t now_ns, double dt_s) {
   // --- predict
   FeatureModel* model = model_.load(std::memory_order_acquire);
   const bool broyden_only = config_.jacobian == JacobianSource::kBroyden;
-  FeatureModel* active = broyden_only ? (broyden_model_.initialised() ? &broyden_model_ : nullptr)
-                                      : model;
+  FeatureModel* active =
+      broyden_only ? (broyden_model_.initialised() ? &broyden_model_ : nullptr) : model;
   if (active != nullptr) {
     active->Predict(q_model_, &predicted_, &jacobian_);
   } else {
@@ -216,7 +248,7 @@ void Controller::Cycle(std::int64_t now_ns, double dt_s) {
   if (active == &broyden_model_) {
     estimate_ = predicted_;  // re-anchored on every frame: no bias to add
   } else {
-    estimator_.Estimate(predicted_, &estimate_);
+    estimator_.Estimate(predicted_, q_model_, &estimate_);
   }
 
   // --- by mode
@@ -343,7 +375,8 @@ bool Controller::HeadAt(const std::array<double, 6>& head_target) const {
     const double target =
         std::clamp(head_target[j], head_limiter_.min_position(static_cast<int>(j)),
                    head_limiter_.max_position(static_cast<int>(j)));
-    if (std::abs(head_q_[j] - target) >= tol || std::abs(head_state_.velocity[j]) >= vtol) return false;
+    if (std::abs(head_q_[j] - target) >= tol || std::abs(head_state_.velocity[j]) >= vtol)
+      return false;
   }
   return true;
 }
@@ -401,7 +434,8 @@ void Controller::StepBabbler(std::int64_t now_ns, double dt_s) {
   for (std::size_t j = 0; j < 7; ++j) {
     const double step = babble_speed_[j] * dt_s;
     const double error = babble_target_[j] - arm_desired_[j];
-    arm_desired_[j] = step > 0.0 ? arm_desired_[j] + std::clamp(error, -step, step) : babble_target_[j];
+    arm_desired_[j] =
+        step > 0.0 ? arm_desired_[j] + std::clamp(error, -step, step) : babble_target_[j];
   }
   if (phase == BabblerPhase::kDone) {
     if (phase_ != Phase::kDone) Finish(Phase::kDone, Outcome::kSucceeded);
@@ -439,7 +473,8 @@ void Controller::StepTrack(double now_s, double dt_s) {
   HeadVector next;
   const GazeStatus g = gaze_.Step(now_s, dt_s, ToHead(head_q_), ToHead(head_cmd_), &next);
   FromHead(next, &head_desired_);
-  if (g == GazeStatus::kCentred && phase_ == Phase::kMoving) Finish(Phase::kDone, Outcome::kSucceeded);
+  if (g == GazeStatus::kCentred && phase_ == Phase::kMoving)
+    Finish(Phase::kDone, Outcome::kSucceeded);
   if (g != GazeStatus::kCentred && phase_ == Phase::kDone) phase_ = Phase::kMoving;
 }
 
@@ -448,7 +483,8 @@ void Controller::StartServo(std::int64_t now_ns) {
   if (request_.reach == ReachKind::kBall) {
     Eigen::Vector3d p_ball;
     if (request_.has_ball) {
-      p_ball = Eigen::Vector3d(request_.p_RootBall[0], request_.p_RootBall[1], request_.p_RootBall[2]);
+      p_ball =
+          Eigen::Vector3d(request_.p_RootBall[0], request_.p_RootBall[1], request_.p_RootBall[2]);
     } else {
       double spread = 0.0;
       int frames = 0;
@@ -505,14 +541,15 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
       bool there = true;
       for (int j = 0; j < 6; ++j) {
         const double target = std::clamp(fixed_head_(j), head_limiter_.min_position(j),
-                                          head_limiter_.max_position(j));
+                                         head_limiter_.max_position(j));
         there = there && std::abs(head_q_[static_cast<std::size_t>(j)] - target) < tol;
       }
       if (there) StartServo(now_ns);
       break;
     }
     case Phase::kProbing:
-      for (int j = 0; j < kNumModelJoints; ++j) arm_desired_[static_cast<std::size_t>(j)] = probe_.command()(j);
+      for (int j = 0; j < kNumModelJoints; ++j)
+        arm_desired_[static_cast<std::size_t>(j)] = probe_.command()(j);
       if (probe_.done()) {
         broyden_model_.Reset(probe_.jacobian(), probe_.last_joints(), probe_.last_features());
         servo_.Start(target_);
@@ -539,10 +576,12 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
       }
       ServoInput in;
       in.dt_s = dt_s;
-      for (int j = 0; j < kNumModelJoints; ++j) in.q_command(j) = arm_cmd_[static_cast<std::size_t>(j)];
+      for (int j = 0; j < kNumModelJoints; ++j)
+        in.q_command(j) = arm_cmd_[static_cast<std::size_t>(j)];
       in.features = estimate_;
       in.jacobian = jacobian_;
-      if (config_.jacobian == JacobianSource::kModelBroyden) in.jacobian += broyden_correction_.delta();
+      if (config_.jacobian == JacobianSource::kModelBroyden)
+        in.jacobian += broyden_correction_.delta();
       JointVector next;
       const ServoStatus s = servo_.Step(in, &next);
       for (int j = 0; j < kNumModelJoints; ++j) arm_desired_[static_cast<std::size_t>(j)] = next(j);
@@ -575,10 +614,10 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
   for (int m = 0; m < kNumMarkers; ++m) {
     for (int e = 0; e < 2; ++e) {
       const vision::Detection& det =
-          d.eyes[static_cast<std::size_t>(e)]
-              .objects[static_cast<std::size_t>(config_.marker_objects[static_cast<std::size_t>(m)])];
+          d.eyes[static_cast<std::size_t>(e)].objects[static_cast<std::size_t>(
+              config_.marker_objects[static_cast<std::size_t>(m)])];
       const bool ok = det.found && det.fit_rms_px <= config_.max_fit_rms_px &&
-                      det.border_fraction <= config_.max_border_fraction &&
+                      det.border_fraction <= config_.max_marker_border_fraction &&
                       det.area_px >= config_.min_marker_area_px;
       const int i = FeatureIndex(m, 2 * e);
       measurement_.valid[static_cast<std::size_t>(i)] = ok;
@@ -591,10 +630,21 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
   // The ball.
   BallObservation obs;
   obs.capture_ns = capture;
+  bool ball_whole = true;
   for (int e = 0; e < 2; ++e) {
     const auto ei = static_cast<std::size_t>(e);
-    const vision::Detection& det = d.eyes[ei].objects[static_cast<std::size_t>(config_.ball_object)];
+    const vision::Detection& det =
+        d.eyes[ei].objects[static_cast<std::size_t>(config_.ball_object)];
     obs.seen[ei] = det.found && det.border_fraction <= config_.max_border_fraction;
+    const double ellipse_area = std::numbers::pi * det.semi_major_px * det.semi_minor_px;
+    ball_whole = ball_whole && obs.seen[ei] && det.border_fraction == 0.0 &&
+                 static_cast<double>(det.area_px) >= config_.retarget_min_fill * ellipse_area;
+    for (int m = 0; m < kNumMarkers && ball_whole; ++m) {
+      const int i = FeatureIndex(m, 2 * e);
+      const double gap =
+          std::hypot(estimate_(i) - det.u_px, estimate_(i + 1) - det.v_px) - det.semi_major_px;
+      ball_whole = !(gap < config_.retarget_hand_clearance_px);  // a NaN estimate: no marker
+    }
     Eigen::Vector2d uv(det.u_px, det.v_px);
     if (obs.seen[ei] && config_.gaze.sphere_centre) {
       Eigen::Vector2d corrected;
@@ -609,7 +659,7 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
   }
   if (!head_history_.At(capture, &obs.head)) obs.head = ToHead(head_q_);
   gaze_.Observe(obs, now_s);
-  if (mode_ == Mode::kReach && obs.seen[0] && obs.seen[1] &&
+  if (mode_ == Mode::kReach && ball_whole &&
       (phase_ == Phase::kServoing || phase_ == Phase::kDone)) {
     std::array<double, 6> head{};
     FromHead(obs.head, &head);
@@ -773,13 +823,20 @@ void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfi
   f->Add("max_fit_rms_px", &C::max_fit_rms_px, "Marker detections fitting worse are ignored [px]",
          Range{0.0, 100.0});
   f->Add("max_border_fraction", &C::max_border_fraction,
-         "Detections with more of their outline on the image border are ignored",
+         "Ball detections with more of their outline on the image border are ignored",
+         Range{0.0, 1.0});
+  f->Add("max_marker_border_fraction", &C::max_marker_border_fraction,
+         "Marker detections with more of their outline on the image border are ignored",
          Range{0.0, 1.0});
   f->Add("min_marker_area_px", &C::min_marker_area_px, "Smaller marker blobs are ignored [px]",
          Range{0, 100000});
+  f->Add("retarget_min_fill", &C::retarget_min_fill,
+         "A ball re-targets only when its blob fills this much of its ellipse (not occluded)",
+         Range{0.0, 1.0});
+  f->Add("retarget_hand_clearance_px", &C::retarget_hand_clearance_px,
+         "... and when no hand marker is this close to its outline [px]", Range{0.0, 1000.0});
   f->Add("retarget_m", &C::retarget_m,
-         "Re-target when the ball seen while reaching moved more than this [m]",
-         Range{0.0, 10.0});
+         "Re-target when the ball seen while reaching moved more than this [m]", Range{0.0, 10.0});
   f->Add("posture_tolerance_deg", &C::posture_tolerance_deg, "A posture is reached within [deg]",
          Range{0.001, 30.0});
   f->Add("settle_velocity_deg_s", &C::settle_velocity_deg_s,

@@ -70,8 +70,8 @@ enum class ReachKind : std::uint8_t {
 /// Phase of the running mode.
 enum class Phase : std::uint8_t {
   kNone,
-  kMoving,     ///< hold/babble: going to the posture
-  kSettled,    ///< hold/babble: there and still
+  kMoving,       ///< hold/babble: going to the posture
+  kSettled,      ///< hold/babble: there and still
   kHeadToFixed,  ///< reach: the head goes to the fixed pose first
   kProbing,      ///< reach, Broyden only: probing the initial Jacobian
   kServoing,     ///< reach: the image servo runs
@@ -84,11 +84,11 @@ const char* ToString(Phase phase);
 enum class Outcome : std::uint8_t {
   kNone,
   kSucceeded,
-  kNoModel,       ///< reach/babble needs a feature model (or Broyden)
-  kNoBall,        ///< reach to the ball without a triangulated ball
-  kBadTarget,     ///< the target projects behind an eye / is not finite
-  kServoFailed,   ///< see servo status
-  kHalError,      ///< a joint group refused a command or reported a fault
+  kNoModel,      ///< reach/babble needs a feature model (or Broyden)
+  kNoBall,       ///< reach to the ball without a triangulated ball
+  kBadTarget,    ///< the target projects behind an eye / is not finite
+  kServoFailed,  ///< see servo status
+  kHalError,     ///< a joint group refused a command or reported a fault
 };
 const char* ToString(Outcome outcome);
 
@@ -117,10 +117,19 @@ struct ControllerConfig {
   std::array<int, 5> marker_objects{1, 2, 3, 4, 5};
   // Detection gates.
   double max_fit_rms_px{1.5};
-  double max_border_fraction{0.3};
+  double max_border_fraction{0.3};  ///< the ball
+  /// Markers: a marker cut by the image border has a biased centre, and the estimator would
+  /// carry that bias on after the marker is gone.
+  double max_marker_border_fraction{0.0};
   int min_marker_area_px{6};
   /// Re-target the reach when the ball, seen at the fixed pose, moved more than this [m].
   double retarget_m{0.02};
+  /// Only a whole ball re-targets: its blob fills at least this fraction of the fitted ellipse
+  /// (a hand in front of it leaves a bite out, and the fit of what is left moves its centre).
+  double retarget_min_fill{0.9};
+  /// ... and only when no hand marker (as estimated) is within this of its outline in either
+  /// eye [px]: a hand next to the ball shares its blob or hides part of it.
+  double retarget_hand_clearance_px{15.0};
   /// A posture is reached within this [deg], and settled when also slower than settle speed
   /// for settle_s.
   double posture_tolerance_deg{0.5};
@@ -164,7 +173,7 @@ struct ControllerStatus {
   hal::Status hal_status{hal::Status::kOk};
   hal::FaultMask faults{hal::kNoFault};
   ServoStatus servo{ServoStatus::kIdle};
-  double servo_error_px{0.0};     ///< largest controlled point error [px]
+  double servo_error_px{0.0};  ///< largest controlled point error [px]
   double servo_rms_px{0.0};
   double servo_elapsed_s{0.0};
   std::int64_t servo_steps{0};
@@ -357,7 +366,7 @@ class Controller {
   std::int64_t frame_capture_ns_{0};
   FeatureMeasurement measurement_{};
   std::array<double, 4> ball_uv_{};
-  Babbler* babbling_{nullptr};  // the babbler the running babble request drives
+  Babbler* babbling_{nullptr};   // the babbler the running babble request drives
   bool babbler_started_{false};  // once the head is at the fixed pose
   std::array<double, 7> babble_target_{}, babble_speed_{};
   Capture adapter_capture_{};

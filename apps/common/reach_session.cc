@@ -27,7 +27,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 hal::JointGroup* Group(sim::SimRobot& robot, std::string_view name) {
   hal::JointGroup* g = robot.joint_group(name);
-  if (g == nullptr) throw std::runtime_error(fmt::format("the simulated robot has no '{}' group", name));
+  if (g == nullptr)
+    throw std::runtime_error(fmt::format("the simulated robot has no '{}' group", name));
   return g;
 }
 
@@ -35,11 +36,13 @@ hal::JointGroup* Group(sim::SimRobot& robot, std::string_view name) {
 void MoveArm(sim::SimRobot& robot, const std::array<double, 7>& posture, double timeout_s) {
   auto* arm = dynamic_cast<sim::SimJointGroup*>(Group(robot, hal::kRightArm));
   if (arm == nullptr) throw std::runtime_error("the right arm is not a simulated group");
-  if (!arm->enabled() && arm->Enable() != hal::Status::kOk) throw std::runtime_error("cannot enable the arm");
+  if (!arm->enabled() && arm->Enable() != hal::Status::kOk)
+    throw std::runtime_error("cannot enable the arm");
   if (arm->SetControlMode(hal::ControlMode::kPosition) != hal::Status::kOk) {
     throw std::runtime_error("the arm refuses position mode");
   }
-  if (arm->WritePositions(posture) != hal::Status::kOk) throw std::runtime_error("the arm refuses the posture");
+  if (arm->WritePositions(posture) != hal::Status::kOk)
+    throw std::runtime_error("the arm refuses the posture");
   const std::int64_t step = 10'000'000;
   for (double t = 0.0; t < timeout_s; t += 0.01) {
     robot.Step(step);
@@ -64,11 +67,13 @@ bool Outline(const sim::GroundTruth& truth, int eye, int object, kin::ImageEllip
 void FillEllipse(cv::Mat* mask, const kin::ImageEllipse& e, double scale) {
   const int shift = 4;
   const double f = 1 << shift;
-  cv::ellipse(*mask, cv::Point(static_cast<int>(std::lround(e.centre.x() * f)), static_cast<int>(std::lround(e.centre.y() * f))),
+  cv::ellipse(*mask,
+              cv::Point(static_cast<int>(std::lround(e.centre.x() * f)),
+                        static_cast<int>(std::lround(e.centre.y() * f))),
               cv::Size(static_cast<int>(std::lround(e.semi_major * scale * f)),
                        static_cast<int>(std::lround(e.semi_minor * scale * f))),
-              e.angle * 180.0 / std::numbers::pi, 0.0, 360.0, cv::Scalar(255), cv::FILLED, cv::LINE_8,
-              shift);
+              e.angle * 180.0 / std::numbers::pi, 0.0, 360.0, cv::Scalar(255), cv::FILLED,
+              cv::LINE_8, shift);
 }
 
 const sim::PointTruth& PointOf(const sim::GroundTruth& truth, int object) {
@@ -80,8 +85,9 @@ const sim::PointTruth& PointOf(const sim::GroundTruth& truth, int object) {
 
 std::vector<std::string> ObjectColourNames(const sim::Scenario& scenario) {
   if (scenario.robot.markers.size() != static_cast<std::size_t>(kNumMarkers)) {
-    throw std::invalid_argument(fmt::format("the scenario's robot has {} markers; the demo needs {}",
-                                            scenario.robot.markers.size(), kNumMarkers));
+    throw std::invalid_argument(
+        fmt::format("the scenario's robot has {} markers; the demo needs {}",
+                    scenario.robot.markers.size(), kNumMarkers));
   }
   std::vector<std::string> names{"ball"};
   for (const auto& m : scenario.robot.markers) names.push_back(m.name);
@@ -115,8 +121,10 @@ cv::Mat TruthMask(const sim::GroundTruth& truth, int eye, int object, double shr
     kin::ImageEllipse o;
     if (!Outline(truth, eye, other, &o)) continue;
     // Only objects nearer the eye can hide this one.
-    const Eigen::Vector3d eye_position = truth.X_WorldCamera[static_cast<std::size_t>(eye)].translation();
-    if ((PointOf(truth, other).p_World - eye_position).norm() > (p.p_World - eye_position).norm()) continue;
+    const Eigen::Vector3d eye_position =
+        truth.X_WorldCamera[static_cast<std::size_t>(eye)].translation();
+    if ((PointOf(truth, other).p_World - eye_position).norm() > (p.p_World - eye_position).norm())
+      continue;
     cv::Mat cover(mask.size(), CV_8UC1, cv::Scalar(0));
     FillEllipse(&cover, o, 1.3);
     mask.setTo(0, cover);
@@ -183,7 +191,9 @@ control::OracleModelConfig OracleConfig(const sim::Scenario& scenario,
                                         double wrist_yaw_rad) {
   control::OracleModelConfig c;
   c.arm = kin::Side::kRight;
-  for (int i = 0; i < 3; ++i) c.torso[static_cast<std::size_t>(i)] = scenario.robot.torso_deg[static_cast<std::size_t>(i)] * kDegToRad;
+  for (int i = 0; i < 3; ++i)
+    c.torso[static_cast<std::size_t>(i)] =
+        scenario.robot.torso_deg[static_cast<std::size_t>(i)] * kDegToRad;
   c.wrist_yaw = wrist_yaw_rad;
   c.head = head_rad;
   c.intrinsics = sim::EyeIntrinsics(scenario.cameras);
@@ -204,7 +214,8 @@ LockStepRig::LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
       options_(options),
       period_ns_(static_cast<std::int64_t>(std::llround(options.control_period_s * 1e9))) {
   if (period_ns_ <= 0) throw std::invalid_argument("control period must be positive");
-  if (robot_->simulation().options().paced) throw std::invalid_argument("the rig needs a lock-step simulation");
+  if (robot_->simulation().options().paced)
+    throw std::invalid_argument("the rig needs a lock-step simulation");
   hal::JointGroup* arm = Group(*robot_, hal::kRightArm);
   hal::JointGroup* head = Group(*robot_, hal::kHead);
   hal::JointGroup* torso = robot_->joint_group(hal::kTorso);
@@ -213,9 +224,9 @@ LockStepRig::LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
       throw std::runtime_error(fmt::format("cannot enable the '{}' group", g->name()));
     }
   }
-  controller_ = std::make_unique<control::Controller>(
-      config, robot_->simulation().kinematics(), robot_->simulation().scene().eye_intrinsics, arm,
-      head, torso);
+  controller_ = std::make_unique<control::Controller>(config, robot_->simulation().kinematics(),
+                                                      robot_->simulation().scene().eye_intrinsics,
+                                                      arm, head, torso);
   truth_ = robot_->simulation().world().MakeGroundTruth();
   in_flight_.reserve(64);
   telemetry_.reserve(1 << 16);
@@ -249,7 +260,8 @@ void LockStepRig::Step() {
 }
 
 void LockStepRig::Vision() {
-  if (robot_->simulation().WaitFrame(frame_.sequence, 0, &frame_, &truth_) != hal::Status::kOk) return;
+  if (robot_->simulation().WaitFrame(frame_.sequence, 0, &frame_, &truth_) != hal::Status::kOk)
+    return;
   std::array<vision::EyeWindows, 2> windows{};
   bool use_windows = false;
   auto& hints = controller_->hints();
@@ -274,13 +286,15 @@ void LockStepRig::Vision() {
   last_detections_ = detections;
   const std::int64_t capture = frame_.capture_ns();
   in_flight_.push_back(
-      {capture + static_cast<std::int64_t>(std::llround(options_.vision_latency_s * 1e9)), detections});
+      {capture + static_cast<std::int64_t>(std::llround(options_.vision_latency_s * 1e9)),
+       detections});
   if (recording_) {
     FrameTruth t;
     t.time_ns = capture;
     for (int m = 0; m < kNumMarkers; ++m) {
       const auto& mk = truth_.markers[static_cast<std::size_t>(m)];
-      t.markers[static_cast<std::size_t>(m)] = {mk.uv[0].x(), mk.uv[0].y(), mk.uv[1].x(), mk.uv[1].y()};
+      t.markers[static_cast<std::size_t>(m)] = {mk.uv[0].x(), mk.uv[0].y(), mk.uv[1].x(),
+                                                mk.uv[1].y()};
     }
     t.p_WorldBall = {truth_.ball.p_World.x(), truth_.ball.p_World.y(), truth_.ball.p_World.z()};
     const Eigen::Vector3d& palm = truth_.markers[0].p_World;
@@ -306,9 +320,11 @@ bool LockStepRig::RunUntil(const std::function<bool(const control::ControllerSta
 bool LockStepRig::Request(control::ModeRequest request, double timeout_s,
                           const std::function<void()>& each) {
   request.id = next_id_++;
-  if (!controller_->RequestMode(request)) throw std::runtime_error("the controller's request queue is full");
+  if (!controller_->RequestMode(request))
+    throw std::runtime_error("the controller's request queue is full");
   const std::uint64_t id = request.id;
-  return RunUntil([id](const control::ControllerStatus& s) { return s.done_id == id; }, timeout_s, each);
+  return RunUntil([id](const control::ControllerStatus& s) { return s.done_id == id; }, timeout_s,
+                  each);
 }
 
 // ----- pictures -----
@@ -335,8 +351,11 @@ void DrawEye(cv::Mat* image, const vision::EyeDetections& d,
     cv::ellipse(*image, point(det.u_px, det.v_px),
                 cv::Size(static_cast<int>(std::lround(det.semi_major_px * f)),
                          static_cast<int>(std::lround(det.semi_minor_px * f))),
-                det.angle_rad * 180.0 / std::numbers::pi, 0, 360, colour, ball ? 2 : 1, cv::LINE_AA, shift);
-    if (!ball) cv::circle(*image, point(det.u_px, det.v_px), 4 << shift, cv::Scalar(0, 255, 0), 1, cv::LINE_AA, shift);
+                det.angle_rad * 180.0 / std::numbers::pi, 0, 360, colour, ball ? 2 : 1, cv::LINE_AA,
+                shift);
+    if (!ball)
+      cv::circle(*image, point(det.u_px, det.v_px), 4 << shift, cv::Scalar(0, 255, 0), 1,
+                 cv::LINE_AA, shift);
   }
   if (targets != nullptr) {
     for (int m = 0; m < kNumMarkers; ++m) {
@@ -367,11 +386,14 @@ Pictures TakePictures(sim::Simulation& simulation, const hal::StereoFrame& frame
 // ----- reach episodes -----
 
 namespace {
-std::array<double, 3> ToArray(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+std::array<double, 3> ToArray(const Eigen::Vector3d& v) {
+  return {v.x(), v.y(), v.z()};
+}
 }  // namespace
 
-ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const ReachOptions& options,
-                     int index, const Eigen::Vector3d* p_RootBallGiven) {
+ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
+                     const ReachOptions& options, int index,
+                     const Eigen::Vector3d* p_RootBallGiven) {
   ReachResult r;
   r.index = index;
   control::Controller& controller = rig.controller();
@@ -384,7 +406,8 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const 
   hold.has_arm_target = true;
   hold.arm_target = home;
   hold.has_head_target = true;
-  for (int j = 0; j < 6; ++j) hold.head_target[static_cast<std::size_t>(j)] = controller.fixed_head()(j);
+  for (int j = 0; j < 6; ++j)
+    hold.head_target[static_cast<std::size_t>(j)] = controller.fixed_head()(j);
   rig.Request(hold, options.home_timeout_s);
 
   const sim::GroundTruth truth0 = rig.simulation().Truth();
@@ -434,8 +457,9 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const 
   r.outcome = s.outcome;
   r.servo = s.servo;
   r.image_error_px = s.servo_error_px;
-  r.steps = s.converged_steps;
-  r.time_s = s.converged_s;
+  // Until convergence, or for the whole servo when it did not converge.
+  r.steps = s.converged_steps >= 0 ? s.converged_steps : s.servo_steps;
+  r.time_s = s.converged_steps >= 0 ? s.converged_s : s.servo_elapsed_s;
   r.telemetry = rig.telemetry();
   r.frame_truth = rig.frame_truth();
   r.target.fill(kNaN);
@@ -445,20 +469,27 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const 
   r.ball_displacement_m = (truth1.ball.p_World - truth0.ball.p_World).norm();
   const Eigen::Vector3d palm_World = truth1.markers[0].p_World;
   r.hand_ball_distance_m = (palm_World - truth1.ball.p_World).norm();
-  const Eigen::Vector3d approach_World(config.ball_target.approach_world[0], config.ball_target.approach_world[1],
+  const Eigen::Vector3d approach_World(config.ball_target.approach_world[0],
+                                       config.ball_target.approach_world[1],
                                        config.ball_target.approach_world[2]);
   const control::BallTarget bt = control::MakeBallTarget(
-      controller.fixed_rig(), p_RootBall, kinematics.X_RootWorld().linear() * approach_World, config.ball_target);
-  r.hand_target_distance_m = bt.valid ? (kinematics.X_WorldRoot() * bt.p_RootPalm - palm_World).norm() : kNaN;
+      controller.fixed_rig(), p_RootBall, kinematics.X_RootWorld().linear() * approach_World,
+      config.ball_target);
+  r.hand_target_distance_m =
+      bt.valid ? (kinematics.X_WorldRoot() * bt.p_RootPalm - palm_World).norm() : kNaN;
   // The palm marker's true image against its targets, where the cameras are at the fixed pose.
   r.true_image_error_px = 0.0;
   for (int e = 0; e < 2; ++e) {
-    const Eigen::Vector2d target(r.target[static_cast<std::size_t>(2 * e)], r.target[static_cast<std::size_t>(2 * e + 1)]);
-    r.true_image_error_px = std::max(r.true_image_error_px, (truth1.markers[0].uv[static_cast<std::size_t>(e)] - target).norm());
+    const Eigen::Vector2d target(r.target[static_cast<std::size_t>(2 * e)],
+                                 r.target[static_cast<std::size_t>(2 * e + 1)]);
+    r.true_image_error_px = std::max(
+        r.true_image_error_px, (truth1.markers[0].uv[static_cast<std::size_t>(e)] - target).norm());
   }
   if (!std::isfinite(r.true_image_error_px)) r.true_image_error_px = kNaN;
-  r.success = r.outcome == control::Outcome::kSucceeded && s.servo == control::ServoStatus::kConverged &&
-              std::isfinite(r.hand_target_distance_m) && r.hand_target_distance_m < options.success_distance_m;
+  r.success = r.outcome == control::Outcome::kSucceeded &&
+              s.servo == control::ServoStatus::kConverged &&
+              std::isfinite(r.hand_target_distance_m) &&
+              r.hand_target_distance_m < options.success_distance_m;
   if (options.pictures) {
     r.end = TakePictures(rig.simulation(), rig.last_frame(), rig.last_detections(), &r.target);
     if (!pictured) r.start = r.end;
@@ -469,27 +500,35 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const 
 // ----- reachable balls -----
 
 std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
-                                                  const control::ControllerConfig& config, int count,
-                                                  std::uint64_t seed) {
+                                                  const control::ControllerConfig& config,
+                                                  int count, std::uint64_t seed) {
   std::array<double, 6> head{};
-  for (int i = 0; i < 6; ++i) head[static_cast<std::size_t>(i)] = config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
-  const control::OracleModelConfig oc = OracleConfig(scenario, head, config.fixed_wrist_yaw_deg * kDegToRad);
+  for (int i = 0; i < 6; ++i)
+    head[static_cast<std::size_t>(i)] =
+        config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
+  const control::OracleModelConfig oc =
+      OracleConfig(scenario, head, config.fixed_wrist_yaw_deg * kDegToRad);
   const kin::IcubKinematics kinematics = sim::ScenarioKinematics(scenario.robot);
   control::OracleModel oracle(kinematics, oc);
-  const auto joints = kin::ArmBoardJoints(kin::Side::kRight, kin::ParseHardwareVersion(scenario.robot.arm_version));
+  const auto joints =
+      kin::ArmBoardJoints(kin::Side::kRight, kin::ParseHardwareVersion(scenario.robot.arm_version));
   control::JointVector lo, hi;
   for (int j = 0; j < control::kNumModelJoints; ++j) {
     const auto k = static_cast<std::size_t>(j);
     const double margin = config.arm_limits.position_margin_deg * kDegToRad;
     lo(j) = joints[k].min_position + margin;
     hi(j) = joints[k].max_position - margin;
-    if (config.arm_box_min_deg.size() == 6) lo(j) = std::max(lo(j), config.arm_box_min_deg[k] * kDegToRad);
-    if (config.arm_box_max_deg.size() == 6) hi(j) = std::min(hi(j), config.arm_box_max_deg[k] * kDegToRad);
+    if (config.arm_box_min_deg.size() == 6)
+      lo(j) = std::max(lo(j), config.arm_box_min_deg[k] * kDegToRad);
+    if (config.arm_box_max_deg.size() == 6)
+      hi(j) = std::min(hi(j), config.arm_box_max_deg[k] * kDegToRad);
   }
   const control::JointVector start = 0.5 * (lo + hi);
-  const Eigen::Vector3d approach_World(config.ball_target.approach_world[0], config.ball_target.approach_world[1],
+  const Eigen::Vector3d approach_World(config.ball_target.approach_world[0],
+                                       config.ball_target.approach_world[1],
                                        config.ball_target.approach_world[2]);
-  const Eigen::Vector3d approach_Root = kinematics.X_RootWorld().linear() * approach_World.normalized();
+  const Eigen::Vector3d approach_Root =
+      kinematics.X_RootWorld().linear() * approach_World.normalized();
   const double r_ball = scenario.ball.radius;
   const double table_z = scenario.table.top_centre[2];
   const hal::CameraIntrinsics k = oc.intrinsics;
@@ -497,21 +536,24 @@ std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
   // The part of the table in front of the right hand.
   std::uniform_real_distribution<double> ux(0.12, 0.42), uy(-0.34, 0.06);
   std::vector<Eigen::Vector3d> balls;
-  for (int attempt = 0; attempt < 200 * count && static_cast<int>(balls.size()) < count; ++attempt) {
+  for (int attempt = 0; attempt < 200 * count && static_cast<int>(balls.size()) < count;
+       ++attempt) {
     const Eigen::Vector3d p_World(ux(rng), uy(rng), table_z + r_ball);
     const Eigen::Vector3d p_Root = kinematics.X_RootWorld() * p_World;
     // Wholly in view of both eyes, with room around it.
     bool in_view = true;
     for (int e = 0; e < 2 && in_view; ++e) {
       kin::ImageEllipse outline;
-      in_view = kin::ProjectSphere(k, oracle.rig().X_CameraRoot[static_cast<std::size_t>(e)] * p_Root, r_ball, &outline);
+      in_view = kin::ProjectSphere(
+          k, oracle.rig().X_CameraRoot[static_cast<std::size_t>(e)] * p_Root, r_ball, &outline);
       const double margin = outline.semi_major + 8.0;
       in_view = in_view && outline.centre.x() > margin && outline.centre.x() < k.width - margin &&
                 outline.centre.y() > margin && outline.centre.y() < k.height - margin;
     }
     if (!in_view) continue;
     // Reachable: the oracle servo converges there from the box centre, clear of ball and table.
-    const control::BallTarget target = control::MakeBallTarget(oracle.rig(), p_Root, approach_Root, config.ball_target);
+    const control::BallTarget target =
+        control::MakeBallTarget(oracle.rig(), p_Root, approach_Root, config.ball_target);
     if (!target.valid) continue;
     control::ImageServo servo;
     control::ServoConfig sc = config.servo;
@@ -544,7 +586,8 @@ std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
     if (clear) balls.push_back(p_World);
   }
   if (static_cast<int>(balls.size()) < count) {
-    throw std::runtime_error(fmt::format("found only {} reachable ball positions of {} asked", balls.size(), count));
+    throw std::runtime_error(
+        fmt::format("found only {} reachable ball positions of {} asked", balls.size(), count));
   }
   return balls;
 }

@@ -103,8 +103,8 @@ class LockStepRig {
   void Step();
   /// Steps until `done(status)` holds or `timeout_s` of simulated time passed; `each` (optional)
   /// runs after every cycle. Returns whether `done` held.
-  bool RunUntil(const std::function<bool(const control::ControllerStatus&)>& done,
-                double timeout_s, const std::function<void()>& each = {});
+  bool RunUntil(const std::function<bool(const control::ControllerStatus&)>& done, double timeout_s,
+                const std::function<void()>& each = {});
   /// Sends a request with a fresh id and runs until it is done (done_id) or `timeout_s`.
   bool Request(control::ModeRequest request, double timeout_s,
                const std::function<void()>& each = {});
@@ -172,8 +172,8 @@ struct ReachOptions {
 /// What one reach did, measured against the simulator's ground truth.
 struct ReachResult {
   int index{0};
-  std::array<double, 3> p_WorldBall{};           ///< true, at the start
-  std::array<double, 3> p_WorldBallEstimate{};   ///< triangulated while tracking
+  std::array<double, 3> p_WorldBall{};          ///< true, at the start
+  std::array<double, 3> p_WorldBallEstimate{};  ///< triangulated while tracking
   double triangulation_error_m{-1.0};
   double triangulation_spread_m{0.0};
   bool tracked{false};
@@ -181,13 +181,13 @@ struct ReachResult {
   control::Outcome outcome{control::Outcome::kNone};
   control::ServoStatus servo{control::ServoStatus::kIdle};
   bool success{false};
-  double image_error_px{0.0};       ///< servo's (estimated features), largest controlled point
-  double true_image_error_px{0.0};  ///< truth: palm marker's projections vs targets, largest
+  double image_error_px{0.0};          ///< servo's (estimated features), largest controlled point
+  double true_image_error_px{0.0};     ///< truth: palm marker's projections vs targets, largest
   double hand_target_distance_m{0.0};  ///< truth: palm marker to its pre-grasp point
   double hand_ball_distance_m{0.0};    ///< truth: palm marker centre to ball centre
   double ball_displacement_m{0.0};     ///< truth: how far the ball moved during the reach
-  std::int64_t steps{-1};  ///< servo cycles to convergence
-  double time_s{-1.0};     ///< simulated time to convergence
+  std::int64_t steps{-1};  ///< servo cycles to convergence (all of them when it did not converge)
+  double time_s{-1.0};     ///< simulated time to convergence (or of the whole servo)
   std::array<double, control::kNumFeatures> target{};
   std::vector<control::TelemetryRecord> telemetry;  ///< during the reach
   std::vector<FrameTruth> frame_truth;
@@ -197,8 +197,9 @@ struct ReachResult {
 /// Looks at the ball (track), then reaches it. `home` (board order [rad]) is where the arm
 /// waits during tracking. When `ball` is given, tracking is skipped and that root-frame
 /// position is reached (the benchmark reuses one triangulation for several Jacobians).
-ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home, const ReachOptions& options,
-                     int index, const Eigen::Vector3d* p_RootBall = nullptr);
+ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
+                     const ReachOptions& options, int index,
+                     const Eigen::Vector3d* p_RootBall = nullptr);
 
 /// Random ball positions on the table that are in view of both eyes at the fixed head pose
 /// and whose pre-grasp point the oracle servo reaches inside the servo's box (a kinematic check,

@@ -57,7 +57,8 @@ class Progress {
   }
   template <typename... Args>
   void Say(fmt::format_string<Args...> format, Args&&... args) {
-    fmt::print(stderr, "[{:6.1f} s] {}\n", elapsed(), fmt::format(format, std::forward<Args>(args)...));
+    fmt::print(stderr, "[{:6.1f} s] {}\n", elapsed(),
+               fmt::format(format, std::forward<Args>(args)...));
     std::fflush(stderr);
   }
 
@@ -89,7 +90,9 @@ std::array<double, 7> Rad(const std::array<double, 7>& deg) {
   return r;
 }
 
-json Vec(const std::array<double, 3>& v) { return json::array({v[0], v[1], v[2]}); }
+json Vec(const std::array<double, 3>& v) {
+  return json::array({v[0], v[1], v[2]});
+}
 
 // The dataset header for the scenario's robot babbling at the fixed head pose.
 control::DatasetHeader MakeHeader(const sim::Scenario& scenario, const sim::SimRobot& robot,
@@ -98,13 +101,19 @@ control::DatasetHeader MakeHeader(const sim::Scenario& scenario, const sim::SimR
   h.robot = scenario.name;
   const hal::JointGroup* arm = robot.joint_group(hal::kRightArm);
   const auto names = arm->joint_names();
-  for (int j = 0; j < control::kNumModelJoints; ++j) h.joint_names.push_back(names[static_cast<std::size_t>(j)]);
+  for (int j = 0; j < control::kNumModelJoints; ++j)
+    h.joint_names.push_back(names[static_cast<std::size_t>(j)]);
   h.held_joint.name = names[6];
   h.held_joint.position_rad = wrist_yaw;
-  for (int j = 0; j < 6; ++j) h.head_rad[static_cast<std::size_t>(j)] = scenario.robot.head_deg[static_cast<std::size_t>(j)] * kDegToRad;
-  for (int j = 0; j < 3; ++j) h.torso_rad[static_cast<std::size_t>(j)] = scenario.robot.torso_deg[static_cast<std::size_t>(j)] * kDegToRad;
+  for (int j = 0; j < 6; ++j)
+    h.head_rad[static_cast<std::size_t>(j)] =
+        scenario.robot.head_deg[static_cast<std::size_t>(j)] * kDegToRad;
+  for (int j = 0; j < 3; ++j)
+    h.torso_rad[static_cast<std::size_t>(j)] =
+        scenario.robot.torso_deg[static_cast<std::size_t>(j)] * kDegToRad;
   const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
-  h.cameras = {control::DatasetCamera::FromIntrinsics(k), control::DatasetCamera::FromIntrinsics(k)};
+  h.cameras = {control::DatasetCamera::FromIntrinsics(k),
+               control::DatasetCamera::FromIntrinsics(k)};
   for (const auto& m : scenario.robot.markers) h.markers.push_back({m.name, m.position});
   return h;
 }
@@ -117,7 +126,8 @@ json Babble(demo::LockStepRig& rig, control::Babbler& babbler, control::DatasetW
   const int remaining = std::max<int>(0, wanted_poses - writer.dataset().num_poses());
   out["resumed_poses"] = writer.dataset().num_poses();
   if (remaining == 0) {
-    progress.Say("babbling: {} poses already in {}", writer.dataset().num_poses(), writer.path().string());
+    progress.Say("babbling: {} poses already in {}", writer.dataset().num_poses(),
+                 writer.path().string());
   } else {
     rig.controller().AttachBabbler(&babbler, remaining);
     control::ModeRequest request;
@@ -140,8 +150,9 @@ json Babble(demo::LockStepRig& rig, control::Babbler& babbler, control::DatasetW
                      babbler.stats().captures, rig.now_s() - sim_start);
       }
     };
-    const double timeout = remaining * (babbler.config().move_timeout_s + babbler.config().settle_s +
-                                        babbler.config().capture_timeout_s + 0.5);
+    const double timeout =
+        remaining * (babbler.config().move_timeout_s + babbler.config().settle_s +
+                     babbler.config().capture_timeout_s + 0.5);
     rig.Request(request, timeout, drain);
     drain();
     control::Capture c;
@@ -168,7 +179,8 @@ void WriteBabblingData(const fs::path& run_dir, const control::BabblingDataset& 
     for (int j = 0; j < control::kNumModelJoints; ++j) row.push_back(o.q(j));
     rows.push_back(std::move(row));
   }
-  report::WriteTable(run_dir / "data" / "babbling_poses.tsv", {"pose", "q0", "q1", "q2", "q3", "q4", "q5"}, rows);
+  report::WriteTable(run_dir / "data" / "babbling_poses.tsv",
+                     {"pose", "q0", "q1", "q2", "q3", "q4", "q5"}, rows);
 }
 
 json ModelReport(const fs::path& run_dir, const control::ForwardModelBundle& bundle) {
@@ -183,18 +195,21 @@ json ModelReport(const fs::path& run_dir, const control::ForwardModelBundle& bun
   const char* short_names[] = {"u_L", "v_L", "u_R", "v_R"};
   for (std::size_t o = 0; o < bundle.report.outputs.size(); ++o) {
     const auto& r = bundle.report.outputs[o];
-    m["outputs"].push_back({{"name", r.name}, {"rules", r.rules}, {"train_rmse_px", r.train_rmse_px},
-                            {"check_rmse_px", r.check_rmse_px}, {"check_max_px", r.check_max_error_px},
+    m["outputs"].push_back({{"name", r.name},
+                            {"rules", r.rules},
+                            {"train_rmse_px", r.train_rmse_px},
+                            {"check_rmse_px", r.check_rmse_px},
+                            {"check_max_px", r.check_max_error_px},
                             {"epochs", r.epochs_run}});
-    rows.push_back({static_cast<double>(o), static_cast<double>(r.rules), r.train_rmse_px, r.check_rmse_px,
-                    r.check_max_error_px});
+    rows.push_back({static_cast<double>(o), static_cast<double>(r.rules), r.train_rmse_px,
+                    r.check_rmse_px, r.check_max_error_px});
     epochs = std::max({epochs, r.train_curve.size(), r.check_curve.size()});
   }
   // model_accuracy.tsv: name in column 1 for gnuplot's xtic: written by hand.
   std::string text = "# output index rules train_rmse_px check_rmse_px check_max_px\n";
   for (std::size_t o = 0; o < rows.size(); ++o) {
-    text += fmt::format("{}\t{}\t{:.6g}\t{:.6g}\t{:.6g}\n", short_names[o], static_cast<int>(rows[o][1]), rows[o][2],
-                        rows[o][3], rows[o][4]);
+    text += fmt::format("{}\t{}\t{:.6g}\t{:.6g}\t{:.6g}\n", short_names[o],
+                        static_cast<int>(rows[o][1]), rows[o][2], rows[o][3], rows[o][4]);
   }
   // Columns: output, rules, train, check, max → gnuplot uses 3:xtic(1), 4, 5 — keep rules in 2.
   fs::create_directories(run_dir / "data");
@@ -210,7 +225,8 @@ json ModelReport(const fs::path& run_dir, const control::ForwardModelBundle& bun
   }
   if (!curves.empty()) {
     report::WriteTable(run_dir / "data" / "training_curves.tsv",
-                       {"epoch", "uL_train", "uL_check", "vL_train", "vL_check", "uR_train", "uR_check", "vR_train", "vR_check"},
+                       {"epoch", "uL_train", "uL_check", "vL_train", "vL_check", "uR_train",
+                        "uR_check", "vR_train", "vR_check"},
                        curves);
   }
   return m;
@@ -228,9 +244,11 @@ json ReachJson(const demo::ReachResult& r, const json& pictures) {
   j["p_world_ball_estimate"] = Vec(r.p_WorldBallEstimate);
   j["triangulation_error_mm"] = 1000.0 * r.triangulation_error_m;
   j["image_error_px"] = r.image_error_px;
-  j["true_image_error_px"] = std::isfinite(r.true_image_error_px) ? json(r.true_image_error_px) : json(nullptr);
-  j["hand_target_distance_mm"] =
-      std::isfinite(r.hand_target_distance_m) ? json(1000.0 * r.hand_target_distance_m) : json(nullptr);
+  j["true_image_error_px"] =
+      std::isfinite(r.true_image_error_px) ? json(r.true_image_error_px) : json(nullptr);
+  j["hand_target_distance_mm"] = std::isfinite(r.hand_target_distance_m)
+                                     ? json(1000.0 * r.hand_target_distance_m)
+                                     : json(nullptr);
   j["hand_ball_distance_mm"] = 1000.0 * r.hand_ball_distance_m;
   j["ball_displacement_mm"] = 1000.0 * r.ball_displacement_m;
   j["steps"] = r.steps;
@@ -257,7 +275,8 @@ int RunDemo(const DemoOptions& opt) {
   if (opt.targets > 0) cfg.targets = opt.targets;
   if (opt.seed != 0) cfg.seed = opt.seed;
   if (!opt.jacobian.empty()) {
-    cfg.controller.jacobian = config::LoadString<control::JacobianSource>(opt.jacobian, "--jacobian");
+    cfg.controller.jacobian =
+        config::LoadString<control::JacobianSource>(opt.jacobian, "--jacobian");
   }
   const demo::StageSizes& sizes = opt.quick ? cfg.quick : cfg.full;
   sim::Scenario scenario = cfg.scenario.empty() ? sim::Scenario{} : sim::LoadScenario(cfg.scenario);
@@ -281,7 +300,8 @@ int RunDemo(const DemoOptions& opt) {
   progress.Say("cubreach demo{} → {}", opt.quick ? " --quick" : "", run_dir.string());
   summary["scenario"] = {{"name", scenario.name}, {"source", scenario.source}};
   const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
-  summary["cameras"] = {{"width", k.width}, {"height", k.height}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy}};
+  summary["cameras"] = {{"width", k.width}, {"height", k.height}, {"fx", k.fx},
+                        {"fy", k.fy},       {"cx", k.cx},         {"cy", k.cy}};
   summary["markers"] = json::array();
   for (const auto& m : scenario.robot.markers) summary["markers"].push_back(m.name);
   summary["servo"] = {{"converged_px", cfg.controller.servo.converged_px},
@@ -304,11 +324,12 @@ int RunDemo(const DemoOptions& opt) {
   summary["colours"]["views"] = colours.views;
   const auto colour_names = demo::ObjectColourNames(scenario);
   for (std::size_t i = 0; i < colour_names.size(); ++i) {
-    summary["colours"]["objects"].push_back({{"name", colour_names[i]}, {"pixels", colours.pixels[i]}});
+    summary["colours"]["objects"].push_back(
+        {{"name", colour_names[i]}, {"pixels", colours.pixels[i]}});
   }
   timing["colours_s"] = progress.elapsed() - t;
-  progress.Say("colours: learnt {} colours from {} rendered stereo views → colors.yaml", colour_names.size(),
-               colours.views);
+  progress.Say("colours: learnt {} colours from {} rendered stereo views → colors.yaml",
+               colour_names.size(), colours.views);
   vision::Pipeline pipeline(colours.database, demo::DemoPipelineConfig(scenario));
 
   // --- the controller on the simulator, vision in the loop
@@ -318,7 +339,8 @@ int RunDemo(const DemoOptions& opt) {
   rig_options.search_windows = cfg.search_windows;
   demo::LockStepRig rig(robot.get(), &pipeline, cfg.controller, rig_options);
   summary["joint_names"] = json::array();
-  for (const auto& n : robot->joint_group(hal::kRightArm)->joint_names()) summary["joint_names"].push_back(n);
+  for (const auto& n : robot->joint_group(hal::kRightArm)->joint_names())
+    summary["joint_names"].push_back(n);
 
   // --- the model: learnt (babble + train), loaded, or the oracle
   std::unique_ptr<control::FeatureModel> model;
@@ -328,7 +350,8 @@ int RunDemo(const DemoOptions& opt) {
     std::array<double, 6> head{};
     for (std::size_t i = 0; i < 6; ++i) head[i] = cfg.controller.fixed_head_deg[i] * kDegToRad;
     model = std::make_unique<control::OracleModel>(
-        simulation->kinematics(), demo::OracleConfig(scenario, head, cfg.controller.fixed_wrist_yaw_deg * kDegToRad));
+        simulation->kinematics(),
+        demo::OracleConfig(scenario, head, cfg.controller.fixed_wrist_yaw_deg * kDegToRad));
     summary["model"] = {{"kind", "oracle"}};
     progress.Say("model: the oracle (exact kinematics) — a diagnostic run, nothing is learnt");
   } else if (!opt.model.empty()) {
@@ -342,10 +365,21 @@ int RunDemo(const DemoOptions& opt) {
     babbling.num_poses = sizes.babble_poses;
     const auto limits = robot->joint_group(hal::kRightArm)->limits();
     control::Babbler babbler(babbling, limits, nullptr, {k, k});
-    control::DatasetWriter writer(run_dir / "babble.dat", MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad));
-    progress.Say("babbling: {} poses in the box [{}] … [{}] deg", sizes.babble_poses,
-                 fmt::join(babbling.box_min_deg, ", "), fmt::join(babbling.box_max_deg, ", "));
+    control::DatasetWriter writer(run_dir / "babble.dat",
+                                  MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad));
+    progress.Say("babbling: {} poses in the box [{}] … [{}] deg (the ball put aside meanwhile)",
+                 sizes.babble_poses, fmt::join(babbling.box_min_deg, ", "),
+                 fmt::join(babbling.box_max_deg, ", "));
+    // The arm explores a box that reaches over the ball: as on the robot, the workspace is
+    // cleared while it babbles, and the ball put back afterwards.
+    const Eigen::Vector3d ball_home = simulation->world().BallPosition();
+    const bool ball_parked =
+        scenario.ball.enabled &&
+        simulation->world().SetBallPosition(Eigen::Vector3d(-1.0, 0.0, scenario.ball.radius));
     summary["babbling"] = Babble(rig, babbler, writer, sizes.babble_poses, progress);
+    if (ball_parked && !simulation->world().SetBallPosition(ball_home)) {
+      throw std::runtime_error("the ball cannot be put back where it was before babbling");
+    }
     dataset = writer.dataset();
     timing["babbling_s"] = progress.elapsed() - t;
     const control::CoverageSummary coverage = control::SummarizeCoverage(
@@ -354,10 +388,12 @@ int RunDemo(const DemoOptions& opt) {
     summary["babbling"]["poses"] = coverage.poses;
     summary["babbling"]["observations"] = coverage.observations;
     summary["babbling"]["box_cell_fraction"] = coverage.box_cell_fraction;
-    summary["babbling"]["image_cell_fraction"] = {coverage.eyes[0].cell_fraction, coverage.eyes[1].cell_fraction};
+    summary["babbling"]["image_cell_fraction"] = {coverage.eyes[0].cell_fraction,
+                                                  coverage.eyes[1].cell_fraction};
     summary["babbling"]["coverage_text"] = coverage.ToText();
     WriteBabblingData(run_dir, *dataset);
-    progress.Say("babbling: {} poses, {} observations in babble.dat", coverage.poses, coverage.observations);
+    progress.Say("babbling: {} poses, {} observations in babble.dat", coverage.poses,
+                 coverage.observations);
 
     t = progress.elapsed();
     control::TrainForwardOptions train;
@@ -376,9 +412,11 @@ int RunDemo(const DemoOptions& opt) {
     control::SaveForwardModel(run_dir / "model.json", bundle);
     summary["model"] = ModelReport(run_dir, bundle);
     timing["training_s"] = progress.elapsed() - t;
-    progress.Say("training: done, worst held-out RMSE {:.2f} px → model.json", bundle.report.worst_check_rmse_px());
+    progress.Say("training: done, worst held-out RMSE {:.2f} px → model.json",
+                 bundle.report.worst_check_rmse_px());
     auto forward = std::make_unique<control::ForwardModel>(std::move(bundle));
-    adapter = std::make_unique<control::ForwardModelAdapter>(forward.get(), control::AdaptationOptions{}, &*dataset);
+    adapter = std::make_unique<control::ForwardModelAdapter>(
+        forward.get(), control::AdaptationOptions{}, &*dataset);
     model = std::move(forward);
   }
   rig.controller().SetModel(model.get());
@@ -387,7 +425,8 @@ int RunDemo(const DemoOptions& opt) {
   // --- reaches
   t = progress.elapsed();
   std::vector<Eigen::Vector3d> balls;
-  if (cfg.targets > 1) balls = demo::SampleReachableBalls(scenario, cfg.controller, cfg.targets - 1, cfg.seed);
+  if (cfg.targets > 1)
+    balls = demo::SampleReachableBalls(scenario, cfg.controller, cfg.targets - 1, cfg.seed);
   demo::ReachOptions reach_options;
   reach_options.track_timeout_s = cfg.track_timeout_s;
   reach_options.reach_timeout_s = cfg.reach_timeout_s;
@@ -398,7 +437,8 @@ int RunDemo(const DemoOptions& opt) {
     if (i > 1) {
       const Eigen::Vector3d& p = balls[static_cast<std::size_t>(i - 2)];
       if (!simulation->world().SetBallPosition(p)) {
-        progress.Say("reach {}: the ball cannot be put at ({:.3f}, {:.3f}, {:.3f}); skipped", i, p.x(), p.y(), p.z());
+        progress.Say("reach {}: the ball cannot be put at ({:.3f}, {:.3f}, {:.3f}); skipped", i,
+                     p.x(), p.y(), p.z());
         continue;
       }
     }
@@ -408,7 +448,9 @@ int RunDemo(const DemoOptions& opt) {
     json pictures;
     if (reach_options.pictures) {
       for (const auto& [when, p] : {std::pair{"start", &r.start}, std::pair{"end", &r.end}}) {
-        for (const auto& [what, image] : {std::pair{"world", &p->world}, std::pair{"left", &p->left}, std::pair{"right", &p->right}}) {
+        for (const auto& [what, image] :
+             {std::pair{"world", &p->world}, std::pair{"left", &p->left},
+              std::pair{"right", &p->right}}) {
           if (image->empty()) continue;
           const std::string file = fmt::format("pictures/reach-{:02d}-{}-{}.png", i, when, what);
           report::WritePng(run_dir / file, *image);
@@ -419,17 +461,23 @@ int RunDemo(const DemoOptions& opt) {
     report::WriteReachTelemetry(run_dir, i, r.telemetry);
     summary["reaches"].push_back(ReachJson(r, pictures));
     if (r.success) ++succeeded;
-    progress.Say("reach {}/{}: {} — {} after {:.2f} s ({} steps), image error {:.2f} px (truth {:.2f}), palm {:.1f} mm "
-                 "from its pre-grasp point, triangulation error {:.1f} mm",
-                 i, cfg.targets, r.success ? "reached" : "FAILED", control::ToString(r.servo), r.time_s, r.steps,
-                 r.image_error_px, r.true_image_error_px, 1000.0 * r.hand_target_distance_m,
-                 1000.0 * r.triangulation_error_m);
+    progress.Say(
+        "reach {}/{}: {} — {} after {:.2f} s ({} steps), image error {:.2f} px (truth {:.2f}), "
+        "palm {:.1f} mm "
+        "from its pre-grasp point, triangulation error {:.1f} mm",
+        i, cfg.targets, r.success ? "reached" : "FAILED", control::ToString(r.servo), r.time_s,
+        r.steps, r.image_error_px, r.true_image_error_px, 1000.0 * r.hand_target_distance_m,
+        1000.0 * r.triangulation_error_m);
   }
   timing["reaching_s"] = progress.elapsed() - t;
-  summary["result"] = {{"reaches", cfg.targets}, {"succeeded", succeeded}, {"all_succeeded", succeeded == cfg.targets}};
+  summary["result"] = {{"reaches", cfg.targets},
+                       {"succeeded", succeeded},
+                       {"all_succeeded", succeeded == cfg.targets}};
   if (adapter) {
     const control::AdaptationStats a = adapter->stats();
-    summary["adaptation"] = {{"frames", a.frames}, {"updates", a.updates}, {"published", a.published},
+    summary["adaptation"] = {{"frames", a.frames},
+                             {"updates", a.updates},
+                             {"published", a.published},
                              {"mean_abs_error_px", a.mean_abs_error_px}};
   }
   timing["total_s"] = progress.elapsed();
@@ -437,8 +485,8 @@ int RunDemo(const DemoOptions& opt) {
   report::WriteSummary(run_dir, summary);
   const report::ReportFiles files = report::WriteReport(run_dir);
   for (const auto& w : files.warnings) progress.Say("report: {}", w);
-  progress.Say("report: {} ({} plots); {} of {} reaches succeeded", files.markdown.string(), files.plots.size(),
-               succeeded, cfg.targets);
+  progress.Say("report: {} ({} plots); {} of {} reaches succeeded", files.markdown.string(),
+               files.plots.size(), succeeded, cfg.targets);
   if (opt.json) fmt::print("{}\n", summary.dump(2));
   return succeeded == cfg.targets ? 0 : 1;
 }
@@ -448,16 +496,22 @@ int RunDemo(const DemoOptions& opt) {
 void AddDemoVerb(CLI::App* app) {
   auto opt = std::make_shared<DemoOptions>();
   CLI::App* demo = app->add_subcommand(
-      "demo", "Simulated robot learns its colours, babbles, learns its forward model, finds and "
-              "triangulates the ball, reaches it, and writes a report");
-  demo->add_option("--config", opt->config, "Demo configuration (default: config/demo.yaml if present)");
-  demo->add_flag("--quick", opt->quick, "A small version (fewer babbling poses and epochs), for tests");
-  demo->add_option("--targets", opt->targets, "Reach N ball positions (the scenario's, then random reachable ones)")
+      "demo",
+      "Simulated robot learns its colours, babbles, learns its forward model, finds and "
+      "triangulates the ball, reaches it, and writes a report");
+  demo->add_option("--config", opt->config,
+                   "Demo configuration (default: config/demo.yaml if present)");
+  demo->add_flag("--quick", opt->quick,
+                 "A small version (fewer babbling poses and epochs), for tests");
+  demo->add_option("--targets", opt->targets,
+                   "Reach N ball positions (the scenario's, then random reachable ones)")
       ->check(CLI::Range(1, 10000));
   demo->add_flag("--json", opt->json, "Print the summary as JSON on stdout");
   demo->add_option("--out", opt->out, "Report folder (default: runs/demo-DATE-TIME)");
-  demo->add_option("--model", opt->model, "Use this trained model file instead of babbling and training");
-  demo->add_flag("--oracle", opt->oracle, "Diagnostic: servo with the exact kinematics instead of a learnt model");
+  demo->add_option("--model", opt->model,
+                   "Use this trained model file instead of babbling and training");
+  demo->add_flag("--oracle", opt->oracle,
+                 "Diagnostic: servo with the exact kinematics instead of a learnt model");
   demo->add_option("--jacobian", opt->jacobian, "Servo Jacobian: model, model+broyden or broyden");
   demo->add_option("--seed", opt->seed, "Seed of the random ball positions");
   demo->callback([opt] {

@@ -21,7 +21,9 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 OracleModelConfig DefaultOracle() {
   const sim::Scenario scenario;
   OracleModelConfig c;
-  for (int i = 0; i < 6; ++i) c.head[static_cast<std::size_t>(i)] = scenario.robot.head_deg[static_cast<std::size_t>(i)] * kDeg;
+  for (int i = 0; i < 6; ++i)
+    c.head[static_cast<std::size_t>(i)] =
+        scenario.robot.head_deg[static_cast<std::size_t>(i)] * kDeg;
   c.intrinsics = sim::EyeIntrinsics(scenario.cameras);
   for (int m = 0; m < kNumMarkers; ++m) {
     const auto& p = scenario.robot.markers[static_cast<std::size_t>(m)].position;
@@ -94,7 +96,7 @@ double RunEstimator(bool use_capture_time, double* rejected) {
     }
     FeatureVector predicted, estimate, truth;
     model.Predict(q, &predicted, nullptr);
-    estimator.Estimate(predicted, &estimate);
+    estimator.Estimate(predicted, q, &estimate);
     truth = predicted + offset;
     if (t > 1.0) worst_late = std::max(worst_late, (estimate - truth).cwiseAbs().maxCoeff());
   }
@@ -124,13 +126,60 @@ TEST(FeatureEstimator, IgnoresStaleFramesAndUnseenPoints) {
   model.Predict(q, &m.features, nullptr);
   m.features.array() += 2.0;
   m.valid.fill(false);
-  m.valid[0] = m.valid[1] = true;  // only marker 0, left eye
+  m.valid[0] = m.valid[1] = true;                             // only marker 0, left eye
   EXPECT_EQ(estimator.Correct(m, 2'000'000'000, &model), 0);  // 1 s old
   EXPECT_EQ(estimator.Correct(m, 1'010'000'000, &model), 1);
   EXPECT_NEAR(estimator.bias()(0), 2.0, 1e-9);
   EXPECT_EQ(estimator.bias()(2), 0.0);  // the right eye was not seen
   EXPECT_TRUE(estimator.point_initialised(0, 0));
   EXPECT_FALSE(estimator.point_initialised(0, 1));
+}
+
+TEST(FeatureEstimator, ABiasHoldsNearWhereItWasMeasuredAndFadesFarther) {
+  OracleModel model(kin::IcubKinematics{}, DefaultOracle());
+  FeatureEstimator estimator;
+  const JointVector q0 = Posture(0.0);
+  estimator.RecordJoints(1'000'000'000, q0);
+  FeatureMeasurement m;
+  m.capture_ns = 1'000'000'000;
+  model.Predict(q0, &m.features, nullptr);
+  m.features.array() += 4.0;
+  m.valid.fill(false);
+  m.valid[0] = m.valid[1] = true;  // only marker 0, left eye
+  ASSERT_EQ(estimator.Correct(m, 1'010'000'000, &model), 1);
+  auto bias_at = [&](const JointVector& q) {
+    FeatureVector predicted = FeatureVector::Zero(), estimate = FeatureVector::Zero();
+    model.Predict(q, &predicted, nullptr);
+    estimator.Estimate(predicted, q, &estimate);
+    return Eigen::Vector2d((estimate - predicted).segment<2>(0));
+  };
+  const double hold = estimator.config().bias_hold_rad;
+  const double fade = estimator.config().bias_fade_rad;
+  JointVector direction = JointVector::Ones().normalized();
+  EXPECT_NEAR(bias_at(q0)(0), 4.0, 1e-9);
+  EXPECT_NEAR(bias_at(q0 + 0.9 * hold * direction)(0), 4.0, 1e-9);  // within d0: in full
+  EXPECT_NEAR(bias_at(q0 + (hold + fade) * direction)(0), 4.0 / std::exp(1.0), 1e-9);
+  EXPECT_LT(bias_at(q0 + (hold + 5 * fade) * direction).norm(), 0.05);  // gone far away
+  // The other markers of that eye take the seen one's bias (a rigid hand's model error is much
+  // the same for all its markers), as far as it holds; the other eye's carry nothing.
+  FeatureVector predicted = FeatureVector::Zero(), estimate = FeatureVector::Zero();
+  model.Predict(q0, &predicted, nullptr);
+  estimator.Estimate(predicted, q0, &estimate);
+  for (int marker = 1; marker < kNumMarkers; ++marker) {
+    const int left = FeatureIndex(marker, 0), right = FeatureIndex(marker, 2);
+    EXPECT_NEAR(estimate(left) - predicted(left), 4.0, 1e-9) << "marker " << marker;
+    EXPECT_EQ(estimate(right) - predicted(right), 0.0) << "marker " << marker;
+  }
+  const JointVector far = q0 + (hold + fade) * direction;
+  model.Predict(far, &predicted, nullptr);
+  estimator.Estimate(predicted, far, &estimate);
+  EXPECT_NEAR(estimate(FeatureIndex(2, 0)) - predicted(FeatureIndex(2, 0)), 4.0 / std::exp(1.0), 1e-9);
+  FeatureEstimator alone(EstimatorConfig{.share_bias = false});
+  alone.RecordJoints(1'000'000'000, q0);
+  ASSERT_EQ(alone.Correct(m, 1'010'000'000, &model), 1);
+  model.Predict(q0, &predicted, nullptr);
+  alone.Estimate(predicted, q0, &estimate);
+  EXPECT_EQ((estimate - predicted).segment<kNumFeatures - 2>(2).cwiseAbs().maxCoeff(), 0.0);
 }
 
 }  // namespace

@@ -4,13 +4,16 @@
 // servo and not the learning) reaches the ball at fixed positions; an unreachable ball is
 // reported as such; the arm never crosses a joint limit.
 
+#include <algorithm>
 #include <cmath>
+#include <functional>
 #include <memory>
 #include <numbers>
 
 #include <gtest/gtest.h>
 
 #include "apps/common/reach_session.h"
+#include "control/babbling/babbler.h"
 #include "kinematics/icub.h"
 #include "sim/scenario.h"
 #include "sim/sim_robot.h"
@@ -37,14 +40,17 @@ constexpr bool kSanitized = false;
 control::ControllerConfig ReachConfig(const sim::Scenario& scenario) {
   control::ControllerConfig c;
   for (std::size_t i = 0; i < 6; ++i) c.fixed_head_deg[i] = scenario.robot.head_deg[i];
-  c.fixed_wrist_yaw_deg = 0.0;
-  c.arm_box_min_deg = {-70.0, 15.0, 10.0, 45.0, -35.0, -40.0};
-  c.arm_box_max_deg = {-30.0, 55.0, 55.0, 95.0, 15.0, 0.0};
+  // The demo's set-up: the servo works in the babbling box, at the babbling's wrist yaw.
+  const control::BabblingConfig babbling;
+  c.fixed_wrist_yaw_deg = babbling.wrist_yaw_deg;
+  c.arm_box_min_deg.assign(babbling.box_min_deg.begin(), babbling.box_min_deg.end());
+  c.arm_box_max_deg.assign(babbling.box_max_deg.begin(), babbling.box_max_deg.end());
   c.ball_target.ball_radius_m = scenario.ball.radius;
   return c;
 }
 
-const std::array<double, 7> kHome{-50 * kDeg, 35 * kDeg, 30 * kDeg, 70 * kDeg, -10 * kDeg, -20 * kDeg, 0.0};
+const std::array<double, 7> kHome{-50 * kDeg, 35 * kDeg,  30 * kDeg, 70 * kDeg,
+                                  -10 * kDeg, -20 * kDeg, 0.0};
 
 // One simulator with learnt colours, shared by the tests of this file (building it renders).
 class ReachSim : public ::testing::Test {
@@ -65,7 +71,8 @@ class ReachSim : public ::testing::Test {
     rig_ = new LockStepRig(robot_, pipeline_, ReachConfig(*scenario_));
     std::array<double, 6> head{};
     for (std::size_t i = 0; i < 6; ++i) head[i] = scenario_->robot.head_deg[i] * kDeg;
-    oracle_ = new control::OracleModel(robot_->simulation().kinematics(), OracleConfig(*scenario_, head, 0.0));
+    oracle_ = new control::OracleModel(robot_->simulation().kinematics(),
+                                       OracleConfig(*scenario_, head, 0.0));
     rig_->controller().SetModel(oracle_);
   }
   static void TearDownTestSuite() {
@@ -84,7 +91,9 @@ class ReachSim : public ::testing::Test {
     s.Resize(7);
     robot_->joint_group(hal::kRightArm)->Read(&s);
     for (std::size_t j = 0; j < 7; ++j) {
-      if (s.position[j] < limits[j].min_position - 1e-6 || s.position[j] > limits[j].max_position + 1e-6) return false;
+      if (s.position[j] < limits[j].min_position - 1e-6 ||
+          s.position[j] > limits[j].max_position + 1e-6)
+        return false;
     }
     return true;
   }
@@ -112,7 +121,8 @@ TEST_F(ReachSim, ColoursAreLearntFromTruthMasks) {
   hal::StereoFrame frame;
   sim::GroundTruth truth;
   sim::Simulation& simulation = robot_->simulation();
-  for (int i = 0; i < 40 && simulation.WaitFrame(frame.sequence, 0, &frame, &truth) != hal::Status::kOk; ++i) {
+  for (int i = 0;
+       i < 40 && simulation.WaitFrame(frame.sequence, 0, &frame, &truth) != hal::Status::kOk; ++i) {
     robot_->Step(5'000'000);
   }
   ASSERT_GT(frame.sequence, 0u);
@@ -130,7 +140,8 @@ TEST_F(ReachSim, ColoursAreLearntFromTruthMasks) {
 // Known failure, left for issue 7: the first ball is centred and triangulated, the second
 // (0.30, -0.20, 0.59) is not centred within 8 s. Run with --gtest_also_run_disabled_tests.
 TEST_F(ReachSim, DISABLED_GazeCentresTheBallAndTriangulatesItWithinMillimetres) {
-  const std::vector<Eigen::Vector3d> balls{{0.25, -0.10, 0.59}, {0.30, -0.20, 0.59}, {0.20, -0.02, 0.59}};
+  const std::vector<Eigen::Vector3d> balls{
+      {0.25, -0.10, 0.59}, {0.30, -0.20, 0.59}, {0.20, -0.02, 0.59}};
   const std::size_t n = kSanitized ? 1 : balls.size();
   for (std::size_t i = 0; i < n; ++i) {
     ASSERT_TRUE(robot_->simulation().world().SetBallPosition(balls[i]));
@@ -147,30 +158,41 @@ TEST_F(ReachSim, DISABLED_GazeCentresTheBallAndTriangulatesItWithinMillimetres) 
     }
     const Eigen::Vector3d p_Root(s.p_RootBall[0], s.p_RootBall[1], s.p_RootBall[2]);
     const Eigen::Vector3d p_World = robot_->simulation().kinematics().X_WorldRoot() * p_Root;
-    EXPECT_LT((p_World - truth.ball.p_World).norm(), 0.004) << "ball " << i << " estimate " << p_World.transpose()
-                                                             << " truth " << truth.ball.p_World.transpose();
+    EXPECT_LT((p_World - truth.ball.p_World).norm(), 0.004)
+        << "ball " << i << " estimate " << p_World.transpose() << " truth "
+        << truth.ball.p_World.transpose();
   }
 }
 
-// Known failure, left for issue 7: with the oracle model the servo stops ~7 px from the first
-// ball's pre-grasp targets (out of reach inside the babbling box). Run with
-// --gtest_also_run_disabled_tests.
-TEST_F(ReachSim, DISABLED_ServoReachesFixedBallPositions) {
-  const std::vector<Eigen::Vector3d> balls{{0.25, -0.10, 0.59}, {0.28, -0.18, 0.59}, {0.22, -0.06, 0.59}};
-  const std::size_t n = kSanitized ? 1 : balls.size();
+// With the oracle model, through the simulator's cameras and the vision pipeline.
+void ExpectReaches(LockStepRig* rig, sim::SimRobot* robot, const sim::Scenario& scenario,
+                   const std::vector<Eigen::Vector3d>& balls,
+                   const std::function<bool()>& within_limits) {
   ReachOptions options;
-  for (std::size_t i = 0; i < n; ++i) {
-    ASSERT_TRUE(robot_->simulation().world().SetBallPosition(balls[i]));
-    const ReachResult r = RunReach(*rig_, kHome, options, static_cast<int>(i) + 1);
-    EXPECT_TRUE(r.success) << "ball " << i << ": " << control::ToString(r.outcome) << " / "
-                           << control::ToString(r.servo) << ", palm " << r.hand_target_distance_m * 1000
-                           << " mm from its point";
+  for (std::size_t i = 0; i < balls.size(); ++i) {
+    ASSERT_TRUE(robot->simulation().world().SetBallPosition(balls[i]));
+    const ReachResult r = RunReach(*rig, kHome, options, static_cast<int>(i) + 1);
+    EXPECT_TRUE(r.success) << "ball " << balls[i].transpose() << ": "
+                           << control::ToString(r.outcome) << " / " << control::ToString(r.servo)
+                           << ", palm " << r.hand_target_distance_m * 1000 << " mm from its point";
     EXPECT_LT(r.image_error_px, 0.5);
     EXPECT_LT(r.true_image_error_px, 1.5);
     EXPECT_LT(r.ball_displacement_m, 0.005);  // the hand stopped short of the ball
-    EXPECT_GT(r.hand_ball_distance_m, scenario_->ball.radius);
-    EXPECT_TRUE(WithinLimits());
+    EXPECT_GT(r.hand_ball_distance_m, scenario.ball.radius);
+    EXPECT_TRUE(within_limits());
   }
+}
+
+TEST_F(ReachSim, ServoReachesTheScenariosBall) {
+  ExpectReaches(rig_, robot_, *scenario_, {{0.25, -0.10, 0.59}}, [] { return WithinLimits(); });
+}
+
+// Known failure, left for issue 7: these two stop 6–7 mm from their pre-grasp points with
+// joints at the babbling box's edges (out of reach with the palm turned to the ball). Run with
+// --gtest_also_run_disabled_tests.
+TEST_F(ReachSim, DISABLED_ServoReachesNearbyBallPositions) {
+  ExpectReaches(rig_, robot_, *scenario_, {{0.26, -0.06, 0.59}, {0.23, -0.08, 0.59}},
+                [] { return WithinLimits(); });
 }
 
 TEST_F(ReachSim, UnreachableBallIsReportedAndLimitsHold) {
@@ -178,19 +200,25 @@ TEST_F(ReachSim, UnreachableBallIsReportedAndLimitsHold) {
   ASSERT_TRUE(robot_->simulation().world().SetBallPosition({0.62, 0.25, 0.59}));
   ReachOptions options;
   options.reach_timeout_s = 12.0;
-  const Eigen::Vector3d p_Root = robot_->simulation().kinematics().X_RootWorld() * Eigen::Vector3d(0.62, 0.25, 0.59);
+  const Eigen::Vector3d p_Root =
+      robot_->simulation().kinematics().X_RootWorld() * Eigen::Vector3d(0.62, 0.25, 0.59);
   const ReachResult r = RunReach(*rig_, kHome, options, 9, &p_Root);
   EXPECT_FALSE(r.success);
-  EXPECT_TRUE(r.servo == control::ServoStatus::kOutOfReach || r.servo == control::ServoStatus::kNoProgress ||
+  EXPECT_TRUE(r.servo == control::ServoStatus::kOutOfReach ||
+              r.servo == control::ServoStatus::kNoProgress ||
               r.outcome == control::Outcome::kBadTarget)
       << control::ToString(r.servo);
   EXPECT_TRUE(WithinLimits());
+  // The servo keeps to its box: a joint that starts outside it (home is out of the eyes' way,
+  // outside the babbling box) only comes closer, one inside never leaves it.
+  ASSERT_FALSE(r.telemetry.empty());
+  const auto& start = r.telemetry.front().arm_command;
   for (const auto& t : r.telemetry) {
     for (std::size_t j = 0; j < 6; ++j) {
-      const double lo = rig_->controller().arm_box_min()(static_cast<int>(j));
-      const double hi = rig_->controller().arm_box_max()(static_cast<int>(j));
-      ASSERT_GE(t.arm_command[j], lo - 1e-9);
-      ASSERT_LE(t.arm_command[j], hi + 1e-9);
+      const double lo = std::min(rig_->controller().arm_box_min()(static_cast<int>(j)), start[j]);
+      const double hi = std::max(rig_->controller().arm_box_max()(static_cast<int>(j)), start[j]);
+      ASSERT_GE(t.arm_command[j], lo - 1e-9) << "joint " << j;
+      ASSERT_LE(t.arm_command[j], hi + 1e-9) << "joint " << j;
     }
   }
   ASSERT_TRUE(robot_->simulation().world().SetBallPosition({0.25, -0.10, 0.59}));
