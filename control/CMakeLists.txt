@@ -40,6 +40,7 @@ set(CUBREACH_CONTROL_LEARNING_DEPS cubreach::hal cubreach::vision)
 set(CUBREACH_CONTROL_REACHING_SOURCES
   safety/setpoint_limiter.cc
   gaze/stereo_rig.cc
+  gaze/hand_pose.cc
   gaze/gaze_controller.cc
   servo/image_servo.cc
   servo/broyden.cc

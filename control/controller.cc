@@ -2,6 +2,7 @@
 
 #include "control/babbling/babbler.h"
 #include "control/forward_model.h"
+#include "control/gaze/hand_pose.h"
 
 #include <algorithm>
 #include <cmath>
@@ -157,6 +158,18 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
   std::array<double, 6> fixed_head{};
   FromHead(fixed_head_, &fixed_head);
   fixed_rig_ = StereoRig::FromHead(kinematics_, torso_angles_, fixed_head, intrinsics_);
+  if (!config.hand_markers_m.empty()) {
+    if (config.hand_markers_m.size() != static_cast<std::size_t>(kNumMarkers)) {
+      throw std::invalid_argument(
+          fmt::format("controller: hand_markers_m needs {} positions, has {}", kNumMarkers,
+                      config.hand_markers_m.size()));
+    }
+    for (std::size_t m = 0; m < p_HandMarker_.size(); ++m) {
+      const auto& p = config.hand_markers_m[m];
+      p_HandMarker_[m] = Eigen::Vector3d(p[0], p[1], p[2]);
+    }
+    locate_unseen_ = true;
+  }
 
   const bool have_min = !config.arm_box_min_deg.empty();
   const bool have_max = !config.arm_box_max_deg.empty();
@@ -627,6 +640,11 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
     }
   }
 
+  if (locate_unseen_ && mode_ == Mode::kReach &&
+      (phase_ == Phase::kServoing || phase_ == Phase::kDone)) {
+    LocateUnseenMarkers();  // the head is at the fixed pose: the fixed rig's geometry holds
+  }
+
   // The ball.
   BallObservation obs;
   obs.capture_ns = capture;
@@ -700,6 +718,41 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
   }
 }
 
+void Controller::LocateUnseenMarkers() {
+  std::array<Eigen::Vector3d, kNumMarkers> p_Root{};
+  std::array<bool, kNumMarkers> seen{};
+  constexpr double kMaxReprojectionPx = 1.5;
+  for (int m = 0; m < kNumMarkers; ++m) {
+    const int l = FeatureIndex(m, kUL), r = FeatureIndex(m, kUR);
+    const auto& valid = measurement_.valid;
+    if (!valid[static_cast<std::size_t>(l)] || !valid[static_cast<std::size_t>(r)]) continue;
+    const StereoPoint uv{Eigen::Vector2d(measurement_.features(l), measurement_.features(l + 1)),
+                         Eigen::Vector2d(measurement_.features(r), measurement_.features(r + 1))};
+    const Triangulation t = Triangulate(fixed_rig_, uv);
+    if (!t.valid || t.reprojection_rms_px > kMaxReprojectionPx) continue;
+    p_Root[static_cast<std::size_t>(m)] = t.p_Root;
+    seen[static_cast<std::size_t>(m)] = true;
+  }
+  const RigidFit fit = FitRigidMotion(p_HandMarker_, p_Root, seen);
+  if (!fit.valid || fit.rms_m > config_.hand_fit_max_rms_m) return;
+  for (int m = 0; m < kNumMarkers; ++m) {
+    for (int e = 0; e < 2; ++e) {
+      const int i = FeatureIndex(m, 2 * e);
+      if (measurement_.valid[static_cast<std::size_t>(i)]) continue;
+      Eigen::Vector2d uv;
+      if (!fixed_rig_.Project(fit.X_RootHand * p_HandMarker_[static_cast<std::size_t>(m)], e,
+                              &uv)) {
+        continue;
+      }
+      measurement_.features(i) = uv.x();
+      measurement_.features(i + 1) = uv.y();
+      measurement_.valid[static_cast<std::size_t>(i)] = true;
+      measurement_.valid[static_cast<std::size_t>(i + 1)] = true;
+      ++markers_located_;
+    }
+  }
+}
+
 void Controller::WriteCommands(double dt_s) {
   const LimitReport ra = arm_limiter_.Limit(arm_desired_, dt_s, arm_cmd_);
   const LimitReport rh = head_limiter_.Limit(head_desired_, dt_s, head_cmd_);
@@ -745,6 +798,7 @@ void Controller::Publish(std::int64_t now_ns) {
   st.frames = frames_;
   st.points_accepted = estimator_.accepted();
   st.points_rejected = estimator_.rejected();
+  st.markers_located = markers_located_;
   st.telemetry_dropped = telemetry_.dropped();
   st.limited_joints = servo_.limited_joints();
   st.clamped_joints = clamped_;
@@ -830,6 +884,11 @@ void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfi
          Range{0.0, 1.0});
   f->Add("min_marker_area_px", &C::min_marker_area_px, "Smaller marker blobs are ignored [px]",
          Range{0, 100000});
+  f->Add("hand_markers_m", &C::hand_markers_m,
+         "Marker centres in the hand frame [m]: an unseen marker is located from the seen ones "
+         "while reaching (empty = off)");
+  f->Add("hand_fit_max_rms_m", &C::hand_fit_max_rms_m,
+         "A rigid hand fit worse than this locates no marker [m]", Range{0.0, 1.0});
   f->Add("retarget_min_fill", &C::retarget_min_fill,
          "A ball re-targets only when its blob fills this much of its ellipse (not occluded)",
          Range{0.0, 1.0});

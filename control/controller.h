@@ -112,6 +112,12 @@ struct ControllerConfig {
   BroydenConfig broyden{};
   BallTargetConfig ball_target{};
   JacobianSource jacobian{JacobianSource::kModel};
+  /// The markers' centres in the hand frame [m], FeatureModel order. When given, while
+  /// reaching a marker the eyes cannot measure (the palm, turned to the table over the ball)
+  /// is located from those both eyes see: triangulated, fitted as a rigid hand
+  /// (control/gaze/hand_pose.h), and projected. Empty = off.
+  std::vector<std::array<double, 3>> hand_markers_m{};
+  double hand_fit_max_rms_m{0.003};  ///< a worse rigid fit locates nothing
   /// Pipeline object indices: the ball, and the five markers in FeatureModel order.
   int ball_object{0};
   std::array<int, 5> marker_objects{1, 2, 3, 4, 5};
@@ -189,6 +195,7 @@ struct ControllerStatus {
   std::uint64_t frames{0};       ///< detections consumed
   std::int64_t points_accepted{0};
   std::int64_t points_rejected{0};
+  std::int64_t markers_located{0};  ///< unseen marker points located from the rigid hand fit
   std::uint64_t telemetry_dropped{0};
   std::uint32_t limited_joints{0};  ///< servo: joints held at their limits
   std::uint32_t clamped_joints{0};  ///< safety: joints clamped this cycle (arm bits 0–6, head 8–13)
@@ -291,6 +298,8 @@ class Controller {
   void ApplyRequest(const ModeRequest& request, std::int64_t now_ns);
   void EnterCommanding();
   void ProcessFrame(const vision::StereoDetections& d, std::int64_t now_ns);
+  /// Fills in unmeasured markers of measurement_ from the rigid fit of the measured ones.
+  void LocateUnseenMarkers();
   void StepHoldOrBabble(double dt_s);
   void StepBabbler(std::int64_t now_ns, double dt_s);
   void PostToAdapter(const JointVector& q_c);
@@ -312,6 +321,9 @@ class Controller {
   hal::JointGroup* torso_;
   std::array<double, kinematics::kTorsoJoints> torso_angles_{};
   StereoRig fixed_rig_;
+  bool locate_unseen_{false};
+  std::array<Eigen::Vector3d, kNumMarkers> p_HandMarker_{};
+  std::int64_t markers_located_{0};
   HeadVector fixed_head_{HeadVector::Zero()};
   JointVector box_lo_{JointVector::Zero()}, box_hi_{JointVector::Zero()};
   double fixed_wrist_yaw_{0.0};

@@ -292,6 +292,9 @@ int RunDemo(const DemoOptions& opt) {
   cfg.controller.marker_objects = {1, 2, 3, 4, 5};
   cfg.controller.ball_target.ball_radius_m = scenario.ball.radius;
   cfg.controller.ball_target.marker_radius_m = scenario.robot.markers.at(0).radius;
+  cfg.controller.hand_markers_m.clear();
+  for (const auto& marker : scenario.robot.markers)
+    cfg.controller.hand_markers_m.push_back(marker.position);
   std::array<double, 7> home = Rad(cfg.home_deg);
   home[6] = babbling.wrist_yaw_deg * kDegToRad;
 

@@ -2,6 +2,7 @@
 // image of a sphere's centre from its outline, the head image Jacobian, and a head that turns
 // until a ball is centred in both eyes (kinematic head, frames at 30 Hz with a delay).
 
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -9,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "control/gaze/gaze_controller.h"
+#include "control/gaze/hand_pose.h"
 #include "control/gaze/stereo_rig.h"
 #include "kinematics/camera.h"
 #include "kinematics/icub.h"
@@ -85,7 +87,8 @@ TEST(StereoRig, SphereCentreFromItsOutline) {
       ASSERT_TRUE(kin::ProjectSphere(k, c, 0.04, &e));
       Eigen::Vector2d centre, projected;
       double alpha = 0.0;
-      ASSERT_TRUE(SphereCentreImage(k, e.centre, e.semi_major, e.semi_minor, e.angle, &centre, &alpha));
+      ASSERT_TRUE(
+          SphereCentreImage(k, e.centre, e.semi_major, e.semi_minor, e.angle, &centre, &alpha));
       ASSERT_TRUE(kin::Project(k, c, &projected));
       worst = std::max(worst, (centre - projected).norm());
       largest_shift = std::max(largest_shift, (e.centre - projected).norm());
@@ -119,7 +122,8 @@ TEST(StereoRig, HeadImageJacobianMatchesFiniteDifferences) {
       ASSERT_TRUE(StereoRig::FromHead(kinematics, kTorso, plus, k).Project(p, eye, &up));
       ASSERT_TRUE(StereoRig::FromHead(kinematics, kTorso, minus, k).Project(p, eye, &um));
       const Eigen::Vector2d fd = (up - um) / (2 * h);
-      EXPECT_LT((J.col(j) - fd).norm(), 1e-4 * std::max(1.0, fd.norm())) << "eye " << eye << " joint " << j;
+      EXPECT_LT((J.col(j) - fd).norm(), 1e-4 * std::max(1.0, fd.norm()))
+          << "eye " << eye << " joint " << j;
     }
   }
 }
@@ -164,7 +168,8 @@ GazeRun RunGaze(const Eigen::Vector3d& p_RootBall, const std::array<double, 6>& 
       const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, qa, k);
       for (int e = 0; e < 2; ++e) {
         Eigen::Vector2d uv;
-        obs.seen[static_cast<std::size_t>(e)] = rig.Project(p_RootBall, e, &uv) && kin::InImage(k, uv);
+        obs.seen[static_cast<std::size_t>(e)] =
+            rig.Project(p_RootBall, e, &uv) && kin::InImage(k, uv);
         obs.uv[static_cast<std::size_t>(e)] = uv;
       }
       in_flight.push_back({t + latency, obs});
@@ -177,9 +182,15 @@ GazeRun RunGaze(const Eigen::Vector3d& p_RootBall, const std::array<double, 6>& 
     HeadVector next;
     gaze.Step(t, dt, q, cmd, &next);
     if (std::getenv("GAZE_DEBUG") != nullptr && step % 100 == 0) {
-      fprintf(stderr, "t=%.2f status=%s pred=(%.1f,%.1f)(%.1f,%.1f) q=%s\n", t, ToString(gaze.status()),
-              gaze.predicted()[0].x(), gaze.predicted()[0].y(), gaze.predicted()[1].x(), gaze.predicted()[1].y(),
-              [&] { std::string s; for (int j = 0; j < 6; ++j) s += std::to_string(next(j) / kDeg) + " "; return s; }().c_str());
+      fprintf(stderr, "t=%.2f status=%s pred=(%.1f,%.1f)(%.1f,%.1f) q=%s\n", t,
+              ToString(gaze.status()), gaze.predicted()[0].x(), gaze.predicted()[0].y(),
+              gaze.predicted()[1].x(), gaze.predicted()[1].y(),
+              [&] {
+                std::string s;
+                for (int j = 0; j < 6; ++j) s += std::to_string(next(j) / kDeg) + " ";
+                return s;
+              }()
+                  .c_str());
     }
     cmd = next;
     q += (1.0 - std::exp(-dt * 60.0)) * (cmd - q);  // the motors' position loop
@@ -200,7 +211,8 @@ GazeRun RunGaze(const Eigen::Vector3d& p_RootBall, const std::array<double, 6>& 
   Eigen::Vector3d mean;
   double spread = 0.0;
   int frames = 0;
-  if (gaze.centred_estimate(&mean, &spread, &frames)) run.estimate_error_m = (mean - p_RootBall).norm();
+  if (gaze.centred_estimate(&mean, &spread, &frames))
+    run.estimate_error_m = (mean - p_RootBall).norm();
   return run;
 }
 
@@ -209,10 +221,9 @@ TEST(GazeController, CentresTheBallInBothEyesAndTriangulatesIt) {
   const hal::CameraIntrinsics k;
   const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, kHead, k);
   // Ball positions around the view of the babbling pose, seen by both eyes at the start.
-  const std::array<Eigen::Vector3d, 4> balls{PointAhead(rig, 0.06, 0.04, 0.38),
-                                             PointAhead(rig, -0.07, -0.05, 0.30),
-                                             PointAhead(rig, 0.02, 0.08, 0.55),
-                                             PointAhead(rig, -0.03, 0.0, 0.25)};
+  const std::array<Eigen::Vector3d, 4> balls{
+      PointAhead(rig, 0.06, 0.04, 0.38), PointAhead(rig, -0.07, -0.05, 0.30),
+      PointAhead(rig, 0.02, 0.08, 0.55), PointAhead(rig, -0.03, 0.0, 0.25)};
   for (const auto& p : balls) {
     const GazeRun run = RunGaze(p, kHead);
     EXPECT_TRUE(run.centred) << p.transpose();
@@ -235,6 +246,51 @@ TEST(GazeController, SearchesWhenTheBallIsNeverSeen) {
   gaze.Observe(none, 0.01);
   EXPECT_EQ(gaze.Step(0.02, 0.001, q, q, &next), GazeStatus::kSearching);
   EXPECT_FALSE(gaze.ball_known());
+}
+
+// The demo's marker layout in the hand frame [m].
+const std::array<Eigen::Vector3d, kNumMarkers> kHandMarkers{
+    Eigen::Vector3d(0.0, 0.0, -0.003), Eigen::Vector3d(-0.01, 0.0, -0.047),
+    Eigen::Vector3d(0.08, 0.0, -0.042), Eigen::Vector3d(0.0, -0.038, -0.025),
+    Eigen::Vector3d(0.02, 0.034, -0.042)};
+
+TEST(RigidHandFit, RecoversThePoseFromAnyThreeMarkersAndLocatesTheOthers) {
+  std::mt19937 rng(11);
+  std::normal_distribution<double> normal;
+  for (int trial = 0; trial < 50; ++trial) {
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.linear() =
+        Eigen::Quaterniond(
+            Eigen::Vector4d(normal(rng), normal(rng), normal(rng), normal(rng)).normalized())
+            .toRotationMatrix();
+    X.translation() = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)) * 0.3;
+    std::array<Eigen::Vector3d, kNumMarkers> p_Root{};
+    for (std::size_t m = 0; m < p_Root.size(); ++m) p_Root[m] = X * kHandMarkers[m];
+    // The palm unseen, and one more marker left out in turn.
+    std::array<bool, kNumMarkers> use{false, true, true, true, true};
+    use[static_cast<std::size_t>(1 + trial % 4)] = false;
+    const RigidFit fit = FitRigidMotion(kHandMarkers, p_Root, use);
+    ASSERT_TRUE(fit.valid);
+    EXPECT_EQ(fit.points, 3);
+    EXPECT_LT(fit.rms_m, 1e-12);
+    EXPECT_NEAR(fit.X_RootHand.linear().determinant(), 1.0, 1e-12);  // a rotation, never a mirror
+    EXPECT_LT((fit.X_RootHand * kHandMarkers[0] - p_Root[0]).norm(), 1e-12) << "the palm located";
+  }
+}
+
+TEST(RigidHandFit, NoisyMarkersGiveAnRmsAndTooFewOrCollinearOnesNoFit) {
+  std::array<Eigen::Vector3d, kNumMarkers> p_Root = kHandMarkers;
+  p_Root[2].x() += 0.002;  // 2 mm off
+  const RigidFit noisy = FitRigidMotion(kHandMarkers, p_Root, {true, true, true, true, true});
+  ASSERT_TRUE(noisy.valid);
+  EXPECT_GT(noisy.rms_m, 1e-4);
+  EXPECT_LT(noisy.rms_m, 0.002);
+  EXPECT_FALSE(FitRigidMotion(kHandMarkers, p_Root, {true, true, false, false, false}).valid);
+  // Three points on a line leave the rotation about it open.
+  std::array<Eigen::Vector3d, kNumMarkers> line{};
+  for (std::size_t m = 0; m < line.size(); ++m)
+    line[m] = Eigen::Vector3d(0.01 * static_cast<double>(m), 0.0, 0.0);
+  EXPECT_FALSE(FitRigidMotion(line, line, {true, true, true, false, false}).valid);
 }
 
 }  // namespace

@@ -46,6 +46,7 @@ control::ControllerConfig ReachConfig(const sim::Scenario& scenario) {
   c.arm_box_min_deg.assign(babbling.box_min_deg.begin(), babbling.box_min_deg.end());
   c.arm_box_max_deg.assign(babbling.box_max_deg.begin(), babbling.box_max_deg.end());
   c.ball_target.ball_radius_m = scenario.ball.radius;
+  for (const auto& marker : scenario.robot.markers) c.hand_markers_m.push_back(marker.position);
   return c;
 }
 
@@ -184,7 +185,11 @@ void ExpectReaches(LockStepRig* rig, sim::SimRobot* robot, const sim::Scenario& 
 }
 
 TEST_F(ReachSim, ServoReachesTheScenariosBall) {
+  const std::int64_t located_before = rig_->status().markers_located;
   ExpectReaches(rig_, robot_, *scenario_, {{0.25, -0.10, 0.59}}, [] { return WithinLimits(); });
+  // Over the ball the palm faces the table: the eyes never see it, the rigid hand fit of the
+  // other markers locates it.
+  EXPECT_GT(rig_->status().markers_located, located_before + 50);
 }
 
 // Known failure, left for issue 7: these two stop 6–7 mm from their pre-grasp points with
