@@ -31,19 +31,29 @@ std::atomic<long> g_allocations{0};
 }  // namespace
 
 void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (g_counting.load(std::memory_order_relaxed))
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
   throw std::bad_alloc();
 }
 void* operator new[](std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (g_counting.load(std::memory_order_relaxed))
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
   throw std::bad_alloc();
 }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
 
 namespace cubreach::control {
 namespace {
@@ -54,7 +64,9 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 OracleModelConfig DefaultOracle() {
   const sim::Scenario scenario;
   OracleModelConfig c;
-  for (int i = 0; i < 6; ++i) c.head[static_cast<std::size_t>(i)] = scenario.robot.head_deg[static_cast<std::size_t>(i)] * kDeg;
+  for (int i = 0; i < 6; ++i)
+    c.head[static_cast<std::size_t>(i)] =
+        scenario.robot.head_deg[static_cast<std::size_t>(i)] * kDeg;
   c.intrinsics = sim::EyeIntrinsics(scenario.cameras);
   for (int m = 0; m < kNumMarkers; ++m) {
     const auto& p = scenario.robot.markers[static_cast<std::size_t>(m)].position;
@@ -72,7 +84,8 @@ class Bench {
     arm_->Enable();
     head_->Enable();
     const OracleModelConfig oc = DefaultOracle();
-    std::vector<double> arm0{-50 * kDeg, 35 * kDeg, 30 * kDeg, 70 * kDeg, -10 * kDeg, -20 * kDeg, 0.0};
+    std::vector<double> arm0{-50 * kDeg, 35 * kDeg,  30 * kDeg, 70 * kDeg,
+                             -10 * kDeg, -20 * kDeg, 0.0};
     arm_->SetPositions(arm0);
     head_->SetPositions(std::vector<double>(oc.head.begin(), oc.head.end()));
     config_.jacobian = source;
@@ -82,6 +95,8 @@ class Bench {
     config_.gaze.sphere_centre = false;  // the synthetic "detections" are exact centres
     if (std::getenv("NO_ORIENT")) config_.ball_target.orient_palm = false;
     if (std::getenv("GAIN")) config_.servo.gain_end_per_s = std::atof(std::getenv("GAIN"));
+    for (const Eigen::Vector3d& p : oc.p_HandMarker)
+      config_.hand_markers_m.push_back({p.x(), p.y(), p.z()});
     oracle_ = std::make_unique<OracleModel>(kinematics_, oc);
     controller_ = std::make_unique<Controller>(config_, kinematics_, oc.intrinsics, arm_, head_);
   }
@@ -98,7 +113,12 @@ class Bench {
   OracleModel& oracle() { return *oracle_; }
   hal::fake::FakeJointGroup* arm() { return arm_; }
   const kin::IcubKinematics& kinematics() const { return kinematics_; }
-  void set_ball(const Eigen::Vector3d& p_Root) { ball_ = p_Root; has_ball_ = true; }
+  void set_ball(const Eigen::Vector3d& p_Root) {
+    ball_ = p_Root;
+    has_ball_ = true;
+  }
+  /// The synthetic vision never finds marker m (as the palm turned to the table).
+  void hide_marker(int m) { hidden_marker_ = m; }
 
   // One 2 ms cycle; frames every 1/30 s, delivered 30 ms after capture.
   void Step() {
@@ -167,7 +187,8 @@ class Bench {
         vision::Detection& det = eye.objects[static_cast<std::size_t>(1 + m)];
         det.u_px = s(FeatureIndex(m, 2 * e));
         det.v_px = s(FeatureIndex(m, 2 * e + 1));
-        det.found = std::isfinite(det.u_px) && kin::InImage(oc.intrinsics, {det.u_px, det.v_px});
+        det.found = m != hidden_marker_ && std::isfinite(det.u_px) &&
+                    kin::InImage(oc.intrinsics, {det.u_px, det.v_px});
         det.area_px = 100;
       }
       if (has_ball_) {
@@ -185,7 +206,8 @@ class Bench {
   }
 
   void CheckLimits() {
-    for (double p : arm_->last_command()) limits_ok_ = limits_ok_ && std::abs(p) <= 1.5 - 3 * kDeg + 1e-9;
+    for (double p : arm_->last_command())
+      limits_ok_ = limits_ok_ && std::abs(p) <= 1.5 - 3 * kDeg + 1e-9;
   }
 
   kin::IcubKinematics kinematics_;
@@ -193,6 +215,7 @@ class Bench {
   hal::fake::FakeJointGroup* arm_;
   hal::fake::FakeJointGroup* head_;
   ControllerConfig config_;
+  int hidden_marker_{-1};
   std::unique_ptr<OracleModel> oracle_;
   std::unique_ptr<Controller> controller_;
   std::deque<vision::StereoDetections> in_flight_;
@@ -225,7 +248,8 @@ TEST(Controller, HoldsPosturesAndEchoesRequestIds) {
   EXPECT_EQ(b.status().mode, Mode::kHold);
   EXPECT_EQ(b.status().phase, Phase::kSettled);
   EXPECT_EQ(b.status().request_id, id);
-  for (std::size_t j = 0; j < 7; ++j) EXPECT_NEAR(b.status().arm[j], hold.arm_target[j], 0.5 * kDeg);
+  for (std::size_t j = 0; j < 7; ++j)
+    EXPECT_NEAR(b.status().arm[j], hold.arm_target[j], 0.5 * kDeg);
   // One telemetry record per cycle, none dropped.
   EXPECT_EQ(static_cast<std::uint64_t>(b.telemetry()), b.status().cycle);
   EXPECT_EQ(b.status().telemetry_dropped, 0u);
@@ -272,15 +296,18 @@ TEST(Controller, TracksTheBallThenReachesItWithTheOracle) {
   const auto id = b.Request(track);
   ASSERT_TRUE(b.RunUntil(id, 8.0));
   EXPECT_EQ(b.status().gaze, GazeStatus::kCentred);
-  const Eigen::Vector3d estimate(b.status().p_RootBall[0], b.status().p_RootBall[1], b.status().p_RootBall[2]);
+  const Eigen::Vector3d estimate(b.status().p_RootBall[0], b.status().p_RootBall[1],
+                                 b.status().p_RootBall[2]);
   EXPECT_LT((estimate - ball).norm(), 0.002);
 
   ModeRequest reach;
   reach.mode = Mode::kReach;  // the gaze's triangulation is the target
+  b.hide_marker(0);           // the palm is located from the other markers (the rigid hand fit)
   const auto id2 = b.Request(reach);
   ASSERT_TRUE(b.RunUntil(id2, 20.0));
-  EXPECT_EQ(b.status().outcome, Outcome::kSucceeded) << ToString(b.status().outcome) << " "
-                                                     << ToString(b.status().servo);
+  EXPECT_GT(b.status().markers_located, 20);
+  EXPECT_EQ(b.status().outcome, Outcome::kSucceeded)
+      << ToString(b.status().outcome) << " " << ToString(b.status().servo);
   EXPECT_EQ(b.status().servo, ServoStatus::kConverged);
   EXPECT_LT(b.status().servo_error_px, 0.5);
   EXPECT_GT(b.status().frames, 10u);
@@ -338,7 +365,8 @@ TEST(Controller, PoseTaskReachesFiveTargetPoints) {
   const auto id = b.Request(pose);
   ASSERT_TRUE(b.RunUntil(id, 20.0));
   EXPECT_EQ(b.status().outcome, Outcome::kSucceeded);
-  for (int j = 0; j < 6; ++j) EXPECT_NEAR(b.status().arm[static_cast<std::size_t>(j)], goal(j), 1.0 * kDeg);
+  for (int j = 0; j < 6; ++j)
+    EXPECT_NEAR(b.status().arm[static_cast<std::size_t>(j)], goal(j), 1.0 * kDeg);
 }
 
 TEST(Controller, RefusesWrongGroups) {
@@ -346,13 +374,15 @@ TEST(Controller, RefusesWrongGroups) {
   o.groups["right_arm"] = {6};
   o.groups["head"] = {6};
   hal::fake::FakeRobot robot(o);
-  EXPECT_THROW(Controller({}, kin::IcubKinematics{}, {}, robot.fake_group("right_arm"), robot.fake_group("head")),
+  EXPECT_THROW(Controller({}, kin::IcubKinematics{}, {}, robot.fake_group("right_arm"),
+                          robot.fake_group("head")),
                std::invalid_argument);
   ControllerConfig bad;
   bad.marker_objects[2] = 9;
   hal::fake::FakeRobot ok(Bench::Options());
-  EXPECT_THROW(Controller(bad, kin::IcubKinematics{}, {}, ok.fake_group("right_arm"), ok.fake_group("head")),
-               std::invalid_argument);
+  EXPECT_THROW(
+      Controller(bad, kin::IcubKinematics{}, {}, ok.fake_group("right_arm"), ok.fake_group("head")),
+      std::invalid_argument);
 }
 
 }  // namespace
