@@ -41,13 +41,11 @@ int FeatureEstimator::Correct(const FeatureMeasurement& m, std::int64_t now_ns, 
         continue;
       }
       if (!std::isfinite(predicted(i)) || !std::isfinite(predicted(i + 1))) continue;
-      if (initialised_[point]) {  // the prior: the bias as it holds at the capture joints
-        const double w = BiasWeight(marker, eye, q);
-        bias_(i) *= w;
-        bias_(i + 1) *= w;
-      }
-      const double iu = m.features(i) - predicted(i) - bias_(i);
-      const double iv = m.features(i + 1) - predicted(i + 1) - bias_(i + 1);
+      // The prior: the bias as it holds at the capture joints (kept as it was if rejected).
+      const double w = initialised_[point] ? BiasWeight(marker, eye, q) : 0.0;
+      const double prior_u = w * bias_(i), prior_v = w * bias_(i + 1);
+      const double iu = m.features(i) - predicted(i) - prior_u;
+      const double iv = m.features(i + 1) - predicted(i + 1) - prior_v;
       if (initialised_[point] && std::hypot(iu, iv) > config_.gate_px) {
         ++rejected_;
         continue;
@@ -59,8 +57,8 @@ int FeatureEstimator::Correct(const FeatureMeasurement& m, std::int64_t now_ns, 
         bias_(i + 1) = m.features(i + 1) - predicted(i + 1);
         initialised_[point] = true;
       } else {
-        bias_(i) += config_.bias_rate * iu;
-        bias_(i + 1) += config_.bias_rate * iv;
+        bias_(i) = prior_u + config_.bias_rate * iu;
+        bias_(i + 1) = prior_v + config_.bias_rate * iv;
       }
       if (std::hypot(bias_(i), bias_(i + 1)) > config_.max_bias_px) {
         // The model is far off here; better to trust it than a runaway correction, and let
