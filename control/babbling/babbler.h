@@ -66,12 +66,12 @@ enum class BabblingSampling { kSobol, kUniform };
 /// Babbling settings. Angles in degrees here (the keys say so), radians everywhere in code.
 struct BabblingConfig {
   /// The joint box for q0 … q5 (board order: shoulder pitch, roll, yaw, elbow, wrist
-  /// pronosupination, wrist pitch) [deg]. The defaults (20° wide on every joint) keep the right
-  /// hand above the table and in view of both eyes at the default scenario's head pose (at least
-  /// four markers for ~95 % of a 30° box around the same centre), inside the iCub's limits less
-  /// the margin; docs/forward-model.md says how they were chosen.
-  std::array<double, kNumModelJoints> box_min_deg{-33.0, 37.0, 33.0, 70.0, 18.0, -35.0};
-  std::array<double, kNumModelJoints> box_max_deg{-13.0, 57.0, 53.0, 90.0, 38.0, -15.0};
+  /// pronosupination, wrist pitch) [deg]. The defaults keep the right hand above the table and
+  /// in view of both eyes at the default scenario's head pose, inside the iCub's limits less the
+  /// margin, and hold the palm's pose over the demo's ball with room on every side;
+  /// docs/forward-model.md says how they were chosen.
+  std::array<double, kNumModelJoints> box_min_deg{-33.0, 37.0, 28.0, 70.0, 18.0, -35.0};
+  std::array<double, kNumModelJoints> box_max_deg{-13.0, 57.0, 53.0, 90.0, 45.0, -5.0};
   /// The box is clipped to each joint's limits less this margin [deg].
   double limit_margin_deg{5.0};
   /// Where the wrist yaw (the seventh joint, not a model input) is held [deg].

@@ -184,20 +184,20 @@ void ExpectReaches(LockStepRig* rig, sim::SimRobot* robot, const sim::Scenario& 
   }
 }
 
-TEST_F(ReachSim, ServoReachesTheScenariosBall) {
+TEST_F(ReachSim, ServoReachesFixedBallPositions) {
   const std::int64_t located_before = rig_->status().markers_located;
-  ExpectReaches(rig_, robot_, *scenario_, {{0.25, -0.10, 0.59}}, [] { return WithinLimits(); });
+  ExpectReaches(rig_, robot_, *scenario_, {{0.25, -0.10, 0.59}, {0.26, -0.06, 0.59}},
+                [] { return WithinLimits(); });
   // Over the ball the palm faces the table: the eyes never see it, the rigid hand fit of the
   // other markers locates it.
   EXPECT_GT(rig_->status().markers_located, located_before + 50);
 }
 
-// Known failure, left for issue 7: these two stop 6–7 mm from their pre-grasp points with
-// joints at the babbling box's edges (out of reach with the palm turned to the ball). Run with
+// Known failure, left for issue 7: this one stops 8 mm from its pre-grasp point with joints at
+// the babbling box's edges (out of reach with the palm turned to the ball). Run with
 // --gtest_also_run_disabled_tests.
-TEST_F(ReachSim, DISABLED_ServoReachesNearbyBallPositions) {
-  ExpectReaches(rig_, robot_, *scenario_, {{0.26, -0.06, 0.59}, {0.23, -0.08, 0.59}},
-                [] { return WithinLimits(); });
+TEST_F(ReachSim, DISABLED_ServoReachesANearbyBallPosition) {
+  ExpectReaches(rig_, robot_, *scenario_, {{0.23, -0.08, 0.59}}, [] { return WithinLimits(); });
 }
 
 TEST_F(ReachSim, UnreachableBallIsReportedAndLimitsHold) {
