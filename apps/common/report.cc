@@ -64,7 +64,8 @@ const char* kEyeNames[2] = {"left eye", "right eye"};
 }  // namespace
 
 std::vector<std::string> ReachTelemetryColumns() {
-  std::vector<std::string> c{"t_s", "mode", "phase", "servo", "gaze", "new_frame", "error_px", "rms_px"};
+  std::vector<std::string> c{"t_s",  "mode",      "phase",    "servo",
+                             "gaze", "new_frame", "error_px", "rms_px"};
   for (int m = 0; m < kNumMarkers; ++m) {
     for (int e = 0; e < 2; ++e) {
       const char* eye = e == 0 ? "l" : "r";
@@ -142,7 +143,8 @@ void WritePng(const fs::path& path, const cv::Mat& image) {
     throw std::runtime_error(fmt::format("cannot encode '{}' as PNG", path.string()));
   }
   fs::create_directories(path.parent_path());
-  files::WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+  files::WriteFileAtomically(
+      path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
 }
 
 void WriteSummary(const fs::path& run_dir, const json& summary) {
@@ -154,7 +156,7 @@ json ReadSummary(const fs::path& run_dir) {
   const fs::path path = run_dir / "summary.json";
   try {
     return json::parse(ReadText(path));
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse errors, and numbers beyond double's range
     throw std::runtime_error(fmt::format("{}: {}", path.string(), e.what()));
   }
 }
@@ -171,11 +173,11 @@ void RunGnuplot(const fs::path& script, const fs::path& out_base, const std::str
     const fs::path out = fs::path(out_base.string() + ext);
     const fs::path tmp = fs::path(out.string() + ".tmp");
     const fs::path err = fs::path(script.string() + ".err");
-    const std::string preamble =
-        fmt::format("set terminal {} size {}; set output {}", terminal, size, GpString(tmp.string()));
-    const std::string command = fmt::format("cd {} && gnuplot -e {} {} 2> {}",
-                                            Quote(script.parent_path().string()), Quote(preamble),
-                                            Quote(script.filename().string()), Quote(err.string()));
+    const std::string preamble = fmt::format("set terminal {} size {}; set output {}", terminal,
+                                             size, GpString(tmp.string()));
+    const std::string command =
+        fmt::format("cd {} && gnuplot -e {} {} 2> {}", Quote(script.parent_path().string()),
+                    Quote(preamble), Quote(script.filename().string()), Quote(err.string()));
     const int status = std::system(command.c_str());
     if (status != 0 || !fs::exists(tmp)) {
       std::string message = fs::exists(err) ? ReadText(err) : std::string{};
@@ -205,11 +207,13 @@ int Col(const std::string& name) {
 }
 
 // D3.5 Fig. 8–9: the features' paths in both eyes against their targets.
-std::string PathsScript(const std::string& data, int width, int height, const std::vector<std::string>& names) {
+std::string PathsScript(const std::string& data, int width, int height,
+                        const std::vector<std::string>& names) {
   std::string s;
   s += "set datafile missing 'NaN'\nset multiplot layout 1,2\n";
   s += fmt::format("set xrange [0:{}]\nset yrange [{}:0]\nset size ratio -1\n", width, height);
-  s += "set xlabel 'u [px]'\nset ylabel 'v [px]'\nset key outside bottom center horizontal font ',8'\n";
+  s += "set xlabel 'u [px]'\nset ylabel 'v [px]'\nset key outside bottom center horizontal font "
+       "',8'\n";
   s += "set grid lc rgb '#dddddd'\n";
   const char* colours[] = {"#1b9e77", "#7570b3", "#d95f02", "#e7298a", "#66a61e"};
   for (int e = 0; e < 2; ++e) {
@@ -217,18 +221,25 @@ std::string PathsScript(const std::string& data, int width, int height, const st
     s += fmt::format("set title '{}'\n", kEyeNames[e]);
     s += "plot ";
     for (int m = 0; m < kNumMarkers; ++m) {
-      const int cu = Col(fmt::format("m{}_{}_u_est", m, eye)), cv = Col(fmt::format("m{}_{}_v_est", m, eye));
-      const int tu = Col(fmt::format("m{}_{}_u_target", m, eye)), tv = Col(fmt::format("m{}_{}_v_target", m, eye));
-      const std::string name = m < static_cast<int>(names.size()) ? names[static_cast<std::size_t>(m)] : fmt::format("marker {}", m);
-      s += fmt::format("{} using {}:{} with lines lw 1.5 lc rgb '{}' title '{}', \\\n  ", GpString(data), cu, cv,
-                       colours[m], name);
+      const int cu = Col(fmt::format("m{}_{}_u_est", m, eye)),
+                cv = Col(fmt::format("m{}_{}_v_est", m, eye));
+      const int tu = Col(fmt::format("m{}_{}_u_target", m, eye)),
+                tv = Col(fmt::format("m{}_{}_v_target", m, eye));
+      const std::string name = m < static_cast<int>(names.size())
+                                   ? names[static_cast<std::size_t>(m)]
+                                   : fmt::format("marker {}", m);
+      s += fmt::format("{} using {}:{} with lines lw 1.5 lc rgb '{}' title '{}', \\\n  ",
+                       GpString(data), cu, cv, colours[m], name);
       // Start (first row) and end (last row) positions: green circles as in D3.5.
-      s += fmt::format("{} every ::0::0 using {}:{} with points pt 6 ps 1.2 lc rgb '#009900' notitle, \\\n  ",
-                       GpString(data), cu, cv);
-      s += fmt::format("'< tail -n 1 {}' using {}:{} with points pt 7 ps 1.0 lc rgb '#009900' notitle, \\\n  ", data, cu,
-                       cv);
-      s += fmt::format("'< tail -n 1 {}' using {}:{} with points pt 2 ps 2.0 lw 2 lc rgb '#0033cc' {}{}",
-                       data, tu, tv, m == 0 ? "title 'targets'" : "notitle", m + 1 < kNumMarkers ? ", \\\n  " : "\n");
+      s += fmt::format(
+          "{} every ::0::0 using {}:{} with points pt 6 ps 1.2 lc rgb '#009900' notitle, \\\n  ",
+          GpString(data), cu, cv);
+      s += fmt::format(
+          "'< tail -n 1 {}' using {}:{} with points pt 7 ps 1.0 lc rgb '#009900' notitle, \\\n  ",
+          data, cu, cv);
+      s += fmt::format(
+          "'< tail -n 1 {}' using {}:{} with points pt 2 ps 2.0 lw 2 lc rgb '#0033cc' {}{}", data,
+          tu, tv, m == 0 ? "title 'targets'" : "notitle", m + 1 < kNumMarkers ? ", \\\n  " : "\n");
     }
   }
   s += "unset multiplot\n";
@@ -241,19 +252,31 @@ std::string ErrorScript(const std::string& data, double converged_px) {
   s += "set datafile missing 'NaN'\nset logscale y\nset grid\n";
   s += "set xlabel 'time since the servo started [s]'\nset ylabel 'image error [px]'\n";
   s += "set key top right\n";
-  s += fmt::format("plot {} using 1:($4==1||$4==2 ? ${} : 1/0) with lines lw 2 lc rgb '#cc0000' title 'largest point error', \\\n", GpString(data), Col("error_px"));
-  s += fmt::format("  {} using 1:($4==1||$4==2 ? ${} : 1/0) with lines lw 1.5 lc rgb '#0033cc' title 'RMS', \\\n", GpString(data), Col("rms_px"));
-  s += fmt::format("  {} with lines dt 2 lc rgb '#444444' title 'converged ({} px)'\n", Number(converged_px), Number(converged_px));
+  s += fmt::format(
+      "plot {} using 1:($4==1||$4==2 ? ${} : 1/0) with lines lw 2 lc rgb '#cc0000' title 'largest "
+      "point error', \\\n",
+      GpString(data), Col("error_px"));
+  s += fmt::format(
+      "  {} using 1:($4==1||$4==2 ? ${} : 1/0) with lines lw 1.5 lc rgb '#0033cc' title 'RMS', "
+      "\\\n",
+      GpString(data), Col("rms_px"));
+  s += fmt::format("  {} with lines dt 2 lc rgb '#444444' title 'converged ({} px)'\n",
+                   Number(converged_px), Number(converged_px));
   return s;
 }
 
 std::string JointCoverageScript(const std::string& data, const std::vector<std::string>& joints) {
   std::string s = "set multiplot layout 2,3\nset style fill solid 0.6\nset ylabel 'poses'\n";
   for (int j = 0; j < 6; ++j) {
-    const std::string name = j < static_cast<int>(joints.size()) ? joints[static_cast<std::size_t>(j)] : fmt::format("q{}", j);
-    s += fmt::format("set title '{}'\nset xlabel '[deg]'\nbin(x) = 2.5*floor(x/2.5) + 1.25\n", name);
-    s += fmt::format("plot {} using (bin(${}*180/pi)):(1.0) smooth frequency with boxes lc rgb '#3366aa' notitle\n",
-                     GpString(data), j + 2);
+    const std::string name = j < static_cast<int>(joints.size())
+                                 ? joints[static_cast<std::size_t>(j)]
+                                 : fmt::format("q{}", j);
+    s +=
+        fmt::format("set title '{}'\nset xlabel '[deg]'\nbin(x) = 2.5*floor(x/2.5) + 1.25\n", name);
+    s += fmt::format(
+        "plot {} using (bin(${}*180/pi)):(1.0) smooth frequency with boxes lc rgb '#3366aa' "
+        "notitle\n",
+        GpString(data), j + 2);
   }
   s += "unset multiplot\n";
   return s;
@@ -262,47 +285,63 @@ std::string JointCoverageScript(const std::string& data, const std::vector<std::
 std::string ImageCoverageScript(const std::string& dataset, int width, int height) {
   // babble.dat columns: pose marker eyes q0..q5 px py pz u_left v_left u_right v_right.
   std::string s = "set multiplot layout 1,2\n";
-  s += fmt::format("set xrange [0:{}]\nset yrange [{}:0]\nset size ratio -1\nset xlabel 'u [px]'\nset ylabel 'v [px]'\n",
-                   width, height);
-  s += "set palette defined (0 '#1b9e77', 1 '#7570b3', 2 '#d95f02', 3 '#e7298a', 4 '#66a61e')\nset cbrange [0:4]\nunset colorbox\n";
+  s += fmt::format(
+      "set xrange [0:{}]\nset yrange [{}:0]\nset size ratio -1\nset xlabel 'u [px]'\nset ylabel 'v "
+      "[px]'\n",
+      width, height);
+  s += "set palette defined (0 '#1b9e77', 1 '#7570b3', 2 '#d95f02', 3 '#e7298a', 4 '#66a61e')\nset "
+       "cbrange [0:4]\nunset colorbox\n";
   for (int e = 0; e < 2; ++e) {
     const int cu = e == 0 ? 13 : 15, bit = e == 0 ? 1 : 2;
     s += fmt::format("set title 'markers seen while babbling, {}'\n", kEyeNames[e]);
-    s += fmt::format("plot {} using ((int($3) & {}) ? ${} : 1/0):{}:2 with points pt 7 ps 0.15 lc palette notitle\n",
-                     GpString(dataset), bit, cu, cu + 1);
+    s += fmt::format(
+        "plot {} using ((int($3) & {}) ? ${} : 1/0):{}:2 with points pt 7 ps 0.15 lc palette "
+        "notitle\n",
+        GpString(dataset), bit, cu, cu + 1);
   }
   s += "unset multiplot\n";
   return s;
 }
 
 std::string AccuracyScript(const std::string& data) {
-  std::string s = "set style data histograms\nset style histogram clustered gap 1\nset style fill solid 0.7 border -1\n";
+  std::string s =
+      "set style data histograms\nset style histogram clustered gap 1\nset style fill solid 0.7 "
+      "border -1\n";
   s += "set ylabel 'RMSE [px]'\nset grid ytics\nset yrange [0:*]\nset key top left\n";
   s += "set title 'forward model accuracy per output'\n";
-  s += fmt::format("plot {} using 3:xtic(1) title 'training', '' using 4 title 'held-out', '' using 5 title 'held-out max' lc rgb '#999999'\n",
-                   GpString(data));
+  s += fmt::format(
+      "plot {} using 3:xtic(1) title 'training', '' using 4 title 'held-out', '' using 5 title "
+      "'held-out max' lc rgb '#999999'\n",
+      GpString(data));
   return s;
 }
 
 std::string CurvesScript(const std::string& data) {
-  std::string s = "set datafile missing 'NaN'\nset logscale y\nset grid\nset xlabel 'epoch'\nset ylabel 'RMSE [px]'\n";
+  std::string s =
+      "set datafile missing 'NaN'\nset logscale y\nset grid\nset xlabel 'epoch'\nset ylabel 'RMSE "
+      "[px]'\n";
   s += "set title 'hybrid-rule training (dashed: held-out)'\nset key outside right\n";
   const char* names[] = {"u_L", "v_L", "u_R", "v_R"};
   const char* colours[] = {"#1b9e77", "#d95f02", "#7570b3", "#e7298a"};
   s += "plot ";
   for (int o = 0; o < 4; ++o) {
-    s += fmt::format("{} using 1:{} with lines lw 1.5 lc rgb '{}' title '{}', '' using 1:{} with lines dt 2 lc rgb '{}' notitle{}",
-                     GpString(data), 2 + 2 * o, colours[o], names[o], 3 + 2 * o, colours[o], o < 3 ? ", \\\n  " : "\n");
+    s += fmt::format(
+        "{} using 1:{} with lines lw 1.5 lc rgb '{}' title '{}', '' using 1:{} with lines dt 2 lc "
+        "rgb '{}' notitle{}",
+        GpString(data), 2 + 2 * o, colours[o], names[o], 3 + 2 * o, colours[o],
+        o < 3 ? ", \\\n  " : "\n");
   }
   return s;
 }
 
 std::string ReachesScript(const std::string& data) {
-  std::string s = "set multiplot layout 1,2\nset style fill solid 0.6\nset grid ytics\nset xlabel 'reach'\n";
+  std::string s =
+      "set multiplot layout 1,2\nset style fill solid 0.6\nset grid ytics\nset xlabel 'reach'\n";
   s += "set title 'final image error (truth)'\nset ylabel '[px]'\nset yrange [0:*]\n";
   s += fmt::format("plot {} using 1:3 with boxes lc rgb '#3366aa' notitle\n", GpString(data));
   s += "set title 'hand to pre-grasp point (truth)'\nset ylabel '[mm]'\n";
-  s += fmt::format("plot {} using 1:($4*1000) with boxes lc rgb '#aa6633' notitle\n", GpString(data));
+  s += fmt::format("plot {} using 1:($4*1000) with boxes lc rgb '#aa6633' notitle\n",
+                   GpString(data));
   s += "unset multiplot\n";
   return s;
 }
@@ -325,31 +364,39 @@ std::string SummaryMarkdown(const json& summary) {
   md += fmt::format("Scenario **{}**{}; model **{}**; {} of {} reaches succeeded.\n\n",
                     summary.value("scenario", json::object()).value("name", "?"),
                     summary.value("quick", false) ? " (quick run)" : "",
-                    summary.value("model", json::object()).value("kind", "?"), result.value("succeeded", 0),
-                    result.value("reaches", 0));
+                    summary.value("model", json::object()).value("kind", "?"),
+                    result.value("succeeded", 0), result.value("reaches", 0));
   if (summary.contains("timing")) {
     md += "| stage | wall time [s] |\n|---|---|\n";
-    for (const auto& [k, v] : summary["timing"].items()) md += fmt::format("| {} | {:.1f} |\n", k, v.get<double>());
+    for (const auto& [k, v] : summary["timing"].items())
+      md += fmt::format("| {} | {:.1f} |\n", k, v.get<double>());
     md += "\n";
   }
   if (summary.contains("model") && summary["model"].contains("outputs")) {
-    md += "## Forward model accuracy\n\n| output | rules | training RMSE [px] | held-out RMSE [px] | held-out max [px] |\n|---|---|---|---|---|\n";
+    md +=
+        "## Forward model accuracy\n\n| output | rules | training RMSE [px] | held-out RMSE [px] | "
+        "held-out max [px] |\n|---|---|---|---|---|\n";
     for (const auto& o : summary["model"]["outputs"]) {
-      md += fmt::format("| {} | {} | {} | {} | {} |\n", o.value("name", "?"), Fmt(o, "rules", "{:.0f}"),
-                        Fmt(o, "train_rmse_px"), Fmt(o, "check_rmse_px"), Fmt(o, "check_max_px"));
+      md += fmt::format("| {} | {} | {} | {} | {} |\n", o.value("name", "?"),
+                        Fmt(o, "rules", "{:.0f}"), Fmt(o, "train_rmse_px"), Fmt(o, "check_rmse_px"),
+                        Fmt(o, "check_max_px"));
     }
     md += "\n";
   }
   if (summary.contains("reaches")) {
-    md += "## Reaches\n\n| # | result | triangulation error [mm] | final image error [px] (servo / truth) | hand to pre-grasp [mm] | palm to ball centre [mm] | ball moved [mm] | steps | time [s] |\n";
+    md +=
+        "## Reaches\n\n| # | result | triangulation error [mm] | final image error [px] (servo / "
+        "truth) | hand to pre-grasp [mm] | palm to ball centre [mm] | ball moved [mm] | steps | "
+        "time [s] |\n";
     md += "|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& r : summary["reaches"]) {
-      md += fmt::format("| {} | {} ({}) | {} | {} / {} | {} | {} | {} | {} | {} |\n", r.value("index", 0),
-                        r.value("success", false) ? "reached" : "FAILED", r.value("servo", "?"),
-                        Fmt(r, "triangulation_error_mm", "{:.1f}"), Fmt(r, "image_error_px", "{:.2f}"),
-                        Fmt(r, "true_image_error_px", "{:.2f}"), Fmt(r, "hand_target_distance_mm", "{:.1f}"),
-                        Fmt(r, "hand_ball_distance_mm", "{:.1f}"), Fmt(r, "ball_displacement_mm", "{:.1f}"),
-                        Fmt(r, "steps", "{:.0f}"), Fmt(r, "time_s", "{:.2f}"));
+      md += fmt::format(
+          "| {} | {} ({}) | {} | {} / {} | {} | {} | {} | {} | {} |\n", r.value("index", 0),
+          r.value("success", false) ? "reached" : "FAILED", r.value("servo", "?"),
+          Fmt(r, "triangulation_error_mm", "{:.1f}"), Fmt(r, "image_error_px", "{:.2f}"),
+          Fmt(r, "true_image_error_px", "{:.2f}"), Fmt(r, "hand_target_distance_mm", "{:.1f}"),
+          Fmt(r, "hand_ball_distance_mm", "{:.1f}"), Fmt(r, "ball_displacement_mm", "{:.1f}"),
+          Fmt(r, "steps", "{:.0f}"), Fmt(r, "time_s", "{:.2f}"));
     }
     md += "\n";
   }
@@ -364,7 +411,8 @@ ReportFiles WriteReport(const fs::path& run_dir) {
   const int width = summary.value("cameras", json::object()).value("width", 320);
   const int height = summary.value("cameras", json::object()).value("height", 240);
   std::vector<std::string> marker_names;
-  for (const auto& n : summary.value("markers", json::array())) marker_names.push_back(n.get<std::string>());
+  for (const auto& n : summary.value("markers", json::array()))
+    marker_names.push_back(n.get<std::string>());
 
   std::string md = SummaryMarkdown(summary);
   auto relative = [&](const fs::path& p) { return fs::relative(p, run_dir).string(); };
@@ -376,7 +424,8 @@ ReportFiles WriteReport(const fs::path& run_dir) {
     const std::string tag = fmt::format("reach-{:02d}", index);
     const fs::path data = run_dir / "data" / (tag + ".tsv");
     if (!fs::exists(data)) {
-      files.warnings.push_back(fmt::format("{} is missing: no plots for reach {}", data.string(), index));
+      files.warnings.push_back(
+          fmt::format("{} is missing: no plots for reach {}", data.string(), index));
       continue;
     }
     const std::string data_rel = fs::relative(data, plots).string();
@@ -392,12 +441,14 @@ ReportFiles WriteReport(const fs::path& run_dir) {
       }
     }
     WriteScript(plots / (tag + "-paths.gp"), PathsScript(data_rel, width, height, marker_names));
-    RunGnuplot(plots / (tag + "-paths.gp"), plots / (tag + "-paths"), "1100,520", "1100,520", &files);
+    RunGnuplot(plots / (tag + "-paths.gp"), plots / (tag + "-paths"), "1100,520", "1100,520",
+               &files);
     WriteScript(plots / (tag + "-error.gp"), ErrorScript(data_rel, converged_px));
     RunGnuplot(plots / (tag + "-error.gp"), plots / (tag + "-error"), "800,450", "800,450", &files);
     md += fmt::format("Feature paths against their targets (D3.5 Fig. 8–9):\n\n![paths]({})\n\n",
                       relative(plots / (tag + "-paths.png")));
-    md += fmt::format("Convergence of the error (D3.5 Fig. 10):\n\n![error]({})\n\n", relative(plots / (tag + "-error.png")));
+    md += fmt::format("Convergence of the error (D3.5 Fig. 10):\n\n![error]({})\n\n",
+                      relative(plots / (tag + "-error.png")));
   }
   if (summary.value("reaches", json::array()).size() > 1) {
     std::vector<std::vector<double>> rows;
@@ -406,7 +457,8 @@ ReportFiles WriteReport(const fs::path& run_dir) {
                       r.value("true_image_error_px", std::nan("")),
                       r.value("hand_target_distance_mm", std::nan("")) / 1000.0});
     }
-    WriteTable(run_dir / "data" / "reaches.tsv", {"index", "success", "true_image_error_px", "hand_target_m"}, rows);
+    WriteTable(run_dir / "data" / "reaches.tsv",
+               {"index", "success", "true_image_error_px", "hand_target_m"}, rows);
     WriteScript(plots / "reaches.gp", ReachesScript("../data/reaches.tsv"));
     RunGnuplot(plots / "reaches.gp", plots / "reaches", "1000,400", "1000,400", &files);
     md += fmt::format("## All reaches\n\n![reaches]({})\n\n", relative(plots / "reaches.png"));
@@ -416,25 +468,35 @@ ReportFiles WriteReport(const fs::path& run_dir) {
   md += "## Babbling\n\n";
   if (summary.contains("babbling")) {
     const json& b = summary["babbling"];
-    md += fmt::format("{} poses, {} marker observations", b.value("poses", 0), b.value("observations", 0));
-    if (b.contains("box_cell_fraction")) md += fmt::format(", joint box cells filled {:.0f} %", 100.0 * b["box_cell_fraction"].get<double>());
+    md += fmt::format("{} poses, {} marker observations", b.value("poses", 0),
+                      b.value("observations", 0));
+    if (b.contains("box_cell_fraction"))
+      md += fmt::format(", joint box cells filled {:.0f} %",
+                        100.0 * b["box_cell_fraction"].get<double>());
     md += ".\n\n";
-    if (b.contains("coverage_text")) md += "```\n" + b["coverage_text"].get<std::string>() + "\n```\n\n";
+    if (b.contains("coverage_text"))
+      md += "```\n" + b["coverage_text"].get<std::string>() + "\n```\n\n";
   }
   const fs::path poses = run_dir / "data" / "babbling_poses.tsv";
   if (fs::exists(poses)) {
     std::vector<std::string> joints;
-    for (const auto& n : summary.value("joint_names", json::array())) joints.push_back(n.get<std::string>());
-    WriteScript(plots / "babbling-joints.gp", JointCoverageScript("../data/babbling_poses.tsv", joints));
-    RunGnuplot(plots / "babbling-joints.gp", plots / "babbling-joints", "1100,600", "1100,600", &files);
-    md += fmt::format("Joint-space coverage:\n\n![joints]({})\n\n", relative(plots / "babbling-joints.png"));
+    for (const auto& n : summary.value("joint_names", json::array()))
+      joints.push_back(n.get<std::string>());
+    WriteScript(plots / "babbling-joints.gp",
+                JointCoverageScript("../data/babbling_poses.tsv", joints));
+    RunGnuplot(plots / "babbling-joints.gp", plots / "babbling-joints", "1100,600", "1100,600",
+               &files);
+    md += fmt::format("Joint-space coverage:\n\n![joints]({})\n\n",
+                      relative(plots / "babbling-joints.png"));
   } else {
     files.warnings.push_back("data/babbling_poses.tsv is missing: no joint coverage plot");
   }
   if (fs::exists(run_dir / "babble.dat")) {
     WriteScript(plots / "babbling-image.gp", ImageCoverageScript("../babble.dat", width, height));
-    RunGnuplot(plots / "babbling-image.gp", plots / "babbling-image", "1100,480", "1100,480", &files);
-    md += fmt::format("Image-space coverage (colour: marker):\n\n![image]({})\n\n", relative(plots / "babbling-image.png"));
+    RunGnuplot(plots / "babbling-image.gp", plots / "babbling-image", "1100,480", "1100,480",
+               &files);
+    md += fmt::format("Image-space coverage (colour: marker):\n\n![image]({})\n\n",
+                      relative(plots / "babbling-image.png"));
   } else {
     files.warnings.push_back("babble.dat is missing: no image coverage plot");
   }
@@ -447,7 +509,8 @@ ReportFiles WriteReport(const fs::path& run_dir) {
     md += fmt::format("![accuracy]({})\n\n", relative(plots / "model-accuracy.png"));
     if (fs::exists(run_dir / "data" / "training_curves.tsv")) {
       WriteScript(plots / "training-curves.gp", CurvesScript("../data/training_curves.tsv"));
-      RunGnuplot(plots / "training-curves.gp", plots / "training-curves", "900,450", "900,450", &files);
+      RunGnuplot(plots / "training-curves.gp", plots / "training-curves", "900,450", "900,450",
+                 &files);
       md += fmt::format("![training]({})\n\n", relative(plots / "training-curves.png"));
     }
   }

@@ -155,6 +155,10 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
     const auto colon = what.find(": ");
     if (colon != std::string::npos) what = what.substr(colon + 2);
     throw ModelFileError(fmt::format("{}:{}:{}: not valid JSON: {}", source, line, col, what));
+  } catch (const Json::exception& e) {  // e.g. a number beyond double's range (found by fuzzing)
+    std::string what = e.what();
+    if (const auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    throw ModelFileError(fmt::format("{}: not valid JSON: {}", source, what));
   }
   const Reader rd(source);
   if (!doc.is_object()) rd.Fail("", "expected a JSON object");

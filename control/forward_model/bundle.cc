@@ -33,7 +33,9 @@ namespace cubreach::control {
 namespace {
 
 using Json = nlohmann::ordered_json;
-std::size_t Sz(int i) { return static_cast<std::size_t>(i); }
+std::size_t Sz(int i) {
+  return static_cast<std::size_t>(i);
+}
 
 // Typed reads naming the JSON pointer of a bad value.
 class Reader {
@@ -42,7 +44,8 @@ class Reader {
   const std::string& source() const { return source_; }
 
   [[noreturn]] void Fail(const std::string& where, const std::string& message) const {
-    throw ForwardModelFileError(fmt::format("{}: {}: {}", source_, where.empty() ? "/" : where, message));
+    throw ForwardModelFileError(
+        fmt::format("{}: {}: {}", source_, where.empty() ? "/" : where, message));
   }
   const Json& Member(const Json& obj, const std::string& where, const char* key) const {
     if (!obj.is_object()) Fail(where, "expected an object");
@@ -65,7 +68,8 @@ class Reader {
                        std::int64_t hi) const {
     if (!v.is_number_integer()) Fail(where, "expected an integer");
     const auto i = v.get<std::int64_t>();
-    if (i < lo || i > hi) Fail(where, fmt::format("expected an integer in [{}, {}], got {}", lo, hi, i));
+    if (i < lo || i > hi)
+      Fail(where, fmt::format("expected an integer in [{}, {}], got {}", lo, hi, i));
     return i;
   }
   std::string String(const Json& v, const std::string& where) const {
@@ -75,13 +79,15 @@ class Reader {
   std::vector<double> Numbers(const Json& v, const std::string& where) const {
     if (!v.is_array()) Fail(where, "expected an array of numbers");
     std::vector<double> out;
-    for (std::size_t i = 0; i < v.size(); ++i) out.push_back(Number(v[i], fmt::format("{}/{}", where, i)));
+    for (std::size_t i = 0; i < v.size(); ++i)
+      out.push_back(Number(v[i], fmt::format("{}/{}", where, i)));
     return out;
   }
   template <std::size_t N>
   std::array<double, N> Fixed(const Json& v, const std::string& where) const {
     const std::vector<double> values = Numbers(v, where);
-    if (values.size() != N) Fail(where, fmt::format("expected {} numbers, got {}", N, values.size()));
+    if (values.size() != N)
+      Fail(where, fmt::format("expected {} numbers, got {}", N, values.size()));
     std::array<double, N> out{};
     for (std::size_t i = 0; i < N; ++i) out[i] = values[i];
     return out;
@@ -114,12 +120,17 @@ Json SetupToJson(const DatasetHeader& s) {
   j["torso_rad"] = s.torso_rad;
   Json cams = Json::array();
   for (const DatasetCamera& c : s.cameras) {
-    cams.push_back({{"width", c.width}, {"height", c.height}, {"fx", c.fx}, {"fy", c.fy},
-                    {"cx", c.cx}, {"cy", c.cy}});
+    cams.push_back({{"width", c.width},
+                    {"height", c.height},
+                    {"fx", c.fx},
+                    {"fy", c.fy},
+                    {"cx", c.cx},
+                    {"cy", c.cy}});
   }
   j["cameras"] = cams;
   Json markers = Json::array();
-  for (const DatasetMarker& m : s.markers) markers.push_back({{"name", m.name}, {"p_hand_m", m.p_hand_m}});
+  for (const DatasetMarker& m : s.markers)
+    markers.push_back({{"name", m.name}, {"p_hand_m", m.p_hand_m}});
   j["markers"] = markers;
   return j;
 }
@@ -136,18 +147,20 @@ DatasetHeader SetupFromJson(const Reader& r, const Json& j, const std::string& a
   }
   const Json& held = r.Member(j, at, "held_joint");
   s.held_joint.name = r.String(r.Member(held, at + "/held_joint", "name"), at + "/held_joint/name");
-  s.held_joint.position_rad = r.Number(r.Member(held, at + "/held_joint", "position_rad"),
-                                       at + "/held_joint/position_rad");
+  s.held_joint.position_rad =
+      r.Number(r.Member(held, at + "/held_joint", "position_rad"), at + "/held_joint/position_rad");
   s.head_rad = r.Fixed<6>(r.Member(j, at, "head_rad"), at + "/head_rad");
   s.torso_rad = r.Fixed<3>(r.Member(j, at, "torso_rad"), at + "/torso_rad");
   const Json& cams = r.Member(j, at, "cameras");
-  if (!cams.is_array() || cams.size() != 2) r.Fail(at + "/cameras", "expected 2 cameras (left, right)");
+  if (!cams.is_array() || cams.size() != 2)
+    r.Fail(at + "/cameras", "expected 2 cameras (left, right)");
   s.cameras.clear();
   for (std::size_t e = 0; e < 2; ++e) {
     const std::string w = fmt::format("{}/cameras/{}", at, e);
     DatasetCamera c;
     c.width = static_cast<int>(r.Integer(r.Member(cams[e], w, "width"), w + "/width", 1, 100000));
-    c.height = static_cast<int>(r.Integer(r.Member(cams[e], w, "height"), w + "/height", 1, 100000));
+    c.height =
+        static_cast<int>(r.Integer(r.Member(cams[e], w, "height"), w + "/height", 1, 100000));
     c.fx = r.Number(r.Member(cams[e], w, "fx"), w + "/fx");
     c.fy = r.Number(r.Member(cams[e], w, "fy"), w + "/fy");
     c.cx = r.Number(r.Member(cams[e], w, "cx"), w + "/cx");
@@ -228,7 +241,8 @@ TrainingReport ReportFromJson(const Reader& r, const Json& j, const std::string&
   integer(j, at, "epochs", &t.epochs);
   num(j, at, "check_fraction", &t.check_fraction);
   if (const Json* v = r.Optional(j, "seed")) {
-    if (!v->is_number_unsigned() && !v->is_number_integer()) r.Fail(at + "/seed", "expected an integer");
+    if (!v->is_number_unsigned() && !v->is_number_integer())
+      r.Fail(at + "/seed", "expected an integer");
     t.seed = v->get<std::uint64_t>();
   }
   num(j, at, "seconds", &t.seconds);
@@ -256,8 +270,10 @@ TrainingReport ReportFromJson(const Reader& r, const Json& j, const std::string&
       num(o, w, "check_max_error_px", &out.check_max_error_px);
       integer(o, w, "epochs_run", &out.epochs_run);
       integer(o, w, "chosen_epoch", &out.chosen_epoch);
-      if (const Json* v = r.Optional(o, "train_curve")) out.train_curve = r.Numbers(*v, w + "/train_curve");
-      if (const Json* v = r.Optional(o, "check_curve")) out.check_curve = r.Numbers(*v, w + "/check_curve");
+      if (const Json* v = r.Optional(o, "train_curve"))
+        out.train_curve = r.Numbers(*v, w + "/train_curve");
+      if (const Json* v = r.Optional(o, "check_curve"))
+        out.check_curve = r.Numbers(*v, w + "/check_curve");
       num(o, w, "seconds", &out.seconds);
     }
   }
@@ -275,8 +291,8 @@ std::string ForwardModelToJson(const ForwardModelBundle& bundle) {
   Json nets;
   for (int f = 0; f < kFeaturesPerMarker; ++f) {
     anfis::Provenance p;
-    p.structure = fmt::format("forward model {}, subtractive clustering radius {}", kOutputNames[Sz(f)],
-                              bundle.report.radius);
+    p.structure = fmt::format("forward model {}, subtractive clustering radius {}",
+                              kOutputNames[Sz(f)], bundle.report.radius);
     p.train_data = bundle.report.data_source;
     p.train_data_hash = bundle.report.data_hash;
     p.train_samples = bundle.report.outputs[Sz(f)].train_samples;
@@ -299,8 +315,14 @@ ForwardModelBundle ForwardModelFromJson(std::string_view text, const std::string
   } catch (const Json::parse_error& e) {
     const auto [line, col] = LineColumn(text, e.byte);
     std::string what = e.what();
-    if (const std::size_t p = what.find("parse error"); p != std::string::npos) what = what.substr(p);
-    throw ForwardModelFileError(fmt::format("{}:{}:{}: not valid JSON: {}", source, line, col, what));
+    if (const std::size_t p = what.find("parse error"); p != std::string::npos)
+      what = what.substr(p);
+    throw ForwardModelFileError(
+        fmt::format("{}:{}:{}: not valid JSON: {}", source, line, col, what));
+  } catch (const Json::exception& e) {  // e.g. a number beyond double's range
+    std::string what = e.what();
+    if (const std::size_t p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    throw ForwardModelFileError(fmt::format("{}: not valid JSON: {}", source, what));
   }
   const Reader r(source);
   const std::string format = r.String(r.Member(j, "", "format"), "/format");
@@ -319,7 +341,8 @@ ForwardModelBundle ForwardModelFromJson(std::string_view text, const std::string
     const std::string key(kOutputNames[Sz(f)]);
     const Json& net = r.Member(nets, "/networks", key.c_str());
     try {
-      b.networks[Sz(f)] = anfis::ModelFromJson(net.dump(), fmt::format("{}: /networks/{}", source, key)).model;
+      b.networks[Sz(f)] =
+          anfis::ModelFromJson(net.dump(), fmt::format("{}: /networks/{}", source, key)).model;
     } catch (const anfis::ModelFileError& e) {
       throw ForwardModelFileError(e.what());
     } catch (const anfis::AnfisError& e) {
@@ -345,7 +368,9 @@ void SaveForwardModel(const std::filesystem::path& path, const ForwardModelBundl
 
 ForwardModelBundle LoadForwardModel(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw ForwardModelFileError(fmt::format("{}: cannot open the model file for reading", path.string()));
+  if (!in)
+    throw ForwardModelFileError(
+        fmt::format("{}: cannot open the model file for reading", path.string()));
   std::ostringstream text;
   text << in.rdbuf();
   if (in.bad()) throw ForwardModelFileError(fmt::format("{}: read error", path.string()));

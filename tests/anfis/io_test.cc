@@ -144,6 +144,11 @@ TEST(AnfisModelFile, BadFilesNameTheLocation) {
   EXPECT_NE(
       ErrorOf([] { ModelFromJson("[1, 2]", "m.json"); }).find("m.json: /: expected a JSON object"),
       std::string::npos);
+  // A number beyond double's range (found by fuzzing: it escaped as an uncaught exception).
+  EXPECT_NE(ErrorOf([] {
+              ModelFromJson("{\"format\": 1e400}", "m.json");
+            }).find("m.json: not valid JSON: number overflow"),
+            std::string::npos);
 }
 
 TEST(AnfisFis, RoundTripReproducesOutputsExactly) {
