@@ -116,17 +116,24 @@ TEST(FeatureEstimator, CorrectsAtCaptureTimeAtControlRate) {
   EXPECT_GT(naive, 1.0);
 }
 
+// A frame captured at t = 1 s in which only marker 0 is seen, in the left eye, `offset` px off
+// the model's prediction at q.
+FeatureMeasurement OnlyMarker0Left(OracleModel& model, const JointVector& q, double offset) {
+  FeatureMeasurement m;
+  m.capture_ns = 1'000'000'000;
+  model.Predict(q, &m.features, nullptr);
+  m.features.array() += offset;
+  m.valid.fill(false);
+  m.valid[0] = m.valid[1] = true;
+  return m;
+}
+
 TEST(FeatureEstimator, IgnoresStaleFramesAndUnseenPoints) {
   OracleModel model(kin::IcubKinematics{}, DefaultOracle());
   FeatureEstimator estimator;
   const JointVector q = Posture(0.0);
   estimator.RecordJoints(1'000'000'000, q);
-  FeatureMeasurement m;
-  m.capture_ns = 1'000'000'000;
-  model.Predict(q, &m.features, nullptr);
-  m.features.array() += 2.0;
-  m.valid.fill(false);
-  m.valid[0] = m.valid[1] = true;                             // only marker 0, left eye
+  const FeatureMeasurement m = OnlyMarker0Left(model, q, 2.0);
   EXPECT_EQ(estimator.Correct(m, 2'000'000'000, &model), 0);  // 1 s old
   EXPECT_EQ(estimator.Correct(m, 1'010'000'000, &model), 1);
   EXPECT_NEAR(estimator.bias()(0), 2.0, 1e-9);
@@ -140,12 +147,7 @@ TEST(FeatureEstimator, ABiasHoldsNearWhereItWasMeasuredAndFadesFarther) {
   FeatureEstimator estimator;
   const JointVector q0 = Posture(0.0);
   estimator.RecordJoints(1'000'000'000, q0);
-  FeatureMeasurement m;
-  m.capture_ns = 1'000'000'000;
-  model.Predict(q0, &m.features, nullptr);
-  m.features.array() += 4.0;
-  m.valid.fill(false);
-  m.valid[0] = m.valid[1] = true;  // only marker 0, left eye
+  const FeatureMeasurement m = OnlyMarker0Left(model, q0, 4.0);
   ASSERT_EQ(estimator.Correct(m, 1'010'000'000, &model), 1);
   auto bias_at = [&](const JointVector& q) {
     FeatureVector predicted = FeatureVector::Zero(), estimate = FeatureVector::Zero();
@@ -173,7 +175,8 @@ TEST(FeatureEstimator, ABiasHoldsNearWhereItWasMeasuredAndFadesFarther) {
   const JointVector far = q0 + (hold + fade) * direction;
   model.Predict(far, &predicted, nullptr);
   estimator.Estimate(predicted, far, &estimate);
-  EXPECT_NEAR(estimate(FeatureIndex(2, 0)) - predicted(FeatureIndex(2, 0)), 4.0 / std::exp(1.0), 1e-9);
+  EXPECT_NEAR(estimate(FeatureIndex(2, 0)) - predicted(FeatureIndex(2, 0)), 4.0 / std::exp(1.0),
+              1e-9);
   FeatureEstimator alone(EstimatorConfig{.share_bias = false});
   alone.RecordJoints(1'000'000'000, q0);
   ASSERT_EQ(alone.Correct(m, 1'010'000'000, &model), 1);
