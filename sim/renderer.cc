@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <mutex>
 #include <numbers>
 #include <stdexcept>
@@ -159,9 +160,12 @@ struct MeshData {
   }
 };
 
-MeshData SphereMesh(int stacks, int slices) {
+/// A unit sphere of `stacks` × `slices` quads, or its upper half (z ≥ 0, `stacks` / 2 of them)
+/// for a capsule's end, whose lower half lies inside the capsule's cylinder.
+MeshData SphereMesh(int stacks, int slices, bool upper_half_only = false) {
   MeshData m;
-  for (int i = 0; i <= stacks; ++i) {
+  const int rows = upper_half_only ? stacks / 2 : stacks;
+  for (int i = 0; i <= rows; ++i) {
     const double theta = kPi * i / stacks;
     for (int j = 0; j <= slices; ++j) {
       const double phi = 2 * kPi * j / slices;
@@ -171,13 +175,36 @@ MeshData SphereMesh(int stacks, int slices) {
     }
   }
   const auto idx = [&](int i, int j) { return static_cast<std::uint32_t>(i * (slices + 1) + j); };
-  for (int i = 0; i < stacks; ++i) {
+  for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < slices; ++j) {
       if (i > 0) m.Triangle(idx(i, j), idx(i + 1, j), idx(i, j + 1));
       if (i < stacks - 1) m.Triangle(idx(i, j + 1), idx(i + 1, j), idx(i + 1, j + 1));
     }
   }
   return m;
+}
+
+/// Sphere tessellations, coarse to fine (stacks, slices). A sphere is drawn with the coarsest
+/// whose outline stays within a tolerance of the true circle; the finest is the one all spheres
+/// had before (vertices, not pixels, were most of llvmpipe's work: 950 triangles for a 5 px
+/// marker).
+constexpr std::array<std::array<int, 2>, 5> kSphereDetail{
+    {{6, 8}, {8, 12}, {10, 16}, {14, 22}, {18, 28}}};
+
+/// What vision measures (the ball and the markers) keeps its outline within a tenth of a pixel;
+/// the robot's links, whose outlines only hide things, within a pixel.
+double OutlineTolerancePx(ShapeRole role) {
+  return role == ShapeRole::kBall || role == ShapeRole::kMarker ? 0.1 : 1.0;
+}
+
+/// The tessellation level for a sphere of `radius_px` in the image: an inscribed polygon of n
+/// sides falls short of the circle by radius · (1 − cos(π / n)).
+std::size_t SphereDetailFor(double radius_px, double tolerance_px) {
+  for (std::size_t level = 0; level + 1 < kSphereDetail.size(); ++level) {
+    const double sides = kSphereDetail[level][1];
+    if (radius_px * (1.0 - std::cos(kPi / sides)) <= tolerance_px) return level;
+  }
+  return kSphereDetail.size() - 1;
 }
 
 MeshData BoxMesh() {
@@ -351,6 +378,72 @@ CameraView EyeView(const SceneDescription& scene, const ScenePose& pose, int eye
   return view;
 }
 
+namespace {
+
+/// Radius of a sphere about the shape's origin that holds the whole shape.
+double BoundingRadius(const Shape& s) {
+  switch (s.kind) {
+    case ShapeKind::kBox:
+      return 0.5 * s.size.norm();
+    case ShapeKind::kSphere:
+      return s.size.x();
+    case ShapeKind::kCylinder:
+      return std::hypot(s.size.x(), 0.5 * s.size.y());
+    case ShapeKind::kCapsule:
+      return s.size.x() + 0.5 * s.size.y();
+  }
+  return std::numeric_limits<double>::infinity();
+}
+
+/// The pyramid a camera sees, between its near and far planes, in the camera frame. Shapes
+/// wholly outside it are not drawn: most of the robot is outside an eye's view, and llvmpipe
+/// transforms every vertex of a draw before it clips (the eyes saw 19,000 triangles, most of
+/// them the head's and the torso's).
+class ViewVolume {
+ public:
+  explicit ViewVolume(const CameraView& view)
+      : X_CameraWorld_(view.X_WorldCamera.inverse()),
+        near_(view.near_m),
+        far_(view.far_m),
+        focal_px_(std::max(view.intrinsics.fx, view.intrinsics.fy)) {
+    const hal::CameraIntrinsics& k = view.intrinsics;
+    // The image's outer pixel edges, u = −0.5 and u = width − 0.5 (likewise v), as planes
+    // through the optical centre, inward normals.
+    const auto plane = [](double a, double b, double c) {
+      return Eigen::Vector3d(a, b, c).normalized();
+    };
+    sides_[0] = plane(k.fx, 0, k.cx + 0.5);
+    sides_[1] = plane(-k.fx, 0, k.width - 0.5 - k.cx);
+    sides_[2] = plane(0, k.fy, k.cy + 0.5);
+    sides_[3] = plane(0, -k.fy, k.height - 0.5 - k.cy);
+  }
+
+  /// True when a sphere (centre in the world frame) lies wholly outside the volume.
+  bool Excludes(const Eigen::Vector3d& centre_World, double radius) const {
+    const Eigen::Vector3d c = X_CameraWorld_ * centre_World;
+    if (c.z() < near_ - radius || c.z() > far_ + radius) return true;
+    for (const Eigen::Vector3d& n : sides_) {
+      if (n.dot(c) < -radius) return true;
+    }
+    return false;
+  }
+
+  /// A sphere's radius in the image, roughly (f · r / depth); infinite when the camera is
+  /// within a radius of its front, where perspective enlarges its near side.
+  double RadiusInPixels(const Eigen::Vector3d& centre_World, double radius) const {
+    const double depth = (X_CameraWorld_ * centre_World).z() - radius;
+    if (depth <= near_) return std::numeric_limits<double>::infinity();
+    return focal_px_ * radius / depth;
+  }
+
+ private:
+  Eigen::Isometry3d X_CameraWorld_;
+  double near_, far_, focal_px_;
+  std::array<Eigen::Vector3d, 4> sides_;
+};
+
+}  // namespace
+
 struct Renderer::Impl {
   SceneDescription scene;
   EGLDisplay display{EGL_NO_DISPLAY};
@@ -362,7 +455,8 @@ struct Renderer::Impl {
     GLuint vao{0}, vbo{0}, ibo{0};
     GLsizei count{0};
   };
-  Mesh sphere, box, cylinder, floor;
+  std::array<Mesh, kSphereDetail.size()> spheres, caps;  ///< whole spheres, capsule ends
+  Mesh box, cylinder, floor;
   struct Target {
     int width{0}, height{0};
     GLuint fbo{0}, colour{0}, depth{0};
@@ -451,7 +545,9 @@ struct Renderer::Impl {
     glDrawElements(GL_TRIANGLES, mesh.count, GL_UNSIGNED_INT, nullptr);
   }
 
-  void DrawShape(const Shape& s, const Eigen::Isometry3d& X_WorldShape) {
+  /// `radius_px`: the shape's bounding sphere's radius in the image (infinite when the
+  /// camera is close to it), which picks the spheres' tessellation.
+  void DrawShape(const Shape& s, const Eigen::Isometry3d& X_WorldShape, double radius_px) {
     Eigen::Matrix4d M = X_WorldShape.matrix();
     const double r = s.size.x();
     switch (s.kind) {
@@ -460,16 +556,21 @@ struct Renderer::Impl {
              s.colour);
         break;
       case ShapeKind::kSphere:
-        Draw(sphere, M * Eigen::Vector4d(r, r, r, 1).asDiagonal(), s.colour);
+        Draw(spheres[SphereDetailFor(radius_px, OutlineTolerancePx(s.role))],
+             M * Eigen::Vector4d(r, r, r, 1).asDiagonal(), s.colour);
         break;
       case ShapeKind::kCylinder:
         Draw(cylinder, M * Eigen::Vector4d(r, r, s.size.y(), 1).asDiagonal(), s.colour);
         break;
       case ShapeKind::kCapsule: {
         Draw(cylinder, M * Eigen::Vector4d(r, r, s.size.y(), 1).asDiagonal(), s.colour);
+        const Mesh& cap =
+            caps[SphereDetailFor(radius_px * r / BoundingRadius(s), OutlineTolerancePx(s.role))];
         for (double end : {-0.5, 0.5}) {
-          const Eigen::Isometry3d X = X_WorldShape * Eigen::Translation3d(0, 0, end * s.size.y());
-          Draw(sphere, X.matrix() * Eigen::Vector4d(r, r, r, 1).asDiagonal(), s.colour);
+          // Each end's half sphere faces out of the cylinder (turned over about x at −z).
+          Eigen::Isometry3d X = X_WorldShape * Eigen::Translation3d(0, 0, end * s.size.y());
+          if (end < 0) X.rotate(Eigen::AngleAxisd(kPi, Eigen::Vector3d::UnitX()));
+          Draw(cap, X.matrix() * Eigen::Vector4d(r, r, r, 1).asDiagonal(), s.colour);
         }
         break;
       }
@@ -527,7 +628,18 @@ struct Renderer::Impl {
     glUniform3fv(u.light_direction, 4, dirs.data());
     glUniform3fv(u.light_colour, 4, colours.data());
 
-    // The floor.
+    const ViewVolume volume(view);
+    for (const SceneShape& s : scene.shapes) {
+      const Eigen::Isometry3d X =
+          s.body < 0 ? s.shape.X_FrameShape
+                     : pose.X_WorldBody.at(static_cast<std::size_t>(s.body)) * s.shape.X_FrameShape;
+      const double radius = BoundingRadius(s.shape);
+      if (volume.Excludes(X.translation(), radius)) continue;
+      DrawShape(s.shape, X, volume.RadiusInPixels(X.translation(), radius));
+    }
+
+    // The floor last: whatever stands on it hides much of it, and llvmpipe's early depth test
+    // then skips those samples.
     const FloorConfig& F = scene.floor;
     glUniform1i(u.checker, F.tile_m > 0.0 ? 1 : 0);
     glUniform1f(u.tile, static_cast<float>(F.tile_m > 0.0 ? F.tile_m : 1.0));
@@ -535,13 +647,6 @@ struct Renderer::Impl {
                 static_cast<float>(F.colour_b.b));
     Draw(floor, Eigen::Vector4d(60, 60, 1, 1).asDiagonal(), F.colour_a);
     glUniform1i(u.checker, 0);
-
-    for (const SceneShape& s : scene.shapes) {
-      const Eigen::Isometry3d X =
-          s.body < 0 ? s.shape.X_FrameShape
-                     : pose.X_WorldBody.at(static_cast<std::size_t>(s.body)) * s.shape.X_FrameShape;
-      DrawShape(s.shape, X);
-    }
 
     if (samples > 1) {
       glBindFramebuffer(GL_READ_FRAMEBUFFER, t.msaa_fbo);
@@ -628,7 +733,11 @@ Renderer::Renderer(const SceneDescription& scene) : impl_(std::make_unique<Impl>
            loc("u_checker"),        loc("u_ambient"),
            loc("u_num_lights"),     loc("u_light_direction[0]"),
            loc("u_light_colour[0]")};
-    m.sphere = m.Upload(SphereMesh(18, 28));
+    for (std::size_t level = 0; level < kSphereDetail.size(); ++level) {
+      const auto [stacks, slices] = kSphereDetail[level];
+      m.spheres[level] = m.Upload(SphereMesh(stacks, slices));
+      m.caps[level] = m.Upload(SphereMesh(stacks, slices, /*upper_half_only=*/true));
+    }
     m.box = m.Upload(BoxMesh());
     m.cylinder = m.Upload(CylinderMesh(32));
     m.floor = m.Upload(FloorMesh());
@@ -660,7 +769,12 @@ Renderer::~Renderer() {
         if (rb != 0) glDeleteRenderbuffers(1, &rb);
       }
     }
-    for (const Impl::Mesh* mesh : {&m.sphere, &m.box, &m.cylinder, &m.floor}) {
+    std::vector<const Impl::Mesh*> meshes{&m.box, &m.cylinder, &m.floor};
+    for (std::size_t level = 0; level < kSphereDetail.size(); ++level) {
+      meshes.push_back(&m.spheres[level]);
+      meshes.push_back(&m.caps[level]);
+    }
+    for (const Impl::Mesh* mesh : meshes) {
       glDeleteBuffers(1, &mesh->vbo);
       glDeleteBuffers(1, &mesh->ibo);
       glDeleteVertexArrays(1, &mesh->vao);
