@@ -174,7 +174,8 @@ void Schema<sim::SimBackendOptions>::Describe(Fields<sim::SimBackendOptions>* f)
          "When paced: simulated seconds per wall-clock second", Range{0.01, 1000.0});
   f->Add("render", &O::render, "Render the eye cameras");
   f->Add("render_thread", &O::render_thread,
-         "In lock-step, render on a thread of its own (faster; frames may be skipped)");
+         "In lock-step, render on a thread of its own beside the physics (every frame, delivered "
+         "later)");
   f->Validate([](const O& o) -> std::optional<Problem> {
     if (o.scenario.empty() || std::filesystem::exists(o.scenario)) return std::nullopt;
     return Problem{"scenario", fmt::format("no scenario file '{}'", o.scenario.string())};

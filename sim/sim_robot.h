@@ -31,7 +31,7 @@ struct SimBackendOptions {
   bool paced{false};             ///< run on a thread paced to the wall clock
   double real_time_factor{1.0};  ///< when paced
   bool render{true};             ///< render the eye cameras
-  bool render_thread{false};     ///< in lock-step, render on a thread (frames may be skipped)
+  bool render_thread{false};     ///< in lock-step, render beside the physics (every frame)
 };
 
 /// One joint group of the simulated robot. Not copyable. Real-time safe as hal::JointGroup

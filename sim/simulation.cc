@@ -79,6 +79,7 @@ Simulation::~Simulation() {
       stop_ = true;
     }
     render_wanted_.notify_all();
+    render_taken_.notify_all();
     render_thread_.join();
   }
 }
@@ -167,9 +168,14 @@ void Simulation::ProduceFrame() {
   world_.CapturePose(&pose_);
   world_.ComputeGroundTruth(&truth_);
   {
-    std::lock_guard lock(mutex_);
+    std::unique_lock lock(mutex_);
     published_pose_ = pose_;
     published_truth_ = truth_;
+    if (options_.render_thread && !options_.paced) {
+      // Lock-step renders every frame: the physics runs on while the previous frame renders,
+      // but not past the next one.
+      render_taken_.wait(lock, [&] { return !pending_.ready || stop_.load(); });
+    }
     if (options_.render_thread) {
       pending_.pose = pose_;
       pending_.truth = truth_;
@@ -349,6 +355,7 @@ void Simulation::RenderingThread() {
       local.index = pending_.index;
       pending_.ready = false;
     }
+    render_taken_.notify_one();
     Deliver(local.pose, local.truth, local.index);
   }
 }

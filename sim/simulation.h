@@ -41,7 +41,11 @@ struct SimulationOptions {
   double real_time_factor{1.0};  ///< when paced: simulated seconds per wall-clock second
   bool render{true};             ///< produce stereo frames at the scenario's rate
   /// Render on a thread of its own (always so when paced). In lock-step, frames are otherwise
-  /// rendered inside Advance, so every frame exists and runs are bit-identical.
+  /// rendered inside Advance, so every frame is delivered while its step runs and runs are
+  /// bit-identical; with the thread, every frame is still rendered (the physics waits when it
+  /// gets a frame ahead), each image is that of its instant, but it reaches the client a little
+  /// later, depending on the thread timing. When paced, a frame the renderer has not begun when
+  /// the next falls due is skipped, as a camera would drop it.
   bool render_thread{false};
 };
 
@@ -166,6 +170,7 @@ class Simulation {
   std::string failure_text_;
   std::condition_variable frame_ready_;
   std::condition_variable render_wanted_;
+  std::condition_variable render_taken_;  // lock-step: the rendering thread took a frame
   hal::StereoFrame latest_;
   GroundTruth latest_truth_;
   Pending pending_;

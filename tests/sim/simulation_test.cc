@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -194,6 +195,41 @@ TEST(Simulation, RunsAreBitIdenticalFramesIncluded) {
   }
   EXPECT_TRUE(any_difference_with_other_seed);  // the noise follows the seed
   EXPECT_EQ(0, std::memcmp(a.first.data(), c.first.data(), a.first.size() * sizeof(double)));
+}
+
+TEST(Simulation, ARenderingThreadInLockStepRendersEveryFrameAsInline) {
+  // The frames a lock-step run delivers, through the callback (every one, in order).
+  auto run = [](bool render_thread) {
+    SimulationOptions options;
+    options.render_thread = render_thread;
+    auto sim = std::make_shared<Simulation>(Scenario{}, options);
+    std::vector<std::pair<std::int64_t, cv::Mat>> frames;
+    std::mutex mutex;
+    sim->SetFrameCallback([&](const hal::StereoFrame& f, const GroundTruth&) {
+      std::lock_guard lock(mutex);
+      frames.emplace_back(f.capture_ns(), f.left.clone());
+    });
+    auto robot = MakeSimRobot(sim);
+    hal::JointGroup& arm = Group(*robot, "right_arm");
+    arm.Enable();
+    arm.SetControlMode(hal::ControlMode::kPosition);
+    arm.WritePositions(std::vector<double>{-0.3, 1.2, 0.6, 1.4, -0.2, -0.5, 0.1});
+    for (int i = 0; i < 100; ++i) robot->Step(10 * kMs);
+    robot.reset();
+    sim.reset();  // joins the rendering thread once the last frame is delivered
+    return frames;
+  };
+  const auto inline_frames = run(false), threaded = run(true);
+  // Frames 1 … 30 (frame 0 came before the callback was set; the thread may have taken it
+  // after), each rendered once, in order, each the same image.
+  ASSERT_EQ(inline_frames.size(), 30u);
+  std::size_t t = threaded.size() > 0 && threaded.front().first == 0 ? 1 : 0;
+  ASSERT_EQ(threaded.size() - t, inline_frames.size());
+  for (std::size_t i = 0; i < inline_frames.size(); ++i, ++t) {
+    EXPECT_EQ(threaded[t].first, inline_frames[i].first) << "frame " << i;
+    EXPECT_EQ(cv::norm(threaded[t].second, inline_frames[i].second, cv::NORM_INF), 0.0)
+        << "frame " << i;
+  }
 }
 
 TEST(Simulation, PixelNoiseHasTheConfiguredSpread) {
