@@ -74,7 +74,8 @@ bool LocateEdge(const ImageView& im, int x, int y, int dx, int dy, int lo, int h
   };
   // The object's chromaticity: the colour direction of the blob pixel (x, y) itself (which
   // may lie outside the samples when the search is far from the crack).
-  const std::uint8_t* po = im.data + static_cast<std::size_t>(y) * im.step + 3 * static_cast<std::size_t>(x);
+  const std::uint8_t* po =
+      im.data + static_cast<std::size_t>(y) * im.step + 3 * static_cast<std::size_t>(x);
   const double own[3] = {static_cast<double>(po[0]), static_cast<double>(po[1]),
                          static_cast<double>(po[2])};
   const double own2 = dot(own, own);
@@ -220,7 +221,8 @@ const std::vector<Point2d>* FitRobust(const std::vector<Point2d>& pts, bool robu
     int near = 0;
     for (std::size_t i = 0; i < pts.size(); ++i) {
       const double a = std::atan2(pts[i].y - my, pts[i].x - mx) + std::numbers::pi;
-      const int k = std::min(kSectors - 1, static_cast<int>(a * (kSectors / (2.0 * std::numbers::pi))));
+      const int k =
+          std::min(kSectors - 1, static_cast<int>(a * (kSectors / (2.0 * std::numbers::pi))));
       sector[i] = static_cast<std::uint8_t>(k);
       const double d = std::abs(fit->conic.SampsonDistance(pts[i].x, pts[i].y));
       if (d <= consensus_px) ++near;
@@ -237,6 +239,7 @@ const std::vector<Point2d>* FitRobust(const std::vector<Point2d>& pts, bool robu
       // criterion serves; the kept subset is refitted with the caller's method below.
       FitOptions trial_options = options;
       trial_options.method = FitMethod::kHalirFlusser;
+      trial_options.compute_condition = false;  // unused, and as dear as the fit itself
       double best = score(fit->conic);
       for (int width = 2; width <= 6; width += 2) {
         for (int start = 0; start < kSectors; ++start) {
@@ -275,7 +278,7 @@ const std::vector<Point2d>* FitRobust(const std::vector<Point2d>& pts, bool robu
       if (res[i] <= threshold) candidate.push_back(pts[i]);
     }
     if (candidate.size() == used->size() && !(occluded && round == 0)) break;  // converged
-    if (candidate.size() < 5 || 2 * candidate.size() < pts.size()) break;  // keep this fit
+    if (candidate.size() < 5 || 2 * candidate.size() < pts.size()) break;      // keep this fit
     const FitResult refit = FitEllipse(candidate, options);
     if (!refit.ok()) break;
     *fit = refit;
@@ -310,7 +313,8 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
   outside.assign(static_cast<std::size_t>(ew) * static_cast<std::size_t>(eh), 0);
   queue.clear();
   auto visit = [&](int ex, int ey) {  // extended-box coordinates
-    const std::size_t k = static_cast<std::size_t>(ey) * static_cast<std::size_t>(ew) + static_cast<std::size_t>(ex);
+    const std::size_t k =
+        static_cast<std::size_t>(ey) * static_cast<std::size_t>(ew) + static_cast<std::size_t>(ex);
     if (outside[k] != 0 || blob.at(b.x + ex - 1, b.y + ey - 1)) return;
     outside[k] = 1;
     queue.push_back(static_cast<std::int32_t>(k));
@@ -414,8 +418,8 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
       }
       if (snapped.size() < 5) break;
       FitResult second;
-      const std::vector<Point2d>* used2 = FitRobust(
-          snapped, object.robust, kMinTrimDistanceSubpixelPx, options, scratch, &second);
+      const std::vector<Point2d>* used2 =
+          FitRobust(snapped, object.robust, kMinTrimDistanceSubpixelPx, options, scratch, &second);
       if (!second.ok()) break;
       kept.assign(used2->begin(), used2->end());
       used = &kept;
@@ -431,7 +435,8 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
       }
     }
   }
-  const double box = std::sqrt(static_cast<double>(b.width) * b.width + static_cast<double>(b.height) * b.height);
+  const double box =
+      std::sqrt(static_cast<double>(b.width) * b.width + static_cast<double>(b.height) * b.height);
   if (!(ellipse.a <= kMaxAxisOverBox * box + 2.0) || !fills(ellipse)) {
     Fail(DetectionStatus::kFitFailed, FitStatus::kNotAnEllipse, out);
     return;

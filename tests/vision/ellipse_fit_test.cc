@@ -3,9 +3,12 @@
 // 90°, noise 0–1 px) against OpenCV's fitEllipseDirect and fitEllipseAMS from the same run.
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <random>
+#include <span>
 #include <vector>
 
 #include <fmt/format.h>
@@ -19,8 +22,8 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-std::vector<Point2d> Sample(const Ellipse& e, int n, double arc_rad, double start_rad,
-                            double sigma, std::mt19937* rng) {
+std::vector<Point2d> Sample(const Ellipse& e, int n, double arc_rad, double start_rad, double sigma,
+                            std::mt19937* rng) {
   std::normal_distribution<double> noise(0.0, 1.0);
   std::vector<Point2d> pts;
   const bool full = arc_rad >= 2.0 * kPi - 1e-9;
@@ -36,14 +39,15 @@ std::vector<Point2d> Sample(const Ellipse& e, int n, double arc_rad, double star
   return pts;
 }
 
-double CentreError(const Ellipse& a, const Ellipse& b) { return std::hypot(a.cx - b.cx, a.cy - b.cy); }
+double CentreError(const Ellipse& a, const Ellipse& b) {
+  return std::hypot(a.cx - b.cx, a.cy - b.cy);
+}
 double AxisError(const Ellipse& fit, const Ellipse& truth) {
   return std::max(std::abs(fit.a - truth.a), std::abs(fit.b - truth.b));
 }
 
 Ellipse FromRotatedRect(const cv::RotatedRect& r) {
-  Ellipse e{r.center.x, r.center.y, r.size.width / 2.0, r.size.height / 2.0,
-            r.angle * kPi / 180.0};
+  Ellipse e{r.center.x, r.center.y, r.size.width / 2.0, r.size.height / 2.0, r.angle * kPi / 180.0};
   return Canonical(e);
 }
 
@@ -117,7 +121,8 @@ TEST(EllipseFit, DegenerateInputReturnsAReason) {
   // Points on a hyperbola xy = 100 and on a pair of crossing lines: no ellipse passes
   // through them.
   std::vector<Point2d> hyperbola;
-  for (double x : {2.0, 4.0, 5.0, 10.0, 20.0, 25.0, 40.0, 50.0}) hyperbola.push_back({x, 100.0 / x});
+  for (double x : {2.0, 4.0, 5.0, 10.0, 20.0, 25.0, 40.0, 50.0})
+    hyperbola.push_back({x, 100.0 / x});
   r = FitEllipse(hyperbola);
   EXPECT_EQ(r.status, FitStatus::kNotAnEllipse) << ToString(r.status);
   std::vector<Point2d> cross;
@@ -221,11 +226,54 @@ TEST(EllipseFit, GeometricRefinementLowersTheOrthogonalDistances) {
   EXPECT_LT(CentreError(start, truth), 1e-9);
 }
 
+// The batched foot points (SIMD lanes) are the scalar ones to the last bit, for points near
+// and far, on the axes, at the centre, on circles and with the axes in either order, and for
+// every batch length (the padded tail).
+TEST(EllipseGeometry, ClosestPointsAreClosestPointBitForBit) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Point2d> pts;
+  for (const Ellipse& e :
+       {Ellipse{10, -5, 30, 10, 0.4}, Ellipse{0, 0, 20, 19.99, 2.0}, Ellipse{3, 4, 5, 50, 1.0},
+        Ellipse{7.5, 2.25, 12, 12, 0.0}, Ellipse{-3, 8, 4.5, 3.25, 3.0}}) {
+    pts.clear();
+    for (int k = 0; k < 300; ++k) {
+      const double scale = k % 3 == 0 ? 80.0 : (k % 3 == 1 ? 1.2 * e.a : 0.05 * e.b);
+      const Point2d q = e.PointAt(kPi * u(rng));
+      pts.push_back(k % 2 == 0 ? Point2d{e.cx + scale * u(rng), e.cy + scale * u(rng)}
+                               : Point2d{q.x + 0.3 * u(rng), q.y + 0.3 * u(rng)});
+    }
+    // The centre, points on both axes (inside and outside), and points on the ellipse.
+    const double c = std::cos(e.angle), s = std::sin(e.angle);
+    for (double t : {0.0, 0.5, 1.0, 1.5, -0.7}) {
+      pts.push_back({e.cx + t * e.a * c, e.cy + t * e.a * s});
+      pts.push_back({e.cx - t * e.b * s, e.cy + t * e.b * c});
+    }
+    for (int k = 0; k < 8; ++k) pts.push_back(e.PointAt(k * kPi / 4));
+    const EllipseFrame frame(e);
+    for (std::size_t n : {pts.size(), std::size_t{1}, std::size_t{2}, std::size_t{3},
+                          std::size_t{5}, std::size_t{7}}) {
+      std::vector<FootPoint> batch(n);
+      frame.ClosestPoints(std::span<const Point2d>(pts.data(), n), batch.data());
+      for (std::size_t k = 0; k < n; ++k) {
+        const FootPoint one = frame.ClosestPoint(pts[k]);
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(batch[k].distance),
+                  std::bit_cast<std::uint64_t>(one.distance))
+            << "ellipse a=" << e.a << " point " << k << " of " << n;
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(batch[k].fx), std::bit_cast<std::uint64_t>(one.fx));
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(batch[k].fy), std::bit_cast<std::uint64_t>(one.fy));
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(batch[k].nx), std::bit_cast<std::uint64_t>(one.nx));
+        ASSERT_EQ(std::bit_cast<std::uint64_t>(batch[k].ny), std::bit_cast<std::uint64_t>(one.ny));
+      }
+    }
+  }
+}
+
 TEST(EllipseGeometry, ClosestPointMatchesDenseSampling) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  for (const Ellipse& e : {Ellipse{10, -5, 30, 10, 0.4}, Ellipse{0, 0, 20, 19.99, 2.0},
-                           Ellipse{3, 4, 5, 50, 1.0}}) {
+  for (const Ellipse& e :
+       {Ellipse{10, -5, 30, 10, 0.4}, Ellipse{0, 0, 20, 19.99, 2.0}, Ellipse{3, 4, 5, 50, 1.0}}) {
     for (int k = 0; k < 200; ++k) {
       const Point2d p{e.cx + 80 * u(rng), e.cy + 80 * u(rng)};
       const FootPoint fp = ClosestPoint(e, p);
@@ -319,7 +367,8 @@ TEST(EllipseProtocol, EdfeNeverFailsAndIsNoWorseThanOpenCvDirectAndAms) {
         truth.angle = kPi * u(rng);
         const auto pts = Sample(truth, 100, arc * kPi / 180.0, 2 * kPi * u(rng), sigma, &rng);
         std::vector<cv::Point2f> cv_pts;
-        for (const Point2d& p : pts) cv_pts.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
+        for (const Point2d& p : pts)
+          cv_pts.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
         FitOptions o;
         const FitResult a = FitEllipse(pts, o);
         edfe.Add(a.ok(), a.ellipse, truth);

@@ -1,7 +1,9 @@
 #include "vision/ellipse/ellipse.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <numbers>
 
@@ -9,12 +11,18 @@ namespace cubreach::vision {
 
 const char* ToString(ConicKind kind) {
   switch (kind) {
-    case ConicKind::kEllipse: return "ellipse";
-    case ConicKind::kHyperbola: return "hyperbola";
-    case ConicKind::kParabola: return "parabola";
-    case ConicKind::kImaginary: return "imaginary ellipse";
-    case ConicKind::kDegenerate: return "degenerate conic";
-    case ConicKind::kNotFinite: return "non-finite conic";
+    case ConicKind::kEllipse:
+      return "ellipse";
+    case ConicKind::kHyperbola:
+      return "hyperbola";
+    case ConicKind::kParabola:
+      return "parabola";
+    case ConicKind::kImaginary:
+      return "imaginary ellipse";
+    case ConicKind::kDegenerate:
+      return "degenerate conic";
+    case ConicKind::kNotFinite:
+      return "non-finite conic";
   }
   return "?";
 }
@@ -103,8 +111,8 @@ namespace {
 // fast by Newton steps that stay inside the bracket.
 double EberlyRoot(double r0, double z0, double z1, double g) {
   const double n0 = r0 * z0;
-  double s0 = z1 - 1.0;                                       // h(s0) ≥ 0
-  double s1 = g < 0.0 ? 0.0 : std::hypot(n0, z1) - 1.0;       // h(s1) ≤ 0
+  double s0 = z1 - 1.0;                                  // h(s0) ≥ 0
+  double s1 = g < 0.0 ? 0.0 : std::hypot(n0, z1) - 1.0;  // h(s1) ≤ 0
   // h is convex and decreasing on the bracket, and h(0) = g is small for points near the
   // ellipse: Newton from s = 0 converges in a few steps; bisection guards the rest.
   double s = 0.0;
@@ -197,6 +205,269 @@ FootPoint EllipseFrame::ClosestPoint(Point2d p) const {
   out.nx = nx;
   out.ny = ny;
   return out;
+}
+
+namespace {
+
+// kPacks SSE2 registers of two doubles each (the baseline ISA: no fused multiply-add, so the
+// lanes compute exactly what the scalar code does): 2·kPacks points in flight, whose
+// independent division chains overlap.
+constexpr int kPacks = 2;
+constexpr int kLanes = 2 * kPacks;
+using D2 = double __attribute__((vector_size(16)));
+using B2 = decltype(D2{} < D2{});
+
+struct V {
+  D2 p[kPacks];
+};
+struct M {
+  B2 p[kPacks];
+};
+
+// Element-wise operators; a double operand is broadcast.
+template <typename Op>
+inline V Map(const V& a, const V& b, Op op) {
+  V r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = op(a.p[j], b.p[j]);
+  return r;
+}
+inline V Splat(double v) {
+  V r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = D2{v, v};
+  return r;
+}
+inline V operator+(const V& a, const V& b) {
+  return Map(a, b, [](D2 x, D2 y) { return x + y; });
+}
+inline V operator-(const V& a, const V& b) {
+  return Map(a, b, [](D2 x, D2 y) { return x - y; });
+}
+inline V operator*(const V& a, const V& b) {
+  return Map(a, b, [](D2 x, D2 y) { return x * y; });
+}
+inline V operator/(const V& a, const V& b) {
+  return Map(a, b, [](D2 x, D2 y) { return x / y; });
+}
+inline V operator+(const V& a, double b) {
+  return a + Splat(b);
+}
+inline V operator-(const V& a, double b) {
+  return a - Splat(b);
+}
+inline V operator*(double a, const V& b) {
+  return Splat(a) * b;
+}
+inline V operator/(double a, const V& b) {
+  return Splat(a) / b;
+}
+inline V operator/(const V& a, double b) {
+  return a / Splat(b);
+}
+inline V operator-(const V& a) {
+  V r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = -a.p[j];
+  return r;
+}
+template <typename Op>
+inline M Compare(const V& a, const V& b, Op op) {
+  M r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = op(a.p[j], b.p[j]);
+  return r;
+}
+inline M operator<(const V& a, const V& b) {
+  return Compare(a, b, [](D2 x, D2 y) { return x < y; });
+}
+inline M operator>(const V& a, const V& b) {
+  return Compare(a, b, [](D2 x, D2 y) { return x > y; });
+}
+inline M operator<=(const V& a, const V& b) {
+  return Compare(a, b, [](D2 x, D2 y) { return x <= y; });
+}
+inline M operator==(const V& a, const V& b) {
+  return Compare(a, b, [](D2 x, D2 y) { return x == y; });
+}
+inline M operator!=(const V& a, const V& b) {
+  return Compare(a, b, [](D2 x, D2 y) { return x != y; });
+}
+inline M operator&(const M& a, const M& b) {
+  M r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = a.p[j] & b.p[j];
+  return r;
+}
+inline M operator|(const M& a, const M& b) {
+  M r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = a.p[j] | b.p[j];
+  return r;
+}
+inline M operator~(const M& a) {
+  M r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = ~a.p[j];
+  return r;
+}
+inline M& operator&=(M& a, const M& b) {
+  return a = a & b;
+}
+inline bool Any(const M& m) {
+  B2 all = m.p[0];
+  for (int j = 1; j < kPacks; ++j) all |= m.p[j];
+  return (all[0] | all[1]) != 0;
+}
+inline bool Lane(const M& m, int k) {
+  return m.p[k / 2][k % 2] != 0;
+}
+inline double Lane(const V& v, int k) {
+  return v.p[k / 2][k % 2];
+}
+inline void SetLane(V* v, int k, double x) {
+  v->p[k / 2][k % 2] = x;
+}
+// Lane by lane: m ? a : b.
+inline V Select(const M& m, const V& a, const V& b) {
+  V r;
+  for (int j = 0; j < kPacks; ++j) {
+    r.p[j] = std::bit_cast<D2>((m.p[j] & std::bit_cast<B2>(a.p[j])) |
+                               (~m.p[j] & std::bit_cast<B2>(b.p[j])));
+  }
+  return r;
+}
+// std::abs and std::copysign(mag, sign): sign-bit operations.
+inline V Abs(const V& v) {
+  const B2 sign = std::bit_cast<B2>(D2{-0.0, -0.0});
+  V r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = std::bit_cast<D2>(std::bit_cast<B2>(v.p[j]) & ~sign);
+  return r;
+}
+inline V CopySign(const V& mag, const V& sgn) {
+  const B2 sign = std::bit_cast<B2>(D2{-0.0, -0.0});
+  V r;
+  for (int j = 0; j < kPacks; ++j) {
+    r.p[j] = std::bit_cast<D2>((std::bit_cast<B2>(mag.p[j]) & ~sign) |
+                               (std::bit_cast<B2>(sgn.p[j]) & sign));
+  }
+  return r;
+}
+inline V Sqrt(const V& v) {
+  V r;
+  for (int k = 0; k < kLanes; ++k) SetLane(&r, k, std::sqrt(Lane(v, k)));
+  return r;
+}
+// std::max(a, b): b when a < b, else a (NaNs as std::max has them).
+inline V Max(const V& a, const V& b) {
+  return Select(a < b, b, a);
+}
+
+struct FrameConstants {
+  double cx, cy, cos, sin, e0, e1, r0;
+  bool swapped;
+};
+
+// EllipseFrame::ClosestPoint for kLanes points, every operation of the scalar code lane by
+// lane (the branches become selects; the root's loop runs until every lane has returned).
+void ClosestPointsLanes(const FrameConstants& f, const Point2d* p, FootPoint* out) {
+  V px, py;
+  for (int k = 0; k < kLanes; ++k) SetLane(&px, k, p[k].x), SetLane(&py, k, p[k].y);
+  const V dx = px - f.cx, dy = py - f.cy;
+  V X = f.cos * dx + f.sin * dy;
+  V Y = (-f.sin) * dx + f.cos * dy;
+  if (f.swapped) std::swap(X, Y);
+  const double e0 = f.e0, e1 = f.e1;
+  const V zero = Splat(0.0), one = Splat(1.0);
+  const V y0 = Abs(X), y1 = Abs(Y);
+  const M has_y1 = y1 > zero, has_y0 = y0 > zero;
+  // Both coordinates non-zero: Eberly's root, unless the point is on the ellipse.
+  const V z0 = y0 / e0, z1 = y1 / e1;
+  const V g = z0 * z0 + z1 * z1 - 1.0;
+  const M root_lanes = has_y1 & has_y0 & (g != zero);
+  V sbar = zero;
+  if (Any(root_lanes)) {
+    const double r0 = f.r0;
+    const V n0 = r0 * z0;
+    V s0 = z1 - 1.0, s1 = zero;
+    for (int k = 0; k < kLanes; ++k) {
+      if (Lane(root_lanes, k) && !(Lane(g, k) < 0.0)) {
+        SetLane(&s1, k, std::hypot(Lane(n0, k), Lane(z1, k)) - 1.0);
+      }
+    }
+    V s = zero, result = zero;
+    M active = root_lanes;
+    for (int i = 0; i < 100 && Any(active); ++i) {
+      const V i0 = 1.0 / (s + r0), i1 = 1.0 / (s + 1.0);
+      const V q0 = n0 * i0, q1 = z1 * i1;
+      const V h = q0 * q0 + q1 * q1 - 1.0;
+      const M above = h > zero, below = h < zero;
+      s0 = Select(active & above, s, s0);
+      s1 = Select(active & below, s, s1);
+      const M hit = active & ~above & ~below;  // h == 0 (or NaN): the scalar code returns s
+      result = Select(hit, s, result);
+      active &= ~hit;
+      const V dh = -2.0 * (q0 * q0 * i0 + q1 * q1 * i1);
+      const V mid = 0.5 * (s0 + s1);
+      V next = Select(dh < zero, s - h / dh, mid);
+      next = Select((next > s0) & (next < s1), next, mid);
+      const M done =
+          active & ((Abs(next - s) <= 1e-11 * Max(one, Abs(s))) | (next == s0) | (next == s1));
+      result = Select(done, next, result);
+      active &= ~done;
+      s = Select(active, next, s);
+    }
+    sbar = Select(active, s, result);  // lanes out of iterations return their last s
+  }
+  V x0 = Select(root_lanes, (f.r0 * y0) / (sbar + f.r0), y0);
+  V x1 = Select(root_lanes, y1 / (sbar + 1.0), y1);
+  // y1 > 0, y0 = 0 (or NaN).
+  const M no_y0 = has_y1 & ~has_y0;
+  x0 = Select(no_y0, zero, x0);
+  x1 = Select(no_y0, Splat(e1), x1);
+  // y1 = 0 (or NaN).
+  const V numer0 = e0 * y0;
+  const V denom0 = Splat(e0 * e0 - e1 * e1);
+  const M inner = numer0 < denom0;
+  const V xde0 = numer0 / denom0;
+  const V x0_axis = Select(inner, e0 * xde0, Splat(e0));
+  const V x1_axis = Select(inner, e1 * Sqrt(Max(zero, one - xde0 * xde0)), zero);
+  x0 = Select(has_y1, x0, x0_axis);
+  x1 = Select(has_y1, x1, x1_axis);
+  x0 = CopySign(x0, X);
+  x1 = CopySign(x1, Y);
+  V nx = x0 / (e0 * e0), ny = x1 / (e1 * e1);
+  const V nn = Sqrt(nx * nx + ny * ny);
+  const M has_normal = nn > zero;
+  nx = Select(has_normal, nx / nn, one);
+  ny = Select(has_normal, ny / nn, zero);
+  const V rx = X - x0, ry = Y - x1;
+  const V dist = Sqrt(rx * rx + ry * ry);
+  const V u0 = y0 / e0, u1 = y1 / e1;
+  const V distance = Select(u0 * u0 + u1 * u1 < one, -dist, dist);
+  if (f.swapped) {
+    std::swap(x0, x1);
+    std::swap(nx, ny);
+  }
+  for (int k = 0; k < kLanes; ++k) {
+    out[k].distance = Lane(distance, k);
+    out[k].fx = Lane(x0, k);
+    out[k].fy = Lane(x1, k);
+    out[k].nx = Lane(nx, k);
+    out[k].ny = Lane(ny, k);
+  }
+}
+
+}  // namespace
+
+void EllipseFrame::ClosestPoints(std::span<const Point2d> points, FootPoint* out) const {
+  FrameConstants f{e_.cx, e_.cy, cos_, sin_, e_.a, e_.b, 0.0, e_.b > e_.a};
+  if (f.swapped) std::swap(f.e0, f.e1);
+  f.r0 = (f.e0 / f.e1) * (f.e0 / f.e1);
+  const std::size_t lanes = kLanes;
+  std::size_t i = 0;
+  for (; i + lanes <= points.size(); i += lanes) ClosestPointsLanes(f, points.data() + i, out + i);
+  if (i < points.size()) {
+    // The last few points, padded with copies of the last.
+    Point2d p[kLanes];
+    FootPoint o[kLanes];
+    for (std::size_t k = 0; k < lanes; ++k) p[k] = points[std::min(i + k, points.size() - 1)];
+    ClosestPointsLanes(f, p, o);
+    for (std::size_t k = 0; i + k < points.size(); ++k) out[i + k] = o[k];
+  }
 }
 
 }  // namespace cubreach::vision

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <cmath>
+#include <span>
 
 namespace cubreach::vision {
 
@@ -63,8 +64,8 @@ struct FootPoint {
   double distance{0.0};  ///< signed: < 0 inside the ellipse, > 0 outside [px]
   double nx{0.0};        ///< outward unit normal at the foot point, ellipse frame
   double ny{0.0};
-  double fx{0.0};        ///< foot point in the ellipse frame (x along `a`, y along `b`):
-  double fy{0.0};        ///< (a cos t, b sin t) for the foot point's parametric angle t
+  double fx{0.0};  ///< foot point in the ellipse frame (x along `a`, y along `b`):
+  double fy{0.0};  ///< (a cos t, b sin t) for the foot point's parametric angle t
 };
 
 /// An ellipse with its rotation precomputed, for many distance queries.
@@ -77,6 +78,9 @@ class EllipseFrame {
   double sin_angle() const { return sin_; }
   /// Real-time safe; `a ≥ b` is not required (the axes may be in any order).
   FootPoint ClosestPoint(Point2d p) const;
+  /// ClosestPoint of each of `points`, into `out` (as many), four at a time in SIMD lanes:
+  /// the same operations lane by lane, so the same results to the last bit. Real-time safe.
+  void ClosestPoints(std::span<const Point2d> points, FootPoint* out) const;
 
  private:
   Ellipse e_;

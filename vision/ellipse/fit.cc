@@ -16,41 +16,53 @@
 #include <complex>
 #include <limits>
 
+#include <fmt/format.h>
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Eigenvalues>
-#include <fmt/format.h>
 
 namespace cubreach::vision {
 
 const char* ToString(FitMethod method) {
   switch (method) {
-    case FitMethod::kEdfe: return "edfe";
-    case FitMethod::kB2ac: return "b2ac";
-    case FitMethod::kHalirFlusser: return "halir-flusser";
+    case FitMethod::kEdfe:
+      return "edfe";
+    case FitMethod::kB2ac:
+      return "b2ac";
+    case FitMethod::kHalirFlusser:
+      return "halir-flusser";
   }
   return "?";
 }
 
 const char* ToString(FitStatus status) {
   switch (status) {
-    case FitStatus::kOk: return "ok";
-    case FitStatus::kTooFewPoints: return "too few points";
-    case FitStatus::kNonFinite: return "non-finite coordinate";
-    case FitStatus::kCollinear: return "collinear points";
-    case FitStatus::kUnderdetermined: return "points do not determine a conic";
-    case FitStatus::kNotAnEllipse: return "the points lie on a conic that is not an ellipse";
-    case FitStatus::kNoSolution: return "no elliptic solution of the eigenproblem";
+    case FitStatus::kOk:
+      return "ok";
+    case FitStatus::kTooFewPoints:
+      return "too few points";
+    case FitStatus::kNonFinite:
+      return "non-finite coordinate";
+    case FitStatus::kCollinear:
+      return "collinear points";
+    case FitStatus::kUnderdetermined:
+      return "points do not determine a conic";
+    case FitStatus::kNotAnEllipse:
+      return "the points lie on a conic that is not an ellipse";
+    case FitStatus::kNoSolution:
+      return "no elliptic solution of the eigenproblem";
   }
   return "?";
 }
 
 std::string DescribeFailure(const FitResult& r) {
   switch (r.status) {
-    case FitStatus::kOk: return "ok";
+    case FitStatus::kOk:
+      return "ok";
     case FitStatus::kTooFewPoints:
       return fmt::format("too few points ({}; at least 5 are needed)", r.num_points);
-    case FitStatus::kNonFinite: return "a coordinate is not a finite number (or beyond ±1e15)";
+    case FitStatus::kNonFinite:
+      return "a coordinate is not a finite number (or beyond ±1e15)";
     case FitStatus::kCollinear:
       return fmt::format("the {} points are collinear (or all the same point)", r.num_points);
     case FitStatus::kUnderdetermined:
@@ -79,7 +91,9 @@ Matrix6d ConstraintMatrix() {
   return c;
 }
 
-double ConstraintValue(const Vector6d& t) { return 4.0 * t(0) * t(2) - t(1) * t(1); }
+double ConstraintValue(const Vector6d& t) {
+  return 4.0 * t(0) * t(2) - t(1) * t(1);
+}
 
 constexpr double kMaxCoordinate = 1e15;
 
@@ -146,10 +160,9 @@ struct Perturbation {
   }
 };
 
-Matrix6d Scatter(std::span<const Point2d> pts, const Normalisation& norm,
-                 Perturbation* noise) {
-  double m40 = 0, m31 = 0, m22 = 0, m13 = 0, m04 = 0, m30 = 0, m21 = 0, m12 = 0, m03 = 0,
-         m20 = 0, m11 = 0, m02 = 0, m10 = 0, m01 = 0;
+Matrix6d Scatter(std::span<const Point2d> pts, const Normalisation& norm, Perturbation* noise) {
+  double m40 = 0, m31 = 0, m22 = 0, m13 = 0, m04 = 0, m30 = 0, m21 = 0, m12 = 0, m03 = 0, m20 = 0,
+         m11 = 0, m02 = 0, m10 = 0, m01 = 0;
   const double ix = 1.0 / norm.sx, iy = 1.0 / norm.sy;
   for (const Point2d& p : pts) {
     double x = (p.x - norm.mx) * ix, y = (p.y - norm.my) * iy;
@@ -223,8 +236,7 @@ bool SolveDefinite(const Eigen::SelfAdjointEigenSolver<Matrix6d>& es, Vector6d* 
   return true;
 }
 
-FitResult FitEdfe(std::span<const Point2d> pts, const Normalisation& norm,
-                  const FitOptions& opt) {
+FitResult FitEdfe(std::span<const Point2d> pts, const Normalisation& norm, const FitOptions& opt) {
   FitResult result;
   result.num_points = static_cast<int>(pts.size());
   const Matrix6d s = Scatter(pts, norm, nullptr);
@@ -301,7 +313,7 @@ Conic ScaledConic(const Vector6d& t) {
   return c;
 }
 
-FitResult FitB2ac(std::span<const Point2d> pts) {
+FitResult FitB2ac(std::span<const Point2d> pts, bool compute_condition) {
   FitResult result;
   result.num_points = static_cast<int>(pts.size());
   const Matrix6d s = Scatter(pts, Normalisation::Identity(), nullptr);
@@ -311,7 +323,7 @@ FitResult FitB2ac(std::span<const Point2d> pts) {
     result.status = FitStatus::kNoSolution;
     return result;
   }
-  result.condition_number = ConditionNumber(s);
+  if (compute_condition) result.condition_number = ConditionNumber(s);
   const Eigen::GeneralizedEigenSolver<Matrix6d> ges(s, ConstraintMatrix(), true);
   if (ges.info() != Eigen::Success) {
     result.status = FitStatus::kNoSolution;
@@ -344,11 +356,11 @@ FitResult FitB2ac(std::span<const Point2d> pts) {
   return result;
 }
 
-FitResult FitHalirFlusser(std::span<const Point2d> pts) {
+FitResult FitHalirFlusser(std::span<const Point2d> pts, bool compute_condition) {
   FitResult result;
   result.num_points = static_cast<int>(pts.size());
   const Matrix6d s = Scatter(pts, Normalisation::Identity(), nullptr);
-  result.condition_number = ConditionNumber(s);
+  if (compute_condition) result.condition_number = ConditionNumber(s);
   const Eigen::Matrix3d s1 = s.topLeftCorner<3, 3>();
   const Eigen::Matrix3d s2 = s.topRightCorner<3, 3>();
   const Eigen::Matrix3d s3 = s.bottomRightCorner<3, 3>();
@@ -397,12 +409,17 @@ FitResult FitHalirFlusser(std::span<const Point2d> pts) {
 }
 
 // Σ of squared orthogonal distances.
+// Foot points are found in blocks of this many (on the stack: no allocation).
+constexpr std::size_t kFootBlock = 64;
+
 double GeometricCost(std::span<const Point2d> pts, const Ellipse& el) {
   const EllipseFrame frame(el);
   double sum = 0.0;
-  for (const Point2d& p : pts) {
-    const double d = frame.ClosestPoint(p).distance;
-    sum += d * d;
+  FootPoint feet[kFootBlock];
+  for (std::size_t i = 0; i < pts.size(); i += kFootBlock) {
+    const std::size_t n = std::min(kFootBlock, pts.size() - i);
+    frame.ClosestPoints(pts.subspan(i, n), feet);
+    for (std::size_t k = 0; k < n; ++k) sum += feet[k].distance * feet[k].distance;
   }
   return sum;
 }
@@ -427,14 +444,21 @@ double EvaluateGeometric(std::span<const Point2d> pts, const Ellipse& el, Matrix
   const EllipseFrame frame(el);
   const double c = frame.cos_angle(), s = frame.sin_angle();
   double cost = 0.0;
-  for (const Point2d& p : pts) {
-    const FootPoint fp = frame.ClosestPoint(p);
+  FootPoint feet[kFootBlock];
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if (i % kFootBlock == 0) {
+      frame.ClosestPoints(pts.subspan(i, std::min(kFootBlock, pts.size() - i)), feet);
+    }
+    const FootPoint& fp = feet[i % kFootBlock];
     // d r / d q = −nᵀ ∂E/∂q at the foot point (the envelope theorem removes ∂t/∂q).
-    Vector5d j;
-    j << -(c * fp.nx - s * fp.ny), -(s * fp.nx + c * fp.ny), -fp.nx * fp.fx / el.a,
-        -fp.ny * fp.fy / el.b, fp.nx * fp.fy - fp.ny * fp.fx;
-    h->selfadjointView<Eigen::Lower>().rankUpdate(j);
-    *g += j * fp.distance;
+    const double j[5] = {-(c * fp.nx - s * fp.ny), -(s * fp.nx + c * fp.ny), -fp.nx * fp.fx / el.a,
+                         -fp.ny * fp.fy / el.b, fp.nx * fp.fy - fp.ny * fp.fx};
+    // The lower triangle of Σ j jᵀ, by hand: the same products and sums as Eigen's rankUpdate,
+    // without its out-of-line call per point.
+    for (int col = 0; col < 5; ++col) {
+      for (int row = col; row < 5; ++row) (*h)(row, col) += j[col] * j[row];
+      (*g)(col) += j[col] * fp.distance;
+    }
     cost += fp.distance * fp.distance;
   }
   *h = h->selfadjointView<Eigen::Lower>();
@@ -492,9 +516,15 @@ FitResult FitEllipse(std::span<const Point2d> points, const FitOptions& options)
   result.status = CheckPoints(points, &norm);
   if (result.status != FitStatus::kOk) return result;
   switch (options.method) {
-    case FitMethod::kEdfe: result = FitEdfe(points, norm, options); break;
-    case FitMethod::kB2ac: result = FitB2ac(points); break;
-    case FitMethod::kHalirFlusser: result = FitHalirFlusser(points); break;
+    case FitMethod::kEdfe:
+      result = FitEdfe(points, norm, options);
+      break;
+    case FitMethod::kB2ac:
+      result = FitB2ac(points, options.compute_condition);
+      break;
+    case FitMethod::kHalirFlusser:
+      result = FitHalirFlusser(points, options.compute_condition);
+      break;
   }
   if (!result.ok()) return result;
   if (options.refine) {

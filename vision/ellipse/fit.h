@@ -37,6 +37,9 @@ struct FitOptions {
   int refine_max_iterations{30};
   /// Compute FitResult::rms_distance (N exact point-to-ellipse distances).
   bool compute_rms{true};
+  /// Compute FitResult::condition_number for B2AC and Halíř–Flusser (a 6 × 6 eigenvalue
+  /// problem of its own; EDFE has it for free).
+  bool compute_condition{true};
 
   /// EDFE: below this reciprocal condition number of the normalised scatter matrix
   /// (λmin/λmax) the eigenvalue cannot be located reliably and the fit is averaged over
@@ -55,12 +58,12 @@ struct FitOptions {
 
 enum class FitStatus {
   kOk,
-  kTooFewPoints,   ///< fewer than 5 points
-  kNonFinite,      ///< a coordinate is NaN, infinite or beyond ±1e15
-  kCollinear,      ///< all points on one line (or all the same point)
+  kTooFewPoints,     ///< fewer than 5 points
+  kNonFinite,        ///< a coordinate is NaN, infinite or beyond ±1e15
+  kCollinear,        ///< all points on one line (or all the same point)
   kUnderdetermined,  ///< the points do not determine one conic (e.g. fewer than 5 distinct)
-  kNotAnEllipse,   ///< the points lie on a conic that is not an ellipse
-  kNoSolution,     ///< the eigenproblem gave no elliptic solution (B2AC, Halíř–Flusser)
+  kNotAnEllipse,     ///< the points lie on a conic that is not an ellipse
+  kNoSolution,       ///< the eigenproblem gave no elliptic solution (B2AC, Halíř–Flusser)
 };
 const char* ToString(FitStatus status);
 
