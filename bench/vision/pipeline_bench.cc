@@ -18,10 +18,11 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <string>
 #include <vector>
 
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <CLI/CLI.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -89,7 +90,10 @@ std::vector<Pair> MakePairs(int width, int count) {
         balls.push_back({width * u(rng), width * 0.75 * u(rng), s * (2.0 + 2.0 * u(rng)),
                          HsvToBgr(kHues[d % 6], 0.85, 0.9)});
       }
-      p.image[e] = RenderScene(Options(width, 1000 + 2 * static_cast<std::uint64_t>(k) + static_cast<std::uint64_t>(e)), balls).bgr;
+      p.image[e] = RenderScene(Options(width, 1000 + 2 * static_cast<std::uint64_t>(k) +
+                                                  static_cast<std::uint64_t>(e)),
+                               balls)
+                       .bgr;
     }
     pairs.push_back(p);
   }
@@ -140,7 +144,8 @@ struct Errors {
   static std::string Summary(std::vector<double> v) {
     if (v.empty()) return "-";
     std::sort(v.begin(), v.end());
-    return fmt::format("{:.3f} / {:.3f} / {:.3f}", v[v.size() / 2], v[v.size() * 95 / 100], v.back());
+    return fmt::format("{:.3f} / {:.3f} / {:.3f}", v[v.size() / 2], v[v.size() * 95 / 100],
+                       v.back());
   }
 };
 
@@ -165,7 +170,23 @@ Timing Measure(double seconds, int num_pairs, F&& run_pair) {
   return t;
 }
 
-void RunSize(int width, double seconds) {
+// `profile`: "" runs everything; "whole" or "windows" times only that fast-pipeline mode (for
+// perf, without the OpenCV paths in the profile).
+// Every field of every detection, exactly (hex floats), for comparing two builds.
+void Dump(std::FILE* f, const EyeDetections& d) {
+  for (int i = 0; i < d.num_objects; ++i) {
+    const Detection& o = d.objects[static_cast<std::size_t>(i)];
+    fmt::print(f,
+               "{} {} {} {} {:a} {:a} {:a} {:a} {:a} {} {:a} {:a} {} {} {} {} {} {:a} {:a} {:a}\n",
+               o.found, static_cast<int>(o.status), static_cast<int>(o.fit_status), o.window_used,
+               o.u_px, o.v_px, o.semi_major_px, o.semi_minor_px, o.angle_rad, o.area_px,
+               o.centroid_u_px, o.centroid_v_px, o.bbox_x, o.bbox_y, o.bbox_width, o.bbox_height,
+               o.boundary_points, o.fit_rms_px, o.border_fraction, o.inlier_fraction);
+  }
+}
+
+void RunSize(int width, double seconds, int num_pairs, const std::string& profile,
+             std::FILE* dump) {
   const int height = width * 3 / 4;
   fmt::print("\n=== {}×{}, ball + 5 markers, both eyes ===\n", width, height);
   // Colours learned from rendered images with ground-truth masks, as the demo does.
@@ -173,7 +194,8 @@ void RunSize(int width, double seconds) {
   PipelineConfig config;
   for (int i = 0; i < 6; ++i) {
     const Ball b{width / 2.0, height / 2.0, width / 320.0 * 25.0, HsvToBgr(kHues[i], 0.85, 0.9)};
-    const auto scene = RenderScene(Options(width, 50 + static_cast<std::uint64_t>(i)), std::span<const Ball>(&b, 1));
+    const auto scene = RenderScene(Options(width, 50 + static_cast<std::uint64_t>(i)),
+                                   std::span<const Ball>(&b, 1));
     db.Put(LearnColor(scene.bgr, scene.visible_masks[0], kNames[i]));
     ObjectConfig o;
     o.color = kNames[i];
@@ -185,10 +207,39 @@ void RunSize(int width, double seconds) {
   Pipeline pipeline(db, config);
   fmt::print("class table built in {:.0f} ms ({:.1f} % of the 8×8×8 cells mixed)\n",
              1e3 * (WallSeconds() - t_build), 100.0 * pipeline.mixed_cell_fraction());
-  const std::vector<Pair> pairs = MakePairs(width, 8);
+  const std::vector<Pair> pairs = MakePairs(width, num_pairs);
   BareChain bare;
   bare.models = pipeline.models();
   std::vector<ColorModel> models = pipeline.models();
+
+  if (!profile.empty()) {
+    EyeDetections out;
+    const int n = static_cast<int>(pairs.size());
+    const bool use_windows = profile == "windows";
+    std::vector<std::array<EyeWindows, 2>> windows(pairs.size());
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+      for (int e = 0; e < 2; ++e) {
+        for (int i = 0; i < 6; ++i) {
+          const Ball& b = pairs[k].truth[e][static_cast<std::size_t>(i)];
+          windows[k][static_cast<std::size_t>(e)][static_cast<std::size_t>(i)] =
+              SearchWindow::Around(b.cx, b.cy, 1.5 * b.radius + 6.0);
+        }
+      }
+    }
+    const Timing t = Measure(seconds, n, [&](int k) {
+      for (int e = 0; e < 2; ++e) {
+        const cv::Mat& im = pairs[static_cast<std::size_t>(k)].image[e];
+        if (use_windows) {
+          pipeline.Detect(im, windows[static_cast<std::size_t>(k)][static_cast<std::size_t>(e)],
+                          &out);
+        } else {
+          pipeline.Detect(im, &out);
+        }
+      }
+    });
+    fmt::print("fast pipeline, {}: {:.0f} pairs/s\n", profile, t.pairs_per_s());
+    return;
+  }
 
   // Accuracy and exactness first (one pass over the pairs).
   Errors e_bare, e_ref, e_fast, e_win;
@@ -215,12 +266,14 @@ void RunSize(int width, double seconds) {
       DetectReference(pairs[k].image[e], models, config, &ref);
       pipeline.Detect(pairs[k].image[e], &fast);
       pipeline.Detect(pairs[k].image[e], windows[k][static_cast<std::size_t>(e)], &win);
+      if (dump != nullptr) Dump(dump, fast), Dump(dump, win);
       for (int i = 0; i < 6; ++i) {
         const Ball& b = pairs[k].truth[e][static_cast<std::size_t>(i)];
         const auto& r = ref.objects[static_cast<std::size_t>(i)];
         const auto& d = fast.objects[static_cast<std::size_t>(i)];
         const auto& w = win.objects[static_cast<std::size_t>(i)];
-        e_bare.Add(i, f[static_cast<std::size_t>(i)], c[static_cast<std::size_t>(i)].x - b.cx, c[static_cast<std::size_t>(i)].y - b.cy);
+        e_bare.Add(i, f[static_cast<std::size_t>(i)], c[static_cast<std::size_t>(i)].x - b.cx,
+                   c[static_cast<std::size_t>(i)].y - b.cy);
         e_ref.Add(i, r.found, r.u_px - b.cx, r.v_px - b.cy);
         e_fast.Add(i, d.found, d.u_px - b.cx, d.v_px - b.cy);
         e_win.Add(i, w.found, w.u_px - b.cx, w.v_px - b.cy);
@@ -248,8 +301,10 @@ void RunSize(int width, double seconds) {
     pipeline.Detect(pairs[static_cast<std::size_t>(k)].image[1], &out);
   });
   const Timing t_win = Measure(seconds, n, [&](int k) {
-    pipeline.Detect(pairs[static_cast<std::size_t>(k)].image[0], windows[static_cast<std::size_t>(k)][0], &out);
-    pipeline.Detect(pairs[static_cast<std::size_t>(k)].image[1], windows[static_cast<std::size_t>(k)][1], &out);
+    pipeline.Detect(pairs[static_cast<std::size_t>(k)].image[0],
+                    windows[static_cast<std::size_t>(k)][0], &out);
+    pipeline.Detect(pairs[static_cast<std::size_t>(k)].image[1],
+                    windows[static_cast<std::size_t>(k)][1], &out);
   });
 
   fmt::print("{:<44} {:>10} {:>9} {:>8}   {:<26} {:<26} {}\n", "", "pairs/s", "wall/s", "ratio",
@@ -274,9 +329,24 @@ int main(int argc, char** argv) {
   CLI::App app{"Vision pipeline per stereo pair, ours beside the bare OpenCV chain"};
   double seconds = 2.0;
   int cpu = 0;
+  std::string profile;
+  int only_width = 0;
+  int num_pairs = 8;
+  std::string dump_path;
   app.add_option("--seconds", seconds, "CPU seconds per measurement")->capture_default_str();
   app.add_option("--cpu", cpu, "CPU to pin to (-1: none)")->capture_default_str();
+  app.add_option("--profile", profile,
+                 "Time only the fast pipeline in this mode (for perf): whole or windows")
+      ->check(CLI::IsMember({"whole", "windows"}));
+  app.add_option("--width", only_width, "Run only this image width (320 or 640; 0: both)")
+      ->check(CLI::IsMember({0, 320, 640}));
+  app.add_option("--pairs", num_pairs, "Stereo pairs rendered per size")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  app.add_option("--dump", dump_path,
+                 "Write every detection field (hex floats) to this file, to compare builds");
   CLI11_PARSE(app, argc, argv);
+  std::FILE* dump = dump_path.empty() ? nullptr : std::fopen(dump_path.c_str(), "w");
   cv::setNumThreads(1);  // one core for both sides
   if (cpu >= 0) {
     cpu_set_t set;
@@ -288,6 +358,9 @@ int main(int argc, char** argv) {
   }
   fmt::print("vision pipeline benchmark: one thread{}, OpenCV threads {}; throughput in CPU time\n",
              cpu >= 0 ? fmt::format(" pinned to CPU {}", cpu) : "", cv::getNumThreads());
-  for (int width : {320, 640}) RunSize(width, seconds);
+  for (int width : {320, 640}) {
+    if (only_width == 0 || width == only_width) RunSize(width, seconds, num_pairs, profile, dump);
+  }
+  if (dump != nullptr) std::fclose(dump);
   return 0;
 }
