@@ -209,150 +209,157 @@ FootPoint EllipseFrame::ClosestPoint(Point2d p) const {
 
 namespace {
 
-// kPacks SSE2 registers of two doubles each (the baseline ISA: no fused multiply-add, so the
-// lanes compute exactly what the scalar code does): 2·kPacks points in flight, whose
-// independent division chains overlap.
+// kPacks registers of doubles per value, so that 2·kPacks (SSE2) or 4·kPacks (AVX) points are
+// in flight and their division chains overlap. Neither instruction set has fused
+// multiply-adds, so the lanes compute exactly what the scalar code does.
 constexpr int kPacks = 2;
-constexpr int kLanes = 2 * kPacks;
-using D2 = double __attribute__((vector_size(16)));
-using B2 = decltype(D2{} < D2{});
+using D2 = double __attribute__((vector_size(16)));  // SSE2, the baseline
+using D4 = double __attribute__((vector_size(32)));  // AVX, when the CPU has it
 
+#define CUBREACH_LANES_INLINE inline __attribute__((always_inline))
+// The helpers take and return 32-byte vectors; they are internal and inlined into the AVX
+// kernel, so the ABI GCC warns about never shows. (GCC reports it at the end of the file,
+// hence no pop.)
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+template <typename D>
+using B = decltype(D{} < D{});
+template <typename D>
+constexpr int kWidth = static_cast<int>(sizeof(D) / sizeof(double));
+
+template <typename D>
 struct V {
-  D2 p[kPacks];
+  D p[kPacks];
 };
+template <typename D>
 struct M {
-  B2 p[kPacks];
+  B<D> p[kPacks];
 };
 
 // Element-wise operators; a double operand is broadcast.
-template <typename Op>
-inline V Map(const V& a, const V& b, Op op) {
-  V r;
-  for (int j = 0; j < kPacks; ++j) r.p[j] = op(a.p[j], b.p[j]);
+template <typename D>
+CUBREACH_LANES_INLINE V<D> Splat(double v) {
+  D d;
+  for (int k = 0; k < kWidth<D>; ++k) d[k] = v;
+  V<D> r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = d;
   return r;
 }
-inline V Splat(double v) {
-  V r;
-  for (int j = 0; j < kPacks; ++j) r.p[j] = D2{v, v};
-  return r;
-}
-inline V operator+(const V& a, const V& b) {
-  return Map(a, b, [](D2 x, D2 y) { return x + y; });
-}
-inline V operator-(const V& a, const V& b) {
-  return Map(a, b, [](D2 x, D2 y) { return x - y; });
-}
-inline V operator*(const V& a, const V& b) {
-  return Map(a, b, [](D2 x, D2 y) { return x * y; });
-}
-inline V operator/(const V& a, const V& b) {
-  return Map(a, b, [](D2 x, D2 y) { return x / y; });
-}
-inline V operator+(const V& a, double b) {
-  return a + Splat(b);
-}
-inline V operator-(const V& a, double b) {
-  return a - Splat(b);
-}
-inline V operator*(double a, const V& b) {
-  return Splat(a) * b;
-}
-inline V operator/(double a, const V& b) {
-  return Splat(a) / b;
-}
-inline V operator/(const V& a, double b) {
-  return a / Splat(b);
-}
-inline V operator-(const V& a) {
-  V r;
+#define CUBREACH_LANES_BINARY(op)                                        \
+  template <typename D>                                                  \
+  CUBREACH_LANES_INLINE V<D> operator op(const V<D>& a, const V<D>& b) { \
+    V<D> r;                                                              \
+    for (int j = 0; j < kPacks; ++j) r.p[j] = a.p[j] op b.p[j];          \
+    return r;                                                            \
+  }                                                                      \
+  template <typename D>                                                  \
+  CUBREACH_LANES_INLINE V<D> operator op(const V<D>& a, double b) {      \
+    return a op Splat<D>(b);                                             \
+  }                                                                      \
+  template <typename D>                                                  \
+  CUBREACH_LANES_INLINE V<D> operator op(double a, const V<D>& b) {      \
+    return Splat<D>(a) op b;                                             \
+  }
+CUBREACH_LANES_BINARY(+)
+CUBREACH_LANES_BINARY(-)
+CUBREACH_LANES_BINARY(*)
+CUBREACH_LANES_BINARY(/)
+#undef CUBREACH_LANES_BINARY
+template <typename D>
+CUBREACH_LANES_INLINE V<D> operator-(const V<D>& a) {
+  V<D> r;
   for (int j = 0; j < kPacks; ++j) r.p[j] = -a.p[j];
   return r;
 }
-template <typename Op>
-inline M Compare(const V& a, const V& b, Op op) {
-  M r;
-  for (int j = 0; j < kPacks; ++j) r.p[j] = op(a.p[j], b.p[j]);
-  return r;
-}
-inline M operator<(const V& a, const V& b) {
-  return Compare(a, b, [](D2 x, D2 y) { return x < y; });
-}
-inline M operator>(const V& a, const V& b) {
-  return Compare(a, b, [](D2 x, D2 y) { return x > y; });
-}
-inline M operator<=(const V& a, const V& b) {
-  return Compare(a, b, [](D2 x, D2 y) { return x <= y; });
-}
-inline M operator==(const V& a, const V& b) {
-  return Compare(a, b, [](D2 x, D2 y) { return x == y; });
-}
-inline M operator!=(const V& a, const V& b) {
-  return Compare(a, b, [](D2 x, D2 y) { return x != y; });
-}
-inline M operator&(const M& a, const M& b) {
-  M r;
-  for (int j = 0; j < kPacks; ++j) r.p[j] = a.p[j] & b.p[j];
-  return r;
-}
-inline M operator|(const M& a, const M& b) {
-  M r;
-  for (int j = 0; j < kPacks; ++j) r.p[j] = a.p[j] | b.p[j];
-  return r;
-}
-inline M operator~(const M& a) {
-  M r;
+#define CUBREACH_LANES_COMPARE(op)                                       \
+  template <typename D>                                                  \
+  CUBREACH_LANES_INLINE M<D> operator op(const V<D>& a, const V<D>& b) { \
+    M<D> r;                                                              \
+    for (int j = 0; j < kPacks; ++j) r.p[j] = a.p[j] op b.p[j];          \
+    return r;                                                            \
+  }
+CUBREACH_LANES_COMPARE(<)
+CUBREACH_LANES_COMPARE(>)
+CUBREACH_LANES_COMPARE(<=)
+CUBREACH_LANES_COMPARE(==)
+CUBREACH_LANES_COMPARE(!=)
+#undef CUBREACH_LANES_COMPARE
+#define CUBREACH_LANES_LOGIC(op)                                         \
+  template <typename D>                                                  \
+  CUBREACH_LANES_INLINE M<D> operator op(const M<D>& a, const M<D>& b) { \
+    M<D> r;                                                              \
+    for (int j = 0; j < kPacks; ++j) r.p[j] = a.p[j] op b.p[j];          \
+    return r;                                                            \
+  }
+CUBREACH_LANES_LOGIC(&)
+CUBREACH_LANES_LOGIC(|)
+#undef CUBREACH_LANES_LOGIC
+template <typename D>
+CUBREACH_LANES_INLINE M<D> operator~(const M<D>& a) {
+  M<D> r;
   for (int j = 0; j < kPacks; ++j) r.p[j] = ~a.p[j];
   return r;
 }
-inline M& operator&=(M& a, const M& b) {
+template <typename D>
+CUBREACH_LANES_INLINE M<D>& operator&=(M<D>& a, const M<D>& b) {
   return a = a & b;
 }
-inline bool Any(const M& m) {
-  B2 all = m.p[0];
+template <typename D>
+CUBREACH_LANES_INLINE bool Any(const M<D>& m) {
+  B<D> all = m.p[0];
   for (int j = 1; j < kPacks; ++j) all |= m.p[j];
-  return (all[0] | all[1]) != 0;
+  for (int k = 1; k < kWidth<D>; ++k) all[0] |= all[k];
+  return all[0] != 0;
 }
-inline bool Lane(const M& m, int k) {
-  return m.p[k / 2][k % 2] != 0;
+template <typename D>
+CUBREACH_LANES_INLINE bool Lane(const M<D>& m, int k) {
+  return m.p[k / kWidth<D>][k % kWidth<D>] != 0;
 }
-inline double Lane(const V& v, int k) {
-  return v.p[k / 2][k % 2];
+template <typename D>
+CUBREACH_LANES_INLINE double Lane(const V<D>& v, int k) {
+  return v.p[k / kWidth<D>][k % kWidth<D>];
 }
-inline void SetLane(V* v, int k, double x) {
-  v->p[k / 2][k % 2] = x;
+template <typename D>
+CUBREACH_LANES_INLINE void SetLane(V<D>* v, int k, double x) {
+  v->p[k / kWidth<D>][k % kWidth<D>] = x;
 }
 // Lane by lane: m ? a : b.
-inline V Select(const M& m, const V& a, const V& b) {
-  V r;
+template <typename D>
+CUBREACH_LANES_INLINE V<D> Select(const M<D>& m, const V<D>& a, const V<D>& b) {
+  V<D> r;
   for (int j = 0; j < kPacks; ++j) {
-    r.p[j] = std::bit_cast<D2>((m.p[j] & std::bit_cast<B2>(a.p[j])) |
-                               (~m.p[j] & std::bit_cast<B2>(b.p[j])));
+    r.p[j] = std::bit_cast<D>((m.p[j] & std::bit_cast<B<D>>(a.p[j])) |
+                              (~m.p[j] & std::bit_cast<B<D>>(b.p[j])));
   }
   return r;
 }
 // std::abs and std::copysign(mag, sign): sign-bit operations.
-inline V Abs(const V& v) {
-  const B2 sign = std::bit_cast<B2>(D2{-0.0, -0.0});
-  V r;
-  for (int j = 0; j < kPacks; ++j) r.p[j] = std::bit_cast<D2>(std::bit_cast<B2>(v.p[j]) & ~sign);
+template <typename D>
+CUBREACH_LANES_INLINE V<D> Abs(const V<D>& v) {
+  const B<D> sign = std::bit_cast<B<D>>(Splat<D>(-0.0).p[0]);
+  V<D> r;
+  for (int j = 0; j < kPacks; ++j) r.p[j] = std::bit_cast<D>(std::bit_cast<B<D>>(v.p[j]) & ~sign);
   return r;
 }
-inline V CopySign(const V& mag, const V& sgn) {
-  const B2 sign = std::bit_cast<B2>(D2{-0.0, -0.0});
-  V r;
+template <typename D>
+CUBREACH_LANES_INLINE V<D> CopySign(const V<D>& mag, const V<D>& sgn) {
+  const B<D> sign = std::bit_cast<B<D>>(Splat<D>(-0.0).p[0]);
+  V<D> r;
   for (int j = 0; j < kPacks; ++j) {
-    r.p[j] = std::bit_cast<D2>((std::bit_cast<B2>(mag.p[j]) & ~sign) |
-                               (std::bit_cast<B2>(sgn.p[j]) & sign));
+    r.p[j] = std::bit_cast<D>((std::bit_cast<B<D>>(mag.p[j]) & ~sign) |
+                              (std::bit_cast<B<D>>(sgn.p[j]) & sign));
   }
   return r;
 }
-inline V Sqrt(const V& v) {
-  V r;
-  for (int k = 0; k < kLanes; ++k) SetLane(&r, k, std::sqrt(Lane(v, k)));
+template <typename D>
+CUBREACH_LANES_INLINE V<D> Sqrt(const V<D>& v) {
+  V<D> r;
+  for (int k = 0; k < kPacks * kWidth<D>; ++k) SetLane(&r, k, std::sqrt(Lane(v, k)));
   return r;
 }
 // std::max(a, b): b when a < b, else a (NaNs as std::max has them).
-inline V Max(const V& a, const V& b) {
+template <typename D>
+CUBREACH_LANES_INLINE V<D> Max(const V<D>& a, const V<D>& b) {
   return Select(a < b, b, a);
 }
 
@@ -361,9 +368,15 @@ struct FrameConstants {
   bool swapped;
 };
 
-// EllipseFrame::ClosestPoint for kLanes points, every operation of the scalar code lane by
-// lane (the branches become selects; the root's loop runs until every lane has returned).
-void ClosestPointsLanes(const FrameConstants& f, const Point2d* p, FootPoint* out) {
+// EllipseFrame::ClosestPoint for kPacks · kWidth<D> points, every operation of the scalar code
+// lane by lane (the branches become selects; the root's loop runs until every lane has
+// returned).
+template <typename D>
+CUBREACH_LANES_INLINE void ClosestPointsLanes(const FrameConstants& f, const Point2d* p,
+                                              FootPoint* out) {
+  using V = V<D>;
+  using M = M<D>;
+  constexpr int kLanes = kPacks * kWidth<D>;
   V px, py;
   for (int k = 0; k < kLanes; ++k) SetLane(&px, k, p[k].x), SetLane(&py, k, p[k].y);
   const V dx = px - f.cx, dy = py - f.cy;
@@ -371,7 +384,7 @@ void ClosestPointsLanes(const FrameConstants& f, const Point2d* p, FootPoint* ou
   V Y = (-f.sin) * dx + f.cos * dy;
   if (f.swapped) std::swap(X, Y);
   const double e0 = f.e0, e1 = f.e1;
-  const V zero = Splat(0.0), one = Splat(1.0);
+  const V zero = Splat<D>(0.0), one = Splat<D>(1.0);
   const V y0 = Abs(X), y1 = Abs(Y);
   const M has_y1 = y1 > zero, has_y0 = y0 > zero;
   // Both coordinates non-zero: Eberly's root, unless the point is on the ellipse.
@@ -417,13 +430,13 @@ void ClosestPointsLanes(const FrameConstants& f, const Point2d* p, FootPoint* ou
   // y1 > 0, y0 = 0 (or NaN).
   const M no_y0 = has_y1 & ~has_y0;
   x0 = Select(no_y0, zero, x0);
-  x1 = Select(no_y0, Splat(e1), x1);
+  x1 = Select(no_y0, Splat<D>(e1), x1);
   // y1 = 0 (or NaN).
   const V numer0 = e0 * y0;
-  const V denom0 = Splat(e0 * e0 - e1 * e1);
+  const V denom0 = Splat<D>(e0 * e0 - e1 * e1);
   const M inner = numer0 < denom0;
   const V xde0 = numer0 / denom0;
-  const V x0_axis = Select(inner, e0 * xde0, Splat(e0));
+  const V x0_axis = Select(inner, e0 * xde0, Splat<D>(e0));
   const V x1_axis = Select(inner, e1 * Sqrt(Max(zero, one - xde0 * xde0)), zero);
   x0 = Select(has_y1, x0, x0_axis);
   x1 = Select(has_y1, x1, x1_axis);
@@ -451,21 +464,38 @@ void ClosestPointsLanes(const FrameConstants& f, const Point2d* p, FootPoint* ou
   }
 }
 
+// The two builds of the kernel; the AVX one is taken when the CPU (and the OS) support AVX.
+void ClosestPointsSse2(const FrameConstants& f, const Point2d* p, FootPoint* out) {
+  ClosestPointsLanes<D2>(f, p, out);
+}
+#if defined(__GNUC__) && defined(__x86_64__)
+__attribute__((target("avx"))) void ClosestPointsAvx(const FrameConstants& f, const Point2d* p,
+                                                     FootPoint* out) {
+  ClosestPointsLanes<D4>(f, p, out);
+}
+const bool kHasAvx = __builtin_cpu_supports("avx");
+#endif
+
 }  // namespace
 
 void EllipseFrame::ClosestPoints(std::span<const Point2d> points, FootPoint* out) const {
   FrameConstants f{e_.cx, e_.cy, cos_, sin_, e_.a, e_.b, 0.0, e_.b > e_.a};
   if (f.swapped) std::swap(f.e0, f.e1);
   f.r0 = (f.e0 / f.e1) * (f.e0 / f.e1);
-  const std::size_t lanes = kLanes;
+  void (*kernel)(const FrameConstants&, const Point2d*, FootPoint*) = ClosestPointsSse2;
+  std::size_t lanes = kPacks * kWidth<D2>;
+#if defined(__GNUC__) && defined(__x86_64__)
+  if (kHasAvx) kernel = ClosestPointsAvx, lanes = kPacks * kWidth<D4>;
+#endif
   std::size_t i = 0;
-  for (; i + lanes <= points.size(); i += lanes) ClosestPointsLanes(f, points.data() + i, out + i);
+  for (; i + lanes <= points.size(); i += lanes) kernel(f, points.data() + i, out + i);
   if (i < points.size()) {
     // The last few points, padded with copies of the last.
-    Point2d p[kLanes];
-    FootPoint o[kLanes];
+    constexpr std::size_t kMaxLanes = kPacks * kWidth<D4>;
+    Point2d p[kMaxLanes];
+    FootPoint o[kMaxLanes];
     for (std::size_t k = 0; k < lanes; ++k) p[k] = points[std::min(i + k, points.size() - 1)];
-    ClosestPointsLanes(f, p, o);
+    kernel(f, p, o);
     for (std::size_t k = 0; i + k < points.size(); ++k) out[i + k] = o[k];
   }
 }
