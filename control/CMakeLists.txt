@@ -39,6 +39,7 @@ set(CUBREACH_CONTROL_LEARNING_DEPS cubreach::hal cubreach::vision)
 # real-time controller, and the oracle feature model from the exact kinematics.
 set(CUBREACH_CONTROL_REACHING_SOURCES
   safety/setpoint_limiter.cc
+  safety/fault_monitor.cc
   gaze/stereo_rig.cc
   gaze/hand_pose.cc
   gaze/gaze_controller.cc

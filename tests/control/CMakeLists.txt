@@ -14,3 +14,9 @@ cubreach_add_test(control_reaching_tests LABELS control TIMEOUT 600
   SOURCES safety_test.cc gaze_test.cc servo_test.cc estimator_test.cc controller_test.cc
           reach_sim_test.cc
   DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo)
+
+# --- safety (issue 8): the daemon's fault monitor. Its own executable because it replaces the
+# global operator new to count allocations.
+cubreach_add_test(control_safety_tests LABELS control
+  SOURCES fault_monitor_test.cc
+  DEPS cubreach::control)
