@@ -16,8 +16,7 @@ using internal::Rect;
 
 namespace {
 
-constexpr int kCells = 1 << 15;           // 32 × 32 × 32 cells of 8 × 8 × 8 colours
-constexpr std::uint16_t kMixed = 0x8000;  // level-1 entry points to a level-2 block
+constexpr int kCells = 1 << 15;  // 32 × 32 × 32 cells of 8 × 8 × 8 colours
 constexpr std::uint64_t kBytes = 0x0101010101010101ull;
 // Blobs tried, largest first, until one is an ellipse.
 constexpr int kMaxCandidates = 3;
@@ -27,7 +26,9 @@ inline std::uint64_t Load64(const std::uint8_t* p) {
   std::memcpy(&v, p, sizeof v);
   return v;
 }
-inline void Store64(std::uint8_t* p, std::uint64_t v) { std::memcpy(p, &v, sizeof v); }
+inline void Store64(std::uint8_t* p, std::uint64_t v) {
+  std::memcpy(p, &v, sizeof v);
+}
 
 struct Run {
   std::int32_t y;
@@ -36,11 +37,14 @@ struct Run {
   std::int32_t parent;
 };
 
-int Radius(int open_size) { return (open_size - 1) / 2; }
+int Radius(int open_size) {
+  return (open_size - 1) / 2;
+}
 
 Rect Intersect(const Rect& a, const Rect& b) {
   const int x0 = std::max(a.x, b.x), y0 = std::max(a.y, b.y);
-  const int x1 = std::min(a.x + a.width, b.x + b.width), y1 = std::min(a.y + a.height, b.y + b.height);
+  const int x1 = std::min(a.x + a.width, b.x + b.width),
+            y1 = std::min(a.y + a.height, b.y + b.height);
   if (x1 <= x0 || y1 <= y0) return {x0, y0, 0, 0};
   return {x0, y0, x1 - x0, y1 - y0};
 }
@@ -59,8 +63,7 @@ void CheckConfig(const PipelineConfig& config) {
     }
     if (!(o.min_likelihood >= 0.0 && o.min_likelihood < 1.0)) {
       throw std::invalid_argument(fmt::format(
-          "objects[{}] ({}): min_likelihood is {}; expected [0, 1)", i, o.color,
-          o.min_likelihood));
+          "objects[{}] ({}): min_likelihood is {}; expected [0, 1)", i, o.color, o.min_likelihood));
     }
     if (o.min_area_px < 1) {
       throw std::invalid_argument(
@@ -78,6 +81,9 @@ struct Pipeline::Impl {
   PipelineConfig config;
   std::vector<ColorModel> models;
   std::vector<int> radius;
+  // level1: per cell, the index of its block of 512 class bytes in level2. Cells whose
+  // colours all classify alike share one block per class byte, so that every lookup takes
+  // the same two steps (no branch to mispredict where pixels cross cell kinds).
   std::vector<std::uint16_t> level1;
   std::vector<std::uint8_t> level2;
   int mixed_cells{0};
@@ -94,10 +100,14 @@ struct Pipeline::Impl {
   std::array<Rect, kMaxObjects> searched{};  // last region of each object (for LastMask)
 
   std::uint8_t Classify(std::uint8_t b, std::uint8_t g, std::uint8_t r) const {
-    const std::uint16_t e = level1[static_cast<std::size_t>(((b >> 3) << 10) | ((g >> 3) << 5) | (r >> 3))];
-    if ((e & kMixed) == 0) return static_cast<std::uint8_t>(e);
-    return level2[(static_cast<std::size_t>(e & 0x7fff) << 9) |
-                  static_cast<std::size_t>(((b & 7) << 6) | ((g & 7) << 3) | (r & 7))];
+    return ClassifyWith(level1.data(), level2.data(), b, g, r);
+  }
+  static std::uint8_t ClassifyWith(const std::uint16_t* l1, const std::uint8_t* l2, std::uint8_t b,
+                                   std::uint8_t g, std::uint8_t r) {
+    const std::uint16_t e =
+        l1[static_cast<std::size_t>(((b >> 3) << 10) | ((g >> 3) << 5) | (r >> 3))];
+    return l2[(static_cast<std::size_t>(e) << 9) |
+              static_cast<std::size_t>(((b & 7) << 6) | ((g & 7) << 3) | (r & 7))];
   }
 
   void BuildTable();
@@ -144,6 +154,8 @@ void Pipeline::Impl::BuildTable() {
   level1.assign(kCells, 0);
   level2.clear();
   mixed_cells = 0;
+  std::array<int, 256> uniform_block;  // per class byte, its shared block (-1: none yet)
+  uniform_block.fill(-1);
   cv::Mat chunk(1024, 512, CV_8UC3), hsv;
   std::array<std::uint8_t, 512> cell{};
   for (int b_hi = 0; b_hi < 32; ++b_hi) {
@@ -166,11 +178,18 @@ void Pipeline::Impl::BuildTable() {
         uniform = uniform && cell[static_cast<std::size_t>(lo)] == cell[0];
       }
       const std::size_t index = static_cast<std::size_t>((b_hi << 10) | c);
+      int& shared = uniform_block[cell[0]];
+      if (uniform && shared >= 0) {
+        level1[index] = static_cast<std::uint16_t>(shared);
+        continue;
+      }
+      // At most 32768 cells + 256 shared blocks: the index fits 16 bits.
+      const auto block = static_cast<int>(level2.size() / cell.size());
+      level1[index] = static_cast<std::uint16_t>(block);
+      level2.insert(level2.end(), cell.begin(), cell.end());
       if (uniform) {
-        level1[index] = cell[0];
+        shared = block;
       } else {
-        level1[index] = static_cast<std::uint16_t>(kMixed | mixed_cells);
-        level2.insert(level2.end(), cell.begin(), cell.end());
         ++mixed_cells;
       }
     }
@@ -191,15 +210,22 @@ void Pipeline::Impl::Resize(int w, int h) {
 
 void Pipeline::Impl::ClassifyRegion(const cv::Mat& bgr, const Rect& e, std::uint8_t bits,
                                     bool overwrite) {
+  // The tables' pointers in locals: stores through uint8_t* could alias the vectors' own.
+  const std::uint16_t* l1 = level1.data();
+  const std::uint8_t* l2 = level2.data();
   for (int y = e.y; y < e.y + e.height; ++y) {
     const std::uint8_t* src = bgr.ptr<std::uint8_t>(y) + 3 * e.x;
-    std::uint8_t* dst = labels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + e.x;
+    std::uint8_t* dst =
+        labels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + e.x;
     if (overwrite) {
-      for (int x = 0; x < e.width; ++x, src += 3) dst[x] = Classify(src[0], src[1], src[2]) & bits;
+      for (int x = 0; x < e.width; ++x, src += 3) {
+        dst[x] = ClassifyWith(l1, l2, src[0], src[1], src[2]) & bits;
+      }
     } else {
       const auto keep = static_cast<std::uint8_t>(~bits);
       for (int x = 0; x < e.width; ++x, src += 3) {
-        dst[x] = static_cast<std::uint8_t>((dst[x] & keep) | (Classify(src[0], src[1], src[2]) & bits));
+        dst[x] = static_cast<std::uint8_t>((dst[x] & keep) |
+                                           (ClassifyWith(l1, l2, src[0], src[1], src[2]) & bits));
       }
     }
   }
@@ -216,7 +242,8 @@ void Pipeline::Impl::Morphology(const Rect& e, std::uint8_t apply, bool erode) {
   const int n = e.width;
   // Horizontal pass: labels → tmp.
   for (int y = 0; y < e.height; ++y) {
-    const std::uint8_t* src = labels.data() + static_cast<std::size_t>(e.y + y) * static_cast<std::size_t>(width) + e.x;
+    const std::uint8_t* src =
+        labels.data() + static_cast<std::size_t>(e.y + y) * static_cast<std::size_t>(width) + e.x;
     std::uint8_t* l = line.data();
     l[0] = border;
     std::memcpy(l + 1, src, static_cast<std::size_t>(n));
@@ -234,7 +261,8 @@ void Pipeline::Impl::Morphology(const Rect& e, std::uint8_t apply, bool erode) {
     const std::uint8_t* mid = tmp.data() + static_cast<std::size_t>(y) * stride;
     const std::uint8_t* up = y > 0 ? mid - stride : nullptr;
     const std::uint8_t* down = y + 1 < e.height ? mid + stride : nullptr;
-    std::uint8_t* dst = labels.data() + static_cast<std::size_t>(e.y + y) * static_cast<std::size_t>(width) + e.x;
+    std::uint8_t* dst =
+        labels.data() + static_cast<std::size_t>(e.y + y) * static_cast<std::size_t>(width) + e.x;
     int x = 0;
     for (; x + 8 <= n; x += 8) {
       const std::uint64_t m = Load64(mid + x);
@@ -258,7 +286,8 @@ void Pipeline::Impl::ExtractRuns(const Rect& r, std::uint8_t bits) {
   std::array<std::int32_t, kMaxObjects> start{};
   const int end = r.x + r.width;
   for (int y = r.y; y < r.y + r.height; ++y) {
-    const std::uint8_t* row = labels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width);
+    const std::uint8_t* row =
+        labels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(width);
     std::uint8_t prev = 0;
     int x = r.x;
     while (x < end) {
@@ -274,7 +303,8 @@ void Pipeline::Impl::ExtractRuns(const Rect& r, std::uint8_t bits) {
           if (cur & (1u << b)) {
             start[static_cast<std::size_t>(b)] = x;
           } else {
-            runs[static_cast<std::size_t>(b)].push_back({y, start[static_cast<std::size_t>(b)], x - 1, 0});
+            runs[static_cast<std::size_t>(b)].push_back(
+                {y, start[static_cast<std::size_t>(b)], x - 1, 0});
           }
         }
         prev = cur;
@@ -283,7 +313,8 @@ void Pipeline::Impl::ExtractRuns(const Rect& r, std::uint8_t bits) {
     }
     for (unsigned d = prev; d != 0; d &= d - 1) {
       const int b = std::countr_zero(d);
-      runs[static_cast<std::size_t>(b)].push_back({y, start[static_cast<std::size_t>(b)], end - 1, 0});
+      runs[static_cast<std::size_t>(b)].push_back(
+          {y, start[static_cast<std::size_t>(b)], end - 1, 0});
     }
   }
 }
@@ -385,8 +416,9 @@ void Pipeline::Impl::DetectObject(int i, const Rect& region, const internal::Ima
     for (std::int32_t k = best; k < n; ++k) {
       const Run& r = rs[static_cast<std::size_t>(k)];
       if (Find(rs, k) != best) continue;
-      std::memset(blob.data() + static_cast<std::size_t>(r.y - y0) * static_cast<std::size_t>(bw) + (r.x0 - x0), 1,
-                  static_cast<std::size_t>(r.x1 - r.x0 + 1));
+      std::memset(blob.data() + static_cast<std::size_t>(r.y - y0) * static_cast<std::size_t>(bw) +
+                      (r.x0 - x0),
+                  1, static_cast<std::size_t>(r.x1 - r.x0 + 1));
     }
     internal::BlobMask mask{blob.data(), bw, Rect{x0, y0, bw, bh}};
     MeasureAndFit(mask, region, image, config.objects[static_cast<std::size_t>(i)], config.method,
@@ -409,20 +441,22 @@ void Pipeline::Impl::ProcessRegion(const cv::Mat& bgr, const Rect& region, std::
   // The opening at distance ≥ 2k from the margin's edge is exact: erosion needs k pixels
   // around, the dilation k more.
   const int m = 2 * k_max;
-  const Rect e = Intersect(image, Rect{region.x - m, region.y - m, region.width + 2 * m,
-                                       region.height + 2 * m});
+  const Rect e = Intersect(
+      image, Rect{region.x - m, region.y - m, region.width + 2 * m, region.height + 2 * m});
   ClassifyRegion(bgr, e, bits, full_image);
   for (int pass = 1; pass <= k_max; ++pass) {
     std::uint8_t apply = 0;
     for (int i = 0; i < static_cast<int>(models.size()); ++i) {
-      if ((bits & (1u << i)) && radius[static_cast<std::size_t>(i)] >= pass) apply |= static_cast<std::uint8_t>(1u << i);
+      if ((bits & (1u << i)) && radius[static_cast<std::size_t>(i)] >= pass)
+        apply |= static_cast<std::uint8_t>(1u << i);
     }
     Morphology(e, apply, true);
   }
   for (int pass = 1; pass <= k_max; ++pass) {
     std::uint8_t apply = 0;
     for (int i = 0; i < static_cast<int>(models.size()); ++i) {
-      if ((bits & (1u << i)) && radius[static_cast<std::size_t>(i)] >= pass) apply |= static_cast<std::uint8_t>(1u << i);
+      if ((bits & (1u << i)) && radius[static_cast<std::size_t>(i)] >= pass)
+        apply |= static_cast<std::uint8_t>(1u << i);
     }
     Morphology(e, apply, false);
   }
@@ -452,9 +486,15 @@ Pipeline::~Pipeline() = default;
 Pipeline::Pipeline(Pipeline&&) noexcept = default;
 Pipeline& Pipeline::operator=(Pipeline&&) noexcept = default;
 
-const PipelineConfig& Pipeline::config() const { return impl_->config; }
-int Pipeline::num_objects() const { return static_cast<int>(impl_->models.size()); }
-const std::vector<ColorModel>& Pipeline::models() const { return impl_->models; }
+const PipelineConfig& Pipeline::config() const {
+  return impl_->config;
+}
+int Pipeline::num_objects() const {
+  return static_cast<int>(impl_->models.size());
+}
+const std::vector<ColorModel>& Pipeline::models() const {
+  return impl_->models;
+}
 
 std::uint8_t Pipeline::Classify(std::uint8_t b, std::uint8_t g, std::uint8_t r) const {
   return impl_->Classify(b, g, r);
@@ -490,11 +530,9 @@ void Pipeline::Detect(const cv::Mat& bgr, std::span<const SearchWindow> windows,
   std::array<bool, kMaxObjects> touches{};
   // The whole-image pass rewrites every class byte (the windows' bits are then set inside
   // their windows only).
-  if (full_bits != 0) {
-    d.ProcessRegion(bgr, image, full_bits, true, out, &touches);
-  } else {
-    std::fill(d.labels.begin(), d.labels.end(), 0);
-  }
+  // Without it the class bytes keep stale bits, which nothing reads: a windowed object's bit
+  // is rewritten over its window and margin before the opening and the runs look at it.
+  if (full_bits != 0) d.ProcessRegion(bgr, image, full_bits, true, out, &touches);
   for (int i = 0; i < n; ++i) {
     if (!windowed(i)) {
       out->objects[static_cast<std::size_t>(i)].window_used = false;
@@ -518,7 +556,8 @@ void Pipeline::Detect(const cv::Mat& bgr, std::span<const SearchWindow> windows,
       if (growth >= d.config.max_window_growths) {
         r = image;  // last resort: the whole image
       } else {
-        r = Intersect(image, Rect{r.x - r.width / 2, r.y - r.height / 2, 2 * r.width, 2 * r.height});
+        r = Intersect(image,
+                      Rect{r.x - r.width / 2, r.y - r.height / 2, 2 * r.width, 2 * r.height});
       }
     }
     det.window_used = true;
@@ -548,7 +587,8 @@ cv::Mat Pipeline::LastMask(int i) const {
   const Rect& r = d.searched[static_cast<std::size_t>(i)];
   const auto bit = static_cast<std::uint8_t>(1u << i);
   for (int y = r.y; y < r.y + r.height; ++y) {
-    const std::uint8_t* src = d.labels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(d.width);
+    const std::uint8_t* src =
+        d.labels.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(d.width);
     std::uint8_t* dst = mask.ptr<std::uint8_t>(y);
     for (int x = r.x; x < r.x + r.width; ++x) dst[x] = (src[x] & bit) ? 255 : 0;
   }
@@ -569,7 +609,8 @@ void DetectReference(const cv::Mat& bgr, std::span<const ColorModel> models,
   out->num_objects = n;
   if (masks != nullptr) masks->assign(static_cast<std::size_t>(n), cv::Mat());
   if (bgr.empty() || bgr.type() != CV_8UC3) {
-    for (int i = 0; i < n; ++i) out->objects[static_cast<std::size_t>(i)].status = DetectionStatus::kBadImage;
+    for (int i = 0; i < n; ++i)
+      out->objects[static_cast<std::size_t>(i)].status = DetectionStatus::kBadImage;
     return;
   }
   cv::Mat hsv, bp, mask, labels, stats, centroids;
@@ -597,22 +638,27 @@ void DetectReference(const cv::Mat& bgr, std::span<const ColorModel> models,
     for (int y = 0, k = 0; y < labels.rows; ++y) {
       const int* row = labels.ptr<int>(y);
       for (int x = 0; x < labels.cols; ++x, ++k) {
-        if (row[x] > 0 && first[static_cast<std::size_t>(row[x])] < 0) first[static_cast<std::size_t>(row[x])] = k;
+        if (row[x] > 0 && first[static_cast<std::size_t>(row[x])] < 0)
+          first[static_cast<std::size_t>(row[x])] = k;
       }
     }
     std::vector<int> order;
     for (int l = 1; l < count; ++l) order.push_back(l);
     std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
       const int aa = stats.at<int>(a, cv::CC_STAT_AREA), ab = stats.at<int>(b, cv::CC_STAT_AREA);
-      return aa != ab ? aa > ab : first[static_cast<std::size_t>(a)] < first[static_cast<std::size_t>(b)];
+      return aa != ab ? aa > ab
+                      : first[static_cast<std::size_t>(a)] < first[static_cast<std::size_t>(b)];
     });
     Detection largest;
-    for (std::size_t slot = 0; slot < order.size() && slot < static_cast<std::size_t>(kMaxCandidates); ++slot) {
+    for (std::size_t slot = 0;
+         slot < order.size() && slot < static_cast<std::size_t>(kMaxCandidates); ++slot) {
       const int best = order[slot];
       const Rect box{stats.at<int>(best, cv::CC_STAT_LEFT), stats.at<int>(best, cv::CC_STAT_TOP),
-                     stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT)};
+                     stats.at<int>(best, cv::CC_STAT_WIDTH),
+                     stats.at<int>(best, cv::CC_STAT_HEIGHT)};
       cv::Mat component = labels(cv::Rect(box.x, box.y, box.width, box.height)) == best;
-      internal::BlobMask blob{component.ptr<std::uint8_t>(), static_cast<int>(component.step[0]), box};
+      internal::BlobMask blob{component.ptr<std::uint8_t>(), static_cast<int>(component.step[0]),
+                              box};
       bool touches = false;
       const internal::ImageView view{bgr.ptr<std::uint8_t>(), bgr.step[0], bgr.cols, bgr.rows};
       MeasureAndFit(blob, image, view, o, config.method, &scratch, &det, &touches);

@@ -27,15 +27,6 @@ const char* ToString(ConicKind kind) {
   return "?";
 }
 
-double Conic::SampsonDistance(double x, double y) const {
-  const double f = Evaluate(x, y);
-  const double gx = 2.0 * k[0] * x + k[1] * y + k[3];
-  const double gy = k[1] * x + 2.0 * k[2] * y + k[4];
-  const double g2 = gx * gx + gy * gy;
-  if (!(g2 > 0.0)) return std::abs(f) > 0.0 ? std::numeric_limits<double>::max() : 0.0;
-  return f / std::sqrt(g2);
-}
-
 ConicKind ConicToEllipse(const Conic& conic, Ellipse* ellipse) {
   double a = conic.k[0], b = conic.k[1], c = conic.k[2], d = conic.k[3], e = conic.k[4],
          f = conic.k[5];

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <span>
 
 namespace cubreach::vision {
@@ -44,7 +45,15 @@ struct Conic {
     return k[0] * x * x + k[1] * x * y + k[2] * y * y + k[3] * x + k[4] * y + k[5];
   }
   /// First-order (Sampson) approximation of the distance of (x, y) to the curve [px].
-  double SampsonDistance(double x, double y) const;
+  /// Inline: the robust fit evaluates it for every point of every trial.
+  double SampsonDistance(double x, double y) const {
+    const double f = Evaluate(x, y);
+    const double gx = 2.0 * k[0] * x + k[1] * y + k[3];
+    const double gy = k[1] * x + 2.0 * k[2] * y + k[4];
+    const double g2 = gx * gx + gy * gy;
+    if (!(g2 > 0.0)) return std::abs(f) > 0.0 ? std::numeric_limits<double>::max() : 0.0;
+    return f / std::sqrt(g2);
+  }
 };
 
 /// Why a conic is not a real ellipse.
