@@ -391,6 +391,26 @@ std::array<double, 3> ToArray(const Eigen::Vector3d& v) {
 }
 }  // namespace
 
+bool GoHome(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s) {
+  control::ModeRequest hold;
+  hold.mode = control::Mode::kHold;
+  hold.has_arm_target = true;
+  hold.arm_target = home;
+  hold.has_head_target = true;
+  for (int j = 0; j < 6; ++j)
+    hold.head_target[static_cast<std::size_t>(j)] = rig.controller().fixed_head()(j);
+  return rig.Request(hold, timeout_s);
+}
+
+bool PlaceBall(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s,
+               const Eigen::Vector3d& p_World) {
+  sim::World& world = rig.simulation().world();
+  const double r = world.scenario().ball.radius;
+  world.SetBallPosition(Eigen::Vector3d(-1.0, 0.0, r));  // behind the robot, on the floor
+  GoHome(rig, home, timeout_s);
+  return world.SetBallPosition(p_World);
+}
+
 ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
                      const ReachOptions& options, int index,
                      const Eigen::Vector3d* p_RootBallGiven) {
@@ -400,15 +420,7 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
   const control::ControllerConfig& config = controller.config();
   const kin::IcubKinematics& kinematics = rig.simulation().kinematics();
 
-  // Home, head at the fixed pose.
-  control::ModeRequest hold;
-  hold.mode = control::Mode::kHold;
-  hold.has_arm_target = true;
-  hold.arm_target = home;
-  hold.has_head_target = true;
-  for (int j = 0; j < 6; ++j)
-    hold.head_target[static_cast<std::size_t>(j)] = controller.fixed_head()(j);
-  rig.Request(hold, options.home_timeout_s);
+  GoHome(rig, home, options.home_timeout_s);
 
   const sim::GroundTruth truth0 = rig.simulation().Truth();
   r.p_WorldBall = ToArray(truth0.ball.p_World);

@@ -194,6 +194,16 @@ struct ReachResult {
   Pictures start, end;  ///< when ReachOptions::pictures
 };
 
+/// Brings the arm to `home` (board order [rad]) and the head to the controller's fixed pose,
+/// waiting up to `timeout_s`. False when they did not get there in time.
+bool GoHome(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s);
+
+/// Moves the ball to `p_World` with the arm out of its way: the ball is put aside, the arm
+/// sent home, and the ball placed (a reach leaves the hand where the last ball was, and a
+/// failed one anywhere). False when the ball cannot be placed there.
+bool PlaceBall(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s,
+               const Eigen::Vector3d& p_World);
+
 /// Looks at the ball (track), then reaches it. `home` (board order [rad]) is where the arm
 /// waits during tracking. When `ball` is given, tracking is skipped and that root-frame
 /// position is reached (the benchmark reuses one triangulation for several Jacobians).

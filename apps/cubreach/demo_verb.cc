@@ -439,7 +439,7 @@ int RunDemo(const DemoOptions& opt) {
   for (int i = 1; i <= cfg.targets; ++i) {
     if (i > 1) {
       const Eigen::Vector3d& p = balls[static_cast<std::size_t>(i - 2)];
-      if (!simulation->world().SetBallPosition(p)) {
+      if (!demo::PlaceBall(rig, home, reach_options.home_timeout_s, p)) {
         progress.Say("reach {}: the ball cannot be put at ({:.3f}, {:.3f}, {:.3f}); skipped", i,
                      p.x(), p.y(), p.z());
         continue;

@@ -6,3 +6,9 @@ add_executable(reach_learning_curve learning_curve.cc)
 target_link_libraries(reach_learning_curve PRIVATE cubreach::control cubreach::sim cubreach::vision
                       cubreach_build_options)
 set_target_properties(reach_learning_curve PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# --- reaching (issue 7): the table of reach_targets.sh (same balls; oracle, learnt, Broyden-only).
+add_executable(reach_compare reach_compare.cc)
+target_link_libraries(reach_compare PRIVATE nlohmann_json::nlohmann_json fmt::fmt
+                      cubreach_build_options)
+set_target_properties(reach_compare PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
