@@ -569,6 +569,10 @@ std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
     if (!target.valid) continue;
     control::ImageServo servo;
     control::ServoConfig sc = config.servo;
+    // Exactly reachable: with exact features the servo gets there to a tenth of its tolerance.
+    // A ball whose point lies just beyond the box's edge would pass at the tolerance itself,
+    // and the servo on the robot, with vision's noise, then stalls a fraction of a pixel away.
+    sc.converged_px = std::min(sc.converged_px, 0.1 * config.servo.converged_px);
     servo.Configure(sc, lo, hi);
     servo.Start(target.servo);
     control::JointVector q = start, cmd = start;
