@@ -310,29 +310,49 @@ void MeasureAndFit(const BlobMask& blob, const Rect& searched, const ImageView& 
   const int ew = b.width + 2, eh = b.height + 2;
   std::vector<std::uint8_t>& outside = scratch->outside;
   std::vector<std::int32_t>& queue = scratch->queue;
+  // Per extended-box cell: 0 background not (yet) reached, 1 outside, 2 blob. The ring around
+  // the box is outside; the fill then runs on inner cells only, whose four neighbours are all
+  // in the array (no bounds tests, no division to recover coordinates).
+  constexpr std::uint8_t kOutside = 1, kBlob = 2;
   outside.assign(static_cast<std::size_t>(ew) * static_cast<std::size_t>(eh), 0);
   queue.clear();
-  auto visit = [&](int ex, int ey) {  // extended-box coordinates
-    const std::size_t k =
-        static_cast<std::size_t>(ey) * static_cast<std::size_t>(ew) + static_cast<std::size_t>(ex);
-    if (outside[k] != 0 || blob.at(b.x + ex - 1, b.y + ey - 1)) return;
-    outside[k] = 1;
+  std::fill(outside.begin(), outside.begin() + ew, kOutside);
+  std::fill(outside.end() - ew, outside.end(), kOutside);
+  for (int ey = 1; ey + 1 < eh; ++ey) {
+    std::uint8_t* row =
+        outside.data() + static_cast<std::size_t>(ey) * static_cast<std::size_t>(ew);
+    const std::uint8_t* mask = blob.data + (ey - 1) * blob.stride;
+    row[0] = row[ew - 1] = kOutside;
+    for (int ex = 1; ex + 1 < ew; ++ex) {
+      if (mask[ex - 1] != 0) row[ex] = kBlob;
+    }
+  }
+  auto visit = [&](std::size_t k) {
+    if (outside[k] != 0) return;
+    outside[k] = kOutside;
     queue.push_back(static_cast<std::int32_t>(k));
   };
-  for (int ex = 0; ex < ew; ++ex) visit(ex, 0), visit(ex, eh - 1);
-  for (int ey = 0; ey < eh; ++ey) visit(0, ey), visit(ew - 1, ey);
+  const auto stride = static_cast<std::size_t>(ew);
+  for (int ex = 1; ex + 1 < ew; ++ex) {
+    visit(stride + static_cast<std::size_t>(ex));
+    visit(static_cast<std::size_t>(eh - 2) * stride + static_cast<std::size_t>(ex));
+  }
+  for (int ey = 1; ey + 1 < eh; ++ey) {
+    visit(static_cast<std::size_t>(ey) * stride + 1);
+    visit(static_cast<std::size_t>(ey) * stride + stride - 2);
+  }
   for (std::size_t head = 0; head < queue.size(); ++head) {
-    const int k = queue[head], ex = k % ew, ey = k / ew;
-    if (ex > 0) visit(ex - 1, ey);
-    if (ex + 1 < ew) visit(ex + 1, ey);
-    if (ey > 0) visit(ex, ey - 1);
-    if (ey + 1 < eh) visit(ex, ey + 1);
+    const auto k = static_cast<std::size_t>(queue[head]);
+    visit(k - 1);
+    visit(k + 1);
+    visit(k - stride);
+    visit(k + stride);
   }
   auto crack = [&](int x, int y, int dx, int dy) {
     const int nx = x + dx, ny = y + dy;
     const std::size_t k = static_cast<std::size_t>(ny - b.y + 1) * static_cast<std::size_t>(ew) +
                           static_cast<std::size_t>(nx - b.x + 1);
-    if (outside[k] == 0) return;  // the blob, or a hole in it
+    if (outside[k] != kOutside) return;  // the blob, or a hole in it
     if (!searched.Contains(nx, ny)) {
       ++border_cracks;
       if (image.Contains(nx, ny)) *touches_window_edge = true;
