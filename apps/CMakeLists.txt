@@ -33,14 +33,17 @@ add_executable(cubreach
 target_link_libraries(cubreach PRIVATE cubreach_demo cubreach_app_common cubreachd_core CLI11::CLI11
                       cubreach_build_options)
 
-# The daemon's parts (control socket and protocol, systemd notification), also used by
-# `cubreach ctl` and the tests.
+# The daemon's parts (control socket and protocol, systemd notification, the supervisor and
+# the cycle with its fault monitor), also used by `cubreach ctl` and the tests.
 add_library(cubreachd_core STATIC
   cubreachd/protocol.cc
   cubreachd/control_socket.cc
-  cubreachd/systemd_notify.cc)
+  cubreachd/systemd_notify.cc
+  cubreachd/supervisor.cc
+  cubreachd/daemon_cycle.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(cubreachd_core PUBLIC cubreach::core nlohmann_json::nlohmann_json
+target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
+                      cubreach::control nlohmann_json::nlohmann_json
                       PRIVATE PkgConfig::SYSTEMD cubreach_build_options)
 
 add_executable(cubreachd cubreachd/main.cc)

@@ -1,0 +1,350 @@
+#include "apps/cubreachd/daemon_cycle.h"
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "rt/clock.h"
+
+namespace cubreach::daemon {
+
+namespace {
+
+std::vector<std::string> GroupNames(const std::vector<hal::JointGroup*>& groups) {
+  std::vector<std::string> names;
+  for (const hal::JointGroup* g : groups) names.push_back(g->name());
+  return names;
+}
+
+// The fault events name their numbers; the full description is in `status`.
+const char* FaultEventFormat(control::FaultCause cause) {
+  switch (cause) {
+    case control::FaultCause::kJointFault:
+      return "fault at cycle {}: joint fault in group {} joint {} (flags {})";
+    case control::FaultCause::kStaleVision:
+      return "fault at cycle {}: vision frame {} s old while reaching";
+    case control::FaultCause::kModelOutput:
+      return "fault at cycle {}: model output {} is NaN or out of range";
+    case control::FaultCause::kOverrunStreak:
+      return "fault at cycle {}: {} consecutive loop overruns";
+    case control::FaultCause::kNone:
+      break;
+  }
+  return "fault at cycle {}";
+}
+
+nlohmann::json FaultToJson(const control::FaultRecord& fault) {
+  if (!fault.faulted()) return nullptr;
+  return {{"cause", control::ToString(fault.cause)},
+          {"description", std::string(fault.text())},
+          {"cycle", fault.cycle}};
+}
+
+}  // namespace
+
+DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups,
+                         const control::FaultMonitorConfig& config, rt::EventLog* events)
+    : groups_(std::move(groups)),
+      events_(events),
+      supervisor_(events),
+      // Every buffer of the status gets the groups' names here, before the loop starts.
+      status_(InitialStatus(groups_, config)) {
+  if (groups_.size() > static_cast<std::size_t>(control::kMaxMonitoredGroups)) {
+    throw std::invalid_argument(fmt::format("cubreachd: {} joint groups (at most {} supported)",
+                                            groups_.size(), control::kMaxMonitoredGroups));
+  }
+  const std::vector<std::string> names = GroupNames(groups_);
+  monitor_.Configure(config, names);
+  for (hal::JointGroup* g : groups_) {
+    states_.emplace_back().Resize(g->num_joints());
+    hold_positions_.emplace_back(g->num_joints(), 0.0);
+  }
+  last_command_.fill(hal::Status::kOk);
+}
+
+DaemonStatus DaemonCycle::InitialStatus(const std::vector<hal::JointGroup*>& groups,
+                                        const control::FaultMonitorConfig& config) {
+  DaemonStatus initial;
+  initial.safe_state = config.safe_state;
+  initial.num_groups =
+      static_cast<int>(std::min<std::size_t>(groups.size(), control::kMaxMonitoredGroups));
+  for (int g = 0; g < initial.num_groups; ++g) {
+    const std::string& name = groups[static_cast<std::size_t>(g)]->name();
+    const std::size_t n = std::min(name.size(), control::kGroupNameSize - 1);
+    std::copy_n(name.begin(), n, initial.groups[static_cast<std::size_t>(g)].name.begin());
+  }
+  return initial;
+}
+
+void DaemonCycle::Run(const rt::CycleInfo& cycle) {
+  for (std::size_t g = 0; g < groups_.size(); ++g) groups_[g]->Read(&states_[g]);
+
+  // A command that acknowledges a FAULT is decided after this cycle's check: the fault is
+  // only left when its cause has gone.
+  std::optional<RequestMessage> recovery;
+  RequestMessage request;
+  while (requests_.TryPop(&request)) {
+    const bool acknowledges =
+        supervisor_.state() == SupervisorState::kFault &&
+        (request.trigger == Trigger::kHold || request.trigger == Trigger::kIdle);
+    if (cycle.wake_ns > request.expires_ns) {
+      Answer(request, {false, supervisor_.state(), "expired before the loop took it"}, cycle.cycle);
+      continue;
+    }
+    if (acknowledges) {
+      if (recovery) {
+        // Decided now, the second would leave FAULT without the check.
+        Answer(request, {false, SupervisorState::kFault, "another acknowledgement is pending"},
+               cycle.cycle);
+        continue;
+      }
+      recovery = request;
+      monitor_.Reset();
+      continue;
+    }
+    Answer(request, supervisor_.Request(request.trigger, cycle.cycle), cycle.cycle);
+  }
+
+  control::FaultMonitorInputs inputs;
+  inputs.joints = states_;
+  inputs.vision_required = supervisor_.state() == SupervisorState::kReaching;
+  // No vision thread yet: a reach would fault at once rather than run blind.
+  inputs.vision_age_s = std::numeric_limits<double>::infinity();
+  // The loop learns that a cycle overran when the next one starts late.
+  inputs.overrun = cycle.missed_periods > 0;
+  const bool was_faulted = monitor_.faulted();
+  if (monitor_.Check(cycle.cycle, inputs)) {
+    if (!was_faulted) PostFault(cycle.cycle);
+    last_fault_ = monitor_.fault();
+    if (recovery) {
+      Answer(*recovery, {false, SupervisorState::kFault, "the fault persists"}, cycle.cycle);
+    }
+    supervisor_.OnFault(monitor_.fault().cause, cycle.cycle);
+  } else if (recovery) {
+    Answer(*recovery, supervisor_.Request(recovery->trigger, cycle.cycle), cycle.cycle);
+  }
+
+  if (supervisor_.state() != postured_state_) {
+    CommandPosture(supervisor_.state(), cycle.cycle);
+  } else {
+    // A busy bus (the CAN backend while a non-real-time request holds it) takes the command
+    // at a later cycle.
+    RetryBusyGroups();
+  }
+  Publish(cycle.cycle);
+  // Answered only now, so that whoever reads the answer finds this cycle's status (posture
+  // commanded, transitions recorded) already published.
+  for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
+  num_answers_ = 0;
+}
+
+void DaemonCycle::Answer(const RequestMessage& request, const Decision& decision,
+                         std::uint64_t cycle) {
+  ++requests_decided_;
+  // At most one answer per request popped, and the ring holds fewer requests than answers_.
+  // A full decision ring means the socket side stopped reading; its Decide times out.
+  if (num_answers_ < answers_.size()) answers_[num_answers_++] = {request.id, decision, cycle};
+}
+
+void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
+  postured_state_ = state;
+  switch (state) {
+    case SupervisorState::kFault:
+      posture_ = monitor_.config().safe_state == control::SafeStateAction::kHold ? Posture::kHold
+                                                                                 : Posture::kIdle;
+      break;
+    case SupervisorState::kHold:
+    case SupervisorState::kReady:
+      posture_ = Posture::kHold;
+      break;
+    case SupervisorState::kIdle:
+      posture_ = Posture::kIdle;
+      break;
+    default:
+      // The activities command the arm themselves (not wired yet).
+      posture_ = Posture::kNone;
+      return;
+  }
+  // Set-points are the positions measured this cycle, taken once: re-reading them every
+  // cycle would let a sagging arm drag its own set-point down.
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    std::copy(states_[g].position.begin(), states_[g].position.end(), hold_positions_[g].begin());
+    CommandGroup(g);
+  }
+  if (events_ != nullptr) {
+    int refused = 0;
+    for (std::size_t g = 0; g < groups_.size(); ++g)
+      refused += last_command_[g] != hal::Status::kOk;
+    if (refused > 0) {
+      events_->Post(log::Level::kError,
+                    "posture command refused by {} of {} joint groups at cycle {}", refused,
+                    groups_.size(), cycle);
+    }
+  }
+}
+
+void DaemonCycle::RetryBusyGroups() {
+  if (posture_ == Posture::kNone) return;
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    if (last_command_[g] == hal::Status::kBusy) CommandGroup(g);
+  }
+}
+
+void DaemonCycle::CommandGroup(std::size_t g) {
+  hal::JointGroup& group = *groups_[g];
+  if (posture_ == Posture::kIdle) {
+    last_command_[g] = group.SetControlMode(hal::ControlMode::kIdle);
+    return;
+  }
+  hal::Status status = hal::Status::kOk;
+  if (group.control_mode() != hal::ControlMode::kPosition) {
+    status = group.SetControlMode(hal::ControlMode::kPosition);
+  }
+  if (status == hal::Status::kOk) status = group.WritePositions(hold_positions_[g]);
+  last_command_[g] = status;
+}
+
+void DaemonCycle::PostFault(std::uint64_t cycle) {
+  if (events_ == nullptr) return;
+  const control::FaultRecord& f = monitor_.fault();
+  const char* format = FaultEventFormat(f.cause);
+  switch (f.cause) {
+    case control::FaultCause::kJointFault:
+      events_->Post(log::Level::kError, format, cycle, f.group, f.joint, f.mask);
+      break;
+    case control::FaultCause::kNone:
+      events_->Post(log::Level::kError, format, cycle);
+      break;
+    default:
+      events_->Post(log::Level::kError, format, cycle, f.value);
+      break;
+  }
+}
+
+void DaemonCycle::Publish(std::uint64_t cycle) {
+  DaemonStatus& s = status_.write_buffer();
+  s.running = true;
+  s.cycle = cycle;
+  s.state = supervisor_.state();
+  s.fault = monitor_.fault();
+  s.last_fault = last_fault_;
+  s.overrun_run = monitor_.overrun_run();
+  s.num_recent_transitions = supervisor_.RecentTransitions(s.transitions);
+  s.num_transitions = supervisor_.num_transitions();
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    s.groups[g].faults = states_[g].any_fault();
+    s.groups[g].mode = groups_[g]->control_mode();
+    s.groups[g].last_command = last_command_[g];
+  }
+  s.requests_decided = requests_decided_;
+  status_.Publish();
+}
+
+std::uint64_t DaemonCycle::Submit(Trigger trigger, std::chrono::nanoseconds expiry) {
+  const std::uint64_t id = next_request_id_++;
+  const std::int64_t now = rt::MonotonicNanos();
+  const std::int64_t expires = expiry.count() >= std::numeric_limits<std::int64_t>::max() - now
+                                   ? std::numeric_limits<std::int64_t>::max()
+                                   : now + expiry.count();
+  return requests_.TryPush({id, trigger, expires}) ? id : 0;
+}
+
+std::optional<DecisionMessage> DaemonCycle::TakeDecision(std::uint64_t id) {
+  DecisionMessage message;
+  while (decisions_.TryPop(&message)) {
+    if (message.id == id) return message;
+  }
+  return std::nullopt;
+}
+
+std::optional<DecisionMessage> DaemonCycle::Decide(Trigger trigger,
+                                                   std::chrono::milliseconds timeout) {
+  const std::uint64_t id = Submit(trigger, timeout);
+  if (id == 0) return std::nullopt;
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (true) {
+    if (auto decision = TakeDecision(id)) return decision;
+    if (std::chrono::steady_clock::now() >= deadline) return std::nullopt;
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+}
+
+const DaemonStatus& DaemonCycle::status() {
+  status_.Update();
+  return status_.read_buffer();
+}
+
+nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::milliseconds timeout) {
+  switch (request.command) {
+    case Command::kStatus:
+      return OkReply(request.id, StatusToJson(status()));
+    case Command::kHold:
+    case Command::kIdle: {
+      const Trigger trigger = request.command == Command::kHold ? Trigger::kHold : Trigger::kIdle;
+      const std::optional<DecisionMessage> answer = Decide(trigger, timeout);
+      if (!answer) return ErrorReply(request.id, "the control loop did not answer");
+      const DaemonStatus& s = status();
+      const Decision& d = answer->decision;
+      if (!d.accepted) {
+        std::string message = fmt::format("{} refused in {}: {}", ToString(request.command),
+                                          ToString(d.state), d.reason);
+        if (s.fault.faulted()) message += fmt::format(" ({})", s.fault.text());
+        return ErrorReply(request.id, message);
+      }
+      nlohmann::json result = {{"state", ToString(d.state)}, {"cycle", answer->cycle}};
+      if (*d.reason != '\0') result["note"] = d.reason;
+      // Accepted is not obeyed: say which groups refused the posture (not powered, faulted).
+      nlohmann::json refused = nlohmann::json::array();
+      for (int g = 0; g < s.num_groups; ++g) {
+        const GroupStatus& group = s.groups[static_cast<std::size_t>(g)];
+        if (group.last_command == hal::Status::kOk) continue;
+        refused.push_back({{"group", std::string(group.name.data())},
+                           {"status", hal::ToString(group.last_command)}});
+      }
+      if (!refused.empty()) result["posture_refused"] = std::move(refused);
+      return OkReply(request.id, std::move(result));
+    }
+    default:
+      return ErrorReply(request.id,
+                        fmt::format("'{}' is not available in this version of cubreachd "
+                                    "(the daemon serves status, hold and idle)",
+                                    ToString(request.command)));
+  }
+}
+
+nlohmann::json StatusToJson(const DaemonStatus& s) {
+  nlohmann::json transitions = nlohmann::json::array();
+  for (std::size_t i = 0; i < s.num_recent_transitions; ++i) {
+    const Transition& t = s.transitions[i];
+    nlohmann::json entry = {{"from", ToString(t.from)},
+                            {"to", ToString(t.to)},
+                            {"cause", ToString(t.trigger)},
+                            {"cycle", t.cycle}};
+    if (t.trigger == Trigger::kFault) entry["fault"] = control::ToString(t.fault_cause);
+    transitions.push_back(std::move(entry));
+  }
+  nlohmann::json groups = nlohmann::json::array();
+  for (int g = 0; g < s.num_groups; ++g) {
+    const GroupStatus& group = s.groups[static_cast<std::size_t>(g)];
+    groups.push_back({{"name", std::string(group.name.data())},
+                      {"faults", hal::DescribeFaults(group.faults)},
+                      {"mode", hal::ToString(group.mode)},
+                      {"last_command", hal::ToString(group.last_command)}});
+  }
+  return {{"running", s.running},
+          {"cycle", s.cycle},
+          {"state", ToString(s.state)},
+          {"fault", FaultToJson(s.fault)},
+          {"last_fault", FaultToJson(s.last_fault)},
+          {"safe_state", control::ToString(s.safe_state)},
+          {"overrun_run", s.overrun_run},
+          {"transitions", std::move(transitions)},
+          {"num_transitions", s.num_transitions},
+          {"groups", std::move(groups)}};
+}
+
+}  // namespace cubreach::daemon

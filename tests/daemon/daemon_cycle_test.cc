@@ -1,0 +1,469 @@
+// The daemon's cycle on the fake backend: a faulted joint puts it in FAULT within the cycle,
+// the arm is commanded to its safe state in that cycle, `status` shows the cause, and only a
+// command whose fault has gone recovers. Also through the control socket with the loop
+// running on its own thread, as in cubreachd.
+
+#include "apps/cubreachd/daemon_cycle.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <limits>
+#include <new>
+#include <thread>
+
+#include "apps/cubreachd/control_socket.h"
+#include "hal/fake/fake_robot.h"
+#include "rt/clock.h"
+
+#if defined(__GNUC__) && !defined(__clang__)
+// The replacement operators below pair malloc with free on purpose.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t size) {
+  if (g_counting.load(std::memory_order_relaxed))
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t size) {
+  if (g_counting.load(std::memory_order_relaxed))
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
+
+namespace cubreach::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+
+// The fake robot with an arm and a head, powered and in position mode, away from zero.
+struct Rig {
+  hal::fake::FakeRobot robot{hal::fake::FakeRobotOptions{}};
+  hal::fake::FakeJointGroup* arm{robot.fake_group("right_arm")};
+  std::vector<hal::JointGroup*> groups;
+  std::uint64_t next_cycle{0};
+
+  Rig() {
+    for (const std::string& name : robot.joint_group_names()) {
+      groups.push_back(robot.joint_group(name));
+      groups.back()->Enable();
+    }
+    const std::vector<double> pose{0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7};
+    arm->SetPositions(pose);
+  }
+  static control::FaultMonitorConfig Config(control::SafeStateAction action) {
+    control::FaultMonitorConfig config;
+    config.safe_state = action;
+    config.overrun_streak = 3;
+    return config;
+  }
+  rt::CycleInfo Next(std::int64_t missed = 0) {
+    rt::CycleInfo info;
+    info.cycle = next_cycle++;
+    info.period_ns = 1'000'000;
+    info.missed_periods = missed;
+    return info;
+  }
+  // One cycle as cubreachd's loop runs it.
+  void Cycle(DaemonCycle& cycle, std::int64_t missed = 0) {
+    cycle.Run(Next(missed));
+    robot.Step(1'000'000);
+  }
+};
+
+TEST(DaemonCycle, HealthyCyclesStayIdleAndPublishTheStatus) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  EXPECT_FALSE(cycle.status().running);
+  for (int i = 0; i < 20; ++i) rig.Cycle(cycle);
+  const DaemonStatus& s = cycle.status();
+  EXPECT_TRUE(s.running);
+  EXPECT_EQ(s.cycle, 19u);
+  EXPECT_EQ(s.state, SupervisorState::kIdle);
+  EXPECT_FALSE(s.fault.faulted());
+  EXPECT_EQ(s.num_transitions, 0u);
+  ASSERT_EQ(s.num_groups, 2);
+  const nlohmann::json j = StatusToJson(s);
+  EXPECT_EQ(j["state"], "IDLE");
+  EXPECT_TRUE(j["fault"].is_null());
+  EXPECT_EQ(j["groups"].size(), 2u);
+  EXPECT_EQ(j["groups"][1]["name"], "right_arm");
+  EXPECT_EQ(j["groups"][1]["faults"], "none");
+}
+
+TEST(DaemonCycle, FaultedJointForcesFaultAndHoldsTheArmWithinTheCycle) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  for (int i = 0; i < 5; ++i) rig.Cycle(cycle);
+  ASSERT_EQ(rig.arm->control_mode(), hal::ControlMode::kIdle);
+  const std::size_t commands_before = rig.arm->commands_written();
+
+  rig.arm->InjectFault(3, hal::kFaultSilent | hal::kFaultBusOff);
+  const rt::CycleInfo faulted = rig.Next();
+  cycle.Run(faulted);
+  // Within that very cycle: FAULT, and the arm in position mode at its measured positions.
+  EXPECT_EQ(cycle.supervisor().state(), SupervisorState::kFault);
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kPosition);
+  EXPECT_EQ(rig.arm->commands_written(), commands_before + 1);
+  const std::vector<double> measured = cycle.joint_states()[1].position;
+  EXPECT_EQ(rig.arm->last_command(), measured);
+  EXPECT_DOUBLE_EQ(rig.arm->last_command()[6], 0.7);
+
+  const DaemonStatus& s = cycle.status();
+  EXPECT_EQ(s.state, SupervisorState::kFault);
+  EXPECT_EQ(s.fault.cause, control::FaultCause::kJointFault);
+  EXPECT_EQ(s.fault.cycle, faulted.cycle);
+  const nlohmann::json j = StatusToJson(s);
+  EXPECT_EQ(j["state"], "FAULT");
+  EXPECT_EQ(j["fault"]["cause"], "joint fault");
+  EXPECT_EQ(j["fault"]["description"], "right_arm joint 3: silent, bus-off");
+  EXPECT_EQ(j["fault"]["cycle"], faulted.cycle);
+  EXPECT_EQ(j["safe_state"], "hold");
+  EXPECT_EQ(j["groups"][1]["faults"], "silent, bus-off");
+  EXPECT_EQ(j["groups"][1]["mode"], std::string(hal::ToString(hal::ControlMode::kPosition)));
+  ASSERT_EQ(j["transitions"].size(), 1u);
+  EXPECT_EQ(j["transitions"][0]["from"], "IDLE");
+  EXPECT_EQ(j["transitions"][0]["to"], "FAULT");
+  EXPECT_EQ(j["transitions"][0]["cause"], "fault");
+  EXPECT_EQ(j["transitions"][0]["fault"], "joint fault");
+
+  // The safe state is commanded once, not every cycle, and the fault stays latched after the
+  // board recovers.
+  rig.arm->ClearFaults();
+  for (int i = 0; i < 10; ++i) rig.Cycle(cycle);
+  EXPECT_EQ(rig.arm->commands_written(), commands_before + 1);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
+  EXPECT_EQ(cycle.status().fault.text(), "right_arm joint 3: silent, bus-off");
+}
+
+TEST(DaemonCycle, IdleSafeStateIdlesEveryGroup) {
+  Rig rig;
+  for (hal::JointGroup* g : rig.groups) g->SetControlMode(hal::ControlMode::kPosition);
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kIdle), nullptr);
+  rig.Cycle(cycle);
+  rig.robot.fake_group("head")->InjectFault(0, hal::kFaultDevice);
+  rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
+  for (hal::JointGroup* g : rig.groups)
+    EXPECT_EQ(g->control_mode(), hal::ControlMode::kIdle) << g->name();
+  EXPECT_EQ(StatusToJson(cycle.status())["fault"]["description"], "head joint 0: device fault");
+}
+
+TEST(DaemonCycle, OverrunStreakFaults) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  rig.Cycle(cycle, 1);
+  rig.Cycle(cycle, 2);
+  rig.Cycle(cycle, 0);
+  rig.Cycle(cycle, 1);
+  rig.Cycle(cycle, 1);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kIdle);
+  rig.Cycle(cycle, 1);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
+  EXPECT_EQ(cycle.status().fault.cause, control::FaultCause::kOverrunStreak);
+}
+
+TEST(DaemonCycle, RecoveryOnlyByACommandAndOnlyOnceTheCauseHasGone) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  rig.arm->InjectFault(0, hal::kFaultSilent);
+  rig.Cycle(cycle);
+  ASSERT_EQ(cycle.status().state, SupervisorState::kFault);
+
+  // While the board is still silent, hold is refused and the state stays FAULT.
+  std::uint64_t id = cycle.Submit(Trigger::kHold);
+  ASSERT_NE(id, 0u);
+  rig.Cycle(cycle);
+  std::optional<DecisionMessage> answer = cycle.TakeDecision(id);
+  ASSERT_TRUE(answer);
+  EXPECT_FALSE(answer->decision.accepted);
+  EXPECT_STREQ(answer->decision.reason, "the fault persists");
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
+
+  // Two acknowledgements in one cycle: the second is refused, not slipped past the check.
+  const std::uint64_t first = cycle.Submit(Trigger::kIdle);
+  const std::uint64_t second = cycle.Submit(Trigger::kHold);
+  rig.Cycle(cycle);
+  // The second is answered first: the first waits for the check.
+  answer = cycle.TakeDecision(second);
+  ASSERT_TRUE(answer);
+  EXPECT_FALSE(answer->decision.accepted);
+  EXPECT_STREQ(answer->decision.reason, "another acknowledgement is pending");
+  answer = cycle.TakeDecision(first);
+  ASSERT_TRUE(answer);
+  EXPECT_STREQ(answer->decision.reason, "the fault persists");
+  EXPECT_EQ(cycle.status().num_transitions, 1u) << "FAULT was never left";
+
+  // Other commands are refused in FAULT.
+  id = cycle.Submit(Trigger::kBabble);
+  rig.Cycle(cycle);
+  answer = cycle.TakeDecision(id);
+  ASSERT_TRUE(answer);
+  EXPECT_FALSE(answer->decision.accepted);
+
+  // Once it speaks again, hold recovers, holding where the arm is now.
+  rig.arm->ClearFaults();
+  for (int i = 0; i < 5; ++i) rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault) << "no recovery without a command";
+  id = cycle.Submit(Trigger::kHold);
+  rig.Cycle(cycle);
+  answer = cycle.TakeDecision(id);
+  ASSERT_TRUE(answer);
+  EXPECT_TRUE(answer->decision.accepted);
+  const DaemonStatus& s = cycle.status();
+  EXPECT_EQ(s.state, SupervisorState::kHold);
+  EXPECT_FALSE(s.fault.faulted());
+  EXPECT_EQ(s.last_fault.cause, control::FaultCause::kJointFault) << "the cause stays shown";
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kPosition);
+  ASSERT_EQ(s.num_recent_transitions, 2u);
+  EXPECT_EQ(s.transitions[0].from, SupervisorState::kFault);
+  EXPECT_EQ(s.transitions[0].to, SupervisorState::kHold);
+
+  // Idle goes through the supervisor too.
+  id = cycle.Submit(Trigger::kIdle);
+  rig.Cycle(cycle);
+  ASSERT_TRUE(cycle.TakeDecision(id));
+  EXPECT_EQ(cycle.status().state, SupervisorState::kIdle);
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kIdle);
+}
+
+TEST(DaemonCycle, RunNeverAllocates) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  rig.Cycle(cycle);  // first touches outside the count
+  g_allocations = 0;
+  g_counting = true;
+  for (int i = 0; i < 50; ++i) cycle.Run(rig.Next());
+  rig.arm->InjectFault(2, hal::kFaultDevice);
+  for (int i = 0; i < 5; ++i) cycle.Run(rig.Next());
+  g_counting = false;
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
+  const std::uint64_t id = cycle.Submit(Trigger::kHold);
+  rig.arm->ClearFaults();
+  g_counting = true;
+  for (int i = 0; i < 5; ++i) cycle.Run(rig.Next());
+  g_counting = false;
+  EXPECT_EQ(g_allocations.load(), 0);
+  ASSERT_TRUE(cycle.TakeDecision(id));
+  EXPECT_EQ(cycle.status().state, SupervisorState::kHold);
+}
+
+TEST(DaemonCycle, AcceptedHoldSaysWhichGroupsRefusedThePosture) {
+  Rig rig;
+  rig.robot.fake_group("head")->Disable();  // not powered: commands are refused
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  std::atomic<bool> stop{false};
+  std::thread loop([&] {
+    while (!stop) {
+      rig.Cycle(cycle);
+      std::this_thread::sleep_for(1ms);
+    }
+  });
+  Request hold;
+  hold.id = 9;
+  hold.command = Command::kHold;
+  const nlohmann::json reply = cycle.Handle(hold, 5000ms);
+  stop = true;
+  loop.join();
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  EXPECT_EQ(reply["id"], 9);
+  EXPECT_EQ(reply["result"]["state"], "HOLD");
+  ASSERT_EQ(reply["result"]["posture_refused"].size(), 1u) << reply.dump();
+  EXPECT_EQ(reply["result"]["posture_refused"][0]["group"], "head");
+  EXPECT_EQ(reply["result"]["posture_refused"][0]["status"],
+            std::string(hal::ToString(hal::Status::kNotEnabled)));
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kPosition);
+}
+
+// A fake group whose first `busy` position writes find the bus busy, as the CAN backend's
+// do while a non-real-time request holds the bus.
+class BusyGroup final : public hal::JointGroup {
+ public:
+  BusyGroup(hal::fake::FakeJointGroup* inner, int busy) : inner_(inner), busy_(busy) {}
+  const std::string& name() const override { return inner_->name(); }
+  std::span<const std::string> joint_names() const override { return inner_->joint_names(); }
+  std::span<const hal::JointLimits> limits() const override { return inner_->limits(); }
+  bool SupportsMode(hal::ControlMode mode) const override { return inner_->SupportsMode(mode); }
+  hal::Status Read(hal::JointState* state) override { return inner_->Read(state); }
+  hal::Status WritePositions(std::span<const double> positions) override {
+    if (busy_ > 0) {
+      --busy_;
+      return hal::Status::kBusy;
+    }
+    return inner_->WritePositions(positions);
+  }
+  hal::Status SetControlMode(hal::ControlMode mode) override {
+    return inner_->SetControlMode(mode);
+  }
+  hal::ControlMode control_mode() const override { return inner_->control_mode(); }
+  hal::Status Enable() override { return inner_->Enable(); }
+  hal::Status Disable() override { return inner_->Disable(); }
+  bool enabled() const override { return inner_->enabled(); }
+
+ private:
+  hal::fake::FakeJointGroup* inner_;
+  int busy_;
+};
+
+TEST(DaemonCycle, AHoldTheBusRefusedIsSentAgainAtTheNextCycles) {
+  Rig rig;
+  BusyGroup busy(rig.arm, 2);
+  DaemonCycle cycle({&busy}, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  rig.Cycle(cycle);
+  rig.arm->InjectFault(1, hal::kFaultDevice);
+  rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
+  EXPECT_EQ(cycle.status().groups[0].last_command, hal::Status::kBusy);
+  const std::size_t written = rig.arm->commands_written();
+  rig.Cycle(cycle);  // busy again
+  EXPECT_EQ(rig.arm->commands_written(), written);
+  rig.Cycle(cycle);  // taken: the positions of the cycle that faulted
+  EXPECT_EQ(rig.arm->commands_written(), written + 1);
+  EXPECT_EQ(cycle.status().groups[0].last_command, hal::Status::kOk);
+  EXPECT_DOUBLE_EQ(rig.arm->last_command()[6], 0.7);
+  rig.Cycle(cycle);
+  EXPECT_EQ(rig.arm->commands_written(), written + 1) << "sent once it was taken";
+}
+
+TEST(DaemonCycle, ARequestTheClientGaveUpOnIsNotObeyedLater) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  const std::uint64_t late = cycle.Submit(Trigger::kHold, 1ms);
+  const std::uint64_t in_time = cycle.Submit(Trigger::kIdle, 10s);
+  std::this_thread::sleep_for(5ms);
+  rt::CycleInfo info = rig.Next();
+  info.wake_ns = rt::MonotonicNanos();
+  cycle.Run(info);
+  const std::optional<DecisionMessage> refused = cycle.TakeDecision(late);
+  ASSERT_TRUE(refused);
+  EXPECT_FALSE(refused->decision.accepted);
+  EXPECT_STREQ(refused->decision.reason, "expired before the loop took it");
+  EXPECT_EQ(cycle.status().state, SupervisorState::kIdle);
+  EXPECT_EQ(cycle.status().num_transitions, 0u) << "the hold was not made";
+  const std::optional<DecisionMessage> taken = cycle.TakeDecision(in_time);
+  ASSERT_TRUE(taken);
+  EXPECT_TRUE(taken->decision.accepted);
+}
+
+TEST(DaemonCycle, RequestsTimeOutWhenTheLoopDoesNotRun) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  Request idle;
+  idle.command = Command::kIdle;
+  const nlohmann::json reply = cycle.Handle(idle, 20ms);
+  EXPECT_EQ(reply["ok"], false);
+  EXPECT_EQ(reply["error"], "the control loop did not answer");
+}
+
+std::filesystem::path SocketPath(const std::string& name) {
+  return std::filesystem::temp_directory_path() /
+         ("cubreach-test-" + std::to_string(::getpid()) + "-" + name + ".sock");
+}
+
+nlohmann::json Ask(const std::filesystem::path& path, const std::string& line) {
+  return nlohmann::json::parse(SendRequest(path, line, 5000));
+}
+
+// As cubreachd runs it: the loop on its own thread, the socket on another.
+TEST(DaemonCycle, ThroughTheControlSocketAFaultedJointShowsInStatus) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  rt::Loop loop(rt::LoopConfig{0.001, rt::OverrunPolicy::kSkipMissed});
+  // The fault is injected by the loop's thread (the fake is not thread-safe), when asked.
+  std::atomic<bool> inject{false};
+  std::atomic<bool> clear{false};
+  std::thread rt_thread([&] {
+    loop.Run([&](const rt::CycleInfo& info) {
+      if (inject.exchange(false)) rig.arm->InjectFault(4, hal::kFaultSilent);
+      if (clear.exchange(false)) rig.arm->ClearFaults();
+      // The test runs on a shared machine: late cycles are not what it is about.
+      rt::CycleInfo on_time = info;
+      on_time.missed_periods = 0;
+      cycle.Run(on_time);
+      rig.robot.Step(info.period_ns);
+    });
+  });
+  ControlSocketOptions options;
+  options.path = SocketPath("daemon-cycle");
+  ControlSocket socket(options, [&](const Request& r) { return cycle.Handle(r, 2000ms); });
+  socket.Start();
+
+  // Asks for the status until `done` says so (the loop runs at its own pace).
+  auto wait_for = [&](auto done) {
+    nlohmann::json status;
+    for (int i = 0; i < 1000; ++i) {
+      status = Ask(options.path, R"({"id":1,"command":"status"})");
+      if (status["ok"] == true && done(status["result"])) break;
+      std::this_thread::sleep_for(2ms);
+    }
+    return status;
+  };
+  nlohmann::json status = wait_for([](const nlohmann::json& r) { return r["running"] == true; });
+  ASSERT_EQ(status["ok"], true) << status.dump();
+  ASSERT_EQ(status["result"]["running"], true) << status.dump();
+  EXPECT_EQ(status["result"]["state"], "IDLE");
+
+  nlohmann::json reply = Ask(options.path, R"({"id":2,"command":"hold"})");
+  EXPECT_EQ(reply["ok"], true) << reply.dump();
+  EXPECT_EQ(reply["result"]["state"], "HOLD");
+  reply = Ask(options.path, R"({"id":3,"command":"hold"})");
+  EXPECT_EQ(reply["ok"], true);
+  EXPECT_EQ(reply["result"]["note"], "already holding");
+  reply = Ask(options.path, R"({"id":4,"command":"babble"})");
+  EXPECT_EQ(reply["ok"], false);
+  EXPECT_NE(reply["error"].get<std::string>().find("not available"), std::string::npos);
+
+  inject = true;
+  status = wait_for([](const nlohmann::json& r) { return r["state"] == "FAULT"; });
+  EXPECT_EQ(status["result"]["state"], "FAULT") << status.dump();
+  EXPECT_EQ(status["result"]["fault"]["cause"], "joint fault");
+  EXPECT_EQ(status["result"]["fault"]["description"], "right_arm joint 4: silent");
+  EXPECT_EQ(status["result"]["transitions"][0]["from"], "HOLD");
+  EXPECT_EQ(status["result"]["transitions"][0]["to"], "FAULT");
+
+  reply = Ask(options.path, R"({"id":5,"command":"idle"})");
+  EXPECT_EQ(reply["ok"], false);
+  EXPECT_EQ(reply["error"],
+            "idle refused in FAULT: the fault persists (right_arm joint 4: silent)");
+
+  clear = true;
+  status = wait_for([](const nlohmann::json& r) { return r["groups"][1]["faults"] == "none"; });
+  ASSERT_EQ(status["result"]["groups"][1]["faults"], "none") << status.dump();
+  reply = Ask(options.path, R"({"id":6,"command":"idle"})");
+  EXPECT_EQ(reply["ok"], true) << reply.dump();
+  EXPECT_EQ(reply["result"]["state"], "IDLE");
+  status = Ask(options.path, R"({"id":7,"command":"status"})");
+  EXPECT_TRUE(status["result"]["fault"].is_null());
+  EXPECT_EQ(status["result"]["last_fault"]["description"], "right_arm joint 4: silent");
+
+  socket.Stop();
+  loop.Stop();
+  rt_thread.join();
+}
+
+}  // namespace
+}  // namespace cubreach::daemon
