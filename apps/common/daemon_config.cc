@@ -33,10 +33,22 @@ void RegisterBackends() {
 }  // namespace cubreach::app
 
 namespace cubreach::config {
+void Schema<app::ControlConfig>::Describe(Fields<app::ControlConfig>* f) {
+  using C = app::ControlConfig;
+  f->Add("socket", &C::socket, "Path of the control socket (a local Unix socket, mode 0660)",
+         NonEmpty{});
+  f->Add("group", &C::group,
+         "Group whose members may use the socket besides the daemon's user and root; empty = none");
+  f->Add("max_clients", &C::max_clients, "Connections served at once", Range{1, 64});
+}
+
 void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("loop", &app::DaemonConfig::loop, "The fixed-rate control loop");
   f->Add("realtime", &app::DaemonConfig::realtime, "Real-time set-up of the loop thread");
   f->Add("logging", &app::DaemonConfig::logging, "Log level and sinks");
   f->Add("robot", &app::DaemonConfig::robot, "Which robot backend drives the joints");
+  f->Add("control", &app::DaemonConfig::control, "The control socket");
+  f->Add("safety", &app::DaemonConfig::safety,
+         "The fault monitor: what faults the daemon and what the arm does then");
 }
 }  // namespace cubreach::config

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 
+#include "control/safety/fault_monitor.h"
 #include "core/config_schema.h"
 #include "core/log.h"
 #include "hal/backend_registry.h"
@@ -15,11 +16,20 @@
 
 namespace cubreach::app {
 
+/// The control socket (the socket file is created with mode 0660).
+struct ControlConfig {
+  std::filesystem::path socket{"/run/cubreach/cubreachd.sock"};
+  std::string group{};  ///< besides the daemon's user and root, members of this group may connect
+  int max_clients{8};
+};
+
 struct DaemonConfig {
   rt::LoopConfig loop{};
   rt::RtConfig realtime{};
   log::LoggingConfig logging{};
   hal::BackendSelection robot{"fake", {}, {}};
+  ControlConfig control{};
+  cubreach::control::FaultMonitorConfig safety{};  // qualified: `control` is a member too
 };
 
 /// Loads `file` and checks the selected backends' options too. Throws config::ConfigError.
@@ -34,6 +44,10 @@ void RegisterBackends();
 }  // namespace cubreach::app
 
 namespace cubreach::config {
+template <>
+struct Schema<app::ControlConfig> {
+  static void Describe(Fields<app::ControlConfig>* f);
+};
 template <>
 struct Schema<app::DaemonConfig> {
   static void Describe(Fields<app::DaemonConfig>* f);

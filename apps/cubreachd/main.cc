@@ -1,6 +1,8 @@
-// cubreachd: the robot-PC daemon. This first version loads and checks its config, sets up
-// logging and real-time scheduling, opens the robot backend and runs the fixed-rate loop,
-// reading every joint group each cycle, until SIGTERM or SIGINT.
+// cubreachd: the robot-PC daemon. It loads and checks its config, sets up logging and real-time
+// scheduling, opens the robot backend and runs the fixed-rate loop until SIGTERM or SIGINT.
+// Each cycle reads every joint group, runs the fault monitor and the supervisor, and puts the
+// arm in its safe state in the cycle a fault appears (daemon_cycle.h). The control socket
+// serves `status`, `hold` and `idle` (docs/daemon.md).
 
 #include <pthread.h>
 #include <signal.h>
@@ -14,6 +16,8 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/common/daemon_config.h"
+#include "apps/cubreachd/control_socket.h"
+#include "apps/cubreachd/daemon_cycle.h"
 #include "core/log.h"
 #include "hal/robot.h"
 #include "rt/event_log.h"
@@ -29,16 +33,40 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
 
   std::unique_ptr<hal::Robot> robot = hal::Robots().Create(config.robot);
   std::vector<hal::JointGroup*> groups;
-  std::vector<hal::JointState> states;
   for (const std::string& name : robot->joint_group_names()) {
     groups.push_back(robot->joint_group(name));
-    states.emplace_back().Resize(groups.back()->num_joints());
   }
-  spdlog::info("cubreachd: backend '{}', {} joint groups, period {} s", robot->backend(),
-               groups.size(), config.loop.period_s);
+  spdlog::info("cubreachd: backend '{}', {} joint groups, period {} s, safe state {}",
+               robot->backend(), groups.size(), config.loop.period_s,
+               control::ToString(config.safety.safe_state));
 
   rt::Loop loop(config.loop);
   rt::EventLog events;
+  daemon::DaemonCycle cycle(groups, config.safety, &events);
+
+  daemon::ControlSocketOptions socket_options;
+  socket_options.path = config.control.socket;
+  socket_options.group = config.control.group;
+  socket_options.max_clients = config.control.max_clients;
+  // Declared after `cycle`, so that it stops (and no handler runs) before the cycle goes.
+  daemon::ControlSocket socket(socket_options, [&](const daemon::Request& request) {
+    nlohmann::json reply = cycle.Handle(request);
+    if (request.command == daemon::Command::kStatus && reply.value("ok", false)) {
+      const rt::TimingStats::Snapshot stats = loop.stats().Take();
+      const auto& w = stats.wake_latency;
+      reply["result"]["loop"] = {
+          {"cycles", loop.cycles()},
+          {"period_s", config.loop.period_s},
+          {"overruns", stats.overruns},
+          {"missed_periods", stats.missed_periods},
+          {"wake_latency_us", {{"p50", w.p50_us}, {"p99", w.p99_us}, {"max", w.max_us}}},
+          {"compute_us_max", stats.compute.max_us},
+          {"events_dropped", events.dropped()}};
+    }
+    return reply;
+  });
+  spdlog::info("cubreachd: control socket at {}", socket_options.path.string());
+
   std::thread signal_thread([&] {
     int signal = 0;
     sigwait(&signals, &signal);
@@ -49,26 +77,27 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
   std::thread rt_thread([&] {
     rt::ApplyRealtimeSettings(config.realtime);
     hal::FaultMask reported = hal::kNoFault;
-    loop.Run([&](const rt::CycleInfo& cycle) {
+    loop.Run([&](const rt::CycleInfo& info) {
+      cycle.Run(info);
+      // Every change of the flags is logged, also those after a fault latched.
       hal::FaultMask faults = hal::kNoFault;
-      for (std::size_t i = 0; i < groups.size(); ++i) {
-        groups[i]->Read(&states[i]);
-        faults |= states[i].any_fault();
-      }
+      for (const hal::JointState& state : cycle.joint_states()) faults |= state.any_fault();
       if (faults != reported) {
         events.Post(log::Level::kWarn, "joint faults changed to mask {} at cycle {}",
-                    static_cast<double>(faults), static_cast<double>(cycle.cycle));
+                    static_cast<double>(faults), static_cast<double>(info.cycle));
         reported = faults;
       }
-      robot->Step(cycle.period_ns);
+      robot->Step(info.period_ns);
     });
   });
+  socket.Start();
 
   while (!loop.stop_requested()) {
     events.Drain();
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   rt_thread.join();
+  socket.Stop();
   events.Drain();
   pthread_kill(signal_thread.native_handle(), SIGTERM);  // wake it if it is still waiting
   signal_thread.join();

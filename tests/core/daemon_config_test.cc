@@ -54,5 +54,37 @@ TEST(DaemonConfig, BackendOptionErrorIsLocatedInsideTheOptions) {
   }
 }
 
+TEST(DaemonConfig, ControlSocketAndSafetySectionsLoadAndAreChecked) {
+  RegisterBackends();
+  const DaemonConfig defaults =
+      LoadDaemonConfig(std::string(CUBREACH_SOURCE_DIR) + "/config/fake.yaml");
+  EXPECT_EQ(defaults.control.socket, "/run/cubreach/cubreachd.sock");
+  EXPECT_EQ(defaults.safety.safe_state, control::SafeStateAction::kHold);
+
+  const auto path =
+      WriteTemp("cubreach-daemon-safety.yaml",
+                "robot: {backend: fake}\n"
+                "control: {socket: /tmp/c.sock, group: robot, max_clients: 2}\n"
+                "safety: {max_vision_age_s: 0.25, overrun_streak: 9, safe_state: idle}\n");
+  const DaemonConfig c = LoadDaemonConfig(path);
+  EXPECT_EQ(c.control.socket, "/tmp/c.sock");
+  EXPECT_EQ(c.control.group, "robot");
+  EXPECT_EQ(c.control.max_clients, 2);
+  EXPECT_EQ(c.safety.max_vision_age_s, 0.25);
+  EXPECT_EQ(c.safety.overrun_streak, 9);
+  EXPECT_EQ(c.safety.safe_state, control::SafeStateAction::kIdle);
+  EXPECT_NE(EffectiveConfig(c).find("safe_state: idle"), std::string::npos);
+
+  const auto bad = WriteTemp("cubreach-daemon-bad-safety.yaml",
+                             "robot: {backend: fake}\nsafety:\n  safe_state: brake\n");
+  try {
+    (void)LoadDaemonConfig(bad);
+    FAIL();
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.line(), 3);
+    EXPECT_EQ(e.key(), "safety.safe_state");
+  }
+}
+
 }  // namespace
 }  // namespace cubreach::app
