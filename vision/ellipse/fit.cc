@@ -437,13 +437,18 @@ using Vector5d = Eigen::Matrix<double, 5, 1>;
 using Matrix5d = Eigen::Matrix<double, 5, 5>;
 
 // Cost Σ r², and the Gauss–Newton system JᵀJ, Jᵀr of the orthogonal distances r, in one pass.
+// Two doubles (an SSE2 register) for the sums below.
+using Pair = double __attribute__((vector_size(16)));
+
 double EvaluateGeometric(std::span<const Point2d> pts, const Ellipse& el, Matrix5d* h,
                          Vector5d* g) {
-  h->setZero();
-  g->setZero();
   const EllipseFrame frame(el);
   const double c = frame.cos_angle(), s = frame.sin_angle();
   double cost = 0.0;
+  // The lower triangle of Σ j jᵀ and Σ j r, two entries per register: each entry sums the
+  // same products in the same order as Eigen's rankUpdate did (h(row, col) += j[col]·j[row]),
+  // so the sums are the same to the last bit. Register k holds the entries in kLayout.
+  Pair hs[9] = {}, gs[3] = {};
   FootPoint feet[kFootBlock];
   for (std::size_t i = 0; i < pts.size(); ++i) {
     if (i % kFootBlock == 0) {
@@ -451,16 +456,36 @@ double EvaluateGeometric(std::span<const Point2d> pts, const Ellipse& el, Matrix
     }
     const FootPoint& fp = feet[i % kFootBlock];
     // d r / d q = −nᵀ ∂E/∂q at the foot point (the envelope theorem removes ∂t/∂q).
-    const double j[5] = {-(c * fp.nx - s * fp.ny), -(s * fp.nx + c * fp.ny), -fp.nx * fp.fx / el.a,
-                         -fp.ny * fp.fy / el.b, fp.nx * fp.fy - fp.ny * fp.fx};
-    // The lower triangle of Σ j jᵀ, by hand: the same products and sums as Eigen's rankUpdate,
-    // without its out-of-line call per point.
-    for (int col = 0; col < 5; ++col) {
-      for (int row = col; row < 5; ++row) (*h)(row, col) += j[col] * j[row];
-      (*g)(col) += j[col] * fp.distance;
-    }
+    const double j0 = -(c * fp.nx - s * fp.ny), j1 = -(s * fp.nx + c * fp.ny),
+                 j2 = -fp.nx * fp.fx / el.a, j3 = -fp.ny * fp.fy / el.b,
+                 j4 = fp.nx * fp.fy - fp.ny * fp.fx;
+    const Pair p01{j0, j1}, p12{j1, j2}, p23{j2, j3}, p34{j3, j4}, p4{j4, 0.0};
+    hs[0] += Pair{j0, j0} * p01;
+    hs[1] += Pair{j0, j0} * p23;
+    hs[2] += Pair{j0, j0} * p4;
+    hs[3] += Pair{j1, j1} * p12;
+    hs[4] += Pair{j1, j1} * p34;
+    hs[5] += Pair{j2, j2} * p23;
+    hs[6] += Pair{j2, j2} * p4;
+    hs[7] += Pair{j3, j3} * p34;
+    hs[8] += Pair{j4, j4} * p4;
+    const Pair r{fp.distance, fp.distance};
+    gs[0] += p01 * r;
+    gs[1] += p23 * r;
+    gs[2] += p4 * r;
     cost += fp.distance * fp.distance;
   }
+  // (row, col) of each register's two entries; row 5 marks an unused lane.
+  constexpr int kLayout[9][2][2] = {{{0, 0}, {1, 0}}, {{2, 0}, {3, 0}}, {{4, 0}, {5, 0}},
+                                    {{1, 1}, {2, 1}}, {{3, 1}, {4, 1}}, {{2, 2}, {3, 2}},
+                                    {{4, 2}, {5, 2}}, {{3, 3}, {4, 3}}, {{4, 4}, {5, 4}}};
+  for (int k = 0; k < 9; ++k) {
+    for (int lane = 0; lane < 2; ++lane) {
+      const int row = kLayout[k][lane][0], col = kLayout[k][lane][1];
+      if (row < 5) (*h)(row, col) = hs[k][lane];
+    }
+  }
+  *g << gs[0][0], gs[0][1], gs[1][0], gs[1][1], gs[2][0];
   *h = h->selfadjointView<Eigen::Lower>();
   return cost;
 }
