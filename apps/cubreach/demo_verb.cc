@@ -361,8 +361,16 @@ int RunDemo(const DemoOptions& opt) {
     auto forward = control::ForwardModel::Load(opt.model);
     summary["model"] = ModelReport(run_dir, forward->bundle());
     summary["model"]["source"] = opt.model;
-    model = std::move(forward);
     progress.Say("model: loaded {}", opt.model);
+    // The run that trained it left its babbling data beside it: adapt online as that run did.
+    const fs::path babble = fs::path(opt.model).parent_path() / "babble.dat";
+    if (fs::exists(babble)) {
+      dataset = control::LoadBabblingDataset(babble);
+      adapter = std::make_unique<control::ForwardModelAdapter>(
+          forward.get(), control::AdaptationOptions{}, &*dataset);
+      progress.Say("model: online adaptation primed with {}", babble.string());
+    }
+    model = std::move(forward);
   } else {
     t = progress.elapsed();
     babbling.num_poses = sizes.babble_poses;
