@@ -186,8 +186,8 @@ MeshData SphereMesh(int stacks, int slices, bool upper_half_only = false) {
 
 /// Sphere tessellations, coarse to fine (stacks, slices). A sphere is drawn with the coarsest
 /// whose outline stays within a tolerance of the true circle; the finest is the one all spheres
-/// had before (vertices, not pixels, were most of llvmpipe's work: 950 triangles for a 5 px
-/// marker).
+/// had before (950 triangles for a marker of 8 px radius; llvmpipe's time per frame followed
+/// the triangle count).
 constexpr std::array<std::array<int, 2>, 5> kSphereDetail{
     {{6, 8}, {8, 12}, {10, 16}, {14, 22}, {18, 28}}};
 
@@ -396,9 +396,8 @@ double BoundingRadius(const Shape& s) {
 }
 
 /// The pyramid a camera sees, between its near and far planes, in the camera frame. Shapes
-/// wholly outside it are not drawn: most of the robot is outside an eye's view, and llvmpipe
-/// transforms every vertex of a draw before it clips (the eyes saw 19,000 triangles, most of
-/// them the head's and the torso's).
+/// wholly outside it are not drawn: llvmpipe transforms every vertex of a draw before it clips,
+/// and of the 19,000 triangles an eye drew, 6,000 were out of its view (torso, head, pole).
 class ViewVolume {
  public:
   explicit ViewVolume(const CameraView& view)
@@ -638,8 +637,8 @@ struct Renderer::Impl {
       DrawShape(s.shape, X, volume.RadiusInPixels(X.translation(), radius));
     }
 
-    // The floor last: whatever stands on it hides much of it, and llvmpipe's early depth test
-    // then skips those samples.
+    // The floor after the shapes (with the depth test the order does not change the image):
+    // the samples they hide need no shading.
     const FloorConfig& F = scene.floor;
     glUniform1i(u.checker, F.tile_m > 0.0 ? 1 : 0);
     glUniform1f(u.tile, static_cast<float>(F.tile_m > 0.0 ? F.tile_m : 1.0));
