@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <numbers>
 #include <random>
 #include <span>
@@ -228,7 +229,7 @@ TEST(EllipseFit, GeometricRefinementLowersTheOrthogonalDistances) {
 
 // The batched foot points (SIMD lanes) are the scalar ones to the last bit, for points near
 // and far, on the axes, at the centre, on circles and with the axes in either order, and for
-// every batch length (the padded tail).
+// every batch length (the padded tail); in both builds of the batch.
 TEST(EllipseGeometry, ClosestPointsAreClosestPointBitForBit) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -253,9 +254,14 @@ TEST(EllipseGeometry, ClosestPointsAreClosestPointBitForBit) {
     const EllipseFrame frame(e);
     for (std::size_t n : {pts.size(), std::size_t{1}, std::size_t{2}, std::size_t{3},
                           std::size_t{5}, std::size_t{7}}) {
-      std::vector<FootPoint> batch(n);
+      std::vector<FootPoint> batch(n), baseline(n);
       frame.ClosestPoints(std::span<const Point2d>(pts.data(), n), batch.data());
+      frame.ClosestPointsBaselineForTesting(std::span<const Point2d>(pts.data(), n),
+                                            baseline.data());
       for (std::size_t k = 0; k < n; ++k) {
+        // Both builds (AVX where the CPU has it, and SSE2).
+        ASSERT_EQ(std::memcmp(&batch[k], &baseline[k], sizeof(FootPoint)), 0)
+            << "ellipse a=" << e.a << " point " << k << " of " << n;
         const FootPoint one = frame.ClosestPoint(pts[k]);
         ASSERT_EQ(std::bit_cast<std::uint64_t>(batch[k].distance),
                   std::bit_cast<std::uint64_t>(one.distance))

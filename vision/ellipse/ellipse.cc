@@ -470,13 +470,18 @@ const bool kHasAvx = __builtin_cpu_supports("avx");
 }  // namespace
 
 void EllipseFrame::ClosestPoints(std::span<const Point2d> points, FootPoint* out) const {
+  ClosestPointsWith(points, out, false);
+}
+
+void EllipseFrame::ClosestPointsWith(std::span<const Point2d> points, FootPoint* out,
+                                     bool baseline) const {
   FrameConstants f{e_.cx, e_.cy, cos_, sin_, e_.a, e_.b, 0.0, e_.b > e_.a};
   if (f.swapped) std::swap(f.e0, f.e1);
   f.r0 = (f.e0 / f.e1) * (f.e0 / f.e1);
   void (*kernel)(const FrameConstants&, const Point2d*, FootPoint*) = ClosestPointsSse2;
   std::size_t lanes = kPacks * kWidth<D2>;
 #if defined(__GNUC__) && defined(__x86_64__)
-  if (kHasAvx) kernel = ClosestPointsAvx, lanes = kPacks * kWidth<D4>;
+  if (kHasAvx && !baseline) kernel = ClosestPointsAvx, lanes = kPacks * kWidth<D4>;
 #endif
   std::size_t i = 0;
   for (; i + lanes <= points.size(); i += lanes) kernel(f, points.data() + i, out + i);

@@ -90,8 +90,13 @@ class EllipseFrame {
   /// ClosestPoint of each of `points`, into `out` (as many), four at a time in SIMD lanes:
   /// the same operations lane by lane, so the same results to the last bit. Real-time safe.
   void ClosestPoints(std::span<const Point2d> points, FootPoint* out) const;
+  /// ClosestPoints with the baseline (SSE2) build even on a CPU with AVX, for tests.
+  void ClosestPointsBaselineForTesting(std::span<const Point2d> points, FootPoint* out) const {
+    ClosestPointsWith(points, out, true);
+  }
 
  private:
+  void ClosestPointsWith(std::span<const Point2d> points, FootPoint* out, bool baseline) const;
   Ellipse e_;
   double cos_;
   double sin_;
