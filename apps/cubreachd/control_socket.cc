@@ -293,7 +293,11 @@ std::string SendRequest(const std::filesystem::path& socket_path, const std::str
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
   ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof(tv));
   const std::string request = line + "\n";
-  if (!WriteAll(fd, request, timeout_ms)) ThrowErrno("cannot send the request");
+  // A refused peer is answered and closed before the daemon reads anything: the send may then
+  // fail (EPIPE) with the refusal already waiting to be read.
+  if (!WriteAll(fd, request, timeout_ms) && errno != EPIPE && errno != ECONNRESET) {
+    ThrowErrno("cannot send the request");
+  }
   std::string reply;
   char chunk[4096];
   while (reply.find('\n') == std::string::npos) {
