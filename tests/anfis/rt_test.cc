@@ -18,38 +18,7 @@
 #include "control/anfis/thread_pool.h"
 #include "control/anfis/training.h"
 #include "tests/anfis/test_models.h"
-
-#if defined(__GNUC__) && !defined(__clang__)
-// The replacement operators below pair malloc with free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
+#include "tests/support/allocation_counter.h"
 
 namespace cubreach::anfis {
 namespace {
@@ -57,14 +26,20 @@ namespace {
 using testing::RandomInput;
 using testing::RandomModel;
 
-long Allocations() {
-  return g_allocations.load(std::memory_order_relaxed);
-}
+using test_support::Allocations;
 
 TEST(AnfisRealTime, CounterSeesAllocations) {
   const long before = Allocations();
   auto p = std::make_unique<std::vector<double>>(100);
   EXPECT_GT(Allocations(), before);  // the counter works, so the zeros below mean something
+  // The switched count (what the controller's and the daemon's tests use) counts only while on.
+  test_support::ResetCountedAllocations();
+  auto unseen = std::make_unique<int>(1);
+  test_support::CountAllocations(true);
+  auto seen = std::make_unique<int>(2);
+  test_support::CountAllocations(false);
+  auto unseen_too = std::make_unique<int>(3);
+  EXPECT_EQ(test_support::CountedAllocations(), 1);
 }
 
 TEST(AnfisRealTime, EvaluationAllocatesNothing) {

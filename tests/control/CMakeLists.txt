@@ -13,10 +13,11 @@ cubreach_add_test(control_learning_tests LABELS control TIMEOUT 900
 cubreach_add_test(control_reaching_tests LABELS control TIMEOUT 600
   SOURCES safety_test.cc gaze_test.cc servo_test.cc estimator_test.cc controller_test.cc
           reach_sim_test.cc
-  DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo)
+  DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo
+       cubreach_test_allocation_counter)
 
-# --- safety (issue 8): the daemon's fault monitor. Its own executable because it replaces the
-# global operator new to count allocations.
+# --- safety (issue 8): the daemon's fault monitor. Its own executable because it counts
+# allocations (tests/support/allocation_counter.h).
 cubreach_add_test(control_safety_tests LABELS control
   SOURCES fault_monitor_test.cc
-  DEPS cubreach::control)
+  DEPS cubreach::control cubreach_test_allocation_counter)

@@ -19,41 +19,7 @@
 #include "kinematics/camera.h"
 #include "kinematics/icub.h"
 #include "sim/scenario.h"
-
-#if defined(__GNUC__) && !defined(__clang__)
-// The replacement operators below pair malloc with free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
+#include "tests/support/allocation_counter.h"
 
 namespace cubreach::control {
 namespace {
@@ -131,9 +97,9 @@ class Bench {
       controller_->detections().Write(in_flight_.front());
       in_flight_.pop_front();
     }
-    g_counting = count_allocations_;
+    test_support::CountAllocations(count_allocations_);
     controller_->Cycle(now, 0.002);
-    g_counting = false;
+    test_support::CountAllocations(false);
     robot_.Step(2'000'000);
     controller_->PollStatus(&status_);
     TelemetryRecord r;
@@ -319,12 +285,12 @@ TEST(Controller, TracksTheBallThenReachesItWithTheOracle) {
     r.mode = mode;
     r.has_arm_target = mode == Mode::kBabble;
     r.arm_target = {-45 * kDeg, 35 * kDeg, 35 * kDeg, 65 * kDeg, 0.0, -10 * kDeg, 0.0};
-    g_allocations = 0;
+    test_support::ResetCountedAllocations();
     b.CountAllocations(true);
     b.Request(r);
     for (int i = 0; i < 1000; ++i) b.Step();
     b.CountAllocations(false);
-    EXPECT_EQ(g_allocations.load(), 0) << ToString(mode);
+    EXPECT_EQ(test_support::CountedAllocations(), 0) << ToString(mode);
   }
 }
 

@@ -13,41 +13,7 @@
 
 #include "control/safety/fault_monitor.h"
 #include "core/config_schema.h"
-
-#if defined(__GNUC__) && !defined(__clang__)
-// The replacement operators below pair malloc with free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
+#include "tests/support/allocation_counter.h"
 
 namespace cubreach::control {
 namespace {
@@ -256,8 +222,8 @@ TEST(FaultMonitor, LongGroupNameIsCutAndTheDescriptionStaysTerminated) {
 TEST(FaultMonitor, CheckAndResetNeverAllocate) {
   Rig rig;
   FaultMonitorInputs in = rig.Inputs();
-  g_allocations = 0;
-  g_counting = true;
+  test_support::ResetCountedAllocations();
+  test_support::CountAllocations(true);
   std::uint64_t c = 0;
   // Every cause in turn: trip, latch, reset.
   for (int cause = 0; cause < 4; ++cause) {
@@ -267,17 +233,17 @@ TEST(FaultMonitor, CheckAndResetNeverAllocate) {
     in.vision_age_s = cause == 2 ? 10.0 : 0.01;
     in.overrun = cause == 3;
     for (int i = 0; i < 10; ++i) rig.monitor.Check(c++, in);
-    g_counting = false;
+    test_support::CountAllocations(false);
     EXPECT_TRUE(rig.monitor.faulted()) << cause;
-    g_counting = true;
+    test_support::CountAllocations(true);
     rig.joints[0].faults[1] = hal::kNoFault;
     rig.model_output[1] = 1.0;
     in.vision_age_s = 0.01;
     in.overrun = false;
     rig.monitor.Reset();
   }
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  test_support::CountAllocations(false);
+  EXPECT_EQ(test_support::CountedAllocations(), 0);
 }
 
 TEST(FaultMonitor, ConfigSchemaLoadsAndChecksTheKeys) {

@@ -19,41 +19,7 @@
 #include "apps/cubreachd/control_socket.h"
 #include "hal/fake/fake_robot.h"
 #include "rt/clock.h"
-
-#if defined(__GNUC__) && !defined(__clang__)
-// The replacement operators below pair malloc with free on purpose.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-#endif
-
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-  if (g_counting.load(std::memory_order_relaxed))
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
+#include "tests/support/allocation_counter.h"
 
 namespace cubreach::daemon {
 namespace {
@@ -255,19 +221,19 @@ TEST(DaemonCycle, RunNeverAllocates) {
   Rig rig;
   DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
   rig.Cycle(cycle);  // first touches outside the count
-  g_allocations = 0;
-  g_counting = true;
+  test_support::ResetCountedAllocations();
+  test_support::CountAllocations(true);
   for (int i = 0; i < 50; ++i) cycle.Run(rig.Next());
   rig.arm->InjectFault(2, hal::kFaultDevice);
   for (int i = 0; i < 5; ++i) cycle.Run(rig.Next());
-  g_counting = false;
+  test_support::CountAllocations(false);
   EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
   const std::uint64_t id = cycle.Submit(Trigger::kHold);
   rig.arm->ClearFaults();
-  g_counting = true;
+  test_support::CountAllocations(true);
   for (int i = 0; i < 5; ++i) cycle.Run(rig.Next());
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  test_support::CountAllocations(false);
+  EXPECT_EQ(test_support::CountedAllocations(), 0);
   ASSERT_TRUE(cycle.TakeDecision(id));
   EXPECT_EQ(cycle.status().state, SupervisorState::kHold);
 }
