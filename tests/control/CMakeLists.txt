@@ -5,7 +5,8 @@
 # CUBREACH_LEARNING_SIM_POSES (default 1500; 300 under the sanitizers, see docs/forward-model.md).
 cubreach_add_test(control_learning_tests LABELS control TIMEOUT 900
   SOURCES babbling_test.cc dataset_test.cc forward_model_test.cc
-  DEPS cubreach::control cubreach::sim cubreach::hal_fake cubreach::vision cubreach::kinematics)
+  DEPS cubreach::control cubreach::sim cubreach::hal_fake cubreach::vision cubreach::kinematics
+       cubreach_test_allocation_counter)
 
 # --- reaching (issue 7): the set-point limiter, stereo geometry and gaze, the image servo (with
 # the oracle model), the estimator, the controller, and the simulator runs (gaze centres and

@@ -14,12 +14,7 @@
 #include "control/babbling/sobol.h"
 #include "hal/fake/fake_robot.h"
 #include "kinematics/icub.h"
-
-// Counts operator new calls on this thread while armed (defined in forward_model_test.cc).
-namespace cubreach::control::testing {
-void ArmAllocationCounter(bool armed);
-long AllocationCount();
-}  // namespace cubreach::control::testing
+#include "tests/support/allocation_counter.h"
 
 namespace cubreach::control {
 namespace {
@@ -516,7 +511,8 @@ TEST(BabblerTest, CycleAllocatesNothing) {
   vision::StereoDetections d = FakeDetections(rig.state.position, 0, 1);
   std::vector<double> head(6, 0.0);
   std::int64_t now = 0;
-  testing::ArmAllocationCounter(true);
+  test_support::ResetCountedAllocations();
+  test_support::CountAllocations(true);
   for (int i = 0; i < 20000 && !b->done(); ++i) {
     rig.arm.Read(&rig.state);
     d.eyes[0].capture_ns = d.eyes[1].capture_ns = now;
@@ -529,9 +525,9 @@ TEST(BabblerTest, CycleAllocatesNothing) {
     while (b->TryPopCapture(&cap)) {
     }
   }
-  testing::ArmAllocationCounter(false);
+  test_support::CountAllocations(false);
   EXPECT_GT(b->stats().captures, 5);
-  EXPECT_EQ(testing::AllocationCount(), 0);
+  EXPECT_EQ(test_support::CountedAllocations(), 0);
 }
 
 }  // namespace

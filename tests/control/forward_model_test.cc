@@ -36,47 +36,7 @@
 #include "vision/color_database.h"
 #include "vision/color_model.h"
 #include "vision/pipeline.h"
-
-// ----- Allocation counting (shared with babbling_test.cc) ------------------------------------
-
-// The replacements pair malloc with free; GCC cannot see that and warns.
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-
-namespace {
-thread_local bool g_armed = false;
-std::atomic<long> g_allocations{0};
-}  // namespace
-
-void* operator new(std::size_t size) {
-  if (g_armed) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-  if (g_armed) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new(std::size_t size, std::align_val_t align) {
-  if (g_armed) g_allocations.fetch_add(1, std::memory_order_relaxed);
-  const std::size_t a = static_cast<std::size_t>(align);
-  if (void* p = std::aligned_alloc(a, (size + a - 1) / a * a)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-
-namespace cubreach::control::testing {
-void ArmAllocationCounter(bool armed) {
-  if (armed) g_allocations.store(0);
-  g_armed = armed;
-}
-long AllocationCount() { return g_allocations.load(); }
-}  // namespace cubreach::control::testing
+#include "tests/support/allocation_counter.h"
 
 namespace cubreach::control {
 namespace {
@@ -239,7 +199,8 @@ TEST(ForwardModelTest, PredictAllocatesNothing) {
   FeatureVector s;
   FeatureJacobian J;
   model.Predict(q, &s, &J);  // warm
-  testing::ArmAllocationCounter(true);
+  test_support::ResetCountedAllocations();
+  test_support::CountAllocations(true);
   double sum = 0.0;
   for (int i = 0; i < 2000; ++i) {
     q[0] += 1e-5;
@@ -250,8 +211,8 @@ TEST(ForwardModelTest, PredictAllocatesNothing) {
     model.PredictPoint(q, Eigen::Vector3d(0.01, 0.0, -0.02), &uv, &d);
     sum += uv[1];
   }
-  testing::ArmAllocationCounter(false);
-  EXPECT_EQ(testing::AllocationCount(), 0);
+  test_support::CountAllocations(false);
+  EXPECT_EQ(test_support::CountedAllocations(), 0);
   EXPECT_TRUE(std::isfinite(sum));
   EXPECT_GT(model.last_min_firing(), 0.0);
 }
@@ -541,12 +502,21 @@ TEST(AdaptationTest, AdaptedNetworksReachTheRealTimeReaderWithoutBlocking) {
   }());
   std::vector<Capture> frames = Attempt(world, b.PoseAt(11), b.PoseAt(12), 40, 0);
   std::atomic<bool> stop{false};
+  // The adapter's stats belong to its thread: it reports them after each Process, published
+  // first (a reader that saw a frame counted before its publication stopped too early).
+  std::atomic<std::int64_t> frames_done{0}, published{0};
   std::thread supervisor([&] {
-    while (!stop.load()) {
+    auto process = [&] {
       adapter.Process();
+      const AdaptationStats a = adapter.stats();
+      published.store(a.published);
+      frames_done.store(a.frames);
+    };
+    while (!stop.load()) {
+      process();
       std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
-    adapter.Process();
+    process();
   });
   std::uint64_t last_version = 0;
   int version_changes = 0;
@@ -557,12 +527,12 @@ TEST(AdaptationTest, AdaptedNetworksReachTheRealTimeReaderWithoutBlocking) {
   std::size_t next = 0;
   // Until every frame is posted and processed, and the reader has seen the last publication.
   auto pending = [&] {
-    const AdaptationStats a = adapter.stats();
-    return next < frames.size() || a.frames < static_cast<std::int64_t>(frames.size()) ||
-           last_version < static_cast<std::uint64_t>(a.published);
+    return next < frames.size() || frames_done.load() < static_cast<std::int64_t>(frames.size()) ||
+           last_version < static_cast<std::uint64_t>(published.load());
   };
   while (pending() && std::chrono::steady_clock::now() < deadline) {
-    testing::ArmAllocationCounter(true);
+    test_support::ResetCountedAllocations();
+    test_support::CountAllocations(true);
     for (int cycle = 0; cycle < 20; ++cycle) {
       JointVector q;
       const Capture& c = frames[std::min(next, frames.size() - 1)];
@@ -570,8 +540,8 @@ TEST(AdaptationTest, AdaptedNetworksReachTheRealTimeReaderWithoutBlocking) {
       model.Predict(q, &s, &J);
     }
     if (next < frames.size() && adapter.Post(frames[next])) ++next;
-    testing::ArmAllocationCounter(false);
-    allocations += testing::AllocationCount();
+    test_support::CountAllocations(false);
+    allocations += test_support::CountedAllocations();
     if (model.current().version != last_version) {
       EXPECT_GT(model.current().version, last_version);
       last_version = model.current().version;

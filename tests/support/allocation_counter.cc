@@ -12,13 +12,24 @@
 namespace {
 
 std::atomic<long> g_allocations{0};
-std::atomic<bool> g_counting{false};
+thread_local bool t_counting = false;
 std::atomic<long> g_counted{0};
 
-void* Allocate(std::size_t size) {
+void Count() {
   g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (g_counting.load(std::memory_order_relaxed)) g_counted.fetch_add(1, std::memory_order_relaxed);
+  if (t_counting) g_counted.fetch_add(1, std::memory_order_relaxed);
+}
+
+void* Allocate(std::size_t size) {
+  Count();
   if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+
+void* AllocateAligned(std::size_t size, std::align_val_t align) {
+  Count();
+  const auto a = static_cast<std::size_t>(align);
+  if (void* p = std::aligned_alloc(a, (size + a - 1) / a * a)) return p;
   throw std::bad_alloc();
 }
 
@@ -29,6 +40,12 @@ void* operator new(std::size_t size) {
 }
 void* operator new[](std::size_t size) {
   return Allocate(size);
+}
+void* operator new(std::size_t size, std::align_val_t align) {
+  return AllocateAligned(size, align);
+}
+void* operator new[](std::size_t size, std::align_val_t align) {
+  return AllocateAligned(size, align);
 }
 void operator delete(void* p) noexcept {
   std::free(p);
@@ -42,6 +59,18 @@ void operator delete(void* p, std::size_t) noexcept {
 void operator delete[](void* p, std::size_t) noexcept {
   std::free(p);
 }
+void operator delete(void* p, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
+  std::free(p);
+}
 
 namespace cubreach::test_support {
 
@@ -49,7 +78,7 @@ long Allocations() {
   return g_allocations.load(std::memory_order_relaxed);
 }
 void CountAllocations(bool on) {
-  g_counting.store(on, std::memory_order_relaxed);
+  t_counting = on;
 }
 long CountedAllocations() {
   return g_counted.load(std::memory_order_relaxed);

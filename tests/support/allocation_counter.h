@@ -10,9 +10,10 @@ namespace cubreach::test_support {
 /// Every allocation since the program started, counting on or off.
 long Allocations();
 
-/// Counts the allocations from now on, on any thread, until it is turned off again.
+/// Counts this thread's allocations from now on, until it is turned off again (other threads,
+/// e.g. a supervisor publishing to the real-time thread under test, are not counted).
 void CountAllocations(bool on);
-/// Allocations made while counting was on, since the last reset.
+/// Allocations counted (on any thread that turned counting on), since the last reset.
 long CountedAllocations();
 void ResetCountedAllocations();
 
