@@ -402,11 +402,14 @@ bool GoHome(LockStepRig& rig, const std::array<double, 7>& home, double timeout_
   return rig.Request(hold, timeout_s);
 }
 
+bool PutBallAside(sim::World& world) {
+  return world.SetBallPosition(Eigen::Vector3d(-1.0, 0.0, world.scenario().ball.radius));
+}
+
 bool PlaceBall(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s,
                const Eigen::Vector3d& p_World) {
   sim::World& world = rig.simulation().world();
-  const double r = world.scenario().ball.radius;
-  world.SetBallPosition(Eigen::Vector3d(-1.0, 0.0, r));  // behind the robot, on the floor
+  PutBallAside(world);
   GoHome(rig, home, timeout_s);
   return world.SetBallPosition(p_World);
 }
@@ -572,7 +575,7 @@ std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
     // Exactly reachable: with exact features the servo gets there to a tenth of its tolerance.
     // A ball whose point lies just beyond the box's edge would pass at the tolerance itself,
     // and the servo on the robot, with vision's noise, then stalls a fraction of a pixel away.
-    sc.converged_px = std::min(sc.converged_px, 0.1 * config.servo.converged_px);
+    sc.converged_px = 0.1 * config.servo.converged_px;
     servo.Configure(sc, lo, hi);
     servo.Start(target.servo);
     control::JointVector q = start, cmd = start;

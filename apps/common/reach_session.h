@@ -198,6 +198,10 @@ struct ReachResult {
 /// waiting up to `timeout_s`. False when they did not get there in time.
 bool GoHome(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s);
 
+/// Puts the ball behind the robot, on the floor, out of the arm's reach (while the arm babbles
+/// or moves home). False when the scenario has no ball.
+bool PutBallAside(sim::World& world);
+
 /// Moves the ball to `p_World` with the arm out of its way: the ball is put aside, the arm
 /// sent home, and the ball placed (a reach leaves the hand where the last ball was, and a
 /// failed one anywhere). False when the ball cannot be placed there.

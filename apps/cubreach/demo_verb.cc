@@ -384,9 +384,7 @@ int RunDemo(const DemoOptions& opt) {
     // The arm explores a box that reaches over the ball: as on the robot, the workspace is
     // cleared while it babbles, and the ball put back afterwards.
     const Eigen::Vector3d ball_home = simulation->world().BallPosition();
-    const bool ball_parked =
-        scenario.ball.enabled &&
-        simulation->world().SetBallPosition(Eigen::Vector3d(-1.0, 0.0, scenario.ball.radius));
+    const bool ball_parked = demo::PutBallAside(simulation->world());
     summary["babbling"] = Babble(rig, babbler, writer, sizes.babble_poses, progress);
     if (ball_parked && !simulation->world().SetBallPosition(ball_home)) {
       throw std::runtime_error("the ball cannot be put back where it was before babbling");
