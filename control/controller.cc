@@ -557,6 +557,19 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
                                          head_limiter_.max_position(j));
         there = there && std::abs(head_q_[static_cast<std::size_t>(j)] - target) < tol;
       }
+      // The servo starts where the arm was sent (request.arm_target) once it is there, or once
+      // it is commanded there and has stopped short (held by something).
+      const double vtol = config_.settle_velocity_deg_s * kDegToRad;
+      bool arm_there = true, arm_stopped = true;
+      for (int j = 0; j < kNumModelJoints; ++j) {
+        const auto k = static_cast<std::size_t>(j);
+        const double target = std::clamp(request_.arm_target[k], arm_limiter_.min_position(j),
+                                         arm_limiter_.max_position(j));
+        arm_there = arm_there && std::abs(arm_q_[k] - target) < tol;
+        arm_stopped = arm_stopped && std::abs(arm_cmd_[k] - target) < 1e-9 &&
+                      std::abs(arm_state_.velocity[k]) < vtol;
+      }
+      there = there && (arm_there || arm_stopped);
       if (there) StartServo(now_ns);
       break;
     }

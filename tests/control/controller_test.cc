@@ -294,6 +294,34 @@ TEST(Controller, TracksTheBallThenReachesItWithTheOracle) {
   }
 }
 
+TEST(Controller, AReachServoesFromWhereTheArmWasSent) {
+  // The demo sends the arm into the babbling box (where the model was trained) before the servo
+  // starts: the servo must not start on the way there.
+  Bench b;
+  b.controller().SetModel(&b.oracle());
+  JointVector goal;
+  goal << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+  const Eigen::Vector3d ball = BallBelowPosture(b, goal);
+  ModeRequest reach;
+  reach.mode = Mode::kReach;
+  reach.has_ball = true;
+  reach.p_RootBall = {ball.x(), ball.y(), ball.z()};
+  reach.has_arm_target = true;
+  reach.arm_target = {-45 * kDeg, 40 * kDeg, 30 * kDeg, 75 * kDeg, 0.0, -25 * kDeg, 0.0};
+  const auto id = b.Request(reach);
+  bool servoing = false;
+  for (int i = 0; i < 5000 && !servoing; ++i) {
+    b.Step();
+    servoing = b.status().phase == Phase::kServoing;
+  }
+  ASSERT_TRUE(servoing);
+  for (std::size_t j = 0; j < 6; ++j)
+    EXPECT_NEAR(b.status().arm[j], reach.arm_target[j], 0.5 * kDeg) << "joint " << j;
+  ASSERT_TRUE(b.RunUntil(id, 20.0));
+  EXPECT_EQ(b.status().outcome, Outcome::kSucceeded) << ToString(b.status().servo);
+  EXPECT_TRUE(b.limits_ok());
+}
+
 // Known failure, left for issue 7: after probing, the Broyden-only servo stalls against the
 // joint limits ~10 px from the target (kOutOfReach after 4 s, 48 limited cycles). Run it with
 // --gtest_also_run_disabled_tests.
