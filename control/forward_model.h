@@ -279,7 +279,11 @@ struct AdaptationOptions {
   /// Start from the covariance the training data earned (S = (AᵀA + ridge I)⁻¹ over `prime`),
   /// else S = initial_covariance · I.
   double initial_covariance{1e3};
-  double prime_ridge{1e-3};
+  /// The ridge is a prior on the consequents that the training data hardly determine: a small
+  /// one (1e-3) lets a reach's local observations move them freely, and the model then fits the
+  /// reach's poses but worsens elsewhere (AdaptationTest.OnlineRlsDoesAtLeastAsWellAs…: a fresh
+  /// attempt after four 3.8 px with 1e-3, 2.1 px with 10, against 3.1 px for rebuilding).
+  double prime_ridge{10.0};
   /// Forgetting is suspended while trace(S) is above this (covariance wind-up guard); 0 = off.
   double max_covariance_trace{1e6};
   /// Observations whose error exceeds this are treated as outliers (a mis-detection) and not

@@ -418,10 +418,7 @@ double MeanError(ForwardModel* model, const std::vector<Capture>& frames) {
   return n > 0 ? sum / n : 0.0;
 }
 
-// Known failure, left for issue 7: online RLS ends at 4.7 px where rebuilding the consequents
-// after each attempt reaches 3.2 px, so the "at least as well" goal is not met yet. Run it with
-// --gtest_also_run_disabled_tests.
-TEST(AdaptationTest, DISABLED_OnlineRlsDoesAtLeastAsWellAsRebuildingAfterEachAttempt) {
+TEST(AdaptationTest, OnlineRlsDoesAtLeastAsWellAsRebuildingAfterEachAttempt) {
   // The model is trained in one world; the robot then reaches in a world whose eyes are turned by
   // 1.5° (a recalibration the model does not know about). Two ways to keep up:
   //  - rebuild: after each attempt, train a new model from scratch on all data so far
