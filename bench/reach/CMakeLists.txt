@@ -3,7 +3,7 @@
 # --- learning (issue 7): held-out RMSE of the forward model against the number of babbling poses,
 # babbled on the simulator, beside the same recipe trained on exact projections.
 add_executable(reach_learning_curve learning_curve.cc)
-target_link_libraries(reach_learning_curve PRIVATE cubreach::control cubreach::sim cubreach::vision
+target_link_libraries(reach_learning_curve PRIVATE cubreach_demo cubreach::control cubreach::sim cubreach::vision
                       cubreach_build_options)
 set_target_properties(reach_learning_curve PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 

@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <numbers>
 #include <set>
 #include <string>
 #include <vector>
@@ -25,6 +26,8 @@
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
+#include "apps/common/demo_config.h"
+#include "apps/common/reach_session.h"
 #include "control/babbling/babbler.h"
 #include "control/dataset.h"
 #include "control/forward_model.h"
@@ -44,65 +47,6 @@ std::size_t Sz(int i) { return static_cast<std::size_t>(i); }
 
 double Since(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-
-// Colours learnt from rendered views with ground-truth masks (as in the simulator test).
-std::vector<std::string> LearnSceneColours(sim::Simulation* simulation, hal::Robot* robot,
-                                           sim::Renderer* renderer, hal::JointGroup* arm,
-                                           const Babbler& babbler, vision::ColorDatabase* db) {
-  sim::World& world = simulation->world();
-  const int num_markers = static_cast<int>(world.scenario().robot.markers.size());
-  std::vector<std::vector<cv::Mat>> images(Sz(num_markers + 1)), masks(Sz(num_markers + 1));
-  sim::ScenePose pose;
-  sim::GroundTruth truth = world.MakeGroundTruth();
-  for (int view = 0; view < 8; ++view) {
-    const JointVector q = babbler.PoseAt(97 * view + 3);
-    std::array<double, 7> target{};
-    for (int j = 0; j < 6; ++j) target[Sz(j)] = q[j];
-    target[6] = babbler.wrist_yaw();
-    arm->WritePositions(target);
-    for (int t = 0; t < 1500; ++t) robot->Step(1'000'000);
-    world.CapturePose(&pose);
-    world.ComputeGroundTruth(&truth);
-    cv::Mat left, right;
-    renderer->RenderStereo(pose, &left, &right);
-    const hal::CameraIntrinsics& k = truth.intrinsics;
-    for (int i = 0; i <= num_markers; ++i) {
-      const sim::PointTruth& p = i == 0 ? static_cast<const sim::PointTruth&>(truth.ball)
-                                        : static_cast<const sim::PointTruth&>(truth.markers[Sz(i - 1)]);
-      const double radius = i == 0 ? truth.ball.radius : truth.markers[Sz(i - 1)].radius;
-      if (i == 0 && !truth.ball.present) continue;
-      for (int e = 0; e < 2; ++e) {
-        if (!p.visible(e == 0 ? hal::Eye::kLeft : hal::Eye::kRight)) continue;
-        const double z = (truth.X_WorldCamera[Sz(e)].inverse() * p.p_World).z();
-        const double r_px = k.fx * radius / z - 1.0;
-        const Eigen::Vector2d& uv = p.uv[Sz(e)];
-        if (r_px < 2.0 || uv.x() < r_px + 2 || uv.y() < r_px + 2 || uv.x() > k.width - r_px - 3 ||
-            uv.y() > k.height - r_px - 3) {
-          continue;
-        }
-        cv::Mat mask = cv::Mat::zeros(left.size(), CV_8UC1);
-        cv::circle(mask, cv::Point(static_cast<int>(std::lround(uv.x())), static_cast<int>(std::lround(uv.y()))),
-                   static_cast<int>(r_px), cv::Scalar(255), cv::FILLED);
-        images[Sz(i)].push_back(e == 0 ? left.clone() : right.clone());
-        masks[Sz(i)].push_back(mask);
-      }
-    }
-  }
-  std::vector<std::string> names;
-  for (int i = 0; i <= num_markers; ++i) {
-    const std::string name = i == 0 ? "ball" : world.scenario().robot.markers[Sz(i - 1)].name;
-    if (images[Sz(i)].empty()) {
-      if (i == 0) continue;  // no ball in view: the pipeline looks for the markers only
-      throw std::runtime_error("colour learning: marker " + name + " never in view");
-    }
-    cv::Mat all_images, all_masks;
-    cv::hconcat(images[Sz(i)], all_images);
-    cv::hconcat(masks[Sz(i)], all_masks);
-    db->Put(vision::LearnColor(all_images, all_masks, name));
-    names.push_back(name);
-  }
-  return names;
 }
 
 // Babbles `count` poses from index `first` on the simulator; returns the vision dataset and, in
@@ -130,9 +74,22 @@ BabblingDataset Babble(std::int64_t first, int count, BabblingDataset* exact) {
   bc.num_poses = count;
   const std::vector<hal::JointLimits> limits(arm->limits().begin(), arm->limits().end());
   auto babbler = std::make_unique<Babbler>(bc, limits);
+  // The demo's colours: learnt from its rendered views with ground-truth masks, in a world of
+  // its own that renders (this one renders only the babbling's captures).
   vision::ColorDatabase colours;
-  const std::vector<std::string> names =
-      LearnSceneColours(simulation.get(), robot.get(), &renderer, arm, *babbler, &colours);
+  {
+    sim::SimulationOptions colour_options;
+    auto colour_robot =
+        sim::MakeSimRobot(std::make_shared<sim::Simulation>(scenario, colour_options));
+    std::vector<std::array<double, 7>> postures;
+    for (const auto& p : demo::DemoConfig{}.colour_postures_deg) {
+      std::array<double, 7> r{};
+      for (std::size_t j = 0; j < 7; ++j) r[j] = p[j] * std::numbers::pi / 180.0;
+      postures.push_back(r);
+    }
+    colours = demo::LearnColours(*colour_robot, postures).database;
+  }
+  const std::vector<std::string> names = demo::ObjectColourNames(scenario);
   vision::PipelineConfig pc;
   for (const std::string& n : names) pc.objects.push_back({.color = n});
   vision::Pipeline pipeline(colours, pc);
