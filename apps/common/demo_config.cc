@@ -40,12 +40,20 @@ void Schema<demo::DemoConfig>::Describe(Fields<demo::DemoConfig>* f) {
   f->Add("quick", &C::quick, "Sizes of `cubreach demo --quick`");
   f->Add("controller", &C::controller, "The real-time controller");
   f->Add("home_deg", &C::home_deg, "Where the arm waits while the head looks (board order) [deg]");
+  f->Add("servo_from_box_centre", &C::servo_from_box_centre,
+         "The servo starts at the centre of the babbling box (false: from home)");
+  f->Add("reachable_pinned_deg", &C::reachable_pinned_deg,
+         "Random balls: a joint of the exact-kinematics solution this close to the servo's limit "
+         "margin is pinned; more than three pinned, not reachable [deg]",
+         Range{0.0, 20.0});
   f->Add("targets", &C::targets, "Reaches: the scenario's ball, then random positions",
          Range{1, 10000});
   f->Add("seed", &C::seed, "Seed of the random ball positions");
   f->Add("track_timeout_s", &C::track_timeout_s, "Give up looking for the ball after [s]",
          Range{0.1, 600.0});
   f->Add("reach_timeout_s", &C::reach_timeout_s, "Give up a reach after [s]", Range{0.1, 600.0});
+  f->Add("reach_attempts", &C::reach_attempts,
+         "Servo attempts per reach (a stalled servo starts again from its start)", Range{1, 10});
   f->Add("success_distance_m", &C::success_distance_m,
          "A converged reach succeeds when the palm marker is this close to its pre-grasp point "
          "(ground truth) [m]",

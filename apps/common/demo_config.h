@@ -53,10 +53,19 @@ struct DemoConfig {
   control::ControllerConfig controller{};
   /// Where the arm waits while the head looks for the ball (board order [deg]).
   std::array<double, 7> home_deg{-50.0, 35.0, 30.0, 70.0, -10.0, -20.0, 0.0};
+  /// Once the ball is triangulated the arm goes to the centre of the babbling box, where the
+  /// model was trained, and the servo starts there (false: from home, outside the box).
+  bool servo_from_box_centre{true};
+  /// Random balls: a joint of the exact-kinematics solution this close to the servo's limit
+  /// margin is pinned; more than three pinned, not reachable (demo::ReachableOptions) [deg].
+  double reachable_pinned_deg{1.0};
   int targets{1};  ///< reaches (the first at the scenario's ball, then random positions)
   std::uint64_t seed{1};  ///< of the random ball positions
   double track_timeout_s{8.0};
   double reach_timeout_s{25.0};
+  /// A servo stopped out of reach or without progress starts again from its start, the
+  /// model adapted meanwhile: attempts in all (demo::ReachOptions::attempts).
+  int reach_attempts{2};
   double success_distance_m{0.01};
 };
 

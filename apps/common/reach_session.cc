@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
+#include "control/forward_model.h"
 #include "control/servo/reach_target.h"
 #include "kinematics/camera.h"
 #include "kinematics/icub.h"
@@ -234,6 +235,11 @@ LockStepRig::LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
 
 LockStepRig::~LockStepRig() = default;
 
+void LockStepRig::AttachAdapter(control::ForwardModelAdapter* adapter) {
+  adapter_ = adapter;
+  controller_->AttachAdapter(adapter);
+}
+
 void LockStepRig::StartRecording() {
   telemetry_.clear();
   truth_log_.clear();
@@ -283,6 +289,8 @@ void LockStepRig::Vision() {
   vision::StereoDetections detections;
   pipeline_->Detect(frame_, use_windows ? &windows : nullptr, &detections);
   ++frames_processed_;
+  // What the controller posted up to this frame (it posts on each frame it takes).
+  if (adapter_ != nullptr) adapter_->Process();
   last_detections_ = detections;
   const std::int64_t capture = frame_.capture_ns();
   in_flight_.push_back(
@@ -454,7 +462,7 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
   reach.mode = control::Mode::kReach;
   reach.reach = control::ReachKind::kBall;
   reach.has_arm_target = true;
-  reach.arm_target = home;
+  reach.arm_target = options.servo_start.value_or(home);
   reach.has_ball = true;
   reach.p_RootBall = ToArray(p_RootBall);
   rig.StartRecording();
@@ -466,15 +474,24 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
       pictured = true;
     }
   };
-  rig.Request(reach, options.reach_timeout_s, each);
+  r.steps = 0;
+  r.time_s = 0.0;
+  for (r.attempts = 1;; ++r.attempts) {
+    rig.Request(reach, options.reach_timeout_s, each);
+    const control::ControllerStatus& s = rig.status();
+    // Until convergence, or for the whole servo when it did not converge.
+    r.steps += s.converged_steps >= 0 ? s.converged_steps : s.servo_steps;
+    r.time_s += s.converged_steps >= 0 ? s.converged_s : s.servo_elapsed_s;
+    const bool stalled = s.outcome == control::Outcome::kServoFailed &&
+                         (s.servo == control::ServoStatus::kOutOfReach ||
+                          s.servo == control::ServoStatus::kNoProgress);
+    if (!stalled || r.attempts >= options.attempts) break;
+  }
   rig.StopRecording();
   const control::ControllerStatus& s = rig.status();
   r.outcome = s.outcome;
   r.servo = s.servo;
   r.image_error_px = s.servo_error_px;
-  // Until convergence, or for the whole servo when it did not converge.
-  r.steps = s.converged_steps >= 0 ? s.converged_steps : s.servo_steps;
-  r.time_s = s.converged_steps >= 0 ? s.converged_s : s.servo_elapsed_s;
   r.telemetry = rig.telemetry();
   r.frame_truth = rig.frame_truth();
   r.target.fill(kNaN);
@@ -514,9 +531,18 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
 
 // ----- reachable balls -----
 
+std::array<double, 7> BabblingBoxCentre(const control::BabblingConfig& babbling) {
+  std::array<double, 7> centre{};
+  for (std::size_t j = 0; j < babbling.box_min_deg.size(); ++j)
+    centre[j] = 0.5 * (babbling.box_min_deg[j] + babbling.box_max_deg[j]) * kDegToRad;
+  centre[6] = babbling.wrist_yaw_deg * kDegToRad;
+  return centre;
+}
+
 std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
                                                   const control::ControllerConfig& config,
-                                                  int count, std::uint64_t seed) {
+                                                  int count, std::uint64_t seed,
+                                                  const ReachableOptions& reachable) {
   std::array<double, 6> head{};
   for (int i = 0; i < 6; ++i)
     head[static_cast<std::size_t>(i)] =
@@ -538,7 +564,12 @@ std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
     if (config.arm_box_max_deg.size() == 6)
       hi(j) = std::min(hi(j), config.arm_box_max_deg[k] * kDegToRad);
   }
-  const control::JointVector start = 0.5 * (lo + hi);
+  control::JointVector start = 0.5 * (lo + hi);
+  if (reachable.servo_start) {
+    for (int j = 0; j < control::kNumModelJoints; ++j)
+      start(j) = std::clamp((*reachable.servo_start)[static_cast<std::size_t>(j)], lo(j), hi(j));
+  }
+  const double pinned = (config.servo.limit_margin_deg + reachable.pinned_deg) * kDegToRad;
   const Eigen::Vector3d approach_World(config.ball_target.approach_world[0],
                                        config.ball_target.approach_world[1],
                                        config.ball_target.approach_world[2]);
@@ -591,6 +622,8 @@ std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
       q += (1.0 - std::exp(-in.dt_s * 60.0)) * (cmd - q);
     }
     if (status != control::ServoStatus::kConverged) continue;
+    const auto num_pinned = ((q - lo).array() < pinned || (hi - q).array() < pinned).count();
+    if (num_pinned > control::kNumModelJoints - 3) continue;
     std::array<Eigen::Vector3d, kNumMarkers> markers;
     oracle.MarkerPositions(q, &markers);
     bool clear = true;

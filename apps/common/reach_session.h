@@ -17,11 +17,13 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
 
+#include "control/babbling/babbler.h"
 #include "control/controller.h"
 #include "control/oracle_model.h"
 #include "sim/sim_robot.h"
@@ -94,6 +96,10 @@ class LockStepRig {
   LockStepRig& operator=(const LockStepRig&) = delete;
 
   control::Controller& controller() { return *controller_; }
+  /// Attaches `adapter` to the controller (which posts its observations) and processes it after
+  /// each camera frame: the supervisor thread's work on the robot, here in lock-step, so that
+  /// the model adapts while a reach runs. nullptr detaches.
+  void AttachAdapter(control::ForwardModelAdapter* adapter);
   sim::SimRobot& robot() { return *robot_; }
   sim::Simulation& simulation() { return robot_->simulation(); }
   const RigOptions& options() const { return options_; }
@@ -133,6 +139,7 @@ class LockStepRig {
   vision::Pipeline* pipeline_;
   RigOptions options_;
   std::unique_ptr<control::Controller> controller_;
+  control::ForwardModelAdapter* adapter_{nullptr};
   std::int64_t period_ns_;
   std::uint64_t next_id_{1};
   control::ControllerStatus status_{};
@@ -167,6 +174,13 @@ struct ReachOptions {
   /// A reach counts as a success when the servo converged and, by ground truth, the palm
   /// marker is within this of its pre-grasp point [m].
   double success_distance_m{0.01};
+  /// Where the arm goes, after the ball is triangulated, before the servo starts (board
+  /// order, radians); none: the servo starts from home.
+  std::optional<std::array<double, 7>> servo_start;
+  /// A servo that stops out of reach or without progress is started again, from servo_start,
+  /// up to this many attempts in all: the model has adapted to what the eyes saw during the
+  /// attempt (D3.5's follow-up updated its model after each attempt).
+  int attempts{1};
 };
 
 /// What one reach did, measured against the simulator's ground truth.
@@ -186,8 +200,10 @@ struct ReachResult {
   double hand_target_distance_m{0.0};  ///< truth: palm marker to its pre-grasp point
   double hand_ball_distance_m{0.0};    ///< truth: palm marker centre to ball centre
   double ball_displacement_m{0.0};     ///< truth: how far the ball moved during the reach
-  std::int64_t steps{-1};  ///< servo cycles to convergence (all of them when it did not converge)
-  double time_s{-1.0};     ///< simulated time to convergence (or of the whole servo)
+  /// Servo cycles to convergence (all of them when it did not converge), over every attempt.
+  std::int64_t steps{-1};
+  double time_s{-1.0};  ///< simulated servo time to convergence (or of the whole servo), summed
+  int attempts{0};      ///< servo attempts made
   std::array<double, control::kNumFeatures> target{};
   std::vector<control::TelemetryRecord> telemetry;  ///< during the reach
   std::vector<FrameTruth> frame_truth;
@@ -215,11 +231,29 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
                      const ReachOptions& options, int index,
                      const Eigen::Vector3d* p_RootBall = nullptr);
 
+/// The centre of the babbling box at the babbling's wrist yaw (board order [rad]): where the
+/// demo's servo starts, inside the region the model was trained on.
+std::array<double, 7> BabblingBoxCentre(const control::BabblingConfig& babbling);
+
+/// How SampleReachableBalls decides that a ball is reachable.
+struct ReachableOptions {
+  /// Where the oracle servo starts (board order [rad]; the 7th value unused); none: the
+  /// centre of the servo's box.
+  std::optional<std::array<double, 7>> servo_start;
+  /// A joint of the oracle's solution closer than this to the zone where the servo stops
+  /// driving it (its `limit_margin_deg` from the box's edge) is pinned [deg]. The palm's point
+  /// has three degrees of freedom: with more than three joints pinned the solution sits on the
+  /// box's edge, reachable by the exact kinematics with exact features, while vision's noise
+  /// leaves the servo a fraction of a pixel above its tolerance. Such balls are not reachable.
+  double pinned_deg{1.0};
+};
+
 /// Random ball positions on the table that are in view of both eyes at the fixed head pose
-/// and whose pre-grasp point the oracle servo reaches inside the servo's box (a kinematic check,
-/// no physics): "reachable". Deterministic for a seed.
+/// and whose pre-grasp point the oracle servo reaches inside the servo's box with at least three
+/// joints free (a kinematic check, no physics): "reachable". Deterministic for a seed.
 std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
                                                   const control::ControllerConfig& config,
-                                                  int count, std::uint64_t seed);
+                                                  int count, std::uint64_t seed,
+                                                  const ReachableOptions& reachable = {});
 
 }  // namespace cubreach::demo

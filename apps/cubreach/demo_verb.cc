@@ -252,6 +252,7 @@ json ReachJson(const demo::ReachResult& r, const json& pictures) {
   j["hand_ball_distance_mm"] = 1000.0 * r.hand_ball_distance_m;
   j["ball_displacement_mm"] = 1000.0 * r.ball_displacement_m;
   j["steps"] = r.steps;
+  j["attempts"] = r.attempts;
   j["time_s"] = r.time_s;
   if (!pictures.is_null()) j["pictures"] = pictures;
   return j;
@@ -429,17 +430,27 @@ int RunDemo(const DemoOptions& opt) {
     model = std::move(forward);
   }
   rig.controller().SetModel(model.get());
-  if (adapter) rig.controller().AttachAdapter(adapter.get());
+  if (adapter) rig.AttachAdapter(adapter.get());
 
   // --- reaches
   t = progress.elapsed();
-  std::vector<Eigen::Vector3d> balls;
-  if (cfg.targets > 1)
-    balls = demo::SampleReachableBalls(scenario, cfg.controller, cfg.targets - 1, cfg.seed);
   demo::ReachOptions reach_options;
   reach_options.track_timeout_s = cfg.track_timeout_s;
   reach_options.reach_timeout_s = cfg.reach_timeout_s;
   reach_options.success_distance_m = cfg.success_distance_m;
+  reach_options.attempts = cfg.reach_attempts;
+  demo::ReachableOptions reachable;
+  reachable.pinned_deg = cfg.reachable_pinned_deg;
+  reachable.servo_start = home;
+  if (cfg.servo_from_box_centre) {
+    reach_options.servo_start = demo::BabblingBoxCentre(babbling);
+    reachable.servo_start = reach_options.servo_start;
+  }
+  std::vector<Eigen::Vector3d> balls;
+  if (cfg.targets > 1) {
+    balls =
+        demo::SampleReachableBalls(scenario, cfg.controller, cfg.targets - 1, cfg.seed, reachable);
+  }
   int succeeded = 0;
   summary["reaches"] = json::array();
   for (int i = 1; i <= cfg.targets; ++i) {
@@ -471,12 +482,12 @@ int RunDemo(const DemoOptions& opt) {
     summary["reaches"].push_back(ReachJson(r, pictures));
     if (r.success) ++succeeded;
     progress.Say(
-        "reach {}/{}: {} — {} after {:.2f} s ({} steps), image error {:.2f} px (truth {:.2f}), "
+        "reach {}/{}: {} — {} after {:.2f} s ({} steps{}), image error {:.2f} px (truth {:.2f}), "
         "palm {:.1f} mm "
         "from its pre-grasp point, triangulation error {:.1f} mm",
         i, cfg.targets, r.success ? "reached" : "FAILED", control::ToString(r.servo), r.time_s,
-        r.steps, r.image_error_px, r.true_image_error_px, 1000.0 * r.hand_target_distance_m,
-        1000.0 * r.triangulation_error_m);
+        r.steps, r.attempts > 1 ? fmt::format(", {} attempts", r.attempts) : "", r.image_error_px,
+        r.true_image_error_px, 1000.0 * r.hand_target_distance_m, 1000.0 * r.triangulation_error_m);
   }
   timing["reaching_s"] = progress.elapsed() - t;
   summary["result"] = {{"reaches", cfg.targets},

@@ -170,6 +170,7 @@ void ExpectReaches(LockStepRig* rig, sim::SimRobot* robot, const sim::Scenario& 
                    const std::vector<Eigen::Vector3d>& balls,
                    const std::function<bool()>& within_limits) {
   ReachOptions options;
+  options.servo_start = BabblingBoxCentre(control::BabblingConfig{});  // as the demo does
   for (std::size_t i = 0; i < balls.size(); ++i) {
     ASSERT_TRUE(robot->simulation().world().SetBallPosition(balls[i]));
     const ReachResult r = RunReach(*rig, kHome, options, static_cast<int>(i) + 1);
@@ -193,10 +194,9 @@ TEST_F(ReachSim, ServoReachesFixedBallPositions) {
   EXPECT_GT(rig_->status().markers_located, located_before + 50);
 }
 
-// Known failure, left for issue 7: this one stops 8 mm from its pre-grasp point with joints at
-// the babbling box's edges (out of reach with the palm turned to the ball). Run with
-// --gtest_also_run_disabled_tests.
-TEST_F(ReachSim, DISABLED_ServoReachesANearbyBallPosition) {
+// It stopped 8 mm from its pre-grasp point with joints at the box's edges when the servo
+// started from home (outside the box).
+TEST_F(ReachSim, ServoReachesANearbyBallPosition) {
   ExpectReaches(rig_, robot_, *scenario_, {{0.23, -0.08, 0.59}}, [] { return WithinLimits(); });
 }
 
