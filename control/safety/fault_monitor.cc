@@ -93,13 +93,7 @@ const char* ToString(FaultCause cause) {
 
 void FaultMonitor::Configure(const FaultMonitorConfig& config,
                              std::span<const std::string> group_names) {
-  if (!(config.max_vision_age_s > 0.0) || config.overrun_streak < 1 ||
-      !(config.model_output_bound > 0.0)) {
-    throw std::invalid_argument(fmt::format(
-        "fault monitor: max_vision_age_s ({}) and model_output_bound ({}) must be > 0 and "
-        "overrun_streak ({}) >= 1",
-        config.max_vision_age_s, config.model_output_bound, config.overrun_streak));
-  }
+  Validate(config);
   config_ = config;
   group_names_ = {};
   num_named_groups_ =
@@ -110,6 +104,16 @@ void FaultMonitor::Configure(const FaultMonitorConfig& config,
     std::copy_n(name.begin(), n, group_names_[static_cast<std::size_t>(g)].begin());
   }
   Reset();
+}
+
+void FaultMonitor::Validate(const FaultMonitorConfig& config) {
+  if (!(config.max_vision_age_s > 0.0) || config.overrun_streak < 1 ||
+      !(config.model_output_bound > 0.0)) {
+    throw std::invalid_argument(fmt::format(
+        "fault monitor: max_vision_age_s ({}) and model_output_bound ({}) must be > 0 and "
+        "overrun_streak ({}) >= 1",
+        config.max_vision_age_s, config.model_output_bound, config.overrun_streak));
+  }
 }
 
 void FaultMonitor::Reset() {

@@ -102,6 +102,12 @@ class FaultMonitor {
   /// Clears the latch and the overrun streak (recovery, by command only).
   void Reset();
 
+  /// Throws std::invalid_argument for a config Configure would refuse.
+  static void Validate(const FaultMonitorConfig& config);
+  /// Replaces the config (a reload), keeping the groups' names, a latched fault and the
+  /// overrun streak. Real-time safe; `config` must have passed Validate.
+  void Retune(const FaultMonitorConfig& config) { config_ = config; }
+
   bool faulted() const { return fault_.faulted(); }
   const FaultRecord& fault() const { return fault_; }
   const FaultMonitorConfig& config() const { return config_; }
