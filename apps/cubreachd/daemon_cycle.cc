@@ -46,30 +46,80 @@ nlohmann::json FaultToJson(const control::FaultRecord& fault) {
 
 }  // namespace
 
-DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups,
-                         const control::FaultMonitorConfig& config, rt::EventLog* events)
+DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunables& tunables,
+                         rt::EventLog* events)
     : groups_(std::move(groups)),
       events_(events),
       supervisor_(events),
+      tunables_(tunables),
       // Every buffer of the status gets the groups' names here, before the loop starts.
-      status_(InitialStatus(groups_, config)) {
+      status_(InitialStatus(groups_, tunables)) {
   if (groups_.size() > static_cast<std::size_t>(control::kMaxMonitoredGroups)) {
     throw std::invalid_argument(fmt::format("cubreachd: {} joint groups (at most {} supported)",
                                             groups_.size(), control::kMaxMonitoredGroups));
   }
   const std::vector<std::string> names = GroupNames(groups_);
-  monitor_.Configure(config, names);
+  monitor_.Configure(tunables.safety, names);
+  limiters_ = Prepare(tunables).limiters;
   for (hal::JointGroup* g : groups_) {
     states_.emplace_back().Resize(g->num_joints());
     hold_positions_.emplace_back(g->num_joints(), 0.0);
+    setpoints_.emplace_back(g->num_joints(), 0.0);
   }
   last_command_.fill(hal::Status::kOk);
 }
 
+DaemonCycle::PreparedTunables DaemonCycle::Prepare(const DaemonTunables& tunables) const {
+  control::FaultMonitor::Validate(tunables.safety);
+  PreparedTunables prepared;
+  prepared.tunables = tunables;
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    try {
+      prepared.limiters[g].Configure(groups_[g]->limits(), tunables.limits);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(fmt::format("group {}: {}", groups_[g]->name(), e.what()));
+    }
+  }
+  return prepared;
+}
+
+std::uint64_t DaemonCycle::Retune(const DaemonTunables& tunables) {
+  PreparedTunables prepared = Prepare(tunables);  // throws before anything is handed over
+  const std::lock_guard lock(tunables_writer_mutex_);
+  prepared.generation = next_generation_++;
+  tunables_in_.Write(prepared);
+  return prepared.generation;
+}
+
+void DaemonCycle::ApplyTunables(const PreparedTunables& prepared, std::uint64_t cycle) {
+  tunables_ = prepared.tunables;
+  monitor_.Retune(prepared.tunables.safety);
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    control::SetpointLimiter& limiter = limiters_[g];
+    // The new limits start from the last set-point, so a hold on its way keeps its course.
+    std::array<double, control::kMaxLimitedJoints> last{};
+    const bool had_last = limiter.has_last();
+    for (int i = 0; i < limiter.num_joints(); ++i)
+      last[static_cast<std::size_t>(i)] = limiter.last(i);
+    limiter = prepared.limiters[g];
+    if (had_last) {
+      (void)limiter.Reset(
+          std::span<const double>(last.data(), static_cast<std::size_t>(limiter.num_joints())));
+    }
+  }
+  tunables_generation_ = prepared.generation;
+  tunables_cycle_ = cycle;
+  if (events_ != nullptr) {
+    events_->Post(log::Level::kInfo, "reload: tunables of generation {} in use from cycle {}",
+                  prepared.generation, cycle);
+  }
+}
+
 DaemonStatus DaemonCycle::InitialStatus(const std::vector<hal::JointGroup*>& groups,
-                                        const control::FaultMonitorConfig& config) {
+                                        const DaemonTunables& tunables) {
   DaemonStatus initial;
-  initial.safe_state = config.safe_state;
+  initial.safe_state = tunables.safety.safe_state;
+  initial.tunables = tunables;
   initial.num_groups =
       static_cast<int>(std::min<std::size_t>(groups.size(), control::kMaxMonitoredGroups));
   for (int g = 0; g < initial.num_groups; ++g) {
@@ -81,7 +131,11 @@ DaemonStatus DaemonCycle::InitialStatus(const std::vector<hal::JointGroup*>& gro
 }
 
 void DaemonCycle::Run(const rt::CycleInfo& cycle) {
+  // Between cycles: a reload's tunables, all at once.
+  if (tunables_in_.Update()) ApplyTunables(tunables_in_.read_buffer(), cycle.cycle);
+  dt_s_ = static_cast<double>(cycle.period_ns) * 1e-9;
   for (std::size_t g = 0; g < groups_.size(); ++g) groups_[g]->Read(&states_[g]);
+  const bool stopping = shutdown_requested_.load(std::memory_order_acquire);
 
   // A command that acknowledges a FAULT is decided after this cycle's check: the fault is
   // only left when its cause has gone.
@@ -93,6 +147,10 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
         (request.trigger == Trigger::kHold || request.trigger == Trigger::kIdle);
     if (cycle.wake_ns > request.expires_ns) {
       Answer(request, {false, supervisor_.state(), "expired before the loop took it"}, cycle.cycle);
+      continue;
+    }
+    if (stopping) {
+      Answer(request, {false, supervisor_.state(), "cubreachd is shutting down"}, cycle.cycle);
       continue;
     }
     if (acknowledges) {
@@ -128,12 +186,14 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
     Answer(*recovery, supervisor_.Request(recovery->trigger, cycle.cycle), cycle.cycle);
   }
 
-  if (supervisor_.state() != postured_state_) {
+  if (stopping) {
+    RunShutdown(cycle.cycle);
+  } else if (supervisor_.state() != postured_state_) {
     CommandPosture(supervisor_.state(), cycle.cycle);
   } else {
     // A busy bus (the CAN backend while a non-real-time request holds it) takes the command
-    // at a later cycle.
-    RetryBusyGroups();
+    // at a later cycle, and a hold cut by the speed limit goes on towards its target.
+    ContinuePosture();
   }
   Publish(cycle.cycle);
   // Answered only now, so that whoever reads the answer finds this cycle's status (posture
@@ -152,28 +212,24 @@ void DaemonCycle::Answer(const RequestMessage& request, const Decision& decision
 
 void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
   postured_state_ = state;
+  const Posture safe = monitor_.config().safe_state == control::SafeStateAction::kHold
+                           ? Posture::kHold
+                           : Posture::kIdle;
   switch (state) {
     case SupervisorState::kFault:
-      posture_ = monitor_.config().safe_state == control::SafeStateAction::kHold ? Posture::kHold
-                                                                                 : Posture::kIdle;
+      StartPosture(safe);
       break;
     case SupervisorState::kHold:
     case SupervisorState::kReady:
-      posture_ = Posture::kHold;
+      StartPosture(Posture::kHold);
       break;
     case SupervisorState::kIdle:
-      posture_ = Posture::kIdle;
+      StartPosture(Posture::kIdle);
       break;
     default:
       // The activities command the arm themselves (not wired yet).
       posture_ = Posture::kNone;
       return;
-  }
-  // Set-points are the positions measured this cycle, taken once: re-reading them every
-  // cycle would let a sagging arm drag its own set-point down.
-  for (std::size_t g = 0; g < groups_.size(); ++g) {
-    std::copy(states_[g].position.begin(), states_[g].position.end(), hold_positions_[g].begin());
-    CommandGroup(g);
   }
   if (events_ != nullptr) {
     int refused = 0;
@@ -187,15 +243,66 @@ void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
   }
 }
 
-void DaemonCycle::RetryBusyGroups() {
+void DaemonCycle::StartPosture(Posture posture) {
+  posture_ = posture;
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    if (posture == Posture::kHold) {
+      // The target is the positions measured this cycle, taken once: re-reading them every
+      // cycle would let a sagging arm drag its own set-point down. The limiter starts from
+      // them too, so that the hold does not jump: a joint beyond the allowed box is brought
+      // into it at the speed limit over the next cycles.
+      std::copy(states_[g].position.begin(), states_[g].position.end(), hold_positions_[g].begin());
+      (void)limiters_[g].Reset(states_[g].position);
+    }
+    CommandGroup(g);
+  }
+}
+
+void DaemonCycle::RunShutdown(std::uint64_t cycle) {
+  if (!shutdown_started_) {
+    shutdown_started_ = true;
+    // The safe state, whatever the supervisor's state; it stays until the loop stops.
+    StartPosture(monitor_.config().safe_state == control::SafeStateAction::kHold ? Posture::kHold
+                                                                                 : Posture::kIdle);
+  } else {
+    ContinuePosture();
+    ++shutdown_cycles_;
+  }
+  if (shutdown_done_.load(std::memory_order_relaxed)) return;
+  int busy = 0;
+  int taken = 0;
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    busy += last_command_[g] == hal::Status::kBusy;
+    taken += last_command_[g] == hal::Status::kOk;
+  }
+  if (busy > 0 && shutdown_cycles_ < kShutdownRetryCycles) return;
+  if (events_ != nullptr) {
+    const char* format =
+        monitor_.config().safe_state == control::SafeStateAction::kHold
+            ? "shutdown at cycle {}: the arm to its safe state (hold), taken by {} of {} joint "
+              "groups"
+            : "shutdown at cycle {}: the arm to its safe state (idle), taken by {} of {} joint "
+              "groups";
+    events_->Post(
+        taken == static_cast<int>(groups_.size()) ? log::Level::kInfo : log::Level::kError, format,
+        cycle, taken, groups_.size());
+  }
+  shutdown_done_.store(true, std::memory_order_release);
+}
+
+void DaemonCycle::ContinuePosture() {
   if (posture_ == Posture::kNone) return;
   for (std::size_t g = 0; g < groups_.size(); ++g) {
-    if (last_command_[g] == hal::Status::kBusy) CommandGroup(g);
+    if (last_command_[g] == hal::Status::kBusy ||
+        (last_command_[g] == hal::Status::kOk && converging_[g])) {
+      CommandGroup(g);
+    }
   }
 }
 
 void DaemonCycle::CommandGroup(std::size_t g) {
   hal::JointGroup& group = *groups_[g];
+  converging_[g] = false;
   if (posture_ == Posture::kIdle) {
     last_command_[g] = group.SetControlMode(hal::ControlMode::kIdle);
     return;
@@ -204,7 +311,18 @@ void DaemonCycle::CommandGroup(std::size_t g) {
   if (group.control_mode() != hal::ControlMode::kPosition) {
     status = group.SetControlMode(hal::ControlMode::kPosition);
   }
-  if (status == hal::Status::kOk) status = group.WritePositions(hold_positions_[g]);
+  if (status == hal::Status::kOk) {
+    // Clamped to the joints' limits (less the margin) and to the speed limit.
+    const control::LimitReport report =
+        limiters_[g].Limit(hold_positions_[g], dt_s_, setpoints_[g]);
+    if (report.rejected && !limiters_[g].has_last()) {
+      // Not a single finite measurement to hold: nothing safe to write.
+      status = hal::Status::kInvalidArgument;
+    } else {
+      status = group.WritePositions(setpoints_[g]);
+      converging_[g] = report.velocity_clamped != 0;
+    }
+  }
   last_command_[g] = status;
 }
 
@@ -233,12 +351,18 @@ void DaemonCycle::Publish(std::uint64_t cycle) {
   s.fault = monitor_.fault();
   s.last_fault = last_fault_;
   s.overrun_run = monitor_.overrun_run();
+  s.safe_state = tunables_.safety.safe_state;
+  s.tunables = tunables_;
+  s.tunables_generation = tunables_generation_;
+  s.tunables_cycle = tunables_cycle_;
+  s.stopping = shutdown_started_;
   s.num_recent_transitions = supervisor_.RecentTransitions(s.transitions);
   s.num_transitions = supervisor_.num_transitions();
   for (std::size_t g = 0; g < groups_.size(); ++g) {
     s.groups[g].faults = states_[g].any_fault();
     s.groups[g].mode = groups_[g]->control_mode();
     s.groups[g].last_command = last_command_[g];
+    s.groups[g].enabled = groups_[g]->enabled();
   }
   s.requests_decided = requests_decided_;
   status_.Publish();
@@ -273,7 +397,8 @@ std::optional<DecisionMessage> DaemonCycle::Decide(Trigger trigger,
   }
 }
 
-const DaemonStatus& DaemonCycle::status() {
+DaemonStatus DaemonCycle::status() {
+  const std::lock_guard lock(status_reader_mutex_);
   status_.Update();
   return status_.read_buffer();
 }
@@ -287,7 +412,7 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
       const Trigger trigger = request.command == Command::kHold ? Trigger::kHold : Trigger::kIdle;
       const std::optional<DecisionMessage> answer = Decide(trigger, timeout);
       if (!answer) return ErrorReply(request.id, "the control loop did not answer");
-      const DaemonStatus& s = status();
+      const DaemonStatus s = status();
       const Decision& d = answer->decision;
       if (!d.accepted) {
         std::string message = fmt::format("{} refused in {}: {}", ToString(request.command),
@@ -308,10 +433,16 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
       if (!refused.empty()) result["posture_refused"] = std::move(refused);
       return OkReply(request.id, std::move(result));
     }
+    case Command::kShutdown:
+      // Replied to before the loop acts: the socket writes this reply before it next polls,
+      // and the daemon stops the socket only after the loop has stopped.
+      RequestShutdown();
+      return OkReply(request.id,
+                     {{"stopping", true}, {"safe_state", control::ToString(status().safe_state)}});
     default:
       return ErrorReply(request.id,
                         fmt::format("'{}' is not available in this version of cubreachd "
-                                    "(the daemon serves status, hold and idle)",
+                                    "(the daemon serves status, hold, idle, reload and shutdown)",
                                     ToString(request.command)));
   }
 }
@@ -333,15 +464,31 @@ nlohmann::json StatusToJson(const DaemonStatus& s) {
     groups.push_back({{"name", std::string(group.name.data())},
                       {"faults", hal::DescribeFaults(group.faults)},
                       {"mode", hal::ToString(group.mode)},
+                      {"enabled", group.enabled},
                       {"last_command", hal::ToString(group.last_command)}});
   }
+  const control::FaultMonitorConfig& safety = s.tunables.safety;
+  const control::SetpointLimiterConfig& limits = s.tunables.limits;
+  nlohmann::json tunables = {{"generation", s.tunables_generation},
+                             {"since_cycle", s.tunables_cycle},
+                             {"safety",
+                              {{"max_vision_age_s", safety.max_vision_age_s},
+                               {"overrun_streak", safety.overrun_streak},
+                               {"model_output_bound", safety.model_output_bound},
+                               {"safe_state", control::ToString(safety.safe_state)}}},
+                             {"limits",
+                              {{"position_margin_deg", limits.position_margin_deg},
+                               {"velocity_fraction", limits.velocity_fraction},
+                               {"max_velocity_deg_s", limits.max_velocity_deg_s}}}};
   return {{"running", s.running},
+          {"stopping", s.stopping},
           {"cycle", s.cycle},
           {"state", ToString(s.state)},
           {"fault", FaultToJson(s.fault)},
           {"last_fault", FaultToJson(s.last_fault)},
           {"safe_state", control::ToString(s.safe_state)},
           {"overrun_run", s.overrun_run},
+          {"tunables", std::move(tunables)},
           {"transitions", std::move(transitions)},
           {"num_transitions", s.num_transitions},
           {"groups", std::move(groups)}};

@@ -3,19 +3,25 @@
 /// @file
 /// What cubreachd does every control cycle, and how the control socket talks to it.
 ///
-/// The real-time side (Run, once per cycle): read every joint group, apply the requests that
-/// arrived from the socket through the supervisor, run the fault monitor, force FAULT and
-/// command the arm's safe state in the same cycle when it trips, command the posture of a
-/// new state (hold, idle), and publish a status snapshot.
+/// The real-time side (Run, once per cycle): take a new set of tunables if a reload handed
+/// one over, read every joint group, apply the requests that arrived from the socket through
+/// the supervisor, run the fault monitor, force FAULT and command the arm's safe state in the
+/// same cycle when it trips, command the posture of a new state (hold, idle) or, once a
+/// shutdown was requested, the safe state, and publish a status snapshot. Every position
+/// set-point goes through a control::SetpointLimiter per group.
 ///
-/// The socket side (one thread: Submit, TakeDecision, Handle, status): requests go to the
-/// loop through an SPSC ring and decisions come back through another; the status is read
-/// from a triple buffer. Nothing is shared under a lock.
+/// The socket side (one thread: Submit, TakeDecision, Handle): requests go to the loop
+/// through an SPSC ring and decisions come back through another. The status is read from a
+/// triple buffer and new tunables are handed over through another; the few locks on their
+/// non-real-time ends (several threads read the status, reload from the socket and SIGHUP)
+/// are never taken by the loop.
 
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cstdint>
 #include <limits>
+#include <mutex>
 #include <optional>
 #include <vector>
 
@@ -24,6 +30,7 @@
 #include "apps/cubreachd/protocol.h"
 #include "apps/cubreachd/supervisor.h"
 #include "control/safety/fault_monitor.h"
+#include "control/safety/setpoint_limiter.h"
 #include "hal/joint_group.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
@@ -31,6 +38,16 @@
 #include "rt/triple_buffer.h"
 
 namespace cubreach::daemon {
+
+/// What a reload may change while the loop runs (docs/daemon.md: the tunables). Trivially
+/// copyable.
+struct DaemonTunables {
+  control::FaultMonitorConfig safety{};
+  control::SetpointLimiterConfig limits{};  ///< for every joint group
+};
+
+/// Cycles a shutdown waits for groups that answered kBusy before it stops anyway.
+inline constexpr int kShutdownRetryCycles = 50;
 
 /// A request on its way to the loop.
 struct RequestMessage {
@@ -54,6 +71,7 @@ struct GroupStatus {
   hal::FaultMask faults{hal::kNoFault};  ///< union over the group's joints
   hal::ControlMode mode{hal::ControlMode::kIdle};
   hal::Status last_command{hal::Status::kOk};  ///< of the last posture command (hold, idle)
+  bool enabled{false};
 };
 
 /// What `status` shows; published by the loop every cycle. Trivially copyable.
@@ -64,6 +82,10 @@ struct DaemonStatus {
   control::FaultRecord fault{};       ///< the latched fault (cause kNone when there is none)
   control::FaultRecord last_fault{};  ///< the most recent fault, kept after recovery
   control::SafeStateAction safe_state{control::SafeStateAction::kHold};
+  DaemonTunables tunables{};             ///< the ones in use
+  std::uint64_t tunables_generation{0};  ///< 0 at start, +1 per reload the loop applied
+  std::uint64_t tunables_cycle{0};       ///< the cycle that applied the last reload
+  bool stopping{false};                  ///< a shutdown was requested and the loop saw it
   int overrun_run{0};
   std::array<Transition, kTransitionHistory> transitions{};  ///< newest first
   std::size_t num_recent_transitions{0};
@@ -76,10 +98,14 @@ struct DaemonStatus {
 class DaemonCycle {
  public:
   /// `groups` (at most control::kMaxMonitoredGroups) must outlive this object, as must
-  /// `events` (may be null). Throws std::invalid_argument for a bad config or too many
-  /// groups.
-  DaemonCycle(std::vector<hal::JointGroup*> groups, const control::FaultMonitorConfig& config,
+  /// `events` (may be null). Throws std::invalid_argument for a bad config (also limits a
+  /// group's joints cannot take) or too many groups.
+  DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunables& tunables,
               rt::EventLog* events);
+  /// With the default limiter config.
+  DaemonCycle(std::vector<hal::JointGroup*> groups, const control::FaultMonitorConfig& config,
+              rt::EventLog* events)
+      : DaemonCycle(std::move(groups), DaemonTunables{config, {}}, events) {}
   DaemonCycle(const DaemonCycle&) = delete;
   DaemonCycle& operator=(const DaemonCycle&) = delete;
 
@@ -93,6 +119,26 @@ class DaemonCycle {
   Supervisor& mutable_supervisor() { return supervisor_; }
   const control::FaultMonitor& monitor() const { return monitor_; }
   std::span<const hal::JointState> joint_states() const { return states_; }
+  const control::SetpointLimiter& limiter(std::size_t group) const { return limiters_[group]; }
+
+  // --- any thread ---
+
+  /// Asks the loop to put the arm in its safe state (safety.safe_state) at its next cycle
+  /// and then to finish: shutdown_done() turns true once the command was taken by every
+  /// group (or refused other than kBusy, or after kShutdownRetryCycles). Requests arriving
+  /// after it are refused.
+  void RequestShutdown() { shutdown_requested_.store(true, std::memory_order_release); }
+  bool shutdown_requested() const { return shutdown_requested_.load(std::memory_order_acquire); }
+  bool shutdown_done() const { return shutdown_done_.load(std::memory_order_acquire); }
+
+  /// Hands new tunables to the loop, which takes them at the start of its next cycle (all
+  /// at once; a latched fault, the overrun streak and the last set-points are kept). Built
+  /// here, off the loop: throws std::invalid_argument (nothing handed over) when the limits
+  /// leave a group's joints no room. Returns the generation the status will show once the
+  /// loop applied it.
+  std::uint64_t Retune(const DaemonTunables& tunables);
+  /// The latest status the loop published (a copy).
+  DaemonStatus status();
 
   // --- socket side (one thread) ---
 
@@ -105,28 +151,43 @@ class DaemonCycle {
   std::optional<DecisionMessage> TakeDecision(std::uint64_t id);
   /// Submit, then wait for the decision up to `timeout`. Empty when the loop did not answer.
   std::optional<DecisionMessage> Decide(Trigger trigger, std::chrono::milliseconds timeout);
-  /// The latest status the loop published.
-  const DaemonStatus& status();
 
-  /// Answers a control-socket request: `status`, and `hold` / `idle` through the supervisor.
-  /// The other commands are refused until their activities are wired into the daemon.
+  /// Answers a control-socket request: `status`, `hold` / `idle` through the supervisor, and
+  /// `shutdown` (RequestShutdown, replied to at once). `reload` is the daemon's (it knows the
+  /// file); the other commands are refused until their activities are wired into the daemon.
   nlohmann::json Handle(const Request& request,
                         std::chrono::milliseconds timeout = std::chrono::milliseconds(1000));
 
  private:
+  // Limiters for `tunables.limits`, built off the loop.
+  struct PreparedTunables {
+    DaemonTunables tunables{};
+    std::array<control::SetpointLimiter, control::kMaxMonitoredGroups> limiters{};
+    std::uint64_t generation{0};
+  };
+  PreparedTunables Prepare(const DaemonTunables& tunables) const;
+  void ApplyTunables(const PreparedTunables& prepared, std::uint64_t cycle);
+
   void Answer(const RequestMessage& request, const Decision& decision, std::uint64_t cycle);
   enum class Posture : std::uint8_t { kNone, kHold, kIdle };
   void CommandPosture(SupervisorState state, std::uint64_t cycle);
+  void StartPosture(Posture posture);
+  void RunShutdown(std::uint64_t cycle);
   void CommandGroup(std::size_t group);
-  void RetryBusyGroups();
+  void ContinuePosture();
   void PostFault(std::uint64_t cycle);
   void Publish(std::uint64_t cycle);
   static DaemonStatus InitialStatus(const std::vector<hal::JointGroup*>& groups,
-                                    const control::FaultMonitorConfig& config);
+                                    const DaemonTunables& tunables);
 
   std::vector<hal::JointGroup*> groups_;
   std::vector<hal::JointState> states_;
-  std::vector<std::vector<double>> hold_positions_;  // sized once
+  std::vector<std::vector<double>> hold_positions_;  // sized once: the hold's target
+  std::vector<std::vector<double>> setpoints_;       // sized once: what the limiter let out
+  std::array<control::SetpointLimiter, control::kMaxMonitoredGroups> limiters_{};
+  // The hold's set-point still on its way (cut by the speed limit) into the allowed box.
+  std::array<bool, control::kMaxMonitoredGroups> converging_{};
+  double dt_s_{0.0};  // this cycle's period
   rt::EventLog* events_;
   control::FaultMonitor monitor_;
   Supervisor supervisor_;
@@ -136,12 +197,25 @@ class DaemonCycle {
   Posture posture_{Posture::kNone};
   std::array<hal::Status, control::kMaxMonitoredGroups> last_command_{};
   std::uint64_t requests_decided_{0};
+  DaemonTunables tunables_{};
+  std::uint64_t tunables_generation_{0};
+  std::uint64_t tunables_cycle_{0};
+
+  // Shutdown: requested from any thread, run by the loop.
+  std::atomic<bool> shutdown_requested_{false};
+  std::atomic<bool> shutdown_done_{false};
+  bool shutdown_started_{false};
+  int shutdown_cycles_{0};
 
   rt::SpscRing<RequestMessage, 16> requests_;
   rt::SpscRing<DecisionMessage, 16> decisions_;
   std::array<DecisionMessage, 16> answers_{};  // this cycle's, sent after its status
   std::size_t num_answers_{0};
   rt::TripleBuffer<DaemonStatus> status_;
+  std::mutex status_reader_mutex_;  // the triple buffer has one reader: the readers take turns
+  rt::TripleBuffer<PreparedTunables> tunables_in_;
+  std::mutex tunables_writer_mutex_;  // and one writer
+  std::uint64_t next_generation_{1};  // under tunables_writer_mutex_
   std::uint64_t next_request_id_{1};  // socket side
 };
 

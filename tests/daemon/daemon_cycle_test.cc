@@ -10,11 +10,16 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <limits>
 #include <new>
+#include <sstream>
 #include <thread>
+
+#include <spdlog/sinks/ostream_sink.h>
+#include <spdlog/spdlog.h>
 
 #include "apps/cubreachd/control_socket.h"
 #include "hal/fake/fake_robot.h"
@@ -25,6 +30,19 @@ namespace cubreach::daemon {
 namespace {
 
 using namespace std::chrono_literals;
+
+// Formats the queued events as cubreachd's log thread does, into a string.
+std::string DrainToText(rt::EventLog& events) {
+  std::ostringstream text;
+  auto logger = std::make_shared<spdlog::logger>(
+      "daemon-cycle-test", std::make_shared<spdlog::sinks::ostream_sink_mt>(text));
+  logger->set_pattern("%v");
+  const auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(logger);
+  events.Drain();
+  spdlog::set_default_logger(previous);
+  return text.str();
+}
 
 // The fake robot with an arm and a head, powered and in position mode, away from zero.
 struct Rig {
@@ -219,7 +237,10 @@ TEST(DaemonCycle, RecoveryOnlyByACommandAndOnlyOnceTheCauseHasGone) {
 
 TEST(DaemonCycle, RunNeverAllocates) {
   Rig rig;
-  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  // Beyond the allowed box: the hold is stepped into it over the next cycles.
+  rig.arm->SetPositions(std::vector<double>{1.49, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7});
+  rt::EventLog events;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), &events);
   rig.Cycle(cycle);  // first touches outside the count
   test_support::ResetCountedAllocations();
   test_support::CountAllocations(true);
@@ -233,9 +254,147 @@ TEST(DaemonCycle, RunNeverAllocates) {
   test_support::CountAllocations(true);
   for (int i = 0; i < 5; ++i) cycle.Run(rig.Next());
   test_support::CountAllocations(false);
-  EXPECT_EQ(test_support::CountedAllocations(), 0);
   ASSERT_TRUE(cycle.TakeDecision(id));
   EXPECT_EQ(cycle.status().state, SupervisorState::kHold);
+  EXPECT_GT(rig.arm->commands_written(), 5u) << "the hold was stepped while counting";
+
+  // A reload taken by the loop, then a shutdown (built off the loop, applied in it).
+  DaemonTunables tunables;
+  tunables.safety.overrun_streak = 9;
+  tunables.limits.max_velocity_deg_s = 10.0;
+  const std::uint64_t generation = cycle.Retune(tunables);
+  cycle.RequestShutdown();
+  test_support::CountAllocations(true);
+  for (int i = 0; i < 5; ++i) cycle.Run(rig.Next());
+  test_support::CountAllocations(false);
+  EXPECT_EQ(test_support::CountedAllocations(), 0);
+  EXPECT_EQ(cycle.status().tunables_generation, generation);
+  EXPECT_TRUE(cycle.shutdown_done());
+}
+
+// Every set-point the daemon writes stays inside the joints' limits (less the margin) and
+// moves no faster than the speed limit, the hold included.
+TEST(DaemonCycle, TheHoldGoesThroughTheSetpointLimiter) {
+  Rig rig;
+  // The fake's joints span [-1.5, 1.5] rad at 1 rad/s; the default limits keep set-points
+  // 3 deg inside and at half that speed (0.5 rad/s, under the 60 deg/s cap).
+  const double box_hi = 1.5 - 3.0 * M_PI / 180.0;
+  rig.arm->SetPositions(std::vector<double>{1.49, 0.2, 0.3, 0.4, 0.5, 0.6, -1.499});
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  EXPECT_DOUBLE_EQ(cycle.limiter(1).max_position(0), box_hi);
+  EXPECT_DOUBLE_EQ(cycle.limiter(1).max_velocity(0), 0.5);
+  rig.Cycle(cycle);
+  const std::uint64_t id = cycle.Submit(Trigger::kHold);
+  cycle.Run(rig.Next());
+  ASSERT_TRUE(cycle.TakeDecision(id));
+  ASSERT_EQ(rig.arm->commands_written(), 1u);
+  // One cycle's step (0.5 rad/s for 1 ms) from where the arm was, towards the box.
+  EXPECT_NEAR(rig.arm->last_command()[0], 1.49 - 0.0005, 1e-12);
+  EXPECT_NEAR(rig.arm->last_command()[6], -1.499 + 0.0005, 1e-12);
+  EXPECT_DOUBLE_EQ(rig.arm->last_command()[1], 0.2) << "a joint inside the box holds where it is";
+  double previous = rig.arm->last_command()[0];
+  std::size_t written = rig.arm->commands_written();
+  for (int i = 0; i < 200; ++i) {
+    cycle.Run(rig.Next());
+    if (rig.arm->commands_written() == written) break;  // arrived: no more writes
+    written = rig.arm->commands_written();
+    const double now = rig.arm->last_command()[0];
+    EXPECT_LE(previous - now, 0.0005 + 1e-12);
+    EXPECT_GE(now, box_hi - 1e-12);
+    previous = now;
+  }
+  EXPECT_DOUBLE_EQ(rig.arm->last_command()[0], box_hi);
+  EXPECT_DOUBLE_EQ(rig.arm->last_command()[6], -box_hi);
+  const std::size_t arrived = rig.arm->commands_written();
+  EXPECT_GT(arrived, 50u);
+  for (int i = 0; i < 10; ++i) cycle.Run(rig.Next());
+  EXPECT_EQ(rig.arm->commands_written(), arrived) << "held once arrived";
+}
+
+TEST(DaemonCycle, ShutdownCommandsTheSafeStateAtTheNextCycleThenSaysDone) {
+  for (const auto action : {control::SafeStateAction::kHold, control::SafeStateAction::kIdle}) {
+    Rig rig;
+    for (hal::JointGroup* g : rig.groups) g->SetControlMode(hal::ControlMode::kDirect);
+    rt::EventLog events;
+    DaemonCycle cycle(rig.groups, Rig::Config(action), &events);
+    for (int i = 0; i < 3; ++i) rig.Cycle(cycle);
+    const std::size_t before = rig.arm->commands_written();
+    cycle.RequestShutdown();
+    EXPECT_TRUE(cycle.shutdown_requested());
+    EXPECT_FALSE(cycle.shutdown_done());
+    // A request after it is refused.
+    const std::uint64_t id = cycle.Submit(Trigger::kHold);
+    rig.Cycle(cycle);
+    EXPECT_TRUE(cycle.shutdown_done());
+    const hal::ControlMode expected = action == control::SafeStateAction::kHold
+                                          ? hal::ControlMode::kPosition
+                                          : hal::ControlMode::kIdle;
+    for (hal::JointGroup* g : rig.groups) EXPECT_EQ(g->control_mode(), expected) << g->name();
+    if (action == control::SafeStateAction::kHold) {
+      EXPECT_EQ(rig.arm->commands_written(), before + 1);
+      EXPECT_DOUBLE_EQ(rig.arm->last_command()[6], 0.7);
+    }
+    const std::optional<DecisionMessage> answer = cycle.TakeDecision(id);
+    ASSERT_TRUE(answer);
+    EXPECT_FALSE(answer->decision.accepted);
+    EXPECT_STREQ(answer->decision.reason, "cubreachd is shutting down");
+    EXPECT_TRUE(cycle.status().stopping);
+    EXPECT_EQ(cycle.supervisor().num_transitions(), 0u) << "the supervisor was not asked";
+    // The event says what was commanded and how many groups took it.
+    const std::string log = DrainToText(events);
+    EXPECT_NE(log.find(action == control::SafeStateAction::kHold
+                           ? "the arm to its safe state (hold), taken by 2 of 2 joint groups"
+                           : "the arm to its safe state (idle), taken by 2 of 2 joint groups"),
+              std::string::npos)
+        << log;
+  }
+}
+
+TEST(DaemonCycle, RetunedTunablesAreTakenAtTheNextCycleAndKeepTheLatchedFault) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  rig.arm->InjectFault(0, hal::kFaultSilent);
+  rig.Cycle(cycle);
+  ASSERT_EQ(cycle.status().state, SupervisorState::kFault);
+  rig.arm->ClearFaults();
+
+  DaemonTunables tunables{Rig::Config(control::SafeStateAction::kIdle), {}};
+  tunables.safety.overrun_streak = 7;
+  tunables.limits.max_velocity_deg_s = 5.0;
+  const std::uint64_t generation = cycle.Retune(tunables);
+  EXPECT_EQ(generation, 1u);
+  EXPECT_EQ(cycle.status().tunables_generation, 0u) << "not before the loop took it";
+  EXPECT_EQ(cycle.monitor().config().overrun_streak, 3);
+  const rt::CycleInfo next = rig.Next();
+  cycle.Run(next);
+  const DaemonStatus s = cycle.status();
+  EXPECT_EQ(s.tunables_generation, 1u);
+  EXPECT_EQ(s.tunables_cycle, next.cycle);
+  EXPECT_EQ(s.tunables.safety.overrun_streak, 7);
+  EXPECT_EQ(s.safe_state, control::SafeStateAction::kIdle);
+  EXPECT_EQ(cycle.monitor().config().overrun_streak, 7);
+  EXPECT_NEAR(cycle.limiter(1).max_velocity(0), 5.0 * M_PI / 180.0, 1e-12);
+  EXPECT_EQ(s.state, SupervisorState::kFault) << "a reload acknowledges nothing";
+  EXPECT_EQ(s.fault.cause, control::FaultCause::kJointFault);
+  const nlohmann::json j = StatusToJson(s);
+  EXPECT_EQ(j["tunables"]["generation"], 1);
+  EXPECT_EQ(j["tunables"]["safety"]["overrun_streak"], 7);
+  EXPECT_EQ(j["tunables"]["limits"]["max_velocity_deg_s"], 5.0);
+  EXPECT_EQ(j["safe_state"], "idle");
+}
+
+TEST(DaemonCycle, RetuneRefusesLimitsAGroupCannotTakeAndHandsNothingOver) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  DaemonTunables tunables;
+  tunables.limits.position_margin_deg = 89.0;  // the fake's joints span 172 deg
+  EXPECT_THROW(cycle.Retune(tunables), std::invalid_argument);
+  tunables = {};
+  tunables.safety.overrun_streak = 0;
+  EXPECT_THROW(cycle.Retune(tunables), std::invalid_argument);
+  rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().tunables_generation, 0u);
+  EXPECT_EQ(cycle.monitor().config().overrun_streak, 3);
 }
 
 TEST(DaemonCycle, AcceptedHoldSaysWhichGroupsRefusedThePosture) {
@@ -313,6 +472,39 @@ TEST(DaemonCycle, AHoldTheBusRefusedIsSentAgainAtTheNextCycles) {
   EXPECT_DOUBLE_EQ(rig.arm->last_command()[6], 0.7);
   rig.Cycle(cycle);
   EXPECT_EQ(rig.arm->commands_written(), written + 1) << "sent once it was taken";
+}
+
+TEST(DaemonCycle, AShutdownWaitsForABusyGroupThenSaysHowManyTookIt) {
+  Rig rig;
+  BusyGroup busy(rig.arm, 2);
+  rt::EventLog events;
+  DaemonCycle cycle({&busy}, Rig::Config(control::SafeStateAction::kHold), &events);
+  rig.Cycle(cycle);
+  const std::size_t written = rig.arm->commands_written();
+  cycle.RequestShutdown();
+  rig.Cycle(cycle);  // busy
+  EXPECT_FALSE(cycle.shutdown_done());
+  rig.Cycle(cycle);  // busy again
+  EXPECT_FALSE(cycle.shutdown_done());
+  rig.Cycle(cycle);  // taken
+  EXPECT_TRUE(cycle.shutdown_done());
+  EXPECT_EQ(rig.arm->commands_written(), written + 1);
+  EXPECT_NE(DrainToText(events).find("taken by 1 of 1 joint groups"), std::string::npos);
+
+  // A group that stays busy does not keep the daemon from stopping.
+  Rig stuck_rig;
+  BusyGroup stuck(stuck_rig.arm, 1'000'000);
+  rt::EventLog stuck_events;
+  DaemonCycle stuck_cycle({&stuck}, Rig::Config(control::SafeStateAction::kHold), &stuck_events);
+  stuck_cycle.RequestShutdown();
+  int cycles = 0;
+  while (!stuck_cycle.shutdown_done() && cycles < 10 * kShutdownRetryCycles) {
+    stuck_rig.Cycle(stuck_cycle);
+    ++cycles;
+  }
+  EXPECT_TRUE(stuck_cycle.shutdown_done());
+  EXPECT_EQ(cycles, kShutdownRetryCycles + 1);
+  EXPECT_NE(DrainToText(stuck_events).find("taken by 0 of 1 joint groups"), std::string::npos);
 }
 
 TEST(DaemonCycle, ARequestTheClientGaveUpOnIsNotObeyedLater) {
