@@ -50,5 +50,7 @@ void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("control", &app::DaemonConfig::control, "The control socket");
   f->Add("safety", &app::DaemonConfig::safety,
          "The fault monitor: what faults the daemon and what the arm does then");
+  f->Add("limits", &app::DaemonConfig::limits,
+         "Set-point limits of every joint group (inside the robot's own joint and speed limits)");
 }
 }  // namespace cubreach::config

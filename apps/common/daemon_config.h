@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "control/safety/fault_monitor.h"
+#include "control/safety/setpoint_limiter.h"
 #include "core/config_schema.h"
 #include "core/log.h"
 #include "hal/backend_registry.h"
@@ -30,6 +31,8 @@ struct DaemonConfig {
   hal::BackendSelection robot{"fake", {}, {}};
   ControlConfig control{};
   cubreach::control::FaultMonitorConfig safety{};  // qualified: `control` is a member too
+  /// Every position set-point the daemon writes, for every joint group.
+  cubreach::control::SetpointLimiterConfig limits{};
 };
 
 /// Loads `file` and checks the selected backends' options too. Throws config::ConfigError.

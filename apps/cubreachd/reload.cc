@@ -1,0 +1,144 @@
+#include "apps/cubreachd/reload.h"
+
+#include <map>
+#include <stdexcept>
+#include <thread>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+#include <yaml-cpp/yaml.h>
+
+namespace cubreach::daemon {
+
+namespace {
+
+using Flat = std::map<std::string, std::string>;
+
+// Every leaf of the effective config (backend options included) by its dotted key.
+void Flatten(const YAML::Node& node, const std::string& key, Flat* out) {
+  if (node.IsMap()) {
+    if (node.size() == 0) (*out)[key] = "{}";
+    for (const auto& entry : node) {
+      const std::string name = entry.first.as<std::string>();
+      Flatten(entry.second, key.empty() ? name : key + "." + name, out);
+    }
+  } else if (node.IsSequence()) {
+    if (node.size() == 0) (*out)[key] = "[]";
+    for (std::size_t i = 0; i < node.size(); ++i) {
+      Flatten(node[i], fmt::format("{}[{}]", key, i), out);
+    }
+  } else if (node.IsScalar()) {
+    (*out)[key] = node.Scalar();
+  } else {
+    (*out)[key] = "~";
+  }
+}
+
+Flat FlatConfig(const app::DaemonConfig& config) {
+  Flat flat;
+  Flatten(YAML::Load(app::EffectiveConfig(config)), "", &flat);
+  return flat;
+}
+
+// The limiter refuses a margin that leaves a joint no room: the file's `limits.
+// position_margin_deg`, located where it is written.
+config::ConfigError LimitsError(const std::filesystem::path& file, const std::string& message) {
+  int line = 0;
+  int column = 0;
+  try {
+    const YAML::Node margin = config::ParseYamlFile(file)["limits"]["position_margin_deg"];
+    if (margin && margin.Mark().line >= 0) {
+      line = margin.Mark().line + 1;
+      column = margin.Mark().column + 1;
+    }
+  } catch (const std::exception&) {
+    // Loaded a moment ago; if it went since, the message says enough without a line.
+  }
+  return config::ConfigError(file.string(), line, column, "limits.position_margin_deg", message);
+}
+
+}  // namespace
+
+DaemonTunables TunablesOf(const app::DaemonConfig& config) {
+  return DaemonTunables{config.safety, config.limits};
+}
+
+bool IsTunableKey(std::string_view key) {
+  return key.starts_with("safety.") || key.starts_with("limits.");
+}
+
+ReloadPlan PlanReload(const std::filesystem::path& file, const app::DaemonConfig& running) {
+  const app::DaemonConfig loaded = app::LoadDaemonConfig(file);
+  ReloadPlan plan;
+  plan.next = running;
+  plan.next.safety = loaded.safety;
+  plan.next.limits = loaded.limits;
+  const Flat before = FlatConfig(running);
+  const Flat after = FlatConfig(loaded);
+  Flat keys = before;
+  keys.insert(after.begin(), after.end());
+  for (const auto& [key, unused] : keys) {
+    const auto b = before.find(key);
+    const auto a = after.find(key);
+    const std::string old_value = b == before.end() ? "(none)" : b->second;
+    const std::string new_value = a == after.end() ? "(none)" : a->second;
+    if (old_value == new_value) continue;
+    if (IsTunableKey(key)) {
+      plan.changed.push_back(fmt::format("{}: {} -> {}", key, old_value, new_value));
+    } else {
+      plan.needs_restart.push_back(fmt::format("{} changed: needs a restart", key));
+    }
+  }
+  return plan;
+}
+
+nlohmann::json Reloader::Reload(std::int64_t id, std::chrono::milliseconds apply_timeout) {
+  const std::lock_guard lock(mutex_);
+  auto refuse = [&](const config::ConfigError& e) {
+    spdlog::error("cubreachd: reload refused, the running config is kept: {}", e.what());
+    nlohmann::json reply =
+        ErrorReply(id, fmt::format("reload refused, the running config is kept: {}", e.what()));
+    reply["file"] = e.file();
+    reply["line"] = e.line();
+    reply["key"] = e.key();
+    return reply;
+  };
+  ReloadPlan plan;
+  std::uint64_t generation = 0;
+  try {
+    plan = PlanReload(file_, running_);
+  } catch (const config::ConfigError& e) {
+    return refuse(e);
+  }
+  try {
+    generation = cycle_->Retune(TunablesOf(plan.next));
+  } catch (const std::invalid_argument& e) {
+    return refuse(LimitsError(file_, e.what()));
+  }
+  running_ = plan.next;  // handed over: the loop takes it at its next cycle
+  for (const std::string& change : plan.changed) spdlog::info("cubreachd: reload: {}", change);
+  for (const std::string& key : plan.needs_restart) spdlog::warn("cubreachd: reload: {}", key);
+
+  const auto deadline = std::chrono::steady_clock::now() + apply_timeout;
+  DaemonStatus status = cycle_->status();
+  while (status.tunables_generation < generation) {
+    if (std::chrono::steady_clock::now() >= deadline) {
+      spdlog::error("cubreachd: reload: the control loop has not taken the new tunables yet");
+      return ErrorReply(id, fmt::format("the control loop has not taken the tunables of {} within "
+                                        "{} ms (it will at its next cycle)",
+                                        file_.string(), apply_timeout.count()));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    status = cycle_->status();
+  }
+  spdlog::info("cubreachd: reloaded {}: {} tunables changed, in use from cycle {}", file_.string(),
+               plan.changed.size(), status.tunables_cycle);
+  nlohmann::json result = {{"file", file_.string()},
+                           {"generation", generation},
+                           {"applied_at_cycle", status.tunables_cycle},
+                           {"changed", plan.changed},
+                           {"needs_restart", plan.needs_restart}};
+  return OkReply(id, std::move(result));
+}
+
+}  // namespace cubreach::daemon

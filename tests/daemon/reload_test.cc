@@ -1,0 +1,212 @@
+// Reloading the daemon's config: the tunables (safety:, limits:) reach the running loop all at
+// once between two cycles; a bad file keeps the running config and says file, line and key;
+// the other keys need a restart and say so.
+
+#include "apps/cubreachd/reload.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include "hal/fake/fake_robot.h"
+
+namespace cubreach::daemon {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::string Config(const std::string& extra, double period_s = 0.001) {
+  return "loop:\n  period_s: " + std::to_string(period_s) +
+         "\n"
+         "realtime:\n  priority: 0\n"
+         "robot:\n  backend: fake\n  options:\n    groups:\n"
+         "      right_arm: {num_joints: 7, min_position: -0.5, max_position: 0.5}\n"
+         "control:\n  socket: /tmp/cubreach-reload-test.sock\n" +
+         extra;
+}
+
+class ReloadTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    app::RegisterBackends();
+    dir_ = std::filesystem::temp_directory_path() /
+           ("cubreach-reload-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    std::filesystem::create_directories(dir_);
+    file_ = dir_ / "cubreachd.yaml";
+    Write(Config("safety:\n  overrun_streak: 5\n"));
+  }
+  void TearDown() override {
+    StopLoop();
+    std::filesystem::remove_all(dir_);
+  }
+  void Write(const std::string& text) { std::ofstream(file_) << text; }
+
+  // The daemon's pieces: the cycle on the fake robot, run by a loop on its own thread.
+  void StartLoop(const app::DaemonConfig& config) {
+    robot_ = std::make_unique<hal::fake::FakeRobot>(
+        hal::fake::FakeRobotOptions{{{"right_arm", {7, -0.5, 0.5, 1.0, 0.02}}}, false});
+    std::vector<hal::JointGroup*> groups{robot_->joint_group("right_arm")};
+    cycle_ = std::make_unique<DaemonCycle>(groups, TunablesOf(config), nullptr);
+    loop_ = std::make_unique<rt::Loop>(rt::LoopConfig{0.001, rt::OverrunPolicy::kSkipMissed});
+    thread_ = std::thread([this] {
+      loop_->Run([this](const rt::CycleInfo& info) {
+        rt::CycleInfo on_time = info;
+        on_time.missed_periods = 0;  // a loaded test machine is not what this is about
+        cycle_->Run(on_time);
+      });
+    });
+  }
+  void StopLoop() {
+    if (loop_) loop_->Stop();
+    if (thread_.joinable()) thread_.join();
+  }
+
+  std::filesystem::path dir_;
+  std::filesystem::path file_;
+  std::unique_ptr<hal::fake::FakeRobot> robot_;
+  std::unique_ptr<DaemonCycle> cycle_;
+  std::unique_ptr<rt::Loop> loop_;
+  std::thread thread_;
+};
+
+bool Contains(const nlohmann::json& list, const std::string& item) {
+  for (const auto& entry : list) {
+    if (entry == item) return true;
+  }
+  return false;
+}
+
+TEST_F(ReloadTest, PlanSeparatesTheTunablesFromTheKeysThatNeedARestart) {
+  const app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  Write(Config(
+      "safety:\n  overrun_streak: 7\n  safe_state: idle\nlimits:\n  max_velocity_deg_s: 20\n",
+      0.002));
+  const ReloadPlan plan = PlanReload(file_, running);
+  EXPECT_EQ(plan.next.safety.overrun_streak, 7);
+  EXPECT_EQ(plan.next.safety.safe_state, control::SafeStateAction::kIdle);
+  EXPECT_DOUBLE_EQ(plan.next.limits.max_velocity_deg_s, 20.0);
+  EXPECT_DOUBLE_EQ(plan.next.loop.period_s, 0.001) << "a restart key is not applied";
+  ASSERT_EQ(plan.needs_restart.size(), 1u) << ::testing::PrintToString(plan.needs_restart);
+  EXPECT_EQ(plan.needs_restart[0], "loop.period_s changed: needs a restart");
+  ASSERT_EQ(plan.changed.size(), 3u) << ::testing::PrintToString(plan.changed);
+  EXPECT_EQ(plan.changed[0], "limits.max_velocity_deg_s: 60 -> 20");
+  EXPECT_EQ(plan.changed[1], "safety.overrun_streak: 5 -> 7");
+  EXPECT_EQ(plan.changed[2], "safety.safe_state: hold -> idle");
+
+  // The backend's options need a restart too.
+  Write(
+      "loop:\n  period_s: 0.001\nrealtime:\n  priority: 0\n"
+      "robot:\n  backend: fake\n  options:\n    groups:\n"
+      "      right_arm: {num_joints: 6, min_position: -0.5, max_position: 0.5}\n"
+      "control:\n  socket: /tmp/other.sock\nsafety:\n  overrun_streak: 5\n");
+  const ReloadPlan other = PlanReload(file_, running);
+  EXPECT_TRUE(other.changed.empty()) << ::testing::PrintToString(other.changed);
+  EXPECT_NE(std::find(other.needs_restart.begin(), other.needs_restart.end(),
+                      "robot.options.groups.right_arm.num_joints changed: needs a restart"),
+            other.needs_restart.end())
+      << ::testing::PrintToString(other.needs_restart);
+  EXPECT_NE(std::find(other.needs_restart.begin(), other.needs_restart.end(),
+                      "control.socket changed: needs a restart"),
+            other.needs_restart.end());
+}
+
+TEST_F(ReloadTest, ATunableReachesTheRunningLoopAndTheStatus) {
+  const app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  StartLoop(running);
+  Reloader reloader(file_, running, cycle_.get());
+  Write(Config("safety:\n  overrun_streak: 7\nlimits:\n  max_velocity_deg_s: 20\n", 0.002));
+  const nlohmann::json reply = reloader.Reload(4, 5000ms);
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  EXPECT_EQ(reply["id"], 4);
+  EXPECT_EQ(reply["result"]["generation"], 1);
+  EXPECT_TRUE(Contains(reply["result"]["changed"], "safety.overrun_streak: 5 -> 7"))
+      << reply.dump();
+  EXPECT_TRUE(Contains(reply["result"]["needs_restart"], "loop.period_s changed: needs a restart"))
+      << reply.dump();
+  const DaemonStatus s = cycle_->status();
+  EXPECT_EQ(s.tunables_generation, 1u);
+  EXPECT_EQ(s.tunables.safety.overrun_streak, 7);
+  EXPECT_EQ(reply["result"]["applied_at_cycle"], s.tunables_cycle);
+  EXPECT_NEAR(cycle_->limiter(0).max_velocity(0), 20.0 * M_PI / 180.0, 1e-12);
+
+  // Again: nothing left to change, and the restart key still says so (it was not applied).
+  const nlohmann::json again = reloader.Reload(5, 5000ms);
+  ASSERT_EQ(again["ok"], true) << again.dump();
+  EXPECT_TRUE(again["result"]["changed"].empty()) << again.dump();
+  EXPECT_TRUE(Contains(again["result"]["needs_restart"], "loop.period_s changed: needs a restart"));
+}
+
+TEST_F(ReloadTest, ABrokenFileKeepsTheRunningConfigAndSaysFileLineAndKey) {
+  const app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  StartLoop(running);
+  Reloader reloader(file_, running, cycle_.get());
+  const std::string common = Config("");
+  const int lines = static_cast<int>(std::count(common.begin(), common.end(), '\n'));
+
+  struct Case {
+    std::string extra;
+    int line;  // where the error is, counted from the first line after the common part
+    std::string key;
+  };
+  const std::vector<Case> cases{
+      {"safety:\n  overrun_streak: 0\n", 2, "safety.overrun_streak"},
+      {"safety:\n  overrun_streek: 7\n", 2, "safety.overrun_streek"},
+      {"safety:\n  safe_state: float\n", 2, "safety.safe_state"},
+      // Valid for the schema, but leaves the fake's 57 deg joints no room.
+      {"limits:\n  position_margin_deg: 29\n", 2, "limits.position_margin_deg"},
+  };
+  for (const Case& c : cases) {
+    Write(Config(c.extra));
+    const nlohmann::json reply = reloader.Reload(6, 5000ms);
+    ASSERT_EQ(reply["ok"], false) << c.extra << reply.dump();
+    const std::string error = reply["error"];
+    const std::string where = file_.string() + ":" + std::to_string(lines + c.line) + ":";
+    EXPECT_NE(error.find(where), std::string::npos) << where << " in " << error;
+    EXPECT_NE(error.find(c.key), std::string::npos) << error;
+    EXPECT_NE(error.find("the running config is kept"), std::string::npos) << error;
+    EXPECT_EQ(reply["file"], file_.string());
+    EXPECT_EQ(reply["line"], lines + c.line);
+    EXPECT_EQ(reply["key"], c.key);
+  }
+  // A YAML syntax error is located too.
+  Write(Config("safety:\n  overrun_streak: [5\n"));
+  const nlohmann::json syntax = reloader.Reload(7, 5000ms);
+  ASSERT_EQ(syntax["ok"], false);
+  EXPECT_NE(syntax["error"].get<std::string>().find(file_.string() + ":"), std::string::npos);
+  EXPECT_GT(syntax["line"].get<int>(), 0);
+
+  const DaemonStatus s = cycle_->status();
+  EXPECT_EQ(s.tunables_generation, 0u) << "nothing was handed over";
+  EXPECT_EQ(s.tunables.safety.overrun_streak, 5);
+  EXPECT_EQ(cycle_->monitor().config().overrun_streak, 5);
+
+  // The running config is the one a later good reload is compared with.
+  Write(Config("safety:\n  overrun_streak: 6\n"));
+  const nlohmann::json fixed = reloader.Reload(8, 5000ms);
+  ASSERT_EQ(fixed["ok"], true) << fixed.dump();
+  EXPECT_TRUE(Contains(fixed["result"]["changed"], "safety.overrun_streak: 5 -> 6"));
+  EXPECT_TRUE(fixed["result"]["needs_restart"].empty()) << fixed.dump();
+}
+
+TEST_F(ReloadTest, AReloadTheLoopDoesNotTakeIsAnErrorNotASilentSuccess) {
+  const app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  robot_ = std::make_unique<hal::fake::FakeRobot>(hal::fake::FakeRobotOptions{});
+  std::vector<hal::JointGroup*> groups{robot_->joint_group("right_arm")};
+  DaemonCycle cycle(groups, TunablesOf(running), nullptr);  // no loop runs it
+  Reloader reloader(file_, running, &cycle);
+  Write(Config("safety:\n  overrun_streak: 7\n"));
+  const nlohmann::json reply = reloader.Reload(9, 50ms);
+  EXPECT_EQ(reply["ok"], false) << reply.dump();
+  EXPECT_NE(reply["error"].get<std::string>().find("has not taken"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace cubreach::daemon
