@@ -1,14 +1,21 @@
 // cubreachd: the robot-PC daemon. It loads and checks its config, sets up logging and real-time
-// scheduling, opens the robot backend and runs the fixed-rate loop until SIGTERM or SIGINT.
+// scheduling, opens the robot backend, enables its joint groups and runs the fixed-rate loop.
 // Each cycle reads every joint group, runs the fault monitor and the supervisor, and puts the
 // arm in its safe state in the cycle a fault appears (daemon_cycle.h). The control socket
-// serves `status`, `hold` and `idle` (docs/daemon.md).
+// serves `status`, `hold`, `idle`, `reload` and `shutdown` (docs/daemon.md). SIGTERM, SIGINT
+// and `shutdown` put the arm in its safe state through the loop, then stop; SIGHUP and
+// `reload` re-read the config (reload.h). Under systemd (Type=notify) it says READY once the
+// loop runs, keeps a STATUS line and pings the watchdog while the loop's cycles advance.
 
 #include <pthread.h>
 #include <signal.h>
 
+#include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
+#include <optional>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -18,6 +25,8 @@
 #include "apps/common/daemon_config.h"
 #include "apps/cubreachd/control_socket.h"
 #include "apps/cubreachd/daemon_cycle.h"
+#include "apps/cubreachd/reload.h"
+#include "apps/cubreachd/systemd_notify.h"
 #include "core/log.h"
 #include "hal/robot.h"
 #include "rt/event_log.h"
@@ -27,8 +36,37 @@
 namespace {
 
 using namespace cubreach;
+using Clock = std::chrono::steady_clock;
 
-int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
+// Powers every group before the loop's first cycle (Enable may block: never from the loop).
+// A busy bus is retried for up to `timeout`; a group that stays disabled is logged, and its
+// postures are then refused (status shows `enabled` and `last_command`).
+void EnableGroups(const std::vector<hal::JointGroup*>& groups, std::chrono::milliseconds timeout) {
+  for (hal::JointGroup* group : groups) {
+    const auto deadline = Clock::now() + timeout;
+    hal::Status status = group->Enable();
+    while (status == hal::Status::kBusy && Clock::now() < deadline) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      status = group->Enable();
+    }
+    if (status == hal::Status::kOk) {
+      spdlog::info("cubreachd: joint group {} enabled", group->name());
+    } else {
+      spdlog::error("cubreachd: joint group {} could not be enabled: {}", group->name(),
+                    hal::ToString(status));
+    }
+  }
+}
+
+std::string SystemdStatusLine(const daemon::DaemonStatus& s) {
+  std::string line = fmt::format("{}, cycle {}", daemon::ToString(s.state), s.cycle);
+  if (s.fault.faulted()) line += fmt::format(", fault: {}", s.fault.text());
+  if (s.stopping) line += ", stopping";
+  return line;
+}
+
+int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
+              const sigset_t& signals) {
   log::Setup(config.logging);
 
   std::unique_ptr<hal::Robot> robot = hal::Robots().Create(config.robot);
@@ -40,9 +78,13 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
                robot->backend(), groups.size(), config.loop.period_s,
                control::ToString(config.safety.safe_state));
 
+  EnableGroups(groups, std::chrono::milliseconds(5000));
+
   rt::Loop loop(config.loop);
   rt::EventLog events;
-  daemon::DaemonCycle cycle(groups, config.safety, &events);
+  daemon::DaemonCycle cycle(groups, daemon::TunablesOf(config), &events);
+  // Absolute, so that errors name the file wherever the daemon was started from.
+  daemon::Reloader reloader(std::filesystem::absolute(config_file), config, &cycle);
 
   daemon::ControlSocketOptions socket_options;
   socket_options.path = config.control.socket;
@@ -50,6 +92,10 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
   socket_options.max_clients = config.control.max_clients;
   // Declared after `cycle`, so that it stops (and no handler runs) before the cycle goes.
   daemon::ControlSocket socket(socket_options, [&](const daemon::Request& request) {
+    if (request.command == daemon::Command::kReload) return reloader.Reload(request.id);
+    if (request.command == daemon::Command::kShutdown) {
+      spdlog::info("cubreachd: shutdown requested over the control socket");
+    }
     nlohmann::json reply = cycle.Handle(request);
     if (request.command == daemon::Command::kStatus && reply.value("ok", false)) {
       const rt::TimingStats::Snapshot stats = loop.stats().Take();
@@ -67,11 +113,22 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
   });
   spdlog::info("cubreachd: control socket at {}", socket_options.path.string());
 
+  // SIGTERM / SIGINT: the loop puts the arm in its safe state, then stops. SIGHUP: reload.
+  std::atomic<bool> signals_done{false};
   std::thread signal_thread([&] {
-    int signal = 0;
-    sigwait(&signals, &signal);
-    spdlog::info("cubreachd: signal {} received, stopping", signal);
-    loop.Stop();
+    while (true) {
+      int signal = 0;
+      if (sigwait(&signals, &signal) != 0) continue;
+      if (signals_done.load()) return;
+      if (signal == SIGHUP) {
+        spdlog::info("cubreachd: SIGHUP: reloading {}", config_file);
+        (void)reloader.Reload(0);
+        continue;
+      }
+      spdlog::info("cubreachd: signal {} received: the arm to its safe state, then stopping",
+                   signal);
+      cycle.RequestShutdown();
+    }
   });
 
   std::thread rt_thread([&] {
@@ -88,17 +145,59 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
         reported = faults;
       }
       robot->Step(info.period_ns);
+      // Only once the safe state was commanded (daemon_cycle.h: RequestShutdown).
+      if (cycle.shutdown_done()) loop.Stop();
     });
   });
   socket.Start();
 
+  // The main thread: the log, and systemd (READY once the loop has run a few cycles, STATUS
+  // once a second, watchdog pings only while the loop's cycle counter advances).
+  daemon::SystemdNotifier notifier;
+  if (notifier.active()) {
+    spdlog::info("cubreachd: systemd notification on, watchdog interval {} ms",
+                 notifier.watchdog_interval().count() / 1000);
+  }
+  bool ready = false;
+  bool stopping_said = false;
+  auto next_status = Clock::now();
+  auto next_ping = Clock::now();
+  std::optional<Clock::time_point> shutdown_deadline;
   while (!loop.stop_requested()) {
     events.Drain();
+    const auto now = Clock::now();
+    if (!ready && loop.cycles() >= 3) {
+      ready = true;
+      notifier.Ready(SystemdStatusLine(cycle.status()));
+      spdlog::info("cubreachd: ready (the loop runs)");
+      next_status = now + std::chrono::seconds(1);
+    }
+    if (ready && now >= next_status) {
+      notifier.Status(SystemdStatusLine(cycle.status()));
+      next_status = now + std::chrono::seconds(1);
+    }
+    if (ready && notifier.watchdog_interval().count() > 0 && now >= next_ping) {
+      notifier.PingIfProgressing(loop.cycles());
+      next_ping = now + notifier.watchdog_interval();
+    }
+    if (cycle.shutdown_requested()) {
+      if (!stopping_said) {
+        stopping_said = true;
+        notifier.Stopping();
+        shutdown_deadline = now + std::chrono::seconds(2);
+      } else if (now > *shutdown_deadline) {
+        // The loop did not run the shutdown (stalled): stop it without the safe state.
+        spdlog::error("cubreachd: the loop did not command the safe state within 2 s; stopping");
+        loop.Stop();
+      }
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   rt_thread.join();
-  socket.Stop();
+  if (!stopping_said) notifier.Stopping();
+  socket.Stop();  // after the loop: a `shutdown` reply was written before the socket polls again
   events.Drain();
+  signals_done.store(true);
   pthread_kill(signal_thread.native_handle(), SIGTERM);  // wake it if it is still waiting
   signal_thread.join();
 
@@ -123,12 +222,13 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   try {
     app::RegisterBackends();
     const app::DaemonConfig config = app::LoadDaemonConfig(config_file);
-    return RunDaemon(config, signals);
+    return RunDaemon(config_file, config, signals);
   } catch (const config::ConfigError& e) {
     fmt::print(stderr, "cubreachd: configuration error: {}\n", e.what());
     return 2;

@@ -3,3 +3,10 @@ cubreach_add_test(daemon_tests LABELS daemon
           daemon_cycle_test.cc reload_test.cc
   DEPS cubreachd_core cubreach::hal_fake cubreach_test_allocation_counter)
 
+# cubreachd itself as a process: signals, the control socket, systemd's notify socket.
+cubreach_add_test(cubreachd_process_tests LABELS daemon TIMEOUT 120
+  SOURCES cubreachd_process_test.cc
+  DEPS cubreachd_core)
+target_compile_definitions(cubreachd_process_tests PRIVATE
+  CUBREACHD_PATH="$<TARGET_FILE:cubreachd>")
+add_dependencies(cubreachd_process_tests cubreachd)
