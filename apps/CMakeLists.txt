@@ -52,3 +52,17 @@ target_link_libraries(cubreachd PRIVATE cubreachd_core cubreach_app_common CLI11
                       cubreach_build_options)
 
 install(TARGETS cubreach cubreachd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# The systemd unit, its paths filled in at install time for the prefix installed to (so that
+# `cmake --install build --prefix P` gives ExecStart=P/bin/cubreachd). The example configs go
+# to share/cubreach/config (cmake/CubreachInstall.cmake, which leaves config/systemd out).
+set(CUBREACH_SYSTEMD_UNIT_DIR "lib/systemd/system" CACHE STRING
+    "Where `cmake --install` puts cubreachd.service (relative to the prefix unless absolute)")
+install(CODE "
+  set(CUBREACH_UNIT_TEMPLATE \"${PROJECT_SOURCE_DIR}/config/systemd/cubreachd.service\")
+  set(CUBREACH_UNIT_OUT \"${CMAKE_CURRENT_BINARY_DIR}/cubreachd.service\")
+  set(CUBREACH_BINDIR \"${CMAKE_INSTALL_BINDIR}\")
+  set(CUBREACH_SYSCONFDIR \"${CMAKE_INSTALL_SYSCONFDIR}\")")
+install(SCRIPT ${PROJECT_SOURCE_DIR}/cmake/ConfigureSystemdUnit.cmake)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cubreachd.service
+        DESTINATION ${CUBREACH_SYSTEMD_UNIT_DIR})
