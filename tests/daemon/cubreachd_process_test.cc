@@ -341,6 +341,10 @@ class FakeSystemd {
     address.sun_family = AF_UNIX;
     std::strncpy(address.sun_path, path_.c_str(), sizeof(address.sun_path) - 1);
     EXPECT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&address), sizeof(address)), 0);
+    // The kernel stamps each datagram on arrival: the gaps between pings do not depend on
+    // when this (possibly descheduled) test gets round to reading them.
+    const int on = 1;
+    EXPECT_EQ(::setsockopt(fd_, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof(on)), 0);
   }
   ~FakeSystemd() {
     ::close(fd_);
@@ -349,13 +353,30 @@ class FakeSystemd {
   const std::filesystem::path& path() const { return path_; }
   struct Message {
     std::string text;
-    Clock::time_point at;
+    double arrived_s;  ///< the kernel's receive time stamp (CLOCK_REALTIME) [s]
   };
   void Collect() {
-    char buffer[4096];
-    ssize_t n;
-    while ((n = ::recv(fd_, buffer, sizeof(buffer), 0)) > 0) {
-      messages_.push_back({std::string(buffer, static_cast<std::size_t>(n)), Clock::now()});
+    while (true) {
+      char buffer[4096];
+      alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec))];
+      iovec iov{buffer, sizeof(buffer)};
+      msghdr message{};
+      message.msg_iov = &iov;
+      message.msg_iovlen = 1;
+      message.msg_control = control;
+      message.msg_controllen = sizeof(control);
+      const ssize_t n = ::recvmsg(fd_, &message, 0);
+      if (n <= 0) return;
+      double arrived = -1.0;
+      for (cmsghdr* c = CMSG_FIRSTHDR(&message); c != nullptr; c = CMSG_NXTHDR(&message, c)) {
+        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_TIMESTAMPNS) {
+          timespec t{};
+          std::memcpy(&t, CMSG_DATA(c), sizeof(t));
+          arrived = static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+        }
+      }
+      EXPECT_GE(arrived, 0.0) << "no receive time stamp";
+      messages_.push_back({std::string(buffer, static_cast<std::size_t>(n)), arrived});
     }
   }
   /// Collects until `done(messages)` or the deadline.
@@ -402,18 +423,16 @@ TEST(Cubreachd, TellsSystemdReadyAndItsStatusAndPingsTheWatchdogAtItsInterval) {
                                    [](const auto& m) { return m.text.starts_with("STATUS="); });
   EXPECT_TRUE(status->text.starts_with("STATUS=IDLE, cycle ")) << status->text;
   // Pings at about the interval (0.5 s): never faster, and on average not much slower.
-  std::vector<Clock::time_point> pings;
+  std::vector<double> pings;
   for (const auto& m : messages) {
-    if (m.text == "WATCHDOG=1") pings.push_back(m.at);
+    if (m.text == "WATCHDOG=1") pings.push_back(m.arrived_s);
   }
   ASSERT_GE(pings.size(), 6u);
   std::vector<double> gaps;
-  for (std::size_t i = 1; i < pings.size(); ++i) {
-    gaps.push_back(std::chrono::duration<double>(pings[i] - pings[i - 1]).count());
-  }
+  for (std::size_t i = 1; i < pings.size(); ++i) gaps.push_back(pings[i] - pings[i - 1]);
   std::sort(gaps.begin(), gaps.end());
-  EXPECT_GE(gaps.front(), 0.4) << all;
-  EXPECT_LE(gaps[gaps.size() / 2], 1.0) << all;
+  EXPECT_GE(gaps.front(), 0.4) << ::testing::PrintToString(gaps);
+  EXPECT_LE(gaps[gaps.size() / 2], 1.0) << ::testing::PrintToString(gaps);
 
   // A state change shows in the next STATUS line.
   ASSERT_EQ(daemon.Ask("hold")["ok"], true);
