@@ -116,6 +116,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   // SIGTERM / SIGINT: the loop puts the arm in its safe state, then stops. SIGHUP: reload.
   std::atomic<bool> signals_done{false};
   std::thread signal_thread([&] {
+    pthread_setname_np(pthread_self(), "cubreachd-sig");
     while (true) {
       int signal = 0;
       if (sigwait(&signals, &signal) != 0) continue;
@@ -132,6 +133,8 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   });
 
   std::thread rt_thread([&] {
+    // Named, for `top -H` and `ps -L` (and the test that stops only this thread).
+    pthread_setname_np(pthread_self(), "cubreachd-rt");
     rt::ApplyRealtimeSettings(config.realtime);
     hal::FaultMask reported = hal::kNoFault;
     loop.Run([&](const rt::CycleInfo& info) {

@@ -6,14 +6,17 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/ptrace.h>
 #include <sys/socket.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -445,6 +448,77 @@ TEST(Cubreachd, TellsSystemdReadyAndItsStatusAndPingsTheWatchdogAtItsInterval) {
   ExpectCleanExit(daemon);
   systemd.Collect();
   EXPECT_EQ(Count(systemd.messages(), "STOPPING=1"), 1);
+}
+
+double RealtimeNow() {
+  timespec t{};
+  ::clock_gettime(CLOCK_REALTIME, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+// The thread of `pid` called `name` (cubreachd names its loop thread), or -1.
+pid_t FindThread(pid_t pid, const std::string& name) {
+  const std::filesystem::path tasks = "/proc/" + std::to_string(pid) + "/task";
+  for (const auto& task : std::filesystem::directory_iterator(tasks)) {
+    std::ifstream comm(task.path() / "comm");
+    std::string line;
+    std::getline(comm, line);
+    if (line == name) return static_cast<pid_t>(std::stol(task.path().filename().string()));
+  }
+  return -1;
+}
+
+int CountAfter(const std::vector<FakeSystemd::Message>& messages, const std::string& prefix,
+               double after_s) {
+  return static_cast<int>(std::count_if(messages.begin(), messages.end(), [&](const auto& m) {
+    return m.arrived_s > after_s && m.text.starts_with(prefix);
+  }));
+}
+
+// A stalled loop: only the loop's thread is stopped (ptrace's group-stop-free interrupt of
+// that one thread; SIGSTOP would stop every thread, the pinging one too). The pings stop while
+// the main thread, still running, keeps sending STATUS lines whose cycle no longer moves; they
+// come back once the thread runs again.
+TEST(Cubreachd, WatchdogPingsStopWhileOnlyTheLoopThreadIsStoppedAndResumeAfter) {
+  FakeSystemd systemd("stall");
+  Daemon daemon("stall");
+  daemon.WriteConfig("");
+  daemon.Start({"NOTIFY_SOCKET=" + systemd.path().string(), "WATCHDOG_USEC=400000"});
+  ASSERT_TRUE(systemd.WaitFor([](const auto& m) { return Count(m, "WATCHDOG=1") >= 3; }))
+      << daemon.Log();
+  const pid_t rt = FindThread(daemon.pid(), "cubreachd-rt");
+  ASSERT_GT(rt, 0) << "no thread named cubreachd-rt";
+  if (::ptrace(PTRACE_SEIZE, rt, nullptr, nullptr) != 0) {
+    GTEST_SKIP() << "ptrace not permitted here: " << std::strerror(errno);
+  }
+  ASSERT_EQ(::ptrace(PTRACE_INTERRUPT, rt, nullptr, nullptr), 0) << std::strerror(errno);
+  int wait_status = 0;
+  ASSERT_EQ(::waitpid(rt, &wait_status, __WALL), rt);
+  ASSERT_TRUE(WIFSTOPPED(wait_status));
+  const double stalled = RealtimeNow();
+
+  // Three STATUS lines after the stop (about 3 s, 7 ping intervals of 0.2 s): the main thread
+  // runs; the loop does not.
+  const bool statuses =
+      systemd.WaitFor([&](const auto& m) { return CountAfter(m, "STATUS=", stalled) >= 3; });
+  const double resumed = RealtimeNow();
+  EXPECT_EQ(::ptrace(PTRACE_DETACH, rt, nullptr, nullptr), 0) << std::strerror(errno);
+  ASSERT_TRUE(statuses) << daemon.Log();
+  // At most one ping right after the stop (the counter had advanced since the previous one).
+  EXPECT_LE(CountAfter(systemd.messages(), "WATCHDOG=1", stalled), 1);
+  std::vector<std::string> lines;
+  for (const auto& m : systemd.messages()) {
+    if (m.arrived_s > stalled + 1.5 && m.text.starts_with("STATUS=")) lines.push_back(m.text);
+  }
+  ASSERT_GE(lines.size(), 2u);
+  EXPECT_EQ(lines.front(), lines.back()) << "the cycle in STATUS does not move while stalled";
+
+  // Running again: the pings come back.
+  EXPECT_TRUE(systemd.WaitFor([&](const auto& m) {
+    return CountAfter(m, "WATCHDOG=1", resumed) >= 3;
+  })) << daemon.Log();
+  ::kill(daemon.pid(), SIGTERM);
+  ExpectCleanExit(daemon);
 }
 
 }  // namespace
