@@ -107,6 +107,8 @@ void DaemonCycle::ApplyTunables(const PreparedTunables& prepared, std::uint64_t 
           std::span<const double>(last.data(), static_cast<std::size_t>(limiter.num_joints())));
     }
   }
+  // A hold already written is limited again: a wider margin pulls it into the new box.
+  if (posture_ == Posture::kHold) converging_.fill(true);
   tunables_generation_ = prepared.generation;
   tunables_cycle_ = cycle;
   if (events_ != nullptr) {

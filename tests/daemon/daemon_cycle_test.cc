@@ -383,6 +383,24 @@ TEST(DaemonCycle, RetunedTunablesAreTakenAtTheNextCycleAndKeepTheLatchedFault) {
   EXPECT_EQ(j["safe_state"], "idle");
 }
 
+TEST(DaemonCycle, AWiderMarginPullsAHoldAlreadyWrittenIntoTheNewBox) {
+  Rig rig;
+  rig.arm->SetPositions(std::vector<double>{1.4, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7});
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  const std::uint64_t id = cycle.Submit(Trigger::kHold);
+  rig.Cycle(cycle);
+  ASSERT_TRUE(cycle.TakeDecision(id));
+  ASSERT_DOUBLE_EQ(rig.arm->last_command()[0], 1.4) << "inside the 3 deg box: held as measured";
+  const std::size_t written = rig.arm->commands_written();
+  DaemonTunables tunables{Rig::Config(control::SafeStateAction::kHold), {}};
+  tunables.limits.position_margin_deg = 10.0;  // the box now ends at 1.5 - 0.1745 rad
+  cycle.Retune(tunables);
+  for (int i = 0; i < 200; ++i) rig.Cycle(cycle);
+  EXPECT_GT(rig.arm->commands_written(), written);
+  EXPECT_NEAR(rig.arm->last_command()[0], 1.5 - 10.0 * M_PI / 180.0, 1e-9);
+  EXPECT_DOUBLE_EQ(rig.arm->last_command()[1], 0.2);
+}
+
 TEST(DaemonCycle, RetuneRefusesLimitsAGroupCannotTakeAndHandsNothingOver) {
   Rig rig;
   DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
