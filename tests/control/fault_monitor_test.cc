@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <limits>
 #include <new>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -195,6 +196,39 @@ TEST(FaultMonitor, OverrunStreakOfNMinusOneDoesNotTripButNDoes) {
   rig.monitor.Reset();
   for (int i = 0; i < 3; ++i) EXPECT_FALSE(rig.monitor.Check(c++, in));
   EXPECT_TRUE(rig.monitor.Check(c++, in));
+}
+
+// A reload: the new limits apply from the next Check; the latch, the streak so far and the
+// groups' names stay.
+TEST(FaultMonitor, RetuneKeepsTheLatchTheStreakAndTheNames) {
+  Rig rig;  // overrun_streak = 4
+  FaultMonitorInputs in = rig.Inputs();
+  in.overrun = true;
+  for (std::uint64_t c = 0; c < 3; ++c) ASSERT_FALSE(rig.monitor.Check(c, in));
+  FaultMonitorConfig longer = rig.config;
+  longer.overrun_streak = 6;
+  FaultMonitor::Validate(longer);
+  rig.monitor.Retune(longer);
+  EXPECT_EQ(rig.monitor.overrun_run(), 3) << "the streak so far is kept";
+  EXPECT_FALSE(rig.monitor.Check(3, in)) << "4 no longer trips";
+  EXPECT_FALSE(rig.monitor.Check(4, in));
+  EXPECT_TRUE(rig.monitor.Check(5, in)) << "the 6th does";
+
+  in.overrun = false;
+  rig.monitor.Reset();
+  rig.joints[1].faults[2] = hal::kFaultDevice;
+  in = rig.Inputs();
+  ASSERT_TRUE(rig.monitor.Check(6, in));
+  rig.monitor.Retune(rig.config);
+  EXPECT_TRUE(rig.monitor.faulted()) << "a reload acknowledges nothing";
+  EXPECT_EQ(rig.monitor.fault().text(), "head joint 2: device fault") << "names kept";
+
+  FaultMonitorConfig bad = rig.config;
+  bad.overrun_streak = 0;
+  EXPECT_THROW(FaultMonitor::Validate(bad), std::invalid_argument);
+  bad = rig.config;
+  bad.max_vision_age_s = kNaN;
+  EXPECT_THROW(FaultMonitor::Validate(bad), std::invalid_argument);
 }
 
 TEST(FaultMonitor, SimultaneousCausesRecordTheJointFirst) {
