@@ -40,7 +40,8 @@ add_library(cubreachd_core STATIC
   cubreachd/control_socket.cc
   cubreachd/systemd_notify.cc
   cubreachd/supervisor.cc
-  cubreachd/daemon_cycle.cc)
+  cubreachd/daemon_cycle.cc
+  cubreachd/recording.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::control nlohmann_json::nlohmann_json

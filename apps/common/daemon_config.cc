@@ -42,6 +42,15 @@ void Schema<app::ControlConfig>::Describe(Fields<app::ControlConfig>* f) {
   f->Add("max_clients", &C::max_clients, "Connections served at once", Range{1, 64});
 }
 
+void Schema<app::RecordingConfig>::Describe(Fields<app::RecordingConfig>* f) {
+  using R = app::RecordingConfig;
+  f->Add("dir", &R::dir,
+         "Folder under which `record start` (without a folder) makes one per recording, named "
+         "by the UTC time",
+         NonEmpty{});
+  f->Add("every_n_cycles", &R::every_n_cycles, "Record one cycle in this many", Range{1, 1000000});
+}
+
 void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("loop", &app::DaemonConfig::loop, "The fixed-rate control loop");
   f->Add("realtime", &app::DaemonConfig::realtime, "Real-time set-up of the loop thread");
@@ -50,5 +59,6 @@ void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("control", &app::DaemonConfig::control, "The control socket");
   f->Add("safety", &app::DaemonConfig::safety,
          "The fault monitor: what faults the daemon and what the arm does then");
+  f->Add("recording", &app::DaemonConfig::recording, "The per-cycle recorder");
 }
 }  // namespace cubreach::config

@@ -23,6 +23,13 @@ struct ControlConfig {
   int max_clients{8};
 };
 
+/// The per-cycle recorder (`cubreach ctl record start|stop`, docs/daemon.md "Recording").
+struct RecordingConfig {
+  /// `record start` without a folder records into a new folder here, named by the UTC time.
+  std::filesystem::path dir{"/var/lib/cubreach/recordings"};
+  int every_n_cycles{1};  ///< one row per this many cycles
+};
+
 struct DaemonConfig {
   rt::LoopConfig loop{};
   rt::RtConfig realtime{};
@@ -30,6 +37,7 @@ struct DaemonConfig {
   hal::BackendSelection robot{"fake", {}, {}};
   ControlConfig control{};
   cubreach::control::FaultMonitorConfig safety{};  // qualified: `control` is a member too
+  RecordingConfig recording{};
 };
 
 /// Loads `file` and checks the selected backends' options too. Throws config::ConfigError.
@@ -47,6 +55,10 @@ namespace cubreach::config {
 template <>
 struct Schema<app::ControlConfig> {
   static void Describe(Fields<app::ControlConfig>* f);
+};
+template <>
+struct Schema<app::RecordingConfig> {
+  static void Describe(Fields<app::RecordingConfig>* f);
 };
 template <>
 struct Schema<app::DaemonConfig> {

@@ -1,5 +1,7 @@
 // `cubreach ctl COMMAND [ARGS]`: the client of cubreachd's control socket.
 
+#include <filesystem>
+
 #include <fmt/format.h>
 
 #include <nlohmann/json.hpp>
@@ -88,12 +90,22 @@ void AddCtlVerb(CLI::App* app) {
   });
 
   auto action = std::make_shared<std::string>();
-  CLI::App* record = ctl->add_subcommand("record", "Start or stop the per-cycle telemetry recorder");
+  auto dir = std::make_shared<std::string>();
+  CLI::App* record = ctl->add_subcommand(
+      "record", "Start or stop the per-cycle telemetry recorder: record start [DIR] | stop");
   record->add_option("ACTION", *action, "start | stop")->required()->check(CLI::IsMember({"start", "stop"}));
-  record->callback([options, action] {
+  record->add_option("DIR", *dir,
+                     "start: the folder to record into (default: a new one under the daemon's "
+                     "recording.dir, named by time)");
+  record->callback([options, action, dir] {
     daemon::Request request;
     request.command = daemon::Command::kRecord;
     request.record_start = *action == "start";
+    if (!dir->empty()) {
+      if (!request.record_start) throw ExitError{2, "record stop takes no DIR"};
+      // The daemon runs elsewhere: a relative folder is the client's.
+      request.dir = std::filesystem::absolute(*dir).string();
+    }
     Send(*options, request);
   });
 }

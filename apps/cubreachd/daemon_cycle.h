@@ -93,6 +93,12 @@ class DaemonCycle {
   Supervisor& mutable_supervisor() { return supervisor_; }
   const control::FaultMonitor& monitor() const { return monitor_; }
   std::span<const hal::JointState> joint_states() const { return states_; }
+  /// The positions the daemon commands to group `g` (the hold set-point), or empty when it
+  /// commands none (idle, or no posture yet). For the recorder.
+  std::span<const double> position_setpoints(std::size_t g) const {
+    if (posture_ != Posture::kHold) return {};
+    return hold_positions_[g];
+  }
 
   // --- socket side (one thread) ---
 

@@ -9,6 +9,7 @@
 
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <thread>
 
 #include <CLI/CLI.hpp>
@@ -18,8 +19,10 @@
 #include "apps/common/daemon_config.h"
 #include "apps/cubreachd/control_socket.h"
 #include "apps/cubreachd/daemon_cycle.h"
+#include "apps/cubreachd/recording.h"
 #include "core/log.h"
 #include "hal/robot.h"
+#include "rt/clock.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
 #include "rt/rt_setup.h"
@@ -28,7 +31,8 @@ namespace {
 
 using namespace cubreach;
 
-int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
+int RunDaemon(const app::DaemonConfig& config, const std::filesystem::path& config_file,
+              const sigset_t& signals) {
   log::Setup(config.logging);
 
   std::unique_ptr<hal::Robot> robot = hal::Robots().Create(config.robot);
@@ -43,6 +47,15 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
   rt::Loop loop(config.loop);
   rt::EventLog events;
   daemon::DaemonCycle cycle(groups, config.safety, &events);
+  // Recording (`record start|stop`): the loop fills a row after each cycle; a writer thread
+  // writes them. Declared before the socket, which uses it.
+  daemon::RecordingSetup recording;
+  recording.dir = config.recording.dir;
+  recording.every_n_cycles = config.recording.every_n_cycles;
+  recording.backend = robot->backend();
+  recording.config_file = std::filesystem::absolute(config_file);
+  recording.period_s = config.loop.period_s;
+  daemon::DaemonRecorder recorder(groups, recording);
 
   daemon::ControlSocketOptions socket_options;
   socket_options.path = config.control.socket;
@@ -50,6 +63,7 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
   socket_options.max_clients = config.control.max_clients;
   // Declared after `cycle`, so that it stops (and no handler runs) before the cycle goes.
   daemon::ControlSocket socket(socket_options, [&](const daemon::Request& request) {
+    if (request.command == daemon::Command::kRecord) return recorder.Handle(request);
     nlohmann::json reply = cycle.Handle(request);
     if (request.command == daemon::Command::kStatus && reply.value("ok", false)) {
       const rt::TimingStats::Snapshot stats = loop.stats().Take();
@@ -62,6 +76,7 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
           {"wake_latency_us", {{"p50", w.p50_us}, {"p99", w.p99_us}, {"max", w.max_us}}},
           {"compute_us_max", stats.compute.max_us},
           {"events_dropped", events.dropped()}};
+      reply["result"]["recording"] = recorder.Status();
     }
     return reply;
   });
@@ -88,6 +103,7 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
         reported = faults;
       }
       robot->Step(info.period_ns);
+      recorder.Record(info, cycle, rt::MonotonicNanos());
     });
   });
   socket.Start();
@@ -98,6 +114,13 @@ int RunDaemon(const app::DaemonConfig& config, const sigset_t& signals) {
   }
   rt_thread.join();
   socket.Stop();
+  if (recorder.recording()) {
+    try {
+      recorder.Stop(/*loop_running=*/false);  // flushed and finished
+    } catch (const std::exception& e) {
+      spdlog::error("cubreachd: recording: {}", e.what());
+    }
+  }
   events.Drain();
   pthread_kill(signal_thread.native_handle(), SIGTERM);  // wake it if it is still waiting
   signal_thread.join();
@@ -128,7 +151,7 @@ int main(int argc, char** argv) {
   try {
     app::RegisterBackends();
     const app::DaemonConfig config = app::LoadDaemonConfig(config_file);
-    return RunDaemon(config, signals);
+    return RunDaemon(config, config_file, signals);
   } catch (const config::ConfigError& e) {
     fmt::print(stderr, "cubreachd: configuration error: {}\n", e.what());
     return 2;

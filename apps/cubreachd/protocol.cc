@@ -34,7 +34,7 @@ bool KeyAllowed(Command command, const std::string& key) {
   switch (command) {
     case Command::kBabble: return key == "poses";
     case Command::kReach: return key == "target" || key == "file";
-    case Command::kRecord: return key == "action";
+    case Command::kRecord: return key == "action" || key == "dir";
     default: return false;
   }
 }
@@ -122,6 +122,13 @@ std::variant<Request, ProtocolError> ParseRequest(std::string_view line) {
         return ProtocolError{request.id, "record needs 'action': \"start\" or \"stop\""};
       }
       request.record_start = *action == "start";
+      if (const auto dir = doc.find("dir"); dir != doc.end()) {
+        if (!dir->is_string() || dir->get_ref<const std::string&>().empty()) {
+          return ProtocolError{request.id, "'dir' must be a non-empty string"};
+        }
+        if (!request.record_start) return ProtocolError{request.id, "record stop takes no 'dir'"};
+        request.dir = dir->get<std::string>();
+      }
       break;
     }
     default: break;
@@ -139,7 +146,10 @@ std::string FormatRequest(const Request& request) {
       doc["target"] = request.target == ReachTarget::kBall ? "ball" : "pose";
       if (!request.file.empty()) doc["file"] = request.file;
       break;
-    case Command::kRecord: doc["action"] = request.record_start ? "start" : "stop"; break;
+    case Command::kRecord:
+      doc["action"] = request.record_start ? "start" : "stop";
+      if (request.record_start && !request.dir.empty()) doc["dir"] = request.dir;
+      break;
     default: break;
   }
   return doc.dump();

@@ -8,7 +8,7 @@
 ///
 /// Commands and their arguments (docs/daemon.md has the full table):
 ///   status | babble [poses: int] | train | track | reach [target: "ball" | "pose", file: str]
-///   | hold | idle | reload | record [action: "start" | "stop"] | shutdown
+///   | hold | idle | reload | record [action: "start" | "stop", dir: str (start)] | shutdown
 
 #include <cstddef>
 #include <cstdint>
@@ -36,6 +36,7 @@ struct Request {
   ReachTarget target{ReachTarget::kBall};
   std::string file;     ///< reach pose: file with five target points per eye
   bool record_start{true};
+  std::string dir;  ///< record start: the folder to record into (default: by time, config's)
 };
 
 struct ProtocolError {

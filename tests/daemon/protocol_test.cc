@@ -69,6 +69,21 @@ TEST(Protocol, MalformedRequestsSayWhatWasExpected) {
   EXPECT_NE(ErrorOf(std::string(kMaxRequestBytes + 1, ' ')).find("exceeds the limit"), std::string::npos);
 }
 
+TEST(Protocol, RecordStartTakesAnOptionalFolder) {
+  const Request start = Parse(R"({"command":"record","action":"start","dir":"/tmp/run 1"})");
+  EXPECT_TRUE(start.record_start);
+  EXPECT_EQ(start.dir, "/tmp/run 1");
+  EXPECT_TRUE(Parse(R"({"command":"record","action":"start"})").dir.empty());
+  EXPECT_EQ(Parse(FormatRequest(start)).dir, "/tmp/run 1");
+  EXPECT_EQ(ErrorOf(R"({"command":"record","action":"stop","dir":"/tmp/x"})"),
+            "record stop takes no 'dir'");
+  EXPECT_EQ(ErrorOf(R"({"command":"record","action":"start","dir":""})"),
+            "'dir' must be a non-empty string");
+  EXPECT_EQ(ErrorOf(R"({"command":"record","action":"start","dir":3})"),
+            "'dir' must be a non-empty string");
+  EXPECT_EQ(ErrorOf(R"({"command":"status","dir":"/tmp"})"), "'status' takes no argument 'dir'");
+}
+
 TEST(Protocol, ErrorKeepsTheRequestId) {
   auto parsed = ParseRequest(R"({"id": 77, "command":"nope"})");
   ASSERT_TRUE(std::holds_alternative<ProtocolError>(parsed));

@@ -1,0 +1,126 @@
+#pragma once
+
+/// @file
+/// The daemon's recordings (`cubreach ctl record start|stop`): one row per control cycle
+/// (or every n-th) with the cycle, its time, the supervisor state and fault, every joint's
+/// position, velocity and set-point, the features, their targets and errors (NaN until the
+/// daemon has vision and a model), and the loop's timing. Layout of a recording folder:
+/// @code
+///   recording.json    what, when, from which config; the columns and their units; at stop:
+///                     rows written and dropped, "complete": true
+///   data/cycles.tsv   the rows ("# " header of column names; data/cycles.tsv.partial while
+///                     recording or after a crash)
+/// @endcode
+/// `cubreach report DIR` makes the plots (docs/daemon.md, "Recording").
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "apps/cubreachd/daemon_cycle.h"
+#include "apps/cubreachd/protocol.h"
+#include "control/feature_model.h"
+#include "hal/joint_group.h"
+#include "rt/loop.h"
+#include "rt/recorder.h"
+
+namespace cubreach::daemon {
+
+/// Joints recorded, over all groups (the iCub has 53); further joints are left out.
+inline constexpr std::size_t kMaxRecordedJoints = 64;
+inline constexpr std::size_t kNumRecordedFeatures = control::kNumFeatures;
+/// cycle, t_s, state, fault; q, qd, qref per joint; feature, target, error per feature;
+/// wake latency, compute time, overrun, missed periods.
+inline constexpr std::size_t kRecordColumns =
+    4 + 3 * kMaxRecordedJoints + 3 * kNumRecordedFeatures + 4;
+/// Rows queued between the loop and the writer (about 4 s at 1 kHz).
+inline constexpr std::size_t kRecordRingCapacity = 4096;
+using CycleRecorder = rt::Recorder<kRecordColumns, kRecordRingCapacity>;
+
+/// The image features of one cycle [px], in control::FeatureIndex order. NaN: none.
+struct FeatureSample {
+  std::array<double, kNumRecordedFeatures> features{};
+  std::array<double, kNumRecordedFeatures> targets{};
+  std::array<double, kNumRecordedFeatures> errors{};
+};
+
+struct RecordingSetup {
+  std::filesystem::path dir;  ///< where `record start` without a folder makes one (by time)
+  int every_n_cycles{1};      ///< one row per this many cycles
+  std::string backend;
+  std::filesystem::path config_file;
+  double period_s{0.001};
+  rt::RecorderOptions writer{};
+};
+
+class DaemonRecorder {
+ public:
+  /// `groups` must outlive this object. Allocates the ring (a few MB) here.
+  DaemonRecorder(const std::vector<hal::JointGroup*>& groups, RecordingSetup setup);
+  DaemonRecorder(const DaemonRecorder&) = delete;
+  DaemonRecorder& operator=(const DaemonRecorder&) = delete;
+  ~DaemonRecorder();
+
+  /// The column names and units, in order.
+  const std::vector<std::string>& columns() const { return columns_; }
+  const std::vector<std::string>& units() const { return units_; }
+
+  // --- real-time side (the loop's thread, after the cycle) ---
+
+  /// Records cycle `info` as `cycle` left it, `now_ns` being the time the cycle's work ended
+  /// (CLOCK_MONOTONIC). `features` may be null (NaN). Real-time safe; does nothing when not
+  /// recording.
+  void Record(const rt::CycleInfo& info, const DaemonCycle& cycle, std::int64_t now_ns,
+              const FeatureSample* features = nullptr);
+
+  // --- control side ---
+
+  /// Starts recording into `dir` (created; must be empty or absent) or, when empty, into a
+  /// new folder under the configured one named by the UTC time. Returns the status. Throws
+  /// std::runtime_error saying why it cannot.
+  nlohmann::json Start(const std::filesystem::path& dir = {});
+  /// Stops, finishes the table and recording.json; returns the summary (an error when not
+  /// recording). `loop_running`: wait for the loop to acknowledge (false once it has ended).
+  nlohmann::json Stop(bool loop_running = true);
+  /// {"active", "dir", "records_written", "records_dropped", ...}
+  nlohmann::json Status() const;
+  bool recording() const { return recorder_->recording(); }
+  /// `record start|stop` as a control-socket reply.
+  nlohmann::json Handle(const Request& request);
+
+ private:
+  struct Channel {
+    std::size_t group;
+    std::size_t joint;
+  };
+  nlohmann::json Meta(bool complete, const rt::RecorderSummary* summary) const;
+  void WriteMeta(bool complete, const rt::RecorderSummary* summary) const;
+
+  std::vector<hal::JointGroup*> groups_;
+  RecordingSetup setup_;
+  std::vector<Channel> channels_;  // recorded joints, in column order
+  std::vector<std::string> columns_, units_;
+  std::unique_ptr<CycleRecorder> recorder_;
+  CycleRecorder::Row row_{};  // the loop's scratch row
+
+  std::uint64_t every_{1};
+  // Start counts the recordings; the loop takes the first cycle it records of a new one as
+  // its time origin.
+  std::atomic<std::uint64_t> session_{0};
+  std::uint64_t seen_session_{0};  // loop side
+  std::int64_t t0_ns_{0};          // loop side
+  std::uint64_t first_cycle_{0};   // loop side
+
+  std::filesystem::path dir_;  // control side
+  std::string start_utc_;
+  std::int64_t start_monotonic_ns_{0};
+};
+
+}  // namespace cubreach::daemon
