@@ -13,7 +13,8 @@ endforeach()
 # --- demo (issue 7): the experiment on the simulator (colour learning, the lock-step rig with
 # vision in the loop, reach episodes measured against ground truth), its configuration and the
 # run report. Used by `cubreach demo`, its tests and bench/reach.
-add_library(cubreach_demo STATIC common/reach_session.cc common/report.cc common/demo_config.cc)
+add_library(cubreach_demo STATIC common/reach_session.cc common/report.cc common/demo_config.cc
+            common/recording_report.cc)
 target_include_directories(cubreach_demo PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_demo PUBLIC cubreach::control cubreach::sim cubreach::vision
                       nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs
@@ -29,7 +30,8 @@ add_executable(cubreach
   cubreach/vision_verbs.cc
   cubreach/sim_verbs.cc
   cubreach/ctl_verb.cc
-  cubreach/can_verbs.cc)
+  cubreach/can_verbs.cc
+  cubreach/report_verb.cc)
 target_link_libraries(cubreach PRIVATE cubreach_demo cubreach_app_common cubreachd_core CLI11::CLI11
                       cubreach_build_options)
 

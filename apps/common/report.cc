@@ -161,8 +161,6 @@ json ReadSummary(const fs::path& run_dir) {
   }
 }
 
-namespace {
-
 // Runs a gnuplot script twice, for a PNG and an SVG of the same plot; each output is written
 // under a temporary name and renamed, so a reader never sees half a picture.
 void RunGnuplot(const fs::path& script, const fs::path& out_base, const std::string& png_size,
@@ -192,6 +190,8 @@ void RunGnuplot(const fs::path& script, const fs::path& out_base, const std::str
     files->plots.push_back(out);
   }
 }
+
+namespace {
 
 void WriteScript(const fs::path& path, const std::string& body) {
   files::WriteFileAtomically(path, body);

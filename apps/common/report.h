@@ -20,7 +20,8 @@
 ///   plots/*.gp, *.png, *.svg  made by WriteReport
 ///   report.md                 made by WriteReport
 /// @endcode
-/// Every file is written atomically.
+/// Every file is written atomically. A cubreachd recording (recording.json, data/cycles.tsv)
+/// gets its own report: WriteRecordingReport.
 
 #include <filesystem>
 #include <string>
@@ -62,6 +63,22 @@ struct ReportFiles {
 /// Makes the plots and report.md from the data in `run_dir`. Runs `gnuplot` (it must be on
 /// PATH: std::runtime_error otherwise, or when a script fails, with gnuplot's message).
 ReportFiles WriteReport(const std::filesystem::path& run_dir);
+
+/// Runs the gnuplot script `script` (in its folder) for `out_base`.png and `out_base`.svg
+/// ("W,H" sizes), each written under a temporary name and renamed; adds them to `files`.
+/// Throws std::runtime_error with gnuplot's message when it fails or is not installed.
+void RunGnuplot(const std::filesystem::path& script, const std::filesystem::path& out_base,
+                const std::string& png_size, const std::string& svg_size, ReportFiles* files);
+
+/// A cubreachd recording folder (it has recording.json; apps/cubreachd/recording.h).
+bool IsRecording(const std::filesystem::path& run_dir);
+
+/// Makes the plots and report.md of a cubreachd recording: every joint group's positions,
+/// set-points and velocities against time, the loop's timing, the supervisor state, and the
+/// features against their targets and the error when those columns hold data. Reads
+/// data/cycles.tsv (or, from a recording that was not finished, data/cycles.tsv.partial, with
+/// a warning). Throws std::runtime_error as WriteReport does, or for a malformed recording.
+ReportFiles WriteRecordingReport(const std::filesystem::path& run_dir);
 
 /// The markdown summary alone (also part of report.md), from summary.json's content.
 std::string SummaryMarkdown(const nlohmann::json& summary);

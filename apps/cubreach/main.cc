@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   cubreach::cli::AddSimVerbs(&app);
   cubreach::cli::AddCtlVerb(&app);
   cubreach::cli::AddCanVerbs(&app);
+  cubreach::cli::AddReportVerb(&app);
 
   try {
     app.parse(argc, argv);

@@ -15,6 +15,7 @@ void AddVisionVerbs(CLI::App* app);  // vision_verbs.cc: learn-color, detect, fi
 void AddSimVerbs(CLI::App* app);     // sim_verbs.cc: sim
 void AddCtlVerb(CLI::App* app);      // ctl_verb.cc: ctl (client of cubreachd)
 void AddCanVerbs(CLI::App* app);     // can_verbs.cc: can serve-boards, dump, discover, load
+void AddReportVerb(CLI::App* app);   // report_verb.cc: report (remake a run's plots)
 
 /// Thrown by a verb to end the program with `code` after printing `message` on stderr.
 struct ExitError {

@@ -14,3 +14,10 @@ if(NOT CUBREACH_SANITIZE)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_quick_test.sh $<TARGET_FILE:cubreach>)
   set_tests_properties(apps.demo_quick PROPERTIES LABELS "apps;control" TIMEOUT 900)
 endif()
+
+# `cubreach report RUN_DIR` run as a process on folders written by the demo's writers.
+cubreach_add_test(report_tests LABELS apps
+  SOURCES report_verb_test.cc
+  DEPS cubreach_demo)
+target_compile_definitions(report_tests PRIVATE CUBREACH_EXE="$<TARGET_FILE:cubreach>")
+add_dependencies(report_tests cubreach)

@@ -3,3 +3,10 @@ cubreach_add_test(daemon_tests LABELS daemon
           daemon_cycle_test.cc recording_test.cc
   DEPS cubreachd_core cubreach::hal_fake cubreach_test_allocation_counter)
 
+# cubreachd and cubreach as processes: recording through the control socket, the report of it.
+cubreach_add_test(daemon_process_tests LABELS daemon
+  SOURCES daemon_process_test.cc
+  DEPS cubreachd_core cubreach::hal_fake)
+target_compile_definitions(daemon_process_tests PRIVATE CUBREACHD_EXE="$<TARGET_FILE:cubreachd>"
+                           CUBREACH_EXE="$<TARGET_FILE:cubreach>")
+add_dependencies(daemon_process_tests cubreachd cubreach)

@@ -1,0 +1,147 @@
+// `cubreach report RUN_DIR` as a real process, on a run folder whose data files are written
+// here with the demo's own writers: the plots are remade (real PNG and SVG files) with
+// report.md; a missing folder, a folder that is no run, and a failing gnuplot are clear errors
+// with a nonzero exit status. (The report of a cubreachd recording: tests/daemon.)
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "apps/common/report.h"
+#include "tests/support/process.h"
+
+namespace cubreach::report {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+fs::path TempDir(const std::string& name) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("cubreach-report-" + std::to_string(::getpid()) + "-" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string ReadText(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// A reach whose features close in on their targets, and the model's tables.
+void WriteDemoRun(const fs::path& run) {
+  WriteSummary(run, {{"scenario", {{"name", "test"}}},
+                     {"model", {{"kind", "anfis"}}},
+                     {"result", {{"reaches", 1}, {"succeeded", 1}}},
+                     {"cameras", {{"width", 320}, {"height", 240}}},
+                     {"reaches", {{{"index", 1}, {"success", true}, {"servo", "converged"}}}}});
+  std::vector<control::TelemetryRecord> records(200);
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    control::TelemetryRecord& r = records[k];
+    r.time_ns = static_cast<std::int64_t>(k) * 10'000'000;
+    r.phase = control::Phase::kServoing;
+    r.servo =
+        k + 1 < records.size() ? control::ServoStatus::kRunning : control::ServoStatus::kConverged;
+    const double a = std::exp(-static_cast<double>(k) / 40.0);
+    for (std::size_t i = 0; i < r.target.size(); ++i) {
+      r.target[i] = 60.0 + 8.0 * static_cast<double>(i);
+      r.estimate[i] = r.target[i] + 30.0 * a;
+      r.measured[i] = r.estimate[i];
+      r.weights[i] = 1.0;
+    }
+    r.error_px = 30.0 * a;
+    r.rms_px = 20.0 * a;
+  }
+  WriteReachTelemetry(run, 1, records);
+  WriteTable(run / "data" / "model_accuracy.tsv",
+             {"output", "rules", "train_rmse_px", "check_rmse_px", "check_max_px"},
+             {{0, 12, 0.5, 0.7, 2.0},
+              {1, 12, 0.4, 0.6, 1.8},
+              {2, 10, 0.6, 0.9, 2.5},
+              {3, 10, 0.5, 0.8, 2.1}});
+  std::vector<std::vector<double>> curves;
+  for (int e = 1; e <= 30; ++e) {
+    std::vector<double> row{static_cast<double>(e)};
+    for (int o = 0; o < 8; ++o) row.push_back(5.0 / e + 0.1 * o);
+    curves.push_back(row);
+  }
+  WriteTable(run / "data" / "training_curves.tsv",
+             {"epoch", "uL", "uL_check", "vL", "vL_check", "uR", "uR_check", "vR", "vR_check"},
+             curves);
+}
+
+void ExpectPlot(const fs::path& base) {
+  const std::string png = ReadText(base.string() + ".png");
+  EXPECT_GT(png.size(), 1000u) << base;
+  EXPECT_EQ(png.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << base;
+  const std::string svg = ReadText(base.string() + ".svg");
+  EXPECT_NE(svg.find("<svg"), std::string::npos) << base;
+  EXPECT_NE(svg.find("</svg>"), std::string::npos) << base;
+}
+
+int Report(const fs::path& run, const fs::path& base, std::string* out, std::string* err,
+           const std::map<std::string, std::string>& env = {}) {
+  return test_support::Run({CUBREACH_EXE, "report", run.string()}, base, out, err, env);
+}
+
+TEST(ReportVerb, RemakesTheDemoPlotsAndReportFromTheData) {
+  const fs::path dir = TempDir("demo");
+  const fs::path run = dir / "run";
+  WriteDemoRun(run);
+  ASSERT_FALSE(fs::exists(run / "plots"));
+  std::string out, err;
+  ASSERT_EQ(Report(run, dir / "report", &out, &err), 0) << out << err;
+  for (const char* plot :
+       {"reach-01-paths", "reach-01-error", "model-accuracy", "training-curves"}) {
+    ExpectPlot(run / "plots" / plot);
+  }
+  const std::string md = ReadText(run / "report.md");
+  EXPECT_NE(md.find("# cubreach demo"), std::string::npos) << md;
+  EXPECT_NE(md.find("![paths](plots/reach-01-paths.png)"), std::string::npos) << md;
+  EXPECT_NE(out.find("demo run: 8 plots"), std::string::npos) << out;
+  // What was not there is said, not fatal.
+  EXPECT_NE(err.find("babble.dat is missing"), std::string::npos) << err;
+}
+
+TEST(ReportVerb, AMissingFolderIsAClearErrorWithANonzeroExit) {
+  const fs::path dir = TempDir("missing");
+  std::string out, err;
+  EXPECT_EQ(Report(dir / "no-such-run", dir / "report", &out, &err), 2);
+  EXPECT_NE(err.find("cubreach: report: '" + (dir / "no-such-run").string() + "' is not a folder"),
+            std::string::npos)
+      << err;
+}
+
+TEST(ReportVerb, AFolderWithoutSummarySaysWhatIsMissing) {
+  const fs::path dir = TempDir("nosummary");
+  fs::create_directories(dir / "run" / "data");
+  std::string out, err;
+  EXPECT_EQ(Report(dir / "run", dir / "report", &out, &err), 2);
+  EXPECT_NE(err.find("has no summary.json"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir / "run" / "report.md"));
+}
+
+TEST(ReportVerb, AFailingGnuplotIsReportedWithItsMessage) {
+  const fs::path dir = TempDir("gnuplot");
+  WriteDemoRun(dir / "run");
+  // A gnuplot that fails, first on PATH.
+  fs::create_directories(dir / "bin");
+  std::ofstream(dir / "bin" / "gnuplot")
+      << "#!/bin/sh\necho 'line 3: unknown terminal' >&2\nexit 1\n";
+  fs::permissions(dir / "bin" / "gnuplot", fs::perms::owner_all);
+  std::string out, err;
+  const std::string path = (dir / "bin").string() + ":" + std::getenv("PATH");
+  EXPECT_EQ(Report(dir / "run", dir / "report", &out, &err, {{"PATH", path}}), 1);
+  EXPECT_NE(err.find("cubreach: report: gnuplot failed on"), std::string::npos) << err;
+  EXPECT_NE(err.find("unknown terminal"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace cubreach::report
