@@ -212,6 +212,56 @@ TEST(CubreachdRecording, TheCtlClientRecordsIntoAFolderAndSigtermFinishesTheReco
   EXPECT_EQ(ReadText(run / "report.md").find("no set-points"), std::string::npos);
 }
 
+// Complete lines of a table being written (a killed writer may leave half a last line).
+std::size_t CompleteRows(const fs::path& table) {
+  const std::string text = ReadText(table);
+  std::size_t rows = 0;
+  for (std::size_t begin = 0, end; (end = text.find('\n', begin)) != std::string::npos;
+       begin = end + 1) {
+    rows += text[begin] != '#';
+  }
+  return rows;
+}
+
+TEST(CubreachdRecording, AKilledDaemonLeavesThePartialRecordingWhichTheReportPlots) {
+  Daemon d("killed");
+  json status = StatusUntil(d.socket, [](const json& r) { return r["running"] == true; });
+  ASSERT_EQ(status["result"]["running"], true) << status.dump() << d.log();
+  const fs::path run = d.dir / "crash";
+  json reply =
+      Ask(d.socket, R"({"command":"record","action":"start","dir":")" + run.string() + R"("})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  status = StatusUntil(d.socket, [](const json& r) {
+    return r["recording"]["records_written"].get<std::uint64_t>() >= 300;
+  });
+  const std::uint64_t written = status["result"]["recording"]["records_written"];
+  ASSERT_GE(written, 300u) << status.dump();
+  // The rows reach the file while recording (in blocks), not only at stop.
+  const fs::path partial = run / "data" / "cycles.tsv.partial";
+  const auto deadline = std::chrono::steady_clock::now() + kDeadline;
+  while (CompleteRows(partial) < written && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_GE(CompleteRows(partial), written);
+
+  d.process->Signal(SIGKILL);
+  ASSERT_EQ(d.process->Wait(kDeadline), 128 + SIGKILL);
+  EXPECT_GE(CompleteRows(partial), written) << "rows written before the crash are kept";
+  EXPECT_FALSE(fs::exists(run / "data" / "cycles.tsv"));
+  EXPECT_FALSE(json::parse(ReadText(run / "recording.json"))["complete"].get<bool>());
+
+  std::string out, err;
+  const int code =
+      test_support::Run(Cubreach({"report", run.string()}), d.dir / "report", &out, &err);
+  ASSERT_EQ(code, 0) << out << err;
+  ExpectPlot(run / "plots" / "joints-right_arm");
+  ExpectPlot(run / "plots" / "loop-timing");
+  EXPECT_NE(err.find("the recording was not finished"), std::string::npos) << err;
+  const std::string md = ReadText(run / "report.md");
+  EXPECT_NE(md.find("**The recording is not complete.**"), std::string::npos) << md;
+  EXPECT_NE(md.find("cycles.tsv.partial"), std::string::npos) << md;
+}
+
 TEST(CubreachdRecording, TheReportOfARecordingWithFeaturesPlotsThem) {
   const fs::path run = TempDir("features") / "run";
   {
