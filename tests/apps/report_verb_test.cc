@@ -13,6 +13,7 @@
 
 #include "apps/common/report.h"
 #include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
 
 namespace cubreach::report {
 namespace {
@@ -21,11 +22,7 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 fs::path TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("cubreach-report-" + std::to_string(::getpid()) + "-" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
+  return test_support::FreshTempDir("report", name);
 }
 
 std::string ReadText(const fs::path& p) {

@@ -22,6 +22,7 @@
 #include "apps/cubreachd/recording.h"
 #include "hal/fake/fake_robot.h"
 #include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
 
 namespace cubreach::daemon {
@@ -35,11 +36,7 @@ using nlohmann::json;
 constexpr auto kDeadline = 60s;
 
 fs::path TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("cubreach-proc-" + std::to_string(::getpid()) + "-" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
+  return test_support::FreshTempDir("proc", name);
 }
 
 std::string ReadText(const fs::path& p) {

@@ -14,6 +14,7 @@
 
 #include "hal/fake/fake_robot.h"
 #include "tests/support/allocation_counter.h"
+#include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
 
 namespace cubreach::daemon {
@@ -23,9 +24,8 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
 fs::path TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("cubreach-recording-" + std::to_string(::getpid()) + "-" + name);
-  fs::remove_all(dir);
+  const fs::path dir = test_support::FreshTempDir("recording", name);
+  fs::remove(dir);  // Start makes it
   return dir;
 }
 

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "tests/support/allocation_counter.h"
+#include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
 
 namespace cubreach::rt {
@@ -26,11 +27,7 @@ using namespace std::chrono_literals;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 fs::path TempDir(const std::string& name) {
-  const fs::path dir =
-      fs::temp_directory_path() / ("cubreach-recorder-" + std::to_string(::getpid()) + "-" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
+  return test_support::FreshTempDir("recorder", name);
 }
 
 std::vector<std::string> Names(int n) {
