@@ -139,6 +139,12 @@ class DaemonCycle {
   std::uint64_t Retune(const DaemonTunables& tunables);
   /// The latest status the loop published (a copy).
   DaemonStatus status();
+  /// The positions the daemon last wrote to group `g` (the hold's set-points, as the limiter
+  /// let them out), or empty when it commands none (idle, or no posture yet). For the recorder.
+  std::span<const double> position_setpoints(std::size_t g) const {
+    if (posture_ != Posture::kHold) return {};
+    return setpoints_[g];
+  }
 
   // --- socket side (one thread) ---
 

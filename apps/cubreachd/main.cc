@@ -27,8 +27,10 @@
 #include "apps/cubreachd/daemon_cycle.h"
 #include "apps/cubreachd/reload.h"
 #include "apps/cubreachd/systemd_notify.h"
+#include "apps/cubreachd/recording.h"
 #include "core/log.h"
 #include "hal/robot.h"
+#include "rt/clock.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
 #include "rt/rt_setup.h"
@@ -85,6 +87,15 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   daemon::DaemonCycle cycle(groups, daemon::TunablesOf(config), &events);
   // Absolute, so that errors name the file wherever the daemon was started from.
   daemon::Reloader reloader(std::filesystem::absolute(config_file), config, &cycle);
+  // Recording (`record start|stop`): the loop fills a row after each cycle; a writer thread
+  // writes them. Declared before the socket, which uses it.
+  daemon::RecordingSetup recording;
+  recording.dir = config.recording.dir;
+  recording.every_n_cycles = config.recording.every_n_cycles;
+  recording.backend = robot->backend();
+  recording.config_file = std::filesystem::absolute(config_file);
+  recording.period_s = config.loop.period_s;
+  daemon::DaemonRecorder recorder(groups, recording);
 
   daemon::ControlSocketOptions socket_options;
   socket_options.path = config.control.socket;
@@ -96,6 +107,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     if (request.command == daemon::Command::kShutdown) {
       spdlog::info("cubreachd: shutdown requested over the control socket");
     }
+    if (request.command == daemon::Command::kRecord) return recorder.Handle(request);
     nlohmann::json reply = cycle.Handle(request);
     if (request.command == daemon::Command::kStatus && reply.value("ok", false)) {
       const rt::TimingStats::Snapshot stats = loop.stats().Take();
@@ -108,6 +120,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
           {"wake_latency_us", {{"p50", w.p50_us}, {"p99", w.p99_us}, {"max", w.max_us}}},
           {"compute_us_max", stats.compute.max_us},
           {"events_dropped", events.dropped()}};
+      reply["result"]["recording"] = recorder.Status();
     }
     return reply;
   });
@@ -148,6 +161,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
         reported = faults;
       }
       robot->Step(info.period_ns);
+      recorder.Record(info, cycle, rt::MonotonicNanos());
       // Only once the safe state was commanded (daemon_cycle.h: RequestShutdown).
       if (cycle.shutdown_done()) loop.Stop();
     });
@@ -199,6 +213,13 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   rt_thread.join();
   if (!stopping_said) notifier.Stopping();
   socket.Stop();  // after the loop: a `shutdown` reply was written before the socket polls again
+  if (recorder.recording()) {
+    try {
+      recorder.Stop(/*loop_running=*/false);  // flushed and finished
+    } catch (const std::exception& e) {
+      spdlog::error("cubreachd: recording: {}", e.what());
+    }
+  }
   events.Drain();
   signals_done.store(true);
   pthread_kill(signal_thread.native_handle(), SIGTERM);  // wake it if it is still waiting

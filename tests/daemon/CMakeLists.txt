@@ -1,6 +1,6 @@
 cubreach_add_test(daemon_tests LABELS daemon
   SOURCES protocol_test.cc control_socket_test.cc systemd_notify_test.cc supervisor_test.cc
-          daemon_cycle_test.cc reload_test.cc
+          daemon_cycle_test.cc reload_test.cc recording_test.cc
   DEPS cubreachd_core cubreach::hal_fake cubreach_test_allocation_counter)
 
 # cubreachd itself as a process: signals, the control socket, systemd's notify socket.
@@ -10,3 +10,11 @@ cubreach_add_test(cubreachd_process_tests LABELS daemon TIMEOUT 120
 target_compile_definitions(cubreachd_process_tests PRIVATE
   CUBREACHD_PATH="$<TARGET_FILE:cubreachd>")
 add_dependencies(cubreachd_process_tests cubreachd)
+
+# cubreachd and cubreach as processes: recording through the control socket, the report of it.
+cubreach_add_test(daemon_process_tests LABELS daemon
+  SOURCES daemon_process_test.cc
+  DEPS cubreachd_core cubreach::hal_fake)
+target_compile_definitions(daemon_process_tests PRIVATE CUBREACHD_EXE="$<TARGET_FILE:cubreachd>"
+                           CUBREACH_EXE="$<TARGET_FILE:cubreach>")
+add_dependencies(daemon_process_tests cubreachd cubreach)
