@@ -16,17 +16,26 @@ using JointMatrix = Eigen::Matrix<double, kNumModelJoints, kNumModelJoints>;
 
 // Rows of J with weight w (zero weight: the row is dropped, even when it is NaN) and the
 // weighted error; columns of frozen joints removed.
-void Weighted(const FeatureVector& w, const FeatureVector& target, const FeatureVector& s,
+void Weighted(const ServoTarget& t, const FeatureVector& w, const FeatureVector& s,
               const FeatureJacobian& jacobian, std::uint32_t frozen, FeatureJacobian* J,
               FeatureJacobian* WJ, FeatureVector* We) {
   for (int i = 0; i < kNumFeatures; ++i) {
     if (w(i) > 0.0) {
       J->row(i) = jacobian.row(i);
-      (*We)(i) = w(i) * (target(i) - s(i));
+      (*We)(i) = w(i) * (t.features(i) - s(i));
     } else {
       J->row(i).setZero();
       (*We)(i) = 0.0;
     }
+  }
+  // Stereo points: the error and the rows as a 3D point's motion can change them (the
+  // projector is symmetric, so JᵀWe and JᵀWJ are those of the projected problem).
+  for (int m = 0; m < kNumMarkers; ++m) {
+    const int i = FeatureIndex(m, 0);
+    if (((t.stereo_points >> m) & 1u) == 0 || !(w.segment<4>(i).minCoeff() > 0.0)) continue;
+    const Eigen::Matrix4d& P = t.stereo_projector[static_cast<std::size_t>(m)];
+    J->middleRows<4>(i) = (P * J->middleRows<4>(i)).eval();
+    We->segment<4>(i) = (P * We->segment<4>(i)).eval();
   }
   for (int j = 0; j < kNumModelJoints; ++j) {
     if ((frozen >> j) & 1u) J->col(j).setZero();
@@ -48,12 +57,13 @@ void Freeze(std::uint32_t frozen, JointMatrix* H) {
 // dq = (JᵀWJ + λ²I)⁻¹ JᵀW e for the primary features; then the secondary features' damped
 // least-squares step inside the primary task's null space N (the eigenvectors of JᵀWJ with
 // negligible eigenvalues), so that the secondary task cannot disturb the primary one.
-JointVector Solve(const FeatureVector& w1, const FeatureVector& w2, const FeatureVector& target,
-                  const FeatureVector& s, const FeatureJacobian& jacobian, double lambda2,
-                  std::uint32_t frozen) {
+JointVector Solve(const ServoTarget& t, const FeatureVector& s, const FeatureJacobian& jacobian,
+                  double lambda2, std::uint32_t frozen) {
+  const FeatureVector& w1 = t.weights;
+  const FeatureVector& w2 = t.secondary;
   FeatureJacobian J, WJ;
   FeatureVector We;
-  Weighted(w1, target, s, jacobian, frozen, &J, &WJ, &We);
+  Weighted(t, w1, s, jacobian, frozen, &J, &WJ, &We);
   const JointMatrix G = WJ.transpose() * J;  // JᵀWJ
   JointMatrix H = G + lambda2 * JointMatrix::Identity();
   Freeze(frozen, &H);
@@ -76,7 +86,7 @@ JointVector Solve(const FeatureVector& w1, const FeatureVector& w2, const Featur
   }
   FeatureJacobian J2, WJ2;
   FeatureVector We2;
-  Weighted(w2, target, s, jacobian, frozen, &J2, &WJ2, &We2);
+  Weighted(t, w2, s, jacobian, frozen, &J2, &WJ2, &We2);
   // The secondary error left after the primary step.
   We2 -= WJ2 * dq;
   const FeatureJacobian J2N = J2 * N;
@@ -136,12 +146,18 @@ void ImageServo::Errors(const ServoTarget& target, const FeatureVector& features
                         double* max_px, double* rms_px) {
   double max2 = 0.0, sum2 = 0.0, weight = 0.0;
   for (int m = 0; m < kNumMarkers; ++m) {
+    // A stereo point's error as a 3D point's motion can remove it (what the law servoes).
+    const int first = FeatureIndex(m, 0);
+    Eigen::Vector4d e = features.segment<4>(first) - target.features.segment<4>(first);
+    if ((target.stereo_points >> m) & 1u) {
+      e = (target.stereo_projector[static_cast<std::size_t>(m)] * e).eval();
+    }
     for (int eye = 0; eye < 2; ++eye) {
       const int i = FeatureIndex(m, 2 * eye);
       const double wu = target.weights(i), wv = target.weights(i + 1);
       if (wu <= 0.0 && wv <= 0.0) continue;
-      const double du = wu > 0.0 ? features(i) - target.features(i) : 0.0;
-      const double dv = wv > 0.0 ? features(i + 1) - target.features(i + 1) : 0.0;
+      const double du = wu > 0.0 ? e(2 * eye) : 0.0;
+      const double dv = wv > 0.0 ? e(2 * eye + 1) : 0.0;
       max2 = std::max(max2, du * du + dv * dv);
       sum2 += wu * du * du + wv * dv * dv;
       weight += wu + wv;
@@ -205,8 +221,7 @@ ServoStatus ImageServo::Step(const ServoInput& in, JointVector* q_next) {
   std::uint32_t frozen = 0;
   JointVector dq = JointVector::Zero();
   for (int iteration = 0; iteration <= kNumModelJoints; ++iteration) {
-    dq = Solve(target_.weights, target_.secondary, target_.features, in.features, in.jacobian,
-               lambda2, frozen);
+    dq = Solve(target_, in.features, in.jacobian, lambda2, frozen);
     std::uint32_t more = 0;
     for (int j = 0; j < kNumModelJoints; ++j) {
       if ((frozen >> j) & 1u) continue;

@@ -66,6 +66,15 @@ struct ServoTarget {
   FeatureVector features{FeatureVector::Zero()};
   FeatureVector weights{FeatureVector::Zero()};
   FeatureVector secondary{FeatureVector::Zero()};
+  /// Markers (bit m) whose four features (u_L, v_L, u_R, v_R) are taken as the stereo
+  /// projection of one 3D point: their error and Jacobian rows are used projected by
+  /// `stereo_projector[m]` onto the three directions a 3D point's motion spans there (see
+  /// StereoPointProjector); their convergence is judged on the projected error too. A learnt
+  /// model's four outputs need not agree on one point: its Jacobian then has a small fourth
+  /// singular direction no motion of the hand has, along which the servo drifted and stalled
+  /// short of the target near the box's edges.
+  std::uint32_t stereo_points{0};
+  std::array<Eigen::Matrix4d, kNumMarkers> stereo_projector{};
   /// The palm marker's four features with weight 1 (the ball task's basic form).
   static ServoTarget Point(int marker, const Eigen::Vector4d& uv);
   /// All twenty features with weight 1 (D3.5's Fig. 8–9 full-pose task).

@@ -1,6 +1,27 @@
 #include "control/servo/reach_target.h"
 
+#include <Eigen/Cholesky>
+
 namespace cubreach::control {
+
+Eigen::Matrix4d StereoPointProjector(const StereoRig& rig, const Eigen::Vector3d& p_Root) {
+  // Central differences of the projection (1 mm: the image is near linear over it).
+  constexpr double kStep = 1e-3;
+  Eigen::Matrix<double, 4, 3> D;
+  for (int k = 0; k < 3; ++k) {
+    StereoPoint plus, minus;
+    const Eigen::Vector3d dp = kStep * Eigen::Vector3d::Unit(k);
+    if (!rig.ProjectBoth(p_Root + dp, &plus) || !rig.ProjectBoth(p_Root - dp, &minus))
+      return Eigen::Matrix4d::Identity();
+    D.col(k) << plus[0] - minus[0], plus[1] - minus[1];
+    D.col(k) /= 2.0 * kStep;
+  }
+  const Eigen::Matrix3d DtD = D.transpose() * D;
+  Eigen::LDLT<Eigen::Matrix3d> ldlt(DtD);
+  if (ldlt.info() != Eigen::Success || !(DtD.determinant() > 0.0))
+    return Eigen::Matrix4d::Identity();
+  return D * ldlt.solve(D.transpose());
+}
 
 BallTarget MakeBallTarget(const StereoRig& rig, const Eigen::Vector3d& p_RootBall,
                           const Eigen::Vector3d& approach_Root, const BallTargetConfig& c) {
@@ -13,10 +34,16 @@ BallTarget MakeBallTarget(const StereoRig& rig, const Eigen::Vector3d& p_RootBal
   if (!rig.ProjectBoth(t.p_RootPalm, &palm)) return t;
   t.servo = ServoTarget::Point(c.palm_marker, Eigen::Vector4d(palm[0].x(), palm[0].y(),
                                                               palm[1].x(), palm[1].y()));
+  t.servo.stereo_points |= 1u << c.palm_marker;
+  t.servo.stereo_projector[static_cast<std::size_t>(c.palm_marker)] =
+      StereoPointProjector(rig, t.p_RootPalm);
   if (c.orient_palm && c.back_marker != c.palm_marker && rig.ProjectBoth(t.p_RootBack, &back)) {
     const int i = FeatureIndex(c.back_marker, 0);
     t.servo.features.segment<4>(i) << back[0].x(), back[0].y(), back[1].x(), back[1].y();
     t.servo.secondary.segment<4>(i).setConstant(c.secondary_weight);
+    t.servo.stereo_points |= 1u << c.back_marker;
+    t.servo.stereo_projector[static_cast<std::size_t>(c.back_marker)] =
+        StereoPointProjector(rig, t.p_RootBack);
   }
   t.valid = true;
   return t;

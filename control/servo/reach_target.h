@@ -45,6 +45,11 @@ struct BallTarget {
   ServoTarget servo{};
 };
 
+/// The orthogonal projector onto the span of ∂(u_L, v_L, u_R, v_R)/∂p at root-frame point
+/// `p_Root` (rank 3): the image motions a 3D point there can make (ServoTarget::stereo_points).
+/// Identity when the point is behind an eye. Real-time safe.
+Eigen::Matrix4d StereoPointProjector(const StereoRig& rig, const Eigen::Vector3d& p_Root);
+
 /// The target for a ball at `p_RootBall`, seen by the cameras of `fixed_rig`; `approach_Root`
 /// is the approach direction in the root frame (unit). Invalid when a point is behind an eye.
 /// Real-time safe.

@@ -322,10 +322,10 @@ TEST(Controller, AReachServoesFromWhereTheArmWasSent) {
   EXPECT_TRUE(b.limits_ok());
 }
 
-// Known failure, left for issue 7: after probing, the Broyden-only servo stalls against the
-// joint limits ~10 px from the target (kOutOfReach after 4 s, 48 limited cycles). Run it with
-// --gtest_also_run_disabled_tests.
-TEST(Controller, DISABLED_ReachesWithTheBroydenOnlyJacobian) {
+// Broyden's estimate, like a learnt model, need not keep the palm's four features one 3D
+// point's: without the stereo-point projector (ServoTarget::stereo_points) this servo stalled
+// against the joint limits ~10 px from the target.
+TEST(Controller, ReachesWithTheBroydenOnlyJacobian) {
   Bench b(JacobianSource::kBroyden);
   JointVector goal;
   goal << -45 * kDeg, 40 * kDeg, 25 * kDeg, 75 * kDeg, -5 * kDeg, -20 * kDeg;

@@ -8,6 +8,8 @@
 #include <random>
 #include <vector>
 
+#include <Eigen/Eigenvalues>
+
 #include <gtest/gtest.h>
 
 #include "control/oracle_model.h"
@@ -58,8 +60,8 @@ struct ServoRun {
 };
 
 // The arm: set-points through the limiter (the arm's real limits), then the motors' lag.
-ServoRun RunServo(OracleModel* model, const ServoTarget& target, const JointVector& start,
-             const ServoConfig& config, double max_time_s = 30.0) {
+ServoRun RunServo(FeatureModel* model, const ServoTarget& target, const JointVector& start,
+                  const ServoConfig& config, double max_time_s = 30.0) {
   const auto joints = kin::ArmBoardJoints(kin::Side::kRight);
   std::vector<hal::JointLimits> limits;
   for (const auto& j : joints) limits.push_back({j.min_position, j.max_position, 100 * kDeg});
@@ -230,6 +232,73 @@ TEST(ReachTarget, PreGraspPointStandsOffTheBall) {
   EXPECT_LT((t.servo.features.segment<2>(0) - uv[0]).norm(), 1e-9);
   EXPECT_EQ(t.servo.weights.sum(), 4.0);
   EXPECT_EQ(t.servo.secondary.segment<4>(4).minCoeff(), config.secondary_weight);
+}
+
+TEST(ReachTarget, StereoPointProjectorKeepsWhatA3dPointCanDo) {
+  OracleModel model(kin::IcubKinematics{}, DefaultOracle());
+  std::array<Eigen::Vector3d, kNumMarkers> markers;
+  model.MarkerPositions(Deg(kScenarios[0].goal), &markers);
+  const Eigen::Matrix4d P = StereoPointProjector(model.rig(), markers[0]);
+  EXPECT_LT((P - P.transpose()).norm(), 1e-12);
+  EXPECT_LT((P * P - P).norm(), 1e-9);
+  EXPECT_NEAR(P.trace(), 3.0, 1e-9);  // rank 3
+  // A small motion of the point moves its four image coordinates inside P's range.
+  for (int k = 0; k < 3; ++k) {
+    StereoPoint a, b;
+    ASSERT_TRUE(model.rig().ProjectBoth(markers[0], &a));
+    ASSERT_TRUE(model.rig().ProjectBoth(markers[0] + 1e-4 * Eigen::Vector3d::Unit(k), &b));
+    Eigen::Vector4d d;
+    d << b[0] - a[0], b[1] - a[1];
+    EXPECT_LT((P * d - d).norm(), 1e-4 * d.norm()) << "axis " << k;  // second order left
+  }
+  // Behind the eyes: no projection, the identity.
+  EXPECT_EQ(StereoPointProjector(model.rig(), Eigen::Vector3d(1e3, 0, 0)),
+            Eigen::Matrix4d::Identity());
+}
+
+// The oracle with the palm's four outputs off one 3D point by 1 px (a learnt model's four
+// networks need not agree on one point), along what no motion of the point can change.
+class DisagreeingModel : public FeatureModel {
+ public:
+  DisagreeingModel(OracleModel* oracle, const Eigen::Vector4d& offset)
+      : oracle_(oracle), offset_(offset) {}
+  std::string_view name() const override { return "disagreeing"; }
+  void Predict(const JointVector& q, FeatureVector* s, FeatureJacobian* J) override {
+    oracle_->Predict(q, s, J);
+    s->segment<4>(0) += offset_;
+  }
+
+ private:
+  OracleModel* oracle_;
+  Eigen::Vector4d offset_;
+};
+
+TEST(ImageServo, AStereoPointIsNotHeldUpByWhatNoMotionOfItCanRemove) {
+  OracleModel oracle(kin::IcubKinematics{}, DefaultOracle());
+  const Scenario& sc = kScenarios[0];
+  std::array<Eigen::Vector3d, kNumMarkers> markers;
+  oracle.MarkerPositions(Deg(sc.goal), &markers);
+  const Eigen::Matrix4d P = StereoPointProjector(oracle.rig(), markers[0]);
+  // The unit direction P leaves out.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(P);
+  const Eigen::Vector4d n = eig.eigenvectors().col(0);
+  ASSERT_LT(eig.eigenvalues()(0), 1e-9);
+  DisagreeingModel model(&oracle, 1.0 * n);
+  FeatureVector goal;
+  oracle.Predict(Deg(sc.goal), &goal, nullptr);
+  ServoTarget target = ServoTarget::Point(0, goal.segment<4>(0));
+  // Without the projector the 1 px can never go: the servo stalls.
+  const ServoRun plain = RunServo(&model, target, Deg(sc.start), {}, 10.0);
+  EXPECT_NE(plain.status, ServoStatus::kConverged) << plain.error_px << " px";
+  // With it, the servo converges, and the true palm is where it should be.
+  target.stereo_points = 1u;
+  target.stereo_projector[0] = P;
+  const ServoRun run = RunServo(&model, target, Deg(sc.start), {}, 10.0);
+  EXPECT_EQ(run.status, ServoStatus::kConverged) << ToString(run.status);
+  FeatureVector truth;
+  oracle.Predict(run.q, &truth, nullptr);
+  EXPECT_LT((truth.segment<4>(0) - goal.segment<4>(0)).norm(), 0.5);
+  EXPECT_TRUE(run.limits_ok);
 }
 
 TEST(Broyden, UpdateLearnsALinearMap) {
