@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "apps/common/report.h"
+#include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -20,16 +21,11 @@ namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using test_support::ExpectPlot;
+using test_support::ReadText;
 
 fs::path TempDir(const std::string& name) {
   return test_support::FreshTempDir("report", name);
-}
-
-std::string ReadText(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
 }
 
 // A reach whose features close in on their targets, and the model's tables.
@@ -72,15 +68,6 @@ void WriteDemoRun(const fs::path& run) {
   WriteTable(run / "data" / "training_curves.tsv",
              {"epoch", "uL", "uL_check", "vL", "vL_check", "uR", "uR_check", "vR", "vR_check"},
              curves);
-}
-
-void ExpectPlot(const fs::path& base) {
-  const std::string png = ReadText(base.string() + ".png");
-  EXPECT_GT(png.size(), 1000u) << base;
-  EXPECT_EQ(png.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << base;
-  const std::string svg = ReadText(base.string() + ".svg");
-  EXPECT_NE(svg.find("<svg"), std::string::npos) << base;
-  EXPECT_NE(svg.find("</svg>"), std::string::npos) << base;
 }
 
 int Report(const fs::path& run, const fs::path& base, std::string* out, std::string* err,

@@ -21,6 +21,7 @@
 #include "apps/cubreachd/control_socket.h"
 #include "apps/cubreachd/recording.h"
 #include "hal/fake/fake_robot.h"
+#include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
@@ -31,29 +32,14 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using nlohmann::json;
+using test_support::ExpectPlot;
+using test_support::ReadText;
 
 // Generous: the machine that runs the tests is shared and slow.
 constexpr auto kDeadline = 60s;
 
 fs::path TempDir(const std::string& name) {
   return test_support::FreshTempDir("proc", name);
-}
-
-std::string ReadText(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// A plot that is really one: PNG's signature, or an SVG document.
-void ExpectPlot(const fs::path& base) {
-  const std::string png = ReadText(base.string() + ".png");
-  EXPECT_GT(png.size(), 1000u) << base;
-  EXPECT_EQ(png.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << base;
-  const std::string svg = ReadText(base.string() + ".svg");
-  EXPECT_NE(svg.find("<svg"), std::string::npos) << base;
-  EXPECT_NE(svg.find("</svg>"), std::string::npos) << base;
 }
 
 json Ask(const fs::path& socket, const std::string& line) {
