@@ -205,6 +205,7 @@ TEST_F(ReachSim, UnreachableBallIsReportedAndLimitsHold) {
   ASSERT_TRUE(robot_->simulation().world().SetBallPosition({0.62, 0.25, 0.59}));
   ReachOptions options;
   options.reach_timeout_s = 12.0;
+  options.attempts = 2;  // a stalled servo is tried again, and gives up again
   const Eigen::Vector3d p_Root =
       robot_->simulation().kinematics().X_RootWorld() * Eigen::Vector3d(0.62, 0.25, 0.59);
   const ReachResult r = RunReach(*rig_, kHome, options, 9, &p_Root);
@@ -213,6 +214,7 @@ TEST_F(ReachSim, UnreachableBallIsReportedAndLimitsHold) {
               r.servo == control::ServoStatus::kNoProgress ||
               r.outcome == control::Outcome::kBadTarget)
       << control::ToString(r.servo);
+  EXPECT_EQ(r.attempts, r.outcome == control::Outcome::kServoFailed ? 2 : 1);
   EXPECT_TRUE(WithinLimits());
   // The servo keeps to its box: a joint that starts outside it (home is out of the eyes' way,
   // outside the babbling box) only comes closer, one inside never leaves it.
