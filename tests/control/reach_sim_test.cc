@@ -138,14 +138,17 @@ TEST_F(ReachSim, ColoursAreLearntFromTruthMasks) {
   }
 }
 
-// Known failure, left for issue 7: the first ball is centred and triangulated, the second
-// (0.30, -0.20, 0.59) is not centred within 8 s. Run with --gtest_also_run_disabled_tests.
+// Known failure, left for issue 7. Each ball is placed with the arm at home, as the demo does
+// (the second one, set where the hand hung after colour learning, used to be knocked off the
+// table). The second ball (0.30, -0.20, 0.59) is then centred in the left eye but stays 16.8 px
+// off in the right (vergence 12.7°, version 0°, neck yaw -24°, the neck's pitch at its -37°
+// limit) for 30 s. Run with --gtest_also_run_disabled_tests.
 TEST_F(ReachSim, DISABLED_GazeCentresTheBallAndTriangulatesItWithinMillimetres) {
   const std::vector<Eigen::Vector3d> balls{
       {0.25, -0.10, 0.59}, {0.30, -0.20, 0.59}, {0.20, -0.02, 0.59}};
   const std::size_t n = kSanitized ? 1 : balls.size();
   for (std::size_t i = 0; i < n; ++i) {
-    ASSERT_TRUE(robot_->simulation().world().SetBallPosition(balls[i]));
+    ASSERT_TRUE(PlaceBall(*rig_, kHome, 6.0, balls[i]));
     control::ModeRequest track;
     track.mode = control::Mode::kTrack;
     ASSERT_TRUE(rig_->Request(track, 8.0)) << "ball " << i;
