@@ -95,16 +95,15 @@ void AddCtlVerb(CLI::App* app) {
       "record", "Start or stop the per-cycle telemetry recorder: record start [DIR] | stop");
   record->add_option("ACTION", *action, "start | stop")->required()->check(CLI::IsMember({"start", "stop"}));
   record->add_option("DIR", *dir,
-                     "start: the folder to record into (default: a new one under the daemon's "
-                     "recording.dir, named by time)");
+                     "start: the folder to record into, inside the daemon's recording.dir "
+                     "(relative: to it; default: a new one there, named by time)");
   record->callback([options, action, dir] {
     daemon::Request request;
     request.command = daemon::Command::kRecord;
     request.record_start = *action == "start";
     if (!dir->empty()) {
       if (!request.record_start) throw ExitError{2, "record stop takes no DIR"};
-      // The daemon runs elsewhere: a relative folder is the client's.
-      request.dir = std::filesystem::absolute(*dir).string();
+      request.dir = *dir;  // relative: to the daemon's recording.dir
     }
     Send(*options, request);
   });

@@ -205,8 +205,22 @@ json DaemonRecorder::Start(const fs::path& requested) {
     const std::string name = Utc(now, "%Y%m%d-%H%M%S");
     dir = setup_.dir / name;
     for (int n = 2; fs::exists(dir); ++n) dir = setup_.dir / fmt::format("{}-{}", name, n);
-  } else if (fs::exists(dir) && !(fs::is_directory(dir) && fs::is_empty(dir))) {
-    throw std::runtime_error(fmt::format("'{}' exists and is not an empty folder", dir.string()));
+  } else {
+    // A client names a folder inside recording.dir, never elsewhere: whoever may use the socket
+    // must not make the daemon's user create folders where it pleases.
+    if (setup_.dir.empty()) {
+      throw std::runtime_error("recording.dir is not set: a folder can only be given inside it");
+    }
+    const fs::path root = fs::weakly_canonical(fs::absolute(setup_.dir));
+    dir = fs::weakly_canonical(fs::absolute(dir.is_relative() ? setup_.dir / dir : dir));
+    const auto r = std::mismatch(root.begin(), root.end(), dir.begin(), dir.end()).first;
+    if (r != root.end()) {
+      throw std::runtime_error(
+          fmt::format("'{}' is not inside recording.dir '{}'", requested.string(), root.string()));
+    }
+    if (fs::exists(dir) && !(fs::is_directory(dir) && fs::is_empty(dir))) {
+      throw std::runtime_error(fmt::format("'{}' exists and is not an empty folder", dir.string()));
+    }
   }
   fs::create_directories(dir / fs::path(kTable).parent_path());
   dir_ = fs::absolute(dir);

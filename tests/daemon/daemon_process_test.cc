@@ -163,7 +163,7 @@ TEST(CubreachdRecording, TheCtlClientRecordsIntoAFolderAndSigtermFinishesTheReco
   Daemon d("sigterm");
   json status = StatusUntil(d.socket, [](const json& r) { return r["running"] == true; });
   ASSERT_EQ(status["result"]["running"], true) << status.dump() << d.log();
-  const fs::path run = d.dir / "mine";
+  const fs::path run = d.recordings / "mine";
   std::string out, err;
   int code = test_support::Run(
       Cubreach({"ctl", "--socket", d.socket.string(), "record", "start", run.string()}),
@@ -210,7 +210,7 @@ TEST(CubreachdRecording, AKilledDaemonLeavesThePartialRecordingWhichTheReportPlo
   Daemon d("killed");
   json status = StatusUntil(d.socket, [](const json& r) { return r["running"] == true; });
   ASSERT_EQ(status["result"]["running"], true) << status.dump() << d.log();
-  const fs::path run = d.dir / "crash";
+  const fs::path run = d.recordings / "crash";
   json reply =
       Ask(d.socket, R"({"command":"record","action":"start","dir":")" + run.string() + R"("})");
   ASSERT_EQ(reply["ok"], true) << reply.dump();
@@ -255,6 +255,7 @@ TEST(CubreachdRecording, TheReportOfARecordingWithFeaturesPlotsThem) {
     DaemonCycle cycle(groups, control::FaultMonitorConfig{}, nullptr);
     RecordingSetup setup;
     setup.backend = "fake";
+    setup.dir = run.parent_path();
     DaemonRecorder recorder(groups, setup);
     recorder.Start(run);
     FeatureSample s;

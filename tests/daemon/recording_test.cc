@@ -245,15 +245,27 @@ TEST(DaemonRecorder, StartRefusesAFolderInUseAndStopWhenNotRecording) {
   EXPECT_EQ(refused["ok"], false);
   EXPECT_EQ(refused["error"], "record stop: not recording");
 
-  fs::create_directories(base / "used");
-  std::ofstream(base / "used" / "file") << "x";
+  fs::create_directories(base / "by-time" / "used");
+  std::ofstream(base / "by-time" / "used" / "file") << "x";
   Request start;
   start.command = Command::kRecord;
-  start.dir = (base / "used").string();
+  start.dir = "used";  // relative: inside recording.dir
   const nlohmann::json in_use = recorder.Handle(start);
   EXPECT_EQ(in_use["ok"], false);
   EXPECT_NE(in_use["error"].get<std::string>().find("is not an empty folder"), std::string::npos)
       << in_use.dump();
+  // Only inside recording.dir, whichever way the folder is spelt.
+  for (const fs::path& outside :
+       {base / "elsewhere", base / "by-time" / ".." / "escaped", fs::path("../escaped")}) {
+    start.dir = outside.string();
+    const nlohmann::json refused_dir = recorder.Handle(start);
+    EXPECT_EQ(refused_dir["ok"], false) << outside;
+    EXPECT_NE(refused_dir["error"].get<std::string>().find("is not inside recording.dir"),
+              std::string::npos)
+        << refused_dir.dump();
+  }
+  EXPECT_FALSE(fs::exists(base / "elsewhere"));
+  EXPECT_FALSE(fs::exists(base / "escaped"));
 
   // Without a folder: a new one under recording.dir, named by time; a second start is refused.
   start.dir.clear();
