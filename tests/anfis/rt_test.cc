@@ -40,6 +40,12 @@ TEST(AnfisRealTime, CounterSeesAllocations) {
   test_support::CountAllocations(false);
   auto unseen_too = std::make_unique<int>(3);
   EXPECT_EQ(test_support::CountedAllocations(), 1);
+  // The nothrow forms are the counter's too (rt::ApplyRealtimeSettings uses new[] nothrow).
+  test_support::CountAllocations(true);
+  std::unique_ptr<unsigned char[]> buffer(new (std::nothrow) unsigned char[64]);
+  test_support::CountAllocations(false);
+  EXPECT_NE(buffer, nullptr);
+  EXPECT_EQ(test_support::CountedAllocations(), 2);
 }
 
 TEST(AnfisRealTime, EvaluationAllocatesNothing) {
