@@ -41,7 +41,12 @@ inline std::vector<BusConfig> ExampleBuses() {
   // A window of 40 broadcast periods (200 ms) instead of 3: these tests are about other
   // things, and under user-mode Linux on a loaded machine the emulated boards' 5 ms rhythm
   // can slip by more than 15 ms. ASilencedBoardIsDetectedWithinItsWindow uses the default.
-  for (BusConfig& bus : buses) bus.silence_periods = 40;
+  // Likewise a second, not 100 ms, for a mode change's STATUS: CI once saw Enable() time out
+  // while other tests loaded both cores.
+  for (BusConfig& bus : buses) {
+    bus.silence_periods = 40;
+    bus.status_timeout_s = 1.0;
+  }
   return buses;
 }
 
