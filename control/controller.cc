@@ -861,6 +861,24 @@ void Controller::Publish(std::int64_t now_ns) {
   telemetry_.TryPush(r);
 }
 
+bool MarkerSearchWindows(const VisionHints& hints, const std::array<int, 5>& marker_objects,
+                         double half_size_px, std::array<vision::EyeWindows, 2>* windows) {
+  if (!hints.valid) return false;
+  *windows = {};
+  for (int e = 0; e < 2; ++e) {
+    for (int m = 0; m < kNumMarkers; ++m) {
+      const double u = hints.markers[static_cast<std::size_t>(FeatureIndex(m, 2 * e))];
+      const double v = hints.markers[static_cast<std::size_t>(FeatureIndex(m, 2 * e + 1))];
+      const int object = marker_objects[static_cast<std::size_t>(m)];
+      if (!std::isfinite(u) || !std::isfinite(v) || object < 0 || object >= vision::kMaxObjects)
+        continue;
+      (*windows)[static_cast<std::size_t>(e)][static_cast<std::size_t>(object)] =
+          vision::SearchWindow::Around(u, v, half_size_px);
+    }
+  }
+  return true;
+}
+
 }  // namespace cubreach::control
 
 namespace cubreach::config {

@@ -237,6 +237,13 @@ struct VisionHints {
   std::array<double, 4> ball{};  ///< predicted ball points (u_L, v_L, u_R, v_R) [px]
 };
 
+/// The vision thread's search windows from the controller's hints: a window of half-size
+/// `half_size_px` around each marker's predicted point in each eye (objects
+/// `marker_objects`); the ball is searched whole. False (and `windows` untouched) when the
+/// hints hold no prediction.
+bool MarkerSearchWindows(const VisionHints& hints, const std::array<int, 5>& marker_objects,
+                         double half_size_px, std::array<vision::EyeWindows, 2>* windows);
+
 /// Not copyable. See the file comment for the threading rules.
 class Controller {
  public:

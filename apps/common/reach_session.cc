@@ -269,23 +269,12 @@ void LockStepRig::Vision() {
   if (robot_->simulation().WaitFrame(frame_.sequence, 0, &frame_, &truth_) != hal::Status::kOk)
     return;
   std::array<vision::EyeWindows, 2> windows{};
-  bool use_windows = false;
   auto& hints = controller_->hints();
   hints.Update();
-  const control::VisionHints& h = hints.read_buffer();
-  if (options_.search_windows && h.valid) {
-    use_windows = true;
-    for (int e = 0; e < 2; ++e) {
-      for (int m = 0; m < kNumMarkers; ++m) {
-        const double u = h.markers[static_cast<std::size_t>(control::FeatureIndex(m, 2 * e))];
-        const double v = h.markers[static_cast<std::size_t>(control::FeatureIndex(m, 2 * e + 1))];
-        if (std::isfinite(u) && std::isfinite(v)) {
-          windows[static_cast<std::size_t>(e)][static_cast<std::size_t>(kFirstMarkerObject + m)] =
-              vision::SearchWindow::Around(u, v, options_.window_half_size_px);
-        }
-      }
-    }
-  }
+  const bool use_windows =
+      options_.search_windows &&
+      control::MarkerSearchWindows(hints.read_buffer(), controller_->config().marker_objects,
+                                   options_.window_half_size_px, &windows);
   vision::StereoDetections detections;
   pipeline_->Detect(frame_, use_windows ? &windows : nullptr, &detections);
   ++frames_processed_;
