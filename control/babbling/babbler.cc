@@ -319,6 +319,12 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
         set_phase(BabblerPhase::kCapturing);
         capture_after_ns_ = now;
         if (unreached_) Bump(unreached_count_);
+      } else if (static_cast<double>(now - phase_start_ns_) * 1e-9 > config_.move_timeout_s) {
+        // Never still for settle_s (a hand pressed against an obstacle jitters): give the pose
+        // up rather than wait for ever.
+        Bump(timeouts_);
+        capture_after_ns_ = 0;  // mark the pose as finished
+        next_pose();
       }
       break;
     }

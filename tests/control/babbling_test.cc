@@ -273,6 +273,43 @@ TEST(BabblerTest, MovesSettlesAndCapturesEveryPose) {
   }
 }
 
+TEST(BabblerTest, AnArmThatNeverKeepsStillIsGivenUpAfterTheMoveTimeout) {
+  // The arm arrives, then jitters (a hand pressed against an obstacle): never slower than the
+  // settle speed for settle_s. Each pose is given up after move_timeout_s instead of waiting
+  // for ever, and babbling goes on.
+  BabblingConfig c = SmallConfig();
+  c.num_poses = 3;
+  auto b = std::make_unique<Babbler>(c, FakeLimits());
+  b->Start(0);
+  ArmCommand cmd;
+  std::array<double, 7> position{};
+  std::array<double, 7> velocity{};
+  const std::vector<double> head = {-0.5, 0.0, -0.3, -0.4, 0.0, 0.2};
+  vision::StereoDetections d = FakeDetections(position, 0, 1);
+  std::int64_t now = 0;
+  int cycles = 0;
+  for (; cycles < 60000 && !b->done(); ++cycles, now += 1'000'000) {
+    const bool jitter = b->phase() == BabblerPhase::kSettling && (cycles / 20) % 2 == 0;
+    velocity.fill(jitter ? 2.0 * c.settle_speed_deg_s * kDeg : 0.0);
+    d = FakeDetections(position, now, static_cast<std::uint64_t>(cycles + 1));
+    BabblerInput in;
+    in.now_ns = now;
+    in.arm_position = position;
+    in.arm_velocity = velocity;
+    in.head_position = head;
+    in.detections = &d;
+    b->Cycle(in, &cmd);
+    if (cmd.new_target) position = cmd.position;  // there at once
+  }
+  ASSERT_TRUE(b->done()) << "stuck in " << ToString(b->phase());
+  const BabblerStats s = b->stats();
+  EXPECT_EQ(s.poses_visited, 3);
+  EXPECT_EQ(s.timeouts, 3);
+  EXPECT_EQ(s.captures, 0);
+  // Each pose took about its move_timeout_s in settling.
+  EXPECT_GT(cycles, static_cast<int>(3 * c.move_timeout_s * 1000));
+}
+
 TEST(BabblerTest, AllJointsArriveTogether) {
   FakeRig rig;
   auto b = std::make_unique<Babbler>(SmallConfig(), FakeLimits());
