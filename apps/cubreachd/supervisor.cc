@@ -46,7 +46,7 @@ constexpr const char* kInFault = "in FAULT: acknowledge it with hold or idle fir
 constexpr int kNumRequestTriggers = kNumTriggers - 1;
 constexpr std::array<std::array<Rule, kNumRequestTriggers>, kNumSupervisorStates> kTable{{
     // kIdle
-    {Go(S::kBabbling), Go(S::kTraining, Guard::kDataset), Go(S::kTracking, Guard::kModel),
+    {Go(S::kBabbling), Go(S::kTraining, Guard::kDataset), Go(S::kTracking),
      Go(S::kReaching, Guard::kModel), Go(S::kHold), Stay(S::kIdle, "already idle"), No(kNoBabbling),
      No(kNoTraining), No(kNoTraining), No(kNoReach)},
     // kBabbling
@@ -56,7 +56,7 @@ constexpr std::array<std::array<Rule, kNumRequestTriggers>, kNumSupervisorStates
     {No(kTrainingBusy), No("already training"), No(kTrainingBusy), No(kTrainingBusy), Go(S::kHold),
      Go(S::kIdle), No(kNoBabbling), Go(S::kReady), Go(S::kHold), No(kNoReach)},
     // kReady
-    {Go(S::kBabbling), Go(S::kTraining, Guard::kDataset), Go(S::kTracking, Guard::kModel),
+    {Go(S::kBabbling), Go(S::kTraining, Guard::kDataset), Go(S::kTracking),
      Go(S::kReaching, Guard::kModel), Go(S::kHold), Go(S::kIdle), No(kNoBabbling), No(kNoTraining),
      No(kNoTraining), No(kNoReach)},
     // kTracking
@@ -66,7 +66,7 @@ constexpr std::array<std::array<Rule, kNumRequestTriggers>, kNumSupervisorStates
     {No(kReachingBusy), No(kReachingBusy), Go(S::kTracking), No("already reaching"), Go(S::kHold),
      Go(S::kIdle), No(kNoBabbling), No(kNoTraining), No(kNoTraining), Go(S::kHold)},
     // kHold
-    {Go(S::kBabbling), Go(S::kTraining, Guard::kDataset), Go(S::kTracking, Guard::kModel),
+    {Go(S::kBabbling), Go(S::kTraining, Guard::kDataset), Go(S::kTracking),
      Go(S::kReaching, Guard::kModel), Stay(S::kHold, "already holding"), Go(S::kIdle),
      No(kNoBabbling), No(kNoTraining), No(kNoTraining), No(kNoReach)},
     // kFault: only a command leaves it.

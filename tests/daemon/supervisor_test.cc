@@ -159,22 +159,23 @@ TEST(Supervisor, RefusalsSayWhy) {
             std::string::npos);
 }
 
-TEST(Supervisor, TrainingNeedsADatasetAndTrackingOrReachingAModel) {
+TEST(Supervisor, TrainingNeedsADatasetAndReachingAModel) {
   Supervisor s;
   Decision d = s.Request(T::kTrain, 1);
   EXPECT_FALSE(d.accepted);
   EXPECT_STREQ(d.reason, "no babbling dataset: babble first");
-  for (T t : {T::kTrack, T::kReach}) {
-    d = s.Request(t, 1);
-    EXPECT_FALSE(d.accepted) << ToString(t);
-    EXPECT_STREQ(d.reason, "no trained model: train first");
-  }
+  d = s.Request(T::kReach, 1);
+  EXPECT_FALSE(d.accepted);
+  EXPECT_STREQ(d.reason, "no trained model: train first");
+  // The gaze needs no model: tracking is open from the start.
+  ASSERT_TRUE(s.Request(T::kTrack, 1).accepted);
+  ASSERT_TRUE(s.Request(T::kIdle, 1).accepted);
   // Babbling to its end provides the dataset; training to its end the model.
   ASSERT_TRUE(s.Request(T::kBabble, 2).accepted);
   ASSERT_TRUE(s.Request(T::kBabblingDone, 3).accepted);
   EXPECT_TRUE(s.has_dataset());
   EXPECT_EQ(s.state(), S::kHold);
-  EXPECT_FALSE(s.Request(T::kTrack, 4).accepted);
+  EXPECT_FALSE(s.Request(T::kReach, 4).accepted);
   ASSERT_TRUE(s.Request(T::kTrain, 5).accepted);
   ASSERT_TRUE(s.Request(T::kTrainingDone, 6).accepted);
   EXPECT_TRUE(s.has_model());
