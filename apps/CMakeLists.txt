@@ -1,5 +1,5 @@
 # apps: the `cubreach` command line (verbs) and the `cubreachd` daemon.
-add_library(cubreach_app_common STATIC common/daemon_config.cc)
+add_library(cubreach_app_common STATIC common/daemon_config.cc common/demo_config.cc)
 target_include_directories(cubreach_app_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_app_common PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::hal_fake PRIVATE cubreach_build_options)
@@ -13,10 +13,11 @@ endforeach()
 # --- demo (issue 7): the experiment on the simulator (colour learning, the lock-step rig with
 # vision in the loop, reach episodes measured against ground truth), its configuration and the
 # run report. Used by `cubreach demo`, its tests and bench/reach.
-add_library(cubreach_demo STATIC common/reach_session.cc common/report.cc common/demo_config.cc
+add_library(cubreach_demo STATIC common/reach_session.cc common/report.cc
             common/recording_report.cc)
 target_include_directories(cubreach_demo PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(cubreach_demo PUBLIC cubreach::control cubreach::sim cubreach::vision
+target_link_libraries(cubreach_demo PUBLIC cubreach_app_common cubreach::control cubreach::sim
+                      cubreach::vision
                       nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs
                       PRIVATE cubreach_build_options)
 # --- end demo
@@ -44,11 +45,12 @@ add_library(cubreachd_core STATIC
   cubreachd/supervisor.cc
   cubreachd/daemon_cycle.cc
   cubreachd/reload.cc
-  cubreachd/recording.cc)
+  cubreachd/recording.cc
+  cubreachd/activities.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
-                      cubreach::control cubreach_app_common nlohmann_json::nlohmann_json
-                      PRIVATE PkgConfig::SYSTEMD cubreach_build_options)
+                      cubreach::control cubreach::vision cubreach_app_common
+                      nlohmann_json::nlohmann_json PRIVATE PkgConfig::SYSTEMD cubreach_build_options)
 
 add_executable(cubreachd cubreachd/main.cc)
 target_link_libraries(cubreachd PRIVATE cubreachd_core cubreach_app_common CLI11::CLI11

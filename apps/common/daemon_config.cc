@@ -1,5 +1,7 @@
 #include "apps/common/daemon_config.h"
 
+#include <fmt/format.h>
+
 #include "drivers/icub_can/can_backend.h"
 #include "hal/fake/fake_robot.h"
 #include "sim/sim_robot.h"
@@ -9,12 +11,16 @@ namespace cubreach::app {
 DaemonConfig LoadDaemonConfig(const std::filesystem::path& file) {
   DaemonConfig config = config::LoadFile<DaemonConfig>(file);
   hal::Robots().Check(config.robot);
+  if (config.cameras.backend != kRobotCameras) hal::Cameras().Check(config.cameras);
   return config;
 }
 
 std::string EffectiveConfig(const DaemonConfig& config) {
   YAML::Node root = config::Codec<DaemonConfig>::Dump(config);
   root["robot"]["options"] = YAML::Load(hal::Robots().Check(config.robot));
+  if (config.cameras.backend != kRobotCameras) {
+    root["cameras"]["options"] = YAML::Load(hal::Cameras().Check(config.cameras));
+  }
   YAML::Emitter out;
   out << root;
   return out.c_str();
@@ -51,6 +57,41 @@ void Schema<app::RecordingConfig>::Describe(Fields<app::RecordingConfig>* f) {
   f->Add("every_n_cycles", &R::every_n_cycles, "Record one cycle in this many", Range{1, 1000000});
 }
 
+void Schema<app::VisionConfig>::Describe(Fields<app::VisionConfig>* f) {
+  using V = app::VisionConfig;
+  f->Add("colors", &V::colors,
+         "Colour database file (e.g. a demo run's colors.yaml); empty = no vision thread");
+  f->Add("objects", &V::objects,
+         "Objects to detect: the ball first, then the five hand markers in the model's order",
+         [](const std::vector<vision::ObjectConfig>& v) -> std::optional<std::string> {
+           if (v.empty() || v.size() == 6) return std::nullopt;
+           return fmt::format("{} objects; the ball and five markers (6) are needed", v.size());
+         });
+  f->Add("method", &V::method, "Ellipse fitter: edfe, b2ac or halir-flusser");
+  f->Add("search_windows", &V::search_windows,
+         "Search around the controller's predictions instead of the whole frame");
+  f->Add("window_half_size_px", &V::window_half_size_px, "Half the side of a search window [px]",
+         Range{5.0, 1000.0});
+  f->Add("grab_timeout_s", &V::grab_timeout_s, "Longest wait for a frame [s]", Range{0.001, 10.0});
+}
+
+void Schema<app::ModelConfig>::Describe(Fields<app::ModelConfig>* f) {
+  f->Add("file", &app::ModelConfig::file,
+         "Forward-model bundle: loaded at start when it exists, written by `train`; empty = "
+         "none");
+  f->Add("dataset", &app::ModelConfig::dataset,
+         "Babbling dataset `babble` appends to and `train` trains on; empty = no babbling");
+  f->Add("training", &app::ModelConfig::training, "The training recipe of `train`");
+}
+
+void Schema<app::ActivityConfig>::Describe(Fields<app::ActivityConfig>* f) {
+  using A = app::ActivityConfig;
+  f->Add("reach_timeout_s", &A::reach_timeout_s, "A reach still running after this fails [s]",
+         Range{0.1, 3600.0});
+  f->Add("servo_from_box_centre", &A::servo_from_box_centre,
+         "Send the arm to the servo box's centre before servoing");
+}
+
 void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("loop", &app::DaemonConfig::loop, "The fixed-rate control loop");
   f->Add("realtime", &app::DaemonConfig::realtime, "Real-time set-up of the loop thread");
@@ -62,5 +103,13 @@ void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("limits", &app::DaemonConfig::limits,
          "Set-point limits of every joint group (inside the robot's own joint and speed limits)");
   f->Add("recording", &app::DaemonConfig::recording, "The per-cycle recorder");
+  f->Add("cameras", &app::DaemonConfig::cameras,
+         "The stereo cameras: `robot` (the robot backend's own) or a camera backend");
+  f->Add("vision", &app::DaemonConfig::vision, "The vision thread: colours and objects");
+  f->Add("model", &app::DaemonConfig::model, "The learnt forward model");
+  f->Add("controller", &app::DaemonConfig::controller, "The tracking and reaching controller");
+  f->Add("activities", &app::DaemonConfig::activities, "Tracking and reaching");
+  f->Add("babbling", &app::DaemonConfig::babbling,
+         "Motor babbling: the joint box, settling, capture; num_poses for `babble` alone");
 }
 }  // namespace cubreach::config

@@ -7,6 +7,9 @@
 
 #include <filesystem>
 
+#include "apps/common/demo_config.h"
+#include "control/babbling/babbler.h"
+#include "control/controller.h"
 #include "control/safety/fault_monitor.h"
 #include "control/safety/setpoint_limiter.h"
 #include "core/config_schema.h"
@@ -14,6 +17,7 @@
 #include "hal/backend_registry.h"
 #include "rt/loop.h"
 #include "rt/rt_setup.h"
+#include "vision/detection.h"
 
 namespace cubreach::app {
 
@@ -31,6 +35,43 @@ struct RecordingConfig {
   int every_n_cycles{1};  ///< one row per this many cycles
 };
 
+/// `cameras.backend` for the robot backend's own cameras.
+inline constexpr std::string_view kRobotCameras = "robot";
+
+/// The vision thread (docs/daemon.md "Tracking and reaching"). Off while `colors` is empty.
+struct VisionConfig {
+  /// The colour database (vision::ColorDatabase file, e.g. a demo run's colors.yaml).
+  std::filesystem::path colors{};
+  /// Object 0 is the ball, objects 1 … 5 the hand's markers in the model's marker order.
+  std::vector<vision::ObjectConfig> objects{};
+  vision::FitMethod method{vision::FitMethod::kEdfe};
+  /// Search windows around the controller's predictions (else every frame is searched whole).
+  bool search_windows{true};
+  double window_half_size_px{40.0};
+  /// The camera's Grab waits at most this long before it is asked again [s].
+  double grab_timeout_s{0.2};
+};
+
+/// The forward model the controller uses, and what `babble` and `train` make it from.
+struct ModelConfig {
+  /// The model bundle (`cubreach demo`'s model.json, control::SaveForwardModel): loaded at
+  /// start when it exists, and where `train` saves (atomically). Empty = none.
+  std::filesystem::path file{};
+  /// The babbling dataset `babble` appends to (resumed when it exists) and `train` trains
+  /// on. Empty = no babbling.
+  std::filesystem::path dataset{};
+  demo::TrainingSettings training{};
+};
+
+/// What TRACKING and REACHING do besides the controller's own settings.
+struct ActivityConfig {
+  /// A reach that has not finished after this long ends as failed [s].
+  double reach_timeout_s{30.0};
+  /// A reach first sends the arm to the centre of the servo's box (where the model was
+  /// babbled) and servoes from there; false: from where the arm is.
+  bool servo_from_box_centre{true};
+};
+
 struct DaemonConfig {
   rt::LoopConfig loop{};
   rt::RtConfig realtime{};
@@ -41,6 +82,18 @@ struct DaemonConfig {
   /// Every position set-point the daemon writes, for every joint group.
   cubreach::control::SetpointLimiterConfig limits{};
   RecordingConfig recording{};
+  /// The stereo cameras: `robot` (the robot backend's own, e.g. the simulator's) or a camera
+  /// backend (`shm`, …).
+  hal::BackendSelection cameras{std::string(kRobotCameras), {}, {}};
+  VisionConfig vision{};
+  ModelConfig model{};
+  /// The tracking and reaching controller (control::ControllerConfig); the head pose, held
+  /// wrist yaw and marker positions are taken from the model when one is loaded.
+  cubreach::control::ControllerConfig controller{};
+  ActivityConfig activities{};
+  /// `babble`: the safe box, settling and capture (control::BabblingConfig; num_poses is the
+  /// default of `babble` without a count).
+  cubreach::control::BabblingConfig babbling{};
 };
 
 /// Loads `file` and checks the selected backends' options too. Throws config::ConfigError.
@@ -62,6 +115,18 @@ struct Schema<app::ControlConfig> {
 template <>
 struct Schema<app::RecordingConfig> {
   static void Describe(Fields<app::RecordingConfig>* f);
+};
+template <>
+struct Schema<app::VisionConfig> {
+  static void Describe(Fields<app::VisionConfig>* f);
+};
+template <>
+struct Schema<app::ModelConfig> {
+  static void Describe(Fields<app::ModelConfig>* f);
+};
+template <>
+struct Schema<app::ActivityConfig> {
+  static void Describe(Fields<app::ActivityConfig>* f);
 };
 template <>
 struct Schema<app::DaemonConfig> {

@@ -46,6 +46,7 @@ struct DemoOptions {
   bool oracle{false};
   std::string jacobian;
   std::uint64_t seed{0};
+  bool colours_only{false};  // learn the colours into OUT/colors.yaml, then stop
 };
 
 // Progress on stderr (stdout is the --json summary's).
@@ -334,6 +335,11 @@ int RunDemo(const DemoOptions& opt) {
   timing["colours_s"] = progress.elapsed() - t;
   progress.Say("colours: learnt {} colours from {} rendered stereo views → colors.yaml",
                colour_names.size(), colours.views);
+  if (opt.colours_only) {
+    // For cubreachd on the simulator (config/icub-sim.yaml): its colour database.
+    fmt::print("{}\n", (run_dir / "colors.yaml").string());
+    return 0;
+  }
   vision::Pipeline pipeline(colours.database, demo::DemoPipelineConfig(scenario));
 
   // --- the controller on the simulator, vision in the loop
@@ -534,6 +540,9 @@ void AddDemoVerb(CLI::App* app) {
                  "Diagnostic: servo with the exact kinematics instead of a learnt model");
   demo->add_option("--jacobian", opt->jacobian, "Servo Jacobian: model, model+broyden or broyden");
   demo->add_option("--seed", opt->seed, "Seed of the random ball positions");
+  demo->add_flag("--colours-only", opt->colours_only,
+                 "Only learn the colours (colors.yaml in the --out folder, e.g. for cubreachd on "
+                 "the simulator), then stop");
   demo->callback([opt] {
     const int code = RunDemo(*opt);
     if (code != 0) throw ExitError{code, "not every reach succeeded (see the report)"};

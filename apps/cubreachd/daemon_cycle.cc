@@ -1,6 +1,7 @@
 #include "apps/cubreachd/daemon_cycle.h"
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -35,6 +36,47 @@ const char* FaultEventFormat(control::FaultCause cause) {
       break;
   }
   return "fault at cycle {}";
+}
+
+Trigger TriggerOf(Command command) {
+  switch (command) {
+    case Command::kBabble:
+      return Trigger::kBabble;
+    case Command::kTrain:
+      return Trigger::kTrain;
+    case Command::kTrack:
+      return Trigger::kTrack;
+    case Command::kReach:
+      return Trigger::kReach;
+    case Command::kIdle:
+      return Trigger::kIdle;
+    default:
+      return Trigger::kHold;
+  }
+}
+
+nlohmann::json ActivityToJson(const DaemonStatus& s) {
+  const control::ControllerStatus& c = s.controller;
+  nlohmann::json ball = nullptr;
+  if (c.ball_known) {
+    ball = {{"p_root_m", c.p_RootBall}, {"spread_m", c.ball_spread_m}, {"frames", c.ball_frames}};
+  }
+  return {{"mode", control::ToString(c.mode)},
+          {"phase", control::ToString(c.phase)},
+          {"outcome", control::ToString(c.outcome)},
+          {"gaze", control::ToString(c.gaze)},
+          {"servo",
+           {{"status", control::ToString(c.servo)},
+            {"error_px", c.servo_error_px},
+            {"rms_px", c.servo_rms_px},
+            {"steps", c.servo_steps},
+            {"elapsed_s", c.servo_elapsed_s}}},
+          {"ball", std::move(ball)},
+          {"frames", c.frames},
+          {"vision_age_s", std::isfinite(s.vision_age_s) ? nlohmann::json(s.vision_age_s)
+                                                         : nlohmann::json(nullptr)},
+          {"last_reach", ToString(s.last_reach)},
+          {"last_reach_cycle", s.last_reach_cycle}};
 }
 
 nlohmann::json FaultToJson(const control::FaultRecord& fault) {
@@ -142,6 +184,11 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   // A command that acknowledges a FAULT is decided after this cycle's check: the fault is
   // only left when its cause has gone.
   std::optional<RequestMessage> recovery;
+  if (activities_ != nullptr) {
+    // Babbling and training make them (the dataset file, the training thread).
+    supervisor_.SetDatasetAvailable(activities_->has_dataset());
+    supervisor_.SetModelAvailable(activities_->has_model());
+  }
   RequestMessage request;
   while (requests_.TryPop(&request)) {
     const bool acknowledges =
@@ -166,14 +213,18 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
       monitor_.Reset();
       continue;
     }
-    Answer(request, supervisor_.Request(request.trigger, cycle.cycle), cycle.cycle);
+    const Decision decision = supervisor_.Request(request.trigger, cycle.cycle);
+    if (decision.accepted && request.trigger == Trigger::kBabble) babble_poses_ = request.count;
+    Answer(request, decision, cycle.cycle);
   }
 
   control::FaultMonitorInputs inputs;
   inputs.joints = states_;
   inputs.vision_required = supervisor_.state() == SupervisorState::kReaching;
-  // No vision thread yet: a reach would fault at once rather than run blind.
-  inputs.vision_age_s = std::numeric_limits<double>::infinity();
+  // Without activities there is no vision: a reach would fault at once rather than run blind.
+  inputs.vision_age_s = activities_ != nullptr ? activities_->vision_age_s()
+                                               : std::numeric_limits<double>::infinity();
+  if (activities_ != nullptr) inputs.model_output = activities_->model_output();
   // The loop learns that a cycle overran when the next one starts late.
   inputs.overrun = cycle.missed_periods > 0;
   const bool was_faulted = monitor_.faulted();
@@ -192,6 +243,10 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
     RunShutdown(cycle.cycle);
   } else if (supervisor_.state() != postured_state_) {
     CommandPosture(supervisor_.state(), cycle.cycle);
+    if (activities_ != nullptr) activities_->Enter(supervisor_.state(), babble_poses_);
+    RunActivity(cycle);
+  } else if (InActivity()) {
+    RunActivity(cycle);
   } else {
     // A busy bus (the CAN backend while a non-real-time request holds it) takes the command
     // at a later cycle, and a hold cut by the speed limit goes on towards its target.
@@ -202,6 +257,44 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   // commanded, transitions recorded) already published.
   for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
   num_answers_ = 0;
+}
+
+void DaemonCycle::AttachActivities(ActivityRunner* runner) {
+  activities_ = runner;
+  supervisor_.SetModelAvailable(runner != nullptr && runner->has_model());
+  supervisor_.SetDatasetAvailable(runner != nullptr && runner->has_dataset());
+}
+
+void DaemonCycle::RunActivity(const rt::CycleInfo& cycle) {
+  if (activities_ == nullptr || !InActivity()) return;
+  const ActivityEnd end = activities_->Cycle(cycle, supervisor_.state());
+  Trigger done = Trigger::kReachDone;
+  switch (end) {
+    case ActivityEnd::kNone:
+      return;
+    case ActivityEnd::kReachSucceeded:
+    case ActivityEnd::kReachFailed:
+      // A reach that ended (either way) holds where it ended.
+      last_reach_ = end;
+      last_reach_cycle_ = cycle.cycle;
+      break;
+    case ActivityEnd::kBabblingDone:
+      done = Trigger::kBabblingDone;
+      break;
+    case ActivityEnd::kTrainingDone:
+      done = Trigger::kTrainingDone;
+      break;
+    case ActivityEnd::kTrainingFailed:
+      done = Trigger::kTrainingFailed;
+      break;
+  }
+  supervisor_.SetDatasetAvailable(activities_->has_dataset());
+  supervisor_.SetModelAvailable(activities_->has_model());
+  (void)supervisor_.Request(done, cycle.cycle);
+  if (supervisor_.state() != postured_state_) {
+    CommandPosture(supervisor_.state(), cycle.cycle);
+    activities_->Enter(supervisor_.state(), 0);
+  }
 }
 
 void DaemonCycle::Answer(const RequestMessage& request, const Decision& decision,
@@ -223,6 +316,7 @@ void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
       break;
     case SupervisorState::kHold:
     case SupervisorState::kReady:
+    case SupervisorState::kTraining:  // in the background; the arm waits where it is
       StartPosture(Posture::kHold);
       break;
     case SupervisorState::kIdle:
@@ -236,7 +330,8 @@ void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
   if (events_ != nullptr) {
     int refused = 0;
     for (std::size_t g = 0; g < groups_.size(); ++g)
-      refused += last_command_[g] != hal::Status::kOk;
+      refused +=
+          last_command_[g] != hal::Status::kOk && last_command_[g] != hal::Status::kUnsupported;
     if (refused > 0) {
       events_->Post(log::Level::kError,
                     "posture command refused by {} of {} joint groups at cycle {}", refused,
@@ -273,9 +368,11 @@ void DaemonCycle::RunShutdown(std::uint64_t cycle) {
   if (shutdown_done_.load(std::memory_order_relaxed)) return;
   int busy = 0;
   int taken = 0;
+  int movable = 0;  // locked groups take no posture
   for (std::size_t g = 0; g < groups_.size(); ++g) {
     busy += last_command_[g] == hal::Status::kBusy;
     taken += last_command_[g] == hal::Status::kOk;
+    movable += last_command_[g] != hal::Status::kUnsupported;
   }
   if (busy > 0 && shutdown_cycles_ < kShutdownRetryCycles) return;
   if (events_ != nullptr) {
@@ -285,9 +382,8 @@ void DaemonCycle::RunShutdown(std::uint64_t cycle) {
               "groups"
             : "shutdown at cycle {}: the arm to its safe state (idle), taken by {} of {} joint "
               "groups";
-    events_->Post(
-        taken == static_cast<int>(groups_.size()) ? log::Level::kInfo : log::Level::kError, format,
-        cycle, taken, groups_.size());
+    events_->Post(taken == movable ? log::Level::kInfo : log::Level::kError, format, cycle, taken,
+                  movable);
   }
   shutdown_done_.store(true, std::memory_order_release);
 }
@@ -305,6 +401,12 @@ void DaemonCycle::ContinuePosture() {
 void DaemonCycle::CommandGroup(std::size_t g) {
   hal::JointGroup& group = *groups_[g];
   converging_[g] = false;
+  // A locked group (the simulator's torso) takes no posture; it is not refusing one.
+  if (!group.SupportsMode(posture_ == Posture::kIdle ? hal::ControlMode::kIdle
+                                                     : hal::ControlMode::kPosition)) {
+    last_command_[g] = hal::Status::kUnsupported;
+    return;
+  }
   if (posture_ == Posture::kIdle) {
     last_command_[g] = group.SetControlMode(hal::ControlMode::kIdle);
     return;
@@ -367,16 +469,24 @@ void DaemonCycle::Publish(std::uint64_t cycle) {
     s.groups[g].enabled = groups_[g]->enabled();
   }
   s.requests_decided = requests_decided_;
+  s.has_activities = activities_ != nullptr;
+  if (activities_ != nullptr) {
+    s.controller = activities_->controller_status();
+    s.vision_age_s = activities_->vision_age_s();
+  }
+  s.last_reach = last_reach_;
+  s.last_reach_cycle = last_reach_cycle_;
   status_.Publish();
 }
 
-std::uint64_t DaemonCycle::Submit(Trigger trigger, std::chrono::nanoseconds expiry) {
+std::uint64_t DaemonCycle::Submit(Trigger trigger, std::chrono::nanoseconds expiry,
+                                  std::int64_t count) {
   const std::uint64_t id = next_request_id_++;
   const std::int64_t now = rt::MonotonicNanos();
   const std::int64_t expires = expiry.count() >= std::numeric_limits<std::int64_t>::max() - now
                                    ? std::numeric_limits<std::int64_t>::max()
                                    : now + expiry.count();
-  return requests_.TryPush({id, trigger, expires}) ? id : 0;
+  return requests_.TryPush({id, trigger, expires, count}) ? id : 0;
 }
 
 std::optional<DecisionMessage> DaemonCycle::TakeDecision(std::uint64_t id) {
@@ -388,8 +498,9 @@ std::optional<DecisionMessage> DaemonCycle::TakeDecision(std::uint64_t id) {
 }
 
 std::optional<DecisionMessage> DaemonCycle::Decide(Trigger trigger,
-                                                   std::chrono::milliseconds timeout) {
-  const std::uint64_t id = Submit(trigger, timeout);
+                                                   std::chrono::milliseconds timeout,
+                                                   std::int64_t count) {
+  const std::uint64_t id = Submit(trigger, timeout, count);
   if (id == 0) return std::nullopt;
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (true) {
@@ -409,10 +520,28 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
   switch (request.command) {
     case Command::kStatus:
       return OkReply(request.id, StatusToJson(status()));
+    case Command::kBabble:
+    case Command::kTrain:
+    case Command::kTrack:
+    case Command::kReach:
+      if (activities_ == nullptr) {
+        return ErrorReply(request.id,
+                          fmt::format("'{}' needs the activities: a robot with right_arm and "
+                                      "head groups, vision (vision.colors, vision.objects) and "
+                                      "for babbling a dataset (model.dataset)",
+                                      ToString(request.command)));
+      }
+      if (request.command == Command::kReach && request.target != ReachTarget::kBall) {
+        return ErrorReply(request.id,
+                          "reach pose is not available in this version of cubreachd "
+                          "(reach ball is)");
+      }
+      [[fallthrough]];
     case Command::kHold:
     case Command::kIdle: {
-      const Trigger trigger = request.command == Command::kHold ? Trigger::kHold : Trigger::kIdle;
-      const std::optional<DecisionMessage> answer = Decide(trigger, timeout);
+      const Trigger trigger = TriggerOf(request.command);
+      const std::optional<DecisionMessage> answer =
+          Decide(trigger, timeout, request.poses.value_or(0));
       if (!answer) return ErrorReply(request.id, "the control loop did not answer");
       const DaemonStatus s = status();
       const Decision& d = answer->decision;
@@ -428,7 +557,9 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
       nlohmann::json refused = nlohmann::json::array();
       for (int g = 0; g < s.num_groups; ++g) {
         const GroupStatus& group = s.groups[static_cast<std::size_t>(g)];
-        if (group.last_command == hal::Status::kOk) continue;
+        if (group.last_command == hal::Status::kOk ||
+            group.last_command == hal::Status::kUnsupported)
+          continue;
         refused.push_back({{"group", std::string(group.name.data())},
                            {"status", hal::ToString(group.last_command)}});
       }
@@ -443,8 +574,9 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
                      {{"stopping", true}, {"safe_state", control::ToString(status().safe_state)}});
     default:
       return ErrorReply(request.id,
-                        fmt::format("'{}' is not available in this version of cubreachd "
-                                    "(the daemon serves status, hold, idle, reload and shutdown)",
+                        fmt::format("'{}' is not available in this version of cubreachd (the "
+                                    "daemon serves status, hold, idle, track, reach ball, "
+                                    "record, reload and shutdown)",
                                     ToString(request.command)));
   }
 }
@@ -493,7 +625,8 @@ nlohmann::json StatusToJson(const DaemonStatus& s) {
           {"tunables", std::move(tunables)},
           {"transitions", std::move(transitions)},
           {"num_transitions", s.num_transitions},
-          {"groups", std::move(groups)}};
+          {"groups", std::move(groups)},
+          {"activity", s.has_activities ? ActivityToJson(s) : nlohmann::json(nullptr)}};
 }
 
 }  // namespace cubreach::daemon

@@ -27,6 +27,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "apps/cubreachd/activities.h"
 #include "apps/cubreachd/protocol.h"
 #include "apps/cubreachd/supervisor.h"
 #include "control/safety/fault_monitor.h"
@@ -56,6 +57,7 @@ struct RequestMessage {
   /// CLOCK_MONOTONIC time after which the loop refuses it: a client that gave up waiting
   /// must not see its command obeyed later.
   std::int64_t expires_ns{std::numeric_limits<std::int64_t>::max()};
+  std::int64_t count{0};  ///< babble: the poses asked for (0: the config's)
 };
 
 /// The loop's answer to one request.
@@ -93,6 +95,13 @@ struct DaemonStatus {
   std::array<GroupStatus, control::kMaxMonitoredGroups> groups{};
   int num_groups{0};
   std::uint64_t requests_decided{0};
+  /// Tracking and reaching (when an ActivityRunner is attached).
+  bool has_activities{false};
+  control::ControllerStatus controller{};
+  double vision_age_s{0.0};
+  /// How the last reach ended (kNone before the first).
+  ActivityEnd last_reach{ActivityEnd::kNone};
+  std::uint64_t last_reach_cycle{0};
 };
 
 class DaemonCycle {
@@ -108,6 +117,11 @@ class DaemonCycle {
       : DaemonCycle(std::move(groups), DaemonTunables{config, {}}, events) {}
   DaemonCycle(const DaemonCycle&) = delete;
   DaemonCycle& operator=(const DaemonCycle&) = delete;
+
+  /// The activities: BABBLING, TRAINING, TRACKING and REACHING run `runner` (not owned; it
+  /// must outlive this object). Call before the loop starts. Without one, `babble`, `train`,
+  /// `track` and `reach` are refused.
+  void AttachActivities(ActivityRunner* runner);
 
   // --- real-time side (the loop's thread) ---
 
@@ -151,16 +165,18 @@ class DaemonCycle {
   /// Queues a request for the next cycle; returns its id, or 0 when the queue is full. A
   /// cycle that starts more than `expiry` after this call refuses it.
   std::uint64_t Submit(Trigger trigger,
-                       std::chrono::nanoseconds expiry = std::chrono::nanoseconds::max());
+                       std::chrono::nanoseconds expiry = std::chrono::nanoseconds::max(),
+                       std::int64_t count = 0);
   /// The decision on request `id` if the loop made it. Answers come in the order they were
   /// decided; those popped before `id`'s are discarded (the socket waits for one at a time).
   std::optional<DecisionMessage> TakeDecision(std::uint64_t id);
   /// Submit, then wait for the decision up to `timeout`. Empty when the loop did not answer.
-  std::optional<DecisionMessage> Decide(Trigger trigger, std::chrono::milliseconds timeout);
+  std::optional<DecisionMessage> Decide(Trigger trigger, std::chrono::milliseconds timeout,
+                                        std::int64_t count = 0);
 
-  /// Answers a control-socket request: `status`, `hold` / `idle` through the supervisor, and
-  /// `shutdown` (RequestShutdown, replied to at once). `reload` is the daemon's (it knows the
-  /// file); the other commands are refused until their activities are wired into the daemon.
+  /// Answers a control-socket request: `status`, `hold` / `idle` and, with activities,
+  /// `babble [N]`, `train`, `track` and `reach` (the ball) through the supervisor, and
+  /// `shutdown` (RequestShutdown, replied to at once). `reload` and `record` are the daemon's.
   nlohmann::json Handle(const Request& request,
                         std::chrono::milliseconds timeout = std::chrono::milliseconds(1000));
 
@@ -182,6 +198,12 @@ class DaemonCycle {
   void CommandGroup(std::size_t group);
   void ContinuePosture();
   void PostFault(std::uint64_t cycle);
+  void RunActivity(const rt::CycleInfo& cycle);
+  bool InActivity() const {
+    const SupervisorState s = supervisor_.state();
+    return s == SupervisorState::kBabbling || s == SupervisorState::kTraining ||
+           s == SupervisorState::kTracking || s == SupervisorState::kReaching;
+  }
   void Publish(std::uint64_t cycle);
   static DaemonStatus InitialStatus(const std::vector<hal::JointGroup*>& groups,
                                     const DaemonTunables& tunables);
@@ -195,6 +217,10 @@ class DaemonCycle {
   std::array<bool, control::kMaxMonitoredGroups> converging_{};
   double dt_s_{0.0};  // this cycle's period
   rt::EventLog* events_;
+  ActivityRunner* activities_{nullptr};
+  std::int64_t babble_poses_{0};  // of the babble request accepted last
+  ActivityEnd last_reach_{ActivityEnd::kNone};
+  std::uint64_t last_reach_cycle_{0};
   control::FaultMonitor monitor_;
   Supervisor supervisor_;
   control::FaultRecord last_fault_{};

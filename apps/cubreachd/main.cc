@@ -23,11 +23,12 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/common/daemon_config.h"
+#include "apps/cubreachd/activities.h"
 #include "apps/cubreachd/control_socket.h"
 #include "apps/cubreachd/daemon_cycle.h"
+#include "apps/cubreachd/recording.h"
 #include "apps/cubreachd/reload.h"
 #include "apps/cubreachd/systemd_notify.h"
-#include "apps/cubreachd/recording.h"
 #include "core/log.h"
 #include "hal/robot.h"
 #include "rt/clock.h"
@@ -53,6 +54,8 @@ void EnableGroups(const std::vector<hal::JointGroup*>& groups, std::chrono::mill
     }
     if (status == hal::Status::kOk) {
       spdlog::info("cubreachd: joint group {} enabled", group->name());
+    } else if (status == hal::Status::kUnsupported) {
+      spdlog::info("cubreachd: joint group {} is locked (it takes no commands)", group->name());
     } else {
       spdlog::error("cubreachd: joint group {} could not be enabled: {}", group->name(),
                     hal::ToString(status));
@@ -85,6 +88,35 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   rt::Loop loop(config.loop);
   rt::EventLog events;
   daemon::DaemonCycle cycle(groups, daemon::TunablesOf(config), &events);
+
+  // Tracking and reaching, when the config asks for vision or a model.
+  std::unique_ptr<hal::StereoCamera> own_cameras;
+  std::unique_ptr<daemon::Activities> activities;
+  if (!config.vision.colors.empty() || !config.model.file.empty() ||
+      !config.model.dataset.empty()) {
+    hal::StereoCamera* cameras = nullptr;
+    if (config.cameras.backend == app::kRobotCameras) {
+      cameras = robot->cameras();
+      if (cameras == nullptr && !config.vision.colors.empty()) {
+        throw std::runtime_error(fmt::format(
+            "cameras: the {} backend has no cameras of its own; choose a camera backend",
+            robot->backend()));
+      }
+    } else {
+      own_cameras = hal::Cameras().Create(config.cameras);
+      cameras = own_cameras.get();
+    }
+    activities = std::make_unique<daemon::Activities>(config, robot.get(), cameras, &events);
+    cycle.AttachActivities(activities.get());
+    activities->StartVision();
+    spdlog::info("cubreachd: activities on: cameras '{}', model {} ({}), dataset {}",
+                 cameras != nullptr ? config.cameras.backend : "none",
+                 config.model.file.empty() ? "none" : config.model.file.string(),
+                 activities->has_model() ? "loaded" : "not trained yet",
+                 config.model.dataset.empty() ? "none" : config.model.dataset.string());
+  }
+  std::optional<daemon::FeatureSample> features;
+  if (activities) features.emplace();
   // Absolute, so that errors name the file wherever the daemon was started from.
   daemon::Reloader reloader(std::filesystem::absolute(config_file), config, &cycle);
   // Recording (`record start|stop`): the loop fills a row after each cycle; a writer thread
@@ -121,6 +153,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
           {"compute_us_max", stats.compute.max_us},
           {"events_dropped", events.dropped()}};
       reply["result"]["recording"] = recorder.Status();
+      if (activities) reply["result"]["activity"].update(activities->Info());
     }
     return reply;
   });
@@ -161,7 +194,15 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
         reported = faults;
       }
       robot->Step(info.period_ns);
-      recorder.Record(info, cycle, rt::MonotonicNanos());
+      const control::TelemetryRecord* record = activities ? activities->last_record() : nullptr;
+      if (record != nullptr) {
+        for (std::size_t i = 0; i < features->features.size(); ++i) {
+          features->features[i] = record->estimate[i];
+          features->targets[i] = record->target[i];
+          features->errors[i] = record->target[i] - record->estimate[i];
+        }
+      }
+      recorder.Record(info, cycle, rt::MonotonicNanos(), record != nullptr ? &*features : nullptr);
       // Only once the safe state was commanded (daemon_cycle.h: RequestShutdown).
       if (cycle.shutdown_done()) loop.Stop();
     });
@@ -182,6 +223,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   std::optional<Clock::time_point> shutdown_deadline;
   while (!loop.stop_requested()) {
     events.Drain();
+    if (activities) activities->Service();
     const auto now = Clock::now();
     if (!ready && loop.cycles() >= 3) {
       ready = true;
@@ -211,6 +253,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   rt_thread.join();
+  if (activities) activities->StopVision();
   if (!stopping_said) notifier.Stopping();
   socket.Stop();  // after the loop: a `shutdown` reply was written before the socket polls again
   if (recorder.recording()) {

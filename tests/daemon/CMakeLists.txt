@@ -18,3 +18,11 @@ cubreach_add_test(daemon_process_tests LABELS daemon
 target_compile_definitions(daemon_process_tests PRIVATE CUBREACHD_EXE="$<TARGET_FILE:cubreachd>"
                            CUBREACH_EXE="$<TARGET_FILE:cubreach>")
 add_dependencies(daemon_process_tests cubreachd cubreach)
+
+# cubreachd on the simulator, as a process: babble, train, track and reach through the socket.
+cubreach_add_test(daemon_sim_process_tests LABELS daemon sim TIMEOUT 600
+  SOURCES sim_activities_process_test.cc
+  DEPS cubreachd_core)
+target_compile_definitions(daemon_sim_process_tests PRIVATE CUBREACHD_EXE="$<TARGET_FILE:cubreachd>"
+                           CUBREACH_EXE="$<TARGET_FILE:cubreach>")
+add_dependencies(daemon_sim_process_tests cubreachd cubreach)

@@ -17,6 +17,8 @@
 #include <new>
 #include <sstream>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include <spdlog/sinks/ostream_sink.h>
 #include <spdlog/spdlog.h>
@@ -611,7 +613,9 @@ TEST(DaemonCycle, ThroughTheControlSocketAFaultedJointShowsInStatus) {
   EXPECT_EQ(reply["result"]["note"], "already holding");
   reply = Ask(options.path, R"({"id":4,"command":"babble"})");
   EXPECT_EQ(reply["ok"], false);
-  EXPECT_NE(reply["error"].get<std::string>().find("not available"), std::string::npos);
+  EXPECT_NE(reply["error"].get<std::string>().find("'babble' needs the activities"),
+            std::string::npos)
+      << reply.dump();
 
   inject = true;
   status = wait_for([](const nlohmann::json& r) { return r["state"] == "FAULT"; });
@@ -639,6 +643,153 @@ TEST(DaemonCycle, ThroughTheControlSocketAFaultedJointShowsInStatus) {
   socket.Stop();
   loop.Stop();
   rt_thread.join();
+}
+
+// ----- the activities (babbling, training, tracking, reaching), as the cycle drives them
+
+// An ActivityRunner the test scripts: it records what the cycle asked and returns the end,
+// vision age and model output the test sets. Commands nothing itself.
+class ScriptedActivities final : public ActivityRunner {
+ public:
+  void Enter(SupervisorState state, std::int64_t babble_poses) override {
+    entered.push_back(state);
+    last_babble_poses = babble_poses;
+  }
+  ActivityEnd Cycle(const rt::CycleInfo&, SupervisorState state) override {
+    ++cycles;
+    cycled_in = state;
+    return std::exchange(end, ActivityEnd::kNone);
+  }
+  double vision_age_s() const override { return vision_age; }
+  std::span<const double> model_output() const override { return output; }
+  const control::ControllerStatus& controller_status() const override { return status; }
+  bool has_model() const override { return model; }
+  bool has_dataset() const override { return dataset; }
+
+  std::vector<SupervisorState> entered;
+  std::int64_t last_babble_poses{-1};
+  int cycles{0};
+  SupervisorState cycled_in{SupervisorState::kIdle};
+  ActivityEnd end{ActivityEnd::kNone};
+  double vision_age{0.01};
+  std::vector<double> output;
+  control::ControllerStatus status{};
+  bool model{false};
+  bool dataset{false};
+};
+
+// Submits `trigger` and runs cycles until the loop decided it.
+Decision DecideInline(Rig& rig, DaemonCycle& cycle, Trigger trigger, std::int64_t count = 0) {
+  const std::uint64_t id = cycle.Submit(trigger, std::chrono::nanoseconds::max(), count);
+  for (int i = 0; i < 5; ++i) {
+    rig.Cycle(cycle);
+    if (auto d = cycle.TakeDecision(id)) return d->decision;
+  }
+  ADD_FAILURE() << "no decision";
+  return {};
+}
+
+TEST(DaemonActivities, BabbleTrainTrackAndReachRunTheActivityAndItsEndsMoveTheSupervisor) {
+  Rig rig;
+  ScriptedActivities activities;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  cycle.AttachActivities(&activities);
+  rig.Cycle(cycle);
+
+  // Nothing to train on, nothing to reach with.
+  Decision d = DecideInline(rig, cycle, Trigger::kTrain);
+  EXPECT_FALSE(d.accepted);
+  EXPECT_STREQ(d.reason, "no babbling dataset: babble first");
+  d = DecideInline(rig, cycle, Trigger::kReach);
+  EXPECT_FALSE(d.accepted);
+  EXPECT_STREQ(d.reason, "no trained model: train first");
+  EXPECT_EQ(activities.cycles, 0);
+
+  // babble 40: the activity runs every cycle until it says it is done, then the arm holds.
+  d = DecideInline(rig, cycle, Trigger::kBabble, 40);
+  ASSERT_TRUE(d.accepted);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kBabbling);
+  ASSERT_FALSE(activities.entered.empty());
+  EXPECT_EQ(activities.entered.back(), SupervisorState::kBabbling);
+  EXPECT_EQ(activities.last_babble_poses, 40);
+  const int before = activities.cycles;
+  for (int i = 0; i < 10; ++i) rig.Cycle(cycle);
+  EXPECT_EQ(activities.cycles, before + 10);
+  EXPECT_EQ(activities.cycled_in, SupervisorState::kBabbling);
+  activities.dataset = true;
+  activities.end = ActivityEnd::kBabblingDone;
+  rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kHold);
+  EXPECT_EQ(activities.entered.back(), SupervisorState::kHold) << "told the activity stopped";
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kPosition) << "held by the daemon";
+  const int after_babbling = activities.cycles;
+  for (int i = 0; i < 5; ++i) rig.Cycle(cycle);
+  EXPECT_EQ(activities.cycles, after_babbling) << "not cycled while holding";
+
+  // train: the daemon holds the arm meanwhile; training done → READY (a model now).
+  d = DecideInline(rig, cycle, Trigger::kTrain);
+  ASSERT_TRUE(d.accepted) << d.reason;
+  EXPECT_EQ(cycle.status().state, SupervisorState::kTraining);
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kPosition);
+  activities.model = true;
+  activities.end = ActivityEnd::kTrainingDone;
+  rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kReady);
+
+  // track, then reach; a failed reach holds and says so in the status.
+  d = DecideInline(rig, cycle, Trigger::kTrack);
+  ASSERT_TRUE(d.accepted) << d.reason;
+  EXPECT_EQ(activities.entered.back(), SupervisorState::kTracking);
+  d = DecideInline(rig, cycle, Trigger::kReach);
+  ASSERT_TRUE(d.accepted) << d.reason;
+  EXPECT_EQ(activities.entered.back(), SupervisorState::kReaching);
+  activities.end = ActivityEnd::kReachFailed;
+  rig.Cycle(cycle);
+  const DaemonStatus s = cycle.status();
+  EXPECT_EQ(s.state, SupervisorState::kHold);
+  EXPECT_EQ(s.last_reach, ActivityEnd::kReachFailed);
+  const nlohmann::json j = StatusToJson(s);
+  EXPECT_EQ(j["activity"]["last_reach"], "failed") << j.dump();
+  EXPECT_EQ(j["transitions"][0]["cause"], "reach done");
+}
+
+TEST(DaemonActivities, StaleVisionWhileReachingFaultsAndStopsTheActivityInTheSameCycle) {
+  Rig rig;
+  ScriptedActivities activities;
+  activities.model = true;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  cycle.AttachActivities(&activities);
+  rig.Cycle(cycle);
+  ASSERT_TRUE(DecideInline(rig, cycle, Trigger::kReach).accepted);
+  // Old frames do not matter while tracking, they do while reaching (max_vision_age_s 0.1).
+  activities.vision_age = 0.5;
+  const int cycles_before = activities.cycles;
+  rig.Cycle(cycle);
+  const DaemonStatus s = cycle.status();
+  EXPECT_EQ(s.state, SupervisorState::kFault);
+  EXPECT_EQ(s.fault.cause, control::FaultCause::kStaleVision);
+  EXPECT_EQ(activities.entered.back(), SupervisorState::kFault);
+  EXPECT_EQ(activities.cycles, cycles_before) << "the activity did not run in the fault's cycle";
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kPosition) << "held: the safe state";
+}
+
+TEST(DaemonActivities, ANonFiniteModelOutputFaults) {
+  Rig rig;
+  ScriptedActivities activities;
+  activities.model = true;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kIdle), nullptr);
+  cycle.AttachActivities(&activities);
+  ASSERT_TRUE(DecideInline(rig, cycle, Trigger::kHold).accepted);
+  ASSERT_EQ(rig.arm->control_mode(), hal::ControlMode::kPosition);
+  ASSERT_TRUE(DecideInline(rig, cycle, Trigger::kReach).accepted);
+  activities.output.assign(20, 100.0);
+  rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kReaching);
+  activities.output[7] = std::numeric_limits<double>::quiet_NaN();
+  rig.Cycle(cycle);
+  EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
+  EXPECT_EQ(cycle.status().fault.cause, control::FaultCause::kModelOutput);
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kIdle) << "idle: the configured safe state";
 }
 
 }  // namespace

@@ -1,0 +1,467 @@
+#include "apps/cubreachd/activities.h"
+
+#include <pthread.h>
+
+#include <chrono>
+#include <numbers>
+#include <stdexcept>
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include "control/forward_model.h"
+#include "sim/sim_robot.h"
+#include "vision/color_database.h"
+#include "vision/pipeline.h"
+
+namespace cubreach::daemon {
+
+namespace {
+
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+constexpr double kDegPerRad = 180.0 / std::numbers::pi;
+
+hal::JointGroup* RequiredGroup(hal::Robot& robot, std::string_view name) {
+  hal::JointGroup* group = robot.joint_group(name);
+  if (group == nullptr) {
+    throw std::runtime_error(
+        fmt::format("tracking and reaching need a '{}' joint group; the {} backend has none", name,
+                    robot.backend()));
+  }
+  return group;
+}
+
+// The simulator knows its robot's placement and versions; other backends are the iCub's.
+kinematics::IcubKinematics KinematicsOf(hal::Robot& robot) {
+  if (auto* sim_robot = dynamic_cast<sim::SimRobot*>(&robot)) {
+    return sim_robot->simulation().kinematics();
+  }
+  return kinematics::IcubKinematics{};
+}
+
+// The model is only valid where it was babbled: head pose, held wrist yaw, torso, markers.
+control::ControllerConfig ControllerConfigFor(const app::DaemonConfig& config,
+                                              const control::ForwardModel* model) {
+  control::ControllerConfig c = config.controller;
+  c.arm_limits = config.limits;
+  c.head_limits = config.limits;
+  if (model == nullptr) return c;
+  const control::DatasetHeader& setup = model->setup();
+  for (std::size_t i = 0; i < setup.head_rad.size(); ++i)
+    c.fixed_head_deg[i] = setup.head_rad[i] * kDegPerRad;
+  for (std::size_t i = 0; i < setup.torso_rad.size(); ++i)
+    c.torso_deg[i] = setup.torso_rad[i] * kDegPerRad;
+  c.fixed_wrist_yaw_deg = setup.held_joint.position_rad * kDegPerRad;
+  c.hand_markers_m.clear();
+  for (const control::DatasetMarker& marker : setup.markers)
+    c.hand_markers_m.push_back(marker.p_hand_m);
+  return c;
+}
+
+// The dataset's set-up: the arm's joints, the head pose, torso and wrist yaw babbling holds,
+// the cameras and the markers (names from the vision objects, positions from the controller).
+control::DatasetHeader DatasetHeaderFor(const app::DaemonConfig& config, const hal::Robot& robot,
+                                        const control::ControllerConfig& controller,
+                                        const hal::CameraIntrinsics& intrinsics) {
+  control::DatasetHeader h;
+  h.robot = robot.backend();
+  const hal::JointGroup* arm = robot.joint_group(hal::kRightArm);
+  const auto names = arm->joint_names();
+  for (int j = 0; j < control::kNumModelJoints; ++j)
+    h.joint_names.push_back(names[static_cast<std::size_t>(j)]);
+  h.held_joint.name = names[6];
+  h.held_joint.position_rad = config.babbling.wrist_yaw_deg * kRadPerDeg;
+  for (std::size_t j = 0; j < h.head_rad.size(); ++j)
+    h.head_rad[j] = controller.fixed_head_deg[j] * kRadPerDeg;
+  for (std::size_t j = 0; j < h.torso_rad.size(); ++j)
+    h.torso_rad[j] = controller.torso_deg[j] * kRadPerDeg;
+  h.cameras = {control::DatasetCamera::FromIntrinsics(intrinsics),
+               control::DatasetCamera::FromIntrinsics(intrinsics)};
+  if (controller.hand_markers_m.size() != static_cast<std::size_t>(control::kNumMarkers)) {
+    throw std::runtime_error(fmt::format(
+        "controller.hand_markers_m: babbling needs the {} markers' positions in the hand frame "
+        "(in the vision objects' order), {} given",
+        control::kNumMarkers, controller.hand_markers_m.size()));
+  }
+  for (int m = 0; m < control::kNumMarkers; ++m) {
+    const auto k = static_cast<std::size_t>(m);
+    h.markers.push_back({config.vision.objects.at(k + 1).color, controller.hand_markers_m[k]});
+  }
+  return h;
+}
+
+}  // namespace
+
+const char* ToString(ActivityEnd end) {
+  switch (end) {
+    case ActivityEnd::kReachSucceeded:
+      return "succeeded";
+    case ActivityEnd::kReachFailed:
+      return "failed";
+    case ActivityEnd::kBabblingDone:
+      return "babbling done";
+    case ActivityEnd::kTrainingDone:
+      return "training done";
+    case ActivityEnd::kTrainingFailed:
+      return "training failed";
+    case ActivityEnd::kNone:
+      break;
+  }
+  return "none";
+}
+
+Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
+                       hal::StereoCamera* cameras, rt::EventLog* events)
+    : config_(config), robot_(robot), cameras_(cameras), events_(events) {
+  hal::JointGroup* arm = RequiredGroup(*robot_, hal::kRightArm);
+  hal::JointGroup* head = RequiredGroup(*robot_, hal::kHead);
+  hal::JointGroup* torso = robot_->joint_group(hal::kTorso);
+  std::unique_ptr<control::ForwardModel> model;
+  if (!config.model.file.empty() && std::filesystem::exists(config.model.file)) {
+    model = control::ForwardModel::Load(config.model.file);
+  }
+  if (!config.vision.colors.empty()) {
+    if (config.vision.objects.size() != 6) {
+      throw std::runtime_error(
+          "vision.objects: the ball and the five hand markers (6 objects) are needed");
+    }
+    const vision::ColorDatabase db = vision::ColorDatabase::Load(config.vision.colors);
+    vision::PipelineConfig pipeline;
+    pipeline.objects = config.vision.objects;
+    pipeline.method = config.vision.method;
+    pipeline_ = std::make_unique<vision::Pipeline>(db, pipeline);
+  }
+  control::ControllerConfig controller = ControllerConfigFor(config, model.get());
+  controller.ball_object = 0;
+  controller.marker_objects = {1, 2, 3, 4, 5};
+  const hal::CameraIntrinsics intrinsics =
+      cameras_ != nullptr ? cameras_->intrinsics(hal::Eye::kLeft) : hal::CameraIntrinsics{};
+  controller_ = std::make_unique<control::Controller>(controller, KinematicsOf(*robot_), intrinsics,
+                                                      arm, head, torso);
+  if (model) InstallModel(std::move(model));
+  // The centre of the servo's box (the babbling box), with the wrist at its held yaw.
+  for (int j = 0; j < control::kNumModelJoints; ++j) {
+    servo_start_[static_cast<std::size_t>(j)] =
+        0.5 * (controller_->arm_box_min()(j) + controller_->arm_box_max()(j));
+  }
+  servo_start_[6] = controller.fixed_wrist_yaw_deg * kRadPerDeg;
+  record_.estimate.fill(0.0);
+
+  if (!config.model.dataset.empty()) {
+    if (config.vision.objects.size() != 6) {
+      throw std::runtime_error("model.dataset: babbling needs vision (vision.objects)");
+    }
+    writer_ = std::make_unique<control::DatasetWriter>(
+        config.model.dataset, DatasetHeaderFor(config, *robot_, controller, intrinsics));
+    dataset_poses_.store(writer_->dataset().num_poses());
+    next_pose_.store(writer_->next_pose());
+    control::BabblingConfig babbling = config.babbling;
+    babbling.marker_objects = {1, 2, 3, 4, 5};
+    babbler_ = std::make_unique<control::Babbler>(babbling, arm->limits(), nullptr,
+                                                  std::array{intrinsics, intrinsics});
+  }
+}
+
+Activities::~Activities() {
+  StopVision();
+  if (training_thread_.joinable()) {
+    training_thread_.request_stop();
+    training_thread_.join();
+  }
+}
+
+void Activities::InstallModel(std::unique_ptr<control::ForwardModel> model) {
+  controller_->SetModel(model.get());
+  model_check_rmse_px_.store(model->bundle().report.worst_check_rmse_px());
+  models_.push_back(std::move(model));
+  models_installed_.fetch_add(1);
+  model_ready_.store(true, std::memory_order_release);
+}
+
+void Activities::Service() {
+  if (writer_ != nullptr) {
+    std::vector<control::Capture> batch;
+    control::Capture capture;
+    while (babbler_->TryPopCapture(&capture)) batch.push_back(capture);
+    if (!batch.empty()) {
+      try {
+        writer_->Append(batch);
+        poses_written_.fetch_add(static_cast<std::int64_t>(batch.size()));
+      } catch (const std::exception& e) {
+        // The file keeps what it had; the captures are lost, and status says so.
+        dataset_errors_.fetch_add(1);
+        spdlog::error("cubreachd: babbling dataset {}: {}", writer_->path().string(), e.what());
+      }
+      dataset_poses_.store(writer_->dataset().num_poses(), std::memory_order_release);
+      next_pose_.store(writer_->next_pose(), std::memory_order_release);
+    }
+  }
+  Training expected = Training::kRequested;
+  if (training_.load() == Training::kRequested) {
+    if (training_thread_.joinable()) training_thread_.join();  // the previous, finished one
+    if (writer_ == nullptr || writer_->dataset().num_poses() == 0) {
+      const std::lock_guard lock(info_mutex_);
+      training_error_ = "no babbling dataset";
+      training_.store(Training::kFailed);
+    } else if (training_.compare_exchange_strong(expected, Training::kRunning)) {
+      training_thread_ = std::jthread(
+          [this, dataset = writer_->dataset()]() mutable { Train(std::move(dataset)); });
+    }
+  }
+}
+
+void Activities::Train(control::BabblingDataset dataset) {
+  pthread_setname_np(pthread_self(), "cubreachd-train");
+  try {
+    const demo::TrainingSettings& recipe = config_.model.training;
+    control::TrainForwardOptions options;
+    options.radius = recipe.radius;
+    options.epochs = recipe.epochs;
+    options.check_fraction = recipe.check_fraction;
+    options.max_rules = recipe.max_rules;
+    options.seed = recipe.seed;
+    // One core stays with the loop and vision.
+    options.num_threads = 1;
+    spdlog::info("cubreachd: training on {} poses ({} observations)", dataset.num_poses(),
+                 dataset.observations().size());
+    control::ForwardModelBundle bundle = control::TrainForwardModel(dataset, options);
+    if (!config_.model.file.empty()) control::SaveForwardModel(config_.model.file, bundle);
+    const std::string report = bundle.report.ToText();
+    spdlog::info("cubreachd: training done, worst held-out RMSE {:.2f} px{}",
+                 bundle.report.worst_check_rmse_px(),
+                 config_.model.file.empty() ? " (model.file empty: not saved)"
+                                            : " -> " + config_.model.file.string());
+    InstallModel(std::make_unique<control::ForwardModel>(std::move(bundle)));
+    {
+      const std::lock_guard lock(info_mutex_);
+      training_report_ = report;
+      training_error_.clear();
+    }
+    training_.store(Training::kDone);
+  } catch (const std::exception& e) {
+    spdlog::error("cubreachd: training failed: {}", e.what());
+    {
+      const std::lock_guard lock(info_mutex_);
+      training_error_ = e.what();
+    }
+    training_.store(Training::kFailed);
+  }
+}
+
+void Activities::StartVision() {
+  if (vision_thread_.joinable() || cameras_ == nullptr || pipeline_ == nullptr) return;
+  vision_thread_ = std::jthread([this](std::stop_token stop) { VisionLoop(stop); });
+}
+
+void Activities::StopVision() {
+  if (!vision_thread_.joinable()) return;
+  vision_thread_.request_stop();
+  vision_thread_.join();
+}
+
+void Activities::VisionLoop(std::stop_token stop) {
+  pthread_setname_np(pthread_self(), "cubreachd-vis");
+  const auto timeout_ns = static_cast<std::int64_t>(config_.vision.grab_timeout_s * 1e9);
+  hal::StereoFrame frame;
+  vision::StereoDetections detections;
+  std::array<vision::EyeWindows, 2> windows{};
+  auto& hints = controller_->hints();
+  while (!stop.stop_requested()) {
+    const hal::Status grabbed = cameras_->Grab(&frame, timeout_ns);
+    if (grabbed == hal::Status::kTimeout) {
+      grab_timeouts_.fetch_add(1, std::memory_order_relaxed);
+      continue;
+    }
+    if (grabbed != hal::Status::kOk) {
+      if (!camera_gone_.exchange(true) && events_ != nullptr) {
+        events_->Post(log::Level::kError, "vision: the cameras failed (status {}); retrying",
+                      static_cast<double>(grabbed));
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      continue;
+    }
+    if (camera_gone_.exchange(false) && events_ != nullptr) {
+      events_->Post(log::Level::kInfo, "vision: frames again from sequence {}",
+                    static_cast<double>(frame.sequence));
+    }
+    hints.Update();
+    const bool use_windows =
+        config_.vision.search_windows &&
+        control::MarkerSearchWindows(hints.read_buffer(), controller_->config().marker_objects,
+                                     config_.vision.window_half_size_px, &windows);
+    const auto t0 = std::chrono::steady_clock::now();
+    pipeline_->Detect(frame, use_windows ? &windows : nullptr, &detections);
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    if (ms > detect_ms_max_.load(std::memory_order_relaxed)) detect_ms_max_.store(ms);
+    controller_->detections().Write(detections);
+    last_capture_ns_.store(frame.capture_ns(), std::memory_order_release);
+    frames_.fetch_add(1, std::memory_order_relaxed);
+  }
+}
+
+control::ModeRequest Activities::MakeRequest(control::Mode mode) {
+  control::ModeRequest request;
+  request.mode = mode;
+  request.id = next_id_++;
+  return request;
+}
+
+void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
+  open_id_ = 0;
+  switch (state) {
+    case SupervisorState::kBabbling: {
+      if (babbler_ == nullptr) return;  // the supervisor only babbles with a dataset
+      controller_->AttachBabbler(babbler_.get(),
+                                 babble_poses > 0 ? babble_poses : config_.babbling.num_poses);
+      control::ModeRequest babble = MakeRequest(control::Mode::kBabble);
+      babble.babble_first_index = next_pose_.load(std::memory_order_acquire);
+      (void)controller_->RequestMode(babble);
+      requested_ = control::Mode::kBabble;
+      open_id_ = babble.id;
+      return;
+    }
+    case SupervisorState::kTraining:
+      // Started by Service, off the loop; the daemon holds the arm meanwhile.
+      if (training_.load() != Training::kRunning) training_.store(Training::kRequested);
+      break;
+    case SupervisorState::kTracking:
+      (void)controller_->RequestMode(MakeRequest(control::Mode::kTrack));
+      requested_ = control::Mode::kTrack;
+      return;
+    case SupervisorState::kReaching: {
+      control::ModeRequest reach = MakeRequest(control::Mode::kReach);
+      reach.reach = control::ReachKind::kBall;
+      // The ball as the tracking triangulated it; without one, the controller's own gaze.
+      reach.has_ball = status_.ball_known;
+      reach.p_RootBall = status_.p_RootBall;
+      reach.has_arm_target = config_.activities.servo_from_box_centre;
+      reach.arm_target = servo_start_;
+      (void)controller_->RequestMode(reach);
+      requested_ = control::Mode::kReach;
+      open_id_ = reach.id;
+      reach_started_ns_ = robot_->now_ns();
+      return;
+    }
+    default:
+      break;
+  }
+  // The daemon's postures take over; the controller is no longer cycled (and its last
+  // features no longer recorded).
+  has_record_ = false;
+  model_output_valid_ = false;
+  if (requested_ != control::Mode::kIdle) {
+    (void)controller_->RequestMode(MakeRequest(control::Mode::kIdle));
+    requested_ = control::Mode::kIdle;
+  }
+}
+
+ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state) {
+  if (state == SupervisorState::kTraining) {
+    const Training t = training_.load(std::memory_order_acquire);
+    if (t == Training::kDone || t == Training::kFailed) {
+      training_.store(Training::kIdle);
+      return t == Training::kDone ? ActivityEnd::kTrainingDone : ActivityEnd::kTrainingFailed;
+    }
+    return ActivityEnd::kNone;
+  }
+  const std::int64_t now = robot_->now_ns();
+  controller_->Cycle(now, static_cast<double>(cycle.period_ns) * 1e-9);
+  (void)controller_->PollStatus(&status_);
+  while (controller_->PopTelemetry(&record_)) has_record_ = true;
+  // The fault monitor checks what the servo acts on: the model's (bias-corrected) features.
+  model_output_valid_ = has_record_ && has_model() && status_.mode == control::Mode::kReach &&
+                        status_.phase == control::Phase::kServoing;
+  if (open_id_ == 0) return ActivityEnd::kNone;
+  if (state == SupervisorState::kBabbling) {
+    if (status_.done_id != open_id_) return ActivityEnd::kNone;
+    open_id_ = 0;
+    if (events_ != nullptr) {
+      events_->Post(
+          status_.phase == control::Phase::kFailed ? log::Level::kWarn : log::Level::kInfo,
+          "babbling ended at cycle {} (phase {})", static_cast<double>(cycle.cycle),
+          static_cast<double>(status_.phase));
+    }
+    return ActivityEnd::kBabblingDone;
+  }
+  if (status_.done_id == open_id_) {
+    open_id_ = 0;
+    const bool succeeded = status_.outcome == control::Outcome::kSucceeded;
+    if (events_ != nullptr) {
+      events_->Post(succeeded ? log::Level::kInfo : log::Level::kWarn,
+                    succeeded ? "reach succeeded at cycle {}: error {} px after {} s"
+                              : "reach failed at cycle {} (outcome {}, servo {}): error {} px",
+                    static_cast<double>(cycle.cycle),
+                    succeeded ? status_.servo_error_px : static_cast<double>(status_.outcome),
+                    succeeded ? status_.servo_elapsed_s : static_cast<double>(status_.servo),
+                    status_.servo_error_px);
+    }
+    return succeeded ? ActivityEnd::kReachSucceeded : ActivityEnd::kReachFailed;
+  }
+  if (static_cast<double>(now - reach_started_ns_) * 1e-9 > config_.activities.reach_timeout_s) {
+    open_id_ = 0;
+    if (events_ != nullptr) {
+      events_->Post(log::Level::kWarn,
+                    "reach failed at cycle {}: not done after {} s (error {} px)",
+                    static_cast<double>(cycle.cycle), config_.activities.reach_timeout_s,
+                    status_.servo_error_px);
+    }
+    return ActivityEnd::kReachFailed;
+  }
+  return ActivityEnd::kNone;
+}
+
+double Activities::vision_age_s() const {
+  const std::int64_t last = last_capture_ns_.load(std::memory_order_acquire);
+  if (last == std::numeric_limits<std::int64_t>::min()) {
+    return std::numeric_limits<double>::infinity();
+  }
+  return static_cast<double>(robot_->now_ns() - last) * 1e-9;
+}
+
+nlohmann::json Activities::Info() const {
+  nlohmann::json model = nullptr;
+  if (has_model()) {
+    model = {{"file", config_.model.file.string()},
+             {"worst_check_rmse_px", model_check_rmse_px_.load()},
+             {"installed", models_installed_.load()}};
+  }
+  nlohmann::json dataset = nullptr;
+  if (babbler_ != nullptr) {
+    const control::BabblerStats b = babbler_->stats();
+    dataset = {{"file", config_.model.dataset.string()},
+               {"poses", dataset_poses_.load()},
+               {"next_pose", next_pose_.load()},
+               {"captures_written", poses_written_.load()},
+               {"write_errors", dataset_errors_.load()},
+               {"babbling",
+                {{"progress", babbler_->progress()},
+                 {"visited", b.poses_visited},
+                 {"captures", b.captures},
+                 {"skipped_out_of_view", b.skipped_out_of_view},
+                 {"empty", b.empty},
+                 {"unreached", b.unreached},
+                 {"timeouts", b.timeouts}}}};
+  }
+  static constexpr const char* kTrainingNames[] = {"idle", "requested", "running", "done",
+                                                   "failed"};
+  nlohmann::json training = {{"state", kTrainingNames[static_cast<int>(training_.load())]}};
+  {
+    const std::lock_guard lock(info_mutex_);
+    if (!training_error_.empty()) training["error"] = training_error_;
+    if (!training_report_.empty()) training["report"] = training_report_;
+  }
+  return {{"model", std::move(model)},
+          {"dataset", std::move(dataset)},
+          {"training", std::move(training)},
+          {"cameras", cameras_ != nullptr ? config_.cameras.backend : "none"},
+          {"vision",
+           {{"running", vision_thread_.joinable()},
+            {"colors", config_.vision.colors.string()},
+            {"frames", frames_.load()},
+            {"grab_timeouts", grab_timeouts_.load()},
+            {"cameras_failed", camera_gone_.load()},
+            {"detect_ms_max", detect_ms_max_.load()}}}};
+}
+
+}  // namespace cubreach::daemon

@@ -1,0 +1,174 @@
+#pragma once
+
+/// @file
+/// Babbling, training, tracking and reaching in cubreachd: the control::Controller (babbling
+/// engine, gaze, image servo, forward model) driven by the supervisor's BABBLING, TRACKING and
+/// REACHING states, training in the background in TRAINING, and the vision thread that feeds
+/// the controller detections from the stereo cameras.
+///
+/// Threads: the loop calls Enter and Cycle (real-time safe: the controller's own cycle, its
+/// status and telemetry taken through its lock-free exchanges); the vision thread grabs
+/// frames, detects the ball and the markers and publishes them to the controller; one
+/// non-real-time thread calls Service (dataset file, training start); training runs on its own
+/// thread; `Info` is for the socket's thread.
+
+#include <atomic>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <span>
+#include <string>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "apps/common/daemon_config.h"
+#include "apps/cubreachd/supervisor.h"
+#include "control/babbling/babbler.h"
+#include "control/controller.h"
+#include "control/dataset.h"
+#include "hal/robot.h"
+#include "rt/event_log.h"
+#include "rt/loop.h"
+
+namespace cubreach::control {
+class ForwardModel;
+}
+namespace cubreach::vision {
+class Pipeline;
+}
+
+namespace cubreach::daemon {
+
+/// How an activity ended in a cycle.
+enum class ActivityEnd : std::uint8_t {
+  kNone,
+  kReachSucceeded,
+  kReachFailed,
+  kBabblingDone,
+  kTrainingDone,
+  kTrainingFailed,
+};
+const char* ToString(ActivityEnd end);
+
+/// The loop's side of the activities, as the daemon cycle uses it (a test may stand in).
+class ActivityRunner {
+ public:
+  virtual ~ActivityRunner() = default;
+  /// The supervisor entered `state` in this cycle (any state: leaving an activity stops it).
+  /// `babble_poses`: the poses a `babble` asked for (0: the config's). Real-time safe.
+  virtual void Enter(SupervisorState state, std::int64_t babble_poses) = 0;
+  /// One cycle in BABBLING, TRAINING, TRACKING or REACHING: the first, third and fourth
+  /// command the arm and the head (the daemon holds the arm while training). Returns how the
+  /// activity ended, if it did. Real-time safe.
+  virtual ActivityEnd Cycle(const rt::CycleInfo& cycle, SupervisorState state) = 0;
+  /// Age of the newest detections the controller has [s]; +∞ when there are none.
+  virtual double vision_age_s() const = 0;
+  /// The model's outputs the last cycle used (for the fault monitor); empty when none.
+  virtual std::span<const double> model_output() const = 0;
+  /// The controller's status after the last cycle (for the daemon's status).
+  virtual const control::ControllerStatus& controller_status() const = 0;
+  virtual bool has_model() const = 0;
+  virtual bool has_dataset() const = 0;
+};
+
+/// The real activities: controller, model, babbling dataset, training and vision thread on a
+/// robot's arm, head and cameras. Not copyable.
+class Activities final : public ActivityRunner {
+ public:
+  /// Builds the controller on `robot`'s right arm and head (and torso when it has one),
+  /// loads the model (config.model.file, when it exists), opens the babbling dataset
+  /// (config.model.dataset, resumed when it exists) and the colour database
+  /// (config.vision.colors). `cameras` may be null (no vision: tracking and reaching then
+  /// fault on stale vision). Throws std::runtime_error / config::ConfigError saying what is
+  /// missing or wrong.
+  Activities(const app::DaemonConfig& config, hal::Robot* robot, hal::StereoCamera* cameras,
+             rt::EventLog* events);
+  ~Activities() override;
+  Activities(const Activities&) = delete;
+  Activities& operator=(const Activities&) = delete;
+
+  /// Starts and stops the vision thread (idempotent).
+  void StartVision();
+  void StopVision();
+
+  /// The non-real-time duties, called every few tens of milliseconds by one thread: writes
+  /// the babbling captures to the dataset file and starts training when TRAINING asks.
+  void Service();
+
+  // ActivityRunner (the loop's thread).
+  void Enter(SupervisorState state, std::int64_t babble_poses) override;
+  ActivityEnd Cycle(const rt::CycleInfo& cycle, SupervisorState state) override;
+  double vision_age_s() const override;
+  std::span<const double> model_output() const override {
+    return model_output_valid_ ? std::span<const double>(record_.estimate)
+                               : std::span<const double>();
+  }
+  const control::ControllerStatus& controller_status() const override { return status_; }
+  bool has_model() const override { return model_ready_.load(std::memory_order_acquire); }
+  bool has_dataset() const override { return dataset_poses_.load(std::memory_order_acquire) > 0; }
+
+  /// The newest telemetry record (features, targets, errors) of the last cycle, or null
+  /// before the first. The loop's thread only (the recorder).
+  const control::TelemetryRecord* last_record() const { return has_record_ ? &record_ : nullptr; }
+
+  /// Model, dataset, training, cameras and vision figures for `status` (socket thread).
+  nlohmann::json Info() const;
+
+ private:
+  enum class Training : int { kIdle, kRequested, kRunning, kDone, kFailed };
+  void VisionLoop(std::stop_token stop);
+  void Train(control::BabblingDataset dataset);
+  void InstallModel(std::unique_ptr<control::ForwardModel> model);
+  control::ModeRequest MakeRequest(control::Mode mode);
+
+  app::DaemonConfig config_;
+  hal::Robot* robot_;
+  hal::StereoCamera* cameras_;
+  rt::EventLog* events_;
+  std::unique_ptr<vision::Pipeline> pipeline_;
+  std::unique_ptr<control::Controller> controller_;
+  std::unique_ptr<control::Babbler> babbler_;
+  std::unique_ptr<control::DatasetWriter> writer_;  // the Service thread's
+  std::array<double, 7> servo_start_{};
+
+  // Models: every one installed stays alive until the end (the loop may still be using the
+  // previous one for a cycle or two after a swap). The training thread's and the destructor's.
+  std::vector<std::unique_ptr<control::ForwardModel>> models_;
+  std::atomic<bool> model_ready_{false};
+  std::atomic<int> models_installed_{0};
+  std::atomic<double> model_check_rmse_px_{0.0};
+
+  // The loop's.
+  control::ControllerStatus status_{};
+  control::TelemetryRecord record_{};
+  bool has_record_{false};
+  bool model_output_valid_{false};
+  control::Mode requested_{control::Mode::kIdle};
+  std::uint64_t next_id_{1};
+  std::uint64_t open_id_{0};  // the babble or reach request whose end is awaited (0: none)
+  std::int64_t reach_started_ns_{0};
+
+  // Babbling and training: loop ↔ Service / training thread.
+  std::atomic<std::int64_t> dataset_poses_{0};
+  std::atomic<std::int64_t> next_pose_{0};
+  std::atomic<std::int64_t> poses_written_{0};
+  std::atomic<std::uint64_t> dataset_errors_{0};
+  std::atomic<Training> training_{Training::kIdle};
+  std::jthread training_thread_;
+  mutable std::mutex info_mutex_;  // training_error_ and training_report_ (never the loop)
+  std::string training_error_;
+  std::string training_report_;
+
+  // The vision thread's.
+  std::jthread vision_thread_;
+  std::atomic<std::int64_t> last_capture_ns_{std::numeric_limits<std::int64_t>::min()};
+  std::atomic<std::uint64_t> frames_{0};
+  std::atomic<std::uint64_t> grab_timeouts_{0};
+  std::atomic<bool> camera_gone_{false};
+  std::atomic<double> detect_ms_max_{0.0};
+};
+
+}  // namespace cubreach::daemon

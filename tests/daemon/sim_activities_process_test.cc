@@ -1,0 +1,171 @@
+// cubreachd as a process on the simulator (config/icub-sim.yaml, the `sim` backend paced to the
+// wall clock, its rendered cameras), driven through the control socket as an operator would:
+// babble, train, track, reach. The colours come from `cubreach demo --colours-only`. The
+// babbling is short (a test's budget), so the reach's accuracy is not asserted: that it runs
+// and ends, and how, is. A daemon started again on the same files resumes them.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <regex>
+#include <string>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "apps/cubreachd/control_socket.h"
+#include "control/dataset.h"
+#include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
+
+namespace cubreach::daemon {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+json Ask(const fs::path& socket, const std::string& line) {
+  return json::parse(SendRequest(socket, line, 10000));
+}
+
+// Asks `status` until `done` holds or `timeout` passes; returns the last result.
+json StatusUntil(const fs::path& socket, std::chrono::seconds timeout,
+                 const std::function<bool(const json&)>& done) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  json result;
+  while (std::chrono::steady_clock::now() < deadline) {
+    try {
+      const json reply = Ask(socket, R"({"id":1,"command":"status"})");
+      if (reply.value("ok", false)) {
+        result = reply["result"];
+        if (done(result)) return result;
+      }
+    } catch (const std::exception&) {
+      // not listening yet
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  return result;
+}
+
+// config/icub-sim.yaml with every file in `dir`, and a short training recipe.
+fs::path WriteConfig(const fs::path& dir) {
+  std::ifstream in(fs::path(CUBREACH_SOURCE_DIR) / "config" / "icub-sim.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  text = std::regex_replace(text, std::regex("runs/cubreachd-sim/"), dir.string() + "/");
+  text =
+      std::regex_replace(text, std::regex("/tmp/cubreachd-sim.sock"), (dir / "ctl.sock").string());
+  text = std::regex_replace(text, std::regex("/tmp/cubreachd-sim-recordings"),
+                            (dir / "recordings").string());
+  text = std::regex_replace(text, std::regex("config/scenarios/"),
+                            std::string(CUBREACH_SOURCE_DIR) + "/config/scenarios/");
+  text = std::regex_replace(text, std::regex("  dataset: (.*)\n"),
+                            "  dataset: $1\n  training: {epochs: 8, max_rules: 6, radius: 0.5}\n");
+  const fs::path config = dir / "cubreachd.yaml";
+  std::ofstream(config) << text;
+  return config;
+}
+
+TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
+  const fs::path dir = test_support::FreshTempDir("proc", "sim-activities");
+  test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                                dir / "colours");
+  ASSERT_EQ(colours.Wait(120s), 0) << colours.err();
+  ASSERT_TRUE(fs::exists(dir / "colors.yaml"));
+  const fs::path config = WriteConfig(dir);
+  const fs::path socket = dir / "ctl.sock";
+
+  constexpr int kPoses = 100;
+  {
+    test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
+    ASSERT_TRUE(daemon.started());
+    json s = StatusUntil(socket, 60s, [](const json& r) { return r["running"] == true; });
+    ASSERT_EQ(s["running"], true) << daemon.err();
+    ASSERT_TRUE(s["activity"].is_object()) << s.dump();
+    EXPECT_EQ(s["activity"]["vision"]["running"], true);
+    EXPECT_TRUE(s["activity"]["model"].is_null()) << "no model yet";
+
+    json reply = Ask(socket, R"({"id":2,"command":"reach"})");
+    EXPECT_EQ(reply["ok"], false);
+    EXPECT_NE(reply["error"].get<std::string>().find("no trained model: train first"),
+              std::string::npos)
+        << reply.dump();
+    reply = Ask(socket, R"({"id":3,"command":"train"})");
+    EXPECT_EQ(reply["ok"], false);
+
+    // Babbling: the poses go to the dataset file as they are captured.
+    reply = Ask(socket, fmt::format(R"({{"id":4,"command":"babble","poses":{}}})", kPoses));
+    ASSERT_EQ(reply["ok"], true) << reply.dump() << daemon.err();
+    EXPECT_EQ(reply["result"]["state"], "BABBLING");
+    s = StatusUntil(socket, 150s, [](const json& r) { return r["state"] != "BABBLING"; });
+    ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
+    EXPECT_EQ(s["transitions"][0]["cause"], "babbling done");
+    // The last captures reach the file within the main thread's next round (20 ms).
+    s = StatusUntil(socket, 10s, [](const json& r) {
+      return r["activity"]["dataset"]["captures_written"] ==
+             r["activity"]["dataset"]["babbling"]["captures"];
+    });
+    EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 9 / 10) << s.dump();
+    const control::BabblingDataset dataset = control::LoadBabblingDataset(dir / "babble.dat");
+    EXPECT_EQ(dataset.num_poses(), s["activity"]["dataset"]["poses"].get<int>());
+
+    // Training in the background: the loop runs on, the arm holds; then READY with a model.
+    reply = Ask(socket, R"({"id":5,"command":"train"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
+    s = StatusUntil(socket, 120s, [](const json& r) { return r["state"] != "TRAINING"; });
+    ASSERT_EQ(s["state"], "READY") << s.dump() << daemon.err();
+    ASSERT_TRUE(s["activity"]["model"].is_object()) << s.dump();
+    EXPECT_TRUE(fs::exists(dir / "model.json"));
+    const double held_out = s["activity"]["model"]["worst_check_rmse_px"].get<double>();
+    EXPECT_GT(held_out, 0.0);
+    std::printf("babbled %d poses, held-out RMSE %.2f px\n", dataset.num_poses(), held_out);
+
+    // Tracking: the gaze centres the ball and triangulates it.
+    reply = Ask(socket, R"({"id":6,"command":"track"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
+    s = StatusUntil(socket, 30s, [](const json& r) {
+      return r["activity"]["phase"] == "done" && r["activity"]["ball"].is_object();
+    });
+    ASSERT_EQ(s["activity"]["phase"], "done") << s.dump() << daemon.err();
+    EXPECT_EQ(s["activity"]["gaze"], "centred");
+    EXPECT_LT(s["activity"]["ball"]["spread_m"].get<double>(), 0.01);
+
+    // Reaching from the tracked ball: it runs (the servo takes steps) and ends; HOLD either way.
+    reply = Ask(socket, R"({"id":7,"command":"reach"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
+    s = StatusUntil(socket, 60s, [](const json& r) { return r["state"] != "REACHING"; });
+    ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
+    EXPECT_TRUE(s["fault"].is_null()) << s.dump();
+    const std::string how = s["activity"]["last_reach"];
+    EXPECT_TRUE(how == "succeeded" || how == "failed") << how;
+    EXPECT_GT(s["activity"]["servo"]["steps"].get<int>(), 0) << s.dump();
+    std::printf("reach %s: error %.2f px after %.2f s\n", how.c_str(),
+                s["activity"]["servo"]["error_px"].get<double>(),
+                s["activity"]["servo"]["elapsed_s"].get<double>());
+    EXPECT_EQ(s["loop"]["overruns"].get<int>() <= s["loop"]["cycles"].get<int>() / 100, true)
+        << "the loop keeps its period: " << s["loop"].dump();
+
+    daemon.Signal(SIGTERM);
+    EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
+  }
+
+  // Started again on the same files: the dataset is resumed and the model loaded.
+  test_support::Process again({CUBREACHD_EXE, "--config", config.string()}, dir / "again");
+  const json s = StatusUntil(socket, 60s, [](const json& r) { return r["running"] == true; });
+  ASSERT_EQ(s["running"], true) << again.err();
+  EXPECT_TRUE(s["activity"]["model"].is_object()) << s.dump();
+  EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 9 / 10);
+  const json reply = Ask(socket, R"({"id":8,"command":"reach"})");
+  EXPECT_EQ(reply["ok"], true) << "a model: reaching is open without training again";
+  again.Signal(SIGTERM);
+  EXPECT_EQ(again.Wait(20s), 0) << again.err();
+}
+
+}  // namespace
+}  // namespace cubreach::daemon
