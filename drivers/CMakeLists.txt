@@ -18,3 +18,5 @@ cubreach_add_library(drivers
     icub_can/discovery.cc
     icub_can/describe.cc
   PUBLIC_DEPS cubreach::core cubreach::rt cubreach::hal Threads::Threads fmt::fmt)
+
+add_subdirectory(shm_camera)
