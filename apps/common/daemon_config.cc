@@ -1,6 +1,7 @@
 #include "apps/common/daemon_config.h"
 
 #include "drivers/icub_can/can_backend.h"
+#include "drivers/shm_camera/shm_stereo_camera.h"
 #include "hal/fake/fake_robot.h"
 #include "sim/sim_robot.h"
 
@@ -25,6 +26,7 @@ void RegisterBackends() {
     hal::fake::RegisterBackend();
     sim::RegisterBackend();
     icub_can::RegisterBackends();  // can, replay
+    shm_camera::RegisterBackend();  // the shm camera
     return true;
   }();
   (void)once;
