@@ -52,9 +52,9 @@ void CatchSignals() {
   sigaction(SIGTERM, &sa, nullptr);
 }
 
-/// The buses of a config: a daemon config whose robot uses the `can` (or `replay`) backend,
-/// or a file holding the backend's options alone (`buses: [...]`).
-std::vector<icub_can::BusConfig> LoadBuses(const std::string& file) {
+}  // namespace
+
+std::vector<icub_can::BusConfig> LoadCanBuses(const std::string& file) {
   const YAML::Node root = config::ParseYamlFile(file);
   config::Section section;
   section.file = file;
@@ -76,6 +76,8 @@ std::vector<icub_can::BusConfig> LoadBuses(const std::string& file) {
   icub_can::CheckBuses(options.buses, section);
   return options.buses;
 }
+
+namespace {
 
 /// Fake joint groups shaped like the configured ones (count, limit envelope, speed).
 hal::fake::FakeRobotOptions FakeWorldFor(const std::vector<icub_can::BusConfig>& buses) {
@@ -150,7 +152,7 @@ struct ServeOptions {
 
 void ServeBoards(const ServeOptions& o) {
   app::RegisterBackends();
-  const std::vector<icub_can::BusConfig> buses = LoadBuses(o.config);
+  const std::vector<icub_can::BusConfig> buses = LoadCanBuses(o.config);
   std::unique_ptr<hal::Robot> world;
   if (o.world.empty()) {
     world = std::make_unique<hal::fake::FakeRobot>(FakeWorldFor(buses));
@@ -313,7 +315,7 @@ void AddCanVerbs(CLI::App* app) {
   load->callback([config_file] {
     app::RegisterBackends();
     // LoadBuses refuses an over-budget bus with the figures (exit 2, configuration error).
-    for (const auto& bus : LoadBuses(*config_file)) {
+    for (const auto& bus : LoadCanBuses(*config_file)) {
       const auto l = icub_can::EstimateBusLoad(bus);
       fmt::print("{}: {} (budget {:.0f} %)\n", bus.interface, l.Describe(), 100 * bus.max_bus_load);
     }

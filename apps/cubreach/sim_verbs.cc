@@ -2,27 +2,42 @@
 //
 //   cubreach sim --scenario FILE [--duration S] [--record DIR] [--snapshot OUT.png]
 //                [--realtime [--rate X]]
+//                [--can IFACE[,IFACE2] [--can-config FILE]] [--shm NAME]
 //
 // The robot holds its scenario pose (every group powered, in position mode) while the world
 // runs. Lock-step by default (as fast as possible); --realtime paces the world to the wall
 // clock on the simulator's own stepping thread.
 //
-// Seam for the virtual CAN boards (`cubreach sim --can IFACE`, drivers/): RunSimulation below
-// builds a paced Simulation and a SimRobot whose joint groups are safe to use from any client
-// thread; `SimClients::attach` is where the boards take the groups over instead of
-// HoldPose(), and the world needs to know nothing of CAN.
+// --can / --shm make it the world behind the simulated robot PC (docs/sim.md, "The simulator
+// as a robot"): paced, running until SIGINT/SIGTERM (or --duration), the virtual iCub boards
+// of --can-config's buses on the interfaces named (icub_can::BoardServer, attached through
+// `SimClients::attach` instead of HoldPose(): the world knows nothing of CAN), and every
+// rendered pair published to the shared-memory ring NAME (drivers/shm_camera) for the `shm`
+// camera backend.
 
+#include <pthread.h>
+#include <sched.h>
+#include <signal.h>
+
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <functional>
 #include <memory>
 #include <optional>
+#include <set>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include <fmt/format.h>
 
 #include "apps/cubreach/verbs.h"
+#include "drivers/icub_can/virtual_board_server.h"
+#include "drivers/shm_camera/shm_frame_publisher.h"
 #include "hal/robot.h"
 #include "rt/clock.h"
 #include "sim/recorder.h"
@@ -41,7 +56,19 @@ struct SimRunOptions {
   std::filesystem::path snapshot;
   bool realtime{false};
   double rate{1.0};
+  // Serving the robot PC (--can, --shm): paced, until a signal when no --duration is given.
+  std::string can;  ///< IFACE[,IFACE2]
+  std::filesystem::path can_config{"config/can/vcan-right-arm-head.yaml"};
+  std::string shm;     ///< /NAME
+  int rt_priority{0};  ///< SCHED_FIFO priority of the boards' thread; 0 = none
+  bool duration_given{false};
+  bool serving() const { return !can.empty() || !shm.empty(); }
 };
+
+std::atomic<bool> g_stop{false};
+void OnSignal(int) {
+  g_stop.store(true);
+}
 
 /// What drives the joints while the world runs: by default the robot holds its pose; the CAN
 /// issue attaches its virtual boards here.
@@ -49,8 +76,10 @@ struct SimClients {
   std::function<void(sim::SimRobot&)> attach;
 };
 
-void HoldPose(sim::SimRobot& robot) {
+/// Powers every group not in `skip` in position mode at its current pose.
+void HoldPose(sim::SimRobot& robot, const std::set<std::string>& skip) {
   for (const std::string& name : robot.joint_group_names()) {
+    if (skip.contains(name)) continue;
     hal::JointGroup* group = robot.joint_group(name);
     if (!group->SupportsMode(hal::ControlMode::kPosition)) continue;  // the locked torso
     hal::JointState state;
@@ -62,6 +91,152 @@ void HoldPose(sim::SimRobot& robot) {
       throw ExitError{1, fmt::format("cannot power the simulated {}", name)};
     }
   }
+}
+
+void HoldPose(sim::SimRobot& robot) {
+  HoldPose(robot, {});
+}
+
+std::vector<std::string> SplitInterfaces(const std::string& list) {
+  std::vector<std::string> out;
+  std::string item;
+  for (char c : list + ",") {
+    if (c != ',') {
+      item += c;
+    } else if (!item.empty()) {
+      out.push_back(item);
+      item.clear();
+    }
+  }
+  return out;
+}
+
+/// The buses of `options.can_config` on the interfaces --can names (each must be in it).
+std::vector<icub_can::BusConfig> ServedBuses(const SimRunOptions& options) {
+  const std::vector<icub_can::BusConfig> all = LoadCanBuses(options.can_config.string());
+  std::vector<icub_can::BusConfig> served;
+  for (const std::string& iface : SplitInterfaces(options.can)) {
+    auto it = std::find_if(all.begin(), all.end(),
+                           [&](const icub_can::BusConfig& b) { return b.interface == iface; });
+    if (it == all.end()) {
+      std::string known;
+      for (const auto& b : all) known += (known.empty() ? "" : ", ") + b.interface;
+      throw ExitError{2, fmt::format("--can {}: {} has no bus on {} (its buses: {})", options.can,
+                                     options.can_config.string(), iface, known)};
+    }
+    served.push_back(*it);
+  }
+  if (served.empty()) throw ExitError{2, fmt::format("--can '{}': no interface", options.can)};
+  return served;
+}
+
+/// The world behind a simulated robot PC: paced, the boards on their buses, the frames in
+/// shared memory, until a signal or the duration.
+int ServeRobot(const SimRunOptions& options) {
+  std::vector<icub_can::BusConfig> buses;
+  if (!options.can.empty()) buses = ServedBuses(options);
+  const sim::Scenario scenario = sim::LoadScenario(options.scenario);
+  sim::SimulationOptions sim_options;
+  sim_options.paced = true;
+  sim_options.real_time_factor = options.rate;
+  sim_options.render = !options.shm.empty();
+  auto simulation = std::make_shared<sim::Simulation>(scenario, sim_options);
+  auto robot = sim::MakeSimRobot(simulation);
+
+  std::unique_ptr<shm_camera::ShmFramePublisher> publisher;
+  if (!options.shm.empty()) {
+    shm_camera::RingGeometry geometry;
+    geometry.left = robot->sim_cameras()->intrinsics(hal::Eye::kLeft);
+    geometry.right = robot->sim_cameras()->intrinsics(hal::Eye::kRight);
+    geometry.width = geometry.left.width;
+    geometry.height = geometry.left.height;
+    try {
+      publisher = std::make_unique<shm_camera::ShmFramePublisher>(options.shm, geometry);
+    } catch (const std::exception& e) {
+      throw ExitError{1, fmt::format("--shm {}: {}", options.shm, e.what())};
+    }
+    // On the rendering thread, once per pair: a copy into the ring, never a wait.
+    simulation->SetFrameCallback(
+        [p = publisher.get()](const hal::StereoFrame& frame, const sim::GroundTruth&) {
+          p->Publish(frame);
+        });
+    fmt::print("publishing the stereo pairs ({}x{}) to shared memory {}\n", geometry.width,
+               geometry.height, options.shm);
+  }
+
+  std::unique_ptr<icub_can::BoardServer> server;
+  std::set<std::string> served_groups;
+  if (!buses.empty()) {
+    // The paced world steps itself: the boards only read it and drive its groups.
+    icub_can::BoardServerOptions server_options;
+    server_options.step_world = false;
+    server = std::make_unique<icub_can::BoardServer>(buses, robot.get(), icub_can::OpenBoardSocket,
+                                                     server_options);
+    for (const auto& bus : buses) {
+      std::string addresses;
+      for (int a : icub_can::UsedAddresses(bus)) addresses += fmt::format(" {}", a);
+      std::string groups;
+      for (const auto& [name, group] : bus.groups) {
+        groups += (groups.empty() ? "" : ", ") + name;
+        served_groups.insert(name);
+      }
+      fmt::print("serving boards{} ({}) on {}\n", addresses, groups, bus.interface);
+    }
+  }
+  HoldPose(*robot, served_groups);  // what no board drives holds its pose
+
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  simulation->Start();
+  std::atomic<bool> stop_boards{false};
+  std::thread boards;
+  if (server) {
+    // The boards are the robot's hardware: on a loaded machine (or in user-mode Linux, one
+    // CPU for everything) a boards' thread held up past the host's silence window looks
+    // like a silent board. SCHED_FIFO keeps it punctual where it is permitted.
+    boards = std::thread([&] {
+      if (options.rt_priority > 0) {
+        sched_param param{};
+        param.sched_priority = options.rt_priority;
+        if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param); e != 0) {
+          fmt::print(stderr,
+                     "warning: the boards' thread stays at normal priority (SCHED_FIFO {} "
+                     "refused: {}; needs root, CAP_SYS_NICE or an rtprio limit)\n",
+                     options.rt_priority, std::strerror(e));
+        }
+      }
+      server->Run(&stop_boards);
+    });
+  }
+  fmt::print("scenario '{}' in real time{}; Ctrl-C stops\n", scenario.name,
+             options.duration_given ? fmt::format(" for {} s", options.duration_s) : "");
+  std::fflush(stdout);
+
+  const std::int64_t wall0 = rt::MonotonicNanos();
+  const auto duration_ns = static_cast<std::int64_t>(options.duration_s * 1e9);
+  while (!g_stop.load() && simulation->healthy() &&
+         !(options.duration_given && rt::MonotonicNanos() - wall0 >= duration_ns)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  stop_boards.store(true, std::memory_order_release);
+  if (boards.joinable()) boards.join();
+  simulation->Stop();
+  simulation->SetFrameCallback(nullptr);
+  if (!simulation->healthy()) throw ExitError{1, simulation->failure()};
+  fmt::print("{:.3f} s simulated (worst lag {:.1f} ms)",
+             static_cast<double>(simulation->now_ns()) * 1e-9,
+             static_cast<double>(simulation->max_lag_ns()) * 1e-6);
+  if (publisher) fmt::print(", {} stereo pairs published", publisher->published());
+  if (server) {
+    const auto s = server->stats();
+    fmt::print(", boards: {} ticks ({} late, {} skipped), {} frames in, {} out", s.ticks,
+               s.late_ticks, s.skipped_ticks, s.frames_in, s.frames_out);
+  }
+  fmt::print("\n");
+  return 0;
 }
 
 int RunSimulation(const SimRunOptions& options, const SimClients& clients) {
@@ -135,9 +310,12 @@ void AddSimVerbs(CLI::App* app) {
   verb->add_option("--scenario", options->scenario, "Scenario file (config/scenarios/*.yaml)")
       ->required()
       ->check(CLI::ExistingFile);
-  verb->add_option("--duration", options->duration_s, "Simulated seconds to run")
-      ->check(CLI::Range(0.0, 86400.0))
-      ->default_val(5.0);
+  CLI::Option* duration =
+      verb->add_option("--duration", options->duration_s,
+                       "Simulated seconds to run (with --can/--shm: wall-clock seconds; without "
+                       "it they run until SIGINT/SIGTERM)")
+          ->check(CLI::Range(0.0, 86400.0))
+          ->default_val(5.0);
   verb->add_option("--record", options->record,
                    "Write the stereo frames (PNG) and their ground truth (JSON lines) here");
   verb->add_option("--snapshot", options->snapshot,
@@ -146,8 +324,29 @@ void AddSimVerbs(CLI::App* app) {
   verb->add_option("--rate", options->rate, "With --realtime: simulated seconds per second")
       ->check(CLI::Range(0.01, 1000.0))
       ->default_val(1.0);
-  verb->callback([options] {
-    SimClients clients{HoldPose};
+  verb->add_option("--can", options->can,
+                   "Serve the virtual iCub boards of --can-config's buses on these CAN "
+                   "interfaces (IFACE[,IFACE2]), the world paced to the wall clock");
+  verb->add_option("--can-config", options->can_config,
+                   "The boards' buses: a config with the can backend's options")
+      ->check(CLI::ExistingFile);
+  verb->add_option("--shm", options->shm,
+                   "Publish the stereo pairs to this shared-memory ring ('/NAME'), read by the "
+                   "`shm` camera backend");
+  verb->add_option("--rt-priority", options->rt_priority,
+                   "With --can: SCHED_FIFO priority of the boards' thread (0: normal)")
+      ->check(CLI::Range(0, 99));
+  verb->callback([options, duration] {
+    if (options->serving()) {
+      options->duration_given = duration->count() > 0;
+      if (!options->record.empty() || !options->snapshot.empty()) {
+        throw ExitError{2, "--record and --snapshot are not available with --can/--shm"};
+      }
+      const int code = ServeRobot(*options);
+      if (code != 0) throw ExitError{code, ""};
+      return;
+    }
+    SimClients clients{[](sim::SimRobot& robot) { HoldPose(robot); }};
     const int code = RunSimulation(*options, clients);
     if (code != 0) throw ExitError{code, ""};
   });

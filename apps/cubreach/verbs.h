@@ -4,7 +4,12 @@
 /// Each group of `cubreach` verbs lives in its own file and adds itself to the command line
 /// through one of these functions (called from main.cc).
 
+#include <string>
+#include <vector>
+
 #include <CLI/CLI.hpp>
+
+#include "drivers/icub_can/bus_config.h"
 
 namespace cubreach::cli {
 
@@ -16,6 +21,11 @@ void AddSimVerbs(CLI::App* app);     // sim_verbs.cc: sim
 void AddCtlVerb(CLI::App* app);      // ctl_verb.cc: ctl (client of cubreachd)
 void AddCanVerbs(CLI::App* app);     // can_verbs.cc: can serve-boards, dump, discover, load
 void AddReportVerb(CLI::App* app);   // report_verb.cc: report (remake a run's plots)
+
+/// The buses of a config (can_verbs.cc): a daemon config whose robot uses the `can` (or
+/// `replay`) backend, or a file holding the backend's options alone (`buses: [...]`).
+/// config::ConfigError for a bad file or another backend.
+std::vector<icub_can::BusConfig> LoadCanBuses(const std::string& file);
 
 /// Thrown by a verb to end the program with `code` after printing `message` on stderr.
 struct ExitError {
