@@ -133,6 +133,11 @@ std::vector<icub_can::BusConfig> ServedBuses(const SimRunOptions& options) {
 /// The world behind a simulated robot PC: paced, the boards on their buses, the frames in
 /// shared memory, until a signal or the duration.
 int ServeRobot(const SimRunOptions& options) {
+  if (!options.shm.empty()) {
+    if (auto problem = shm_camera::CheckName(options.shm)) {
+      throw ExitError{2, fmt::format("--shm: {}", *problem)};
+    }
+  }
   std::vector<icub_can::BusConfig> buses;
   if (!options.can.empty()) buses = ServedBuses(options);
   const sim::Scenario scenario = sim::LoadScenario(options.scenario);
