@@ -18,3 +18,19 @@ cubreach_add_test(daemon_process_tests LABELS daemon
 target_compile_definitions(daemon_process_tests PRIVATE CUBREACHD_EXE="$<TARGET_FILE:cubreachd>"
                            CUBREACH_EXE="$<TARGET_FILE:cubreach>")
 add_dependencies(daemon_process_tests cubreachd cubreach)
+
+# The simulated robot PC through vcan (user-mode Linux, tests/vcan/run-in-uml.sh): `cubreach
+# sim --can --shm`, cubreachd on config/icub-sim-vcan.yaml, `cubreach ctl`, the `shm` camera,
+# and the FAULT when the simulator is killed. Its config check also runs on the host.
+if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_shm_camera)
+  set(CUBREACH_VCAN_RUNNER ${PROJECT_SOURCE_DIR}/tests/vcan/run-in-uml.sh)  # set in tests/can
+  cubreach_add_vcan_test(daemon_sim_vcan_tests
+    SOURCES sim_vcan_test.cc
+    DEPS cubreachd_core cubreach::shm_camera
+    HOST_ONLY_FILTER "SimVcanConfig.*"
+    TIMEOUT 150)
+  target_compile_definitions(daemon_sim_vcan_tests PRIVATE
+    CUBREACHD_EXE="$<TARGET_FILE:cubreachd>" CUBREACH_EXE="$<TARGET_FILE:cubreach>")
+  add_dependencies(daemon_sim_vcan_tests cubreachd cubreach)
+  set_tests_properties(daemon_sim_vcan_tests PROPERTIES LABELS "can;vcan;daemon")
+endif()

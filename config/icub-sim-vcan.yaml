@@ -1,0 +1,59 @@
+# cubreachd on the simulated robot PC (issue 8, "Simulated vcan bring-up"): the `can` backend
+# on vcan0 (right arm) and vcan1 (head, torso), where `cubreach sim --can vcan0,vcan1` serves
+# the virtual iCub boards in front of the ODE simulator. The buses are those of
+# config/can/vcan-right-arm-head.yaml, the simulator's default --can-config (the same boards,
+# addresses, encoder factors and limits; tests/daemon/sim_vcan_test.cc checks the two agree).
+#
+#   scripts/sim-vcan-bringup.sh         # vcan up, the simulator, this daemon (docs/daemon.md)
+#
+# control.socket and recording.dir are left at their defaults here (/run/cubreach/...,
+# /var/lib/cubreach/...); the bring-up script and the tests append their own, so that the
+# daemon runs as an ordinary user.
+loop:
+  period_s: 0.005          # 200 Hz: the boards broadcast every 5 ms
+realtime:
+  priority: 0
+logging:
+  level: info
+# The simulator's rendered pairs, from its shared-memory ring (`cubreach sim --shm
+# /cubreach-sim`, drivers/shm_camera). Enabled once cubreachd reads cameras: (the daemon's
+# schema refuses keys it does not know, so the block stays commented until then).
+# cameras:
+#   backend: shm
+#   options: {name: /cubreach-sim}
+robot:
+  backend: can
+  options:
+    buses:
+      - interface: vcan0
+        command_period_s: 0.005
+        silence_periods: 3
+        max_bus_load: 0.70
+        groups:
+          right_arm:
+            joints:
+              - {name: r_shoulder_pitch, board: 1, axis: 0, encoder: -11.38, zero_deg: -180, min_deg: -95.5, max_deg: 10, max_velocity_deg_s: 100}
+              - {name: r_shoulder_roll, board: 1, axis: 1, encoder: -11.38, zero_deg: -315, min_deg: 0, max_deg: 160.8, max_velocity_deg_s: 100}
+              - {name: r_shoulder_yaw, board: 2, axis: 0, encoder: -11.38, zero_deg: 24.26, min_deg: -37, max_deg: 80, max_velocity_deg_s: 100}
+              - {name: r_elbow, board: 2, axis: 1, encoder: -11.38, zero_deg: -180, min_deg: 15, max_deg: 106, max_velocity_deg_s: 100}
+              - {name: r_wrist_prosup, board: 3, axis: 0, encoder: -706.67, zero_deg: 90, min_deg: -90, max_deg: 90, max_velocity_deg_s: 100}
+              - {name: r_wrist_pitch, board: 3, axis: 1, encoder: -978.46, zero_deg: -20, min_deg: -90, max_deg: 0, max_velocity_deg_s: 100}
+              - {name: r_wrist_yaw, board: 4, axis: 0, encoder: -978.46, zero_deg: -52, min_deg: -20, max_deg: 40, max_velocity_deg_s: 100}
+      - interface: vcan1
+        command_period_s: 0.005
+        silence_periods: 3
+        max_bus_load: 0.70
+        groups:
+          head:
+            joints:
+              - {name: neck_pitch, board: 1, axis: 0, encoder: -1951.29, zero_deg: 40, min_deg: -40, max_deg: 30, max_velocity_deg_s: 100}
+              - {name: neck_roll, board: 1, axis: 1, encoder: -1951.29, zero_deg: 47, min_deg: -70, max_deg: 60, max_velocity_deg_s: 100}
+              - {name: neck_yaw, board: 2, axis: 0, encoder: -1399.46, zero_deg: 55.45, min_deg: -55, max_deg: 55, max_velocity_deg_s: 100}
+              - {name: eyes_tilt, board: 2, axis: 1, encoder: -1093.33, zero_deg: -38.4, min_deg: -35, max_deg: 15, max_velocity_deg_s: 200}
+              - {name: eyes_version, board: 3, axis: 0, encoder: -586.66, zero_deg: 47.35, min_deg: -50, max_deg: 50, max_velocity_deg_s: 200}
+              - {name: eyes_vergence, board: 3, axis: 1, encoder: 293.33, zero_deg: 8.96, min_deg: 0, max_deg: 90, max_velocity_deg_s: 200}
+          torso:
+            joints:
+              - {name: torso_yaw, board: 5, axis: 0, encoder: 11.375, zero_deg: 180, min_deg: -50, max_deg: 50, max_velocity_deg_s: 50}
+              - {name: torso_roll, board: 6, axis: 0, encoder: 11.375, zero_deg: 180, min_deg: -30, max_deg: 30, max_velocity_deg_s: 50}
+              - {name: torso_pitch, board: 6, axis: 1, encoder: 11.375, zero_deg: 180, min_deg: -10, max_deg: 70, max_velocity_deg_s: 50}

@@ -1,0 +1,221 @@
+// The simulated robot PC end to end, through real vcan (run through tests/vcan/run-in-uml.sh):
+// `cubreach sim --can vcan0,vcan1 --shm NAME` serves the virtual iCub boards in front of the
+// ODE world and publishes its rendered pairs; the real cubreachd runs config/icub-sim-vcan.yaml
+// on the `can` backend; `cubreach ctl hold` holds the arm; the `shm` camera grabs the
+// simulator's pairs. Then the simulator is killed (SIGKILL): the daemon goes to FAULT with the
+// silent boards as its cause, measured from the kill to the first `status` that shows it.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <thread>
+
+#include <yaml-cpp/yaml.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "apps/common/daemon_config.h"
+#include "apps/cubreachd/control_socket.h"
+#include "drivers/shm_camera/shm_stereo_camera.h"
+#include "rt/clock.h"
+#include "tests/support/plot_files.h"
+#include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
+
+namespace cubreach::daemon {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+const fs::path kSource{CUBREACH_SOURCE_DIR};
+
+// The daemon's config and the simulator's default --can-config describe the same boards.
+TEST(SimVcanConfig, LoadsAndServesTheBoardsOfTheSimulatorsDefaultBuses) {
+  app::RegisterBackends();
+  const fs::path file = kSource / "config" / "icub-sim-vcan.yaml";
+  const app::DaemonConfig config = app::LoadDaemonConfig(file);
+  EXPECT_EQ(config.robot.backend, "can");
+  const YAML::Node daemon = YAML::LoadFile(file.string());
+  const YAML::Node boards =
+      YAML::LoadFile((kSource / "config/can/vcan-right-arm-head.yaml").string());
+  EXPECT_EQ(YAML::Dump(daemon["robot"]), YAML::Dump(boards["robot"]))
+      << "config/icub-sim-vcan.yaml and config/can/vcan-right-arm-head.yaml have other buses";
+}
+
+json Ask(const fs::path& socket, const std::string& command, int timeout_ms = 2000) {
+  return json::parse(SendRequest(socket, R"({"id":1,"command":")" + command + R"("})", timeout_ms));
+}
+
+bool WaitFor(std::chrono::milliseconds limit, const std::function<bool()>& done) {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (done()) return true;
+    std::this_thread::sleep_for(50ms);
+  }
+  return done();
+}
+
+TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) {
+  const fs::path dir = test_support::FreshTempDir("simvcan", "bringup");
+  const fs::path socket = dir / "ctl.sock";
+  const std::string shm = "/cubreach-simvcan-" + std::to_string(::getpid());
+  const fs::path config = dir / "cubreachd.yaml";
+  {
+    // The loop at SCHED_FIFO (the guest's root may): user-mode Linux runs every process of
+    // the test on one CPU, with the simulator's physics and rendering beside the daemon.
+    std::string text = test_support::ReadText(kSource / "config" / "icub-sim-vcan.yaml");
+    const std::string normal = "realtime:\n  priority: 0\n";
+    ASSERT_NE(text.find(normal), std::string::npos);
+    text.replace(text.find(normal), normal.size(), "realtime:\n  priority: 60\n");
+    std::ofstream out(config);
+    out << text << "\ncontrol:\n  socket: " << socket.string()
+        << "\nrecording:\n  dir: " << (dir / "recordings").string() << "\n";
+  }
+
+  test_support::Process sim(
+      {CUBREACH_EXE, "sim", "--scenario", (kSource / "config/scenarios/default.yaml").string(),
+       "--can", "vcan0,vcan1", "--can-config",
+       (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm, "--duration",
+       "150", "--rt-priority", "70"},
+      dir / "sim");
+  ASSERT_TRUE(WaitFor(60s, [&] { return sim.out().find("Ctrl-C stops") != std::string::npos; }))
+      << sim.out() << sim.err();
+  EXPECT_NE(sim.out().find("serving boards 1 2 3 4 (right_arm) on vcan0"), std::string::npos)
+      << sim.out();
+  EXPECT_NE(sim.out().find("serving boards 1 2 3 5 6 (head, torso) on vcan1"), std::string::npos)
+      << sim.out();
+
+  // The simulator's pairs, through the `shm` backend's camera.
+  shm_camera::ShmCameraOptions camera_options;
+  camera_options.name = shm;
+  shm_camera::ShmStereoCamera camera(camera_options);
+  const hal::CameraIntrinsics left = camera.intrinsics(hal::Eye::kLeft);
+  EXPECT_GT(left.fx, 0);
+  hal::StereoFrame frame;
+  std::uint64_t previous_sequence = 0;
+  std::int64_t previous_stamp = -1;
+  for (int i = 0; i < 3; ++i) {
+    // The first pair waits for the renderer's start (software GL under user-mode Linux).
+    const std::int64_t timeout_ns = i == 0 ? 30'000'000'000 : 10'000'000'000;
+    ASSERT_EQ(camera.Grab(&frame, timeout_ns), hal::Status::kOk)
+        << "pair " << i << ": " << hal::ToString(camera.Grab(&frame, 0)) << " "
+        << camera.last_error() << "\n"
+        << sim.out() << sim.err();
+    EXPECT_GT(frame.sequence, previous_sequence);
+    EXPECT_GT(frame.left_capture_ns, previous_stamp);
+    EXPECT_EQ(frame.left.cols, left.width);
+    EXPECT_EQ(frame.right.rows, left.height);
+    previous_sequence = frame.sequence;
+    previous_stamp = frame.left_capture_ns;
+  }
+  EXPECT_GT(cv::mean(frame.left)[1], 1.0) << "a black left image";
+
+  test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
+  json status;
+  const bool ready = WaitFor(60s, [&] {
+    try {
+      status = Ask(socket, "status")["result"];
+    } catch (const std::exception&) {
+      return false;  // not listening yet
+    }
+    if (status["groups"].size() != 3) return false;
+    for (const json& g : status["groups"]) {
+      if (!g["enabled"].get<bool>()) return false;
+    }
+    return true;
+  });
+  ASSERT_TRUE(ready) << status.dump() << "\n" << daemon.err() << "\n" << sim.err();
+
+  // `cubreach ctl hold`, until the daemon takes it: its first cycle after enabling the groups
+  // may find only a stale backlog of broadcasts in the sockets (FAULT at cycle 0, silent), and
+  // under user-mode Linux on a loaded machine a board can look silent for a cycle or two;
+  // hold leaves FAULT only once its cause has gone.
+  std::string out, err;
+  int code = -1;
+  for (int attempt = 0; attempt < 20 && code != 0; ++attempt) {
+    if (attempt > 0) std::this_thread::sleep_for(250ms);
+    code = test_support::Run({CUBREACH_EXE, "ctl", "--socket", socket.string(), "hold"},
+                             dir / "hold", &out, &err, {}, 30s);
+  }
+  ASSERT_EQ(code, 0) << out << err;
+  EXPECT_NE(out.find("\"state\": \"HOLD\""), std::string::npos) << out;
+  std::this_thread::sleep_for(500ms);
+  status = Ask(socket, "status")["result"];
+  EXPECT_EQ(status["state"], "HOLD") << status.dump();
+  EXPECT_TRUE(status["fault"].is_null()) << status.dump();
+  for (const json& g : status["groups"]) {
+    EXPECT_TRUE(g["enabled"].get<bool>()) << g.dump();
+    EXPECT_EQ(g["faults"], "none") << g.dump();
+    EXPECT_EQ(g["mode"], "position") << g.dump();
+  }
+
+  // Kill the world: its boards fall silent. From the kill to the first status in FAULT is an
+  // upper bound of the daemon's reaction (the status round trips add to it, never subtract).
+  const std::uint64_t cycle_before = Ask(socket, "status")["result"]["cycle"];
+  const std::int64_t killed_ns = rt::MonotonicNanos();
+  sim.Signal(SIGKILL);
+  std::int64_t seen_ns = 0;
+  int polls = 0;
+  while (rt::MonotonicNanos() - killed_ns < 2'000'000'000) {
+    status = Ask(socket, "status")["result"];
+    ++polls;
+    if (status["state"] == "FAULT") {
+      seen_ns = rt::MonotonicNanos();
+      break;
+    }
+  }
+  ASSERT_NE(seen_ns, 0) << "no FAULT within 2 s of the kill: " << status.dump();
+  const double latency_ms = static_cast<double>(seen_ns - killed_ns) * 1e-6;
+  const std::uint64_t fault_cycle = status["fault"]["cycle"];
+  const double period_ms = status["loop"]["period_s"].get<double>() * 1e3;
+  std::printf(
+      "FAULT seen %.1f ms after the kill (%d status polls); in loop cycles: faulted at "
+      "cycle %llu, %llu cycles (%.0f ms) after a status taken before the kill\n",
+      latency_ms, polls, static_cast<unsigned long long>(fault_cycle),
+      static_cast<unsigned long long>(fault_cycle - cycle_before),
+      static_cast<double>(fault_cycle - cycle_before) * period_ms);
+  RecordProperty("fault_latency_ms", std::to_string(latency_ms));
+  EXPECT_LE(latency_ms, 50.0);
+  EXPECT_EQ(status["fault"]["cause"], "joint fault") << status.dump();
+  EXPECT_NE(status["fault"]["description"].get<std::string>().find("silent"), std::string::npos)
+      << status.dump();
+  EXPECT_EQ(status["transitions"][0]["from"], "HOLD") << status.dump();
+  EXPECT_EQ(status["transitions"][0]["to"], "FAULT") << status.dump();
+  EXPECT_EQ(status["safe_state"], "hold");
+  bool any_silent = false;
+  for (const json& g : status["groups"]) {
+    any_silent |= g["faults"].get<std::string>().find("silent") != std::string::npos;
+  }
+  EXPECT_TRUE(any_silent) << status.dump();
+
+  // The boards stay silent: the fault persists (so it was no passing stall).
+  const json again = Ask(socket, "hold");
+  EXPECT_FALSE(again["ok"].get<bool>()) << again.dump();
+  EXPECT_NE(again.value("error", "").find("the fault persists"), std::string::npos) << again.dump();
+  EXPECT_GT(fault_cycle, cycle_before) << "the fault came before the kill";
+
+  // The camera sees its writer gone (once the dead simulator is reaped).
+  EXPECT_EQ(sim.Wait(5s), 128 + SIGKILL);
+  hal::Status grabbed = hal::Status::kOk;
+  for (int i = 0; i < 10 && grabbed == hal::Status::kOk; ++i) {
+    grabbed = camera.Grab(&frame, 1'000'000'000);  // pairs left in the ring come first
+  }
+  EXPECT_EQ(grabbed, hal::Status::kFault);
+  EXPECT_NE(camera.last_error().find("is gone"), std::string::npos) << camera.last_error();
+
+  daemon.Signal(SIGTERM);
+  EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
+  ::shm_unlink(shm.c_str());
+}
+
+}  // namespace
+}  // namespace cubreach::daemon
