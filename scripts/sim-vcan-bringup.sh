@@ -130,7 +130,8 @@ Command it (another shell, same machine):
   $cubreach ctl --socket $socket idle
   $cubreach ctl --socket $socket record start  # into $run/recordings; record stop
   $cubreach ctl --socket $socket shutdown
-The stereo pairs: the shm camera backend, {backend: shm, options: {name: $shm}}.
+  $cubreach camera grab --shm $shm --count 3 --save $run/pairs   # the simulator's stereo pairs
+The daemon does not read them yet; they are the shm camera backend's {backend: shm, options: {name: $shm}}.
 Logs: $run/sim.log, $run/cubreachd.log. Ctrl-C stops the daemon and the simulator.
 USAGE
 wait "$daemon_pid" || true

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   cubreach::cli::AddCtlVerb(&app);
   cubreach::cli::AddCanVerbs(&app);
   cubreach::cli::AddReportVerb(&app);
+  cubreach::cli::AddCameraVerbs(&app);
 
   try {
     app.parse(argc, argv);

@@ -21,6 +21,7 @@ void AddSimVerbs(CLI::App* app);     // sim_verbs.cc: sim
 void AddCtlVerb(CLI::App* app);      // ctl_verb.cc: ctl (client of cubreachd)
 void AddCanVerbs(CLI::App* app);     // can_verbs.cc: can serve-boards, dump, discover, load
 void AddReportVerb(CLI::App* app);   // report_verb.cc: report (remake a run's plots)
+void AddCameraVerbs(CLI::App* app);  // camera_verbs.cc: camera grab
 
 /// The buses of a config (can_verbs.cc): a daemon config whose robot uses the `can` (or
 /// `replay`) backend, or a file holding the backend's options alone (`buses: [...]`).

@@ -118,6 +118,16 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
     previous_stamp = frame.left_capture_ns;
   }
   EXPECT_GT(cv::mean(frame.left)[1], 1.0) << "a black left image";
+  {
+    std::string out, err;  // and through `cubreach camera grab`
+    ASSERT_EQ(test_support::Run(
+                  {CUBREACH_EXE, "camera", "grab", "--shm", shm, "--count", "2", "--timeout", "10"},
+                  dir / "grab", &out, &err, {}, 60s),
+              0)
+        << out << err;
+    EXPECT_NE(out.find(shm + ": 320x240, fx "), std::string::npos) << out;
+    EXPECT_NE(out.find(", 320x240\npair "), std::string::npos) << out;
+  }
 
   test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
   json status;
