@@ -4,7 +4,7 @@ target_include_directories(cubreach_app_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_app_common PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::hal_fake PRIVATE cubreach_build_options)
 # The module libraries, as they exist.
-foreach(module kinematics drivers vision control sim)
+foreach(module kinematics drivers shm_camera vision control sim)
   if(TARGET cubreach_${module})
     target_link_libraries(cubreach_app_common PUBLIC cubreach::${module})
   endif()
@@ -32,7 +32,8 @@ add_executable(cubreach
   cubreach/sim_verbs.cc
   cubreach/ctl_verb.cc
   cubreach/can_verbs.cc
-  cubreach/report_verb.cc)
+  cubreach/report_verb.cc
+  cubreach/camera_verbs.cc)
 target_link_libraries(cubreach PRIVATE cubreach_demo cubreach_app_common cubreachd_core CLI11::CLI11
                       cubreach_build_options)
 

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "drivers/icub_can/can_backend.h"
+#include "drivers/shm_camera/shm_stereo_camera.h"
 #include "hal/fake/fake_robot.h"
 #include "sim/sim_robot.h"
 
@@ -31,6 +32,7 @@ void RegisterBackends() {
     hal::fake::RegisterBackend();
     sim::RegisterBackend();
     icub_can::RegisterBackends();  // can, replay
+    shm_camera::RegisterBackend();  // the shm camera
     return true;
   }();
   (void)once;
