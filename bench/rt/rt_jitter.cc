@@ -1,16 +1,10 @@
 // bench/rt_jitter: wake-up latency of rt::Loop side by side with cyclictest (rt-tests), in the
-// same run: both measure at the same interval and SCHED_FIFO priority over the same seconds,
-// so that they see the same machine load. Prints both distributions and the ratio of our
-// p99 and max to cyclictest's (goal: p99 ratio <= 1.5).
+// same run: both measure at the same interval and SCHED_FIFO priority (SCHED_OTHER for -p 0)
+// over the same seconds, so that they see the same machine load. Prints both distributions and
+// the ratio of our p99 and max to cyclictest's (goal: p99 ratio <= 1.5).
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
+#include <algorithm>
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -18,74 +12,15 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "bench/rt/cyclictest.h"
 #include "rt/loop.h"
 #include "rt/rt_setup.h"
 #include "rt/timing_stats.h"
 
-extern char** environ;
-
 namespace {
 
+using cubreach::bench::Distribution;
 using cubreach::rt::HistogramPercentile;
-
-struct Distribution {
-  std::vector<std::uint64_t> bins;  // 1 µs bins, last = overflow
-  double min_us{0}, mean_us{0}, max_us{0};
-  std::uint64_t count() const {
-    std::uint64_t n = 0;
-    for (auto b : bins) n += b;
-    return n;
-  }
-};
-
-// Runs cyclictest and parses its histogram (-h) output.
-Distribution RunCyclictest(int seconds, int interval_us, int priority, std::size_t bins,
-                           int cpu, std::string* command_line) {
-  const std::string out_path = fmt::format("/tmp/cubreach-cyclictest-{}.txt", ::getpid());
-  std::vector<std::string> args = {"cyclictest", "-q", "-m", "-t", "1",
-                                   fmt::format("-p{}", priority), fmt::format("-i{}", interval_us),
-                                   fmt::format("-D{}", seconds), fmt::format("-h{}", bins - 1)};
-  if (cpu >= 0) args.push_back(fmt::format("-a{}", cpu));
-  *command_line = fmt::format("{}", fmt::join(args, " "));
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, out_path.c_str(),
-                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  pid_t pid = 0;
-  if (posix_spawnp(&pid, "cyclictest", &actions, nullptr, argv.data(), environ) != 0) {
-    throw std::runtime_error("cannot run cyclictest: install Debian's rt-tests (scripts/install-deps.sh)");
-  }
-  posix_spawn_file_actions_destroy(&actions);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    throw std::runtime_error(fmt::format("cyclictest failed (status {}); see {}", status, out_path));
-  }
-
-  Distribution d;
-  d.bins.assign(bins, 0);
-  std::ifstream in(out_path);
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    if (line[0] != '#') {
-      unsigned long long bin = 0, count = 0;
-      if (std::sscanf(line.c_str(), "%llu %llu", &bin, &count) == 2 && bin < bins - 1) d.bins[bin] = count;
-      continue;
-    }
-    unsigned long long value = 0;
-    if (std::sscanf(line.c_str(), "# Min Latencies: %llu", &value) == 1) d.min_us = static_cast<double>(value);
-    if (std::sscanf(line.c_str(), "# Avg Latencies: %llu", &value) == 1) d.mean_us = static_cast<double>(value);
-    if (std::sscanf(line.c_str(), "# Max Latencies: %llu", &value) == 1) d.max_us = static_cast<double>(value);
-    if (std::sscanf(line.c_str(), "# Histogram Overflows: %llu", &value) == 1) d.bins.back() = value;
-  }
-  std::remove(out_path.c_str());
-  return d;
-}
 
 void PrintRow(const std::string& name, const Distribution& d) {
   fmt::print("{:<22} {:>9} {:>8.1f} {:>8.1f} {:>6.0f} {:>6.0f} {:>7.0f} {:>8.1f}\n", name, d.count(),
@@ -125,20 +60,28 @@ int main(int argc, char** argv) {
     loop.Run([&](const cubreach::rt::CycleInfo& c) { sink = sink + static_cast<double>(c.cycle); }, cycles);
   };
 
-  std::string cyclictest_command;
-  Distribution theirs;
-  fmt::print("rt_jitter: {} s at {} µs, SCHED_FIFO priority {}, {}\n", seconds, interval_us, priority,
+  cubreach::bench::CyclictestOptions cyclictest;
+  cyclictest.seconds = seconds;
+  cyclictest.interval_us = interval_us;
+  cyclictest.priority = priority;
+  cyclictest.bins = kBins;
+  if (cpu_cyclictest >= 0) cyclictest.cpus = {cpu_cyclictest};
+  cubreach::bench::CyclictestResult theirs_run;
+  fmt::print("rt_jitter: {} s at {} µs, {}, {}\n", seconds, interval_us,
+             priority > 0 ? fmt::format("SCHED_FIFO priority {}", priority) : std::string("SCHED_OTHER (priority 0)"),
              sequential ? "one after the other" : "both at the same time");
   if (sequential) {
     std::thread ours(run_ours);
     ours.join();
-    theirs = RunCyclictest(seconds, interval_us, priority, kBins, cpu_cyclictest, &cyclictest_command);
+    theirs_run = cubreach::bench::RunCyclictest(cyclictest);
   } else {
     std::thread ours(run_ours);
-    theirs = RunCyclictest(seconds, interval_us, priority, kBins, cpu_cyclictest, &cyclictest_command);
+    theirs_run = cubreach::bench::RunCyclictest(cyclictest);
     ours.join();
   }
 
+  const Distribution& theirs = theirs_run.latency;
+  const std::string& cyclictest_command = theirs_run.command_line;
   Distribution mine;
   mine.bins = loop.stats().wake_latency().Bins();
   const auto summary = loop.stats().Take();
@@ -148,7 +91,7 @@ int main(int argc, char** argv) {
 
   fmt::print("anchor: {}\n", cyclictest_command);
   fmt::print("ours:   rt::Loop (clock_nanosleep TIMER_ABSTIME), SCHED_FIFO {}, memory locked {}\n\n",
-             setup.fifo_scheduling ? "yes" : "REFUSED", setup.memory_locked ? "yes" : "no");
+             setup.fifo_scheduling ? "yes" : priority > 0 ? "REFUSED" : "not asked", setup.memory_locked ? "yes" : "no");
   fmt::print("wake-up latency [µs]\n");
   fmt::print("{:<22} {:>9} {:>8} {:>8} {:>6} {:>6} {:>7} {:>8}\n", "", "samples", "min", "mean", "p50", "p99",
              "p99.9", "max");
