@@ -1,6 +1,7 @@
 #include "rt/recorder.h"
 
 #include <fcntl.h>
+#include <pthread.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -130,7 +131,12 @@ void RecorderBase::Start(const fs::path& path, std::vector<std::string> columns,
     std::lock_guard error_lock(error_mutex_);
     error_.clear();
   }
-  if (options_.writer_thread) thread_ = std::thread([this] { WriterLoop(); });
+  if (options_.writer_thread) {
+    thread_ = std::thread([this] {
+      pthread_setname_np(pthread_self(), "rec-writer");  // for top -H, ps -L
+      WriterLoop();
+    });
+  }
   state_.store(kRecording, std::memory_order_release);
 }
 

@@ -1,5 +1,6 @@
 #include "sim/simulation.h"
 
+#include <pthread.h>
 #include <time.h>
 
 #include <algorithm>
@@ -314,6 +315,7 @@ void Simulation::Stop() {
 }
 
 void Simulation::SteppingThread() {
+  pthread_setname_np(pthread_self(), "sim-step");  // for top -H, ps -L
   ode::EnsureInitialised();
   const double factor = options_.real_time_factor;
   const std::int64_t wall0 = rt::MonotonicNanos();
@@ -344,6 +346,7 @@ void Simulation::SteppingThread() {
 }
 
 void Simulation::RenderingThread() {
+  pthread_setname_np(pthread_self(), "sim-render");
   Pending local;
   while (true) {
     {

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <grp.h>
 #include <poll.h>
+#include <pthread.h>
 #include <pwd.h>
 #include <sys/eventfd.h>
 #include <sys/stat.h>
@@ -173,7 +174,12 @@ ControlSocket::~ControlSocket() {
 }
 
 void ControlSocket::Start() {
-  if (!thread_.joinable()) thread_ = std::thread([this] { Serve(); });
+  if (!thread_.joinable()) {
+    thread_ = std::thread([this] {
+      pthread_setname_np(pthread_self(), "cubreachd-ctl");  // for top -H, ps -L
+      Serve();
+    });
+  }
 }
 
 void ControlSocket::Stop() {
