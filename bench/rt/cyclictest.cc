@@ -24,13 +24,15 @@ std::uint64_t Distribution::count() const {
   return n;
 }
 
-double Distribution::Percentile(double q) const { return rt::HistogramPercentile(bins, q); }
+double Distribution::Percentile(double q) const {
+  return rt::HistogramPercentile(bins, q);
+}
 
 CyclictestResult RunCyclictest(const CyclictestOptions& options) {
   const std::size_t bins = options.bins;
   const std::string out_path = fmt::format("/tmp/cubreach-cyclictest-{}.txt", ::getpid());
-  std::vector<std::string> args = {"cyclictest", "-q", "-m", "-t", "1",
-                                   fmt::format("-p{}", options.priority)};
+  std::vector<std::string> args = {"cyclictest", "-q", "-m",
+                                   "-t",         "1",  fmt::format("-p{}", options.priority)};
   // -p sets SCHED_FIFO, and a priority of 0 makes cyclictest default to FIFO 2: the policy
   // must come after it.
   if (options.priority == 0) args.push_back("--policy=other");
@@ -52,12 +54,14 @@ CyclictestResult RunCyclictest(const CyclictestOptions& options) {
   const int spawned = posix_spawnp(&pid, "cyclictest", &actions, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
   if (spawned != 0) {
-    throw std::runtime_error("cannot run cyclictest: install Debian's rt-tests (scripts/install-deps.sh)");
+    throw std::runtime_error(
+        "cannot run cyclictest: install Debian's rt-tests (scripts/install-deps.sh)");
   }
   int status = 0;
   waitpid(pid, &status, 0);
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    throw std::runtime_error(fmt::format("cyclictest failed (status {}); see {}", status, out_path));
+    throw std::runtime_error(
+        fmt::format("cyclictest failed (status {}); see {}", status, out_path));
   }
 
   Distribution& d = result.latency;
@@ -68,14 +72,19 @@ CyclictestResult RunCyclictest(const CyclictestOptions& options) {
     if (line.empty()) continue;
     if (line[0] != '#') {
       unsigned long long bin = 0, count = 0;
-      if (std::sscanf(line.c_str(), "%llu %llu", &bin, &count) == 2 && bin < bins - 1) d.bins[bin] = count;
+      if (std::sscanf(line.c_str(), "%llu %llu", &bin, &count) == 2 && bin < bins - 1)
+        d.bins[bin] = count;
       continue;
     }
     unsigned long long value = 0;
-    if (std::sscanf(line.c_str(), "# Min Latencies: %llu", &value) == 1) d.min_us = static_cast<double>(value);
-    if (std::sscanf(line.c_str(), "# Avg Latencies: %llu", &value) == 1) d.mean_us = static_cast<double>(value);
-    if (std::sscanf(line.c_str(), "# Max Latencies: %llu", &value) == 1) d.max_us = static_cast<double>(value);
-    if (std::sscanf(line.c_str(), "# Histogram Overflows: %llu", &value) == 1) d.bins.back() = value;
+    if (std::sscanf(line.c_str(), "# Min Latencies: %llu", &value) == 1)
+      d.min_us = static_cast<double>(value);
+    if (std::sscanf(line.c_str(), "# Avg Latencies: %llu", &value) == 1)
+      d.mean_us = static_cast<double>(value);
+    if (std::sscanf(line.c_str(), "# Max Latencies: %llu", &value) == 1)
+      d.max_us = static_cast<double>(value);
+    if (std::sscanf(line.c_str(), "# Histogram Overflows: %llu", &value) == 1)
+      d.bins.back() = value;
   }
   std::remove(out_path.c_str());
   return result;
