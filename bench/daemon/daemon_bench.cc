@@ -541,6 +541,16 @@ int main(int argc, char** argv) {
     }
     fmt::print(" {:>8.2f}\n", rows.wake.max_us / std::max(1.0, theirs.latency.max_us));
     PrintDistributionRow("cubreachd compute_us", rows.compute);
+    // A wake-up a whole period late is an overrun of the daemon's loop: how often each saw one.
+    auto at_least = [](const Distribution& d, std::size_t us) {
+      std::uint64_t n = 0;
+      for (std::size_t i = std::min(us, d.bins.size()); i < d.bins.size(); ++i) n += d.bins[i];
+      return n;
+    };
+    const auto period_us = static_cast<std::size_t>(interval_us);
+    fmt::print("woke >= 1 period ({} µs) late: cubreachd {}, cyclictest {}; >= 500 µs: {}, {}\n",
+               interval_us, at_least(rows.wake, period_us), at_least(theirs.latency, period_us),
+               at_least(rows.wake, period_us / 2), at_least(theirs.latency, period_us / 2));
     fmt::print(
         "(percentiles: upper edge of the 1 µs bin, the same rule for both; cyclictest's overflow "
         "bin is >= {} µs)\n\n",
