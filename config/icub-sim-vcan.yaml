@@ -16,11 +16,42 @@ realtime:
 logging:
   level: info
 # The simulator's rendered pairs, from its shared-memory ring (`cubreach sim --shm
-# /cubreach-sim`, drivers/shm_camera). Enabled once cubreachd reads cameras: (the daemon's
-# schema refuses keys it does not know, so the block stays commented until then).
-# cameras:
-#   backend: shm
-#   options: {name: /cubreach-sim}
+# /cubreach-sim`, drivers/shm_camera), stamped on CLOCK_MONOTONIC like the boards' frames.
+cameras:
+  backend: shm
+  options: {name: /cubreach-sim}
+safety:
+  # 30 Hz frames rendered on a shared machine: three frames (0.1 s) is too tight there.
+  max_vision_age_s: 0.25
+# Babbling, training, tracking and reaching as on the in-process simulator
+# (config/icub-sim.yaml, docs/daemon.md "Activities"); the colours from
+# `cubreach demo --colours-only --out runs/sim-vcan` (the bring-up script makes them). Paths are
+# relative to the folder cubreachd is started from (the script starts it in the repository).
+vision:
+  colors: runs/sim-vcan/colors.yaml
+  objects:
+    - {color: ball, min_likelihood: 0.1, min_area_px: 20}
+    - {color: palm, min_likelihood: 0.1, min_area_px: 6}
+    - {color: back, min_likelihood: 0.1, min_area_px: 6}
+    - {color: fingertips, min_likelihood: 0.1, min_area_px: 6}
+    - {color: thumb_side, min_likelihood: 0.1, min_area_px: 6}
+    - {color: little_side, min_likelihood: 0.1, min_area_px: 6}
+model:
+  file: runs/sim-vcan/model.json
+  dataset: runs/sim-vcan/babble.dat
+babbling:
+  num_poses: 1200
+controller:
+  fixed_head_deg: [-32.0, 0.0, -16.0, -25.0, 0.0, 11.0]
+  fixed_wrist_yaw_deg: 0.0
+  arm_box_min_deg: [-33.0, 37.0, 28.0, 70.0, 18.0, -35.0]
+  arm_box_max_deg: [-13.0, 57.0, 53.0, 90.0, 45.0, -5.0]
+  hand_markers_m:
+    - [0.0, 0.0, -0.003]
+    - [-0.01, 0.0, -0.047]
+    - [0.08, 0.0, -0.042]
+    - [0.0, -0.038, -0.025]
+    - [0.02, 0.034, -0.042]
 robot:
   backend: can
   options:

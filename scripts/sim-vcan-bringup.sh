@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The simulated robot PC in one command (issue 8, docs/daemon.md "Simulated vcan bring-up"):
 # vcan0 and vcan1 up, the simulator serving the virtual iCub boards on them and publishing its
-# stereo pairs to shared memory, cubreachd on config/icub-sim-vcan.yaml, then how to command it.
+# stereo pairs to shared memory, cubreachd on config/icub-sim-vcan.yaml (its cameras those
+# pairs, its colours learnt once into runs/sim-vcan/), then how to command it: babble, train,
+# track, reach as on the robot.
 #
 #   scripts/sim-vcan-bringup.sh [--build DIR] [--socket PATH] [--shm NAME] [--check]
 #
@@ -83,7 +85,8 @@ trap stop_all EXIT
 trap 'exit 0' INT TERM
 
 # --- the simulator: the world behind the boards, its frames in shared memory -------------------
-(cd "$src" && exec "$cubreach" sim --scenario config/scenarios/default.yaml --can vcan0,vcan1 \
+# The daemon babbles in front of the ball: the scenario holds it in place (docs/daemon.md).
+(cd "$src" && exec "$cubreach" sim --scenario config/scenarios/ball-fixed-on-table.yaml --can vcan0,vcan1 \
    --can-config config/can/vcan-right-arm-head.yaml --shm "$shm" --rt-priority 70) > "$run/sim.log" 2>&1 &
 sim_pid=$!
 for _ in $(seq 300); do
@@ -95,7 +98,12 @@ grep -q "Ctrl-C stops" "$run/sim.log" || die "the simulator did not start in 60 
 sed 's/^/  sim: /' "$run/sim.log"
 
 # --- the daemon ----------------------------------------------------------------------------------
-"$cubreachd" --config "$config" > "$run/cubreachd.log" 2>&1 &
+# Its colour database (once): the demo's colour learning from rendered views, nothing else.
+if [[ ! -s "$src/runs/sim-vcan/colors.yaml" ]]; then
+  (cd "$src" && "$cubreach" demo --colours-only --out runs/sim-vcan) > "$run/colours.log" 2>&1 ||
+    die "learning the colours failed: $(tail -3 "$run/colours.log")"
+fi
+(cd "$src" && exec "$cubreachd" --config "$config") > "$run/cubreachd.log" 2>&1 &
 daemon_pid=$!
 ctl() { "$cubreach" ctl --socket "$socket" "$@"; }
 ready=0
@@ -127,11 +135,14 @@ cat <<USAGE
 Command it (another shell, same machine):
   $cubreach ctl --socket $socket status
   $cubreach ctl --socket $socket hold          # position hold at the measured pose
+  $cubreach ctl --socket $socket babble 1200   # real time, ~10 min; into runs/sim-vcan/babble.dat
+  $cubreach ctl --socket $socket train         # -> READY; runs/sim-vcan/model.json
+  $cubreach ctl --socket $socket track         # the head centres the ball
+  $cubreach ctl --socket $socket reach         # the palm to the ball
   $cubreach ctl --socket $socket idle
   $cubreach ctl --socket $socket record start  # into $run/recordings; record stop
   $cubreach ctl --socket $socket shutdown
   $cubreach camera grab --shm $shm --count 3 --save $run/pairs   # the simulator's stereo pairs
-The daemon does not read them yet; they are the shm camera backend's {backend: shm, options: {name: $shm}}.
 Logs: $run/sim.log, $run/cubreachd.log. Ctrl-C stops the daemon and the simulator.
 USAGE
 wait "$daemon_pid" || true

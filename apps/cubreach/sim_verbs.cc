@@ -160,11 +160,25 @@ int ServeRobot(const SimRunOptions& options) {
     } catch (const std::exception& e) {
       throw ExitError{1, fmt::format("--shm {}: {}", options.shm, e.what())};
     }
-    // On the rendering thread, once per pair: a copy into the ring, never a wait.
-    simulation->SetFrameCallback(
-        [p = publisher.get()](const hal::StereoFrame& frame, const sim::GroundTruth&) {
-          p->Publish(frame);
-        });
+    // On the rendering thread, once per pair: a copy into the ring, never a wait. The stamps
+    // go out on CLOCK_MONOTONIC, the robot PC's clock (the `can` backend's): the capture's
+    // simulated time is mapped through the paced world's present (simulated seconds run at
+    // `rate` wall seconds' pace), so that the daemon can tell a frame's age.
+    simulation->SetFrameCallback([p = publisher.get(), sim = simulation.get(), rate = options.rate](
+                                     const hal::StereoFrame& frame, const sim::GroundTruth&) {
+      const std::int64_t mono_now = rt::MonotonicNanos();
+      const std::int64_t sim_now = sim->now_ns();
+      auto to_monotonic = [&](std::int64_t sim_ns) {
+        return mono_now - static_cast<std::int64_t>(static_cast<double>(sim_now - sim_ns) / rate);
+      };
+      hal::StereoFrame stamped;
+      stamped.left = frame.left;  // shared, not copied: the ring copies the pixels
+      stamped.right = frame.right;
+      stamped.sequence = frame.sequence;
+      stamped.left_capture_ns = to_monotonic(frame.left_capture_ns);
+      stamped.right_capture_ns = to_monotonic(frame.right_capture_ns);
+      p->Publish(stamped);
+    });
     fmt::print("publishing the stereo pairs ({}x{}) to shared memory {}\n", geometry.width,
                geometry.height, options.shm);
   }

@@ -63,6 +63,30 @@ void EnableGroups(const std::vector<hal::JointGroup*>& groups, std::chrono::mill
   }
 }
 
+// Reads every group until none reports a fault, for at most `timeout`: frames that queued up
+// on a bus while the daemon started (Enable's waits, loading the model and the colours) are
+// read oldest first, and the first cycle would otherwise see boards silent that are not.
+void WaitForFreshStates(const std::vector<hal::JointGroup*>& groups,
+                        std::chrono::milliseconds timeout) {
+  std::vector<hal::JointState> states(groups.size());
+  for (std::size_t g = 0; g < groups.size(); ++g) states[g].Resize(groups[g]->num_joints());
+  const auto deadline = Clock::now() + timeout;
+  while (true) {
+    hal::FaultMask faults = hal::kNoFault;
+    for (std::size_t g = 0; g < groups.size(); ++g) {
+      groups[g]->Read(&states[g]);
+      faults |= states[g].any_fault();
+    }
+    if (faults == hal::kNoFault) return;
+    if (Clock::now() >= deadline) {
+      spdlog::warn("cubreachd: joint faults before the loop starts: {} (the fault monitor decides)",
+                   hal::DescribeFaults(faults));
+      return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+}
+
 std::string SystemdStatusLine(const daemon::DaemonStatus& s) {
   std::string line = fmt::format("{}, cycle {}", daemon::ToString(s.state), s.cycle);
   if (s.fault.faulted()) line += fmt::format(", fault: {}", s.fault.text());
@@ -178,6 +202,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     }
   });
 
+  WaitForFreshStates(groups, std::chrono::milliseconds(1000));
   std::thread rt_thread([&] {
     // Named, for `top -H` and `ps -L` (and the test that stops only this thread).
     pthread_setname_np(pthread_self(), "cubreachd-rt");

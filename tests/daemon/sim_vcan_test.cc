@@ -1,9 +1,10 @@
 // The simulated robot PC end to end, through real vcan (run through tests/vcan/run-in-uml.sh):
 // `cubreach sim --can vcan0,vcan1 --shm NAME` serves the virtual iCub boards in front of the
 // ODE world and publishes its rendered pairs; the real cubreachd runs config/icub-sim-vcan.yaml
-// on the `can` backend; `cubreach ctl hold` holds the arm; the `shm` camera grabs the
-// simulator's pairs. Then the simulator is killed (SIGKILL): the daemon goes to FAULT with the
-// silent boards as its cause, measured from the kill to the first `status` that shows it.
+// on the `can` backend with the `shm` camera; `cubreach ctl hold` holds the arm, `track` runs
+// the gaze on the daemon's vision of those pairs; the `shm` camera grabs them here too. Then the
+// simulator is killed (SIGKILL) while the daemon tracks: it goes to FAULT with the silent boards
+// as its cause, measured from the kill to the first `status` that shows it.
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -76,16 +77,30 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
     const std::string normal = "realtime:\n  priority: 0\n";
     ASSERT_NE(text.find(normal), std::string::npos);
     text.replace(text.find(normal), normal.size(), "realtime:\n  priority: 60\n");
+    // The test's own ring and files.
+    const std::string ring = "{name: /cubreach-sim}";
+    ASSERT_NE(text.find(ring), std::string::npos);
+    text.replace(text.find(ring), ring.size(), "{name: " + shm + "}");
+    for (std::size_t at; (at = text.find("runs/sim-vcan/")) != std::string::npos;) {
+      text.replace(at, std::string("runs/sim-vcan/").size(), dir.string() + "/");
+    }
     std::ofstream out(config);
     out << text << "\ncontrol:\n  socket: " << socket.string()
         << "\nrecording:\n  dir: " << (dir / "recordings").string() << "\n";
   }
 
+  {
+    std::string out, err;  // the daemon's colour database, as the bring-up script makes it
+    ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                                dir / "colours", &out, &err, {}, 120s),
+              0)
+        << out << err;
+  }
   test_support::Process sim(
-      {CUBREACH_EXE, "sim", "--scenario", (kSource / "config/scenarios/default.yaml").string(),
-       "--can", "vcan0,vcan1", "--can-config",
-       (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm, "--duration",
-       "150", "--rt-priority", "70"},
+      {CUBREACH_EXE, "sim", "--scenario",
+       (kSource / "config/scenarios/ball-fixed-on-table.yaml").string(), "--can", "vcan0,vcan1",
+       "--can-config", (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm,
+       "--duration", "150", "--rt-priority", "70"},
       dir / "sim");
   ASSERT_TRUE(WaitFor(60s, [&] { return sim.out().find("Ctrl-C stops") != std::string::npos; }))
       << sim.out() << sim.err();
@@ -168,6 +183,24 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
     EXPECT_EQ(g["mode"], "position") << g.dump();
   }
 
+  // Tracking: the daemon's vision thread reads the ring; the frames' stamps are on the robot
+  // PC's clock, so their age is small; the gaze moves the head through the boards.
+  const json track = Ask(socket, "track");
+  ASSERT_EQ(track["ok"], true) << track.dump();
+  EXPECT_EQ(track["result"]["state"], "TRACKING");
+  ASSERT_TRUE(WaitFor(30s,
+                      [&] {
+                        status = Ask(socket, "status")["result"];
+                        return status["activity"]["frames"].get<int>() >= 10;
+                      }))
+      << status.dump() << daemon.err();
+  EXPECT_EQ(status["state"], "TRACKING") << status.dump();
+  EXPECT_EQ(status["activity"]["mode"], "track");
+  EXPECT_EQ(status["activity"]["cameras"], "shm");
+  ASSERT_TRUE(status["activity"]["vision_age_s"].is_number()) << status.dump();
+  EXPECT_LT(status["activity"]["vision_age_s"].get<double>(), 0.5) << status.dump();
+  EXPECT_GE(status["activity"]["vision_age_s"].get<double>(), 0.0) << status.dump();
+
   // Kill the world: its boards fall silent. From the kill to the first status in FAULT is an
   // upper bound of the daemon's reaction (the status round trips add to it, never subtract).
   const std::uint64_t cycle_before = Ask(socket, "status")["result"]["cycle"];
@@ -198,7 +231,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   EXPECT_EQ(status["fault"]["cause"], "joint fault") << status.dump();
   EXPECT_NE(status["fault"]["description"].get<std::string>().find("silent"), std::string::npos)
       << status.dump();
-  EXPECT_EQ(status["transitions"][0]["from"], "HOLD") << status.dump();
+  EXPECT_EQ(status["transitions"][0]["from"], "TRACKING") << status.dump();
   EXPECT_EQ(status["transitions"][0]["to"], "FAULT") << status.dump();
   EXPECT_EQ(status["safe_state"], "hold");
   bool any_silent = false;
@@ -221,6 +254,11 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   }
   EXPECT_EQ(grabbed, hal::Status::kFault);
   EXPECT_NE(camera.last_error().find("is gone"), std::string::npos) << camera.last_error();
+
+  // And so does the daemon's vision thread.
+  EXPECT_TRUE(WaitFor(10s, [&] {
+    return Ask(socket, "status")["result"]["activity"]["vision"]["cameras_failed"] == true;
+  })) << Ask(socket, "status").dump();
 
   daemon.Signal(SIGTERM);
   EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
