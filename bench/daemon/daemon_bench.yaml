@@ -1,9 +1,10 @@
 # cubreachd as bench/daemon/daemon_bench runs it: 1 kHz on the `sim` backend (the ODE world on
 # its own thread, paced to the wall clock, the eyes rendered at the scenario's 30 Hz on another),
-# logging to a file, recording every cycle. The driver starts cubreachd in its run folder, so the
-# relative paths below (socket, recordings, log) land there; give any other file an absolute path.
-# Another config (e.g. with the vision thread's `cameras:` once cubreachd has it) can be
-# benchmarked the same way: `daemon_bench --config FILE`, keeping these three relative paths.
+# logging to a file, recording every cycle, and the vision thread detecting the ball and the
+# five markers in every rendered pair (the activities, docs/daemon.md; held, not reaching). The
+# driver starts cubreachd in its run folder, so the relative paths below (socket, recordings,
+# log, colours) land there; run.sh learns the colours into it (`cubreach demo --colours-only`).
+# Another config can be benchmarked the same way: `daemon_bench --config FILE`.
 loop:
   period_s: 0.001
 realtime:
@@ -26,3 +27,14 @@ control:
 recording:
   dir: recordings
   every_n_cycles: 1
+cameras:
+  backend: robot
+vision:
+  colors: colors.yaml
+  objects:
+    - {color: ball, min_likelihood: 0.1, min_area_px: 20}
+    - {color: palm, min_likelihood: 0.1, min_area_px: 6}
+    - {color: back, min_likelihood: 0.1, min_area_px: 6}
+    - {color: fingertips, min_likelihood: 0.1, min_area_px: 6}
+    - {color: thumb_side, min_likelihood: 0.1, min_area_px: 6}
+    - {color: little_side, min_likelihood: 0.1, min_area_px: 6}

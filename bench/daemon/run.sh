@@ -12,5 +12,9 @@ if [[ ! -x $bin ]]; then
 fi
 out=${OUT:-/tmp/cubreach-daemon-bench-$(date -u +%Y%m%d-%H%M%S)}
 mkdir -p "$out"
+# The vision thread's colour database (daemon_bench.yaml: colors.yaml in the run folder).
+if [[ ! -s $out/colors.yaml ]]; then
+  "$root/build/bin/cubreach" demo --colours-only --out "$out" > "$out/colours.log" 2>&1
+fi
 "$bin" --out "$out" "$@" 2>&1 | tee "$out/report.txt"
 exit "${PIPESTATUS[0]}"

@@ -4,8 +4,10 @@
 set -euo pipefail
 cubreach=$1
 source_dir=$2
+# From the repository: the shipped configs' relative paths (scenarios) are relative to the
+# folder the daemon is started from, which they say is the repository's.
 for f in "$source_dir"/config/*.yaml; do
-  "$cubreach" config check "$f" >/dev/null
+  (cd "$source_dir" && "$cubreach" config check "config/${f##*/}" >/dev/null)
 done
 bad=$(mktemp /tmp/cubreach-bad.XXXXXX.yaml)
 trap 'rm -f "$bad"' EXIT
@@ -16,4 +18,7 @@ status=$?
 set -e
 [[ $status -eq 2 ]] || { echo "expected exit 2, got $status: $out"; exit 1; }
 [[ $out == *"$bad:4:13: realtime.priority: expected a value in [0, 99], got 120"* ]] || { echo "unexpected: $out"; exit 1; }
-"$cubreach" config defaults | grep -q "overrun_policy: skip_missed"
+# Not piped into grep -q: grep would stop reading at the match, and the SIGPIPE of a long
+# listing would fail the test under pipefail.
+defaults=$("$cubreach" config defaults)
+grep -q "overrun_policy: skip_missed" <<< "$defaults"
