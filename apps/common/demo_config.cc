@@ -2,6 +2,20 @@
 
 #include <filesystem>
 
+namespace cubreach::demo {
+
+control::TrainForwardOptions TrainOptionsFrom(const TrainingSettings& settings) {
+  control::TrainForwardOptions options;
+  options.radius = settings.radius;
+  options.epochs = settings.epochs;
+  options.check_fraction = settings.check_fraction;
+  options.max_rules = settings.max_rules;
+  options.seed = settings.seed;
+  return options;
+}
+
+}  // namespace cubreach::demo
+
 namespace cubreach::config {
 
 void Schema<demo::TrainingSettings>::Describe(Fields<demo::TrainingSettings>* f) {

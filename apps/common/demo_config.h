@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "control/controller.h"
+#include "control/forward_model.h"
 #include "core/config_schema.h"
 
 namespace cubreach::demo {
@@ -23,6 +24,9 @@ struct TrainingSettings {
   int max_rules{60};
   std::uint64_t seed{1};
 };
+
+/// The recipe as the trainer's options (the rest at their defaults).
+control::TrainForwardOptions TrainOptionsFrom(const TrainingSettings& settings);
 
 /// The sizes that --quick replaces.
 struct StageSizes {

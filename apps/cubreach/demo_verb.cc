@@ -412,12 +412,7 @@ int RunDemo(const DemoOptions& opt) {
                  coverage.observations);
 
     t = progress.elapsed();
-    control::TrainForwardOptions train;
-    train.radius = sizes.training.radius;
-    train.epochs = sizes.training.epochs;
-    train.check_fraction = sizes.training.check_fraction;
-    train.max_rules = sizes.training.max_rules;
-    train.seed = sizes.training.seed;
+    control::TrainForwardOptions train = demo::TrainOptionsFrom(sizes.training);
     double next = 0.0;
     train.on_progress = [&](const control::TrainProgress& p) {
       if (progress.elapsed() < next && p.stage != control::TrainProgress::Stage::kDone) return;

@@ -213,13 +213,7 @@ void Activities::Service() {
 void Activities::Train(control::BabblingDataset dataset) {
   pthread_setname_np(pthread_self(), "cubreachd-train");
   try {
-    const demo::TrainingSettings& recipe = config_.model.training;
-    control::TrainForwardOptions options;
-    options.radius = recipe.radius;
-    options.epochs = recipe.epochs;
-    options.check_fraction = recipe.check_fraction;
-    options.max_rules = recipe.max_rules;
-    options.seed = recipe.seed;
+    control::TrainForwardOptions options = demo::TrainOptionsFrom(config_.model.training);
     // One core stays with the loop and vision.
     options.num_threads = 1;
     spdlog::info("cubreachd: training on {} poses ({} observations)", dataset.num_poses(),

@@ -596,7 +596,8 @@ int main(int argc, char** argv) {
         "control socket;\n"
         "   rec-writer the recorder; cubreachd-sig signals; the unnamed 'cubreachd' are, by "
         "creation order, the\n"
-        "   main thread, spdlog's logger and Mesa's; no vision thread in cubreachd yet)\n");
+        "   main thread, spdlog's logger and Mesa's; cubreachd-vis the vision thread when the "
+        "config has vision)\n");
     fmt::print("\nrun folder: {} (cubreachd.log, the recording)\n", run_dir.string());
     return 0;
   } catch (const std::exception& e) {
