@@ -68,7 +68,8 @@ int main(int argc, char** argv) {
   if (cpu_cyclictest >= 0) cyclictest.cpus = {cpu_cyclictest};
   cubreach::bench::CyclictestResult theirs_run;
   fmt::print("rt_jitter: {} s at {} µs, {}, {}\n", seconds, interval_us,
-             priority > 0 ? fmt::format("SCHED_FIFO priority {}", priority) : std::string("SCHED_OTHER (priority 0)"),
+             priority > 0 ? fmt::format("SCHED_FIFO priority {}", priority)
+                          : std::string("SCHED_OTHER (priority 0)"),
              sequential ? "one after the other" : "both at the same time");
   if (sequential) {
     std::thread ours(run_ours);
@@ -90,8 +91,12 @@ int main(int argc, char** argv) {
   mine.max_us = summary.wake_latency.max_us;
 
   fmt::print("anchor: {}\n", cyclictest_command);
-  fmt::print("ours:   rt::Loop (clock_nanosleep TIMER_ABSTIME), SCHED_FIFO {}, memory locked {}\n\n",
-             setup.fifo_scheduling ? "yes" : priority > 0 ? "REFUSED" : "not asked", setup.memory_locked ? "yes" : "no");
+  fmt::print(
+      "ours:   rt::Loop (clock_nanosleep TIMER_ABSTIME), SCHED_FIFO {}, memory locked {}\n\n",
+      setup.fifo_scheduling ? "yes"
+      : priority > 0        ? "REFUSED"
+                            : "not asked",
+      setup.memory_locked ? "yes" : "no");
   fmt::print("wake-up latency [µs]\n");
   fmt::print("{:<22} {:>9} {:>8} {:>8} {:>6} {:>6} {:>7} {:>8}\n", "", "samples", "min", "mean", "p50", "p99",
              "p99.9", "max");
