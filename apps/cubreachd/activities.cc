@@ -204,21 +204,31 @@ void Activities::Service() {
       training_error_ = "no babbling dataset";
       training_.store(Training::kFailed);
     } else if (training_.compare_exchange_strong(expected, Training::kRunning)) {
-      training_thread_ = std::jthread(
-          [this, dataset = writer_->dataset()]() mutable { Train(std::move(dataset)); });
+      training_thread_ =
+          std::jthread([this, dataset = writer_->dataset()](std::stop_token stop) mutable {
+            Train(std::move(dataset), stop);
+          });
     }
   }
 }
 
-void Activities::Train(control::BabblingDataset dataset) {
+void Activities::Train(control::BabblingDataset dataset, std::stop_token stop) {
   pthread_setname_np(pthread_self(), "cubreachd-train");
   try {
     control::TrainForwardOptions options = demo::TrainOptionsFrom(config_.model.training);
     // One core stays with the loop and vision.
     options.num_threads = 1;
+    options.stop = stop;
     spdlog::info("cubreachd: training on {} poses ({} observations)", dataset.num_poses(),
                  dataset.observations().size());
     control::ForwardModelBundle bundle = control::TrainForwardModel(dataset, options);
+    if (stop.stop_requested()) {
+      // The daemon stops: a model trained part of the way is neither saved nor used.
+      spdlog::warn("cubreachd: training stopped (the daemon stops); {} is unchanged",
+                   config_.model.file.string());
+      training_.store(Training::kFailed);
+      return;
+    }
     if (!config_.model.file.empty()) control::SaveForwardModel(config_.model.file, bundle);
     const std::string report = bundle.report.ToText();
     spdlog::info("cubreachd: training done, worst held-out RMSE {:.2f} px{}",

@@ -19,6 +19,7 @@
 #include <memory>
 #include <mutex>
 #include <span>
+#include <stop_token>
 #include <string>
 #include <thread>
 
@@ -86,6 +87,8 @@ class Activities final : public ActivityRunner {
   /// missing or wrong.
   Activities(const app::DaemonConfig& config, hal::Robot* robot, hal::StereoCamera* cameras,
              rt::EventLog* events);
+  /// Stops the vision thread and a training that runs (which then saves nothing), and waits
+  /// for both.
   ~Activities() override;
   Activities(const Activities&) = delete;
   Activities& operator=(const Activities&) = delete;
@@ -120,7 +123,7 @@ class Activities final : public ActivityRunner {
  private:
   enum class Training : int { kIdle, kRequested, kRunning, kDone, kFailed };
   void VisionLoop(std::stop_token stop);
-  void Train(control::BabblingDataset dataset);
+  void Train(control::BabblingDataset dataset, std::stop_token stop);
   void InstallModel(std::unique_ptr<control::ForwardModel> model);
   control::ModeRequest MakeRequest(control::Mode mode);
 

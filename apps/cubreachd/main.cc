@@ -281,6 +281,9 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   if (activities) activities->StopVision();
   if (!stopping_said) notifier.Stopping();
   socket.Stop();  // after the loop: a `shutdown` reply was written before the socket polls again
+  // Nothing uses the activities now; a training that runs stops (saving nothing) while the log
+  // still takes its lines.
+  activities.reset();
   if (recorder.recording()) {
     try {
       recorder.Stop(/*loop_running=*/false);  // flushed and finished
