@@ -38,6 +38,12 @@ const char* FaultEventFormat(control::FaultCause cause) {
   return "fault at cycle {}";
 }
 
+// A group's answer to a posture: kUnsupported is a locked group (the simulator's torso),
+// which takes no posture and refuses none.
+bool RefusedPosture(hal::Status status) {
+  return status != hal::Status::kOk && status != hal::Status::kUnsupported;
+}
+
 Trigger TriggerOf(Command command) {
   switch (command) {
     case Command::kBabble:
@@ -185,7 +191,8 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   // only left when its cause has gone.
   std::optional<RequestMessage> recovery;
   if (activities_ != nullptr) {
-    // Babbling and training make them (the dataset file, the training thread).
+    // Babbling and training make them (the dataset file, the training thread); the
+    // supervisor's guards read them from here, the activities' word being the truth.
     supervisor_.SetDatasetAvailable(activities_->has_dataset());
     supervisor_.SetModelAvailable(activities_->has_model());
   }
@@ -261,8 +268,6 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
 
 void DaemonCycle::AttachActivities(ActivityRunner* runner) {
   activities_ = runner;
-  supervisor_.SetModelAvailable(runner != nullptr && runner->has_model());
-  supervisor_.SetDatasetAvailable(runner != nullptr && runner->has_dataset());
 }
 
 void DaemonCycle::RunActivity(const rt::CycleInfo& cycle) {
@@ -288,8 +293,6 @@ void DaemonCycle::RunActivity(const rt::CycleInfo& cycle) {
       done = Trigger::kTrainingFailed;
       break;
   }
-  supervisor_.SetDatasetAvailable(activities_->has_dataset());
-  supervisor_.SetModelAvailable(activities_->has_model());
   (void)supervisor_.Request(done, cycle.cycle);
   if (supervisor_.state() != postured_state_) {
     CommandPosture(supervisor_.state(), cycle.cycle);
@@ -329,9 +332,7 @@ void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
   }
   if (events_ != nullptr) {
     int refused = 0;
-    for (std::size_t g = 0; g < groups_.size(); ++g)
-      refused +=
-          last_command_[g] != hal::Status::kOk && last_command_[g] != hal::Status::kUnsupported;
+    for (std::size_t g = 0; g < groups_.size(); ++g) refused += RefusedPosture(last_command_[g]);
     if (refused > 0) {
       events_->Post(log::Level::kError,
                     "posture command refused by {} of {} joint groups at cycle {}", refused,
@@ -557,9 +558,7 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
       nlohmann::json refused = nlohmann::json::array();
       for (int g = 0; g < s.num_groups; ++g) {
         const GroupStatus& group = s.groups[static_cast<std::size_t>(g)];
-        if (group.last_command == hal::Status::kOk ||
-            group.last_command == hal::Status::kUnsupported)
-          continue;
+        if (!RefusedPosture(group.last_command)) continue;
         refused.push_back({{"group", std::string(group.name.data())},
                            {"status", hal::ToString(group.last_command)}});
       }
