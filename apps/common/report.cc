@@ -163,8 +163,12 @@ json ReadSummary(const fs::path& run_dir) {
 
 // Runs a gnuplot script twice, for a PNG and an SVG of the same plot; each output is written
 // under a temporary name and renamed, so a reader never sees half a picture.
-void RunGnuplot(const fs::path& script, const fs::path& out_base, const std::string& png_size,
+void RunGnuplot(const fs::path& script_path, const fs::path& out_path, const std::string& png_size,
                 const std::string& svg_size, ReportFiles* files) {
+  // Absolute: gnuplot runs in the script's folder, where a relative run folder (the demo's
+  // default runs/demo-…) would name paths that do not exist.
+  const fs::path script = fs::absolute(script_path);
+  const fs::path out_base = fs::absolute(out_path);
   for (const auto& [terminal, ext, size] :
        {std::tuple{"pngcairo noenhanced font 'Sans,10'", ".png", png_size},
         std::tuple{"svg noenhanced font 'Sans,10' background rgb 'white'", ".svg", svg_size}}) {
@@ -187,7 +191,7 @@ void RunGnuplot(const fs::path& script, const fs::path& out_base, const std::str
     }
     fs::remove(err);
     fs::rename(tmp, out);
-    files->plots.push_back(out);
+    files->plots.push_back(fs::path(out_path.string() + ext));  // as the caller named it
   }
 }
 
