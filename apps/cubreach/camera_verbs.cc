@@ -5,6 +5,7 @@
 // One line per pair (sequence, capture stamps, size); --save writes them as PNG. Exit 1 when
 // the camera faults or no pair comes in time, saying why.
 
+#include <algorithm>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -30,6 +31,8 @@ void Grab(const GrabOptions& o) {
   shm_camera::ShmCameraOptions options;
   options.name = o.shm;
   options.open_timeout_s = o.timeout_s;
+  // A writer is taken for dead only after the time this grab waits anyway.
+  options.writer_timeout_s = std::max(options.writer_timeout_s, o.timeout_s);
   std::unique_ptr<shm_camera::ShmStereoCamera> camera;
   try {
     camera = std::make_unique<shm_camera::ShmStereoCamera>(options);

@@ -40,8 +40,10 @@ function(cubreach_add_vcan_test name)
            COMMAND ${CUBREACH_VCAN_RUNNER} --timeout ${ARG_TIMEOUT} ${host_only} --
                    $<TARGET_FILE:${name}> --gtest_color=no --gtest_filter=${ARG_FILTER})
   math(EXPR ctest_timeout "${ARG_TIMEOUT} + 15")
+  # Alone: the guest has one CPU, and beside another heavy test (ctest -j2) it stalls for
+  # 100 ms and more, so that boards look silent and replies come late.
   set_tests_properties(${name} PROPERTIES LABELS "can;vcan" TIMEOUT ${ctest_timeout}
-                       WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+                       RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
 endfunction()
 
 cubreach_add_vcan_test(can_socket_vcan_tests

@@ -100,7 +100,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       {CUBREACH_EXE, "sim", "--scenario",
        (kSource / "config/scenarios/ball-fixed-on-table.yaml").string(), "--can", "vcan0,vcan1",
        "--can-config", (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm,
-       "--duration", "150", "--rt-priority", "70"},
+       "--duration", "300", "--rt-priority", "70"},
       dir / "sim");
   ASSERT_TRUE(WaitFor(60s, [&] { return sim.out().find("Ctrl-C stops") != std::string::npos; }))
       << sim.out() << sim.err();
@@ -112,6 +112,9 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   // The simulator's pairs, through the `shm` backend's camera.
   shm_camera::ShmCameraOptions camera_options;
   camera_options.name = shm;
+  // The simulator's heartbeat thread runs at normal priority beside its SCHED_FIFO boards on
+  // the guest's one CPU: at the renderer's start it can miss the default 0.5 s.
+  camera_options.writer_timeout_s = 5.0;
   shm_camera::ShmStereoCamera camera(camera_options);
   const hal::CameraIntrinsics left = camera.intrinsics(hal::Eye::kLeft);
   EXPECT_GT(left.fx, 0);
@@ -164,15 +167,19 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   // may find only a stale backlog of broadcasts in the sockets (FAULT at cycle 0, silent), and
   // under user-mode Linux on a loaded machine a board can look silent for a cycle or two;
   // hold leaves FAULT only once its cause has gone.
-  std::string out, err;
-  int code = -1;
-  for (int attempt = 0; attempt < 20 && code != 0; ++attempt) {
-    if (attempt > 0) std::this_thread::sleep_for(250ms);
-    code = test_support::Run({CUBREACH_EXE, "ctl", "--socket", socket.string(), "hold"},
-                             dir / "hold", &out, &err, {}, 30s);
-  }
-  ASSERT_EQ(code, 0) << out << err;
-  EXPECT_NE(out.find("\"state\": \"HOLD\""), std::string::npos) << out;
+  const auto hold = [&] {
+    std::string out, err;
+    int code = -1;
+    for (int attempt = 0; attempt < 20 && code != 0; ++attempt) {
+      if (attempt > 0) std::this_thread::sleep_for(250ms);
+      code = test_support::Run({CUBREACH_EXE, "ctl", "--socket", socket.string(), "hold"},
+                               dir / "hold", &out, &err, {}, 30s);
+    }
+    EXPECT_EQ(code, 0) << out << err;
+    EXPECT_NE(out.find("\"state\": \"HOLD\""), std::string::npos) << out;
+    return code == 0;
+  };
+  ASSERT_TRUE(hold());
   std::this_thread::sleep_for(500ms);
   status = Ask(socket, "status")["result"];
   EXPECT_EQ(status["state"], "HOLD") << status.dump();
@@ -184,16 +191,39 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   }
 
   // Tracking: the daemon's vision thread reads the ring; the frames' stamps are on the robot
-  // PC's clock, so their age is small; the gaze moves the head through the boards.
-  const json track = Ask(socket, "track");
-  ASSERT_EQ(track["ok"], true) << track.dump();
-  EXPECT_EQ(track["result"]["state"], "TRACKING");
-  ASSERT_TRUE(WaitFor(30s,
+  // PC's clock, so their age is small; the gaze moves the head through the boards. The whole
+  // guest can stall for 100 ms and more when the host is loaded (CI ran this beside the demo):
+  // the boards then look silent and the daemon faults, as it should. Such a fault before the
+  // kill is counted, printed, and the track started again from HOLD (at most 5 times).
+  int stall_faults = 0;
+  bool tracked = false;
+  for (int attempt = 0; attempt < 6 && !tracked; ++attempt) {
+    if (attempt > 0) {
+      ++stall_faults;
+      std::printf("fault before the kill, attempt %d: %s\n", attempt,
+                  status["fault"].dump().c_str());
+      ASSERT_TRUE(hold());
+    }
+    const json track = Ask(socket, "track");
+    if (!track["ok"].get<bool>()) {  // faulted again between hold and track
+      status = Ask(socket, "status")["result"];
+      ASSERT_EQ(status["state"], "FAULT") << track.dump() << status.dump();
+      continue;
+    }
+    EXPECT_EQ(track["result"]["state"], "TRACKING");
+    bool faulted = false;
+    tracked = WaitFor(20s,
                       [&] {
                         status = Ask(socket, "status")["result"];
-                        return status["activity"]["frames"].get<int>() >= 10;
-                      }))
-      << status.dump() << daemon.err();
+                        faulted = status["state"] == "FAULT";
+                        return faulted || status["activity"]["frames"].get<int>() >= 10;
+                      }) &&
+              !faulted;
+    if (!faulted) break;
+  }
+  std::printf("stall faults before the kill: %d\n", stall_faults);
+  RecordProperty("stall_faults_before_kill", std::to_string(stall_faults));
+  ASSERT_TRUE(tracked) << status.dump() << daemon.err();
   EXPECT_EQ(status["state"], "TRACKING") << status.dump();
   EXPECT_EQ(status["activity"]["mode"], "track");
   EXPECT_EQ(status["activity"]["cameras"], "shm");
