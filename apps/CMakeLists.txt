@@ -4,7 +4,7 @@ target_include_directories(cubreach_app_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_app_common PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::hal_fake PRIVATE cubreach_build_options)
 # The module libraries, as they exist.
-foreach(module kinematics drivers shm_camera vision control sim)
+foreach(module kinematics drivers shm_camera cv_camera vision control sim)
   if(TARGET cubreach_${module})
     target_link_libraries(cubreach_app_common PUBLIC cubreach::${module})
   endif()
@@ -47,7 +47,8 @@ add_library(cubreachd_core STATIC
   cubreachd/daemon_cycle.cc
   cubreachd/reload.cc
   cubreachd/recording.cc
-  cubreachd/activities.cc)
+  cubreachd/activities.cc
+  cubreachd/reach_target.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::control cubreach::vision cubreach_app_common

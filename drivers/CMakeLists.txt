@@ -1,5 +1,5 @@
 # drivers: SocketCAN (socketcan/), the iCub CAN protocol, the `can` and `replay` HAL backends
-# and the virtual iCub boards (icub_can/).
+# and the virtual iCub boards (icub_can/); the camera backends shm_camera/ and cv_camera/.
 cubreach_add_library(drivers
   SOURCES
     socketcan/error_frame.cc
@@ -20,3 +20,4 @@ cubreach_add_library(drivers
   PUBLIC_DEPS cubreach::core cubreach::rt cubreach::hal Threads::Threads fmt::fmt)
 
 add_subdirectory(shm_camera)
+add_subdirectory(cv_camera)

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "drivers/cv_camera/opencv_stereo_camera.h"
 #include "drivers/icub_can/can_backend.h"
 #include "drivers/shm_camera/shm_stereo_camera.h"
 #include "hal/fake/fake_robot.h"
@@ -31,8 +32,9 @@ void RegisterBackends() {
   static const bool once = [] {
     hal::fake::RegisterBackend();
     sim::RegisterBackend();
-    icub_can::RegisterBackends();  // can, replay
+    icub_can::RegisterBackends();   // can, replay
     shm_camera::RegisterBackend();  // the shm camera
+    cv_camera::RegisterBackends();  // opencv, files
     return true;
   }();
   (void)once;
@@ -84,6 +86,8 @@ void Schema<app::ModelConfig>::Describe(Fields<app::ModelConfig>* f) {
   f->Add("dataset", &app::ModelConfig::dataset,
          "Babbling dataset `babble` appends to and `train` trains on; empty = no babbling");
   f->Add("training", &app::ModelConfig::training, "The training recipe of `train`");
+  f->Add("adapt_online", &app::ModelConfig::adapt_online,
+         "Adapt the model by RLS from what the eyes see while reaching (in memory only)");
 }
 
 void Schema<app::ActivityConfig>::Describe(Fields<app::ActivityConfig>* f) {
