@@ -61,6 +61,10 @@ struct ModelConfig {
   /// on. Empty = no babbling.
   std::filesystem::path dataset{};
   demo::TrainingSettings training{};
+  /// While reaching, every frame's markers update the model's consequents by RLS
+  /// (control::ForwardModelAdapter, the demo's online adaptation), primed with the dataset.
+  /// The adapted model lives in memory; model.file keeps the model as trained.
+  bool adapt_online{true};
 };
 
 /// What TRACKING and REACHING do besides the controller's own settings.

@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "apps/cubreachd/reach_target.h"
 #include "control/forward_model.h"
 #include "sim/sim_robot.h"
 #include "vision/color_database.h"
@@ -134,8 +135,9 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
   control::ControllerConfig controller = ControllerConfigFor(config, model.get());
   controller.ball_object = 0;
   controller.marker_objects = {1, 2, 3, 4, 5};
-  const hal::CameraIntrinsics intrinsics =
+  intrinsics_ =
       cameras_ != nullptr ? cameras_->intrinsics(hal::Eye::kLeft) : hal::CameraIntrinsics{};
+  const hal::CameraIntrinsics& intrinsics = intrinsics_;
   controller_ = std::make_unique<control::Controller>(controller, KinematicsOf(*robot_), intrinsics,
                                                       arm, head, torso);
   if (model) InstallModel(std::move(model));
@@ -173,12 +175,41 @@ Activities::~Activities() {
 void Activities::InstallModel(std::unique_ptr<control::ForwardModel> model) {
   controller_->SetModel(model.get());
   model_check_rmse_px_.store(model->bundle().report.worst_check_rmse_px());
+  const std::lock_guard lock(models_mutex_);
   models_.push_back(std::move(model));
   models_installed_.fetch_add(1);
   model_ready_.store(true, std::memory_order_release);
 }
 
+void Activities::Adapt() {
+  const int installed = models_installed_.load(std::memory_order_acquire);
+  if (installed != adapted_model_) {
+    control::ForwardModel* newest = nullptr;
+    {
+      const std::lock_guard lock(models_mutex_);
+      newest = models_.back().get();
+    }
+    // Primed with the babbling data: RLS starts with the confidence the training earned.
+    const control::BabblingDataset* prime =
+        writer_ != nullptr && writer_->dataset().num_poses() > 0 ? &writer_->dataset() : nullptr;
+    const auto t0 = std::chrono::steady_clock::now();
+    adapters_.push_back(std::make_unique<control::ForwardModelAdapter>(
+        newest, control::AdaptationOptions{}, prime));
+    controller_->AttachAdapter(adapters_.back().get());
+    adapted_model_ = installed;
+    spdlog::info(
+        "cubreachd: online adaptation of model {} ({}, {:.0f} ms)", installed,
+        prime != nullptr ? fmt::format("primed with {} poses", prime->num_poses())
+                         : std::string("not primed: no dataset"),
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  if (adapters_.empty() || adapters_.back()->Process() == 0) return;
+  const std::lock_guard lock(info_mutex_);
+  adaptation_ = adapters_.back()->stats();
+}
+
 void Activities::Service() {
+  if (config_.model.adapt_online) Adapt();
   if (writer_ != nullptr) {
     std::vector<control::Capture> batch;
     control::Capture capture;
@@ -313,6 +344,7 @@ control::ModeRequest Activities::MakeRequest(control::Mode mode) {
 
 void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
   open_id_ = 0;
+  unpredictable_pose_ = false;
   switch (state) {
     case SupervisorState::kBabbling: {
       if (babbler_ == nullptr) return;  // the supervisor only babbles with a dataset
@@ -335,10 +367,32 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
       return;
     case SupervisorState::kReaching: {
       control::ModeRequest reach = MakeRequest(control::Mode::kReach);
-      reach.reach = control::ReachKind::kBall;
-      // The ball as the tracking triangulated it; without one, the controller's own gaze.
-      reach.has_ball = status_.ball_known;
-      reach.p_RootBall = status_.p_RootBall;
+      reach_goal_.Update();
+      const ReachGoal& goal = reach_goal_.read_buffer();
+      if (goal.pose) {
+        reach.reach = control::ReachKind::kPose;
+        reach.pose_features = goal.features;
+        if (goal.from_joints) {
+          // With the loop's model as it is now (adapted online, maybe), so that the targets
+          // are where the servo's own prediction puts the markers at that posture.
+          control::FeatureModel* model = controller_->model();
+          control::FeatureVector s =
+              control::FeatureVector::Constant(std::numeric_limits<double>::quiet_NaN());
+          if (model != nullptr) {
+            model->Predict(Eigen::Map<const control::JointVector>(goal.joints.data()), &s, nullptr);
+          }
+          if (!s.allFinite()) {
+            unpredictable_pose_ = true;
+            return;
+          }
+          Eigen::Map<control::FeatureVector>(reach.pose_features.data()) = s;
+        }
+      } else {
+        reach.reach = control::ReachKind::kBall;
+        // The ball as the tracking triangulated it; without one, the controller's own gaze.
+        reach.has_ball = status_.ball_known;
+        reach.p_RootBall = status_.p_RootBall;
+      }
       reach.has_arm_target = config_.activities.servo_from_box_centre;
       reach.arm_target = servo_start_;
       (void)controller_->RequestMode(reach);
@@ -368,6 +422,14 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
       return t == Training::kDone ? ActivityEnd::kTrainingDone : ActivityEnd::kTrainingFailed;
     }
     return ActivityEnd::kNone;
+  }
+  if (state == SupervisorState::kReaching && std::exchange(unpredictable_pose_, false)) {
+    if (events_ != nullptr) {
+      events_->Post(log::Level::kWarn,
+                    "reach failed at cycle {}: the model predicts no image point at the pose",
+                    static_cast<double>(cycle.cycle));
+    }
+    return ActivityEnd::kReachFailed;
   }
   const std::int64_t now = robot_->now_ns();
   controller_->Cycle(now, static_cast<double>(cycle.period_ns) * 1e-9);
@@ -423,6 +485,32 @@ double Activities::vision_age_s() const {
   return static_cast<double>(robot_->now_ns() - last) * 1e-9;
 }
 
+bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path& file,
+                                std::string* error) {
+  ReachGoal goal;
+  if (target == ReachTarget::kPose) {
+    try {
+      const PoseTargetFile pose = LoadPoseTargetFile(file);
+      goal.pose = true;
+      if (pose.joints_deg) {
+        const control::JointVector q =
+            PoseJoints(file, pose, controller_->arm_box_min(), controller_->arm_box_max());
+        goal.from_joints = true;
+        Eigen::Map<control::JointVector>(goal.joints.data()) = q;
+      } else {
+        Eigen::Map<control::FeatureVector>(goal.features.data()) =
+            PoseFeaturesFromPoints(file, pose, intrinsics_, intrinsics_);
+      }
+    } catch (const std::exception& e) {
+      *error = e.what();
+      return false;
+    }
+  }
+  reach_goal_.Write(goal);
+  reach_target_text_ = goal.pose ? "pose " + file.string() : "ball";
+  return true;
+}
+
 nlohmann::json Activities::Info() const {
   nlohmann::json model = nullptr;
   if (has_model()) {
@@ -455,9 +543,23 @@ nlohmann::json Activities::Info() const {
     if (!training_error_.empty()) training["error"] = training_error_;
     if (!training_report_.empty()) training["report"] = training_report_;
   }
+  nlohmann::json adaptation = {{"enabled", config_.model.adapt_online}};
+  {
+    const std::lock_guard lock(info_mutex_);
+    const control::AdaptationStats& a = adaptation_;
+    adaptation.update({{"frames", a.frames},
+                       {"updates", a.updates},
+                       {"outliers", a.outliers},
+                       {"rejected", a.rejected},
+                       {"published", a.published},
+                       {"dropped", a.dropped},
+                       {"mean_abs_error_px", a.mean_abs_error_px}});
+  }
   return {{"model", std::move(model)},
+          {"adaptation", std::move(adaptation)},
           {"dataset", std::move(dataset)},
           {"training", std::move(training)},
+          {"reach_target", reach_target_text_},
           {"cameras", cameras_ != nullptr ? config_.cameras.backend : "none"},
           {"vision",
            {{"running", vision_thread_.joinable()},

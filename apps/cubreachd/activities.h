@@ -26,17 +26,17 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/common/daemon_config.h"
+#include "apps/cubreachd/protocol.h"
 #include "apps/cubreachd/supervisor.h"
 #include "control/babbling/babbler.h"
 #include "control/controller.h"
 #include "control/dataset.h"
+#include "control/forward_model.h"
 #include "hal/robot.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
+#include "rt/triple_buffer.h"
 
-namespace cubreach::control {
-class ForwardModel;
-}
 namespace cubreach::vision {
 class Pipeline;
 }
@@ -73,6 +73,12 @@ class ActivityRunner {
   virtual const control::ControllerStatus& controller_status() const = 0;
   virtual bool has_model() const = 0;
   virtual bool has_dataset() const = 0;
+  /// What the next REACHING reaches (the socket's thread, before it asks the supervisor to
+  /// reach): the ball, or the pose in `file` (apps/cubreachd/reach_target.h). False, the
+  /// target unchanged, with `*error` naming the file, line and key or saying why, when the
+  /// file cannot be used.
+  virtual bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
+                              std::string* error) = 0;
 };
 
 /// The real activities: controller, model, babbling dataset, training and vision thread on a
@@ -112,6 +118,8 @@ class Activities final : public ActivityRunner {
   const control::ControllerStatus& controller_status() const override { return status_; }
   bool has_model() const override { return model_ready_.load(std::memory_order_acquire); }
   bool has_dataset() const override { return dataset_poses_.load(std::memory_order_acquire) > 0; }
+  bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
+                      std::string* error) override;
 
   /// The newest telemetry record (features, targets, errors) of the last cycle, or null
   /// before the first. The loop's thread only (the recorder).
@@ -125,6 +133,8 @@ class Activities final : public ActivityRunner {
   void VisionLoop(std::stop_token stop);
   void Train(control::BabblingDataset dataset, std::stop_token stop);
   void InstallModel(std::unique_ptr<control::ForwardModel> model);
+  /// Service: an adapter for a newly installed model, and the queued observations.
+  void Adapt();
   control::ModeRequest MakeRequest(control::Mode mode);
 
   app::DaemonConfig config_;
@@ -136,13 +146,32 @@ class Activities final : public ActivityRunner {
   std::unique_ptr<control::Babbler> babbler_;
   std::unique_ptr<control::DatasetWriter> writer_;  // the Service thread's
   std::array<double, 7> servo_start_{};
+  hal::CameraIntrinsics intrinsics_;  // the eyes' (the controller's model of both)
+
+  // The next reach's target: the socket's thread writes it, the loop reads it at REACHING.
+  struct ReachGoal {
+    bool pose{false};
+    bool from_joints{false};  // the loop predicts the features at `joints` with its model
+    std::array<double, control::kNumModelJoints> joints{};  // [rad]
+    std::array<double, control::kNumFeatures> features{};
+  };
+  rt::TripleBuffer<ReachGoal> reach_goal_{ReachGoal{}};
+  std::string reach_target_text_{"ball"};  // for Info (the socket's thread)
 
   // Models: every one installed stays alive until the end (the loop may still be using the
   // previous one for a cycle or two after a swap). The training thread's and the destructor's.
+  mutable std::mutex models_mutex_;  // models_ (training thread ↔ Service; never the loop)
   std::vector<std::unique_ptr<control::ForwardModel>> models_;
   std::atomic<bool> model_ready_{false};
   std::atomic<int> models_installed_{0};
   std::atomic<double> model_check_rmse_px_{0.0};
+
+  // Online adaptation (model.adapt_online): the Service thread's. One adapter per installed
+  // model, every one kept alive (the loop may post to the previous one for a cycle after a
+  // swap); destroyed before the models they adapt.
+  std::vector<std::unique_ptr<control::ForwardModelAdapter>> adapters_;
+  int adapted_model_{0};                   // models_installed_ when the newest adapter was made
+  control::AdaptationStats adaptation_{};  // a copy for Info, under info_mutex_
 
   // The loop's.
   control::ControllerStatus status_{};
@@ -153,6 +182,7 @@ class Activities final : public ActivityRunner {
   std::uint64_t next_id_{1};
   std::uint64_t open_id_{0};  // the babble or reach request whose end is awaited (0: none)
   std::int64_t reach_started_ns_{0};
+  bool unpredictable_pose_{false};  // REACHING's first cycle ends it as failed
 
   // Babbling and training: loop ↔ Service / training thread.
   std::atomic<std::int64_t> dataset_poses_{0};

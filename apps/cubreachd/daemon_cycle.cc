@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -61,6 +62,13 @@ Trigger TriggerOf(Command command) {
   }
 }
 
+template <std::size_t N>
+std::array<double, N> Degrees(const std::array<double, N>& radians) {
+  std::array<double, N> degrees;
+  for (std::size_t i = 0; i < N; ++i) degrees[i] = radians[i] * 180.0 / std::numbers::pi;
+  return degrees;
+}
+
 nlohmann::json ActivityToJson(const DaemonStatus& s) {
   const control::ControllerStatus& c = s.controller;
   nlohmann::json ball = nullptr;
@@ -82,7 +90,9 @@ nlohmann::json ActivityToJson(const DaemonStatus& s) {
           {"vision_age_s", std::isfinite(s.vision_age_s) ? nlohmann::json(s.vision_age_s)
                                                          : nlohmann::json(nullptr)},
           {"last_reach", ToString(s.last_reach)},
-          {"last_reach_cycle", s.last_reach_cycle}};
+          {"last_reach_cycle", s.last_reach_cycle},
+          {"arm_deg", Degrees(c.arm)},
+          {"head_deg", Degrees(c.head)}};
 }
 
 nlohmann::json FaultToJson(const control::FaultRecord& fault) {
@@ -532,10 +542,11 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
                                       "for babbling a dataset (model.dataset)",
                                       ToString(request.command)));
       }
-      if (request.command == Command::kReach && request.target != ReachTarget::kBall) {
-        return ErrorReply(request.id,
-                          "reach pose is not available in this version of cubreachd "
-                          "(reach ball is)");
+      if (request.command == Command::kReach) {
+        std::string error;
+        if (!activities_->SetReachTarget(request.target, request.file, &error)) {
+          return ErrorReply(request.id, "reach pose refused: " + error);
+        }
       }
       [[fallthrough]];
     case Command::kHold:
@@ -574,8 +585,8 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
     default:
       return ErrorReply(request.id,
                         fmt::format("'{}' is not available in this version of cubreachd (the "
-                                    "daemon serves status, hold, idle, track, reach ball, "
-                                    "record, reload and shutdown)",
+                                    "daemon serves status, babble, train, track, reach, "
+                                    "hold, idle, record, reload and shutdown)",
                                     ToString(request.command)));
   }
 }

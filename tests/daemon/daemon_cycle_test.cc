@@ -665,8 +665,21 @@ class ScriptedActivities final : public ActivityRunner {
   const control::ControllerStatus& controller_status() const override { return status; }
   bool has_model() const override { return model; }
   bool has_dataset() const override { return dataset; }
+  bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
+                      std::string* error) override {
+    if (!target_error.empty()) {
+      *error = target_error;
+      return false;
+    }
+    reach_target = target;
+    reach_file = file;
+    return true;
+  }
 
   std::vector<SupervisorState> entered;
+  ReachTarget reach_target{ReachTarget::kBall};
+  std::filesystem::path reach_file;
+  std::string target_error;  // when set, SetReachTarget refuses with it
   std::int64_t last_babble_poses{-1};
   int cycles{0};
   SupervisorState cycled_in{SupervisorState::kIdle};
@@ -751,6 +764,45 @@ TEST(DaemonActivities, BabbleTrainTrackAndReachRunTheActivityAndItsEndsMoveTheSu
   const nlohmann::json j = StatusToJson(s);
   EXPECT_EQ(j["activity"]["last_reach"], "failed") << j.dump();
   EXPECT_EQ(j["transitions"][0]["cause"], "reach done");
+}
+
+// `reach pose FILE` hands the file to the activities before the supervisor is asked; a file
+// they refuse is an error reply and the supervisor is not asked at all.
+TEST(DaemonActivities, ReachPoseGivesTheFileToTheActivitiesAndARefusedFileIsAnErrorReply) {
+  Rig rig;
+  ScriptedActivities activities;
+  activities.model = true;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  cycle.AttachActivities(&activities);
+  std::atomic<bool> stop{false};
+  std::thread loop([&] {
+    while (!stop) {
+      rig.Cycle(cycle);
+      std::this_thread::sleep_for(1ms);
+    }
+  });
+  Request reach;
+  reach.id = 4;
+  reach.command = Command::kReach;
+  reach.target = ReachTarget::kPose;
+  reach.file = "/tmp/target.yaml";
+  activities.target_error = "/tmp/target.yaml:3:7: left: needs 5 points [u, v]";
+  const nlohmann::json refused = cycle.Handle(reach, 5000ms);
+  const std::size_t entered_after_refusal = activities.entered.size();
+  activities.target_error.clear();
+  const nlohmann::json accepted = cycle.Handle(reach, 5000ms);
+  stop = true;
+  loop.join();
+  EXPECT_EQ(refused["ok"], false) << refused.dump();
+  EXPECT_EQ(refused["error"],
+            "reach pose refused: /tmp/target.yaml:3:7: left: needs 5 points [u, v]");
+  EXPECT_EQ(entered_after_refusal, 0u) << "the supervisor was asked for a refused target";
+  ASSERT_EQ(accepted["ok"], true) << accepted.dump();
+  EXPECT_EQ(accepted["result"]["state"], "REACHING");
+  EXPECT_EQ(activities.reach_target, ReachTarget::kPose);
+  EXPECT_EQ(activities.reach_file, "/tmp/target.yaml");
+  ASSERT_FALSE(activities.entered.empty());
+  EXPECT_EQ(activities.entered.back(), SupervisorState::kReaching);
 }
 
 TEST(DaemonActivities, StaleVisionWhileReachingFaultsAndStopsTheActivityInTheSameCycle) {

@@ -7,7 +7,10 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
+#include <array>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -16,6 +19,7 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 #include "apps/cubreachd/control_socket.h"
@@ -152,6 +156,49 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     std::printf("reach %s: error %.2f px after %.2f s\n", how.c_str(),
                 s["activity"]["servo"]["error_px"].get<double>(),
                 s["activity"]["servo"]["elapsed_s"].get<double>());
+    // Online adaptation: the reach's frames updated the model (RLS, primed with the dataset).
+    const json& adaptation = s["activity"]["adaptation"];
+    EXPECT_EQ(adaptation["enabled"], true) << s.dump();
+    EXPECT_GT(adaptation["frames"].get<int>(), 0) << adaptation.dump();
+    EXPECT_GT(adaptation["updates"].get<int>(), 0) << adaptation.dump();
+    EXPECT_GT(adaptation["published"].get<int>(), 0) << adaptation.dump();
+    std::printf("adaptation: %d frames, %d updates, %d outliers, last frame's error %.2f px\n",
+                adaptation["frames"].get<int>(), adaptation["updates"].get<int>(),
+                adaptation["outliers"].get<int>(), adaptation["mean_abs_error_px"].get<double>());
+
+    // reach pose FILE: a posture of the babbling box, away from the servo's start at its
+    // centre; the targets are the model's markers there. A posture outside the box is refused.
+    const fs::path outside = dir / "outside.yaml";
+    std::ofstream(outside) << "joints_deg: [-20, 45, 60, 80, 30, -20]\n";
+    reply = Ask(socket, R"({"id":8,"command":"reach","target":"pose","file":")" + outside.string() +
+                            R"("})");
+    EXPECT_EQ(reply["ok"], false);
+    EXPECT_NE(reply["error"].get<std::string>().find(
+                  "outside.yaml: joints_deg[2] = 60 is outside the box the model was babbled in"),
+              std::string::npos)
+        << reply.dump();
+    const fs::path pose = dir / "pose.yaml";
+    const std::array<double, 6> goal{-18.0, 50.0, 46.0, 84.0, 24.0, -12.0};
+    std::ofstream(pose) << fmt::format("joints_deg: [{}]\n", fmt::join(goal, ", "));
+    reply = Ask(socket,
+                R"({"id":9,"command":"reach","target":"pose","file":")" + pose.string() + R"("})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
+    EXPECT_EQ(reply["result"]["state"], "REACHING");
+    s = StatusUntil(socket, 60s, [](const json& r) { return r["state"] != "REACHING"; });
+    ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
+    EXPECT_TRUE(s["fault"].is_null()) << s.dump();
+    EXPECT_EQ(s["activity"]["reach_target"], "pose " + pose.string());
+    const std::string pose_how = s["activity"]["last_reach"];
+    EXPECT_TRUE(pose_how == "succeeded" || pose_how == "failed") << pose_how;
+    EXPECT_GT(s["activity"]["servo"]["steps"].get<int>(), 0) << s.dump();
+    double worst_deg = 0.0;
+    for (std::size_t j = 0; j < goal.size(); ++j) {
+      worst_deg =
+          std::max(worst_deg, std::abs(s["activity"]["arm_deg"][j].get<double>() - goal[j]));
+    }
+    std::printf("reach pose %s: error %.2f px after %.2f s, worst joint %.2f deg from the pose\n",
+                pose_how.c_str(), s["activity"]["servo"]["error_px"].get<double>(),
+                s["activity"]["servo"]["elapsed_s"].get<double>(), worst_deg);
     std::printf("loop: %d overruns in %d cycles, wake-up p99 %.0f us\n",
                 s["loop"]["overruns"].get<int>(), s["loop"]["cycles"].get<int>(),
                 s["loop"]["wake_latency_us"]["p99"].get<double>());
@@ -166,7 +213,7 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
   ASSERT_EQ(s["running"], true) << again.err();
   EXPECT_TRUE(s["activity"]["model"].is_object()) << s.dump();
   EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 9 / 10);
-  const json reply = Ask(socket, R"({"id":8,"command":"reach"})");
+  const json reply = Ask(socket, R"({"id":10,"command":"reach"})");
   EXPECT_EQ(reply["ok"], true) << "a model: reaching is open without training again";
   again.Signal(SIGTERM);
   EXPECT_EQ(again.Wait(20s), 0) << again.err();

@@ -1,0 +1,57 @@
+#pragma once
+
+/// @file
+/// `reach pose FILE`: the target pose of the five hand markers (D3.5 Fig. 8–9), from a YAML
+/// file given either as twenty image coordinates at the fixed head pose or as a posture of
+/// the six modelled joints, where the forward model then puts the markers.
+///
+///   # either
+///   left:  [[u, v], [u, v], [u, v], [u, v], [u, v]]   # [px], vision.objects' marker order
+///   right: [[u, v], [u, v], [u, v], [u, v], [u, v]]
+///   # or
+///   joints_deg: [q0, q1, q2, q3, q4, q5]              # inside the babbling box
+///
+/// A file error names the file, line and key (config::ConfigError).
+
+#include <array>
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+#include "control/controller.h"
+#include "control/feature_model.h"
+#include "core/config_schema.h"
+#include "hal/stereo_camera.h"
+
+namespace cubreach::daemon {
+
+/// The file's contents, as loaded (exactly one of the two forms).
+struct PoseTargetFile {
+  std::optional<std::vector<std::array<double, 2>>> left;
+  std::optional<std::vector<std::array<double, 2>>> right;
+  std::optional<std::array<double, control::kNumModelJoints>> joints_deg;
+};
+
+PoseTargetFile LoadPoseTargetFile(const std::filesystem::path& file);
+
+/// The twenty target features of a file given as image points; std::runtime_error naming the
+/// file, eye and point when a point is outside its image.
+control::FeatureVector PoseFeaturesFromPoints(const std::filesystem::path& file,
+                                              const PoseTargetFile& target,
+                                              const hal::CameraIntrinsics& left,
+                                              const hal::CameraIntrinsics& right);
+
+/// The joints of a file given as a posture [rad]; std::runtime_error naming the file and the
+/// joint when one is outside the box [box_min, box_max] [rad] the model was babbled in.
+control::JointVector PoseJoints(const std::filesystem::path& file, const PoseTargetFile& target,
+                                const control::JointVector& box_min,
+                                const control::JointVector& box_max);
+
+}  // namespace cubreach::daemon
+
+namespace cubreach::config {
+template <>
+struct Schema<daemon::PoseTargetFile> {
+  static void Describe(Fields<daemon::PoseTargetFile>* f);
+};
+}  // namespace cubreach::config
