@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <limits>
 #include <new>
+#include <optional>
 #include <sstream>
 #include <thread>
 #include <utility>
@@ -417,23 +418,38 @@ TEST(DaemonCycle, RetuneRefusesLimitsAGroupCannotTakeAndHandsNothingOver) {
   EXPECT_EQ(cycle.monitor().config().overrun_streak, 3);
 }
 
+// Runs the cycle every millisecond on a thread of its own, as the loop would, until destroyed
+// (for requests through DaemonCycle::Handle, which wait for the loop's answer).
+class CyclesInBackground {
+ public:
+  CyclesInBackground(Rig& rig, DaemonCycle& cycle)
+      : thread_([&rig, &cycle, this] {
+          while (!stop_) {
+            rig.Cycle(cycle);
+            std::this_thread::sleep_for(1ms);
+          }
+        }) {}
+  ~CyclesInBackground() {
+    stop_ = true;
+    thread_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
 TEST(DaemonCycle, AcceptedHoldSaysWhichGroupsRefusedThePosture) {
   Rig rig;
   rig.robot.fake_group("head")->Disable();  // not powered: commands are refused
   DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
-  std::atomic<bool> stop{false};
-  std::thread loop([&] {
-    while (!stop) {
-      rig.Cycle(cycle);
-      std::this_thread::sleep_for(1ms);
-    }
-  });
+  std::optional<CyclesInBackground> loop;
+  loop.emplace(rig, cycle);
   Request hold;
   hold.id = 9;
   hold.command = Command::kHold;
   const nlohmann::json reply = cycle.Handle(hold, 5000ms);
-  stop = true;
-  loop.join();
+  loop.reset();
   ASSERT_EQ(reply["ok"], true) << reply.dump();
   EXPECT_EQ(reply["id"], 9);
   EXPECT_EQ(reply["result"]["state"], "HOLD");
@@ -774,13 +790,8 @@ TEST(DaemonActivities, ReachPoseGivesTheFileToTheActivitiesAndARefusedFileIsAnEr
   activities.model = true;
   DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
   cycle.AttachActivities(&activities);
-  std::atomic<bool> stop{false};
-  std::thread loop([&] {
-    while (!stop) {
-      rig.Cycle(cycle);
-      std::this_thread::sleep_for(1ms);
-    }
-  });
+  std::optional<CyclesInBackground> loop;
+  loop.emplace(rig, cycle);
   Request reach;
   reach.id = 4;
   reach.command = Command::kReach;
@@ -791,8 +802,7 @@ TEST(DaemonActivities, ReachPoseGivesTheFileToTheActivitiesAndARefusedFileIsAnEr
   const std::size_t entered_after_refusal = activities.entered.size();
   activities.target_error.clear();
   const nlohmann::json accepted = cycle.Handle(reach, 5000ms);
-  stop = true;
-  loop.join();
+  loop.reset();
   EXPECT_EQ(refused["ok"], false) << refused.dump();
   EXPECT_EQ(refused["error"],
             "reach pose refused: /tmp/target.yaml:3:7: left: needs 5 points [u, v]");
