@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 
 #include <opencv2/core/mat.hpp>
 
@@ -29,7 +30,7 @@ struct CameraIntrinsics {
 struct StereoFrame {
   cv::Mat left;
   cv::Mat right;
-  std::int64_t left_capture_ns{0};   ///< on the robot's clock
+  std::int64_t left_capture_ns{0};  ///< on the robot's clock
   std::int64_t right_capture_ns{0};
   std::uint64_t sequence{0};  ///< increases by at least 1 per pair; 0 = no pair yet
   const cv::Mat& image(Eye eye) const { return eye == Eye::kLeft ? left : right; }
@@ -50,6 +51,9 @@ class StereoCamera {
   /// `frame` (reusing its buffers). Returns kTimeout when none came, kFault when the cameras
   /// are gone.
   virtual Status Grab(StereoFrame* frame, std::int64_t timeout_ns) = 0;
+
+  /// Why the last Grab returned kFault, when the backend can say (empty otherwise).
+  virtual std::string last_error() const { return {}; }
 };
 
 }  // namespace cubreach::hal

@@ -308,9 +308,12 @@ void Activities::VisionLoop(std::stop_token stop) {
       continue;
     }
     if (grabbed != hal::Status::kOk) {
-      if (!camera_gone_.exchange(true) && events_ != nullptr) {
-        events_->Post(log::Level::kError, "vision: the cameras failed (status {}); retrying",
-                      static_cast<double>(grabbed));
+      if (!camera_gone_.exchange(true)) {
+        const std::string why = cameras_->last_error();
+        spdlog::error("cubreachd: vision: the cameras failed ({}); asking again every 100 ms",
+                      why.empty() ? std::string(hal::ToString(grabbed)) : why);
+        const std::lock_guard lock(info_mutex_);
+        camera_error_ = why.empty() ? std::string(hal::ToString(grabbed)) : why;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       continue;
@@ -511,6 +514,11 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
   return true;
 }
 
+std::string Activities::camera_error() const {
+  const std::lock_guard lock(info_mutex_);
+  return camera_error_;
+}
+
 nlohmann::json Activities::Info() const {
   nlohmann::json model = nullptr;
   if (has_model()) {
@@ -567,6 +575,7 @@ nlohmann::json Activities::Info() const {
             {"frames", frames_.load()},
             {"grab_timeouts", grab_timeouts_.load()},
             {"cameras_failed", camera_gone_.load()},
+            {"camera_error", camera_error()},
             {"detect_ms_max", detect_ms_max_.load()}}}};
 }
 

@@ -191,7 +191,8 @@ class Activities final : public ActivityRunner {
   std::atomic<std::uint64_t> dataset_errors_{0};
   std::atomic<Training> training_{Training::kIdle};
   std::jthread training_thread_;
-  mutable std::mutex info_mutex_;  // training_error_ and training_report_ (never the loop)
+  mutable std::mutex info_mutex_;  // training_error_, training_report_, adaptation_,
+                                   // camera_error_ (never the loop)
   std::string training_error_;
   std::string training_report_;
 
@@ -201,6 +202,8 @@ class Activities final : public ActivityRunner {
   std::atomic<std::uint64_t> frames_{0};
   std::atomic<std::uint64_t> grab_timeouts_{0};
   std::atomic<bool> camera_gone_{false};
+  std::string camera_error_;  // the last failure's reason, under info_mutex_ (kept after it)
+  std::string camera_error() const;
   std::atomic<double> detect_ms_max_{0.0};
 };
 

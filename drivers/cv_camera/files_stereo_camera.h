@@ -44,7 +44,8 @@ class FilesStereoCamera final : public hal::StereoCamera {
   /// first: that pair is counted (bad_pairs()) and skipped, and last_error() names its file.
   hal::Status Grab(hal::StereoFrame* frame, std::int64_t timeout_ns) override;
 
-  const std::string& last_error() const { return error_; }
+  /// Why the last Grab faulted (empty after a good one).
+  std::string last_error() const override { return error_; }
   std::size_t num_pairs() const { return pairs_.size(); }
   std::uint64_t bad_pairs() const { return bad_pairs_; }
 

@@ -57,7 +57,8 @@ class OpencvStereoCamera final : public hal::StereoCamera {
   /// next Grab after reopen_period_s.
   hal::Status Grab(hal::StereoFrame* frame, std::int64_t timeout_ns) override;
 
-  const std::string& last_error() const { return error_; }
+  /// Why the last Grab faulted (empty after a good one).
+  std::string last_error() const override { return error_; }
 
  private:
   /// Opens both sources; false with error_ set when one does not open.

@@ -36,8 +36,8 @@ struct PidGains {
 /// One joint: where it is on the bus and how its encoder maps to degrees.
 struct JointConfig {
   std::string name{};
-  int board{1};  ///< CAN address 1..14
-  int axis{0};   ///< 0 or 1 on that address
+  int board{1};            ///< CAN address 1..14
+  int axis{0};             ///< 0 or 1 on that address
   double encoder{11.375};  ///< ticks per degree, signed (`Encoder`)
   double zero_deg{0.0};    ///< `Zeros`: ticks = (deg + zero) · encoder
   double min_deg{-90.0};
@@ -77,7 +77,7 @@ struct BoardConfig {
 };
 
 struct BusConfig {
-  std::string interface{"can0"};
+  std::string interface { "can0" };
   std::map<std::string, GroupConfig> groups{};
   /// Board types by address; an address not listed is an MC4 (broadcasts every 5 ms).
   std::vector<BoardConfig> boards{};
@@ -88,14 +88,14 @@ struct BusConfig {
   int silence_periods{3};
   /// Start-up refuses a config whose worst-case traffic exceeds this share of the bus.
   double max_bus_load{0.70};
-  double reply_timeout_s{0.3};    ///< GET_* replies at open (the driver's CanTimeout)
-  double status_timeout_s{0.1};   ///< control-mode changes confirmed by STATUS (10 × 10 ms)
-  int velocity_shift{8};          ///< `[VELOCITY] Shifts`
-  int velocity_timeout_ms{100};   ///< `[VELOCITY] Timeout`
+  double reply_timeout_s{0.3};   ///< GET_* replies at open (the driver's CanTimeout)
+  double status_timeout_s{0.1};  ///< control-mode changes confirmed by STATUS (10 × 10 ms)
+  int velocity_shift{8};         ///< `[VELOCITY] Shifts`
+  int velocity_timeout_ms{100};  ///< `[VELOCITY] Timeout`
   bool position_move_every_cycle{false};  ///< else POSITION_MOVE only when the target changes
   int tx_queue_frames{256};
   int communication_fault_cycles{10};  ///< command cycles in a row with undelivered frames
-  std::string record{};  ///< when set, all traffic is recorded to this candump log
+  std::string record{};                ///< when set, all traffic is recorded to this candump log
 };
 
 /// Options of the `can` robot backend: one or more buses (the iCub has one per limb).

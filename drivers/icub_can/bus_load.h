@@ -26,7 +26,7 @@ struct BusLoad {
   double status_frames_per_s{0};     ///< forced STATUS plus the change allowance
   double total_frames_per_s{0};
   double capacity_frames_per_s{kWorstCaseFramesPerSecond};
-  double share{0};                   ///< total / capacity
+  double share{0};  ///< total / capacity
   /// "right_arm: 7 joints on 4 boards: 1400 command + 800 broadcast + 4.8 status = 2204.8
   /// frames/s, 29.8 % of 7407 worst-case frames/s at 1 Mbit/s"
   std::string Describe() const;

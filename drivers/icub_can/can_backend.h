@@ -63,9 +63,9 @@ class CanJointGroup final : public hal::JointGroup {
   std::vector<hal::JointLimits> limits_;
   hal::ControlMode mode_{hal::ControlMode::kIdle};
   bool enabled_{false};
-  std::vector<double> position_command_;   // [rad]
-  std::vector<double> velocity_command_;   // [rad/s]
-  std::vector<double> reference_speed_;    // [rad/s]
+  std::vector<double> position_command_;  // [rad]
+  std::vector<double> velocity_command_;  // [rad/s]
+  std::vector<double> reference_speed_;   // [rad/s]
   std::vector<std::int32_t> last_target_ticks_;
   std::vector<std::int16_t> last_speed_;
   std::vector<bool> target_sent_;

@@ -59,8 +59,9 @@ using SetCommandPosition = Int32Command<Opcode::kSetCommandPosition>;  ///< tick
 using SetMinPosition = Int32Command<Opcode::kSetMinPosition>;          ///< ticks
 using SetMaxPosition = Int32Command<Opcode::kSetMaxPosition>;          ///< ticks
 using SetCurrentLimit = Int32Command<Opcode::kSetCurrentLimit>;        ///< board current units
-using SetVelShift = Int16Command<Opcode::kSetVelShift>;      ///< velocity shift, 0..16
-using SetVelTimeout = Int16Command<Opcode::kSetVelTimeout>;  ///< [ms] without VELOCITY_MOVE before stopping
+using SetVelShift = Int16Command<Opcode::kSetVelShift>;                ///< velocity shift, 0..16
+using SetVelTimeout =
+    Int16Command<Opcode::kSetVelTimeout>;  ///< [ms] without VELOCITY_MOVE before stopping
 using SetPGain = Int16Command<Opcode::kSetPGain>;
 using SetDGain = Int16Command<Opcode::kSetDGain>;
 using SetIGain = Int16Command<Opcode::kSetIGain>;
@@ -299,7 +300,8 @@ inline std::uint16_t GetU16(const Frame& f, int at) {
   return static_cast<std::uint16_t>(f.data[at] | (f.data[at + 1] << 8));
 }
 inline std::uint32_t GetU32(const Frame& f, int at) {
-  return static_cast<std::uint32_t>(f.data[at]) | (static_cast<std::uint32_t>(f.data[at + 1]) << 8) |
+  return static_cast<std::uint32_t>(f.data[at]) |
+         (static_cast<std::uint32_t>(f.data[at + 1]) << 8) |
          (static_cast<std::uint32_t>(f.data[at + 2]) << 16) |
          (static_cast<std::uint32_t>(f.data[at + 3]) << 24);
 }

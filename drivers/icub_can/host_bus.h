@@ -57,13 +57,13 @@ struct BoardState {
 
 /// Counters of the protocol layer (the socket's are in socketcan::BusStats).
 struct HostStats {
-  std::uint64_t frames{0};            ///< data frames decoded
-  std::uint64_t malformed{0};         ///< wrong length, impossible address or field: counted and dropped
-  std::uint64_t unsupported{0};       ///< well-formed traffic we do not use
-  std::uint64_t foreign_boards{0};    ///< broadcasts from an address not in the config
+  std::uint64_t frames{0};       ///< data frames decoded
+  std::uint64_t malformed{0};    ///< wrong length, impossible address or field: counted and dropped
+  std::uint64_t unsupported{0};  ///< well-formed traffic we do not use
+  std::uint64_t foreign_boards{0};  ///< broadcasts from an address not in the config
   std::uint64_t replies{0};
-  std::uint64_t commands_seen{0};     ///< other hosts' commands (or a replayed log's)
-  std::uint64_t poll_skipped{0};      ///< RT polls skipped because a non-RT request held the bus
+  std::uint64_t commands_seen{0};  ///< other hosts' commands (or a replayed log's)
+  std::uint64_t poll_skipped{0};   ///< RT polls skipped because a non-RT request held the bus
 };
 
 struct HostBusOptions {
@@ -77,7 +77,8 @@ class HostBus {
  public:
   /// Takes the endpoint (RawSocket on the robot). When config.record is set, the traffic is
   /// recorded there.
-  HostBus(const BusConfig& config, std::unique_ptr<socketcan::Bus> bus, HostBusOptions options = {});
+  HostBus(const BusConfig& config, std::unique_ptr<socketcan::Bus> bus,
+          HostBusOptions options = {});
   ~HostBus();
   HostBus(const HostBus&) = delete;
   HostBus& operator=(const HostBus&) = delete;
@@ -152,9 +153,9 @@ class HostBus {
   HostStats stats_{};
   int undelivered_cycles_{0};
   std::int64_t last_poll_ns_{0};
-  std::int64_t realtime_offset_ns_{0};   // CLOCK_REALTIME − CLOCK_MONOTONIC
-  std::int64_t offset_sampled_ns_{-1};   // refreshed once a second: clock reads cost a
-                                         // system call each on some kernels (user-mode Linux)
+  std::int64_t realtime_offset_ns_{0};  // CLOCK_REALTIME − CLOCK_MONOTONIC
+  std::int64_t offset_sampled_ns_{-1};  // refreshed once a second: clock reads cost a
+                                        // system call each on some kernels (user-mode Linux)
   // The reply a non-real-time Request waits for (touched only while holding busy_).
   bool awaiting_{false};
   bool awaiting_any_data0_{false};

@@ -23,12 +23,18 @@ inline constexpr std::uint8_t kBroadcastAddress = 0xF;  ///< bootloader broadcas
 inline constexpr std::uint8_t kMinBoardAddress = 1;
 inline constexpr std::uint8_t kMaxBoardAddress = 14;
 
-constexpr std::uint8_t IdClass(std::uint32_t id) { return static_cast<std::uint8_t>((id >> 8) & 0x7); }
-constexpr std::uint8_t IdSource(std::uint32_t id) { return static_cast<std::uint8_t>((id >> 4) & 0xF); }
-constexpr std::uint8_t IdLow(std::uint32_t id) { return static_cast<std::uint8_t>(id & 0xF); }
+constexpr std::uint8_t IdClass(std::uint32_t id) {
+  return static_cast<std::uint8_t>((id >> 8) & 0x7);
+}
+constexpr std::uint8_t IdSource(std::uint32_t id) {
+  return static_cast<std::uint8_t>((id >> 4) & 0xF);
+}
+constexpr std::uint8_t IdLow(std::uint32_t id) {
+  return static_cast<std::uint8_t>(id & 0xF);
+}
 constexpr std::uint32_t MakeId(std::uint8_t cls, std::uint8_t source, std::uint8_t low) {
-  return (static_cast<std::uint32_t>(cls & 0x7) << 8) | (static_cast<std::uint32_t>(source & 0xF) << 4) |
-         (low & 0xFu);
+  return (static_cast<std::uint32_t>(cls & 0x7) << 8) |
+         (static_cast<std::uint32_t>(source & 0xF) << 4) | (low & 0xFu);
 }
 
 /// data[0] of a polling frame: bit 7 selects axis 1, bits 6..0 carry the opcode.

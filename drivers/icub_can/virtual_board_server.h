@@ -28,21 +28,22 @@
 namespace cubreach::icub_can {
 
 enum class FaultAction {
-  kSilence,    ///< the board stops transmitting (value ignored)
-  kUnsilence,  ///< it transmits again
-  kLatency,    ///< every board frame is delayed by `value` seconds
-  kDrop,       ///< a share `value` of the board frames is lost
-  kCorrupt,    ///< a share `value` is damaged (truncated and scrambled: malformed at the protocol level)
-  kFaultFlags, ///< STATUS fault flags `value` on `board`/`axis` (0 clears); the axis goes hwFault
-  kCanStatus,  ///< the board's STATUS CAN-status byte (e.g. 2 = bus-off)
-  kBusOff,     ///< a bus-off error frame appears on the bus (what the host's controller would report)
-  kRestart,    ///< a "controller restarted" error frame
+  kSilence,     ///< the board stops transmitting (value ignored)
+  kUnsilence,   ///< it transmits again
+  kLatency,     ///< every board frame is delayed by `value` seconds
+  kDrop,        ///< a share `value` of the board frames is lost
+  kCorrupt,     ///< a share `value` is damaged (truncated and scrambled: malformed at the protocol
+                ///< level)
+  kFaultFlags,  ///< STATUS fault flags `value` on `board`/`axis` (0 clears); the axis goes hwFault
+  kCanStatus,   ///< the board's STATUS CAN-status byte (e.g. 2 = bus-off)
+  kBusOff,   ///< a bus-off error frame appears on the bus (what the host's controller would report)
+  kRestart,  ///< a "controller restarted" error frame
 };
 
 struct FaultEvent {
   double at_s{0.0};  ///< after the server started
   FaultAction action{FaultAction::kSilence};
-  std::string interface{};  ///< "" = the first bus
+  std::string interface {};  ///< "" = the first bus
   int board{1};
   int axis{0};
   double value{0.0};
@@ -53,7 +54,7 @@ struct FaultScenario {
 };
 
 struct BoardServerOptions {
-  double tick_s{0.001};   ///< the boards' control loop (1 ms on the DSP56F807)
+  double tick_s{0.001};  ///< the boards' control loop (1 ms on the DSP56F807)
   /// The server wakes this often and runs the ticks due since the last wake at once: what the
   /// host sends is answered within a wake period, broadcasts go out at the wake after their
   /// slot. 1 ms is the firmware's own rhythm; longer periods cost fewer system calls.
@@ -72,8 +73,8 @@ class BoardServer {
   /// driving the groups of `world` named in the config (joint i of a configured group is joint
   /// i of the world's group of that name). Throws std::invalid_argument when a group is missing
   /// or has another number of joints.
-  BoardServer(const std::vector<BusConfig>& buses, hal::Robot* world,
-              const BusFactory& factory, BoardServerOptions options = {});
+  BoardServer(const std::vector<BusConfig>& buses, hal::Robot* world, const BusFactory& factory,
+              BoardServerOptions options = {});
   ~BoardServer();
   BoardServer(const BoardServer&) = delete;
   BoardServer& operator=(const BoardServer&) = delete;

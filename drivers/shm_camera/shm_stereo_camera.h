@@ -45,7 +45,7 @@ class ShmStereoCamera final : public hal::StereoCamera {
   hal::Status Grab(hal::StereoFrame* frame, std::int64_t timeout_ns) override;
 
   /// Why the last Grab faulted (empty after a good one).
-  const std::string& last_error() const { return error_; }
+  std::string last_error() const override { return error_; }
   const RingGeometry& geometry() const { return geometry_; }
 
  private:

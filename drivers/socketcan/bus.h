@@ -33,10 +33,18 @@ struct BatchResult {
   bool all_sent() const { return queued == 0 && dropped == 0 && errors == 0; }
   void Add(SendResult r) {
     switch (r) {
-      case SendResult::kSent: ++sent; break;
-      case SendResult::kQueued: ++queued; break;
-      case SendResult::kDropped: ++dropped; break;
-      case SendResult::kError: ++errors; break;
+      case SendResult::kSent:
+        ++sent;
+        break;
+      case SendResult::kQueued:
+        ++queued;
+        break;
+      case SendResult::kDropped:
+        ++dropped;
+        break;
+      case SendResult::kError:
+        ++errors;
+        break;
     }
   }
 };
@@ -52,20 +60,21 @@ const char* ToString(ControllerState state);
 
 /// Counters of one endpoint, monotonically increasing from Open.
 struct BusStats {
-  std::uint64_t rx_frames{0};          ///< data frames received
-  std::uint64_t rx_error_frames{0};    ///< error frames received (decoded into the state)
-  std::uint64_t rx_overflow_drops{0};  ///< frames the kernel dropped because our receive queue was full (SO_RXQ_OVFL)
-  std::uint64_t tx_frames{0};          ///< frames accepted by the kernel
-  std::uint64_t tx_deferred{0};        ///< sends that met ENOBUFS/EAGAIN and went to the TX queue
-  std::uint64_t tx_dropped{0};         ///< frames dropped because the TX queue was full
-  std::uint64_t tx_errors{0};          ///< sends refused for another reason
-  std::uint64_t tx_queue_depth{0};     ///< frames waiting in the TX queue now
+  std::uint64_t rx_frames{0};        ///< data frames received
+  std::uint64_t rx_error_frames{0};  ///< error frames received (decoded into the state)
+  std::uint64_t rx_overflow_drops{
+      0};  ///< frames the kernel dropped because our receive queue was full (SO_RXQ_OVFL)
+  std::uint64_t tx_frames{0};            ///< frames accepted by the kernel
+  std::uint64_t tx_deferred{0};          ///< sends that met ENOBUFS/EAGAIN and went to the TX queue
+  std::uint64_t tx_dropped{0};           ///< frames dropped because the TX queue was full
+  std::uint64_t tx_errors{0};            ///< sends refused for another reason
+  std::uint64_t tx_queue_depth{0};       ///< frames waiting in the TX queue now
   std::uint64_t tx_queue_high_water{0};  ///< most frames ever waiting
   // From error frames, per class (Linux include/uapi/linux/can/error.h).
   std::uint64_t bus_off{0};
   std::uint64_t error_passive{0};
   std::uint64_t error_warning{0};
-  std::uint64_t controller_problems{0};  ///< CAN_ERR_CRTL frames (overflows, warnings, passive)
+  std::uint64_t controller_problems{0};      ///< CAN_ERR_CRTL frames (overflows, warnings, passive)
   std::uint64_t rx_controller_overflows{0};  ///< CAN_ERR_CRTL_RX_OVERFLOW
   std::uint64_t tx_controller_overflows{0};  ///< CAN_ERR_CRTL_TX_OVERFLOW
   std::uint64_t protocol_violations{0};
@@ -82,7 +91,7 @@ struct BusState {
   ControllerState controller{ControllerState::kActive};
   std::uint8_t tx_error_count{0};  ///< from error frames with CAN_ERR_CNT, else 0
   std::uint8_t rx_error_count{0};
-  std::int64_t changed_ns{0};      ///< stamp of the error frame that set `controller`
+  std::int64_t changed_ns{0};  ///< stamp of the error frame that set `controller`
 };
 
 /// One CAN endpoint. Not copyable. Send, Flush and Receive never block; one thread at a time

@@ -28,7 +28,7 @@ std::size_t FormatCandumpLine(const Frame& frame, std::string_view iface, char* 
 std::string FormatCandumpLine(const Frame& frame, std::string_view iface);
 
 struct LoggedFrame {
-  Frame frame;        ///< stamp_ns from the line's timestamp
+  Frame frame;  ///< stamp_ns from the line's timestamp
   std::string iface;
 };
 

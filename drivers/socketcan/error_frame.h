@@ -23,7 +23,7 @@ inline constexpr std::uint32_t kNoAck = 0x020;
 inline constexpr std::uint32_t kBusOff = 0x040;
 inline constexpr std::uint32_t kBusError = 0x080;
 inline constexpr std::uint32_t kRestarted = 0x100;
-inline constexpr std::uint32_t kCounters = 0x200;  ///< data[6] / data[7] hold TX / RX error counts
+inline constexpr std::uint32_t kCounters = 0x200;   ///< data[6] / data[7] hold TX / RX error counts
 inline constexpr std::uint32_t kAll = 0x1FFFFFFFU;  ///< CAN_ERR_MASK
 }  // namespace error_class
 

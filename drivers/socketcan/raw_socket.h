@@ -28,19 +28,20 @@ struct Filter {
 bool PassesFilters(const Frame& frame, const std::vector<Filter>& filters);
 
 struct SocketOptions {
-  std::string interface{"vcan0"};
-  std::vector<Filter> filters{};        ///< empty: receive every data frame
-  bool error_frames{true};              ///< subscribe to error frames (CAN_RAW_ERR_FILTER)
+  std::string interface { "vcan0" };
+  std::vector<Filter> filters{};          ///< empty: receive every data frame
+  bool error_frames{true};                ///< subscribe to error frames (CAN_RAW_ERR_FILTER)
   std::uint32_t error_mask{0x1FFFFFFFU};  ///< which error classes (CAN_ERR_MASK = all)
-  bool loopback{true};                  ///< other sockets on this host see our frames (needed for vcan)
-  bool receive_own{false};              ///< this socket also receives what it sent
-  bool timestamps{true};                ///< SO_TIMESTAMPNS receive stamps
-  int receive_buffer_bytes{0};          ///< SO_RCVBUF; 0 keeps the kernel default
+  bool loopback{true};          ///< other sockets on this host see our frames (needed for vcan)
+  bool receive_own{false};      ///< this socket also receives what it sent
+  bool timestamps{true};        ///< SO_TIMESTAMPNS receive stamps
+  int receive_buffer_bytes{0};  ///< SO_RCVBUF; 0 keeps the kernel default
   /// Exceed net.core.rmem_max with SO_RCVBUFFORCE when permitted (CAP_NET_ADMIN), for bursts;
   /// falls back to SO_RCVBUF otherwise.
   bool force_receive_buffer{false};
-  int send_buffer_bytes{0};             ///< SO_SNDBUF; 0 keeps the default. A small one turns a full socket into EAGAIN
-  std::size_t tx_queue_frames{256};     ///< frames kept while the kernel does not take them
+  int send_buffer_bytes{
+      0};  ///< SO_SNDBUF; 0 keeps the default. A small one turns a full socket into EAGAIN
+  std::size_t tx_queue_frames{256};  ///< frames kept while the kernel does not take them
 };
 
 /// Why opening failed, so callers (and tests) can tell the cases apart.

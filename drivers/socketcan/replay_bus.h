@@ -17,9 +17,9 @@ namespace cubreach::socketcan {
 
 struct ReplayOptions {
   std::filesystem::path log{};
-  std::string interface{};  ///< play only the lines of this interface ("" = all)
-  double rate{1.0};         ///< 2 = twice as fast
-  bool loop{false};         ///< start again after the last frame
+  std::string interface {};  ///< play only the lines of this interface ("" = all)
+  double rate{1.0};          ///< 2 = twice as fast
+  bool loop{false};          ///< start again after the last frame
 };
 
 /// Not copyable. Single-threaded like the other buses.

@@ -5,3 +5,13 @@ cubreach_add_test(cv_camera_tests LABELS camera
   SOURCES cv_camera_test.cc
   DEPS cubreach::cv_camera cubreach::vision opencv_imgcodecs
   TIMEOUT 60)
+
+# `cubreach camera grab --config` as a process (label apps: it needs the whole command line).
+if(TARGET cubreach)
+  cubreach_add_test(camera_grab_verb_tests LABELS apps
+    SOURCES camera_grab_verb_test.cc
+    DEPS cubreach::core fmt::fmt opencv_core opencv_imgcodecs
+    TIMEOUT 120)
+  target_compile_definitions(camera_grab_verb_tests PRIVATE CUBREACH_EXE="$<TARGET_FILE:cubreach>")
+  add_dependencies(camera_grab_verb_tests cubreach)
+endif()

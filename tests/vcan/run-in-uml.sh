@@ -156,7 +156,9 @@ INIT
 chmod +x "$work/init.sh"
 
 start=$(date +%s.%N)
-timeout -k 5 "$timeout_s" "$uml" mem=384M root=/dev/root rootfstype=hostfs rootflags=/ rw \
+# 1 GiB: cubreachd locks its memory (mlockall), and with OpenCV's videoio (the `opencv` camera
+# backend) that is ~280 MB of shared libraries; in 384 MB beside the simulator it never started.
+timeout -k 5 "$timeout_s" "$uml" mem=1024M root=/dev/root rootfstype=hostfs rootflags=/ rw \
   "uml_dir=$work" umid=guest init="$work/init.sh" con=null con0=fd:0,fd:1 \
   < /dev/null > "$work/boot.log" 2>&1
 uml_status=$?
