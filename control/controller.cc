@@ -198,6 +198,47 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
 
 Controller::~Controller() = default;
 
+ControllerTunables TunablesOf(const ControllerConfig& config) {
+  return ControllerTunables{config.servo,
+                            config.gaze,
+                            config.max_fit_rms_px,
+                            config.max_border_fraction,
+                            config.max_marker_border_fraction,
+                            config.min_marker_area_px,
+                            config.retarget_m,
+                            config.retarget_min_fill,
+                            config.retarget_hand_clearance_px};
+}
+
+void SetTunables(const ControllerTunables& tunables, ControllerConfig* config) {
+  config->servo = tunables.servo;
+  config->gaze = tunables.gaze;
+  config->max_fit_rms_px = tunables.max_fit_rms_px;
+  config->max_border_fraction = tunables.max_border_fraction;
+  config->max_marker_border_fraction = tunables.max_marker_border_fraction;
+  config->min_marker_area_px = tunables.min_marker_area_px;
+  config->retarget_m = tunables.retarget_m;
+  config->retarget_min_fill = tunables.retarget_min_fill;
+  config->retarget_hand_clearance_px = tunables.retarget_hand_clearance_px;
+}
+
+void Controller::Validate(const ControllerTunables& tunables) {
+  ImageServo::Validate(tunables.servo);
+  GazeController::Validate(tunables.gaze);
+  if (!(tunables.max_fit_rms_px > 0.0) || !(tunables.max_border_fraction >= 0.0) ||
+      !(tunables.max_marker_border_fraction >= 0.0) || tunables.min_marker_area_px < 1 ||
+      !(tunables.retarget_m > 0.0) || !(tunables.retarget_min_fill >= 0.0) ||
+      !(tunables.retarget_hand_clearance_px >= 0.0)) {
+    throw std::invalid_argument("controller: detection gates and re-targeting must be positive");
+  }
+}
+
+void Controller::Retune(const ControllerTunables& tunables) {
+  SetTunables(tunables, &config_);
+  servo_.Retune(tunables.servo);
+  gaze_.Retune(tunables.gaze);
+}
+
 bool Controller::RequestMode(const ModeRequest& request) {
   return requests_.TryPush(request);
 }

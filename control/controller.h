@@ -145,6 +145,24 @@ struct ControllerConfig {
   int telemetry_decimation{1};
 };
 
+/// What may change while the controller runs (a daemon reload): the servo's gains and α
+/// schedule, the gaze's gains and the detection gates. Trivially copyable.
+struct ControllerTunables {
+  ServoConfig servo{};
+  GazeConfig gaze{};
+  double max_fit_rms_px{1.5};
+  double max_border_fraction{0.3};
+  double max_marker_border_fraction{0.0};
+  int min_marker_area_px{6};
+  double retarget_m{0.02};
+  double retarget_min_fill{0.9};
+  double retarget_hand_clearance_px{15.0};
+};
+/// The tunables of `config`.
+ControllerTunables TunablesOf(const ControllerConfig& config);
+/// `config` with `tunables` in place of its own.
+void SetTunables(const ControllerTunables& tunables, ControllerConfig* config);
+
 /// A mode request: a value, so that it crosses into the loop through a lock-free ring.
 struct ModeRequest {
   Mode mode{Mode::kIdle};
@@ -261,6 +279,12 @@ class Controller {
   Controller& operator=(const Controller&) = delete;
 
   const ControllerConfig& config() const { return config_; }
+  /// Throws std::invalid_argument for tunables Retune would refuse (gains, gates).
+  static void Validate(const ControllerTunables& tunables);
+  /// New tunables between two cycles, from the loop's own thread (a daemon reload): a
+  /// running track or reach goes on with its target and its α ramp where it is. Real-time
+  /// safe; call Validate first.
+  void Retune(const ControllerTunables& tunables);
 
   // ----- non-real-time side -----
   /// Queues a request (applied at the next cycle). False when the queue is full.

@@ -41,6 +41,33 @@ kinematics::IcubKinematics KinematicsOf(hal::Robot& robot) {
 }
 
 // The model is only valid where it was babbled: head pose, held wrist yaw, torso, markers.
+// The vision pipeline of `vision`: throws config::ConfigError naming the key (no file) for
+// another number of objects or an unknown colour, and for a database that does not load.
+std::unique_ptr<vision::Pipeline> MakePipeline(const app::VisionConfig& vision) {
+  if (vision.objects.size() != 6) {
+    throw config::ConfigError("", 0, 0, "vision.objects",
+                              fmt::format("the ball and the five hand markers (6 objects) are "
+                                          "needed, {} given",
+                                          vision.objects.size()));
+  }
+  const vision::ColorDatabase db = vision::ColorDatabase::Load(vision.colors);
+  for (std::size_t i = 0; i < vision.objects.size(); ++i) {
+    if (db.Find(vision.objects[i].color) == nullptr) {
+      throw config::ConfigError("", 0, 0, fmt::format("vision.objects[{}].color", i),
+                                fmt::format("'{}' is not in the colour database {}",
+                                            vision.objects[i].color, vision.colors.string()));
+    }
+  }
+  vision::PipelineConfig pipeline;
+  pipeline.objects = vision.objects;
+  pipeline.method = vision.method;
+  try {
+    return std::make_unique<vision::Pipeline>(db, pipeline);
+  } catch (const std::invalid_argument& e) {
+    throw config::ConfigError("", 0, 0, "vision.objects", e.what());
+  }
+}
+
 control::ControllerConfig ControllerConfigFor(const app::DaemonConfig& config,
                                               const control::ForwardModel* model) {
   control::ControllerConfig c = config.controller;
@@ -122,24 +149,16 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
     model = control::ForwardModel::Load(config.model.file);
   }
   if (!config.vision.colors.empty()) {
-    if (config.vision.objects.size() != 6) {
-      throw std::runtime_error(
-          "vision.objects: the ball and the five hand markers (6 objects) are needed");
-    }
-    const vision::ColorDatabase db = vision::ColorDatabase::Load(config.vision.colors);
-    vision::PipelineConfig pipeline;
-    pipeline.objects = config.vision.objects;
-    pipeline.method = config.vision.method;
-    pipeline_ = std::make_unique<vision::Pipeline>(db, pipeline);
+    pipeline_ = MakePipeline(config.vision);
+    vision_colors_ = config.vision.colors.string();
   }
   control::ControllerConfig controller = ControllerConfigFor(config, model.get());
   controller.ball_object = 0;
   controller.marker_objects = {1, 2, 3, 4, 5};
   intrinsics_ =
       cameras_ != nullptr ? cameras_->intrinsics(hal::Eye::kLeft) : hal::CameraIntrinsics{};
-  const hal::CameraIntrinsics& intrinsics = intrinsics_;
-  controller_ = std::make_unique<control::Controller>(controller, KinematicsOf(*robot_), intrinsics,
-                                                      arm, head, torso);
+  controller_ = std::make_unique<control::Controller>(controller, KinematicsOf(*robot_),
+                                                      intrinsics_, arm, head, torso);
   if (model) InstallModel(std::move(model));
   // The centre of the servo's box (the babbling box), with the wrist at its held yaw.
   for (int j = 0; j < control::kNumModelJoints; ++j) {
@@ -154,13 +173,13 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
       throw std::runtime_error("model.dataset: babbling needs vision (vision.objects)");
     }
     writer_ = std::make_unique<control::DatasetWriter>(
-        config.model.dataset, DatasetHeaderFor(config, *robot_, controller, intrinsics));
+        config.model.dataset, DatasetHeaderFor(config, *robot_, controller, intrinsics_));
     dataset_poses_.store(writer_->dataset().num_poses());
     next_pose_.store(writer_->next_pose());
     control::BabblingConfig babbling = config.babbling;
     babbling.marker_objects = {1, 2, 3, 4, 5};
     babbler_ = std::make_unique<control::Babbler>(babbling, arm->limits(), nullptr,
-                                                  std::array{intrinsics, intrinsics});
+                                                  std::array{intrinsics_, intrinsics_});
   }
 }
 
@@ -301,7 +320,28 @@ void Activities::VisionLoop(std::stop_token stop) {
   vision::StereoDetections detections;
   std::array<vision::EyeWindows, 2> windows{};
   auto& hints = controller_->hints();
+  bool search_windows = config_.vision.search_windows;
+  double window_half_size_px = config_.vision.window_half_size_px;
   while (!stop.stop_requested()) {
+    if (vision_next_pending_.load(std::memory_order_acquire)) {
+      std::unique_ptr<VisionSettings> next;
+      {
+        const std::lock_guard lock(vision_next_mutex_);
+        next = std::move(vision_next_);
+        vision_next_pending_.store(false, std::memory_order_release);
+      }
+      if (next != nullptr) {
+        std::swap(pipeline_, next->pipeline);  // the old one goes with `next`, here
+        search_windows = next->search_windows;
+        window_half_size_px = next->window_half_size_px;
+        {
+          const std::lock_guard lock(info_mutex_);
+          vision_colors_ = next->colors;
+        }
+        spdlog::info("cubreachd: vision: reloaded settings in use from frame {}", frames_.load());
+        vision_retunes_.fetch_add(1, std::memory_order_release);
+      }
+    }
     const hal::Status grabbed = cameras_->Grab(&frame, timeout_ns);
     if (grabbed == hal::Status::kTimeout) {
       grab_timeouts_.fetch_add(1, std::memory_order_relaxed);
@@ -309,11 +349,11 @@ void Activities::VisionLoop(std::stop_token stop) {
     }
     if (grabbed != hal::Status::kOk) {
       if (!camera_gone_.exchange(true)) {
-        const std::string why = cameras_->last_error();
-        spdlog::error("cubreachd: vision: the cameras failed ({}); asking again every 100 ms",
-                      why.empty() ? std::string(hal::ToString(grabbed)) : why);
+        std::string why = cameras_->last_error();
+        if (why.empty()) why = hal::ToString(grabbed);
+        spdlog::error("cubreachd: vision: the cameras failed ({}); asking again every 100 ms", why);
         const std::lock_guard lock(info_mutex_);
-        camera_error_ = why.empty() ? std::string(hal::ToString(grabbed)) : why;
+        camera_error_ = std::move(why);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       continue;
@@ -324,9 +364,9 @@ void Activities::VisionLoop(std::stop_token stop) {
     }
     hints.Update();
     const bool use_windows =
-        config_.vision.search_windows &&
+        search_windows &&
         control::MarkerSearchWindows(hints.read_buffer(), controller_->config().marker_objects,
-                                     config_.vision.window_half_size_px, &windows);
+                                     window_half_size_px, &windows);
     const auto t0 = std::chrono::steady_clock::now();
     pipeline_->Detect(frame, use_windows ? &windows : nullptr, &detections);
     const double ms =
@@ -336,6 +376,21 @@ void Activities::VisionLoop(std::stop_token stop) {
     last_capture_ns_.store(frame.capture_ns(), std::memory_order_release);
     frames_.fetch_add(1, std::memory_order_relaxed);
   }
+}
+
+void Activities::RetuneVision(const app::VisionConfig& vision) {
+  if (config_.vision.colors.empty()) {  // (pipeline_ is the vision thread's)
+    throw config::ConfigError("", 0, 0, "vision.colors",
+                              "the daemon started without vision: needs a restart");
+  }
+  auto next = std::make_unique<VisionSettings>();
+  next->pipeline = MakePipeline(vision);
+  next->search_windows = vision.search_windows;
+  next->window_half_size_px = vision.window_half_size_px;
+  next->colors = vision.colors.string();
+  const std::lock_guard lock(vision_next_mutex_);
+  vision_next_ = std::move(next);  // an earlier one not taken yet is replaced
+  vision_next_pending_.store(true, std::memory_order_release);
 }
 
 control::ModeRequest Activities::MakeRequest(control::Mode mode) {
@@ -519,6 +574,11 @@ std::string Activities::camera_error() const {
   return camera_error_;
 }
 
+std::string Activities::vision_colors() const {
+  const std::lock_guard lock(info_mutex_);
+  return vision_colors_;
+}
+
 nlohmann::json Activities::Info() const {
   nlohmann::json model = nullptr;
   if (has_model()) {
@@ -571,7 +631,8 @@ nlohmann::json Activities::Info() const {
           {"cameras", cameras_ != nullptr ? config_.cameras.backend : "none"},
           {"vision",
            {{"running", vision_thread_.joinable()},
-            {"colors", config_.vision.colors.string()},
+            {"colors", vision_colors()},
+            {"reloads", vision_retunes_.load(std::memory_order_acquire)},
             {"frames", frames_.load()},
             {"grab_timeouts", grab_timeouts_.load()},
             {"cameras_failed", camera_gone_.load()},

@@ -79,6 +79,9 @@ class ActivityRunner {
   /// file cannot be used.
   virtual bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                               std::string* error) = 0;
+  /// A reload's controller tunables, between two cycles on the loop's thread (already
+  /// validated: control::Controller::Validate). Real-time safe.
+  virtual void Retune(const control::ControllerTunables& tunables) = 0;
 };
 
 /// The real activities: controller, model, babbling dataset, training and vision thread on a
@@ -120,6 +123,16 @@ class Activities final : public ActivityRunner {
   bool has_dataset() const override { return dataset_poses_.load(std::memory_order_acquire) > 0; }
   bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                       std::string* error) override;
+  void Retune(const control::ControllerTunables& tunables) override {
+    controller_->Retune(tunables);
+  }
+
+  /// A reload's vision settings (colour database, objects' thresholds, fit method, search
+  /// windows), from the reloading thread: the new pipeline is built here (~0.1 s) and the
+  /// vision thread takes it before its next frame. Throws config::ConfigError (its key set,
+  /// no file) when they cannot be used (an unknown colour, another number of objects, no
+  /// vision at start); the running ones stay.
+  void RetuneVision(const app::VisionConfig& vision);
 
   /// The newest telemetry record (features, targets, errors) of the last cycle, or null
   /// before the first. The loop's thread only (the recorder).
@@ -205,6 +218,20 @@ class Activities final : public ActivityRunner {
   std::string camera_error_;  // the last failure's reason, under info_mutex_ (kept after it)
   std::string camera_error() const;
   std::atomic<double> detect_ms_max_{0.0};
+
+  // A reload's vision settings: RetuneVision's thread → the vision thread.
+  struct VisionSettings {
+    std::unique_ptr<vision::Pipeline> pipeline;
+    bool search_windows{true};
+    double window_half_size_px{40.0};
+    std::string colors;  // the colour database file, for Info
+  };
+  std::mutex vision_next_mutex_;
+  std::unique_ptr<VisionSettings> vision_next_;  // under vision_next_mutex_
+  std::atomic<bool> vision_next_pending_{false};
+  std::atomic<std::uint64_t> vision_retunes_{0};  // taken by the vision thread
+  std::string vision_colors_;                     // in use, under info_mutex_
+  std::string vision_colors() const;
 };
 
 }  // namespace cubreach::daemon

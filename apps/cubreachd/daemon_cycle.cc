@@ -9,7 +9,9 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
+#include "core/config_schema.h"
 #include "rt/clock.h"
 
 namespace cubreach::daemon {
@@ -95,6 +97,36 @@ nlohmann::json ActivityToJson(const DaemonStatus& s) {
           {"head_deg", Degrees(c.head)}};
 }
 
+// A config section as JSON: scalars that read as JSON (numbers, booleans) are that, names
+// stay strings.
+nlohmann::json YamlToJson(const YAML::Node& node) {
+  if (node.IsMap()) {
+    nlohmann::json out = nlohmann::json::object();
+    for (const auto& entry : node) out[entry.first.as<std::string>()] = YamlToJson(entry.second);
+    return out;
+  }
+  if (node.IsSequence()) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const auto& element : node) out.push_back(YamlToJson(element));
+    return out;
+  }
+  if (!node.IsScalar()) return nullptr;
+  const std::string& text = node.Scalar();
+  return nlohmann::json::accept(text) ? nlohmann::json::parse(text) : nlohmann::json(text);
+}
+
+nlohmann::json ControllerTunablesToJson(const control::ControllerTunables& t) {
+  return {{"servo", YamlToJson(config::Codec<control::ServoConfig>::Dump(t.servo))},
+          {"gaze", YamlToJson(config::Codec<control::GazeConfig>::Dump(t.gaze))},
+          {"max_fit_rms_px", t.max_fit_rms_px},
+          {"max_border_fraction", t.max_border_fraction},
+          {"max_marker_border_fraction", t.max_marker_border_fraction},
+          {"min_marker_area_px", t.min_marker_area_px},
+          {"retarget_m", t.retarget_m},
+          {"retarget_min_fill", t.retarget_min_fill},
+          {"retarget_hand_clearance_px", t.retarget_hand_clearance_px}};
+}
+
 nlohmann::json FaultToJson(const control::FaultRecord& fault) {
   if (!fault.faulted()) return nullptr;
   return {{"cause", control::ToString(fault.cause)},
@@ -129,6 +161,7 @@ DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunab
 
 DaemonCycle::PreparedTunables DaemonCycle::Prepare(const DaemonTunables& tunables) const {
   control::FaultMonitor::Validate(tunables.safety);
+  control::Controller::Validate(tunables.controller);
   PreparedTunables prepared;
   prepared.tunables = tunables;
   for (std::size_t g = 0; g < groups_.size(); ++g) {
@@ -167,6 +200,7 @@ void DaemonCycle::ApplyTunables(const PreparedTunables& prepared, std::uint64_t 
   }
   // A hold already written is limited again: a wider margin pulls it into the new box.
   if (posture_ == Posture::kHold) converging_.fill(true);
+  if (activities_ != nullptr) activities_->Retune(prepared.tunables.controller);
   tunables_generation_ = prepared.generation;
   tunables_cycle_ = cycle;
   if (events_ != nullptr) {
@@ -623,7 +657,8 @@ nlohmann::json StatusToJson(const DaemonStatus& s) {
                              {"limits",
                               {{"position_margin_deg", limits.position_margin_deg},
                                {"velocity_fraction", limits.velocity_fraction},
-                               {"max_velocity_deg_s", limits.max_velocity_deg_s}}}};
+                               {"max_velocity_deg_s", limits.max_velocity_deg_s}}},
+                             {"controller", ControllerTunablesToJson(s.tunables.controller)}};
   return {{"running", s.running},
           {"stopping", s.stopping},
           {"cycle", s.cycle},

@@ -45,6 +45,8 @@ namespace cubreach::daemon {
 struct DaemonTunables {
   control::FaultMonitorConfig safety{};
   control::SetpointLimiterConfig limits{};  ///< for every joint group
+  /// The controller's gains, α schedule and detection gates (for the activities, if any).
+  control::ControllerTunables controller{};
 };
 
 /// Cycles a shutdown waits for groups that answered kBusy before it stops anyway.
@@ -146,11 +148,14 @@ class DaemonCycle {
   bool shutdown_done() const { return shutdown_done_.load(std::memory_order_acquire); }
 
   /// Hands new tunables to the loop, which takes them at the start of its next cycle (all
-  /// at once; a latched fault, the overrun streak and the last set-points are kept). Built
-  /// here, off the loop: throws std::invalid_argument (nothing handed over) when the limits
-  /// leave a group's joints no room. Returns the generation the status will show once the
+  /// at once; a latched fault, the overrun streak, the last set-points and a running track
+  /// or reach are kept). Built here, off the loop: throws std::invalid_argument (nothing
+  /// handed over) when the limits leave a group's joints no room or the controller's
+  /// tunables are invalid. Returns the generation the status will show once the
   /// loop applied it.
   std::uint64_t Retune(const DaemonTunables& tunables);
+  /// Throws as Retune would, handing nothing over.
+  void Validate(const DaemonTunables& tunables) const { (void)Prepare(tunables); }
   /// The latest status the loop published (a copy).
   DaemonStatus status();
   /// The positions the daemon last wrote to group `g` (the hold's set-points, as the limiter

@@ -142,7 +142,8 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   std::optional<daemon::FeatureSample> features;
   if (activities) features.emplace();
   // Absolute, so that errors name the file wherever the daemon was started from.
-  daemon::Reloader reloader(std::filesystem::absolute(config_file), config, &cycle);
+  daemon::Reloader reloader(std::filesystem::absolute(config_file), config, &cycle,
+                            activities.get());
   // Recording (`record start|stop`): the loop fills a row after each cycle; a writer thread
   // writes them. Declared before the socket, which uses it.
   daemon::RecordingSetup recording;

@@ -2,6 +2,7 @@
 
 #include <map>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
 #include <fmt/format.h>
@@ -40,31 +41,62 @@ Flat FlatConfig(const app::DaemonConfig& config) {
   return flat;
 }
 
-// The limiter refuses a margin that leaves a joint no room: the file's `limits.
-// position_margin_deg`, located where it is written.
-config::ConfigError LimitsError(const std::filesystem::path& file, const std::string& message) {
+// `message` about `key` ("vision.objects[2].color"), located where the file writes it (line
+// 0 when it does not: a default).
+config::ConfigError ErrorAt(const std::filesystem::path& file, const std::string& key,
+                            const std::string& message) {
   int line = 0;
   int column = 0;
   try {
-    const YAML::Node margin = config::ParseYamlFile(file)["limits"]["position_margin_deg"];
-    if (margin && margin.Mark().line >= 0) {
-      line = margin.Mark().line + 1;
-      column = margin.Mark().column + 1;
+    YAML::Node node = config::ParseYamlFile(file);
+    std::size_t at = 0;
+    while (node && at < key.size()) {
+      const std::size_t end = key.find_first_of(".[", at);
+      const std::string name = key.substr(at, end == std::string::npos ? end : end - at);
+      if (!name.empty()) node.reset(node[name]);
+      at = end == std::string::npos ? key.size() : end + 1;
+      if (end != std::string::npos && key[end] == '[') {
+        const std::size_t close = key.find(']', at);
+        node.reset(node[std::stoul(key.substr(at, close - at))]);
+        at = close + 1 < key.size() && key[close + 1] == '.' ? close + 2 : close + 1;
+      }
+    }
+    if (node && node.Mark().line >= 0) {
+      line = node.Mark().line + 1;
+      column = node.Mark().column + 1;
     }
   } catch (const std::exception&) {
     // Loaded a moment ago; if it went since, the message says enough without a line.
   }
-  return config::ConfigError(file.string(), line, column, "limits.position_margin_deg", message);
+  return config::ConfigError(file.string(), line, column, key, message);
+}
+
+bool IsVisionTunableKey(std::string_view key) {
+  return key == "vision.colors" || key == "vision.objects" || key.starts_with("vision.objects[") ||
+         key == "vision.method" || key == "vision.search_windows" ||
+         key == "vision.window_half_size_px";
 }
 
 }  // namespace
 
 DaemonTunables TunablesOf(const app::DaemonConfig& config) {
-  return DaemonTunables{config.safety, config.limits};
+  return DaemonTunables{config.safety, config.limits, control::TunablesOf(config.controller)};
 }
 
 bool IsTunableKey(std::string_view key) {
-  return key.starts_with("safety.") || key.starts_with("limits.");
+  static constexpr std::string_view kControllerGates[] = {"controller.max_fit_rms_px",
+                                                          "controller.max_border_fraction",
+                                                          "controller.max_marker_border_fraction",
+                                                          "controller.min_marker_area_px",
+                                                          "controller.retarget_m",
+                                                          "controller.retarget_min_fill",
+                                                          "controller.retarget_hand_clearance_px"};
+  if (key.starts_with("safety.") || key.starts_with("limits.")) return true;
+  if (key.starts_with("controller.servo.") || key.starts_with("controller.gaze.")) return true;
+  for (std::string_view gate : kControllerGates) {
+    if (key == gate) return true;
+  }
+  return IsVisionTunableKey(key);
 }
 
 ReloadPlan PlanReload(const std::filesystem::path& file, const app::DaemonConfig& running) {
@@ -73,6 +105,12 @@ ReloadPlan PlanReload(const std::filesystem::path& file, const app::DaemonConfig
   plan.next = running;
   plan.next.safety = loaded.safety;
   plan.next.limits = loaded.limits;
+  control::SetTunables(control::TunablesOf(loaded.controller), &plan.next.controller);
+  plan.next.vision.colors = loaded.vision.colors;
+  plan.next.vision.objects = loaded.vision.objects;
+  plan.next.vision.method = loaded.vision.method;
+  plan.next.vision.search_windows = loaded.vision.search_windows;
+  plan.next.vision.window_half_size_px = loaded.vision.window_half_size_px;
   const Flat before = FlatConfig(running);
   const Flat after = FlatConfig(loaded);
   Flat keys = before;
@@ -85,6 +123,7 @@ ReloadPlan PlanReload(const std::filesystem::path& file, const app::DaemonConfig
     if (old_value == new_value) continue;
     if (IsTunableKey(key)) {
       plan.changed.push_back(fmt::format("{}: {} -> {}", key, old_value, new_value));
+      plan.vision_changed = plan.vision_changed || IsVisionTunableKey(key);
     } else {
       plan.needs_restart.push_back(fmt::format("{} changed: needs a restart", key));
     }
@@ -110,11 +149,27 @@ nlohmann::json Reloader::Reload(std::int64_t id, std::chrono::milliseconds apply
   } catch (const config::ConfigError& e) {
     return refuse(e);
   }
+  const DaemonTunables tunables = TunablesOf(plan.next);
   try {
-    generation = cycle_->Retune(TunablesOf(plan.next));
+    control::Controller::Validate(tunables.controller);
   } catch (const std::invalid_argument& e) {
-    return refuse(LimitsError(file_, e.what()));
+    return refuse(ErrorAt(file_, "controller", e.what()));
   }
+  try {
+    cycle_->Validate(tunables);
+  } catch (const std::invalid_argument& e) {
+    return refuse(ErrorAt(file_, "limits.position_margin_deg", e.what()));
+  }
+  // Vision last of the checks, as it hands its pipeline over when it builds: the loop's part
+  // can no longer be refused.
+  if (plan.vision_changed && activities_ != nullptr) {
+    try {
+      activities_->RetuneVision(plan.next.vision);
+    } catch (const config::ConfigError& e) {
+      return refuse(e.file().empty() ? ErrorAt(file_, e.key(), e.message()) : e);
+    }
+  }
+  generation = cycle_->Retune(tunables);
   running_ = plan.next;  // handed over: the loop takes it at its next cycle
   for (const std::string& change : plan.changed) spdlog::info("cubreachd: reload: {}", change);
   for (const std::string& key : plan.needs_restart) spdlog::warn("cubreachd: reload: {}", key);

@@ -1,11 +1,14 @@
 #pragma once
 
 /// @file
-/// SIGHUP and `ctl reload`: re-read the daemon's config file and hand its tunables (the
-/// `safety:` and `limits:` sections) to the running loop. A file that does not load keeps the
-/// running config and says where it is wrong (file, line, key). Keys that need a restart
-/// (everything else: backend, loop, realtime, logging, control socket) are reported and not
-/// applied.
+/// SIGHUP and `ctl reload`: re-read the daemon's config file and hand its tunables to the
+/// running daemon: the `safety:` and `limits:` sections and the controller's gains, α
+/// schedule and detection gates to the loop (between two cycles, all at once), the vision
+/// settings (colour database, objects' thresholds, fit method, search windows) to the vision
+/// thread (before its next frame). A file that does not load keeps the running config and
+/// says where it is wrong (file, line, key). Keys that need a restart (everything else:
+/// backends, loop, realtime, logging, control socket, model, babbling, the controller's set-up)
+/// are reported and not applied.
 
 #include <chrono>
 #include <cstdint>
@@ -36,6 +39,8 @@ struct ReloadPlan {
   std::vector<std::string> changed;
   /// As "loop.period_s changed: needs a restart" (not applied).
   std::vector<std::string> needs_restart;
+  /// A vision tunable changes: the vision thread gets a new pipeline.
+  bool vision_changed{false};
 };
 
 /// Loads `file` (as cubreachd does at start, backend options checked) and compares it with
@@ -45,14 +50,19 @@ ReloadPlan PlanReload(const std::filesystem::path& file, const app::DaemonConfig
 /// Reloads for the daemon; one at a time (SIGHUP and the socket may ask together).
 class Reloader {
  public:
-  /// `cycle` must outlive the reloader.
-  Reloader(std::filesystem::path file, app::DaemonConfig running, DaemonCycle* cycle)
-      : file_(std::move(file)), running_(std::move(running)), cycle_(cycle) {}
+  /// `cycle` and `activities` (null: none; vision is then not reloaded) must outlive the
+  /// reloader.
+  Reloader(std::filesystem::path file, app::DaemonConfig running, DaemonCycle* cycle,
+           Activities* activities = nullptr)
+      : file_(std::move(file)),
+        running_(std::move(running)),
+        cycle_(cycle),
+        activities_(activities) {}
 
   /// Plans, hands the tunables to the loop and waits up to `apply_timeout` for the loop to
   /// use them. Returns the reply to `ctl reload` (id `id`) and logs the outcome. A bad file
-  /// (or limits the joints cannot take) is an error reply naming file, line and key; the
-  /// running config stays.
+  /// (or limits the joints cannot take, a colour the database lacks) is an error reply naming
+  /// file, line and key; the running config stays.
   nlohmann::json Reload(std::int64_t id,
                         std::chrono::milliseconds apply_timeout = std::chrono::milliseconds(2000));
 
@@ -63,6 +73,7 @@ class Reloader {
   std::filesystem::path file_;
   app::DaemonConfig running_;
   DaemonCycle* cycle_;
+  Activities* activities_;
 };
 
 }  // namespace cubreach::daemon

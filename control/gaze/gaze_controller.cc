@@ -26,10 +26,14 @@ HeadArray ToArray(const HeadVector& q) {
 
 const char* ToString(GazeStatus status) {
   switch (status) {
-    case GazeStatus::kIdle: return "idle";
-    case GazeStatus::kSearching: return "searching";
-    case GazeStatus::kTracking: return "tracking";
-    case GazeStatus::kCentred: return "centred";
+    case GazeStatus::kIdle:
+      return "idle";
+    case GazeStatus::kSearching:
+      return "searching";
+    case GazeStatus::kTracking:
+      return "tracking";
+    case GazeStatus::kCentred:
+      return "centred";
   }
   return "?";
 }
@@ -39,12 +43,7 @@ void GazeController::Configure(const kin::IcubKinematics& kinematics,
                                const hal::CameraIntrinsics& intrinsics, const HeadVector& lo,
                                const HeadVector& hi, const GazeConfig& config) {
   if (!((hi - lo).minCoeff() >= 0.0)) throw std::invalid_argument("gaze: inverted head box");
-  if (!(config.gain_per_s > 0.0) || !(config.max_velocity_deg_s > 0.0) ||
-      !(config.centred_px > 0.0) || !(config.default_range_m > 0.0) ||
-      config.average_frames < 1 || config.average_frames > kMaxAverage) {
-    throw std::invalid_argument("gaze: gains, speed, tolerance and range must be positive, "
-                                "average_frames in [1, 32]");
-  }
+  Validate(config);
   kinematics_ = kinematics;
   torso_ = torso;
   intrinsics_ = intrinsics;
@@ -52,6 +51,21 @@ void GazeController::Configure(const kin::IcubKinematics& kinematics,
   hi_ = hi;
   config_ = config;
   Reset();
+}
+
+void GazeController::Validate(const GazeConfig& config) {
+  if (!(config.gain_per_s > 0.0) || !(config.max_velocity_deg_s > 0.0) ||
+      !(config.centred_px > 0.0) || !(config.default_range_m > 0.0) || config.average_frames < 1 ||
+      config.average_frames > kMaxAverage) {
+    throw std::invalid_argument(
+        "gaze: gains, speed, tolerance and range must be positive, "
+        "average_frames in [1, 32]");
+  }
+}
+
+void GazeController::Retune(const GazeConfig& config) {
+  if (config.average_frames != config_.average_frames) num_samples_ = next_sample_ = 0;
+  config_ = config;
 }
 
 void GazeController::Reset() {
@@ -125,7 +139,8 @@ bool GazeController::centred_estimate(Eigen::Vector3d* mean, double* spread_m, i
   for (int i = 0; i < num_samples_; ++i) m += samples_[static_cast<std::size_t>(i)];
   m /= num_samples_;
   double s2 = 0.0;
-  for (int i = 0; i < num_samples_; ++i) s2 += (samples_[static_cast<std::size_t>(i)] - m).squaredNorm();
+  for (int i = 0; i < num_samples_; ++i)
+    s2 += (samples_[static_cast<std::size_t>(i)] - m).squaredNorm();
   *mean = m;
   *spread_m = std::sqrt(s2 / num_samples_);
   *frames = num_samples_;
@@ -158,10 +173,10 @@ GazeStatus GazeController::Step(double now_s, double dt_s, const HeadVector& q_m
   }
   J.col(kin::kNeckRoll).setZero();  // held: rolling the head does not help to look at a point
   HeadVector rest = HeadVector::Zero();
-  rest(kin::kEyesTilt) =
-      config_.rest_gain_per_s * (config_.eyes_tilt_rest_deg * kDegToRad - q_command(kin::kEyesTilt));
-  rest(kin::kEyesVersion) = config_.rest_gain_per_s *
-                            (config_.eyes_version_rest_deg * kDegToRad - q_command(kin::kEyesVersion));
+  rest(kin::kEyesTilt) = config_.rest_gain_per_s *
+                         (config_.eyes_tilt_rest_deg * kDegToRad - q_command(kin::kEyesTilt));
+  rest(kin::kEyesVersion) = config_.rest_gain_per_s * (config_.eyes_version_rest_deg * kDegToRad -
+                                                       q_command(kin::kEyesVersion));
   // A joint at its box edge that the law drives further out is taken out and the rest solved
   // again: clamping afterwards would leave the image error wherever the clamp bites.
   using HeadMatrix = Eigen::Matrix<double, kin::kHeadJoints, kin::kHeadJoints>;
@@ -176,8 +191,8 @@ GazeStatus GazeController::Step(double now_s, double dt_s, const HeadVector& q_m
         rest_f(j) = 0.0;
       }
     }
-    const Eigen::Matrix4d A = Jf * Jf.transpose() +
-                              config_.damping_px * config_.damping_px * Eigen::Matrix4d::Identity();
+    const Eigen::Matrix4d A =
+        Jf * Jf.transpose() + config_.damping_px * config_.damping_px * Eigen::Matrix4d::Identity();
     const Eigen::Matrix<double, kin::kHeadJoints, 4> Jpinv =
         Jf.transpose() * A.ldlt().solve(Eigen::Matrix4d::Identity());
     HeadMatrix N = HeadMatrix::Identity() - Jpinv * Jf;
@@ -217,8 +232,7 @@ namespace cubreach::config {
 void Schema<control::GazeConfig>::Describe(Fields<control::GazeConfig>* f) {
   using C = control::GazeConfig;
   f->Add("gain_per_s", &C::gain_per_s, "Image-error gain [1/s]", Range{0.01, 100.0});
-  f->Add("damping_px", &C::damping_px, "Damping of the pseudo-inverse [px/rad]",
-         Range{0.0, 1e4});
+  f->Add("damping_px", &C::damping_px, "Damping of the pseudo-inverse [px/rad]", Range{0.0, 1e4});
   f->Add("rest_gain_per_s", &C::rest_gain_per_s,
          "Gain of the secondary task that centres the eyes in the head [1/s]", Range{0.0, 100.0});
   f->Add("eyes_tilt_rest_deg", &C::eyes_tilt_rest_deg, "Eye tilt at rest [deg]",
@@ -232,8 +246,7 @@ void Schema<control::GazeConfig>::Describe(Fields<control::GazeConfig>* f) {
   f->Add("centred_hold_s", &C::centred_hold_s, "Time centred before it counts [s]",
          Range{0.0, 10.0});
   f->Add("default_range_m", &C::default_range_m,
-         "Range assumed for a ball seen by one eye only, before any stereo [m]",
-         Range{0.05, 10.0});
+         "Range assumed for a ball seen by one eye only, before any stereo [m]", Range{0.05, 10.0});
   f->Add("lost_after_s", &C::lost_after_s, "Unseen this long: searching [s]", Range{0.01, 60.0});
   f->Add("average_frames", &C::average_frames,
          "Centred frames averaged into the ball's position (1-32)", Range{1, 32});

@@ -42,18 +42,18 @@ enum class GazeStatus : std::uint8_t {
 const char* ToString(GazeStatus status);
 
 struct GazeConfig {
-  double gain_per_s{4.0};          ///< image-error gain [1/s]
-  double damping_px{20.0};         ///< λ of the damped pseudo-inverse [px/rad]
-  double rest_gain_per_s{1.0};     ///< secondary task: eyes back to rest [1/s]
+  double gain_per_s{4.0};            ///< image-error gain [1/s]
+  double damping_px{20.0};           ///< λ of the damped pseudo-inverse [px/rad]
+  double rest_gain_per_s{1.0};       ///< secondary task: eyes back to rest [1/s]
   double eyes_tilt_rest_deg{-10.0};  ///< where the eyes rest in the head (mid-range)
   double eyes_version_rest_deg{0.0};
   double max_velocity_deg_s{60.0};
-  double centred_px{1.5};      ///< |error| in each eye below this counts as centred [px]
-  double centred_hold_s{0.3};  ///< for this long
+  double centred_px{1.5};       ///< |error| in each eye below this counts as centred [px]
+  double centred_hold_s{0.3};   ///< for this long
   double default_range_m{0.5};  ///< range assumed for a ball seen by one eye before any stereo
   double lost_after_s{1.0};     ///< unseen this long: searching again
   int average_frames{10};       ///< centred frames averaged into the ball's position (≤ 32)
-  bool sphere_centre{true};  ///< correct the ellipse centre to the sphere centre's image
+  bool sphere_centre{true};     ///< correct the ellipse centre to the sphere centre's image
 };
 
 /// The ball's image in one frame of the tracked object (already reduced to points).
@@ -78,6 +78,12 @@ class GazeController {
                  const hal::CameraIntrinsics& intrinsics, const HeadVector& lo,
                  const HeadVector& hi, const GazeConfig& config);
   const GazeConfig& config() const { return config_; }
+  /// Throws std::invalid_argument for bad gains (see Configure).
+  static void Validate(const GazeConfig& config);
+  /// New gains between two frames (a daemon reload): what is known of the ball and the
+  /// centred state are kept; another average_frames starts the average afresh. Real-time
+  /// safe; call Validate first.
+  void Retune(const GazeConfig& config);
 
   /// Starts looking (forgets the centred state, keeps what is known of the ball).
   void Start(double now_s);

@@ -100,13 +100,20 @@ JointVector Solve(const ServoTarget& t, const FeatureVector& s, const FeatureJac
 
 const char* ToString(ServoStatus status) {
   switch (status) {
-    case ServoStatus::kIdle: return "idle";
-    case ServoStatus::kRunning: return "running";
-    case ServoStatus::kConverged: return "converged";
-    case ServoStatus::kNoProgress: return "no-progress";
-    case ServoStatus::kOutOfReach: return "out-of-reach";
-    case ServoStatus::kTimeout: return "timeout";
-    case ServoStatus::kFault: return "fault";
+    case ServoStatus::kIdle:
+      return "idle";
+    case ServoStatus::kRunning:
+      return "running";
+    case ServoStatus::kConverged:
+      return "converged";
+    case ServoStatus::kNoProgress:
+      return "no-progress";
+    case ServoStatus::kOutOfReach:
+      return "out-of-reach";
+    case ServoStatus::kTimeout:
+      return "timeout";
+    case ServoStatus::kFault:
+      return "fault";
   }
   return "?";
 }
@@ -130,20 +137,28 @@ void ImageServo::Configure(const ServoConfig& config, const JointVector& min_pos
   if (!((max_position - min_position).minCoeff() > 0.0)) {
     throw std::invalid_argument("servo: joint box is empty or inverted");
   }
-  if (!(config.gain_start_per_s > 0.0) || !(config.gain_end_per_s > 0.0) ||
-      !(config.gain_ramp_s >= 0.0) || !(config.damping_px >= 0.0) ||
-      !(config.max_velocity_deg_s > 0.0) || !(config.converged_px > 0.0) ||
-      !(config.progress_window_s > 0.0) || !(config.timeout_s > 0.0)) {
-    throw std::invalid_argument("servo: gains, speeds, tolerances and times must be positive");
-  }
+  Validate(config);
   config_ = config;
   lo_ = min_position;
   hi_ = max_position;
   status_ = ServoStatus::kIdle;
 }
 
-void ImageServo::Errors(const ServoTarget& target, const FeatureVector& features,
-                        double* max_px, double* rms_px) {
+void ImageServo::Validate(const ServoConfig& config) {
+  if (!(config.gain_start_per_s > 0.0) || !(config.gain_end_per_s > 0.0) ||
+      !(config.gain_ramp_s >= 0.0) || !(config.damping_px >= 0.0) ||
+      !(config.max_velocity_deg_s > 0.0) || !(config.converged_px > 0.0) ||
+      !(config.progress_window_s > 0.0) || !(config.timeout_s > 0.0)) {
+    throw std::invalid_argument("servo: gains, speeds, tolerances and times must be positive");
+  }
+}
+
+void ImageServo::Retune(const ServoConfig& config) {
+  config_ = config;
+}
+
+void ImageServo::Errors(const ServoTarget& target, const FeatureVector& features, double* max_px,
+                        double* rms_px) {
   double max2 = 0.0, sum2 = 0.0, weight = 0.0;
   for (int m = 0; m < kNumMarkers; ++m) {
     // A stereo point's error as a 3D point's motion can remove it (what the law servoes).
@@ -235,8 +250,8 @@ ServoStatus ImageServo::Step(const ServoInput& in, JointVector* q_next) {
   limited_ = frozen;
 
   // --- α(t): the scheduled gain, then the speed clamp.
-  const double ramp = config_.gain_ramp_s > 0.0 ? std::min(1.0, elapsed_s_ / config_.gain_ramp_s)
-                                                : 1.0;
+  const double ramp =
+      config_.gain_ramp_s > 0.0 ? std::min(1.0, elapsed_s_ / config_.gain_ramp_s) : 1.0;
   const double gain =
       config_.gain_start_per_s + ramp * (config_.gain_end_per_s - config_.gain_start_per_s);
   last_step_ = gain * dq;

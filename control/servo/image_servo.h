@@ -30,7 +30,7 @@
 namespace cubreach::control {
 
 enum class ServoStatus : std::uint8_t {
-  kIdle,        ///< not started
+  kIdle,  ///< not started
   kRunning,
   kConverged,   ///< the target is reached (the servo keeps holding it if stepped further)
   kNoProgress,  ///< stalled away from the target with no joint at a limit
@@ -45,14 +45,14 @@ inline bool Finished(ServoStatus s) {
 }
 
 struct ServoConfig {
-  double gain_start_per_s{1.0};  ///< α(t)/Δt right after a start [1/s]
-  double gain_end_per_s{4.0};    ///< α(t)/Δt after the ramp [1/s]
-  double gain_ramp_s{0.5};       ///< linear ramp from start to end gain [s]
-  double damping_px{10.0};       ///< λ of the damped least squares [px/rad]
+  double gain_start_per_s{1.0};     ///< α(t)/Δt right after a start [1/s]
+  double gain_end_per_s{4.0};       ///< α(t)/Δt after the ramp [1/s]
+  double gain_ramp_s{0.5};          ///< linear ramp from start to end gain [s]
+  double damping_px{10.0};          ///< λ of the damped least squares [px/rad]
   double max_velocity_deg_s{30.0};  ///< cap on any joint's step speed [deg/s]
-  double limit_margin_deg{2.0};  ///< a joint this close to its box edge is not driven further
-  double converged_px{0.5};      ///< largest point error accepted as converged [px]
-  double converged_hold_s{0.2};  ///< for this long [s]
+  double limit_margin_deg{2.0};     ///< a joint this close to its box edge is not driven further
+  double converged_px{0.5};         ///< largest point error accepted as converged [px]
+  double converged_hold_s{0.2};     ///< for this long [s]
   double progress_window_s{2.0};
   double progress_min_fraction{0.03};  ///< of the error, per window
   double timeout_s{30.0};
@@ -84,8 +84,8 @@ struct ServoTarget {
 /// One cycle's inputs.
 struct ServoInput {
   double dt_s{0.001};
-  JointVector q_command{JointVector::Zero()};  ///< θ(t−1): the servo's last command
-  FeatureVector features{FeatureVector::Zero()};   ///< x̃(t−1) [px]
+  JointVector q_command{JointVector::Zero()};         ///< θ(t−1): the servo's last command
+  FeatureVector features{FeatureVector::Zero()};      ///< x̃(t−1) [px]
   FeatureJacobian jacobian{FeatureJacobian::Zero()};  ///< ∂x/∂θ at θ [px/rad]
 };
 
@@ -99,6 +99,12 @@ class ImageServo {
   void Configure(const ServoConfig& config, const JointVector& min_position,
                  const JointVector& max_position);
   const ServoConfig& config() const { return config_; }
+  /// Throws std::invalid_argument for non-positive gains, speeds, tolerances or times.
+  static void Validate(const ServoConfig& config);
+  /// New gains between two steps (a daemon reload): a running task keeps its target, its
+  /// elapsed time (so the α ramp goes on where it is) and its progress window. Real-time
+  /// safe; call Validate first (an invalid config is not applied).
+  void Retune(const ServoConfig& config);
 
   /// Starts a task from the commanded joints. Real-time safe.
   void Start(const ServoTarget& target);

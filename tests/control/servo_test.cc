@@ -33,7 +33,9 @@ const std::array<double, 6> kBoxMax{-30.0, 55.0, 55.0, 95.0, 15.0, 0.0};
 OracleModelConfig DefaultOracle() {
   const sim::Scenario scenario;
   OracleModelConfig c;
-  for (int i = 0; i < 6; ++i) c.head[static_cast<std::size_t>(i)] = scenario.robot.head_deg[static_cast<std::size_t>(i)] * kDeg;
+  for (int i = 0; i < 6; ++i)
+    c.head[static_cast<std::size_t>(i)] =
+        scenario.robot.head_deg[static_cast<std::size_t>(i)] * kDeg;
   c.wrist_yaw = 0.0;
   c.intrinsics = sim::EyeIntrinsics(scenario.cameras);
   for (int m = 0; m < kNumMarkers; ++m) {
@@ -93,7 +95,8 @@ ServoRun RunServo(FeatureModel* model, const ServoTarget& target, const JointVec
       run.worst_speed = std::max(run.worst_speed, std::abs(cmd[i] - before[i]) / dt);
       q[i] += (1.0 - std::exp(-dt * 60.0)) * (cmd[i] - q[i]);
       if (q[i] < joints[i].min_position || q[i] > joints[i].max_position) run.limits_ok = false;
-      if (i < 6 && (cmd[i] < lo(static_cast<int>(i)) - 1e-12 || cmd[i] > hi(static_cast<int>(i)) + 1e-12)) {
+      if (i < 6 &&
+          (cmd[i] < lo(static_cast<int>(i)) - 1e-12 || cmd[i] > hi(static_cast<int>(i)) + 1e-12)) {
         run.limits_ok = false;
       }
     }
@@ -147,7 +150,8 @@ TEST(ImageServo, FullPoseConvergesAndRecoversThePosture) {
     model.MarkerPositions(run.q, &reached);
     model.MarkerPositions(Deg(s.goal), &wanted);
     for (int m = 0; m < kNumMarkers; ++m) {
-      EXPECT_LT((reached[static_cast<std::size_t>(m)] - wanted[static_cast<std::size_t>(m)]).norm(), 0.003);
+      EXPECT_LT((reached[static_cast<std::size_t>(m)] - wanted[static_cast<std::size_t>(m)]).norm(),
+                0.003);
     }
   }
 }
@@ -171,8 +175,10 @@ TEST(ImageServo, ReportsUnreachableTargetsAndNeverCrossesLimits) {
   // A posture outside the babbling box: its palm point is out of the servo's reach.
   FeatureVector far;
   model.Predict(Deg({-10, 80, 70, 20, 40, 20}), &far, nullptr);
-  const ServoRun outside = RunServo(&model, ServoTarget::Point(0, far.segment<4>(0)), Deg(kScenarios[0].start), {});
-  EXPECT_TRUE(outside.status == ServoStatus::kOutOfReach || outside.status == ServoStatus::kNoProgress)
+  const ServoRun outside =
+      RunServo(&model, ServoTarget::Point(0, far.segment<4>(0)), Deg(kScenarios[0].start), {});
+  EXPECT_TRUE(outside.status == ServoStatus::kOutOfReach ||
+              outside.status == ServoStatus::kNoProgress)
       << ToString(outside.status);
   EXPECT_TRUE(outside.limits_ok);
   // Absurd targets and gains.
@@ -190,13 +196,51 @@ TEST(ImageServo, ReportsUnreachableTargetsAndNeverCrossesLimits) {
     ServoTarget target;
     for (int i = 0; i < kNumFeatures; ++i) target.features(i) = wild(rng);
     target.weights.setOnes();
-    const ServoRun run = RunServo(&model, target, Deg(kScenarios[static_cast<std::size_t>(trial % 5)].start),
-                             trial % 2 == 0 ? reckless : ServoConfig{}, 4.0);
+    const ServoRun run =
+        RunServo(&model, target, Deg(kScenarios[static_cast<std::size_t>(trial % 5)].start),
+                 trial % 2 == 0 ? reckless : ServoConfig{}, 4.0);
     EXPECT_TRUE(run.limits_ok) << "trial " << trial;
     EXPECT_NE(run.status, ServoStatus::kConverged);
     // The limiter's speed limit held (60 deg/s by default) whatever the servo asked.
     EXPECT_LE(run.worst_speed, 60.0 * kDeg + 1e-9);
   }
+}
+
+TEST(ImageServo, RetuneChangesTheGainsOfARunningTaskWithoutRestartingIt) {
+  OracleModel model(kin::IcubKinematics{}, DefaultOracle());
+  FeatureVector goal;
+  model.Predict(Deg(kScenarios[0].goal), &goal, nullptr);
+  ServoConfig config;
+  config.max_velocity_deg_s = 1000.0;  // no cap: the step is the gain's alone
+  ImageServo kept;
+  kept.Configure(config, Deg(kBoxMin), Deg(kBoxMax));
+  kept.Start(ServoTarget::Point(0, goal.segment<4>(0)));
+  ServoInput in;
+  in.q_command = Deg(kScenarios[0].start);
+  model.Predict(in.q_command, &in.features, &in.jacobian);
+  JointVector next;
+  for (int i = 0; i < 600; ++i)
+    ASSERT_EQ(kept.Step(in, &next), ServoStatus::kRunning);  // past the ramp
+  ImageServo retuned = kept;
+  ServoConfig faster = config;
+  faster.gain_end_per_s = 2.0 * config.gain_end_per_s;
+  ImageServo::Validate(faster);
+  retuned.Retune(faster);
+
+  JointVector kept_next, retuned_next;
+  ASSERT_EQ(kept.Step(in, &kept_next), ServoStatus::kRunning);
+  ASSERT_EQ(retuned.Step(in, &retuned_next), ServoStatus::kRunning);
+  EXPECT_EQ(retuned.steps(), kept.steps());
+  EXPECT_DOUBLE_EQ(retuned.elapsed_s(), kept.elapsed_s());
+  EXPECT_EQ(retuned.config().gain_end_per_s, faster.gain_end_per_s);
+  const JointVector kept_step = kept_next - in.q_command;
+  const JointVector retuned_step = retuned_next - in.q_command;
+  ASSERT_GT(kept_step.norm(), 0.0);
+  EXPECT_LT((retuned_step - 2.0 * kept_step).norm(), 1e-9 * kept_step.norm());
+
+  ServoConfig broken = config;
+  broken.gain_end_per_s = 0.0;
+  EXPECT_THROW(ImageServo::Validate(broken), std::invalid_argument);
 }
 
 TEST(ImageServo, FaultsOnNonFiniteFeatures) {
@@ -225,7 +269,8 @@ TEST(ReachTarget, PreGraspPointStandsOffTheBall) {
   const Eigen::Vector3d a(0.0, 0.0, 1.0);
   const BallTarget t = MakeBallTarget(model.rig(), ball, a, config);
   ASSERT_TRUE(t.valid);
-  EXPECT_NEAR((t.p_RootPalm - ball).norm(), config.ball_radius_m + config.clearance_m + config.marker_radius_m, 1e-12);
+  EXPECT_NEAR((t.p_RootPalm - ball).norm(),
+              config.ball_radius_m + config.clearance_m + config.marker_radius_m, 1e-12);
   EXPECT_NEAR((t.p_RootBack - t.p_RootPalm).dot(a), config.back_offset_m, 1e-12);
   StereoPoint uv;
   ASSERT_TRUE(model.rig().ProjectBoth(t.p_RootPalm, &uv));

@@ -413,6 +413,10 @@ TEST(DaemonCycle, RetuneRefusesLimitsAGroupCannotTakeAndHandsNothingOver) {
   tunables = {};
   tunables.safety.overrun_streak = 0;
   EXPECT_THROW(cycle.Retune(tunables), std::invalid_argument);
+  tunables = {};
+  tunables.controller.servo.gain_end_per_s = 0.0;
+  EXPECT_THROW(cycle.Retune(tunables), std::invalid_argument);
+  EXPECT_THROW(cycle.Validate(tunables), std::invalid_argument);
   rig.Cycle(cycle);
   EXPECT_EQ(cycle.status().tunables_generation, 0u);
   EXPECT_EQ(cycle.monitor().config().overrun_streak, 3);
@@ -691,11 +695,13 @@ class ScriptedActivities final : public ActivityRunner {
     reach_file = file;
     return true;
   }
+  void Retune(const control::ControllerTunables& tunables) override { retuned.push_back(tunables); }
 
   std::vector<SupervisorState> entered;
   ReachTarget reach_target{ReachTarget::kBall};
   std::filesystem::path reach_file;
-  std::string target_error;  // when set, SetReachTarget refuses with it
+  std::string target_error;                          // when set, SetReachTarget refuses with it
+  std::vector<control::ControllerTunables> retuned;  // every Retune, oldest first
   std::int64_t last_babble_poses{-1};
   int cycles{0};
   SupervisorState cycled_in{SupervisorState::kIdle};
@@ -784,6 +790,36 @@ TEST(DaemonActivities, BabbleTrainTrackAndReachRunTheActivityAndItsEndsMoveTheSu
 
 // `reach pose FILE` hands the file to the activities before the supervisor is asked; a file
 // they refuse is an error reply and the supervisor is not asked at all.
+TEST(DaemonActivities, TheControllerTunablesOfAReloadReachTheActivitiesBetweenTwoCycles) {
+  Rig rig;
+  ScriptedActivities activities;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  cycle.AttachActivities(&activities);
+  rig.Cycle(cycle);
+  DaemonTunables tunables;
+  tunables.safety = Rig::Config(control::SafeStateAction::kHold);
+  tunables.controller.servo.gain_start_per_s = 0.5;
+  tunables.controller.servo.gain_end_per_s = 6.0;
+  tunables.controller.gaze.gain_per_s = 2.5;
+  tunables.controller.max_fit_rms_px = 0.8;
+  cycle.Validate(tunables);
+  const std::uint64_t generation = cycle.Retune(tunables);
+  EXPECT_TRUE(activities.retuned.empty()) << "handed over, not yet taken";
+  rig.Cycle(cycle);
+  ASSERT_EQ(activities.retuned.size(), 1u);
+  EXPECT_EQ(activities.retuned[0].servo.gain_start_per_s, 0.5);
+  EXPECT_EQ(activities.retuned[0].servo.gain_end_per_s, 6.0);
+  EXPECT_EQ(activities.retuned[0].gaze.gain_per_s, 2.5);
+  EXPECT_EQ(activities.retuned[0].max_fit_rms_px, 0.8);
+  const nlohmann::json status = StatusToJson(cycle.status());
+  EXPECT_EQ(status["tunables"]["generation"], generation);
+  EXPECT_EQ(status["tunables"]["controller"]["servo"]["gain_end_per_s"], 6.0) << status.dump();
+  EXPECT_EQ(status["tunables"]["controller"]["gaze"]["gain_per_s"], 2.5) << status.dump();
+  EXPECT_EQ(status["tunables"]["controller"]["max_fit_rms_px"], 0.8) << status.dump();
+  rig.Cycle(cycle);
+  EXPECT_EQ(activities.retuned.size(), 1u) << "taken once";
+}
+
 TEST(DaemonActivities, ReachPoseGivesTheFileToTheActivitiesAndARefusedFileIsAnErrorReply) {
   Rig rig;
   ScriptedActivities activities;

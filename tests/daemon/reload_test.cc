@@ -1,6 +1,7 @@
-// Reloading the daemon's config: the tunables (safety:, limits:) reach the running loop all at
-// once between two cycles; a bad file keeps the running config and says file, line and key;
-// the other keys need a restart and say so.
+// Reloading the daemon's config: the tunables (safety:, limits:, the controller's gains and α
+// schedule) reach the running loop all at once between two cycles; a bad file keeps the
+// running config and says file, line and key; the other keys need a restart and say so. The
+// vision thresholds' reload is tested on the simulator (sim_activities_process_test.cc).
 
 #include "apps/cubreachd/reload.h"
 
@@ -142,6 +143,77 @@ TEST_F(ReloadTest, ATunableReachesTheRunningLoopAndTheStatus) {
   ASSERT_EQ(again["ok"], true) << again.dump();
   EXPECT_TRUE(again["result"]["changed"].empty()) << again.dump();
   EXPECT_TRUE(Contains(again["result"]["needs_restart"], "loop.period_s changed: needs a restart"));
+}
+
+TEST_F(ReloadTest, TheControllersGainsAlphaScheduleAndVisionThresholdsAreTunables) {
+  const std::string markers =
+      "    - {color: palm}\n    - {color: back}\n    - {color: fingertips}\n"
+      "    - {color: thumb_side}\n    - {color: little_side}\n";
+  Write(
+      Config("controller:\n  servo: {gain_end_per_s: 4.0}\n"
+             "vision:\n  objects:\n    - {color: ball, min_area_px: 20}\n" +
+             markers));
+  const app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  Write(
+      Config("controller:\n"
+             "  servo: {gain_start_per_s: 0.5, gain_end_per_s: 6.0, gain_ramp_s: 1.0}\n"
+             "  gaze: {gain_per_s: 3.0}\n"
+             "  max_fit_rms_px: 1.0\n"
+             "  fixed_wrist_yaw_deg: 3.0\n"
+             "vision:\n  objects:\n    - {color: ball, min_area_px: 40}\n" +
+             markers +
+
+             "  window_half_size_px: 30\n  grab_timeout_s: 0.5\n"));
+  const ReloadPlan plan = PlanReload(file_, running);
+  for (const char* change :
+       {"controller.servo.gain_start_per_s: 1 -> 0.5", "controller.servo.gain_end_per_s: 4 -> 6",
+        "controller.servo.gain_ramp_s: 0.5 -> 1", "controller.gaze.gain_per_s: 4 -> 3",
+        "controller.max_fit_rms_px: 1.5 -> 1", "vision.objects[0].min_area_px: 20 -> 40",
+        "vision.window_half_size_px: 40 -> 30"}) {
+    EXPECT_NE(std::find(plan.changed.begin(), plan.changed.end(), change), plan.changed.end())
+        << change << " in " << ::testing::PrintToString(plan.changed);
+  }
+  EXPECT_EQ(plan.changed.size(), 7u) << ::testing::PrintToString(plan.changed);
+  for (const char* restart : {"controller.fixed_wrist_yaw_deg changed: needs a restart",
+                              "vision.grab_timeout_s changed: needs a restart"}) {
+    EXPECT_NE(std::find(plan.needs_restart.begin(), plan.needs_restart.end(), restart),
+              plan.needs_restart.end())
+        << restart << " in " << ::testing::PrintToString(plan.needs_restart);
+  }
+  EXPECT_TRUE(plan.vision_changed);
+  EXPECT_EQ(plan.next.controller.servo.gain_end_per_s, 6.0);
+  EXPECT_EQ(plan.next.controller.fixed_wrist_yaw_deg, running.controller.fixed_wrist_yaw_deg);
+  EXPECT_EQ(plan.next.vision.objects.at(0).min_area_px, 40);
+  EXPECT_EQ(plan.next.vision.grab_timeout_s, running.vision.grab_timeout_s);
+
+  // Through the running loop: the status shows the controller's new schedule.
+  StartLoop(running);
+  Reloader reloader(file_, running, cycle_.get());
+  const nlohmann::json reply = reloader.Reload(6, 5000ms);
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  const DaemonStatus s = cycle_->status();
+  EXPECT_EQ(s.tunables.controller.servo.gain_start_per_s, 0.5);
+  EXPECT_EQ(s.tunables.controller.servo.gain_end_per_s, 6.0);
+  EXPECT_EQ(s.tunables.controller.servo.gain_ramp_s, 1.0);
+  EXPECT_EQ(s.tunables.controller.gaze.gain_per_s, 3.0);
+
+  // Only the servo's gains change now: nothing else is reported.
+  Write(
+      Config("controller:\n"
+             "  servo: {gain_start_per_s: 0.5, gain_end_per_s: 5.0, gain_ramp_s: 1.0}\n"
+             "  gaze: {gain_per_s: 3.0}\n"
+             "  max_fit_rms_px: 1.0\n"
+             "  fixed_wrist_yaw_deg: 3.0\n"
+             "vision:\n  objects:\n    - {color: ball, min_area_px: 40}\n" +
+             markers +
+
+             "  window_half_size_px: 30\n  grab_timeout_s: 0.5\n"));
+  const nlohmann::json again = reloader.Reload(7, 5000ms);
+  ASSERT_EQ(again["ok"], true) << again.dump();
+  EXPECT_EQ(again["result"]["changed"],
+            nlohmann::json::array({"controller.servo.gain_end_per_s: 6 -> 5"}))
+      << again.dump();
+  EXPECT_EQ(cycle_->status().tunables.controller.servo.gain_end_per_s, 5.0);
 }
 
 TEST_F(ReloadTest, ABrokenFileKeepsTheRunningConfigAndSaysFileLineAndKey) {

@@ -219,5 +219,90 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
   EXPECT_EQ(again.Wait(20s), 0) << again.err();
 }
 
+// While tracking, `reload` swaps the vision thresholds in (the ball's smallest blob made
+// larger than the image: the gaze loses it), refuses a colour the database lacks (file, line,
+// key; the running vision stays), and swaps the first thresholds back (the gaze centres the
+// ball again). The controller's gains go in with the same reload; the track is never restarted.
+TEST(CubreachdOnTheSimulator, AReloadWhileTrackingSwapsTheVisionThresholdsAndGainsIn) {
+  const fs::path dir = test_support::FreshTempDir("proc", "sim-reload");
+  test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                                dir / "colours");
+  ASSERT_EQ(colours.Wait(120s), 0) << colours.err();
+  const fs::path config = WriteConfig(dir);
+  const fs::path socket = dir / "ctl.sock";
+  std::ifstream in(config);
+  const std::string seeing((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string ball_object = "- {color: ball, min_likelihood: 0.1, min_area_px: 20}";
+  ASSERT_NE(seeing.find(ball_object), std::string::npos);
+
+  test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
+  ASSERT_TRUE(daemon.started());
+  json s = StatusUntil(socket, 60s, [](const json& r) { return r["running"] == true; });
+  ASSERT_EQ(s["running"], true) << daemon.err();
+  json reply = Ask(socket, R"({"id":2,"command":"track"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  s = StatusUntil(socket, 30s, [](const json& r) { return r["activity"]["gaze"] == "centred"; });
+  ASSERT_EQ(s["activity"]["gaze"], "centred") << s.dump() << daemon.err();
+  const int transitions = s["num_transitions"];
+
+  std::string blind = seeing;
+  blind.replace(blind.find(ball_object), ball_object.size(),
+                "- {color: ball, min_likelihood: 0.1, min_area_px: 1000000}");
+  blind = std::regex_replace(blind, std::regex("\ncontroller:\n"),
+                             "\ncontroller:\n  gaze: {gain_per_s: 3.0}\n");
+  std::ofstream(config) << blind;
+  reply = Ask(socket, R"({"id":3,"command":"reload"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump() << daemon.err();
+  EXPECT_EQ(reply["result"]["changed"],
+            json::array({"controller.gaze.gain_per_s: 4 -> 3",
+                         "vision.objects[0].min_area_px: 20 -> 1000000"}))
+      << reply.dump();
+  s = StatusUntil(socket, 10s, [](const json& r) {
+    return r["activity"]["vision"]["reloads"] == 1 && r["activity"]["gaze"] == "searching";
+  });
+  EXPECT_EQ(s["activity"]["vision"]["reloads"], 1) << s.dump();
+  EXPECT_EQ(s["activity"]["gaze"], "searching") << "no ball blob is that large: " << s.dump();
+  EXPECT_EQ(s["tunables"]["controller"]["gaze"]["gain_per_s"], 3.0) << s.dump();
+  const int generation = s["tunables"]["generation"];
+
+  // A colour the database lacks: refused where the file names it; the running vision stays.
+  std::string unknown = blind;
+  const std::size_t at = unknown.find("color: ball");
+  unknown.replace(at, std::string("color: ball").size(), "color: no_such_colour");
+  const int line = static_cast<int>(std::count(unknown.begin(), unknown.begin() + at, '\n')) + 1;
+  std::ofstream(config) << unknown;
+  reply = Ask(socket, R"({"id":4,"command":"reload"})");
+  EXPECT_EQ(reply["ok"], false) << reply.dump();
+  EXPECT_EQ(reply["key"], "vision.objects[0].color") << reply.dump();
+  EXPECT_EQ(reply["line"], line) << reply.dump();
+  EXPECT_EQ(reply["file"], config.string()) << reply.dump();
+  EXPECT_NE(
+      reply["error"].get<std::string>().find("'no_such_colour' is not in the colour database"),
+      std::string::npos)
+      << reply.dump();
+  std::this_thread::sleep_for(500ms);
+  s = Ask(socket, R"({"id":5,"command":"status"})")["result"];
+  EXPECT_EQ(s["activity"]["vision"]["reloads"], 1) << s.dump();
+  EXPECT_EQ(s["tunables"]["generation"], generation) << s.dump();
+  EXPECT_EQ(s["activity"]["gaze"], "searching") << s.dump();
+
+  // The first thresholds again: the ball is seen and centred; the track ran on throughout.
+  std::ofstream(config) << seeing;
+  reply = Ask(socket, R"({"id":6,"command":"reload"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  s = StatusUntil(socket, 30s, [](const json& r) {
+    return r["activity"]["vision"]["reloads"] == 2 && r["activity"]["gaze"] == "centred";
+  });
+  EXPECT_EQ(s["activity"]["gaze"], "centred") << s.dump() << daemon.err();
+  EXPECT_EQ(s["state"], "TRACKING");
+  EXPECT_EQ(s["num_transitions"], transitions) << "the track was not restarted: " << s.dump();
+  EXPECT_EQ(s["tunables"]["controller"]["gaze"]["gain_per_s"], 4.0) << s.dump();
+  EXPECT_NE(daemon.err().find("vision: reloaded settings in use from frame"), std::string::npos)
+      << daemon.err();
+
+  daemon.Signal(SIGTERM);
+  EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
+}
+
 }  // namespace
 }  // namespace cubreach::daemon
