@@ -131,7 +131,8 @@ nlohmann::json FaultToJson(const control::FaultRecord& fault) {
   if (!fault.faulted()) return nullptr;
   return {{"cause", control::ToString(fault.cause)},
           {"description", std::string(fault.text())},
-          {"cycle", fault.cycle}};
+          {"cycle", fault.cycle},
+          {"time_ns", fault.time_ns}};
 }
 
 }  // namespace
@@ -278,6 +279,7 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   if (activities_ != nullptr) inputs.model_output = activities_->model_output();
   // The loop learns that a cycle overran when the next one starts late.
   inputs.overrun = cycle.missed_periods > 0;
+  inputs.now_ns = cycle.wake_ns;
   const bool was_faulted = monitor_.faulted();
   if (monitor_.Check(cycle.cycle, inputs)) {
     if (!was_faulted) PostFault(cycle.cycle);

@@ -121,9 +121,10 @@ void FaultMonitor::Reset() {
   overrun_run_ = 0;
 }
 
-void FaultMonitor::Trip(std::uint64_t cycle, FaultCause cause) {
+void FaultMonitor::Trip(std::uint64_t cycle, std::int64_t now_ns, FaultCause cause) {
   fault_.cause = cause;
   fault_.cycle = cycle;
+  fault_.time_ns = now_ns;
 }
 
 bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) {
@@ -137,7 +138,7 @@ bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) 
     for (std::size_t j = 0; j < state.faults.size(); ++j) {
       const hal::FaultMask mask = state.faults[j];
       if (mask == hal::kNoFault) continue;
-      Trip(cycle, FaultCause::kJointFault);
+      Trip(cycle, inputs.now_ns, FaultCause::kJointFault);
       fault_.group = static_cast<int>(g);
       fault_.joint = static_cast<int>(j);
       fault_.mask = mask;
@@ -163,7 +164,7 @@ bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) 
   for (std::size_t i = 0; i < inputs.model_output.size(); ++i) {
     const double v = inputs.model_output[i];
     if (std::isfinite(v) && std::abs(v) <= config_.model_output_bound) continue;
-    Trip(cycle, FaultCause::kModelOutput);
+    Trip(cycle, inputs.now_ns, FaultCause::kModelOutput);
     fault_.value = v;
     text << "model output " << static_cast<long long>(i) << " is ";
     if (std::isfinite(v)) {
@@ -177,7 +178,7 @@ bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) 
 
   // A NaN age (a broken clock) is as untrustworthy as an old frame.
   if (inputs.vision_required && !(inputs.vision_age_s <= config_.max_vision_age_s)) {
-    Trip(cycle, FaultCause::kStaleVision);
+    Trip(cycle, inputs.now_ns, FaultCause::kStaleVision);
     fault_.value = inputs.vision_age_s;
     text << "vision frame ";
     text.Number(inputs.vision_age_s) << " s old while reaching (limit ";
@@ -186,7 +187,7 @@ bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) 
   }
 
   if (overrun_run_ >= config_.overrun_streak) {
-    Trip(cycle, FaultCause::kOverrunStreak);
+    Trip(cycle, inputs.now_ns, FaultCause::kOverrunStreak);
     fault_.value = overrun_run_;
     text << static_cast<long long>(overrun_run_) << " consecutive loop overruns (limit "
          << static_cast<long long>(config_.overrun_streak) << ")";

@@ -58,6 +58,7 @@ inline constexpr std::size_t kGroupNameSize = 32;
 struct FaultRecord {
   FaultCause cause{FaultCause::kNone};
   std::uint64_t cycle{0};  ///< the cycle at which it tripped
+  std::int64_t time_ns{0};  ///< that cycle's wake-up (FaultMonitorInputs::now_ns)
   /// What tripped, e.g. "right_arm joint 3: silent, bus-off"; NUL-terminated.
   std::array<char, kFaultDescriptionSize> description{};
   // Details for a log event (numbers only): the group and joint of a joint fault and its
@@ -78,6 +79,7 @@ struct FaultMonitorInputs {
   double vision_age_s{0.0};                 ///< age of the latest frame (+inf: none yet)
   std::span<const double> model_output;     ///< the model output used (empty: none this cycle)
   bool overrun{false};                      ///< the loop reported an overrun for this cycle
+  std::int64_t now_ns{0};  ///< the cycle's wake-up, CLOCK_MONOTONIC (kept with a fault)
 };
 
 /// Copyable value type. Configure from a non-real-time thread before the loop uses it;
@@ -115,7 +117,7 @@ class FaultMonitor {
   int overrun_run() const { return overrun_run_; }
 
  private:
-  void Trip(std::uint64_t cycle, FaultCause cause);
+  void Trip(std::uint64_t cycle, std::int64_t now_ns, FaultCause cause);
 
   FaultMonitorConfig config_{};
   std::array<std::array<char, kGroupNameSize>, kMaxMonitoredGroups> group_names_{};

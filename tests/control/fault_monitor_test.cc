@@ -96,9 +96,16 @@ TEST(FaultMonitor, JointFaultInTheSecondGroupNamesThatGroup) {
 TEST(FaultMonitor, FaultLatchesAfterTheCauseClearsUntilReset) {
   Rig rig;
   rig.joints[0].faults[0] = hal::kFaultSilent;
-  ASSERT_TRUE(rig.monitor.Check(5, rig.Inputs()));
+  FaultMonitorInputs at_five = rig.Inputs();
+  at_five.now_ns = 5'000'123;
+  ASSERT_TRUE(rig.monitor.Check(5, at_five));
   rig.joints[0].faults[0] = hal::kNoFault;  // the board speaks again
-  for (std::uint64_t c = 6; c < 50; ++c) EXPECT_TRUE(rig.monitor.Check(c, rig.Inputs())) << c;
+  for (std::uint64_t c = 6; c < 50; ++c) {
+    FaultMonitorInputs later = rig.Inputs();
+    later.now_ns = static_cast<std::int64_t>(c) * 1'000'000;
+    EXPECT_TRUE(rig.monitor.Check(c, later)) << c;
+  }
+  EXPECT_EQ(rig.monitor.fault().time_ns, 5'000'123) << "the tripping cycle's wake-up is kept";
   // The first cause stays the one shown, even when another appears later.
   rig.model_output[0] = kNaN;
   EXPECT_TRUE(rig.monitor.Check(50, rig.Inputs()));
