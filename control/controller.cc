@@ -773,38 +773,10 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
 }
 
 void Controller::LocateUnseenMarkers() {
-  std::array<Eigen::Vector3d, kNumMarkers> p_Root{};
-  std::array<bool, kNumMarkers> seen{};
   constexpr double kMaxReprojectionPx = 1.5;
-  for (int m = 0; m < kNumMarkers; ++m) {
-    const int l = FeatureIndex(m, kUL), r = FeatureIndex(m, kUR);
-    const auto& valid = measurement_.valid;
-    if (!valid[static_cast<std::size_t>(l)] || !valid[static_cast<std::size_t>(r)]) continue;
-    const StereoPoint uv{Eigen::Vector2d(measurement_.features(l), measurement_.features(l + 1)),
-                         Eigen::Vector2d(measurement_.features(r), measurement_.features(r + 1))};
-    const Triangulation t = Triangulate(fixed_rig_, uv);
-    if (!t.valid || t.reprojection_rms_px > kMaxReprojectionPx) continue;
-    p_Root[static_cast<std::size_t>(m)] = t.p_Root;
-    seen[static_cast<std::size_t>(m)] = true;
-  }
-  const RigidFit fit = FitRigidMotion(p_HandMarker_, p_Root, seen);
-  if (!fit.valid || fit.rms_m > config_.hand_fit_max_rms_m) return;
-  for (int m = 0; m < kNumMarkers; ++m) {
-    for (int e = 0; e < 2; ++e) {
-      const int i = FeatureIndex(m, 2 * e);
-      if (measurement_.valid[static_cast<std::size_t>(i)]) continue;
-      Eigen::Vector2d uv;
-      if (!fixed_rig_.Project(fit.X_RootHand * p_HandMarker_[static_cast<std::size_t>(m)], e,
-                              &uv)) {
-        continue;
-      }
-      measurement_.features(i) = uv.x();
-      measurement_.features(i + 1) = uv.y();
-      measurement_.valid[static_cast<std::size_t>(i)] = true;
-      measurement_.valid[static_cast<std::size_t>(i + 1)] = true;
-      ++markers_located_;
-    }
-  }
+  markers_located_ +=
+      control::LocateUnseenMarkers(fixed_rig_, p_HandMarker_, config_.hand_fit_max_rms_m,
+                                   kMaxReprojectionPx, &measurement_.features, &measurement_.valid);
 }
 
 void Controller::WriteCommands(double dt_s) {

@@ -88,6 +88,8 @@ void Schema<app::ModelConfig>::Describe(Fields<app::ModelConfig>* f) {
   f->Add("training", &app::ModelConfig::training, "The training recipe of `train`");
   f->Add("adapt_online", &app::ModelConfig::adapt_online,
          "Adapt the model by RLS from what the eyes see while reaching (in memory only)");
+  f->Add("locate_unseen_markers", &app::ModelConfig::locate_unseen_markers,
+         "Train also on markers located from the others where the eyes saw them not");
 }
 
 void Schema<app::ActivityConfig>::Describe(Fields<app::ActivityConfig>* f) {

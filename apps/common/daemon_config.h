@@ -65,6 +65,10 @@ struct ModelConfig {
   /// (control::ForwardModelAdapter, the demo's online adaptation), primed with the dataset.
   /// The adapted model lives in memory; model.file keeps the model as trained.
   bool adapt_online{true};
+  /// `train` adds, at every pose where a marker was seen by neither eye, that marker as
+  /// located from the others (control::AddLocatedMarkers): the palm, turned away from the
+  /// eyes while babbling, is otherwise never learnt. The dataset file is not changed.
+  bool locate_unseen_markers{true};
 };
 
 /// What TRACKING and REACHING do besides the controller's own settings.

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -11,6 +12,7 @@
 
 #include "apps/cubreachd/reach_target.h"
 #include "control/forward_model.h"
+#include "control/gaze/hand_pose.h"
 #include "sim/sim_robot.h"
 #include "vision/color_database.h"
 #include "vision/pipeline.h"
@@ -200,6 +202,12 @@ void Activities::InstallModel(std::unique_ptr<control::ForwardModel> model) {
   model_ready_.store(true, std::memory_order_release);
 }
 
+int Activities::AddLocatedMarkers(control::BabblingDataset* dataset) const {
+  if (!config_.model.locate_unseen_markers) return 0;
+  return control::AddLocatedMarkers(controller_->fixed_rig(), config_.controller.hand_fit_max_rms_m,
+                                    dataset);
+}
+
 void Activities::Adapt() {
   const int installed = models_installed_.load(std::memory_order_acquire);
   if (installed != adapted_model_) {
@@ -208,18 +216,21 @@ void Activities::Adapt() {
       const std::lock_guard lock(models_mutex_);
       newest = models_.back().get();
     }
-    // Primed with the babbling data: RLS starts with the confidence the training earned.
-    const control::BabblingDataset* prime =
-        writer_ != nullptr && writer_->dataset().num_poses() > 0 ? &writer_->dataset() : nullptr;
+    // Primed with the data `train` trains on: RLS starts with the confidence it earned.
     const auto t0 = std::chrono::steady_clock::now();
+    std::optional<control::BabblingDataset> prime;
+    if (writer_ != nullptr && writer_->dataset().num_poses() > 0) {
+      prime.emplace(writer_->dataset());
+      (void)AddLocatedMarkers(&*prime);
+    }
     adapters_.push_back(std::make_unique<control::ForwardModelAdapter>(
-        newest, control::AdaptationOptions{}, prime));
+        newest, control::AdaptationOptions{}, prime ? &*prime : nullptr));
     controller_->AttachAdapter(adapters_.back().get());
     adapted_model_ = installed;
     spdlog::info(
         "cubreachd: online adaptation of model {} ({}, {:.0f} ms)", installed,
-        prime != nullptr ? fmt::format("primed with {} poses", prime->num_poses())
-                         : std::string("not primed: no dataset"),
+        prime ? fmt::format("primed with {} poses", prime->num_poses())
+              : std::string("not primed: no dataset"),
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   if (adapters_.empty() || adapters_.back()->Process() == 0) return;
@@ -269,8 +280,12 @@ void Activities::Train(control::BabblingDataset dataset, std::stop_token stop) {
     // One core stays with the loop and vision.
     options.num_threads = 1;
     options.stop = stop;
-    spdlog::info("cubreachd: training on {} poses ({} observations)", dataset.num_poses(),
-                 dataset.observations().size());
+    const std::size_t observed = dataset.observations().size();
+    const int located = AddLocatedMarkers(&dataset);
+    spdlog::info(
+        "cubreachd: training on {} poses ({} observations, {} more located from the "
+        "hand's fit)",
+        dataset.num_poses(), observed, located);
     control::ForwardModelBundle bundle = control::TrainForwardModel(dataset, options);
     if (stop.stop_requested()) {
       // The daemon stops: a model trained part of the way is neither saved nor used.

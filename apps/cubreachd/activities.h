@@ -148,6 +148,9 @@ class Activities final : public ActivityRunner {
   void InstallModel(std::unique_ptr<control::ForwardModel> model);
   /// Service: an adapter for a newly installed model, and the queued observations.
   void Adapt();
+  /// What `train` trains on and the adapter is primed with: `dataset` plus the markers
+  /// located where the eyes saw them not (model.locate_unseen_markers). Returns those added.
+  int AddLocatedMarkers(control::BabblingDataset* dataset) const;
   control::ModeRequest MakeRequest(control::Mode mode);
 
   app::DaemonConfig config_;

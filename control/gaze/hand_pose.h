@@ -12,7 +12,9 @@
 
 #include <Eigen/Geometry>
 
+#include "control/dataset.h"
 #include "control/feature_model.h"
+#include "control/gaze/stereo_rig.h"
 
 namespace cubreach::control {
 
@@ -28,5 +30,23 @@ struct RigidFit {
 RigidFit FitRigidMotion(const std::array<Eigen::Vector3d, kNumMarkers>& p_Hand,
                         const std::array<Eigen::Vector3d, kNumMarkers>& p_Root,
                         const std::array<bool, kNumMarkers>& use);
+
+/// Locates, in one stereo measurement, the marker points the eyes did not see: every marker
+/// seen by both eyes is triangulated (kept within `max_reprojection_px`), the hand is fitted
+/// to those (kept within `max_fit_rms_m`), and each missing point is projected. `features`
+/// and `valid` are in FeatureModel order (u and v valid together); located points are written
+/// and marked valid. Returns how many points (marker × eye) were located; 0 with no fit.
+int LocateUnseenMarkers(const StereoRig& rig,
+                        const std::array<Eigen::Vector3d, kNumMarkers>& p_HandMarker,
+                        double max_fit_rms_m, double max_reprojection_px, FeatureVector* features,
+                        std::array<bool, kNumFeatures>* valid);
+
+/// Babbling that never sees a marker (the palm, turned away from the eyes in the whole box)
+/// leaves its networks to extrapolate. This adds, for every pose of `dataset` where a marker
+/// was seen by neither eye, the marker as located from the others at that pose
+/// (LocateUnseenMarkers with `rig`, the cameras the dataset was babbled with): the same
+/// estimate the controller servoes on while reaching. Points that would fall outside the
+/// image are not added. Returns the observations added. Not real-time.
+int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDataset* dataset);
 
 }  // namespace cubreach::control

@@ -12,6 +12,7 @@
 #include "control/gaze/gaze_controller.h"
 #include "control/gaze/hand_pose.h"
 #include "control/gaze/stereo_rig.h"
+#include "control/oracle_model.h"
 #include "kinematics/camera.h"
 #include "kinematics/icub.h"
 
@@ -276,6 +277,87 @@ TEST(RigidHandFit, RecoversThePoseFromAnyThreeMarkersAndLocatesTheOthers) {
     EXPECT_NEAR(fit.X_RootHand.linear().determinant(), 1.0, 1e-12);  // a rotation, never a mirror
     EXPECT_LT((fit.X_RootHand * kHandMarkers[0] - p_Root[0]).norm(), 1e-12) << "the palm located";
   }
+}
+
+// A dataset babbled where the palm (marker 0) is never seen: the located palm is where the
+// exact kinematics put it, at every pose with three markers or more in both eyes; a pose with
+// two markers gets none, and what was observed stays as it was.
+TEST(RigidHandFit, AddLocatedMarkersGivesTheNeverSeenPalmWhereTheHandPutsIt) {
+  OracleModelConfig oc;
+  oc.head = kHead;
+  oc.p_HandMarker = {Eigen::Vector3d(0.0, 0.0, -0.003), Eigen::Vector3d(-0.01, 0.0, -0.047),
+                     Eigen::Vector3d(0.08, 0.0, -0.042), Eigen::Vector3d(0.0, -0.038, -0.025),
+                     Eigen::Vector3d(0.02, 0.034, -0.042)};
+  OracleModel oracle(kin::IcubKinematics{}, oc);
+  DatasetHeader header;
+  header.robot = "oracle";
+  header.joint_names = {"q0", "q1", "q2", "q3", "q4", "q5"};
+  header.held_joint = {"q6", 0.0};
+  header.head_rad = kHead;
+  const char* names[] = {"palm", "back", "fingertips", "thumb_side", "little_side"};
+  for (int m = 0; m < kNumMarkers; ++m) {
+    const Eigen::Vector3d& p = oc.p_HandMarker[static_cast<std::size_t>(m)];
+    header.markers.push_back({names[m], {p.x(), p.y(), p.z()}});
+  }
+  header.cameras = {DatasetCamera::FromIntrinsics(oc.intrinsics),
+                    DatasetCamera::FromIntrinsics(oc.intrinsics)};
+  BabblingDataset dataset(header);
+  const std::array<double, 6> lo{-33, 37, 28, 70, 18, -35}, hi{-13, 57, 53, 90, 45, -5};
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  constexpr int kPoses = 60;
+  std::vector<FeatureVector> truth;
+  const auto inside = [&](double u, double v) {
+    return u >= 0 && v >= 0 && u < oc.intrinsics.width && v < oc.intrinsics.height;
+  };
+  for (int pose = 0; pose < kPoses; ++pose) {
+    JointVector q;
+    for (int j = 0; j < 6; ++j) {
+      const auto k = static_cast<std::size_t>(j);
+      q(j) = (lo[k] + unit(rng) * (hi[k] - lo[k])) * kDeg;
+    }
+    FeatureVector s;
+    oracle.Predict(q, &s, nullptr);
+    truth.push_back(s);
+    // The last pose shows two markers only: no fit there.
+    const int last_marker = pose == kPoses - 1 ? 2 : kNumMarkers - 1;
+    for (int m = 1; m <= last_marker; ++m) {
+      Observation o;
+      o.pose = pose;
+      o.marker = m;
+      o.q = q;
+      o.p_hand_m = header.markers[static_cast<std::size_t>(m)].p_hand_m;
+      for (int e = 0; e < 2; ++e) {
+        const int i = FeatureIndex(m, 2 * e);
+        o.seen[static_cast<std::size_t>(e)] = inside(s(i), s(i + 1));
+        o.s[static_cast<std::size_t>(2 * e)] = s(i);
+        o.s[static_cast<std::size_t>(2 * e + 1)] = s(i + 1);
+      }
+      if (o.seen[0] || o.seen[1]) dataset.Add(o);
+    }
+  }
+  const std::vector<Observation> observed = dataset.observations();
+  const int added = AddLocatedMarkers(oracle.rig(), 0.003, &dataset);
+  EXPECT_GE(added, kPoses * 3 / 4);
+  ASSERT_EQ(dataset.observations().size(), observed.size() + static_cast<std::size_t>(added));
+  for (std::size_t i = 0; i < observed.size(); ++i) {
+    EXPECT_EQ(dataset.observations()[i].s, observed[i].s) << i;
+  }
+  double worst_px = 0.0;
+  for (std::size_t i = observed.size(); i < dataset.observations().size(); ++i) {
+    const Observation& o = dataset.observations()[i];
+    EXPECT_EQ(o.marker, 0);
+    EXPECT_NE(o.pose, kPoses - 1) << "two markers fit no hand";
+    EXPECT_EQ(o.p_hand_m, header.markers[0].p_hand_m);
+    const FeatureVector& s = truth[static_cast<std::size_t>(o.pose)];
+    for (int e = 0; e < 2; ++e) {
+      if (!o.seen[static_cast<std::size_t>(e)]) continue;
+      const int f = FeatureIndex(0, 2 * e);
+      worst_px = std::max({worst_px, std::abs(o.s[static_cast<std::size_t>(2 * e)] - s(f)),
+                           std::abs(o.s[static_cast<std::size_t>(2 * e + 1)] - s(f + 1))});
+    }
+  }
+  EXPECT_LT(worst_px, 1e-6);
 }
 
 TEST(RigidHandFit, NoisyMarkersGiveAnRmsAndTooFewOrCollinearOnesNoFit) {

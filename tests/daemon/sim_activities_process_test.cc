@@ -153,7 +153,9 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     const std::string how = s["activity"]["last_reach"];
     EXPECT_TRUE(how == "succeeded" || how == "failed") << how;
     EXPECT_GT(s["activity"]["servo"]["steps"].get<int>(), 0) << s.dump();
-    std::printf("reach %s: error %.2f px after %.2f s\n", how.c_str(),
+    std::printf("reach %s (%s, servo %s): error %.2f px after %.2f s\n", how.c_str(),
+                s["activity"]["outcome"].get<std::string>().c_str(),
+                s["activity"]["servo"]["status"].get<std::string>().c_str(),
                 s["activity"]["servo"]["error_px"].get<double>(),
                 s["activity"]["servo"]["elapsed_s"].get<double>());
     // Online adaptation: the reach's frames updated the model (RLS, primed with the dataset).
