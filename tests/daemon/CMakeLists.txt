@@ -36,7 +36,7 @@ if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_sh
     SOURCES sim_vcan_test.cc
     DEPS cubreachd_core cubreach::shm_camera
     HOST_ONLY_FILTER "SimVcanConfig.*"
-    TIMEOUT 300)
+    TIMEOUT 900)
   target_compile_definitions(daemon_sim_vcan_tests PRIVATE
     CUBREACHD_EXE="$<TARGET_FILE:cubreachd>" CUBREACH_EXE="$<TARGET_FILE:cubreach>")
   add_dependencies(daemon_sim_vcan_tests cubreachd cubreach)

@@ -2,9 +2,10 @@
 // `cubreach sim --can vcan0,vcan1 --shm NAME` serves the virtual iCub boards in front of the
 // ODE world and publishes its rendered pairs; the real cubreachd runs config/icub-sim-vcan.yaml
 // on the `can` backend with the `shm` camera; `cubreach ctl hold` holds the arm, `track` runs
-// the gaze on the daemon's vision of those pairs; the `shm` camera grabs them here too. Then the
-// simulator is killed (SIGKILL) while the daemon tracks: it goes to FAULT with the silent boards
-// as its cause, measured from the kill to the first `status` that shows it.
+// the gaze on the daemon's vision of those pairs; the `shm` camera grabs them here too. Then,
+// through the control socket: babble 100 poses, train, track and reach until a reach arrives.
+// Then the simulator is killed (SIGKILL) in the middle of a reach: the daemon goes to FAULT
+// with the silent boards as its cause, timed from the kill to the fault's cycle.
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -24,6 +25,7 @@
 
 #include "apps/common/daemon_config.h"
 #include "apps/cubreachd/control_socket.h"
+#include "control/dataset.h"
 #include "drivers/shm_camera/shm_stereo_camera.h"
 #include "rt/clock.h"
 #include "tests/support/plot_files.h"
@@ -77,6 +79,16 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
     const std::string normal = "realtime:\n  priority: 0\n";
     ASSERT_NE(text.find(normal), std::string::npos);
     text.replace(text.find(normal), normal.size(), "realtime:\n  priority: 60\n");
+    // The loop's timing is bench/daemon's subject (as in sim_activities_process_test.cc):
+    // while babbling, user-mode Linux overruns 5 ms cycles in streaks.
+    const std::string safety = "\nsafety:\n";
+    ASSERT_NE(text.find(safety), std::string::npos);
+    text.replace(text.find(safety), safety.size(), "\nsafety:\n  overrun_streak: 100\n");
+    // A short babble: a small model (the in-process simulator test's recipe).
+    const std::string model = "\nmodel:\n";
+    ASSERT_NE(text.find(model), std::string::npos);
+    text.replace(text.find(model), model.size(),
+                 "\nmodel:\n  training: {epochs: 8, max_rules: 6, radius: 0.5}\n");
     // The test's own ring and files.
     const std::string ring = "{name: /cubreach-sim}";
     ASSERT_NE(text.find(ring), std::string::npos);
@@ -100,7 +112,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       {CUBREACH_EXE, "sim", "--scenario",
        (kSource / "config/scenarios/ball-fixed-on-table.yaml").string(), "--can", "vcan0,vcan1",
        "--can-config", (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm,
-       "--duration", "300", "--rt-priority", "70"},
+       "--duration", "900", "--rt-priority", "70"},
       dir / "sim");
   ASSERT_TRUE(WaitFor(60s, [&] { return sim.out().find("Ctrl-C stops") != std::string::npos; }))
       << sim.out() << sim.err();
@@ -179,9 +191,17 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
     EXPECT_NE(out.find("\"state\": \"HOLD\""), std::string::npos) << out;
     return code == 0;
   };
-  ASSERT_TRUE(hold());
-  std::this_thread::sleep_for(500ms);
-  status = Ask(socket, "status")["result"];
+  // Held, and still held half a second later. A stall fault (below) in between is counted and
+  // the arm held again.
+  int stall_faults = 0;
+  for (int attempt = 0; attempt < 6; ++attempt) {
+    ASSERT_TRUE(hold());
+    std::this_thread::sleep_for(500ms);
+    status = Ask(socket, "status")["result"];
+    if (status["state"] != "FAULT") break;
+    ++stall_faults;
+    std::printf("fault while holding: %s\n", status["fault"].dump().c_str());
+  }
   EXPECT_EQ(status["state"], "HOLD") << status.dump();
   EXPECT_TRUE(status["fault"].is_null()) << status.dump();
   for (const json& g : status["groups"]) {
@@ -195,7 +215,6 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   // guest can stall for 100 ms and more when the host is loaded (CI ran this beside the demo):
   // the boards then look silent and the daemon faults, as it should. Such a fault before the
   // kill is counted, printed, and the track started again from HOLD (at most 5 times).
-  int stall_faults = 0;
   bool tracked = false;
   for (int attempt = 0; attempt < 6 && !tracked; ++attempt) {
     if (attempt > 0) {
@@ -221,8 +240,6 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
               !faulted;
     if (!faulted) break;
   }
-  std::printf("stall faults before the kill: %d\n", stall_faults);
-  RecordProperty("stall_faults_before_kill", std::to_string(stall_faults));
   ASSERT_TRUE(tracked) << status.dump() << daemon.err();
   EXPECT_EQ(status["state"], "TRACKING") << status.dump();
   EXPECT_EQ(status["activity"]["mode"], "track");
@@ -231,9 +248,127 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   EXPECT_LT(status["activity"]["vision_age_s"].get<double>(), 0.5) << status.dump();
   EXPECT_GE(status["activity"]["vision_age_s"].get<double>(), 0.0) << status.dump();
 
-  // Kill the world: its boards fall silent. From the kill to the first status in FAULT is an
-  // upper bound of the daemon's reaction (the status round trips add to it, never subtract).
-  const std::uint64_t cycle_before = Ask(socket, "status")["result"]["cycle"];
+  // Babble, train and reach through the boards, as an operator would on the robot. A stall
+  // fault on the way (above) is counted, the arm held again and the activity asked again.
+  const auto fault_then_hold = [&](const std::string& during) {
+    ++stall_faults;
+    std::printf("fault while %s: %s\n", during.c_str(), status["fault"].dump().c_str());
+    return hold();
+  };
+  // Asks `command` and waits up to `limit` for the daemon to leave `running`; false (the
+  // fault counted and the arm held) on a fault.
+  const auto run = [&](const std::string& command, const std::string& running,
+                       std::chrono::seconds limit) {
+    const json reply = json::parse(SendRequest(socket, command, 5000));
+    status = Ask(socket, "status")["result"];
+    if (!reply["ok"].get<bool>()) {
+      EXPECT_EQ(status["state"], "FAULT") << "refused: " << reply.dump() << status.dump();
+      if (status["state"] == "FAULT") (void)fault_then_hold(running);
+      return false;
+    }
+    WaitFor(limit, [&] {
+      status = Ask(socket, "status")["result"];
+      return status["state"] != running;
+    });
+    if (status["state"] == "FAULT") {
+      (void)fault_then_hold(running);
+      return false;
+    }
+    return true;
+  };
+  ASSERT_TRUE(hold());
+  constexpr int kPoses = 100;
+  const auto babble_started = std::chrono::steady_clock::now();
+  int poses = 0;
+  for (int attempt = 0; attempt < 6 && poses < kPoses * 9 / 10; ++attempt) {
+    (void)run(R"({"id":2,"command":"babble","poses":)" + std::to_string(kPoses - poses) + "}",
+              "BABBLING", std::chrono::seconds(10 * kPoses));
+    EXPECT_NE(status["state"], "BABBLING") << "babbling " << kPoses << " poses took too long";
+    // The last captures reach the file within the main thread's next round.
+    WaitFor(5s, [&] {
+      status = Ask(socket, "status")["result"];
+      return status["activity"]["dataset"]["captures_written"] ==
+             status["activity"]["dataset"]["babbling"]["captures"];
+    });
+    poses = status["activity"]["dataset"]["poses"];
+  }
+  const double babble_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - babble_started).count();
+  std::printf("babbled %d poses through the boards in %.0f s\n", poses, babble_s);
+  ASSERT_GE(poses, kPoses * 9 / 10) << status.dump() << daemon.err();
+  EXPECT_EQ(control::LoadBabblingDataset(dir / "babble.dat").num_poses(), poses);
+
+  bool trained = false;
+  for (int attempt = 0; attempt < 3 && !trained; ++attempt) {
+    trained = run(R"({"id":3,"command":"train"})", "TRAINING", 300s);
+  }
+  ASSERT_TRUE(trained) << status.dump() << daemon.err();
+  ASSERT_EQ(status["state"], "READY") << status.dump() << daemon.err();
+  ASSERT_TRUE(fs::exists(dir / "model.json"));
+  std::printf("trained: held-out RMSE %.2f px\n",
+              status["activity"]["model"]["worst_check_rmse_px"].get<double>());
+
+  // Track the ball, then reach it, until a reach arrives (at most three: each one's frames
+  // adapt the model online). With the palm located from the other markers for training, the
+  // first one did, here and on the in-process simulator.
+  const auto track = [&] {
+    for (int attempt = 0; attempt < 4; ++attempt) {
+      const json reply = Ask(socket, "track");
+      if (reply["ok"].get<bool>() &&
+          WaitFor(30s,
+                  [&] {
+                    status = Ask(socket, "status")["result"];
+                    return status["state"] == "FAULT" || (status["activity"]["phase"] == "done" &&
+                                                          status["activity"]["ball"].is_object());
+                  }) &&
+          status["state"] == "TRACKING") {
+        return true;
+      }
+      status = Ask(socket, "status")["result"];
+      if (status["state"] != "FAULT") break;
+      if (!fault_then_hold("tracking")) break;
+    }
+    return false;
+  };
+  std::string how;
+  int reaches = 0;
+  for (int attempt = 0; attempt < 6 && reaches < 3 && how != "succeeded"; ++attempt) {
+    ASSERT_TRUE(track()) << status.dump() << daemon.err();
+    if (!run(R"({"id":4,"command":"reach"})", "REACHING", 60s)) continue;  // a stall fault
+    ++reaches;
+    ASSERT_EQ(status["state"], "HOLD") << status.dump();
+    how = status["activity"]["last_reach"];
+    std::printf("reach %d %s (%s): error %.2f px after %.2f s, %d servo steps\n", reaches,
+                how.c_str(), status["activity"]["servo"]["status"].get<std::string>().c_str(),
+                status["activity"]["servo"]["error_px"].get<double>(),
+                status["activity"]["servo"]["elapsed_s"].get<double>(),
+                status["activity"]["servo"]["steps"].get<int>());
+  }
+  EXPECT_EQ(how, "succeeded") << status.dump();
+  RecordProperty("reaches_to_success", std::to_string(reaches));
+
+  // Kill the world in the middle of a reach: its boards fall silent. The fault's own time
+  // (its cycle's wake-up, CLOCK_MONOTONIC in the same kernel) against the kill's is the
+  // daemon's reaction; the first status that shows it adds the test's round trips.
+  bool reaching = false;
+  for (int attempt = 0; attempt < 4 && !reaching; ++attempt) {
+    ASSERT_TRUE(track()) << status.dump() << daemon.err();
+    ASSERT_TRUE(Ask(socket, "reach")["ok"].get<bool>());
+    reaching =
+        WaitFor(10s,
+                [&] {
+                  status = Ask(socket, "status")["result"];
+                  return status["state"] != "REACHING" || status["activity"]["phase"] == "servoing";
+                }) &&
+        status["state"] == "REACHING";
+    if (!reaching && status["state"] == "FAULT") {
+      ASSERT_TRUE(fault_then_hold("reaching"));
+    }
+  }
+  ASSERT_TRUE(reaching) << status.dump();
+  std::printf("stall faults before the kill: %d\n", stall_faults);
+  RecordProperty("stall_faults_before_kill", std::to_string(stall_faults));
+  const std::uint64_t cycle_before = status["cycle"];
   const std::int64_t killed_ns = rt::MonotonicNanos();
   sim.Signal(SIGKILL);
   std::int64_t seen_ns = 0;
@@ -247,21 +382,25 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
     }
   }
   ASSERT_NE(seen_ns, 0) << "no FAULT within 2 s of the kill: " << status.dump();
-  const double latency_ms = static_cast<double>(seen_ns - killed_ns) * 1e-6;
+  const double seen_ms = static_cast<double>(seen_ns - killed_ns) * 1e-6;
+  const double latency_ms =
+      static_cast<double>(status["fault"]["time_ns"].get<std::int64_t>() - killed_ns) * 1e-6;
   const std::uint64_t fault_cycle = status["fault"]["cycle"];
   const double period_ms = status["loop"]["period_s"].get<double>() * 1e3;
   std::printf(
-      "FAULT seen %.1f ms after the kill (%d status polls); in loop cycles: faulted at "
-      "cycle %llu, %llu cycles (%.0f ms) after a status taken before the kill\n",
-      latency_ms, polls, static_cast<unsigned long long>(fault_cycle),
+      "FAULT %.1f ms after the kill (its cycle's wake-up), seen by the test %.1f ms after it "
+      "(%d status polls); faulted at cycle %llu, %llu cycles (%.0f ms) after a status taken "
+      "before the kill\n",
+      latency_ms, seen_ms, polls, static_cast<unsigned long long>(fault_cycle),
       static_cast<unsigned long long>(fault_cycle - cycle_before),
       static_cast<double>(fault_cycle - cycle_before) * period_ms);
   RecordProperty("fault_latency_ms", std::to_string(latency_ms));
+  EXPECT_GT(latency_ms, 0.0) << "the fault came before the kill";
   EXPECT_LE(latency_ms, 50.0);
   EXPECT_EQ(status["fault"]["cause"], "joint fault") << status.dump();
   EXPECT_NE(status["fault"]["description"].get<std::string>().find("silent"), std::string::npos)
       << status.dump();
-  EXPECT_EQ(status["transitions"][0]["from"], "TRACKING") << status.dump();
+  EXPECT_EQ(status["transitions"][0]["from"], "REACHING") << status.dump();
   EXPECT_EQ(status["transitions"][0]["to"], "FAULT") << status.dump();
   EXPECT_EQ(status["safe_state"], "hold");
   bool any_silent = false;
