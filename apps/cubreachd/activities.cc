@@ -394,7 +394,7 @@ void Activities::VisionLoop(std::stop_token stop) {
 }
 
 void Activities::RetuneVision(const app::VisionConfig& vision) {
-  if (config_.vision.colors.empty()) {  // (pipeline_ is the vision thread's)
+  if (!has_vision()) {  // (pipeline_ is the vision thread's)
     throw config::ConfigError("", 0, 0, "vision.colors",
                               "the daemon started without vision: needs a restart");
   }

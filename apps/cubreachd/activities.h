@@ -133,6 +133,8 @@ class Activities final : public ActivityRunner {
   /// no file) when they cannot be used (an unknown colour, another number of objects, no
   /// vision at start); the running ones stay.
   void RetuneVision(const app::VisionConfig& vision);
+  /// Whether the daemon started with vision (vision.colors): only then can it be reloaded.
+  bool has_vision() const { return !config_.vision.colors.empty(); }
 
   /// The newest telemetry record (features, targets, errors) of the last cycle, or null
   /// before the first. The loop's thread only (the recorder).

@@ -149,6 +149,21 @@ nlohmann::json Reloader::Reload(std::int64_t id, std::chrono::milliseconds apply
   } catch (const config::ConfigError& e) {
     return refuse(e);
   }
+  if (plan.vision_changed && (activities_ == nullptr || !activities_->has_vision())) {
+    // No vision thread to take them: they wait for a restart, like any other key.
+    std::vector<std::string> applied;
+    for (std::string& change : plan.changed) {
+      const std::string key = change.substr(0, change.find(':'));
+      if (IsVisionTunableKey(key)) {
+        plan.needs_restart.push_back(key + " changed: needs a restart (no vision runs)");
+      } else {
+        applied.push_back(std::move(change));
+      }
+    }
+    plan.changed = std::move(applied);
+    plan.next.vision = running_.vision;
+    plan.vision_changed = false;
+  }
   const DaemonTunables tunables = TunablesOf(plan.next);
   try {
     control::Controller::Validate(tunables.controller);
@@ -162,7 +177,7 @@ nlohmann::json Reloader::Reload(std::int64_t id, std::chrono::milliseconds apply
   }
   // Vision last of the checks, as it hands its pipeline over when it builds: the loop's part
   // can no longer be refused.
-  if (plan.vision_changed && activities_ != nullptr) {
+  if (plan.vision_changed) {
     try {
       activities_->RetuneVision(plan.next.vision);
     } catch (const config::ConfigError& e) {

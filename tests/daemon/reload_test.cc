@@ -191,6 +191,13 @@ TEST_F(ReloadTest, TheControllersGainsAlphaScheduleAndVisionThresholdsAreTunable
   Reloader reloader(file_, running, cycle_.get());
   const nlohmann::json reply = reloader.Reload(6, 5000ms);
   ASSERT_EQ(reply["ok"], true) << reply.dump();
+  // No activities here: the vision settings have no thread to go to and wait for a restart.
+  EXPECT_TRUE(Contains(reply["result"]["needs_restart"],
+                       "vision.objects[0].min_area_px changed: needs a restart (no vision runs)"))
+      << reply.dump();
+  EXPECT_FALSE(Contains(reply["result"]["changed"], "vision.objects[0].min_area_px: 20 -> 40"))
+      << reply.dump();
+  EXPECT_EQ(reply["result"]["changed"].size(), 5u) << reply.dump();
   const DaemonStatus s = cycle_->status();
   EXPECT_EQ(s.tunables.controller.servo.gain_start_per_s, 0.5);
   EXPECT_EQ(s.tunables.controller.servo.gain_end_per_s, 6.0);
