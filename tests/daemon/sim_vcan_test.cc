@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -68,6 +69,8 @@ bool WaitFor(std::chrono::milliseconds limit, const std::function<bool()>& done)
 }
 
 TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) {
+  // Each line as it is printed: a test the harness stops at its time limit keeps its story.
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   const fs::path dir = test_support::FreshTempDir("simvcan", "bringup");
   const fs::path socket = dir / "ctl.sock";
   const std::string shm = "/cubreach-simvcan-" + std::to_string(::getpid());
@@ -161,7 +164,9 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
 
   test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
   json status;
-  const bool ready = WaitFor(60s, [&] {
+  // Its start locks its memory (mlockall): in the guest, on a host busy with two compilers,
+  // the first cycle came only after more than a minute once.
+  const bool ready = WaitFor(180s, [&] {
     try {
       status = Ask(socket, "status")["result"];
     } catch (const std::exception&) {
@@ -282,7 +287,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   int poses = 0;
   for (int attempt = 0; attempt < 6 && poses < kPoses * 9 / 10; ++attempt) {
     (void)run(R"({"id":2,"command":"babble","poses":)" + std::to_string(kPoses - poses) + "}",
-              "BABBLING", std::chrono::seconds(10 * kPoses));
+              "BABBLING", std::chrono::seconds(3 * kPoses));
     EXPECT_NE(status["state"], "BABBLING") << "babbling " << kPoses << " poses took too long";
     // The last captures reach the file within the main thread's next round.
     WaitFor(5s, [&] {
