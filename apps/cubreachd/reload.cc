@@ -71,10 +71,9 @@ config::ConfigError ErrorAt(const std::filesystem::path& file, const std::string
   return config::ConfigError(file.string(), line, column, key, message);
 }
 
+// Every vision key but the camera's grab timeout (the vision thread's loop is built on it).
 bool IsVisionTunableKey(std::string_view key) {
-  return key == "vision.colors" || key == "vision.objects" || key.starts_with("vision.objects[") ||
-         key == "vision.method" || key == "vision.search_windows" ||
-         key == "vision.window_half_size_px";
+  return key.starts_with("vision.") && key != "vision.grab_timeout_s";
 }
 
 }  // namespace
@@ -106,11 +105,8 @@ ReloadPlan PlanReload(const std::filesystem::path& file, const app::DaemonConfig
   plan.next.safety = loaded.safety;
   plan.next.limits = loaded.limits;
   control::SetTunables(control::TunablesOf(loaded.controller), &plan.next.controller);
-  plan.next.vision.colors = loaded.vision.colors;
-  plan.next.vision.objects = loaded.vision.objects;
-  plan.next.vision.method = loaded.vision.method;
-  plan.next.vision.search_windows = loaded.vision.search_windows;
-  plan.next.vision.window_half_size_px = loaded.vision.window_half_size_px;
+  plan.next.vision = loaded.vision;
+  plan.next.vision.grab_timeout_s = running.vision.grab_timeout_s;  // IsVisionTunableKey
   const Flat before = FlatConfig(running);
   const Flat after = FlatConfig(loaded);
   Flat keys = before;

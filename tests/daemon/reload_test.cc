@@ -154,16 +154,20 @@ TEST_F(ReloadTest, TheControllersGainsAlphaScheduleAndVisionThresholdsAreTunable
              "vision:\n  objects:\n    - {color: ball, min_area_px: 20}\n" +
              markers));
   const app::DaemonConfig running = app::LoadDaemonConfig(file_);
-  Write(
-      Config("controller:\n"
-             "  servo: {gain_start_per_s: 0.5, gain_end_per_s: 6.0, gain_ramp_s: 1.0}\n"
-             "  gaze: {gain_per_s: 3.0}\n"
-             "  max_fit_rms_px: 1.0\n"
-             "  fixed_wrist_yaw_deg: 3.0\n"
-             "vision:\n  objects:\n    - {color: ball, min_area_px: 40}\n" +
-             markers +
-
-             "  window_half_size_px: 30\n  grab_timeout_s: 0.5\n"));
+  // The file after the first: every tunable kind changed, and two keys that need a restart.
+  const auto write_retuned = [&](const std::string& gain_end_per_s) {
+    Write(
+        Config("controller:\n"
+               "  servo: {gain_start_per_s: 0.5, gain_end_per_s: " +
+               gain_end_per_s +
+               ", gain_ramp_s: 1.0}\n"
+               "  gaze: {gain_per_s: 3.0}\n"
+               "  max_fit_rms_px: 1.0\n"
+               "  fixed_wrist_yaw_deg: 3.0\n"
+               "vision:\n  objects:\n    - {color: ball, min_area_px: 40}\n" +
+               markers + "  window_half_size_px: 30\n  grab_timeout_s: 0.5\n"));
+  };
+  write_retuned("6.0");
   const ReloadPlan plan = PlanReload(file_, running);
   for (const char* change :
        {"controller.servo.gain_start_per_s: 1 -> 0.5", "controller.servo.gain_end_per_s: 4 -> 6",
@@ -205,16 +209,7 @@ TEST_F(ReloadTest, TheControllersGainsAlphaScheduleAndVisionThresholdsAreTunable
   EXPECT_EQ(s.tunables.controller.gaze.gain_per_s, 3.0);
 
   // Only the servo's gains change now: nothing else is reported.
-  Write(
-      Config("controller:\n"
-             "  servo: {gain_start_per_s: 0.5, gain_end_per_s: 5.0, gain_ramp_s: 1.0}\n"
-             "  gaze: {gain_per_s: 3.0}\n"
-             "  max_fit_rms_px: 1.0\n"
-             "  fixed_wrist_yaw_deg: 3.0\n"
-             "vision:\n  objects:\n    - {color: ball, min_area_px: 40}\n" +
-             markers +
-
-             "  window_half_size_px: 30\n  grab_timeout_s: 0.5\n"));
+  write_retuned("5.0");
   const nlohmann::json again = reloader.Reload(7, 5000ms);
   ASSERT_EQ(again["ok"], true) << again.dump();
   EXPECT_EQ(again["result"]["changed"],
