@@ -61,6 +61,7 @@ struct SimRunOptions {
   std::filesystem::path can_config{"config/can/vcan-right-arm-head.yaml"};
   std::string shm;     ///< /NAME
   int rt_priority{0};  ///< SCHED_FIFO priority of the boards' thread; 0 = none
+  double wake_ms{1.0};  ///< how often the boards' thread runs their 1 ms ticks
   bool duration_given{false};
   bool serving() const { return !can.empty() || !shm.empty(); }
 };
@@ -189,6 +190,7 @@ int ServeRobot(const SimRunOptions& options) {
     // The paced world steps itself: the boards only read it and drive its groups.
     icub_can::BoardServerOptions server_options;
     server_options.step_world = false;
+    server_options.wake_period_s = options.wake_ms * 1e-3;
     server = std::make_unique<icub_can::BoardServer>(buses, robot.get(), icub_can::OpenBoardSocket,
                                                      server_options);
     for (const auto& bus : buses) {
@@ -355,6 +357,11 @@ void AddSimVerbs(CLI::App* app) {
   verb->add_option("--rt-priority", options->rt_priority,
                    "With --can: SCHED_FIFO priority of the boards' thread (0: normal)")
       ->check(CLI::Range(0, 99));
+  verb->add_option("--wake-ms", options->wake_ms,
+                   "With --can: how often the boards' 1 ms ticks are run [ms] (fewer wake-ups "
+                   "where system calls are dear)")
+      ->check(CLI::Range(1.0, 20.0))
+      ->default_val(1.0);
   verb->callback([options, duration] {
     if (options->serving()) {
       options->duration_given = duration->count() > 0;

@@ -115,7 +115,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       {CUBREACH_EXE, "sim", "--scenario",
        (kSource / "config/scenarios/ball-fixed-on-table.yaml").string(), "--can", "vcan0,vcan1",
        "--can-config", (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm,
-       "--duration", "900", "--rt-priority", "70"},
+       "--duration", "900", "--rt-priority", "70", "--wake-ms", "5"},
       dir / "sim");
   ASSERT_TRUE(WaitFor(60s, [&] { return sim.out().find("Ctrl-C stops") != std::string::npos; }))
       << sim.out() << sim.err();
@@ -196,11 +196,22 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
     EXPECT_NE(out.find("\"state\": \"HOLD\""), std::string::npos) << out;
     return code == 0;
   };
+  // After a stall fault, the arm is held again straight through the socket: a `cubreach ctl`
+  // process takes seconds to start in the guest, and babbling or reaching loses them each time.
+  const auto hold_again = [&] {
+    json reply;
+    const bool held = WaitFor(10s, [&] {
+      reply = Ask(socket, "hold");
+      return reply["ok"].get<bool>();
+    });
+    EXPECT_TRUE(held) << reply.dump();
+    return held;
+  };
   // Held, and still held half a second later. A stall fault (below) in between is counted and
   // the arm held again.
   int stall_faults = 0;
   for (int attempt = 0; attempt < 6; ++attempt) {
-    ASSERT_TRUE(hold());
+    ASSERT_TRUE(attempt == 0 ? hold() : hold_again());
     std::this_thread::sleep_for(500ms);
     status = Ask(socket, "status")["result"];
     if (status["state"] != "FAULT") break;
@@ -226,7 +237,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       ++stall_faults;
       std::printf("fault before the kill, attempt %d: %s\n", attempt,
                   status["fault"].dump().c_str());
-      ASSERT_TRUE(hold());
+      ASSERT_TRUE(hold_again());
     }
     const json track = Ask(socket, "track");
     if (!track["ok"].get<bool>()) {  // faulted again between hold and track
@@ -258,7 +269,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   const auto fault_then_hold = [&](const std::string& during) {
     ++stall_faults;
     std::printf("fault while %s: %s\n", during.c_str(), status["fault"].dump().c_str());
-    return hold();
+    return hold_again();
   };
   // Asks `command` and waits up to `limit` for the daemon to leave `running`; false (the
   // fault counted and the arm held) on a fault.
@@ -285,7 +296,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   constexpr int kPoses = 100;
   const auto babble_started = std::chrono::steady_clock::now();
   int poses = 0;
-  for (int attempt = 0; attempt < 6 && poses < kPoses * 9 / 10; ++attempt) {
+  for (int attempt = 0; attempt < 12 && poses < kPoses * 9 / 10; ++attempt) {
     (void)run(R"({"id":2,"command":"babble","poses":)" + std::to_string(kPoses - poses) + "}",
               "BABBLING", std::chrono::seconds(3 * kPoses));
     EXPECT_NE(status["state"], "BABBLING") << "babbling " << kPoses << " poses took too long";

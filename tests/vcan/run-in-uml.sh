@@ -141,6 +141,12 @@ for p in $remount; do mkdir -p "\$p" && mount -t hostfs none "\$p" -o "\$p"; don
     insmod "$moddir/\$m" || echo "guest: insmod \$m failed"
   done
   ip link set lo up
+  # One CPU runs every thread of the guest, and the host's time away from it is charged to
+  # the thread that was running: the kernel's real-time throttling (SCHED_FIFO threads get
+  # 95% of each second) then stopped the simulator's boards and the daemon's loop together
+  # for up to 50 ms, which the daemon rightly takes for silent boards. On the robot the
+  # boards are hardware of their own; the test's real-time threads all sleep between cycles.
+  echo -1 > /proc/sys/kernel/sched_rt_runtime_us || echo "guest: real-time throttling stays on"
   for i in $ifaces; do
     ip link add dev "\$i" type vcan && ip link set "\$i" up || echo "guest: cannot create \$i"
   done
