@@ -97,7 +97,7 @@ void Schema<app::ActivityConfig>::Describe(Fields<app::ActivityConfig>* f) {
   f->Add("reach_timeout_s", &A::reach_timeout_s, "A reach still running after this fails [s]",
          Range{0.1, 3600.0});
   f->Add("servo_from_box_centre", &A::servo_from_box_centre,
-         "Send the arm to the servo box's centre before servoing");
+         "Send the arm to the servo box's centre while tracking and before servoing");
 }
 
 void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {

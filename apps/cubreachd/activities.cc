@@ -434,10 +434,16 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
       // Started by Service, off the loop; the daemon holds the arm meanwhile.
       if (training_.load() != Training::kRunning) training_.store(Training::kRequested);
       break;
-    case SupervisorState::kTracking:
-      (void)controller_->RequestMode(MakeRequest(control::Mode::kTrack));
+    case SupervisorState::kTracking: {
+      // The arm to where a reach starts, meanwhile: the last babbling pose may leave the hand
+      // in front of the ball (or against it), and the gaze would follow what it lets be seen.
+      control::ModeRequest track = MakeRequest(control::Mode::kTrack);
+      track.has_arm_target = config_.activities.servo_from_box_centre;
+      track.arm_target = servo_start_;
+      (void)controller_->RequestMode(track);
       requested_ = control::Mode::kTrack;
       return;
+    }
     case SupervisorState::kReaching: {
       control::ModeRequest reach = MakeRequest(control::Mode::kReach);
       reach_goal_.Update();
