@@ -59,8 +59,8 @@ struct SimRunOptions {
   // Serving the robot PC (--can, --shm): paced, until a signal when no --duration is given.
   std::string can;  ///< IFACE[,IFACE2]
   std::filesystem::path can_config{"config/can/vcan-right-arm-head.yaml"};
-  std::string shm;     ///< /NAME
-  int rt_priority{0};  ///< SCHED_FIFO priority of the boards' thread; 0 = none
+  std::string shm;      ///< /NAME
+  int rt_priority{0};   ///< SCHED_FIFO priority of the boards' thread; 0 = none
   double wake_ms{1.0};  ///< how often the boards' thread runs their 1 ms ticks
   bool duration_given{false};
   bool serving() const { return !can.empty() || !shm.empty(); }
