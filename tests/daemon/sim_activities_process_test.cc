@@ -22,6 +22,7 @@
 #include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
+#include "apps/common/daemon_config.h"
 #include "apps/cubreachd/control_socket.h"
 #include "control/dataset.h"
 #include "tests/support/process.h"
@@ -143,6 +144,24 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     ASSERT_EQ(s["activity"]["phase"], "done") << s.dump() << daemon.err();
     EXPECT_EQ(s["activity"]["gaze"], "centred");
     EXPECT_LT(s["activity"]["ball"]["spread_m"].get<double>(), 0.01);
+    // Meanwhile the arm went from the last babbling pose to the servo's start, the centre of
+    // the babbling box (activities.servo_from_box_centre), out of the eyes' way.
+    app::RegisterBackends();
+    const app::DaemonConfig loaded = app::LoadDaemonConfig(config);
+    ASSERT_EQ(loaded.controller.arm_box_min_deg.size(), 6u);
+    ASSERT_EQ(loaded.controller.arm_box_max_deg.size(), 6u);
+    const auto worst_from_box_centre = [&](const json& r) {
+      double worst = 0.0;
+      for (std::size_t j = 0; j < 6; ++j) {
+        const double centre =
+            0.5 * (loaded.controller.arm_box_min_deg[j] + loaded.controller.arm_box_max_deg[j]);
+        worst = std::max(worst, std::abs(r["activity"]["arm_deg"][j].get<double>() - centre));
+      }
+      return worst;
+    };
+    s = StatusUntil(socket, 10s, [&](const json& r) { return worst_from_box_centre(r) < 0.5; });
+    EXPECT_LT(worst_from_box_centre(s), 0.5) << s.dump();
+    EXPECT_EQ(s["state"], "TRACKING");
 
     // Reaching from the tracked ball: it runs (the servo takes steps) and ends; HOLD either way.
     reply = Ask(socket, R"({"id":7,"command":"reach"})");
