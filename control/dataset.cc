@@ -31,6 +31,12 @@ bool AllFinite(std::span<const double> values) {
   return std::all_of(values.begin(), values.end(), [](double v) { return std::isfinite(v); });
 }
 
+// Names are identifiers: printable ASCII only, which the header's YAML writes back unchanged
+// (a control byte or a stray non-UTF-8 byte came back escaped or replaced, another name).
+bool PrintableAscii(std::string_view name) {
+  return std::all_of(name.begin(), name.end(), [](char c) { return c >= 0x20 && c <= 0x7e; });
+}
+
 // 1-based column where whitespace/comma-separated field `k` of `line` starts.
 int FieldColumn(std::string_view line, int k) {
   int field = -1;
@@ -196,8 +202,14 @@ void DatasetHeader::Validate() const {
     fail(fmt::format("expected 1 to {} markers, got {}", kMaxMarkers, markers.size()));
   }
   for (const DatasetMarker& m : markers) {
+    if (!PrintableAscii(m.name)) fail("a marker name has a character that is not printable ASCII");
     if (!AllFinite(m.p_hand_m)) fail("marker " + m.name + " has a non-finite position");
   }
+  const bool names_printable =
+      PrintableAscii(robot) && PrintableAscii(held_joint.name) &&
+      std::all_of(joint_names.begin(), joint_names.end(),
+                  [](const std::string& n) { return PrintableAscii(n); });
+  if (!names_printable) fail("a robot or joint name has a character that is not printable ASCII");
   if (!AllFinite(head_rad) || !AllFinite(torso_rad) || !std::isfinite(held_joint.position_rad)) {
     fail("a non-finite joint angle");
   }

@@ -303,6 +303,13 @@ std::vector<BadCase> BadCases() {
   add("marker position disagrees",
       ReplaceLine(good, row, "0 0 3 0.1 0.2 0.3 0.4 0.5 0.6 0 0.01 -0.003 1 2 3 4"), rowloc(33),
       "in the header");
+  {
+    // A name the header's YAML would write back as another (escaped, or its bytes replaced).
+    std::string text = good;
+    const std::size_t at = text.find("  - name: ");  // npos: insert throws, the suite fails
+    text.insert(at + std::string("  - name: ").size() + 1, "\xff\xff\x01");
+    add("marker name not printable", text, "1:1", "not printable ASCII");
+  }
   add("duplicate observation",
       good + "0 0 3 0.1 0.2 0.3 0.4 0.5 0.6 0 0 -0.003 1 2 3 4\n", std::to_string(row + 4) + ":1",
       "twice");
