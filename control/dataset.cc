@@ -201,15 +201,21 @@ void DatasetHeader::Validate() const {
   if (markers.empty() || markers.size() > Sz(kMaxMarkers)) {
     fail(fmt::format("expected 1 to {} markers, got {}", kMaxMarkers, markers.size()));
   }
-  for (const DatasetMarker& m : markers) {
-    if (!PrintableAscii(m.name)) fail("a marker name has a character that is not printable ASCII");
-    if (!AllFinite(m.p_hand_m)) fail("marker " + m.name + " has a non-finite position");
+  // Said by its place, not its text: the name itself is what cannot be printed.
+  auto require_printable = [&fail](const std::string& name, const std::string& what) {
+    if (!PrintableAscii(name)) fail(what + " has a character that is not printable ASCII");
+  };
+  require_printable(robot, "the robot name");
+  require_printable(held_joint.name, "the held joint's name");
+  for (std::size_t j = 0; j < joint_names.size(); ++j) {
+    require_printable(joint_names[j], fmt::format("joint name {}", j));
   }
-  const bool names_printable =
-      PrintableAscii(robot) && PrintableAscii(held_joint.name) &&
-      std::all_of(joint_names.begin(), joint_names.end(),
-                  [](const std::string& n) { return PrintableAscii(n); });
-  if (!names_printable) fail("a robot or joint name has a character that is not printable ASCII");
+  for (std::size_t m = 0; m < markers.size(); ++m) {
+    require_printable(markers[m].name, fmt::format("marker {}'s name", m));
+    if (!AllFinite(markers[m].p_hand_m)) {
+      fail("marker " + markers[m].name + " has a non-finite position");
+    }
+  }
   if (!AllFinite(head_rad) || !AllFinite(torso_rad) || !std::isfinite(held_joint.position_rad)) {
     fail("a non-finite joint angle");
   }
