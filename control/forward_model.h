@@ -180,6 +180,8 @@ struct TrainForwardOptions {
   /// Worker threads for clustering and training (≤ 0: all cores).
   int num_threads{0};
   std::function<void(const TrainProgress&)> on_progress;
+  /// A stop ends the training between networks, clustering attempts and epochs; the bundle is
+  /// then incomplete (its report's notes say where it stopped) and is not to be used.
   std::stop_token stop;
 };
 

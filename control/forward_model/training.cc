@@ -130,6 +130,10 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
     const int eye = f / 2;
     OutputReport& orep = tr.outputs[Sz(f)];
     orep.name = std::string(kOutputNames[Sz(f)]);
+    if (options.stop.stop_requested()) {
+      tr.notes.push_back("training stopped on request before " + orep.name);
+      break;
+    }
     anfis::Dataset train(kNumModelInputs, fmt::format("{} ({}, training)", dataset.source(), orep.name));
     anfis::Dataset check(kNumModelInputs, fmt::format("{} ({}, held out)", dataset.source(), orep.name));
     std::array<double, kNumModelInputs> x{};
@@ -159,6 +163,8 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
     std::vector<std::string> warnings;
     anfis::Model initial;
     for (int attempt = 0;; ++attempt) {
+      // Each attempt clusters and solves anew (seconds on a thousand poses): a stop ends it.
+      if (attempt > 0 && options.stop.stop_requested()) break;
       warnings.clear();
       bool too_many = false;
       try {

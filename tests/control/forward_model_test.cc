@@ -285,6 +285,30 @@ TEST(ForwardModelTest, TrainingReportsProgressAndItsFigures) {
   EXPECT_THAT(r.ToText(), HasSubstr("u_right"));
 }
 
+// A daemon stopping while it trains waits for no more than the step that runs (cubreachd's
+// SIGTERM): a stop asked after the first network's first epoch trains nothing further.
+TEST(ForwardModelTest, AStopEndsTheTrainingAtItsNextStep) {
+  Geometry g;
+  const BabblingDataset data = KinematicDataset(g, 300);
+  std::stop_source stop;
+  TrainForwardOptions o;
+  o.epochs = 4;
+  o.max_rules = 15;
+  o.stop = stop.get_token();
+  int epochs_reported = 0;
+  o.on_progress = [&](const TrainProgress& p) {
+    if (p.stage != TrainProgress::Stage::kTraining) return;
+    ++epochs_reported;
+    stop.request_stop();
+  };
+  const ForwardModelBundle b = TrainForwardModel(data, o);
+  EXPECT_EQ(epochs_reported, 1);
+  EXPECT_EQ(b.report.outputs[0].epochs_run, 1);
+  EXPECT_EQ(b.networks[1].num_rules(), 0) << "v_left was not trained";
+  EXPECT_THAT(b.report.notes,
+              testing::Contains(HasSubstr("training stopped on request before v_left")));
+}
+
 TEST(ForwardModelTest, HeldOutErrorShrinksWithMoreBabbling) {
   Geometry g;
   TrainForwardOptions o;
