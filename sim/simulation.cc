@@ -124,9 +124,61 @@ void Simulation::PublishTruth() {
   published_truth_ = truth_;
 }
 
+Eigen::Vector3d Simulation::BallAside(const Scenario& scenario) {
+  return {-1.0, 0.0, scenario.ball.radius};
+}
+
+Eigen::Vector3d Simulation::BallHome(const Scenario& scenario) {
+  return {scenario.ball.position[0], scenario.ball.position[1], scenario.ball.position[2]};
+}
+
+Simulation::BallMove Simulation::MoveBall(const Eigen::Vector3d& p_World,
+                                          std::chrono::nanoseconds timeout) {
+  std::uint64_t ticket = 0;
+  {
+    const std::lock_guard lock(mutex_);
+    ball_move_to_ = p_World;
+    ticket = ++ball_move_requests_;
+    ball_move_pending_.store(true, std::memory_order_release);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (true) {
+    const std::uint64_t taken = ball_move_taken_.load(std::memory_order_acquire);
+    if (taken / 2 == ticket) return taken % 2 == 1 ? BallMove::kMoved : BallMove::kRefused;
+    if (taken / 2 > ticket || std::chrono::steady_clock::now() >= deadline || !healthy()) {
+      return BallMove::kPending;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+}
+
+const char* ToString(Simulation::BallMove move) {
+  switch (move) {
+    case Simulation::BallMove::kMoved:
+      return "moved";
+    case Simulation::BallMove::kRefused:
+      return "refused: the place overlaps something (the arm?); the ball stays";
+    case Simulation::BallMove::kPending:
+      return "not taken: no physics step within the time given (it may move later)";
+  }
+  return "?";
+}
+
 bool Simulation::StepOnce() {
   for (std::size_t g = 0; g < commands_.size(); ++g) {
     if (commands_[g]->Update()) world_.SetCommand(g, commands_[g]->read_buffer());
+  }
+  if (ball_move_pending_.exchange(false, std::memory_order_acq_rel)) {
+    Eigen::Vector3d to;
+    std::uint64_t ticket = 0;
+    {
+      const std::lock_guard lock(mutex_);
+      to = ball_move_to_;
+      ticket = ball_move_requests_;
+    }
+    const bool moved = world_.SetBallPosition(to);
+    (moved ? ball_moves_ : ball_moves_refused_).fetch_add(1);
+    ball_move_taken_.store(2 * ticket + (moved ? 1 : 0), std::memory_order_release);
   }
   const bool ok = world_.Step();
   now_ns_.store(world_.time_ns(), std::memory_order_release);

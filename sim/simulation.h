@@ -14,6 +14,7 @@
 /// the frame's simulated time, so rendering never touches the physics.
 
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -121,6 +122,25 @@ class Simulation {
   /// The world camera and both eyes now (lock-step) or at the last published instant (paced).
   Snapshot TakeSnapshot();
 
+  // ----- the operator's hands -----
+  /// Where an operator puts the ball out of the way (on the floor a metre behind the robot)
+  /// and back (the scenario's place).
+  static Eigen::Vector3d BallAside(const Scenario& scenario);
+  static Eigen::Vector3d BallHome(const Scenario& scenario);
+  enum class BallMove {
+    kMoved,
+    kRefused,  ///< the place overlaps something (the arm?): the ball stays where it was
+    kPending,  ///< no physics step took it within the timeout (or a later move replaced it)
+  };
+  /// Moves the ball (at rest) at the next physics step, from any thread, as an operator's
+  /// hands move it on the robot (e.g. away while the arm babbles), and waits up to `timeout`
+  /// for that step. In lock-step the steps are the caller's Advance: from that same thread,
+  /// a zero timeout (kPending), then Advance.
+  BallMove MoveBall(const Eigen::Vector3d& p_World, std::chrono::nanoseconds timeout);
+  /// Ball moves done and refused so far.
+  std::uint64_t ball_moves() const { return ball_moves_.load(); }
+  std::uint64_t ball_moves_refused() const { return ball_moves_refused_.load(); }
+
   /// The world itself, for lock-step tests and tools (throws std::logic_error when paced and
   /// running: the stepping thread owns it then).
   World& world();
@@ -155,6 +175,10 @@ class Simulation {
   std::atomic<bool> running_{false};
   std::atomic<bool> stop_{false};
   std::atomic<std::int64_t> max_lag_ns_{0};
+  std::atomic<bool> ball_move_pending_{false};
+  std::atomic<std::uint64_t> ball_move_taken_{0};  // 2 × the last move taken + (1: moved)
+  std::atomic<std::uint64_t> ball_moves_{0};
+  std::atomic<std::uint64_t> ball_moves_refused_{0};
   std::int64_t carry_ns_{0};
   std::int64_t frame_period_ns_{0};
   std::uint64_t next_frame_{0};
@@ -177,9 +201,14 @@ class Simulation {
   ScenePose published_pose_;
   GroundTruth published_truth_;
   std::function<void(const hal::StereoFrame&, const GroundTruth&)> callback_;
+  Eigen::Vector3d ball_move_to_{Eigen::Vector3d::Zero()};
+  std::uint64_t ball_move_requests_{0};
 
   std::thread stepper_;
   std::thread render_thread_;
 };
+
+/// "moved", or why not ("refused: …", "not taken: …").
+const char* ToString(Simulation::BallMove move);
 
 }  // namespace cubreach::sim

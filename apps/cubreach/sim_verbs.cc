@@ -13,7 +13,8 @@
 // of --can-config's buses on the interfaces named (icub_can::BoardServer, attached through
 // `SimClients::attach` instead of HoldPose(): the world knows nothing of CAN), and every
 // rendered pair published to the shared-memory ring NAME (drivers/shm_camera) for the `shm`
-// camera backend.
+// camera backend. There SIGUSR1 takes the ball aside and SIGUSR2 puts it back, as the
+// operator's hands do on the robot (out of the babbling arm's way).
 
 #include <pthread.h>
 #include <sched.h>
@@ -69,6 +70,11 @@ struct SimRunOptions {
 std::atomic<bool> g_stop{false};
 void OnSignal(int) {
   g_stop.store(true);
+}
+// SIGUSR1 / SIGUSR2: the operator's hands take the ball aside / put it back (serving only).
+std::atomic<int> g_ball_request{0};  // 0 none, 1 aside, 2 back
+void OnBallSignal(int signal) {
+  g_ball_request.store(signal == SIGUSR1 ? 1 : 2);
 }
 
 /// What drives the joints while the world runs: by default the robot holds its pose; the CAN
@@ -211,6 +217,11 @@ int ServeRobot(const SimRunOptions& options) {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+  struct sigaction ball_sa {};
+  ball_sa.sa_handler = OnBallSignal;
+  sigemptyset(&ball_sa.sa_mask);
+  sigaction(SIGUSR1, &ball_sa, nullptr);
+  sigaction(SIGUSR2, &ball_sa, nullptr);
   simulation->Start();
   std::atomic<bool> stop_boards{false};
   std::thread boards;
@@ -241,6 +252,17 @@ int ServeRobot(const SimRunOptions& options) {
   while (!g_stop.load() && simulation->healthy() &&
          !(options.duration_given && rt::MonotonicNanos() - wall0 >= duration_ns)) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (const int ball = g_ball_request.exchange(0); ball != 0 && scenario.ball.enabled) {
+      const bool aside = ball == 1;
+      const Eigen::Vector3d to =
+          aside ? sim::Simulation::BallAside(scenario) : sim::Simulation::BallHome(scenario);
+      const sim::Simulation::BallMove move = simulation->MoveBall(to, std::chrono::seconds(1));
+      fmt::print(
+          "ball {}{}: [{:.3f}, {:.3f}, {:.3f}] m\n", aside ? "aside" : "back",
+          move == sim::Simulation::BallMove::kMoved ? "" : fmt::format(" {}", ToString(move)),
+          to.x(), to.y(), to.z());
+      std::fflush(stdout);
+    }
   }
   stop_boards.store(true, std::memory_order_release);
   if (boards.joinable()) boards.join();
@@ -334,7 +356,8 @@ void AddSimVerbs(CLI::App* app) {
   CLI::Option* duration =
       verb->add_option("--duration", options->duration_s,
                        "Simulated seconds to run (with --can/--shm: wall-clock seconds; without "
-                       "it they run until SIGINT/SIGTERM)")
+                       "it they run until SIGINT/SIGTERM; SIGUSR1 then takes the ball aside, "
+                       "SIGUSR2 puts it back)")
           ->check(CLI::Range(0.0, 86400.0))
           ->default_val(5.0);
   verb->add_option("--record", options->record,

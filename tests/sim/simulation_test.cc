@@ -302,6 +302,51 @@ TEST(Simulation, PacedWorldServesClientsOnOtherThreads) {
   EXPECT_GE(sim->now_ns(), t1);
 }
 
+// The operator's hands (cubreachd's `ball aside|back`, `cubreach sim`'s SIGUSR1/SIGUSR2):
+// taken at the next physics step, whichever thread asked; a place inside the table is refused.
+TEST(Simulation, TheBallGoesAsideAndBackAtTheNextStepAndNeverIntoTheTable) {
+  Scenario scenario;
+  scenario.ball.fixed = true;  // as config/scenarios/ball-fixed-on-table.yaml
+  auto sim = std::make_shared<Simulation>(scenario, SimulationOptions{.render = false});
+  const Eigen::Vector3d home = Simulation::BallHome(scenario);
+  ASSERT_TRUE(sim->Advance(10 * kMs));
+  EXPECT_LT((sim->Truth().ball.p_World - home).norm(), 1e-3);
+
+  // From the stepping thread itself (lock-step): nothing before the next step.
+  const Eigen::Vector3d aside = Simulation::BallAside(scenario);
+  EXPECT_EQ(sim->MoveBall(aside, std::chrono::nanoseconds(0)), Simulation::BallMove::kPending);
+  EXPECT_LT((sim->Truth().ball.p_World - home).norm(), 1e-3);
+  ASSERT_TRUE(sim->Advance(1 * kMs));
+  EXPECT_LT((sim->Truth().ball.p_World - aside).norm(), 1e-3);
+  EXPECT_EQ(sim->ball_moves(), 1u);
+
+  // From another thread, which waits for the step's verdict.
+  const auto move_from_another_thread = [&](const Eigen::Vector3d& to) {
+    std::atomic<bool> done{false};
+    Simulation::BallMove move = Simulation::BallMove::kPending;
+    std::thread mover([&] {
+      move = sim->MoveBall(to, std::chrono::seconds(5));
+      done = true;
+    });
+    while (!done) {
+      EXPECT_TRUE(sim->Advance(1 * kMs));
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+    mover.join();
+    return move;
+  };
+  const Eigen::Vector3d in_table = home - Eigen::Vector3d(0, 0, 2 * scenario.ball.radius);
+  EXPECT_EQ(move_from_another_thread(in_table), Simulation::BallMove::kRefused);
+  EXPECT_EQ(sim->ball_moves_refused(), 1u);
+  EXPECT_LT((sim->Truth().ball.p_World - aside).norm(), 1e-3) << "a refused move leaves it";
+  EXPECT_NE(std::string(ToString(Simulation::BallMove::kRefused)).find("overlaps"),
+            std::string::npos);
+
+  EXPECT_EQ(move_from_another_thread(home), Simulation::BallMove::kMoved);
+  EXPECT_LT((sim->Truth().ball.p_World - home).norm(), 1e-3);
+  EXPECT_EQ(sim->ball_moves(), 2u);
+}
+
 TEST(Simulation, ABlowUpFaultsTheJointsAndTheCameras) {
   auto sim = std::make_shared<Simulation>(Scenario{});
   auto robot = MakeSimRobot(sim);
