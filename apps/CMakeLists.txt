@@ -48,7 +48,8 @@ add_library(cubreachd_core STATIC
   cubreachd/reload.cc
   cubreachd/recording.cc
   cubreachd/activities.cc
-  cubreachd/reach_target.cc)
+  cubreachd/reach_target.cc
+  cubreachd/sim_ball.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::control cubreach::vision cubreach_app_common

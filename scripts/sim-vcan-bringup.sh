@@ -85,7 +85,8 @@ trap stop_all EXIT
 trap 'exit 0' INT TERM
 
 # --- the simulator: the world behind the boards, its frames in shared memory -------------------
-# The daemon babbles in front of the ball: the scenario holds it in place (docs/daemon.md).
+# The scenario holds the ball in place; the operator takes it aside for the babbling
+# (kill -USR1 the simulator) and puts it back for the reaching (kill -USR2), docs/sim.md.
 (cd "$src" && exec "$cubreach" sim --scenario config/scenarios/ball-fixed-on-table.yaml --can vcan0,vcan1 \
    --can-config config/can/vcan-right-arm-head.yaml --shm "$shm" --rt-priority 70) > "$run/sim.log" 2>&1 &
 sim_pid=$!
@@ -135,9 +136,11 @@ cat <<USAGE
 Command it (another shell, same machine):
   $cubreach ctl --socket $socket status
   $cubreach ctl --socket $socket hold          # position hold at the measured pose
+  kill -USR1 $sim_pid                          # the ball aside, out of the arm's way
   $cubreach ctl --socket $socket babble 1200   # real time, ~10 min; into runs/sim-vcan/babble.dat
   $cubreach ctl --socket $socket train         # -> READY; runs/sim-vcan/model.json
-  $cubreach ctl --socket $socket track         # the head centres the ball
+  $cubreach ctl --socket $socket track         # the arm to the servo's start, the head searches
+  kill -USR2 $sim_pid                          # the ball back: the head centres it
   $cubreach ctl --socket $socket reach         # the palm to the ball
   $cubreach ctl --socket $socket idle
   $cubreach ctl --socket $socket record start  # into $run/recordings; record stop

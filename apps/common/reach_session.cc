@@ -400,7 +400,7 @@ bool GoHome(LockStepRig& rig, const std::array<double, 7>& home, double timeout_
 }
 
 bool PutBallAside(sim::World& world) {
-  return world.SetBallPosition(Eigen::Vector3d(-1.0, 0.0, world.scenario().ball.radius));
+  return world.SetBallPosition(sim::Simulation::BallAside(world.scenario()));
 }
 
 bool PlaceBall(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s,

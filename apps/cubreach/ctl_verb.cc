@@ -107,6 +107,20 @@ void AddCtlVerb(CLI::App* app) {
     }
     Send(*options, request);
   });
+
+  auto ball_action = std::make_shared<std::string>();
+  CLI::App* ball = ctl->add_subcommand(
+      "ball", "The sim backend's ball, as an operator moves it: ball aside | back");
+  ball->add_option("ACTION", *ball_action,
+                   "aside (out of the arm's way, while babbling) | back (to the scenario's place)")
+      ->required()
+      ->check(CLI::IsMember({"aside", "back"}));
+  ball->callback([options, ball_action] {
+    daemon::Request request;
+    request.command = daemon::Command::kBall;
+    request.ball_aside = *ball_action == "aside";
+    Send(*options, request);
+  });
 }
 
 }  // namespace cubreach::cli

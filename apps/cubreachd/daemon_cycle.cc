@@ -622,7 +622,7 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
       return ErrorReply(request.id,
                         fmt::format("'{}' is not available in this version of cubreachd (the "
                                     "daemon serves status, babble, train, track, reach, "
-                                    "hold, idle, record, reload and shutdown)",
+                                    "hold, idle, record, ball, reload and shutdown)",
                                     ToString(request.command)));
   }
 }

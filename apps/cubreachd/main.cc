@@ -2,7 +2,8 @@
 // scheduling, opens the robot backend, enables its joint groups and runs the fixed-rate loop.
 // Each cycle reads every joint group, runs the fault monitor and the supervisor, and puts the
 // arm in its safe state in the cycle a fault appears (daemon_cycle.h). The control socket
-// serves `status`, `hold`, `idle`, `reload` and `shutdown` (docs/daemon.md). SIGTERM, SIGINT
+// serves the commands of protocol.h (docs/daemon.md): the supervisor's through the cycle,
+// `reload`, `record` and the sim backend's `ball` here. SIGTERM, SIGINT
 // and `shutdown` put the arm in its safe state through the loop, then stop; SIGHUP and
 // `reload` re-read the config (reload.h). Under systemd (Type=notify) it says READY once the
 // loop runs, keeps a STATUS line and pings the watchdog while the loop's cycles advance.
@@ -28,6 +29,7 @@
 #include "apps/cubreachd/daemon_cycle.h"
 #include "apps/cubreachd/recording.h"
 #include "apps/cubreachd/reload.h"
+#include "apps/cubreachd/sim_ball.h"
 #include "apps/cubreachd/systemd_notify.h"
 #include "core/log.h"
 #include "hal/robot.h"
@@ -165,6 +167,8 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
       spdlog::info("cubreachd: shutdown requested over the control socket");
     }
     if (request.command == daemon::Command::kRecord) return recorder.Handle(request);
+    if (request.command == daemon::Command::kBall)
+      return daemon::MoveSimulatorBall(*robot, request);
     nlohmann::json reply = cycle.Handle(request);
     if (request.command == daemon::Command::kStatus && reply.value("ok", false)) {
       const rt::TimingStats::Snapshot stats = loop.stats().Take();

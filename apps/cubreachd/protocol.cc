@@ -8,7 +8,7 @@
 namespace cubreach::daemon {
 
 namespace {
-constexpr std::array<std::pair<Command, std::string_view>, 10> kCommands{{
+constexpr std::array<std::pair<Command, std::string_view>, 11> kCommands{{
     {Command::kStatus, "status"},
     {Command::kBabble, "babble"},
     {Command::kTrain, "train"},
@@ -18,6 +18,7 @@ constexpr std::array<std::pair<Command, std::string_view>, 10> kCommands{{
     {Command::kIdle, "idle"},
     {Command::kReload, "reload"},
     {Command::kRecord, "record"},
+    {Command::kBall, "ball"},
     {Command::kShutdown, "shutdown"},
 }};
 
@@ -35,6 +36,7 @@ bool KeyAllowed(Command command, const std::string& key) {
     case Command::kBabble: return key == "poses";
     case Command::kReach: return key == "target" || key == "file";
     case Command::kRecord: return key == "action" || key == "dir";
+    case Command::kBall: return key == "action";
     default: return false;
   }
 }
@@ -131,6 +133,15 @@ std::variant<Request, ProtocolError> ParseRequest(std::string_view line) {
       }
       break;
     }
+    case Command::kBall: {
+      const auto action = doc.find("action");
+      if (action == doc.end() || !action->is_string() ||
+          (*action != "aside" && *action != "back")) {
+        return ProtocolError{request.id, "ball needs 'action': \"aside\" or \"back\""};
+      }
+      request.ball_aside = *action == "aside";
+      break;
+    }
     default: break;
   }
   return request;
@@ -149,6 +160,9 @@ std::string FormatRequest(const Request& request) {
     case Command::kRecord:
       doc["action"] = request.record_start ? "start" : "stop";
       if (request.record_start && !request.dir.empty()) doc["dir"] = request.dir;
+      break;
+    case Command::kBall:
+      doc["action"] = request.ball_aside ? "aside" : "back";
       break;
     default: break;
   }

@@ -8,7 +8,8 @@
 ///
 /// Commands and their arguments (docs/daemon.md has the full table):
 ///   status | babble [poses: int] | train | track | reach [target: "ball" | "pose", file: str]
-///   | hold | idle | reload | record [action: "start" | "stop", dir: str (start)] | shutdown
+///   | hold | idle | reload | record [action: "start" | "stop", dir: str (start)]
+///   | ball [action: "aside" | "back"] (the sim backend's ball, as an operator moves it) | shutdown
 
 #include <cstddef>
 #include <cstdint>
@@ -24,7 +25,19 @@ namespace cubreach::daemon {
 /// Requests longer than this are refused (and the connection closed).
 inline constexpr std::size_t kMaxRequestBytes = 64 * 1024;
 
-enum class Command { kStatus, kBabble, kTrain, kTrack, kReach, kHold, kIdle, kReload, kRecord, kShutdown };
+enum class Command {
+  kStatus,
+  kBabble,
+  kTrain,
+  kTrack,
+  kReach,
+  kHold,
+  kIdle,
+  kReload,
+  kRecord,
+  kBall,
+  kShutdown
+};
 std::string_view ToString(Command command);
 
 enum class ReachTarget { kBall, kPose };
@@ -37,6 +50,7 @@ struct Request {
   std::string file;     ///< reach pose: file with five target points per eye
   bool record_start{true};
   std::string dir;  ///< record start: the folder to record into (default: by time, config's)
+  bool ball_aside{true};  ///< ball: aside (out of the arm's way) or back to the scenario's place
 };
 
 struct ProtocolError {

@@ -138,6 +138,7 @@ class Daemon {
     return status_;
   }
 
+  const std::filesystem::path& socket() const { return socket_; }
   nlohmann::json Ask(const std::string& command) {
     const std::string line = R"({"id":1,"command":")" + command + R"("})";
     return nlohmann::json::parse(SendRequest(socket_, line, 10000));
@@ -201,6 +202,13 @@ TEST(Cubreachd, EnablesItsJointGroupsSoThatHoldIsObeyed) {
     EXPECT_EQ(group["mode"], "position") << after.dump();
     EXPECT_EQ(group["last_command"], "ok") << after.dump();
   }
+  // The ball is the simulator's to move; on another backend it is the operator's.
+  const nlohmann::json ball = nlohmann::json::parse(
+      SendRequest(daemon.socket(), R"({"id":2,"command":"ball","action":"aside"})", 10000));
+  EXPECT_EQ(ball["ok"], false) << ball.dump();
+  EXPECT_NE(ball.value("error", "").find("'ball' moves the sim backend's ball; the fake backend's"),
+            std::string::npos)
+      << ball.dump();
   ::kill(daemon.pid(), SIGTERM);
   ExpectCleanExit(daemon);
 }

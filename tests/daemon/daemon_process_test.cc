@@ -170,6 +170,11 @@ TEST(CubreachdRecording, TheCtlClientRecordsIntoAFolderAndSigtermFinishesTheReco
       d.dir / "ctl-start", &out, &err);
   ASSERT_EQ(code, 0) << out << err;
   EXPECT_NE(out.find(run.string()), std::string::npos) << out;
+  // `ctl ball` reaches the daemon, which has no ball of its own to move on the fake backend.
+  code = test_support::Run(Cubreach({"ctl", "--socket", d.socket.string(), "ball", "aside"}),
+                           d.dir / "ctl-ball", &out, &err);
+  EXPECT_EQ(code, 1) << out << err;
+  EXPECT_NE(err.find("cubreachd: 'ball' moves the sim backend's ball"), std::string::npos) << err;
   ASSERT_EQ(Ask(d.socket, R"({"command":"hold"})")["ok"], true);  // set-points to record
   status = StatusUntil(d.socket, [](const json& r) {
     return r["state"] == "HOLD" && r["recording"]["records_written"].get<std::uint64_t>() >= 200;

@@ -35,6 +35,8 @@ TEST(Protocol, ParsesEveryCommand) {
   EXPECT_EQ(pose.file, "targets.yaml");
   EXPECT_EQ(Parse(R"({"command":"reach"})").target, ReachTarget::kBall);
   EXPECT_FALSE(Parse(R"({"command":"record","action":"stop"})").record_start);
+  EXPECT_TRUE(Parse(R"({"command":"ball","action":"aside"})").ball_aside);
+  EXPECT_FALSE(Parse(R"({"command":"ball","action":"back"})").ball_aside);
   for (const char* name : {"train", "track", "hold", "idle", "reload", "shutdown"}) {
     EXPECT_EQ(ToString(Parse(std::string(R"({"command":")") + name + "\"}").command), name);
   }
@@ -50,6 +52,12 @@ TEST(Protocol, FormatThenParseIsIdentity) {
   EXPECT_EQ(back.id, 9);
   EXPECT_EQ(back.command, Command::kReach);
   EXPECT_EQ(back.file, "a b.yaml");
+  Request ball;
+  ball.command = Command::kBall;
+  ball.ball_aside = false;
+  EXPECT_FALSE(Parse(FormatRequest(ball)).ball_aside);
+  ball.ball_aside = true;
+  EXPECT_TRUE(Parse(FormatRequest(ball)).ball_aside);
 }
 
 TEST(Protocol, MalformedRequestsSayWhatWasExpected) {
@@ -65,6 +73,10 @@ TEST(Protocol, MalformedRequestsSayWhatWasExpected) {
             "reach pose needs 'file' (five target points per eye)");
   EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"moon"})"), "'target' must be \"ball\" or \"pose\"");
   EXPECT_EQ(ErrorOf(R"({"command":"record"})"), "record needs 'action': \"start\" or \"stop\"");
+  EXPECT_EQ(ErrorOf(R"({"command":"ball","action":"away"})"),
+            "ball needs 'action': \"aside\" or \"back\"");
+  EXPECT_EQ(ErrorOf(R"({"command":"ball","action":"aside","dir":"x"})"),
+            "'ball' takes no argument 'dir'");
   EXPECT_EQ(ErrorOf(R"({"id":"x","command":"status"})"), "'id' must be an integer");
   EXPECT_NE(ErrorOf(std::string(kMaxRequestBytes + 1, ' ')).find("exceeds the limit"), std::string::npos);
 }
