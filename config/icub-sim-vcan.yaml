@@ -38,6 +38,7 @@ vision:
     - {color: little_side, min_likelihood: 0.1, min_area_px: 6}
 model:
   file: runs/sim-vcan/model.json
+  adapted_file: runs/sim-vcan/model-adapted.json
   dataset: runs/sim-vcan/babble.dat
 babbling:
   num_poses: 1200

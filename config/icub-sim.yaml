@@ -49,6 +49,7 @@ vision:
     - {color: little_side, min_likelihood: 0.1, min_area_px: 6}
 model:
   file: runs/cubreachd-sim/model.json
+  adapted_file: runs/cubreachd-sim/model-adapted.json
   dataset: runs/cubreachd-sim/babble.dat
 babbling:
   num_poses: 1200

@@ -87,7 +87,10 @@ void Schema<app::ModelConfig>::Describe(Fields<app::ModelConfig>* f) {
          "Babbling dataset `babble` appends to and `train` trains on; empty = no babbling");
   f->Add("training", &app::ModelConfig::training, "The training recipe of `train`");
   f->Add("adapt_online", &app::ModelConfig::adapt_online,
-         "Adapt the model by RLS from what the eyes see while reaching (in memory only)");
+         "Adapt the model by RLS from what the eyes see while reaching");
+  f->Add("adapted_file", &app::ModelConfig::adapted_file,
+         "Where the adapted model is kept (every 10 s while adapting, and at exit); loaded "
+         "instead of `file` when it exists, removed by `train`; empty = memory only");
   f->Add("locate_unseen_markers", &app::ModelConfig::locate_unseen_markers,
          "Train also on markers located from the others where the eyes saw them not");
 }

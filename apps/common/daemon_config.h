@@ -63,8 +63,13 @@ struct ModelConfig {
   demo::TrainingSettings training{};
   /// While reaching, every frame's markers update the model's consequents by RLS
   /// (control::ForwardModelAdapter, the demo's online adaptation), primed with the dataset.
-  /// The adapted model lives in memory; model.file keeps the model as trained.
+  /// model.file keeps the model as trained.
   bool adapt_online{true};
+  /// Where the adapted model is kept (the trained bundle with the adapted networks, written
+  /// atomically): at most every 10 s while it adapts, and when the daemon stops. Loaded at
+  /// start instead of `file` when it exists; `train` removes it (the new model starts as
+  /// trained). Empty = the adapted model lives in memory only.
+  std::filesystem::path adapted_file{};
   /// `train` adds, at every pose where a marker was seen by neither eye, that marker as
   /// located from the others (control::AddLocatedMarkers): the palm, turned away from the
   /// eyes while babbling, is otherwise never learnt. The dataset file is not changed.

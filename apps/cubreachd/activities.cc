@@ -147,8 +147,12 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
   hal::JointGroup* head = RequiredGroup(*robot_, hal::kHead);
   hal::JointGroup* torso = robot_->joint_group(hal::kTorso);
   std::unique_ptr<control::ForwardModel> model;
-  if (!config.model.file.empty() && std::filesystem::exists(config.model.file)) {
-    model = control::ForwardModel::Load(config.model.file);
+  // The model as adapted online last time, else as trained.
+  for (const std::filesystem::path& file : {config.model.adapted_file, config.model.file}) {
+    if (file.empty() || !std::filesystem::exists(file)) continue;
+    model = control::ForwardModel::Load(file);
+    model_source_ = file.string();
+    break;
   }
   if (!config.vision.colors.empty()) {
     pipeline_ = MakePipeline(config.vision);
@@ -162,6 +166,7 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
   controller_ = std::make_unique<control::Controller>(controller, KinematicsOf(*robot_),
                                                       intrinsics_, arm, head, torso);
   if (model) InstallModel(std::move(model));
+  models_at_start_ = models_installed_.load();
   // The centre of the servo's box (the babbling box), with the wrist at its held yaw.
   for (int j = 0; j < control::kNumModelJoints; ++j) {
     servo_start_[static_cast<std::size_t>(j)] =
@@ -191,6 +196,34 @@ Activities::~Activities() {
     training_thread_.request_stop();
     training_thread_.join();
   }
+  if (!adapters_.empty()) (void)adapters_.back()->Process();  // the frames still queued
+  SaveAdapted();
+}
+
+void Activities::SaveAdapted() {
+  if (config_.model.adapted_file.empty() || adapters_.empty() ||
+      adapted_model_ != models_installed_.load(std::memory_order_acquire)) {
+    return;  // none, or a newer model waits for its adapter (the next Adapt)
+  }
+  const control::NetworkSet& adapted = adapters_.back()->networks();
+  if (adapted.version == adapted_saved_version_) return;
+  control::ForwardModelBundle bundle;
+  {
+    const std::lock_guard lock(models_mutex_);
+    bundle = models_.back()->bundle();
+  }
+  bundle.networks = adapted.networks;
+  try {
+    control::SaveForwardModel(config_.model.adapted_file, bundle);
+    adapted_saved_version_ = adapted.version;
+    adapted_saves_.fetch_add(1);
+    spdlog::info("cubreachd: adapted model (version {}) -> {}", adapted.version,
+                 config_.model.adapted_file.string());
+  } catch (const std::exception& e) {
+    adapted_save_errors_.fetch_add(1);
+    spdlog::error("cubreachd: adapted model not saved: {}", e.what());
+  }
+  adapted_saved_at_ = std::chrono::steady_clock::now();
 }
 
 void Activities::InstallModel(std::unique_ptr<control::ForwardModel> model) {
@@ -227,15 +260,29 @@ void Activities::Adapt() {
         newest, control::AdaptationOptions{}, prime ? &*prime : nullptr));
     controller_->AttachAdapter(adapters_.back().get());
     adapted_model_ = installed;
+    adapted_saved_version_ = adapters_.back()->networks().version;
+    if (installed > models_at_start_ && !config_.model.adapted_file.empty()) {
+      // Trained here: the adaptation of the model before it no longer applies.
+      std::error_code ignored;
+      if (std::filesystem::remove(config_.model.adapted_file, ignored)) {
+        spdlog::info("cubreachd: {} removed (a new model was trained)",
+                     config_.model.adapted_file.string());
+      }
+    }
     spdlog::info(
         "cubreachd: online adaptation of model {} ({}, {:.0f} ms)", installed,
         prime ? fmt::format("primed with {} poses", prime->num_poses())
               : std::string("not primed: no dataset"),
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
-  if (adapters_.empty() || adapters_.back()->Process() == 0) return;
-  const std::lock_guard lock(info_mutex_);
-  adaptation_ = adapters_.back()->stats();
+  if (adapters_.empty()) return;
+  if (adapters_.back()->Process() > 0) {
+    const std::lock_guard lock(info_mutex_);
+    adaptation_ = adapters_.back()->stats();
+  }
+  if (std::chrono::steady_clock::now() - adapted_saved_at_ >= std::chrono::seconds(10)) {
+    SaveAdapted();
+  }
 }
 
 void Activities::Service() {
@@ -603,9 +650,13 @@ std::string Activities::vision_colors() const {
 nlohmann::json Activities::Info() const {
   nlohmann::json model = nullptr;
   if (has_model()) {
-    model = {{"file", config_.model.file.string()},
+    const bool trained_here = models_installed_.load() > models_at_start_;
+    model = {{"file", trained_here ? config_.model.file.string() : model_source_},
              {"worst_check_rmse_px", model_check_rmse_px_.load()},
-             {"installed", models_installed_.load()}};
+             {"installed", models_installed_.load()},
+             {"adapted_file", config_.model.adapted_file.string()},
+             {"adapted_saves", adapted_saves_.load()},
+             {"adapted_save_errors", adapted_save_errors_.load()}};
   }
   nlohmann::json dataset = nullptr;
   if (babbler_ != nullptr) {

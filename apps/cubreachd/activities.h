@@ -89,7 +89,8 @@ class ActivityRunner {
 class Activities final : public ActivityRunner {
  public:
   /// Builds the controller on `robot`'s right arm and head (and torso when it has one),
-  /// loads the model (config.model.file, when it exists), opens the babbling dataset
+  /// loads the model (config.model.adapted_file, else config.model.file, the first that
+  /// exists: model_source()), opens the babbling dataset
   /// (config.model.dataset, resumed when it exists) and the colour database
   /// (config.vision.colors). `cameras` may be null (no vision: tracking and reaching then
   /// fault on stale vision). Throws std::runtime_error / config::ConfigError saying what is
@@ -133,6 +134,8 @@ class Activities final : public ActivityRunner {
   /// no file) when they cannot be used (an unknown colour, another number of objects, no
   /// vision at start); the running ones stay.
   void RetuneVision(const app::VisionConfig& vision);
+  /// The file the model at start was loaded from; empty when there was none.
+  const std::string& model_source() const { return model_source_; }
   /// Whether the daemon started with vision (vision.colors): only then can it be reloaded.
   bool has_vision() const { return !config_.vision.colors.empty(); }
 
@@ -150,6 +153,9 @@ class Activities final : public ActivityRunner {
   void InstallModel(std::unique_ptr<control::ForwardModel> model);
   /// Service: an adapter for a newly installed model, and the queued observations.
   void Adapt();
+  /// Service (and the destructor): writes the newest adapter's networks to
+  /// model.adapted_file when they changed since the last write.
+  void SaveAdapted();
   /// What `train` trains on and the adapter is primed with: `dataset` plus the markers
   /// located where the eyes saw them not (model.locate_unseen_markers). Returns those added.
   int AddLocatedMarkers(control::BabblingDataset* dataset) const;
@@ -190,6 +196,12 @@ class Activities final : public ActivityRunner {
   std::vector<std::unique_ptr<control::ForwardModelAdapter>> adapters_;
   int adapted_model_{0};                   // models_installed_ when the newest adapter was made
   control::AdaptationStats adaptation_{};  // a copy for Info, under info_mutex_
+  int models_at_start_{0};                 // installed by the constructor (a file loaded)
+  std::uint64_t adapted_saved_version_{0};  // the networks' version last written
+  std::chrono::steady_clock::time_point adapted_saved_at_{};
+  std::atomic<std::uint64_t> adapted_saves_{0};
+  std::atomic<std::uint64_t> adapted_save_errors_{0};
+  std::string model_source_;  // the file the model at start came from (Info), "" for none
 
   // The loop's.
   control::ControllerStatus status_{};

@@ -135,10 +135,11 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     activities = std::make_unique<daemon::Activities>(config, robot.get(), cameras, &events);
     cycle.AttachActivities(activities.get());
     activities->StartVision();
-    spdlog::info("cubreachd: activities on: cameras '{}', model {} ({}), dataset {}",
+    spdlog::info("cubreachd: activities on: cameras '{}', model {}, dataset {}",
                  cameras != nullptr ? config.cameras.backend : "none",
-                 config.model.file.empty() ? "none" : config.model.file.string(),
-                 activities->has_model() ? "loaded" : "not trained yet",
+                 activities->has_model()     ? activities->model_source() + " (loaded)"
+                 : config.model.file.empty() ? std::string("none")
+                                             : config.model.file.string() + " (not trained yet)",
                  config.model.dataset.empty() ? "none" : config.model.dataset.string());
   }
   std::optional<daemon::FeatureSample> features;
