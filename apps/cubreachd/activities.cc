@@ -2,7 +2,9 @@
 
 #include <pthread.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <numbers>
 #include <optional>
 #include <stdexcept>
@@ -462,9 +464,21 @@ control::ModeRequest Activities::MakeRequest(control::Mode mode) {
   return request;
 }
 
+void Activities::RequestPoseReach(const std::array<double, control::kNumFeatures>& features) {
+  control::ModeRequest reach = MakeRequest(control::Mode::kReach);
+  reach.reach = control::ReachKind::kPose;
+  reach.pose_features = features;
+  reach.has_arm_target = config_.activities.servo_from_box_centre;
+  reach.arm_target = servo_start_;
+  (void)controller_->RequestMode(reach);
+  requested_ = control::Mode::kReach;
+  open_id_ = reach.id;
+}
+
 void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
   open_id_ = 0;
   unpredictable_pose_ = false;
+  showing_ = Showing::kNone;
   switch (state) {
     case SupervisorState::kBabbling: {
       if (babbler_ == nullptr) return;  // the supervisor only babbles with a dataset
@@ -492,12 +506,26 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
       return;
     }
     case SupervisorState::kReaching: {
-      control::ModeRequest reach = MakeRequest(control::Mode::kReach);
       reach_goal_.Update();
       const ReachGoal& goal = reach_goal_.read_buffer();
+      reach_started_ns_ = robot_->now_ns();
+      if (goal.pose && goal.show) {
+        // Shown first: the arm to the posture, the head to where the model was babbled.
+        control::ModeRequest show = MakeRequest(control::Mode::kHold);
+        show.has_arm_target = true;
+        std::copy(goal.joints.begin(), goal.joints.end(), show.arm_target.begin());
+        show.arm_target[6] = servo_start_[6];
+        show.has_head_target = true;
+        for (std::size_t j = 0; j < show.head_target.size(); ++j)
+          show.head_target[j] = controller_->config().fixed_head_deg[j] * kRadPerDeg;
+        (void)controller_->RequestMode(show);
+        requested_ = control::Mode::kHold;
+        showing_ = Showing::kMoving;
+        show_id_ = show.id;
+        return;
+      }
       if (goal.pose) {
-        reach.reach = control::ReachKind::kPose;
-        reach.pose_features = goal.features;
+        std::array<double, control::kNumFeatures> features = goal.features;
         if (goal.from_joints) {
           // With the loop's model as it is now (adapted online, maybe), so that the targets
           // are where the servo's own prediction puts the markers at that posture.
@@ -511,20 +539,21 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
             unpredictable_pose_ = true;
             return;
           }
-          Eigen::Map<control::FeatureVector>(reach.pose_features.data()) = s;
+          Eigen::Map<control::FeatureVector>(features.data()) = s;
         }
-      } else {
-        reach.reach = control::ReachKind::kBall;
-        // The ball as the tracking triangulated it; without one, the controller's own gaze.
-        reach.has_ball = status_.ball_known;
-        reach.p_RootBall = status_.p_RootBall;
+        RequestPoseReach(features);
+        return;
       }
+      control::ModeRequest reach = MakeRequest(control::Mode::kReach);
+      reach.reach = control::ReachKind::kBall;
+      // The ball as the tracking triangulated it; without one, the controller's own gaze.
+      reach.has_ball = status_.ball_known;
+      reach.p_RootBall = status_.p_RootBall;
       reach.has_arm_target = config_.activities.servo_from_box_centre;
       reach.arm_target = servo_start_;
       (void)controller_->RequestMode(reach);
       requested_ = control::Mode::kReach;
       open_id_ = reach.id;
-      reach_started_ns_ = robot_->now_ns();
       return;
     }
     default:
@@ -564,7 +593,11 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
   // The fault monitor checks what the servo acts on: the model's (bias-corrected) features.
   model_output_valid_ = has_record_ && has_model() && status_.mode == control::Mode::kReach &&
                         status_.phase == control::Phase::kServoing;
-  if (open_id_ == 0) return ActivityEnd::kNone;
+  if (state == SupervisorState::kReaching && showing_ != Showing::kNone) {
+    const ActivityEnd end = CycleShowing(cycle);
+    if (end != ActivityEnd::kNone) return end;
+  }
+  if (open_id_ == 0 && showing_ == Showing::kNone) return ActivityEnd::kNone;
   if (state == SupervisorState::kBabbling) {
     if (status_.done_id != open_id_) return ActivityEnd::kNone;
     open_id_ = 0;
@@ -576,7 +609,7 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
     }
     return ActivityEnd::kBabblingDone;
   }
-  if (status_.done_id == open_id_) {
+  if (open_id_ != 0 && status_.done_id == open_id_) {
     open_id_ = 0;
     const bool succeeded = status_.outcome == control::Outcome::kSucceeded;
     if (events_ != nullptr) {
@@ -592,7 +625,13 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
   }
   if (static_cast<double>(now - reach_started_ns_) * 1e-9 > config_.activities.reach_timeout_s) {
     open_id_ = 0;
-    if (events_ != nullptr) {
+    const bool was_showing = std::exchange(showing_, Showing::kNone) != Showing::kNone;
+    if (events_ != nullptr && was_showing) {
+      events_->Post(log::Level::kWarn,
+                    "reach failed at cycle {}: the posture to show was not held still within "
+                    "{} s (the hand against something?)",
+                    static_cast<double>(cycle.cycle), config_.activities.reach_timeout_s);
+    } else if (events_ != nullptr) {
       events_->Post(log::Level::kWarn,
                     "reach failed at cycle {}: not done after {} s (error {} px)",
                     static_cast<double>(cycle.cycle), config_.activities.reach_timeout_s,
@@ -600,6 +639,61 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
     }
     return ActivityEnd::kReachFailed;
   }
+  return ActivityEnd::kNone;
+}
+
+ActivityEnd Activities::CycleShowing(const rt::CycleInfo& cycle) {
+  // Frames seen at the posture, settled, before its features are taken: the estimator's
+  // bias takes a fraction of each frame's innovation, and the targets are these frames' mean.
+  constexpr std::uint64_t kSettleFrames = 5;
+  constexpr int kSampleFrames = 10;
+  // `format`: a literal with the cycle's {} (the event log keeps the pointer, formats later).
+  const auto fail = [&](const char* format) {
+    showing_ = Showing::kNone;
+    if (events_ != nullptr)
+      events_->Post(log::Level::kWarn, format, static_cast<double>(cycle.cycle));
+    return ActivityEnd::kReachFailed;
+  };
+  if (showing_ == Showing::kMoving) {
+    if (status_.done_id != show_id_) return ActivityEnd::kNone;
+    if (status_.phase == control::Phase::kFailed)
+      return fail("reach failed at cycle {}: the arm refused the shown posture");
+    if (status_.phase != control::Phase::kSettled) return ActivityEnd::kNone;
+    showing_ = Showing::kLooking;
+    show_frames_at_settle_ = status_.frames;
+    show_points_at_settle_ = status_.points_accepted;
+    show_samples_ = 0;
+    show_sum_.fill(0.0);
+    return ActivityEnd::kNone;
+  }
+  if (status_.phase != control::Phase::kSettled) {
+    showing_ = Showing::kMoving;  // moved again (pushed?): look again once it settles
+    return ActivityEnd::kNone;
+  }
+  if (!has_record_ || !record_.new_frame ||
+      status_.frames < show_frames_at_settle_ + kSettleFrames) {
+    return ActivityEnd::kNone;
+  }
+  for (std::size_t k = 0; k < show_sum_.size(); ++k) show_sum_[k] += record_.estimate[k];
+  if (++show_samples_ < kSampleFrames) return ActivityEnd::kNone;
+  if (status_.points_accepted == show_points_at_settle_) {
+    return fail("reach failed at cycle {}: no hand marker was seen at the shown posture");
+  }
+  std::array<double, control::kNumFeatures> features{};
+  for (std::size_t k = 0; k < features.size(); ++k) features[k] = show_sum_[k] / show_samples_;
+  if (!std::all_of(features.begin(), features.end(), [](double x) { return std::isfinite(x); })) {
+    return fail("reach failed at cycle {}: the model predicts no image point at the shown posture");
+  }
+  showing_ = Showing::kNone;
+  if (events_ != nullptr) {
+    events_->Post(log::Level::kInfo,
+                  "reach pose: targets seen at the posture ({} points in {} frames); servoing "
+                  "from cycle {}",
+                  static_cast<double>(status_.points_accepted - show_points_at_settle_),
+                  static_cast<double>(status_.frames - show_frames_at_settle_),
+                  static_cast<double>(cycle.cycle));
+  }
+  RequestPoseReach(features);
   return ActivityEnd::kNone;
 }
 
@@ -621,7 +715,8 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
       if (pose.joints_deg) {
         const control::JointVector q =
             PoseJoints(file, pose, controller_->arm_box_min(), controller_->arm_box_max());
-        goal.from_joints = true;
+        goal.from_joints = !pose.shown();
+        goal.show = pose.shown();
         Eigen::Map<control::JointVector>(goal.joints.data()) = q;
       } else {
         Eigen::Map<control::FeatureVector>(goal.features.data()) =
@@ -634,6 +729,7 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
   }
   reach_goal_.Write(goal);
   reach_target_text_ = goal.pose ? "pose " + file.string() : "ball";
+  if (goal.show) reach_target_text_ += " (shown)";
   return true;
 }
 

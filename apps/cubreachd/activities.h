@@ -176,6 +176,7 @@ class Activities final : public ActivityRunner {
   struct ReachGoal {
     bool pose{false};
     bool from_joints{false};  // the loop predicts the features at `joints` with its model
+    bool show{false};         // ... or sees them there first (reach_target.h)
     std::array<double, control::kNumModelJoints> joints{};  // [rad]
     std::array<double, control::kNumFeatures> features{};
   };
@@ -213,6 +214,19 @@ class Activities final : public ActivityRunner {
   std::uint64_t open_id_{0};  // the babble or reach request whose end is awaited (0: none)
   std::int64_t reach_started_ns_{0};
   bool unpredictable_pose_{false};  // REACHING's first cycle ends it as failed
+  // A shown posture (reach pose with joints_deg): REACHING first holds the arm there, with
+  // the head at the fixed pose, and takes the targets from the features seen there.
+  enum class Showing : std::uint8_t { kNone, kMoving, kLooking };
+  Showing showing_{Showing::kNone};
+  std::uint64_t show_id_{0};
+  std::uint64_t show_frames_at_settle_{0};
+  std::int64_t show_points_at_settle_{0};
+  int show_samples_{0};
+  std::array<double, control::kNumFeatures> show_sum_{};
+  /// REACHING while showing: on to the servo once the posture was seen (kNone when it runs).
+  ActivityEnd CycleShowing(const rt::CycleInfo& cycle);
+  /// The servo's request to the pose features `features`, from the servo's start.
+  void RequestPoseReach(const std::array<double, control::kNumFeatures>& features);
 
   // Babbling and training: loop ↔ Service / training thread.
   std::atomic<std::int64_t> dataset_poses_{0};

@@ -73,8 +73,10 @@ void Schema<daemon::PoseTargetFile>::Describe(Fields<daemon::PoseTargetFile>* f)
   f->Add("left", &P::left, "The markers' target points in the left eye [px]", five);
   f->Add("right", &P::right, "The markers' target points in the right eye [px]", five);
   f->Add("joints_deg", &P::joints_deg,
-         "Or: a posture of the six modelled joints [deg]; the targets are the model's "
-         "prediction there");
+         "Or: a posture of the six modelled joints [deg], inside the babbling box");
+  f->Add("show", &P::show,
+         "joints_deg: go to the posture first and take the targets from what the eyes see "
+         "there (default true); false: the model's prediction there, without going");
   f->Validate([](const P& p) -> std::optional<Problem> {
     const bool points = p.left || p.right;
     if (points && p.joints_deg) {
@@ -85,6 +87,7 @@ void Schema<daemon::PoseTargetFile>::Describe(Fields<daemon::PoseTargetFile>* f)
     }
     if (points && !p.left) return Problem{"left", "right is given: left is needed too"};
     if (points && !p.right) return Problem{"right", "left is given: right is needed too"};
+    if (points && p.show) return Problem{"show", "only a posture (joints_deg) is shown"};
     return std::nullopt;
   });
 }

@@ -3,13 +3,21 @@
 /// @file
 /// `reach pose FILE`: the target pose of the five hand markers (D3.5 Fig. 8–9), from a YAML
 /// file given either as twenty image coordinates at the fixed head pose or as a posture of
-/// the six modelled joints, where the forward model then puts the markers.
+/// the six modelled joints.
 ///
 ///   # either
 ///   left:  [[u, v], [u, v], [u, v], [u, v], [u, v]]   # [px], vision.objects' marker order
 ///   right: [[u, v], [u, v], [u, v], [u, v], [u, v]]
 ///   # or
 ///   joints_deg: [q0, q1, q2, q3, q4, q5]              # inside the babbling box
+///   show: true                                        # the default
+///
+/// A posture is shown (D3.5 Fig. 8: the targets are the hand's own features at the end of the
+/// reach): the arm goes there first, the targets are the markers as the eyes see them there
+/// (the estimator's features, bias-corrected by those frames), and the servo then reaches them
+/// from its start. With `show: false` the targets are the model's prediction at the posture,
+/// without going there; a learnt model's error then leaves the twenty points a little
+/// inconsistent with any posture, and the servo stalls short of them.
 ///
 /// A file error names the file, line and key (config::ConfigError).
 
@@ -30,6 +38,10 @@ struct PoseTargetFile {
   std::optional<std::vector<std::array<double, 2>>> left;
   std::optional<std::vector<std::array<double, 2>>> right;
   std::optional<std::array<double, control::kNumModelJoints>> joints_deg;
+  std::optional<bool> show;  ///< joints_deg only; absent: true
+
+  /// Whether the posture is shown first (see the file comment).
+  bool shown() const { return joints_deg.has_value() && show.value_or(true); }
 };
 
 PoseTargetFile LoadPoseTargetFile(const std::filesystem::path& file);

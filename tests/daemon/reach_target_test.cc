@@ -41,6 +41,7 @@ TEST(ReachTarget, FivePointsPerEyeBecomeTheTwentyFeaturesInTheModelsOrder) {
   const PoseTargetFile target = LoadPoseTargetFile(file);
   ASSERT_TRUE(target.left && target.right);
   EXPECT_FALSE(target.joints_deg);
+  EXPECT_FALSE(target.shown());
   const control::FeatureVector s =
       PoseFeaturesFromPoints(file, target, hal::CameraIntrinsics{}, hal::CameraIntrinsics{});
   for (int m = 0; m < control::kNumMarkers; ++m) {
@@ -55,6 +56,10 @@ TEST(ReachTarget, APostureInsideTheBoxIsTakenInRadians) {
   const fs::path file = Write("joints.yaml", "joints_deg: [-20, 40, 30, 80, 20, -10]\n");
   const PoseTargetFile target = LoadPoseTargetFile(file);
   ASSERT_TRUE(target.joints_deg);
+  EXPECT_TRUE(target.shown()) << "a posture is shown unless the file says not";
+  EXPECT_FALSE(LoadPoseTargetFile(
+                   Write("predicted.yaml", "joints_deg: [-20, 40, 30, 80, 20, -10]\nshow: false\n"))
+                   .shown());
   control::JointVector lo, hi;
   lo << -33, 37, 28, 70, 18, -35;
   hi << -13, 57, 53, 90, 45, -5;
@@ -106,6 +111,13 @@ TEST(ReachTarget, ErrorsNameTheFileTheLineAndTheKey) {
   const fs::path half = Write("half.yaml", "left: [[1, 1], [2, 2], [3, 3], [4, 4], [5, 5]]\n");
   EXPECT_NE(ErrorOf([&] { LoadPoseTargetFile(half); }).find("left is given: right is needed too"),
             std::string::npos);
+  const fs::path shown_points =
+      Write("shown-points.yaml",
+            "left: [[1, 1], [2, 2], [3, 3], [4, 4], [5, 5]]\n"
+            "right: [[1, 1], [2, 2], [3, 3], [4, 4], [5, 5]]\nshow: true\n");
+  const std::string es = ErrorOf([&] { LoadPoseTargetFile(shown_points); });
+  EXPECT_NE(es.find("shown-points.yaml:3"), std::string::npos) << es;
+  EXPECT_NE(es.find("only a posture (joints_deg) is shown"), std::string::npos) << es;
   const fs::path none = Write("none.yaml", "{}\n");
   EXPECT_NE(ErrorOf([&] { LoadPoseTargetFile(none); }).find("or joints_deg"), std::string::npos);
   const fs::path typo = Write("typo.yaml", "joint_deg: [0, 0, 0, 0, 0, 0]\n");
