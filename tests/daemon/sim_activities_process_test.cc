@@ -1,8 +1,10 @@
 // cubreachd as a process on the simulator (config/icub-sim.yaml, the `sim` backend paced to the
 // wall clock, its rendered cameras), driven through the control socket as an operator would:
-// babble, train, track, reach. The colours come from `cubreach demo --colours-only`. The
-// babbling is short (a test's budget), so the reach's accuracy is not asserted: that it runs
-// and ends, and how, is. A daemon started again on the same files resumes them.
+// the ball aside (`ball aside`), babble, train, track (`ball back`), reach the ball, then
+// (the ball aside again) reach a shown pose. The colours come from `cubreach demo
+// --colours-only`. The babbling is short (a test's budget): the ball reach must run and end
+// (its accuracy is bench/reach's), the pose reach must arrive. A daemon started again on the
+// same files resumes them.
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -25,6 +27,7 @@
 #include "apps/common/daemon_config.h"
 #include "apps/cubreachd/control_socket.h"
 #include "control/dataset.h"
+#include "control/forward_model.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -108,6 +111,12 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     reply = Ask(socket, R"({"id":3,"command":"train"})");
     EXPECT_EQ(reply["ok"], false);
 
+    // The operator takes the ball away for the babbling (the hand would meet it and be
+    // stopped there: a pose that was not commanded).
+    reply = Ask(socket, R"({"id":30,"command":"ball","action":"aside"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
+    EXPECT_EQ(reply["result"]["ball"], "aside");
+
     // Babbling: the poses go to the dataset file as they are captured.
     reply = Ask(socket, fmt::format(R"({{"id":4,"command":"babble","poses":{}}})", kPoses));
     ASSERT_EQ(reply["ok"], true) << reply.dump() << daemon.err();
@@ -121,6 +130,8 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
              r["activity"]["dataset"]["babbling"]["captures"];
     });
     EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 9 / 10) << s.dump();
+    EXPECT_EQ(s["activity"]["dataset"]["babbling"]["unreached"], 0)
+        << "nothing in the arm's way: " << s.dump();
     const control::BabblingDataset dataset = control::LoadBabblingDataset(dir / "babble.dat");
     EXPECT_EQ(dataset.num_poses(), s["activity"]["dataset"]["poses"].get<int>());
 
@@ -135,17 +146,11 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     EXPECT_GT(held_out, 0.0);
     std::printf("babbled %d poses, held-out RMSE %.2f px\n", dataset.num_poses(), held_out);
 
-    // Tracking: the gaze centres the ball and triangulates it.
+    // Tracking: the arm goes from the last babbling pose to the servo's start, the centre of
+    // the babbling box (activities.servo_from_box_centre), out of the eyes' way, while the
+    // gaze searches; the operator puts the ball back; the gaze centres and triangulates it.
     reply = Ask(socket, R"({"id":6,"command":"track"})");
     ASSERT_EQ(reply["ok"], true) << reply.dump();
-    s = StatusUntil(socket, 30s, [](const json& r) {
-      return r["activity"]["phase"] == "done" && r["activity"]["ball"].is_object();
-    });
-    ASSERT_EQ(s["activity"]["phase"], "done") << s.dump() << daemon.err();
-    EXPECT_EQ(s["activity"]["gaze"], "centred");
-    EXPECT_LT(s["activity"]["ball"]["spread_m"].get<double>(), 0.01);
-    // Meanwhile the arm went from the last babbling pose to the servo's start, the centre of
-    // the babbling box (activities.servo_from_box_centre), out of the eyes' way.
     app::RegisterBackends();
     const app::DaemonConfig loaded = app::LoadDaemonConfig(config);
     ASSERT_EQ(loaded.controller.arm_box_min_deg.size(), 6u);
@@ -162,6 +167,15 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     s = StatusUntil(socket, 10s, [&](const json& r) { return worst_from_box_centre(r) < 0.5; });
     EXPECT_LT(worst_from_box_centre(s), 0.5) << s.dump();
     EXPECT_EQ(s["state"], "TRACKING");
+    EXPECT_EQ(s["activity"]["gaze"], "searching") << "the ball is aside";
+    reply = Ask(socket, R"({"id":31,"command":"ball","action":"back"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
+    s = StatusUntil(socket, 30s, [](const json& r) {
+      return r["activity"]["phase"] == "done" && r["activity"]["ball"].is_object();
+    });
+    ASSERT_EQ(s["activity"]["phase"], "done") << s.dump() << daemon.err();
+    EXPECT_EQ(s["activity"]["gaze"], "centred");
+    EXPECT_LT(s["activity"]["ball"]["spread_m"].get<double>(), 0.01);
 
     // Reaching from the tracked ball: it runs (the servo takes steps) and ends; HOLD either way.
     reply = Ask(socket, R"({"id":7,"command":"reach"})");
@@ -188,7 +202,8 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
                 adaptation["outliers"].get<int>(), adaptation["mean_abs_error_px"].get<double>());
 
     // reach pose FILE: a posture of the babbling box, away from the servo's start at its
-    // centre; the targets are the model's markers there. A posture outside the box is refused.
+    // centre, shown first (the targets are the markers as seen there), with the ball aside
+    // (the hand would press on it there). A posture outside the box is refused.
     const fs::path outside = dir / "outside.yaml";
     std::ofstream(outside) << "joints_deg: [-20, 45, 60, 80, 30, -20]\n";
     reply = Ask(socket, R"({"id":8,"command":"reach","target":"pose","file":")" + outside.string() +
@@ -198,6 +213,8 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
                   "outside.yaml: joints_deg[2] = 60 is outside the box the model was babbled in"),
               std::string::npos)
         << reply.dump();
+    reply = Ask(socket, R"({"id":32,"command":"ball","action":"aside"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
     const fs::path pose = dir / "pose.yaml";
     const std::array<double, 6> goal{-18.0, 50.0, 46.0, 84.0, 24.0, -12.0};
     std::ofstream(pose) << fmt::format("joints_deg: [{}]\n", fmt::join(goal, ", "));
@@ -208,18 +225,23 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     s = StatusUntil(socket, 60s, [](const json& r) { return r["state"] != "REACHING"; });
     ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
     EXPECT_TRUE(s["fault"].is_null()) << s.dump();
-    EXPECT_EQ(s["activity"]["reach_target"], "pose " + pose.string());
+    EXPECT_EQ(s["activity"]["reach_target"], "pose " + pose.string() + " (shown)");
     const std::string pose_how = s["activity"]["last_reach"];
-    EXPECT_TRUE(pose_how == "succeeded" || pose_how == "failed") << pose_how;
+    EXPECT_EQ(pose_how, "succeeded") << s.dump() << daemon.err();
     EXPECT_GT(s["activity"]["servo"]["steps"].get<int>(), 0) << s.dump();
     double worst_deg = 0.0;
     for (std::size_t j = 0; j < goal.size(); ++j) {
       worst_deg =
           std::max(worst_deg, std::abs(s["activity"]["arm_deg"][j].get<double>() - goal[j]));
     }
-    std::printf("reach pose %s: error %.2f px after %.2f s, worst joint %.2f deg from the pose\n",
-                pose_how.c_str(), s["activity"]["servo"]["error_px"].get<double>(),
-                s["activity"]["servo"]["elapsed_s"].get<double>(), worst_deg);
+    std::printf(
+        "reach pose %s: error %.2f px after %.2f s, worst joint %.2f deg from the pose (arm %s, "
+        "pose %s)\n",
+        pose_how.c_str(), s["activity"]["servo"]["error_px"].get<double>(),
+        s["activity"]["servo"]["elapsed_s"].get<double>(), worst_deg,
+        s["activity"]["arm_deg"].dump().c_str(), json(goal).dump().c_str());
+    // The servo started 8 deg away (the box centre), on what the eyes saw at the posture.
+    EXPECT_LT(worst_deg, 4.0) << s.dump();
     std::printf("loop: %d overruns in %d cycles, wake-up p99 %.0f us\n",
                 s["loop"]["overruns"].get<int>(), s["loop"]["cycles"].get<int>(),
                 s["loop"]["wake_latency_us"]["p99"].get<double>());
@@ -227,15 +249,34 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     daemon.Signal(SIGTERM);
     EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
   }
+  // The model as the reaches adapted it is kept (model.adapted_file).
+  const fs::path adapted = dir / "model-adapted.json";
+  ASSERT_TRUE(fs::exists(adapted));
+  EXPECT_NE(control::ForwardModelToJson(control::LoadForwardModel(adapted)),
+            control::ForwardModelToJson(control::LoadForwardModel(dir / "model.json")))
+      << "the adapted networks differ from the trained ones";
 
-  // Started again on the same files: the dataset is resumed and the model loaded.
+  // Started again on the same files: the dataset is resumed and the adapted model loaded.
   test_support::Process again({CUBREACHD_EXE, "--config", config.string()}, dir / "again");
-  const json s = StatusUntil(socket, 60s, [](const json& r) { return r["running"] == true; });
+  json s = StatusUntil(socket, 60s, [](const json& r) { return r["running"] == true; });
   ASSERT_EQ(s["running"], true) << again.err();
-  EXPECT_TRUE(s["activity"]["model"].is_object()) << s.dump();
+  ASSERT_TRUE(s["activity"]["model"].is_object()) << s.dump();
+  EXPECT_EQ(s["activity"]["model"]["file"], adapted.string());
   EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 9 / 10);
-  const json reply = Ask(socket, R"({"id":10,"command":"reach"})");
+  json reply = Ask(socket, R"({"id":10,"command":"reach"})");
   EXPECT_EQ(reply["ok"], true) << "a model: reaching is open without training again";
+  reply = Ask(socket, R"({"id":11,"command":"hold"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  // Training again makes a new model: the adaptation of the old one is dropped.
+  reply = Ask(socket, R"({"id":12,"command":"train"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  s = StatusUntil(socket, 60s, [](const json& r) {
+    return r["state"] != "TRAINING" && r["activity"]["model"]["installed"] == 2;
+  });
+  ASSERT_EQ(s["state"], "READY") << s.dump() << again.err();
+  EXPECT_EQ(s["activity"]["model"]["file"], (dir / "model.json").string());
+  (void)StatusUntil(socket, 5s, [&](const json&) { return !fs::exists(adapted); });
+  EXPECT_FALSE(fs::exists(adapted)) << again.err();
   again.Signal(SIGTERM);
   EXPECT_EQ(again.Wait(20s), 0) << again.err();
 }

@@ -3,7 +3,8 @@
 // ODE world and publishes its rendered pairs; the real cubreachd runs config/icub-sim-vcan.yaml
 // on the `can` backend with the `shm` camera; `cubreach ctl hold` holds the arm, `track` runs
 // the gaze on the daemon's vision of those pairs; the `shm` camera grabs them here too. Then,
-// through the control socket: babble 100 poses, train, track and reach until a reach arrives.
+// through the control socket: babble 100 poses (the ball aside), train, track (the ball back)
+// and reach until a reach arrives.
 // Then the simulator is killed (SIGKILL) in the middle of a reach: the daemon goes to FAULT
 // with the silent boards as its cause, timed from the kill to the fault's cycle.
 
@@ -13,6 +14,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -123,6 +125,21 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       << sim.out();
   EXPECT_NE(sim.out().find("serving boards 1 2 3 5 6 (head, torso) on vcan1"), std::string::npos)
       << sim.out();
+  // The operator's hands: the ball aside for the babbling (SIGUSR1), back for the reaching
+  // (SIGUSR2). True when the simulator says it moved the ball.
+  const auto move_ball = [&](int signal, const std::string& said) {
+    const auto count = [&] {
+      std::size_t n = 0;
+      const std::string out = sim.out();
+      for (std::size_t at = out.find(said); at != std::string::npos; at = out.find(said, at + 1))
+        ++n;
+      return n;
+    };
+    const std::size_t before = count();
+    sim.Signal(signal);
+    return WaitFor(10s, [&] { return count() > before; });
+  };
+  ASSERT_TRUE(move_ball(SIGUSR1, "ball aside: ")) << sim.out() << sim.err();
 
   // The simulator's pairs, through the `shm` backend's camera.
   shm_camera::ShmCameraOptions camera_options;
@@ -327,29 +344,58 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   // Track the ball, then reach it, until a reach arrives (at most three: each one's frames
   // adapt the model online). With the palm located from the other markers for training, the
   // first one did, here and on the in-process simulator.
+  // Waits (30 s at most, a FAULT ends it) for the track to centre and triangulate the ball.
+  const auto centred_while_tracking = [&] {
+    return WaitFor(30s,
+                   [&] {
+                     status = Ask(socket, "status")["result"];
+                     return status["state"] == "FAULT" || (status["activity"]["phase"] == "done" &&
+                                                           status["activity"]["ball"].is_object());
+                   }) &&
+           status["state"] == "TRACKING";
+  };
   const auto track = [&] {
     for (int attempt = 0; attempt < 4; ++attempt) {
-      const json reply = Ask(socket, "track");
-      if (reply["ok"].get<bool>() &&
-          WaitFor(30s,
-                  [&] {
-                    status = Ask(socket, "status")["result"];
-                    return status["state"] == "FAULT" || (status["activity"]["phase"] == "done" &&
-                                                          status["activity"]["ball"].is_object());
-                  }) &&
-          status["state"] == "TRACKING") {
-        return true;
-      }
+      if (Ask(socket, "track")["ok"].get<bool>() && centred_while_tracking()) return true;
       status = Ask(socket, "status")["result"];
       if (status["state"] != "FAULT") break;
       if (!fault_then_hold("tracking")) break;
     }
     return false;
   };
+  // The ball back once `track` has taken the arm from the last babbling pose to the servo's
+  // start (the centre of the babbling box, clear of the ball's place); the gaze searches
+  // meanwhile, and finds it in the track() below.
+  app::RegisterBackends();
+  const app::DaemonConfig loaded = app::LoadDaemonConfig(config);
+  ASSERT_EQ(loaded.controller.arm_box_min_deg.size(), 6u);
+  const auto at_box_centre = [&] {
+    status = Ask(socket, "status")["result"];
+    if (!status["activity"]["arm_deg"].is_array()) return false;
+    for (std::size_t j = 0; j < 6; ++j) {
+      const double centre =
+          0.5 * (loaded.controller.arm_box_min_deg[j] + loaded.controller.arm_box_max_deg[j]);
+      if (std::abs(status["activity"]["arm_deg"][j].get<double>() - centre) > 1.0) return false;
+    }
+    return true;
+  };
+  bool clear = false;
+  for (int attempt = 0; attempt < 4 && !clear; ++attempt) {
+    clear = Ask(socket, "track")["ok"].get<bool>() && WaitFor(30s, at_box_centre);
+    if (!clear && status["state"] == "FAULT" && !fault_then_hold("tracking")) break;
+  }
+  ASSERT_TRUE(clear) << status.dump() << daemon.err();
+  ASSERT_TRUE(move_ball(SIGUSR2, "ball back: ")) << sim.out() << sim.err();
+  // That track goes on and finds the ball (a stall fault meanwhile: track() again below).
+  const bool centred = centred_while_tracking();
+  if (!centred && status["state"] == "FAULT") (void)fault_then_hold("tracking");
+
   std::string how;
   int reaches = 0;
   for (int attempt = 0; attempt < 6 && reaches < 3 && how != "succeeded"; ++attempt) {
-    ASSERT_TRUE(track()) << status.dump() << daemon.err();
+    if (attempt > 0 || !centred) {
+      ASSERT_TRUE(track()) << status.dump() << daemon.err() << sim.out();
+    }
     if (!run(R"({"id":4,"command":"reach"})", "REACHING", 60s)) continue;  // a stall fault
     ++reaches;
     ASSERT_EQ(status["state"], "HOLD") << status.dump();
