@@ -509,7 +509,7 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
       reach_goal_.Update();
       const ReachGoal& goal = reach_goal_.read_buffer();
       reach_started_ns_ = robot_->now_ns();
-      if (goal.pose && goal.show) {
+      if (goal.aim == ReachGoal::Aim::kPoseShown) {
         // Shown first: the arm to the posture, the head to where the model was babbled.
         control::ModeRequest show = MakeRequest(control::Mode::kHold);
         show.has_arm_target = true;
@@ -524,9 +524,9 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
         show_id_ = show.id;
         return;
       }
-      if (goal.pose) {
+      if (goal.aim != ReachGoal::Aim::kBall) {
         std::array<double, control::kNumFeatures> features = goal.features;
-        if (goal.from_joints) {
+        if (goal.aim == ReachGoal::Aim::kPosePredicted) {
           // With the loop's model as it is now (adapted online, maybe), so that the targets
           // are where the servo's own prediction puts the markers at that posture.
           control::FeatureModel* model = controller_->model();
@@ -711,14 +711,13 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
   if (target == ReachTarget::kPose) {
     try {
       const PoseTargetFile pose = LoadPoseTargetFile(file);
-      goal.pose = true;
       if (pose.joints_deg) {
         const control::JointVector q =
             PoseJoints(file, pose, controller_->arm_box_min(), controller_->arm_box_max());
-        goal.from_joints = !pose.shown();
-        goal.show = pose.shown();
+        goal.aim = pose.shown() ? ReachGoal::Aim::kPoseShown : ReachGoal::Aim::kPosePredicted;
         Eigen::Map<control::JointVector>(goal.joints.data()) = q;
       } else {
+        goal.aim = ReachGoal::Aim::kPoseFeatures;
         Eigen::Map<control::FeatureVector>(goal.features.data()) =
             PoseFeaturesFromPoints(file, pose, intrinsics_, intrinsics_);
       }
@@ -728,8 +727,8 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
     }
   }
   reach_goal_.Write(goal);
-  reach_target_text_ = goal.pose ? "pose " + file.string() : "ball";
-  if (goal.show) reach_target_text_ += " (shown)";
+  reach_target_text_ = goal.aim == ReachGoal::Aim::kBall ? "ball" : "pose " + file.string();
+  if (goal.aim == ReachGoal::Aim::kPoseShown) reach_target_text_ += " (shown)";
   return true;
 }
 

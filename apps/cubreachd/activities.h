@@ -174,9 +174,13 @@ class Activities final : public ActivityRunner {
 
   // The next reach's target: the socket's thread writes it, the loop reads it at REACHING.
   struct ReachGoal {
-    bool pose{false};
-    bool from_joints{false};  // the loop predicts the features at `joints` with its model
-    bool show{false};         // ... or sees them there first (reach_target.h)
+    enum class Aim : std::uint8_t {
+      kBall,
+      kPoseFeatures,   // `features`, from the file's image points
+      kPosePredicted,  // the loop predicts the features at `joints` with its model
+      kPoseShown,      // ... or sees them there first (reach_target.h)
+    };
+    Aim aim{Aim::kBall};
     std::array<double, control::kNumModelJoints> joints{};  // [rad]
     std::array<double, control::kNumFeatures> features{};
   };
