@@ -852,6 +852,7 @@ void Controller::Publish(std::int64_t now_ns) {
   r.new_frame = new_frame_;
   r.frame_capture_ns = frame_capture_ns_;
   r.arm = arm_q_;
+  r.commanding = commanding_;
   r.arm_command = arm_cmd_;
   r.head = head_q_;
   r.head_command = head_cmd_;

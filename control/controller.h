@@ -231,6 +231,8 @@ struct TelemetryRecord {
   bool new_frame{false};
   std::int64_t frame_capture_ns{0};
   std::array<double, 7> arm{};
+  /// The arm's and head's position set-points, written to them this cycle when `commanding`.
+  bool commanding{false};
   std::array<double, 7> arm_command{};
   std::array<double, 6> head{};
   std::array<double, 6> head_command{};

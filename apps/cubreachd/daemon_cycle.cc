@@ -372,7 +372,7 @@ void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
       StartPosture(Posture::kIdle);
       break;
     default:
-      // The activities command the arm themselves (not wired yet).
+      // The activities' controller commands the arm and the head (activities.h).
       posture_ = Posture::kNone;
       return;
   }

@@ -142,8 +142,8 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
                                              : config.model.file.string() + " (not trained yet)",
                  config.model.dataset.empty() ? "none" : config.model.dataset.string());
   }
-  std::optional<daemon::FeatureSample> features;
-  if (activities) features.emplace();
+  std::optional<daemon::ActivitySample> activity;
+  if (activities) activity.emplace();
   // Absolute, so that errors name the file wherever the daemon was started from.
   daemon::Reloader reloader(std::filesystem::absolute(config_file), config, &cycle,
                             activities.get());
@@ -227,13 +227,16 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
       robot->Step(info.period_ns);
       const control::TelemetryRecord* record = activities ? activities->last_record() : nullptr;
       if (record != nullptr) {
-        for (std::size_t i = 0; i < features->features.size(); ++i) {
-          features->features[i] = record->estimate[i];
-          features->targets[i] = record->target[i];
-          features->errors[i] = record->target[i] - record->estimate[i];
+        for (std::size_t i = 0; i < activity->features.size(); ++i) {
+          activity->features[i] = record->estimate[i];
+          activity->targets[i] = record->target[i];
+          activity->errors[i] = record->target[i] - record->estimate[i];
         }
+        activity->commanding = record->commanding;
+        activity->arm_command = record->arm_command;
+        activity->head_command = record->head_command;
       }
-      recorder.Record(info, cycle, rt::MonotonicNanos(), record != nullptr ? &*features : nullptr);
+      recorder.Record(info, cycle, rt::MonotonicNanos(), record != nullptr ? &*activity : nullptr);
       // Only once the safe state was commanded (daemon_cycle.h: RequestShutdown).
       if (cycle.shutdown_done()) loop.Stop();
     });

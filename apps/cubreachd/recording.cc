@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/atomic_file.h"
+#include "hal/robot.h"
 #include "rt/clock.h"
 
 namespace cubreach::daemon {
@@ -57,7 +58,10 @@ DaemonRecorder::DaemonRecorder(const std::vector<hal::JointGroup*>& groups, Reco
   add("t_s", "s");
   add("state", "supervisor state (recording.json: state_names)");
   add("fault", "fault cause (recording.json: fault_causes)");
+  arm_group_ = head_group_ = groups_.size();
   for (std::size_t g = 0; g < groups_.size(); ++g) {
+    if (groups_[g]->name() == hal::kRightArm) arm_group_ = g;
+    if (groups_[g]->name() == hal::kHead) head_group_ = g;
     const std::size_t n = std::min(groups_[g]->num_joints(), kMaxRecordedJoints - channels_.size());
     for (std::size_t j = 0; j < n; ++j) channels_.push_back({g, j});
   }
@@ -94,7 +98,7 @@ DaemonRecorder::~DaemonRecorder() {
 }
 
 void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
-                            std::int64_t now_ns, const FeatureSample* features) {
+                            std::int64_t now_ns, const ActivitySample* activity) {
   if (!recorder_->active()) return;
   const std::uint64_t session = session_.load(std::memory_order_relaxed);
   if (session != seen_session_) {
@@ -118,7 +122,11 @@ void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
     const hal::JointState& s = states[g];
     for (std::size_t k = begin; k < end; ++k) r[c++] = s.position[channels_[k].joint];
     for (std::size_t k = begin; k < end; ++k) r[c++] = s.velocity[channels_[k].joint];
-    const std::span<const double> setpoints = cycle.position_setpoints(g);
+    std::span<const double> setpoints = cycle.position_setpoints(g);
+    if (setpoints.empty() && activity != nullptr && activity->commanding) {
+      if (g == arm_group_) setpoints = activity->arm_command;
+      if (g == head_group_) setpoints = activity->head_command;
+    }
     for (std::size_t k = begin; k < end; ++k) {
       const std::size_t j = channels_[k].joint;
       r[c++] = j < setpoints.size() ? setpoints[j] : kNaN;
@@ -126,8 +134,8 @@ void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
     begin = end;
   }
   for (const auto* values :
-       {features ? &features->features : nullptr, features ? &features->targets : nullptr,
-        features ? &features->errors : nullptr}) {
+       {activity ? &activity->features : nullptr, activity ? &activity->targets : nullptr,
+        activity ? &activity->errors : nullptr}) {
     for (std::size_t i = 0; i < kNumRecordedFeatures; ++i) r[c++] = values ? (*values)[i] : kNaN;
   }
   r[c++] = static_cast<double>(info.wake_ns - info.deadline_ns) * 1e-3;

@@ -44,11 +44,16 @@ inline constexpr std::size_t kRecordColumns =
 inline constexpr std::size_t kRecordRingCapacity = 4096;
 using CycleRecorder = rt::Recorder<kRecordColumns, kRecordRingCapacity>;
 
-/// The image features of one cycle [px], in control::FeatureIndex order. NaN: none.
-struct FeatureSample {
+/// What the activities' controller did in one cycle: the image features [px], in
+/// control::FeatureIndex order (NaN: none), and the position set-points it wrote to the arm
+/// and the head [rad] (control::TelemetryRecord's commands) when `commanding`.
+struct ActivitySample {
   std::array<double, kNumRecordedFeatures> features{};
   std::array<double, kNumRecordedFeatures> targets{};
   std::array<double, kNumRecordedFeatures> errors{};
+  bool commanding{false};
+  std::array<double, 7> arm_command{};   ///< hal::kRightArm's joints in order
+  std::array<double, 6> head_command{};  ///< hal::kHead's
 };
 
 struct RecordingSetup {
@@ -75,10 +80,11 @@ class DaemonRecorder {
   // --- real-time side (the loop's thread, after the cycle) ---
 
   /// Records cycle `info` as `cycle` left it, `now_ns` being the time the cycle's work ended
-  /// (CLOCK_MONOTONIC). `features` may be null (NaN). Real-time safe; does nothing when not
-  /// recording.
+  /// (CLOCK_MONOTONIC). `activity` may be null (no features: NaN). The set-points are the
+  /// daemon's posture's, else the activity's controller's, else NaN. Real-time safe; does
+  /// nothing when not recording.
   void Record(const rt::CycleInfo& info, const DaemonCycle& cycle, std::int64_t now_ns,
-              const FeatureSample* features = nullptr);
+              const ActivitySample* activity = nullptr);
 
   // --- control side ---
 
@@ -106,6 +112,8 @@ class DaemonRecorder {
   std::vector<hal::JointGroup*> groups_;
   RecordingSetup setup_;
   std::vector<Channel> channels_;  // recorded joints, in column order
+  // The groups the activities' controller commands (groups_.size(): none such).
+  std::size_t arm_group_{0}, head_group_{0};
   std::vector<std::string> columns_, units_;
   std::unique_ptr<CycleRecorder> recorder_;
   CycleRecorder::Row row_{};  // the loop's scratch row

@@ -263,7 +263,7 @@ TEST(CubreachdRecording, TheReportOfARecordingWithFeaturesPlotsThem) {
     setup.dir = run.parent_path();
     DaemonRecorder recorder(groups, setup);
     recorder.Start(run);
-    FeatureSample s;
+    ActivitySample s;
     for (std::uint64_t n = 0; n < 300; ++n) {
       // Features converging on their targets.
       const double a = std::exp(-static_cast<double>(n) / 60.0);

@@ -49,7 +49,7 @@ struct Rig {
     return q;
   }
   void Cycle(DaemonCycle& cycle, DaemonRecorder& recorder,
-             const FeatureSample* features = nullptr) {
+             const ActivitySample* features = nullptr) {
     arm->SetPositions(PoseAt(next_cycle));
     rt::CycleInfo info;
     info.cycle = next_cycle++;
@@ -167,7 +167,7 @@ TEST(DaemonRecorder, FeaturesTargetsAndErrorsWhenTheCycleHasThem) {
   const fs::path dir = TempDir("features");
   DaemonRecorder recorder(rig.groups, Rig::Setup(dir));
   recorder.Start(dir);
-  FeatureSample sample;
+  ActivitySample sample;
   for (std::size_t i = 0; i < kNumRecordedFeatures; ++i) {
     sample.features[i] = 100.0 + static_cast<double>(i);
     sample.targets[i] = 150.0;
@@ -181,6 +181,35 @@ TEST(DaemonRecorder, FeaturesTargetsAndErrorsWhenTheCycleHasThem) {
   EXPECT_EQ(t.rows[4][t.col("m1_r_u_target")], 150.0);
   EXPECT_EQ(t.rows[4][t.col("m1_r_u_error")],
             150.0 - 100.0 - control::FeatureIndex(1, control::kUR));
+}
+
+// While an activity runs the daemon commands no posture: the set-points recorded are the
+// controller's (its telemetry, as main passes it); the daemon's hold's take precedence.
+TEST(DaemonRecorder, SetPointsAreTheControllersWhileItCommandsAndTheHoldsAfter) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, MonitorConfig(), nullptr);
+  const fs::path dir = TempDir("controller-setpoints");
+  DaemonRecorder recorder(rig.groups, Rig::Setup(dir));
+  recorder.Start(dir);
+  ActivitySample sample;
+  sample.features.fill(std::nan(""));
+  sample.targets = sample.errors = sample.features;
+  for (std::size_t j = 0; j < sample.arm_command.size(); ++j) sample.arm_command[j] = 0.5 + 0.1 * j;
+  for (std::size_t j = 0; j < sample.head_command.size(); ++j) sample.head_command[j] = -0.2 * j;
+  rig.Cycle(cycle, recorder, &sample);  // not commanding: nothing commanded yet
+  sample.commanding = true;
+  rig.Cycle(cycle, recorder, &sample);
+  const std::uint64_t hold_id = cycle.Submit(Trigger::kHold);
+  rig.Cycle(cycle, recorder, &sample);  // the hold decided: the daemon's set-points
+  ASSERT_TRUE(cycle.TakeDecision(hold_id));
+  recorder.Stop(/*loop_running=*/false);
+  const test_support::Tsv t = test_support::ReadTsv(dir / "data" / "cycles.tsv");
+  ASSERT_EQ(t.rows.size(), 3u);
+  const std::size_t arm = t.col("right_arm_qref0"), head = t.col("head_qref0");
+  for (std::size_t j = 0; j < 7; ++j) EXPECT_TRUE(std::isnan(t.rows[0][arm + j])) << j;
+  for (std::size_t j = 0; j < 7; ++j) EXPECT_EQ(t.rows[1][arm + j], sample.arm_command[j]) << j;
+  for (std::size_t j = 0; j < 6; ++j) EXPECT_EQ(t.rows[1][head + j], sample.head_command[j]) << j;
+  for (std::size_t j = 0; j < 7; ++j) EXPECT_EQ(t.rows[2][arm + j], rig.PoseAt(2)[j]) << j;
 }
 
 TEST(DaemonRecorder, EveryNthCycleFromTheFirstRecordedOne) {

@@ -26,10 +26,12 @@
 
 #include "apps/common/daemon_config.h"
 #include "apps/cubreachd/control_socket.h"
+#include "apps/cubreachd/supervisor.h"
 #include "control/dataset.h"
 #include "control/forward_model.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
+#include "tests/support/tsv.h"
 
 namespace cubreach::daemon {
 namespace {
@@ -177,11 +179,40 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     EXPECT_EQ(s["activity"]["gaze"], "centred");
     EXPECT_LT(s["activity"]["ball"]["spread_m"].get<double>(), 0.01);
 
-    // Reaching from the tracked ball: it runs (the servo takes steps) and ends; HOLD either way.
+    // Reaching from the tracked ball, recorded: it runs (the servo takes steps) and ends;
+    // HOLD either way.
+    const fs::path recording = dir / "recordings" / "reach";
+    reply = Ask(socket, R"({"id":40,"command":"record","action":"start","dir":"reach"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
     reply = Ask(socket, R"({"id":7,"command":"reach"})");
     ASSERT_EQ(reply["ok"], true) << reply.dump();
     s = StatusUntil(socket, 60s, [](const json& r) { return r["state"] != "REACHING"; });
     ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
+    reply = Ask(socket, R"({"id":41,"command":"record","action":"stop"})");
+    ASSERT_EQ(reply["ok"], true) << reply.dump();
+    {
+      // The set-points are the controller's while it commands, the daemon's hold's after.
+      const test_support::Tsv t = test_support::ReadTsv(recording / "data" / "cycles.tsv");
+      const std::size_t state = t.col("state"), arm_q = t.col("right_arm_q0"),
+                        arm_ref = t.col("right_arm_qref0"), head_ref = t.col("head_qref0");
+      int reaching = 0, holding = 0;
+      for (const std::vector<double>& row : t.rows) {
+        const auto st = static_cast<SupervisorState>(static_cast<int>(row[state]));
+        if (st != SupervisorState::kReaching && st != SupervisorState::kHold) continue;
+        (st == SupervisorState::kReaching ? reaching : holding) += 1;
+        for (std::size_t j = 0; j < 7; ++j) {
+          ASSERT_TRUE(std::isfinite(row[arm_ref + j]))
+              << "arm joint " << j << " in " << ToString(st);
+          // A set-point leads the joint by what the velocity limit lets it in a few cycles.
+          EXPECT_LT(std::abs(row[arm_ref + j] - row[arm_q + j]), 0.1) << "arm joint " << j;
+        }
+        if (st == SupervisorState::kReaching) {
+          for (std::size_t j = 0; j < 6; ++j) ASSERT_TRUE(std::isfinite(row[head_ref + j])) << j;
+        }
+      }
+      EXPECT_GT(reaching, 500) << "the reach takes a second or more at 1 kHz";
+      EXPECT_GT(holding, 0);
+    }
     EXPECT_TRUE(s["fault"].is_null()) << s.dump();
     const std::string how = s["activity"]["last_reach"];
     EXPECT_TRUE(how == "succeeded" || how == "failed") << how;
