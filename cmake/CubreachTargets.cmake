@@ -19,6 +19,21 @@ if(CUBREACH_SANITIZE)
 endif()
 install(TARGETS cubreach_build_options EXPORT cubreachTargets)
 
+# Where this build's sources and programs are (tests/support/build_paths.h), compiled from a
+# file generated in the build tree: the tests' own sources carry no path, so they compile the
+# same in every clone and the compiler cache hits. Built only where a test or benchmark links it.
+file(GENERATE OUTPUT ${PROJECT_BINARY_DIR}/generated/build_paths.cc CONTENT
+"#include \"tests/support/build_paths.h\"
+namespace cubreach::build_paths {
+const char kSourceDir[] = \"${PROJECT_SOURCE_DIR}\";
+const char kCubreachExe[] = \"$<TARGET_FILE:cubreach>\";
+const char kCubreachdExe[] = \"$<TARGET_FILE:cubreachd>\";
+}  // namespace cubreach::build_paths
+")
+add_library(cubreach_build_paths STATIC EXCLUDE_FROM_ALL
+            ${PROJECT_BINARY_DIR}/generated/build_paths.cc)
+target_include_directories(cubreach_build_paths PUBLIC ${PROJECT_SOURCE_DIR})
+
 # cubreach_add_library(<folder-name> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
 # Creates cubreach_<name> with alias cubreach::<name>; headers are included as
 # "<folder>/<file>.h" from the source root.
@@ -42,16 +57,23 @@ function(cubreach_add_test name)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main
-                        cubreach_build_options)
+                        cubreach_build_paths cubreach_build_options)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
-  target_compile_definitions(${name} PRIVATE
-    CUBREACH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    CUBREACH_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
   gtest_discover_tests(${name}
     WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
-    PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT}
-    DISCOVERY_TIMEOUT 60)
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT}
+    DISCOVERY_TIMEOUT 60
+    TEST_LIST ${name}_TESTS)
+  # The labels are set by a script that ctest reads after the discovered tests: through
+  # gtest_discover_tests' PROPERTIES a list of labels loses its separators (the second label
+  # became a property's name).
+  set(labels_script ${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake)
+  file(WRITE ${labels_script}
+    "if(${name}_TESTS)\n"
+    "  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${ARG_LABELS}\")\n"
+    "endif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${labels_script})
 endfunction()

@@ -3,7 +3,7 @@
 add_executable(anfis_inference_bench inference_bench.cc)
 target_link_libraries(anfis_inference_bench PRIVATE cubreach::control PkgConfig::FUZZYLITE
                       cubreach_build_options)
-target_compile_definitions(anfis_inference_bench PRIVATE CUBREACH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(anfis_inference_bench PRIVATE cubreach_build_paths)
 set_target_properties(anfis_inference_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 
 add_executable(anfis_training_bench training_bench.cc)

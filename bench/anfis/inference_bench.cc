@@ -13,6 +13,7 @@
 #include "bench/anfis/bench_util.h"
 #include "control/anfis/fis_io.h"
 #include "control/anfis/model.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::anfis {
 namespace {

@@ -7,5 +7,5 @@ set_target_properties(can_codec_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJ
 add_executable(can_vcan_bench vcan_bench.cc)
 target_link_libraries(can_vcan_bench PRIVATE cubreach::drivers cubreach::hal_fake CLI11::CLI11
                       cubreach_build_options)
-target_compile_definitions(can_vcan_bench PRIVATE CUBREACH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(can_vcan_bench PRIVATE cubreach_build_paths)
 set_target_properties(can_vcan_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

@@ -26,6 +26,7 @@
 #include "drivers/socketcan/raw_socket.h"
 #include "hal/fake/fake_robot.h"
 #include "rt/clock.h"
+#include "tests/support/build_paths.h"
 
 namespace {
 

@@ -2,5 +2,4 @@
 # milliseconds per rendered stereo pair, each printed beside the issue's goal.
 add_executable(sim_bench sim_bench.cc)
 target_link_libraries(sim_bench PRIVATE cubreach::sim CLI11::CLI11 cubreach_build_options)
-target_compile_definitions(sim_bench PRIVATE CUBREACH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(sim_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

@@ -15,6 +15,7 @@
 #include "control/anfis/structure.h"
 #include "control/anfis/training.h"
 #include "tests/anfis/test_models.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::anfis {
 namespace {

@@ -10,6 +10,7 @@
 #include <Eigen/Dense>
 
 #include "control/anfis/thread_pool.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::anfis {
 namespace {

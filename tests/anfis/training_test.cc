@@ -14,6 +14,7 @@
 #include "control/anfis/least_squares.h"
 #include "control/anfis/structure.h"
 #include "control/anfis/thread_pool.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::anfis {
 namespace {

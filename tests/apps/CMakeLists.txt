@@ -12,12 +12,11 @@ set_tests_properties(apps.config_check_reports_file_line_key PROPERTIES LABELS a
 if(NOT CUBREACH_SANITIZE)
   add_test(NAME apps.demo_quick
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_quick_test.sh $<TARGET_FILE:cubreach>)
-  set_tests_properties(apps.demo_quick PROPERTIES LABELS "apps;control" TIMEOUT 900)
+  set_tests_properties(apps.demo_quick PROPERTIES LABELS "apps;control;slow" TIMEOUT 900)
 endif()
 
 # `cubreach report RUN_DIR` run as a process on folders written by the demo's writers.
 cubreach_add_test(report_tests LABELS apps
   SOURCES report_verb_test.cc
   DEPS cubreach_demo)
-target_compile_definitions(report_tests PRIVATE CUBREACH_EXE="$<TARGET_FILE:cubreach>")
 add_dependencies(report_tests cubreach)

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "apps/common/report.h"
+#include "tests/support/build_paths.h"
 #include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"

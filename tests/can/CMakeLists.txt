@@ -6,6 +6,10 @@ cubreach_add_test(can_unit_tests LABELS can
   DEPS cubreach::drivers
   TIMEOUT 120)
 
+# A gtest filter that matches nothing runs no test and exits 0: each entry below that selects
+# tests by filter fails instead when its output says that no test ran.
+set(CUBREACH_NO_TEST_RAN "\\[==========\\] 0 tests from")
+
 # cubreach_add_vcan_test(<name> SOURCES ... DEPS ... [FILTER <gtest filter>]
 #                        [HOST_ONLY_FILTER <gtest filter>] [TIMEOUT s])
 # One executable, one ctest entry run through run-in-uml.sh (FILTER selects what needs vcan).
@@ -24,9 +28,8 @@ function(cubreach_add_vcan_test name)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main
-                        cubreach_build_options)
+                        cubreach_build_paths cubreach_build_options)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
-  target_compile_definitions(${name} PRIVATE CUBREACH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   set(host_only "")
   if(CUBREACH_SANITIZE MATCHES "address")
     if(NOT ARG_HOST_ONLY_FILTER)
@@ -43,7 +46,8 @@ function(cubreach_add_vcan_test name)
   # Alone: the guest has one CPU, and beside another heavy test (ctest -j2) it stalls for
   # 100 ms and more, so that boards look silent and replies come late.
   set_tests_properties(${name} PROPERTIES LABELS "can;vcan" TIMEOUT ${ctest_timeout}
-                       RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+                       RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
+                       FAIL_REGULAR_EXPRESSION "${CUBREACH_NO_TEST_RAN}")
 endfunction()
 
 cubreach_add_vcan_test(can_socket_vcan_tests
@@ -60,8 +64,9 @@ cubreach_add_vcan_test(can_boards_tests
 # Rig of each test runs for a second or so.
 add_test(NAME can_boards_memory_tests
          COMMAND can_boards_tests --gtest_color=no --gtest_filter=Memory/*)
-set_tests_properties(can_boards_memory_tests PROPERTIES LABELS can TIMEOUT 120
-                     WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+set_tests_properties(can_boards_memory_tests PROPERTIES LABELS "can;timing" TIMEOUT 120
+                     WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
+                     FAIL_REGULAR_EXPRESSION "${CUBREACH_NO_TEST_RAN}")
 
 # The boards in front of the ODE simulation (sim/), when it is built.
 if(TARGET cubreach_sim)
@@ -74,8 +79,9 @@ if(TARGET cubreach_sim)
   # Real-time board ticks against a lock-step reference: alone, so that a loaded machine does
   # not slow the boards' clock behind the wall clock the test samples with. (It once hung for
   # 30 minutes: the two ODE worlds shared ODE's process-wide step threading, fixed in sim/world.)
-  set_tests_properties(can_sim_memory_tests PROPERTIES LABELS can TIMEOUT 120 RUN_SERIAL TRUE
-                       WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties(can_sim_memory_tests PROPERTIES LABELS "can;timing" TIMEOUT 120 RUN_SERIAL TRUE
+                       WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
+                       FAIL_REGULAR_EXPRESSION "${CUBREACH_NO_TEST_RAN}")
 endif()
 
 # The command line, end to end (needs the cubreach executable).

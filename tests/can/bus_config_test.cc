@@ -14,6 +14,7 @@
 #include "drivers/icub_can/bus_load.h"
 #include "drivers/icub_can/can_backend.h"
 #include "hal/backend_registry.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::icub_can {
 namespace {

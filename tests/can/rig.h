@@ -22,6 +22,7 @@
 #include "drivers/socketcan/memory_bus.h"
 #include "drivers/socketcan/raw_socket.h"
 #include "hal/fake/fake_robot.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::icub_can::can_testing {
 
@@ -144,6 +145,19 @@ void Every(std::chrono::milliseconds period, std::chrono::milliseconds duration,
     next += period;
     std::this_thread::sleep_until(next);
   }
+}
+
+/// Polls `done` every millisecond until it holds or `timeout` has passed; returns whether it
+/// held. The tests wait for an effect this way, never for a fixed time that a busy machine can
+/// outlast.
+template <typename Predicate>
+bool Eventually(Predicate done, std::chrono::milliseconds timeout = 5000ms) {
+  const auto deadline = Clock::now() + timeout;
+  while (!done()) {
+    if (Clock::now() > deadline) return false;
+    std::this_thread::sleep_for(1ms);
+  }
+  return true;
 }
 
 inline hal::JointState ReadAll(hal::JointGroup* g) {

@@ -9,13 +9,16 @@ cubreach_add_test(control_learning_tests LABELS control TIMEOUT 900
        cubreach_test_allocation_counter)
 
 # --- reaching (issue 7): the set-point limiter, stereo geometry and gaze, the image servo (with
-# the oracle model), the estimator, the controller, and the simulator runs (gaze centres and
-# triangulates the ball, the servo reaches fixed scenarios, `cubreach demo --quick`).
+# the oracle model), the estimator and the controller.
 cubreach_add_test(control_reaching_tests LABELS control TIMEOUT 600
   SOURCES safety_test.cc gaze_test.cc servo_test.cc estimator_test.cc controller_test.cc
-          reach_sim_test.cc
   DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo
        cubreach_test_allocation_counter)
+# ...and on the simulator (tier 2, label slow): the gaze centres and triangulates the ball, the
+# servo reaches fixed scenarios.
+cubreach_add_test(control_reaching_sim_tests LABELS control slow TIMEOUT 600
+  SOURCES reach_sim_test.cc
+  DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo)
 
 # --- safety (issue 8): the daemon's fault monitor. Its own executable because it counts
 # allocations (tests/support/allocation_counter.h).

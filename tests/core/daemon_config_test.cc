@@ -1,4 +1,5 @@
 #include "apps/common/daemon_config.h"
+#include "tests/support/build_paths.h"
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 # The OpenCV camera backends (drivers/cv_camera): `files` on PNG pairs written here, `opencv`
 # on OpenCV's image-sequence source (the same capture code a V4L2 device goes through, from
 # VideoCapture up) and on a device that is not there (ctest label `camera`).
-cubreach_add_test(cv_camera_tests LABELS camera
+cubreach_add_test(cv_camera_tests LABELS camera timing
   SOURCES cv_camera_test.cc
   DEPS cubreach::cv_camera cubreach::vision opencv_imgcodecs
   TIMEOUT 60)
@@ -12,6 +12,5 @@ if(TARGET cubreach)
     SOURCES camera_grab_verb_test.cc
     DEPS cubreach::core fmt::fmt opencv_core opencv_imgcodecs
     TIMEOUT 120)
-  target_compile_definitions(camera_grab_verb_tests PRIVATE CUBREACH_EXE="$<TARGET_FILE:cubreach>")
   add_dependencies(camera_grab_verb_tests cubreach)
 endif()

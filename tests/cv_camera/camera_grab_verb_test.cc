@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "tests/support/build_paths.h"
 #include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"

@@ -7,24 +7,18 @@ cubreach_add_test(daemon_tests LABELS daemon
 cubreach_add_test(cubreachd_process_tests LABELS daemon TIMEOUT 120
   SOURCES cubreachd_process_test.cc
   DEPS cubreachd_core)
-target_compile_definitions(cubreachd_process_tests PRIVATE
-  CUBREACHD_PATH="$<TARGET_FILE:cubreachd>")
 add_dependencies(cubreachd_process_tests cubreachd)
 
 # cubreachd and cubreach as processes: recording through the control socket, the report of it.
 cubreach_add_test(daemon_process_tests LABELS daemon
   SOURCES daemon_process_test.cc
   DEPS cubreachd_core cubreach::hal_fake)
-target_compile_definitions(daemon_process_tests PRIVATE CUBREACHD_EXE="$<TARGET_FILE:cubreachd>"
-                           CUBREACH_EXE="$<TARGET_FILE:cubreach>")
 add_dependencies(daemon_process_tests cubreachd cubreach)
 
 # cubreachd on the simulator, as a process: babble, train, track and reach through the socket.
-cubreach_add_test(daemon_sim_process_tests LABELS daemon sim TIMEOUT 600
+cubreach_add_test(daemon_sim_process_tests LABELS daemon sim slow TIMEOUT 600
   SOURCES sim_activities_process_test.cc
   DEPS cubreachd_core)
-target_compile_definitions(daemon_sim_process_tests PRIVATE CUBREACHD_EXE="$<TARGET_FILE:cubreachd>"
-                           CUBREACH_EXE="$<TARGET_FILE:cubreach>")
 add_dependencies(daemon_sim_process_tests cubreachd cubreach)
 
 # The simulated robot PC through vcan (user-mode Linux, tests/vcan/run-in-uml.sh): `cubreach
@@ -37,8 +31,6 @@ if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_sh
     DEPS cubreachd_core cubreach::shm_camera
     HOST_ONLY_FILTER "SimVcanConfig.*"
     TIMEOUT 900)
-  target_compile_definitions(daemon_sim_vcan_tests PRIVATE
-    CUBREACHD_EXE="$<TARGET_FILE:cubreachd>" CUBREACH_EXE="$<TARGET_FILE:cubreach>")
   add_dependencies(daemon_sim_vcan_tests cubreachd cubreach)
   set_tests_properties(daemon_sim_vcan_tests PROPERTIES LABELS "can;vcan;daemon")
 endif()

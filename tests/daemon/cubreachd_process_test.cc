@@ -28,6 +28,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/cubreachd/control_socket.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::daemon {
 namespace {
@@ -89,7 +90,7 @@ class Daemon {
     std::vector<char*> envp;
     for (std::string& e : env) envp.push_back(e.data());
     envp.push_back(nullptr);
-    std::string program = CUBREACHD_PATH;
+    std::string program = CUBREACHD_EXE;
     std::string config_flag = "--config";
     std::string config = config_.string();
     std::vector<char*> argv{program.data(), config_flag.data(), config.data(), nullptr};

@@ -21,6 +21,7 @@
 #include "apps/cubreachd/control_socket.h"
 #include "apps/cubreachd/recording.h"
 #include "hal/fake/fake_robot.h"
+#include "tests/support/build_paths.h"
 #include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"

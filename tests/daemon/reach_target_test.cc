@@ -9,6 +9,7 @@
 #include <numbers>
 #include <string>
 
+#include "tests/support/build_paths.h"
 #include "tests/support/temp_dir.h"
 
 namespace cubreach::daemon {

@@ -29,6 +29,7 @@
 #include "apps/cubreachd/supervisor.h"
 #include "control/dataset.h"
 #include "control/forward_model.h"
+#include "tests/support/build_paths.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"

@@ -6,7 +6,6 @@ cubreach_add_test(sim_tests LABELS sim
 
 # `cubreach sim` end to end (needs the whole command line built).
 if(TARGET cubreach)
-  cubreach_add_test(sim_cli_tests LABELS sim SOURCES cli_test.cc DEPS opencv_imgcodecs)
-  target_compile_definitions(sim_cli_tests PRIVATE CUBREACH_BINARY="$<TARGET_FILE:cubreach>")
+  cubreach_add_test(sim_cli_tests LABELS sim timing SOURCES cli_test.cc DEPS opencv_imgcodecs)
   add_dependencies(sim_cli_tests cubreach)
 endif()

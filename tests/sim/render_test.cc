@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 
 #include "sim/world.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::sim {
 namespace {

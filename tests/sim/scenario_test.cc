@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "sim/world.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::sim {
 namespace {

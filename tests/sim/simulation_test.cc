@@ -17,6 +17,7 @@
 #include "hal/backend_registry.h"
 #include "sim/recorder.h"
 #include "sim/sim_robot.h"
+#include "tests/support/build_paths.h"
 
 namespace cubreach::sim {
 namespace {

@@ -27,5 +27,4 @@ cubreach_add_test(vision_realtime_tests LABELS vision
 cubreach_add_test(vision_cli_tests LABELS vision
   SOURCES cli_test.cc
   DEPS cubreach::vision cubreach_vision_synthetic opencv_imgcodecs)
-target_compile_definitions(vision_cli_tests PRIVATE CUBREACH_CLI="$<TARGET_FILE:cubreach>")
 add_dependencies(vision_cli_tests cubreach)

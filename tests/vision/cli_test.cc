@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "tests/support/build_paths.h"
 #include "vision/ellipse/ellipse.h"
 #include "vision/testing/synthetic_scene.h"
 
@@ -53,7 +54,7 @@ class Cli : public ::testing::Test {
     const fs::path in = dir_ / "stdin.txt", out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
     std::ofstream(in) << stdin_text;
     const std::string command = fmt::format("cd '{}' && '{}' {} < '{}' > '{}' 2> '{}'", dir_.string(),
-                                            CUBREACH_CLI, args, in.string(), out.string(), err.string());
+                                            CUBREACH_EXE, args, in.string(), out.string(), err.string());
     const int status = std::system(command.c_str());
     auto slurp = [](const fs::path& p) {
       std::ifstream f(p);

@@ -10,10 +10,11 @@
 #include <gtest/gtest.h>
 #include <opencv2/core/persistence.hpp>
 
+#include "core/numeric_table.h"
+#include "tests/support/build_paths.h"
 #include "vision/calibration_io.h"
 #include "vision/point_list.h"
 #include "vision/stereo.h"
-#include "core/numeric_table.h"
 
 namespace cubreach::vision {
 namespace {
