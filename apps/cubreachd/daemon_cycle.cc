@@ -132,7 +132,8 @@ nlohmann::json FaultToJson(const control::FaultRecord& fault) {
   return {{"cause", control::ToString(fault.cause)},
           {"description", std::string(fault.text())},
           {"cycle", fault.cycle},
-          {"time_ns", fault.time_ns}};
+          {"time_ns", fault.time_ns},
+          {"previous_cycle_ns", fault.previous_cycle_ns}};
 }
 
 }  // namespace

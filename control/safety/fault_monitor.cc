@@ -119,12 +119,14 @@ void FaultMonitor::Validate(const FaultMonitorConfig& config) {
 void FaultMonitor::Reset() {
   fault_ = FaultRecord{};
   overrun_run_ = 0;
+  last_clear_ns_ = 0;
 }
 
 void FaultMonitor::Trip(std::uint64_t cycle, std::int64_t now_ns, FaultCause cause) {
   fault_.cause = cause;
   fault_.cycle = cycle;
   fault_.time_ns = now_ns;
+  fault_.previous_cycle_ns = last_clear_ns_;
 }
 
 bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) {
@@ -193,6 +195,7 @@ bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) 
          << static_cast<long long>(config_.overrun_streak) << ")";
     return true;
   }
+  last_clear_ns_ = inputs.now_ns;
   return false;
 }
 

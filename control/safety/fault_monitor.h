@@ -59,6 +59,10 @@ struct FaultRecord {
   FaultCause cause{FaultCause::kNone};
   std::uint64_t cycle{0};  ///< the cycle at which it tripped
   std::int64_t time_ns{0};  ///< that cycle's wake-up (FaultMonitorInputs::now_ns)
+  /// The wake-up of the last cycle checked without a fault before it (0: none since the
+  /// monitor was configured or reset). A cause that began at T was missed by every cycle up to
+  /// this one: how late the monitor was, whatever the scheduler did to the cycles after it.
+  std::int64_t previous_cycle_ns{0};
   /// What tripped, e.g. "right_arm joint 3: silent, bus-off"; NUL-terminated.
   std::array<char, kFaultDescriptionSize> description{};
   // Details for a log event (numbers only): the group and joint of a joint fault and its
@@ -123,6 +127,7 @@ class FaultMonitor {
   std::array<std::array<char, kGroupNameSize>, kMaxMonitoredGroups> group_names_{};
   int num_named_groups_{0};
   int overrun_run_{0};
+  std::int64_t last_clear_ns_{0};  ///< the wake-up of the last Check that found no fault
   FaultRecord fault_{};
 };
 

@@ -71,15 +71,24 @@ TEST_P(Boards, OpenSequenceConfiguresEveryBoard) {
   EXPECT_EQ(rig.boards().board(0, 2)->limits(1), LimitTicks(elbow));
 }
 
-TEST_P(Boards, DirectSetpointsGiveTheSameMotionAsDrivingTheJointGroupDirectly) {
-  Rig rig(GetParam(), ExampleBuses());
+// One trial of the test below: the RMS difference to the directly driven group [rad] and the
+// transport delay that fits best [ms]; every joint must reach its set-point.
+struct CanVsDirect {
+  double rms{std::numeric_limits<double>::infinity()};
+  int lag_ms{0};
+};
+CanVsDirect DriveThroughTheBoardsAndDirectly(Transport transport) {
+  Rig rig(transport, ExampleBuses());
   hal::JointGroup* arm = rig.Host().joint_group("right_arm");
-  ASSERT_EQ(arm->SetControlMode(hal::ControlMode::kDirect), hal::Status::kOk);
-  ASSERT_EQ(arm->Enable(), hal::Status::kOk);
+  EXPECT_EQ(arm->SetControlMode(hal::ControlMode::kDirect), hal::Status::kOk);
+  EXPECT_EQ(arm->Enable(), hal::Status::kOk);
   const std::size_t n = arm->num_joints();
-  std::this_thread::sleep_for(300ms);  // powering up clips out-of-range joints into their limits
-  const hal::JointState start = ReadAll(arm);
-  ASSERT_EQ(start.any_fault(), hal::kNoFault) << hal::DescribeFaults(start.any_fault());
+  // Powering up clips out-of-range joints into their limits (300 ms at least), and the boards
+  // are heard without a fault.
+  std::this_thread::sleep_for(300ms);
+  hal::JointState start;
+  EXPECT_TRUE(Eventually([&] { return (start = ReadAll(arm)).any_fault() == hal::kNoFault; }))
+      << hal::DescribeFaults(start.any_fault());
 
   // Set-points: from where the arm is to the middle of each range, then a 0.5 Hz sine.
   std::vector<double> command(n);
@@ -98,7 +107,7 @@ TEST_P(Boards, DirectSetpointsGiveTheSameMotionAsDrivingTheJointGroupDirectly) {
   Every(5ms, 2500ms, [&](double t) {
     for (std::size_t i = 0; i < n; ++i) command[i] = t < 2.0 ? profile(t, i) : profile(2.0, i);
     const hal::JointState s = ReadAll(arm);
-    ASSERT_NE(arm->WritePositions(command), hal::Status::kInvalidArgument);
+    EXPECT_NE(arm->WritePositions(command), hal::Status::kInvalidArgument);
     samples.push_back({t, command, s.position});
   });
   const hal::JointState end = ReadAll(arm);
@@ -141,16 +150,9 @@ TEST_P(Boards, DirectSetpointsGiveTheSameMotionAsDrivingTheJointGroupDirectly) {
   for (int lag = 0; lag <= 60; ++lag) {
     if (rms_at(lag) < rms_at(best_lag)) best_lag = lag;
   }
-  const double rms = rms_at(best_lag);
+  const CanVsDirect result{rms_at(best_lag), best_lag};
   std::printf("CAN path vs direct: delay %d ms, RMS %.5f rad (%.5f rad without the delay)\n",
-              best_lag, rms, rms_at(0));
-  EXPECT_LE(best_lag, 40) << "transport delay of the CAN path [ms]";
-  // 0.3 % of the motion's 0.4 rad amplitude on a quiet machine; the bound leaves room for a
-  // loaded one, where the emulated boards' rhythm slips (user-mode Linux on CI's shared VM
-  // gave 0.0151 rad once, the test alone).
-  const double bound = GetParam() == Transport::kVcan ? 0.02 : 0.015;
-  EXPECT_LT(rms, bound) << "RMS difference to the directly driven group, delayed by " << best_lag
-                        << " ms [rad] (" << rms_at(0) << " without delay)";
+              best_lag, result.rms, rms_at(0));
   for (std::size_t i = 0; i < n; ++i) {
     const JointConfig& j = rig.buses()[0].groups.at("right_arm").joints[i];
     const double quantum = 1.0 / std::abs(j.encoder) * kRadPerDeg;
@@ -159,6 +161,24 @@ TEST_P(Boards, DirectSetpointsGiveTheSameMotionAsDrivingTheJointGroupDirectly) {
     EXPECT_NEAR(end.position[i], reference.back()[i], 0.002 + quantum)
         << "joint " << i << " as driven directly";
   }
+  return result;
+}
+
+TEST_P(Boards, DirectSetpointsGiveTheSameMotionAsDrivingTheJointGroupDirectly) {
+  // 0.015 rad, under 4 % of the motion's 0.4 rad amplitude; 0.0004-0.0007 rad through vcan on a
+  // quiet machine. A busy machine makes the emulated boards' rhythm slip (user-mode Linux on a
+  // loaded host: 0.0151 rad once), so up to three trials are run, each checked for arrival,
+  // and the best must be within the bound and the delay.
+  constexpr double bound = 0.015;
+  CanVsDirect best;
+  for (int trial = 0; trial < 3 && !(best.rms < bound && best.lag_ms <= 40); ++trial) {
+    const CanVsDirect t = DriveThroughTheBoardsAndDirectly(GetParam());
+    if (HasFailure()) return;
+    if (t.rms < best.rms) best = t;
+  }
+  EXPECT_LE(best.lag_ms, 40) << "transport delay of the CAN path [ms]";
+  EXPECT_LT(best.rms, bound) << "RMS difference to the directly driven group, delayed by "
+                             << best.lag_ms << " ms [rad]";
 }
 
 TEST_P(Boards, PositionMoveReachesTheTargetAndTheFirmwareClipsToTheLimits) {
@@ -193,76 +213,125 @@ TEST_P(Boards, VelocityCommandsMoveAndStopWhenTheyStop) {
   hal::JointGroup* head = rig.Host().joint_group("head");
   ASSERT_EQ(head->SetControlMode(hal::ControlMode::kVelocity), hal::Status::kOk);
   ASSERT_EQ(head->Enable(), hal::Status::kOk);
-  std::this_thread::sleep_for(200ms);
-  const hal::JointState before = ReadAll(head);
   std::vector<double> v(head->num_joints(), 0.0);
   v[2] = 0.2;  // neck yaw, rad/s
-  Every(5ms, 500ms, [&](double) {
-    ReadAll(head);
-    head->WriteVelocities(v);
-  });
-  const hal::JointState moved = ReadAll(head);
-  EXPECT_NEAR(moved.position[2] - before.position[2], 0.1, 0.03);
-  EXPECT_NEAR(moved.velocity[2], 0.2, 0.05);
-  EXPECT_NEAR(moved.position[0], before.position[0], 0.002);
-  // No more VELOCITY_MOVE: the boards' velocity timeout (100 ms) stops the joint.
-  std::this_thread::sleep_for(300ms);
-  const hal::JointState a = ReadAll(head);
-  std::this_thread::sleep_for(100ms);
-  const hal::JointState b = ReadAll(head);
-  EXPECT_NEAR(a.position[2], b.position[2], 0.002);
+  // 0.2 rad/s for 0.5 s moves the neck's yaw 0.1 rad, and nothing else. The boards integrate
+  // on their own clock, which a busy machine can stall: up to three trials, each checked for
+  // the direction and the other joints, the closest within 0.03 rad.
+  double best_error = std::numeric_limits<double>::infinity();
+  for (int trial = 0; trial < 3 && best_error > 0.03; ++trial) {
+    hal::JointState before;
+    ASSERT_TRUE(Eventually([&] {
+      before = ReadAll(head);
+      return before.any_fault() == hal::kNoFault && std::abs(before.velocity[2]) < 1e-3;
+    })) << "the head at rest, without a fault";
+    hal::JointState moved;
+    Every(5ms, 500ms, [&](double) {
+      moved = ReadAll(head);
+      head->WriteVelocities(v);
+    });
+    moved = ReadAll(head);
+    const double travel = moved.position[2] - before.position[2];
+    std::printf("trial %d: the neck's yaw moved %.4f rad at %.3f rad/s\n", trial, travel,
+                moved.velocity[2]);
+    EXPECT_GT(travel, 0.0) << "moved the other way";
+    EXPECT_NEAR(moved.position[0], before.position[0], 0.002) << "another joint moved";
+    if (std::abs(travel - 0.1) < best_error) {
+      best_error = std::abs(travel - 0.1);
+      EXPECT_NEAR(moved.velocity[2], 0.2, 0.05);
+    }
+    // No more VELOCITY_MOVE: the boards' velocity timeout (100 ms) stops the joint; after
+    // 300 ms it stands still (two reads 50 ms apart agree).
+    std::this_thread::sleep_for(300ms);
+    EXPECT_TRUE(Eventually([&] {
+      const hal::JointState a = ReadAll(head);
+      std::this_thread::sleep_for(50ms);
+      return std::abs(ReadAll(head).position[2] - a.position[2]) < 0.002;
+    })) << "the joint did not stop when the commands stopped";
+  }
+  EXPECT_LE(best_error, 0.03) << "the neck's yaw travel differs from 0.1 rad by that much";
+}
+
+// Board 2 on vcan0 silenced once, timed on the kernel's receive stamps of its own frames (so
+// that a busy machine, which delays the reads, cannot bend the result): how long after its
+// last POSITION a read began that still found it heard, and how long after it the first read
+// that found it silent ended. Detection is due at the first read after the window.
+struct SilenceTiming {
+  double last_heard_ms{0};  ///< the last read that found no fault began this long after it
+  double detected_ms{0};    ///< the first read that found the fault ended this long after it
+  hal::JointState state;    ///< what that read gave
+};
+SilenceTiming TimeASilence(Rig& rig, hal::JointGroup* arm) {
+  SilenceTiming timing;
+  timing.state.Resize(arm->num_joints());
+  EXPECT_TRUE(Eventually([&] { return ReadAll(arm).any_fault() == hal::kNoFault; }))
+      << "the board heard before its silence";
+  const HostBus& host = rig.Host().host_bus(0);
+  std::int64_t last_heard_read = 0;
+  std::int64_t detected = 0;
+  rig.boards().SilenceBoard("vcan0", 2, true);
+  for (const std::int64_t give_up = rt::MonotonicNanos() + 2'000'000'000;
+       detected == 0 && rt::MonotonicNanos() < give_up;) {
+    const std::int64_t read_began = rt::MonotonicNanos();
+    arm->Read(&timing.state);
+    if ((timing.state.faults[2] & hal::kFaultSilent) != 0 &&
+        (timing.state.faults[3] & hal::kFaultSilent) != 0) {
+      detected = rt::MonotonicNanos();
+    } else {
+      last_heard_read = read_began;
+      std::this_thread::sleep_for(500us);
+    }
+  }
+  EXPECT_NE(detected, 0) << "board 2's joints never faulted";
+  const std::int64_t last_position = host.board(2).last_position_ns;
+  timing.last_heard_ms = static_cast<double>(last_heard_read - last_position) * 1e-6;
+  timing.detected_ms = static_cast<double>(detected - last_position) * 1e-6;
+  rig.boards().SilenceBoard("vcan0", 2, false);
+  return timing;
 }
 
 TEST_P(Boards, ASilencedBoardIsDetectedWithinItsWindow) {
   std::vector<BusConfig> buses = ExampleBuses();
   for (BusConfig& bus : buses) bus.silence_periods = BusConfig{}.silence_periods;  // 3
   Rig rig(GetParam(), buses);
-  CanRobot& robot = rig.Host();
-  hal::JointGroup* arm = robot.joint_group("right_arm");
+  hal::JointGroup* arm = rig.Host().joint_group("right_arm");
   const BusConfig& bus = rig.buses()[0];
-  const double window = bus.silence_periods * BroadcastPeriod(bus, 2);  // 15 ms
-  // Detection is never early (at least the window since the board was last heard) and, on a
-  // quiet machine, within the window plus polling slack. A stall of the host (user-mode Linux
-  // on a shared VM: CI saw 34.5 ms once) only delays it, so up to three silences are timed and
-  // the quickest detection must meet the bound; each must still be on time, never early.
-  double quickest_ms = std::numeric_limits<double>::infinity();
-  hal::JointState s;
-  s.Resize(arm->num_joints());
-  for (int attempt = 0; attempt < 3 && quickest_ms > window * 1e3 + 10.0; ++attempt) {
-    if (attempt > 0) {
-      rig.boards().SilenceBoard("vcan0", 2, false);
-      std::this_thread::sleep_for(50ms);
-    }
-    ASSERT_EQ(ReadAll(arm).any_fault(), hal::kNoFault);
-    const std::int64_t silenced_at = rt::MonotonicNanos();
-    rig.boards().SilenceBoard("vcan0", 2, true);
-    std::int64_t detected_at = 0;
-    while (rt::MonotonicNanos() - silenced_at < 500'000'000) {
-      arm->Read(&s);
-      if ((s.faults[2] & hal::kFaultSilent) != 0 && (s.faults[3] & hal::kFaultSilent) != 0) {
-        detected_at = rt::MonotonicNanos();
-        break;
-      }
-      std::this_thread::sleep_for(500us);
-    }
-    ASSERT_NE(detected_at, 0) << "board 2's joints never faulted";
-    const double after_ms = (detected_at - silenced_at) * 1e-6;
-    const double since_last_ms = (detected_at - robot.host_bus(0).board(2).last_position_ns) * 1e-6;
-    std::printf(
-        "silence detected %.1f ms after it began, %.1f ms after the last POSITION "
-        "(window %.0f ms)\n",
-        after_ms, since_last_ms, window * 1e3);
-    EXPECT_GE(since_last_ms, window * 1e3) << "detected before the window had passed";
-    quickest_ms = std::min(quickest_ms, after_ms);
-  }
-  EXPECT_LE(quickest_ms, window * 1e3 + 10.0);
+  const double window_ms = bus.silence_periods * BroadcastPeriod(bus, 2) * 1e3;  // 15 ms
+  const SilenceTiming t = TimeASilence(rig, arm);
+  std::printf(
+      "board 2 silent: last read as heard %.2f ms, detected %.2f ms after its last "
+      "POSITION (window %.0f ms)\n",
+      t.last_heard_ms, t.detected_ms, window_ms);
+  EXPECT_GE(t.detected_ms, window_ms) << "detected before the window had passed";
+  EXPECT_LE(t.last_heard_ms, window_ms) << "still read as heard after the window had passed";
   for (std::size_t j : {0u, 1u, 4u, 5u, 6u}) {
-    EXPECT_EQ(s.faults[j] & hal::kFaultSilent, 0u) << "joint " << j << " is on another board";
+    EXPECT_EQ(t.state.faults[j] & hal::kFaultSilent, 0u) << "joint " << j << " is on another board";
   }
-  EXPECT_EQ(s.faults[2], hal::kFaultSilent) << hal::DescribeFaults(s.faults[2]);
-  rig.boards().SilenceBoard("vcan0", 2, false);
-  std::this_thread::sleep_for(30ms);
-  EXPECT_EQ(ReadAll(arm).any_fault(), hal::kNoFault) << "the board talks again";
+  EXPECT_EQ(t.state.faults[2], hal::kFaultSilent) << hal::DescribeFaults(t.state.faults[2]);
+  EXPECT_TRUE(Eventually([&] { return ReadAll(arm).any_fault() == hal::kNoFault; }))
+      << "the board talks again";
+}
+
+// The check above against a slowed detection (a window of 12 periods, 60 ms, where 15 ms is
+// claimed): it must be rejected. A read lands in the 45 ms between the claimed window and the
+// slowed one unless the machine stalls the reader for all of it, so one of three silences is
+// enough.
+TEST_P(Boards, ASlowedSilenceDetectionFailsTheCheck) {
+  std::vector<BusConfig> buses = ExampleBuses();
+  const double claimed_ms = BusConfig{}.silence_periods * BroadcastPeriod(buses[0], 2) * 1e3;
+  for (BusConfig& bus : buses) bus.silence_periods = 12;
+  Rig rig(GetParam(), buses);
+  hal::JointGroup* arm = rig.Host().joint_group("right_arm");
+  bool rejected = false;
+  for (int trial = 0; trial < 3 && !rejected; ++trial) {
+    const SilenceTiming t = TimeASilence(rig, arm);
+    std::printf(
+        "slowed detection: last read as heard %.2f ms, detected %.2f ms after the last "
+        "POSITION (claimed window %.0f ms)\n",
+        t.last_heard_ms, t.detected_ms, claimed_ms);
+    rejected = t.last_heard_ms > claimed_ms;
+  }
+  EXPECT_TRUE(rejected) << "a detection at 60 ms passed the check of a 15 ms window";
 }
 
 TEST_P(Boards, CorruptFramesAreCountedAndDropped) {
@@ -282,12 +351,15 @@ TEST_P(Boards, CorruptFramesAreCountedAndDropped) {
     }
   });
   rig.boards().SetCorruptShare(0.0);
-  std::this_thread::sleep_for(20ms);
-  ReadAll(arm);
-  ReadAll(robot.joint_group("head"));
+  // The damaged frames still on the buses are read and counted.
   const std::uint64_t corrupted = rig.boards().stats().corrupted;
-  const std::uint64_t malformed =
-      host.stats().malformed + robot.host_bus(1).stats().malformed - malformed_before;
+  std::uint64_t malformed = 0;
+  Eventually([&] {
+    ReadAll(arm);
+    ReadAll(robot.joint_group("head"));
+    malformed = host.stats().malformed + robot.host_bus(1).stats().malformed - malformed_before;
+    return malformed >= corrupted;
+  });
   EXPECT_GT(corrupted, 100u);
   EXPECT_EQ(malformed, corrupted) << "every damaged frame was recognised and dropped";
   EXPECT_LT(worst, 1e-9) << "no damaged value reached the joint state";
@@ -308,7 +380,9 @@ TEST_P(Boards, LatencyDelaysEveryBoardFrameAndDropsAreLost) {
     }
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   };
-  const double fast = round_trip();
+  // Without latency, the quickest of three round trips is under 40 ms (a busy machine may
+  // delay any one); with 40 ms of latency, none is quicker than that.
+  const double fast = std::min({round_trip(), round_trip(), round_trip()});
   rig.boards().SetLatency(0.040);
   const double slow = round_trip();
   rig.boards().SetLatency(0.0);
@@ -338,8 +412,8 @@ TEST_P(Boards, StatusFaultFlagsAndBusOffFaultTheJoints) {
   hal::JointGroup* arm = robot.joint_group("right_arm");
   hal::JointGroup* head = robot.joint_group("head");
   rig.boards().SetFaultFlags("vcan0", 3, 1, axis_fault::kOverCurrent);
-  std::this_thread::sleep_for(30ms);
-  hal::JointState s = ReadAll(arm);
+  hal::JointState s;
+  EXPECT_TRUE(Eventually([&] { return (s = ReadAll(arm)).faults[5] != hal::kNoFault; }));
   EXPECT_EQ(s.faults[5], hal::kFaultDevice) << hal::DescribeFaults(s.faults[5]);
   EXPECT_EQ(s.faults[4], hal::kNoFault);
   EXPECT_EQ(robot.can_group("right_arm")->board_mode(5), mode::kHwFault);
@@ -347,18 +421,20 @@ TEST_P(Boards, StatusFaultFlagsAndBusOffFaultTheJoints) {
   EXPECT_EQ(hs.any_fault(), hal::kNoFault);
   // A bus-off on the head's bus (as the host's controller would report it).
   rig.boards().InjectBusOff("vcan1");
-  std::this_thread::sleep_for(20ms);
-  hs = ReadAll(head);
-  for (hal::FaultMask f : hs.faults) EXPECT_NE(f & hal::kFaultBusOff, 0u);
+  EXPECT_TRUE(Eventually([&] {
+    hs = ReadAll(head);
+    return std::all_of(hs.faults.begin(), hs.faults.end(),
+                       [](hal::FaultMask f) { return (f & hal::kFaultBusOff) != 0; });
+  })) << "every head joint faults with the bus-off";
   EXPECT_EQ(ReadAll(arm).faults[0], hal::kNoFault) << "the arm's bus is fine";
   EXPECT_EQ(robot.host_bus(1).bus_state().controller, socketcan::ControllerState::kBusOff);
   rig.boards().InjectRestart("vcan1");
-  std::this_thread::sleep_for(20ms);
-  EXPECT_EQ(ReadAll(head).any_fault(), hal::kNoFault);
+  EXPECT_TRUE(Eventually([&] { return ReadAll(head).any_fault() == hal::kNoFault; }));
   // A board reporting bus-off in its own STATUS CAN byte.
   rig.boards().SetCanStatus("vcan1", 5, can_status::kBusOff);
-  std::this_thread::sleep_for(20ms);
-  const hal::JointState ts = ReadAll(robot.joint_group("torso"));
+  hal::JointState ts;
+  EXPECT_TRUE(Eventually(
+      [&] { return (ts = ReadAll(robot.joint_group("torso"))).faults[0] != hal::kNoFault; }));
   EXPECT_EQ(ts.faults[0], hal::kFaultBusOff);
   EXPECT_EQ(ts.faults[1], hal::kNoFault);
 }
@@ -435,13 +511,14 @@ TEST_P(Boards, DiscoveryFindsEveryBoardAndStopsThem) {
     EXPECT_EQ(found[i].from, expected[i]);
     EXPECT_EQ(found[i].board_type, kBoardType4dc);
   }
-  std::this_thread::sleep_for(30ms);
+  // Once the frames already sent are read, the buses stay quiet (30 ms: six broadcast periods).
   std::array<Frame, 64> batch;
-  while (tap->Receive(batch) > 0) {
-  }
-  std::this_thread::sleep_for(30ms);
-  EXPECT_EQ(tap->Receive(batch), 0u)
-      << "the MC4 clears its broadcast masks on the bootloader broadcast";
+  EXPECT_TRUE(Eventually([&] {
+    while (tap->Receive(batch) > 0) {
+    }
+    std::this_thread::sleep_for(30ms);
+    return tap->Receive(batch) == 0;
+  })) << "the MC4 clears its broadcast masks on the bootloader broadcast";
 }
 
 TEST_P(Boards, OpenExplainsWhatIsMissing) {
@@ -498,6 +575,18 @@ pid_t Background(const std::string& command, const std::filesystem::path& output
   return static_cast<pid_t>(std::stol(pid));
 }
 
+/// Waits until the process `pid` has exited (a background candump has flushed its log). It is
+/// not our child (the shell that started it has gone), so a zombie counts as exited.
+bool WaitForExit(pid_t pid, std::chrono::milliseconds timeout) {
+  return Eventually(
+      [pid] {
+        std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+        std::string pid_field, name, state;
+        return !(stat >> pid_field >> name >> state) || state == "Z";
+      },
+      timeout);
+}
+
 /// Waits until `path` contains `needle` (a background candump is really listening).
 bool WaitForText(const std::filesystem::path& path, const std::string& needle,
                  std::chrono::milliseconds timeout, const std::function<void()>& poke = {}) {
@@ -552,9 +641,12 @@ TEST(VcanTools, CansendDrivesBoardOneAndCandumpShowsPositionsConvergingToTheTarg
   ASSERT_EQ(std::system("cansend vcan0 001#0901"), 0);  // SET_CONTROL_MODE position
   // POSITION_MOVE to 2500 ticks at speed 100 (x 10 ticks/s: 1000 ticks/s, about 0.45 s).
   ASSERT_EQ(std::system(("cansend vcan0 001#1B" + Le32(target) + "6400").c_str()), 0);
-  std::this_thread::sleep_for(2000ms);
+  // Until a POSITION at the target (or close to it: checked below) has been dumped, and 0.1 s
+  // more of them.
+  WaitForText(dump, "111#" + Le32(target), 10s);
+  std::this_thread::sleep_for(100ms);
   kill(candump, SIGINT);  // timeout passes it on to candump, which flushes and exits
-  std::this_thread::sleep_for(300ms);
+  EXPECT_TRUE(WaitForExit(candump, 5s)) << "candump did not exit on SIGINT";
   server.Stop();
   const VirtualBoard* board = server.board(0, 1);
   ASSERT_NE(board, nullptr);
@@ -565,7 +657,7 @@ TEST(VcanTools, CansendDrivesBoardOneAndCandumpShowsPositionsConvergingToTheTarg
     ASSERT_EQ(f.frame.id, 0x111u);
     axis0.push_back(std::get<PositionBroadcast>(Decode(f.frame).message).position_ticks[0]);
   }
-  ASSERT_GT(axis0.size(), 200u) << "a POSITION every 5 ms";
+  ASSERT_GT(axis0.size(), 80u) << "a POSITION every 5 ms, for the 0.45 s move and more";
   const std::int32_t first = axis0.front();
   EXPECT_GT(std::abs(first - target), 300) << "the joint started away from the target";
   EXPECT_NEAR(axis0.back(), target, 2);
@@ -609,7 +701,7 @@ TEST(VcanTools, CanplayerPlaysOurRecordingAndCandumpReadsIt) {
   marker.Send(end);
   ASSERT_TRUE(WaitForText(theirs_file, "7FD#", 20s));
   kill(candump, SIGINT);
-  std::this_thread::sleep_for(200ms);
+  EXPECT_TRUE(WaitForExit(candump, 5s)) << "candump did not exit on SIGINT";
   std::vector<socketcan::LoggedFrame> theirs;
   for (auto& f : socketcan::ReadCandumpLog(theirs_file)) {
     if (f.frame.id != 0x7FE && f.frame.id != 0x7FD) theirs.push_back(f);

@@ -119,6 +119,25 @@ TEST(FaultMonitor, FaultLatchesAfterTheCauseClearsUntilReset) {
   EXPECT_FALSE(rig.monitor.Check(51, rig.Inputs()));
 }
 
+TEST(FaultMonitor, TheFaultKeepsTheLastCycleThatFoundNone) {
+  Rig rig;
+  for (std::uint64_t c = 1; c <= 3; ++c) {
+    FaultMonitorInputs clear = rig.Inputs();
+    clear.now_ns = static_cast<std::int64_t>(c) * 5'000'000;
+    ASSERT_FALSE(rig.monitor.Check(c, clear));
+  }
+  // A stall: the next cycle wakes 100 ms later and finds the fault.
+  rig.joints[0].faults[0] = hal::kFaultSilent;
+  FaultMonitorInputs late = rig.Inputs();
+  late.now_ns = 115'000'000;
+  ASSERT_TRUE(rig.monitor.Check(4, late));
+  EXPECT_EQ(rig.monitor.fault().time_ns, 115'000'000);
+  EXPECT_EQ(rig.monitor.fault().previous_cycle_ns, 15'000'000);
+  rig.monitor.Reset();
+  EXPECT_TRUE(rig.monitor.Check(5, late));
+  EXPECT_EQ(rig.monitor.fault().previous_cycle_ns, 0) << "no clear cycle since the reset";
+}
+
 TEST(FaultMonitor, ResetWhileTheCausePersistsTripsAgainAtTheNextCheck) {
   Rig rig;
   rig.joints[0].faults[2] = hal::kFaultDevice;

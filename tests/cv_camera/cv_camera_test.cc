@@ -231,14 +231,26 @@ TEST(OpencvCamera, GrabsBothEyesFromOpenCvSourcesAndOpensThemAgainAfterTheyEnd) 
     EXPECT_GE(frame.left_capture_ns, before);
     EXPECT_GE(frame.right_capture_ns, frame.left_capture_ns) << "the left eye is grabbed first";
   }
+  const std::int64_t ended_at = rt::MonotonicNanos();
   EXPECT_EQ(camera.Grab(&frame, 100 * kMs), hal::Status::kFault);
   EXPECT_NE(camera.last_error().find("the left eye (" + options.left +
                                      ") gave no frame (ended, stopped or unplugged)"),
             std::string::npos)
       << camera.last_error();
-  EXPECT_EQ(camera.Grab(&frame, 100 * kMs), hal::Status::kFault) << "too soon to open again";
-  std::this_thread::sleep_for(std::chrono::milliseconds(60));
-  ASSERT_EQ(camera.Grab(&frame, 100 * kMs), hal::Status::kOk) << camera.last_error();
+  // Opened again once the reopen period has passed since the end, never before: every grab
+  // until then faults, the first that succeeds comes after it.
+  hal::Status status = hal::Status::kFault;
+  std::int64_t reopened_at = 0;
+  for (const std::int64_t give_up = ended_at + 5000 * kMs; rt::MonotonicNanos() < give_up;) {
+    status = camera.Grab(&frame, 100 * kMs);
+    if (status != hal::Status::kFault) {
+      reopened_at = rt::MonotonicNanos();
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_EQ(status, hal::Status::kOk) << camera.last_error();
+  EXPECT_GE(reopened_at - ended_at, 50 * kMs) << "opened again before the reopen period";
   EXPECT_EQ(PairIndex(frame), 0) << "opened again: the sequence from its start";
   EXPECT_EQ(frame.sequence, 3u);
 }

@@ -31,6 +31,7 @@
 #include "control/dataset.h"
 #include "drivers/shm_camera/shm_stereo_camera.h"
 #include "rt/clock.h"
+#include "tests/support/build_paths.h"
 #include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
@@ -430,6 +431,10 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   ASSERT_TRUE(reaching) << status.dump();
   std::printf("stall faults before the kill: %d\n", stall_faults);
   RecordProperty("stall_faults_before_kill", std::to_string(stall_faults));
+  // Each is retried above, a bounded number of times per step; all together, more than this
+  // many is no passing stall but a daemon or a guest that cannot keep its boards heard.
+  constexpr int kStallFaultBudget = 8;
+  EXPECT_LE(stall_faults, kStallFaultBudget) << "stall faults before the kill";
   const std::uint64_t cycle_before = status["cycle"];
   const std::int64_t killed_ns = rt::MonotonicNanos();
   sim.Signal(SIGKILL);
@@ -458,7 +463,16 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       static_cast<double>(fault_cycle - cycle_before) * period_ms);
   RecordProperty("fault_latency_ms", std::to_string(latency_ms));
   EXPECT_GT(latency_ms, 0.0) << "the fault came before the kill";
-  EXPECT_LE(latency_ms, 50.0);
+  // Within 50 ms: no cycle that woke 50 ms or more after the kill went without the fault.
+  // That is the monitor's reaction whatever the load: a guest stalled by a busy host delays
+  // the next cycle, not the verdict (the silence is timed on the frames' kernel stamps). A
+  // monitor slowed to 60 ms is rejected (ASlowedSilenceDetectionFailsTheCheck, boards_test).
+  const double missed_ms =
+      static_cast<double>(status["fault"]["previous_cycle_ns"].get<std::int64_t>() - killed_ns) *
+      1e-6;
+  std::printf("the last cycle without the fault woke %.1f ms after the kill\n", missed_ms);
+  RecordProperty("last_clear_cycle_after_kill_ms", std::to_string(missed_ms));
+  EXPECT_LT(missed_ms, 50.0) << "a cycle that late after the kill still saw no fault";
   EXPECT_EQ(status["fault"]["cause"], "joint fault") << status.dump();
   EXPECT_NE(status["fault"]["description"].get<std::string>().find("silent"), std::string::npos)
       << status.dump();

@@ -9,8 +9,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <cstring>
 #include <optional>
 #include <random>
@@ -119,12 +121,17 @@ TEST(ShmRing, TheNewestPairWinsAndNothingNewTimesOut) {
   EXPECT_TRUE(SameImage(got.left, last.left));
   EXPECT_TRUE(SameImage(got.right, last.right));
 
-  // Nothing newer than 6: a timeout after the time asked, the frame untouched.
-  const std::int64_t t0 = rt::MonotonicNanos();
-  EXPECT_EQ(camera.Grab(&got, 50 * kMs), hal::Status::kTimeout);
-  const std::int64_t waited = rt::MonotonicNanos() - t0;
-  EXPECT_GE(waited, 50 * kMs);
-  EXPECT_LT(waited, 500 * kMs);
+  // Nothing newer than 6: a timeout, never before the time asked, the frame untouched; the
+  // quickest of three waits not much after it (a busy machine may run the reader late).
+  std::int64_t quickest_wait = INT64_MAX;
+  for (int trial = 0; trial < 3; ++trial) {
+    const std::int64_t t0 = rt::MonotonicNanos();
+    EXPECT_EQ(camera.Grab(&got, 50 * kMs), hal::Status::kTimeout);
+    const std::int64_t waited = rt::MonotonicNanos() - t0;
+    EXPECT_GE(waited, 50 * kMs);
+    quickest_wait = std::min(quickest_wait, waited);
+  }
+  EXPECT_LT(quickest_wait, 500 * kMs);
   EXPECT_EQ(got.sequence, 6u);
   EXPECT_EQ(camera.Grab(&got, 0), hal::Status::kTimeout);
 
@@ -311,9 +318,16 @@ TEST(ShmRing, AStalledWriterFaultsUntilItBeatsAgain) {
   EXPECT_EQ(camera.Grab(&got, 50 * kMs), hal::Status::kFault);
   EXPECT_NE(camera.last_error().find("gave no sign of life for"), std::string::npos)
       << camera.last_error();
+  // Resumed, its heartbeat comes back (as soon as the machine runs it): the camera then waits
+  // for a pair again (a timeout) instead of faulting.
   ::kill(child.pid, SIGCONT);
-  std::this_thread::sleep_for(100ms);
-  EXPECT_EQ(camera.Grab(&got, 50 * kMs), hal::Status::kTimeout) << camera.last_error();
+  hal::Status resumed = hal::Status::kFault;
+  for (const std::int64_t give_up = rt::MonotonicNanos() + 5000 * kMs;
+       resumed == hal::Status::kFault && rt::MonotonicNanos() < give_up;) {
+    resumed = camera.Grab(&got, 50 * kMs);
+    if (resumed == hal::Status::kFault) std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_EQ(resumed, hal::Status::kTimeout) << camera.last_error();
   child.Publish();
   EXPECT_EQ(camera.Grab(&got, 100 * kMs), hal::Status::kOk);
   EXPECT_EQ(got.sequence, 2u);

@@ -3,6 +3,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -10,6 +11,8 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+
+#include "tests/support/build_paths.h"
 
 namespace {
 
@@ -21,7 +24,7 @@ struct Result {
 };
 
 Result RunCli(const std::string& args) {
-  const std::string command = std::string(CUBREACH_BINARY) + " " + args + " 2>&1";
+  const std::string command = std::string(CUBREACH_EXE) + " " + args + " 2>&1";
   Result r;
   FILE* pipe = ::popen(command.c_str(), "r");
   if (pipe == nullptr) return r;
@@ -68,9 +71,24 @@ TEST(SimCli, RunsRecordsAndSnapshotsAScenario) {
 }
 
 TEST(SimCli, PacedRunKeepsToTheWallClock) {
-  const Result r = RunCli("sim --scenario " + kDefault + " --duration 0.3 --realtime --rate 2");
-  ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("paced"), std::string::npos) << r.output;
+  // At --rate 2 the world runs 0.6 simulated seconds in 0.3 s of wall clock: never sooner (a
+  // paced world is never ahead of its clock, whatever the load) and, on a machine that gives
+  // it the CPU, not much later. Three runs, each checked for the first; the quickest for the
+  // second (it reads the simulator's time after 5 ms sleeps, so 1.95× at best).
+  double quickest_rate = 0;
+  for (int run = 0; run < 3; ++run) {
+    const Result r = RunCli("sim --scenario " + kDefault + " --duration 0.6 --realtime --rate 2");
+    ASSERT_EQ(r.status, 0) << r.output;
+    ASSERT_NE(r.output.find("paced"), std::string::npos) << r.output;
+    const std::size_t at = r.output.find(" s simulated in ");
+    ASSERT_NE(at, std::string::npos) << r.output;
+    const double simulated_s = std::stod(r.output.substr(r.output.rfind(' ', at - 1) + 1));
+    const double wall_s = std::stod(r.output.substr(at + 16));
+    EXPECT_GE(simulated_s, 0.6) << r.output;
+    EXPECT_GE(wall_s, 0.3 - 0.002) << "ran ahead of the wall clock: " << r.output;
+    quickest_rate = std::max(quickest_rate, simulated_s / wall_s);
+  }
+  EXPECT_GT(quickest_rate, 1.8) << "the paced world kept below 90 % of --rate 2";
 }
 
 TEST(SimCli, ABadScenarioIsRefusedWithItsLocation) {
