@@ -79,6 +79,8 @@ run_ctest() {
 
 summary() {
   local status=$?
+  # Reporting only: nothing here may change the exit status (a pipe closed early is SIGPIPE).
+  set +e +o pipefail
   end_step
   local total=0 i
   printf '\n=== summary: %s\n' "$([[ $status -eq 0 ]] && echo passed || echo "FAILED (exit $status)")"
@@ -90,8 +92,8 @@ summary() {
   printf '%-34s %8d\n' total "$total"
   if [[ -s "$log_dir/tests.tsv" ]]; then
     printf '\nslowest tests (tree, seconds, test):\n'
-    sort -t$'\t' -k2,2 -g -r "$log_dir/tests.tsv" | head -n 10 |
-      awk -F'\t' '{ printf "  %-8s %8.2f  %s\n", $1, $2, $3 }'
+    sort -t$'\t' -k2,2 -g -r "$log_dir/tests.tsv" |
+      awk -F'\t' 'NR <= 10 { printf "  %-8s %8.2f  %s\n", $1, $2, $3 }'
   fi
   local hits misses
   read -r hits misses < <(ccache_counts)

@@ -161,10 +161,24 @@ finish
 INIT
 chmod +x "$work/init.sh"
 
+# The guest is the simulated robot PC: its boards, simulator and daemon share one emulated CPU,
+# and a host busy with other work (a compiler, another test) stalls all of them at once for
+# tens of milliseconds, which the daemon rightly takes for silent boards. On the robot the
+# boards are hardware of their own and the loop runs SCHED_FIFO; here the guest gets the host's
+# lowest real-time priority (round-robin 1) when we may give it, so that ordinary host load
+# waits for it instead. Its idle loop sleeps in the host, so it takes a core only while busy,
+# and the host's real-time throttling leaves the rest 5 % of every second.
+# CUBREACH_UML_REALTIME=0 runs it as an ordinary process.
+rt_prefix=()
+if [[ "${CUBREACH_UML_REALTIME:-1}" == 1 ]] && command -v chrt >/dev/null &&
+    chrt --rr 1 true 2>/dev/null; then
+  rt_prefix=(chrt --rr 1)
+fi
+
 start=$(date +%s.%N)
 # 1 GiB: cubreachd locks its memory (mlockall), and with OpenCV's videoio (the `opencv` camera
 # backend) that is ~280 MB of shared libraries; in 384 MB beside the simulator it never started.
-timeout -k 5 "$timeout_s" "$uml" mem=1024M root=/dev/root rootfstype=hostfs rootflags=/ rw \
+timeout -k 5 "$timeout_s" "${rt_prefix[@]}" "$uml" mem=1024M root=/dev/root rootfstype=hostfs rootflags=/ rw \
   "uml_dir=$work" umid=guest init="$work/init.sh" con=null con0=fd:0,fd:1 \
   < /dev/null > "$work/boot.log" 2>&1
 uml_status=$?
