@@ -1,7 +1,8 @@
 #include "core/config_schema.h"
 
-#include <fstream>
 #include <sstream>
+
+#include "core/bounded_file.h"
 
 namespace cubreach::config {
 
@@ -53,9 +54,24 @@ void Context::Fail(const YAML::Node& node, const std::string& message) const {
   throw ConfigError(file_, line, column, Key(), message);
 }
 
+std::string Excerpt(std::string_view text, std::size_t max_bytes) {
+  std::string out;
+  std::size_t shown = 0;
+  for (; shown < text.size() && out.size() < max_bytes; ++shown) {
+    const auto c = static_cast<unsigned char>(text[shown]);
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      out += fmt::format("\\x{:02X}", c);
+    }
+  }
+  if (shown < text.size()) out += fmt::format("… ({} bytes)", text.size());
+  return out;
+}
+
 std::string Describe(const YAML::Node& node) {
   if (!node.IsDefined() || node.IsNull()) return "nothing";
-  if (node.IsScalar()) return "'" + node.Scalar() + "'";
+  if (node.IsScalar()) return "'" + Excerpt(node.Scalar()) + "'";
   if (node.IsSequence()) return fmt::format("a list of {}", node.size());
   if (node.IsMap()) return "a mapping";
   return "an unknown node";
@@ -116,7 +132,7 @@ void Codec<bool>::Load(const YAML::Node& node, bool* out, Context* ctx) {
   } else if (text == "false") {
     *out = false;
   } else {
-    ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), text));
+    ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), Excerpt(text)));
   }
 }
 
@@ -134,12 +150,13 @@ YAML::Node ParseYaml(std::string_view text, const std::string& file) {
 }
 
 YAML::Node ParseYamlFile(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw ConfigError(file.string(), 0, 0, "", "cannot open the file for reading");
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw ConfigError(file.string(), 0, 0, "", "error while reading the file");
-  return ParseYaml(text.str(), file.string());
+  std::string text;
+  try {
+    text = files::ReadRegularFile(file, kMaxYamlFileBytes);
+  } catch (const files::FileError& e) {
+    throw ConfigError(file.string(), 0, 0, "", e.reason());
+  }
+  return ParseYaml(text, file.string());
 }
 
 }  // namespace cubreach::config

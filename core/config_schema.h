@@ -94,6 +94,11 @@ class Context {
 /// Renders a node briefly for "got ..." in messages.
 std::string Describe(const YAML::Node& node);
 
+/// `text` as an error message may quote it: at most `max_bytes` of it, bytes that are not
+/// printable ASCII as \xNN, and when it was cut, how long it was ("abc… (52428800 bytes)").
+/// An error names what is wrong, it does not echo a file back.
+std::string Excerpt(std::string_view text, std::size_t max_bytes = 48);
+
 /// Specialise with `static void Describe(Fields<T>* fields)` to make T a config section.
 template <typename T>
 struct Schema;
@@ -178,7 +183,7 @@ struct Codec<T> {
   static void Load(const YAML::Node& node, T* out, Context* ctx) {
     const std::string& text = internal::ScalarOrFail(node, ctx, TypeName());
     const std::optional<double> value = internal::ParseDouble(text);
-    if (!value) ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), text));
+    if (!value) ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), Excerpt(text)));
     *out = static_cast<T>(*value);
   }
   static YAML::Node Dump(T value) { return YAML::Node(internal::FormatDouble(value)); }
@@ -191,7 +196,7 @@ struct Codec<T> {
   static void Load(const YAML::Node& node, T* out, Context* ctx) {
     const std::string& text = internal::ScalarOrFail(node, ctx, TypeName());
     const std::optional<std::int64_t> value = internal::ParseInteger(text);
-    if (!value) ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), text));
+    if (!value) ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), Excerpt(text)));
     if (*value < static_cast<std::int64_t>(std::numeric_limits<T>::min()) ||
         static_cast<std::uint64_t>(*value) >
             static_cast<std::uint64_t>(std::numeric_limits<T>::max())) {
@@ -220,7 +225,7 @@ struct Codec<E> {
         return;
       }
     }
-    ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), text));
+    ctx->Fail(node, fmt::format("expected {}, got '{}'", TypeName(), Excerpt(text)));
   }
   static YAML::Node Dump(E value) {
     for (const auto& [v, name] : EnumNames<E>::kNames) {
@@ -508,13 +513,13 @@ struct SchemaCodec {
       if (!key_node.IsScalar()) ctx->Fail(key_node, "expected a plain key");
       const std::string key = key_node.Scalar();
       if (!seen.insert(key).second) {
-        ctx->Push(key);
+        ctx->Push(Excerpt(key));
         ctx->Fail(key_node, "duplicate key");
       }
       const auto* entry = Find(fields, key);
       if (entry == nullptr) {
-        ctx->Push(key);
-        ctx->Fail(key_node, fmt::format("unknown key '{}'; expected one of: {}", key,
+        ctx->Push(Excerpt(key));
+        ctx->Fail(key_node, fmt::format("unknown key '{}'; expected one of: {}", Excerpt(key),
                                         KeyList(fields)));
       }
       ctx->Push(key, key_node.Mark());
@@ -572,7 +577,11 @@ struct Codec<T> : SchemaCodec<T> {};
 
 /// Parses YAML text; a syntax error becomes a ConfigError located in `file`.
 YAML::Node ParseYaml(std::string_view text, const std::string& file);
-/// Reads and parses a YAML file; a missing or unreadable file is a ConfigError.
+/// The largest YAML file ParseYamlFile reads: configs, colour databases and scenarios are
+/// kilobytes; a larger file is a mistake to refuse, not a document to hold in memory.
+inline constexpr std::size_t kMaxYamlFileBytes = 16u << 20;
+/// Reads and parses a YAML file; a missing or unreadable file, one that is not a regular file
+/// (a directory, FIFO or device, said as such) or one over kMaxYamlFileBytes is a ConfigError.
 YAML::Node ParseYamlFile(const std::filesystem::path& file);
 
 /// Loads a config struct from YAML text (`name` is used in error messages).

@@ -2,13 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <set>
-#include <sstream>
 
 #include <fmt/format.h>
 
 #include "core/atomic_file.h"
+#include "core/bounded_file.h"
 #include "core/config_schema.h"
 
 namespace cubreach::vision {
@@ -175,15 +174,14 @@ ColorDatabase ColorDatabase::Parse(std::string_view text, const std::string& sou
 }
 
 ColorDatabase ColorDatabase::Load(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    throw config::ConfigError(path.string(), 0, 0, "",
-                              "cannot open the colour database for reading");
+  std::string text;
+  try {
+    // A directory, FIFO or device is refused by what it is, a huge file by its size.
+    text = files::ReadRegularFile(path, config::kMaxYamlFileBytes);
+  } catch (const files::FileError& e) {
+    throw config::ConfigError(path.string(), 0, 0, "", "colour database: " + e.reason());
   }
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw config::ConfigError(path.string(), 0, 0, "", "error while reading the file");
-  return Parse(text.str(), path.string());
+  return Parse(text, path.string());
 }
 
 std::string ColorDatabase::ToText() const {

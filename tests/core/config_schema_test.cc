@@ -113,6 +113,27 @@ named:
   EXPECT_DOUBLE_EQ(o.named.at("b").gain, 1.0);
 }
 
+// An error quotes a short, escaped excerpt of a bad value or key, never the whole input (a
+// 50 MB value gave a 52 MB error line).
+TEST(ConfigSchema, ErrorsQuoteAShortEscapedExcerptOfWhatWasWrong) {
+  // (A YAML key is at most 1024 characters.)
+  for (const auto& [yaml, length] :
+       {std::pair{"count: " + std::string(1 << 20, 'x') + "\n", std::string("(1048576 bytes)")},
+        std::pair{std::string(1000, 'k') + ": 1\n", std::string("(1000 bytes)")}}) {
+    try {
+      (void)LoadString<Outer>(yaml, "big.yaml");
+      ADD_FAILURE() << "accepted";
+    } catch (const ConfigError& e) {
+      const std::string what = e.what();
+      EXPECT_LT(what.size(), 600u) << what.substr(0, 600);
+      EXPECT_NE(what.find(length), std::string::npos) << what.substr(0, 600);
+    }
+  }
+  EXPECT_EQ(Excerpt("ab\x01\xff"), "ab\\x01\\xFF");
+  EXPECT_EQ(Excerpt("short"), "short");
+  EXPECT_EQ(Excerpt("abcdef", 3), "abc… (6 bytes)");
+}
+
 TEST(ConfigSchema, DumpReadsBackToTheSameValues) {
   Outer o;
   o.name = "x";
