@@ -239,6 +239,30 @@ void Controller::Retune(const ControllerTunables& tunables) {
   gaze_.Retune(tunables.gaze);
 }
 
+namespace {
+// Reconfigures `limiter`, keeping its last set-point so that a motion on its way goes on
+// from where it is.
+void Reconfigure(SetpointLimiter* limiter, std::span<const hal::JointLimits> limits,
+                 const SetpointLimiterConfig& config) {
+  std::array<double, kMaxLimitedJoints> last{};
+  const bool had_last = limiter->has_last();
+  for (int i = 0; i < limiter->num_joints(); ++i)
+    last[static_cast<std::size_t>(i)] = limiter->last(i);
+  limiter->Configure(limits, config);
+  if (had_last) {
+    (void)limiter->Reset(
+        std::span<const double>(last.data(), static_cast<std::size_t>(limiter->num_joints())));
+  }
+}
+}  // namespace
+
+void Controller::RetuneLimits(const SetpointLimiterConfig& arm, const SetpointLimiterConfig& head) {
+  Reconfigure(&arm_limiter_, arm_->limits(), arm);
+  Reconfigure(&head_limiter_, head_->limits(), head);
+  config_.arm_limits = arm;
+  config_.head_limits = head;
+}
+
 bool Controller::RequestMode(const ModeRequest& request) {
   return requests_.TryPush(request);
 }

@@ -287,6 +287,12 @@ class Controller {
   /// running track or reach goes on with its target and its α ramp where it is. Real-time
   /// safe; call Validate first.
   void Retune(const ControllerTunables& tunables);
+  /// New set-point limits for the arm and the head between two cycles (a daemon reload of
+  /// `limits`): every set-point from the next cycle on, whatever the mode (babbling, a hold,
+  /// the servo, the gaze), is clamped by them, starting from the last one. Real-time safe;
+  /// the limits must be ones the groups can take (SetpointLimiter::Configure would not throw:
+  /// the daemon checks them against every group before it hands them over).
+  void RetuneLimits(const SetpointLimiterConfig& arm, const SetpointLimiterConfig& head);
 
   // ----- non-real-time side -----
   /// Queues a request (applied at the next cycle). False when the queue is full.

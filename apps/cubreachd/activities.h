@@ -79,9 +79,11 @@ class ActivityRunner {
   /// file cannot be used.
   virtual bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                               std::string* error) = 0;
-  /// A reload's controller tunables, between two cycles on the loop's thread (already
-  /// validated: control::Controller::Validate). Real-time safe.
-  virtual void Retune(const control::ControllerTunables& tunables) = 0;
+  /// A reload's controller tunables and set-point limits (the daemon's `limits`, for the arm
+  /// and the head), between two cycles on the loop's thread (already validated:
+  /// control::Controller::Validate, and the limits against every group). Real-time safe.
+  virtual void Retune(const control::ControllerTunables& tunables,
+                      const control::SetpointLimiterConfig& limits) = 0;
 };
 
 /// The real activities: controller, model, babbling dataset, training and vision thread on a
@@ -124,8 +126,10 @@ class Activities final : public ActivityRunner {
   bool has_dataset() const override { return dataset_poses_.load(std::memory_order_acquire) > 0; }
   bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                       std::string* error) override;
-  void Retune(const control::ControllerTunables& tunables) override {
+  void Retune(const control::ControllerTunables& tunables,
+              const control::SetpointLimiterConfig& limits) override {
     controller_->Retune(tunables);
+    controller_->RetuneLimits(limits, limits);
   }
 
   /// A reload's vision settings (colour database, objects' thresholds, fit method, search

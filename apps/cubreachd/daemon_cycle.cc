@@ -202,7 +202,9 @@ void DaemonCycle::ApplyTunables(const PreparedTunables& prepared, std::uint64_t 
   }
   // A hold already written is limited again: a wider margin pulls it into the new box.
   if (posture_ == Posture::kHold) converging_.fill(true);
-  if (activities_ != nullptr) activities_->Retune(prepared.tunables.controller);
+  if (activities_ != nullptr) {
+    activities_->Retune(prepared.tunables.controller, prepared.tunables.limits);
+  }
   tunables_generation_ = prepared.generation;
   tunables_cycle_ = cycle;
   if (events_ != nullptr) {

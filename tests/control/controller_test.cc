@@ -231,6 +231,42 @@ TEST(Controller, HoldsPosturesAndEchoesRequestIds) {
   EXPECT_EQ(b.status().mode, Mode::kIdle);
 }
 
+// Limits retuned while the arm moves (a daemon reload of `limits`) bound every set-point from
+// the next cycle on: inside the new margin and no faster than the new speed limit.
+TEST(Controller, RetunedLimitsBoundEverySetpointFromTheNextCycle) {
+  Bench b;
+  ModeRequest hold;
+  hold.mode = Mode::kHold;
+  hold.has_arm_target = true;
+  hold.arm_target = {-40 * kDeg, 30 * kDeg, 40 * kDeg, 60 * kDeg, 0.0, -10 * kDeg, 0.0};
+  const auto first = b.Request(hold);
+  ASSERT_TRUE(b.RunUntil(first, 5.0));
+  // A far posture, partly beyond the new margin; halfway there the limits are retuned.
+  hold.arm_target = {1.45, -1.45, 1.0, -1.0, 1.45, 0.5, -1.45};
+  const auto second = b.Request(hold);
+  for (int i = 0; i < 50; ++i) b.Step();
+  SetpointLimiterConfig tight;
+  tight.position_margin_deg = 10.0;
+  tight.max_velocity_deg_s = 20.0;
+  b.controller().RetuneLimits(tight, tight);
+  std::vector<double> previous = b.arm()->last_command();
+  double fastest = 0.0, outermost = 0.0;
+  for (int i = 0; i < 4000; ++i) {  // 8 s: 20 deg/s takes 5.5 s to the new edge
+    b.Step();
+    const std::vector<double>& now = b.arm()->last_command();
+    for (std::size_t j = 0; j < now.size(); ++j) {
+      fastest = std::max(fastest, std::abs(now[j] - previous[j]) / 0.002);
+      outermost = std::max(outermost, std::abs(now[j]));
+    }
+    previous = now;
+  }
+  EXPECT_LE(fastest, 20.0 * kDeg + 1e-9) << "a set-point faster than the retuned speed limit";
+  EXPECT_LE(outermost, 1.5 - 10.0 * kDeg + 1e-9) << "a set-point inside the old margin only";
+  EXPECT_NEAR(std::abs(b.arm()->last_command()[0]), 1.5 - 10.0 * kDeg, 1e-6)
+      << "the arm still went as far as the new limits let it";
+  (void)second;
+}
+
 TEST(Controller, ReachWithoutAModelFailsCleanly) {
   Bench b;
   ModeRequest reach;

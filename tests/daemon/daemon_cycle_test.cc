@@ -695,13 +695,18 @@ class ScriptedActivities final : public ActivityRunner {
     reach_file = file;
     return true;
   }
-  void Retune(const control::ControllerTunables& tunables) override { retuned.push_back(tunables); }
+  void Retune(const control::ControllerTunables& tunables,
+              const control::SetpointLimiterConfig& limits) override {
+    retuned.push_back(tunables);
+    retuned_limits.push_back(limits);
+  }
 
   std::vector<SupervisorState> entered;
   ReachTarget reach_target{ReachTarget::kBall};
   std::filesystem::path reach_file;
   std::string target_error;                          // when set, SetReachTarget refuses with it
   std::vector<control::ControllerTunables> retuned;  // every Retune, oldest first
+  std::vector<control::SetpointLimiterConfig> retuned_limits;  // the limits given with each
   std::int64_t last_babble_poses{-1};
   int cycles{0};
   SupervisorState cycled_in{SupervisorState::kIdle};
@@ -802,11 +807,18 @@ TEST(DaemonActivities, TheControllerTunablesOfAReloadReachTheActivitiesBetweenTw
   tunables.controller.servo.gain_end_per_s = 6.0;
   tunables.controller.gaze.gain_per_s = 2.5;
   tunables.controller.max_fit_rms_px = 0.8;
+  tunables.limits.position_margin_deg = 10.0;
+  tunables.limits.max_velocity_deg_s = 20.0;
   cycle.Validate(tunables);
   const std::uint64_t generation = cycle.Retune(tunables);
   EXPECT_TRUE(activities.retuned.empty()) << "handed over, not yet taken";
   rig.Cycle(cycle);
   ASSERT_EQ(activities.retuned.size(), 1u);
+  // The set-point limits go to the activities too (the controller's limiters: babbling, the
+  // servo and the gaze), not to the daemon's own hold alone.
+  ASSERT_EQ(activities.retuned_limits.size(), 1u);
+  EXPECT_EQ(activities.retuned_limits[0].position_margin_deg, 10.0);
+  EXPECT_EQ(activities.retuned_limits[0].max_velocity_deg_s, 20.0);
   EXPECT_EQ(activities.retuned[0].servo.gain_start_per_s, 0.5);
   EXPECT_EQ(activities.retuned[0].servo.gain_end_per_s, 6.0);
   EXPECT_EQ(activities.retuned[0].gaze.gain_per_s, 2.5);
