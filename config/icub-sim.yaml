@@ -30,6 +30,9 @@ control:
   socket: /tmp/cubreachd-sim.sock
 recording:
   dir: /tmp/cubreachd-sim-recordings
+activities:
+  # `reach pose FILE` reads only here (a bare name is taken in this folder).
+  targets_dir: config/targets
 safety:
   # Frames come at 30 Hz and the simulator renders them on a shared machine: 0.1 s (three
   # frames) is too tight there.

@@ -1,1 +1,2 @@
 cubreach_add_fuzzer(daemon_request SOURCES daemon_request_fuzz.cc DEPS cubreachd_core)
+cubreach_add_fuzzer(daemon_pose_file SOURCES daemon_pose_file_fuzz.cc DEPS cubreachd_core)

@@ -1,11 +1,20 @@
 #include "apps/common/daemon_config.h"
 
+#include <grp.h>
+#include <sys/un.h>
+
+#include <array>
+#include <span>
+#include <utility>
+#include <vector>
+
 #include <fmt/format.h>
 
 #include "drivers/cv_camera/opencv_stereo_camera.h"
 #include "drivers/icub_can/can_backend.h"
 #include "drivers/shm_camera/shm_stereo_camera.h"
 #include "hal/fake/fake_robot.h"
+#include "kinematics/icub.h"
 #include "sim/sim_robot.h"
 
 namespace cubreach::app {
@@ -14,7 +23,108 @@ DaemonConfig LoadDaemonConfig(const std::filesystem::path& file) {
   DaemonConfig config = config::LoadFile<DaemonConfig>(file);
   hal::Robots().Check(config.robot);
   if (config.cameras.backend != kRobotCameras) hal::Cameras().Check(config.cameras);
+  ValidateDaemonConfig(file, config);
   return config;
+}
+
+config::ConfigError ConfigErrorAt(const std::filesystem::path& file, const std::string& key,
+                                  const std::string& message) {
+  int line = 0;
+  int column = 0;
+  try {
+    YAML::Node node = config::ParseYamlFile(file);
+    std::size_t at = 0;
+    while (node && at < key.size()) {
+      const std::size_t end = key.find_first_of(".[", at);
+      const std::string name = key.substr(at, end == std::string::npos ? end : end - at);
+      if (!name.empty()) node.reset(node[name]);
+      at = end == std::string::npos ? key.size() : end + 1;
+      if (end != std::string::npos && key[end] == '[') {
+        const std::size_t close = key.find(']', at);
+        node.reset(node[std::stoul(key.substr(at, close - at))]);
+        at = close + 1 < key.size() && key[close + 1] == '.' ? close + 2 : close + 1;
+      }
+    }
+    if (node && node.Mark().line >= 0) {
+      line = node.Mark().line + 1;
+      column = node.Mark().column + 1;
+    }
+  } catch (const std::exception&) {
+    // Loaded a moment ago; if it went since, the message says enough without a line.
+  }
+  return config::ConfigError(file.string(), line, column, key, message);
+}
+
+namespace {
+constexpr double kDegPerRad = 180.0 / 3.14159265358979323846;
+
+// Each of `values_deg` inside the range of the board joint of the same index.
+void CheckInJointRanges(const std::filesystem::path& file, const std::string& key,
+                        std::span<const double> values_deg,
+                        const std::vector<kinematics::BoardJoint>& joints) {
+  for (std::size_t i = 0; i < values_deg.size() && i < joints.size(); ++i) {
+    const double lo = joints[i].min_position * kDegPerRad;
+    const double hi = joints[i].max_position * kDegPerRad;
+    if (!(values_deg[i] >= lo && values_deg[i] <= hi)) {
+      throw ConfigErrorAt(file, fmt::format("{}[{}]", key, i),
+                          fmt::format("{} deg is outside the range of {} ({:.1f} to {:.1f} deg)",
+                                      values_deg[i], joints[i].name, lo, hi));
+    }
+  }
+}
+}  // namespace
+
+void ValidateDaemonConfig(const std::filesystem::path& file, const DaemonConfig& config) {
+  const control::ControllerConfig& c = config.controller;
+  if (c.arm_side != kinematics::Side::kRight) {
+    throw ConfigErrorAt(file, "controller.arm_side",
+                        "cubreachd reaches with the right arm only (its groups, babbling and "
+                        "model are the right arm's); a config that names the left arm is "
+                        "refused rather than moving the right one");
+  }
+  CheckInJointRanges(file, "controller.fixed_head_deg", c.fixed_head_deg,
+                     kinematics::HeadBoardJoints());
+  CheckInJointRanges(file, "controller.torso_deg", c.torso_deg, kinematics::TorsoBoardJoints());
+  const std::vector<kinematics::BoardJoint> arm =
+      kinematics::ArmBoardJoints(kinematics::Side::kRight);
+  for (const auto& [key, box] :
+       std::array{std::pair{"controller.arm_box_min_deg", &c.arm_box_min_deg},
+                  std::pair{"controller.arm_box_max_deg", &c.arm_box_max_deg}}) {
+    if (!box->empty() && box->size() != static_cast<std::size_t>(control::kNumModelJoints)) {
+      throw ConfigErrorAt(file, key,
+                          fmt::format("has {} values; the box needs one per modelled joint ({})",
+                                      box->size(), control::kNumModelJoints));
+    }
+    CheckInJointRanges(file, key, *box, arm);
+  }
+  if (c.arm_box_min_deg.size() == c.arm_box_max_deg.size()) {
+    for (std::size_t j = 0; j < c.arm_box_min_deg.size(); ++j) {
+      if (!(c.arm_box_min_deg[j] < c.arm_box_max_deg[j])) {
+        throw ConfigErrorAt(
+            file, fmt::format("controller.arm_box_max_deg[{}]", j),
+            fmt::format("{} deg is not above arm_box_min_deg[{}] = {} deg: the box is empty",
+                        c.arm_box_max_deg[j], j, c.arm_box_min_deg[j]));
+      }
+    }
+  }
+  if (!c.hand_markers_m.empty() &&
+      c.hand_markers_m.size() != static_cast<std::size_t>(control::kNumMarkers)) {
+    throw ConfigErrorAt(file, "controller.hand_markers_m",
+                        fmt::format("has {} positions; give one per marker ({}) or none",
+                                    c.hand_markers_m.size(), control::kNumMarkers));
+  }
+  if (!config.control.group.empty() && ::getgrnam(config.control.group.c_str()) == nullptr) {
+    throw ConfigErrorAt(
+        file, "control.group",
+        fmt::format("no group '{}' on this machine (getent group {} finds none)",
+                    config::Excerpt(config.control.group), config::Excerpt(config.control.group)));
+  }
+  constexpr std::size_t kSunPathBytes = sizeof(sockaddr_un::sun_path) - 1;
+  if (config.control.socket.string().size() > kSunPathBytes) {
+    throw ConfigErrorAt(file, "control.socket",
+                        fmt::format("is {} bytes long; a Unix socket's path holds at most {}",
+                                    config.control.socket.string().size(), kSunPathBytes));
+  }
 }
 
 std::string EffectiveConfig(const DaemonConfig& config) {
@@ -49,7 +159,14 @@ void Schema<app::ControlConfig>::Describe(Fields<app::ControlConfig>* f) {
          NonEmpty{});
   f->Add("group", &C::group,
          "Group whose members may use the socket besides the daemon's user and root; empty = none");
-  f->Add("max_clients", &C::max_clients, "Connections served at once", Range{1, 64});
+  f->Add("max_clients", &C::max_clients,
+         "Connections served at once (two more are kept for hold, idle and shutdown)",
+         Range{1, 64});
+  f->Add("idle_timeout_s", &C::idle_timeout_s, "A connection silent this long is closed [s]",
+         Range{0.1, 86400.0});
+  f->Add("request_timeout_s", &C::request_timeout_s,
+         "A request line begun must end within this, else the connection is closed [s]",
+         Range{0.01, 60.0});
 }
 
 void Schema<app::RecordingConfig>::Describe(Fields<app::RecordingConfig>* f) {
@@ -101,6 +218,9 @@ void Schema<app::ActivityConfig>::Describe(Fields<app::ActivityConfig>* f) {
          Range{0.1, 3600.0});
   f->Add("servo_from_box_centre", &A::servo_from_box_centre,
          "Send the arm to the servo box's centre while tracking and before servoing");
+  f->Add("targets_dir", &A::targets_dir,
+         "The only folder `reach pose FILE` reads from (FILE relative to it or inside it; "
+         "regular files, no links followed)");
 }
 
 void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {

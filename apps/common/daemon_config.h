@@ -26,6 +26,8 @@ struct ControlConfig {
   std::filesystem::path socket{"/run/cubreach/cubreachd.sock"};
   std::string group{};  ///< besides the daemon's user and root, members of this group may connect
   int max_clients{8};
+  double idle_timeout_s{60.0};    ///< a connection silent this long is closed
+  double request_timeout_s{5.0};  ///< a request line begun must end within this
 };
 
 /// The per-cycle recorder (`cubreach ctl record start|stop`, docs/daemon.md "Recording").
@@ -83,6 +85,10 @@ struct ActivityConfig {
   /// A reach first sends the arm to the centre of the servo's box (where the model was
   /// babbled) and servoes from there; false: from where the arm is.
   bool servo_from_box_centre{true};
+  /// `reach pose FILE` reads FILE only beneath this folder (a name relative to it, or an
+  /// absolute path inside it), a regular file of at most kMaxPoseFileBytes, no link followed:
+  /// a request never makes the daemon read anything else (docs/daemon.md, the socket's rules).
+  std::filesystem::path targets_dir{"/var/lib/cubreach/targets"};
 };
 
 struct DaemonConfig {
@@ -109,8 +115,23 @@ struct DaemonConfig {
   cubreach::control::BabblingConfig babbling{};
 };
 
-/// Loads `file` and checks the selected backends' options too. Throws config::ConfigError.
+/// Loads `file` and checks the selected backends' options, and what the daemon checks when it
+/// starts without the robot at hand (ValidateDaemonConfig), so that `config check` passing
+/// means cubreachd starts. Throws config::ConfigError.
 DaemonConfig LoadDaemonConfig(const std::filesystem::path& file);
+
+/// The checks across keys that a schema of one key cannot make: cubreachd moves the right arm
+/// only (`controller.arm_side: left` is refused, so that a config naming one arm never moves
+/// the other); fixed_head_deg, torso_deg and the arm box inside the iCub's joint ranges; the
+/// box's two corners of six values, min below max; five hand markers or none; a socket path
+/// that fits a Unix socket's address; a `control.group` that exists. Throws
+/// config::ConfigError located in `file`.
+void ValidateDaemonConfig(const std::filesystem::path& file, const DaemonConfig& config);
+
+/// `message` about `key` ("vision.objects[2].color"), located where `file` writes it (line 0
+/// when it does not: a default).
+config::ConfigError ConfigErrorAt(const std::filesystem::path& file, const std::string& key,
+                                  const std::string& message);
 
 /// The effective configuration, backends' options included, as YAML.
 std::string EffectiveConfig(const DaemonConfig& config);

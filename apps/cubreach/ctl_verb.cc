@@ -82,7 +82,11 @@ void AddCtlVerb(CLI::App* app) {
     if (!target->empty() && (*target)[0] == "pose") {
       if (target->size() != 2) throw ExitError{2, "reach pose needs a FILE"};
       request.target = daemon::ReachTarget::kPose;
-      request.file = (*target)[1];
+      // A path as this shell means it; the daemon reads it only if it lies in its
+      // activities.targets_dir (a bare name is taken relative to that folder).
+      const std::filesystem::path file = (*target)[1];
+      request.file =
+          file.has_parent_path() ? std::filesystem::absolute(file).string() : file.string();
     } else if (!target->empty() && ((*target)[0] != "ball" || target->size() != 1)) {
       throw ExitError{2, "expected: reach [ball | pose FILE]"};
     }

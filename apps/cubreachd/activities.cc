@@ -708,18 +708,20 @@ double Activities::vision_age_s() const {
 bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                                 std::string* error) {
   ReachGoal goal;
+  std::filesystem::path resolved = file;
   if (target == ReachTarget::kPose) {
     try {
-      const PoseTargetFile pose = LoadPoseTargetFile(file);
+      const PoseTargetFile pose =
+          LoadRequestedPoseFile(config_.activities.targets_dir, file, &resolved);
       if (pose.joints_deg) {
         const control::JointVector q =
-            PoseJoints(file, pose, controller_->arm_box_min(), controller_->arm_box_max());
+            PoseJoints(resolved, pose, controller_->arm_box_min(), controller_->arm_box_max());
         goal.aim = pose.shown() ? ReachGoal::Aim::kPoseShown : ReachGoal::Aim::kPosePredicted;
         Eigen::Map<control::JointVector>(goal.joints.data()) = q;
       } else {
         goal.aim = ReachGoal::Aim::kPoseFeatures;
         Eigen::Map<control::FeatureVector>(goal.features.data()) =
-            PoseFeaturesFromPoints(file, pose, intrinsics_, intrinsics_);
+            PoseFeaturesFromPoints(resolved, pose, intrinsics_, intrinsics_);
       }
     } catch (const std::exception& e) {
       *error = e.what();
@@ -727,7 +729,7 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
     }
   }
   reach_goal_.Write(goal);
-  reach_target_text_ = goal.aim == ReachGoal::Aim::kBall ? "ball" : "pose " + file.string();
+  reach_target_text_ = goal.aim == ReachGoal::Aim::kBall ? "ball" : "pose " + resolved.string();
   if (goal.aim == ReachGoal::Aim::kPoseShown) reach_target_text_ += " (shown)";
   return true;
 }

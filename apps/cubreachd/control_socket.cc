@@ -10,7 +10,9 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 #include <stdexcept>
 #include <system_error>
@@ -66,7 +68,23 @@ struct Client {
   int fd{-1};
   std::string buffer;
   bool closing{false};
+  bool reserved{false};         ///< beyond max_clients: hold, idle or shutdown only
+  std::int64_t deadline_ns{0};  ///< closed when this passes without a whole request
 };
+
+std::int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
+std::int64_t SecondsToNs(double s) {
+  return static_cast<std::int64_t>(s * 1e9);
+}
+
+bool MayUseAReservedConnection(Command command) {
+  return command == Command::kHold || command == Command::kIdle || command == Command::kShutdown;
+}
 
 }  // namespace
 
@@ -192,12 +210,24 @@ void ControlSocket::Stop() {
 void ControlSocket::Serve() {
   std::vector<Client> clients;
   std::vector<pollfd> fds;
+  const std::int64_t idle_ns = SecondsToNs(options_.idle_timeout_s);
+  const std::int64_t request_ns = SecondsToNs(options_.request_timeout_s);
+  const std::int64_t reserved_ns = SecondsToNs(options_.reserved_timeout_s);
   while (true) {
     fds.clear();
     fds.push_back({wake_fd_, POLLIN, 0});
     fds.push_back({listen_fd_, POLLIN, 0});
-    for (const Client& c : clients) fds.push_back({c.fd, POLLIN, 0});
-    if (::poll(fds.data(), fds.size(), -1) < 0) {
+    std::int64_t next_deadline = INT64_MAX;
+    for (const Client& c : clients) {
+      fds.push_back({c.fd, POLLIN, 0});
+      next_deadline = std::min(next_deadline, c.deadline_ns);
+    }
+    int timeout_ms = -1;
+    if (next_deadline != INT64_MAX) {
+      timeout_ms = static_cast<int>(
+          std::clamp<std::int64_t>((next_deadline - NowNs()) / 1'000'000 + 1, 0, 60'000));
+    }
+    if (::poll(fds.data(), fds.size(), timeout_ms) < 0) {
       if (errno == EINTR) continue;
       spdlog::error("control socket: poll failed: {}", std::strerror(errno));
       break;
@@ -215,16 +245,24 @@ void ControlSocket::Serve() {
         if (::getsockopt(fd, SOL_SOCKET, SO_PEERCRED, &cred, &length) != 0) {
           why = "credentials unavailable";
         }
+        const auto reserved_in_use = std::count_if(clients.begin(), clients.end(),
+                                                   [](const Client& c) { return c.reserved; });
+        const bool full =
+            static_cast<int>(clients.size() - static_cast<std::size_t>(reserved_in_use)) >=
+            options_.max_clients;
         if (!why.empty() || !policy_.Allows(cred.uid, cred.gid, &why)) {
           ++refused_;
           spdlog::warn("control socket: refused pid {} uid {}: {}", cred.pid, cred.uid, why);
           WriteAll(fd, Dump(ErrorReply(0, "permission denied: " + why)), 100);
           ::close(fd);
-        } else if (static_cast<int>(clients.size()) >= options_.max_clients) {
+        } else if (full && reserved_in_use >= kReservedConnections) {
           WriteAll(fd, Dump(ErrorReply(0, "too many clients")), 100);
           ::close(fd);
+        } else if (full) {
+          // The operator's way in when every slot is taken: one hold, idle or shutdown.
+          clients.push_back({fd, {}, false, true, NowNs() + reserved_ns});
         } else {
-          clients.push_back({fd, {}, false});
+          clients.push_back({fd, {}, false, false, NowNs() + idle_ns});
         }
       }
     }
@@ -240,7 +278,11 @@ void ControlSocket::Serve() {
         client.closing = true;
         continue;
       }
+      const bool was_idle = client.buffer.empty();
       client.buffer.append(chunk, static_cast<std::size_t>(n));
+      // A request begun must end within request_timeout_s (a reserved connection keeps its
+      // shorter deadline).
+      if (was_idle && !client.reserved) client.deadline_ns = NowNs() + request_ns;
       std::size_t newline;
       while (!client.closing && (newline = client.buffer.find('\n')) != std::string::npos) {
         const std::string line = client.buffer.substr(0, newline);
@@ -252,6 +294,13 @@ void ControlSocket::Serve() {
               if constexpr (std::is_same_v<T, ProtocolError>) {
                 ++bad_requests_;
                 reply = ErrorReply(parsed.id, parsed.message);
+              } else if (client.reserved && !MayUseAReservedConnection(parsed.command)) {
+                ++bad_requests_;
+                reply = ErrorReply(parsed.id,
+                                   fmt::format("too many clients: {} connections are open, and "
+                                               "beyond them only hold, idle and shutdown are "
+                                               "served",
+                                               options_.max_clients));
               } else {
                 ++requests_;
                 try {
@@ -263,6 +312,10 @@ void ControlSocket::Serve() {
             },
             ParseRequest(line));
         if (!WriteAll(client.fd, Dump(reply), 1000)) client.closing = true;
+        if (client.reserved) client.closing = true;  // one request only
+      }
+      if (!client.reserved) {
+        client.deadline_ns = NowNs() + (client.buffer.empty() ? idle_ns : request_ns);
       }
       if (client.buffer.size() > kMaxRequestBytes) {
         ++bad_requests_;
@@ -270,6 +323,16 @@ void ControlSocket::Serve() {
                  Dump(ErrorReply(0, fmt::format("request exceeds {} bytes", kMaxRequestBytes))), 100);
         client.closing = true;
       }
+    }
+    const std::int64_t now = NowNs();
+    for (Client& client : clients) {
+      if (client.closing || now < client.deadline_ns) continue;
+      ++dropped_;
+      const char* why = client.reserved         ? "no hold, idle or shutdown in time"
+                        : client.buffer.empty() ? "idle for too long"
+                                                : "a request that did not end in time";
+      WriteAll(client.fd, Dump(ErrorReply(0, fmt::format("closed: {}", why))), 100);
+      client.closing = true;
     }
     for (std::size_t i = clients.size(); i-- > 0;) {
       if (clients[i].closing) {

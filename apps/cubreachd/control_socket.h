@@ -43,8 +43,20 @@ struct ControlSocketOptions {
   std::filesystem::path path{"/run/cubreach/cubreachd.sock"};
   unsigned mode{0660};
   std::string group{};
+  /// Connections served at once. Beyond them, kReservedConnections more are taken for the
+  /// operator's hold, idle and shutdown only: one such request within reserved_timeout_s,
+  /// answered, then closed; anything else is refused there.
   int max_clients{8};
+  /// A connection that sends nothing for this long is closed [s].
+  double idle_timeout_s{60.0};
+  /// A request line begun must end (newline) within this long, else the connection is
+  /// closed (a slow or stuck client holds no slot) [s].
+  double request_timeout_s{5.0};
+  double reserved_timeout_s{2.0};
 };
+
+/// Connections kept beyond max_clients for hold, idle and shutdown.
+inline constexpr int kReservedConnections = 2;
 
 /// Serves the socket on its own thread; `handler` runs on that thread, one request at a time.
 class ControlSocket {
@@ -64,6 +76,8 @@ class ControlSocket {
   std::uint64_t requests_served() const { return requests_.load(); }
   std::uint64_t peers_refused() const { return refused_.load(); }
   std::uint64_t bad_requests() const { return bad_requests_.load(); }
+  /// Connections closed because they were idle or slow.
+  std::uint64_t clients_dropped() const { return dropped_.load(); }
 
  private:
   void Serve();
@@ -77,6 +91,7 @@ class ControlSocket {
   std::atomic<std::uint64_t> requests_{0};
   std::atomic<std::uint64_t> refused_{0};
   std::atomic<std::uint64_t> bad_requests_{0};
+  std::atomic<std::uint64_t> dropped_{0};
 };
 
 /// Client side (used by `cubreach ctl`): sends one request line, returns the reply line.

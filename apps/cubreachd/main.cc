@@ -161,6 +161,8 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   socket_options.path = config.control.socket;
   socket_options.group = config.control.group;
   socket_options.max_clients = config.control.max_clients;
+  socket_options.idle_timeout_s = config.control.idle_timeout_s;
+  socket_options.request_timeout_s = config.control.request_timeout_s;
   // Declared after `cycle`, so that it stops (and no handler runs) before the cycle goes.
   daemon::ControlSocket socket(socket_options, [&](const daemon::Request& request) {
     if (request.command == daemon::Command::kReload) return reloader.Reload(request.id);

@@ -6,6 +6,8 @@
 
 #include <fmt/format.h>
 
+#include "core/bounded_file.h"
+
 namespace cubreach::daemon {
 
 namespace {
@@ -14,6 +16,14 @@ constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
 PoseTargetFile LoadPoseTargetFile(const std::filesystem::path& file) {
   return config::LoadFile<PoseTargetFile>(file);
+}
+
+PoseTargetFile LoadRequestedPoseFile(const std::filesystem::path& targets_dir,
+                                     const std::filesystem::path& name,
+                                     std::filesystem::path* resolved) {
+  const std::string text =
+      files::ReadRegularFileBeneath(targets_dir, name, kMaxPoseFileBytes, resolved);
+  return config::LoadString<PoseTargetFile>(text, resolved->string());
 }
 
 control::FeatureVector PoseFeaturesFromPoints(const std::filesystem::path& file,

@@ -22,6 +22,7 @@
 /// A file error names the file, line and key (config::ConfigError).
 
 #include <array>
+#include <cstddef>
 #include <filesystem>
 #include <optional>
 #include <vector>
@@ -44,7 +45,19 @@ struct PoseTargetFile {
   bool shown() const { return joints_deg.has_value() && show.value_or(true); }
 };
 
+/// The largest pose file `reach pose` reads (a pose file is a few hundred bytes).
+inline constexpr std::size_t kMaxPoseFileBytes = 64u << 10;
+
+/// Loads a pose file (cubreach's own tools and tests; the daemon uses the one below).
 PoseTargetFile LoadPoseTargetFile(const std::filesystem::path& file);
+
+/// Loads the pose file a request names, beneath `targets_dir` only (files::
+/// ReadRegularFileBeneath: no link followed, no device, FIFO or directory, at most
+/// kMaxPoseFileBytes). `resolved` receives the file's path for messages. Errors name the file,
+/// line and key; a refused name says why, never what the file holds.
+PoseTargetFile LoadRequestedPoseFile(const std::filesystem::path& targets_dir,
+                                     const std::filesystem::path& name,
+                                     std::filesystem::path* resolved);
 
 /// The twenty target features of a file given as image points; std::runtime_error naming the
 /// file, eye and point when a point is outside its image.

@@ -41,36 +41,6 @@ Flat FlatConfig(const app::DaemonConfig& config) {
   return flat;
 }
 
-// `message` about `key` ("vision.objects[2].color"), located where the file writes it (line
-// 0 when it does not: a default).
-config::ConfigError ErrorAt(const std::filesystem::path& file, const std::string& key,
-                            const std::string& message) {
-  int line = 0;
-  int column = 0;
-  try {
-    YAML::Node node = config::ParseYamlFile(file);
-    std::size_t at = 0;
-    while (node && at < key.size()) {
-      const std::size_t end = key.find_first_of(".[", at);
-      const std::string name = key.substr(at, end == std::string::npos ? end : end - at);
-      if (!name.empty()) node.reset(node[name]);
-      at = end == std::string::npos ? key.size() : end + 1;
-      if (end != std::string::npos && key[end] == '[') {
-        const std::size_t close = key.find(']', at);
-        node.reset(node[std::stoul(key.substr(at, close - at))]);
-        at = close + 1 < key.size() && key[close + 1] == '.' ? close + 2 : close + 1;
-      }
-    }
-    if (node && node.Mark().line >= 0) {
-      line = node.Mark().line + 1;
-      column = node.Mark().column + 1;
-    }
-  } catch (const std::exception&) {
-    // Loaded a moment ago; if it went since, the message says enough without a line.
-  }
-  return config::ConfigError(file.string(), line, column, key, message);
-}
-
 // Every vision key but the camera's grab timeout (the vision thread's loop is built on it).
 bool IsVisionTunableKey(std::string_view key) {
   return key.starts_with("vision.") && key != "vision.grab_timeout_s";
@@ -164,12 +134,12 @@ nlohmann::json Reloader::Reload(std::int64_t id, std::chrono::milliseconds apply
   try {
     control::Controller::Validate(tunables.controller);
   } catch (const std::invalid_argument& e) {
-    return refuse(ErrorAt(file_, "controller", e.what()));
+    return refuse(app::ConfigErrorAt(file_, "controller", e.what()));
   }
   try {
     cycle_->Validate(tunables);
   } catch (const std::invalid_argument& e) {
-    return refuse(ErrorAt(file_, "limits.position_margin_deg", e.what()));
+    return refuse(app::ConfigErrorAt(file_, "limits.position_margin_deg", e.what()));
   }
   // Vision last of the checks, as it hands its pipeline over when it builds: the loop's part
   // can no longer be refused.
@@ -177,7 +147,7 @@ nlohmann::json Reloader::Reload(std::int64_t id, std::chrono::milliseconds apply
     try {
       activities_->RetuneVision(plan.next.vision);
     } catch (const config::ConfigError& e) {
-      return refuse(e.file().empty() ? ErrorAt(file_, e.key(), e.message()) : e);
+      return refuse(e.file().empty() ? app::ConfigErrorAt(file_, e.key(), e.message()) : e);
     }
   }
   generation = cycle_->Retune(tunables);

@@ -5,6 +5,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <vector>
 
 namespace cubreach::app {
 namespace {
@@ -65,11 +67,11 @@ TEST(DaemonConfig, ControlSocketAndSafetySectionsLoadAndAreChecked) {
   const auto path =
       WriteTemp("cubreach-daemon-safety.yaml",
                 "robot: {backend: fake}\n"
-                "control: {socket: /tmp/c.sock, group: robot, max_clients: 2}\n"
+                "control: {socket: /tmp/c.sock, group: root, max_clients: 2}\n"
                 "safety: {max_vision_age_s: 0.25, overrun_streak: 9, safe_state: idle}\n");
   const DaemonConfig c = LoadDaemonConfig(path);
   EXPECT_EQ(c.control.socket, "/tmp/c.sock");
-  EXPECT_EQ(c.control.group, "robot");
+  EXPECT_EQ(c.control.group, "root");
   EXPECT_EQ(c.control.max_clients, 2);
   EXPECT_EQ(c.safety.max_vision_age_s, 0.25);
   EXPECT_EQ(c.safety.overrun_streak, 9);
@@ -84,6 +86,49 @@ TEST(DaemonConfig, ControlSocketAndSafetySectionsLoadAndAreChecked) {
   } catch (const config::ConfigError& e) {
     EXPECT_EQ(e.line(), 3);
     EXPECT_EQ(e.key(), "safety.safe_state");
+  }
+}
+
+// What cubreachd refuses at its start, `config check` refuses too, located at the key: a
+// config that passes the check starts the daemon.
+TEST(DaemonConfig, WhatTheDaemonWouldRefuseConfigCheckRefusesAtTheKey) {
+  RegisterBackends();
+  struct Case {
+    std::string yaml;
+    std::string key;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {"controller:\n  arm_side: left\n", "controller.arm_side", "right arm only"},
+      {"controller:\n  fixed_head_deg: [-320, 0, 0, 0, 0, 0]\n", "controller.fixed_head_deg[0]",
+       "-320 deg is outside the range of"},
+      {"controller:\n  torso_deg: [0, 500, 0]\n", "controller.torso_deg[1]",
+       "500 deg is outside the range of"},
+      {"controller:\n  arm_box_min_deg: [-500, 0, 0, 0, 0, 0]\n  arm_box_max_deg: [0, 10, 10, "
+       "10, 10, 10]\n",
+       "controller.arm_box_min_deg[0]", "-500 deg is outside the range of"},
+      {"controller:\n  arm_box_min_deg: [-30, 0]\n  arm_box_max_deg: [-10, 10]\n",
+       "controller.arm_box_min_deg", "has 2 values"},
+      {"controller:\n  arm_box_min_deg: [-10, 20, 20, 20, 0, 0]\n  arm_box_max_deg: [-30, 30, "
+       "30, 30, 10, 10]\n",
+       "controller.arm_box_max_deg[0]", "the box is empty"},
+      {"controller:\n  hand_markers_m: [[0, 0, 0], [0, 0, 0.01], [0, 0.01, 0], [0.01, 0, 0]]\n",
+       "controller.hand_markers_m", "has 4 positions"},
+      {"control:\n  socket: /tmp/" + std::string(120, 's') + ".sock\n", "control.socket",
+       "a Unix socket's path holds at most 107"},
+      {"control:\n  group: no-such-group-here\n", "control.group", "no group 'no-such-group-here'"},
+  };
+  for (const Case& c : cases) {
+    const auto path =
+        WriteTemp("cubreach-daemon-refused.yaml", "robot: {backend: fake}\n" + c.yaml);
+    try {
+      (void)LoadDaemonConfig(path);
+      ADD_FAILURE() << "accepted:\n" << c.yaml;
+    } catch (const config::ConfigError& e) {
+      EXPECT_EQ(e.key(), c.key) << e.what();
+      EXPECT_GE(e.line(), 2) << e.what();
+      EXPECT_NE(e.message().find(c.says), std::string::npos) << e.what();
+    }
   }
 }
 

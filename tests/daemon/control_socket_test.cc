@@ -11,6 +11,9 @@
 #include <cstring>
 #include <filesystem>
 #include <string>
+#include <vector>
+
+#include <fmt/format.h>
 
 namespace cubreach::daemon {
 namespace {
@@ -84,6 +87,75 @@ TEST(ControlSocket, OversizedRequestGetsAnErrorAndTheServerKeepsServing) {
   ASSERT_GT(n, 0);
   EXPECT_NE(std::string(reply).find("exceeds"), std::string::npos) << reply;
   EXPECT_EQ(nlohmann::json::parse(SendRequest(options.path, R"({"command":"status"})", 2000))["ok"], true);
+}
+
+int Connect(const fs::path& path) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un address{};
+  address.sun_family = AF_UNIX;
+  std::strcpy(address.sun_path, path.c_str());
+  EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)), 0);
+  return fd;
+}
+
+// What the server sends before it closes the connection (blocking until then).
+std::string ReadUntilClosed(int fd) {
+  std::string text;
+  char chunk[512];
+  while (true) {
+    const ssize_t n = ::recv(fd, chunk, sizeof(chunk), 0);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    text.append(chunk, static_cast<std::size_t>(n));
+  }
+  return text;
+}
+
+// Every slot taken by clients that never speak: the operator's hold, idle and shutdown still
+// get through (on the connections kept beyond max_clients), anything else is refused there.
+TEST(ControlSocket, IdleClientsInEverySlotLeaveHoldIdleAndShutdownAWayIn) {
+  ControlSocketOptions options;
+  options.path = SocketPath("reserved");
+  options.max_clients = 3;
+  ControlSocket socket(options, EchoHandler);
+  socket.Start();
+  std::vector<int> idle;
+  for (int i = 0; i < options.max_clients; ++i) idle.push_back(Connect(options.path));
+  // Served in order: once this status is answered, the three idle ones hold their slots.
+  for (const char* command : {"hold", "idle", "shutdown"}) {
+    const auto reply = nlohmann::json::parse(
+        SendRequest(options.path, fmt::format(R"({{"command":"{}"}})", command), 2000));
+    EXPECT_EQ(reply["ok"], true) << command << ": " << reply.dump();
+    EXPECT_EQ(reply["result"]["command"], command);
+  }
+  const auto status =
+      nlohmann::json::parse(SendRequest(options.path, R"({"command":"status"})", 2000));
+  EXPECT_EQ(status["ok"], false) << status.dump();
+  EXPECT_NE(status["error"].get<std::string>().find("only hold, idle and shutdown are served"),
+            std::string::npos)
+      << status.dump();
+  for (int fd : idle) ::close(fd);
+}
+
+TEST(ControlSocket, IdleAndSlowClientsAreClosedWithTheReason) {
+  ControlSocketOptions options;
+  options.path = SocketPath("timeouts");
+  options.idle_timeout_s = 0.2;
+  options.request_timeout_s = 0.2;
+  ControlSocket socket(options, EchoHandler);
+  socket.Start();
+  const int silent = Connect(options.path);
+  const int slow = Connect(options.path);
+  ASSERT_EQ(::send(slow, "{\"command\":", 11, MSG_NOSIGNAL), 11);  // and never the rest
+  EXPECT_NE(ReadUntilClosed(silent).find("closed: idle for too long"), std::string::npos);
+  EXPECT_NE(ReadUntilClosed(slow).find("closed: a request that did not end in time"),
+            std::string::npos);
+  ::close(silent);
+  ::close(slow);
+  EXPECT_EQ(socket.clients_dropped(), 2u);
+  // A client that keeps talking stays.
+  EXPECT_EQ(nlohmann::json::parse(SendRequest(options.path, R"({"command":"status"})", 2000))["ok"],
+            true);
 }
 
 TEST(ControlSocket, PeerPolicyAcceptsOwnUserAndRootOnly) {

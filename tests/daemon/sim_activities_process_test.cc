@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/stat.h>
 
 #include <algorithm>
 #include <array>
@@ -74,6 +75,8 @@ fs::path WriteConfig(const fs::path& dir) {
       std::regex_replace(text, std::regex("/tmp/cubreachd-sim.sock"), (dir / "ctl.sock").string());
   text = std::regex_replace(text, std::regex("/tmp/cubreachd-sim-recordings"),
                             (dir / "recordings").string());
+  text = std::regex_replace(text, std::regex("targets_dir: config/targets"),
+                            "targets_dir: " + dir.string());
   text = std::regex_replace(text, std::regex("config/scenarios/"),
                             std::string(CUBREACH_SOURCE_DIR) + "/config/scenarios/");
   // The loop's timing is bench/daemon's subject, and the overrun streak's fault has its own
@@ -245,6 +248,23 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
                   "outside.yaml: joints_deg[2] = 60 is outside the box the model was babbled in"),
               std::string::npos)
         << reply.dump();
+    // A request makes the daemon read nothing but a regular file beneath
+    // activities.targets_dir, and its error never shows what a file holds.
+    const fs::path fifo = dir / "fifo.yaml";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    for (const auto& [file, said] : std::vector<std::pair<std::string, std::string>>{
+             {"/etc/shadow", "is not under"},
+             {"/etc/passwd", "is not under"},
+             {"/dev/urandom", "is not under"},
+             {(dir / ".." / "etc").string(), "is not under"},
+             {fifo.string(), "is a FIFO, not a file"},
+             {dir.string(), "names a folder"}}) {
+      reply =
+          Ask(socket, R"({"id":31,"command":"reach","target":"pose","file":")" + file + R"("})");
+      EXPECT_EQ(reply["ok"], false) << file << ": " << reply.dump();
+      EXPECT_NE(reply.value("error", "").find(said), std::string::npos) << reply.dump();
+      EXPECT_EQ(reply.value("error", "").find("root:"), std::string::npos) << reply.dump();
+    }
     reply = Ask(socket, R"({"id":32,"command":"ball","action":"aside"})");
     ASSERT_EQ(reply["ok"], true) << reply.dump();
     const fs::path pose = dir / "pose.yaml";
