@@ -2,7 +2,7 @@
 // folder with a pose file, a FIFO, a link out, a large file and a folder, beside a secret file
 // outside it, and /dev, /etc and /proc beyond. Whatever the name, the load must return at once
 // (a FIFO or a device would block it: libFuzzer's -timeout catches that), read nothing outside
-// the folder, and never put the secret's text in an error.
+// the folder, and never put the secret's text in an error (unless the name itself holds it).
 
 #include <sys/stat.h>
 #include <unistd.h>
@@ -60,7 +60,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     }
     (void)pose;
   } catch (const std::exception& e) {
-    if (std::string_view(e.what()).find(kSecret) != std::string_view::npos) __builtin_trap();
+    // The error may repeat the name it was given; anything more of the secret came from the
+    // file.
+    if (name.find(kSecret) == std::string::npos &&
+        std::string_view(e.what()).find(kSecret) != std::string_view::npos) {
+      __builtin_trap();
+    }
   }
   return 0;
 }
