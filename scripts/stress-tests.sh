@@ -46,7 +46,8 @@ for ((round = 1; round <= rounds; round++)); do
       failures[$name]=$((${failures[$name]:-0} + 1))
     fi
   done < <(grep -E 'Test +#[0-9]+: ' "$log_dir/round-$round.log")
-  failed=$(grep -cE 'Test +#[0-9]+: .*(Failed|Timeout|Exception|Not Run)' "$log_dir/round-$round.log" || true)
+  # A result line without " Passed " (a name such as ...ATimeoutAndComesLater must not count).
+  failed=$(grep -E 'Test +#[0-9]+: ' "$log_dir/round-$round.log" | grep -vc ' Passed ' || true)
   echo "stress: round $round/$rounds: $failed failed ($(($(date +%s) - start)) s)"
 done
 
