@@ -16,6 +16,7 @@
 #include "core/numeric_table.h"
 #include "tests/anfis/test_models.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/error_of.h"
 
 namespace cubreach::anfis {
 namespace {
@@ -40,14 +41,7 @@ void WriteText(const fs::path& p, const std::string& s) {
   out << s;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using test_support::ErrorOf;
 
 void ExpectSameOutputs(const Model& a, const Model& b, std::mt19937_64& rng) {
   Workspace wa(a);

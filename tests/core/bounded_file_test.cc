@@ -13,6 +13,7 @@
 #include <string>
 
 #include "core/config_schema.h"
+#include "tests/support/error_of.h"
 #include "tests/support/temp_dir.h"
 
 namespace cubreach::files {
@@ -20,14 +21,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using test_support::ErrorOf;
 
 class Tree : public ::testing::Test {
  protected:

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "tests/support/build_paths.h"
+#include "tests/support/error_of.h"
 #include "tests/support/temp_dir.h"
 
 namespace cubreach::daemon {
@@ -25,14 +26,7 @@ fs::path Write(const std::string& name, const std::string& text) {
   return file;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using test_support::ErrorOf;
 
 TEST(ReachTarget, FivePointsPerEyeBecomeTheTwentyFeaturesInTheModelsOrder) {
   const fs::path file = Write("points.yaml",
