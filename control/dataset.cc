@@ -97,6 +97,14 @@ std::string FormatObservation(const Observation& o) {
   return line;
 }
 
+// An eye that did not see the marker has no features: they are held as 0, as the file writes
+// them, so that what is held, hashed and written agree whatever a caller or a row put there.
+void ClearUnseenFeatures(Observation& o) {
+  for (int f = 0; f < kFeaturesPerMarker; ++f) {
+    if (!o.seen[Sz(f / 2)]) o.s[Sz(f)] = 0.0;
+  }
+}
+
 void CheckObservation(const Observation& o, const DatasetHeader& header) {
   if (o.marker < 0 || o.marker >= static_cast<int>(header.markers.size())) {
     throw std::invalid_argument(fmt::format("observation of marker {}: the dataset has {} markers",
@@ -237,6 +245,7 @@ BabblingDataset::BabblingDataset(DatasetHeader header, std::string source)
 
 void BabblingDataset::Add(Observation observation) {
   CheckObservation(observation, header_);
+  ClearUnseenFeatures(observation);
   observations_.push_back(std::move(observation));
 }
 
@@ -436,6 +445,7 @@ BabblingDataset ParseBabblingDataset(std::string_view text, const std::string& s
       }
     }
     for (int f = 0; f < kFeaturesPerMarker; ++f) o.s[Sz(f)] = table.at(r, kU0 + f);
+    ClearUnseenFeatures(o);
     if (!seen_pairs.insert({o.pose, o.marker}).second) {
       fail(kPose, fmt::format("pose {} has marker {} twice", o.pose, o.marker));
     }

@@ -11,7 +11,8 @@
 #      real-time parts, the daemon protocol, the CAN codec and boards, vision, ANFIS, the
 #      cameras) and their tests (the simulator, control and CLI tests run in tiers 1-3 only:
 #      under the sanitizers they would not fit CI's time on two cores),
-#   5. fuzzing: every libFuzzer harness for a bounded time (FUZZ_SECONDS each, default 20).
+#   5. fuzzing: every libFuzzer harness for a bounded time (FUZZ_SECONDS each, default 20)
+#      with a fixed seed (FUZZ_SEED, default 1), so that the verdict repeats.
 # Exits non-zero at the first failure. Whatever the outcome it ends with a table of the steps'
 # seconds, the slowest ten tests and the compiler cache's hit rate. When every tier passed on a
 # clean work tree, the commit is written to ${XDG_STATE_HOME:-~/.local/state}/cubreach/ci-passed.
@@ -168,7 +169,7 @@ step "tier 5: fuzz build"
 cmake --preset fuzz >/dev/null
 cmake --build --preset fuzz --target fuzzers -j "$jobs"
 step "tier 5: fuzzing"
-scripts/run-fuzzers.sh "${FUZZ_SECONDS:-20}"
+FUZZ_SEED=${FUZZ_SEED:-1} scripts/run-fuzzers.sh "${FUZZ_SECONDS:-20}"
 
 end_step
 record_pass

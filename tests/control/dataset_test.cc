@@ -106,6 +106,36 @@ TEST(DatasetTest, TextRoundTripIsExact) {
   EXPECT_TRUE(back.warnings().empty());
 }
 
+// A row may carry numbers for an eye that did not see the marker (an older writer, a hand edit):
+// they load as 0, so that the dataset hashes as it writes and a round trip keeps its hash. Found by
+// the control_dataset fuzzer.
+TEST(DatasetTest, AnUnseenEyesNumbersLoadAsZero) {
+  BabblingDataset d(TestHeader(), "mem");
+  d.Add(TestCapture(0));
+  std::string text = d.ToText();
+  // Marker 1 is seen by the right eye only: put numbers in its left-eye columns.
+  const std::string row_start = "\n0 1 2 ";
+  const std::size_t at = text.find(row_start);
+  ASSERT_NE(at, std::string::npos);
+  std::size_t field = at + 1;
+  for (int f = 0; f < 12; ++f) field = text.find(' ', field) + 1;  // to u_left
+  const std::size_t field_end = text.find(' ', text.find(' ', field) + 1);
+  text.replace(field, field_end - field, "123.5 77.25");
+  const BabblingDataset loaded = ParseBabblingDataset(text, "edited");
+  const Observation& o = loaded.observations()[1];
+  ASSERT_EQ(o.marker, 1);
+  EXPECT_EQ(o.s[0], 0.0);
+  EXPECT_EQ(o.s[1], 0.0);
+  EXPECT_EQ(loaded.Hash(), d.Hash());
+  EXPECT_EQ(ParseBabblingDataset(loaded.ToText(), "again").Hash(), loaded.Hash());
+
+  Observation added = o;
+  added.s[0] = 5.0;  // the same through Add()
+  BabblingDataset by_hand(TestHeader(), "mem");
+  by_hand.Add(added);
+  EXPECT_EQ(by_hand.observations()[0].s[0], 0.0);
+}
+
 TEST(DatasetTest, HashChangesWithTheData) {
   BabblingDataset a(TestHeader());
   a.Add(TestCapture(0));
