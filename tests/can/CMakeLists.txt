@@ -61,9 +61,13 @@ cubreach_add_vcan_test(can_boards_tests
   FILTER "Vcan*"
   TIMEOUT 150)
 # The same tests on the in-process MemoryBus, on the host (and under ASan): one entry, as the
-# Rig of each test runs for a second or so.
+# Rig of each test runs for a second or so. Its boards are threads that emulate the firmware's
+# 1 ms tick: at SCHED_RR where permitted (tests/support/run-realtime.sh), as in the guest, so that
+# a busy host does not make their rhythm slip (the CAN-vs-direct RMS went from 0.0005 to 0.028
+# rad beside two busy loops at normal priority).
 add_test(NAME can_boards_memory_tests
-         COMMAND can_boards_tests --gtest_color=no --gtest_filter=Memory/*)
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/support/run-realtime.sh
+                 $<TARGET_FILE:can_boards_tests> --gtest_color=no --gtest_filter=Memory/*)
 set_tests_properties(can_boards_memory_tests PROPERTIES LABELS "can;timing" TIMEOUT 120
                      WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
                      FAIL_REGULAR_EXPRESSION "${CUBREACH_NO_TEST_RAN}")

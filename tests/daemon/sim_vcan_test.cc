@@ -58,7 +58,10 @@ TEST(SimVcanConfig, LoadsAndServesTheBoardsOfTheSimulatorsDefaultBuses) {
       << "config/icub-sim-vcan.yaml and config/can/vcan-right-arm-head.yaml have other buses";
 }
 
-json Ask(const fs::path& socket, const std::string& command, int timeout_ms = 2000) {
+// Patient: no reply time is claimed here. In the guest the socket's thread runs at normal
+// priority on one CPU beside the SCHED_FIFO loop and the simulator, and a loaded host once held a
+// reply past 2 s.
+json Ask(const fs::path& socket, const std::string& command, int timeout_ms = 10000) {
   return json::parse(SendRequest(socket, R"({"id":1,"command":")" + command + R"("})", timeout_ms));
 }
 

@@ -14,8 +14,11 @@
 #include <chrono>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <optional>
 #include <random>
+#include <string>
 #include <thread>
 
 #include <opencv2/core.hpp>
@@ -305,6 +308,22 @@ TEST(ShmRing, AWriterKilledFaultsTheReaderAndItsLeftoverIsReplaced) {
   EXPECT_EQ(got.left_capture_ns, 90);
 }
 
+/// Each thread of `pid` with its state letter from /proc (R running, S sleeping, T stopped).
+std::string ThreadStates(pid_t pid) {
+  std::string out;
+  const std::filesystem::path tasks = "/proc/" + std::to_string(pid) + "/task";
+  std::error_code ec;
+  for (const auto& task : std::filesystem::directory_iterator(tasks, ec)) {
+    std::ifstream stat(task.path() / "stat");
+    std::string line;
+    std::getline(stat, line);
+    const std::size_t close = line.rfind(')');  // the name may hold spaces
+    if (close == std::string::npos || close + 2 >= line.size()) continue;
+    out += task.path().filename().string() + ":" + line[close + 2] + " ";
+  }
+  return out.empty() ? "unknown (" + ec.message() + ")" : out;
+}
+
 TEST(ShmRing, AStalledWriterFaultsUntilItBeatsAgain) {
   const std::string name = UniqueName("stalled");
   const RingGeometry g = SmallGeometry();
@@ -327,7 +346,9 @@ TEST(ShmRing, AStalledWriterFaultsUntilItBeatsAgain) {
     resumed = camera.Grab(&got, 50 * kMs);
     if (resumed == hal::Status::kFault) std::this_thread::sleep_for(10ms);
   }
-  EXPECT_EQ(resumed, hal::Status::kTimeout) << camera.last_error();
+  // The child's scheduler state (R, S, T for stopped) says who held the heartbeat back.
+  EXPECT_EQ(resumed, hal::Status::kTimeout)
+      << camera.last_error() << "; the writer's threads: " << ThreadStates(child.pid);
   child.Publish();
   EXPECT_EQ(camera.Grab(&got, 100 * kMs), hal::Status::kOk);
   EXPECT_EQ(got.sequence, 2u);
