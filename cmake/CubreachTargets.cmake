@@ -54,11 +54,18 @@ endfunction()
 # cubreach_add_test(<name> LABELS ... SOURCES ... DEPS ...)
 # One GoogleTest executable, every test registered with ctest and labelled.
 function(cubreach_add_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "REALTIME" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main
                         cubreach_build_paths cubreach_build_options)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+  # REALTIME: the tests run at SCHED_RR where permitted (tests/support/run-realtime.sh), for
+  # tests whose premise is a machine that gives them the CPU. gtest_discover_tests runs a
+  # target's CROSSCOMPILING_EMULATOR in front of each test (and of the discovery).
+  if(ARG_REALTIME)
+    set_target_properties(${name} PROPERTIES
+      CROSSCOMPILING_EMULATOR ${PROJECT_SOURCE_DIR}/tests/support/run-realtime.sh)
+  endif()
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()

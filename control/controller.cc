@@ -239,26 +239,13 @@ void Controller::Retune(const ControllerTunables& tunables) {
   gaze_.Retune(tunables.gaze);
 }
 
-namespace {
-// Reconfigures `limiter`, keeping its last set-point so that a motion on its way goes on
-// from where it is.
-void Reconfigure(SetpointLimiter* limiter, std::span<const hal::JointLimits> limits,
-                 const SetpointLimiterConfig& config) {
-  std::array<double, kMaxLimitedJoints> last{};
-  const bool had_last = limiter->has_last();
-  for (int i = 0; i < limiter->num_joints(); ++i)
-    last[static_cast<std::size_t>(i)] = limiter->last(i);
-  limiter->Configure(limits, config);
-  if (had_last) {
-    (void)limiter->Reset(
-        std::span<const double>(last.data(), static_cast<std::size_t>(limiter->num_joints())));
-  }
-}
-}  // namespace
-
 void Controller::RetuneLimits(const SetpointLimiterConfig& arm, const SetpointLimiterConfig& head) {
-  Reconfigure(&arm_limiter_, arm_->limits(), arm);
-  Reconfigure(&head_limiter_, head_->limits(), head);
+  SetpointLimiter arm_limiter;
+  arm_limiter.Configure(arm_->limits(), arm);
+  SetpointLimiter head_limiter;
+  head_limiter.Configure(head_->limits(), head);
+  arm_limiter_.TakeLimitsOf(arm_limiter);  // after both are known good
+  head_limiter_.TakeLimitsOf(head_limiter);
   config_.arm_limits = arm;
   config_.head_limits = head;
 }

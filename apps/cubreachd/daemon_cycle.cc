@@ -187,19 +187,8 @@ std::uint64_t DaemonCycle::Retune(const DaemonTunables& tunables) {
 void DaemonCycle::ApplyTunables(const PreparedTunables& prepared, std::uint64_t cycle) {
   tunables_ = prepared.tunables;
   monitor_.Retune(prepared.tunables.safety);
-  for (std::size_t g = 0; g < groups_.size(); ++g) {
-    control::SetpointLimiter& limiter = limiters_[g];
-    // The new limits start from the last set-point, so a hold on its way keeps its course.
-    std::array<double, control::kMaxLimitedJoints> last{};
-    const bool had_last = limiter.has_last();
-    for (int i = 0; i < limiter.num_joints(); ++i)
-      last[static_cast<std::size_t>(i)] = limiter.last(i);
-    limiter = prepared.limiters[g];
-    if (had_last) {
-      (void)limiter.Reset(
-          std::span<const double>(last.data(), static_cast<std::size_t>(limiter.num_joints())));
-    }
-  }
+  // The new limits start from the last set-point, so a hold on its way keeps its course.
+  for (std::size_t g = 0; g < groups_.size(); ++g) limiters_[g].TakeLimitsOf(prepared.limiters[g]);
   // A hold already written is limited again: a wider margin pulls it into the new box.
   if (posture_ == Posture::kHold) converging_.fill(true);
   if (activities_ != nullptr) {

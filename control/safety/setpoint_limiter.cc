@@ -50,6 +50,15 @@ void SetpointLimiter::Configure(std::span<const hal::JointLimits> limits,
   has_last_ = false;
 }
 
+void SetpointLimiter::TakeLimitsOf(const SetpointLimiter& configured) {
+  const Array last = last_;
+  const bool keep_last = has_last_ && configured.num_joints_ == num_joints_;
+  *this = configured;
+  // Through Reset: the kept set-point is clamped into the new hard limits.
+  if (keep_last)
+    (void)Reset(std::span<const double>(last.data(), static_cast<std::size_t>(num_joints_)));
+}
+
 bool SetpointLimiter::Reset(std::span<const double> positions) {
   if (positions.size() != static_cast<std::size_t>(num_joints_)) return false;
   for (double p : positions) {

@@ -47,6 +47,11 @@ class SetpointLimiter {
   /// kMaxLimitedJoints joints, a margin leaves no room, or a speed is not positive.
   void Configure(std::span<const hal::JointLimits> limits, const SetpointLimiterConfig& config);
 
+  /// Takes the limits and configuration of `configured`, keeping this limiter's last set-point
+  /// (when it has one for as many joints) so that a motion on its way goes on from where it is:
+  /// how new limits (a reload, a retune) reach a running limiter. Real-time safe.
+  void TakeLimitsOf(const SetpointLimiter& configured);
+
   /// Starts from `positions` (normally the measured joints) as the last set-point.
   /// Real-time safe. Returns false on a size mismatch or non-finite value.
   bool Reset(std::span<const double> positions);

@@ -101,6 +101,52 @@ TEST(SetpointLimiter, NonFiniteRequestsHoldTheLastSetpoint) {
   EXPECT_FALSE(limiter.Reset(std::vector<double>{0.0, INFINITY, 0.0}));
 }
 
+// New limits reach a running limiter without a jump: it keeps its last set-point and moves
+// from there at the new speed, into the new box.
+TEST(SetpointLimiter, TakesNewLimitsKeepingItsLastSetpoint) {
+  SetpointLimiterConfig wide;
+  wide.position_margin_deg = 0.0;
+  wide.velocity_fraction = 1.0;
+  SetpointLimiter running;
+  running.Configure(Limits(), wide);
+  ASSERT_TRUE(running.Reset(std::vector<double>{0.9, 0.45, -1.05}));
+
+  SetpointLimiterConfig narrow = wide;
+  narrow.position_margin_deg = 10.0;
+  narrow.max_velocity_deg_s = 20.0;
+  SetpointLimiter configured;
+  configured.Configure(Limits(), narrow);
+  running.TakeLimitsOf(configured);
+  ASSERT_TRUE(running.has_last());
+  EXPECT_EQ(running.last(0), 0.9);
+  EXPECT_EQ(running.last(1), 0.45);
+  EXPECT_EQ(running.max_position(0), configured.max_position(0));
+  EXPECT_EQ(running.max_velocity(0), 20.0 * kDeg);
+
+  // From the kept set-point into the narrower box, never faster than the new speed.
+  std::vector<double> out(3);
+  std::vector<double> previous{0.9, 0.45, -1.05};
+  for (int i = 0; i < 2000; ++i) {
+    running.Limit(std::vector<double>{1.0, 0.5, -1.0}, 0.001, out);
+    for (std::size_t j = 0; j < 3; ++j) {
+      EXPECT_LE(std::abs(out[j] - previous[j]), 20.0 * kDeg * 0.001 + 1e-12) << j;
+    }
+    previous = out;
+  }
+  EXPECT_NEAR(out[0], configured.max_position(0), 1e-12);
+
+  // A limiter that never had a set-point takes none; one of another size drops its own.
+  SetpointLimiter fresh;
+  fresh.TakeLimitsOf(configured);
+  EXPECT_FALSE(fresh.has_last());
+  SetpointLimiter two;
+  two.Configure(std::vector<hal::JointLimits>{{-1.0, 1.0, 2.0}, {0.0, 0.5, 1.0}}, wide);
+  ASSERT_TRUE(two.Reset(std::vector<double>{0.0, 0.1}));
+  two.TakeLimitsOf(configured);
+  EXPECT_EQ(two.num_joints(), 3);
+  EXPECT_FALSE(two.has_last());
+}
+
 TEST(SetpointLimiter, RefusesImpossibleConfigurations) {
   SetpointLimiter limiter;
   SetpointLimiterConfig config;

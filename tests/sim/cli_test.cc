@@ -73,8 +73,9 @@ TEST(SimCli, RunsRecordsAndSnapshotsAScenario) {
 TEST(SimCli, PacedRunKeepsToTheWallClock) {
   // At --rate 2 the world runs 0.6 simulated seconds in 0.3 s of wall clock: never sooner (a
   // paced world is never ahead of its clock, whatever the load) and, on a machine that gives
-  // it the CPU, not much later. Three runs, each checked for the first; the quickest for the
-  // second (it reads the simulator's time after 5 ms sleeps, so 1.95× at best).
+  // it the CPU (ctest runs this test at SCHED_RR where permitted), not much later. Three runs,
+  // each checked for the first; the quickest for the second (it reads the simulator's time
+  // after 5 ms sleeps, so 1.95× at best).
   double quickest_rate = 0;
   for (int run = 0; run < 3; ++run) {
     const Result r = RunCli("sim --scenario " + kDefault + " --duration 0.6 --realtime --rate 2");
