@@ -41,10 +41,11 @@ TableFileWriter::TableFileWriter(fs::path path, std::span<const std::string> col
       has_data_(columns.size(), false) {
   fd_ = ::open(partial_.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd_ < 0) ThrowErrno("cannot create", partial_);
-  buffer_ = "#";
-  for (const std::string& c : columns) {
-    buffer_ += ' ';
-    buffer_ += c;
+  // "# " and the names tab-separated, as the rows are (a reader splits both alike).
+  buffer_ = "# ";
+  for (std::size_t i = 0; i < columns.size(); ++i) {
+    if (i > 0) buffer_ += '\t';
+    buffer_ += columns[i];
   }
   buffer_ += '\n';
   try {

@@ -4,7 +4,8 @@
 /// A per-cycle recorder: the real-time loop pushes one fixed-size row of numbers per cycle
 /// into a lock-free SPSC ring (no allocation, lock, blocking or formatting); a writer thread
 /// drains the ring into a table file that gnuplot and `cubreach report` read: a "# " header
-/// line of column names, then one tab-separated row per record (NaN for a missing value).
+/// line of tab-separated column names, then one tab-separated row per record (NaN for a
+/// missing value).
 ///
 /// While recording, the rows go to `PATH.partial`, written in blocks (at least every
 /// `flush_interval`) and synced to disk every `sync_interval`: a crash loses at most the

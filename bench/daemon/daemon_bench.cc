@@ -321,7 +321,7 @@ LoopRows ReadRows(const fs::path& tsv) {
   std::vector<std::string> names;
   {
     std::istringstream header(line.substr(2));
-    for (std::string name; header >> name;) names.push_back(name);  // the header is space-separated
+    for (std::string name; header >> name;) names.push_back(name);  // tab-separated
   }
   auto column = [&](const std::string& name) {
     const auto it = std::find(names.begin(), names.end(), name);

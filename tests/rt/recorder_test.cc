@@ -7,10 +7,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <thread>
 
@@ -85,6 +87,23 @@ TEST(Recorder, RowsPushedAreTheRowsReadBackValueForValue) {
   }
   ASSERT_EQ(summary.columns_with_data.size(), 5u);
   EXPECT_TRUE(summary.columns_with_data[3]);  // NaN in some rows, not in all
+}
+
+// The header's names are separated as the rows' values are: by tabs (a reader that splits
+// on tabs only must find the same columns in both).
+TEST(Recorder, TheHeaderIsTabSeparatedAsTheRowsAre) {
+  const fs::path dir = TempDir("header");
+  Recorder<8, 64> recorder;
+  recorder.Start(dir / "t.tsv", Names(3));
+  ASSERT_TRUE(recorder.active());
+  ASSERT_TRUE(recorder.Push(RowFor(1)));
+  ASSERT_TRUE(recorder.Stop(0ms).error.empty());  // the "loop" pushes no more
+  std::ifstream in(dir / "t.tsv");
+  std::string header, row;
+  ASSERT_TRUE(std::getline(in, header));
+  ASSERT_TRUE(std::getline(in, row));
+  EXPECT_EQ(header, "# c0\tc1\tc2");
+  EXPECT_EQ(std::count(row.begin(), row.end(), '\t'), 2);
 }
 
 TEST(Recorder, AFullRingDropsAndCountsWithoutWaiting) {
