@@ -228,16 +228,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
       }
       robot->Step(info.period_ns);
       const control::TelemetryRecord* record = activities ? activities->last_record() : nullptr;
-      if (record != nullptr) {
-        for (std::size_t i = 0; i < activity->features.size(); ++i) {
-          activity->features[i] = record->estimate[i];
-          activity->targets[i] = record->target[i];
-          activity->errors[i] = record->target[i] - record->estimate[i];
-        }
-        activity->commanding = record->commanding;
-        activity->arm_command = record->arm_command;
-        activity->head_command = record->head_command;
-      }
+      if (record != nullptr) daemon::SampleTelemetry(*record, &*activity);
       recorder.Record(info, cycle, rt::MonotonicNanos(), record != nullptr ? &*activity : nullptr);
       // Only once the safe state was commanded (daemon_cycle.h: RequestShutdown).
       if (cycle.shutdown_done()) loop.Stop();

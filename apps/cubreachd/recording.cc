@@ -44,6 +44,18 @@ std::string Utc(std::chrono::system_clock::time_point t, const char* format) {
 
 }  // namespace
 
+void SampleTelemetry(const control::TelemetryRecord& record, ActivitySample* sample) {
+  for (std::size_t i = 0; i < sample->features.size(); ++i) {
+    const bool controlled = record.weights[i] > 0.0;
+    sample->features[i] = record.estimate[i];
+    sample->targets[i] = controlled ? record.target[i] : kNaN;
+    sample->errors[i] = controlled ? record.target[i] - record.estimate[i] : kNaN;
+  }
+  sample->commanding = record.commanding;
+  sample->arm_command = record.arm_command;
+  sample->head_command = record.head_command;
+}
+
 DaemonRecorder::DaemonRecorder(const std::vector<hal::JointGroup*>& groups, RecordingSetup setup)
     : groups_(groups),
       setup_(std::move(setup)),

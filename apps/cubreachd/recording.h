@@ -26,6 +26,7 @@
 
 #include "apps/cubreachd/daemon_cycle.h"
 #include "apps/cubreachd/protocol.h"
+#include "control/controller.h"
 #include "control/feature_model.h"
 #include "hal/joint_group.h"
 #include "rt/loop.h"
@@ -55,6 +56,13 @@ struct ActivitySample {
   std::array<double, 7> arm_command{};   ///< hal::kRightArm's joints in order
   std::array<double, 6> head_command{};  ///< hal::kHead's
 };
+
+/// Fills `sample` from the controller's telemetry `record`: the estimated features, their
+/// targets and errors (target − estimate), the commands. A feature the task does not control
+/// (weight 0: a marker the reach does not use, or no target yet) has NaN as its target and
+/// error: its target's 0.0 is no point (it drew crosses at (0, 0) and put the estimate itself
+/// into the errors' RMS). Real-time safe.
+void SampleTelemetry(const control::TelemetryRecord& record, ActivitySample* sample);
 
 struct RecordingSetup {
   std::filesystem::path dir;  ///< where `record start` without a folder makes one (by time)

@@ -183,6 +183,52 @@ TEST(DaemonRecorder, FeaturesTargetsAndErrorsWhenTheCycleHasThem) {
             150.0 - 100.0 - control::FeatureIndex(1, control::kUR));
 }
 
+// The reach controls some markers' features only; the others' targets are 0.0 in the
+// controller's record, which is no point: the recording has NaN for their targets and errors
+// (else the report drew crosses at (0, 0) and added the estimates themselves to the RMS).
+TEST(DaemonRecorder, FeaturesTheTaskDoesNotControlHaveNaNTargetsAndErrors) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, MonitorConfig(), nullptr);
+  const fs::path dir = TempDir("uncontrolled");
+  DaemonRecorder recorder(rig.groups, Rig::Setup(dir));
+  recorder.Start(dir);
+  control::TelemetryRecord record;
+  for (std::size_t i = 0; i < kNumRecordedFeatures; ++i) {
+    record.estimate[i] = 200.0 + static_cast<double>(i);
+    record.target[i] = 0.0;
+    record.weights[i] = 0.0;
+  }
+  for (int f = 0; f < control::kFeaturesPerMarker; ++f) {
+    const auto palm = static_cast<std::size_t>(control::FeatureIndex(0, f));
+    const auto back = static_cast<std::size_t>(control::FeatureIndex(2, f));
+    record.target[palm] = 300.0;
+    record.weights[palm] = 1.0;
+    record.target[back] = 310.0;
+    record.weights[back] = 0.25;  // a secondary target
+  }
+  ActivitySample sample;
+  test_support::ResetCountedAllocations();
+  test_support::CountAllocations(true);
+  SampleTelemetry(record, &sample);
+  test_support::CountAllocations(false);
+  EXPECT_EQ(test_support::CountedAllocations(), 0);
+  rig.Cycle(cycle, recorder, &sample);
+  recorder.Stop(/*loop_running=*/false);
+  const test_support::Tsv t = test_support::ReadTsv(dir / "data" / "cycles.tsv");
+  ASSERT_EQ(t.rows.size(), 1u);
+  const std::vector<double>& row = t.rows[0];
+  const double palm_u = 200.0 + control::FeatureIndex(0, control::kUL);
+  EXPECT_EQ(row[t.col("m0_l_u")], palm_u);
+  EXPECT_EQ(row[t.col("m0_l_u_target")], 300.0);
+  EXPECT_EQ(row[t.col("m0_l_u_error")], 300.0 - palm_u);
+  EXPECT_EQ(row[t.col("m2_r_v_target")], 310.0);
+  for (const char* unused : {"m1_l_u", "m1_r_v", "m3_l_v", "m4_r_u"}) {
+    EXPECT_FALSE(std::isnan(row[t.col(unused)])) << unused << ": the estimate is recorded";
+    EXPECT_TRUE(std::isnan(row[t.col(std::string(unused) + "_target")])) << unused;
+    EXPECT_TRUE(std::isnan(row[t.col(std::string(unused) + "_error")])) << unused;
+  }
+}
+
 // While an activity runs the daemon commands no posture: the set-points recorded are the
 // controller's (its telemetry, as main passes it); the daemon's hold's take precedence.
 TEST(DaemonRecorder, SetPointsAreTheControllersWhileItCommandsAndTheHoldsAfter) {
