@@ -21,9 +21,10 @@
 ///   report.md                 made by WriteReport
 /// @endcode
 /// Every file is written atomically. A cubreachd recording (recording.json, data/cycles.tsv)
-/// gets its own report: WriteRecordingReport.
+/// gets its own report: WriteRecordingReport (its plots' data in plots/*.dat).
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -73,12 +74,21 @@ void RunGnuplot(const std::filesystem::path& script, const std::filesystem::path
 /// A cubreachd recording folder (it has recording.json; apps/cubreachd/recording.h).
 bool IsRecording(const std::filesystem::path& run_dir);
 
+/// Called with a line of progress (what is being read or plotted, how far).
+using RecordingReportProgress = std::function<void(const std::string&)>;
+
 /// Makes the plots and report.md of a cubreachd recording: every joint group's positions,
 /// set-points and velocities against time, the loop's timing, the supervisor state, and the
 /// features against their targets and the error when those columns hold data. Reads
 /// data/cycles.tsv (or, from a recording that was not finished, data/cycles.tsv.partial, with
-/// a warning). Throws std::runtime_error as WriteReport does, or for a malformed recording.
-ReportFiles WriteRecordingReport(const std::filesystem::path& run_dir);
+/// a warning), twice: to check it, then into each plot's series, decimated for the plot's
+/// width (SeriesDecimator, apps/common/decimate.h) and written to plots/TAG.dat. A table that
+/// is truncated (a last line without its newline), has malformed rows (left out, named by line)
+/// or fewer rows than recording.json says were written still gets its report, with warnings
+/// (in `warnings` and at the top of report.md). Throws std::runtime_error as WriteReport does,
+/// or for a recording without recording.json, a header or a required column.
+ReportFiles WriteRecordingReport(const std::filesystem::path& run_dir,
+                                 const RecordingReportProgress& progress = {});
 
 /// The markdown summary alone (also part of report.md), from summary.json's content.
 std::string SummaryMarkdown(const nlohmann::json& summary);

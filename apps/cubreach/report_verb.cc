@@ -35,7 +35,13 @@ void AddReportVerb(CLI::App* app) {
     }
     report::ReportFiles files;
     try {
-      files = recording ? report::WriteRecordingReport(dir) : report::WriteReport(dir);
+      // A long recording takes a while: say how far it is.
+      files = recording ? report::WriteRecordingReport(dir,
+                                                       [](const std::string& line) {
+                                                         fmt::print(stderr,
+                                                                    "cubreach: report: {}\n", line);
+                                                       })
+                        : report::WriteReport(dir);
     } catch (const std::exception& e) {  // gnuplot, unreadable or malformed data
       throw ExitError{1, fmt::format("report: {}", e.what())};
     }

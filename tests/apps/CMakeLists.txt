@@ -17,6 +17,6 @@ endif()
 
 # `cubreach report RUN_DIR` run as a process on folders written by the demo's writers.
 cubreach_add_test(report_tests LABELS apps
-  SOURCES report_verb_test.cc
+  SOURCES report_verb_test.cc recording_report_test.cc
   DEPS cubreach_demo)
 add_dependencies(report_tests cubreach)

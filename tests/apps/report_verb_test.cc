@@ -1,7 +1,8 @@
 // `cubreach report RUN_DIR` as a real process, on a run folder whose data files are written
 // here with the demo's own writers: the plots are remade (real PNG and SVG files) with
 // report.md; a missing folder, a folder that is no run, and a failing gnuplot are clear errors
-// with a nonzero exit status. (The report of a cubreachd recording: tests/daemon.)
+// with a nonzero exit status. (The report of a cubreachd recording: recording_report_test.cc
+// and tests/daemon.)
 
 #include <gtest/gtest.h>
 #include <unistd.h>
