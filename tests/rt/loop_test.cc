@@ -25,11 +25,13 @@ TEST(Loop, KeepsThePeriodOnAverage) {
   std::vector<std::int64_t> deadlines;
   deadlines.reserve(300);
   std::int64_t woke_early = 0;
+  std::int64_t skipped = 0;  // as each cycle was told: the stats also count an overrun of the last
   const std::int64_t start = MonotonicNanos();
   loop.Run(
       [&](const CycleInfo& c) {
         deadlines.push_back(c.deadline_ns);
         woke_early += c.wake_ns < c.deadline_ns;
+        skipped += c.missed_periods;
       },
       250);
   const std::int64_t elapsed = MonotonicNanos() - start;
@@ -45,7 +47,7 @@ TEST(Loop, KeepsThePeriodOnAverage) {
   // The schedule itself: the last deadline is exactly 249 periods, plus those skipped, after
   // the first, every cycle woke at or after its deadline, and the run lasted at least that long.
   // (How late a loaded machine wakes the thread is the scheduler's, measured in bench/rt.)
-  const std::int64_t skipped = static_cast<std::int64_t>(stats.missed_periods);
+  EXPECT_GE(static_cast<std::int64_t>(stats.missed_periods), skipped);
   EXPECT_EQ(deadlines.back() - deadlines.front(), (249 + skipped) * 2'000'000);
   EXPECT_GE(elapsed, (250 + skipped) * 2'000'000);
   EXPECT_EQ(stats.wake_latency.count, 250u);
