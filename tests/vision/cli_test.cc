@@ -135,6 +135,32 @@ TEST_F(Cli, FitsAnEllipseToPointsOnStandardInput) {
   EXPECT_NE(method.err.find("edfe, b2ac or halir-flusser"), std::string::npos);
 }
 
+// Issue 16: at 1e10 the default fitter printed "362.04 181.02" for a 40 × 20 ellipse and
+// exited 0; at 1e12 the points cannot be fitted in double precision and the verb says so.
+TEST_F(Cli, FitEllipseFarFromTheOriginIsExactOrRefused) {
+  auto points_at = [](double offset) {
+    const Ellipse e{offset, offset, 40.0, 20.0, 0.3};
+    std::string text;
+    for (int i = 0; i < 100; ++i) {
+      const Point2d p = e.PointAt(2.0 * 3.14159265358979 * i / 100);
+      text += fmt::format("{:.17g} {:.17g}\n", p.x, p.y);
+    }
+    return text;
+  };
+  const Result near = Run("vision fit-ellipse", points_at(1e10));
+  ASSERT_EQ(near.code, 0) << near.err;
+  double cx, cy, a, b;
+  std::istringstream in(near.out);
+  ASSERT_TRUE(in >> cx >> cy >> a >> b) << near.out;
+  EXPECT_NEAR(a, 40.0, 1e-4);
+  EXPECT_NEAR(b, 20.0, 1e-4);
+  for (const char* method : {"edfe", "b2ac", "halir-flusser"}) {
+    const Result far = Run(fmt::format("vision fit-ellipse --method {}", method), points_at(1e12));
+    EXPECT_EQ(far.code, 1) << method << ": " << far.out;
+    EXPECT_NE(far.err.find("too large for the points' spread"), std::string::npos) << far.err;
+  }
+}
+
 TEST_F(Cli, BadInputGetsAClearError) {
   ASSERT_EQ(Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml").code, 0);
   Result r = Run("vision detect --image scene.png --db colors.yaml --color purple");

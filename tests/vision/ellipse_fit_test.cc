@@ -196,6 +196,51 @@ TEST(EllipseFit, EdfeIsInvariantToTranslationAndLargeCoordinates) {
   EXPECT_NEAR(far.ellipse.b, near.ellipse.b, 1e-6);
 }
 
+// Issue 16: a 40 × 20 ellipse at 1e10 came out 362 × 181 (the conic's constant term cancels
+// in original coordinates); at 1e12 the points' rounding is a noticeable fraction of the
+// ellipse and the fit is refused rather than made up. Every method is held to that.
+TEST(EllipseFit, FarFromTheOriginEdfeStaysExactOrTheFitIsRefused) {
+  for (double offset : {1e6, 1e8, 1e10}) {
+    const Ellipse truth{offset, offset, 40.0, 20.0, 0.3};
+    const FitResult r = FitEllipse(Sample(truth, 100, 2 * kPi, 0.0, 0.0, nullptr));
+    ASSERT_TRUE(r.ok()) << offset << ": " << DescribeFailure(r);
+    EXPECT_LT(CentreError(r.ellipse, truth), 1e-4) << offset;
+    EXPECT_LT(AxisError(r.ellipse, truth), 1e-4) << offset;
+    EXPECT_LT(AngleDiff(r.ellipse.angle, truth.angle), 1e-6) << offset;
+  }
+  for (double offset : {1e12, 1e14}) {
+    const Ellipse truth{offset, offset, 40.0, 20.0, 0.3};
+    const auto pts = Sample(truth, 100, 2 * kPi, 0.0, 0.0, nullptr);
+    for (FitMethod m : {FitMethod::kEdfe, FitMethod::kB2ac, FitMethod::kHalirFlusser}) {
+      FitOptions o;
+      o.method = m;
+      const FitResult r = FitEllipse(pts, o);
+      EXPECT_EQ(r.status, FitStatus::kImprecise) << offset << " " << ToString(m);
+      EXPECT_NE(DescribeFailure(r).find("too large"), std::string::npos);
+    }
+  }
+  // B2AC and Halíř–Flusser solve on raw coordinates (as published): far out they fail or are
+  // refused; they never return an ellipse that is not the one the points lie on (B2AC gave
+  // 4 px errors at 1e6 with status ok).
+  for (double a : {10.0, 40.0}) {
+    for (double offset : {1e3, 5e3, 1e4, 3e4, 1e5, 1e6, 1e8, 1e10}) {
+      const Ellipse truth{offset, offset, a, a / 2, 0.3};
+      const auto pts = Sample(truth, 100, 2 * kPi, 0.0, 0.0, nullptr);
+      for (FitMethod m : {FitMethod::kB2ac, FitMethod::kHalirFlusser}) {
+        FitOptions o;
+        o.method = m;
+        const FitResult r = FitEllipse(pts, o);
+        if (offset >= 1e5) {
+          EXPECT_EQ(r.status, FitStatus::kImprecise) << offset;
+        }
+        if (!r.ok()) continue;
+        EXPECT_LT(CentreError(r.ellipse, truth), 1e-3) << a << " " << offset << " " << ToString(m);
+        EXPECT_LT(AxisError(r.ellipse, truth), 1e-3) << a << " " << offset << " " << ToString(m);
+      }
+    }
+  }
+}
+
 // OpenCV #28627: near-circles with many points break Direct and AMS in 4.6 (a fixed det
 // threshold on a matrix scaled by 1/n); EDFE has no such threshold.
 TEST(EllipseFit, NearCirclesWithManyPointsStayExact) {

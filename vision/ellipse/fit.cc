@@ -51,6 +51,8 @@ const char* ToString(FitStatus status) {
       return "the points lie on a conic that is not an ellipse";
     case FitStatus::kNoSolution:
       return "no elliptic solution of the eigenproblem";
+    case FitStatus::kImprecise:
+      return "coordinates too large for the points' spread";
   }
   return "?";
 }
@@ -75,6 +77,11 @@ std::string DescribeFailure(const FitResult& r) {
       return fmt::format(
           "the eigenproblem has no elliptic solution (cond(S) = {:.3g}); try --method edfe",
           r.condition_number);
+    case FitStatus::kImprecise:
+      return "the coordinates are too large for the points' spread to be fitted in double "
+             "precision (beyond a millionth of it resolved; for b2ac and halir-flusser, which "
+             "work on raw coordinates, beyond 500 times it from the origin): subtract their "
+             "common offset first";
   }
   return "?";
 }
@@ -96,6 +103,10 @@ double ConstraintValue(const Vector6d& t) {
 }
 
 constexpr double kMaxCoordinate = 1e15;
+// The finest fraction of the points' half-range that the coordinates must resolve.
+constexpr double kMinResolution = 1e-6;
+// How far from the origin, in half-ranges of the points, the raw-coordinate methods may be.
+constexpr double kMaxRawCoordinateRatio = 500.0;
 
 // x̂ = (x − mx)/sx: Maini §3.1 (the midrange and half-range of the data).
 struct Normalisation {
@@ -137,6 +148,21 @@ FitStatus CheckPoints(std::span<const Point2d> pts, Normalisation* norm) {
   const double l_small = std::max(0.0, mean - half), l_big = mean + half;
   if (!(l_big > 0.0) || l_small <= 1e-20 * l_big) return FitStatus::kCollinear;
   return FitStatus::kOk;
+}
+
+// Whether `method` can resolve the ellipse of points normalised by `norm` in double precision.
+bool PreciseEnough(const Normalisation& norm, FitMethod method) {
+  const double largest = std::max(std::abs(norm.mx) + norm.sx, std::abs(norm.my) + norm.sy);
+  const double spread = std::min(norm.sx, norm.sy);
+  // The spacing of doubles at the largest coordinate against the spread: beyond a millionth,
+  // the points' rounding is noise on the scale of the ellipse and no fitter can recover it.
+  if (largest * std::numeric_limits<double>::epsilon() > kMinResolution * spread) return false;
+  // B2AC and Halíř–Flusser solve on raw coordinates (as published): fourth powers of the
+  // coordinates swamp the ellipse's own moments. Measured on exact 40 × 20 and 10 × 5
+  // ellipses: errors of 1e-4 px at 500 × the spread from the origin, 0.02–5 px (with status
+  // ok) beyond 1000 ×.
+  if (method != FitMethod::kEdfe && largest > kMaxRawCoordinateRatio * spread) return false;
+  return true;
 }
 
 // Moments Σ x^p y^q (p + q ≤ 4) of the (normalised, optionally perturbed) points, arranged
@@ -208,10 +234,11 @@ Conic Denormalise(const Vector6d& t, const Normalisation& n) {
   return out;
 }
 
-double RmsSampson(std::span<const Point2d> pts, const Conic& conic) {
+// Of `conic` in coordinates centred on (mx, my).
+double RmsSampson(std::span<const Point2d> pts, const Conic& conic, double mx, double my) {
   double sum = 0.0;
   for (const Point2d& p : pts) {
-    const double d = conic.SampsonDistance(p.x, p.y);
+    const double d = conic.SampsonDistance(p.x - mx, p.y - my);
     sum += d * d;
   }
   return std::sqrt(sum / static_cast<double>(pts.size()));
@@ -278,23 +305,30 @@ FitResult FitEdfe(std::span<const Point2d> pts, const Normalisation& norm, const
     theta = sum / std::sqrt(ConstraintValue(sum));
   }
   result.conic = Denormalise(theta, norm);
+  // The geometry comes from the conic in centred coordinates: in original ones, its constant
+  // term cancels catastrophically far from the origin (a 40 × 20 ellipse at 1e10 came out
+  // 362 × 181).
+  const Normalisation scale_only{0.0, 0.0, norm.sx, norm.sy};
+  const Conic centred = Denormalise(theta, scale_only);
   // The constrained fit always yields an ellipse; it is a wrong answer when the data lie on
   // another conic, which the unconstrained minimiser (S's null vector) reveals.
   const Vector6d free = es.eigenvectors().col(0);
   if (!(ConstraintValue(free) > 0.0)) {
-    Conic free_conic = Denormalise(free, norm);
-    const double r_fit = RmsSampson(pts, result.conic);
-    const double r_free = RmsSampson(pts, free_conic);
+    const Conic free_conic = Denormalise(free, scale_only);
+    const double r_fit = RmsSampson(pts, centred, norm.mx, norm.my);
+    const double r_free = RmsSampson(pts, free_conic, norm.mx, norm.my);
     const double floor = 1e-9 * std::max(norm.sx, norm.sy);
     if (r_fit > opt.non_elliptic_ratio * r_free + floor) {
       result.status = FitStatus::kNotAnEllipse;
       return result;
     }
   }
-  if (ConicToEllipse(result.conic, &result.ellipse) != ConicKind::kEllipse) {
+  if (ConicToEllipse(centred, &result.ellipse) != ConicKind::kEllipse) {
     result.status = FitStatus::kNotAnEllipse;
     return result;
   }
+  result.ellipse.cx += norm.mx;
+  result.ellipse.cy += norm.my;
   result.status = FitStatus::kOk;
   return result;
 }
@@ -540,6 +574,10 @@ FitResult FitEllipse(std::span<const Point2d> points, const FitOptions& options)
   Normalisation norm;
   result.status = CheckPoints(points, &norm);
   if (result.status != FitStatus::kOk) return result;
+  if (!PreciseEnough(norm, options.method)) {
+    result.status = FitStatus::kImprecise;
+    return result;
+  }
   switch (options.method) {
     case FitMethod::kEdfe:
       result = FitEdfe(points, norm, options);

@@ -64,6 +64,10 @@ enum class FitStatus {
   kUnderdetermined,  ///< the points do not determine one conic (e.g. fewer than 5 distinct)
   kNotAnEllipse,     ///< the points lie on a conic that is not an ellipse
   kNoSolution,       ///< the eigenproblem gave no elliptic solution (B2AC, Halíř–Flusser)
+  /// The coordinates are too large for the points' spread: double precision resolves less
+  /// than a millionth of it (e.g. a 40 × 20 px ellipse at 1e12), or, for B2AC and
+  /// Halíř–Flusser (raw coordinates), the points are beyond 500 half-ranges from the origin.
+  kImprecise,
 };
 const char* ToString(FitStatus status);
 
