@@ -6,6 +6,8 @@
 
 #include <fmt/format.h>
 
+#include "core/config_schema.h"
+
 namespace cubreach::files {
 
 TableError::TableError(std::string source, int line, int column, const std::string& message)
@@ -28,6 +30,10 @@ NumericTable ParseNumericTable(std::istream& in, const std::string& source,
     std::size_t pos = 0;
     while (pos < line.size() && IsSeparator(line[pos])) ++pos;
     if (pos == line.size() || line[pos] == '#' || line[pos] == '%') continue;
+    if (const std::size_t nul = line.find('\0'); nul != std::string::npos) {
+      throw TableError(source, line_number, static_cast<int>(nul) + 1,
+                       "a NUL byte (the input is not text)");
+    }
     int cols = 0;
     while (pos < line.size()) {
       const std::size_t start = pos;
@@ -38,7 +44,7 @@ NumericTable ParseNumericTable(std::istream& in, const std::string& source,
       if (*first == '+') ++first;
       double value = 0.0;
       const auto [ptr, ec] = std::from_chars(first, last, value);
-      const std::string field(line, start, pos - start);
+      const std::string field = config::Excerpt(std::string_view(line).substr(start, pos - start));
       if (ec == std::errc::result_out_of_range) {
         throw TableError(source, line_number, column, fmt::format("'{}' is out of range", field));
       }

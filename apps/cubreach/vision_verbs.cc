@@ -76,7 +76,8 @@ vision::FitMethod ParseMethod(const std::string& name) {
   for (const auto& [method, text] : config::EnumNames<vision::FitMethod>::kNames) {
     if (name == text) return method;
   }
-  throw ExitError{2, fmt::format("--method {}: expected edfe, b2ac or halir-flusser", name)};
+  throw ExitError{
+      2, fmt::format("--method {}: expected edfe, b2ac or halir-flusser", config::Excerpt(name))};
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -45,5 +45,19 @@ TEST(NumericTable, ErrorsNameLineAndColumn) {
   ExpectError("# nothing\n", 1, 0, "no data rows");
 }
 
+// Issue 16: a NUL byte printed raw inside "'...' is not a number"; a 50 MB junk value gave a
+// 50 MB message.
+TEST(NumericTable, ANulByteAndAHugeValueGetShortClearErrors) {
+  ExpectError(std::string("1 2\n3 4\0\n", 9), 2, 4, "a NUL byte");
+  const std::string junk(1 << 20, 'x');
+  try {
+    (void)Parse("1 " + junk + "\n");
+    FAIL() << "no error";
+  } catch (const TableError& e) {
+    EXPECT_LT(std::string(e.what()).size(), 200u);
+    EXPECT_NE(std::string(e.what()).find("(1048576 bytes)"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace cubreach::files

@@ -161,6 +161,20 @@ TEST_F(Cli, FitEllipseFarFromTheOriginIsExactOrRefused) {
   }
 }
 
+// Issue 16: a NUL byte in a point line said nothing clear; a 1 MB junk value came back whole.
+TEST_F(Cli, FitEllipseBadPointLinesGetShortClearErrors) {
+  Result r = Run("vision fit-ellipse", std::string("1 2\n3 4\0\n", 9));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("<stdin>:2:4: a NUL byte"), std::string::npos) << r.err;
+  r = Run("vision fit-ellipse", "1 2\n3 " + std::string(1 << 20, 'z') + "\n");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("<stdin>:2:3:"), std::string::npos) << r.err.substr(0, 300);
+  EXPECT_LT(r.err.size(), 300u) << r.err.substr(0, 300);
+  r = Run("vision fit-ellipse --method " + std::string(100000, 'm'), "1 2\n");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_LT(r.err.size(), 300u) << r.err.substr(0, 300);
+}
+
 TEST_F(Cli, BadInputGetsAClearError) {
   ASSERT_EQ(Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml").code, 0);
   Result r = Run("vision detect --image scene.png --db colors.yaml --color purple");
