@@ -16,6 +16,7 @@
 #include "control/anfis/structure.h"
 #include "control/anfis/thread_pool.h"
 #include "control/anfis/training.h"
+#include "core/config_schema.h"
 
 namespace cubreach::cli {
 
@@ -48,7 +49,8 @@ anfis::GridOptions ParseGrid(const std::string& text) {
     used = 0;
   }
   if (used != count.size() || count.empty() || n < 2) {
-    throw ExitError{2, fmt::format("--grid {}: expected N[:gbell|gauss] with N ≥ 2", text)};
+    throw ExitError{
+        2, fmt::format("--grid {}: expected N[:gbell|gauss] with N ≥ 2", config::Excerpt(text))};
   }
   grid.num_mfs = {n};
   if (colon != std::string::npos) {
@@ -58,8 +60,8 @@ anfis::GridOptions ParseGrid(const std::string& text) {
     } else if (type == "gauss") {
       grid.mf_type = anfis::MfType::kGauss;
     } else {
-      throw ExitError{2,
-                      fmt::format("--grid {}: unknown MF type '{}' (gbell or gauss)", text, type)};
+      throw ExitError{2, fmt::format("--grid {}: unknown MF type '{}' (gbell or gauss)",
+                                     config::Excerpt(text), config::Excerpt(type))};
     }
   }
   return grid;
@@ -224,7 +226,9 @@ void AddAnfisVerbs(CLI::App* app) {
   imp->add_option("--fis", *fis, "The .fis file to read")->required();
   imp->add_option("--out", *out, "Model file to write")->required();
   imp->callback([fis, out] {
-    const anfis::Model m = anfis::ReadFis(*fis);
+    std::vector<std::string> warnings;
+    const anfis::Model m = anfis::ReadFis(*fis, &warnings);
+    for (const std::string& w : warnings) fmt::print(stderr, "cubreach: warning: {}\n", w);
     anfis::Provenance prov;
     prov.created_utc = anfis::UtcNowIso8601();
     prov.structure = "import " + *fis;

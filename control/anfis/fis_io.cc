@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "core/atomic_file.h"
+#include "core/config_schema.h"
 
 namespace cubreach::anfis {
 
@@ -90,7 +91,8 @@ class Cursor {
     const auto [ptr, ec] = std::from_chars(first, last, v);
     if (start == pos_ || ec != std::errc() || ptr != last) {
       pos_ = start;
-      Fail(fmt::format("'{}' is not a number", std::string(text_.data() + start, last)));
+      Fail(fmt::format("'{}' is not a number",
+                       config::Excerpt(std::string_view(text_.data() + start, last))));
     }
     if (!std::isfinite(v)) {
       pos_ = start;
@@ -126,7 +128,7 @@ class Cursor {
     return out;
   }
   void ExpectEnd() {
-    if (!AtEnd()) Fail(fmt::format("unexpected '{}'", text_.substr(pos_)));
+    if (!AtEnd()) Fail(fmt::format("unexpected '{}'", config::Excerpt(text_.substr(pos_))));
   }
   std::size_t pos() const { return pos_; }
 
@@ -159,7 +161,7 @@ std::vector<Section> SplitSections(std::string_view text, const std::string& sou
     }
     if (line.find('\0') != std::string::npos) {
       throw FisError(source, line_no, static_cast<int>(line.find('\0')) + 1,
-                     "NUL character in the file");
+                     "a NUL byte (the file is not text)");
     }
     if (line[b] == '[') {
       const std::size_t close = line.find(']', b);
@@ -171,9 +173,10 @@ std::vector<Section> SplitSections(std::string_view text, const std::string& sou
       s.line = line_no;
       for (const Section& other : sections) {
         if (other.name == s.name) {
-          throw FisError(source, line_no, static_cast<int>(b) + 1,
-                         fmt::format("section [{}] appears twice (first on line {})",
-                                     line.substr(b + 1, close - b - 1), other.line));
+          throw FisError(
+              source, line_no, static_cast<int>(b) + 1,
+              fmt::format("section [{}] appears twice (first on line {})",
+                          config::Excerpt(line.substr(b + 1, close - b - 1)), other.line));
         }
       }
       sections.push_back(std::move(s));
@@ -197,7 +200,7 @@ std::vector<Section> SplitSections(std::string_view text, const std::string& sou
       if (!inserted) {
         throw FisError(source, line_no, static_cast<int>(b) + 1,
                        fmt::format("key '{}' appears twice in this section (first on line {})",
-                                   line.substr(b, ke - b), it->second.line));
+                                   config::Excerpt(line.substr(b, ke - b)), it->second.line));
       }
     }
     if (end == text.size()) break;
@@ -226,13 +229,13 @@ int NeedCount(const Section& s, const std::string& key, const std::string& sourc
               const std::string& display, int min, int max) {
   const Entry& e = Need(s, key, source, display);
   Cursor c(source, e);
-  const int v = c.Integer();
+  const double v = c.Number();
   c.ExpectEnd();
-  if (v < min || v > max) {
+  if (v != std::floor(v) || v < min || v > max) {
     throw FisError(source, e.line, e.column,
-                   fmt::format("{} = {} is outside [{}, {}]", display, v, min, max));
+                   fmt::format("{} must be an integer in {}..{}, got {}", display, min, max, v));
   }
-  return v;
+  return static_cast<int>(v);
 }
 
 std::string NeedString(const Section& s, const std::string& key, const std::string& source,
@@ -287,7 +290,8 @@ std::string Sanitize(const std::string& name) {
 
 }  // namespace
 
-Model ParseFis(std::string_view text, const std::string& source) {
+Model ParseFis(std::string_view text, const std::string& source,
+               std::vector<std::string>* warnings) {
   const std::vector<Section> sections = SplitSections(text, source);
   const Section& sys = FindSection(sections, "system", source, "System");
   ModelSpec spec;
@@ -301,7 +305,7 @@ Model ParseFis(std::string_view text, const std::string& source) {
     }
     if (type != "sugeno") {
       throw FisError(source, e.line, e.column,
-                     fmt::format("unsupported system type '{}' (sugeno)", type));
+                     fmt::format("unsupported system type '{}' (sugeno)", config::Excerpt(type)));
     }
   }
   const int num_inputs = NeedCount(sys, "numinputs", source, "NumInputs", 1, 1000);
@@ -322,7 +326,7 @@ Model ParseFis(std::string_view text, const std::string& source) {
       if (v == a) return;
     }
     throw FisError(source, it->second.line, it->second.column,
-                   fmt::format("{}='{}' is not supported: {}", display, v, why));
+                   fmt::format("{}='{}' is not supported: {}", display, config::Excerpt(v), why));
   };
   check_method("andmethod", "AndMethod", {"prod"}, "ANFIS uses the product T-norm (prod)");
   check_method("defuzzmethod", "DefuzzMethod", {"wtaver"},
@@ -341,7 +345,7 @@ Model ParseFis(std::string_view text, const std::string& source) {
     std::tie(in.range_min, in.range_max) = NeedRange(s, source);
     const int num_mfs = NeedCount(s, "nummfs", source, "NumMFs", 1, 100000);
     for (int k = 1; k <= num_mfs; ++k) {
-      const ParsedMf p = ParseMf(s, k, source);
+      ParsedMf p = ParseMf(s, k, source);
       MembershipFunction mf;
       mf.name = p.name;
       std::size_t expected = 0;
@@ -355,13 +359,28 @@ Model ParseFis(std::string_view text, const std::string& source) {
         throw FisError(
             source, p.entry->line, p.entry->column,
             fmt::format("membership function type '{}' is not supported (gbellmf, gaussmf)",
-                        p.type));
+                        config::Excerpt(p.type)));
       }
-      if (p.params.size() != expected) {
+      // Older toolbox files pad the parameters with zeros (a gbellmf of [a b c 0]); MATLAB's
+      // evalmf reads the first ones. Only zeros are dropped: another surplus value may mean
+      // something we would silently lose.
+      const bool padded = p.params.size() > expected &&
+                          std::all_of(p.params.begin() + static_cast<std::ptrdiff_t>(expected),
+                                      p.params.end(), [](double v) { return v == 0.0; });
+      if (p.params.size() != expected && !padded) {
         throw FisError(
             source, p.entry->line, p.entry->column,
-            fmt::format("{} takes {} parameters, found {}", p.type, expected, p.params.size()));
+            fmt::format("{} takes {} parameters, found {}{}", p.type, expected, p.params.size(),
+                        p.params.size() > expected
+                            ? " (only surplus zeros, as older files pad, are ignored)"
+                            : ""));
       }
+      if (padded && warnings != nullptr) {
+        warnings->push_back(
+            fmt::format("{}:{}:{}: {} takes {} parameters, found {}; the surplus zeros are ignored",
+                        source, p.entry->line, p.entry->column, p.type, expected, p.params.size()));
+      }
+      p.params.resize(expected);
       if (p.params[0] == 0.0) {
         throw FisError(source, p.entry->line, p.entry->column,
                        fmt::format("{} has zero width", p.type));
@@ -399,7 +418,7 @@ Model ParseFis(std::string_view text, const std::string& source) {
       throw FisError(source, p.entry->line, p.entry->column,
                      fmt::format("output membership function type '{}' is not supported "
                                  "(linear, constant)",
-                                 p.type));
+                                 config::Excerpt(p.type)));
     }
     out_mfs.push_back(std::move(p));
   }
@@ -463,12 +482,12 @@ Model ParseFis(std::string_view text, const std::string& source) {
   }
 }
 
-Model ReadFis(const std::filesystem::path& path) {
+Model ReadFis(const std::filesystem::path& path, std::vector<std::string>* warnings) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw FisError(path.string(), 0, 0, "cannot open the file for reading");
   std::ostringstream text;
   text << in.rdbuf();
-  return ParseFis(text.str(), path.string());
+  return ParseFis(text.str(), path.string(), warnings);
 }
 
 std::string FormatFis(const Model& model) {

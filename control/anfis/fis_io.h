@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "control/anfis/model.h"
 
@@ -30,9 +31,13 @@ class FisError : public std::runtime_error {
 /// Parses `.fis` text. Unsupported features (Mamdani, other MF types, OR rules, rule weights
 /// other than 1, negated antecedents, AND methods other than prod, wtsum, several outputs) are
 /// FisErrors naming where they appear. A model whose output MFs are all `constant` is zero
-/// order; otherwise constants become linear MFs with zero coefficients.
-Model ParseFis(std::string_view text, const std::string& source);
-Model ReadFis(const std::filesystem::path& path);
+/// order; otherwise constants become linear MFs with zero coefficients. Input MF parameters
+/// padded with zeros, as older toolbox files have them (a gbellmf of [a b c 0]), are read
+/// without the zeros, with a warning "FILE:LINE:COLUMN: ..." in `warnings` when given; other
+/// surplus values are errors.
+Model ParseFis(std::string_view text, const std::string& source,
+               std::vector<std::string>* warnings = nullptr);
+Model ReadFis(const std::filesystem::path& path, std::vector<std::string>* warnings = nullptr);
 
 /// The `.fis` text of `model`, numbers with 17 significant digits (reads back bit-exactly).
 /// Names are written with any quote or line break replaced by '_'.

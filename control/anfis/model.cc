@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "control/anfis/vector_kernels.h"
+#include "core/config_schema.h"
 
 namespace cubreach::anfis {
 
@@ -77,7 +78,7 @@ Model::Model(const ModelSpec& spec) {
   input_mf_begin_.push_back(0);
   for (int j = 0; j < num_inputs_; ++j) {
     const InputVariable& in = spec.inputs[Sz(j)];
-    const std::string where = fmt::format("input {} ('{}')", j + 1, in.name);
+    const std::string where = fmt::format("input {} ('{}')", j + 1, config::Excerpt(in.name));
     if (in.mfs.empty()) throw AnfisError(where + " has no membership functions");
     CheckFinite(in.range_min, where + " range minimum");
     CheckFinite(in.range_max, where + " range maximum");
@@ -90,7 +91,8 @@ Model::Model(const ModelSpec& spec) {
     input_ranges_.push_back(in.range_max);
     for (std::size_t k = 0; k < in.mfs.size(); ++k) {
       const MembershipFunction& mf = in.mfs[k];
-      const std::string mf_where = fmt::format("{} MF {} ('{}')", where, k + 1, mf.name);
+      const std::string mf_where =
+          fmt::format("{} MF {} ('{}')", where, k + 1, config::Excerpt(mf.name));
       if (mf.type != MfType::kGbell && mf.type != MfType::kGauss) {
         throw AnfisError(mf_where + " has an unsupported type");
       }
@@ -205,8 +207,8 @@ void Model::SetPremiseParams(std::span<const double> params) {
   for (int m = 0; m < num_mfs(); ++m) {
     const int off = mf_param_offset(m);
     const int j = mf_input(m);
-    const std::string where =
-        fmt::format("input {} MF {} ('{}')", j + 1, m - input_mf_begin(j) + 1, mf_names_[Sz(m)]);
+    const std::string where = fmt::format("input {} MF {} ('{}')", j + 1, m - input_mf_begin(j) + 1,
+                                          config::Excerpt(mf_names_[Sz(m)]));
     for (int p = 0; p < NumMfParams(mf_type(m)); ++p) {
       CheckFinite(params[Sz(off + p)], fmt::format("{} parameter {}", where, p + 1));
     }

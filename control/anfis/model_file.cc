@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/atomic_file.h"
+#include "core/config_schema.h"
 
 namespace cubreach::anfis {
 
@@ -154,17 +155,19 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
     // nlohmann prefixes "[json.exception.parse_error.101] parse error at line 1, column 2: ".
     const auto colon = what.find(": ");
     if (colon != std::string::npos) what = what.substr(colon + 2);
-    throw ModelFileError(fmt::format("{}:{}:{}: not valid JSON: {}", source, line, col, what));
+    // nlohmann quotes the token it last read, which may be the whole input.
+    throw ModelFileError(
+        fmt::format("{}:{}:{}: not valid JSON: {}", source, line, col, config::Excerpt(what, 160)));
   } catch (const Json::exception& e) {  // e.g. a number beyond double's range (found by fuzzing)
     std::string what = e.what();
     if (const auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
-    throw ModelFileError(fmt::format("{}: not valid JSON: {}", source, what));
+    throw ModelFileError(fmt::format("{}: not valid JSON: {}", source, config::Excerpt(what, 160)));
   }
   const Reader rd(source);
   if (!doc.is_object()) rd.Fail("", "expected a JSON object");
   const std::string format = rd.String(rd.Member(doc, "", "format"), "/format");
   if (format != kModelFormat) {
-    rd.Fail("/format", fmt::format("'{}' is not a {} file", format, kModelFormat));
+    rd.Fail("/format", fmt::format("'{}' is not a {} file", config::Excerpt(format), kModelFormat));
   }
   const int version = rd.Integer(rd.Member(doc, "", "version"), "/version");
   if (version != kModelFormatVersion) {
@@ -194,7 +197,8 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
         mf.type = MfType::kGauss;
       } else {
         rd.Fail(wm + "/type",
-                fmt::format("unsupported membership function type '{}' (gbell or gauss)", type));
+                fmt::format("unsupported membership function type '{}' (gbell or gauss)",
+                            config::Excerpt(type)));
       }
       mf.params = rd.Numbers(rd.Member(mfs[k], wm, "params"), wm + "/params");
       if (static_cast<int>(mf.params.size()) != NumMfParams(mf.type)) {

@@ -208,6 +208,84 @@ TEST(AnfisFis, UnsupportedFeaturesAreClearErrors) {
             std::string::npos);
 }
 
+// Issue 16: "expected an integer, found 1000000000" did not say what was allowed.
+TEST(AnfisFis, CountsOutOfBoundsSayTheBound) {
+  const std::string base = FormatFis(SomeModels()[0]);
+  auto with = [&](const std::string& from, const std::string& to) {
+    std::string s = base;
+    s.replace(s.find(from), from.size(), to);
+    return ErrorOf([&] { ParseFis(s, "in.fis"); });
+  };
+  const std::string inputs = base.substr(base.find("NumInputs="), 11);
+  std::string e = with(inputs, "NumInputs=1000000000");
+  EXPECT_NE(e.find("NumInputs must be an integer in 1..1000, got 1000000000"), std::string::npos)
+      << e;
+  e = with(inputs, "NumInputs=1.5");
+  EXPECT_NE(e.find("NumInputs must be an integer in 1..1000, got 1.5"), std::string::npos) << e;
+  e = with("NumMFs=2", "NumMFs=0");
+  EXPECT_NE(e.find("in.fis:17:8: NumMFs must be an integer in 1..100000, got 0"), std::string::npos)
+      << e;
+}
+
+// Issue 16: older toolbox files pad MF parameters with zeros; MATLAB reads the first ones.
+TEST(AnfisFis, ZeroPaddedMfParametersImportWithAWarning) {
+  const std::string text =
+      "[System]\nName='t'\nType='sugeno'\nNumInputs=1\nNumOutputs=1\nNumRules=2\n\n"
+      "[Input1]\nName='a'\nRange=[0 1]\nNumMFs=2\nMF1='a1':'gbellmf',[0.5 2 0.2 0]\n"
+      "MF2='a2':'gaussmf',[0.3 0.8 0 0]\n\n"
+      "[Output1]\nName='y'\nRange=[0 1]\nNumMFs=2\nMF1='c':'constant',[0.25]\n"
+      "MF2='d':'constant',[0.75]\n\n"
+      "[Rules]\n1, 1 (1) : 1\n2, 2 (1) : 1\n";
+  std::vector<std::string> warnings;
+  const Model m = ParseFis(text, "old.fis", &warnings);
+  ASSERT_EQ(warnings.size(), 2u);
+  EXPECT_NE(warnings[0].find("old.fis:12:5: gbellmf takes 3 parameters, found 4; the surplus "
+                             "zeros are ignored"),
+            std::string::npos)
+      << warnings[0];
+  const std::string unpadded = [&] {
+    std::string s = text;
+    s.replace(s.find("0.2 0]"), 6, "0.2]");
+    s.replace(s.find("0.8 0 0]"), 8, "0.8]");
+    return s;
+  }();
+  EXPECT_EQ(FormatFis(m), FormatFis(ParseFis(unpadded, "new.fis")));
+  // A surplus value that is not zero may mean something: still an error.
+  std::string nonzero = text;
+  nonzero.replace(nonzero.find("0.2 0]"), 6, "0.2 1]");
+  const std::string e = ErrorOf([&] { ParseFis(nonzero, "old.fis"); });
+  EXPECT_NE(e.find("gbellmf takes 3 parameters, found 4 (only surplus zeros"), std::string::npos)
+      << e;
+}
+
+// Issue 16: a 50 MB value gave a 52 MB error line.
+TEST(AnfisFis, ErrorsQuoteAShortExcerptOfHugeValues) {
+  const std::string base = FormatFis(SomeModels()[0]);
+  const std::string huge(1 << 20, 'q');
+  auto with = [&](const std::string& from, const std::string& to) {
+    std::string s = base;
+    s.replace(s.find(from), from.size(), to);
+    return ErrorOf([&] { ParseFis(s, "in.fis"); });
+  };
+  for (const std::string& e :
+       {with("NumMFs=2", "NumMFs=" + huge), with("'gbellmf'", "'" + huge + "'"),
+        with("Type='sugeno'", "Type='" + huge + "'"), with("NumMFs=2", "NumMFs=2 " + huge),
+        with("AndMethod='prod'", "AndMethod='" + huge + "'"),
+        with("[Rules]", "[" + huge + "]\n[" + huge + "]\n[Rules]")}) {
+    EXPECT_LT(e.size(), 300u) << e.substr(0, 300);
+    EXPECT_NE(e.find("in.fis:"), std::string::npos) << e.substr(0, 300);
+  }
+  std::string nul = base;
+  nul.replace(nul.find("NumMFs=2"), 8, std::string("NumMFs=\0", 8));
+  EXPECT_NE(ErrorOf([&] { ParseFis(nul, "in.fis"); }).find("in.fis:17:8: a NUL byte"),
+            std::string::npos);
+  const std::string json = ErrorOf([&] { ModelFromJson("[\"" + huge + "\x01\"]", "m.json"); });
+  EXPECT_LT(json.size(), 300u) << json.substr(0, 300);
+  const std::string format =
+      ErrorOf([&] { ModelFromJson("{\"format\": \"" + huge + "\"}", "m.json"); });
+  EXPECT_LT(format.size(), 300u) << format.substr(0, 300);
+}
+
 TEST(AnfisFis, ConstantOutputsAndDontCareImport) {
   const std::string text =
       "[System]\nName='t'\nType='sugeno'\nNumInputs=2\nNumOutputs=1\nNumRules=2\n"
