@@ -12,3 +12,5 @@ cubreach_add_test(anfis_io_test LABELS anfis SOURCES io_test.cc DEPS ${ANFIS_TES
 cubreach_add_test(anfis_fuzzylite_test LABELS anfis SOURCES fuzzylite_test.cc
                   DEPS ${ANFIS_TEST_DEPS} PkgConfig::FUZZYLITE)
 cubreach_add_test(anfis_rls_test LABELS anfis SOURCES rls_test.cc DEPS ${ANFIS_TEST_DEPS})
+cubreach_add_test(anfis_cli_test LABELS anfis SOURCES cli_test.cc DEPS ${ANFIS_TEST_DEPS})
+add_dependencies(anfis_cli_test cubreach)
