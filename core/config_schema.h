@@ -342,8 +342,10 @@ struct Codec<Section> {
     out->file = ctx->file();
     out->key = ctx->Key();
   }
+  // A copy: yaml-cpp merges the nodes of two documents when one is put into the other, so
+  // dumping the node itself would make its document hold the dump (and every later dump).
   static YAML::Node Dump(const Section& value) {
-    return value.node.IsDefined() ? value.node : YAML::Node(YAML::NodeType::Null);
+    return value.node.IsDefined() ? YAML::Clone(value.node) : YAML::Node(YAML::NodeType::Null);
   }
 };
 

@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "hal/fake/fake_robot.h"
+#include "tests/support/allocation_counter.h"
 
 namespace cubreach::daemon {
 namespace {
@@ -268,6 +269,31 @@ TEST_F(ReloadTest, ABrokenFileKeepsTheRunningConfigAndSaysFileLineAndKey) {
   ASSERT_EQ(fixed["ok"], true) << fixed.dump();
   EXPECT_TRUE(Contains(fixed["result"]["changed"], "safety.overrun_streak: 5 -> 6"));
   EXPECT_TRUE(fixed["result"]["needs_restart"].empty()) << fixed.dump();
+}
+
+// Each reload planned from the running config of the last one, as the Reloader does (issue
+// 16: 500 reloads in a row took longer each batch and the daemon's memory grew). The running
+// config's backend options are YAML nodes; dumping them into the effective config once merged
+// the dump's nodes into their document, so every reload's dump stayed held by the running
+// config and the next reload copied them all again. A reload allocates as much as the first.
+TEST_F(ReloadTest, AReloadHoldsNothingOfTheReloadsBeforeIt) {
+  app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  auto allocations_of_one_reload = [&] {
+    test_support::ResetCountedAllocations();
+    test_support::CountAllocations(true);
+    ReloadPlan plan = PlanReload(file_, running);
+    running = std::move(plan.next);
+    test_support::CountAllocations(false);
+    return test_support::CountedAllocations();
+  };
+  for (int i = 0; i < 5; ++i) (void)allocations_of_one_reload();
+  const long early = allocations_of_one_reload();
+  for (int i = 0; i < 200; ++i) (void)allocations_of_one_reload();
+  const long late = allocations_of_one_reload();
+  EXPECT_GT(early, 0);
+  EXPECT_LE(late, early) << "the 206th reload allocated " << late << " times, the 6th " << early;
+  // And what the running config holds is the file's options, not the dumps.
+  EXPECT_EQ(app::EffectiveConfig(running), app::EffectiveConfig(app::LoadDaemonConfig(file_)));
 }
 
 TEST_F(ReloadTest, AReloadTheLoopDoesNotTakeIsAnErrorNotASilentSuccess) {
