@@ -43,6 +43,8 @@ class Registry {
     std::string description;
     Factory create;
     Checker check;
+    /// Every option with its default and meaning (`cubreach config defaults --backend NAME`).
+    std::function<std::string()> document;
   };
 
   /// Adds (or replaces) a backend.
@@ -90,6 +92,7 @@ typename Registry<Product>::Entry MakeEntry(
   entry.check = [](const config::Section& section) {
     return config::ToYaml(config::LoadSection<Options>(section));
   };
+  entry.document = [] { return config::DocumentDefaults<Options>(); };
   return entry;
 }
 

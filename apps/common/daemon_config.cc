@@ -5,6 +5,8 @@
 
 #include <array>
 #include <span>
+#include <stdexcept>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -22,7 +24,21 @@ namespace cubreach::app {
 DaemonConfig LoadDaemonConfig(const std::filesystem::path& file) {
   DaemonConfig config = config::LoadFile<DaemonConfig>(file);
   hal::Robots().Check(config.robot);
-  if (config.cameras.backend != kRobotCameras) hal::Cameras().Check(config.cameras);
+  if (config.cameras.backend != kRobotCameras) {
+    hal::Cameras().Check(config.cameras);
+  } else if (config.cameras.options.node.IsMap() && config.cameras.options.node.size() > 0) {
+    // The robot backend's own cameras have no options: a key given here is a mistake (an
+    // option meant for a camera backend), refused as any backend refuses an unknown one.
+    const auto first = config.cameras.options.node.begin();
+    const std::string key = first->first.IsScalar() ? first->first.Scalar() : "?";
+    const YAML::Mark mark = first->first.Mark();
+    throw config::ConfigError(
+        file.string(), mark.line + 1, mark.column + 1,
+        config.cameras.options.key + "." + config::Excerpt(key),
+        fmt::format("unknown key '{}'; the cameras of `backend: {}` (the robot backend's own) "
+                    "take no options",
+                    config::Excerpt(key), kRobotCameras));
+  }
   ValidateDaemonConfig(file, config);
   return config;
 }
@@ -136,6 +152,25 @@ std::string EffectiveConfig(const DaemonConfig& config) {
   YAML::Emitter out;
   out << root;
   return out.c_str();
+}
+
+std::string DocumentBackendOptions(std::string_view name) {
+  RegisterBackends();
+  if (name == kRobotCameras) {
+    return fmt::format("# cameras backend '{}': the robot backend's own cameras; no options\n",
+                       kRobotCameras);
+  }
+  auto document = [](std::string_view kind, const auto& entry) {
+    return fmt::format("# {} backend '{}': {}\n{}", kind, entry.name, entry.description,
+                       entry.document ? entry.document() : "# (no documented options)\n");
+  };
+  if (hal::Robots().Has(name)) return document("robot", hal::Robots().Get(name));
+  if (hal::Cameras().Has(name)) return document("cameras", hal::Cameras().Get(name));
+  std::vector<std::string> known = hal::Robots().names();
+  known.emplace_back(kRobotCameras);
+  for (const std::string& camera : hal::Cameras().names()) known.push_back(camera);
+  throw std::invalid_argument(fmt::format("unknown backend '{}'; known: {}", config::Excerpt(name),
+                                          fmt::join(known, ", ")));
 }
 
 void RegisterBackends() {

@@ -136,6 +136,11 @@ config::ConfigError ConfigErrorAt(const std::filesystem::path& file, const std::
 /// The effective configuration, backends' options included, as YAML.
 std::string EffectiveConfig(const DaemonConfig& config);
 
+/// `cubreach config defaults --backend NAME`: every option of the robot or camera backend
+/// `name` with its default and meaning (`robot`, the cameras of the robot backend, has none).
+/// Throws std::invalid_argument naming the known backends for an unknown name.
+std::string DocumentBackendOptions(std::string_view name);
+
 /// Registers every backend linked into the applications.
 void RegisterBackends();
 

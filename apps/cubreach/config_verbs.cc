@@ -1,4 +1,4 @@
-// `cubreach config check FILE` and `cubreach config defaults`.
+// `cubreach config check FILE` and `cubreach config defaults [--backend NAME]`.
 
 #include <fmt/format.h>
 
@@ -20,9 +20,23 @@ void AddConfigVerbs(CLI::App* app) {
     fmt::print("# {}: valid\n{}\n", *file, app::EffectiveConfig(loaded));
   });
 
+  auto backend = std::make_shared<std::string>();
   CLI::App* defaults = config->add_subcommand(
       "defaults", "Print every key of the daemon config with its default and meaning");
-  defaults->callback([] { fmt::print("{}", config::DocumentDefaults<app::DaemonConfig>()); });
+  defaults->add_option("--backend", *backend,
+                       "Instead, every option of this robot or camera backend (robot.options, "
+                       "cameras.options)");
+  defaults->callback([backend] {
+    if (backend->empty()) {
+      fmt::print("{}", config::DocumentDefaults<app::DaemonConfig>());
+      return;
+    }
+    try {
+      fmt::print("{}", app::DocumentBackendOptions(*backend));
+    } catch (const std::invalid_argument& e) {
+      throw CLI::ValidationError("--backend", e.what());
+    }
+  });
 }
 
 }  // namespace cubreach::cli

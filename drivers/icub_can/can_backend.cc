@@ -335,6 +335,7 @@ void RegisterBackends() {
       CheckBuses(options.buses, section);
       return config::ToYaml(options);
     };
+    entry.document = [] { return config::DocumentDefaults<CanBackendOptions>(); };
     hal::Robots().Register(std::move(entry));
   }
   {
@@ -358,6 +359,7 @@ void RegisterBackends() {
     entry.check = [](const config::Section& section) {
       return config::ToYaml(config::LoadSection<ReplayBackendOptions>(section));
     };
+    entry.document = [] { return config::DocumentDefaults<ReplayBackendOptions>(); };
     hal::Robots().Register(std::move(entry));
   }
 }

@@ -22,3 +22,13 @@ set -e
 # listing would fail the test under pipefail.
 defaults=$("$cubreach" config defaults)
 grep -q "overrun_policy: skip_missed" <<< "$defaults"
+# The hint of `robot.options` and `cameras.options` names `config defaults --backend NAME`,
+# and that command documents the backend's options.
+grep -q "config defaults --backend NAME" <<< "$defaults"
+sim_defaults=$("$cubreach" config defaults --backend sim)
+grep -q "^scenario:" <<< "$sim_defaults" || { echo "no scenario in: $sim_defaults"; exit 1; }
+set +e
+out=$("$cubreach" config defaults --backend nosuch 2>&1)
+status=$?
+set -e
+[[ $status -ne 0 && $out == *"unknown backend 'nosuch'; known: "* ]] || { echo "unexpected: $status $out"; exit 1; }

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -54,6 +55,54 @@ TEST(DaemonConfig, BackendOptionErrorIsLocatedInsideTheOptions) {
     EXPECT_EQ(e.line(), 5);
     EXPECT_EQ(e.key(), "robot.options.groups.arm.max_position");
     EXPECT_NE(e.message().find("max_position > min_position"), std::string::npos) << e.what();
+  }
+}
+
+// Issue 16: `cameras.options: {foo: 1}` was accepted with the robot's own cameras, although
+// every camera backend refuses a key it does not know.
+TEST(DaemonConfig, TheRobotsCamerasRefuseAnyOptionNamingTheKey) {
+  RegisterBackends();
+  const auto path = WriteTemp("cubreach-robot-camera-options.yaml",
+                              "robot:\n  backend: fake\ncameras:\n  backend: robot\n"
+                              "  options:\n    foo: 1\n");
+  try {
+    (void)LoadDaemonConfig(path);
+    FAIL() << "an option of the robot's cameras was accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), path.string());
+    EXPECT_EQ(e.line(), 6);
+    EXPECT_EQ(e.key(), "cameras.options.foo");
+    EXPECT_NE(e.message().find("unknown key 'foo'"), std::string::npos) << e.what();
+  }
+  // None, or an empty mapping, is what they take.
+  const auto none = WriteTemp("cubreach-robot-camera-no-options.yaml",
+                              "robot:\n  backend: fake\ncameras:\n  backend: robot\n"
+                              "  options: {}\n");
+  EXPECT_EQ(LoadDaemonConfig(none).cameras.backend, "robot");
+}
+
+// The documentation of `robot.options` points to `config defaults --backend NAME`: that names
+// every backend's options, whichever registry holds it.
+TEST(DaemonConfig, EveryBackendsOptionsAreDocumentedByName) {
+  EXPECT_NE(config::DocumentDefaults<DaemonConfig>().find("config defaults --backend NAME"),
+            std::string::npos);
+  const std::string sim = DocumentBackendOptions("sim");
+  EXPECT_NE(sim.find("# robot backend 'sim'"), std::string::npos) << sim;
+  EXPECT_NE(sim.find("scenario:"), std::string::npos) << sim;
+  EXPECT_NE(DocumentBackendOptions("fake").find("groups:"), std::string::npos);
+  EXPECT_NE(DocumentBackendOptions("can").find("buses:"), std::string::npos);
+  EXPECT_NE(DocumentBackendOptions("replay").find("log:"), std::string::npos);
+  const std::string shm = DocumentBackendOptions("shm");
+  EXPECT_NE(shm.find("# cameras backend 'shm'"), std::string::npos) << shm;
+  EXPECT_NE(DocumentBackendOptions("robot").find("no options"), std::string::npos);
+  try {
+    (void)DocumentBackendOptions("nosuch");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("unknown backend 'nosuch'; known: "), std::string::npos) << message;
+    EXPECT_NE(message.find("shm"), std::string::npos) << message;
+    EXPECT_NE(message.find("sim"), std::string::npos) << message;
   }
 }
 
