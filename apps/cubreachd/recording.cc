@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/atomic_file.h"
+#include "core/config_schema.h"
 #include "hal/robot.h"
 #include "rt/clock.h"
 
@@ -21,6 +22,9 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 namespace {
+
+// A path in a reply or the log is quoted at most this long (escaped where not printable).
+constexpr std::size_t kMaxQuotedPathBytes = 256;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr const char* kTable = "data/cycles.tsv";
@@ -204,6 +208,18 @@ json DaemonRecorder::Start(const fs::path& requested) {
   if (recording()) {
     throw std::runtime_error(fmt::format("already recording into {}", dir_.string()));
   }
+  // A name is checked before anything is made: a NUL would end it for the kernel (making the
+  // folder of the part before it) and a control character would garble the log and replies.
+  const std::string& asked = requested.native();
+  for (std::size_t i = 0; i < asked.size(); ++i) {
+    const auto byte = static_cast<unsigned char>(asked[i]);
+    if (byte < 0x20 || byte == 0x7f) {
+      throw std::runtime_error(fmt::format(
+          "the folder '{}' holds a control character (byte {} is 0x{:02x}); a recording's "
+          "folder is named in printable characters",
+          config::Excerpt(asked, kMaxQuotedPathBytes), i, byte));
+    }
+  }
   fs::path dir = requested;
   const auto now = std::chrono::system_clock::now();
   if (dir.empty()) {
@@ -223,11 +239,13 @@ json DaemonRecorder::Start(const fs::path& requested) {
     dir = fs::weakly_canonical(fs::absolute(dir.is_relative() ? setup_.dir / dir : dir));
     const auto r = std::mismatch(root.begin(), root.end(), dir.begin(), dir.end()).first;
     if (r != root.end()) {
-      throw std::runtime_error(
-          fmt::format("'{}' is not inside recording.dir '{}'", requested.string(), root.string()));
+      throw std::runtime_error(fmt::format("'{}' is not inside recording.dir '{}'",
+                                           config::Excerpt(asked, kMaxQuotedPathBytes),
+                                           config::Excerpt(root.native(), kMaxQuotedPathBytes)));
     }
     if (fs::exists(dir) && !(fs::is_directory(dir) && fs::is_empty(dir))) {
-      throw std::runtime_error(fmt::format("'{}' exists and is not an empty folder", dir.string()));
+      throw std::runtime_error(fmt::format("'{}' exists and is not an empty folder",
+                                           config::Excerpt(dir.native(), kMaxQuotedPathBytes)));
     }
   }
   fs::create_directories(dir / fs::path(kTable).parent_path());

@@ -262,6 +262,36 @@ TEST(DaemonRecorder, RecordNeverAllocates) {
             200u);
 }
 
+// Issue 16: a folder name holding a NUL gave a message cut at the NUL and left an empty folder
+// (the name's part before the NUL) behind. A name with a control character is refused, shown
+// escaped, before anything is made.
+TEST(DaemonRecorder, StartRefusesANameWithAControlCharacterBeforeMakingAnything) {
+  Rig rig;
+  const fs::path base = TempDir("control-characters");
+  DaemonRecorder recorder(rig.groups, Rig::Setup(base / "by-time"));
+  Request start;
+  start.id = 4;
+  start.command = Command::kRecord;
+  start.record_start = true;
+  for (const std::string& name :
+       {std::string("run\0after", 9), std::string("run\nafter"), std::string("run\x1b[2Jafter"),
+        std::string("run\x7f"
+                    "after"),
+        (base / "by-time" / std::string("run\0after", 9)).string()}) {
+    start.dir = name;
+    const nlohmann::json refused = recorder.Handle(start);
+    ASSERT_EQ(refused["ok"], false) << refused.dump();
+    const std::string error = refused["error"].get<std::string>();
+    EXPECT_EQ(error.find_first_of(std::string("\0\n\x1b\x7f", 4)), std::string::npos)
+        << "the name is shown escaped: " << refused.dump();
+    EXPECT_NE(error.find("control character"), std::string::npos) << error;
+    EXPECT_NE(error.find("run\\x"), std::string::npos) << error;
+    EXPECT_NE(error.find("after"), std::string::npos) << "not cut at the NUL: " << error;
+    EXPECT_FALSE(recorder.recording());
+  }
+  EXPECT_FALSE(fs::exists(base / "by-time")) << "nothing was made";
+}
+
 TEST(DaemonRecorder, StartRefusesAFolderInUseAndStopWhenNotRecording) {
   Rig rig;
   const fs::path base = TempDir("refusals");
