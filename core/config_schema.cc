@@ -1,6 +1,11 @@
 #include "core/config_schema.h"
 
 #include <sstream>
+#include <string_view>
+#include <vector>
+
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/parser.h>
 
 #include "core/bounded_file.h"
 
@@ -136,9 +141,104 @@ void Codec<bool>::Load(const YAML::Node& node, bool* out, Context* ctx) {
   }
 }
 
+namespace {
+
+// The most entries one list or mapping of a YAML file may have, and the most nodes one
+// document may have: no file cubreach reads comes near (the longest list, a colour histogram's,
+// has 180 rows of 256), and yaml-cpp needs about a kilobyte per node, so a 16 MiB file of
+// short entries would otherwise take gigabytes before a schema could refuse it.
+constexpr std::size_t kMaxYamlCollectionEntries = 4096;
+constexpr std::size_t kMaxYamlNodes = 1u << 18;
+
+// Walks a document's events without building it, so that a list or mapping longer than any
+// cubreach file holds, or a document of more nodes, is refused at the entry over the bound,
+// before yaml-cpp builds a tree of it (a million-entry list took 1.3 GB and 90 s to load).
+class BoundsCheck : public YAML::EventHandler {
+ public:
+  explicit BoundsCheck(const std::string& file) : file_(file) {}
+  void OnDocumentStart(const YAML::Mark&) override {}
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t) override { Node(mark, {}); }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t) override { Node(mark, {}); }
+  void OnScalar(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                const std::string& value) override {
+    Node(mark, value);
+  }
+  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {
+    Node(mark, {});
+    frames_.push_back(Frame{true});
+  }
+  void OnSequenceEnd() override { frames_.pop_back(); }
+  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {
+    Node(mark, {});
+    frames_.push_back(Frame{false});
+  }
+  void OnMapEnd() override { frames_.pop_back(); }
+
+ private:
+  struct Frame {
+    bool sequence;
+    std::size_t entries{0};
+    bool at_key{true};
+    std::string key{};  // of the entry being read
+  };
+
+  // A node begins at `mark`, as an entry (or a key) of the collection it is in.
+  void Node(const YAML::Mark& mark, std::string_view scalar) {
+    if (++nodes_ > kMaxYamlNodes) {
+      Fail(mark, Key(frames_.size()),
+           fmt::format("the document has more than {} nodes; no file cubreach reads holds as "
+                       "many",
+                       kMaxYamlNodes));
+    }
+    if (frames_.empty()) return;
+    Frame& frame = frames_.back();
+    if (frame.sequence || frame.at_key) {
+      if (++frame.entries > kMaxYamlCollectionEntries) {
+        Fail(mark, Key(frames_.size() - 1),
+             fmt::format("more than {} entries in one {}; no {} of a file cubreach reads holds "
+                         "as many",
+                         kMaxYamlCollectionEntries, frame.sequence ? "list" : "mapping",
+                         frame.sequence ? "list" : "mapping"));
+      }
+      frame.key = frame.sequence ? fmt::format("[{}]", frame.entries - 1) : Excerpt(scalar);
+    }
+    if (!frame.sequence) frame.at_key = !frame.at_key;
+  }
+  // The dotted key of the collection frames_[depth] (the entries its parents are in).
+  std::string Key(std::size_t depth) const {
+    std::string key;
+    for (std::size_t i = 0; i < depth && i < frames_.size(); ++i) {
+      const std::string& part = frames_[i].key;
+      if (!key.empty() && !part.starts_with('[')) key += '.';
+      key += part;
+    }
+    return key;
+  }
+  [[noreturn]] void Fail(const YAML::Mark& mark, const std::string& key,
+                         const std::string& message) const {
+    throw ConfigError(file_, mark.line + 1, mark.column + 1, key, message);
+  }
+
+  const std::string& file_;
+  std::vector<Frame> frames_;
+  std::size_t nodes_{0};
+};
+
+}  // namespace
+
 YAML::Node ParseYaml(std::string_view text, const std::string& file) {
   try {
-    YAML::Node root = YAML::Load(std::string(text));
+    const std::string owned(text);
+    {
+      std::istringstream in(owned);
+      YAML::Parser parser(in);
+      BoundsCheck check(file);
+      parser.HandleNextDocument(check);  // throws at the first bound passed
+    }
+    YAML::Node root = YAML::Load(owned);
     if (!root.IsDefined() || root.IsNull()) {
       throw ConfigError(file, 0, 0, "", "the document is empty; expected a mapping");
     }

@@ -125,6 +125,12 @@ void Schema<rt::RtConfig>::Describe(Fields<rt::RtConfig>* f) {
          "SCHED_FIFO priority of the loop thread (1-99); 0 keeps normal scheduling",
          Range{0, 99});
   f->Add("cpu_affinity", &rt::RtConfig::cpu_affinity,
-         "CPUs the loop thread may run on (empty: any)", EachInRange{0, 1023});
+         "CPUs the loop thread may run on (empty: any)", EachInRange{0, CPU_SETSIZE - 1},
+         [](const std::vector<int>& cpus) -> std::optional<std::string> {
+           // A CPU set holds CPU_SETSIZE CPUs: a longer list can only repeat one.
+           if (cpus.size() <= CPU_SETSIZE) return std::nullopt;
+           return fmt::format("expected at most {} CPUs (CPU_SETSIZE), got a list of {}",
+                              CPU_SETSIZE, cpus.size());
+         });
 }
 }  // namespace cubreach::config

@@ -265,5 +265,61 @@ TEST(ConfigSchema, SectionIsLoadedLaterWithItsOwnLocation) {
   }
 }
 
+// Issue 16: a million-entry list (a 2 MB file; 16 MiB files are read) took 1.3 GB and 90 s
+// before the schema saw it, as yaml-cpp built every node first. A list over 4096 entries is
+// refused while the document is read, at the entry past the bound, naming the list.
+TEST(ConfigSchema, AHugeListIsRefusedAtTheEntryPastTheBoundBeforeTheDocumentIsBuilt) {
+  std::string text = "realtime:\n  cpu_affinity:\n";
+  text.reserve(8u << 20);
+  for (int i = 0; i < 1000000; ++i) text += "    - 0\n";
+  ASSERT_LT(text.size(), kMaxYamlFileBytes);
+  try {
+    (void)ParseYaml(text, "big.yaml");
+    FAIL() << "a million-entry list was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.file(), "big.yaml");
+    EXPECT_EQ(e.key(), "realtime.cpu_affinity");
+    EXPECT_EQ(e.line(), 2 + 4097) << "refused at the 4097th entry, where the reading stopped";
+    EXPECT_NE(e.message().find("more than 4096 entries in one list"), std::string::npos)
+        << e.what();
+  }
+  // A flow list and a mapping are bounded alike; 4096 entries are read.
+  std::string flow = "a: [0";
+  for (int i = 1; i < 4096; ++i) flow += ",0";
+  EXPECT_EQ(ParseYaml(flow + "]\n", "flow.yaml")["a"].size(), 4096u);
+  try {
+    (void)ParseYaml("b: {x: 1}\na:\n  - " + flow + ",0]\n", "flow.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "a[0].a") << e.what();
+  }
+  std::string map = "m:\n";
+  for (int i = 0; i < 5000; ++i) map += "  k" + std::to_string(i) + ": 1\n";
+  try {
+    (void)ParseYaml(map, "map.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "m");
+    EXPECT_EQ(e.line(), 2 + 4096);
+    EXPECT_NE(e.message().find("in one mapping"), std::string::npos) << e.what();
+  }
+}
+
+// Lists within the bound, but so many of them that the document would be huge.
+TEST(ConfigSchema, ADocumentOfTooManyNodesIsRefused) {
+  std::string text;
+  std::string row = "[0";
+  for (int i = 1; i < 1000; ++i) row += ",0";
+  row += "]";
+  for (int i = 0; i < 300; ++i) text += "k" + std::to_string(i) + ": " + row + "\n";
+  try {
+    (void)ParseYaml(text, "many.yaml");
+    FAIL() << "300000 nodes were accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(e.message().find("more than 262144 nodes"), std::string::npos) << e.what();
+    EXPECT_GT(e.line(), 200);
+  }
+}
+
 }  // namespace
 }  // namespace cubreach::config

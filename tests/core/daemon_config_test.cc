@@ -106,6 +106,26 @@ TEST(DaemonConfig, EveryBackendsOptionsAreDocumentedByName) {
   }
 }
 
+// Issue 16: cpu_affinity is bounded by what it can mean, a CPU set's CPU_SETSIZE CPUs.
+TEST(DaemonConfig, ACpuListLongerThanACpuSetIsRefusedAtItsKey) {
+  std::string cpus = "[0";
+  for (int i = 1; i < 1025; ++i) cpus += ",0";
+  try {
+    (void)config::LoadString<DaemonConfig>("realtime:\n  cpu_affinity: " + cpus + "]\n",
+                                           "cpus.yaml");
+    FAIL() << "1025 CPUs were accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.line(), 2);
+    EXPECT_EQ(e.key(), "realtime.cpu_affinity");
+    EXPECT_NE(e.message().find("at most 1024 CPUs (CPU_SETSIZE), got a list of 1025"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_EQ(config::LoadString<DaemonConfig>("realtime:\n  cpu_affinity: [0, 1]\n", "ok.yaml")
+                .realtime.cpu_affinity.size(),
+            2u);
+}
+
 TEST(DaemonConfig, ControlSocketAndSafetySectionsLoadAndAreChecked) {
   RegisterBackends();
   const DaemonConfig defaults =
