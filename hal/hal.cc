@@ -1,3 +1,5 @@
+#include <array>
+
 #include <fmt/format.h>
 
 #include "hal/backend_registry.h"
@@ -30,18 +32,52 @@ const char* ToString(ControlMode mode) {
   return "?";
 }
 
-std::string DescribeFaults(FaultMask faults) {
-  if (faults == kNoFault) return "none";
-  static constexpr std::pair<JointFault, const char*> kNames[] = {
-      {kFaultSilent, "silent"},        {kFaultDevice, "device fault"},
-      {kFaultBusOff, "bus-off"},       {kFaultLimit, "beyond limits"},
-      {kFaultCommunication, "commands not delivered"},
-  };
-  std::string text;
-  for (const auto& [bit, name] : kNames) {
-    if ((faults & bit) != 0) text += (text.empty() ? "" : ", ") + std::string(name);
+std::string_view Name(JointFault fault) {
+  switch (fault) {
+    case kNoFault: return "none";
+    case kFaultSilent: return "silent";
+    case kFaultDevice: return "device fault";
+    case kFaultBusOff: return "bus-off";
+    case kFaultLimit: return "beyond limits";
+    case kFaultCommunication: return "commands not delivered";
   }
-  return text.empty() ? fmt::format("unknown (0x{:x})", faults) : text;
+  return "?";
+}
+
+std::string_view DescribeFaults(FaultMask faults, std::span<char> out) noexcept {
+  std::size_t n = 0;
+  const auto put = [&](std::string_view text) {
+    for (char c : text) {
+      if (n + 1 >= out.size()) break;
+      out[n++] = c;
+    }
+  };
+  if (faults == kNoFault) put(Name(kNoFault));
+  FaultMask known = 0;
+  for (JointFault bit : kJointFaults) {
+    known |= bit;
+    if ((faults & bit) == 0) continue;
+    if (n > 0) put(", ");
+    put(Name(bit));
+  }
+  if ((faults & ~known) != 0) {
+    if (n > 0) put(", ");
+    put("unknown (0x");
+    char digits[8];
+    int k = 0;
+    for (FaultMask rest = faults & ~known; rest != 0; rest >>= 4) {
+      digits[k++] = "0123456789abcdef"[rest & 0xf];
+    }
+    while (k > 0) put(std::string_view(&digits[--k], 1));
+    put(")");
+  }
+  out[n] = '\0';
+  return {out.data(), n};
+}
+
+std::string DescribeFaults(FaultMask faults) {
+  std::array<char, 128> text;
+  return std::string(DescribeFaults(faults, text));
 }
 
 JointGroup* Robot::joint_group(std::string_view name) const {

@@ -4,7 +4,9 @@
 /// Vocabulary shared by every hardware interface: SI units and radians throughout.
 
 #include <cstdint>
+#include <span>
 #include <string>
+#include <string_view>
 
 namespace cubreach::hal {
 
@@ -39,8 +41,16 @@ enum JointFault : std::uint32_t {
   kFaultCommunication = 1u << 4,  ///< commands cannot be delivered
 };
 using FaultMask = std::uint32_t;
-/// "silent, bus-off", or "none".
+/// Every fault bit, in the order descriptions list them.
+inline constexpr JointFault kJointFaults[] = {kFaultSilent, kFaultDevice, kFaultBusOff,
+                                              kFaultLimit, kFaultCommunication};
+/// One fault bit's name ("silent"), "none" for kNoFault, "?" for anything else.
+std::string_view Name(JointFault fault);
+/// "silent, bus-off", "none", or with bits no name knows "silent, unknown (0x40)".
 std::string DescribeFaults(FaultMask faults);
+/// The same into `out` (cut where it is full, always NUL-terminated, `out` not empty), for the
+/// real-time thread: no allocation. Returns the text written.
+std::string_view DescribeFaults(FaultMask faults, std::span<char> out) noexcept;
 
 /// Limits of one joint.
 struct JointLimits {

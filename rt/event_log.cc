@@ -1,5 +1,6 @@
 #include "rt/event_log.h"
 
+#include <fmt/args.h>
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -13,22 +14,23 @@ namespace {
 spdlog::level::level_enum ToSpdlog(log::Level level) {
   return static_cast<spdlog::level::level_enum>(static_cast<int>(level));
 }
+}  // namespace
 
-std::string Format(const Event& e) {
+std::string EventLog::Format(const Event& e) {
   try {
-    switch (e.num_args) {
-      case 0: return e.format;
-      case 1: return fmt::format(fmt::runtime(e.format), e.args[0]);
-      case 2: return fmt::format(fmt::runtime(e.format), e.args[0], e.args[1]);
-      case 3: return fmt::format(fmt::runtime(e.format), e.args[0], e.args[1], e.args[2]);
-      default:
-        return fmt::format(fmt::runtime(e.format), e.args[0], e.args[1], e.args[2], e.args[3]);
+    fmt::dynamic_format_arg_store<fmt::format_context> store;
+    for (std::size_t i = 0; i < e.num_args && i < Event::kMaxArgs; ++i) {
+      if (e.is_text(i)) {
+        store.push_back(std::string(e.text_arg(i)));
+      } else {
+        store.push_back(e.args[i]);
+      }
     }
+    return fmt::vformat(e.format, store);
   } catch (const fmt::format_error&) {
     return std::string("(bad event format) ") + e.format;
   }
 }
-}  // namespace
 
 std::size_t EventLog::Drain() {
   std::size_t n = 0;

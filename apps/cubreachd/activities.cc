@@ -605,7 +605,7 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
       events_->Post(
           status_.phase == control::Phase::kFailed ? log::Level::kWarn : log::Level::kInfo,
           "babbling ended at cycle {} (phase {})", static_cast<double>(cycle.cycle),
-          static_cast<double>(status_.phase));
+          control::ToString(status_.phase));
     }
     return ActivityEnd::kBabblingDone;
   }
@@ -613,13 +613,16 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
     open_id_ = 0;
     const bool succeeded = status_.outcome == control::Outcome::kSucceeded;
     if (events_ != nullptr) {
-      events_->Post(succeeded ? log::Level::kInfo : log::Level::kWarn,
-                    succeeded ? "reach succeeded at cycle {}: error {} px after {} s"
-                              : "reach failed at cycle {} (outcome {}, servo {}): error {} px",
-                    static_cast<double>(cycle.cycle),
-                    succeeded ? status_.servo_error_px : static_cast<double>(status_.outcome),
-                    succeeded ? status_.servo_elapsed_s : static_cast<double>(status_.servo),
-                    status_.servo_error_px);
+      if (succeeded) {
+        events_->Post(log::Level::kInfo, "reach succeeded at cycle {}: error {} px after {} s",
+                      static_cast<double>(cycle.cycle), status_.servo_error_px,
+                      status_.servo_elapsed_s);
+      } else {
+        events_->Post(log::Level::kWarn,
+                      "reach failed at cycle {} (outcome {}, servo {}): error {} px",
+                      static_cast<double>(cycle.cycle), control::ToString(status_.outcome),
+                      control::ToString(status_.servo), status_.servo_error_px);
+      }
     }
     return succeeded ? ActivityEnd::kReachSucceeded : ActivityEnd::kReachFailed;
   }

@@ -24,11 +24,11 @@ std::vector<std::string> GroupNames(const std::vector<hal::JointGroup*>& groups)
   return names;
 }
 
-// The fault events name their numbers; the full description is in `status`.
+// The fault events name the group, the joint and the flags; `status` has the same description.
 const char* FaultEventFormat(control::FaultCause cause) {
   switch (cause) {
     case control::FaultCause::kJointFault:
-      return "fault at cycle {}: joint fault in group {} joint {} (flags {})";
+      return "fault at cycle {}: joint fault in {} joint {} ({}): {}";
     case control::FaultCause::kStaleVision:
       return "fault at cycle {}: vision frame {} s old while reaching";
     case control::FaultCause::kModelOutput:
@@ -485,9 +485,17 @@ void DaemonCycle::PostFault(std::uint64_t cycle) {
   const control::FaultRecord& f = monitor_.fault();
   const char* format = FaultEventFormat(f.cause);
   switch (f.cause) {
-    case control::FaultCause::kJointFault:
-      events_->Post(log::Level::kError, format, cycle, f.group, f.joint, f.mask);
+    case control::FaultCause::kJointFault: {
+      const auto g = static_cast<std::size_t>(f.group);
+      const auto j = static_cast<std::size_t>(f.joint);
+      const bool known = g < groups_.size() && j < groups_[g]->num_joints();
+      std::array<char, 96> flags;
+      events_->Post(log::Level::kError, format, cycle,
+                    known ? std::string_view(groups_[g]->name()) : std::string_view("?"), f.joint,
+                    known ? std::string_view(groups_[g]->joint_names()[j]) : std::string_view("?"),
+                    hal::DescribeFaults(f.mask, flags));
       break;
+    }
     case control::FaultCause::kNone:
       events_->Post(log::Level::kError, format, cycle);
       break;

@@ -161,6 +161,8 @@ void Babbler::Start(std::int64_t first_index, std::int64_t num_poses) noexcept {
   head_ref_valid_ = false;
   pending_valid_ = false;
   next_index_.store(index_, std::memory_order_relaxed);
+  session_first_.store(first_index_, std::memory_order_relaxed);
+  session_end_.store(end_index_, std::memory_order_relaxed);
   for (auto* c : {&poses_visited_, &captures_, &skipped_, &empty_, &unreached_count_, &timeouts_,
                   &head_waits_, &ring_full_}) {
     c->store(0, std::memory_order_relaxed);
@@ -400,9 +402,12 @@ BabblerStats Babbler::stats() const {
 }
 
 double Babbler::progress() const {
-  const std::int64_t total = end_index_ - first_index_;
-  if (total <= 0) return 1.0;
-  const std::int64_t at = next_index_.load(std::memory_order_relaxed) - first_index_;
+  // Nothing to visit: done once a session of no poses ended, and 0 before any session ran
+  // (a babbler not yet started has visited nothing).
+  const std::int64_t first = session_first_.load(std::memory_order_relaxed);
+  const std::int64_t total = session_end_.load(std::memory_order_relaxed) - first;
+  if (total <= 0) return done() ? 1.0 : 0.0;
+  const std::int64_t at = next_index_.load(std::memory_order_relaxed) - first;
   return std::clamp(static_cast<double>(at) / static_cast<double>(total), 0.0, 1.0);
 }
 

@@ -188,7 +188,7 @@ class Babbler {
   BabblerPhase phase() const { return phase_.load(std::memory_order_acquire); }
   bool done() const { return phase() == BabblerPhase::kDone; }
   BabblerStats stats() const;
-  /// Fraction of the session's poses visited, in [0, 1].
+  /// Fraction of the session's poses visited, in [0, 1]: 0 before the first Start.
   double progress() const;
 
  private:
@@ -227,6 +227,9 @@ class Babbler {
   std::atomic<BabblerPhase> phase_{BabblerPhase::kIdle};
 
   std::atomic<std::int64_t> next_index_{0};
+  // The session's [first, end) for progress() on other threads.
+  std::atomic<std::int64_t> session_first_{0};
+  std::atomic<std::int64_t> session_end_{0};
   std::atomic<std::int64_t> poses_visited_{0};
   std::atomic<std::int64_t> captures_{0};
   std::atomic<std::int64_t> skipped_{0};

@@ -61,14 +61,6 @@ class FixedText {
   std::size_t length_{0};
 };
 
-constexpr std::pair<hal::JointFault, std::string_view> kFaultNames[] = {
-    {hal::kFaultSilent, "silent"},
-    {hal::kFaultDevice, "device fault"},
-    {hal::kFaultBusOff, "bus-off"},
-    {hal::kFaultLimit, "beyond limits"},
-    {hal::kFaultCommunication, "commands not delivered"},
-};
-
 }  // namespace
 
 const char* ToString(SafeStateAction action) {
@@ -149,16 +141,9 @@ bool FaultMonitor::Check(std::uint64_t cycle, const FaultMonitorInputs& inputs) 
       } else {
         text << "group " << static_cast<long long>(g);
       }
-      text << " joint " << static_cast<long long>(j) << ":";
-      bool named = false;
-      for (const auto& [bit, name] : kFaultNames) {
-        if ((mask & bit) == 0) continue;
-        text << (named ? ", " : " ") << name;
-        named = true;
-      }
-      if ((mask & ~hal::FaultMask{0x1f}) != 0) {
-        text << (named ? ", " : " ") << "unknown flags " << static_cast<long long>(mask);
-      }
+      text << " joint " << static_cast<long long>(j) << ": ";
+      std::array<char, kFaultDescriptionSize> flags;
+      text << hal::DescribeFaults(mask, flags);
       return true;
     }
   }

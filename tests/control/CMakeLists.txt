@@ -21,7 +21,8 @@ cubreach_add_test(control_reaching_sim_tests LABELS control slow TIMEOUT 600
   DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo)
 
 # --- safety (issue 8): the daemon's fault monitor. Its own executable because it counts
-# allocations (tests/support/allocation_counter.h).
+# allocations (tests/support/allocation_counter.h). With it, the names of the enumerators that
+# log lines and `status` use.
 cubreach_add_test(control_safety_tests LABELS control
-  SOURCES fault_monitor_test.cc
+  SOURCES fault_monitor_test.cc enum_names_test.cc
   DEPS cubreach::control cubreach_test_allocation_counter)

@@ -232,6 +232,19 @@ std::vector<hal::JointLimits> FakeLimits() {
   return std::vector<hal::JointLimits>(7, hal::JointLimits{-2.0, 2.0, 3.0});
 }
 
+// The daemon's `status` and the demo report progress before babbling's first cycle: nothing
+// visited is 0 %, not 100 %.
+TEST(BabblerTest, ProgressIsZeroBeforeAnyPoseAndOneForAnEmptySession) {
+  FakeRig rig;
+  auto b = std::make_unique<Babbler>(SmallConfig(), FakeLimits());
+  EXPECT_DOUBLE_EQ(b->progress(), 0.0) << "never started";
+  b->Start(5);
+  EXPECT_DOUBLE_EQ(b->progress(), 0.0) << "started, no pose visited yet";
+  b->Start(5, 0);
+  EXPECT_TRUE(b->done());
+  EXPECT_DOUBLE_EQ(b->progress(), 1.0) << "a session of no poses is complete";
+}
+
 TEST(BabblerTest, MovesSettlesAndCapturesEveryPose) {
   FakeRig rig;
   const BabblingConfig c = SmallConfig();

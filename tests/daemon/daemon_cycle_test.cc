@@ -238,6 +238,22 @@ TEST(DaemonCycle, RecoveryOnlyByACommandAndOnlyOnceTheCauseHasGone) {
   EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kIdle);
 }
 
+// The log line names what `status` names: the group, the joint and its flags, not numbers.
+TEST(DaemonCycle, TheFaultEventNamesTheGroupTheJointAndTheFlags) {
+  Rig rig;
+  rt::EventLog events;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), &events);
+  rig.Cycle(cycle);
+  rig.arm->InjectFault(3, hal::kFaultSilent | hal::kFaultBusOff);
+  rig.Cycle(cycle);
+  ASSERT_EQ(cycle.status().state, SupervisorState::kFault);
+  const std::string log = DrainToText(events);
+  EXPECT_NE(log.find("fault at cycle 1: joint fault in right_arm joint 3 (right_arm_3): silent, "
+                     "bus-off"),
+            std::string::npos)
+      << log;
+}
+
 TEST(DaemonCycle, RunNeverAllocates) {
   Rig rig;
   // Beyond the allowed box: the hold is stepped into it over the next cycles.

@@ -31,5 +31,38 @@ TEST(EventLog, FormatsOnTheDrainingSideAndCountsDrops) {
   spdlog::set_default_logger(previous);
 }
 
+// Names (an enumerator's, a group's) are copied into the event when it is posted, so that
+// the text logged is the one posted even when the source changed or is gone.
+TEST(EventLog, NamesAreCopiedAtPostAndFormattedAtDrain) {
+  std::ostringstream out;
+  auto logger = std::make_shared<spdlog::logger>(
+      "test", std::make_shared<spdlog::sinks::ostream_sink_mt>(out));
+  logger->set_pattern("%v");
+  auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(logger);
+
+  static EventLog events;
+  std::string name = "right_arm";
+  EXPECT_TRUE(events.Post(log::Level::kError, "fault at cycle {}: {} joint {} ({}): {}", 7,
+                          std::string_view(name), 3, "r_elbow", "silent"));
+  name = "overwritten";
+  EXPECT_EQ(events.Drain(), 1u);
+  EXPECT_EQ(out.str(), "[rt] fault at cycle 7: right_arm joint 3 (r_elbow): silent\n");
+
+  spdlog::set_default_logger(previous);
+}
+
+TEST(EventLog, ALongNameIsCutNotOverflowed) {
+  Event event;
+  event.format = "{} {} {}";
+  event.num_args = 3;
+  const std::string long_name(300, 'x');
+  event.SetText(0, "head");
+  event.SetText(1, long_name);
+  event.SetText(2, "tail");
+  const std::string text = EventLog::Format(event);
+  EXPECT_EQ(text, "head " + std::string(Event::kTextCapacity - 4, 'x') + " ");
+}
+
 }  // namespace
 }  // namespace cubreach::rt
