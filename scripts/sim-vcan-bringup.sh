@@ -119,14 +119,18 @@ done
 say "cubreachd (pid $daemon_pid) runs on the simulator (pid $sim_pid) through vcan0/vcan1"
 
 if [[ $check -eq 1 ]]; then
-  # The daemon's first cycle may see a stale backlog of broadcasts (FAULT at cycle 0, silent);
-  # hold leaves FAULT once the cause has gone.
-  held=0
-  for _ in 1 2 3 4 5; do
-    if ctl hold 2>/dev/null | grep -q '"state": "HOLD"'; then held=1; break; fi
-    sleep 0.5
-  done
-  [[ $held -eq 1 ]] || die "hold refused: $(ctl hold 2>&1; ctl status)"
+  # The daemon waits for every board before its first cycle (docs/daemon.md): it must not
+  # start in FAULT. A fault a few cycles later is a stall of this machine (under user-mode
+  # Linux one CPU runs the simulator, its renderer and the daemon: a board looks silent for
+  # 15 ms); it is shown, and the one hold below acknowledges it once the board speaks again.
+  grep -q "no broadcast within" "$run/cubreachd.log" &&
+    die "cubreachd started in FAULT: $(grep "no broadcast within" "$run/cubreachd.log")"
+  first_fault=$(sed -n 's/.*\[rt\] fault at cycle \([0-9]*\):.*/\1/p' "$run/cubreachd.log" | head -1)
+  [[ "$first_fault" != 0 ]] ||
+    die "cubreachd started in FAULT: $(grep "fault at cycle" "$run/cubreachd.log" | head -3)"
+  [[ -z "$first_fault" ]] ||
+    say "a fault after the start (a stall, not the start): $(grep "fault at cycle" "$run/cubreachd.log" | head -1)"
+  ctl hold | grep -q '"state": "HOLD"' || die "hold refused: $(ctl hold 2>&1; ctl status)"
   ctl status
   say "check passed: HOLD through the virtual boards; stopping"
   exit 0

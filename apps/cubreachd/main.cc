@@ -11,6 +11,7 @@
 #include <pthread.h>
 #include <signal.h>
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -32,6 +33,7 @@
 #include "apps/cubreachd/sim_ball.h"
 #include "apps/cubreachd/systemd_notify.h"
 #include "core/log.h"
+#include "drivers/icub_can/can_backend.h"
 #include "hal/robot.h"
 #include "rt/clock.h"
 #include "rt/event_log.h"
@@ -65,27 +67,37 @@ void EnableGroups(const std::vector<hal::JointGroup*>& groups, std::chrono::mill
   }
 }
 
-// Reads every group until none reports a fault, for at most `timeout`: frames that queued up
-// on a bus while the daemon started (Enable's waits, loading the model and the colours) are
-// read oldest first, and the first cycle would otherwise see boards silent that are not.
-void WaitForFreshStates(const std::vector<hal::JointGroup*>& groups,
-                        std::chrono::milliseconds timeout) {
-  std::vector<hal::JointState> states(groups.size());
-  for (std::size_t g = 0; g < groups.size(); ++g) states[g].Resize(groups[g]->num_joints());
-  const auto deadline = Clock::now() + timeout;
-  while (true) {
-    hal::FaultMask faults = hal::kNoFault;
-    for (std::size_t g = 0; g < groups.size(); ++g) {
-      groups[g]->Read(&states[g]);
-      faults |= states[g].any_fault();
+// Before the first cycle, in the loop's thread after its real-time set-up (mlockall alone can
+// take long enough for broadcasts to queue up): every CAN board heard afresh, so that the loop
+// does not start in FAULT on a board still coming up, nor on the backlog queued while the
+// daemon started (Enable's waits, loading the model and the colours), which is read oldest
+// first and makes boards look silent that are not. Faults left after that are the fault
+// monitor's to decide.
+void WaitForBoards(hal::Robot& robot, const std::vector<hal::JointGroup*>& groups) {
+  if (auto* can = dynamic_cast<icub_can::CanRobot*>(&robot)) {
+    const double timeout_ms = can->startup_timeout_s() * 1e3;
+    spdlog::info("cubreachd: waiting for {} boards' first broadcast (at most {:.0f} ms)",
+                 can->num_boards(), timeout_ms);
+    const icub_can::BoardWait wait = can->WaitForBoards();
+    if (wait.silent.empty()) {
+      spdlog::info("cubreachd: all {} boards heard after {:.0f} ms", wait.boards,
+                   static_cast<double>(wait.waited_ns) * 1e-6);
+    } else {
+      spdlog::error("cubreachd: no broadcast within {:.0f} ms (robot.options.startup_timeout_s) "
+                    "from {}: the loop starts in FAULT",
+                    timeout_ms, wait.silent);
     }
-    if (faults == hal::kNoFault) return;
-    if (Clock::now() >= deadline) {
-      spdlog::warn("cubreachd: joint faults before the loop starts: {} (the fault monitor decides)",
-                   hal::DescribeFaults(faults));
-      return;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  hal::FaultMask faults = hal::kNoFault;
+  for (hal::JointGroup* group : groups) {
+    hal::JointState state;
+    state.Resize(group->num_joints());
+    group->Read(&state);
+    faults |= state.any_fault();
+  }
+  if (faults != hal::kNoFault) {
+    spdlog::warn("cubreachd: joint faults before the loop starts: {} (the fault monitor decides)",
+                 hal::DescribeFaults(faults));
   }
 }
 
@@ -210,11 +222,11 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     }
   });
 
-  WaitForFreshStates(groups, std::chrono::milliseconds(1000));
   std::thread rt_thread([&] {
     // Named, for `top -H` and `ps -L` (and the test that stops only this thread).
     pthread_setname_np(pthread_self(), "cubreachd-rt");
     rt::ApplyRealtimeSettings(config.realtime);
+    WaitForBoards(*robot, groups);
     hal::FaultMask reported = hal::kNoFault;
     loop.Run([&](const rt::CycleInfo& info) {
       cycle.Run(info);
@@ -222,8 +234,9 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
       hal::FaultMask faults = hal::kNoFault;
       for (const hal::JointState& state : cycle.joint_states()) faults |= state.any_fault();
       if (faults != reported) {
-        events.Post(log::Level::kWarn, "joint faults changed to mask {} at cycle {}",
-                    static_cast<double>(faults), static_cast<double>(info.cycle));
+        std::array<char, 96> names;
+        events.Post(log::Level::kWarn, "joint faults changed to {} at cycle {}",
+                    hal::DescribeFaults(faults, names), static_cast<double>(info.cycle));
         reported = faults;
       }
       robot->Step(info.period_ns);

@@ -198,6 +198,10 @@ void Schema<BusConfig>::Describe(Fields<BusConfig>* f) {
 void Schema<CanBackendOptions>::Describe(Fields<CanBackendOptions>* f) {
   f->Add("buses", &CanBackendOptions::buses, "CAN buses and the joints on each", NonEmpty{},
          Required{});
+  f->Add("startup_timeout_s", &CanBackendOptions::startup_timeout_s,
+         "Before the daemon's first cycle, wait at most this long for every board's broadcast "
+         "[s]",
+         Range{0.0, 60.0});
   f->Validate([](const CanBackendOptions& o) -> std::optional<Problem> {
     std::set<std::string> groups;
     std::set<std::string> interfaces;

@@ -101,6 +101,9 @@ struct BusConfig {
 /// Options of the `can` robot backend: one or more buses (the iCub has one per limb).
 struct CanBackendOptions {
   std::vector<BusConfig> buses{};
+  /// Before the control loop's first cycle, cubreachd waits at most this long for every
+  /// board to be heard afresh (CanRobot::WaitForBoards) [s].
+  double startup_timeout_s{2.0};
 };
 
 /// Options of the `replay` backend: the buses as recorded, and the log to play.

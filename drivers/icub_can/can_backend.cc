@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <thread>
 
 #include <fmt/format.h>
 
@@ -258,7 +259,7 @@ std::unique_ptr<socketcan::Bus> OpenSocketCan(const BusConfig& bus) {
 
 CanRobot::CanRobot(const CanBackendOptions& options, const BusFactory& factory,
                    HostBusOptions bus_options, std::string backend)
-    : hal::Robot(std::move(backend)) {
+    : hal::Robot(std::move(backend)), startup_timeout_s_(options.startup_timeout_s) {
   if (!bus_options.passive) {
     for (const BusConfig& bus : options.buses) CheckBusLoad(bus);
   }
@@ -287,6 +288,43 @@ CanRobot::~CanRobot() {
 void CanRobot::Step(std::int64_t period_ns) {
   (void)period_ns;
   for (auto& host : buses_) host->bus().Flush();
+}
+
+std::size_t CanRobot::num_boards() const {
+  std::size_t n = 0;
+  for (const auto& host : buses_) n += UsedAddresses(host->config()).size();
+  return n;
+}
+
+BoardWait CanRobot::WaitForBoards() {
+  BoardWait wait;
+  wait.boards = num_boards();
+  const double timeout_s = startup_timeout_s_;
+  const std::int64_t start = rt::MonotonicNanos();
+  const std::int64_t deadline = start + static_cast<std::int64_t>(timeout_s * 1e9);
+  while (true) {
+    bool all = true;
+    for (auto& host : buses_) {
+      host->Poll();
+      all = all && host->SilentBoards().empty();
+    }
+    const std::int64_t now = rt::MonotonicNanos();
+    wait.waited_ns = now - start;
+    if (all) return wait;
+    if (now >= deadline) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  for (auto& host : buses_) {
+    for (int address : host->SilentBoards()) {
+      std::string joints;
+      for (const JointConfig* j : host->joints()) {
+        if (j->board == address) joints += (joints.empty() ? "" : ", ") + j->name;
+      }
+      wait.silent += fmt::format("{}{} board {} ({})", wait.silent.empty() ? "" : "; ",
+                                 host->config().interface, address, joints);
+    }
+  }
+  return wait;
 }
 
 CanJointGroup* CanRobot::can_group(std::string_view name) const {

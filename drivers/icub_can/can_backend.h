@@ -75,6 +75,15 @@ class CanJointGroup final : public hal::JointGroup {
   std::uint64_t command_cycles_{0};
 };
 
+/// What CanRobot::WaitForBoards found.
+struct BoardWait {
+  std::size_t boards{0};      ///< the boards waited for
+  std::int64_t waited_ns{0};  ///< until every one was heard, or the bound
+  /// The boards not heard within the bound ("vcan0 board 3 (r_elbow, r_wrist_prosup)", "; "
+  /// between them); empty when every one was.
+  std::string silent;
+};
+
 /// Makes the endpoint of one bus (RawSocket on `bus.interface` by default).
 using BusFactory = std::function<std::unique_ptr<socketcan::Bus>(const BusConfig& bus)>;
 std::unique_ptr<socketcan::Bus> OpenSocketCan(const BusConfig& bus);
@@ -90,6 +99,14 @@ class CanRobot final : public hal::Robot {
 
   /// Flushes the TX queues (the boards run their own loops; nothing to advance).
   void Step(std::int64_t period_ns) override;
+  /// The boards of every bus.
+  std::size_t num_boards() const;
+  /// Outside the loop, just before its first cycle (it blocks): polls every bus until no
+  /// board is silent, for at most startup_timeout_s, so that a loop does not start on a board
+  /// still coming up, nor on the backlog queued since the open sequence (read oldest first,
+  /// it makes a board look silent). The boards still silent after the bound are named.
+  BoardWait WaitForBoards();
+  double startup_timeout_s() const { return startup_timeout_s_; }
 
   std::size_t num_buses() const { return buses_.size(); }
   HostBus& host_bus(std::size_t i) { return *buses_[i]; }
@@ -98,6 +115,7 @@ class CanRobot final : public hal::Robot {
  private:
   std::vector<std::unique_ptr<HostBus>> buses_;
   std::vector<CanJointGroup*> groups_;
+  double startup_timeout_s_;
 };
 
 /// Registers "can" and "replay" with hal::Robots(). Options are located in errors by the

@@ -302,6 +302,17 @@ bool HostBus::WaitForMode(const JointConfig& joint, std::uint8_t mode_byte, std:
   return ok;
 }
 
+std::vector<int> HostBus::SilentBoards() const {
+  std::vector<int> silent;
+  for (int address : UsedAddresses(config_)) {
+    const BoardState& b = boards_[static_cast<std::size_t>(address)];
+    if (b.last_position_ns == 0 || last_poll_ns_ - b.last_position_ns > b.silence_window_ns) {
+      silent.push_back(address);
+    }
+  }
+  return silent;
+}
+
 bool HostBus::WaitForPositions(std::int64_t since_ns, double timeout_s, std::string* missing) {
   Lock();
   const std::int64_t deadline = rt::MonotonicNanos() + SecondsToNanos(timeout_s);

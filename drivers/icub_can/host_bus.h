@@ -115,6 +115,9 @@ class HostBus {
   /// axis (true), or until `deadline_ns`.
   bool WaitForMode(const JointConfig& joint, std::uint8_t mode_byte, std::int64_t since_ns,
                    std::int64_t deadline_ns);
+  /// The configured boards (addresses) whose last POSITION broadcast is older than their
+  /// silence window at the last Poll, or that sent none.
+  std::vector<int> SilentBoards() const;
   /// Waits until every configured board has sent POSITION after `since_ns` (monotonic).
   bool WaitForPositions(std::int64_t since_ns, double timeout_s, std::string* missing);
 

@@ -312,6 +312,42 @@ TEST_P(Boards, ASilencedBoardIsDetectedWithinItsWindow) {
       << "the board talks again";
 }
 
+// cubreachd's start (CanRobot::WaitForBoards, before the loop's first cycle): a board that
+// falls silent after the open sequence and speaks again later is waited for, so that the first
+// cycle does not find it silent; one that never speaks again is named after the bound.
+TEST_P(Boards, TheStartupWaitWaitsForABoardThatComesLate) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot robot(CanBackendOptions{rig.buses(), 30.0}, rig.HostFactory());
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  rig.boards().SilenceBoard("vcan0", 2, true);
+  ASSERT_TRUE(Eventually([&] { return (ReadAll(arm).faults[2] & hal::kFaultSilent) != 0; }));
+  // The board comes back while the wait runs (the wait's bound is far beyond it).
+  std::thread late([&] {
+    std::this_thread::sleep_for(100ms);
+    rig.boards().SilenceBoard("vcan0", 2, false);
+  });
+  const BoardWait wait = robot.WaitForBoards();
+  late.join();
+  EXPECT_EQ(wait.silent, "") << "every board was heard";
+  EXPECT_EQ(wait.boards, robot.num_boards());
+  EXPECT_GT(wait.boards, 0u);
+  EXPECT_GE(wait.waited_ns, 100'000'000) << "returned before the board spoke again";
+  const hal::JointState state = ReadAll(arm);
+  EXPECT_EQ(state.faults[2] & hal::kFaultSilent, 0u) << "the first read after the wait";
+}
+
+TEST_P(Boards, TheStartupWaitNamesABoardThatNeverSpeaks) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot robot(CanBackendOptions{rig.buses(), 0.2}, rig.HostFactory());
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  rig.boards().SilenceBoard("vcan0", 2, true);
+  ASSERT_TRUE(Eventually([&] { return (ReadAll(arm).faults[2] & hal::kFaultSilent) != 0; }));
+  const BoardWait wait = robot.WaitForBoards();
+  EXPECT_EQ(wait.silent, "vcan0 board 2 (r_shoulder_yaw, r_elbow)");
+  EXPECT_GE(wait.waited_ns, 200'000'000) << "gave up before its bound";
+  rig.boards().SilenceBoard("vcan0", 2, false);
+}
+
 // The check above against a slowed detection (a window of 12 periods, 60 ms, where 15 ms is
 // claimed): it must be rejected. A read lands in the 45 ms between the claimed window and the
 // slowed one unless the machine stalls the reader for all of it, so one of three silences is
