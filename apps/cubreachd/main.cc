@@ -83,9 +83,10 @@ void WaitForBoards(hal::Robot& robot, const std::vector<hal::JointGroup*>& group
       spdlog::info("cubreachd: all {} boards heard after {:.0f} ms", wait.boards,
                    static_cast<double>(wait.waited_ns) * 1e-6);
     } else {
-      spdlog::error("cubreachd: no broadcast within {:.0f} ms (robot.options.startup_timeout_s) "
-                    "from {}: the loop starts in FAULT",
-                    timeout_ms, wait.silent);
+      spdlog::error(
+          "cubreachd: no broadcast within {:.0f} ms (robot.options.startup_timeout_s) "
+          "from {}: the loop starts in FAULT",
+          timeout_ms, wait.silent);
     }
   }
   hal::FaultMask faults = hal::kNoFault;
