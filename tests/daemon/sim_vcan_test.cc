@@ -201,10 +201,10 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   });
   ASSERT_TRUE(ready) << status.dump() << "\n" << daemon.err() << "\n" << sim.err();
 
-  // `cubreach ctl hold`, until the daemon takes it: its first cycle after enabling the groups
-  // may find only a stale backlog of broadcasts in the sockets (FAULT at cycle 0, silent), and
-  // under user-mode Linux on a loaded machine a board can look silent for a cycle or two;
-  // hold leaves FAULT only once its cause has gone.
+  // `cubreach ctl hold`, until the daemon takes it: the daemon starts only once every board
+  // has broadcast (CanRobot::WaitForBoards), but under user-mode Linux on a loaded machine a
+  // board can still look silent for a cycle or two; hold leaves FAULT only once its cause has
+  // gone.
   const auto hold = [&] {
     std::string out, err;
     int code = -1;
