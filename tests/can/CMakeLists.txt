@@ -64,11 +64,12 @@ cubreach_add_vcan_test(can_boards_tests
 # Rig of each test runs for a second or so. Its boards are threads that emulate the firmware's
 # 1 ms tick: at SCHED_RR where permitted (tests/support/run-realtime.sh), as in the guest, so that
 # a busy host does not make their rhythm slip (the CAN-vs-direct RMS went from 0.0005 to 0.028
-# rad beside two busy loops at normal priority).
+# rad beside two busy loops at normal priority), and alone (RUN_SERIAL): beside the simulator's
+# learning test (ODE and llvmpipe) it reached 0.015-0.026 rad even at SCHED_RR.
 add_test(NAME can_boards_memory_tests
          COMMAND ${PROJECT_SOURCE_DIR}/tests/support/run-realtime.sh
                  $<TARGET_FILE:can_boards_tests> --gtest_color=no --gtest_filter=Memory/*)
-set_tests_properties(can_boards_memory_tests PROPERTIES LABELS "can;timing" TIMEOUT 120
+set_tests_properties(can_boards_memory_tests PROPERTIES LABELS "can;timing" TIMEOUT 120 RUN_SERIAL TRUE
                      WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
                      FAIL_REGULAR_EXPRESSION "${CUBREACH_NO_TEST_RAN}")
 
