@@ -5,6 +5,9 @@
 #include <limits>
 #include <set>
 
+#include "core/config_checks.h"
+#include "drivers/icub_can/protocol.h"
+
 namespace cubreach::icub_can {
 
 std::uint32_t BroadcastConfig::Mask() const {
@@ -73,6 +76,17 @@ std::vector<int> UsedAddresses(const BusConfig& bus) {
 namespace cubreach::config {
 using namespace icub_can;
 
+namespace {
+// A bus addresses boards 1..14, two axes each (the iCub CAN protocol's address range); the
+// (board, axis) pairs of a bus are distinct, so it has at most 28 joints, hence groups.
+constexpr std::size_t kBoardsPerBus = kMaxBoardAddress - kMinBoardAddress + 1;
+constexpr std::size_t kJointsPerBus = 2 * kBoardsPerBus;
+constexpr MaxSize kMaxBoards{kBoardsPerBus, "CAN addresses 1..14"};
+constexpr MaxSize kMaxJoints{kJointsPerBus, "14 CAN addresses, 2 axes each"};
+// One bus per limb on the iCub (5 or 6); twice that leaves room without taking 4096.
+constexpr MaxSize kMaxBuses{16, "buses of one robot"};
+}  // namespace
+
 void Schema<PidGains>::Describe(Fields<PidGains>* f) {
   f->Add("kp", &PidGains::kp, "Proportional gain (SET_P_GAIN)");
   f->Add("kd", &PidGains::kd, "Derivative gain (SET_D_GAIN)");
@@ -118,7 +132,8 @@ void Schema<JointConfig>::Describe(Fields<JointConfig>* f) {
 }
 
 void Schema<GroupConfig>::Describe(Fields<GroupConfig>* f) {
-  f->Add("joints", &GroupConfig::joints, "The group's joints in order", NonEmpty{}, Required{});
+  f->Add("joints", &GroupConfig::joints, "The group's joints in order", NonEmpty{}, kMaxJoints,
+         Required{});
 }
 
 void Schema<BroadcastConfig>::Describe(Fields<BroadcastConfig>* f) {
@@ -145,8 +160,9 @@ void Schema<BoardConfig>::Describe(Fields<BoardConfig>* f) {
 
 void Schema<BusConfig>::Describe(Fields<BusConfig>* f) {
   f->Add("interface", &BusConfig::interface, "SocketCAN interface (can0, vcan0, ...)", NonEmpty{});
-  f->Add("groups", &BusConfig::groups, "Joint groups on this bus, by name", NonEmpty{}, Required{});
-  f->Add("boards", &BusConfig::boards, "Board types by address (default mc4)");
+  f->Add("groups", &BusConfig::groups, "Joint groups on this bus, by name", NonEmpty{}, kMaxJoints,
+         Required{});
+  f->Add("boards", &BusConfig::boards, "Board types by address (default mc4)", kMaxBoards);
   f->Add("broadcast", &BusConfig::broadcast, "Broadcast policy of every board");
   f->Add("command_period_s", &BusConfig::command_period_s,
          "Set-points go out once per this period [s]", Range{0.0005, 1.0});
@@ -197,7 +213,7 @@ void Schema<BusConfig>::Describe(Fields<BusConfig>* f) {
 
 void Schema<CanBackendOptions>::Describe(Fields<CanBackendOptions>* f) {
   f->Add("buses", &CanBackendOptions::buses, "CAN buses and the joints on each", NonEmpty{},
-         Required{});
+         kMaxBuses, Required{});
   f->Add("startup_timeout_s", &CanBackendOptions::startup_timeout_s,
          "Before the daemon's first cycle, wait at most this long for every board's broadcast "
          "[s]",
@@ -224,8 +240,9 @@ void Schema<ReplayBackendOptions>::Describe(Fields<ReplayBackendOptions>* f) {
          Required{});
   f->Add("rate", &ReplayBackendOptions::rate, "Playback speed (2 = twice as fast)", Positive{});
   f->Add("loop", &ReplayBackendOptions::loop, "Start again at the end");
-  f->Add("buses", &ReplayBackendOptions::buses, "The buses as recorded (interface names select "
-         "the log's lines)", NonEmpty{}, Required{});
+  f->Add("buses", &ReplayBackendOptions::buses,
+         "The buses as recorded (interface names select the log's lines)", NonEmpty{}, kMaxBuses,
+         Required{});
 }
 
 }  // namespace cubreach::config

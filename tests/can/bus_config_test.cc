@@ -8,6 +8,10 @@
 #include <fstream>
 #include <stdexcept>
 #include <string>
+#include <tuple>
+#include <utility>
+
+#include <fmt/format.h>
 
 #include "core/config_schema.h"
 #include "drivers/icub_can/bus_config.h"
@@ -120,6 +124,88 @@ TEST(BusConfigSchema, LoadsAndLocatesErrors) {
   std::string no_position = kBus;
   no_position += "broadcast: {position: false}\n";
   EXPECT_THROW(config::LoadString<BusConfig>(no_position, "bus.yaml"), config::ConfigError);
+}
+
+// `n` joints on distinct (board, axis) pairs, as long as there are enough of them.
+std::string Joints(int n, const std::string& prefix = "j") {
+  std::string out;
+  for (int i = 0; i < n; ++i) {
+    out += fmt::format("      - {{name: {}{}, board: {}, axis: {}, encoder: 11.375}}\n", prefix, i,
+                       1 + (i / 2) % 14, i % 2);
+  }
+  return out;
+}
+
+// Loads `yaml` and returns the error's key and message, or "" when it loads.
+template <typename T>
+std::pair<std::string, std::string> LoadError(const std::string& yaml) {
+  try {
+    config::LoadString<T>(yaml, "bus.yaml");
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), "bus.yaml");
+    EXPECT_GT(e.line(), 0);
+    return {e.key(), e.message()};
+  }
+  return {};
+}
+
+TEST(BusConfigSchema, ListsAreBoundedByTheProtocol) {
+  // Joints of a group: 14 addresses × 2 axes.
+  const auto group = [](int n) { return "groups:\n  arm:\n    joints:\n" + Joints(n); };
+  EXPECT_EQ(LoadError<BusConfig>(group(28)).first, "");
+  auto [key, message] = LoadError<BusConfig>(group(29));
+  EXPECT_EQ(key, "groups.arm.joints");
+  EXPECT_NE(message.find("at most 28 entries (14 CAN addresses, 2 axes each), got 29"),
+            std::string::npos)
+      << message;
+
+  // Groups of a bus: each has a joint of its own.
+  const auto groups = [](int n) {
+    std::string yaml = "groups:\n";
+    for (int g = 0; g < n; ++g) {
+      yaml += fmt::format("  g{}:\n    joints:\n", g) +
+              fmt::format("      - {{name: j{}, board: {}, axis: {}, encoder: 11.375}}\n", g,
+                          1 + (g / 2) % 14, g % 2);
+    }
+    return yaml;
+  };
+  EXPECT_EQ(LoadError<BusConfig>(groups(28)).first, "");
+  std::tie(key, message) = LoadError<BusConfig>(groups(29));
+  EXPECT_EQ(key, "groups");
+  EXPECT_NE(message.find("at most 28 entries"), std::string::npos) << message;
+
+  // Boards: addresses 1..14.
+  const auto boards = [&](int n) {
+    std::string yaml = group(1) + "boards:\n";
+    for (int b = 0; b < n; ++b) yaml += fmt::format("  - {{address: {}, type: bll}}\n", 1 + b % 14);
+    return yaml;
+  };
+  EXPECT_EQ(LoadError<BusConfig>(boards(14)).first, "");
+  std::tie(key, message) = LoadError<BusConfig>(boards(15));
+  EXPECT_EQ(key, "boards");
+  EXPECT_NE(message.find("at most 14 entries (CAN addresses 1..14), got 15"), std::string::npos)
+      << message;
+
+  // Buses of the backend and of a replay.
+  const auto buses = [](int n) {
+    std::string yaml = "buses:\n";
+    for (int b = 0; b < n; ++b) {
+      yaml += fmt::format(
+          "  - interface: vcan{}\n    groups:\n      g{}:\n        joints:\n"
+          "          - {{name: j{}, board: 1, axis: 0, encoder: 11.375}}\n",
+          b, b, b);
+    }
+    return yaml;
+  };
+  EXPECT_EQ(LoadError<CanBackendOptions>(buses(16)).first, "");
+  std::tie(key, message) = LoadError<CanBackendOptions>(buses(17));
+  EXPECT_EQ(key, "buses");
+  EXPECT_NE(message.find("at most 16 entries (buses of one robot), got 17"), std::string::npos)
+      << message;
+  EXPECT_EQ(LoadError<ReplayBackendOptions>("log: x.log\n" + buses(16)).first, "");
+  std::tie(key, message) = LoadError<ReplayBackendOptions>("log: x.log\n" + buses(17));
+  EXPECT_EQ(key, "buses");
+  EXPECT_NE(message.find("at most 16 entries"), std::string::npos) << message;
 }
 
 TEST(BusLoadCheck, ArmAtTwoHundredHertzFitsWithTheFigures) {

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "core/config_checks.h"
+
 namespace cubreach::config {
 namespace {
 
@@ -32,6 +34,11 @@ struct Outer {
 struct WithRequired {
   std::string id{};
   int value{0};
+};
+
+struct Sized {
+  std::vector<int> values{};
+  std::map<std::string, int> named{};
 };
 
 }  // namespace
@@ -65,6 +72,13 @@ struct Schema<Outer> {
       if (o.lo < o.hi) return std::nullopt;
       return Problem{"hi", "expected hi > lo"};
     });
+  }
+};
+template <>
+struct Schema<Sized> {
+  static void Describe(Fields<Sized>* f) {
+    f->Add("values", &Sized::values, "Values", MaxSize{3, "three slots"});
+    f->Add("named", &Sized::named, "Named values", MaxSize{2, "two names"});
   }
 };
 template <>
@@ -222,6 +236,28 @@ INSTANTIATE_TEST_SUITE_P(
                 "expected a value in [0, 10]"},
         BadCase{"integer too large", "count: 99999999999\n", 1, 8, "count", "does not fit"},
         BadCase{"top level not a mapping", "- 1\n- 2\n", 1, 1, "", "expected a mapping"}));
+
+TEST(ConfigSchema, MaxSizeRefusesAListOrMappingPastItsBoundAndSaysWhy) {
+  const Sized at_bound = LoadString<Sized>("values: [1, 2, 3]\nnamed: {a: 1, b: 2}\n", "s.yaml");
+  EXPECT_EQ(at_bound.values.size(), 3u);
+  EXPECT_EQ(at_bound.named.size(), 2u);
+  try {
+    (void)LoadString<Sized>("named: {}\nvalues: [1, 2, 3, 4]\n", "s.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.file(), "s.yaml");
+    EXPECT_EQ(e.line(), 2);
+    EXPECT_EQ(e.key(), "values");
+    EXPECT_EQ(e.message(), "expected at most 3 entries (three slots), got 4") << e.what();
+  }
+  try {
+    (void)LoadString<Sized>("named: {a: 1, b: 2, c: 3}\n", "s.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "named");
+    EXPECT_EQ(e.message(), "expected at most 2 entries (two names), got 3") << e.what();
+  }
+}
 
 TEST(ConfigSchema, MissingRequiredKeyIsNamed) {
   try {
