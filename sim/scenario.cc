@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "core/config_checks.h"
 #include "sim/environment.h"
 #include "sim/ode_util.h"
 #include "sim/robot_model.h"
@@ -599,7 +600,10 @@ void Schema<Scenario>::Describe(Fields<Scenario>* f) {
   f->Add("floor", &Scenario::floor, "The floor");
   f->Add("table", &Scenario::table, "The table");
   f->Add("ball", &Scenario::ball, "The ball");
-  f->Add("objects", &Scenario::objects, "Extra objects");
+  // Each object is a body that the placement check (pairwise, through ODE) and every step
+  // collide with the others: 64 is ample for a table scene and keeps that check short.
+  f->Add("objects", &Scenario::objects, "Extra objects (at most 64)",
+         MaxSize{64, "bodies of a table scene"});
   f->Add("lighting", &Scenario::lighting, "Ambient and directional lights");
   f->Add("cameras", &Scenario::cameras, "The eye cameras");
   f->Add("world_camera", &Scenario::world_camera, "The world-view camera for reports");

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "sim/world.h"
@@ -160,6 +161,27 @@ TEST(Scenario, BadValuesNameFileLineAndKey) {
     EXPECT_EQ(e.line(), c.line);
     EXPECT_NE(std::string(e.what()).find(c.words), std::string::npos) << e.what();
   }
+}
+
+TEST(Scenario, AtMost64Objects) {
+  // Small spheres on a grid far from the robot, the table and each other.
+  const auto objects = [](int n) {
+    std::string text = "objects:\n";
+    for (int i = 0; i < n; ++i) {
+      text += fmt::format(
+          "  - {{name: o{}, shape: sphere, size: [0.01], fixed: true, position: [{}, {}, 0.5]}}\n",
+          i, 2.0 + 0.1 * (i % 8), 2.0 + 0.1 * (i / 8));
+    }
+    return text;
+  };
+  EXPECT_EQ(LoadScenarioString(objects(64), "many.yaml").objects.size(), 64u);
+  const config::ConfigError e = LoadError(objects(65));
+  EXPECT_EQ(e.file(), "bad.yaml");
+  EXPECT_EQ(e.key(), "objects");
+  EXPECT_EQ(e.line(), 2);
+  EXPECT_NE(std::string(e.what()).find("at most 64 entries (bodies of a table scene), got 65"),
+            std::string::npos)
+      << e.what();
 }
 
 TEST(Scenario, AMissingFileIsAClearError) {
