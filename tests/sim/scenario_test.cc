@@ -184,6 +184,30 @@ TEST(Scenario, AtMost64Objects) {
       << e.what();
 }
 
+TEST(Scenario, AtMost16MarkersAnd4Lights) {
+  const auto markers = [](int n) {
+    std::string text = "robot:\n  markers:\n";
+    for (int i = 0; i < n; ++i) {
+      text += fmt::format("    - {{name: m{}, position: [0, 0, {}]}}\n", i, 0.001 * i);
+    }
+    return text;
+  };
+  EXPECT_EQ(LoadScenarioString(markers(16), "markers.yaml").robot.markers.size(), 16u);
+  config::ConfigError e = LoadError(markers(17));
+  EXPECT_EQ(e.key(), "robot.markers");
+  EXPECT_NE(std::string(e.what()).find("at most 16 markers"), std::string::npos) << e.what();
+
+  const auto lights = [](int n) {
+    std::string text = "lighting:\n  lights:\n";
+    for (int i = 0; i < n; ++i) text += "    - {direction: [0, 0, 1]}\n";
+    return text;
+  };
+  EXPECT_EQ(LoadScenarioString(lights(4), "lights.yaml").lighting.lights.size(), 4u);
+  e = LoadError(lights(5));
+  EXPECT_EQ(e.key(), "lighting.lights");
+  EXPECT_NE(std::string(e.what()).find("at most 4 lights, got 5"), std::string::npos) << e.what();
+}
+
 TEST(Scenario, AMissingFileIsAClearError) {
   try {
     LoadScenario("/nonexistent/scenario.yaml");
