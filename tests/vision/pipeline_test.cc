@@ -321,5 +321,24 @@ TEST(Pipeline, ConfigLoadsFromYamlWithLocatedErrors) {
   }
 }
 
+TEST(Pipeline, ConfigHoldsAtMostKMaxObjects) {
+  const auto objects = [](int n) {
+    std::string text = "objects:\n";
+    for (int i = 0; i < n; ++i) text += "  - color: ball\n";
+    return text;
+  };
+  EXPECT_EQ(config::LoadString<PipelineConfig>(objects(kMaxObjects), "vision.yaml").objects.size(),
+            static_cast<std::size_t>(kMaxObjects));
+  try {
+    config::LoadString<PipelineConfig>(objects(kMaxObjects + 1), "vision.yaml");
+    FAIL();
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), "vision.yaml");
+    EXPECT_EQ(e.key(), "objects");
+    EXPECT_EQ(e.line(), 2);
+    EXPECT_NE(e.message().find("9 objects; at most 8"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace cubreach::vision
