@@ -7,6 +7,8 @@
 
 #include <fmt/format.h>
 
+#include "core/config_checks.h"
+
 namespace cubreach::hal::fake {
 
 namespace {
@@ -186,7 +188,10 @@ void Schema<FakeGroupOptions>::Describe(Fields<FakeGroupOptions>* f) {
 }
 
 void Schema<FakeRobotOptions>::Describe(Fields<FakeRobotOptions>* f) {
-  f->Add("groups", &FakeRobotOptions::groups, "Joint groups by name", NonEmpty{});
+  // cubreachd monitors, and so runs, at most control::kMaxMonitoredGroups (8) groups; hal cannot
+  // see control, so tests/hal/fake_robot_test.cc ties the two figures.
+  f->Add("groups", &FakeRobotOptions::groups, "Joint groups by name (at most 8)", NonEmpty{},
+         MaxSize{8, "groups cubreachd runs"});
   f->Add("cameras", &FakeRobotOptions::cameras, "Provide fake stereo cameras");
 }
 }  // namespace cubreach::config

@@ -3,7 +3,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 #include <vector>
+
+#include <fmt/format.h>
+
+#include "control/safety/fault_monitor.h"
+#include "core/config_schema.h"
 
 namespace cubreach::hal::fake {
 namespace {
@@ -42,6 +48,28 @@ TEST(FakeRobot, PositionModeMovesAtTheReferenceSpeed) {
   arm->Read(&state);
   EXPECT_NEAR(state.position[0], 0.2, 1e-9);
   EXPECT_NEAR(state.velocity[0], 0.2, 1e-9);
+}
+
+TEST(FakeRobot, OptionsHoldAtMostTheGroupsTheDaemonMonitors) {
+  const auto groups = [](int n) {
+    std::string text = "groups:\n";
+    for (int g = 0; g < n; ++g) text += fmt::format("  g{}: {{num_joints: 2}}\n", g);
+    return text;
+  };
+  constexpr int kMax = control::kMaxMonitoredGroups;
+  EXPECT_EQ(config::LoadString<FakeRobotOptions>(groups(kMax), "fake.yaml").groups.size(),
+            static_cast<std::size_t>(kMax));
+  try {
+    config::LoadString<FakeRobotOptions>(groups(kMax + 1), "fake.yaml");
+    FAIL();
+  } catch (const config::ConfigError& e) {
+    EXPECT_EQ(e.file(), "fake.yaml");
+    EXPECT_EQ(e.line(), 2);
+    EXPECT_EQ(e.key(), "groups");
+    EXPECT_EQ(
+        e.message(),
+        fmt::format("expected at most {} entries (groups cubreachd runs), got {}", kMax, kMax + 1));
+  }
 }
 
 TEST(FakeRobot, RejectsNanAndWrongSizes) {
