@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "sim/world.h"
@@ -160,6 +161,51 @@ TEST(Scenario, BadValuesNameFileLineAndKey) {
     EXPECT_EQ(e.line(), c.line);
     EXPECT_NE(std::string(e.what()).find(c.words), std::string::npos) << e.what();
   }
+}
+
+TEST(Scenario, AtMost64Objects) {
+  // Small spheres on a grid far from the robot, the table and each other.
+  const auto objects = [](int n) {
+    std::string text = "objects:\n";
+    for (int i = 0; i < n; ++i) {
+      text += fmt::format(
+          "  - {{name: o{}, shape: sphere, size: [0.01], fixed: true, position: [{}, {}, 0.5]}}\n",
+          i, 2.0 + 0.1 * (i % 8), 2.0 + 0.1 * (i / 8));
+    }
+    return text;
+  };
+  EXPECT_EQ(LoadScenarioString(objects(64), "many.yaml").objects.size(), 64u);
+  const config::ConfigError e = LoadError(objects(65));
+  EXPECT_EQ(e.file(), "bad.yaml");
+  EXPECT_EQ(e.key(), "objects");
+  EXPECT_EQ(e.line(), 2);
+  EXPECT_NE(std::string(e.what()).find("at most 64 entries (bodies of a table scene), got 65"),
+            std::string::npos)
+      << e.what();
+}
+
+TEST(Scenario, AtMost16MarkersAnd4Lights) {
+  const auto markers = [](int n) {
+    std::string text = "robot:\n  markers:\n";
+    for (int i = 0; i < n; ++i) {
+      text += fmt::format("    - {{name: m{}, position: [0, 0, {}]}}\n", i, 0.001 * i);
+    }
+    return text;
+  };
+  EXPECT_EQ(LoadScenarioString(markers(16), "markers.yaml").robot.markers.size(), 16u);
+  config::ConfigError e = LoadError(markers(17));
+  EXPECT_EQ(e.key(), "robot.markers");
+  EXPECT_NE(std::string(e.what()).find("at most 16 markers"), std::string::npos) << e.what();
+
+  const auto lights = [](int n) {
+    std::string text = "lighting:\n  lights:\n";
+    for (int i = 0; i < n; ++i) text += "    - {direction: [0, 0, 1]}\n";
+    return text;
+  };
+  EXPECT_EQ(LoadScenarioString(lights(4), "lights.yaml").lighting.lights.size(), 4u);
+  e = LoadError(lights(5));
+  EXPECT_EQ(e.key(), "lighting.lights");
+  EXPECT_NE(std::string(e.what()).find("at most 4 lights, got 5"), std::string::npos) << e.what();
 }
 
 TEST(Scenario, AMissingFileIsAClearError) {
