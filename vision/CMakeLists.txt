@@ -5,7 +5,6 @@
 cubreach_add_library(vision
   SOURCES
     blob.cc
-    calibration_io.cc
     color_database.cc
     color_model.cc
     detection.cc

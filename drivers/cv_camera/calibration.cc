@@ -4,7 +4,7 @@
 
 #include <fmt/format.h>
 
-#include "vision/calibration_io.h"
+#include "drivers/cv_camera/calibration_file.h"
 
 namespace cubreach::cv_camera {
 
@@ -22,7 +22,7 @@ hal::CameraIntrinsics EyeIntrinsics(const std::filesystem::path& file, hal::Eye 
     return k;
   }
   const hal::CameraIntrinsics k =
-      vision::LoadCameraIntrinsics(file, eye, std::make_pair(image_size.width, image_size.height));
+      LoadCameraIntrinsics(file, eye, std::make_pair(image_size.width, image_size.height));
   if (k.width != image_size.width || k.height != image_size.height) {
     throw std::runtime_error(fmt::format(
         "{}: calibrated at {}x{}, but the {} camera gives {}x{} images", file.string(), k.width,

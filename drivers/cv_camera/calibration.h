@@ -2,7 +2,7 @@
 
 /// @file
 /// The intrinsics of a camera backend's eyes: from an OpenCV calibration file when one is
-/// given (vision/calibration_io.h reads the formats), else the iCub's nominal ones scaled to
+/// given (calibration_file.h reads the formats), else the iCub's nominal ones scaled to
 /// the image size.
 
 #include <filesystem>

@@ -6,6 +6,12 @@ cubreach_add_test(cv_camera_tests LABELS camera timing
   DEPS cubreach::cv_camera cubreach::vision opencv_imgcodecs
   TIMEOUT 60)
 
+# The calibration files the `opencv` and `files` backends read.
+cubreach_add_test(cv_camera_calibration_tests LABELS camera
+  SOURCES calibration_file_test.cc
+  DEPS cubreach::cv_camera cubreach::vision opencv_core
+  TIMEOUT 60)
+
 # `cubreach camera grab --config` as a process (label apps: it needs the whole command line).
 if(TARGET cubreach)
   cubreach_add_test(camera_grab_verb_tests LABELS apps

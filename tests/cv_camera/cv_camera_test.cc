@@ -15,7 +15,7 @@
 #include "hal/backend_registry.h"
 #include "rt/clock.h"
 #include "tests/support/temp_dir.h"
-#include "vision/calibration_io.h"
+#include "drivers/cv_camera/calibration_file.h"
 
 namespace cubreach::cv_camera {
 namespace {
@@ -185,7 +185,7 @@ TEST(FilesCamera, TakesASimRecordFolderAndTheEyesCalibrations) {
   k.fx = k.fy = 51.5;
   k.cx = 31.0;
   k.cy = 23.5;
-  vision::SaveCameraIntrinsics(dir / "left.yml", k);
+  SaveCameraIntrinsics(dir / "left.yml", k);
   FilesCameraOptions options;
   options.dir = dir;
   options.left_calibration = dir / "left.yml";
@@ -198,7 +198,7 @@ TEST(FilesCamera, TakesASimRecordFolderAndTheEyesCalibrations) {
 
   k.width = 320;
   k.height = 240;
-  vision::SaveCameraIntrinsics(dir / "other-size.yml", k);
+  SaveCameraIntrinsics(dir / "other-size.yml", k);
   options.right_calibration = dir / "other-size.yml";
   try {
     FilesStereoCamera other(options);
@@ -259,7 +259,7 @@ TEST(OpencvCamera, AnEyeOfAnotherSizeThanItsCalibrationIsRefused) {
   const fs::path dir = test_support::FreshTempDir("cvcam", "opencv-size");
   WritePairs(dir, 0, 2);
   hal::CameraIntrinsics k;  // calibrated at 320x240
-  vision::SaveCameraIntrinsics(dir / "left.yml", k);
+  SaveCameraIntrinsics(dir / "left.yml", k);
   OpencvCameraOptions options;
   options.left = (dir / "%06d_left.png").string();
   options.right = (dir / "%06d_right.png").string();

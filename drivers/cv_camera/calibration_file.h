@@ -22,7 +22,7 @@
 
 #include "hal/stereo_camera.h"
 
-namespace cubreach::vision {
+namespace cubreach::cv_camera {
 
 /// A calibration file that cannot be used; what() names the file and the key.
 class CalibrationError : public std::runtime_error {
@@ -46,4 +46,4 @@ Eigen::Isometry3d LoadStereoExtrinsics(const std::filesystem::path& path);
 /// Writes intrinsics in the single-camera format (for tests and tools), atomically.
 void SaveCameraIntrinsics(const std::filesystem::path& path, const hal::CameraIntrinsics& k);
 
-}  // namespace cubreach::vision
+}  // namespace cubreach::cv_camera

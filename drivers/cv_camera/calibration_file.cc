@@ -1,4 +1,4 @@
-#include "vision/calibration_io.h"
+#include "drivers/cv_camera/calibration_file.h"
 
 #include <cmath>
 #include <initializer_list>
@@ -9,7 +9,7 @@
 
 #include "core/atomic_file.h"
 
-namespace cubreach::vision {
+namespace cubreach::cv_camera {
 
 namespace {
 
@@ -181,4 +181,4 @@ void SaveCameraIntrinsics(const std::filesystem::path& path, const hal::CameraIn
   files::WriteFileAtomically(path, fs.releaseAndGetString());
 }
 
-}  // namespace cubreach::vision
+}  // namespace cubreach::cv_camera
