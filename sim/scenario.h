@@ -186,16 +186,6 @@ Scenario LoadScenario(const std::filesystem::path& file);
 /// The same from YAML text; `name` stands for the file in messages.
 Scenario LoadScenarioString(std::string_view text, const std::string& name);
 
-/// A placement problem: the key it concerns ("ball.position", "objects[2].position",
-/// "robot.right_arm_deg") and why.
-struct PlacementProblem {
-  std::string key;
-  std::string message;
-};
-/// Checks that no object overlaps the robot (at its initial pose), the table, the floor or
-/// another object, and that the robot does not start inside the table.
-std::optional<PlacementProblem> FindPlacementProblem(const Scenario& scenario);
-
 /// The eye cameras' intrinsics (both eyes share them).
 hal::CameraIntrinsics EyeIntrinsics(const EyeCameraConfig& cameras);
 /// The kinematics a scenario's robot uses.

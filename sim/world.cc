@@ -15,6 +15,7 @@
 #include "kinematics/camera.h"
 #include "sim/environment.h"
 #include "sim/ode_util.h"
+#include "sim/placement.h"
 
 namespace cubreach::sim {
 
