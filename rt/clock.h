@@ -1,7 +1,8 @@
 #pragma once
 
 /// @file
-/// CLOCK_MONOTONIC in integer nanoseconds, the time base of the control loop.
+/// CLOCK_MONOTONIC in integer nanoseconds, the time base of the control loop (and
+/// CLOCK_REALTIME, the CAN frames').
 
 #include <time.h>
 
@@ -30,6 +31,13 @@ inline timespec ToTimespec(std::int64_t nanos) {
 inline std::int64_t MonotonicNanos() {
   timespec t{};
   clock_gettime(CLOCK_MONOTONIC, &t);
+  return ToNanos(t);
+}
+
+/// Now on CLOCK_REALTIME [ns]: the clock the kernel stamps received CAN frames with.
+inline std::int64_t RealtimeNanos() {
+  timespec t{};
+  clock_gettime(CLOCK_REALTIME, &t);
   return ToNanos(t);
 }
 

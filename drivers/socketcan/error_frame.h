@@ -63,6 +63,16 @@ Frame EncodeErrorFrame(const ErrorFrameInfo& info);
 void ApplyErrorFrame(const ErrorFrameInfo& info, std::int64_t stamp_ns, BusState* state,
                      BusStats* stats);
 
+/// Counts one received frame: an error frame goes through ApplyErrorFrame, any other is a
+/// received data frame. Real-time safe.
+inline void CountReceived(const Frame& frame, BusState* state, BusStats* stats) {
+  if (frame.error()) {
+    ApplyErrorFrame(DecodeErrorFrame(frame), frame.stamp_ns, state, stats);
+  } else {
+    ++stats->rx_frames;
+  }
+}
+
 /// "bus-off; controller: RX passive, TX passive; counters TX 130 RX 0" (not real-time).
 std::string DescribeErrorFrame(const ErrorFrameInfo& info);
 

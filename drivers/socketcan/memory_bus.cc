@@ -1,21 +1,12 @@
 #include "drivers/socketcan/memory_bus.h"
 
-#include <time.h>
-
 #include <algorithm>
 #include <chrono>
 
 #include "drivers/socketcan/error_frame.h"
+#include "rt/clock.h"
 
 namespace cubreach::socketcan {
-
-namespace {
-std::int64_t RealtimeNanos() {
-  timespec t{};
-  clock_gettime(CLOCK_REALTIME, &t);
-  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
-}
-}  // namespace
 
 std::unique_ptr<MemoryBus> MemoryBusHub::Connect(const EndpointOptions& options) {
   std::unique_ptr<MemoryBus> endpoint(new MemoryBus(shared_from_this(), options));
@@ -33,7 +24,7 @@ bool MemoryBusHub::Deliver(const MemoryBus* from, const Frame& frame) {
   std::lock_guard lock(mutex_);
   if (!draining_) return false;
   Frame stamped = frame;
-  stamped.stamp_ns = RealtimeNanos();
+  stamped.stamp_ns = rt::RealtimeNanos();
   for (MemoryBus* endpoint : endpoints_) {
     if (endpoint != from) endpoint->Accept(stamped);
   }
@@ -94,11 +85,7 @@ std::size_t MemoryBus::Receive(std::span<Frame> out) {
   while (n < out.size() && !received_.empty()) {
     out[n] = received_.front();
     received_.pop_front();
-    if (out[n].error()) {
-      ApplyErrorFrame(DecodeErrorFrame(out[n]), out[n].stamp_ns, &state_, &stats_);
-    } else {
-      ++stats_.rx_frames;
-    }
+    CountReceived(out[n], &state_, &stats_);
     ++n;
   }
   return n;

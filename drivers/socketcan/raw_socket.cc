@@ -19,6 +19,7 @@
 #include <fmt/format.h>
 
 #include "drivers/socketcan/error_frame.h"
+#include "rt/clock.h"
 
 namespace cubreach::socketcan {
 
@@ -97,11 +98,6 @@ void SetOption(int fd, int level, int name, const void* value, socklen_t size,
   }
 }
 
-std::int64_t RealtimeNanos() {
-  timespec t{};
-  clock_gettime(CLOCK_REALTIME, &t);
-  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
-}
 
 }  // namespace
 
@@ -364,12 +360,8 @@ std::size_t RawSocket::Receive(std::span<Frame> out) {
         }
       }
     }
-    if (f.stamp_ns == 0) f.stamp_ns = RealtimeNanos();
-    if (f.error()) {
-      ApplyErrorFrame(DecodeErrorFrame(f), f.stamp_ns, &state_, &stats_);
-    } else {
-      ++stats_.rx_frames;
-    }
+    if (f.stamp_ns == 0) f.stamp_ns = rt::RealtimeNanos();
+    CountReceived(f, &state_, &stats_);
     ++count;
   }
   return count;

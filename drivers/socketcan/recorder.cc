@@ -1,6 +1,5 @@
 #include "drivers/socketcan/recorder.h"
 
-#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -8,16 +7,9 @@
 #include <system_error>
 
 #include "drivers/socketcan/candump_log.h"
+#include "rt/clock.h"
 
 namespace cubreach::socketcan {
-
-namespace {
-std::int64_t RealtimeNanos() {
-  timespec t{};
-  clock_gettime(CLOCK_REALTIME, &t);
-  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
-}
-}  // namespace
 
 CandumpRecorder::CandumpRecorder(std::filesystem::path path, std::string iface)
     : path_(std::move(path)),
@@ -81,7 +73,7 @@ SendResult RecordingBus::Send(const Frame& frame) {
   const SendResult result = inner_->Send(frame);
   if (result != SendResult::kError) {
     Frame stamped = frame;
-    stamped.stamp_ns = RealtimeNanos();
+    stamped.stamp_ns = rt::RealtimeNanos();
     recorder_->Record(stamped);
   }
   return result;
@@ -89,7 +81,7 @@ SendResult RecordingBus::Send(const Frame& frame) {
 
 BatchResult RecordingBus::SendBatch(std::span<const Frame> frames) {
   const BatchResult result = inner_->SendBatch(frames);
-  const std::int64_t now = RealtimeNanos();
+  const std::int64_t now = rt::RealtimeNanos();
   // Refused frames are not known individually; they are rare and counted by the inner bus.
   const std::size_t recorded = frames.size() - result.errors;
   for (std::size_t i = 0; i < recorded; ++i) {

@@ -43,9 +43,7 @@ SendResult ReplayBus::Send(const Frame&) {
 std::size_t ReplayBus::Receive(std::span<Frame> out) {
   const std::int64_t now = rt::MonotonicNanos();
   if (start_ns_ < 0) start_ns_ = now;
-  timespec real{};
-  clock_gettime(CLOCK_REALTIME, &real);
-  const std::int64_t realtime_now = rt::ToNanos(real);
+  const std::int64_t realtime_now = rt::RealtimeNanos();
   std::size_t n = 0;
   while (n < out.size()) {
     if (next_ == frames_.size()) {
@@ -57,11 +55,7 @@ std::size_t ReplayBus::Receive(std::span<Frame> out) {
     if (due > now) break;
     out[n] = frames_[next_++];
     out[n].stamp_ns = realtime_now - (now - due);
-    if (out[n].error()) {
-      ApplyErrorFrame(DecodeErrorFrame(out[n]), out[n].stamp_ns, &state_, &stats_);
-    } else {
-      ++stats_.rx_frames;
-    }
+    CountReceived(out[n], &state_, &stats_);
     ++n;
   }
   return n;
