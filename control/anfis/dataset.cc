@@ -170,6 +170,10 @@ void ValidateTrainingData(const Dataset& data, int num_params) {
         "fewer membership functions / rules",
         data.source(), data.num_samples(), num_params));
   }
+  CheckNoConstantInput(data);
+}
+
+void CheckNoConstantInput(const Dataset& data) {
   for (int j = 0; j < data.num_inputs(); ++j) {
     const auto [lo, hi] = data.ColumnRange(j);
     if (lo == hi) {

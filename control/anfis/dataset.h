@@ -80,6 +80,10 @@ std::pair<Dataset, Dataset> SplitDataset(const Dataset& data, double check_fract
                                          SplitMode mode = SplitMode::kRandom,
                                          std::uint64_t seed = 1);
 
+/// Throws AnfisError naming the data source and the column when an input column is constant
+/// (it would give membership functions of zero width).
+void CheckNoConstantInput(const Dataset& data);
+
 /// Checks that `data` can train a model with `num_params` modifiable parameters: at least that
 /// many samples and no constant input column. Throws AnfisError naming the data source and the
 /// column.

@@ -312,21 +312,9 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
       w[i] = s;
       scale = std::max(scale, s);
     }
-    double total = 0.0;
-    double peak = 0.0;
     for (int i = 0; i < num_rules_; ++i) w[i] -= scale;
     detail::ExpNonPositiveBatch(w, num_rules_);
-    for (int i = 0; i < num_rules_; ++i) {
-      total += w[i];
-      peak = std::max(peak, w[i]);
-    }
-    ws->last_num_rules_ = num_rules_;
-    ws->last_log_scale_ = scale;
-    ws->last_max_scaled_ = peak;
-    if (!(total > 0.0) || !std::isfinite(total)) return false;
-    const double inv = 1.0 / total;
-    for (int i = 0; i < num_rules_; ++i) w[i] *= inv;
-    return true;
+    return NormaliseFiringStrengths(scale, ws);
   }
   double* le = ws->mf_log_.data();
   double* mul = ws->mf_mul_.data();
@@ -395,7 +383,11 @@ bool Model::Layers123(const double* x, bool want_dx, Workspace* ws) const noexce
       w[i] = p;
     }
   }
-  // Layer 3: normalisation.
+  return NormaliseFiringStrengths(scale, ws);
+}
+
+bool Model::NormaliseFiringStrengths(double scale, Workspace* ws) const noexcept {
+  double* w = ws->normalized_.data();
   double total = 0.0;
   double peak = 0.0;
   for (int i = 0; i < num_rules_; ++i) {

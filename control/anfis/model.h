@@ -223,6 +223,9 @@ class Model {
   template <bool kGradient>
   double Run(const double* x, double* dy_dx, int num_partials, Workspace* ws) const noexcept;
   bool Layers123(const double* x, bool want_dx, Workspace* ws) const noexcept;
+  // Layer 3: w̄ = w / Σ w in place (ws->normalized_), w scaled by exp(−scale). False when the
+  // sum is not positive and finite.
+  bool NormaliseFiringStrengths(double scale, Workspace* ws) const noexcept;
   void RefreshDerived();
 
   std::string name_{"anfis"};

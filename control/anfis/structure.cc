@@ -17,18 +17,6 @@ namespace {
 std::size_t Sz(int v) {
   return static_cast<std::size_t>(v);
 }
-
-void CheckNoConstantInput(const Dataset& data) {
-  for (int j = 0; j < data.num_inputs(); ++j) {
-    const auto [lo, hi] = data.ColumnRange(j);
-    if (lo == hi) {
-      throw AnfisError(fmt::format(
-          "{}: input column {} is constant ({} on every row); it carries no information and "
-          "gives membership functions of zero width — remove it",
-          data.source(), j + 1, lo));
-    }
-  }
-}
 }  // namespace
 
 Model GridPartition(const Dataset& data, const GridOptions& options) {
