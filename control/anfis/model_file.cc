@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "control/anfis/json_reader.h"
 #include "core/atomic_file.h"
 #include "core/config_schema.h"
 
@@ -17,74 +18,11 @@ namespace cubreach::anfis {
 namespace {
 using Json = nlohmann::ordered_json;  // keeps "format" and "version" first
 
-// Reads typed values out of a parsed document, naming the JSON pointer on any error.
-class Reader {
- public:
-  explicit Reader(std::string source) : source_(std::move(source)) {}
+using Reader = JsonReader<ModelFileError>;
 
-  [[noreturn]] void Fail(const std::string& where, const std::string& message) const {
-    throw ModelFileError(fmt::format("{}: {}: {}", source_, where.empty() ? "/" : where, message));
-  }
-  const Json& Member(const Json& obj, const std::string& where, const char* key) const {
-    if (!obj.is_object()) Fail(where, "expected an object");
-    const auto it = obj.find(key);
-    if (it == obj.end()) Fail(where, fmt::format("missing key '{}'", key));
-    return *it;
-  }
-  const Json* Optional(const Json& obj, const char* key) const {
-    const auto it = obj.find(key);
-    return it == obj.end() || it->is_null() ? nullptr : &*it;
-  }
-  double Number(const Json& v, const std::string& where) const {
-    if (!v.is_number()) Fail(where, "expected a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) Fail(where, "the number is not finite");
-    return d;
-  }
-  int Integer(const Json& v, const std::string& where) const {
-    if (!v.is_number_integer()) Fail(where, "expected an integer");
-    const auto i = v.get<std::int64_t>();
-    if (i < -1000000000 || i > 1000000000) Fail(where, "integer out of range");
-    return static_cast<int>(i);
-  }
-  std::string String(const Json& v, const std::string& where) const {
-    if (!v.is_string()) Fail(where, "expected a string");
-    return v.get<std::string>();
-  }
-  const Json& Array(const Json& v, const std::string& where) const {
-    if (!v.is_array()) Fail(where, "expected an array");
-    return v;
-  }
-  std::vector<double> Numbers(const Json& v, const std::string& where) const {
-    Array(v, where);
-    std::vector<double> out;
-    for (std::size_t i = 0; i < v.size(); ++i)
-      out.push_back(Number(v[i], fmt::format("{}/{}", where, i)));
-    return out;
-  }
-  std::pair<double, double> Range(const Json& v, const std::string& where) const {
-    const std::vector<double> r = Numbers(v, where);
-    if (r.size() != 2) Fail(where, "a range is [min, max]");
-    if (r[0] > r[1]) Fail(where, "range min > max");
-    return {r[0], r[1]};
-  }
-
- private:
-  std::string source_;
-};
-
-std::pair<int, int> LineColumn(std::string_view text, std::size_t byte) {
-  int line = 1;
-  int col = 1;
-  for (std::size_t i = 0; i < text.size() && i + 1 < byte; ++i) {
-    if (text[i] == '\n') {
-      ++line;
-      col = 1;
-    } else {
-      ++col;
-    }
-  }
-  return {line, col};
+// The model file's integers (versions, counts, indices) fit an int.
+int Int(const Reader& rd, const Json& v, const std::string& where) {
+  return static_cast<int>(rd.Integer(v, where, -1000000000, 1000000000));
 }
 }  // namespace
 
@@ -169,14 +107,14 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
   if (format != kModelFormat) {
     rd.Fail("/format", fmt::format("'{}' is not a {} file", config::Excerpt(format), kModelFormat));
   }
-  const int version = rd.Integer(rd.Member(doc, "", "version"), "/version");
+  const int version = Int(rd, rd.Member(doc, "", "version"), "/version");
   if (version != kModelFormatVersion) {
     rd.Fail("/version", fmt::format("version {} is not supported (this build reads version {})",
                                     version, kModelFormatVersion));
   }
   ModelSpec spec;
   if (const Json* v = rd.Optional(doc, "name")) spec.name = rd.String(*v, "/name");
-  const int order = rd.Integer(rd.Member(doc, "", "order"), "/order");
+  const int order = Int(rd, rd.Member(doc, "", "order"), "/order");
   if (order != 0 && order != 1) rd.Fail("/order", "the order must be 0 or 1");
   spec.order = order == 0 ? Order::kZero : Order::kFirst;
   const Json& inputs = rd.Array(rd.Member(doc, "", "inputs"), "/inputs");
@@ -224,7 +162,7 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
               fmt::format("{} entries for {} inputs", ante.size(), spec.inputs.size()));
     }
     for (std::size_t j = 0; j < ante.size(); ++j) {
-      const int k = rd.Integer(ante[j], fmt::format("{}/antecedent/{}", w, j));
+      const int k = Int(rd, ante[j], fmt::format("{}/antecedent/{}", w, j));
       if (k < 0 || k > static_cast<int>(spec.inputs[j].mfs.size())) {
         rd.Fail(fmt::format("{}/antecedent/{}", w, j),
                 fmt::format("MF {} does not exist (input {} has {})", k, j + 1,
@@ -261,7 +199,7 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
     };
     auto integer = [&](const char* key, int* dst) {
       if (const Json* v = rd.Optional(pj, key))
-        *dst = rd.Integer(*v, fmt::format("/provenance/{}", key));
+        *dst = Int(rd, *v, fmt::format("/provenance/{}", key));
     };
     auto nums = [&](const char* key, std::vector<double>* dst) {
       if (const Json* v = rd.Optional(pj, key))
@@ -274,7 +212,7 @@ ModelFile ModelFromJson(std::string_view text, const std::string& source) {
       if (!v->is_object()) rd.Fail(w, "expected an object");
       if (const Json* s = rd.Optional(*v, "source")) *src = rd.String(*s, w + "/source");
       if (const Json* s = rd.Optional(*v, "hash")) *hash = rd.String(*s, w + "/hash");
-      if (const Json* s = rd.Optional(*v, "samples")) *samples = rd.Integer(*s, w + "/samples");
+      if (const Json* s = rd.Optional(*v, "samples")) *samples = Int(rd, *s, w + "/samples");
     };
     str("created_by", &p.created_by);
     str("created_utc", &p.created_utc);

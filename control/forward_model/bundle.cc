@@ -24,6 +24,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "control/anfis/json_reader.h"
 #include "control/anfis/model_file.h"
 #include "control/forward_model.h"
 #include "core/atomic_file.h"
@@ -37,79 +38,8 @@ std::size_t Sz(int i) {
   return static_cast<std::size_t>(i);
 }
 
-// Typed reads naming the JSON pointer of a bad value.
-class Reader {
- public:
-  explicit Reader(std::string source) : source_(std::move(source)) {}
-  const std::string& source() const { return source_; }
-
-  [[noreturn]] void Fail(const std::string& where, const std::string& message) const {
-    throw ForwardModelFileError(
-        fmt::format("{}: {}: {}", source_, where.empty() ? "/" : where, message));
-  }
-  const Json& Member(const Json& obj, const std::string& where, const char* key) const {
-    if (!obj.is_object()) Fail(where, "expected an object");
-    const auto it = obj.find(key);
-    if (it == obj.end()) Fail(where, fmt::format("missing key '{}'", key));
-    return *it;
-  }
-  const Json* Optional(const Json& obj, const char* key) const {
-    if (!obj.is_object()) return nullptr;
-    const auto it = obj.find(key);
-    return it == obj.end() || it->is_null() ? nullptr : &*it;
-  }
-  double Number(const Json& v, const std::string& where) const {
-    if (!v.is_number()) Fail(where, "expected a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) Fail(where, "the number is not finite");
-    return d;
-  }
-  std::int64_t Integer(const Json& v, const std::string& where, std::int64_t lo,
-                       std::int64_t hi) const {
-    if (!v.is_number_integer()) Fail(where, "expected an integer");
-    const auto i = v.get<std::int64_t>();
-    if (i < lo || i > hi)
-      Fail(where, fmt::format("expected an integer in [{}, {}], got {}", lo, hi, i));
-    return i;
-  }
-  std::string String(const Json& v, const std::string& where) const {
-    if (!v.is_string()) Fail(where, "expected a string");
-    return v.get<std::string>();
-  }
-  std::vector<double> Numbers(const Json& v, const std::string& where) const {
-    if (!v.is_array()) Fail(where, "expected an array of numbers");
-    std::vector<double> out;
-    for (std::size_t i = 0; i < v.size(); ++i)
-      out.push_back(Number(v[i], fmt::format("{}/{}", where, i)));
-    return out;
-  }
-  template <std::size_t N>
-  std::array<double, N> Fixed(const Json& v, const std::string& where) const {
-    const std::vector<double> values = Numbers(v, where);
-    if (values.size() != N)
-      Fail(where, fmt::format("expected {} numbers, got {}", N, values.size()));
-    std::array<double, N> out{};
-    for (std::size_t i = 0; i < N; ++i) out[i] = values[i];
-    return out;
-  }
-
- private:
-  std::string source_;
-};
-
-std::pair<int, int> LineColumn(std::string_view text, std::size_t byte) {
-  int line = 1;
-  int col = 1;
-  for (std::size_t i = 0; i < text.size() && i + 1 < byte; ++i) {
-    if (text[i] == '\n') {
-      ++line;
-      col = 1;
-    } else {
-      ++col;
-    }
-  }
-  return {line, col};
-}
+using Reader = anfis::JsonReader<ForwardModelFileError>;
+using anfis::LineColumn;
 
 Json SetupToJson(const DatasetHeader& s) {
   Json j;
