@@ -17,6 +17,8 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "core/config_schema.h"
+
 namespace cubreach::anfis {
 
 template <class Error>
@@ -26,6 +28,10 @@ class JsonReader {
 
   explicit JsonReader(std::string source) : source_(std::move(source)) {}
   const std::string& source() const { return source_; }
+
+  /// The document `text` (from `source`); a syntax error says where ("SOURCE:LINE:COLUMN: not
+  /// valid JSON: …"), quoting at most a short excerpt of what nlohmann read.
+  Json Parse(std::string_view text) const;
 
   [[noreturn]] void Fail(const std::string& where, const std::string& message) const {
     throw Error(fmt::format("{}: {}: {}", source_, where.empty() ? "/" : where, message));
@@ -108,6 +114,26 @@ inline std::pair<int, int> LineColumn(std::string_view text, std::size_t byte) {
     }
   }
   return {line, col};
+}
+
+template <class Error>
+typename JsonReader<Error>::Json JsonReader<Error>::Parse(std::string_view text) const {
+  try {
+    return Json::parse(text.begin(), text.end());
+  } catch (const Json::parse_error& e) {
+    const auto [line, col] = LineColumn(text, e.byte);
+    std::string what = e.what();
+    // nlohmann prefixes "[json.exception.parse_error.101] parse error at line 1, column 2: ".
+    const auto colon = what.find(": ");
+    if (colon != std::string::npos) what = what.substr(colon + 2);
+    // nlohmann quotes the token it last read, which may be the whole input.
+    throw Error(fmt::format("{}:{}:{}: not valid JSON: {}", source_, line, col,
+                            config::Excerpt(what, 160)));
+  } catch (const Json::exception& e) {  // e.g. a number beyond double's range (found by fuzzing)
+    std::string what = e.what();
+    if (const auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
+    throw Error(fmt::format("{}: not valid JSON: {}", source_, config::Excerpt(what, 160)));
+  }
 }
 
 }  // namespace cubreach::anfis

@@ -84,24 +84,8 @@ std::string ModelToJson(const Model& model, const Provenance& p) {
 }
 
 ModelFile ModelFromJson(std::string_view text, const std::string& source) {
-  Json doc;
-  try {
-    doc = Json::parse(text.begin(), text.end());
-  } catch (const Json::parse_error& e) {
-    const auto [line, col] = LineColumn(text, e.byte);
-    std::string what = e.what();
-    // nlohmann prefixes "[json.exception.parse_error.101] parse error at line 1, column 2: ".
-    const auto colon = what.find(": ");
-    if (colon != std::string::npos) what = what.substr(colon + 2);
-    // nlohmann quotes the token it last read, which may be the whole input.
-    throw ModelFileError(
-        fmt::format("{}:{}:{}: not valid JSON: {}", source, line, col, config::Excerpt(what, 160)));
-  } catch (const Json::exception& e) {  // e.g. a number beyond double's range (found by fuzzing)
-    std::string what = e.what();
-    if (const auto p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
-    throw ModelFileError(fmt::format("{}: not valid JSON: {}", source, config::Excerpt(what, 160)));
-  }
   const Reader rd(source);
+  const Json doc = rd.Parse(text);
   if (!doc.is_object()) rd.Fail("", "expected a JSON object");
   const std::string format = rd.String(rd.Member(doc, "", "format"), "/format");
   if (format != kModelFormat) {

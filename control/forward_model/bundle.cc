@@ -39,7 +39,6 @@ std::size_t Sz(int i) {
 }
 
 using Reader = anfis::JsonReader<ForwardModelFileError>;
-using anfis::LineColumn;
 
 Json SetupToJson(const DatasetHeader& s) {
   Json j;
@@ -239,22 +238,8 @@ std::string ForwardModelToJson(const ForwardModelBundle& bundle) {
 }
 
 ForwardModelBundle ForwardModelFromJson(std::string_view text, const std::string& source) {
-  Json j;
-  try {
-    j = Json::parse(text.begin(), text.end());
-  } catch (const Json::parse_error& e) {
-    const auto [line, col] = LineColumn(text, e.byte);
-    std::string what = e.what();
-    if (const std::size_t p = what.find("parse error"); p != std::string::npos)
-      what = what.substr(p);
-    throw ForwardModelFileError(
-        fmt::format("{}:{}:{}: not valid JSON: {}", source, line, col, what));
-  } catch (const Json::exception& e) {  // e.g. a number beyond double's range
-    std::string what = e.what();
-    if (const std::size_t p = what.find("] "); p != std::string::npos) what = what.substr(p + 2);
-    throw ForwardModelFileError(fmt::format("{}: not valid JSON: {}", source, what));
-  }
   const Reader r(source);
+  const Json j = r.Parse(text);
   const std::string format = r.String(r.Member(j, "", "format"), "/format");
   if (format != kForwardModelFormat) {
     r.Fail("/format", fmt::format("expected '{}', got '{}'", kForwardModelFormat, format));
