@@ -229,13 +229,6 @@ void DatasetHeader::Validate() const {
   }
 }
 
-DatasetError::DatasetError(const std::string& source, int line, int column,
-                           const std::string& message)
-    : std::runtime_error(fmt::format("{}:{}:{}: {}", source, line, column, message)),
-      source_(source),
-      line_(line),
-      column_(column) {}
-
 // ---------------------------------------------------------------------------------------------
 
 BabblingDataset::BabblingDataset(DatasetHeader header, std::string source)

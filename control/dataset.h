@@ -46,6 +46,7 @@
 
 #include "control/feature_model.h"
 #include "core/config_schema.h"
+#include "core/numeric_table.h"
 #include "hal/stereo_camera.h"
 
 namespace cubreach::control {
@@ -149,18 +150,11 @@ struct Observation {
   int line{0};                ///< line in the file it came from (0 when not loaded)
 };
 
-/// A dataset file that cannot be read: `what()` reads "FILE:LINE:COLUMN: MESSAGE".
-class DatasetError : public std::runtime_error {
+/// A dataset file that cannot be read: `what()` reads "FILE:LINE:COLUMN: MESSAGE" (a table
+/// error: the file is a table with a header).
+class DatasetError : public files::TableError {
  public:
-  DatasetError(const std::string& source, int line, int column, const std::string& message);
-  const std::string& source() const { return source_; }
-  int line() const { return line_; }
-  int column() const { return column_; }
-
- private:
-  std::string source_;
-  int line_;
-  int column_;
+  using files::TableError::TableError;
 };
 
 /// A header and its observations. Copyable and movable.
