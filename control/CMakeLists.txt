@@ -40,6 +40,7 @@ set(CUBREACH_CONTROL_LEARNING_DEPS cubreach::hal cubreach::vision)
 set(CUBREACH_CONTROL_REACHING_SOURCES
   safety/setpoint_limiter.cc
   safety/fault_monitor.cc
+  safety/group_output.cc
   gaze/stereo_rig.cc
   gaze/hand_pose.cc
   gaze/gaze_controller.cc
@@ -48,6 +49,7 @@ set(CUBREACH_CONTROL_REACHING_SOURCES
   servo/reach_target.cc
   estimator.cc
   controller.cc
+  controller_cycle.cc
   oracle_model.cc)
 set(CUBREACH_CONTROL_REACHING_DEPS cubreach::kinematics cubreach::vision cubreach::hal)
 

@@ -110,20 +110,17 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
     : config_(config),
       kinematics_(kinematics),
       intrinsics_(intrinsics),
-      arm_(arm),
-      head_(head),
-      torso_(torso),
       estimator_(config.estimator),
       broyden_model_(config.broyden),
       broyden_correction_(config.broyden),
       probe_(config.broyden) {
-  if (arm_ == nullptr || arm_->num_joints() != static_cast<std::size_t>(kin::kArmJoints)) {
+  if (arm == nullptr || arm->num_joints() != static_cast<std::size_t>(kin::kArmJoints)) {
     throw std::invalid_argument("controller: needs an arm group of 7 joints");
   }
-  if (head_ == nullptr || head_->num_joints() != static_cast<std::size_t>(kin::kHeadJoints)) {
+  if (head == nullptr || head->num_joints() != static_cast<std::size_t>(kin::kHeadJoints)) {
     throw std::invalid_argument("controller: needs a head group of 6 joints");
   }
-  if (torso_ != nullptr && torso_->num_joints() != static_cast<std::size_t>(kin::kTorsoJoints)) {
+  if (torso != nullptr && torso->num_joints() != static_cast<std::size_t>(kin::kTorsoJoints)) {
     throw std::invalid_argument("controller: the torso group must have 3 joints");
   }
   auto check_object = [](int i, const char* what) {
@@ -138,19 +135,20 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
     throw std::invalid_argument("controller: telemetry_decimation must be >= 1");
   }
 
-  arm_limiter_.Configure(arm_->limits(), config.arm_limits);
-  head_limiter_.Configure(head_->limits(), config.head_limits);
-  arm_state_.Resize(kin::kArmJoints);
-  head_state_.Resize(kin::kHeadJoints);
-  torso_state_.Resize(kin::kTorsoJoints);
+  // The boxes of the limiters the commands will go through (the servo's and the gaze's).
+  SetpointLimiter arm_limiter, head_limiter;
+  arm_limiter.Configure(arm->limits(), config.arm_limits);
+  head_limiter.Configure(head->limits(), config.head_limits);
 
   for (int i = 0; i < 3; ++i) {
     torso_angles_[static_cast<std::size_t>(i)] =
         config.torso_deg[static_cast<std::size_t>(i)] * kDegToRad;
   }
-  if (torso_ != nullptr) {
-    torso_->Read(&torso_state_);
-    std::copy_n(torso_state_.position.begin(), 3, torso_angles_.begin());
+  if (torso != nullptr) {
+    hal::JointState torso_state;
+    torso_state.Resize(kin::kTorsoJoints);
+    torso->Read(&torso_state);
+    std::copy_n(torso_state.position.begin(), 3, torso_angles_.begin());
   }
   for (int i = 0; i < 6; ++i)
     fixed_head_(i) = config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
@@ -179,8 +177,8 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
   }
   for (int j = 0; j < kNumModelJoints; ++j) {
     const auto k = static_cast<std::size_t>(j);
-    box_lo_(j) = arm_limiter_.min_position(j);
-    box_hi_(j) = arm_limiter_.max_position(j);
+    box_lo_(j) = arm_limiter.min_position(j);
+    box_hi_(j) = arm_limiter.max_position(j);
     if (have_min) box_lo_(j) = std::max(box_lo_(j), config.arm_box_min_deg[k] * kDegToRad);
     if (have_max) box_hi_(j) = std::min(box_hi_(j), config.arm_box_max_deg[k] * kDegToRad);
     if (!(box_hi_(j) > box_lo_(j))) {
@@ -190,8 +188,8 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
   servo_.Configure(config.servo, box_lo_, box_hi_);
   HeadVector head_lo, head_hi;
   for (int j = 0; j < 6; ++j) {
-    head_lo(j) = head_limiter_.min_position(j);
-    head_hi(j) = head_limiter_.max_position(j);
+    head_lo(j) = head_limiter.min_position(j);
+    head_hi(j) = head_limiter.max_position(j);
   }
   gaze_.Configure(kinematics_, torso_angles_, intrinsics_, head_lo, head_hi, config.gaze);
 }
@@ -239,17 +237,6 @@ void Controller::Retune(const ControllerTunables& tunables) {
   gaze_.Retune(tunables.gaze);
 }
 
-void Controller::RetuneLimits(const SetpointLimiterConfig& arm, const SetpointLimiterConfig& head) {
-  SetpointLimiter arm_limiter;
-  arm_limiter.Configure(arm_->limits(), arm);
-  SetpointLimiter head_limiter;
-  head_limiter.Configure(head_->limits(), head);
-  arm_limiter_.TakeLimitsOf(arm_limiter);  // after both are known good
-  head_limiter_.TakeLimitsOf(head_limiter);
-  config_.arm_limits = arm;
-  config_.head_limits = head;
-}
-
 bool Controller::RequestMode(const ModeRequest& request) {
   return requests_.TryPush(request);
 }
@@ -273,19 +260,25 @@ bool Controller::PollStatus(ControllerStatus* status) {
   return fresh;
 }
 
-void Controller::Cycle(std::int64_t now_ns, double dt_s) {
+void Controller::Cycle(const ControllerInputs& in, ControllerCommands* out) {
   ++cycle_;
+  const std::int64_t now_ns = in.now_ns;
+  const double dt_s = in.dt_s;
   const double now_s = static_cast<double>(now_ns) * 1e-9;
+  now_ns_ = now_ns;
 
-  // --- read
-  hal::Status status = arm_->Read(&arm_state_);
-  status = Worse(status, head_->Read(&head_state_));
-  hal_status_ = status;
-  std::copy_n(arm_state_.position.begin(), 7, arm_q_.begin());
-  std::copy_n(head_state_.position.begin(), 6, head_q_.begin());
+  // --- the cycle's inputs
+  arm_state_ = in.arm;
+  head_state_ = in.head;
+  arm_limiter_ = in.arm_limiter;
+  head_limiter_ = in.head_limiter;
+  hal_status_ = in.read_status;
+  starting_ = false;
+  std::copy_n(arm_state_->position.begin(), 7, arm_q_.begin());
+  std::copy_n(head_state_->position.begin(), 6, head_q_.begin());
   for (int j = 0; j < kNumModelJoints; ++j) q_model_(j) = arm_q_[static_cast<std::size_t>(j)];
-  const std::int64_t arm_stamp = arm_state_.stamp_ns != 0 ? arm_state_.stamp_ns : now_ns;
-  const std::int64_t head_stamp = head_state_.stamp_ns != 0 ? head_state_.stamp_ns : now_ns;
+  const std::int64_t arm_stamp = arm_state_->stamp_ns != 0 ? arm_state_->stamp_ns : now_ns;
+  const std::int64_t head_stamp = head_state_->stamp_ns != 0 ? head_state_->stamp_ns : now_ns;
   estimator_.RecordJoints(arm_stamp, q_model_);
   head_history_.Record(head_stamp, ToHead(head_q_));
 
@@ -338,27 +331,25 @@ void Controller::Cycle(std::int64_t now_ns, double dt_s) {
       break;
   }
 
-  // --- safety, write
-  if (commanding_) WriteCommands(dt_s);
-  Publish(now_ns);
+  // --- the commands (the cycle limits and writes them)
+  FillCommands(out);
+}
+
+void Controller::FillCommands(ControllerCommands* out) const {
+  out->commanding = commanding_;
+  out->start = starting_;
+  out->arm = arm_desired_;
+  out->head = head_desired_;
 }
 
 void Controller::EnterCommanding() {
   // Start from where the joints are, in direct mode (set-points every cycle, no trajectory
-  // generator between us and the motors).
-  arm_limiter_.Reset(arm_q_);
-  head_limiter_.Reset(head_q_);
+  // generator between us and the motors): the cycle switches the mode and restarts the
+  // limiters from the measured positions; a refusal fails the request in Publish.
   arm_cmd_ = arm_q_;
   head_cmd_ = head_q_;
-  hal::Status s = hal::Status::kOk;
-  if (arm_->control_mode() != hal::ControlMode::kDirect) {
-    s = Worse(s, arm_->SetControlMode(hal::ControlMode::kDirect));
-  }
-  if (head_->control_mode() != hal::ControlMode::kDirect) {
-    s = Worse(s, head_->SetControlMode(hal::ControlMode::kDirect));
-  }
-  hal_status_ = Worse(hal_status_, s);
-  commanding_ = s == hal::Status::kOk;
+  commanding_ = true;
+  starting_ = true;
 }
 
 void Controller::Finish(Phase phase, Outcome outcome) {
@@ -385,11 +376,6 @@ void Controller::ApplyRequest(const ModeRequest& r, std::int64_t now_ns) {
     return;
   }
   if (!commanding_) EnterCommanding();
-  if (!commanding_) {
-    mode_ = Mode::kIdle;
-    Finish(Phase::kFailed, Outcome::kHalError);
-    return;
-  }
   mode_ = r.mode;
   // Where to hold unless told: the last command (continuous with what the motors follow).
   if (!request_.has_arm_target) request_.arm_target = arm_cmd_;
@@ -438,9 +424,9 @@ bool Controller::HeadAt(const std::array<double, 6>& head_target) const {
   for (std::size_t j = 0; j < 6; ++j) {
     // Targets outside the limiter's box are clamped: measure against what can be reached.
     const double target =
-        std::clamp(head_target[j], head_limiter_.min_position(static_cast<int>(j)),
-                   head_limiter_.max_position(static_cast<int>(j)));
-    if (std::abs(head_q_[j] - target) >= tol || std::abs(head_state_.velocity[j]) >= vtol)
+        std::clamp(head_target[j], head_limiter_->min_position(static_cast<int>(j)),
+                   head_limiter_->max_position(static_cast<int>(j)));
+    if (std::abs(head_q_[j] - target) >= tol || std::abs(head_state_->velocity[j]) >= vtol)
       return false;
   }
   return true;
@@ -452,9 +438,9 @@ bool Controller::Settled(const std::array<double, 7>& arm_target, double dt_s) {
   bool there = true;
   for (std::size_t j = 0; j < 7; ++j) {
     // Targets outside the limiter's box are clamped: measure against what can be reached.
-    const double target = std::clamp(arm_target[j], arm_limiter_.min_position(static_cast<int>(j)),
-                                     arm_limiter_.max_position(static_cast<int>(j)));
-    there = there && std::abs(arm_q_[j] - target) < tol && std::abs(arm_state_.velocity[j]) < vtol;
+    const double target = std::clamp(arm_target[j], arm_limiter_->min_position(static_cast<int>(j)),
+                                     arm_limiter_->max_position(static_cast<int>(j)));
+    there = there && std::abs(arm_q_[j] - target) < tol && std::abs(arm_state_->velocity[j]) < vtol;
   }
   there = there && HeadAt(head_desired_);
   settled_for_s_ = there ? settled_for_s_ + dt_s : 0.0;
@@ -483,9 +469,9 @@ void Controller::StepBabbler(std::int64_t now_ns, double dt_s) {
   }
   BabblerInput input;
   input.now_ns = now_ns;
-  input.arm_position = std::span<const double>(arm_state_.position.data(), 7);
-  input.arm_velocity = std::span<const double>(arm_state_.velocity.data(), 7);
-  input.head_position = std::span<const double>(head_state_.position.data(), 6);
+  input.arm_position = std::span<const double>(arm_state_->position.data(), 7);
+  input.arm_velocity = std::span<const double>(arm_state_->velocity.data(), 7);
+  input.head_position = std::span<const double>(head_state_->position.data(), 6);
   input.detections = frames_ > 0 ? &detections_.read_buffer() : nullptr;
   ArmCommand command;
   const BabblerPhase phase = babbling_->Cycle(input, &command);
@@ -605,8 +591,8 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
       const double tol = config_.posture_tolerance_deg * kDegToRad;
       bool there = true;
       for (int j = 0; j < 6; ++j) {
-        const double target = std::clamp(fixed_head_(j), head_limiter_.min_position(j),
-                                         head_limiter_.max_position(j));
+        const double target = std::clamp(fixed_head_(j), head_limiter_->min_position(j),
+                                         head_limiter_->max_position(j));
         there = there && std::abs(head_q_[static_cast<std::size_t>(j)] - target) < tol;
       }
       // The servo starts where the arm was sent (request.arm_target) once it is there, or once
@@ -615,11 +601,11 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
       bool arm_there = true, arm_stopped = true;
       for (int j = 0; j < kNumModelJoints; ++j) {
         const auto k = static_cast<std::size_t>(j);
-        const double target = std::clamp(request_.arm_target[k], arm_limiter_.min_position(j),
-                                         arm_limiter_.max_position(j));
+        const double target = std::clamp(request_.arm_target[k], arm_limiter_->min_position(j),
+                                         arm_limiter_->max_position(j));
         arm_there = arm_there && std::abs(arm_q_[k] - target) < tol;
         arm_stopped = arm_stopped && std::abs(arm_cmd_[k] - target) < 1e-9 &&
-                      std::abs(arm_state_.velocity[k]) < vtol;
+                      std::abs(arm_state_->velocity[k]) < vtol;
       }
       there = there && (arm_there || arm_stopped);
       if (there) StartServo(now_ns);
@@ -790,16 +776,25 @@ void Controller::LocateUnseenMarkers() {
                                    kMaxReprojectionPx, &measurement_.features, &measurement_.valid);
 }
 
-void Controller::WriteCommands(double dt_s) {
-  const LimitReport ra = arm_limiter_.Limit(arm_desired_, dt_s, arm_cmd_);
-  const LimitReport rh = head_limiter_.Limit(head_desired_, dt_s, head_cmd_);
-  clamped_ = ra.position_clamped | (rh.position_clamped << 8);
-  hal::Status s = arm_->WritePositions(arm_cmd_);
-  s = Worse(s, head_->WritePositions(head_cmd_));
-  hal_status_ = Worse(hal_status_, s);
-}
-
-void Controller::Publish(std::int64_t now_ns) {
+void Controller::Publish(const ControllerWrite& write) {
+  const std::int64_t now_ns = now_ns_;
+  if (commanding_) {
+    hal_status_ = Worse(hal_status_, write.status);
+    if (starting_ && write.status != hal::Status::kOk) {
+      // The groups refused direct mode (or the first set-points): the request cannot run.
+      commanding_ = false;
+      servo_.Stop();
+      gaze_.Stop();
+      if (babbling_ != nullptr) babbling_->Stop();
+      babbling_ = nullptr;
+      mode_ = Mode::kIdle;
+      Finish(Phase::kFailed, Outcome::kHalError);
+    } else {
+      arm_cmd_ = write.arm;
+      head_cmd_ = write.head;
+      clamped_ = write.clamped_joints;
+    }
+  }
   ControllerStatus& st = status_out_.write_buffer();
   st.time_ns = now_ns;
   st.cycle = cycle_;
@@ -809,7 +804,7 @@ void Controller::Publish(std::int64_t now_ns) {
   st.request_id = request_id_;
   st.done_id = done_id_;
   st.hal_status = hal_status_;
-  st.faults = arm_state_.any_fault() | head_state_.any_fault();
+  st.faults = arm_state_->any_fault() | head_state_->any_fault();
   st.servo = servo_.status();
   st.servo_error_px = servo_.max_error_px();
   st.servo_rms_px = servo_.rms_error_px();

@@ -4,10 +4,15 @@
 /// The real-time control cycle as one object, the same in the lock-step demo and under
 /// rt::Loop in the daemon:
 ///
-///   read (arm, head) → latest detections (triple buffer) → predict (feature model) →
-///   estimate (bias-corrected features at control rate) → servo / gaze / move, by mode →
-///   safety (set-point limiter) → write (direct position set-points) → telemetry (SPSC ring),
-///   status (triple buffer)
+///   Cycle: the cycle's inputs (arm and head as read this cycle) → latest detections (triple
+///   buffer) → predict (feature model) → estimate (bias-corrected features at control rate) →
+///   servo / gaze / move, by mode → the commands (arm and head set-points, direct mode);
+///   then whoever runs the cycle limits and writes them (control/safety/group_output.h) and
+///   Publish: status (triple buffer), hints, telemetry (SPSC ring).
+///
+/// The controller calls no joint group: it is a function of the cycle's inputs, so that one
+/// cycle function (cubreachd's DaemonCycle::Run, control/controller_cycle.h in the lock-step
+/// rigs) reads and writes every group once.
 ///
 /// Modes: idle (nothing commanded), hold (keep or go to a posture), babble (go to posture
 /// targets with the head at the fixed pose and say when settled — the babbling engine captures
@@ -15,8 +20,8 @@
 /// to the fixed pose, then the image servo brings the hand to the ball's pre-grasp point or to
 /// a full target pose).
 ///
-/// Threads: Cycle() on the real-time thread only; RequestMode, SetModel, PollStatus and
-/// PopTelemetry from one non-real-time thread each (lock-free single-producer/single-consumer
+/// Threads: Cycle() and Publish() on the real-time thread only; RequestMode, SetModel, PollStatus
+/// and PopTelemetry from one non-real-time thread each (lock-free single-producer/single-consumer
 /// exchanges); detections() is written by the vision thread. Everything is allocated in the
 /// constructor; Cycle never allocates, locks, blocks, formats a log or throws.
 ///
@@ -247,6 +252,39 @@ struct TelemetryRecord {
   std::uint32_t limited_joints{0};
 };
 
+/// What one cycle gives the controller: the time, the period, the arm and head as read this
+/// cycle, and the limiters its commands go through (their boxes, and their last set-points:
+/// what the motors follow, from which the servo and the gaze go on). Plain; the pointers
+/// must stay valid until the cycle's Publish.
+struct ControllerInputs {
+  std::int64_t now_ns{0};
+  double dt_s{0.0};
+  const hal::JointState* arm{nullptr};        ///< 7 joints
+  const hal::JointState* head{nullptr};       ///< 6 joints
+  hal::Status read_status{hal::Status::kOk};  ///< the worse of the two reads
+  const SetpointLimiter* arm_limiter{nullptr};
+  const SetpointLimiter* head_limiter{nullptr};
+};
+
+/// What the controller asks of one cycle: position set-points for the arm and the head in
+/// direct mode (before the limiters), when commanding.
+struct ControllerCommands {
+  bool commanding{false};
+  /// First cycle of commanding: switch to direct mode and start the limiters from the
+  /// measured positions.
+  bool start{false};
+  std::array<double, 7> arm{};
+  std::array<double, 6> head{};
+};
+
+/// How the cycle carried the commands out, for Publish.
+struct ControllerWrite {
+  std::array<double, 7> arm{};  ///< the set-points as limited (and written)
+  std::array<double, 6> head{};
+  std::uint32_t clamped_joints{0};       ///< arm bits 0–6, head 8–13
+  hal::Status status{hal::Status::kOk};  ///< the worse of the groups' answers
+};
+
 /// Hints for the vision thread: where the markers and the ball are expected in the next frame
 /// (to restrict its search windows). Plain, fixed size.
 struct VisionHints {
@@ -270,9 +308,9 @@ class Controller {
   static constexpr std::size_t kTelemetryCapacity = 8192;
   static constexpr std::size_t kRequestCapacity = 16;
 
-  /// Wires the controller to the joint groups (`torso` may be null: config.torso_deg). Reads
-  /// the groups' limits; throws std::invalid_argument for groups of the wrong size or bad
-  /// settings.
+  /// Sizes the controller for the joint groups (`torso` may be null: config.torso_deg): reads
+  /// their limits and the torso's angles, here only. Throws std::invalid_argument for groups
+  /// of the wrong size or bad settings.
   Controller(const ControllerConfig& config, const kinematics::IcubKinematics& kinematics,
              const hal::CameraIntrinsics& intrinsics, hal::JointGroup* arm, hal::JointGroup* head,
              hal::JointGroup* torso = nullptr);
@@ -287,12 +325,6 @@ class Controller {
   /// running track or reach goes on with its target and its α ramp where it is. Real-time
   /// safe; call Validate first.
   void Retune(const ControllerTunables& tunables);
-  /// New set-point limits for the arm and the head between two cycles (a daemon reload of
-  /// `limits`): every set-point from the next cycle on, whatever the mode (babbling, a hold,
-  /// the servo, the gaze), is clamped by them, starting from the last one. Real-time safe;
-  /// the limits must be ones the groups can take (SetpointLimiter::Configure would not throw:
-  /// the daemon checks them against every group before it hands them over).
-  void RetuneLimits(const SetpointLimiterConfig& arm, const SetpointLimiterConfig& head);
 
   // ----- non-real-time side -----
   /// Queues a request (applied at the next cycle). False when the queue is full.
@@ -329,13 +361,18 @@ class Controller {
   const JointVector& arm_box_max() const { return box_hi_; }
 
   // ----- real-time side -----
-  /// One control cycle at robot time `now_ns` (period `dt_s`). Real-time safe.
-  void Cycle(std::int64_t now_ns, double dt_s);
+  /// One control cycle on `in`: fills `out` (and calls no joint group). Real-time safe.
+  void Cycle(const ControllerInputs& in, ControllerCommands* out);
+  /// After the limit and write phases of the same cycle: takes the set-points as limited
+  /// (the servo's and the gaze's next start) and publishes the status, the hints and the
+  /// telemetry. Real-time safe.
+  void Publish(const ControllerWrite& write);
 
  private:
   struct Frame;
   void ApplyRequest(const ModeRequest& request, std::int64_t now_ns);
   void EnterCommanding();
+  void FillCommands(ControllerCommands* out) const;
   void ProcessFrame(const vision::StereoDetections& d, std::int64_t now_ns);
   /// Fills in unmeasured markers of measurement_ from the rigid fit of the measured ones.
   void LocateUnseenMarkers();
@@ -349,15 +386,10 @@ class Controller {
   bool Settled(const std::array<double, 7>& arm_target, double dt_s);
   /// The head is at `head_target` (clamped into its limiter's box) and still.
   bool HeadAt(const std::array<double, 6>& head_target) const;
-  void WriteCommands(double dt_s);
-  void Publish(std::int64_t now_ns);
 
   ControllerConfig config_;
   kinematics::IcubKinematics kinematics_;
   hal::CameraIntrinsics intrinsics_;
-  hal::JointGroup* arm_;
-  hal::JointGroup* head_;
-  hal::JointGroup* torso_;
   std::array<double, kinematics::kTorsoJoints> torso_angles_{};
   StereoRig fixed_rig_;
   bool locate_unseen_{false};
@@ -378,8 +410,9 @@ class Controller {
   rt::TripleBuffer<ControllerStatus> status_out_;
   rt::SpscRing<TelemetryRecord, kTelemetryCapacity> telemetry_;
 
-  // Parts.
-  SetpointLimiter arm_limiter_, head_limiter_;
+  // Parts. The limiters are the cycle's (this cycle's inputs).
+  const SetpointLimiter* arm_limiter_{nullptr};
+  const SetpointLimiter* head_limiter_{nullptr};
   ImageServo servo_;
   GazeController gaze_;
   FeatureEstimator estimator_;
@@ -389,7 +422,9 @@ class Controller {
   JointHistory<kinematics::kHeadJoints> head_history_;
 
   // Cycle state (all preallocated).
-  hal::JointState arm_state_, head_state_, torso_state_;
+  const hal::JointState* arm_state_{nullptr};
+  const hal::JointState* head_state_{nullptr};
+  std::int64_t now_ns_{0};
   ModeRequest request_{};
   Mode mode_{Mode::kIdle};
   Phase phase_{Phase::kNone};
@@ -399,6 +434,7 @@ class Controller {
   std::uint64_t frames_{0};
   hal::Status hal_status_{hal::Status::kOk};
   bool commanding_{false};
+  bool starting_{false};  // commanding from this cycle on: direct mode, limiters restarted
   std::array<double, 7> arm_q_{}, arm_cmd_{}, arm_desired_{};
   std::array<double, 6> head_q_{}, head_cmd_{}, head_desired_{};
   std::uint32_t clamped_{0};

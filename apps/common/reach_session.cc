@@ -228,6 +228,7 @@ LockStepRig::LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
   controller_ = std::make_unique<control::Controller>(config, robot_->simulation().kinematics(),
                                                       robot_->simulation().scene().eye_intrinsics,
                                                       arm, head, torso);
+  cycle_ = std::make_unique<control::ControllerCycle>(controller_.get(), arm, head);
   truth_ = robot_->simulation().world().MakeGroundTruth();
   in_flight_.reserve(64);
   telemetry_.reserve(1 << 16);
@@ -255,7 +256,7 @@ void LockStepRig::Step() {
     controller_->detections().Write(in_flight_[due - 1].detections);
     in_flight_.erase(in_flight_.begin(), in_flight_.begin() + static_cast<std::ptrdiff_t>(due));
   }
-  controller_->Cycle(now, options_.control_period_s);
+  cycle_->Run(now, options_.control_period_s);  // read, controller, limit, write
   robot_->Step(period_ns_);
   Vision();
   control::TelemetryRecord record;

@@ -25,6 +25,7 @@
 
 #include "control/babbling/babbler.h"
 #include "control/controller.h"
+#include "control/controller_cycle.h"
 #include "control/oracle_model.h"
 #include "sim/sim_robot.h"
 #include "sim/simulation.h"
@@ -139,6 +140,7 @@ class LockStepRig {
   vision::Pipeline* pipeline_;
   RigOptions options_;
   std::unique_ptr<control::Controller> controller_;
+  std::unique_ptr<control::ControllerCycle> cycle_;  // the cycle around it
   control::ForwardModelAdapter* adapter_{nullptr};
   std::int64_t period_ns_;
   std::uint64_t next_id_{1};

@@ -560,8 +560,9 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
       break;
   }
   // The daemon's postures take over; the controller is no longer cycled (and its last
-  // features no longer recorded).
+  // features no longer recorded, nor this cycle's published).
   has_record_ = false;
+  cycled_ = false;
   model_output_valid_ = false;
   if (requested_ != control::Mode::kIdle) {
     (void)controller_->RequestMode(MakeRequest(control::Mode::kIdle));
@@ -569,7 +570,10 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
   }
 }
 
-ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state) {
+ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state,
+                              const control::ControllerInputs& inputs,
+                              control::ControllerCommands* commands) {
+  *commands = {};
   if (state == SupervisorState::kTraining) {
     const Training t = training_.load(std::memory_order_acquire);
     if (t == Training::kDone || t == Training::kFailed) {
@@ -586,13 +590,12 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
     }
     return ActivityEnd::kReachFailed;
   }
+  // On the robot's clock (the simulator's time in lock-step).
   const std::int64_t now = robot_->now_ns();
-  controller_->Cycle(now, static_cast<double>(cycle.period_ns) * 1e-9);
-  (void)controller_->PollStatus(&status_);
-  while (controller_->PopTelemetry(&record_)) has_record_ = true;
-  // The fault monitor checks what the servo acts on: the model's (bias-corrected) features.
-  model_output_valid_ = has_record_ && has_model() && status_.mode == control::Mode::kReach &&
-                        status_.phase == control::Phase::kServoing;
+  control::ControllerInputs in = inputs;
+  in.now_ns = now;
+  controller_->Cycle(in, commands);
+  cycled_ = true;
   if (state == SupervisorState::kReaching && showing_ != Showing::kNone) {
     const ActivityEnd end = CycleShowing(cycle);
     if (end != ActivityEnd::kNone) return end;
@@ -643,6 +646,16 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state)
     return ActivityEnd::kReachFailed;
   }
   return ActivityEnd::kNone;
+}
+
+void Activities::Publish(const control::ControllerWrite& write) {
+  if (!std::exchange(cycled_, false)) return;
+  controller_->Publish(write);
+  (void)controller_->PollStatus(&status_);
+  while (controller_->PopTelemetry(&record_)) has_record_ = true;
+  // The fault monitor checks what the servo acts on: the model's (bias-corrected) features.
+  model_output_valid_ = has_record_ && has_model() && status_.mode == control::Mode::kReach &&
+                        status_.phase == control::Phase::kServoing;
 }
 
 ActivityEnd Activities::CycleShowing(const rt::CycleInfo& cycle) {

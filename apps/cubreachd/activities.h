@@ -6,8 +6,9 @@
 /// REACHING states, training in the background in TRAINING, and the vision thread that feeds
 /// the controller detections from the stereo cameras.
 ///
-/// Threads: the loop calls Enter and Cycle (real-time safe: the controller's own cycle, its
-/// status and telemetry taken through its lock-free exchanges); the vision thread grabs
+/// Threads: the loop calls Enter, Cycle and Publish (real-time safe: the controller's cycle on
+/// the daemon cycle's joint states, its commands carried out by the daemon cycle, its status
+/// and telemetry taken through its lock-free exchanges); the vision thread grabs
 /// frames, detects the ball and the markers and publishes them to the controller; one
 /// non-real-time thread calls Service (dataset file, training start); training runs on its own
 /// thread; `Info` is for the socket's thread.
@@ -61,10 +62,20 @@ class ActivityRunner {
   /// The supervisor entered `state` in this cycle (any state: leaving an activity stops it).
   /// `babble_poses`: the poses a `babble` asked for (0: the config's). Real-time safe.
   virtual void Enter(SupervisorState state, std::int64_t babble_poses) = 0;
-  /// One cycle in BABBLING, TRAINING, TRACKING or REACHING: the first, third and fourth
-  /// command the arm and the head (the daemon holds the arm while training). Returns how the
-  /// activity ended, if it did. Real-time safe.
-  virtual ActivityEnd Cycle(const rt::CycleInfo& cycle, SupervisorState state) = 0;
+  /// The behaviour of one cycle in BABBLING, TRAINING, TRACKING or REACHING: the controller's
+  /// cycle on `inputs` (the arm and the head as the daemon read them this cycle), its
+  /// commands for them into `commands` (none while training: the daemon holds the arm), which
+  /// the daemon limits and writes. Returns how the activity ended, if it did, as the status
+  /// the controller published last cycle says. Real-time safe.
+  virtual ActivityEnd Cycle(const rt::CycleInfo& cycle, SupervisorState state,
+                            const control::ControllerInputs& inputs,
+                            control::ControllerCommands* commands) = 0;
+  /// The telemetry phase of a cycle that ran Cycle: how the commands were carried out (the
+  /// set-points as limited, the groups' answers). Real-time safe.
+  virtual void Publish(const control::ControllerWrite& write) { (void)write; }
+  /// The controller's newest telemetry record (features, targets, errors), or null when it
+  /// has none (or no longer runs). For the recorder.
+  virtual const control::TelemetryRecord* last_record() const { return nullptr; }
   /// Age of the newest detections the controller has [s]; +∞ when there are none.
   virtual double vision_age_s() const = 0;
   /// The model's outputs the last cycle used (for the fault monitor); empty when none.
@@ -115,7 +126,10 @@ class Activities final : public ActivityRunner {
 
   // ActivityRunner (the loop's thread).
   void Enter(SupervisorState state, std::int64_t babble_poses) override;
-  ActivityEnd Cycle(const rt::CycleInfo& cycle, SupervisorState state) override;
+  ActivityEnd Cycle(const rt::CycleInfo& cycle, SupervisorState state,
+                    const control::ControllerInputs& inputs,
+                    control::ControllerCommands* commands) override;
+  void Publish(const control::ControllerWrite& write) override;
   double vision_age_s() const override;
   std::span<const double> model_output() const override {
     return model_output_valid_ ? std::span<const double>(record_.estimate)
@@ -126,10 +140,12 @@ class Activities final : public ActivityRunner {
   bool has_dataset() const override { return dataset_poses_.load(std::memory_order_acquire) > 0; }
   bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                       std::string* error) override;
+  /// The limits reach the arm's and the head's commands through the daemon cycle's limiters
+  /// (one per group), not here.
   void Retune(const control::ControllerTunables& tunables,
               const control::SetpointLimiterConfig& limits) override {
+    (void)limits;
     controller_->Retune(tunables);
-    controller_->RetuneLimits(limits, limits);
   }
 
   /// A reload's vision settings (colour database, objects' thresholds, fit method, search
@@ -145,7 +161,9 @@ class Activities final : public ActivityRunner {
 
   /// The newest telemetry record (features, targets, errors) of the last cycle, or null
   /// before the first. The loop's thread only (the recorder).
-  const control::TelemetryRecord* last_record() const { return has_record_ ? &record_ : nullptr; }
+  const control::TelemetryRecord* last_record() const override {
+    return has_record_ ? &record_ : nullptr;
+  }
 
   /// Model, dataset, training, cameras and vision figures for `status` (socket thread).
   nlohmann::json Info() const;
@@ -216,6 +234,7 @@ class Activities final : public ActivityRunner {
   control::ControllerStatus status_{};
   control::TelemetryRecord record_{};
   bool has_record_{false};
+  bool cycled_{false};  // the controller ran this cycle: its Publish is due
   bool model_output_valid_{false};
   control::Mode requested_{control::Mode::kIdle};
   std::uint64_t next_id_{1};

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
@@ -152,13 +153,16 @@ DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunab
   }
   const std::vector<std::string> names = GroupNames(groups_);
   monitor_.Configure(tunables.safety, names);
-  limiters_ = Prepare(tunables).limiters;
-  for (hal::JointGroup* g : groups_) {
-    states_.emplace_back().Resize(g->num_joints());
-    hold_positions_.emplace_back(g->num_joints(), 0.0);
-    setpoints_.emplace_back(g->num_joints(), 0.0);
+  (void)Prepare(tunables);  // throws naming the group whose joints the limits leave no room
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    states_.emplace_back().Resize(groups_[g]->num_joints());
+    hold_positions_.emplace_back(groups_[g]->num_joints(), 0.0);
+    outputs_[g].Configure(groups_[g]->limits(), tunables.limits);
   }
+  arm_group_ = head_group_ = groups_.size();
   last_command_.fill(hal::Status::kOk);
+  read_status_.fill(hal::Status::kOk);
+  written_.fill(hal::Status::kOk);
 }
 
 DaemonCycle::PreparedTunables DaemonCycle::Prepare(const DaemonTunables& tunables) const {
@@ -188,7 +192,9 @@ void DaemonCycle::ApplyTunables(const PreparedTunables& prepared, std::uint64_t 
   tunables_ = prepared.tunables;
   monitor_.Retune(prepared.tunables.safety);
   // The new limits start from the last set-point, so a hold on its way keeps its course.
-  for (std::size_t g = 0; g < groups_.size(); ++g) limiters_[g].TakeLimitsOf(prepared.limiters[g]);
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    outputs_[g].mutable_limiter().TakeLimitsOf(prepared.limiters[g]);
+  }
   // A hold already written is limited again: a wider margin pulls it into the new box.
   if (posture_ == Posture::kHold) converging_.fill(true);
   if (activities_ != nullptr) {
@@ -218,14 +224,53 @@ DaemonStatus DaemonCycle::InitialStatus(const std::vector<hal::JointGroup*>& gro
 }
 
 void DaemonCycle::Run(const rt::CycleInfo& cycle) {
-  // Between cycles: a reload's tunables, all at once.
+  // --- tunables: a reload's, all at once, between two cycles.
   if (tunables_in_.Update()) ApplyTunables(tunables_in_.read_buffer(), cycle.cycle);
   dt_s_ = static_cast<double>(cycle.period_ns) * 1e-9;
-  for (std::size_t g = 0; g < groups_.size(); ++g) groups_[g]->Read(&states_[g]);
-  const bool stopping = shutdown_requested_.load(std::memory_order_acquire);
 
-  // A command that acknowledges a FAULT is decided after this cycle's check: the fault is
-  // only left when its cause has gone.
+  // --- read: every joint group, once.
+  ReadGroups();
+
+  // --- supervisor and fault monitor: the socket's requests (an acknowledgement of FAULT is
+  // decided after this cycle's check: the fault is only left when its cause has gone), then
+  // the monitor, FAULT forced in the cycle it trips.
+  const bool stopping = shutdown_requested_.load(std::memory_order_acquire);
+  const std::optional<RequestMessage> recovery = TakeRequests(cycle, stopping);
+  MonitorFaults(cycle, recovery);
+
+  // --- behaviour: one command per group (the safe state, a posture, the activity's
+  // controller).
+  RunBehaviour(cycle, stopping);
+
+  // --- limit: one limiter per group.
+  LimitGroups();
+
+  // --- write: every group, once; then what the writes mean (a posture refused, the safe
+  // state taken, the controller's set-points).
+  WriteGroups();
+  AfterWrite(cycle.cycle);
+
+  // --- step: a lock-step simulator advances one period; hardware returns at once.
+  if (robot_ != nullptr) robot_->Step(cycle.period_ns);
+
+  // --- telemetry: the joint-fault log, the status, the answers, the recorder.
+  LogJointFaults(cycle.cycle);
+  Publish(cycle.cycle);
+  // Answered only now, so that whoever reads the answer finds this cycle's status (posture
+  // commanded, transitions recorded) already published.
+  for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
+  num_answers_ = 0;
+  if (observer_ != nullptr) {
+    observer_->Observe(cycle, *this, rt::MonotonicNanos(),
+                       activities_ != nullptr ? activities_->last_record() : nullptr);
+  }
+}
+
+void DaemonCycle::ReadGroups() {
+  for (std::size_t g = 0; g < groups_.size(); ++g) read_status_[g] = groups_[g]->Read(&states_[g]);
+}
+
+std::optional<RequestMessage> DaemonCycle::TakeRequests(const rt::CycleInfo& cycle, bool stopping) {
   std::optional<RequestMessage> recovery;
   if (activities_ != nullptr) {
     // Babbling and training make them (the dataset file, the training thread); the
@@ -261,7 +306,11 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
     if (decision.accepted && request.trigger == Trigger::kBabble) babble_poses_ = request.count;
     Answer(request, decision, cycle.cycle);
   }
+  return recovery;
+}
 
+void DaemonCycle::MonitorFaults(const rt::CycleInfo& cycle,
+                                const std::optional<RequestMessage>& recovery) {
   control::FaultMonitorInputs inputs;
   inputs.joints = states_;
   inputs.vision_required = supervisor_.state() == SupervisorState::kReaching;
@@ -283,9 +332,14 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   } else if (recovery) {
     Answer(*recovery, supervisor_.Request(recovery->trigger, cycle.cycle), cycle.cycle);
   }
+}
 
+void DaemonCycle::RunBehaviour(const rt::CycleInfo& cycle, bool stopping) {
+  commands_.fill({});
+  by_posture_.fill(false);
+  activity_cycled_ = false;
   if (stopping) {
-    RunShutdown(cycle.cycle);
+    RunShutdown();
   } else if (supervisor_.state() != postured_state_) {
     CommandPosture(supervisor_.state(), cycle.cycle);
     if (activities_ != nullptr) activities_->Enter(supervisor_.state(), babble_poses_);
@@ -297,20 +351,88 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
     // at a later cycle, and a hold cut by the speed limit goes on towards its target.
     ContinuePosture();
   }
-  Publish(cycle.cycle);
-  // Answered only now, so that whoever reads the answer finds this cycle's status (posture
-  // commanded, transitions recorded) already published.
-  for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
-  num_answers_ = 0;
+}
+
+void DaemonCycle::LimitGroups() {
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    (void)outputs_[g].Limit(commands_[g], states_[g], dt_s_);
+  }
+}
+
+void DaemonCycle::WriteGroups() {
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    written_[g] = outputs_[g].Write(commands_[g], groups_[g]);
+  }
+}
+
+void DaemonCycle::AfterWrite(std::uint64_t cycle) {
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    if (!by_posture_[g]) continue;
+    last_command_[g] = written_[g];
+    // The hold's set-point still on its way (cut by the speed limit) into the allowed box.
+    converging_[g] = written_[g] == hal::Status::kOk && outputs_[g].report().velocity_clamped != 0;
+  }
+  if (std::exchange(posture_started_, false) && events_ != nullptr) {
+    int refused = 0;
+    for (std::size_t g = 0; g < groups_.size(); ++g) refused += RefusedPosture(last_command_[g]);
+    if (refused > 0) {
+      events_->Post(log::Level::kError,
+                    "posture command refused by {} of {} joint groups at cycle {}", refused,
+                    groups_.size(), cycle);
+    }
+  }
+  if (shutdown_started_) FinishShutdown(cycle);
+  if (activity_cycled_ && arm_group_ < groups_.size() && head_group_ < groups_.size()) {
+    activities_->Publish(control::ControllerWriteOf(outputs_[arm_group_], written_[arm_group_],
+                                                    outputs_[head_group_], written_[head_group_]));
+  }
+}
+
+void DaemonCycle::LogJointFaults(std::uint64_t cycle) {
+  // Every change of the flags is logged, also those after a fault latched.
+  hal::FaultMask faults = hal::kNoFault;
+  for (const hal::JointState& state : states_) faults |= state.any_fault();
+  if (faults == reported_faults_) return;
+  if (events_ != nullptr) {
+    std::array<char, 96> names;
+    events_->Post(log::Level::kWarn, "joint faults changed to {} at cycle {}",
+                  hal::DescribeFaults(faults, names), static_cast<double>(cycle));
+  }
+  reported_faults_ = faults;
 }
 
 void DaemonCycle::AttachActivities(ActivityRunner* runner) {
   activities_ = runner;
+  // The groups its controller commands, by the names the activities take them by.
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    if (groups_[g]->name() == hal::kRightArm) arm_group_ = g;
+    if (groups_[g]->name() == hal::kHead) head_group_ = g;
+  }
 }
 
 void DaemonCycle::RunActivity(const rt::CycleInfo& cycle) {
   if (activities_ == nullptr || !InActivity()) return;
-  const ActivityEnd end = activities_->Cycle(cycle, supervisor_.state());
+  const bool has_groups = arm_group_ < groups_.size() && head_group_ < groups_.size();
+  control::ControllerInputs in;
+  in.now_ns = cycle.wake_ns;
+  in.dt_s = dt_s_;
+  if (has_groups) {
+    in.arm = &states_[arm_group_];
+    in.head = &states_[head_group_];
+    in.read_status = read_status_[arm_group_] != hal::Status::kOk ? read_status_[arm_group_]
+                                                                  : read_status_[head_group_];
+    in.arm_limiter = &outputs_[arm_group_].limiter();
+    in.head_limiter = &outputs_[head_group_].limiter();
+  }
+  activity_commands_ = {};
+  const ActivityEnd end = activities_->Cycle(cycle, supervisor_.state(), in, &activity_commands_);
+  activity_cycled_ = true;
+  // The controller's set-points for the arm and the head; a posture started below (the
+  // activity ended) takes their place.
+  if (has_groups && activity_commands_.commanding) {
+    commands_[arm_group_] = control::ControllerCommandOf(activity_commands_, true);
+    commands_[head_group_] = control::ControllerCommandOf(activity_commands_, false);
+  }
   Trigger done = Trigger::kReachDone;
   switch (end) {
     case ActivityEnd::kNone:
@@ -368,15 +490,8 @@ void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
       posture_ = Posture::kNone;
       return;
   }
-  if (events_ != nullptr) {
-    int refused = 0;
-    for (std::size_t g = 0; g < groups_.size(); ++g) refused += RefusedPosture(last_command_[g]);
-    if (refused > 0) {
-      events_->Post(log::Level::kError,
-                    "posture command refused by {} of {} joint groups at cycle {}", refused,
-                    groups_.size(), cycle);
-    }
-  }
+  (void)cycle;
+  posture_started_ = true;  // its refusals are counted after the write phase (AfterWrite)
 }
 
 void DaemonCycle::StartPosture(Posture posture) {
@@ -388,13 +503,12 @@ void DaemonCycle::StartPosture(Posture posture) {
       // them too, so that the hold does not jump: a joint beyond the allowed box is brought
       // into it at the speed limit over the next cycles.
       std::copy(states_[g].position.begin(), states_[g].position.end(), hold_positions_[g].begin());
-      (void)limiters_[g].Reset(states_[g].position);
     }
-    CommandGroup(g);
+    CommandGroup(g, /*restart=*/posture == Posture::kHold);
   }
 }
 
-void DaemonCycle::RunShutdown(std::uint64_t cycle) {
+void DaemonCycle::RunShutdown() {
   if (!shutdown_started_) {
     shutdown_started_ = true;
     // The safe state, whatever the supervisor's state; it stays until the loop stops.
@@ -404,6 +518,9 @@ void DaemonCycle::RunShutdown(std::uint64_t cycle) {
     ContinuePosture();
     ++shutdown_cycles_;
   }
+}
+
+void DaemonCycle::FinishShutdown(std::uint64_t cycle) {
   if (shutdown_done_.load(std::memory_order_relaxed)) return;
   int busy = 0;
   int taken = 0;
@@ -432,41 +549,28 @@ void DaemonCycle::ContinuePosture() {
   for (std::size_t g = 0; g < groups_.size(); ++g) {
     if (last_command_[g] == hal::Status::kBusy ||
         (last_command_[g] == hal::Status::kOk && converging_[g])) {
-      CommandGroup(g);
+      CommandGroup(g, /*restart=*/false);
     }
   }
 }
 
-void DaemonCycle::CommandGroup(std::size_t g) {
-  hal::JointGroup& group = *groups_[g];
-  converging_[g] = false;
-  // A locked group (the simulator's torso) takes no posture; it is not refusing one.
-  if (!group.SupportsMode(posture_ == Posture::kIdle ? hal::ControlMode::kIdle
-                                                     : hal::ControlMode::kPosition)) {
-    last_command_[g] = hal::Status::kUnsupported;
-    return;
-  }
+void DaemonCycle::CommandGroup(std::size_t g, bool restart) {
+  // Carried out by the limit and write phases: the hold's target clamped to the joints'
+  // limits (less the margin) and to the speed limit, from the measured positions when it
+  // starts, so that it does not jump (a joint beyond the allowed box is brought into it at
+  // the speed limit over the next cycles). A locked group (the simulator's torso) takes no
+  // posture (kUnsupported); it is not refusing one.
+  by_posture_[g] = true;
+  control::GroupCommand& command = commands_[g];
+  command = {};
   if (posture_ == Posture::kIdle) {
-    last_command_[g] = group.SetControlMode(hal::ControlMode::kIdle);
+    command.kind = control::GroupCommand::Kind::kIdle;
     return;
   }
-  hal::Status status = hal::Status::kOk;
-  if (group.control_mode() != hal::ControlMode::kPosition) {
-    status = group.SetControlMode(hal::ControlMode::kPosition);
-  }
-  if (status == hal::Status::kOk) {
-    // Clamped to the joints' limits (less the margin) and to the speed limit.
-    const control::LimitReport report =
-        limiters_[g].Limit(hold_positions_[g], dt_s_, setpoints_[g]);
-    if (report.rejected && !limiters_[g].has_last()) {
-      // Not a single finite measurement to hold: nothing safe to write.
-      status = hal::Status::kInvalidArgument;
-    } else {
-      status = group.WritePositions(setpoints_[g]);
-      converging_[g] = report.velocity_clamped != 0;
-    }
-  }
-  last_command_[g] = status;
+  command.kind = control::GroupCommand::Kind::kPositions;
+  command.mode = hal::ControlMode::kPosition;
+  command.restart = restart;
+  command.target = hold_positions_[g];
 }
 
 void DaemonCycle::PostFault(std::uint64_t cycle) {

@@ -3,12 +3,15 @@
 /// @file
 /// What cubreachd does every control cycle, and how the control socket talks to it.
 ///
-/// The real-time side (Run, once per cycle): take a new set of tunables if a reload handed
-/// one over, read every joint group, apply the requests that arrived from the socket through
-/// the supervisor, run the fault monitor, force FAULT and command the arm's safe state in the
-/// same cycle when it trips, command the posture of a new state (hold, idle) or, once a
-/// shutdown was requested, the safe state, and publish a status snapshot. Every position
-/// set-point goes through a control::SetpointLimiter per group.
+/// The real-time side (Run, once per cycle) is the whole cycle, its phases in order and once
+/// each: a reload's tunables → read every joint group → the supervisor's requests and the
+/// fault monitor (FAULT forced in the cycle it trips) → the behaviour (the safe state at a
+/// shutdown, a new state's posture, the activity's controller, or the posture going on),
+/// which fills one command per group → one limiter per group (control::GroupOutput) → write
+/// every group → the robot's Step (lock-step simulator) → telemetry (the joint-fault log, the
+/// status, the answers, the recorder). Nothing else reads or writes a joint group in the
+/// cycle: the activities' controller is a function of the cycle's joint states
+/// (control/controller.h).
 ///
 /// The socket side (one thread: Submit, TakeDecision, Handle): requests go to the loop
 /// through an SPSC ring and decisions come back through another. The status is read from a
@@ -30,9 +33,12 @@
 #include "apps/cubreachd/activities.h"
 #include "apps/cubreachd/protocol.h"
 #include "apps/cubreachd/supervisor.h"
+#include "control/controller_cycle.h"
 #include "control/safety/fault_monitor.h"
+#include "control/safety/group_output.h"
 #include "control/safety/setpoint_limiter.h"
 #include "hal/joint_group.h"
+#include "hal/robot.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
 #include "rt/spsc_ring.h"
@@ -106,6 +112,20 @@ struct DaemonStatus {
   std::uint64_t last_reach_cycle{0};
 };
 
+class DaemonCycle;
+
+/// Who takes each cycle after its work, in its telemetry phase (the recording). Called on the
+/// loop's thread; real-time safe.
+class CycleObserver {
+ public:
+  virtual ~CycleObserver() = default;
+  /// `cycle` as cycle `info` left it, `work_end_ns` the time its work (up to the robot's
+  /// Step) ended, CLOCK_MONOTONIC; `record` the activities' controller's telemetry of the
+  /// last cycle it ran (null: none).
+  virtual void Observe(const rt::CycleInfo& info, const DaemonCycle& cycle,
+                       std::int64_t work_end_ns, const control::TelemetryRecord* record) = 0;
+};
+
 class DaemonCycle {
  public:
   /// `groups` (at most control::kMaxMonitoredGroups) must outlive this object, as must
@@ -124,6 +144,13 @@ class DaemonCycle {
   /// must outlive this object). Call before the loop starts. Without one, `babble`, `train`,
   /// `track` and `reach` are refused.
   void AttachActivities(ActivityRunner* runner);
+  /// The robot whose Step ends the cycle's work (a lock-step simulator advances one period;
+  /// hardware returns at once). Without one, whoever runs the cycle steps the robot. Not
+  /// owned. Call before the loop starts.
+  void AttachRobot(hal::Robot* robot) { robot_ = robot; }
+  /// The recorder, called in every cycle's telemetry phase. Not owned (may be null). Call
+  /// before the loop starts.
+  void AttachObserver(CycleObserver* observer) { observer_ = observer; }
 
   // --- real-time side (the loop's thread) ---
 
@@ -135,7 +162,9 @@ class DaemonCycle {
   Supervisor& mutable_supervisor() { return supervisor_; }
   const control::FaultMonitor& monitor() const { return monitor_; }
   std::span<const hal::JointState> joint_states() const { return states_; }
-  const control::SetpointLimiter& limiter(std::size_t group) const { return limiters_[group]; }
+  const control::SetpointLimiter& limiter(std::size_t group) const {
+    return outputs_[group].limiter();
+  }
 
   // --- any thread ---
 
@@ -162,7 +191,7 @@ class DaemonCycle {
   /// let them out), or empty when it commands none (idle, or no posture yet). For the recorder.
   std::span<const double> position_setpoints(std::size_t g) const {
     if (posture_ != Posture::kHold) return {};
-    return setpoints_[g];
+    return outputs_[g].setpoints();
   }
 
   // --- socket side (one thread) ---
@@ -197,10 +226,22 @@ class DaemonCycle {
 
   void Answer(const RequestMessage& request, const Decision& decision, std::uint64_t cycle);
   enum class Posture : std::uint8_t { kNone, kHold, kIdle };
+  // The phases of Run.
+  void ReadGroups();
+  std::optional<RequestMessage> TakeRequests(const rt::CycleInfo& cycle, bool stopping);
+  void MonitorFaults(const rt::CycleInfo& cycle, const std::optional<RequestMessage>& recovery);
+  void RunBehaviour(const rt::CycleInfo& cycle, bool stopping);
+  void LimitGroups();
+  void WriteGroups();
+  void AfterWrite(std::uint64_t cycle);
+  void LogJointFaults(std::uint64_t cycle);
+
+  // The behaviour: postures fill commands_, carried out by the limit and write phases.
   void CommandPosture(SupervisorState state, std::uint64_t cycle);
   void StartPosture(Posture posture);
-  void RunShutdown(std::uint64_t cycle);
-  void CommandGroup(std::size_t group);
+  void RunShutdown();
+  void FinishShutdown(std::uint64_t cycle);  // after the write: was the safe state taken?
+  void CommandGroup(std::size_t group, bool restart);
   void ContinuePosture();
   void PostFault(std::uint64_t cycle);
   void RunActivity(const rt::CycleInfo& cycle);
@@ -215,14 +256,27 @@ class DaemonCycle {
 
   std::vector<hal::JointGroup*> groups_;
   std::vector<hal::JointState> states_;
+  std::array<hal::Status, control::kMaxMonitoredGroups> read_status_{};
   std::vector<std::vector<double>> hold_positions_;  // sized once: the hold's target
-  std::vector<std::vector<double>> setpoints_;       // sized once: what the limiter let out
-  std::array<control::SetpointLimiter, control::kMaxMonitoredGroups> limiters_{};
+  // Per group, this cycle: the behaviour's command (and whether a posture made it), the one
+  // limiter and its set-points, the group's answer to the write.
+  std::array<control::GroupCommand, control::kMaxMonitoredGroups> commands_{};
+  std::array<bool, control::kMaxMonitoredGroups> by_posture_{};
+  std::array<control::GroupOutput, control::kMaxMonitoredGroups> outputs_{};
+  std::array<hal::Status, control::kMaxMonitoredGroups> written_{};
+  bool posture_started_{false};  // CommandPosture this cycle: refusals logged after the write
   // The hold's set-point still on its way (cut by the speed limit) into the allowed box.
   std::array<bool, control::kMaxMonitoredGroups> converging_{};
   double dt_s_{0.0};  // this cycle's period
   rt::EventLog* events_;
   ActivityRunner* activities_{nullptr};
+  // The groups the activities' controller commands (groups_.size(): none such).
+  std::size_t arm_group_{0}, head_group_{0};
+  control::ControllerCommands activity_commands_{};
+  bool activity_cycled_{false};  // this cycle: the controller's write is published back
+  hal::Robot* robot_{nullptr};
+  CycleObserver* observer_{nullptr};
+  hal::FaultMask reported_faults_{hal::kNoFault};  // the joint-fault flags last logged
   std::int64_t babble_poses_{0};  // of the babble request accepted last
   ActivityEnd last_reach_{ActivityEnd::kNone};
   std::uint64_t last_reach_cycle_{0};

@@ -155,8 +155,6 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
                                              : config.model.file.string() + " (not trained yet)",
                  config.model.dataset.empty() ? "none" : config.model.dataset.string());
   }
-  std::optional<daemon::ActivitySample> activity;
-  if (activities) activity.emplace();
   // Absolute, so that errors name the file wherever the daemon was started from.
   daemon::Reloader reloader(std::filesystem::absolute(config_file), config, &cycle,
                             activities.get());
@@ -169,6 +167,9 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   recording.config_file = std::filesystem::absolute(config_file);
   recording.period_s = config.loop.period_s;
   daemon::DaemonRecorder recorder(groups, recording);
+  // The cycle steps the robot and feeds the recorder itself (daemon_cycle.h: Run).
+  cycle.AttachRobot(robot.get());
+  cycle.AttachObserver(&recorder);
 
   daemon::ControlSocketOptions socket_options;
   socket_options.path = config.control.socket;
@@ -228,22 +229,8 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     pthread_setname_np(pthread_self(), "cubreachd-rt");
     rt::ApplyRealtimeSettings(config.realtime);
     WaitForBoards(*robot, groups);
-    hal::FaultMask reported = hal::kNoFault;
     loop.Run([&](const rt::CycleInfo& info) {
-      cycle.Run(info);
-      // Every change of the flags is logged, also those after a fault latched.
-      hal::FaultMask faults = hal::kNoFault;
-      for (const hal::JointState& state : cycle.joint_states()) faults |= state.any_fault();
-      if (faults != reported) {
-        std::array<char, 96> names;
-        events.Post(log::Level::kWarn, "joint faults changed to {} at cycle {}",
-                    hal::DescribeFaults(faults, names), static_cast<double>(info.cycle));
-        reported = faults;
-      }
-      robot->Step(info.period_ns);
-      const control::TelemetryRecord* record = activities ? activities->last_record() : nullptr;
-      if (record != nullptr) daemon::SampleTelemetry(*record, &*activity);
-      recorder.Record(info, cycle, rt::MonotonicNanos(), record != nullptr ? &*activity : nullptr);
+      cycle.Run(info);  // the whole cycle: read … write, Step, telemetry
       // Only once the safe state was commanded (daemon_cycle.h: RequestShutdown).
       if (cycle.shutdown_done()) loop.Stop();
     });

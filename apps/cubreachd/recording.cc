@@ -113,6 +113,12 @@ DaemonRecorder::~DaemonRecorder() {
   }
 }
 
+void DaemonRecorder::Observe(const rt::CycleInfo& info, const DaemonCycle& cycle,
+                             std::int64_t work_end_ns, const control::TelemetryRecord* record) {
+  if (record != nullptr) SampleTelemetry(*record, &activity_);
+  Record(info, cycle, work_end_ns, record != nullptr ? &activity_ : nullptr);
+}
+
 void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
                             std::int64_t now_ns, const ActivitySample* activity) {
   if (!recorder_->active()) return;

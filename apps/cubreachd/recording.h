@@ -73,13 +73,14 @@ struct RecordingSetup {
   rt::RecorderOptions writer{};
 };
 
-class DaemonRecorder {
+/// The daemon cycle's telemetry phase calls Observe (DaemonCycle::AttachObserver).
+class DaemonRecorder final : public CycleObserver {
  public:
   /// `groups` must outlive this object. Allocates the ring (a few MB) here.
   DaemonRecorder(const std::vector<hal::JointGroup*>& groups, RecordingSetup setup);
   DaemonRecorder(const DaemonRecorder&) = delete;
   DaemonRecorder& operator=(const DaemonRecorder&) = delete;
-  ~DaemonRecorder();
+  ~DaemonRecorder() override;
 
   /// The column names and units, in order.
   const std::vector<std::string>& columns() const { return columns_; }
@@ -93,6 +94,10 @@ class DaemonRecorder {
   /// nothing when not recording.
   void Record(const rt::CycleInfo& info, const DaemonCycle& cycle, std::int64_t now_ns,
               const ActivitySample* activity = nullptr);
+  /// Record, with the features and commands of the controller's telemetry `record` (may be
+  /// null). Real-time safe.
+  void Observe(const rt::CycleInfo& info, const DaemonCycle& cycle, std::int64_t work_end_ns,
+               const control::TelemetryRecord* record) override;
 
   // --- control side ---
 
@@ -125,6 +130,7 @@ class DaemonRecorder {
   std::vector<std::string> columns_, units_;
   std::unique_ptr<CycleRecorder> recorder_;
   CycleRecorder::Row row_{};  // the loop's scratch row
+  ActivitySample activity_{};  // the loop's scratch sample (Observe)
 
   std::uint64_t every_{1};
   // Start counts the recordings; the loop takes the first cycle it records of a new one as

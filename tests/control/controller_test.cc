@@ -14,7 +14,9 @@
 #include <gtest/gtest.h>
 
 #include "control/controller.h"
+#include "control/controller_cycle.h"
 #include "control/oracle_model.h"
+#include "control/safety/group_output.h"
 #include "hal/fake/fake_robot.h"
 #include "kinematics/camera.h"
 #include "kinematics/icub.h"
@@ -65,6 +67,7 @@ class Bench {
       config_.hand_markers_m.push_back({p.x(), p.y(), p.z()});
     oracle_ = std::make_unique<OracleModel>(kinematics_, oc);
     controller_ = std::make_unique<Controller>(config_, kinematics_, oc.intrinsics, arm_, head_);
+    cycle_ = std::make_unique<ControllerCycle>(controller_.get(), arm_, head_);
   }
 
   static hal::fake::FakeRobotOptions Options() {
@@ -76,6 +79,7 @@ class Bench {
   }
 
   Controller& controller() { return *controller_; }
+  ControllerCycle& cycle() { return *cycle_; }
   OracleModel& oracle() { return *oracle_; }
   hal::fake::FakeJointGroup* arm() { return arm_; }
   const kin::IcubKinematics& kinematics() const { return kinematics_; }
@@ -98,7 +102,7 @@ class Bench {
       in_flight_.pop_front();
     }
     test_support::CountAllocations(count_allocations_);
-    controller_->Cycle(now, 0.002);
+    cycle_->Run(now, 0.002);
     test_support::CountAllocations(false);
     robot_.Step(2'000'000);
     controller_->PollStatus(&status_);
@@ -123,7 +127,7 @@ class Bench {
 
   const ControllerStatus& status() const { return status_; }
   long telemetry() const { return telemetry_; }
-  /// Count operator new calls inside Controller::Cycle.
+  /// Count operator new calls inside the cycle (read, Controller::Cycle, limit, write, publish).
   void CountAllocations(bool on) { count_allocations_ = on; }
   bool limits_ok() const { return limits_ok_; }
 
@@ -184,6 +188,7 @@ class Bench {
   int hidden_marker_{-1};
   std::unique_ptr<OracleModel> oracle_;
   std::unique_ptr<Controller> controller_;
+  std::unique_ptr<ControllerCycle> cycle_;
   std::deque<vision::StereoDetections> in_flight_;
   std::int64_t next_frame_ns_{0};
   ControllerStatus status_{};
@@ -248,7 +253,7 @@ TEST(Controller, RetunedLimitsBoundEverySetpointFromTheNextCycle) {
   SetpointLimiterConfig tight;
   tight.position_margin_deg = 10.0;
   tight.max_velocity_deg_s = 20.0;
-  b.controller().RetuneLimits(tight, tight);
+  b.cycle().RetuneLimits(tight, tight);
   std::vector<double> previous = b.arm()->last_command();
   double fastest = 0.0, outermost = 0.0;
   for (int i = 0; i < 4000; ++i) {  // 8 s: 20 deg/s takes 5.5 s to the new edge
@@ -413,6 +418,65 @@ TEST(Controller, RefusesWrongGroups) {
   EXPECT_THROW(
       Controller(bad, kin::IcubKinematics{}, {}, ok.fake_group("right_arm"), ok.fake_group("head")),
       std::invalid_argument);
+}
+
+// The controller is a function of the cycle's inputs: it reads no joint group and writes none;
+// what it asks comes back as commands, and a start the groups refuse fails the request.
+TEST(Controller, CycleTakesItsInputsAndFillsItsCommandsWithoutTheHal) {
+  hal::fake::FakeRobot robot(Bench::Options());
+  hal::fake::FakeJointGroup* arm = robot.fake_group("right_arm");
+  hal::fake::FakeJointGroup* head = robot.fake_group("head");
+  arm->Enable();
+  head->Enable();
+  const ControllerConfig config;
+  Controller controller(config, kin::IcubKinematics{}, {}, arm, head);
+  GroupOutput arm_output, head_output;
+  arm_output.Configure(arm->limits(), config.arm_limits);
+  head_output.Configure(head->limits(), config.head_limits);
+  hal::JointState arm_state, head_state;
+  arm_state.Resize(7);
+  head_state.Resize(6);
+  for (std::size_t j = 0; j < 7; ++j) arm_state.position[j] = 0.1 + 0.05 * static_cast<double>(j);
+  for (std::size_t j = 0; j < 6; ++j) head_state.position[j] = -0.1 * static_cast<double>(j);
+  const hal::ControlMode arm_mode = arm->control_mode();
+  const std::vector<double> arm_command = arm->last_command();
+  const std::size_t arm_written = arm->commands_written();
+
+  ModeRequest hold;
+  hold.mode = Mode::kHold;
+  hold.id = 1;
+  hold.has_arm_target = true;
+  hold.arm_target = {-0.4, 0.3, 0.4, 0.6, 0.0, -0.1, 0.0};
+  ASSERT_TRUE(controller.RequestMode(hold));
+  ControllerInputs in;
+  in.now_ns = 1'000'000;
+  in.dt_s = 0.002;
+  in.arm = &arm_state;
+  in.head = &head_state;
+  in.arm_limiter = &arm_output.limiter();
+  in.head_limiter = &head_output.limiter();
+  ControllerCommands out;
+  controller.Cycle(in, &out);
+  EXPECT_TRUE(out.commanding);
+  EXPECT_TRUE(out.start) << "direct mode and the limiters from the measured positions";
+  for (std::size_t j = 0; j < 7; ++j) EXPECT_EQ(out.arm[j], hold.arm_target[j]) << j;
+  EXPECT_EQ(arm->control_mode(), arm_mode) << "no mode switch of its own";
+  EXPECT_EQ(arm->last_command(), arm_command) << "no write of its own";
+  EXPECT_EQ(arm->commands_written(), arm_written);
+
+  // The groups refused direct mode: the request fails, and nothing more is commanded.
+  ControllerWrite refused;
+  refused.status = hal::Status::kBusy;
+  controller.Publish(refused);
+  ControllerStatus status;
+  ASSERT_TRUE(controller.PollStatus(&status));
+  EXPECT_EQ(status.phase, Phase::kFailed);
+  EXPECT_EQ(status.outcome, Outcome::kHalError);
+  EXPECT_EQ(status.done_id, 1u);
+  for (std::size_t j = 0; j < 7; ++j) EXPECT_EQ(status.arm[j], arm_state.position[j]) << j;
+  in.now_ns += 2'000'000;
+  controller.Cycle(in, &out);
+  EXPECT_FALSE(out.commanding);
 }
 
 }  // namespace

@@ -691,10 +691,23 @@ class ScriptedActivities final : public ActivityRunner {
     entered.push_back(state);
     last_babble_poses = babble_poses;
   }
-  ActivityEnd Cycle(const rt::CycleInfo&, SupervisorState state) override {
+  ActivityEnd Cycle(const rt::CycleInfo&, SupervisorState state,
+                    const control::ControllerInputs& inputs,
+                    control::ControllerCommands* commands) override {
     ++cycles;
     cycled_in = state;
+    last_inputs = inputs;
+    if (command) {
+      commands->commanding = true;
+      commands->start = std::exchange(start, false);
+      commands->arm = arm_command;
+      commands->head = head_command;
+    }
     return std::exchange(end, ActivityEnd::kNone);
+  }
+  void Publish(const control::ControllerWrite& write) override {
+    ++writes;
+    last_write = write;
   }
   double vision_age_s() const override { return vision_age; }
   std::span<const double> model_output() const override { return output; }
@@ -732,6 +745,14 @@ class ScriptedActivities final : public ActivityRunner {
   control::ControllerStatus status{};
   bool model{false};
   bool dataset{false};
+  // When `command`: the controller's commands it gives (a start once, when `start`).
+  bool command{false};
+  bool start{false};
+  std::array<double, 7> arm_command{};
+  std::array<double, 6> head_command{};
+  control::ControllerInputs last_inputs{};
+  int writes{0};  // Publish calls
+  control::ControllerWrite last_write{};
 };
 
 // Submits `trigger` and runs cycles until the loop decided it.
@@ -916,6 +937,97 @@ TEST(DaemonActivities, ANonFiniteModelOutputFaults) {
   EXPECT_EQ(cycle.status().state, SupervisorState::kFault);
   EXPECT_EQ(cycle.status().fault.cause, control::FaultCause::kModelOutput);
   EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kIdle) << "idle: the configured safe state";
+}
+
+// The activity's controller is a function of the cycle's inputs: it gets the joint states the
+// cycle read, and its commands reach the arm and the head only through the cycle's one limiter
+// per group, written once per cycle, and published back to it as limited.
+TEST(DaemonActivities, TheControllersCommandsGoThroughTheCyclesOneLimiterPerGroup) {
+  Rig rig;
+  ScriptedActivities activities;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  cycle.AttachActivities(&activities);
+  rig.Cycle(cycle);
+  std::size_t arm = rig.groups.size(), head = rig.groups.size();
+  for (std::size_t g = 0; g < rig.groups.size(); ++g) {
+    if (rig.groups[g]->name() == "right_arm") arm = g;
+    if (rig.groups[g]->name() == "head") head = g;
+  }
+  ASSERT_LT(arm, rig.groups.size());
+  ASSERT_LT(head, rig.groups.size());
+  // Far beyond every joint's limits (the fake's are ±1.5 rad).
+  activities.command = true;
+  activities.start = true;
+  activities.arm_command.fill(3.0);
+  activities.head_command.fill(-3.0);
+  ASSERT_TRUE(DecideInline(rig, cycle, Trigger::kBabble, 10).accepted);
+  const control::SetpointLimiter& limiter = cycle.limiter(arm);
+  std::vector<double> previous = rig.arm->last_command();
+  for (int i = 0; i < 20; ++i) {
+    const std::size_t written = rig.arm->commands_written();
+    rig.Cycle(cycle);
+    EXPECT_EQ(rig.arm->commands_written(), written + 1) << "the arm written once per cycle";
+    EXPECT_EQ(activities.last_inputs.arm, &cycle.joint_states()[arm]) << "the cycle's read";
+    EXPECT_EQ(activities.last_inputs.head, &cycle.joint_states()[head]);
+    EXPECT_EQ(activities.last_inputs.arm_limiter, &limiter);
+    const std::vector<double>& now = rig.arm->last_command();
+    for (std::size_t j = 0; j < now.size(); ++j) {
+      const int k = static_cast<int>(j);
+      EXPECT_LE(now[j], limiter.max_position(k) + 1e-12) << "joint " << j;
+      EXPECT_LE(now[j] - previous[j], limiter.max_velocity(k) * 1e-3 + 1e-12) << "joint " << j;
+      EXPECT_EQ(now[j], limiter.last(k)) << "what the limiter let out";
+      EXPECT_EQ(activities.last_write.arm[j], now[j]) << "published back as written";
+    }
+    previous = now;
+  }
+  EXPECT_EQ(rig.arm->control_mode(), hal::ControlMode::kDirect);
+  EXPECT_EQ(activities.writes, activities.cycles) << "each cycle's write published back";
+  EXPECT_EQ(activities.last_write.status, hal::Status::kOk);
+  EXPECT_NE(activities.last_write.clamped_joints & 1u, 0u) << "the arm's clamp bits";
+  EXPECT_NE(activities.last_write.clamped_joints & (1u << 8), 0u) << "the head's";
+}
+
+// Run is the whole cycle: it steps the robot after the write and calls the recorder after the
+// step, and logs every change of the joints' fault flags.
+class CountingObserver final : public CycleObserver {
+ public:
+  explicit CountingObserver(const hal::Robot* robot) : robot_(robot) {}
+  void Observe(const rt::CycleInfo& info, const DaemonCycle&, std::int64_t work_end_ns,
+               const control::TelemetryRecord*) override {
+    ++calls;
+    last_cycle = info.cycle;
+    robot_ns = robot_->now_ns();
+    last_work_end_ns = work_end_ns;
+  }
+  int calls{0};
+  std::uint64_t last_cycle{0};
+  std::int64_t robot_ns{0};
+  std::int64_t last_work_end_ns{0};
+
+ private:
+  const hal::Robot* robot_;
+};
+
+TEST(DaemonCycle, OneRunStepsTheRobotThenFeedsTheRecorderAndLogsFaultFlags) {
+  Rig rig;
+  rt::EventLog events;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), &events);
+  CountingObserver observer(&rig.robot);
+  cycle.AttachRobot(&rig.robot);
+  cycle.AttachObserver(&observer);
+  const std::int64_t t0 = rig.robot.now_ns();
+  const std::int64_t before = rt::MonotonicNanos();
+  for (int i = 0; i < 3; ++i) cycle.Run(rig.Next());  // no Step of its own: the cycle steps
+  EXPECT_EQ(rig.robot.now_ns(), t0 + 3'000'000);
+  EXPECT_EQ(observer.calls, 3);
+  EXPECT_EQ(observer.last_cycle, 2u);
+  EXPECT_EQ(observer.robot_ns, t0 + 3'000'000) << "the recorder sees the cycle after its Step";
+  EXPECT_GE(observer.last_work_end_ns, before);
+  EXPECT_EQ(DrainToText(events).find("joint faults changed"), std::string::npos);
+  rig.arm->InjectFault(2, hal::kFaultSilent);
+  cycle.Run(rig.Next());
+  EXPECT_NE(DrainToText(events).find("joint faults changed to silent at cycle 3"),
+            std::string::npos);
 }
 
 }  // namespace
