@@ -139,6 +139,26 @@ nlohmann::json FaultToJson(const control::FaultRecord& fault) {
 
 }  // namespace
 
+const char* ToString(CyclePhase phase) {
+  switch (phase) {
+    case CyclePhase::kRead:
+      return "read";
+    case CyclePhase::kMonitor:
+      return "monitor";
+    case CyclePhase::kBehaviour:
+      return "behaviour";
+    case CyclePhase::kLimit:
+      return "limit";
+    case CyclePhase::kWrite:
+      return "write";
+    case CyclePhase::kStep:
+      return "step";
+    case CyclePhase::kTelemetry:
+      return "telemetry";
+  }
+  return "?";
+}
+
 DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunables& tunables,
                          rt::EventLog* events)
     : groups_(std::move(groups)),
@@ -224,12 +244,24 @@ DaemonStatus DaemonCycle::InitialStatus(const std::vector<hal::JointGroup*>& gro
 }
 
 void DaemonCycle::Run(const rt::CycleInfo& cycle) {
+  // Each phase's time, from the end of the one before (rt::MonotonicNanos: no allocation).
+  const std::int64_t start_ns = rt::MonotonicNanos();
+  std::int64_t mark_ns = start_ns;
+  const auto end_phase = [&](CyclePhase phase) {
+    const std::int64_t now_ns = rt::MonotonicNanos();
+    phase_ns_[static_cast<std::size_t>(phase)] = now_ns - mark_ns;
+    mark_ns = now_ns;
+    return now_ns;
+  };
+
   // --- tunables: a reload's, all at once, between two cycles.
   if (tunables_in_.Update()) ApplyTunables(tunables_in_.read_buffer(), cycle.cycle);
   dt_s_ = static_cast<double>(cycle.period_ns) * 1e-9;
+  mark_ns = rt::MonotonicNanos();
 
   // --- read: every joint group, once.
   ReadGroups();
+  end_phase(CyclePhase::kRead);
 
   // --- supervisor and fault monitor: the socket's requests (an acknowledgement of FAULT is
   // decided after this cycle's check: the fault is only left when its cause has gone), then
@@ -237,21 +269,26 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   const bool stopping = shutdown_requested_.load(std::memory_order_acquire);
   const std::optional<RequestMessage> recovery = TakeRequests(cycle, stopping);
   MonitorFaults(cycle, recovery);
+  end_phase(CyclePhase::kMonitor);
 
   // --- behaviour: one command per group (the safe state, a posture, the activity's
   // controller).
   RunBehaviour(cycle, stopping);
+  end_phase(CyclePhase::kBehaviour);
 
   // --- limit: one limiter per group.
   LimitGroups();
+  end_phase(CyclePhase::kLimit);
 
   // --- write: every group, once; then what the writes mean (a posture refused, the safe
   // state taken, the controller's set-points).
   WriteGroups();
   AfterWrite(cycle.cycle);
+  end_phase(CyclePhase::kWrite);
 
   // --- step: a lock-step simulator advances one period; hardware returns at once.
   if (robot_ != nullptr) robot_->Step(cycle.period_ns);
+  end_phase(CyclePhase::kStep);
 
   // --- telemetry: the joint-fault log, the status, the answers, the recorder.
   LogJointFaults(cycle.cycle);
@@ -260,10 +297,28 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   // commanded, transitions recorded) already published.
   for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
   num_answers_ = 0;
+  const std::int64_t work_end_ns = end_phase(CyclePhase::kTelemetry);
   if (observer_ != nullptr) {
-    observer_->Observe(cycle, *this, rt::MonotonicNanos(),
+    observer_->Observe(cycle, *this, work_end_ns,
                        activities_ != nullptr ? activities_->last_record() : nullptr);
   }
+  KeepPhaseTimes(cycle.cycle, start_ns, work_end_ns);
+}
+
+void DaemonCycle::KeepPhaseTimes(std::uint64_t cycle, std::int64_t start_ns,
+                                 std::int64_t work_end_ns) {
+  // The recorder's call belongs to the telemetry; the next cycle's status shows the whole.
+  const std::int64_t end_ns = rt::MonotonicNanos();
+  phase_ns_[static_cast<std::size_t>(CyclePhase::kTelemetry)] += end_ns - work_end_ns;
+  PhaseTimes& t = phase_times_;
+  t.valid = true;
+  t.cycle = cycle;
+  t.last_ns = phase_ns_;
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+    t.max_ns[p] = std::max(t.max_ns[p], t.last_ns[p]);
+  }
+  t.work_ns = end_ns - start_ns;
+  t.work_max_ns = std::max(t.work_max_ns, t.work_ns);
 }
 
 void DaemonCycle::ReadGroups() {
@@ -620,6 +675,7 @@ void DaemonCycle::Publish(std::uint64_t cycle) {
     s.groups[g].enabled = groups_[g]->enabled();
   }
   s.requests_decided = requests_decided_;
+  s.phases = phase_times_;
   s.has_activities = activities_ != nullptr;
   if (activities_ != nullptr) {
     s.controller = activities_->controller_status();
@@ -731,6 +787,24 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
   }
 }
 
+namespace {
+// `status`'s "phases": each phase's time in the last complete cycle and the longest [µs].
+nlohmann::json PhaseTimesToJson(const PhaseTimes& t) {
+  if (!t.valid) return nullptr;
+  nlohmann::json last = nlohmann::json::object(), max = nlohmann::json::object();
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+    const char* name = ToString(static_cast<CyclePhase>(p));
+    last[name] = static_cast<double>(t.last_ns[p]) * 1e-3;
+    max[name] = static_cast<double>(t.max_ns[p]) * 1e-3;
+  }
+  return {{"cycle", t.cycle},
+          {"last_us", std::move(last)},
+          {"max_us", std::move(max)},
+          {"work_us", static_cast<double>(t.work_ns) * 1e-3},
+          {"work_max_us", static_cast<double>(t.work_max_ns) * 1e-3}};
+}
+}  // namespace
+
 nlohmann::json StatusToJson(const DaemonStatus& s) {
   nlohmann::json transitions = nlohmann::json::array();
   for (std::size_t i = 0; i < s.num_recent_transitions; ++i) {
@@ -777,6 +851,7 @@ nlohmann::json StatusToJson(const DaemonStatus& s) {
           {"transitions", std::move(transitions)},
           {"num_transitions", s.num_transitions},
           {"groups", std::move(groups)},
+          {"phases", PhaseTimesToJson(s.phases)},
           {"activity", s.has_activities ? ActivityToJson(s) : nlohmann::json(nullptr)}};
 }
 

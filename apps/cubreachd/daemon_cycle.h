@@ -75,6 +75,30 @@ struct DecisionMessage {
   std::uint64_t cycle{0};  ///< the cycle that decided
 };
 
+/// The phases of one cycle (DaemonCycle::Run), in order.
+enum class CyclePhase : std::uint8_t {
+  kRead,       ///< every joint group read
+  kMonitor,    ///< the socket's requests, the fault monitor, the supervisor
+  kBehaviour,  ///< the safe state, a posture or the activity's controller: the commands
+  kLimit,      ///< one limiter per group
+  kWrite,      ///< every commanded group written, and what its answer means
+  kStep,       ///< the robot's Step
+  kTelemetry,  ///< the joint-fault log, the status, the answers, the recorder
+};
+inline constexpr std::size_t kNumCyclePhases = 7;
+const char* ToString(CyclePhase phase);
+
+/// How long each phase of a cycle took, measured with rt::MonotonicNanos at the phase
+/// boundaries (no allocation), so that an overrun says which phase took the time. Plain.
+struct PhaseTimes {
+  bool valid{false};       ///< false until a cycle completed
+  std::uint64_t cycle{0};  ///< the last complete cycle (the one before the status's own)
+  std::array<std::int64_t, kNumCyclePhases> last_ns{};  ///< that cycle's, by CyclePhase
+  std::array<std::int64_t, kNumCyclePhases> max_ns{};   ///< the longest of every cycle's
+  std::int64_t work_ns{0};      ///< that cycle's Run, start to end (the phases and a reload)
+  std::int64_t work_max_ns{0};  ///< the longest
+};
+
 /// One joint group as the last cycle saw it.
 struct GroupStatus {
   std::array<char, control::kGroupNameSize> name{};
@@ -103,6 +127,7 @@ struct DaemonStatus {
   std::array<GroupStatus, control::kMaxMonitoredGroups> groups{};
   int num_groups{0};
   std::uint64_t requests_decided{0};
+  PhaseTimes phases{};
   /// Tracking and reaching (when an ActivityRunner is attached).
   bool has_activities{false};
   control::ControllerStatus controller{};
@@ -162,6 +187,9 @@ class DaemonCycle {
   Supervisor& mutable_supervisor() { return supervisor_; }
   const control::FaultMonitor& monitor() const { return monitor_; }
   std::span<const hal::JointState> joint_states() const { return states_; }
+  /// This cycle's phase times so far [ns], by CyclePhase (during the telemetry phase: its
+  /// time up to the recorder's call); the last cycle's after Run.
+  std::span<const std::int64_t> phase_ns() const { return phase_ns_; }
   const control::SetpointLimiter& limiter(std::size_t group) const {
     return outputs_[group].limiter();
   }
@@ -235,6 +263,7 @@ class DaemonCycle {
   void WriteGroups();
   void AfterWrite(std::uint64_t cycle);
   void LogJointFaults(std::uint64_t cycle);
+  void KeepPhaseTimes(std::uint64_t cycle, std::int64_t start_ns, std::int64_t work_end_ns);
 
   // The behaviour: postures fill commands_, carried out by the limit and write phases.
   void CommandPosture(SupervisorState state, std::uint64_t cycle);
@@ -277,6 +306,8 @@ class DaemonCycle {
   hal::Robot* robot_{nullptr};
   CycleObserver* observer_{nullptr};
   hal::FaultMask reported_faults_{hal::kNoFault};  // the joint-fault flags last logged
+  std::array<std::int64_t, kNumCyclePhases> phase_ns_{};  // this cycle's, as measured so far
+  PhaseTimes phase_times_{};                              // of the last complete cycle
   std::int64_t babble_poses_{0};  // of the babble request accepted last
   ActivityEnd last_reach_{ActivityEnd::kNone};
   std::uint64_t last_reach_cycle_{0};

@@ -97,6 +97,11 @@ DaemonRecorder::DaemonRecorder(const std::vector<hal::JointGroup*>& groups, Reco
   for (const char* suffix : {"", "_target", "_error"}) {
     for (std::size_t i = 0; i < kNumRecordedFeatures; ++i) add(FeatureName(i) + suffix, "px");
   }
+  // Each phase's time (DaemonCycle::Run; the telemetry's up to the recorder's call). Readers
+  // take columns by name: a recording from before them has none.
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+    add(fmt::format("phase_{}_us", ToString(static_cast<CyclePhase>(p))), "us");
+  }
   add("wake_latency_us", "us");
   add("compute_us", "us");
   add("overrun", "1 when the cycle ended after the next deadline");
@@ -160,6 +165,8 @@ void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
         activity ? &activity->errors : nullptr}) {
     for (std::size_t i = 0; i < kNumRecordedFeatures; ++i) r[c++] = values ? (*values)[i] : kNaN;
   }
+  const std::span<const std::int64_t> phases = cycle.phase_ns();
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) r[c++] = static_cast<double>(phases[p]) * 1e-3;
   r[c++] = static_cast<double>(info.wake_ns - info.deadline_ns) * 1e-3;
   r[c++] = static_cast<double>(now_ns - info.wake_ns) * 1e-3;
   r[c++] = now_ns > info.deadline_ns + info.period_ns ? 1.0 : 0.0;

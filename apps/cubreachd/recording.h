@@ -4,7 +4,8 @@
 /// The daemon's recordings (`cubreach ctl record start|stop`): one row per control cycle
 /// (or every n-th) with the cycle, its time, the supervisor state and fault, every joint's
 /// position, velocity and set-point, the features, their targets and errors (NaN until the
-/// daemon has vision and a model), and the loop's timing. Layout of a recording folder:
+/// daemon has vision and a model), each phase's time and the loop's timing. Layout of a recording
+/// folder:
 /// @code
 ///   recording.json    what, when, from which config; the columns and their units; at stop:
 ///                     rows written and dropped, "complete": true
@@ -38,9 +39,10 @@ namespace cubreach::daemon {
 inline constexpr std::size_t kMaxRecordedJoints = 64;
 inline constexpr std::size_t kNumRecordedFeatures = control::kNumFeatures;
 /// cycle, t_s, state, fault; q, qd, qref per joint; feature, target, error per feature;
-/// wake latency, compute time, overrun, missed periods.
+/// the time of each phase of the cycle (CyclePhase); wake latency, compute time, overrun,
+/// missed periods.
 inline constexpr std::size_t kRecordColumns =
-    4 + 3 * kMaxRecordedJoints + 3 * kNumRecordedFeatures + 4;
+    4 + 3 * kMaxRecordedJoints + 3 * kNumRecordedFeatures + kNumCyclePhases + 4;
 /// Rows queued between the loop and the writer (about 4 s at 1 kHz).
 inline constexpr std::size_t kRecordRingCapacity = 4096;
 using CycleRecorder = rt::Recorder<kRecordColumns, kRecordRingCapacity>;

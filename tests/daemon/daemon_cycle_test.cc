@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -1028,6 +1029,53 @@ TEST(DaemonCycle, OneRunStepsTheRobotThenFeedsTheRecorderAndLogsFaultFlags) {
   cycle.Run(rig.Next());
   EXPECT_NE(DrainToText(events).find("joint faults changed to silent at cycle 3"),
             std::string::npos);
+}
+
+// `status` shows each phase's time in the last complete cycle and the longest: none negative,
+// together no longer than that cycle's work, which is no longer than the test saw Run take.
+TEST(DaemonCycle, StatusShowsEachPhasesTimeOfTheLastCompleteCycle) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  cycle.AttachRobot(&rig.robot);
+  EXPECT_FALSE(cycle.status().phases.valid);
+  EXPECT_TRUE(StatusToJson(cycle.status())["phases"].is_null());
+  std::int64_t longest_run_ns = 0, last_run_ns = 0;
+  for (int i = 0; i < 20; ++i) {
+    if (i == 5) (void)cycle.Submit(Trigger::kHold);
+    const std::int64_t before = rt::MonotonicNanos();
+    cycle.Run(rig.Next());
+    last_run_ns = rt::MonotonicNanos() - before;
+    if (i < 19) longest_run_ns = std::max(longest_run_ns, last_run_ns);
+  }
+  // Published in cycle 19: cycle 18's times.
+  const DaemonStatus s = cycle.status();
+  ASSERT_TRUE(s.phases.valid);
+  EXPECT_EQ(s.cycle, 19u);
+  EXPECT_EQ(s.phases.cycle, 18u);
+  std::int64_t sum = 0;
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+    EXPECT_GE(s.phases.last_ns[p], 0) << ToString(static_cast<CyclePhase>(p));
+    EXPECT_GE(s.phases.max_ns[p], s.phases.last_ns[p]) << ToString(static_cast<CyclePhase>(p));
+    sum += s.phases.last_ns[p];
+  }
+  EXPECT_GT(sum, 0);
+  EXPECT_LE(sum, s.phases.work_ns);
+  EXPECT_LE(s.phases.work_ns, s.phases.work_max_ns);
+  EXPECT_LE(s.phases.work_max_ns, longest_run_ns) << "within Run as the test timed it";
+  const nlohmann::json j = StatusToJson(s)["phases"];
+  EXPECT_EQ(j["cycle"], 18);
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+    const char* name = ToString(static_cast<CyclePhase>(p));
+    ASSERT_TRUE(j["last_us"][name].is_number()) << name;
+    EXPECT_DOUBLE_EQ(j["last_us"][name].get<double>(),
+                     static_cast<double>(s.phases.last_ns[p]) * 1e-3)
+        << name;
+    EXPECT_DOUBLE_EQ(j["max_us"][name].get<double>(),
+                     static_cast<double>(s.phases.max_ns[p]) * 1e-3)
+        << name;
+  }
+  EXPECT_EQ(std::string(ToString(CyclePhase::kRead)), "read");
+  EXPECT_EQ(std::string(ToString(CyclePhase::kTelemetry)), "telemetry");
 }
 
 }  // namespace

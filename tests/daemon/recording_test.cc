@@ -13,6 +13,7 @@
 #include <fstream>
 
 #include "hal/fake/fake_robot.h"
+#include "rt/clock.h"
 #include "tests/support/allocation_counter.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
@@ -84,7 +85,7 @@ TEST(DaemonRecorder, ColumnsNameEveryJointOfEveryGroupAndTheTimings) {
   Rig rig;
   DaemonRecorder recorder(rig.groups, Rig::Setup(TempDir("columns")));
   const std::vector<std::string>& c = recorder.columns();
-  ASSERT_EQ(c.size(), 4 + 3 * (6 + 7) + 3 * kNumRecordedFeatures + 4);
+  ASSERT_EQ(c.size(), 4 + 3 * (6 + 7) + 3 * kNumRecordedFeatures + kNumCyclePhases + 4);
   EXPECT_EQ(c[0], "cycle");
   EXPECT_EQ(c[1], "t_s");
   EXPECT_EQ(c[4], "head_q0");
@@ -384,6 +385,44 @@ TEST(DaemonRecorder, StartRefusesAFolderInUseAndStopWhenNotRecording) {
   EXPECT_TRUE(recorder.Status()["active"].get<bool>());
   EXPECT_EQ(recorder.Handle(stop)["ok"], true);
   EXPECT_FALSE(recorder.Status()["active"].get<bool>());
+}
+
+// Each row has the time of each phase of its cycle, as the cycle measured it: none negative,
+// and together no longer than the cycle's work (compute_us, from its wake-up to the row).
+TEST(DaemonRecorder, EachRowHasItsCyclesPhaseTimesWithinItsWork) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, MonitorConfig(), nullptr);
+  const fs::path dir = TempDir("phases");
+  DaemonRecorder recorder(rig.groups, Rig::Setup(dir));
+  cycle.AttachRobot(&rig.robot);
+  cycle.AttachObserver(&recorder);  // the cycle's telemetry phase records the row
+  recorder.Start(dir);
+  constexpr int kCycles = 30;
+  for (int i = 0; i < kCycles; ++i) {
+    if (i == 10) (void)cycle.Submit(Trigger::kHold);  // some posture work too
+    rt::CycleInfo info;
+    info.cycle = rig.next_cycle++;
+    info.period_ns = Rig::kPeriod;
+    info.wake_ns = rt::MonotonicNanos();  // as the loop stamps its wake-up
+    info.deadline_ns = info.wake_ns;
+    cycle.Run(info);
+  }
+  recorder.Stop(/*loop_running=*/false);
+  const test_support::Tsv t = test_support::ReadTsv(dir / "data" / "cycles.tsv");
+  ASSERT_EQ(t.rows.size(), static_cast<std::size_t>(kCycles));
+  const std::size_t compute = t.col("compute_us");
+  for (const std::vector<double>& row : t.rows) {
+    double sum = 0.0;
+    for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+      const std::string name = std::string("phase_") + ToString(static_cast<CyclePhase>(p)) + "_us";
+      const double us = row[t.col(name)];
+      ASSERT_TRUE(std::isfinite(us)) << name;
+      EXPECT_GE(us, 0.0) << name;
+      sum += us;
+    }
+    EXPECT_GT(sum, 0.0) << "measured";
+    EXPECT_LE(sum, row[compute] + 1e-3) << "the phases within the cycle's work";
+  }
 }
 
 }  // namespace
