@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
@@ -138,6 +139,26 @@ nlohmann::json FaultToJson(const control::FaultRecord& fault) {
 
 }  // namespace
 
+const char* ToString(CyclePhase phase) {
+  switch (phase) {
+    case CyclePhase::kRead:
+      return "read";
+    case CyclePhase::kMonitor:
+      return "monitor";
+    case CyclePhase::kBehaviour:
+      return "behaviour";
+    case CyclePhase::kLimit:
+      return "limit";
+    case CyclePhase::kWrite:
+      return "write";
+    case CyclePhase::kStep:
+      return "step";
+    case CyclePhase::kTelemetry:
+      return "telemetry";
+  }
+  return "?";
+}
+
 DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunables& tunables,
                          rt::EventLog* events)
     : groups_(std::move(groups)),
@@ -152,13 +173,16 @@ DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunab
   }
   const std::vector<std::string> names = GroupNames(groups_);
   monitor_.Configure(tunables.safety, names);
-  limiters_ = Prepare(tunables).limiters;
-  for (hal::JointGroup* g : groups_) {
-    states_.emplace_back().Resize(g->num_joints());
-    hold_positions_.emplace_back(g->num_joints(), 0.0);
-    setpoints_.emplace_back(g->num_joints(), 0.0);
+  (void)Prepare(tunables);  // throws naming the group whose joints the limits leave no room
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    states_.emplace_back().Resize(groups_[g]->num_joints());
+    hold_positions_.emplace_back(groups_[g]->num_joints(), 0.0);
+    outputs_[g].Configure(groups_[g]->limits(), tunables.limits);
   }
+  arm_group_ = head_group_ = groups_.size();
   last_command_.fill(hal::Status::kOk);
+  read_status_.fill(hal::Status::kOk);
+  written_.fill(hal::Status::kOk);
 }
 
 DaemonCycle::PreparedTunables DaemonCycle::Prepare(const DaemonTunables& tunables) const {
@@ -188,7 +212,9 @@ void DaemonCycle::ApplyTunables(const PreparedTunables& prepared, std::uint64_t 
   tunables_ = prepared.tunables;
   monitor_.Retune(prepared.tunables.safety);
   // The new limits start from the last set-point, so a hold on its way keeps its course.
-  for (std::size_t g = 0; g < groups_.size(); ++g) limiters_[g].TakeLimitsOf(prepared.limiters[g]);
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    outputs_[g].mutable_limiter().TakeLimitsOf(prepared.limiters[g]);
+  }
   // A hold already written is limited again: a wider margin pulls it into the new box.
   if (posture_ == Posture::kHold) converging_.fill(true);
   if (activities_ != nullptr) {
@@ -218,14 +244,88 @@ DaemonStatus DaemonCycle::InitialStatus(const std::vector<hal::JointGroup*>& gro
 }
 
 void DaemonCycle::Run(const rt::CycleInfo& cycle) {
-  // Between cycles: a reload's tunables, all at once.
+  // Each phase's time, from the end of the one before (rt::MonotonicNanos: no allocation).
+  const std::int64_t start_ns = rt::MonotonicNanos();
+  std::int64_t mark_ns = start_ns;
+  const auto end_phase = [&](CyclePhase phase) {
+    const std::int64_t now_ns = rt::MonotonicNanos();
+    phase_ns_[static_cast<std::size_t>(phase)] = now_ns - mark_ns;
+    mark_ns = now_ns;
+    return now_ns;
+  };
+
+  // --- tunables: a reload's, all at once, between two cycles.
   if (tunables_in_.Update()) ApplyTunables(tunables_in_.read_buffer(), cycle.cycle);
   dt_s_ = static_cast<double>(cycle.period_ns) * 1e-9;
-  for (std::size_t g = 0; g < groups_.size(); ++g) groups_[g]->Read(&states_[g]);
-  const bool stopping = shutdown_requested_.load(std::memory_order_acquire);
+  mark_ns = rt::MonotonicNanos();
 
-  // A command that acknowledges a FAULT is decided after this cycle's check: the fault is
-  // only left when its cause has gone.
+  // --- read: every joint group, once.
+  ReadGroups();
+  end_phase(CyclePhase::kRead);
+
+  // --- supervisor and fault monitor: the socket's requests (an acknowledgement of FAULT is
+  // decided after this cycle's check: the fault is only left when its cause has gone), then
+  // the monitor, FAULT forced in the cycle it trips.
+  const bool stopping = shutdown_requested_.load(std::memory_order_acquire);
+  const std::optional<RequestMessage> recovery = TakeRequests(cycle, stopping);
+  MonitorFaults(cycle, recovery);
+  end_phase(CyclePhase::kMonitor);
+
+  // --- behaviour: one command per group (the safe state, a posture, the activity's
+  // controller).
+  RunBehaviour(cycle, stopping);
+  end_phase(CyclePhase::kBehaviour);
+
+  // --- limit: one limiter per group.
+  LimitGroups();
+  end_phase(CyclePhase::kLimit);
+
+  // --- write: every group, once; then what the writes mean (a posture refused, the safe
+  // state taken, the controller's set-points).
+  WriteGroups();
+  AfterWrite(cycle.cycle);
+  end_phase(CyclePhase::kWrite);
+
+  // --- step: a lock-step simulator advances one period; hardware returns at once.
+  if (robot_ != nullptr) robot_->Step(cycle.period_ns);
+  end_phase(CyclePhase::kStep);
+
+  // --- telemetry: the joint-fault log, the status, the answers, the recorder.
+  LogJointFaults(cycle.cycle);
+  Publish(cycle.cycle);
+  // Answered only now, so that whoever reads the answer finds this cycle's status (posture
+  // commanded, transitions recorded) already published.
+  for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
+  num_answers_ = 0;
+  const std::int64_t work_end_ns = end_phase(CyclePhase::kTelemetry);
+  if (observer_ != nullptr) {
+    observer_->Observe(cycle, *this, work_end_ns,
+                       activities_ != nullptr ? activities_->last_record() : nullptr);
+  }
+  KeepPhaseTimes(cycle.cycle, start_ns, work_end_ns);
+}
+
+void DaemonCycle::KeepPhaseTimes(std::uint64_t cycle, std::int64_t start_ns,
+                                 std::int64_t work_end_ns) {
+  // The recorder's call belongs to the telemetry; the next cycle's status shows the whole.
+  const std::int64_t end_ns = rt::MonotonicNanos();
+  phase_ns_[static_cast<std::size_t>(CyclePhase::kTelemetry)] += end_ns - work_end_ns;
+  PhaseTimes& t = phase_times_;
+  t.valid = true;
+  t.cycle = cycle;
+  t.last_ns = phase_ns_;
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+    t.max_ns[p] = std::max(t.max_ns[p], t.last_ns[p]);
+  }
+  t.work_ns = end_ns - start_ns;
+  t.work_max_ns = std::max(t.work_max_ns, t.work_ns);
+}
+
+void DaemonCycle::ReadGroups() {
+  for (std::size_t g = 0; g < groups_.size(); ++g) read_status_[g] = groups_[g]->Read(&states_[g]);
+}
+
+std::optional<RequestMessage> DaemonCycle::TakeRequests(const rt::CycleInfo& cycle, bool stopping) {
   std::optional<RequestMessage> recovery;
   if (activities_ != nullptr) {
     // Babbling and training make them (the dataset file, the training thread); the
@@ -261,7 +361,11 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
     if (decision.accepted && request.trigger == Trigger::kBabble) babble_poses_ = request.count;
     Answer(request, decision, cycle.cycle);
   }
+  return recovery;
+}
 
+void DaemonCycle::MonitorFaults(const rt::CycleInfo& cycle,
+                                const std::optional<RequestMessage>& recovery) {
   control::FaultMonitorInputs inputs;
   inputs.joints = states_;
   inputs.vision_required = supervisor_.state() == SupervisorState::kReaching;
@@ -283,9 +387,14 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   } else if (recovery) {
     Answer(*recovery, supervisor_.Request(recovery->trigger, cycle.cycle), cycle.cycle);
   }
+}
 
+void DaemonCycle::RunBehaviour(const rt::CycleInfo& cycle, bool stopping) {
+  commands_.fill({});
+  by_posture_.fill(false);
+  activity_cycled_ = false;
   if (stopping) {
-    RunShutdown(cycle.cycle);
+    RunShutdown();
   } else if (supervisor_.state() != postured_state_) {
     CommandPosture(supervisor_.state(), cycle.cycle);
     if (activities_ != nullptr) activities_->Enter(supervisor_.state(), babble_poses_);
@@ -297,20 +406,88 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
     // at a later cycle, and a hold cut by the speed limit goes on towards its target.
     ContinuePosture();
   }
-  Publish(cycle.cycle);
-  // Answered only now, so that whoever reads the answer finds this cycle's status (posture
-  // commanded, transitions recorded) already published.
-  for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
-  num_answers_ = 0;
+}
+
+void DaemonCycle::LimitGroups() {
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    (void)outputs_[g].Limit(commands_[g], states_[g], dt_s_);
+  }
+}
+
+void DaemonCycle::WriteGroups() {
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    written_[g] = outputs_[g].Write(commands_[g], groups_[g]);
+  }
+}
+
+void DaemonCycle::AfterWrite(std::uint64_t cycle) {
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    if (!by_posture_[g]) continue;
+    last_command_[g] = written_[g];
+    // The hold's set-point still on its way (cut by the speed limit) into the allowed box.
+    converging_[g] = written_[g] == hal::Status::kOk && outputs_[g].report().velocity_clamped != 0;
+  }
+  if (std::exchange(posture_started_, false) && events_ != nullptr) {
+    int refused = 0;
+    for (std::size_t g = 0; g < groups_.size(); ++g) refused += RefusedPosture(last_command_[g]);
+    if (refused > 0) {
+      events_->Post(log::Level::kError,
+                    "posture command refused by {} of {} joint groups at cycle {}", refused,
+                    groups_.size(), cycle);
+    }
+  }
+  if (shutdown_started_) FinishShutdown(cycle);
+  if (activity_cycled_ && arm_group_ < groups_.size() && head_group_ < groups_.size()) {
+    activities_->Publish(control::ControllerWriteOf(outputs_[arm_group_], written_[arm_group_],
+                                                    outputs_[head_group_], written_[head_group_]));
+  }
+}
+
+void DaemonCycle::LogJointFaults(std::uint64_t cycle) {
+  // Every change of the flags is logged, also those after a fault latched.
+  hal::FaultMask faults = hal::kNoFault;
+  for (const hal::JointState& state : states_) faults |= state.any_fault();
+  if (faults == reported_faults_) return;
+  if (events_ != nullptr) {
+    std::array<char, 96> names;
+    events_->Post(log::Level::kWarn, "joint faults changed to {} at cycle {}",
+                  hal::DescribeFaults(faults, names), static_cast<double>(cycle));
+  }
+  reported_faults_ = faults;
 }
 
 void DaemonCycle::AttachActivities(ActivityRunner* runner) {
   activities_ = runner;
+  // The groups its controller commands, by the names the activities take them by.
+  for (std::size_t g = 0; g < groups_.size(); ++g) {
+    if (groups_[g]->name() == hal::kRightArm) arm_group_ = g;
+    if (groups_[g]->name() == hal::kHead) head_group_ = g;
+  }
 }
 
 void DaemonCycle::RunActivity(const rt::CycleInfo& cycle) {
   if (activities_ == nullptr || !InActivity()) return;
-  const ActivityEnd end = activities_->Cycle(cycle, supervisor_.state());
+  const bool has_groups = arm_group_ < groups_.size() && head_group_ < groups_.size();
+  control::ControllerInputs in;
+  in.now_ns = cycle.wake_ns;
+  in.dt_s = dt_s_;
+  if (has_groups) {
+    in.arm = &states_[arm_group_];
+    in.head = &states_[head_group_];
+    in.read_status = read_status_[arm_group_] != hal::Status::kOk ? read_status_[arm_group_]
+                                                                  : read_status_[head_group_];
+    in.arm_limiter = &outputs_[arm_group_].limiter();
+    in.head_limiter = &outputs_[head_group_].limiter();
+  }
+  activity_commands_ = {};
+  const ActivityEnd end = activities_->Cycle(cycle, supervisor_.state(), in, &activity_commands_);
+  activity_cycled_ = true;
+  // The controller's set-points for the arm and the head; a posture started below (the
+  // activity ended) takes their place.
+  if (has_groups && activity_commands_.commanding) {
+    commands_[arm_group_] = control::ControllerCommandOf(activity_commands_, true);
+    commands_[head_group_] = control::ControllerCommandOf(activity_commands_, false);
+  }
   Trigger done = Trigger::kReachDone;
   switch (end) {
     case ActivityEnd::kNone:
@@ -368,15 +545,8 @@ void DaemonCycle::CommandPosture(SupervisorState state, std::uint64_t cycle) {
       posture_ = Posture::kNone;
       return;
   }
-  if (events_ != nullptr) {
-    int refused = 0;
-    for (std::size_t g = 0; g < groups_.size(); ++g) refused += RefusedPosture(last_command_[g]);
-    if (refused > 0) {
-      events_->Post(log::Level::kError,
-                    "posture command refused by {} of {} joint groups at cycle {}", refused,
-                    groups_.size(), cycle);
-    }
-  }
+  (void)cycle;
+  posture_started_ = true;  // its refusals are counted after the write phase (AfterWrite)
 }
 
 void DaemonCycle::StartPosture(Posture posture) {
@@ -388,13 +558,12 @@ void DaemonCycle::StartPosture(Posture posture) {
       // them too, so that the hold does not jump: a joint beyond the allowed box is brought
       // into it at the speed limit over the next cycles.
       std::copy(states_[g].position.begin(), states_[g].position.end(), hold_positions_[g].begin());
-      (void)limiters_[g].Reset(states_[g].position);
     }
-    CommandGroup(g);
+    CommandGroup(g, /*restart=*/posture == Posture::kHold);
   }
 }
 
-void DaemonCycle::RunShutdown(std::uint64_t cycle) {
+void DaemonCycle::RunShutdown() {
   if (!shutdown_started_) {
     shutdown_started_ = true;
     // The safe state, whatever the supervisor's state; it stays until the loop stops.
@@ -404,6 +573,9 @@ void DaemonCycle::RunShutdown(std::uint64_t cycle) {
     ContinuePosture();
     ++shutdown_cycles_;
   }
+}
+
+void DaemonCycle::FinishShutdown(std::uint64_t cycle) {
   if (shutdown_done_.load(std::memory_order_relaxed)) return;
   int busy = 0;
   int taken = 0;
@@ -432,41 +604,28 @@ void DaemonCycle::ContinuePosture() {
   for (std::size_t g = 0; g < groups_.size(); ++g) {
     if (last_command_[g] == hal::Status::kBusy ||
         (last_command_[g] == hal::Status::kOk && converging_[g])) {
-      CommandGroup(g);
+      CommandGroup(g, /*restart=*/false);
     }
   }
 }
 
-void DaemonCycle::CommandGroup(std::size_t g) {
-  hal::JointGroup& group = *groups_[g];
-  converging_[g] = false;
-  // A locked group (the simulator's torso) takes no posture; it is not refusing one.
-  if (!group.SupportsMode(posture_ == Posture::kIdle ? hal::ControlMode::kIdle
-                                                     : hal::ControlMode::kPosition)) {
-    last_command_[g] = hal::Status::kUnsupported;
-    return;
-  }
+void DaemonCycle::CommandGroup(std::size_t g, bool restart) {
+  // Carried out by the limit and write phases: the hold's target clamped to the joints'
+  // limits (less the margin) and to the speed limit, from the measured positions when it
+  // starts, so that it does not jump (a joint beyond the allowed box is brought into it at
+  // the speed limit over the next cycles). A locked group (the simulator's torso) takes no
+  // posture (kUnsupported); it is not refusing one.
+  by_posture_[g] = true;
+  control::GroupCommand& command = commands_[g];
+  command = {};
   if (posture_ == Posture::kIdle) {
-    last_command_[g] = group.SetControlMode(hal::ControlMode::kIdle);
+    command.kind = control::GroupCommand::Kind::kIdle;
     return;
   }
-  hal::Status status = hal::Status::kOk;
-  if (group.control_mode() != hal::ControlMode::kPosition) {
-    status = group.SetControlMode(hal::ControlMode::kPosition);
-  }
-  if (status == hal::Status::kOk) {
-    // Clamped to the joints' limits (less the margin) and to the speed limit.
-    const control::LimitReport report =
-        limiters_[g].Limit(hold_positions_[g], dt_s_, setpoints_[g]);
-    if (report.rejected && !limiters_[g].has_last()) {
-      // Not a single finite measurement to hold: nothing safe to write.
-      status = hal::Status::kInvalidArgument;
-    } else {
-      status = group.WritePositions(setpoints_[g]);
-      converging_[g] = report.velocity_clamped != 0;
-    }
-  }
-  last_command_[g] = status;
+  command.kind = control::GroupCommand::Kind::kPositions;
+  command.mode = hal::ControlMode::kPosition;
+  command.restart = restart;
+  command.target = hold_positions_[g];
 }
 
 void DaemonCycle::PostFault(std::uint64_t cycle) {
@@ -516,6 +675,7 @@ void DaemonCycle::Publish(std::uint64_t cycle) {
     s.groups[g].enabled = groups_[g]->enabled();
   }
   s.requests_decided = requests_decided_;
+  s.phases = phase_times_;
   s.has_activities = activities_ != nullptr;
   if (activities_ != nullptr) {
     s.controller = activities_->controller_status();
@@ -627,6 +787,24 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
   }
 }
 
+namespace {
+// `status`'s "phases": each phase's time in the last complete cycle and the longest [µs].
+nlohmann::json PhaseTimesToJson(const PhaseTimes& t) {
+  if (!t.valid) return nullptr;
+  nlohmann::json last = nlohmann::json::object(), max = nlohmann::json::object();
+  for (std::size_t p = 0; p < kNumCyclePhases; ++p) {
+    const char* name = ToString(static_cast<CyclePhase>(p));
+    last[name] = static_cast<double>(t.last_ns[p]) * 1e-3;
+    max[name] = static_cast<double>(t.max_ns[p]) * 1e-3;
+  }
+  return {{"cycle", t.cycle},
+          {"last_us", std::move(last)},
+          {"max_us", std::move(max)},
+          {"work_us", static_cast<double>(t.work_ns) * 1e-3},
+          {"work_max_us", static_cast<double>(t.work_max_ns) * 1e-3}};
+}
+}  // namespace
+
 nlohmann::json StatusToJson(const DaemonStatus& s) {
   nlohmann::json transitions = nlohmann::json::array();
   for (std::size_t i = 0; i < s.num_recent_transitions; ++i) {
@@ -673,6 +851,7 @@ nlohmann::json StatusToJson(const DaemonStatus& s) {
           {"transitions", std::move(transitions)},
           {"num_transitions", s.num_transitions},
           {"groups", std::move(groups)},
+          {"phases", PhaseTimesToJson(s.phases)},
           {"activity", s.has_activities ? ActivityToJson(s) : nlohmann::json(nullptr)}};
 }
 

@@ -4,7 +4,8 @@
 /// The daemon's recordings (`cubreach ctl record start|stop`): one row per control cycle
 /// (or every n-th) with the cycle, its time, the supervisor state and fault, every joint's
 /// position, velocity and set-point, the features, their targets and errors (NaN until the
-/// daemon has vision and a model), and the loop's timing. Layout of a recording folder:
+/// daemon has vision and a model), each phase's time and the loop's timing. Layout of a recording
+/// folder:
 /// @code
 ///   recording.json    what, when, from which config; the columns and their units; at stop:
 ///                     rows written and dropped, "complete": true
@@ -38,9 +39,10 @@ namespace cubreach::daemon {
 inline constexpr std::size_t kMaxRecordedJoints = 64;
 inline constexpr std::size_t kNumRecordedFeatures = control::kNumFeatures;
 /// cycle, t_s, state, fault; q, qd, qref per joint; feature, target, error per feature;
-/// wake latency, compute time, overrun, missed periods.
+/// the time of each phase of the cycle (CyclePhase); wake latency, compute time, overrun,
+/// missed periods.
 inline constexpr std::size_t kRecordColumns =
-    4 + 3 * kMaxRecordedJoints + 3 * kNumRecordedFeatures + 4;
+    4 + 3 * kMaxRecordedJoints + 3 * kNumRecordedFeatures + kNumCyclePhases + 4;
 /// Rows queued between the loop and the writer (about 4 s at 1 kHz).
 inline constexpr std::size_t kRecordRingCapacity = 4096;
 using CycleRecorder = rt::Recorder<kRecordColumns, kRecordRingCapacity>;
@@ -73,13 +75,14 @@ struct RecordingSetup {
   rt::RecorderOptions writer{};
 };
 
-class DaemonRecorder {
+/// The daemon cycle's telemetry phase calls Observe (DaemonCycle::AttachObserver).
+class DaemonRecorder final : public CycleObserver {
  public:
   /// `groups` must outlive this object. Allocates the ring (a few MB) here.
   DaemonRecorder(const std::vector<hal::JointGroup*>& groups, RecordingSetup setup);
   DaemonRecorder(const DaemonRecorder&) = delete;
   DaemonRecorder& operator=(const DaemonRecorder&) = delete;
-  ~DaemonRecorder();
+  ~DaemonRecorder() override;
 
   /// The column names and units, in order.
   const std::vector<std::string>& columns() const { return columns_; }
@@ -93,6 +96,10 @@ class DaemonRecorder {
   /// nothing when not recording.
   void Record(const rt::CycleInfo& info, const DaemonCycle& cycle, std::int64_t now_ns,
               const ActivitySample* activity = nullptr);
+  /// Record, with the features and commands of the controller's telemetry `record` (may be
+  /// null). Real-time safe.
+  void Observe(const rt::CycleInfo& info, const DaemonCycle& cycle, std::int64_t work_end_ns,
+               const control::TelemetryRecord* record) override;
 
   // --- control side ---
 
@@ -125,6 +132,7 @@ class DaemonRecorder {
   std::vector<std::string> columns_, units_;
   std::unique_ptr<CycleRecorder> recorder_;
   CycleRecorder::Row row_{};  // the loop's scratch row
+  ActivitySample activity_{};  // the loop's scratch sample (Observe)
 
   std::uint64_t every_{1};
   // Start counts the recordings; the loop takes the first cycle it records of a new one as
