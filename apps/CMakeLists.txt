@@ -48,6 +48,7 @@ add_library(cubreachd_core STATIC
   cubreachd/reload.cc
   cubreachd/recording.cc
   cubreachd/activities.cc
+  cubreachd/vision_worker.cc
   cubreachd/reach_target.cc
   cubreachd/sim_ball.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})

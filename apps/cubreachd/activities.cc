@@ -16,7 +16,6 @@
 #include "control/forward_model.h"
 #include "control/gaze/hand_pose.h"
 #include "sim/sim_robot.h"
-#include "vision/color_database.h"
 #include "vision/pipeline.h"
 
 namespace cubreach::daemon {
@@ -45,33 +44,6 @@ kinematics::IcubKinematics KinematicsOf(hal::Robot& robot) {
 }
 
 // The model is only valid where it was babbled: head pose, held wrist yaw, torso, markers.
-// The vision pipeline of `vision`: throws config::ConfigError naming the key (no file) for
-// another number of objects or an unknown colour, and for a database that does not load.
-std::unique_ptr<vision::Pipeline> MakePipeline(const app::VisionConfig& vision) {
-  if (vision.objects.size() != 6) {
-    throw config::ConfigError("", 0, 0, "vision.objects",
-                              fmt::format("the ball and the five hand markers (6 objects) are "
-                                          "needed, {} given",
-                                          vision.objects.size()));
-  }
-  const vision::ColorDatabase db = vision::ColorDatabase::Load(vision.colors);
-  for (std::size_t i = 0; i < vision.objects.size(); ++i) {
-    if (db.Find(vision.objects[i].color) == nullptr) {
-      throw config::ConfigError("", 0, 0, fmt::format("vision.objects[{}].color", i),
-                                fmt::format("'{}' is not in the colour database {}",
-                                            vision.objects[i].color, vision.colors.string()));
-    }
-  }
-  vision::PipelineConfig pipeline;
-  pipeline.objects = vision.objects;
-  pipeline.method = vision.method;
-  try {
-    return std::make_unique<vision::Pipeline>(db, pipeline);
-  } catch (const std::invalid_argument& e) {
-    throw config::ConfigError("", 0, 0, "vision.objects", e.what());
-  }
-}
-
 control::ControllerConfig ControllerConfigFor(const app::DaemonConfig& config,
                                               const control::ForwardModel* model) {
   control::ControllerConfig c = config.controller;
@@ -156,10 +128,8 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
     model_source_ = file.string();
     break;
   }
-  if (!config.vision.colors.empty()) {
-    pipeline_ = MakePipeline(config.vision);
-    vision_colors_ = config.vision.colors.string();
-  }
+  std::unique_ptr<vision::Pipeline> pipeline;
+  if (!config.vision.colors.empty()) pipeline = VisionWorker::MakePipeline(config.vision);
   control::ControllerConfig controller = ControllerConfigFor(config, model.get());
   controller.ball_object = 0;
   controller.marker_objects = {1, 2, 3, 4, 5};
@@ -167,6 +137,9 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
       cameras_ != nullptr ? cameras_->intrinsics(hal::Eye::kLeft) : hal::CameraIntrinsics{};
   controller_ = std::make_unique<control::Controller>(controller, KinematicsOf(*robot_),
                                                       intrinsics_, arm, head, torso);
+  vision_ = std::make_unique<VisionWorker>(config.vision, std::move(pipeline), cameras_, events_,
+                                           controller_->detections(), controller_->hints(),
+                                           controller.marker_objects);
   if (model) InstallModel(std::move(model));
   models_at_start_ = models_installed_.load();
   // The centre of the servo's box (the babbling box), with the wrist at its held yaw.
@@ -364,97 +337,6 @@ void Activities::Train(control::BabblingDataset dataset, std::stop_token stop) {
     }
     training_.store(Training::kFailed);
   }
-}
-
-void Activities::StartVision() {
-  if (vision_thread_.joinable() || cameras_ == nullptr || pipeline_ == nullptr) return;
-  vision_thread_ = std::jthread([this](std::stop_token stop) { VisionLoop(stop); });
-}
-
-void Activities::StopVision() {
-  if (!vision_thread_.joinable()) return;
-  vision_thread_.request_stop();
-  vision_thread_.join();
-}
-
-void Activities::VisionLoop(std::stop_token stop) {
-  pthread_setname_np(pthread_self(), "cubreachd-vis");
-  const auto timeout_ns = static_cast<std::int64_t>(config_.vision.grab_timeout_s * 1e9);
-  hal::StereoFrame frame;
-  vision::StereoDetections detections;
-  std::array<vision::EyeWindows, 2> windows{};
-  auto& hints = controller_->hints();
-  bool search_windows = config_.vision.search_windows;
-  double window_half_size_px = config_.vision.window_half_size_px;
-  while (!stop.stop_requested()) {
-    if (vision_next_pending_.load(std::memory_order_acquire)) {
-      std::unique_ptr<VisionSettings> next;
-      {
-        const std::lock_guard lock(vision_next_mutex_);
-        next = std::move(vision_next_);
-        vision_next_pending_.store(false, std::memory_order_release);
-      }
-      if (next != nullptr) {
-        std::swap(pipeline_, next->pipeline);  // the old one goes with `next`, here
-        search_windows = next->search_windows;
-        window_half_size_px = next->window_half_size_px;
-        {
-          const std::lock_guard lock(info_mutex_);
-          vision_colors_ = next->colors;
-        }
-        spdlog::info("cubreachd: vision: reloaded settings in use from frame {}", frames_.load());
-        vision_retunes_.fetch_add(1, std::memory_order_release);
-      }
-    }
-    const hal::Status grabbed = cameras_->Grab(&frame, timeout_ns);
-    if (grabbed == hal::Status::kTimeout) {
-      grab_timeouts_.fetch_add(1, std::memory_order_relaxed);
-      continue;
-    }
-    if (grabbed != hal::Status::kOk) {
-      if (!camera_gone_.exchange(true)) {
-        std::string why = cameras_->last_error();
-        if (why.empty()) why = hal::ToString(grabbed);
-        spdlog::error("cubreachd: vision: the cameras failed ({}); asking again every 100 ms", why);
-        const std::lock_guard lock(info_mutex_);
-        camera_error_ = std::move(why);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-      continue;
-    }
-    if (camera_gone_.exchange(false) && events_ != nullptr) {
-      events_->Post(log::Level::kInfo, "vision: frames again from sequence {}",
-                    static_cast<double>(frame.sequence));
-    }
-    hints.Update();
-    const bool use_windows =
-        search_windows &&
-        control::MarkerSearchWindows(hints.read_buffer(), controller_->config().marker_objects,
-                                     window_half_size_px, &windows);
-    const auto t0 = std::chrono::steady_clock::now();
-    pipeline_->Detect(frame, use_windows ? &windows : nullptr, &detections);
-    const double ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    if (ms > detect_ms_max_.load(std::memory_order_relaxed)) detect_ms_max_.store(ms);
-    controller_->detections().Write(detections);
-    last_capture_ns_.store(frame.capture_ns(), std::memory_order_release);
-    frames_.fetch_add(1, std::memory_order_relaxed);
-  }
-}
-
-void Activities::RetuneVision(const app::VisionConfig& vision) {
-  if (!has_vision()) {  // (pipeline_ is the vision thread's)
-    throw config::ConfigError("", 0, 0, "vision.colors",
-                              "the daemon started without vision: needs a restart");
-  }
-  auto next = std::make_unique<VisionSettings>();
-  next->pipeline = MakePipeline(vision);
-  next->search_windows = vision.search_windows;
-  next->window_half_size_px = vision.window_half_size_px;
-  next->colors = vision.colors.string();
-  const std::lock_guard lock(vision_next_mutex_);
-  vision_next_ = std::move(next);  // an earlier one not taken yet is replaced
-  vision_next_pending_.store(true, std::memory_order_release);
 }
 
 control::ModeRequest Activities::MakeRequest(control::Mode mode) {
@@ -701,11 +583,7 @@ ActivityEnd Activities::CycleShowing(const rt::CycleInfo& cycle) {
 }
 
 double Activities::vision_age_s() const {
-  const std::int64_t last = last_capture_ns_.load(std::memory_order_acquire);
-  if (last == std::numeric_limits<std::int64_t>::min()) {
-    return std::numeric_limits<double>::infinity();
-  }
-  return static_cast<double>(robot_->now_ns() - last) * 1e-9;
+  return vision_->age_s(robot_->now_ns());
 }
 
 bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path& file,
@@ -735,16 +613,6 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
   reach_target_text_ = goal.aim == ReachGoal::Aim::kBall ? "ball" : "pose " + resolved.string();
   if (goal.aim == ReachGoal::Aim::kPoseShown) reach_target_text_ += " (shown)";
   return true;
-}
-
-std::string Activities::camera_error() const {
-  const std::lock_guard lock(info_mutex_);
-  return camera_error_;
-}
-
-std::string Activities::vision_colors() const {
-  const std::lock_guard lock(info_mutex_);
-  return vision_colors_;
 }
 
 nlohmann::json Activities::Info() const {
@@ -795,6 +663,7 @@ nlohmann::json Activities::Info() const {
                        {"dropped", a.dropped},
                        {"mean_abs_error_px", a.mean_abs_error_px}});
   }
+  const VisionStats vision = vision_->Stats();
   return {{"model", std::move(model)},
           {"adaptation", std::move(adaptation)},
           {"dataset", std::move(dataset)},
@@ -802,14 +671,14 @@ nlohmann::json Activities::Info() const {
           {"reach_target", reach_target_text_},
           {"cameras", cameras_ != nullptr ? config_.cameras.backend : "none"},
           {"vision",
-           {{"running", vision_thread_.joinable()},
-            {"colors", vision_colors()},
-            {"reloads", vision_retunes_.load(std::memory_order_acquire)},
-            {"frames", frames_.load()},
-            {"grab_timeouts", grab_timeouts_.load()},
-            {"cameras_failed", camera_gone_.load()},
-            {"camera_error", camera_error()},
-            {"detect_ms_max", detect_ms_max_.load()}}}};
+           {{"running", vision.running},
+            {"colors", vision.colors},
+            {"reloads", vision.reloads},
+            {"frames", vision.frames},
+            {"grab_timeouts", vision.grab_timeouts},
+            {"cameras_failed", vision.cameras_failed},
+            {"camera_error", vision.camera_error},
+            {"detect_ms_max", vision.detect_ms_max}}}};
 }
 
 }  // namespace cubreach::daemon

@@ -4,7 +4,7 @@
 /// Babbling, training, tracking and reaching in cubreachd: the control::Controller (babbling
 /// engine, gaze, image servo, forward model) driven by the supervisor's BABBLING, TRACKING and
 /// REACHING states, training in the background in TRAINING, and the vision thread that feeds
-/// the controller detections from the stereo cameras.
+/// the controller detections from the stereo cameras (a VisionWorker, vision_worker.h).
 ///
 /// Threads: the loop calls Enter and Cycle (real-time safe: the controller's own cycle, its
 /// status and telemetry taken through its lock-free exchanges); the vision thread grabs
@@ -28,6 +28,7 @@
 #include "apps/common/daemon_config.h"
 #include "apps/cubreachd/protocol.h"
 #include "apps/cubreachd/supervisor.h"
+#include "apps/cubreachd/vision_worker.h"
 #include "control/babbling/babbler.h"
 #include "control/controller.h"
 #include "control/dataset.h"
@@ -36,10 +37,6 @@
 #include "rt/event_log.h"
 #include "rt/loop.h"
 #include "rt/triple_buffer.h"
-
-namespace cubreach::vision {
-class Pipeline;
-}
 
 namespace cubreach::daemon {
 
@@ -106,8 +103,8 @@ class Activities final : public ActivityRunner {
   Activities& operator=(const Activities&) = delete;
 
   /// Starts and stops the vision thread (idempotent).
-  void StartVision();
-  void StopVision();
+  void StartVision() { vision_->Start(); }
+  void StopVision() { vision_->Stop(); }
 
   /// The non-real-time duties, called every few tens of milliseconds by one thread: writes
   /// the babbling captures to the dataset file and starts training when TRAINING asks.
@@ -137,7 +134,7 @@ class Activities final : public ActivityRunner {
   /// vision thread takes it before its next frame. Throws config::ConfigError (its key set,
   /// no file) when they cannot be used (an unknown colour, another number of objects, no
   /// vision at start); the running ones stay.
-  void RetuneVision(const app::VisionConfig& vision);
+  void RetuneVision(const app::VisionConfig& vision) { vision_->RetuneVision(vision); }
   /// The file the model at start was loaded from; empty when there was none.
   const std::string& model_source() const { return model_source_; }
   /// Whether the daemon started with vision (vision.colors): only then can it be reloaded.
@@ -152,7 +149,6 @@ class Activities final : public ActivityRunner {
 
  private:
   enum class Training : int { kIdle, kRequested, kRunning, kDone, kFailed };
-  void VisionLoop(std::stop_token stop);
   void Train(control::BabblingDataset dataset, std::stop_token stop);
   void InstallModel(std::unique_ptr<control::ForwardModel> model);
   /// Service: an adapter for a newly installed model, and the queued observations.
@@ -169,7 +165,6 @@ class Activities final : public ActivityRunner {
   hal::Robot* robot_;
   hal::StereoCamera* cameras_;
   rt::EventLog* events_;
-  std::unique_ptr<vision::Pipeline> pipeline_;
   std::unique_ptr<control::Controller> controller_;
   std::unique_ptr<control::Babbler> babbler_;
   std::unique_ptr<control::DatasetWriter> writer_;  // the Service thread's
@@ -243,34 +238,14 @@ class Activities final : public ActivityRunner {
   std::atomic<std::uint64_t> dataset_errors_{0};
   std::atomic<Training> training_{Training::kIdle};
   std::jthread training_thread_;
-  mutable std::mutex info_mutex_;  // training_error_, training_report_, adaptation_,
-                                   // camera_error_ (never the loop)
+  mutable std::mutex info_mutex_;  // training_error_, training_report_, adaptation_
+                                   // (never the loop)
   std::string training_error_;
   std::string training_report_;
 
-  // The vision thread's.
-  std::jthread vision_thread_;
-  std::atomic<std::int64_t> last_capture_ns_{std::numeric_limits<std::int64_t>::min()};
-  std::atomic<std::uint64_t> frames_{0};
-  std::atomic<std::uint64_t> grab_timeouts_{0};
-  std::atomic<bool> camera_gone_{false};
-  std::string camera_error_;  // the last failure's reason, under info_mutex_ (kept after it)
-  std::string camera_error() const;
-  std::atomic<double> detect_ms_max_{0.0};
-
-  // A reload's vision settings: RetuneVision's thread → the vision thread.
-  struct VisionSettings {
-    std::unique_ptr<vision::Pipeline> pipeline;
-    bool search_windows{true};
-    double window_half_size_px{40.0};
-    std::string colors;  // the colour database file, for Info
-  };
-  std::mutex vision_next_mutex_;
-  std::unique_ptr<VisionSettings> vision_next_;  // under vision_next_mutex_
-  std::atomic<bool> vision_next_pending_{false};
-  std::atomic<std::uint64_t> vision_retunes_{0};  // taken by the vision thread
-  std::string vision_colors_;                     // in use, under info_mutex_
-  std::string vision_colors() const;
+  // The vision thread and what it owns (declared last: stopped before the controller whose
+  // exchanges it uses goes).
+  std::unique_ptr<VisionWorker> vision_;
 };
 
 }  // namespace cubreach::daemon
