@@ -108,12 +108,16 @@ void VisionWorker::Loop(std::stop_token stop) {
       continue;
     }
     if (grabbed != hal::Status::kOk) {
-      if (!camera_gone_.exchange(true)) {
+      if (!camera_gone_.load(std::memory_order_relaxed)) {  // only this thread writes it
         std::string why = cameras_->last_error();
         if (why.empty()) why = hal::ToString(grabbed);
         spdlog::error("cubreachd: vision: the cameras failed ({}); asking again every 100 ms", why);
-        const std::lock_guard lock(info_mutex_);
-        camera_error_ = std::move(why);
+        {
+          const std::lock_guard lock(info_mutex_);
+          camera_error_ = std::move(why);
+        }
+        // After the reason: `status` never shows the failure with the previous one (or none).
+        camera_gone_.store(true);
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       continue;
