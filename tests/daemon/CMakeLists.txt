@@ -3,6 +3,11 @@ cubreach_add_test(daemon_tests LABELS daemon
           daemon_cycle_test.cc reload_test.cc recording_test.cc reach_target_test.cc
   DEPS cubreachd_core cubreach::hal_fake cubreach_test_allocation_counter)
 
+# The vision thread on its own (VisionWorker): the fake backend's cameras, synthetic balls.
+cubreach_add_test(vision_worker_tests LABELS daemon
+  SOURCES vision_worker_test.cc
+  DEPS cubreachd_core cubreach::hal_fake cubreach_vision_synthetic)
+
 # cubreachd itself as a process: signals, the control socket, systemd's notify socket.
 cubreach_add_test(cubreachd_process_tests LABELS daemon TIMEOUT 120
   SOURCES cubreachd_process_test.cc
