@@ -410,6 +410,10 @@ EachInRange(N, N) -> EachInRange<N>;
 /// Marks a field that must be present.
 struct Required {};
 
+/// Marks a field a running program may take from a reloaded file (cubreachd's reload): the
+/// one list of what is tunable. On a section, every key below it is tunable.
+struct Tunable {};
+
 /// A problem found by a cross-field check: the key it concerns and what was expected.
 struct Problem {
   std::string key;
@@ -428,6 +432,14 @@ template <typename T>
 void CollectDocs(const T& defaults, int depth, std::vector<DocLine>* lines);
 }  // namespace internal
 
+/// Whether the dotted `key` of T ("safety.overrun_streak", "vision.objects[0].color") is
+/// marked Tunable, itself or a section above it. Unknown keys are not.
+template <typename T>
+bool IsTunableKey(std::string_view key);
+/// Copies every Tunable field of `from` into `to`, the rest of `to` kept.
+template <typename T>
+void CopyTunables(const T& from, T* to);
+
 /// The list of keys of a config struct, filled by `Schema<T>::Describe`.
 template <typename T>
 class Fields {
@@ -436,11 +448,18 @@ class Fields {
     std::string key;
     std::string doc;
     bool required{false};
+    bool tunable{false};
     std::function<std::string()> type_name;
     std::function<void(const YAML::Node&, T*, Context*)> load;
     std::function<YAML::Node(const T&)> dump;
     /// Documents a nested section's keys; empty for plain values.
     std::function<void(const T&, int, std::vector<internal::DocLine>*)> document;
+    /// Copies the member from one struct to another.
+    std::function<void(const T&, T*)> copy;
+    /// A nested section's: whether its key (below this one) is tunable, and the copy of its
+    /// tunable keys; empty for plain values.
+    std::function<bool(std::string_view)> tunable_below;
+    std::function<void(const T&, T*)> copy_tunables_below;
   };
 
   /// Adds key `key` stored in `member`, documented by `doc`, accepted when every check
@@ -451,6 +470,7 @@ class Fields {
     entry.key = std::move(key);
     entry.doc = std::move(doc);
     entry.required = (std::is_same_v<Checks, Required> || ...);
+    entry.tunable = (std::is_same_v<Checks, Tunable> || ...);
     entry.type_name = [] { return Codec<M>::TypeName(); };
     entry.load = [member, checks...](const YAML::Node& node, T* out, Context* ctx) {
       M value{};
@@ -461,12 +481,57 @@ class Fields {
       out->*member = std::move(value);
     };
     entry.dump = [member](const T& value) { return Codec<M>::Dump(value.*member); };
+    entry.copy = [member](const T& from, T* to) { to->*member = from.*member; };
     if constexpr (HasSchema<M>) {
       entry.document = [member](const T& value, int depth, std::vector<internal::DocLine>* lines) {
         internal::CollectDocs(value.*member, depth, lines);
       };
+      entry.tunable_below = [](std::string_view below) { return IsTunableKey<M>(below); };
+      entry.copy_tunables_below = [member](const T& from, T* to) {
+        CopyTunables(from.*member, &(to->*member));
+      };
     }
     entries_.push_back(std::move(entry));
+  }
+
+  /// Adds the keys of T's base class B (its own Schema) at this level, as if each were added
+  /// here. `Tunable{}` marks every one of them tunable: a struct of what may change at run
+  /// time, the rest of T being its set-up.
+  template <typename B, typename... Marks>
+    requires(std::is_base_of_v<B, T> && HasSchema<B>)
+  void Include(Marks...) {
+    constexpr bool kTunable = (std::is_same_v<Marks, Tunable> || ...);
+    Fields<B> base;
+    Schema<B>::Describe(&base);
+    for (const auto& b : base.entries()) {
+      Entry entry;
+      entry.key = b.key;
+      entry.doc = b.doc;
+      entry.required = b.required;
+      entry.tunable = b.tunable || kTunable;
+      entry.type_name = b.type_name;
+      entry.load = [load = b.load](const YAML::Node& node, T* out, Context* ctx) {
+        load(node, out, ctx);
+      };
+      entry.dump = [dump = b.dump](const T& value) { return dump(value); };
+      entry.copy = [copy = b.copy](const T& from, T* to) { copy(from, to); };
+      if (b.document) {
+        entry.document = [document = b.document](const T& value, int depth,
+                                                 std::vector<internal::DocLine>* lines) {
+          document(value, depth, lines);
+        };
+      }
+      entry.tunable_below = b.tunable_below;
+      if (b.copy_tunables_below) {
+        entry.copy_tunables_below = [copy = b.copy_tunables_below](const T& from, T* to) {
+          copy(from, to);
+        };
+      }
+      entries_.push_back(std::move(entry));
+    }
+    for (const auto& check : base.validators()) {
+      validators_.push_back([check](const T& value) { return check(value); });
+    }
   }
 
   /// Adds a check that involves several fields; it runs after all fields are loaded.
@@ -482,7 +547,7 @@ class Fields {
  private:
   template <typename Check, typename M>
   static std::optional<std::string> RunCheck(const Check& check, const M& value) {
-    if constexpr (std::is_same_v<Check, Required>) {
+    if constexpr (std::is_same_v<Check, Required> || std::is_same_v<Check, Tunable>) {
       return std::nullopt;
     } else if constexpr (internal::IsOptional<M>::value) {
       return value ? check(*value) : std::nullopt;  // an absent optional passes every check
@@ -573,6 +638,38 @@ struct SchemaCodec {
 
 template <HasSchema T>
 struct Codec<T> : SchemaCodec<T> {};
+
+template <typename T>
+bool IsTunableKey(std::string_view key) {
+  const std::size_t dot = key.find('.');
+  const std::string_view head = key.substr(0, dot);
+  // A list's element ("objects[0]") is tunable as its list is.
+  const std::string_view name = head.substr(0, head.find('['));
+  Fields<T> fields;
+  Schema<T>::Describe(&fields);
+  for (const auto& entry : fields.entries()) {
+    if (entry.key != name) continue;
+    if (entry.tunable) return true;
+    if (dot == std::string_view::npos || head.size() != name.size() || !entry.tunable_below) {
+      return false;
+    }
+    return entry.tunable_below(key.substr(dot + 1));
+  }
+  return false;
+}
+
+template <typename T>
+void CopyTunables(const T& from, T* to) {
+  Fields<T> fields;
+  Schema<T>::Describe(&fields);
+  for (const auto& entry : fields.entries()) {
+    if (entry.tunable) {
+      entry.copy(from, to);
+    } else if (entry.copy_tunables_below) {
+      entry.copy_tunables_below(from, to);
+    }
+  }
+}
 
 // ---------------------------------------------------------------------------------------------
 // Entry points.

@@ -41,6 +41,21 @@ struct Sized {
   std::map<std::string, int> named{};
 };
 
+// Tunables: a base of what may change at run time, included at its derived struct's level.
+struct Gains {
+  double kp{1.0};
+  double ki{0.0};
+};
+struct Stage {
+  double rate{1.0};  // tunable
+  int size{2};       // not
+};
+struct Rig : Gains {
+  int id{0};
+  Stage stage{};
+  std::vector<Inner> parts{};  // tunable as a whole
+};
+
 }  // namespace
 
 template <>
@@ -79,6 +94,33 @@ struct Schema<Sized> {
   static void Describe(Fields<Sized>* f) {
     f->Add("values", &Sized::values, "Values", MaxSize{3, "three slots"});
     f->Add("named", &Sized::named, "Named values", MaxSize{2, "two names"});
+  }
+};
+template <>
+struct Schema<Gains> {
+  static void Describe(Fields<Gains>* f) {
+    f->Add("kp", &Gains::kp, "Proportional gain", Positive{});
+    f->Add("ki", &Gains::ki, "Integral gain");
+    f->Validate([](const Gains& g) -> std::optional<Problem> {
+      if (g.ki <= g.kp) return std::nullopt;
+      return Problem{"ki", "expected ki <= kp"};
+    });
+  }
+};
+template <>
+struct Schema<Stage> {
+  static void Describe(Fields<Stage>* f) {
+    f->Add("rate", &Stage::rate, "Rate", Tunable{}, Positive{});
+    f->Add("size", &Stage::size, "Size");
+  }
+};
+template <>
+struct Schema<Rig> {
+  static void Describe(Fields<Rig>* f) {
+    f->Add("id", &Rig::id, "Identifier");
+    f->Include<Gains>(Tunable{});
+    f->Add("stage", &Rig::stage, "A stage");
+    f->Add("parts", &Rig::parts, "Parts", Tunable{});
   }
 };
 template <>
@@ -256,6 +298,55 @@ TEST(ConfigSchema, MaxSizeRefusesAListOrMappingPastItsBoundAndSaysWhy) {
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.key(), "named");
     EXPECT_EQ(e.message(), "expected at most 2 entries (two names), got 3") << e.what();
+  }
+}
+
+TEST(ConfigSchema, TunableMarksSayWhichKeysAreTunableBelowSectionsAndInLists) {
+  for (const char* key : {"kp", "ki", "stage.rate", "parts", "parts[1]", "parts[1].gain"}) {
+    EXPECT_TRUE(IsTunableKey<Rig>(key)) << key;
+  }
+  for (const char* key : {"id", "stage", "stage.size", "id[0]", "nope", ""}) {
+    EXPECT_FALSE(IsTunableKey<Rig>(key)) << key;
+  }
+}
+
+TEST(ConfigSchema, CopyTunablesCopiesTheMarkedFieldsAndKeepsTheRest) {
+  Rig from;
+  from.kp = 5.0;
+  from.ki = 2.0;
+  from.id = 7;
+  from.stage = {3.0, 9};
+  from.parts = {Inner{}, Inner{}};
+  from.parts[1].gain = 4.0;
+  Rig to;
+  CopyTunables(from, &to);
+  EXPECT_EQ(to.kp, 5.0);
+  EXPECT_EQ(to.ki, 2.0);
+  EXPECT_EQ(to.stage.rate, 3.0);
+  ASSERT_EQ(to.parts.size(), 2u);
+  EXPECT_EQ(to.parts[1].gain, 4.0);
+  EXPECT_EQ(to.id, 0) << "not tunable";
+  EXPECT_EQ(to.stage.size, 2) << "not tunable";
+}
+
+TEST(ConfigSchema, AnIncludedBaseLoadsChecksAndDumpsAtItsDerivedStructsLevel) {
+  const Rig rig = LoadString<Rig>("id: 1\nkp: 3\nki: 2\n", "rig.yaml");
+  EXPECT_EQ(rig.kp, 3.0);
+  EXPECT_EQ(rig.ki, 2.0);
+  const YAML::Node dump = Codec<Rig>::Dump(rig);
+  EXPECT_EQ(dump["kp"].Scalar(), "3");
+  EXPECT_EQ(LoadString<Rig>(ToYaml(rig), "again.yaml").ki, 2.0);
+  try {
+    (void)LoadString<Rig>("kp: -1\n", "rig.yaml");
+    ADD_FAILURE() << "a negative kp loaded";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "kp");
+  }
+  try {
+    (void)LoadString<Rig>("kp: 1\nki: 2\n", "rig.yaml");
+    ADD_FAILURE() << "the base's cross-field check did not run";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "ki");
   }
 }
 
