@@ -198,30 +198,6 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
 
 Controller::~Controller() = default;
 
-ControllerTunables TunablesOf(const ControllerConfig& config) {
-  return ControllerTunables{config.servo,
-                            config.gaze,
-                            config.max_fit_rms_px,
-                            config.max_border_fraction,
-                            config.max_marker_border_fraction,
-                            config.min_marker_area_px,
-                            config.retarget_m,
-                            config.retarget_min_fill,
-                            config.retarget_hand_clearance_px};
-}
-
-void SetTunables(const ControllerTunables& tunables, ControllerConfig* config) {
-  config->servo = tunables.servo;
-  config->gaze = tunables.gaze;
-  config->max_fit_rms_px = tunables.max_fit_rms_px;
-  config->max_border_fraction = tunables.max_border_fraction;
-  config->max_marker_border_fraction = tunables.max_marker_border_fraction;
-  config->min_marker_area_px = tunables.min_marker_area_px;
-  config->retarget_m = tunables.retarget_m;
-  config->retarget_min_fill = tunables.retarget_min_fill;
-  config->retarget_hand_clearance_px = tunables.retarget_hand_clearance_px;
-}
-
 void Controller::Validate(const ControllerTunables& tunables) {
   ImageServo::Validate(tunables.servo);
   GazeController::Validate(tunables.gaze);
@@ -234,7 +210,7 @@ void Controller::Validate(const ControllerTunables& tunables) {
 }
 
 void Controller::Retune(const ControllerTunables& tunables) {
-  SetTunables(tunables, &config_);
+  static_cast<ControllerTunables&>(config_) = tunables;
   servo_.Retune(tunables.servo);
   gaze_.Retune(tunables.gaze);
 }
@@ -907,6 +883,29 @@ bool MarkerSearchWindows(const VisionHints& hints, const std::array<int, 5>& mar
 }  // namespace cubreach::control
 
 namespace cubreach::config {
+void Schema<control::ControllerTunables>::Describe(Fields<control::ControllerTunables>* f) {
+  using C = control::ControllerTunables;
+  f->Add("servo", &C::servo, "Image servo");
+  f->Add("gaze", &C::gaze, "Gaze controller");
+  f->Add("max_fit_rms_px", &C::max_fit_rms_px, "Marker detections fitting worse are ignored [px]",
+         Range{0.0, 100.0});
+  f->Add("max_border_fraction", &C::max_border_fraction,
+         "Ball detections with more of their outline on the image border are ignored",
+         Range{0.0, 1.0});
+  f->Add("max_marker_border_fraction", &C::max_marker_border_fraction,
+         "Marker detections with more of their outline on the image border are ignored",
+         Range{0.0, 1.0});
+  f->Add("min_marker_area_px", &C::min_marker_area_px, "Smaller marker blobs are ignored [px]",
+         Range{0, 100000});
+  f->Add("retarget_min_fill", &C::retarget_min_fill,
+         "A ball re-targets only when its blob fills this much of its ellipse (not occluded)",
+         Range{0.0, 1.0});
+  f->Add("retarget_hand_clearance_px", &C::retarget_hand_clearance_px,
+         "... and when no hand marker is this close to its outline [px]", Range{0.0, 1000.0});
+  f->Add("retarget_m", &C::retarget_m,
+         "Re-target when the ball seen while reaching moved more than this [m]", Range{0.0, 10.0});
+}
+
 void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfig>* f) {
   using C = control::ControllerConfig;
   f->Add("arm_side", &C::arm_side, "Which arm reaches");
@@ -920,8 +919,7 @@ void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfi
   f->Add("arm_box_max_deg", &C::arm_box_max_deg, "Upper corner of the servo's box [deg]");
   f->Add("arm_limits", &C::arm_limits, "Set-point limiter of the arm");
   f->Add("head_limits", &C::head_limits, "Set-point limiter of the head");
-  f->Add("servo", &C::servo, "Image servo");
-  f->Add("gaze", &C::gaze, "Gaze controller");
+  f->Include<control::ControllerTunables>(Tunable{});  // servo, gaze, detection gates
   f->Add("estimator", &C::estimator, "Feature estimator");
   f->Add("broyden", &C::broyden, "Broyden Jacobian update and probing");
   f->Add("ball_target", &C::ball_target, "Where the palm goes for the ball");
@@ -930,28 +928,11 @@ void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfi
          Range{0, vision::kMaxObjects - 1});
   f->Add("marker_objects", &C::marker_objects,
          "Vision pipeline object indices of the five markers (feature model order)");
-  f->Add("max_fit_rms_px", &C::max_fit_rms_px, "Marker detections fitting worse are ignored [px]",
-         Range{0.0, 100.0});
-  f->Add("max_border_fraction", &C::max_border_fraction,
-         "Ball detections with more of their outline on the image border are ignored",
-         Range{0.0, 1.0});
-  f->Add("max_marker_border_fraction", &C::max_marker_border_fraction,
-         "Marker detections with more of their outline on the image border are ignored",
-         Range{0.0, 1.0});
-  f->Add("min_marker_area_px", &C::min_marker_area_px, "Smaller marker blobs are ignored [px]",
-         Range{0, 100000});
   f->Add("hand_markers_m", &C::hand_markers_m,
          "Marker centres in the hand frame [m]: an unseen marker is located from the seen ones "
          "while reaching (empty = off)");
   f->Add("hand_fit_max_rms_m", &C::hand_fit_max_rms_m,
          "A rigid hand fit worse than this locates no marker [m]", Range{0.0, 1.0});
-  f->Add("retarget_min_fill", &C::retarget_min_fill,
-         "A ball re-targets only when its blob fills this much of its ellipse (not occluded)",
-         Range{0.0, 1.0});
-  f->Add("retarget_hand_clearance_px", &C::retarget_hand_clearance_px,
-         "... and when no hand marker is this close to its outline [px]", Range{0.0, 1000.0});
-  f->Add("retarget_m", &C::retarget_m,
-         "Re-target when the ball seen while reaching moved more than this [m]", Range{0.0, 10.0});
   f->Add("posture_tolerance_deg", &C::posture_tolerance_deg, "A posture is reached within [deg]",
          Range{0.001, 30.0});
   f->Add("settle_velocity_deg_s", &C::settle_velocity_deg_s,

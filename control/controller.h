@@ -28,6 +28,7 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <type_traits>
 #include <vector>
 
 #include "control/dataset.h"
@@ -92,35 +93,13 @@ enum class Outcome : std::uint8_t {
 };
 const char* ToString(Outcome outcome);
 
-struct ControllerConfig {
-  kinematics::Side arm_side{kinematics::Side::kRight};
-  /// The head pose the model was babbled with (board order [deg]); reaching happens there.
-  std::array<double, 6> fixed_head_deg{-32.0, 0.0, -16.0, -25.0, 0.0, 11.0};
-  /// The wrist yaw held while babbling and reaching [deg].
-  double fixed_wrist_yaw_deg{5.0};
-  /// Torso angles when there is no torso group (board order: yaw, roll, pitch [deg]).
-  std::array<double, 3> torso_deg{0.0, 0.0, 0.0};
-  /// The servo's box for the six modelled joints [deg] (e.g. the babbling box); empty = the
-  /// joint limits. Always intersected with the limiter's box.
-  std::vector<double> arm_box_min_deg{};
-  std::vector<double> arm_box_max_deg{};
-  SetpointLimiterConfig arm_limits{};
-  SetpointLimiterConfig head_limits{};
+/// What may change while the controller runs (a daemon reload): the servo's gains and α
+/// schedule, the gaze's gains and the detection gates. Its schema's keys are the controller's
+/// tunable ones (ControllerConfig includes them, marked config::Tunable): a member added here is
+/// reloaded. Trivially copyable (it crosses into the loop by value).
+struct ControllerTunables {
   ServoConfig servo{};
   GazeConfig gaze{};
-  EstimatorConfig estimator{};
-  BroydenConfig broyden{};
-  BallTargetConfig ball_target{};
-  JacobianSource jacobian{JacobianSource::kModel};
-  /// The markers' centres in the hand frame [m], FeatureModel order. When given, while
-  /// reaching a marker the eyes cannot measure (the palm, turned to the table over the ball)
-  /// is located from those both eyes see: triangulated, fitted as a rigid hand
-  /// (control/gaze/hand_pose.h), and projected. Empty = off.
-  std::vector<std::array<double, 3>> hand_markers_m{};
-  double hand_fit_max_rms_m{0.003};  ///< a worse rigid fit locates nothing
-  /// Pipeline object indices: the ball, and the five markers in FeatureModel order.
-  int ball_object{0};
-  std::array<int, 5> marker_objects{1, 2, 3, 4, 5};
   // Detection gates.
   double max_fit_rms_px{1.5};
   double max_border_fraction{0.3};  ///< the ball
@@ -136,6 +115,37 @@ struct ControllerConfig {
   /// ... and only when no hand marker (as estimated) is within this of its outline in either
   /// eye [px]: a hand next to the ball shares its blob or hides part of it.
   double retarget_hand_clearance_px{15.0};
+};
+static_assert(std::is_trivially_copyable_v<ControllerTunables>);
+
+/// The controller's set-up, and its tunables (the base: `config.servo`, `config.retarget_m`).
+struct ControllerConfig : ControllerTunables {
+  kinematics::Side arm_side{kinematics::Side::kRight};
+  /// The head pose the model was babbled with (board order [deg]); reaching happens there.
+  std::array<double, 6> fixed_head_deg{-32.0, 0.0, -16.0, -25.0, 0.0, 11.0};
+  /// The wrist yaw held while babbling and reaching [deg].
+  double fixed_wrist_yaw_deg{5.0};
+  /// Torso angles when there is no torso group (board order: yaw, roll, pitch [deg]).
+  std::array<double, 3> torso_deg{0.0, 0.0, 0.0};
+  /// The servo's box for the six modelled joints [deg] (e.g. the babbling box); empty = the
+  /// joint limits. Always intersected with the limiter's box.
+  std::vector<double> arm_box_min_deg{};
+  std::vector<double> arm_box_max_deg{};
+  SetpointLimiterConfig arm_limits{};
+  SetpointLimiterConfig head_limits{};
+  EstimatorConfig estimator{};
+  BroydenConfig broyden{};
+  BallTargetConfig ball_target{};
+  JacobianSource jacobian{JacobianSource::kModel};
+  /// The markers' centres in the hand frame [m], FeatureModel order. When given, while
+  /// reaching a marker the eyes cannot measure (the palm, turned to the table over the ball)
+  /// is located from those both eyes see: triangulated, fitted as a rigid hand
+  /// (control/gaze/hand_pose.h), and projected. Empty = off.
+  std::vector<std::array<double, 3>> hand_markers_m{};
+  double hand_fit_max_rms_m{0.003};  ///< a worse rigid fit locates nothing
+  /// Pipeline object indices: the ball, and the five markers in FeatureModel order.
+  int ball_object{0};
+  std::array<int, 5> marker_objects{1, 2, 3, 4, 5};
   /// A posture is reached within this [deg], and settled when also slower than settle speed
   /// for settle_s.
   double posture_tolerance_deg{0.5};
@@ -144,24 +154,6 @@ struct ControllerConfig {
   /// A telemetry record every this many cycles (and on every frame).
   int telemetry_decimation{1};
 };
-
-/// What may change while the controller runs (a daemon reload): the servo's gains and α
-/// schedule, the gaze's gains and the detection gates. Trivially copyable.
-struct ControllerTunables {
-  ServoConfig servo{};
-  GazeConfig gaze{};
-  double max_fit_rms_px{1.5};
-  double max_border_fraction{0.3};
-  double max_marker_border_fraction{0.0};
-  int min_marker_area_px{6};
-  double retarget_m{0.02};
-  double retarget_min_fill{0.9};
-  double retarget_hand_clearance_px{15.0};
-};
-/// The tunables of `config`.
-ControllerTunables TunablesOf(const ControllerConfig& config);
-/// `config` with `tunables` in place of its own.
-void SetTunables(const ControllerTunables& tunables, ControllerConfig* config);
 
 /// A mode request: a value, so that it crosses into the loop through a lock-free ring.
 struct ModeRequest {
@@ -293,6 +285,9 @@ class Controller {
   /// the limits must be ones the groups can take (SetpointLimiter::Configure would not throw:
   /// the daemon checks them against every group before it hands them over).
   void RetuneLimits(const SetpointLimiterConfig& arm, const SetpointLimiterConfig& head);
+  /// The limiters every arm and head set-point goes through.
+  const SetpointLimiter& arm_limiter() const { return arm_limiter_; }
+  const SetpointLimiter& head_limiter() const { return head_limiter_; }
 
   // ----- non-real-time side -----
   /// Queues a request (applied at the next cycle). False when the queue is full.
@@ -441,6 +436,10 @@ struct EnumNames<kinematics::Side> {
       {kinematics::Side::kLeft, "left"},
       {kinematics::Side::kRight, "right"},
   }};
+};
+template <>
+struct Schema<control::ControllerTunables> {
+  static void Describe(Fields<control::ControllerTunables>* f);
 };
 template <>
 struct Schema<control::ControllerConfig> {

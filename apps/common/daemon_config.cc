@@ -215,19 +215,23 @@ void Schema<app::RecordingConfig>::Describe(Fields<app::RecordingConfig>* f) {
 
 void Schema<app::VisionConfig>::Describe(Fields<app::VisionConfig>* f) {
   using V = app::VisionConfig;
+  // Tunable but the grab timeout: the vision thread's loop is built on it.
   f->Add("colors", &V::colors,
-         "Colour database file (e.g. a demo run's colors.yaml); empty = no vision thread");
-  f->Add("objects", &V::objects,
-         "Objects to detect: the ball first, then the five hand markers in the model's order",
-         [](const std::vector<vision::ObjectConfig>& v) -> std::optional<std::string> {
-           if (v.empty() || v.size() == 6) return std::nullopt;
-           return fmt::format("{} objects; the ball and five markers (6) are needed", v.size());
-         });
-  f->Add("method", &V::method, "Ellipse fitter: edfe, b2ac or halir-flusser");
+         "Colour database file (e.g. a demo run's colors.yaml); empty = no vision thread",
+         Tunable{});
+  f->Add(
+      "objects", &V::objects,
+      "Objects to detect: the ball first, then the five hand markers in the model's order",
+      [](const std::vector<vision::ObjectConfig>& v) -> std::optional<std::string> {
+        if (v.empty() || v.size() == 6) return std::nullopt;
+        return fmt::format("{} objects; the ball and five markers (6) are needed", v.size());
+      },
+      Tunable{});
+  f->Add("method", &V::method, "Ellipse fitter: edfe, b2ac or halir-flusser", Tunable{});
   f->Add("search_windows", &V::search_windows,
-         "Search around the controller's predictions instead of the whole frame");
+         "Search around the controller's predictions instead of the whole frame", Tunable{});
   f->Add("window_half_size_px", &V::window_half_size_px, "Half the side of a search window [px]",
-         Range{5.0, 1000.0});
+         Range{5.0, 1000.0}, Tunable{});
   f->Add("grab_timeout_s", &V::grab_timeout_s, "Longest wait for a frame [s]", Range{0.001, 10.0});
 }
 
@@ -265,9 +269,10 @@ void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("robot", &app::DaemonConfig::robot, "Which robot backend drives the joints");
   f->Add("control", &app::DaemonConfig::control, "The control socket");
   f->Add("safety", &app::DaemonConfig::safety,
-         "The fault monitor: what faults the daemon and what the arm does then");
+         "The fault monitor: what faults the daemon and what the arm does then", Tunable{});
   f->Add("limits", &app::DaemonConfig::limits,
-         "Set-point limits of every joint group (inside the robot's own joint and speed limits)");
+         "Set-point limits of every joint group (inside the robot's own joint and speed limits)",
+         Tunable{});
   f->Add("recording", &app::DaemonConfig::recording, "The per-cycle recorder");
   f->Add("cameras", &app::DaemonConfig::cameras,
          "The stereo cameras: `robot` (the robot backend's own) or a camera backend");

@@ -41,42 +41,26 @@ Flat FlatConfig(const app::DaemonConfig& config) {
   return flat;
 }
 
-// Every vision key but the camera's grab timeout (the vision thread's loop is built on it).
 bool IsVisionTunableKey(std::string_view key) {
-  return key.starts_with("vision.") && key != "vision.grab_timeout_s";
+  return key.starts_with("vision.") && IsTunableKey(key);
 }
 
 }  // namespace
 
 DaemonTunables TunablesOf(const app::DaemonConfig& config) {
-  return DaemonTunables{config.safety, config.limits, control::TunablesOf(config.controller)};
+  return DaemonTunables{config.safety, config.limits,
+                        static_cast<const control::ControllerTunables&>(config.controller)};
 }
 
 bool IsTunableKey(std::string_view key) {
-  static constexpr std::string_view kControllerGates[] = {"controller.max_fit_rms_px",
-                                                          "controller.max_border_fraction",
-                                                          "controller.max_marker_border_fraction",
-                                                          "controller.min_marker_area_px",
-                                                          "controller.retarget_m",
-                                                          "controller.retarget_min_fill",
-                                                          "controller.retarget_hand_clearance_px"};
-  if (key.starts_with("safety.") || key.starts_with("limits.")) return true;
-  if (key.starts_with("controller.servo.") || key.starts_with("controller.gaze.")) return true;
-  for (std::string_view gate : kControllerGates) {
-    if (key == gate) return true;
-  }
-  return IsVisionTunableKey(key);
+  return config::IsTunableKey<app::DaemonConfig>(key);
 }
 
 ReloadPlan PlanReload(const std::filesystem::path& file, const app::DaemonConfig& running) {
   const app::DaemonConfig loaded = app::LoadDaemonConfig(file);
   ReloadPlan plan;
   plan.next = running;
-  plan.next.safety = loaded.safety;
-  plan.next.limits = loaded.limits;
-  control::SetTunables(control::TunablesOf(loaded.controller), &plan.next.controller);
-  plan.next.vision = loaded.vision;
-  plan.next.vision.grab_timeout_s = running.vision.grab_timeout_s;  // IsVisionTunableKey
+  config::CopyTunables(loaded, &plan.next);
   const Flat before = FlatConfig(running);
   const Flat after = FlatConfig(loaded);
   Flat keys = before;

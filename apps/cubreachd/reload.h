@@ -28,7 +28,8 @@ namespace cubreach::daemon {
 /// The tunables of a daemon config.
 DaemonTunables TunablesOf(const app::DaemonConfig& config);
 
-/// Whether a dotted config key ("safety.overrun_streak") is applied by a reload.
+/// Whether a dotted config key ("safety.overrun_streak") is applied by a reload: marked
+/// config::Tunable in the schema (itself or a section above it).
 bool IsTunableKey(std::string_view key);
 
 /// What a reload of a file would do.

@@ -10,6 +10,8 @@
 #include <deque>
 #include <new>
 #include <numbers>
+#include <set>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -229,6 +231,24 @@ TEST(Controller, HoldsPosturesAndEchoesRequestIds) {
   const auto idle = b.Request({});
   ASSERT_TRUE(b.RunUntil(idle, 0.1));
   EXPECT_EQ(b.status().mode, Mode::kIdle);
+}
+
+// The controller's tunable keys (those a daemon reload applies) are exactly its
+// ControllerTunables, the part Retune hands to the running controller: a key marked tunable
+// elsewhere in its schema would be reported as applied and never reach it.
+TEST(Controller, TheTunableKeysOfItsSchemaAreThoseOfControllerTunables) {
+  config::Fields<ControllerConfig> all;
+  config::Schema<ControllerConfig>::Describe(&all);
+  config::Fields<ControllerTunables> tunables;
+  config::Schema<ControllerTunables>::Describe(&tunables);
+  std::set<std::string> marked, retuned;
+  for (const auto& entry : all.entries()) {
+    if (entry.tunable) marked.insert(entry.key);
+    EXPECT_EQ(config::IsTunableKey<ControllerConfig>(entry.key), entry.tunable) << entry.key;
+  }
+  for (const auto& entry : tunables.entries()) retuned.insert(entry.key);
+  EXPECT_EQ(marked, retuned);
+  EXPECT_FALSE(retuned.empty());
 }
 
 // Limits retuned while the arm moves (a daemon reload of `limits`) bound every set-point from

@@ -13,9 +13,18 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <thread>
 
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <map>
+#include <optional>
+#include <vector>
+
+#include "apps/cubreachd/activities.h"
 #include "hal/fake/fake_robot.h"
 #include "tests/support/allocation_counter.h"
 
@@ -217,6 +226,188 @@ TEST_F(ReloadTest, TheControllersGainsAlphaScheduleAndVisionThresholdsAreTunable
             nlohmann::json::array({"controller.servo.gain_end_per_s: 6 -> 5"}))
       << again.dump();
   EXPECT_EQ(cycle_->status().tunables.controller.servo.gain_end_per_s, 5.0);
+}
+
+// The leaves of a YAML document by dotted key, as a reload compares them.
+void Leaves(YAML::Node node, const std::string& key, std::map<std::string, YAML::Node>* out) {
+  if (node.IsMap() && node.size() > 0) {
+    for (auto entry : node) {
+      const std::string name = entry.first.as<std::string>();
+      Leaves(entry.second, key.empty() ? name : key + "." + name, out);
+    }
+  } else if (node.IsSequence() && node.size() > 0) {
+    for (std::size_t i = 0; i < node.size(); ++i) {
+      Leaves(node[i], key + "[" + std::to_string(i) + "]", out);
+    }
+  } else if (node.IsScalar()) {
+    out->emplace(key, node);
+  }
+}
+
+std::map<std::string, std::string> FlatValues(const app::DaemonConfig& config) {
+  std::map<std::string, YAML::Node> leaves;
+  Leaves(YAML::Load(app::EffectiveConfig(config)), "", &leaves);
+  std::map<std::string, std::string> values;
+  for (const auto& [key, node] : leaves) values[key] = node.Scalar();
+  return values;
+}
+
+// Other values for a scalar `text` to try, most likely accepted first.
+std::vector<std::string> OtherValues(const std::string& text) {
+  if (text == "true") return {"false"};
+  if (text == "false") return {"true"};
+  std::vector<std::string> values;
+  char* end = nullptr;
+  const double x = std::strtod(text.c_str(), &end);
+  if (!text.empty() && *end == '\0' && std::isfinite(x)) {
+    const bool integral = text.find_first_of(".eE") == std::string::npos;
+    for (double v : {x + 1.0, x - 1.0, x * 0.9, x * 1.1, 1.0, 2.0, 0.5}) {
+      if (v == x || (integral && v != std::floor(v))) continue;
+      std::ostringstream out;
+      out << (integral ? static_cast<long long>(v) : v);
+      if (out.str() != text) values.push_back(out.str());
+    }
+    return values;
+  }
+  return {text + "x", "x"};
+}
+
+// Walks every key of the daemon's effective config: a key the schema marks tunable (itself
+// or a section above it, config::Tunable) is reported changed, not as needing a restart, and
+// copied into the next config; every other key needs a restart and keeps its running value.
+// One change at a time, so that each key is judged alone.
+TEST_F(ReloadTest, EveryKeyTheSchemaMarksTunableIsAppliedAndEveryOtherNeedsARestart) {
+  const std::string markers =
+      "    - {color: palm}\n    - {color: back}\n    - {color: fingertips}\n"
+      "    - {color: thumb_side}\n    - {color: little_side}\n";
+  Write(Config("vision:\n  objects:\n    - {color: ball}\n" + markers));
+  const app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  const std::map<std::string, std::string> before = FlatValues(running);
+  const YAML::Node effective = YAML::Load(app::EffectiveConfig(running));
+  int tunable = 0;
+  int restart = 0;
+  std::vector<std::string> untried;
+  for (const auto& [key, old_value] : before) {
+    bool tried = false;
+    std::vector<std::string> candidates = OtherValues(old_value);
+    for (std::size_t c = 0; c < candidates.size() && !tried; ++c) {
+      YAML::Node root = YAML::Clone(effective);
+      std::map<std::string, YAML::Node> leaves;
+      Leaves(root, "", &leaves);
+      leaves.at(key) = candidates[c];
+      YAML::Emitter out;
+      out << root;
+      Write(out.c_str());
+      std::optional<ReloadPlan> plan;
+      try {
+        plan = PlanReload(file_, running);
+      } catch (const config::ConfigError& e) {
+        // Not a value this key takes (out of range, not a name, not a backend): an enum's
+        // names come with the refusal.
+        const std::string message = e.message();
+        const std::size_t names = message.find("one of: ");
+        if (c == candidates.size() - 1 && names != std::string::npos && e.key() == key &&
+            candidates.size() < 16) {
+          std::istringstream list(message.substr(names + 8, message.find(", got") - names - 8));
+          for (std::string name; std::getline(list >> std::ws, name, ',');) {
+            if (name != old_value) candidates.push_back(name);
+          }
+        }
+        continue;
+      }
+      tried = true;
+      const std::string changed = key + ": " + old_value + " -> ";
+      const auto report =
+          std::find_if(plan->changed.begin(), plan->changed.end(),
+                       [&](const std::string& s) { return s.starts_with(changed); });
+      const bool reported = report != plan->changed.end();
+      const bool needs_restart =
+          std::find(plan->needs_restart.begin(), plan->needs_restart.end(),
+                    key + " changed: needs a restart") != plan->needs_restart.end();
+      const std::map<std::string, std::string> next = FlatValues(plan->next);
+      if (config::IsTunableKey<app::DaemonConfig>(key)) {
+        ++tunable;
+        EXPECT_TRUE(reported) << key << " in " << ::testing::PrintToString(plan->changed);
+        EXPECT_FALSE(needs_restart) << key;
+        EXPECT_NE(next.at(key), old_value) << key << " was not copied into the next config";
+        if (reported) {
+          EXPECT_EQ(changed + next.at(key), *report) << key;
+        }
+      } else {
+        ++restart;
+        EXPECT_FALSE(reported) << key << " in " << ::testing::PrintToString(plan->changed);
+        EXPECT_TRUE(needs_restart)
+            << key << " in " << ::testing::PrintToString(plan->needs_restart);
+        EXPECT_EQ(next.count(key) != 0 ? next.at(key) : "(none)", old_value)
+            << key << " was applied; it needs a restart";
+      }
+    }
+    if (!tried) untried.push_back(key);
+  }
+  // Every section of both kinds was walked (the marks' own test is in tests/core).
+  for (const char* key :
+       {"safety.overrun_streak", "limits.max_velocity_deg_s", "controller.servo.gain_end_per_s",
+        "controller.retarget_m", "vision.objects[0].min_area_px", "loop.period_s",
+        "vision.grab_timeout_s", "controller.fixed_wrist_yaw_deg"}) {
+    EXPECT_EQ(std::find(untried.begin(), untried.end(), key), untried.end()) << key;
+  }
+  EXPECT_GT(tunable, 0);
+  EXPECT_GT(restart, 0);
+  EXPECT_LT(untried.size(), before.size() / 4) << ::testing::PrintToString(untried);
+}
+
+// The drift: a reload of `limits` reached the daemon's limiters but not the
+// controller's. Every limiter (each group's in the daemon, the controller's arm and head)
+// clamps to the reloaded limits from the cycle that takes them.
+TEST_F(ReloadTest, AReloadOfALimitChangesWhatEveryLimiterClampsTo) {
+  const std::string robot =
+      "loop:\n  period_s: 0.001\nrealtime:\n  priority: 0\n"
+      "robot:\n  backend: fake\n  options:\n    groups:\n"
+      "      right_arm: {num_joints: 7, min_position: -0.5, max_position: 0.5}\n"
+      "      head: {num_joints: 6, min_position: -0.5, max_position: 0.5}\n"
+      "control:\n  socket: /tmp/cubreach-reload-test.sock\n";
+  Write(robot);
+  const app::DaemonConfig running = app::LoadDaemonConfig(file_);
+  robot_ = std::make_unique<hal::fake::FakeRobot>(hal::fake::FakeRobotOptions{
+      {{"right_arm", {7, -0.5, 0.5, 1.0, 0.02}}, {"head", {6, -0.5, 0.5, 1.0, 0.02}}}, false});
+  Activities activities(running, robot_.get(), nullptr, nullptr);
+  std::vector<hal::JointGroup*> groups{robot_->joint_group("right_arm"),
+                                       robot_->joint_group("head")};
+  cycle_ = std::make_unique<DaemonCycle>(groups, TunablesOf(running), nullptr);
+  cycle_->AttachActivities(&activities);
+  loop_ = std::make_unique<rt::Loop>(rt::LoopConfig{0.001, rt::OverrunPolicy::kSkipMissed});
+  thread_ = std::thread([this] {
+    loop_->Run([this](const rt::CycleInfo& info) {
+      rt::CycleInfo on_time = info;
+      on_time.missed_periods = 0;
+      cycle_->Run(on_time);
+    });
+  });
+  constexpr double kDeg = M_PI / 180.0;
+  // Before: 0.5 of the joints' 1 rad/s, 3 deg inside their limits.
+  ASSERT_NEAR(activities.controller().arm_limiter().max_velocity(0), 0.5, 1e-12);
+
+  Reloader reloader(file_, running, cycle_.get(), &activities);
+  Write(robot + "limits:\n  max_velocity_deg_s: 20\n  position_margin_deg: 7\n");
+  const nlohmann::json reply = reloader.Reload(3, 5000ms);
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  StopLoop();  // the controller's limiters are the loop's: read them once it stopped
+
+  const auto expect_clamps_to_new_limits = [&](const control::SetpointLimiter& limiter, int joints,
+                                               const std::string& which) {
+    for (int j = 0; j < joints; ++j) {
+      EXPECT_NEAR(limiter.max_velocity(j), 20.0 * kDeg, 1e-12) << which << " joint " << j;
+      EXPECT_NEAR(limiter.max_position(j), 0.5 - 7.0 * kDeg, 1e-12) << which << " joint " << j;
+      EXPECT_NEAR(limiter.min_position(j), -0.5 + 7.0 * kDeg, 1e-12) << which << " joint " << j;
+    }
+  };
+  expect_clamps_to_new_limits(cycle_->limiter(0), 7, "the daemon's right_arm limiter");
+  expect_clamps_to_new_limits(cycle_->limiter(1), 6, "the daemon's head limiter");
+  expect_clamps_to_new_limits(activities.controller().arm_limiter(), 7,
+                              "the controller's arm limiter");
+  expect_clamps_to_new_limits(activities.controller().head_limiter(), 6,
+                              "the controller's head limiter");
+  cycle_.reset();  // before the activities it points to
 }
 
 TEST_F(ReloadTest, ABrokenFileKeepsTheRunningConfigAndSaysFileLineAndKey) {
