@@ -45,6 +45,7 @@ add_library(cubreachd_core STATIC
   cubreachd/systemd_notify.cc
   cubreachd/supervisor.cc
   cubreachd/daemon_cycle.cc
+  cubreachd/status_json.cc
   cubreachd/reload.cc
   cubreachd/recording.cc
   cubreachd/activities.cc

@@ -1,17 +1,13 @@
 #include "apps/cubreachd/daemon_cycle.h"
 
 #include <algorithm>
-#include <cmath>
 #include <limits>
-#include <numbers>
 #include <stdexcept>
 #include <string>
 #include <thread>
 
 #include <fmt/format.h>
-#include <yaml-cpp/yaml.h>
 
-#include "core/config_schema.h"
 #include "rt/clock.h"
 
 namespace cubreach::daemon {
@@ -41,12 +37,6 @@ const char* FaultEventFormat(control::FaultCause cause) {
   return "fault at cycle {}";
 }
 
-// A group's answer to a posture: kUnsupported is a locked group (the simulator's torso),
-// which takes no posture and refuses none.
-bool RefusedPosture(hal::Status status) {
-  return status != hal::Status::kOk && status != hal::Status::kUnsupported;
-}
-
 Trigger TriggerOf(Command command) {
   switch (command) {
     case Command::kBabble:
@@ -62,78 +52,6 @@ Trigger TriggerOf(Command command) {
     default:
       return Trigger::kHold;
   }
-}
-
-template <std::size_t N>
-std::array<double, N> Degrees(const std::array<double, N>& radians) {
-  std::array<double, N> degrees;
-  for (std::size_t i = 0; i < N; ++i) degrees[i] = radians[i] * 180.0 / std::numbers::pi;
-  return degrees;
-}
-
-nlohmann::json ActivityToJson(const DaemonStatus& s) {
-  const control::ControllerStatus& c = s.controller;
-  nlohmann::json ball = nullptr;
-  if (c.ball_known) {
-    ball = {{"p_root_m", c.p_RootBall}, {"spread_m", c.ball_spread_m}, {"frames", c.ball_frames}};
-  }
-  return {{"mode", control::ToString(c.mode)},
-          {"phase", control::ToString(c.phase)},
-          {"outcome", control::ToString(c.outcome)},
-          {"gaze", control::ToString(c.gaze)},
-          {"servo",
-           {{"status", control::ToString(c.servo)},
-            {"error_px", c.servo_error_px},
-            {"rms_px", c.servo_rms_px},
-            {"steps", c.servo_steps},
-            {"elapsed_s", c.servo_elapsed_s}}},
-          {"ball", std::move(ball)},
-          {"frames", c.frames},
-          {"vision_age_s", std::isfinite(s.vision_age_s) ? nlohmann::json(s.vision_age_s)
-                                                         : nlohmann::json(nullptr)},
-          {"last_reach", ToString(s.last_reach)},
-          {"last_reach_cycle", s.last_reach_cycle},
-          {"arm_deg", Degrees(c.arm)},
-          {"head_deg", Degrees(c.head)}};
-}
-
-// A config section as JSON: scalars that read as JSON (numbers, booleans) are that, names
-// stay strings.
-nlohmann::json YamlToJson(const YAML::Node& node) {
-  if (node.IsMap()) {
-    nlohmann::json out = nlohmann::json::object();
-    for (const auto& entry : node) out[entry.first.as<std::string>()] = YamlToJson(entry.second);
-    return out;
-  }
-  if (node.IsSequence()) {
-    nlohmann::json out = nlohmann::json::array();
-    for (const auto& element : node) out.push_back(YamlToJson(element));
-    return out;
-  }
-  if (!node.IsScalar()) return nullptr;
-  const std::string& text = node.Scalar();
-  return nlohmann::json::accept(text) ? nlohmann::json::parse(text) : nlohmann::json(text);
-}
-
-nlohmann::json ControllerTunablesToJson(const control::ControllerTunables& t) {
-  return {{"servo", YamlToJson(config::Codec<control::ServoConfig>::Dump(t.servo))},
-          {"gaze", YamlToJson(config::Codec<control::GazeConfig>::Dump(t.gaze))},
-          {"max_fit_rms_px", t.max_fit_rms_px},
-          {"max_border_fraction", t.max_border_fraction},
-          {"max_marker_border_fraction", t.max_marker_border_fraction},
-          {"min_marker_area_px", t.min_marker_area_px},
-          {"retarget_m", t.retarget_m},
-          {"retarget_min_fill", t.retarget_min_fill},
-          {"retarget_hand_clearance_px", t.retarget_hand_clearance_px}};
-}
-
-nlohmann::json FaultToJson(const control::FaultRecord& fault) {
-  if (!fault.faulted()) return nullptr;
-  return {{"cause", control::ToString(fault.cause)},
-          {"description", std::string(fault.text())},
-          {"cycle", fault.cycle},
-          {"time_ns", fault.time_ns},
-          {"previous_cycle_ns", fault.previous_cycle_ns}};
 }
 
 }  // namespace
@@ -563,25 +481,38 @@ DaemonStatus DaemonCycle::status() {
   return status_.read_buffer();
 }
 
-nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::milliseconds timeout) {
+bool RefusedPosture(hal::Status status) {
+  return status != hal::Status::kOk && status != hal::Status::kUnsupported;
+}
+
+HandleResult DaemonCycle::Handle(const Request& request, std::chrono::milliseconds timeout) {
+  HandleResult reply;
+  reply.id = request.id;
+  const auto refuse = [&reply](std::string error) {
+    reply.kind = HandleResult::Kind::kError;
+    reply.error = std::move(error);
+    return reply;
+  };
   switch (request.command) {
     case Command::kStatus:
-      return OkReply(request.id, StatusToJson(status()));
+      reply.kind = HandleResult::Kind::kStatus;
+      reply.status = status();
+      return reply;
     case Command::kBabble:
     case Command::kTrain:
     case Command::kTrack:
     case Command::kReach:
       if (activities_ == nullptr) {
-        return ErrorReply(request.id,
-                          fmt::format("'{}' needs the activities: a robot with right_arm and "
-                                      "head groups, vision (vision.colors, vision.objects) and "
-                                      "for babbling a dataset (model.dataset)",
-                                      ToString(request.command)));
+        return refuse(
+            fmt::format("'{}' needs the activities: a robot with right_arm and "
+                        "head groups, vision (vision.colors, vision.objects) and "
+                        "for babbling a dataset (model.dataset)",
+                        ToString(request.command)));
       }
       if (request.command == Command::kReach) {
         std::string error;
         if (!activities_->SetReachTarget(request.target, request.file, &error)) {
-          return ErrorReply(request.id, "reach pose refused: " + error);
+          return refuse("reach pose refused: " + error);
         }
       }
       [[fallthrough]];
@@ -590,90 +521,34 @@ nlohmann::json DaemonCycle::Handle(const Request& request, std::chrono::millisec
       const Trigger trigger = TriggerOf(request.command);
       const std::optional<DecisionMessage> answer =
           Decide(trigger, timeout, request.poses.value_or(0));
-      if (!answer) return ErrorReply(request.id, "the control loop did not answer");
-      const DaemonStatus s = status();
+      if (!answer) return refuse("the control loop did not answer");
+      reply.status = status();
       const Decision& d = answer->decision;
       if (!d.accepted) {
         std::string message = fmt::format("{} refused in {}: {}", ToString(request.command),
                                           ToString(d.state), d.reason);
-        if (s.fault.faulted()) message += fmt::format(" ({})", s.fault.text());
-        return ErrorReply(request.id, message);
+        if (reply.status.fault.faulted())
+          message += fmt::format(" ({})", reply.status.fault.text());
+        return refuse(std::move(message));
       }
-      nlohmann::json result = {{"state", ToString(d.state)}, {"cycle", answer->cycle}};
-      if (*d.reason != '\0') result["note"] = d.reason;
-      // Accepted is not obeyed: say which groups refused the posture (not powered, faulted).
-      nlohmann::json refused = nlohmann::json::array();
-      for (int g = 0; g < s.num_groups; ++g) {
-        const GroupStatus& group = s.groups[static_cast<std::size_t>(g)];
-        if (!RefusedPosture(group.last_command)) continue;
-        refused.push_back({{"group", std::string(group.name.data())},
-                           {"status", hal::ToString(group.last_command)}});
-      }
-      if (!refused.empty()) result["posture_refused"] = std::move(refused);
-      return OkReply(request.id, std::move(result));
+      reply.kind = HandleResult::Kind::kDecision;
+      reply.decision = *answer;
+      return reply;
     }
     case Command::kShutdown:
       // Replied to before the loop acts: the socket writes this reply before it next polls,
       // and the daemon stops the socket only after the loop has stopped.
       RequestShutdown();
-      return OkReply(request.id,
-                     {{"stopping", true}, {"safe_state", control::ToString(status().safe_state)}});
+      reply.kind = HandleResult::Kind::kShutdown;
+      reply.status = status();
+      return reply;
     default:
-      return ErrorReply(request.id,
-                        fmt::format("'{}' is not available in this version of cubreachd (the "
-                                    "daemon serves status, babble, train, track, reach, "
-                                    "hold, idle, record, ball, reload and shutdown)",
-                                    ToString(request.command)));
+      return refuse(
+          fmt::format("'{}' is not available in this version of cubreachd (the "
+                      "daemon serves status, babble, train, track, reach, "
+                      "hold, idle, record, ball, reload and shutdown)",
+                      ToString(request.command)));
   }
-}
-
-nlohmann::json StatusToJson(const DaemonStatus& s) {
-  nlohmann::json transitions = nlohmann::json::array();
-  for (std::size_t i = 0; i < s.num_recent_transitions; ++i) {
-    const Transition& t = s.transitions[i];
-    nlohmann::json entry = {{"from", ToString(t.from)},
-                            {"to", ToString(t.to)},
-                            {"cause", ToString(t.trigger)},
-                            {"cycle", t.cycle}};
-    if (t.trigger == Trigger::kFault) entry["fault"] = control::ToString(t.fault_cause);
-    transitions.push_back(std::move(entry));
-  }
-  nlohmann::json groups = nlohmann::json::array();
-  for (int g = 0; g < s.num_groups; ++g) {
-    const GroupStatus& group = s.groups[static_cast<std::size_t>(g)];
-    groups.push_back({{"name", std::string(group.name.data())},
-                      {"faults", hal::DescribeFaults(group.faults)},
-                      {"mode", hal::ToString(group.mode)},
-                      {"enabled", group.enabled},
-                      {"last_command", hal::ToString(group.last_command)}});
-  }
-  const control::FaultMonitorConfig& safety = s.tunables.safety;
-  const control::SetpointLimiterConfig& limits = s.tunables.limits;
-  nlohmann::json tunables = {{"generation", s.tunables_generation},
-                             {"since_cycle", s.tunables_cycle},
-                             {"safety",
-                              {{"max_vision_age_s", safety.max_vision_age_s},
-                               {"overrun_streak", safety.overrun_streak},
-                               {"model_output_bound", safety.model_output_bound},
-                               {"safe_state", control::ToString(safety.safe_state)}}},
-                             {"limits",
-                              {{"position_margin_deg", limits.position_margin_deg},
-                               {"velocity_fraction", limits.velocity_fraction},
-                               {"max_velocity_deg_s", limits.max_velocity_deg_s}}},
-                             {"controller", ControllerTunablesToJson(s.tunables.controller)}};
-  return {{"running", s.running},
-          {"stopping", s.stopping},
-          {"cycle", s.cycle},
-          {"state", ToString(s.state)},
-          {"fault", FaultToJson(s.fault)},
-          {"last_fault", FaultToJson(s.last_fault)},
-          {"safe_state", control::ToString(s.safe_state)},
-          {"overrun_run", s.overrun_run},
-          {"tunables", std::move(tunables)},
-          {"transitions", std::move(transitions)},
-          {"num_transitions", s.num_transitions},
-          {"groups", std::move(groups)},
-          {"activity", s.has_activities ? ActivityToJson(s) : nlohmann::json(nullptr)}};
 }
 
 }  // namespace cubreach::daemon

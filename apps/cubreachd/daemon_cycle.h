@@ -23,9 +23,8 @@
 #include <limits>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "apps/cubreachd/activities.h"
 #include "apps/cubreachd/protocol.h"
@@ -106,6 +105,26 @@ struct DaemonStatus {
   std::uint64_t last_reach_cycle{0};
 };
 
+/// A posture command a group refused (not powered, faulted); kUnsupported is a locked group
+/// (the simulator's torso), which takes no posture and refuses none.
+bool RefusedPosture(hal::Status status);
+
+/// DaemonCycle::Handle's answer to a request, as plain values: the control socket encodes it
+/// (apps/cubreachd/status_json.h, ReplyToJson).
+struct HandleResult {
+  enum class Kind : std::uint8_t {
+    kError,     ///< refused or not answered: `error` says why
+    kStatus,    ///< `status`
+    kDecision,  ///< accepted: `decision`, and `status` as published after it
+    kShutdown,  ///< requested: `status` (its safe state)
+  };
+  std::int64_t id{0};  ///< the request's
+  Kind kind{Kind::kError};
+  std::string error{};
+  DaemonStatus status{};
+  DecisionMessage decision{};
+};
+
 class DaemonCycle {
  public:
   /// `groups` (at most control::kMaxMonitoredGroups) must outlive this object, as must
@@ -182,8 +201,8 @@ class DaemonCycle {
   /// Answers a control-socket request: `status`, `hold` / `idle` and, with activities,
   /// `babble [N]`, `train`, `track` and `reach` (the ball) through the supervisor, and
   /// `shutdown` (RequestShutdown, replied to at once). `reload` and `record` are the daemon's.
-  nlohmann::json Handle(const Request& request,
-                        std::chrono::milliseconds timeout = std::chrono::milliseconds(1000));
+  HandleResult Handle(const Request& request,
+                      std::chrono::milliseconds timeout = std::chrono::milliseconds(1000));
 
  private:
   // Limiters for `tunables.limits`, built off the loop.
@@ -255,8 +274,5 @@ class DaemonCycle {
   std::uint64_t next_generation_{1};  // under tunables_writer_mutex_
   std::uint64_t next_request_id_{1};  // socket side
 };
-
-/// The status as the JSON `result` of a `status` reply.
-nlohmann::json StatusToJson(const DaemonStatus& status);
 
 }  // namespace cubreach::daemon

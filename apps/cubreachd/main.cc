@@ -31,6 +31,7 @@
 #include "apps/cubreachd/recording.h"
 #include "apps/cubreachd/reload.h"
 #include "apps/cubreachd/sim_ball.h"
+#include "apps/cubreachd/status_json.h"
 #include "apps/cubreachd/systemd_notify.h"
 #include "core/log.h"
 #include "drivers/icub_can/can_backend.h"
@@ -185,7 +186,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     if (request.command == daemon::Command::kRecord) return recorder.Handle(request);
     if (request.command == daemon::Command::kBall)
       return daemon::MoveSimulatorBall(*robot, request);
-    nlohmann::json reply = cycle.Handle(request);
+    nlohmann::json reply = daemon::ReplyToJson(cycle.Handle(request));
     if (request.command == daemon::Command::kStatus && reply.value("ok", false)) {
       const rt::TimingStats::Snapshot stats = loop.stats().Take();
       const auto& w = stats.wake_latency;

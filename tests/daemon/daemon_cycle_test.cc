@@ -25,6 +25,7 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/cubreachd/control_socket.h"
+#include "apps/cubreachd/status_json.h"
 #include "hal/fake/fake_robot.h"
 #include "rt/clock.h"
 #include "tests/support/allocation_counter.h"
@@ -468,7 +469,7 @@ TEST(DaemonCycle, AcceptedHoldSaysWhichGroupsRefusedThePosture) {
   Request hold;
   hold.id = 9;
   hold.command = Command::kHold;
-  const nlohmann::json reply = cycle.Handle(hold, 5000ms);
+  const nlohmann::json reply = ReplyToJson(cycle.Handle(hold, 5000ms));
   loop.reset();
   ASSERT_EQ(reply["ok"], true) << reply.dump();
   EXPECT_EQ(reply["id"], 9);
@@ -588,7 +589,7 @@ TEST(DaemonCycle, RequestsTimeOutWhenTheLoopDoesNotRun) {
   DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
   Request idle;
   idle.command = Command::kIdle;
-  const nlohmann::json reply = cycle.Handle(idle, 20ms);
+  const nlohmann::json reply = ReplyToJson(cycle.Handle(idle, 20ms));
   EXPECT_EQ(reply["ok"], false);
   EXPECT_EQ(reply["error"], "the control loop did not answer");
 }
@@ -623,7 +624,8 @@ TEST(DaemonCycle, ThroughTheControlSocketAFaultedJointShowsInStatus) {
   });
   ControlSocketOptions options;
   options.path = SocketPath("daemon-cycle");
-  ControlSocket socket(options, [&](const Request& r) { return cycle.Handle(r, 2000ms); });
+  ControlSocket socket(options,
+                       [&](const Request& r) { return ReplyToJson(cycle.Handle(r, 2000ms)); });
   socket.Start();
 
   // Asks for the status until `done` says so (the loop runs at its own pace).
@@ -862,10 +864,10 @@ TEST(DaemonActivities, ReachPoseGivesTheFileToTheActivitiesAndARefusedFileIsAnEr
   reach.target = ReachTarget::kPose;
   reach.file = "/tmp/target.yaml";
   activities.target_error = "/tmp/target.yaml:3:7: left: needs 5 points [u, v]";
-  const nlohmann::json refused = cycle.Handle(reach, 5000ms);
+  const nlohmann::json refused = ReplyToJson(cycle.Handle(reach, 5000ms));
   const std::size_t entered_after_refusal = activities.entered.size();
   activities.target_error.clear();
-  const nlohmann::json accepted = cycle.Handle(reach, 5000ms);
+  const nlohmann::json accepted = ReplyToJson(cycle.Handle(reach, 5000ms));
   loop.reset();
   EXPECT_EQ(refused["ok"], false) << refused.dump();
   EXPECT_EQ(refused["error"],
