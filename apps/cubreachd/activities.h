@@ -87,11 +87,10 @@ class ActivityRunner {
   /// file cannot be used.
   virtual bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                               std::string* error) = 0;
-  /// A reload's controller tunables and set-point limits (the daemon's `limits`, for the arm
-  /// and the head), between two cycles on the loop's thread (already validated:
-  /// control::Controller::Validate, and the limits against every group). Real-time safe.
-  virtual void Retune(const control::ControllerTunables& tunables,
-                      const control::SetpointLimiterConfig& limits) = 0;
+  /// A reload's controller tunables, between two cycles on the loop's thread (already
+  /// validated: control::Controller::Validate). Real-time safe. The reloaded `limits` reach the
+  /// arm's and the head's commands through the daemon cycle's limiters (one per group).
+  virtual void Retune(const control::ControllerTunables& tunables) = 0;
 };
 
 /// The real activities: controller, model, babbling dataset, training and vision thread on a
@@ -137,11 +136,7 @@ class Activities final : public ActivityRunner {
   bool has_dataset() const override { return dataset_poses_.load(std::memory_order_acquire) > 0; }
   bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                       std::string* error) override;
-  /// The limits reach the arm's and the head's commands through the daemon cycle's limiters
-  /// (one per group), not here.
-  void Retune(const control::ControllerTunables& tunables,
-              const control::SetpointLimiterConfig& limits) override {
-    (void)limits;
+  void Retune(const control::ControllerTunables& tunables) override {
     controller_->Retune(tunables);
   }
 
@@ -151,6 +146,8 @@ class Activities final : public ActivityRunner {
   /// no file) when they cannot be used (an unknown colour, another number of objects, no
   /// vision at start); the running ones stay.
   void RetuneVision(const app::VisionConfig& vision) { vision_->RetuneVision(vision); }
+  /// The controller the activities run (for tests).
+  const control::Controller& controller() const { return *controller_; }
   /// The file the model at start was loaded from; empty when there was none.
   const std::string& model_source() const { return model_source_; }
   /// Whether the daemon started with vision (vision.colors): only then can it be reloaded.

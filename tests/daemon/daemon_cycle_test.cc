@@ -26,6 +26,7 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/cubreachd/control_socket.h"
+#include "apps/cubreachd/status_json.h"
 #include "hal/fake/fake_robot.h"
 #include "rt/clock.h"
 #include "tests/support/allocation_counter.h"
@@ -469,7 +470,7 @@ TEST(DaemonCycle, AcceptedHoldSaysWhichGroupsRefusedThePosture) {
   Request hold;
   hold.id = 9;
   hold.command = Command::kHold;
-  const nlohmann::json reply = cycle.Handle(hold, 5000ms);
+  const nlohmann::json reply = ReplyToJson(cycle.Handle(hold, 5000ms));
   loop.reset();
   ASSERT_EQ(reply["ok"], true) << reply.dump();
   EXPECT_EQ(reply["id"], 9);
@@ -589,7 +590,7 @@ TEST(DaemonCycle, RequestsTimeOutWhenTheLoopDoesNotRun) {
   DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
   Request idle;
   idle.command = Command::kIdle;
-  const nlohmann::json reply = cycle.Handle(idle, 20ms);
+  const nlohmann::json reply = ReplyToJson(cycle.Handle(idle, 20ms));
   EXPECT_EQ(reply["ok"], false);
   EXPECT_EQ(reply["error"], "the control loop did not answer");
 }
@@ -624,7 +625,8 @@ TEST(DaemonCycle, ThroughTheControlSocketAFaultedJointShowsInStatus) {
   });
   ControlSocketOptions options;
   options.path = SocketPath("daemon-cycle");
-  ControlSocket socket(options, [&](const Request& r) { return cycle.Handle(r, 2000ms); });
+  ControlSocket socket(options,
+                       [&](const Request& r) { return ReplyToJson(cycle.Handle(r, 2000ms)); });
   socket.Start();
 
   // Asks for the status until `done` says so (the loop runs at its own pace).
@@ -725,10 +727,8 @@ class ScriptedActivities final : public ActivityRunner {
     reach_file = file;
     return true;
   }
-  void Retune(const control::ControllerTunables& tunables,
-              const control::SetpointLimiterConfig& limits) override {
+  void Retune(const control::ControllerTunables& tunables) override {
     retuned.push_back(tunables);
-    retuned_limits.push_back(limits);
   }
 
   std::vector<SupervisorState> entered;
@@ -736,7 +736,6 @@ class ScriptedActivities final : public ActivityRunner {
   std::filesystem::path reach_file;
   std::string target_error;                          // when set, SetReachTarget refuses with it
   std::vector<control::ControllerTunables> retuned;  // every Retune, oldest first
-  std::vector<control::SetpointLimiterConfig> retuned_limits;  // the limits given with each
   std::int64_t last_babble_poses{-1};
   int cycles{0};
   SupervisorState cycled_in{SupervisorState::kIdle};
@@ -852,11 +851,11 @@ TEST(DaemonActivities, TheControllerTunablesOfAReloadReachTheActivitiesBetweenTw
   EXPECT_TRUE(activities.retuned.empty()) << "handed over, not yet taken";
   rig.Cycle(cycle);
   ASSERT_EQ(activities.retuned.size(), 1u);
-  // The set-point limits go to the activities too (the controller's limiters: babbling, the
-  // servo and the gaze), not to the daemon's own hold alone.
-  ASSERT_EQ(activities.retuned_limits.size(), 1u);
-  EXPECT_EQ(activities.retuned_limits[0].position_margin_deg, 10.0);
-  EXPECT_EQ(activities.retuned_limits[0].max_velocity_deg_s, 20.0);
+  // The set-point limits reach the one limiter of each group, which every command (the
+  // activities' babbling, servo and gaze too) goes through.
+  for (std::size_t g = 0; g < rig.groups.size(); ++g) {
+    EXPECT_NEAR(cycle.limiter(g).max_velocity(0), 20.0 * M_PI / 180.0, 1e-12) << "group " << g;
+  }
   EXPECT_EQ(activities.retuned[0].servo.gain_start_per_s, 0.5);
   EXPECT_EQ(activities.retuned[0].servo.gain_end_per_s, 6.0);
   EXPECT_EQ(activities.retuned[0].gaze.gain_per_s, 2.5);
@@ -884,10 +883,10 @@ TEST(DaemonActivities, ReachPoseGivesTheFileToTheActivitiesAndARefusedFileIsAnEr
   reach.target = ReachTarget::kPose;
   reach.file = "/tmp/target.yaml";
   activities.target_error = "/tmp/target.yaml:3:7: left: needs 5 points [u, v]";
-  const nlohmann::json refused = cycle.Handle(reach, 5000ms);
+  const nlohmann::json refused = ReplyToJson(cycle.Handle(reach, 5000ms));
   const std::size_t entered_after_refusal = activities.entered.size();
   activities.target_error.clear();
-  const nlohmann::json accepted = cycle.Handle(reach, 5000ms);
+  const nlohmann::json accepted = ReplyToJson(cycle.Handle(reach, 5000ms));
   loop.reset();
   EXPECT_EQ(refused["ok"], false) << refused.dump();
   EXPECT_EQ(refused["error"],
