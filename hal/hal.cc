@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "hal/backend_registry.h"
+#include "hal/lifecycle.h"
 #include "hal/robot.h"
 #include "hal/types.h"
 #include "rt/clock.h"
@@ -28,6 +29,18 @@ const char* ToString(ControlMode mode) {
     case ControlMode::kPosition: return "position";
     case ControlMode::kDirect: return "direct";
     case ControlMode::kVelocity: return "velocity";
+  }
+  return "?";
+}
+
+const char* ToString(Lifecycle lifecycle) {
+  switch (lifecycle) {
+    case Lifecycle::kInactive:
+      return "inactive";
+    case Lifecycle::kActive:
+      return "active";
+    case Lifecycle::kError:
+      return "error";
   }
   return "?";
 }

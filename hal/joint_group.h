@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "hal/lifecycle.h"
 #include "hal/types.h"
 
 namespace cubreach::hal {
@@ -34,9 +35,10 @@ struct JointState {
 /// Joints of one part of the robot, in the part's own order (for the iCub arm: shoulder
 /// pitch, shoulder roll, shoulder yaw, elbow, wrist pronosupination, wrist pitch, wrist yaw).
 ///
-/// Threading: Read, Write*, SetControlMode and control_mode are real-time safe (they never
-/// block, allocate or throw) and are called from the control loop only. Enable and Disable
-/// may block and are called from a non-real-time thread while the loop is not commanding.
+/// Threading: Read, Write*, SetControlMode, control_mode, lifecycle, Activate and Deactivate are
+/// real-time safe (they never block, allocate or throw) and are called from the control loop
+/// only. Enable and Disable may block and are called from a non-real-time thread while the loop
+/// is not commanding.
 class JointGroup {
  public:
   JointGroup() = default;
@@ -77,6 +79,19 @@ class JointGroup {
   virtual Status Enable() = 0;
   virtual Status Disable() = 0;
   virtual bool enabled() const = 0;
+
+  /// Where the group is in its lifecycle (hal/lifecycle.h). A backend without one of its own
+  /// is active while enabled.
+  virtual Lifecycle lifecycle() const {
+    return enabled() ? Lifecycle::kActive : Lifecycle::kInactive;
+  }
+  /// kInactive -> kActive: commands are taken again, the set-points starting from the measured
+  /// positions (the current mode is sent again). kOk when already active, kFault in kError (the
+  /// device is not restored yet), kNotEnabled when the group is not powered.
+  virtual Status Activate() { return enabled() ? Status::kOk : Status::kNotEnabled; }
+  /// kActive -> kInactive: commands are refused from now on; the joints keep what they were
+  /// last told. kUnsupported for a backend without a lifecycle.
+  virtual Status Deactivate() { return Status::kUnsupported; }
 };
 
 }  // namespace cubreach::hal

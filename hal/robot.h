@@ -21,6 +21,12 @@ inline constexpr std::string_view kLeftArm = "left_arm";
 inline constexpr std::string_view kHead = "head";
 inline constexpr std::string_view kTorso = "torso";
 
+/// What Robot::Configure found.
+struct ConfigureResult {
+  Status status{Status::kOk};  ///< kOk, or kTimeout when a device was not heard within its bound
+  std::string message;         ///< for the log: what was found or is missing; may be empty
+};
+
 class Robot {
  public:
   explicit Robot(std::string backend) : backend_(std::move(backend)) {}
@@ -43,6 +49,12 @@ class Robot {
   /// Now on the robot's clock [ns] (simulated time for a simulator, CLOCK_MONOTONIC for
   /// hardware). Real-time safe.
   virtual std::int64_t now_ns() const;
+
+  /// Brings communication up before the control loop's first cycle (it blocks: never from the
+  /// loop), so that the loop starts on devices heard afresh. The groups are then inactive or
+  /// active (hal/lifecycle.h); the caller activates them. A backend with nothing to wait for
+  /// returns kOk at once.
+  virtual ConfigureResult Configure() { return {}; }
 
   /// Called once per control cycle after the commands are written. A lock-step simulator
   /// advances its world by `period_ns` here; hardware backends return at once. Real-time safe.

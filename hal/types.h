@@ -15,7 +15,7 @@ enum class Status {
   kOk,
   kUnsupported,      ///< the backend cannot do this (e.g. velocity commands)
   kInvalidArgument,  ///< wrong number of values, NaN, unknown mode
-  kNotEnabled,       ///< commands are refused until Enable()
+  kNotEnabled,       ///< commands are refused until Enable() (or Activate(), hal/lifecycle.h)
   kFault,            ///< a joint or device is faulted; see the per-joint faults
   kBusy,             ///< the command could not be queued now (e.g. bus not draining)
   kTimeout,          ///< nothing new arrived in time
