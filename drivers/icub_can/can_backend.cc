@@ -1,12 +1,16 @@
 #include "drivers/icub_can/can_backend.h"
 
+#include <pthread.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <thread>
 
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
 
 #include "drivers/icub_can/bus_load.h"
 #include "drivers/socketcan/raw_socket.h"
@@ -83,16 +87,34 @@ hal::Status CanJointGroup::Read(hal::JointState* state) {
   const std::int64_t now = bus_->last_poll_ns();
   std::int64_t newest = 0;
   hal::FaultMask any = hal::kNoFault;
+  bool lost = false;
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     const JointConfig& j = *joints_[i];
     const AxisState& a = bus_->axis(j);
     state->position[i] = TicksToRadians(a.position_ticks, j);
     state->velocity[i] = TicksPerSecondToRadPerSecond(a.velocity_ticks_s, j);
-    state->faults[i] = bus_->Faults(j, now);
-    any |= state->faults[i];
+    hal::FaultMask faults = bus_->Faults(j, now);
+    if ((faults & hal::kFaultSilent) != 0) {
+      bus_->MarkLost(j.board);
+    } else if (bus_->link(j.board) == BoardLink::kLost) {
+      bus_->MarkHeard(j.board);  // the recovery thread configures it again
+    }
+    if (bus_->link(j.board) != BoardLink::kUp) {
+      lost = true;
+      // Heard but not configured again: it takes no command from this group yet.
+      if ((faults & hal::kFaultSilent) == 0) faults |= hal::kFaultCommunication;
+    }
+    state->faults[i] = faults;
+    any |= faults;
     newest = std::max(newest, a.position_stamp_ns);
   }
   state->stamp_ns = newest;
+  // Back from error only to inactive: the group rejoins by Activate, never by itself.
+  if (lost) {
+    lifecycle_ = hal::Lifecycle::kError;
+  } else if (lifecycle_ == hal::Lifecycle::kError) {
+    lifecycle_ = hal::Lifecycle::kInactive;
+  }
   return any == hal::kNoFault ? hal::Status::kOk : hal::Status::kFault;
 }
 
@@ -154,7 +176,8 @@ hal::Status CanJointGroup::WritePositions(std::span<const double> positions) {
   if (positions.size() != joints_.size() || !AllFinite(positions)) {
     return hal::Status::kInvalidArgument;
   }
-  if (!enabled_) return hal::Status::kNotEnabled;
+  if (lifecycle_ == hal::Lifecycle::kError) return hal::Status::kFault;
+  if (!enabled_ || lifecycle_ != hal::Lifecycle::kActive) return hal::Status::kNotEnabled;
   if (mode_ != hal::ControlMode::kPosition && mode_ != hal::ControlMode::kDirect) {
     return hal::Status::kUnsupported;
   }
@@ -166,7 +189,8 @@ hal::Status CanJointGroup::WriteVelocities(std::span<const double> velocities) {
   if (velocities.size() != joints_.size() || !AllFinite(velocities)) {
     return hal::Status::kInvalidArgument;
   }
-  if (!enabled_) return hal::Status::kNotEnabled;
+  if (lifecycle_ == hal::Lifecycle::kError) return hal::Status::kFault;
+  if (!enabled_ || lifecycle_ != hal::Lifecycle::kActive) return hal::Status::kNotEnabled;
   if (mode_ != hal::ControlMode::kVelocity) return hal::Status::kUnsupported;
   for (std::size_t i = 0; i < velocities.size(); ++i) {
     velocity_command_[i] = std::clamp(velocities[i], -limits_[i].max_velocity, limits_[i].max_velocity);
@@ -195,6 +219,10 @@ hal::Status CanJointGroup::SendModeToAll(hal::ControlMode mode) {
 
 hal::Status CanJointGroup::SetControlMode(hal::ControlMode mode) {
   if (!SupportsMode(mode)) return hal::Status::kUnsupported;
+  // Idle is taken in every state: it is what a fault's safe state may ask of a group in error.
+  if (lifecycle_ == hal::Lifecycle::kError && mode != hal::ControlMode::kIdle) {
+    return hal::Status::kFault;
+  }
   mode_ = mode;
   // The firmware holds where the joint is on a mode change; start from there too, so that the
   // first set-points are not stale ones.
@@ -205,11 +233,38 @@ hal::Status CanJointGroup::SetControlMode(hal::ControlMode mode) {
   }
   last_emit_ns_ = 0;
   if (!enabled_) return hal::Status::kOk;
+  // Inactive: recorded; Activate sends it.
+  if (lifecycle_ != hal::Lifecycle::kActive && mode != hal::ControlMode::kIdle) {
+    return hal::Status::kOk;
+  }
   return SendModeToAll(mode);
+}
+
+hal::Status CanJointGroup::Activate() {
+  switch (lifecycle_) {
+    case hal::Lifecycle::kActive:
+      return hal::Status::kOk;
+    case hal::Lifecycle::kError:
+      return hal::Status::kFault;
+    case hal::Lifecycle::kInactive:
+      break;
+  }
+  if (!enabled_) return hal::Status::kNotEnabled;
+  lifecycle_ = hal::Lifecycle::kActive;
+  // The set-points from the measured positions, and the mode sent again: a board configured
+  // again may have restarted (idle), and one that was only cut off holds where it is.
+  return SetControlMode(mode_);
+}
+
+hal::Status CanJointGroup::Deactivate() {
+  if (lifecycle_ == hal::Lifecycle::kActive) lifecycle_ = hal::Lifecycle::kInactive;
+  return hal::Status::kOk;
 }
 
 hal::Status CanJointGroup::Enable() {
   enabled_ = true;
+  if (lifecycle_ == hal::Lifecycle::kError) return hal::Status::kFault;
+  lifecycle_ = hal::Lifecycle::kActive;
   if (mode_ == hal::ControlMode::kIdle) return hal::Status::kOk;
   const std::int64_t since = rt::MonotonicNanos();
   const std::int64_t deadline = since + static_cast<std::int64_t>(bus_->config().status_timeout_s * 1e9);
@@ -234,6 +289,7 @@ hal::Status CanJointGroup::Enable() {
 hal::Status CanJointGroup::Disable() {
   mode_ = hal::ControlMode::kIdle;
   enabled_ = false;
+  if (lifecycle_ == hal::Lifecycle::kActive) lifecycle_ = hal::Lifecycle::kInactive;
   const std::int64_t since = rt::MonotonicNanos();
   const std::int64_t deadline = since + static_cast<std::int64_t>(bus_->config().status_timeout_s * 1e9);
   SendModeToAll(hal::ControlMode::kIdle);
@@ -274,9 +330,31 @@ CanRobot::CanRobot(const CanBackendOptions& options, const BusFactory& factory,
       AddJointGroup(std::move(g));
     }
   }
+  recovery_ = std::thread([this] { RunRecovery(); });
+}
+
+void CanRobot::RunRecovery() {
+  pthread_setname_np(pthread_self(), "can-recovery");
+  while (!stop_recovery_.load(std::memory_order_acquire)) {
+    for (auto& host : buses_) {
+      if (host->passive()) continue;
+      std::string errors;
+      for (int address : host->RestoreHeardBoards(&errors)) {
+        boards_restored_.fetch_add(1);
+        spdlog::info(
+            "can: {} board {} heard again and configured again (gains, limits, broadcasts): "
+            "its joint groups rejoin when activated",
+            host->config().interface, address);
+      }
+      if (!errors.empty()) spdlog::warn("can: {} (tried again when heard)", errors);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
 }
 
 CanRobot::~CanRobot() {
+  stop_recovery_.store(true, std::memory_order_release);
+  if (recovery_.joinable()) recovery_.join();
   for (auto& host : buses_) {
     try {
       host->CloseRecording();
@@ -287,7 +365,7 @@ CanRobot::~CanRobot() {
 
 void CanRobot::Step(std::int64_t period_ns) {
   (void)period_ns;
-  for (auto& host : buses_) host->bus().Flush();
+  for (auto& host : buses_) host->Flush();
 }
 
 std::size_t CanRobot::num_boards() const {
@@ -325,6 +403,20 @@ BoardWait CanRobot::WaitForBoards() {
     }
   }
   return wait;
+}
+
+hal::ConfigureResult CanRobot::Configure() {
+  const double timeout_ms = startup_timeout_s_ * 1e3;
+  spdlog::info("can: waiting for {} boards' first broadcast (at most {:.0f} ms)", num_boards(),
+               timeout_ms);
+  const BoardWait wait = WaitForBoards();
+  if (wait.silent.empty()) {
+    return {hal::Status::kOk, fmt::format("all {} boards heard after {:.0f} ms", wait.boards,
+                                          static_cast<double>(wait.waited_ns) * 1e-6)};
+  }
+  return {hal::Status::kTimeout,
+          fmt::format("no broadcast within {:.0f} ms (robot.options.startup_timeout_s) from {}",
+                      timeout_ms, wait.silent)};
 }
 
 CanJointGroup* CanRobot::can_group(std::string_view name) const {

@@ -7,9 +7,11 @@
 /// mode), POSITION_MOVE (position mode, when the target changes) or VELOCITY_MOVE. The `replay`
 /// backend is the same robot on buses that play a candump log back.
 
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "drivers/icub_can/bus_config.h"
@@ -20,9 +22,16 @@
 namespace cubreach::icub_can {
 
 /// A joint group whose joints are axes of iCub boards. Not copyable. Threading as
-/// hal::JointGroup: Read/Write*/SetControlMode from the control loop (real-time safe: no
-/// allocation, no lock, no blocking call), Enable/Disable from another thread while the loop
-/// is not commanding.
+/// hal::JointGroup: Read/Write*/SetControlMode/Activate/Deactivate from the control loop
+/// (real-time safe: no allocation, no lock, no blocking call), Enable/Disable from another
+/// thread while the loop is not commanding.
+///
+/// Lifecycle (hal/lifecycle.h): inactive after the open sequence, active once enabled. A read
+/// that finds one of its boards silent puts the group in error (commands refused: kFault) and
+/// marks the board lost; the CanRobot's recovery configures it again once it is heard, while
+/// its joints read kFaultCommunication, and then the group is inactive (commands refused:
+/// kNotEnabled) until Activate. In inactive, SetControlMode only records the mode; Activate
+/// sends it, with the set-points taken from the measured positions.
 class CanJointGroup final : public hal::JointGroup {
  public:
   CanJointGroup(std::string name, const GroupConfig& config, HostBus* bus);
@@ -43,6 +52,9 @@ class CanJointGroup final : public hal::JointGroup {
   /// Idle on every joint, confirmed by STATUS.
   hal::Status Disable() override;
   bool enabled() const override { return enabled_; }
+  hal::Lifecycle lifecycle() const override { return lifecycle_; }
+  hal::Status Activate() override;
+  hal::Status Deactivate() override;
 
   /// The control-mode byte the joint's board last reported (protocol.h `mode::`).
   std::uint8_t board_mode(std::size_t joint) const { return bus_->axis(*joints_[joint]).mode; }
@@ -63,6 +75,7 @@ class CanJointGroup final : public hal::JointGroup {
   std::vector<hal::JointLimits> limits_;
   hal::ControlMode mode_{hal::ControlMode::kIdle};
   bool enabled_{false};
+  hal::Lifecycle lifecycle_{hal::Lifecycle::kInactive};
   std::vector<double> position_command_;  // [rad]
   std::vector<double> velocity_command_;  // [rad/s]
   std::vector<double> reference_speed_;   // [rad/s]
@@ -90,7 +103,11 @@ std::unique_ptr<socketcan::Bus> OpenSocketCan(const BusConfig& bus);
 
 /// The robot: one HostBus per configured bus, its groups as CanJointGroups. Construction
 /// checks the bus load, opens the sockets and runs the open sequence (it blocks and throws
-/// std::runtime_error / std::invalid_argument with what is wrong).
+/// std::runtime_error / std::invalid_argument with what is wrong), then starts the recovery:
+/// a thread of its own (`can-recovery`, not real-time) that configures again every board heard
+/// after a silence (HostBus::RestoreHeardBoards). It cannot run on the control thread, whose
+/// cycle must not wait on the bus, and the backend has no receive thread of its own: the
+/// control thread polls. It wakes every 10 ms and sends only for a board that came back.
 class CanRobot final : public hal::Robot {
  public:
   explicit CanRobot(const CanBackendOptions& options, const BusFactory& factory = OpenSocketCan,
@@ -107,15 +124,25 @@ class CanRobot final : public hal::Robot {
   /// it makes a board look silent). The boards still silent after the bound are named.
   BoardWait WaitForBoards();
   double startup_timeout_s() const { return startup_timeout_s_; }
+  /// hal::Robot's Configure: WaitForBoards, its bound and outcome logged ("all 9 boards heard
+  /// after 4 ms"); kTimeout naming the boards not heard.
+  hal::ConfigureResult Configure() override;
+  /// Boards configured again by the recovery since construction.
+  std::uint64_t boards_restored() const { return boards_restored_.load(); }
 
   std::size_t num_buses() const { return buses_.size(); }
   HostBus& host_bus(std::size_t i) { return *buses_[i]; }
   CanJointGroup* can_group(std::string_view name) const;
 
  private:
+  void RunRecovery();
+
   std::vector<std::unique_ptr<HostBus>> buses_;
   std::vector<CanJointGroup*> groups_;
   double startup_timeout_s_;
+  std::atomic<std::uint64_t> boards_restored_{0};
+  std::atomic<bool> stop_recovery_{false};
+  std::thread recovery_;  // last: stopped before the buses go
 };
 
 /// Registers "can" and "replay" with hal::Robots(). Options are located in errors by the

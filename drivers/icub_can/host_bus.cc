@@ -29,6 +29,36 @@ Overloaded(Ts...) -> Overloaded<Ts...>;
 
 std::int64_t SecondsToNanos(double s) { return static_cast<std::int64_t>(s * 1e9); }
 
+struct ConfigurationFrame {
+  Frame frame;
+  const char* what;
+};
+
+// What the open sequence, and the recovery of a board heard again, tell one joint: PID gains,
+// broadcast policy, limits, current limit, velocity shift and timeout.
+std::array<ConfigurationFrame, 14> ConfigurationFrames(const BusConfig& bus, const JointConfig& j) {
+  const AxisAddress to{static_cast<std::uint8_t>(j.board), static_cast<std::uint8_t>(j.axis)};
+  const PidGains& p = j.pid;
+  const auto [lo, hi] = LimitTicks(j);
+  return {{
+      {Encode(SetPGain{to, p.kp}), "SET_P_GAIN"},
+      {Encode(SetDGain{to, p.kd}), "SET_D_GAIN"},
+      {Encode(SetIGain{to, p.ki}), "SET_I_GAIN"},
+      {Encode(SetIlimGain{to, p.integral_limit}), "SET_ILIM_GAIN"},
+      {Encode(SetOffset{to, p.offset}), "SET_OFFSET"},
+      {Encode(SetScale{to, p.scale}), "SET_SCALE"},
+      {Encode(SetTlim{to, p.output_limit}), "SET_TLIM"},
+      {Encode(SetPosStictionParams{to, p.stiction_up, p.stiction_down}), "SET_POS_STICTION_PARAMS"},
+      {Encode(SetBcastPolicy{to, bus.broadcast.Mask()}), "SET_BCAST_POLICY"},
+      {Encode(SetMinPosition{to, lo}), "SET_MIN_POSITION"},
+      {Encode(SetMaxPosition{to, hi}), "SET_MAX_POSITION"},
+      {Encode(SetCurrentLimit{to, j.current_limit}), "SET_CURRENT_LIMIT"},
+      {Encode(SetVelShift{to, static_cast<std::int16_t>(bus.velocity_shift)}), "SET_VEL_SHIFT"},
+      {Encode(SetVelTimeout{to, static_cast<std::int16_t>(bus.velocity_timeout_ms)}),
+       "SET_VEL_TIMEOUT"},
+  }};
+}
+
 }  // namespace
 
 HostBus::HostBus(const BusConfig& config, std::unique_ptr<socketcan::Bus> bus, HostBusOptions options)
@@ -109,6 +139,21 @@ socketcan::BatchResult HostBus::SendBatch(std::span<const Frame> frames) {
   const socketcan::BatchResult result = bus_->SendBatch(frames);
   Unlock();
   return result;
+}
+
+void HostBus::MarkLost(int address) {
+  if (!options_.passive) links_[address].store(BoardLink::kLost, std::memory_order_release);
+}
+
+void HostBus::MarkHeard(int address) {
+  BoardLink expected = BoardLink::kLost;
+  links_[address].compare_exchange_strong(expected, BoardLink::kHeard, std::memory_order_acq_rel);
+}
+
+void HostBus::Flush() {
+  if (!TryLock()) return;  // the holder flushes as it sends
+  bus_->Flush();
+  Unlock();
 }
 
 void HostBus::NoteCommandCycle(bool undelivered) {
@@ -336,6 +381,44 @@ bool HostBus::WaitForPositions(std::int64_t since_ns, double timeout_s, std::str
   return all;
 }
 
+std::vector<int> HostBus::RestoreHeardBoards(std::string* errors) {
+  std::vector<int> restored;
+  for (int address : UsedAddresses(config_)) {
+    BoardLink expected = BoardLink::kHeard;
+    if (!links_[address].compare_exchange_strong(expected, BoardLink::kRestoring,
+                                                 std::memory_order_acq_rel)) {
+      continue;
+    }
+    bool sent = true;
+    for (const JointConfig* j : joints_) {
+      if (j->board != address) continue;
+      for (const ConfigurationFrame& f : ConfigurationFrames(config_, *j)) {
+        Lock();
+        const bool ok = SendBlocking(f.frame, config_.reply_timeout_s);
+        Unlock();
+        if (!ok) {
+          if (errors != nullptr) {
+            *errors += fmt::format("{}{}: cannot send {} to board {} axis {} ({})",
+                                   errors->empty() ? "" : "; ", config_.interface, f.what, j->board,
+                                   j->axis, j->name);
+          }
+          sent = false;
+          break;
+        }
+      }
+      if (!sent) break;
+    }
+    // Silent again meanwhile (the control thread marked it lost): the next round takes it.
+    expected = BoardLink::kRestoring;
+    if (links_[address].compare_exchange_strong(expected, sent ? BoardLink::kUp : BoardLink::kLost,
+                                                std::memory_order_acq_rel) &&
+        sent) {
+      restored.push_back(address);
+    }
+  }
+  return restored;
+}
+
 void HostBus::Open() {
   if (options_.passive) return;
   const double t = config_.reply_timeout_s;
@@ -351,26 +434,9 @@ void HostBus::Open() {
   Lock();
   try {
     for (const JointConfig* j : joints_) {
-      const AxisAddress to{static_cast<std::uint8_t>(j->board), static_cast<std::uint8_t>(j->axis)};
-      const PidGains& p = j->pid;
-      send(Encode(SetPGain{to, p.kp}), *j, "SET_P_GAIN");
-      send(Encode(SetDGain{to, p.kd}), *j, "SET_D_GAIN");
-      send(Encode(SetIGain{to, p.ki}), *j, "SET_I_GAIN");
-      send(Encode(SetIlimGain{to, p.integral_limit}), *j, "SET_ILIM_GAIN");
-      send(Encode(SetOffset{to, p.offset}), *j, "SET_OFFSET");
-      send(Encode(SetScale{to, p.scale}), *j, "SET_SCALE");
-      send(Encode(SetTlim{to, p.output_limit}), *j, "SET_TLIM");
-      send(Encode(SetPosStictionParams{to, p.stiction_up, p.stiction_down}), *j,
-           "SET_POS_STICTION_PARAMS");
-      send(Encode(SetBcastPolicy{to, config_.broadcast.Mask()}), *j, "SET_BCAST_POLICY");
-      const auto [lo, hi] = LimitTicks(*j);
-      send(Encode(SetMinPosition{to, lo}), *j, "SET_MIN_POSITION");
-      send(Encode(SetMaxPosition{to, hi}), *j, "SET_MAX_POSITION");
-      send(Encode(SetCurrentLimit{to, j->current_limit}), *j, "SET_CURRENT_LIMIT");
-      send(Encode(SetVelShift{to, static_cast<std::int16_t>(config_.velocity_shift)}), *j,
-           "SET_VEL_SHIFT");
-      send(Encode(SetVelTimeout{to, static_cast<std::int16_t>(config_.velocity_timeout_ms)}), *j,
-           "SET_VEL_TIMEOUT");
+      for (const ConfigurationFrame& f : ConfigurationFrames(config_, *j)) {
+        send(f.frame, *j, f.what);
+      }
     }
     for (const JointConfig* j : joints_) {
       const AxisAddress to{static_cast<std::uint8_t>(j->board), static_cast<std::uint8_t>(j->axis)};

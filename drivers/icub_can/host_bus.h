@@ -66,6 +66,15 @@ struct HostStats {
   std::uint64_t poll_skipped{0};   ///< RT polls skipped because a non-RT request held the bus
 };
 
+/// Whether a board takes part: the control thread marks it lost when it falls silent and heard
+/// when it speaks again; the recovery (outside the loop) configures it again and marks it up.
+enum class BoardLink : std::uint8_t {
+  kUp,         ///< configured and heard
+  kLost,       ///< silent since it was configured
+  kHeard,      ///< speaks again, not configured again yet
+  kRestoring,  ///< being configured again (RestoreHeardBoards)
+};
+
 struct HostBusOptions {
   bool passive{false};  ///< replay: no open sequence, no waiting for boards
 };
@@ -97,6 +106,14 @@ class HostBus {
     return boards_[joint.board].axis[joint.axis];
   }
   const BoardState& board(int address) const { return boards_[address]; }
+  /// Lost: the board fell silent (kept so, whatever it says, until it is configured again).
+  /// Nothing on a passive bus (a log plays what it plays).
+  void MarkLost(int address);
+  /// Heard again after kLost (anything else is kept).
+  void MarkHeard(int address);
+  BoardLink link(int address) const { return links_[address].load(std::memory_order_acquire); }
+  /// Flushes the TX queue unless a non-real-time call holds the bus.
+  void Flush();
   /// Counts a command cycle in which some frame was not delivered at once (queued, dropped,
   /// refused); `undelivered = false` resets the run.
   void NoteCommandCycle(bool undelivered);
@@ -107,6 +124,14 @@ class HostBus {
   /// GET_FIRMWARE_VERSION (protocol 1.6 required) and a first POSITION broadcast from every
   /// board. Throws std::runtime_error naming the board, joint and interface on failure.
   void Open();
+  /// Configures every board heard again after a silence (BoardLink::kHeard) as Open did — gains,
+  /// broadcast policy, limits, current limit, velocity shift and timeout — and marks it up. Not
+  /// its control mode: a board that was only cut off holds its joints, and idling it would drop
+  /// them; one that restarted is idle anyway. Not the firmware check either: its replies would
+  /// need the bus's state, which the control thread reads while this runs. Holds the bus one
+  /// frame at a time, so the control thread's polls and commands go on between them (a few are
+  /// refused: kBusy). Returns the boards restored, with what failed in `errors`.
+  std::vector<int> RestoreHeardBoards(std::string* errors);
   /// Sends and keeps flushing until the kernel took the frame (or `timeout_s` passed).
   bool SendBlocking(const Frame& frame, double timeout_s);
   /// Sends `request` and waits for the reply with the same opcode and axis from that board.
@@ -166,6 +191,7 @@ class HostBus {
   std::uint8_t awaiting_data0_{0};
   std::optional<Message> matched_;
   std::atomic<bool> busy_{false};
+  std::array<std::atomic<BoardLink>, 16> links_{};  // value-initialised: kUp
 };
 
 }  // namespace cubreach::icub_can

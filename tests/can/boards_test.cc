@@ -348,6 +348,81 @@ TEST_P(Boards, TheStartupWaitNamesABoardThatNeverSpeaks) {
   rig.boards().SilenceBoard("vcan0", 2, false);
 }
 
+// The lifecycle (hal/lifecycle.h): a silent board puts its group in error, commands refused;
+// once heard again the recovery configures it again (its gains and limits sent again, as the
+// open sequence sent them) and the group is inactive, commands still refused, until Activate,
+// which sends the mode again with the set-points at the measured positions.
+TEST_P(Boards, ARestoredBoardIsConfiguredAgainAndRejoinsOnlyWhenActivated) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot& robot = rig.Host();
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  ASSERT_EQ(arm->SetControlMode(hal::ControlMode::kPosition), hal::Status::kOk);
+  ASSERT_EQ(arm->Enable(), hal::Status::kOk);
+  EXPECT_EQ(arm->lifecycle(), hal::Lifecycle::kActive);
+  hal::JointState s;
+  ASSERT_TRUE(Eventually([&] { return (s = ReadAll(arm)).any_fault() == hal::kNoFault; }));
+  EXPECT_EQ(arm->WritePositions(s.position), hal::Status::kOk);
+
+  rig.boards().SilenceBoard("vcan0", 2, true);
+  ASSERT_TRUE(Eventually([&] {
+    s = ReadAll(arm);
+    return arm->lifecycle() == hal::Lifecycle::kError;
+  }));
+  EXPECT_NE(s.faults[2] & hal::kFaultSilent, 0u);
+  EXPECT_EQ(arm->WritePositions(s.position), hal::Status::kFault);
+  EXPECT_EQ(arm->SetControlMode(hal::ControlMode::kDirect), hal::Status::kFault);
+  auto tap = rig.Tap("vcan0");  // from the silence on: what the recovery sends
+  rig.boards().SilenceBoard("vcan0", 2, false);
+  ASSERT_TRUE(Eventually([&] {
+    s = ReadAll(arm);
+    return arm->lifecycle() != hal::Lifecycle::kError;
+  })) << hal::DescribeFaults(s.any_fault());
+  EXPECT_EQ(s.any_fault(), hal::kNoFault) << hal::DescribeFaults(s.any_fault());
+  EXPECT_EQ(robot.boards_restored(), 1u);
+  // Never back to active by itself, over a hundred reads.
+  for (int i = 0; i < 100; ++i) {
+    s = ReadAll(arm);
+    ASSERT_EQ(arm->lifecycle(), hal::Lifecycle::kInactive) << "read " << i;
+    ASSERT_EQ(arm->WritePositions(s.position), hal::Status::kNotEnabled) << "read " << i;
+    std::this_thread::sleep_for(1ms);
+  }
+  // Board 2's two joints got their gains and limits again, and nothing went to the others.
+  const auto& joints = rig.buses()[0].groups.at("right_arm").joints;
+  std::map<int, int> min_limit, max_limit, p_gain;  // by axis of board 2
+  for (const Message& m : DrainMessages(*tap)) {
+    if (const auto* c = std::get_if<SetMinPosition>(&m)) {
+      ASSERT_EQ(c->to.board, 2);
+      ++min_limit[c->to.axis];
+      EXPECT_EQ(c->value, LimitTicks(joints[2 + c->to.axis]).first);
+    } else if (const auto* x = std::get_if<SetMaxPosition>(&m)) {
+      ASSERT_EQ(x->to.board, 2);
+      ++max_limit[x->to.axis];
+      EXPECT_EQ(x->value, LimitTicks(joints[2 + x->to.axis]).second);
+    } else if (const auto* g = std::get_if<SetPGain>(&m)) {
+      ASSERT_EQ(g->to.board, 2);
+      ++p_gain[g->to.axis];
+      EXPECT_EQ(g->value, joints[2 + g->to.axis].pid.kp);
+    }
+  }
+  EXPECT_EQ(min_limit, (std::map<int, int>{{0, 1}, {1, 1}}));
+  EXPECT_EQ(max_limit, (std::map<int, int>{{0, 1}, {1, 1}}));
+  EXPECT_EQ(p_gain, (std::map<int, int>{{0, 1}, {1, 1}}));
+
+  ASSERT_EQ(arm->Activate(), hal::Status::kOk);
+  EXPECT_EQ(arm->lifecycle(), hal::Lifecycle::kActive);
+  // The mode went out again to every joint.
+  int mode_frames = 0;
+  for (const Message& m : DrainMessages(*tap)) {
+    if (const auto* c = std::get_if<icub_can::SetControlMode>(&m)) {
+      EXPECT_EQ(c->mode, mode::kPosition);
+      ++mode_frames;
+    }
+  }
+  EXPECT_EQ(mode_frames, static_cast<int>(arm->num_joints()));
+  s = ReadAll(arm);
+  EXPECT_EQ(arm->WritePositions(s.position), hal::Status::kOk);
+}
+
 // The check above against a slowed detection (a window of 12 periods, 60 ms, where 15 ms is
 // claimed): it must be rejected. A read lands in the 45 ms between the claimed window and the
 // slowed one unless the machine stalls the reader for all of it, so one of three silences is

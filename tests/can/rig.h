@@ -169,4 +169,18 @@ inline hal::JointState ReadAll(hal::JointGroup* g) {
 
 inline double Center(const hal::JointLimits& l) { return 0.5 * (l.min_position + l.max_position); }
 
+/// What `tap` received since it was last drained, decoded (the frames that do not decode are
+/// left out), oldest first.
+inline std::vector<Message> DrainMessages(socketcan::Bus& tap) {
+  std::vector<Message> messages;
+  std::array<Frame, 64> batch;
+  while (std::size_t k = tap.Receive(batch)) {
+    for (std::size_t i = 0; i < k; ++i) {
+      const Decoded d = Decode(batch[i]);
+      if (d.ok()) messages.push_back(d.message);
+    }
+  }
+  return messages;
+}
+
 }  // namespace cubreach::icub_can::can_testing
