@@ -15,7 +15,8 @@ SimJointGroup::SimJointGroup(std::shared_ptr<Simulation> simulation, std::size_t
     : simulation_(std::move(simulation)),
       group_(group),
       info_(simulation_->group_info(group)),
-      command_(simulation_->initial_command(group)) {}
+      command_(simulation_->initial_command(group)),
+      lifecycle_(command_.enabled ? hal::Lifecycle::kActive : hal::Lifecycle::kInactive) {}
 
 bool SimJointGroup::SupportsMode(hal::ControlMode mode) const {
   return mode == hal::ControlMode::kIdle || !info_.locked;
@@ -31,6 +32,12 @@ hal::Status SimJointGroup::Read(hal::JointState* state) {
   std::copy_n(state_.velocity.begin(), n, state->velocity.begin());
   std::copy_n(state_.faults.begin(), n, state->faults.begin());
   state->stamp_ns = state_.stamp_ns;
+  // Back from error only to inactive: the group rejoins by Activate.
+  if (!simulation_->healthy()) {
+    lifecycle_ = hal::Lifecycle::kError;
+  } else if (lifecycle_ == hal::Lifecycle::kError) {
+    lifecycle_ = hal::Lifecycle::kInactive;
+  }
   return state->any_fault() == hal::kNoFault ? hal::Status::kOk : hal::Status::kFault;
 }
 
@@ -38,8 +45,8 @@ hal::Status SimJointGroup::WritePositions(std::span<const double> positions) {
   if (positions.size() != info_.joint_names.size() || !AllFinite(positions)) {
     return hal::Status::kInvalidArgument;
   }
-  if (!simulation_->healthy()) return hal::Status::kFault;
-  if (!command_.enabled) return hal::Status::kNotEnabled;
+  if (!simulation_->healthy() || lifecycle_ == hal::Lifecycle::kError) return hal::Status::kFault;
+  if (!command_.enabled || lifecycle_ != hal::Lifecycle::kActive) return hal::Status::kNotEnabled;
   if (command_.mode != hal::ControlMode::kPosition && command_.mode != hal::ControlMode::kDirect) {
     return hal::Status::kUnsupported;
   }
@@ -53,8 +60,8 @@ hal::Status SimJointGroup::WriteVelocities(std::span<const double> velocities) {
   if (velocities.size() != info_.joint_names.size() || !AllFinite(velocities)) {
     return hal::Status::kInvalidArgument;
   }
-  if (!simulation_->healthy()) return hal::Status::kFault;
-  if (!command_.enabled) return hal::Status::kNotEnabled;
+  if (!simulation_->healthy() || lifecycle_ == hal::Lifecycle::kError) return hal::Status::kFault;
+  if (!command_.enabled || lifecycle_ != hal::Lifecycle::kActive) return hal::Status::kNotEnabled;
   if (command_.mode != hal::ControlMode::kVelocity) return hal::Status::kUnsupported;
   std::copy(velocities.begin(), velocities.end(), command_.velocity.begin());
   ++command_.velocity_serial;
@@ -79,9 +86,44 @@ hal::Status SimJointGroup::SetReferenceVelocities(std::span<const double> veloci
 hal::Status SimJointGroup::SetControlMode(hal::ControlMode mode) {
   if (!SupportsMode(mode)) return hal::Status::kUnsupported;
   if (info_.locked) return hal::Status::kOk;  // idle: a locked group never moves anyway
+  // Idle is taken in every state (a fault's safe state may ask it of a group in error).
+  if (lifecycle_ == hal::Lifecycle::kError && mode != hal::ControlMode::kIdle) {
+    return hal::Status::kFault;
+  }
   command_.mode = mode;
   ++command_.mode_serial;
+  // Inactive: recorded; Activate publishes it.
+  if (lifecycle_ == hal::Lifecycle::kActive || mode == hal::ControlMode::kIdle) Publish();
+  return hal::Status::kOk;
+}
+
+hal::Status SimJointGroup::Activate() {
+  switch (lifecycle_) {
+    case hal::Lifecycle::kActive:
+      return hal::Status::kOk;
+    case hal::Lifecycle::kError:
+      return hal::Status::kFault;
+    case hal::Lifecycle::kInactive:
+      break;
+  }
+  if (info_.locked) return hal::Status::kUnsupported;
+  if (!command_.enabled) return hal::Status::kNotEnabled;
+  // The set-points from the measured positions: a direct-mode set-point written before the
+  // group went inactive would make the joint jump back to it.
+  const std::size_t n = info_.joint_names.size();
+  simulation_->ReadState(group_, &state_);
+  std::copy_n(state_.position.begin(), n, command_.position.begin());
+  std::fill_n(command_.velocity.begin(), n, 0.0);
+  ++command_.position_serial;
+  ++command_.velocity_serial;
+  ++command_.mode_serial;
+  lifecycle_ = hal::Lifecycle::kActive;
   Publish();
+  return hal::Status::kOk;
+}
+
+hal::Status SimJointGroup::Deactivate() {
+  if (lifecycle_ == hal::Lifecycle::kActive) lifecycle_ = hal::Lifecycle::kInactive;
   return hal::Status::kOk;
 }
 
@@ -89,6 +131,7 @@ hal::Status SimJointGroup::Enable() {
   if (info_.locked) return hal::Status::kUnsupported;
   if (!simulation_->healthy()) return hal::Status::kFault;
   command_.enabled = true;
+  if (lifecycle_ == hal::Lifecycle::kInactive) lifecycle_ = hal::Lifecycle::kActive;
   ++command_.mode_serial;
   Publish();
   return hal::Status::kOk;
@@ -97,6 +140,7 @@ hal::Status SimJointGroup::Enable() {
 hal::Status SimJointGroup::Disable() {
   command_.enabled = false;
   command_.mode = hal::ControlMode::kIdle;
+  if (lifecycle_ == hal::Lifecycle::kActive) lifecycle_ = hal::Lifecycle::kInactive;
   ++command_.mode_serial;
   if (!info_.locked) Publish();
   return hal::Status::kOk;

@@ -36,6 +36,11 @@ struct SimBackendOptions {
 
 /// One joint group of the simulated robot. Not copyable. Real-time safe as hal::JointGroup
 /// requires: Read and Write* touch only lock-free mailboxes and a fixed-size command.
+///
+/// Lifecycle (hal/lifecycle.h): active while enabled; a read that finds the simulation
+/// unhealthy (its world thread stopped) puts the group in error, and a healthy one after that
+/// only in inactive. While inactive, commands are refused and a mode other than idle is only
+/// recorded; Activate publishes it with the set-points at the measured positions.
 class SimJointGroup final : public hal::JointGroup {
  public:
   SimJointGroup(std::shared_ptr<Simulation> simulation, std::size_t group);
@@ -53,6 +58,9 @@ class SimJointGroup final : public hal::JointGroup {
   hal::Status Enable() override;
   hal::Status Disable() override;
   bool enabled() const override { return command_.enabled; }
+  hal::Lifecycle lifecycle() const override { return lifecycle_; }
+  hal::Status Activate() override;
+  hal::Status Deactivate() override;
 
   /// True when every position-mode move has arrived (as the boards' motion-done flag).
   bool motion_done();
@@ -65,6 +73,7 @@ class SimJointGroup final : public hal::JointGroup {
   GroupInfo info_;
   GroupCommand command_;
   GroupState state_;
+  hal::Lifecycle lifecycle_;
 };
 
 /// The eyes. Grab waits for the next rendered pair (simulated capture time stamps).

@@ -2,6 +2,7 @@
 # blow-ups), the renderer (ball centroid against the ground truth), the runner and the backend.
 cubreach_add_test(sim_tests LABELS sim
   SOURCES scenario_test.cc motor_test.cc world_test.cc render_test.cc simulation_test.cc
+          sim_lifecycle_test.cc
   DEPS cubreach::sim opencv_imgcodecs nlohmann_json::nlohmann_json)
 
 # `cubreach sim` end to end (needs the whole command line built). REALTIME: the paced run's
