@@ -284,6 +284,7 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
     Answer(*recovery, supervisor_.Request(recovery->trigger, cycle.cycle), cycle.cycle);
   }
 
+  DriveLifecycle(cycle.cycle);
   if (stopping) {
     RunShutdown(cycle.cycle);
   } else if (supervisor_.state() != postured_state_) {
@@ -302,6 +303,36 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   // commanded, transitions recorded) already published.
   for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
   num_answers_ = 0;
+}
+
+void DaemonCycle::DriveLifecycle(std::uint64_t cycle) {
+  const SupervisorState state = supervisor_.state();
+  const bool acknowledged =
+      lifecycle_state_ == SupervisorState::kFault && state != SupervisorState::kFault;
+  lifecycle_state_ = state;
+  if (!acknowledged) return;
+  // A group that came back from an error (hal/lifecycle.h: a board heard again and configured
+  // again by the backend, off this thread) rejoins only now, by the command that acknowledged
+  // the fault, which the monitor let through only once no joint faults. Activate starts its
+  // set-points from the measured positions; the posture commanded next in this cycle holds
+  // those same positions (StartPosture), so nothing jumps.
+  for (hal::JointGroup* group : groups_) {
+    if (group->lifecycle() != hal::Lifecycle::kInactive) continue;
+    const hal::Status status = group->Activate();
+    // Not enabled or locked: logged at start (main.cc), and it takes no posture either.
+    if (events_ == nullptr || status == hal::Status::kNotEnabled ||
+        status == hal::Status::kUnsupported) {
+      continue;
+    }
+    if (status == hal::Status::kOk) {
+      events_->Post(log::Level::kInfo, "joint group {} activated again at cycle {}",
+                    std::string_view(group->name()), cycle);
+    } else {
+      events_->Post(log::Level::kError, "joint group {} not activated at cycle {}: {}",
+                    std::string_view(group->name()), cycle,
+                    std::string_view(hal::ToString(status)));
+    }
+  }
 }
 
 void DaemonCycle::AttachActivities(ActivityRunner* runner) {

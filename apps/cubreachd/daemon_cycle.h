@@ -203,6 +203,7 @@ class DaemonCycle {
   void CommandGroup(std::size_t group);
   void ContinuePosture();
   void PostFault(std::uint64_t cycle);
+  void DriveLifecycle(std::uint64_t cycle);
   void RunActivity(const rt::CycleInfo& cycle);
   bool InActivity() const {
     const SupervisorState s = supervisor_.state();
@@ -231,6 +232,8 @@ class DaemonCycle {
   control::FaultRecord last_fault_{};
   // The state whose posture was last commanded; the initial IDLE keeps the backend's own.
   SupervisorState postured_state_{SupervisorState::kIdle};
+  // The state DriveLifecycle saw last: leaving FAULT is what activates restored groups.
+  SupervisorState lifecycle_state_{SupervisorState::kIdle};
   Posture posture_{Posture::kNone};
   std::array<hal::Status, control::kMaxMonitoredGroups> last_command_{};
   std::uint64_t requests_decided_{0};

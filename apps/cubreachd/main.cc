@@ -33,7 +33,6 @@
 #include "apps/cubreachd/sim_ball.h"
 #include "apps/cubreachd/systemd_notify.h"
 #include "core/log.h"
-#include "drivers/icub_can/can_backend.h"
 #include "hal/robot.h"
 #include "rt/clock.h"
 #include "rt/event_log.h"
@@ -68,25 +67,25 @@ void EnableGroups(const std::vector<hal::JointGroup*>& groups, std::chrono::mill
 }
 
 // Before the first cycle, in the loop's thread after its real-time set-up (mlockall alone can
-// take long enough for broadcasts to queue up): every CAN board heard afresh, so that the loop
-// does not start in FAULT on a board still coming up, nor on the backlog queued while the
-// daemon started (Enable's waits, loading the model and the colours), which is read oldest
-// first and makes boards look silent that are not. Faults left after that are the fault
-// monitor's to decide.
-void WaitForBoards(hal::Robot& robot, const std::vector<hal::JointGroup*>& groups) {
-  if (auto* can = dynamic_cast<icub_can::CanRobot*>(&robot)) {
-    const double timeout_ms = can->startup_timeout_s() * 1e3;
-    spdlog::info("cubreachd: waiting for {} boards' first broadcast (at most {:.0f} ms)",
-                 can->num_boards(), timeout_ms);
-    const icub_can::BoardWait wait = can->WaitForBoards();
-    if (wait.silent.empty()) {
-      spdlog::info("cubreachd: all {} boards heard after {:.0f} ms", wait.boards,
-                   static_cast<double>(wait.waited_ns) * 1e-6);
-    } else {
-      spdlog::error(
-          "cubreachd: no broadcast within {:.0f} ms (robot.options.startup_timeout_s) "
-          "from {}: the loop starts in FAULT",
-          timeout_ms, wait.silent);
+// take long enough for broadcasts to queue up): the robot configured (hal::Robot::Configure:
+// the `can` backend waits until every board is heard afresh, so that the loop does not start
+// in FAULT on a board still coming up, nor on the backlog queued while the daemon started
+// (Enable's waits, loading the model and the colours), which is read oldest first and makes
+// boards look silent that are not), then every group activated (hal/lifecycle.h). Faults left
+// after that are the fault monitor's to decide; a group left in error rejoins by `hold`.
+void ConfigureRobot(hal::Robot& robot, const std::vector<hal::JointGroup*>& groups) {
+  const hal::ConfigureResult configured = robot.Configure();
+  if (configured.status != hal::Status::kOk) {
+    spdlog::error("cubreachd: {}: the loop starts in FAULT", configured.message);
+  } else if (!configured.message.empty()) {
+    spdlog::info("cubreachd: {}", configured.message);
+  }
+  for (hal::JointGroup* group : groups) {
+    const hal::Status status = group->Activate();
+    if (status != hal::Status::kOk && status != hal::Status::kUnsupported &&
+        status != hal::Status::kNotEnabled) {  // not enabled: logged by EnableGroups
+      spdlog::error("cubreachd: joint group {} not activated: {} (it rejoins by `hold`)",
+                    group->name(), hal::ToString(status));
     }
   }
   hal::FaultMask faults = hal::kNoFault;
@@ -227,7 +226,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     // Named, for `top -H` and `ps -L` (and the test that stops only this thread).
     pthread_setname_np(pthread_self(), "cubreachd-rt");
     rt::ApplyRealtimeSettings(config.realtime);
-    WaitForBoards(*robot, groups);
+    ConfigureRobot(*robot, groups);
     hal::FaultMask reported = hal::kNoFault;
     loop.Run([&](const rt::CycleInfo& info) {
       cycle.Run(info);

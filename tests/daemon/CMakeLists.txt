@@ -34,3 +34,21 @@ if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_sh
   add_dependencies(daemon_sim_vcan_tests cubreachd cubreach)
   set_tests_properties(daemon_sim_vcan_tests PROPERTIES LABELS "can;vcan;daemon")
 endif()
+
+# The daemon's cycle driving the `can` backend's lifecycle: a board silenced and restored
+# rejoins only on `hold`, without a set-point jump. Through vcan (user-mode Linux) and, on the
+# host and under ASan, through the in-process MemoryBus.
+if(COMMAND cubreach_add_vcan_test)
+  cubreach_add_vcan_test(daemon_can_lifecycle_tests
+    SOURCES can_lifecycle_test.cc
+    DEPS cubreachd_core cubreach::drivers cubreach::hal_fake
+    FILTER "Vcan*"
+    HOST_ONLY_FILTER "Memory/*"
+    TIMEOUT 120)
+  set_tests_properties(daemon_can_lifecycle_tests PROPERTIES LABELS "can;vcan;daemon")
+  add_test(NAME daemon_can_lifecycle_memory_tests
+           COMMAND daemon_can_lifecycle_tests --gtest_color=no --gtest_filter=Memory/*)
+  set_tests_properties(daemon_can_lifecycle_memory_tests PROPERTIES LABELS "daemon;can" TIMEOUT 120
+                       RUN_SERIAL TRUE WORKING_DIRECTORY ${PROJECT_BINARY_DIR}
+                       FAIL_REGULAR_EXPRESSION "${CUBREACH_NO_TEST_RAN}")
+endif()
