@@ -94,11 +94,8 @@ hal::Status CanJointGroup::Read(hal::JointState* state) {
     state->position[i] = TicksToRadians(a.position_ticks, j);
     state->velocity[i] = TicksPerSecondToRadPerSecond(a.velocity_ticks_s, j);
     hal::FaultMask faults = bus_->Faults(j, now);
-    if ((faults & hal::kFaultSilent) != 0) {
-      bus_->MarkLost(j.board);
-    } else if (bus_->link(j.board) == BoardLink::kLost) {
-      bus_->MarkHeard(j.board);  // the recovery thread configures it again
-    }
+    // Lost, or heard again for the recovery thread to configure again.
+    bus_->NoteSilence(j.board, (faults & hal::kFaultSilent) != 0);
     if (bus_->link(j.board) != BoardLink::kUp) {
       lost = true;
       // Heard but not configured again: it takes no command from this group yet.

@@ -26,12 +26,12 @@ namespace cubreach::icub_can {
 /// (real-time safe: no allocation, no lock, no blocking call), Enable/Disable from another
 /// thread while the loop is not commanding.
 ///
-/// Lifecycle (hal/lifecycle.h): inactive after the open sequence, active once enabled. A read
-/// that finds one of its boards silent puts the group in error (commands refused: kFault) and
-/// marks the board lost; the CanRobot's recovery configures it again once it is heard, while
-/// its joints read kFaultCommunication, and then the group is inactive (commands refused:
-/// kNotEnabled) until Activate. In inactive, SetControlMode only records the mode; Activate
-/// sends it, with the set-points taken from the measured positions.
+/// Lifecycle (hal/lifecycle.h): inactive after the open sequence, active once enabled. A board
+/// of the group lost (silent for two silence windows, HostBus::NoteSilence) puts it in error
+/// (commands refused: kFault); the CanRobot's recovery configures it again once it is heard,
+/// while its joints read kFaultCommunication, and then the group is inactive (commands
+/// refused: kNotEnabled) until Activate. In inactive, SetControlMode only records the mode;
+/// Activate sends it, with the set-points taken from the measured positions.
 class CanJointGroup final : public hal::JointGroup {
  public:
   CanJointGroup(std::string name, const GroupConfig& config, HostBus* bus);

@@ -112,6 +112,7 @@ void HostBus::PollLocked() {
     offset_sampled_ns_ = mono;
   }
   const std::int64_t offset = realtime_offset_ns_;
+  drained_ = false;
   for (int batch = 0; batch < 8; ++batch) {
     const std::size_t n = bus_->Receive(rx_batch_);
     for (std::size_t i = 0; i < n; ++i) {
@@ -119,7 +120,10 @@ void HostBus::PollLocked() {
       const std::int64_t stamp = f.stamp_ns != 0 ? f.stamp_ns - offset : mono;
       Handle(f, stamp < mono ? stamp : mono);
     }
-    if (n < rx_batch_.size()) break;
+    if (n < rx_batch_.size()) {
+      drained_ = true;
+      break;
+    }
   }
 }
 
@@ -141,13 +145,19 @@ socketcan::BatchResult HostBus::SendBatch(std::span<const Frame> frames) {
   return result;
 }
 
-void HostBus::MarkLost(int address) {
-  if (!options_.passive) links_[address].store(BoardLink::kLost, std::memory_order_release);
-}
-
-void HostBus::MarkHeard(int address) {
-  BoardLink expected = BoardLink::kLost;
-  links_[address].compare_exchange_strong(expected, BoardLink::kHeard, std::memory_order_acq_rel);
+void HostBus::NoteSilence(int address, bool silent) {
+  std::int64_t& since = silent_since_ns_[address];
+  if (!silent) {
+    since = 0;
+    BoardLink expected = BoardLink::kLost;
+    links_[address].compare_exchange_strong(expected, BoardLink::kHeard, std::memory_order_acq_rel);
+    return;
+  }
+  if (options_.passive || !drained_) return;
+  if (since == 0) since = last_poll_ns_;
+  if (last_poll_ns_ - since >= boards_[address].silence_window_ns) {
+    links_[address].store(BoardLink::kLost, std::memory_order_release);
+  }
 }
 
 void HostBus::Flush() {

@@ -106,11 +106,13 @@ class HostBus {
     return boards_[joint.board].axis[joint.axis];
   }
   const BoardState& board(int address) const { return boards_[address]; }
-  /// Lost: the board fell silent (kept so, whatever it says, until it is configured again).
-  /// Nothing on a passive bus (a log plays what it plays).
-  void MarkLost(int address);
-  /// Heard again after kLost (anything else is kept).
-  void MarkHeard(int address);
+  /// What a read found of the board at `address`: silent, it is marked lost (kept so, whatever
+  /// it says, until it is configured again) once it is still silent at a poll its silence
+  /// window later and the socket was drained — not on the backlog a read finds after a pause
+  /// (the kernel keeps the oldest frames when a socket's buffer is full, so the first read
+  /// after one looks silent). Heard after kLost, it is marked heard. Nothing on a passive bus
+  /// (a log plays what it plays).
+  void NoteSilence(int address, bool silent);
   BoardLink link(int address) const { return links_[address].load(std::memory_order_acquire); }
   /// Flushes the TX queue unless a non-real-time call holds the bus.
   void Flush();
@@ -181,6 +183,8 @@ class HostBus {
   HostStats stats_{};
   int undelivered_cycles_{0};
   std::int64_t last_poll_ns_{0};
+  bool drained_{true};  // the last poll read everything pending (not a backlog's oldest part)
+  std::array<std::int64_t, 16> silent_since_ns_{};  // the poll that first found it silent
   std::int64_t realtime_offset_ns_{0};  // CLOCK_REALTIME − CLOCK_MONOTONIC
   std::int64_t offset_sampled_ns_{-1};  // refreshed once a second: clock reads cost a
                                         // system call each on some kernels (user-mode Linux)

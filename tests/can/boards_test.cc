@@ -423,6 +423,25 @@ TEST_P(Boards, ARestoredBoardIsConfiguredAgainAndRejoinsOnlyWhenActivated) {
   EXPECT_EQ(arm->WritePositions(s.position), hal::Status::kOk);
 }
 
+// A read after a pause finds the backlog, in which the boards look silent (the kernel keeps a
+// full socket's oldest frames; the MemoryBus gives them oldest first, more than one read takes).
+// That is no loss: the group stays active and no board is configured again.
+TEST_P(Boards, TheBacklogAfterAPauseLosesNoBoard) {
+  Rig rig(GetParam(), ExampleBuses());
+  CanRobot& robot = rig.Host();
+  hal::JointGroup* arm = robot.joint_group("right_arm");
+  ASSERT_EQ(arm->Enable(), hal::Status::kOk);
+  hal::JointState s;
+  ASSERT_TRUE(Eventually([&] { return (s = ReadAll(arm)).any_fault() == hal::kNoFault; }));
+  std::this_thread::sleep_for(1s);  // not read meanwhile: the backlog builds up
+  s = ReadAll(arm);
+  ASSERT_NE(s.any_fault() & hal::kFaultSilent, 0u) << "the first read finds old frames only";
+  ASSERT_TRUE(Eventually([&] { return (s = ReadAll(arm)).any_fault() == hal::kNoFault; }))
+      << hal::DescribeFaults(s.any_fault());
+  EXPECT_EQ(arm->lifecycle(), hal::Lifecycle::kActive);
+  EXPECT_EQ(robot.boards_restored(), 0u);
+}
+
 // The check above against a slowed detection (a window of 12 periods, 60 ms, where 15 ms is
 // claimed): it must be rejected. A read lands in the 45 ms between the claimed window and the
 // slowed one unless the machine stalls the reader for all of it, so one of three silences is
