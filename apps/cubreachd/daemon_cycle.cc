@@ -187,6 +187,8 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   const bool stopping = shutdown_requested_.load(std::memory_order_acquire);
   const std::optional<RequestMessage> recovery = TakeRequests(cycle, stopping);
   MonitorFaults(cycle, recovery);
+  // A group restored after an error rejoins by the command that acknowledged the fault.
+  DriveLifecycle(cycle.cycle);
   end_phase(CyclePhase::kMonitor);
 
   // --- behaviour: one command per group (the safe state, a posture, the activity's
@@ -372,6 +374,36 @@ void DaemonCycle::LogJointFaults(std::uint64_t cycle) {
                   hal::DescribeFaults(faults, names), static_cast<double>(cycle));
   }
   reported_faults_ = faults;
+}
+
+void DaemonCycle::DriveLifecycle(std::uint64_t cycle) {
+  const SupervisorState state = supervisor_.state();
+  const bool acknowledged =
+      lifecycle_state_ == SupervisorState::kFault && state != SupervisorState::kFault;
+  lifecycle_state_ = state;
+  if (!acknowledged) return;
+  // A group that came back from an error (hal/lifecycle.h: a board heard again and configured
+  // again by the backend, off this thread) rejoins only now, by the command that acknowledged
+  // the fault, which the monitor let through only once no joint faults. Activate starts its
+  // set-points from the measured positions; the posture commanded next in this cycle holds
+  // those same positions (StartPosture), so nothing jumps.
+  for (hal::JointGroup* group : groups_) {
+    if (group->lifecycle() != hal::Lifecycle::kInactive) continue;
+    const hal::Status status = group->Activate();
+    // Not enabled or locked: logged at start (main.cc), and it takes no posture either.
+    if (events_ == nullptr || status == hal::Status::kNotEnabled ||
+        status == hal::Status::kUnsupported) {
+      continue;
+    }
+    if (status == hal::Status::kOk) {
+      events_->Post(log::Level::kInfo, "joint group {} activated again at cycle {}",
+                    std::string_view(group->name()), cycle);
+    } else {
+      events_->Post(log::Level::kError, "joint group {} not activated at cycle {}: {}",
+                    std::string_view(group->name()), cycle,
+                    std::string_view(hal::ToString(status)));
+    }
+  }
 }
 
 void DaemonCycle::AttachActivities(ActivityRunner* runner) {
