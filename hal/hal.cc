@@ -34,15 +34,21 @@ const char* ToString(ControlMode mode) {
 }
 
 const char* ToString(Lifecycle lifecycle) {
+  static constexpr std::array<const char*, 3> kNames{"inactive", "active", "error"};  // in order
+  const auto l = static_cast<std::size_t>(lifecycle);
+  return l < kNames.size() ? kNames[l] : "?";
+}
+
+std::optional<Status> ActivateAnswerOutsideInactive(Lifecycle lifecycle) {
   switch (lifecycle) {
-    case Lifecycle::kInactive:
-      return "inactive";
     case Lifecycle::kActive:
-      return "active";
-    case Lifecycle::kError:
-      return "error";
+      return Status::kOk;
+    case Lifecycle::kError:  // left only to inactive, by the backend
+      return Status::kFault;
+    case Lifecycle::kInactive:
+      break;
   }
-  return "?";
+  return std::nullopt;
 }
 
 std::string_view Name(JointFault fault) {

@@ -16,6 +16,10 @@
 /// starts the set-points from the measured positions, so that the first command a group takes
 /// after it does not jump.
 
+#include <optional>
+
+#include "hal/types.h"
+
 namespace cubreach::hal {
 
 enum class Lifecycle {
@@ -25,5 +29,9 @@ enum class Lifecycle {
 };
 /// "inactive", "active", "error".
 const char* ToString(Lifecycle lifecycle);
+
+/// What Activate answers a group in `lifecycle` without doing anything: kOk when it is active
+/// already, kFault in error; nothing when it is inactive (the backend activates it).
+std::optional<Status> ActivateAnswerOutsideInactive(Lifecycle lifecycle);
 
 }  // namespace cubreach::hal

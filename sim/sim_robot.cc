@@ -98,14 +98,7 @@ hal::Status SimJointGroup::SetControlMode(hal::ControlMode mode) {
 }
 
 hal::Status SimJointGroup::Activate() {
-  switch (lifecycle_) {
-    case hal::Lifecycle::kActive:
-      return hal::Status::kOk;
-    case hal::Lifecycle::kError:
-      return hal::Status::kFault;
-    case hal::Lifecycle::kInactive:
-      break;
-  }
+  if (const auto answer = hal::ActivateAnswerOutsideInactive(lifecycle_)) return *answer;
   if (info_.locked) return hal::Status::kUnsupported;
   if (!command_.enabled) return hal::Status::kNotEnabled;
   // The set-points from the measured positions: a direct-mode set-point written before the

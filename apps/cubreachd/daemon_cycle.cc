@@ -58,23 +58,11 @@ Trigger TriggerOf(Command command) {
 }  // namespace
 
 const char* ToString(CyclePhase phase) {
-  switch (phase) {
-    case CyclePhase::kRead:
-      return "read";
-    case CyclePhase::kMonitor:
-      return "monitor";
-    case CyclePhase::kBehaviour:
-      return "behaviour";
-    case CyclePhase::kLimit:
-      return "limit";
-    case CyclePhase::kWrite:
-      return "write";
-    case CyclePhase::kStep:
-      return "step";
-    case CyclePhase::kTelemetry:
-      return "telemetry";
-  }
-  return "?";
+  // In the order of CyclePhase, which is the cycle's.
+  static constexpr std::array<const char*, kNumCyclePhases> kNames{
+      "read", "monitor", "behaviour", "limit", "write", "step", "telemetry"};
+  const auto p = static_cast<std::size_t>(phase);
+  return p < kNames.size() ? kNames[p] : "?";
 }
 
 DaemonCycle::DaemonCycle(std::vector<hal::JointGroup*> groups, const DaemonTunables& tunables,

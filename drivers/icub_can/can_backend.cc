@@ -238,14 +238,7 @@ hal::Status CanJointGroup::SetControlMode(hal::ControlMode mode) {
 }
 
 hal::Status CanJointGroup::Activate() {
-  switch (lifecycle_) {
-    case hal::Lifecycle::kActive:
-      return hal::Status::kOk;
-    case hal::Lifecycle::kError:
-      return hal::Status::kFault;
-    case hal::Lifecycle::kInactive:
-      break;
-  }
+  if (const auto answer = hal::ActivateAnswerOutsideInactive(lifecycle_)) return *answer;
   if (!enabled_) return hal::Status::kNotEnabled;
   lifecycle_ = hal::Lifecycle::kActive;
   // The set-points from the measured positions, and the mode sent again: a board configured
