@@ -148,11 +148,13 @@ step "tier 3: user-mode Linux (vcan) tests"
 run_ctest release --preset release -L '^vcan$' --no-tests=error
 
 asan_targets=(core_tests rt_tests hal_tests daemon_tests kinematics_tests
+  vision_worker_tests daemon_can_lifecycle_tests
   can_unit_tests can_boards_tests
   anfis_model_test anfis_structure_test anfis_training_test anfis_io_test anfis_rls_test
   anfis_rt_test anfis_fuzzylite_test
   vision_ellipse_tests vision_color_tests vision_pipeline_tests vision_detection_tests
-  vision_stereo_tests vision_realtime_tests shm_camera_tests cv_camera_tests)
+  vision_stereo_tests vision_realtime_tests shm_camera_tests cv_camera_tests
+  cv_camera_calibration_tests)
 # Labels of those tests; the vcan ones (user-mode Linux) and the command-line ones need targets
 # that are not built here.
 asan_labels='^(core|rt|hal|daemon|kinematics|can|anfis|vision|camera)$'
