@@ -2,18 +2,12 @@
 
 #include <fmt/format.h>
 
+#include "drivers/icub_can/overloaded.h"
 #include "drivers/socketcan/error_frame.h"
 
 namespace cubreach::icub_can {
 
 namespace {
-
-template <typename... Ts>
-struct Overloaded : Ts... {
-  using Ts::operator()...;
-};
-template <typename... Ts>
-Overloaded(Ts...) -> Overloaded<Ts...>;
 
 std::string At(const AxisAddress& a) { return fmt::format("{}.{}", a.board, a.axis); }
 

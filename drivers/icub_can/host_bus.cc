@@ -1,31 +1,17 @@
 #include "drivers/icub_can/host_bus.h"
 
-#include <time.h>
-
 #include <chrono>
 #include <stdexcept>
 #include <thread>
 
 #include <fmt/format.h>
 
+#include "drivers/icub_can/overloaded.h"
 #include "rt/clock.h"
 
 namespace cubreach::icub_can {
 
 namespace {
-
-std::int64_t RealtimeNanos() {
-  timespec t{};
-  clock_gettime(CLOCK_REALTIME, &t);
-  return rt::ToNanos(t);
-}
-
-template <typename... Ts>
-struct Overloaded : Ts... {
-  using Ts::operator()...;
-};
-template <typename... Ts>
-Overloaded(Ts...) -> Overloaded<Ts...>;
 
 std::int64_t SecondsToNanos(double s) { return static_cast<std::int64_t>(s * 1e9); }
 
@@ -108,7 +94,7 @@ void HostBus::PollLocked() {
   const std::int64_t mono = rt::MonotonicNanos();
   last_poll_ns_ = mono;
   if (offset_sampled_ns_ < 0 || mono - offset_sampled_ns_ > 1'000'000'000) {
-    realtime_offset_ns_ = RealtimeNanos() - mono;
+    realtime_offset_ns_ = rt::RealtimeNanos() - mono;
     offset_sampled_ns_ = mono;
   }
   const std::int64_t offset = realtime_offset_ns_;

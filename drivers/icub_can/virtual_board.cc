@@ -4,16 +4,11 @@
 #include <cmath>
 #include <limits>
 
+#include "drivers/icub_can/overloaded.h"
+
 namespace cubreach::icub_can {
 
 namespace {
-
-template <typename... Ts>
-struct Overloaded : Ts... {
-  using Ts::operator()...;
-};
-template <typename... Ts>
-Overloaded(Ts...) -> Overloaded<Ts...>;
 
 std::int16_t SaturateI16(double v) {
   if (!(v > std::numeric_limits<std::int16_t>::min())) return std::numeric_limits<std::int16_t>::min();
