@@ -146,8 +146,6 @@ class Activities final : public ActivityRunner {
   /// no file) when they cannot be used (an unknown colour, another number of objects, no
   /// vision at start); the running ones stay.
   void RetuneVision(const app::VisionConfig& vision) { vision_->RetuneVision(vision); }
-  /// The controller the activities run (for tests).
-  const control::Controller& controller() const { return *controller_; }
   /// The file the model at start was loaded from; empty when there was none.
   const std::string& model_source() const { return model_source_; }
   /// Whether the daemon started with vision (vision.colors): only then can it be reloaded.
