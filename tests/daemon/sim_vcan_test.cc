@@ -117,11 +117,23 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
               0)
         << out << err;
   }
+  // The bring-up's scenario, its eyes at 15 frames a second instead of 30. The guest is one
+  // emulated CPU for the simulator's renderer, its boards, the daemon and its vision; at 30 Hz
+  // they took ~90 % of a host CPU on a quiet host (108 s of CPU in a 121 s run), so that any
+  // host load stalled the boards past their 15 ms silence bound. Half the frames halve the
+  // renderer's and the vision's share (the simulator alone: 24 % of a host CPU at 30 Hz, 15 %
+  // at 15 Hz); the daemon's bounds (stale vision 0.25 s, silent boards, FAULT within 50 ms)
+  // are those of config/icub-sim-vcan.yaml.
+  const fs::path scenario = dir / "ball-fixed-on-table-15hz.yaml";
+  {
+    std::ofstream out(scenario);
+    out << test_support::ReadText(kSource / "config/scenarios/ball-fixed-on-table.yaml")
+        << "cameras: {width: 320, height: 240, rate_hz: 15, noise_stddev: 0}\n";
+  }
   test_support::Process sim(
-      {CUBREACH_EXE, "sim", "--scenario",
-       (kSource / "config/scenarios/ball-fixed-on-table.yaml").string(), "--can", "vcan0,vcan1",
-       "--can-config", (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm,
-       "--duration", "900", "--rt-priority", "70", "--wake-ms", "5"},
+      {CUBREACH_EXE, "sim", "--scenario", scenario.string(), "--can", "vcan0,vcan1", "--can-config",
+       (kSource / "config/can/vcan-right-arm-head.yaml").string(), "--shm", shm, "--duration",
+       "900", "--rt-priority", "70", "--wake-ms", "5"},
       dir / "sim");
   ASSERT_TRUE(WaitFor(60s, [&] { return sim.out().find("Ctrl-C stops") != std::string::npos; }))
       << sim.out() << sim.err();

@@ -169,10 +169,23 @@ chmod +x "$work/init.sh"
 # waits for it instead. Its idle loop sleeps in the host, so it takes a core only while busy,
 # and the host's real-time throttling leaves the rest 5 % of every second.
 # CUBREACH_UML_REALTIME=0 runs it as an ordinary process.
+#
+# Priority alone did not shield it: the guest is several host processes (its kernel and one per
+# guest address space) that hand the emulated CPU to one another through ptrace, and a hand-over
+# to a host CPU that runs another task costs a cross-CPU wake-up. Beside two busy loops a
+# ping-pong of two SCHED_RR processes took 58 µs a round trip instead of 20 µs, and the guest
+# ran ~3× slower (44 babbling poses in 166 s instead of 100 in 50 s, with silent-board faults).
+# Pinned to one host CPU the same ping-pong took 16 µs with or without the busy loops: the
+# guest has one emulated CPU, so it is pinned to one host CPU (the last;
+# CUBREACH_UML_CPU=N picks another, CUBREACH_UML_CPU= none), and the busy loops go to the others.
 rt_prefix=()
 if [[ "${CUBREACH_UML_REALTIME:-1}" == 1 ]] && command -v chrt >/dev/null &&
     chrt --rr 1 true 2>/dev/null; then
   rt_prefix=(chrt --rr 1)
+fi
+uml_cpu=${CUBREACH_UML_CPU-$(($(nproc) - 1))}
+if [[ -n "$uml_cpu" ]] && command -v taskset >/dev/null && taskset -c "$uml_cpu" true 2>/dev/null; then
+  rt_prefix=(taskset -c "$uml_cpu" "${rt_prefix[@]}")
 fi
 
 start=$(date +%s.%N)
