@@ -611,6 +611,7 @@ void DaemonCycle::Publish(std::uint64_t cycle) {
     s.groups[g].mode = groups_[g]->control_mode();
     s.groups[g].last_command = last_command_[g];
     s.groups[g].enabled = groups_[g]->enabled();
+    s.groups[g].lifecycle = groups_[g]->lifecycle();
   }
   s.requests_decided = requests_decided_;
   s.phases = phase_times_;

@@ -105,6 +105,7 @@ struct GroupStatus {
   hal::ControlMode mode{hal::ControlMode::kIdle};
   hal::Status last_command{hal::Status::kOk};  ///< of the last posture command (hold, idle)
   bool enabled{false};
+  hal::Lifecycle lifecycle{hal::Lifecycle::kInactive};  ///< hal/lifecycle.h
 };
 
 /// What `status` shows; published by the loop every cycle. Trivially copyable.

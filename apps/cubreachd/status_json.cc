@@ -120,6 +120,7 @@ nlohmann::json StatusToJson(const DaemonStatus& s) {
                       {"faults", hal::DescribeFaults(group.faults)},
                       {"mode", hal::ToString(group.mode)},
                       {"enabled", group.enabled},
+                      {"lifecycle", hal::ToString(group.lifecycle)},
                       {"last_command", hal::ToString(group.last_command)}});
   }
   const control::FaultMonitorConfig& safety = s.tunables.safety;

@@ -92,6 +92,8 @@ TEST_P(CanLifecycle, ARestoredBoardRejoinsOnlyOnHoldAndItsFirstCommandIsWhereItI
   InlineLoop loop(&cycle, &robot);
   const auto state = [&] { return cycle.supervisor().state(); };
   const auto arm_state = [&] { return cycle.joint_states()[arm_index]; };
+  // What `status` says of the arm's lifecycle (published by the cycle that ran last).
+  const auto status_lifecycle = [&] { return cycle.status().groups[arm_index].lifecycle; };
 
   // Held (a stall at the start would fault: the hold acknowledges it once it has gone).
   ASSERT_TRUE(loop.Until(
@@ -117,6 +119,8 @@ TEST_P(CanLifecycle, ARestoredBoardRejoinsOnlyOnHoldAndItsFirstCommandIsWhereItI
     return state() == SupervisorState::kFault && arm->lifecycle() == hal::Lifecycle::kError;
   }));
   EXPECT_EQ(arm->WritePositions(target), hal::Status::kFault);
+  loop.Once();
+  EXPECT_EQ(status_lifecycle(), hal::Lifecycle::kError);
 
   auto tap = rig.Tap("vcan0");
   rig.boards().SilenceBoard("vcan0", 2, false);
@@ -135,6 +139,7 @@ TEST_P(CanLifecycle, ARestoredBoardRejoinsOnlyOnHoldAndItsFirstCommandIsWhereItI
     ASSERT_EQ(arm->lifecycle(), hal::Lifecycle::kInactive) << "cycle " << i;
   }
   EXPECT_EQ(arm->WritePositions(arm_state().position), hal::Status::kNotEnabled);
+  EXPECT_EQ(status_lifecycle(), hal::Lifecycle::kInactive);
   int limits_sent = 0;
   for (const icub_can::Message& m : DrainMessages(*tap)) {
     if (const auto* c = std::get_if<icub_can::SetMinPosition>(&m)) limits_sent += c->to.board == 2;
@@ -147,6 +152,7 @@ TEST_P(CanLifecycle, ARestoredBoardRejoinsOnlyOnHoldAndItsFirstCommandIsWhereItI
   EXPECT_TRUE(held->accepted) << held->reason;
   EXPECT_EQ(state(), SupervisorState::kHold);
   EXPECT_EQ(arm->lifecycle(), hal::Lifecycle::kActive);
+  EXPECT_EQ(status_lifecycle(), hal::Lifecycle::kActive);
   const std::vector<double> measured = arm_state().position;  // in the hold's cycle
   std::array<std::optional<std::int32_t>, 2> first_move;
   for (const icub_can::Message& m : DrainMessages(*tap)) {

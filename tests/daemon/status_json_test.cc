@@ -43,11 +43,13 @@ DaemonStatus FullStatus() {
   std::strncpy(s.groups[0].name.data(), "head", s.groups[0].name.size() - 1);
   s.groups[0].mode = hal::ControlMode::kPosition;
   s.groups[0].enabled = true;
+  s.groups[0].lifecycle = hal::Lifecycle::kActive;
   std::strncpy(s.groups[1].name.data(), "right_arm", s.groups[1].name.size() - 1);
   s.groups[1].faults = hal::kFaultSilent | hal::kFaultBusOff;
   s.groups[1].mode = hal::ControlMode::kPosition;
   s.groups[1].last_command = hal::Status::kBusy;
   s.groups[1].enabled = true;
+  s.groups[1].lifecycle = hal::Lifecycle::kError;
   s.num_groups = 2;
   s.has_activities = true;
   s.controller.mode = control::Mode::kReach;
@@ -72,7 +74,8 @@ DaemonStatus FullStatus() {
 
 TEST(StatusJson, AStatusWithAFaultAndTheControllersStatusIsEncodedAsBefore) {
   // As the encoding in daemon_cycle.cc made it before it moved (issue 17), with the per-phase
-  // timing that came with it ("phases", null before the first complete cycle).
+  // timing that came with it ("phases", null before the first complete cycle) and each
+  // group's lifecycle (hal/lifecycle.h).
   const std::string expected =
       R"({"activity":{"arm_deg":[28.64788975654116,0.0,0.0,0.0,0.0,0.0,0.0],"ball":{"frames":)"
       R"(10,"p_root_m":[-0.3,0.1,0.05],"spread_m":0.002},"frames":77,"gaze":"idle","head_deg")"
@@ -81,9 +84,9 @@ TEST(StatusJson, AStatusWithAFaultAndTheControllersStatusIsEncodedAsBefore) {
       R"(or_px":2.5,"rms_px":1.25,"status":"running","steps":42},"vision_age_s":0.02},"cycle")"
       R"(:5030,"fault":{"cause":"joint fault","cycle":5021,"description":"right_arm joint 3: )"
       R"(silent, bus-off","previous_cycle_ns":123455789,"time_ns":123456789},"groups":[{"enab)"
-      R"(led":true,"faults":"none","last_command":"ok","mode":"position","name":"head"},{"ena)"
-      R"(bled":true,"faults":"silent, bus-off","last_command":"busy","mode":"position","name")"
-      R"(:"right_arm"}],"last_fault":{"cause":"joint fault","cycle":5021,"description":"right)"
+      R"(led":true,"faults":"none","last_command":"ok","lifecycle":"active","mode":"position")"
+      R"(,"name":"head"},{"enabled":true,"faults":"silent, bus-off","last_command":"busy","li)"
+      R"(fecycle":"error","mode":"position","name":"right_arm"}],"last_fault":{"cause":"joint fault","cycle":5021,"description":"right)"
       R"(_arm joint 3: silent, bus-off","previous_cycle_ns":123455789,"time_ns":123456789},"n)"
       R"(um_transitions":2,"overrun_run":2,"phases":null,"running":true,"safe_state":"hold",")"
       R"(state":"FAULT")"
