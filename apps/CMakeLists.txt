@@ -49,6 +49,7 @@ add_library(cubreachd_core STATIC
   cubreachd/reload.cc
   cubreachd/recording.cc
   cubreachd/activities.cc
+  cubreachd/model_store.cc
   cubreachd/vision_worker.cc
   cubreachd/reach_target.cc
   cubreachd/sim_ball.cc)

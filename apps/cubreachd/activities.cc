@@ -1,20 +1,14 @@
 #include "apps/cubreachd/activities.h"
 
-#include <pthread.h>
-
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <numbers>
-#include <optional>
 #include <stdexcept>
 
 #include <fmt/format.h>
-#include <spdlog/spdlog.h>
 
 #include "apps/cubreachd/reach_target.h"
 #include "control/forward_model.h"
-#include "control/gaze/hand_pose.h"
 #include "sim/sim_robot.h"
 #include "vision/pipeline.h"
 
@@ -120,17 +114,10 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
   hal::JointGroup* arm = RequiredGroup(*robot_, hal::kRightArm);
   hal::JointGroup* head = RequiredGroup(*robot_, hal::kHead);
   hal::JointGroup* torso = robot_->joint_group(hal::kTorso);
-  std::unique_ptr<control::ForwardModel> model;
-  // The model as adapted online last time, else as trained.
-  for (const std::filesystem::path& file : {config.model.adapted_file, config.model.file}) {
-    if (file.empty() || !std::filesystem::exists(file)) continue;
-    model = control::ForwardModel::Load(file);
-    model_source_ = file.string();
-    break;
-  }
+  StartModel start = LoadStartModel(config.model);
   std::unique_ptr<vision::Pipeline> pipeline;
   if (!config.vision.colors.empty()) pipeline = VisionWorker::MakePipeline(config.vision);
-  control::ControllerConfig controller = ControllerConfigFor(config, model.get());
+  control::ControllerConfig controller = ControllerConfigFor(config, start.model.get());
   controller.ball_object = 0;
   controller.marker_objects = {1, 2, 3, 4, 5};
   intrinsics_ =
@@ -140,8 +127,6 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
   vision_ = std::make_unique<VisionWorker>(config.vision, std::move(pipeline), cameras_, events_,
                                            controller_->detections(), controller_->hints(),
                                            controller.marker_objects);
-  if (model) InstallModel(std::move(model));
-  models_at_start_ = models_installed_.load();
   // The centre of the servo's box (the babbling box), with the wrist at its held yaw.
   for (int j = 0; j < control::kNumModelJoints; ++j) {
     servo_start_[static_cast<std::size_t>(j)] =
@@ -150,193 +135,24 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
   servo_start_[6] = controller.fixed_wrist_yaw_deg * kRadPerDeg;
   record_.estimate.fill(0.0);
 
+  std::unique_ptr<control::DatasetWriter> writer;
   if (!config.model.dataset.empty()) {
     if (config.vision.objects.size() != 6) {
       throw std::runtime_error("model.dataset: babbling needs vision (vision.objects)");
     }
-    writer_ = std::make_unique<control::DatasetWriter>(
+    writer = std::make_unique<control::DatasetWriter>(
         config.model.dataset, DatasetHeaderFor(config, *robot_, controller, intrinsics_));
-    dataset_poses_.store(writer_->dataset().num_poses());
-    next_pose_.store(writer_->next_pose());
     control::BabblingConfig babbling = config.babbling;
     babbling.marker_objects = {1, 2, 3, 4, 5};
     babbler_ = std::make_unique<control::Babbler>(babbling, arm->limits(), nullptr,
                                                   std::array{intrinsics_, intrinsics_});
   }
+  store_ = std::make_unique<ModelStore>(config, controller_.get(), std::move(start),
+                                        std::move(writer), babbler_.get());
 }
 
 Activities::~Activities() {
   StopVision();
-  if (training_thread_.joinable()) {
-    training_thread_.request_stop();
-    training_thread_.join();
-  }
-  if (!adapters_.empty()) (void)adapters_.back()->Process();  // the frames still queued
-  SaveAdapted();
-}
-
-void Activities::SaveAdapted() {
-  if (config_.model.adapted_file.empty() || adapters_.empty() ||
-      adapted_model_ != models_installed_.load(std::memory_order_acquire)) {
-    return;  // none, or a newer model waits for its adapter (the next Adapt)
-  }
-  const control::NetworkSet& adapted = adapters_.back()->networks();
-  if (adapted.version == adapted_saved_version_) return;
-  control::ForwardModelBundle bundle;
-  {
-    const std::lock_guard lock(models_mutex_);
-    bundle = models_.back()->bundle();
-  }
-  bundle.networks = adapted.networks;
-  try {
-    control::SaveForwardModel(config_.model.adapted_file, bundle);
-    adapted_saved_version_ = adapted.version;
-    adapted_saves_.fetch_add(1);
-    spdlog::info("cubreachd: adapted model (version {}) -> {}", adapted.version,
-                 config_.model.adapted_file.string());
-  } catch (const std::exception& e) {
-    adapted_save_errors_.fetch_add(1);
-    spdlog::error("cubreachd: adapted model not saved: {}", e.what());
-  }
-  adapted_saved_at_ = std::chrono::steady_clock::now();
-}
-
-void Activities::InstallModel(std::unique_ptr<control::ForwardModel> model) {
-  controller_->SetModel(model.get());
-  model_check_rmse_px_.store(model->bundle().report.worst_check_rmse_px());
-  const std::lock_guard lock(models_mutex_);
-  models_.push_back(std::move(model));
-  models_installed_.fetch_add(1);
-  model_ready_.store(true, std::memory_order_release);
-}
-
-int Activities::AddLocatedMarkers(control::BabblingDataset* dataset) const {
-  if (!config_.model.locate_unseen_markers) return 0;
-  return control::AddLocatedMarkers(controller_->fixed_rig(), config_.controller.hand_fit_max_rms_m,
-                                    dataset);
-}
-
-void Activities::Adapt() {
-  const int installed = models_installed_.load(std::memory_order_acquire);
-  if (installed != adapted_model_) {
-    control::ForwardModel* newest = nullptr;
-    {
-      const std::lock_guard lock(models_mutex_);
-      newest = models_.back().get();
-    }
-    // Primed with the data `train` trains on: RLS starts with the confidence it earned.
-    const auto t0 = std::chrono::steady_clock::now();
-    std::optional<control::BabblingDataset> prime;
-    if (writer_ != nullptr && writer_->dataset().num_poses() > 0) {
-      prime.emplace(writer_->dataset());
-      (void)AddLocatedMarkers(&*prime);
-    }
-    adapters_.push_back(std::make_unique<control::ForwardModelAdapter>(
-        newest, control::AdaptationOptions{}, prime ? &*prime : nullptr));
-    controller_->AttachAdapter(adapters_.back().get());
-    adapted_model_ = installed;
-    adapted_saved_version_ = adapters_.back()->networks().version;
-    if (installed > models_at_start_ && !config_.model.adapted_file.empty()) {
-      // Trained here: the adaptation of the model before it no longer applies.
-      std::error_code ignored;
-      if (std::filesystem::remove(config_.model.adapted_file, ignored)) {
-        spdlog::info("cubreachd: {} removed (a new model was trained)",
-                     config_.model.adapted_file.string());
-      }
-    }
-    spdlog::info(
-        "cubreachd: online adaptation of model {} ({}, {:.0f} ms)", installed,
-        prime ? fmt::format("primed with {} poses", prime->num_poses())
-              : std::string("not primed: no dataset"),
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-  }
-  if (adapters_.empty()) return;
-  if (adapters_.back()->Process() > 0) {
-    const std::lock_guard lock(info_mutex_);
-    adaptation_ = adapters_.back()->stats();
-  }
-  if (std::chrono::steady_clock::now() - adapted_saved_at_ >= std::chrono::seconds(10)) {
-    SaveAdapted();
-  }
-}
-
-void Activities::Service() {
-  if (config_.model.adapt_online) Adapt();
-  if (writer_ != nullptr) {
-    std::vector<control::Capture> batch;
-    control::Capture capture;
-    while (babbler_->TryPopCapture(&capture)) batch.push_back(capture);
-    if (!batch.empty()) {
-      try {
-        writer_->Append(batch);
-        poses_written_.fetch_add(static_cast<std::int64_t>(batch.size()));
-      } catch (const std::exception& e) {
-        // The file keeps what it had; the captures are lost, and status says so.
-        dataset_errors_.fetch_add(1);
-        spdlog::error("cubreachd: babbling dataset {}: {}", writer_->path().string(), e.what());
-      }
-      dataset_poses_.store(writer_->dataset().num_poses(), std::memory_order_release);
-      next_pose_.store(writer_->next_pose(), std::memory_order_release);
-    }
-  }
-  Training expected = Training::kRequested;
-  if (training_.load() == Training::kRequested) {
-    if (training_thread_.joinable()) training_thread_.join();  // the previous, finished one
-    if (writer_ == nullptr || writer_->dataset().num_poses() == 0) {
-      const std::lock_guard lock(info_mutex_);
-      training_error_ = "no babbling dataset";
-      training_.store(Training::kFailed);
-    } else if (training_.compare_exchange_strong(expected, Training::kRunning)) {
-      training_thread_ =
-          std::jthread([this, dataset = writer_->dataset()](std::stop_token stop) mutable {
-            Train(std::move(dataset), stop);
-          });
-    }
-  }
-}
-
-void Activities::Train(control::BabblingDataset dataset, std::stop_token stop) {
-  pthread_setname_np(pthread_self(), "cubreachd-train");
-  try {
-    control::TrainForwardOptions options = demo::TrainOptionsFrom(config_.model.training);
-    // One core stays with the loop and vision.
-    options.num_threads = 1;
-    options.stop = stop;
-    const std::size_t observed = dataset.observations().size();
-    const int located = AddLocatedMarkers(&dataset);
-    spdlog::info(
-        "cubreachd: training on {} poses ({} observations, {} more located from the "
-        "hand's fit)",
-        dataset.num_poses(), observed, located);
-    control::ForwardModelBundle bundle = control::TrainForwardModel(dataset, options);
-    if (stop.stop_requested()) {
-      // The daemon stops: a model trained part of the way is neither saved nor used.
-      spdlog::warn("cubreachd: training stopped (the daemon stops); {} is unchanged",
-                   config_.model.file.string());
-      training_.store(Training::kFailed);
-      return;
-    }
-    if (!config_.model.file.empty()) control::SaveForwardModel(config_.model.file, bundle);
-    const std::string report = bundle.report.ToText();
-    spdlog::info("cubreachd: training done, worst held-out RMSE {:.2f} px{}",
-                 bundle.report.worst_check_rmse_px(),
-                 config_.model.file.empty() ? " (model.file empty: not saved)"
-                                            : " -> " + config_.model.file.string());
-    InstallModel(std::make_unique<control::ForwardModel>(std::move(bundle)));
-    {
-      const std::lock_guard lock(info_mutex_);
-      training_report_ = report;
-      training_error_.clear();
-    }
-    training_.store(Training::kDone);
-  } catch (const std::exception& e) {
-    spdlog::error("cubreachd: training failed: {}", e.what());
-    {
-      const std::lock_guard lock(info_mutex_);
-      training_error_ = e.what();
-    }
-    training_.store(Training::kFailed);
-  }
 }
 
 control::ModeRequest Activities::MakeRequest(control::Mode mode) {
@@ -367,7 +183,7 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
       controller_->AttachBabbler(babbler_.get(),
                                  babble_poses > 0 ? babble_poses : config_.babbling.num_poses);
       control::ModeRequest babble = MakeRequest(control::Mode::kBabble);
-      babble.babble_first_index = next_pose_.load(std::memory_order_acquire);
+      babble.babble_first_index = store_->next_pose();
       (void)controller_->RequestMode(babble);
       requested_ = control::Mode::kBabble;
       open_id_ = babble.id;
@@ -375,7 +191,7 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
     }
     case SupervisorState::kTraining:
       // Started by Service, off the loop; the daemon holds the arm meanwhile.
-      if (training_.load() != Training::kRunning) training_.store(Training::kRequested);
+      store_->RequestTraining();
       break;
     case SupervisorState::kTracking: {
       // The arm to where a reach starts, meanwhile: the last babbling pose may leave the hand
@@ -457,10 +273,13 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state,
                               control::ControllerCommands* commands) {
   *commands = {};
   if (state == SupervisorState::kTraining) {
-    const Training t = training_.load(std::memory_order_acquire);
-    if (t == Training::kDone || t == Training::kFailed) {
-      training_.store(Training::kIdle);
-      return t == Training::kDone ? ActivityEnd::kTrainingDone : ActivityEnd::kTrainingFailed;
+    switch (store_->TakeTrainingEnd()) {
+      case TrainingEnd::kDone:
+        return ActivityEnd::kTrainingDone;
+      case TrainingEnd::kFailed:
+        return ActivityEnd::kTrainingFailed;
+      case TrainingEnd::kNone:
+        break;
     }
     return ActivityEnd::kNone;
   }
@@ -629,69 +448,19 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
 }
 
 nlohmann::json Activities::Info() const {
-  nlohmann::json model = nullptr;
-  if (has_model()) {
-    const bool trained_here = models_installed_.load() > models_at_start_;
-    model = {{"file", trained_here ? config_.model.file.string() : model_source_},
-             {"worst_check_rmse_px", model_check_rmse_px_.load()},
-             {"installed", models_installed_.load()},
-             {"adapted_file", config_.model.adapted_file.string()},
-             {"adapted_saves", adapted_saves_.load()},
-             {"adapted_save_errors", adapted_save_errors_.load()}};
-  }
-  nlohmann::json dataset = nullptr;
-  if (babbler_ != nullptr) {
-    const control::BabblerStats b = babbler_->stats();
-    dataset = {{"file", config_.model.dataset.string()},
-               {"poses", dataset_poses_.load()},
-               {"next_pose", next_pose_.load()},
-               {"captures_written", poses_written_.load()},
-               {"write_errors", dataset_errors_.load()},
-               {"babbling",
-                {{"progress", babbler_->progress()},
-                 {"visited", b.poses_visited},
-                 {"captures", b.captures},
-                 {"skipped_out_of_view", b.skipped_out_of_view},
-                 {"empty", b.empty},
-                 {"unreached", b.unreached},
-                 {"timeouts", b.timeouts}}}};
-  }
-  static constexpr const char* kTrainingNames[] = {"idle", "requested", "running", "done",
-                                                   "failed"};
-  nlohmann::json training = {{"state", kTrainingNames[static_cast<int>(training_.load())]}};
-  {
-    const std::lock_guard lock(info_mutex_);
-    if (!training_error_.empty()) training["error"] = training_error_;
-    if (!training_report_.empty()) training["report"] = training_report_;
-  }
-  nlohmann::json adaptation = {{"enabled", config_.model.adapt_online}};
-  {
-    const std::lock_guard lock(info_mutex_);
-    const control::AdaptationStats& a = adaptation_;
-    adaptation.update({{"frames", a.frames},
-                       {"updates", a.updates},
-                       {"outliers", a.outliers},
-                       {"rejected", a.rejected},
-                       {"published", a.published},
-                       {"dropped", a.dropped},
-                       {"mean_abs_error_px", a.mean_abs_error_px}});
-  }
+  nlohmann::json info = store_->Info();
   const VisionStats vision = vision_->Stats();
-  return {{"model", std::move(model)},
-          {"adaptation", std::move(adaptation)},
-          {"dataset", std::move(dataset)},
-          {"training", std::move(training)},
-          {"reach_target", reach_target_text_},
-          {"cameras", cameras_ != nullptr ? config_.cameras.backend : "none"},
-          {"vision",
-           {{"running", vision.running},
-            {"colors", vision.colors},
-            {"reloads", vision.reloads},
-            {"frames", vision.frames},
-            {"grab_timeouts", vision.grab_timeouts},
-            {"cameras_failed", vision.cameras_failed},
-            {"camera_error", vision.camera_error},
-            {"detect_ms_max", vision.detect_ms_max}}}};
+  info["reach_target"] = reach_target_text_;
+  info["cameras"] = cameras_ != nullptr ? config_.cameras.backend : "none";
+  info["vision"] = {{"running", vision.running},
+                    {"colors", vision.colors},
+                    {"reloads", vision.reloads},
+                    {"frames", vision.frames},
+                    {"grab_timeouts", vision.grab_timeouts},
+                    {"cameras_failed", vision.cameras_failed},
+                    {"camera_error", vision.camera_error},
+                    {"detect_ms_max", vision.detect_ms_max}};
+  return info;
 }
 
 }  // namespace cubreach::daemon

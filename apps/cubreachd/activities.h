@@ -1,39 +1,35 @@
 #pragma once
 
 /// @file
-/// Babbling, training, tracking and reaching in cubreachd: the control::Controller (babbling
-/// engine, gaze, image servo, forward model) driven by the supervisor's BABBLING, TRACKING and
-/// REACHING states, training in the background in TRAINING, and the vision thread that feeds
-/// the controller detections from the stereo cameras (a VisionWorker, vision_worker.h).
+/// Babbling, training, tracking and reaching in cubreachd: the activity state machine that
+/// drives the control::Controller (babbling engine, gaze, image servo) through the
+/// supervisor's BABBLING, TRAINING, TRACKING and REACHING states. It owns what each thread
+/// works on: the loop's state machine here, the model store (model_store.h: the model, the
+/// babbling dataset, training and online adaptation) and the vision worker (vision_worker.h:
+/// the detections from the stereo cameras).
 ///
 /// Threads: the loop calls Enter, Cycle and Publish (real-time safe: the controller's cycle on
 /// the daemon cycle's joint states, its commands carried out by the daemon cycle, its status
-/// and telemetry taken through its lock-free exchanges); the vision thread grabs
-/// frames, detects the ball and the markers and publishes them to the controller; one
-/// non-real-time thread calls Service (dataset file, training start); training runs on its own
-/// thread; `Info` is for the socket's thread.
+/// and telemetry taken through its lock-free exchanges, the store's atomics); the vision
+/// thread is the VisionWorker's; one non-real-time thread calls Service (the store's); the
+/// socket's thread calls SetReachTarget and Info.
 
-#include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <span>
-#include <stop_token>
 #include <string>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 
 #include "apps/common/daemon_config.h"
+#include "apps/cubreachd/model_store.h"
 #include "apps/cubreachd/protocol.h"
 #include "apps/cubreachd/supervisor.h"
 #include "apps/cubreachd/vision_worker.h"
 #include "control/babbling/babbler.h"
 #include "control/controller.h"
-#include "control/dataset.h"
-#include "control/forward_model.h"
 #include "hal/robot.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
@@ -107,7 +103,7 @@ class Activities final : public ActivityRunner {
   Activities(const app::DaemonConfig& config, hal::Robot* robot, hal::StereoCamera* cameras,
              rt::EventLog* events);
   /// Stops the vision thread and a training that runs (which then saves nothing), and waits
-  /// for both.
+  /// for both (the model store saves the adapted model).
   ~Activities() override;
   Activities(const Activities&) = delete;
   Activities& operator=(const Activities&) = delete;
@@ -116,9 +112,9 @@ class Activities final : public ActivityRunner {
   void StartVision() { vision_->Start(); }
   void StopVision() { vision_->Stop(); }
 
-  /// The non-real-time duties, called every few tens of milliseconds by one thread: writes
-  /// the babbling captures to the dataset file and starts training when TRAINING asks.
-  void Service();
+  /// The non-real-time duties, called every few tens of milliseconds by one thread: the
+  /// model store's (the dataset file, training when TRAINING asks, online adaptation).
+  void Service() { store_->Service(); }
 
   // ActivityRunner (the loop's thread).
   void Enter(SupervisorState state, std::int64_t babble_poses) override;
@@ -132,8 +128,8 @@ class Activities final : public ActivityRunner {
                                : std::span<const double>();
   }
   const control::ControllerStatus& controller_status() const override { return status_; }
-  bool has_model() const override { return model_ready_.load(std::memory_order_acquire); }
-  bool has_dataset() const override { return dataset_poses_.load(std::memory_order_acquire) > 0; }
+  bool has_model() const override { return store_->has_model(); }
+  bool has_dataset() const override { return store_->has_dataset(); }
   bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                       std::string* error) override;
   void Retune(const control::ControllerTunables& tunables) override {
@@ -147,7 +143,7 @@ class Activities final : public ActivityRunner {
   /// vision at start); the running ones stay.
   void RetuneVision(const app::VisionConfig& vision) { vision_->RetuneVision(vision); }
   /// The file the model at start was loaded from; empty when there was none.
-  const std::string& model_source() const { return model_source_; }
+  const std::string& model_source() const { return store_->model_source(); }
   /// Whether the daemon started with vision (vision.colors): only then can it be reloaded.
   bool has_vision() const { return !config_.vision.colors.empty(); }
 
@@ -161,17 +157,6 @@ class Activities final : public ActivityRunner {
   nlohmann::json Info() const;
 
  private:
-  enum class Training : int { kIdle, kRequested, kRunning, kDone, kFailed };
-  void Train(control::BabblingDataset dataset, std::stop_token stop);
-  void InstallModel(std::unique_ptr<control::ForwardModel> model);
-  /// Service: an adapter for a newly installed model, and the queued observations.
-  void Adapt();
-  /// Service (and the destructor): writes the newest adapter's networks to
-  /// model.adapted_file when they changed since the last write.
-  void SaveAdapted();
-  /// What `train` trains on and the adapter is primed with: `dataset` plus the markers
-  /// located where the eyes saw them not (model.locate_unseen_markers). Returns those added.
-  int AddLocatedMarkers(control::BabblingDataset* dataset) const;
   control::ModeRequest MakeRequest(control::Mode mode);
 
   app::DaemonConfig config_;
@@ -179,8 +164,8 @@ class Activities final : public ActivityRunner {
   hal::StereoCamera* cameras_;
   rt::EventLog* events_;
   std::unique_ptr<control::Controller> controller_;
-  std::unique_ptr<control::Babbler> babbler_;
-  std::unique_ptr<control::DatasetWriter> writer_;  // the Service thread's
+  std::unique_ptr<control::Babbler> babbler_;  // null without a babbling dataset
+  std::unique_ptr<ModelStore> store_;          // destroyed before the controller it feeds
   std::array<double, 7> servo_start_{};
   hal::CameraIntrinsics intrinsics_;  // the eyes' (the controller's model of both)
 
@@ -198,27 +183,6 @@ class Activities final : public ActivityRunner {
   };
   rt::TripleBuffer<ReachGoal> reach_goal_{ReachGoal{}};
   std::string reach_target_text_{"ball"};  // for Info (the socket's thread)
-
-  // Models: every one installed stays alive until the end (the loop may still be using the
-  // previous one for a cycle or two after a swap). The training thread's and the destructor's.
-  mutable std::mutex models_mutex_;  // models_ (training thread ↔ Service; never the loop)
-  std::vector<std::unique_ptr<control::ForwardModel>> models_;
-  std::atomic<bool> model_ready_{false};
-  std::atomic<int> models_installed_{0};
-  std::atomic<double> model_check_rmse_px_{0.0};
-
-  // Online adaptation (model.adapt_online): the Service thread's. One adapter per installed
-  // model, every one kept alive (the loop may post to the previous one for a cycle after a
-  // swap); destroyed before the models they adapt.
-  std::vector<std::unique_ptr<control::ForwardModelAdapter>> adapters_;
-  int adapted_model_{0};                   // models_installed_ when the newest adapter was made
-  control::AdaptationStats adaptation_{};  // a copy for Info, under info_mutex_
-  int models_at_start_{0};                 // installed by the constructor (a file loaded)
-  std::uint64_t adapted_saved_version_{0};  // the networks' version last written
-  std::chrono::steady_clock::time_point adapted_saved_at_{};
-  std::atomic<std::uint64_t> adapted_saves_{0};
-  std::atomic<std::uint64_t> adapted_save_errors_{0};
-  std::string model_source_;  // the file the model at start came from (Info), "" for none
 
   // The loop's.
   control::ControllerStatus status_{};
@@ -244,18 +208,6 @@ class Activities final : public ActivityRunner {
   ActivityEnd CycleShowing(const rt::CycleInfo& cycle);
   /// The servo's request to the pose features `features`, from the servo's start.
   void RequestPoseReach(const std::array<double, control::kNumFeatures>& features);
-
-  // Babbling and training: loop ↔ Service / training thread.
-  std::atomic<std::int64_t> dataset_poses_{0};
-  std::atomic<std::int64_t> next_pose_{0};
-  std::atomic<std::int64_t> poses_written_{0};
-  std::atomic<std::uint64_t> dataset_errors_{0};
-  std::atomic<Training> training_{Training::kIdle};
-  std::jthread training_thread_;
-  mutable std::mutex info_mutex_;  // training_error_, training_report_, adaptation_
-                                   // (never the loop)
-  std::string training_error_;
-  std::string training_report_;
 
   // The vision thread and what it owns (declared last: stopped before the controller whose
   // exchanges it uses goes).
