@@ -127,17 +127,14 @@ void CheckObservation(const Observation& o, const DatasetHeader& header) {
 
 hal::CameraIntrinsics DatasetCamera::ToIntrinsics() const {
   hal::CameraIntrinsics k;
-  k.width = width;
-  k.height = height;
-  k.fx = fx;
-  k.fy = fy;
-  k.cx = cx;
-  k.cy = cy;
+  hal::CopyPinhole(*this, &k);
   return k;
 }
 
 DatasetCamera DatasetCamera::FromIntrinsics(const hal::CameraIntrinsics& k) {
-  return DatasetCamera{k.width, k.height, k.fx, k.fy, k.cx, k.cy};
+  DatasetCamera camera;
+  hal::CopyPinhole(k, &camera);
+  return camera;
 }
 
 std::optional<std::string> DatasetHeader::Difference(const DatasetHeader& other,

@@ -93,14 +93,16 @@ struct HeldJoint {
   double position_rad{0.0};
 };
 
-/// A camera's image size and pinhole intrinsics [px].
+/// A camera's image size and pinhole intrinsics [px]: hal::CameraIntrinsics without its
+/// distortion, with its defaults.
 struct DatasetCamera {
-  int width{320};
-  int height{240};
-  double fx{257.34};
-  double fy{257.34};
-  double cx{160.0};
-  double cy{120.0};
+  static constexpr hal::CameraIntrinsics kDefault{};
+  int width{kDefault.width};
+  int height{kDefault.height};
+  double fx{kDefault.fx};
+  double fy{kDefault.fy};
+  double cx{kDefault.cx};
+  double cy{kDefault.cy};
   friend bool operator==(const DatasetCamera&, const DatasetCamera&) = default;
   hal::CameraIntrinsics ToIntrinsics() const;
   static DatasetCamera FromIntrinsics(const hal::CameraIntrinsics& k);

@@ -244,6 +244,27 @@ std::string_view NameOf(E value) {
   return "?";
 }
 
+namespace internal {
+/// Loads the first `n` elements of the sequence `node` into `(*out)[i]`, each under its index
+/// in the error's key (the list and array codecs).
+template <typename Container>
+void LoadElements(const YAML::Node& node, std::size_t n, Container* out, Context* ctx) {
+  for (std::size_t i = 0; i < n; ++i) {
+    ctx->Push(fmt::format("[{}]", i));
+    Codec<typename Container::value_type>::Load(node[i], &(*out)[i], ctx);
+    ctx->Pop();
+  }
+}
+template <typename Container>
+YAML::Node DumpElements(const Container& value) {
+  YAML::Node node(YAML::NodeType::Sequence);
+  for (const auto& element : value) {
+    node.push_back(Codec<typename Container::value_type>::Dump(element));
+  }
+  return node;
+}
+}  // namespace internal
+
 template <typename T>
   requires internal::IsVector<T>::value
 struct Codec<T> {
@@ -253,17 +274,9 @@ struct Codec<T> {
     if (!node.IsSequence()) ctx->Fail(node, "expected " + TypeName() + ", got " + Describe(node));
     out->clear();
     out->resize(node.size());
-    for (std::size_t i = 0; i < node.size(); ++i) {
-      ctx->Push(fmt::format("[{}]", i));
-      Codec<Element>::Load(node[i], &(*out)[i], ctx);
-      ctx->Pop();
-    }
+    internal::LoadElements(node, node.size(), out, ctx);
   }
-  static YAML::Node Dump(const T& value) {
-    YAML::Node node(YAML::NodeType::Sequence);
-    for (const auto& element : value) node.push_back(Codec<Element>::Dump(element));
-    return node;
-  }
+  static YAML::Node Dump(const T& value) { return internal::DumpElements(value); }
 };
 
 template <typename T>
@@ -278,17 +291,9 @@ struct Codec<T> {
     if (!node.IsSequence() || node.size() != kSize) {
       ctx->Fail(node, "expected " + TypeName() + ", got " + Describe(node));
     }
-    for (std::size_t i = 0; i < kSize; ++i) {
-      ctx->Push(fmt::format("[{}]", i));
-      Codec<Element>::Load(node[i], &(*out)[i], ctx);
-      ctx->Pop();
-    }
+    internal::LoadElements(node, kSize, out, ctx);
   }
-  static YAML::Node Dump(const T& value) {
-    YAML::Node node(YAML::NodeType::Sequence);
-    for (const auto& element : value) node.push_back(Codec<Element>::Dump(element));
-    return node;
-  }
+  static YAML::Node Dump(const T& value) { return internal::DumpElements(value); }
 };
 
 template <typename T>

@@ -26,6 +26,18 @@ struct CameraIntrinsics {
   std::array<double, 5> distortion{};
 };
 
+/// Copies the image size and the pinhole parameters (width, height, fx, fy, cx, cy) between two
+/// types that name them so: CameraIntrinsics, the shm ring's fixed layout, the dataset's header.
+template <typename From, typename To>
+void CopyPinhole(const From& from, To* to) {
+  to->width = from.width;
+  to->height = from.height;
+  to->fx = from.fx;
+  to->fy = from.fy;
+  to->cx = from.cx;
+  to->cy = from.cy;
+}
+
 /// One stereo pair. Images are 8-bit BGR (CV_8UC3).
 struct StereoFrame {
   cv::Mat left;

@@ -19,6 +19,7 @@
 #include "apps/common/reach_session.h"
 #include "apps/common/report.h"
 #include "apps/cubreach/verbs.h"
+#include "control/anfis/model_file.h"
 #include "control/babbling/babbler.h"
 #include "control/dataset.h"
 #include "control/forward_model.h"
@@ -66,15 +67,6 @@ class Progress {
  private:
   std::chrono::steady_clock::time_point start_;
 };
-
-std::string UtcNow() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buffer[32];
-  std::strftime(buffer, sizeof buffer, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buffer;
-}
 
 std::string DefaultOutDir() {
   const std::time_t t = std::time(nullptr);
@@ -264,7 +256,7 @@ int RunDemo(const DemoOptions& opt) {
   json summary;
   summary["format"] = "cubreach-demo-run";
   summary["version"] = 1;
-  summary["created_utc"] = UtcNow();
+  summary["created_utc"] = anfis::UtcNowIso8601();
   summary["quick"] = opt.quick;
 
   // --- configuration

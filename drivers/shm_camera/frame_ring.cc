@@ -1,5 +1,7 @@
 #include "drivers/shm_camera/frame_ring.h"
 
+#include <iterator>
+
 #include <fmt/format.h>
 
 namespace cubreach::shm_camera {
@@ -49,28 +51,24 @@ std::optional<std::string> CheckHeader(const RingHeader& h, std::uint64_t mapped
   return std::nullopt;
 }
 
+namespace {
+// The ring's intrinsics and the HAL's have the same fields (the ring's are of fixed layout).
+template <typename To, typename From>
+To CopyIntrinsics(const From& from) {
+  To to{};
+  hal::CopyPinhole(from, &to);
+  static_assert(sizeof(from.distortion) == sizeof(to.distortion));
+  for (std::size_t i = 0; i < std::size(to.distortion); ++i) to.distortion[i] = from.distortion[i];
+  return to;
+}
+}  // namespace
+
 hal::CameraIntrinsics FromRing(const RingIntrinsics& r) {
-  hal::CameraIntrinsics c;
-  c.width = r.width;
-  c.height = r.height;
-  c.fx = r.fx;
-  c.fy = r.fy;
-  c.cx = r.cx;
-  c.cy = r.cy;
-  for (std::size_t i = 0; i < c.distortion.size(); ++i) c.distortion[i] = r.distortion[i];
-  return c;
+  return CopyIntrinsics<hal::CameraIntrinsics>(r);
 }
 
 RingIntrinsics ToRing(const hal::CameraIntrinsics& c) {
-  RingIntrinsics r{};
-  r.width = c.width;
-  r.height = c.height;
-  r.fx = c.fx;
-  r.fy = c.fy;
-  r.cx = c.cx;
-  r.cy = c.cy;
-  for (std::size_t i = 0; i < c.distortion.size(); ++i) r.distortion[i] = c.distortion[i];
-  return r;
+  return CopyIntrinsics<RingIntrinsics>(c);
 }
 
 RingGeometry GeometryOf(const RingHeader& h) {
