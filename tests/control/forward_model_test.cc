@@ -684,6 +684,70 @@ std::vector<std::string> LearnSceneColours(sim::Simulation* simulation, hal::Rob
   return names;
 }
 
+// The model's error where it matters, computed without the trainer: the arm is driven to fresh
+// poses (uniform in the babbling box, a seed of their own, none of them babbled) and the
+// model's prediction from the encoders is compared with the simulator's true projection of
+// each marker (its physics pose through the eyes' cameras), in every eye that sees it.
+struct TrueError {
+  std::array<double, kFeaturesPerMarker> rmse_px{};
+  double max_px{0.0};
+  int samples{0};  ///< (marker, eye) pairs compared
+};
+
+TrueError TrueErrorOnFreshPoses(sim::Simulation* simulation, hal::Robot* robot,
+                                hal::JointGroup* arm, const Babbler& babbler, FeatureModel* model,
+                                int num_poses) {
+  sim::World& world = simulation->world();
+  sim::GroundTruth truth = world.MakeGroundTruth();
+  hal::JointState state;
+  state.Resize(arm->num_joints());
+  std::mt19937_64 rng(20261224);
+  std::array<double, kFeaturesPerMarker> sum2{};
+  std::array<int, kFeaturesPerMarker> count{};
+  TrueError result;
+  for (int pose = 0; pose < num_poses; ++pose) {
+    std::array<double, 7> target{};
+    for (int j = 0; j < kNumModelJoints; ++j) {
+      target[Sz(j)] = std::uniform_real_distribution<double>(babbler.box_min()(j),
+                                                             babbler.box_max()(j))(rng);
+    }
+    target[6] = babbler.wrist_yaw();
+    arm->WritePositions(target);
+    // Until every joint is still (as the babbler waits before a capture), at most 3 s.
+    for (int t = 0, still = 0; t < 3000 && still < 100; ++t) {
+      robot->Step(1'000'000);
+      arm->Read(&state);
+      double fastest = 0.0;
+      for (double v : state.velocity) fastest = std::max(fastest, std::abs(v));
+      still = t > 50 && fastest < 0.2 * kDeg ? still + 1 : 0;
+    }
+    arm->Read(&state);
+    JointVector q;
+    for (int j = 0; j < kNumModelJoints; ++j) q(j) = state.position[Sz(j)];
+    FeatureVector predicted;
+    model->Predict(q, &predicted, nullptr);
+    world.ComputeGroundTruth(&truth);
+    for (int m = 0; m < kNumMarkers; ++m) {
+      for (int e = 0; e < 2; ++e) {
+        const sim::MarkerTruth& marker = truth.markers[Sz(m)];
+        if (!marker.visible(e == 0 ? hal::Eye::kLeft : hal::Eye::kRight)) continue;
+        const double du = predicted(FeatureIndex(m, 2 * e)) - marker.uv[Sz(e)].x();
+        const double dv = predicted(FeatureIndex(m, 2 * e + 1)) - marker.uv[Sz(e)].y();
+        sum2[Sz(2 * e)] += du * du;
+        sum2[Sz(2 * e + 1)] += dv * dv;
+        ++count[Sz(2 * e)];
+        ++count[Sz(2 * e + 1)];
+        result.max_px = std::max({result.max_px, std::abs(du), std::abs(dv)});
+        ++result.samples;
+      }
+    }
+  }
+  for (std::size_t f = 0; f < sum2.size(); ++f) {
+    result.rmse_px[f] = count[f] > 0 ? std::sqrt(sum2[f] / count[f]) : std::nan("");
+  }
+  return result;
+}
+
 TEST_F(TempDir, SimulatorBabblingLearnsASubPixelModel) {
   const int num_poses = SimPoses();
   const auto t0 = std::chrono::steady_clock::now();
@@ -827,6 +891,20 @@ TEST_F(TempDir, SimulatorBabblingLearnsASubPixelModel) {
   SaveForwardModel(dir_ / "model.json", bundle);
   auto model = ForwardModel::Load(dir_ / "model.json");
   EXPECT_EQ(model->bundle().report.outputs[2].check_rmse_px, bundle.report.outputs[2].check_rmse_px);
+
+  // The claim itself, not the trainer's figure: the loaded model against the simulator's truth.
+  const int fresh_poses = 100;
+  const TrueError truth = TrueErrorOnFreshPoses(simulation.get(), robot.get(), arm, *babbler,
+                                                model.get(), fresh_poses);
+  std::cout << fmt::format(
+      "true error on {} fresh poses ({} marker views): RMSE u_L {:.2f} v_L {:.2f} u_R {:.2f} "
+      "v_R {:.2f} px, largest {:.2f} px\n",
+      fresh_poses, truth.samples, truth.rmse_px[0], truth.rmse_px[1], truth.rmse_px[2],
+      truth.rmse_px[3], truth.max_px);
+  EXPECT_GT(truth.samples, fresh_poses * 2 * 3) << "fewer than three markers per eye and pose seen";
+  for (int f = 0; f < kFeaturesPerMarker; ++f) {
+    EXPECT_LT(truth.rmse_px[Sz(f)], floor_px) << bundle.report.outputs[Sz(f)].name;
+  }
 }
 
 }  // namespace
