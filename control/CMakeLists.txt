@@ -47,6 +47,7 @@ set(CUBREACH_CONTROL_REACHING_SOURCES
   servo/image_servo.cc
   servo/broyden.cc
   servo/reach_target.cc
+  servo/reach_prediction.cc
   estimator.cc
   controller.cc
   controller_cycle.cc

@@ -5,17 +5,20 @@
 
 #include <cmath>
 #include <numbers>
+#include <string>
 #include <random>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "control/oracle_model.h"
 #include "control/safety/setpoint_limiter.h"
 #include "control/servo/broyden.h"
 #include "control/servo/image_servo.h"
+#include "control/servo/reach_prediction.h"
 #include "control/servo/reach_target.h"
 #include "kinematics/icub.h"
 #include "sim/scenario.h"
@@ -24,6 +27,7 @@ namespace cubreach::control {
 namespace {
 
 namespace kin = cubreach::kinematics;
+using ::testing::HasSubstr;
 constexpr double kDeg = std::numbers::pi / 180.0;
 
 // The babbling box of the demo (q0 … q5) [deg].
@@ -204,6 +208,49 @@ TEST(ImageServo, ReportsUnreachableTargetsAndNeverCrossesLimits) {
     // The limiter's speed limit held (60 deg/s by default) whatever the servo asked.
     EXPECT_LE(run.worst_speed, 60.0 * kDeg + 1e-9);
   }
+}
+
+// The rollout on the model converges where the servo does, to a posture that really reaches
+// the target (checked on the model, not by the rollout's own error), and refuses a target no
+// posture in the box reaches, naming the joints held at its edges.
+TEST(ReachPrediction, ConvergesWhereTheServoDoesAndRefusesWhatTheBoxCannotReach) {
+  OracleModel model(kin::IcubKinematics{}, DefaultOracle());
+  const JointVector lo = Deg(kBoxMin), hi = Deg(kBoxMax);
+  const std::vector<std::string> names{"q0", "q1", "q2", "q3", "q4", "q5"};
+  for (const Scenario& s : kScenarios) {
+    FeatureVector goal;
+    model.Predict(Deg(s.goal), &goal, nullptr);
+    const ServoTarget target = ServoTarget::Point(0, goal.segment<4>(0));
+    const ReachPrediction p = PredictReach(&model, {}, lo, hi, Deg(s.start), target);
+    EXPECT_EQ(p.status, ServoStatus::kConverged);
+    EXPECT_TRUE(p.reachable);
+    FeatureVector at_end;
+    model.Predict(p.q_final, &at_end, nullptr);
+    EXPECT_LT((at_end.segment<2>(0) - goal.segment<2>(0)).norm(), ServoConfig{}.converged_px);
+    EXPECT_LT((at_end.segment<2>(2) - goal.segment<2>(2)).norm(), ServoConfig{}.converged_px);
+    EXPECT_TRUE(((p.q_final - lo).array() >= -1e-12).all() && ((hi - p.q_final).array() >= -1e-12).all());
+    EXPECT_GE(p.motion_rad, (p.q_final - Deg(s.start)).cwiseAbs().sum() - 1e-9);
+    EXPECT_GT(p.steps, 0);
+    EXPECT_THAT(DescribeReachPrediction(p, names), HasSubstr("converges"));
+    // The servo on the (simulated) arm converges too.
+    EXPECT_EQ(RunServo(&model, target, Deg(s.start), {}).status, ServoStatus::kConverged);
+  }
+  FeatureVector far;
+  model.Predict(Deg({-10, 80, 70, 20, 40, 20}), &far, nullptr);
+  const ServoTarget outside = ServoTarget::Point(0, far.segment<4>(0));
+  const ReachPrediction p = PredictReach(&model, {}, lo, hi, Deg(kScenarios[0].start), outside);
+  EXPECT_FALSE(p.reachable);
+  EXPECT_TRUE(p.status == ServoStatus::kOutOfReach || p.status == ServoStatus::kNoProgress)
+      << ToString(p.status);
+  EXPECT_GT(p.error_px, ReachPredictionOptions{}.unreachable_px);
+  EXPECT_NE(p.limited_joints, 0u);
+  const std::string why = DescribeReachPrediction(p, names);
+  EXPECT_THAT(why, HasSubstr("stalls"));
+  EXPECT_THAT(why, HasSubstr("at the edge of the model's box"));
+  // A shortfall within unreachable_px is tried: the bound decides, not the status alone.
+  ReachPredictionOptions lenient;
+  lenient.unreachable_px = p.error_px + 1.0;
+  EXPECT_TRUE(PredictReach(&model, {}, lo, hi, Deg(kScenarios[0].start), outside, lenient).reachable);
 }
 
 TEST(ImageServo, RetuneChangesTheGainsOfARunningTaskWithoutRestartingIt) {
