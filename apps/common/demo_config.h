@@ -53,7 +53,9 @@ struct DemoConfig {
   /// full/quick below).
   config::Section babbling{};
   StageSizes full{};
-  StageSizes quick{250, {0.35, 8, 0.2, 40, 1}};
+  // 400 poses with the trainer's own recipe (radius 0.85, 40 epochs) reach the scenario's ball in
+  // about 50 s; 250 with 8 epochs (held-out 2.1 px) stopped 12 mm short.
+  StageSizes quick{400, {0.85, 40, 0.2, 60, 1}};
   control::ControllerConfig controller{};
   /// Where the arm waits while the head looks for the ball (board order [deg]).
   std::array<double, 7> home_deg{-50.0, 35.0, 30.0, 70.0, -10.0, -20.0, 0.0};

@@ -448,11 +448,50 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
   r.p_WorldBallEstimate = ToArray(kinematics.X_WorldRoot() * p_RootBall);
   r.triangulation_error_m = (p_RootBall - p_RootBallTrue).norm();
 
+  const std::array<double, 7> servo_start = options.servo_start.value_or(home);
+  if (options.predict && controller.model() != nullptr) {
+    // The lock-step rig runs the controller on this thread: the model is free between steps.
+    const Eigen::Vector3d approach_World(config.ball_target.approach_world[0],
+                                         config.ball_target.approach_world[1],
+                                         config.ball_target.approach_world[2]);
+    const control::BallTarget bt = control::MakeBallTarget(
+        controller.fixed_rig(), p_RootBall, kinematics.X_RootWorld().linear() * approach_World,
+        config.ball_target);
+    if (bt.valid) {
+      control::JointVector q_start;
+      for (int j = 0; j < control::kNumModelJoints; ++j)
+        q_start(j) = servo_start[static_cast<std::size_t>(j)];
+      r.prediction =
+          control::PredictReach(controller.model(), config.servo, controller.arm_box_min(),
+                                controller.arm_box_max(), q_start, bt.servo, options.prediction);
+      if (!r.prediction->reachable) {
+        const auto& names = rig.robot().joint_group(hal::kRightArm)->joint_names();
+        r.refused = "unreachable: " +
+                    control::DescribeReachPrediction(*r.prediction, {names.begin(), names.end()});
+        r.outcome = control::Outcome::kServoFailed;
+        r.servo = r.prediction->status;
+        r.image_error_px = r.prediction->error_px;
+        r.steps = 0;
+        r.time_s = 0.0;
+        const sim::GroundTruth truth = rig.simulation().Truth();
+        r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
+        r.hand_target_distance_m = kNaN;
+        r.true_image_error_px = kNaN;
+        if (options.pictures) {
+          r.start =
+              TakePictures(rig.simulation(), rig.last_frame(), rig.last_detections(), nullptr);
+          r.end = r.start;
+        }
+        return r;
+      }
+    }
+  }
+
   control::ModeRequest reach;
   reach.mode = control::Mode::kReach;
   reach.reach = control::ReachKind::kBall;
   reach.has_arm_target = true;
-  reach.arm_target = options.servo_start.value_or(home);
+  reach.arm_target = servo_start;
   reach.has_ball = true;
   reach.p_RootBall = ToArray(p_RootBall);
   rig.StartRecording();

@@ -27,6 +27,7 @@
 #include "control/controller.h"
 #include "control/controller_cycle.h"
 #include "control/oracle_model.h"
+#include "control/servo/reach_prediction.h"
 #include "sim/sim_robot.h"
 #include "sim/simulation.h"
 #include "vision/color_database.h"
@@ -183,6 +184,10 @@ struct ReachOptions {
   /// up to this many attempts in all: the model has adapted to what the eyes saw during the
   /// attempt (D3.5's follow-up updated its model after each attempt).
   int attempts{1};
+  /// Before the arm moves, the servo is rolled out on the model (control/servo/reach_prediction.h):
+  /// a ball the model knows no posture for is refused with the reason, never chased.
+  bool predict{true};
+  control::ReachPredictionOptions prediction{};
 };
 
 /// What one reach did, measured against the simulator's ground truth.
@@ -206,6 +211,10 @@ struct ReachResult {
   std::int64_t steps{-1};
   double time_s{-1.0};  ///< simulated servo time to convergence (or of the whole servo), summed
   int attempts{0};      ///< servo attempts made
+  /// The model's rollout before the reach (ReachOptions::predict, a model set).
+  std::optional<control::ReachPrediction> prediction;
+  /// Not empty: the reach was refused before the arm moved, and why.
+  std::string refused;
   std::array<double, control::kNumFeatures> target{};
   std::vector<control::TelemetryRecord> telemetry;  ///< during the reach
   std::vector<FrameTruth> frame_truth;

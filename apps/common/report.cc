@@ -228,7 +228,8 @@ std::string PathsScript(const std::string& data, int width, int height,
       const int cu = Col(fmt::format("m{}_{}_u_est", m, eye)),
                 cv = Col(fmt::format("m{}_{}_v_est", m, eye));
       const int tu = Col(fmt::format("m{}_{}_u_target", m, eye)),
-                tv = Col(fmt::format("m{}_{}_v_target", m, eye));
+                tv = Col(fmt::format("m{}_{}_v_target", m, eye)),
+                tw = Col(fmt::format("m{}_{}_weight", m, eye));
       const std::string name = m < static_cast<int>(names.size())
                                    ? names[static_cast<std::size_t>(m)]
                                    : fmt::format("marker {}", m);
@@ -241,9 +242,12 @@ std::string PathsScript(const std::string& data, int width, int height,
       s += fmt::format(
           "'< tail -n 1 {}' using {}:{} with points pt 7 ps 1.0 lc rgb '#009900' notitle, \\\n  ",
           data, cu, cv);
+      // A marker the task does not control (weight 0) has no target: no cross at (0, 0).
       s += fmt::format(
-          "'< tail -n 1 {}' using {}:{} with points pt 2 ps 2.0 lw 2 lc rgb '#0033cc' {}{}", data,
-          tu, tv, m == 0 ? "title 'targets'" : "notitle", m + 1 < kNumMarkers ? ", \\\n  " : "\n");
+          "'< tail -n 1 {}' using (${} > 0 ? ${} : 1/0):{} with points pt 2 ps 2.0 lw 2 lc rgb "
+          "'#0033cc' {}{}",
+          data, tw, tu, tv, m == 0 ? "title 'targets'" : "notitle",
+          m + 1 < kNumMarkers ? ", \\\n  " : "\n");
     }
   }
   s += "unset multiplot\n";
@@ -396,7 +400,10 @@ std::string SummaryMarkdown(const json& summary) {
     for (const auto& r : summary["reaches"]) {
       md += fmt::format(
           "| {} | {} ({}) | {} | {} / {} | {} | {} | {} | {} | {} |\n", r.value("index", 0),
-          r.value("success", false) ? "reached" : "FAILED", r.value("servo", "?"),
+          r.value("success", false) ? "reached"
+          : r.contains("refused")   ? "UNREACHABLE"
+                                    : "FAILED",
+          r.contains("refused") ? "predicted, not attempted" : r.value("servo", "?"),
           Fmt(r, "triangulation_error_mm", "{:.1f}"), Fmt(r, "image_error_px", "{:.2f}"),
           Fmt(r, "true_image_error_px", "{:.2f}"), Fmt(r, "hand_target_distance_mm", "{:.1f}"),
           Fmt(r, "hand_ball_distance_mm", "{:.1f}"), Fmt(r, "ball_displacement_mm", "{:.1f}"),
@@ -427,6 +434,11 @@ ReportFiles WriteReport(const fs::path& run_dir) {
     const int index = r.value("index", 0);
     const std::string tag = fmt::format("reach-{:02d}", index);
     const fs::path data = run_dir / "data" / (tag + ".tsv");
+    if (r.contains("refused")) {
+      md += fmt::format("### Reach {}\n\nNot attempted, {}.\n\n", index,
+                        r["refused"].get<std::string>());
+      continue;
+    }
     if (!fs::exists(data)) {
       files.warnings.push_back(
           fmt::format("{} is missing: no plots for reach {}", data.string(), index));

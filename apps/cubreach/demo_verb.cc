@@ -247,6 +247,14 @@ json ReachJson(const demo::ReachResult& r, const json& pictures) {
   j["steps"] = r.steps;
   j["attempts"] = r.attempts;
   j["time_s"] = r.time_s;
+  if (r.prediction) {
+    j["prediction"] = {{"status", control::ToString(r.prediction->status)},
+                       {"reachable", r.prediction->reachable},
+                       {"error_px", r.prediction->error_px},
+                       {"motion_rad", r.prediction->motion_rad},
+                       {"time_s", r.prediction->time_s}};
+  }
+  if (!r.refused.empty()) j["refused"] = r.refused;
   if (!pictures.is_null()) j["pictures"] = pictures;
   return j;
 }
@@ -385,7 +393,9 @@ int RunDemo(const DemoOptions& opt) {
     const Eigen::Vector3d ball_home = simulation->world().BallPosition();
     const bool ball_parked = demo::PutBallAside(simulation->world());
     summary["babbling"] = Babble(rig, babbler, writer, sizes.babble_poses, progress);
-    if (ball_parked && !simulation->world().SetBallPosition(ball_home)) {
+    // The last pose may hold the hand where the ball was: the arm goes home first.
+    if (ball_parked &&
+        !demo::PlaceBall(rig, home, demo::ReachOptions{}.home_timeout_s, ball_home)) {
       throw std::runtime_error("the ball cannot be put back where it was before babbling");
     }
     dataset = writer.dataset();
@@ -471,8 +481,12 @@ int RunDemo(const DemoOptions& opt) {
         }
       }
     }
-    report::WriteReachTelemetry(run_dir, i, r.telemetry);
     summary["reaches"].push_back(ReachJson(r, pictures));
+    if (!r.refused.empty()) {
+      progress.Say("reach {}/{}: not attempted — {}", i, cfg.targets, r.refused);
+      continue;
+    }
+    report::WriteReachTelemetry(run_dir, i, r.telemetry);
     if (r.success) ++succeeded;
     progress.Say(
         "reach {}/{}: {} — {} after {:.2f} s ({} steps{}), image error {:.2f} px (truth {:.2f}), "

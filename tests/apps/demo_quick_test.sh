@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
 # `cubreach demo --quick` end to end on the simulator: colours, babbling, training, gaze,
-# reaching and the report. Checks what the run must leave behind, the exit status contract
-# (0 = every reach succeeded, 1 = a reach failed and the report says so, anything else is an
-# error), and that a second run into the same folder resumes the babbling instead of redoing it.
-# Whether the reach succeeds is the summary's all_succeeded; it is printed, not asserted here
-# (see the closing note of issue 7: the quick reach does not converge yet).
+# reaching and the report. Checks what the run must leave behind, that its one reach succeeds
+# (exit 0 and all_succeeded) within the time the quick run is for, that the paths plot draws
+# no target for a marker the task does not control, and that a second run into the same
+# folder resumes the babbling instead of redoing it.
 set -uo pipefail
 cubreach=$1
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fail() { echo "demo_quick_test: $*" >&2; exit 1; }
 
+start=$SECONDS
 "$cubreach" demo --quick --json --out "$tmp/run" > "$tmp/summary.out" 2> "$tmp/progress.log"
 status=$?
-[[ $status -eq 0 || $status -eq 1 ]] || fail "exit status $status: $(tail -5 "$tmp/progress.log")"
+wall=$((SECONDS - start))
+[[ $status -eq 0 ]] || fail "exit status $status (0 = the reach succeeded): $(tail -5 "$tmp/progress.log")"
+grep -q '"all_succeeded": true' "$tmp/summary.out" || fail "exit 0 but not every reach succeeded"
+# The issue's bound is 2 minutes; alone the run takes about 50 s. Beside the rest of the suite
+# (ctest -j2 on two cores) it may take twice that, so only a run past 240 s fails.
+((wall <= 240)) || fail "the quick demo took ${wall} s"
 for f in report.md summary.json model.json babble.dat colors.yaml; do
   [[ -s "$tmp/run/$f" ]] || fail "no $f in the run folder"
 done
@@ -21,17 +26,46 @@ pngs=$(ls "$tmp/run/plots/"*.png 2>/dev/null | wc -l)
 ((pngs >= 6)) || fail "only $pngs plots"
 ls "$tmp/run/pictures/"reach-01-end-left.png >/dev/null || fail "no end-pose picture"
 grep -q '"all_succeeded"' "$tmp/summary.out" || fail "--json printed no summary"
-grep -q "babbling: 250 poses in the box" "$tmp/progress.log" || fail "no babbling progress shown"
-if [[ $status -eq 0 ]]; then
-  grep -q '"all_succeeded": true' "$tmp/summary.out" || fail "exit 0 but not every reach succeeded"
-else
-  grep -q '"all_succeeded": false' "$tmp/summary.out" || fail "exit 1 but every reach succeeded"
-fi
-echo "demo_quick_test: exit $status, $(grep -o '"succeeded": [0-9]*' "$tmp/summary.out" | head -1)"
+grep -q "babbling: 400 poses in the box" "$tmp/progress.log" || fail "no babbling progress shown"
+
+# The paths plot replayed into a table: every point it draws, and none of them at (0, 0) (a
+# marker the task does not control has weight 0 and target 0 in the telemetry).
+(cd "$tmp/run/plots" && gnuplot -e "set terminal unknown; set table '$tmp/paths.table'" \
+  reach-01-paths.gp) 2> /dev/null || fail "gnuplot cannot replay reach-01-paths.gp"
+grep -q '^# Curve title: "targets"' "$tmp/paths.table" || fail "the paths plot has no targets"
+at_origin=$(awk '$3 == "i" && $1 + 0 == 0 && $2 + 0 == 0' "$tmp/paths.table" | wc -l)
+((at_origin == 0)) || fail "the paths plot draws $at_origin points at (0, 0)"
+echo "demo_quick_test: exit $status in ${wall} s, $(grep -o '"succeeded": [0-9]*' "$tmp/summary.out" | head -1)"
+
+# A ball 10 cm to the left of the scenario's, outside the learnt box: refused before the arm
+# moves, with the reason, and the hand (simulator truth) stays where it waited. The exact
+# kinematics (--oracle) find no posture in the box either, so the refusal is not the model's
+# error.
+printf 'name: ball-out-of-the-box\nball: {colour: red, radius: 0.04, position: [0.25, 0.0, 0.59]}\n' \
+  > "$tmp/far-ball.yaml"
+printf 'scenario: %s\n' "$tmp/far-ball.yaml" > "$tmp/far-demo.yaml"
+for model in "--model $tmp/run/model.json" --oracle; do
+  # shellcheck disable=SC2086  # the model option is two words or one
+  "$cubreach" demo --quick --config "$tmp/far-demo.yaml" $model --json --out "$tmp/far" \
+    > "$tmp/far.json" 2> "$tmp/far.log"
+  status=$?
+  [[ $status -eq 1 ]] || fail "far ball ($model): exit status $status, not 1: $(tail -3 "$tmp/far.log")"
+  grep -q "reach 1/1: not attempted — unreachable: the model's servo stalls" "$tmp/far.log" ||
+    fail "far ball ($model) not refused: $(grep 'reach 1' "$tmp/far.log")"
+  # One reach in the summary: its fields, as `--json` prints them (one per line).
+  value() { grep -o "\"$1\": [^,]*" "$tmp/far.json" | head -1 | cut -d' ' -f2; }
+  [[ $(value steps) == 0 && $(value success) == false && $(value reachable) == false ]] ||
+    fail "far ball ($model): steps $(value steps), success $(value success), reachable $(value reachable)"
+  grep -q '"refused": "unreachable' "$tmp/far.json" || fail "far ball ($model): no reason in the summary"
+  awk -v e="$(value error_px)" -v d="$(value hand_ball_distance_mm)" 'BEGIN { exit !(e > 10 && d > 150) }' ||
+    fail "far ball ($model): predicted $(value error_px) px short, the hand $(value hand_ball_distance_mm) mm from the ball"
+  rm -rf "$tmp/far"
+done
+echo "demo_quick_test: the out-of-the-box ball is refused, by the learnt model and by the exact kinematics"
 
 # Again into the same folder: the dataset is complete, so babbling is resumed, not redone.
 "$cubreach" demo --quick --out "$tmp/run" > /dev/null 2> "$tmp/again.log"
 status=$?
-[[ $status -eq 0 || $status -eq 1 ]] || fail "second run: exit status $status: $(tail -5 "$tmp/again.log")"
-grep -q "250 poses already in" "$tmp/again.log" || fail "second run did not resume: $(head -5 "$tmp/again.log")"
+[[ $status -eq 0 ]] || fail "second run: exit status $status: $(tail -5 "$tmp/again.log")"
+grep -q "400 poses already in" "$tmp/again.log" || fail "second run did not resume: $(head -5 "$tmp/again.log")"
 echo "demo_quick_test: ok"
