@@ -1,7 +1,9 @@
 // Inference speed: our RT path against fuzzylite 6.0's Engine::process() on the same engines
 // (our exported .fis, imported by fuzzylite's FisImporter, machEps 0), side by side in one run.
 // Shapes: Mackey–Glass (4 inputs, 2 gbell MFs each, 16 rules: Jang's trained model) and the
-// forward model (9 inputs, 30 gauss rules, genfis2 shape).
+// forward model (9 inputs, gauss rules, genfis2 shape) at 30 rules (the box's models have 17-60)
+// and at the sizes a model over a larger workspace may need (60-480), with the cost of the
+// cycle's 20 evaluations with the six joint gradients against the 1 kHz cycle.
 
 #include <cstdio>
 #include <filesystem>
@@ -18,12 +20,12 @@
 namespace cubreach::anfis {
 namespace {
 
-Model ForwardModelShape(std::mt19937_64& rng) {
+Model ForwardModelShape(int num_rules, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   ModelSpec spec;
   for (int j = 0; j < 9; ++j) {
     InputVariable in{"x" + std::to_string(j + 1), -1.0, 1.0, {}};
-    for (int i = 0; i < 30; ++i) {
+    for (int i = 0; i < num_rules; ++i) {
       in.mfs.push_back({"in" + std::to_string(j + 1) + "mf" + std::to_string(i + 1),
                         MfType::kGauss,
                         {0.5 / std::sqrt(8.0) * 2.0, u(rng)}});
@@ -31,7 +33,7 @@ Model ForwardModelShape(std::mt19937_64& rng) {
     spec.inputs.push_back(in);
   }
   spec.output = {"y", -1, 1};
-  for (int i = 0; i < 30; ++i) {
+  for (int i = 0; i < num_rules; ++i) {
     Rule r;
     r.antecedent.assign(9, i);
     for (int p = 0; p < 10; ++p) r.consequent.push_back(u(rng));
@@ -136,7 +138,9 @@ int main() {
   const Model mg =
       ReadFis(std::filesystem::path(CUBREACH_SOURCE_DIR) / "tests/data/anfis/jang-mg-trained.fis");
   Run("Mackey-Glass shape (Jang's trained model)", mg, rng);
-  Run("forward-model shape (genfis2-like, random)", ForwardModelShape(rng), rng);
+  for (int rules : {30, 60, 120, 240, 480}) {
+    Run("forward-model shape (genfis2-like, random)", ForwardModelShape(rules, rng), rng);
+  }
   std::printf(
       "\nAnchor from the reference: ~5 us (2.9-4.9 us measured) per fuzzylite process() on the "
       "16-rule engine.\n");
