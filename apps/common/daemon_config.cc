@@ -257,6 +257,11 @@ void Schema<app::ActivityConfig>::Describe(Fields<app::ActivityConfig>* f) {
          Range{0.1, 3600.0});
   f->Add("servo_from_box_centre", &A::servo_from_box_centre,
          "Send the arm to the servo box's centre while tracking and before servoing");
+  f->Add("predict_reach", &A::predict_reach,
+         "Refuse a ball reach that the servo rolled out on the model does not reach");
+  f->Add("unreachable_px", &A::unreachable_px,
+         "The rollout is refused when it stalls this far short of the target [px]",
+         Range{0.1, 1000.0});
   f->Add("targets_dir", &A::targets_dir,
          "The only folder `reach pose FILE` reads from (FILE relative to it or inside it; "
          "regular files, no links followed)");

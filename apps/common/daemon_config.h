@@ -85,6 +85,11 @@ struct ActivityConfig {
   /// A reach first sends the arm to the centre of the servo's box (where the model was
   /// babbled) and servoes from there; false: from where the arm is.
   bool servo_from_box_centre{true};
+  /// `reach` (the ball) first rolls the servo out on the model (control/servo/reach_prediction.h)
+  /// and refuses, with the reason, a ball the model knows no posture for.
+  bool predict_reach{true};
+  /// ... when the rollout stalls this far short of the ball's target [px].
+  double unreachable_px{10.0};
   /// `reach pose FILE` reads FILE only beneath this folder (a name relative to it, or an
   /// absolute path inside it), a regular file of at most kMaxPoseFileBytes, no link followed:
   /// a request never makes the daemon read anything else (docs/daemon.md, the socket's rules).

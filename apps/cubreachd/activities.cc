@@ -9,6 +9,7 @@
 
 #include "apps/cubreachd/reach_target.h"
 #include "control/forward_model.h"
+#include "control/servo/reach_prediction.h"
 #include "sim/sim_robot.h"
 #include "vision/pipeline.h"
 
@@ -122,8 +123,9 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
   controller.marker_objects = {1, 2, 3, 4, 5};
   intrinsics_ =
       cameras_ != nullptr ? cameras_->intrinsics(hal::Eye::kLeft) : hal::CameraIntrinsics{};
-  controller_ = std::make_unique<control::Controller>(controller, KinematicsOf(*robot_),
-                                                      intrinsics_, arm, head, torso);
+  kinematics_ = KinematicsOf(*robot_);
+  controller_ =
+      std::make_unique<control::Controller>(controller, kinematics_, intrinsics_, arm, head, torso);
   vision_ = std::make_unique<VisionWorker>(config.vision, std::move(pipeline), cameras_, events_,
                                            controller_->detections(), controller_->hints(),
                                            controller.marker_objects);
@@ -447,10 +449,39 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
   return true;
 }
 
+bool Activities::PredictBallReach(const control::ControllerStatus& status,
+                                  const control::ServoConfig& servo, std::string* why) {
+  if (!config_.activities.predict_reach || !status.ball_known) return true;
+  const std::unique_ptr<control::ForwardModel> model = store_->PlanningCopy();
+  if (model == nullptr) return true;
+  // What the loop's controller will aim at (Controller: the ball task's target), from the
+  // parts of it that never change after construction.
+  const control::BallTargetConfig& ball = controller_->config().ball_target;
+  const Eigen::Vector3d approach_World(ball.approach_world[0], ball.approach_world[1],
+                                       ball.approach_world[2]);
+  const control::BallTarget target =
+      control::MakeBallTarget(controller_->fixed_rig(), Eigen::Vector3d(status.p_RootBall.data()),
+                              kinematics_.X_RootWorld().linear() * approach_World, ball);
+  if (!target.valid) return true;  // the reach fails with its own reason
+  const std::array<double, 7>& start =
+      config_.activities.servo_from_box_centre ? servo_start_ : status.arm;
+  control::ReachPredictionOptions options;
+  options.unreachable_px = config_.activities.unreachable_px;
+  const control::ReachPrediction p = control::PredictReach(
+      model.get(), servo, controller_->arm_box_min(), controller_->arm_box_max(),
+      Eigen::Map<const control::JointVector>(start.data()), target.servo, options);
+  const auto names = robot_->joint_group(hal::kRightArm)->joint_names();
+  last_prediction_ = control::DescribeReachPrediction(p, {names.begin(), names.end()});
+  if (p.reachable) return true;
+  *why = "unreachable: " + last_prediction_;
+  return false;
+}
+
 nlohmann::json Activities::Info() const {
   nlohmann::json info = store_->Info();
   const VisionStats vision = vision_->Stats();
   info["reach_target"] = reach_target_text_;
+  if (!last_prediction_.empty()) info["last_reach_prediction"] = last_prediction_;
   info["cameras"] = cameras_ != nullptr ? config_.cameras.backend : "none";
   info["vision"] = {{"running", vision.running},
                     {"colors", vision.colors},

@@ -83,6 +83,16 @@ class ActivityRunner {
   /// file cannot be used.
   virtual bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                               std::string* error) = 0;
+  /// Before a ball reach (the socket's thread): the servo rolled out on a copy of the model
+  /// towards the ball `status` has triangulated, with the servo's `servo` settings
+  /// (control/servo/reach_prediction.h). False, with the reason in `*why`, when the model
+  /// knows no posture that reaches it; true when it does, or when there is nothing to predict
+  /// with (no model or no ball yet, activities.predict_reach off: the reach itself decides).
+  virtual bool PredictBallReach(const control::ControllerStatus& status,
+                                const control::ServoConfig& servo, std::string* why) {
+    (void)status, (void)servo, (void)why;
+    return true;
+  }
   /// A reload's controller tunables, between two cycles on the loop's thread (already
   /// validated: control::Controller::Validate). Real-time safe. The reloaded `limits` reach the
   /// arm's and the head's commands through the daemon cycle's limiters (one per group).
@@ -132,6 +142,8 @@ class Activities final : public ActivityRunner {
   bool has_dataset() const override { return store_->has_dataset(); }
   bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
                       std::string* error) override;
+  bool PredictBallReach(const control::ControllerStatus& status, const control::ServoConfig& servo,
+                        std::string* why) override;
   void Retune(const control::ControllerTunables& tunables) override {
     controller_->Retune(tunables);
   }
@@ -167,7 +179,9 @@ class Activities final : public ActivityRunner {
   std::unique_ptr<control::Babbler> babbler_;  // null without a babbling dataset
   std::unique_ptr<ModelStore> store_;          // destroyed before the controller it feeds
   std::array<double, 7> servo_start_{};
-  hal::CameraIntrinsics intrinsics_;  // the eyes' (the controller's model of both)
+  hal::CameraIntrinsics intrinsics_;       // the eyes' (the controller's model of both)
+  kinematics::IcubKinematics kinematics_;  // the controller's (the root frame's placement)
+  std::string last_prediction_;  // the last ball reach's rollout, for Info (socket's thread)
 
   // The next reach's target: the socket's thread writes it, the loop reads it at REACHING.
   struct ReachGoal {

@@ -695,6 +695,13 @@ HandleResult DaemonCycle::Handle(const Request& request, std::chrono::millisecon
         if (!activities_->SetReachTarget(request.target, request.file, &error)) {
           return refuse("reach pose refused: " + error);
         }
+        if (request.target == ReachTarget::kBall) {
+          const DaemonStatus now = status();
+          if (!activities_->PredictBallReach(now.controller, now.tunables.controller.servo,
+                                             &error)) {
+            return refuse("reach refused: " + error);
+          }
+        }
       }
       [[fallthrough]];
     case Command::kHold:

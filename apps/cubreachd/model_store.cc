@@ -159,6 +159,12 @@ void ModelStore::InstallModel(std::unique_ptr<control::ForwardModel> model) {
   model_ready_.store(true, std::memory_order_release);
 }
 
+std::unique_ptr<control::ForwardModel> ModelStore::PlanningCopy() const {
+  const std::lock_guard lock(models_mutex_);
+  if (models_.empty()) return nullptr;
+  return std::make_unique<control::ForwardModel>(models_.back()->bundle());
+}
+
 int ModelStore::AddLocatedMarkers(control::BabblingDataset* dataset) const {
   if (!config_.locate_unseen_markers) return 0;
   return control::AddLocatedMarkers(controller_->fixed_rig(), hand_fit_max_rms_m_, dataset);

@@ -77,6 +77,10 @@ class ModelStore {
 
   /// The file the model at start was loaded from; empty when there was none.
   const std::string& model_source() const { return model_source_; }
+  /// A model of its own for a thread that plans (the newest installed, its networks as
+  /// trained or as loaded; online adaptation is the loop's copy's), or null before any. Not
+  /// real-time (it copies the networks); any thread but the loop's.
+  std::unique_ptr<control::ForwardModel> PlanningCopy() const;
 
   /// `status`'s "model", "adaptation", "dataset" and "training" (the socket's thread).
   nlohmann::json Info() const;
@@ -107,7 +111,8 @@ class ModelStore {
 
   // Models: every one installed stays alive until the end (the loop may still be using the
   // previous one for a cycle or two after a swap). The training thread's and the destructor's.
-  mutable std::mutex models_mutex_;  // models_ (training thread ↔ Service; never the loop)
+  // models_ (training thread ↔ Service ↔ PlanningCopy's; never the loop)
+  mutable std::mutex models_mutex_;
   std::vector<std::unique_ptr<control::ForwardModel>> models_;
   std::atomic<bool> model_ready_{false};
   std::atomic<int> models_installed_{0};

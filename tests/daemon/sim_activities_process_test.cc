@@ -2,9 +2,9 @@
 // wall clock, its rendered cameras), driven through the control socket as an operator would:
 // the ball aside (`ball aside`), babble, train, track (`ball back`), reach the ball, then
 // (the ball aside again) reach a shown pose. The colours come from `cubreach demo
-// --colours-only`. The babbling is short (a test's budget): the ball reach must run and end
-// (its accuracy is bench/reach's), the pose reach must arrive. A daemon started again on the
-// same files resumes them.
+// --colours-only`. The babbling is short (a test's budget); the ball reach and the pose reach
+// must arrive. A daemon started again on the same files resumes them, and refuses, with the
+// model's reason, a ball put where the model knows no posture for it.
 
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -219,7 +219,9 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     }
     EXPECT_TRUE(s["fault"].is_null()) << s.dump();
     const std::string how = s["activity"]["last_reach"];
-    EXPECT_TRUE(how == "succeeded" || how == "failed") << how;
+    // A learnt model's reach must arrive (100 poses, held-out ~2.4 px: the servo closes the
+    // rest with what the eyes see, and the model adapts online while it reaches).
+    EXPECT_EQ(how, "succeeded") << s.dump();
     EXPECT_GT(s["activity"]["servo"]["steps"].get<int>(), 0) << s.dump();
     std::printf("reach %s (%s, servo %s): error %.2f px after %.2f s\n", how.c_str(),
                 s["activity"]["outcome"].get<std::string>().c_str(),
@@ -308,8 +310,25 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
             control::ForwardModelToJson(control::LoadForwardModel(dir / "model.json")))
       << "the adapted networks differ from the trained ones";
 
-  // Started again on the same files: the dataset is resumed and the adapted model loaded.
-  test_support::Process again({CUBREACHD_EXE, "--config", config.string()}, dir / "again");
+  // Started again on the same files: the dataset is resumed and the adapted model loaded. The
+  // operator has meanwhile put the ball 10 cm to the left (this daemon's scenario), outside
+  // the box the model was babbled in.
+  const fs::path far_scenario = dir / "ball-far-left.yaml";
+  std::ofstream(far_scenario) << "name: ball-far-left\n"
+                                 "table: {top_centre: [0.45, 0.0, 0.55], top_size: [0.6, 1.0]}\n"
+                                 "ball: {colour: red, radius: 0.04, position: [0.25, 0.0, 0.59], "
+                                 "fixed: true}\n";
+  std::string far_config;
+  {
+    std::ifstream in(config);
+    far_config.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  far_config = std::regex_replace(far_config, std::regex("scenario: .*ball-fixed-on-table.yaml"),
+                                  "scenario: " + far_scenario.string());
+  ASSERT_NE(far_config.find(far_scenario.string()), std::string::npos);
+  std::ofstream(dir / "cubreachd-far.yaml") << far_config;
+  test_support::Process again({CUBREACHD_EXE, "--config", (dir / "cubreachd-far.yaml").string()},
+                              dir / "again");
   json s = StatusUntil(socket, 60s, [](const json& r) { return r["running"] == true; });
   ASSERT_EQ(s["running"], true) << again.err();
   ASSERT_TRUE(s["activity"]["model"].is_object()) << s.dump();
@@ -318,6 +337,28 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
   json reply = Ask(socket, R"({"id":10,"command":"reach"})");
   EXPECT_EQ(reply["ok"], true) << "a model: reaching is open without training again";
   reply = Ask(socket, R"({"id":11,"command":"hold"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  // Once the ball is tracked, a reach to it is refused with the model's reason (its servo,
+  // rolled out on the model, stalls at the box's edges), and nothing moves towards it.
+  reply = Ask(socket, R"({"id":13,"command":"track"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  s = StatusUntil(socket, 30s, [](const json& r) {
+    return r["activity"]["phase"] == "done" && r["activity"]["ball"].is_object();
+  });
+  ASSERT_TRUE(s["activity"]["ball"].is_object()) << s.dump() << again.err();
+  const std::int64_t transitions = s["num_transitions"];
+  reply = Ask(socket, R"({"id":14,"command":"reach"})");
+  EXPECT_EQ(reply["ok"], false) << reply.dump();
+  const std::string refusal = reply.value("error", "");
+  EXPECT_NE(refusal.find("reach refused: unreachable: the model's servo stalls"), std::string::npos)
+      << refusal;
+  EXPECT_NE(refusal.find("at the edge of the model's box"), std::string::npos) << refusal;
+  std::printf("far ball: %s\n", refusal.c_str());
+  s = StatusUntil(socket, 1s, [](const json&) { return false; });
+  EXPECT_EQ(s["state"], "TRACKING") << "the refused reach changed nothing";
+  EXPECT_EQ(s["num_transitions"], transitions);
+  EXPECT_EQ(s["activity"]["last_reach_prediction"], refusal.substr(refusal.find("the model's")));
+  reply = Ask(socket, R"({"id":15,"command":"hold"})");
   ASSERT_EQ(reply["ok"], true) << reply.dump();
   // Training again makes a new model: the adaptation of the old one is dropped.
   reply = Ask(socket, R"({"id":12,"command":"train"})");
