@@ -451,19 +451,11 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
   const std::array<double, 7> servo_start = options.servo_start.value_or(home);
   if (options.predict && controller.model() != nullptr) {
     // The lock-step rig runs the controller on this thread: the model is free between steps.
-    const Eigen::Vector3d approach_World(config.ball_target.approach_world[0],
-                                         config.ball_target.approach_world[1],
-                                         config.ball_target.approach_world[2]);
-    const control::BallTarget bt = control::MakeBallTarget(
-        controller.fixed_rig(), p_RootBall, kinematics.X_RootWorld().linear() * approach_World,
-        config.ball_target);
-    if (bt.valid) {
-      control::JointVector q_start;
-      for (int j = 0; j < control::kNumModelJoints; ++j)
-        q_start(j) = servo_start[static_cast<std::size_t>(j)];
-      r.prediction =
-          control::PredictReach(controller.model(), config.servo, controller.arm_box_min(),
-                                controller.arm_box_max(), q_start, bt.servo, options.prediction);
+    r.prediction = control::PredictBallReach(
+        controller.model(), config.servo, controller.arm_box_min(), controller.arm_box_max(),
+        Eigen::Map<const control::JointVector>(servo_start.data()), controller.fixed_rig(),
+        p_RootBall, kinematics.X_RootWorld().linear(), config.ball_target, options.prediction);
+    if (r.prediction) {
       if (!r.prediction->reachable) {
         const auto& names = rig.robot().joint_group(hal::kRightArm)->joint_names();
         r.refused = "unreachable: " +

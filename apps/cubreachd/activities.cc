@@ -454,25 +454,20 @@ bool Activities::PredictBallReach(const control::ControllerStatus& status,
   if (!config_.activities.predict_reach || !status.ball_known) return true;
   const std::unique_ptr<control::ForwardModel> model = store_->PlanningCopy();
   if (model == nullptr) return true;
-  // What the loop's controller will aim at (Controller: the ball task's target), from the
-  // parts of it that never change after construction.
-  const control::BallTargetConfig& ball = controller_->config().ball_target;
-  const Eigen::Vector3d approach_World(ball.approach_world[0], ball.approach_world[1],
-                                       ball.approach_world[2]);
-  const control::BallTarget target =
-      control::MakeBallTarget(controller_->fixed_rig(), Eigen::Vector3d(status.p_RootBall.data()),
-                              kinematics_.X_RootWorld().linear() * approach_World, ball);
-  if (!target.valid) return true;  // the reach fails with its own reason
   const std::array<double, 7>& start =
       config_.activities.servo_from_box_centre ? servo_start_ : status.arm;
   control::ReachPredictionOptions options;
   options.unreachable_px = config_.activities.unreachable_px;
-  const control::ReachPrediction p = control::PredictReach(
+  // The controller's target, from the parts of it that never change after construction.
+  const std::optional<control::ReachPrediction> p = control::PredictBallReach(
       model.get(), servo, controller_->arm_box_min(), controller_->arm_box_max(),
-      Eigen::Map<const control::JointVector>(start.data()), target.servo, options);
+      Eigen::Map<const control::JointVector>(start.data()), controller_->fixed_rig(),
+      Eigen::Vector3d(status.p_RootBall.data()), kinematics_.X_RootWorld().linear(),
+      controller_->config().ball_target, options);
+  if (!p) return true;  // the reach fails with its own reason
   const auto names = robot_->joint_group(hal::kRightArm)->joint_names();
-  last_prediction_ = control::DescribeReachPrediction(p, {names.begin(), names.end()});
-  if (p.reachable) return true;
+  last_prediction_ = control::DescribeReachPrediction(*p, {names.begin(), names.end()});
+  if (p->reachable) return true;
   *why = "unreachable: " + last_prediction_;
   return false;
 }

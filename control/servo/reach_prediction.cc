@@ -44,6 +44,19 @@ ReachPrediction PredictReach(FeatureModel* model, const ServoConfig& servo, cons
   return p;
 }
 
+std::optional<ReachPrediction> PredictBallReach(
+    FeatureModel* model, const ServoConfig& servo, const JointVector& lo, const JointVector& hi,
+    const JointVector& q_start, const StereoRig& fixed_rig, const Eigen::Vector3d& p_RootBall,
+    const Eigen::Matrix3d& R_RootWorld, const BallTargetConfig& ball,
+    const ReachPredictionOptions& options) {
+  const Eigen::Vector3d approach_World(ball.approach_world[0], ball.approach_world[1],
+                                       ball.approach_world[2]);
+  const BallTarget target =
+      MakeBallTarget(fixed_rig, p_RootBall, R_RootWorld * approach_World, ball);
+  if (!target.valid) return std::nullopt;
+  return PredictReach(model, servo, lo, hi, q_start, target.servo, options);
+}
+
 std::string DescribeReachPrediction(const ReachPrediction& p,
                                     const std::vector<std::string>& joint_names) {
   if (p.status == ServoStatus::kConverged) {

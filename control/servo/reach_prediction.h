@@ -20,8 +20,12 @@
 #include <string>
 #include <vector>
 
+#include <optional>
+
 #include "control/feature_model.h"
+#include "control/gaze/stereo_rig.h"
 #include "control/servo/image_servo.h"
+#include "control/servo/reach_target.h"
 
 namespace cubreach::control {
 
@@ -51,6 +55,16 @@ struct ReachPrediction {
 ReachPrediction PredictReach(FeatureModel* model, const ServoConfig& servo, const JointVector& lo,
                              const JointVector& hi, const JointVector& q_start,
                              const ServoTarget& target, const ReachPredictionOptions& options = {});
+
+/// The ball task's rollout: the target the controller aims at for a ball at `p_RootBall`
+/// (MakeBallTarget at `fixed_rig`, the approach direction turned into the root frame by
+/// `R_RootWorld`), then PredictReach. None when that target is invalid (a point behind an eye:
+/// the reach itself fails with that reason).
+std::optional<ReachPrediction> PredictBallReach(
+    FeatureModel* model, const ServoConfig& servo, const JointVector& lo, const JointVector& hi,
+    const JointVector& q_start, const StereoRig& fixed_rig, const Eigen::Vector3d& p_RootBall,
+    const Eigen::Matrix3d& R_RootWorld, const BallTargetConfig& ball,
+    const ReachPredictionOptions& options = {});
 
 /// "converged in 1.2 s, 0.85 rad of joint motion" / "stalls 12.3 px short with r_elbow and
 /// r_wrist_pitch at the box's edge" — the reason a reach is tried or refused. `joint_names`
