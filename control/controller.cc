@@ -449,6 +449,12 @@ void Controller::StepBabbler(std::int64_t now_ns, double dt_s) {
   input.arm_velocity = std::span<const double>(arm_state_->velocity.data(), 7);
   input.head_position = std::span<const double>(head_state_->position.data(), 6);
   input.detections = frames_ > 0 ? &detections_.read_buffer() : nullptr;
+  // What the limiter let through last cycle: the babbler's contact check measures against it.
+  std::array<double, 7> setpoint{};
+  if (arm_limiter_ != nullptr && arm_limiter_->has_last() && arm_limiter_->num_joints() >= 7) {
+    for (int j = 0; j < 7; ++j) setpoint[static_cast<std::size_t>(j)] = arm_limiter_->last(j);
+    input.arm_setpoint = setpoint;
+  }
   ArmCommand command;
   const BabblerPhase phase = babbling_->Cycle(input, &command);
   if (command.new_target) {

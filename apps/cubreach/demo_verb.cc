@@ -158,6 +158,18 @@ json Babble(demo::LockStepRig& rig, control::Babbler& babbler, control::DatasetW
     out["skipped_empty"] = s.empty;
     out["unreached"] = s.unreached;
     out["timeouts"] = s.timeouts;
+    out["contacts"] = s.contacts;
+    if (s.contacts > 0) {
+      const auto names = rig.robot().joint_group(hal::kRightArm)->joint_names();
+      const std::string joint = s.last_contact_joint >= 0
+                                    ? names[static_cast<std::size_t>(s.last_contact_joint)]
+                                    : std::string("?");
+      out["last_contact"] = {{"joint", joint}, {"error_deg", s.last_contact_error_deg}};
+      progress.Say(
+          "babbling: {} moves stopped by a contact and backed off (the last: {} {:.1f}° "
+          "behind its set-point)",
+          s.contacts, joint, s.last_contact_error_deg);
+    }
     out["sim_time_s"] = rig.now_s() - sim_start;
   }
   return out;

@@ -254,19 +254,24 @@ nlohmann::json ModelStore::Info() const {
   nlohmann::json dataset = nullptr;
   if (babbler_ != nullptr) {
     const control::BabblerStats b = babbler_->stats();
-    dataset = {{"file", config_.dataset.string()},
-               {"poses", dataset_poses_.load()},
-               {"next_pose", next_pose_.load()},
-               {"captures_written", poses_written_.load()},
-               {"write_errors", dataset_errors_.load()},
-               {"babbling",
-                {{"progress", babbler_->progress()},
-                 {"visited", b.poses_visited},
-                 {"captures", b.captures},
-                 {"skipped_out_of_view", b.skipped_out_of_view},
-                 {"empty", b.empty},
-                 {"unreached", b.unreached},
-                 {"timeouts", b.timeouts}}}};
+    dataset = {
+        {"file", config_.dataset.string()},
+        {"poses", dataset_poses_.load()},
+        {"next_pose", next_pose_.load()},
+        {"captures_written", poses_written_.load()},
+        {"write_errors", dataset_errors_.load()},
+        {"babbling",
+         {{"progress", babbler_->progress()},
+          {"visited", b.poses_visited},
+          {"captures", b.captures},
+          {"skipped_out_of_view", b.skipped_out_of_view},
+          {"empty", b.empty},
+          {"unreached", b.unreached},
+          {"timeouts", b.timeouts},
+          {"contacts", b.contacts},
+          {"last_contact", b.contacts > 0 ? nlohmann::json{{"joint", b.last_contact_joint},
+                                                           {"error_deg", b.last_contact_error_deg}}
+                                          : nlohmann::json(nullptr)}}}};
   }
   static constexpr const char* kTrainingNames[] = {"idle", "requested", "running", "done",
                                                    "failed"};

@@ -135,7 +135,7 @@ BabblingDataset Babble(std::int64_t first, int count, BabblingDataset* exact) {
       last_frame = now;
     }
     babbler->Cycle({now, arm_state.position, arm_state.velocity, head_state.position,
-                    have ? &detections : nullptr},
+                    have ? &detections : nullptr, {}},
                    &cmd);
     ApplyArmCommand(cmd, arm);
     robot->Step(1'000'000);

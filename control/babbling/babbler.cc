@@ -92,6 +92,7 @@ Babbler::Babbler(const BabblingConfig& config, std::span<const hal::JointLimits>
   for (int j = 0; j < kArmJoints; ++j) {
     limit_min_[Sz(j)] = arm_limits[Sz(j)].min_position + margin;
     limit_max_[Sz(j)] = arm_limits[Sz(j)].max_position - margin;
+    max_velocity_[Sz(j)] = std::max(arm_limits[Sz(j)].max_velocity, 0.0);
     if (!(limit_min_[Sz(j)] <= limit_max_[Sz(j)])) {
       fail("limit_margin_deg", fmt::format("leaves no room on joint {}", j));
     }
@@ -164,9 +165,12 @@ void Babbler::Start(std::int64_t first_index, std::int64_t num_poses) noexcept {
   session_first_.store(first_index_, std::memory_order_relaxed);
   session_end_.store(end_index_, std::memory_order_relaxed);
   for (auto* c : {&poses_visited_, &captures_, &skipped_, &empty_, &unreached_count_, &timeouts_,
-                  &head_waits_, &ring_full_}) {
+                  &head_waits_, &ring_full_, &contacts_}) {
     c->store(0, std::memory_order_relaxed);
   }
+  last_contact_joint_.store(-1, std::memory_order_relaxed);
+  last_contact_error_.store(0.0, std::memory_order_relaxed);
+  backing_off_ = false;
   // The first Cycle picks the first target.
   phase_start_ns_ = 0;
   phase_.store(index_ < end_index_ ? BabblerPhase::kCapturing : BabblerPhase::kDone,
@@ -222,28 +226,59 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
     }
     for (int j = 0; j < kNumModelJoints; ++j) target_[Sz(j)] = q[j];
     target_[6] = wrist_yaw_;
-    // Scale the speeds so that all joints arrive together (a straight line in joint space).
-    double longest = 0.0;
-    for (int j = 0; j < kArmJoints; ++j) {
-      const double from = j < static_cast<int>(input.arm_position.size()) ? input.arm_position[Sz(j)] : target_[Sz(j)];
-      longest = std::max(longest, std::fabs(target_[Sz(j)] - from));
-    }
-    const double v_max = config_.reference_speed_deg_s * kRad;
-    const double v_min = std::min(config_.min_reference_speed_deg_s * kRad, v_max);
-    for (int j = 0; j < kArmJoints; ++j) {
-      // Never a set-point beyond the limits less the margin, whatever the box says.
-      target_[Sz(j)] = std::clamp(target_[Sz(j)], limit_min_[Sz(j)], limit_max_[Sz(j)]);
-      const double from = j < static_cast<int>(input.arm_position.size()) ? input.arm_position[Sz(j)] : target_[Sz(j)];
-      const double share = longest > 0.0 ? std::fabs(target_[Sz(j)] - from) / longest : 1.0;
-      command->reference_speed[Sz(j)] = std::max(v_max * share, v_min);
-      command->position[Sz(j)] = target_[Sz(j)];
-    }
-    command->new_target = true;
-    // When the move should be over: the longest joint at its speed, plus time to accelerate.
-    move_duration_s_ = (v_max > 0.0 ? longest / v_max : 0.0) + 0.25;
+    MoveToTarget(input, command);
     return true;
   }
   return false;
+}
+
+void Babbler::MoveToTarget(const BabblerInput& input, ArmCommand* command) noexcept {
+  // Scale the speeds so that all joints arrive together (a straight line in joint space).
+  double longest = 0.0;
+  for (int j = 0; j < kArmJoints; ++j) {
+    // Never a set-point beyond the limits less the margin, whatever the box says.
+    target_[Sz(j)] = std::clamp(target_[Sz(j)], limit_min_[Sz(j)], limit_max_[Sz(j)]);
+    move_start_[Sz(j)] = input.arm_position[Sz(j)];
+    longest = std::max(longest, std::fabs(target_[Sz(j)] - move_start_[Sz(j)]));
+  }
+  const double v_max = config_.reference_speed_deg_s * kRad;
+  const double v_min = std::min(config_.min_reference_speed_deg_s * kRad, v_max);
+  for (int j = 0; j < kArmJoints; ++j) {
+    const double share =
+        longest > 0.0 ? std::fabs(target_[Sz(j)] - move_start_[Sz(j)]) / longest : 1.0;
+    move_speed_[Sz(j)] = std::max(v_max * share, v_min);
+    command->reference_speed[Sz(j)] = move_speed_[Sz(j)];
+    command->position[Sz(j)] = target_[Sz(j)];
+  }
+  command->new_target = true;
+  // When the move should be over: the longest joint at its speed, plus time to accelerate.
+  move_duration_s_ = (v_max > 0.0 ? longest / v_max : 0.0) + 0.25;
+}
+
+double Babbler::WorstLag(const BabblerInput& input, double elapsed_s, int* joint) const noexcept {
+  double worst = 0.0;
+  *joint = -1;
+  for (int j = 0; j < kArmJoints; ++j) {
+    const double distance = target_[Sz(j)] - move_start_[Sz(j)];
+    double reference = 0.0;
+    if (input.arm_setpoint.size() >= Sz(kArmJoints)) {
+      reference = input.arm_setpoint[Sz(j)];
+    } else {
+      // The board's trajectory runs at the reference speed, capped by the joint's own limit.
+      const double speed = max_velocity_[Sz(j)] > 0.0
+                               ? std::min(move_speed_[Sz(j)], max_velocity_[Sz(j)])
+                               : move_speed_[Sz(j)];
+      const double travelled = std::min(std::fabs(distance), speed * elapsed_s);
+      reference = move_start_[Sz(j)] + std::copysign(travelled, distance);
+    }
+    // Behind: short of the reference in the direction of travel.
+    const double lag = std::copysign(1.0, distance) * (reference - input.arm_position[Sz(j)]);
+    if (lag > worst) {
+      worst = lag;
+      *joint = j;
+    }
+  }
+  return worst;
 }
 
 BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noexcept {
@@ -278,6 +313,7 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
     pending_valid_ = false;
     capture_after_ns_ = -1;
     unreached_ = false;
+    backing_off_ = false;
     if (index_ >= end_index_) {
       set_phase(BabblerPhase::kDone);
       return;
@@ -299,6 +335,26 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
         arrived = std::fabs(input.arm_position[Sz(j)] - target_[Sz(j)]) <= config_.arrive_tolerance_deg * kRad;
       }
       const double elapsed_s = static_cast<double>(now - phase_start_ns_) * 1e-9;
+      if (backing_off_) {
+        // Back where the move began (or as far as it gets): the pose is given up.
+        if (arrived || elapsed_s > move_duration_s_ + config_.move_timeout_s) {
+          capture_after_ns_ = 0;  // mark the pose as finished
+          next_pose();
+        }
+        break;
+      }
+      int joint = -1;
+      const double lag = WorstLag(input, elapsed_s, &joint);
+      if (config_.contact_error_deg > 0.0 && lag > config_.contact_error_deg * kRad) {
+        Bump(contacts_);
+        last_contact_joint_.store(joint, std::memory_order_relaxed);
+        last_contact_error_.store(lag / kRad, std::memory_order_relaxed);
+        target_ = move_start_;
+        MoveToTarget(input, command);
+        backing_off_ = true;
+        set_phase(BabblerPhase::kMoving);
+        break;
+      }
       if (arrived) {
         set_phase(BabblerPhase::kSettling);
         settle_start_ns_ = now;
@@ -398,6 +454,9 @@ BabblerStats Babbler::stats() const {
   s.timeouts = timeouts_.load(std::memory_order_relaxed);
   s.head_waits = head_waits_.load(std::memory_order_relaxed);
   s.ring_full = ring_full_.load(std::memory_order_relaxed);
+  s.contacts = contacts_.load(std::memory_order_relaxed);
+  s.last_contact_joint = last_contact_joint_.load(std::memory_order_relaxed);
+  s.last_contact_error_deg = last_contact_error_.load(std::memory_order_relaxed);
   return s;
 }
 
@@ -451,6 +510,10 @@ void Schema<control::BabblingConfig>::Describe(Fields<control::BabblingConfig>* 
   f->Add("move_timeout_s", &B::move_timeout_s,
          "A move still under way this long after it should have ended is given up [s]",
          Positive{});
+  f->Add("contact_error_deg", &B::contact_error_deg,
+         "A joint this far behind its reference while moving is a contact: the arm backs off "
+         "and the pose is given up [deg]; 0 = off",
+         Range(0.0, 90.0));
   f->Add("settle_s", &B::settle_s, "Time every joint must be still before a capture [s]",
          Range(0.0, 10.0));
   f->Add("settle_speed_deg_s", &B::settle_speed_deg_s, "Still means slower than this [deg/s]",

@@ -17,6 +17,14 @@
 /// images were taken after settling; each marker kept only if it passes the quality gate).
 /// The joint angles recorded are the measured ones, not the targets.
 ///
+/// Contact: while a move runs, each joint's measured angle is compared with where it should be:
+/// the set-point last sent to it (BabblerInput::arm_setpoint, when the caller's commands pass a
+/// limiter that ramps them), else its reference at the move's speed (capped by the joint's
+/// max_velocity) from where the move began. A joint further behind than contact_error_deg (the hand met the table, the ball, a person) is a contact:
+/// the arm is sent back, at the move's speeds, to where the move began (a posture it was just
+/// in), the pose is given up, and babbling goes on with the next one. The contacts, and the
+/// last one's joint and error, are in stats().
+///
 /// Poses come from a Sobol' sequence (or seeded uniform samples) scaled to the joint box; the box
 /// is clipped to the arm's limits less limit_margin, so no set-point ever crosses a limit.
 /// Optionally a feature model (a previous forward model, or the simulator's oracle) predicts where
@@ -89,6 +97,10 @@ struct BabblingConfig {
   /// A move still under way this long after it should have ended is given up [s]. A move that
   /// stopped short of its target once it should have ended is captured where it stopped.
   double move_timeout_s{2.0};
+  /// A joint this far behind its set-point while moving is a contact: back off, next pose
+  /// [deg]; 0 = off. Free motion lags by the position loop and the acceleration ramp (≈ 3° at
+  /// 80°/s in the simulator).
+  double contact_error_deg{10.0};
   double settle_s{0.08};
   double settle_speed_deg_s{0.5};
   /// Giving up on a pose that yields no usable frame [s].
@@ -117,6 +129,9 @@ struct BabblerInput {
   std::span<const double> head_position;  ///< 6 head joints [rad]
   /// The latest detections (null when there are none yet); the same object may come again.
   const vision::StereoDetections* detections{nullptr};
+  /// The 7 set-points the arm was last sent after the caller's limiter [rad] (empty: the
+  /// babbler's commands reach the boards as they are).
+  std::span<const double> arm_setpoint;
 };
 
 /// What Cycle asks of the arm. When new_target is set, write reference_speed (SetReferenceVelocities)
@@ -144,6 +159,9 @@ struct BabblerStats {
   std::int64_t timeouts{0};        ///< no usable frame (or the arm never stopped): skipped
   std::int64_t head_waits{0};      ///< cycles a capture waited for the head
   std::int64_t ring_full{0};       ///< cycles a capture waited for space in the ring
+  std::int64_t contacts{0};        ///< moves stopped by a contact (backed off, pose given up)
+  int last_contact_joint{-1};      ///< the joint furthest behind at the last contact
+  double last_contact_error_deg{0.0};  ///< how far behind it was [deg]
 };
 
 /// Not copyable or movable (atomics, a large ring): hold it by unique_ptr. Cycle and Start from
@@ -193,6 +211,12 @@ class Babbler {
 
  private:
   bool NextTarget(const BabblerInput& input, ArmCommand* command) noexcept;
+  /// A straight line in joint space from where the arm is to target_ (clamped to the limits
+  /// less the margin): the command, move_start_, move_speed_ and move_duration_s_.
+  void MoveToTarget(const BabblerInput& input, ArmCommand* command) noexcept;
+  /// The joint furthest behind where it should be in a move `elapsed_s` old, and by how much
+  /// [rad].
+  double WorstLag(const BabblerInput& input, double elapsed_s, int* joint) const noexcept;
   bool InView(const JointVector& q) noexcept;
   void Bump(std::atomic<std::int64_t>& counter) noexcept {
     counter.store(counter.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
@@ -218,6 +242,10 @@ class Babbler {
   std::int64_t settle_start_ns_{0};
   std::int64_t capture_after_ns_{0};
   double move_duration_s_{0.0};
+  std::array<double, 7> move_start_{};  // the measured posture the move began at
+  std::array<double, 7> move_speed_{};  // its reference speeds, as fast as the joints go
+  std::array<double, 7> max_velocity_{};  // the joints' limits [rad/s] (0: none given)
+  bool backing_off_{false};             // the move is the way back after a contact
   bool unreached_{false};
   bool head_ref_valid_{false};
   std::array<double, 6> head_ref_{};
@@ -238,6 +266,9 @@ class Babbler {
   std::atomic<std::int64_t> timeouts_{0};
   std::atomic<std::int64_t> head_waits_{0};
   std::atomic<std::int64_t> ring_full_{0};
+  std::atomic<std::int64_t> contacts_{0};
+  std::atomic<int> last_contact_joint_{-1};
+  std::atomic<double> last_contact_error_{0.0};
 
   rt::SpscRing<Capture, kRingCapacity> ring_;
 };

@@ -63,6 +63,24 @@ for model in "--model $tmp/run/model.json" --oracle; do
 done
 echo "demo_quick_test: the out-of-the-box ball is refused, by the learnt model and by the exact kinematics"
 
+# The table 7 cm higher than the babbling box was chosen for: some moves meet it. Each is
+# noticed as a contact (a joint 10° behind its set-point), backed off and given up, and the
+# babbling goes on to its last pose (simulator physics, not a model of them).
+printf '%s\n' 'name: table-raised' 'table: {top_centre: [0.45, 0.0, 0.62], top_size: [0.6, 1.0]}' \
+  'ball: {colour: red, radius: 0.04, position: [0.25, -0.10, 0.66]}' > "$tmp/raised.yaml"
+printf 'scenario: %s\nquick: {babble_poses: 150}\n' "$tmp/raised.yaml" > "$tmp/raised-demo.yaml"
+"$cubreach" demo --quick --config "$tmp/raised-demo.yaml" --json --out "$tmp/raised" \
+  > "$tmp/raised.json" 2> "$tmp/raised.log"
+status=$?
+[[ $status -eq 0 || $status -eq 1 ]] || fail "raised table: exit status $status: $(tail -3 "$tmp/raised.log")"
+grep -q "babbling: [0-9]* moves stopped by a contact and backed off" "$tmp/raised.log" ||
+  fail "raised table: no contact reported: $(grep babbling "$tmp/raised.log" | tail -2)"
+contacts=$(grep -o '"contacts": [0-9]*' "$tmp/raised.json" | head -1 | cut -d' ' -f2)
+visited=$(grep -o '"visited": [0-9]*' "$tmp/raised.json" | head -1 | cut -d' ' -f2)
+((contacts > 0 && visited == 150)) || fail "raised table: $contacts contacts, $visited of 150 poses visited"
+echo "demo_quick_test: raised table: $contacts of 150 moves stopped by a contact, babbling went on"
+rm -rf "$tmp/raised"
+
 # Again into the same folder: the dataset is complete, so babbling is resumed, not redone.
 "$cubreach" demo --quick --out "$tmp/run" > /dev/null 2> "$tmp/again.log"
 status=$?

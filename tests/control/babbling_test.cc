@@ -323,6 +323,94 @@ TEST(BabblerTest, AnArmThatNeverKeepsStillIsGivenUpAfterTheMoveTimeout) {
   EXPECT_GT(cycles, static_cast<int>(3 * c.move_timeout_s * 1000));
 }
 
+// A wall stops joint 0 beyond `wall` (the hand meets the table): the joint stays there while
+// its set-point runs on. The babbler sees it fall behind by more than contact_error_deg, sends
+// the arm back to where the move began, gives the pose up and goes on; poses clear of the wall
+// are captured as before. With the check off, the same poses press on until the move should
+// have ended and are captured where the arm stopped.
+TEST(BabblerTest, AContactStopsTheMoveBacksTheArmOffAndBabblingGoesOn) {
+  for (const double bound_deg : {8.0, 0.0}) {
+    SCOPED_TRACE(bound_deg > 0.0 ? "contact check on" : "contact check off");
+    BabblingConfig c = SmallConfig();
+    c.num_poses = 16;
+    c.contact_error_deg = bound_deg;
+    auto b = std::make_unique<Babbler>(c, FakeLimits());
+    b->Start(0);
+    const double wall = 0.1;  // [rad], inside the box: some poses cross it, some do not
+    ArmCommand cmd;
+    std::array<double, 7> position{}, velocity{}, setpoint{}, target{}, speed{}, move_start{};
+    const std::vector<double> head = {-0.5, 0.0, -0.3, -0.4, 0.0, 0.2};
+    vision::StereoDetections d;
+    std::int64_t now = 0;
+    int crossing = 0, backed_off = 0;
+    std::int64_t blocked_since = -1, worst_reaction_ns = 0;
+    for (int cycle = 0; cycle < 200000 && !b->done(); ++cycle, now += 1'000'000) {
+      d = FakeDetections(position, now, static_cast<std::uint64_t>(cycle + 1));
+      BabblerInput in;
+      in.now_ns = now;
+      in.arm_position = position;
+      in.arm_velocity = velocity;
+      in.head_position = head;
+      in.detections = &d;
+      in.arm_setpoint = setpoint;
+      const std::int64_t contacts_before = b->stats().contacts;
+      b->Cycle(in, &cmd);
+      if (cmd.new_target) {
+        if (b->stats().contacts > contacts_before) {
+          // The back-off: to where the move began.
+          for (std::size_t j = 0; j < 7; ++j) EXPECT_NEAR(cmd.position[j], move_start[j], 1e-12);
+          // Stopped at the wall for no longer than its set-point takes to run the bound ahead.
+          ASSERT_GE(blocked_since, 0);
+          const double reaction_s = static_cast<double>(now - blocked_since) * 1e-9;
+          EXPECT_LE(reaction_s, bound_deg * kDeg / speed[0] + 0.002);
+          worst_reaction_ns = std::max(worst_reaction_ns, now - blocked_since);
+          ++backed_off;
+        } else {
+          move_start = position;
+          blocked_since = -1;
+          if ((cmd.position[0] > wall) != (position[0] > wall)) ++crossing;
+        }
+        target = cmd.position;
+        speed = cmd.reference_speed;
+      }
+      // The set-points ramp at the reference speeds (a limiter); the joints follow at once,
+      // except joint 0, which cannot pass the wall from below.
+      for (std::size_t j = 0; j < 7; ++j) {
+        const double step = speed[j] * 0.001;
+        const double before = position[j];
+        setpoint[j] += std::clamp(target[j] - setpoint[j], -step, step);
+        position[j] = setpoint[j];
+        if (j == 0 && move_start[0] <= wall && position[0] > wall) {
+          position[0] = wall;
+          if (blocked_since < 0) blocked_since = now;
+        }
+        velocity[j] = (position[j] - before) / 0.001;
+      }
+      if (position[0] < wall) blocked_since = -1;
+    }
+    ASSERT_TRUE(b->done()) << "stuck in " << ToString(b->phase());
+    const BabblerStats s = b->stats();
+    EXPECT_EQ(s.poses_visited, c.num_poses);
+    if (bound_deg > 0.0) {
+      EXPECT_GT(s.contacts, 0);
+      EXPECT_EQ(s.contacts, backed_off);
+      EXPECT_EQ(s.last_contact_joint, 0);
+      EXPECT_GE(s.last_contact_error_deg, bound_deg);
+      EXPECT_LT(s.last_contact_error_deg, bound_deg + 1.0) << "noticed within a cycle or two";
+      EXPECT_EQ(s.timeouts, 0);
+      EXPECT_EQ(s.captures + s.contacts, c.num_poses) << "every other pose captured";
+    } else {
+      EXPECT_EQ(s.contacts, 0);
+      EXPECT_GT(s.unreached, 0) << "pressed against the wall and captured there";
+    }
+    std::printf("contact check %s: %d of %d moves crossed the wall, %lld contacts, %lld "
+                "unreached, worst reaction %.1f ms\n",
+                bound_deg > 0.0 ? "on" : "off", crossing, c.num_poses,
+                static_cast<long long>(s.contacts), static_cast<long long>(s.unreached),
+                static_cast<double>(worst_reaction_ns) * 1e-6);
+  }
+}
+
 TEST(BabblerTest, AllJointsArriveTogether) {
   FakeRig rig;
   auto b = std::make_unique<Babbler>(SmallConfig(), FakeLimits());
@@ -370,7 +458,7 @@ TEST(BabblerTest, SetPointsNeverCrossTheLimitsLessTheMargin) {
     hi_seen.fill(-1e9);
     for (std::int64_t t = 0; !b->done() && t < 100000; ++t) {
       d = FakeDetections(q, t * 1'000'000, static_cast<std::uint64_t>(t + 1));
-      BabblerInput in{t * 1'000'000, q, zero, head, &d};
+      BabblerInput in{t * 1'000'000, q, zero, head, &d, {}};
       b->Cycle(in, &cmd);
       Capture cap;
       while (b->TryPopCapture(&cap)) {
@@ -566,7 +654,7 @@ TEST(BabblerTest, CycleAllocatesNothing) {
   for (int i = 0; i < 20000 && !b->done(); ++i) {
     rig.arm.Read(&rig.state);
     d.eyes[0].capture_ns = d.eyes[1].capture_ns = now;
-    BabblerInput in{now, rig.state.position, rig.state.velocity, head, &d};
+    BabblerInput in{now, rig.state.position, rig.state.velocity, head, &d, {}};
     b->Cycle(in, &cmd);
     ApplyArmCommand(cmd, &rig.arm);
     rig.arm.Advance(0.001, now);

@@ -838,7 +838,7 @@ TEST_F(TempDir, SimulatorBabblingLearnsASubPixelModel) {
       ++frames_rendered;
     }
     BabblerInput in{now, arm_state.position, arm_state.velocity, head_state.position,
-                    have_detections ? &detections : nullptr};
+                    have_detections ? &detections : nullptr, {}};
     babbler->Cycle(in, &cmd);
     if (cmd.new_target) {
       for (int j = 0; j < 7; ++j) {
