@@ -10,6 +10,7 @@
 #include <memory>
 #include <numbers>
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "apps/common/reach_session.h"
@@ -210,8 +211,25 @@ TEST_F(ReachSim, UnreachableBallIsReportedAndLimitsHold) {
   options.attempts = 2;  // a stalled servo is tried again, and gives up again
   const Eigen::Vector3d p_Root =
       robot_->simulation().kinematics().X_RootWorld() * Eigen::Vector3d(0.62, 0.25, 0.59);
+  // Predicted first (the default): refused with the reason before the arm moves.
+  ASSERT_TRUE(GoHome(*rig_, kHome, options.home_timeout_s));
+  const sim::GroundTruth before = robot_->simulation().Truth();
+  const ReachResult refused = RunReach(*rig_, kHome, options, 9, &p_Root);
+  EXPECT_FALSE(refused.success);
+  EXPECT_THAT(refused.refused, ::testing::HasSubstr("unreachable: the model's servo stalls"));
+  ASSERT_TRUE(refused.prediction.has_value());
+  EXPECT_FALSE(refused.prediction->reachable);
+  EXPECT_EQ(refused.attempts, 0);
+  EXPECT_EQ(refused.steps, 0);
+  EXPECT_TRUE(refused.telemetry.empty());
+  const sim::GroundTruth after = robot_->simulation().Truth();
+  EXPECT_LT((after.markers[0].p_World - before.markers[0].p_World).norm(), 0.005)
+      << "the hand stayed where it waited";
+  // Not predicted: the servo chases it, stalls at the box's edges, and the limits hold.
+  options.predict = false;
   const ReachResult r = RunReach(*rig_, kHome, options, 9, &p_Root);
   EXPECT_FALSE(r.success);
+  EXPECT_TRUE(r.refused.empty());
   EXPECT_TRUE(r.servo == control::ServoStatus::kOutOfReach ||
               r.servo == control::ServoStatus::kNoProgress ||
               r.outcome == control::Outcome::kBadTarget)
