@@ -354,6 +354,38 @@ std::string ReachesScript(const std::string& data) {
   return s;
 }
 
+// The table from above (world frame: x forward, y left; the robot at the origin, seen from
+// behind it): every ball, reached, failed or refused before the arm moved.
+std::string TableMapScript(const std::string& data, const json& table) {
+  std::string s = "set size ratio -1\nset grid lc rgb '#dddddd'\n";
+  s += "set xlabel 'y [m] (left of the robot)'\nset ylabel 'x [m] (in front of the robot)'\n";
+  s += "set key outside bottom center horizontal\n";
+  double x_far = 0.8, y_half = 0.5;
+  if (table.is_object()) {
+    const double cx = table["top_centre"][0], cy = table["top_centre"][1];
+    const double sx = table["top_size"][0], sy = table["top_size"][1];
+    s += fmt::format(
+        "set object 1 rect from {},{} to {},{} fc rgb '#c8a882' fs solid 0.35 border lc rgb "
+        "'#8c6239' behind\n",
+        cy - sy / 2, cx - sx / 2, cy + sy / 2, cx + sx / 2);
+    x_far = cx + sx / 2 + 0.05;
+    y_half = std::max(std::abs(cy - sy / 2), std::abs(cy + sy / 2)) + 0.05;
+  }
+  // Left of the robot on the left: y decreasing along the axis.
+  s += fmt::format("set xrange [{}:{}]\nset yrange [-0.1:{}]\n", y_half, -y_half, x_far);
+  s += "set label 1 'robot' at 0,0 point pt 5 ps 2 lc rgb '#333333' offset 1,-1\n";
+  // Column 4: 1 reached, 0 failed, 2 refused (not attempted).
+  const std::string d = GpString(data);
+  s += fmt::format(
+      "plot {0} using ($4==1 ? $3 : 1/0):2 with points pt 7 ps 1.6 lc rgb '#1a9641' title "
+      "'reached', \\\n  {0} using ($4==0 ? $3 : 1/0):2 with points pt 2 ps 1.8 lw 2 lc rgb "
+      "'#d7191c' title 'failed', \\\n  {0} using ($4==2 ? $3 : 1/0):2 with points pt 9 ps 1.8 "
+      "lc rgb '#fdae61' title 'refused (unreachable)', \\\n  {0} using 3:2:(sprintf('%d', $1)) "
+      "with labels offset 0,1 font ',8' notitle\n",
+      d);
+  return s;
+}
+
 std::string Fmt(const json& j, const char* key, const char* format = "{:.3g}") {
   if (!j.contains(key) || j[key].is_null()) return "–";
   const json& v = j[key];
@@ -465,6 +497,24 @@ ReportFiles WriteReport(const fs::path& run_dir) {
                       relative(plots / (tag + "-paths.png")));
     md += fmt::format("Convergence of the error (D3.5 Fig. 10):\n\n![error]({})\n\n",
                       relative(plots / (tag + "-error.png")));
+  }
+  if (!summary.value("reaches", json::array()).empty()) {
+    std::vector<std::vector<double>> rows;
+    for (const auto& r : summary["reaches"]) {
+      const json& p = r.value("p_world_ball", json::array());
+      if (p.size() < 2) continue;
+      const double result = r.value("success", false) ? 1.0 : r.contains("refused") ? 2.0 : 0.0;
+      rows.push_back({r.value("index", 0.0), p[0].get<double>(), p[1].get<double>(), result});
+    }
+    WriteTable(run_dir / "data" / "table-map.tsv", {"index", "x_m", "y_m", "result"}, rows);
+    WriteScript(plots / "table-map.gp",
+                TableMapScript("../data/table-map.tsv", summary.value("table", json())));
+    RunGnuplot(plots / "table-map.gp", plots / "table-map", "700,600", "700,600", &files);
+    md += fmt::format(
+        "## The table from above\n\nEach ball where it lay: reached, failed (the reaches' table "
+        "says how) or refused before the arm moved (the model knows no posture for it).\n\n"
+        "![table map]({})\n\n",
+        relative(plots / "table-map.png"));
   }
   if (summary.value("reaches", json::array()).size() > 1) {
     std::vector<std::vector<double>> rows;

@@ -316,6 +316,10 @@ int RunDemo(const DemoOptions& opt) {
   fs::create_directories(run_dir);
   progress.Say("cubreach demo{} → {}", opt.quick ? " --quick" : "", run_dir.string());
   summary["scenario"] = {{"name", scenario.name}, {"source", scenario.source}};
+  if (scenario.table.enabled) {
+    summary["table"] = {{"top_centre", scenario.table.top_centre},
+                        {"top_size", scenario.table.top_size}};
+  }
   const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
   summary["cameras"] = {{"width", k.width}, {"height", k.height}, {"fx", k.fx},
                         {"fy", k.fy},       {"cx", k.cx},         {"cy", k.cy}};

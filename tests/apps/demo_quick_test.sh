@@ -9,6 +9,13 @@ cubreach=$1
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 fail() { echo "demo_quick_test: $*" >&2; exit 1; }
+# In-range points gnuplot draws for the curve titled $3 of script $2 (run in folder $1).
+curve_points() {
+  (cd "$1" && gnuplot -e "set terminal unknown; set table '$tmp/replay.table'" "$2") 2> /dev/null ||
+    return 1
+  awk -v t="\"$3\"" '/^# Curve title:/ { on = index($0, t) > 0 } on && $3 == "i" { n++ }
+    END { print n + 0 }' "$tmp/replay.table"
+}
 
 start=$SECONDS
 "$cubreach" demo --quick --json --out "$tmp/run" > "$tmp/summary.out" 2> "$tmp/progress.log"
@@ -35,6 +42,10 @@ grep -q "babbling: 400 poses in the box" "$tmp/progress.log" || fail "no babblin
 grep -q '^# Curve title: "targets"' "$tmp/paths.table" || fail "the paths plot has no targets"
 at_origin=$(awk '$3 == "i" && $1 + 0 == 0 && $2 + 0 == 0' "$tmp/paths.table" | wc -l)
 ((at_origin == 0)) || fail "the paths plot draws $at_origin points at (0, 0)"
+# The table from above: the one ball, reached.
+[[ $(curve_points "$tmp/run/plots" table-map.gp reached) == 1 ]] ||
+  fail "the table map does not draw the ball as reached"
+grep -q "## The table from above" "$tmp/run/report.md" || fail "no table map in report.md"
 echo "demo_quick_test: exit $status in ${wall} s, $(grep -o '"succeeded": [0-9]*' "$tmp/summary.out" | head -1)"
 
 # A ball 10 cm to the left of the scenario's, outside the learnt box: refused before the arm
@@ -59,6 +70,9 @@ for model in "--model $tmp/run/model.json" --oracle; do
   grep -q '"refused": "unreachable' "$tmp/far.json" || fail "far ball ($model): no reason in the summary"
   awk -v e="$(value error_px)" -v d="$(value hand_ball_distance_mm)" 'BEGIN { exit !(e > 10 && d > 150) }' ||
     fail "far ball ($model): predicted $(value error_px) px short, the hand $(value hand_ball_distance_mm) mm from the ball"
+  [[ $(curve_points "$tmp/far/plots" table-map.gp "refused (unreachable)") == 1 &&
+     $(curve_points "$tmp/far/plots" table-map.gp reached) == 0 ]] ||
+    fail "far ball ($model): the table map does not draw it as refused"
   rm -rf "$tmp/far"
 done
 echo "demo_quick_test: the out-of-the-box ball is refused, by the learnt model and by the exact kinematics"

@@ -85,13 +85,14 @@ TEST(ReportVerb, RemakesTheDemoPlotsAndReportFromTheData) {
   std::string out, err;
   ASSERT_EQ(Report(run, dir / "report", &out, &err), 0) << out << err;
   for (const char* plot :
-       {"reach-01-paths", "reach-01-error", "model-accuracy", "training-curves"}) {
+       {"reach-01-paths", "reach-01-error", "model-accuracy", "training-curves", "table-map"}) {
     ExpectPlot(run / "plots" / plot);
   }
   const std::string md = ReadText(run / "report.md");
   EXPECT_NE(md.find("# cubreach demo"), std::string::npos) << md;
   EXPECT_NE(md.find("![paths](plots/reach-01-paths.png)"), std::string::npos) << md;
-  EXPECT_NE(out.find("demo run: 8 plots"), std::string::npos) << out;
+  EXPECT_NE(md.find("![table map](plots/table-map.png)"), std::string::npos) << md;
+  EXPECT_NE(out.find("demo run: 10 plots"), std::string::npos) << out;
   // What was not there is said, not fatal.
   EXPECT_NE(err.find("babble.dat is missing"), std::string::npos) << err;
 }
