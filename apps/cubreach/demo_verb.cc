@@ -560,8 +560,19 @@ void AddDemoVerb(CLI::App* app) {
   demo->add_flag("--colours-only", opt->colours_only,
                  "Only learn the colours (colors.yaml in the --out folder, e.g. for cubreachd on "
                  "the simulator), then stop");
+  demo->footer(
+      "Exit status: 0 every reach succeeded; 1 a reach failed or was refused (the report says "
+      "which and why); 2 an error (a bad configuration, a model that cannot be trained, ...).");
   demo->callback([opt] {
-    const int code = RunDemo(*opt);
+    int code = 0;
+    try {
+      code = RunDemo(*opt);
+    } catch (const config::ConfigError&) {
+      throw;  // exit 2 with its file, line and key
+    } catch (const std::exception& e) {
+      // Not a reach's result: a script reading only the status must not take it for one.
+      throw ExitError{2, e.what()};
+    }
     if (code != 0) throw ExitError{code, "not every reach succeeded (see the report)"};
   });
 }

@@ -87,6 +87,13 @@ printf 'scenario: %s\nquick: {babble_poses: 150}\n' "$tmp/raised.yaml" > "$tmp/r
   > "$tmp/raised.json" 2> "$tmp/raised.log"
 status=$?
 [[ $status -eq 0 || $status -eq 1 ]] || fail "raised table: exit status $status: $(tail -3 "$tmp/raised.log")"
+# An error is not a reach's result: too few poses to train a model exit 2, not 1.
+printf 'scenario: %s\nquick: {babble_poses: 12}\n' "$tmp/raised.yaml" > "$tmp/tiny-demo.yaml"
+"$cubreach" demo --quick --config "$tmp/tiny-demo.yaml" --out "$tmp/tiny" > /dev/null 2> "$tmp/tiny.log"
+status=$?
+[[ $status -eq 2 ]] || fail "a model that cannot be trained: exit status $status, not 2: $(tail -2 "$tmp/tiny.log")"
+grep -q "cubreach: .*babble.dat" "$tmp/tiny.log" || fail "no reason given: $(tail -2 "$tmp/tiny.log")"
+rm -rf "$tmp/tiny"
 grep -q "babbling: [0-9]* moves stopped by a contact and backed off" "$tmp/raised.log" ||
   fail "raised table: no contact reported: $(grep babbling "$tmp/raised.log" | tail -2)"
 contacts=$(grep -o '"contacts": [0-9]*' "$tmp/raised.json" | head -1 | cut -d' ' -f2)
