@@ -186,6 +186,7 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
                                  babble_poses > 0 ? babble_poses : config_.babbling.num_poses);
       control::ModeRequest babble = MakeRequest(control::Mode::kBabble);
       babble.babble_first_index = store_->next_pose();
+      contacts_logged_ = 0;  // the babbler counts from its start
       (void)controller_->RequestMode(babble);
       requested_ = control::Mode::kBabble;
       open_id_ = babble.id;
@@ -299,6 +300,22 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state,
   in.now_ns = now;
   controller_->Cycle(in, commands);
   cycled_ = true;
+  if (state == SupervisorState::kBabbling && babbler_ != nullptr && events_ != nullptr) {
+    const control::BabblerStats b = babbler_->stats();
+    if (b.contacts > contacts_logged_) {
+      contacts_logged_ = b.contacts;
+      const auto names = robot_->joint_group(hal::kRightArm)->joint_names();
+      const std::string_view joint =
+          b.last_contact_joint >= 0 && static_cast<std::size_t>(b.last_contact_joint) < names.size()
+              ? std::string_view(names[static_cast<std::size_t>(b.last_contact_joint)])
+              : std::string_view("?");
+      events_->Post(log::Level::kWarn,
+                    "babbling: contact at cycle {:.0f}: {} {:.1f} deg behind its set-point; "
+                    "backed off, on to the next pose ({:.0f} so far)",
+                    static_cast<double>(cycle.cycle), joint, b.last_contact_error_deg,
+                    static_cast<double>(b.contacts));
+    }
+  }
   if (state == SupervisorState::kReaching && showing_ != Showing::kNone) {
     const ActivityEnd end = CycleShowing(cycle);
     if (end != ActivityEnd::kNone) return end;

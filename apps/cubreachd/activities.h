@@ -208,7 +208,8 @@ class Activities final : public ActivityRunner {
   std::uint64_t next_id_{1};
   std::uint64_t open_id_{0};  // the babble or reach request whose end is awaited (0: none)
   std::int64_t reach_started_ns_{0};
-  bool unpredictable_pose_{false};  // REACHING's first cycle ends it as failed
+  std::int64_t contacts_logged_{0};  // babbling's contacts the event log has a line for
+  bool unpredictable_pose_{false};   // REACHING's first cycle ends it as failed
   // A shown posture (reach pose with joints_deg): REACHING first holds the arm there, with
   // the head at the fixed pose, and takes the targets from the features seen there.
   enum class Showing : std::uint8_t { kNone, kMoving, kLooking };

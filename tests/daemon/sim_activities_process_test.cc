@@ -138,6 +138,9 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 9 / 10) << s.dump();
     EXPECT_EQ(s["activity"]["dataset"]["babbling"]["unreached"], 0)
         << "nothing in the arm's way: " << s.dump();
+    // Free motion through the daemon's limiter never looks like a contact.
+    EXPECT_EQ(s["activity"]["dataset"]["babbling"]["contacts"], 0) << s.dump();
+    EXPECT_TRUE(s["activity"]["dataset"]["babbling"]["last_contact"].is_null());
     const control::BabblingDataset dataset = control::LoadBabblingDataset(dir / "babble.dat");
     EXPECT_EQ(dataset.num_poses(), s["activity"]["dataset"]["poses"].get<int>());
 
