@@ -455,27 +455,24 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
         controller.model(), config.servo, controller.arm_box_min(), controller.arm_box_max(),
         Eigen::Map<const control::JointVector>(servo_start.data()), controller.fixed_rig(),
         p_RootBall, kinematics.X_RootWorld().linear(), config.ball_target, options.prediction);
-    if (r.prediction) {
-      if (!r.prediction->reachable) {
-        const auto& names = rig.robot().joint_group(hal::kRightArm)->joint_names();
-        r.refused = "unreachable: " +
-                    control::DescribeReachPrediction(*r.prediction, {names.begin(), names.end()});
-        r.outcome = control::Outcome::kServoFailed;
-        r.servo = r.prediction->status;
-        r.image_error_px = r.prediction->error_px;
-        r.steps = 0;
-        r.time_s = 0.0;
-        const sim::GroundTruth truth = rig.simulation().Truth();
-        r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
-        r.hand_target_distance_m = kNaN;
-        r.true_image_error_px = kNaN;
-        if (options.pictures) {
-          r.start =
-              TakePictures(rig.simulation(), rig.last_frame(), rig.last_detections(), nullptr);
-          r.end = r.start;
-        }
-        return r;
+    if (r.prediction && !r.prediction->reachable) {
+      const auto& names = rig.robot().joint_group(hal::kRightArm)->joint_names();
+      r.refused = "unreachable: " +
+                  control::DescribeReachPrediction(*r.prediction, {names.begin(), names.end()});
+      r.outcome = control::Outcome::kServoFailed;
+      r.servo = r.prediction->status;
+      r.image_error_px = r.prediction->error_px;
+      r.steps = 0;
+      r.time_s = 0.0;
+      const sim::GroundTruth truth = rig.simulation().Truth();
+      r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
+      r.hand_target_distance_m = kNaN;
+      r.true_image_error_px = kNaN;
+      if (options.pictures) {
+        r.start = TakePictures(rig.simulation(), rig.last_frame(), rig.last_detections(), nullptr);
+        r.end = r.start;
       }
+      return r;
     }
   }
 

@@ -511,7 +511,7 @@ void Schema<control::BabblingConfig>::Describe(Fields<control::BabblingConfig>* 
          "A move still under way this long after it should have ended is given up [s]",
          Positive{});
   f->Add("contact_error_deg", &B::contact_error_deg,
-         "A joint this far behind its reference while moving is a contact: the arm backs off "
+         "A joint this far behind its set-point while moving is a contact: the arm backs off "
          "and the pose is given up [deg]; 0 = off",
          Range(0.0, 90.0));
   f->Add("settle_s", &B::settle_s, "Time every joint must be still before a capture [s]",

@@ -346,13 +346,7 @@ TEST(BabblerTest, AContactStopsTheMoveBacksTheArmOffAndBabblingGoesOn) {
     std::int64_t blocked_since = -1, worst_reaction_ns = 0;
     for (int cycle = 0; cycle < 200000 && !b->done(); ++cycle, now += 1'000'000) {
       d = FakeDetections(position, now, static_cast<std::uint64_t>(cycle + 1));
-      BabblerInput in;
-      in.now_ns = now;
-      in.arm_position = position;
-      in.arm_velocity = velocity;
-      in.head_position = head;
-      in.detections = &d;
-      in.arm_setpoint = setpoint;
+      const BabblerInput in{now, position, velocity, head, &d, setpoint};
       const std::int64_t contacts_before = b->stats().contacts;
       b->Cycle(in, &cmd);
       if (cmd.new_target) {
