@@ -43,6 +43,7 @@ set(CUBREACH_CONTROL_REACHING_SOURCES
   safety/group_output.cc
   gaze/stereo_rig.cc
   gaze/hand_pose.cc
+  gaze/view_transfer.cc
   gaze/gaze_controller.cc
   servo/image_servo.cc
   servo/broyden.cc

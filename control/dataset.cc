@@ -19,11 +19,25 @@ namespace cubreach::control {
 namespace {
 
 constexpr std::string_view kFormat = "cubreach-babbling-dataset";
-constexpr int kVersion = 1;
+constexpr int kMaxVersion = 2;
 constexpr std::string_view kEndHeader = "# end-header";
-constexpr int kColumns = 16;
-// Column indices of a row.
-enum Col : int { kPose = 0, kMarker, kEyes, kQ0, kPx = kQ0 + kNumModelJoints, kU0 = kPx + 3 };
+constexpr std::string_view kColumnsV1 =
+    "pose marker eyes q0 q1 q2 q3 q4 q5 px py pz u_left v_left u_right v_right";
+constexpr std::string_view kColumnsV2 =
+    "pose marker eyes q0 q1 q2 q3 q4 q5 px py pz u_left v_left u_right v_right "
+    "head0 head1 head2 head3 head4 head5";
+// Column indices of a row (the head columns only in version 2).
+enum Col : int {
+  kPose = 0,
+  kMarker,
+  kEyes,
+  kQ0,
+  kPx = kQ0 + kNumModelJoints,
+  kU0 = kPx + 3,
+  kHead0 = kU0 + kFeaturesPerMarker,
+  kColumnsHeadFixed = kHead0,
+  kColumnsHeadMoving = kHead0 + 6
+};
 
 std::size_t Sz(int i) { return static_cast<std::size_t>(i); }
 
@@ -84,7 +98,7 @@ std::string HeaderText(const DatasetHeader& header) {
   return out;
 }
 
-std::string FormatObservation(const Observation& o) {
+std::string FormatObservation(const Observation& o, bool with_head) {
   const int eyes = (o.seen[0] ? 1 : 0) | (o.seen[1] ? 2 : 0);
   std::string line = fmt::format("{} {} {}", o.pose, o.marker, eyes);
   for (int j = 0; j < kNumModelJoints; ++j) line += fmt::format(" {}", o.q[j]);
@@ -92,6 +106,9 @@ std::string FormatObservation(const Observation& o) {
   for (int f = 0; f < kFeaturesPerMarker; ++f) {
     const bool seen = o.seen[Sz(f / 2)];
     line += fmt::format(" {}", seen ? o.s[Sz(f)] : 0.0);
+  }
+  if (with_head) {
+    for (double h : o.head) line += fmt::format(" {}", h);
   }
   line += '\n';
   return line;
@@ -115,7 +132,7 @@ void CheckObservation(const Observation& o, const DatasetHeader& header) {
                                             o.marker, o.pose));
   }
   if (o.pose < 0) throw std::invalid_argument(fmt::format("negative pose index {}", o.pose));
-  if (!o.q.allFinite() || !AllFinite(o.p_hand_m) || !AllFinite(o.s)) {
+  if (!o.q.allFinite() || !AllFinite(o.p_hand_m) || !AllFinite(o.s) || !AllFinite(o.head)) {
     throw std::invalid_argument(
         fmt::format("observation of marker {} at pose {} has a non-finite value", o.marker, o.pose));
   }
@@ -140,6 +157,10 @@ DatasetCamera DatasetCamera::FromIntrinsics(const hal::CameraIntrinsics& k) {
 std::optional<std::string> DatasetHeader::Difference(const DatasetHeader& other,
                                                      double tolerance) const {
   auto close = [tolerance](double a, double b) { return std::fabs(a - b) <= tolerance; };
+  if (head_moves() != other.head_moves()) {
+    return fmt::format("the head {} vs {}", head_moves() ? "moving" : "held",
+                       other.head_moves() ? "moving" : "held");
+  }
   if (joint_names != other.joint_names) {
     return fmt::format("joint names [{}] vs [{}]", fmt::join(joint_names, ", "),
                        fmt::join(other.joint_names, ", "));
@@ -192,7 +213,13 @@ void DatasetHeader::Validate() const {
     throw std::invalid_argument("dataset header: " + what);
   };
   if (format != kFormat) fail(fmt::format("format must be '{}', got '{}'", kFormat, format));
-  if (version != kVersion) fail(fmt::format("version {} is not supported (only {})", version, kVersion));
+  if (version < 1 || version > kMaxVersion) {
+    fail(fmt::format("version {} is not supported (only 1 and {})", version, kMaxVersion));
+  }
+  if (columns != (head_moves() ? kColumnsV2 : kColumnsV1)) {
+    fail(fmt::format("version {} has the columns '{}', not '{}'", version,
+                     head_moves() ? kColumnsV2 : kColumnsV1, columns));
+  }
   if (joint_names.size() != Sz(kNumModelJoints)) {
     fail(fmt::format("expected {} joint names, got {}", kNumModelJoints, joint_names.size()));
   }
@@ -226,6 +253,11 @@ void DatasetHeader::Validate() const {
   }
 }
 
+void DatasetHeader::SetHeadMoves(bool moves) {
+  version = moves ? 2 : 1;
+  columns = moves ? kColumnsV2 : kColumnsV1;
+}
+
 // ---------------------------------------------------------------------------------------------
 
 BabblingDataset::BabblingDataset(DatasetHeader header, std::string source)
@@ -234,6 +266,7 @@ BabblingDataset::BabblingDataset(DatasetHeader header, std::string source)
 }
 
 void BabblingDataset::Add(Observation observation) {
+  if (!header_.head_moves()) observation.head = header_.head_rad;
   CheckObservation(observation, header_);
   ClearUnseenFeatures(observation);
   observations_.push_back(std::move(observation));
@@ -253,6 +286,7 @@ void BabblingDataset::Add(const Capture& capture) {
     o.seen = mc.seen;
     for (int j = 0; j < kNumModelJoints; ++j) o.q[j] = capture.q[Sz(j)];
     o.p_hand_m = header_.markers[Sz(m)].p_hand_m;
+    o.head = capture.head;
     for (int e = 0; e < 2; ++e) {
       o.s[Sz(2 * e)] = mc.seen[Sz(e)] ? mc.u_px[Sz(e)] : 0.0;
       o.s[Sz(2 * e + 1)] = mc.seen[Sz(e)] ? mc.v_px[Sz(e)] : 0.0;
@@ -295,19 +329,24 @@ std::string BabblingDataset::Hash() const {
     f.Int((o.seen[0] ? 1 : 0) | (o.seen[1] ? 2 : 0));
     for (int j = 0; j < kNumModelJoints; ++j) f.Double(o.q[j]);
     for (double v : o.s) f.Double(v);
+    // Only a moving head's rows add it: a version-1 dataset keeps the hash it always had.
+    if (header_.head_moves()) {
+      for (double v : o.head) f.Double(v);
+    }
   }
   return fmt::format("{:016x}", f.h);
 }
 
-std::string BabblingDataset::FormatObservations(std::span<const Observation> observations) {
+std::string BabblingDataset::FormatObservations(std::span<const Observation> observations,
+                                                bool with_head) {
   std::string out;
-  out.reserve(observations.size() * 180);
-  for (const Observation& o : observations) out += FormatObservation(o);
+  out.reserve(observations.size() * (with_head ? 260 : 180));
+  for (const Observation& o : observations) out += FormatObservation(o, with_head);
   return out;
 }
 
 std::string BabblingDataset::ToText() const {
-  return HeaderText(header_) + FormatObservations(observations_);
+  return HeaderText(header_) + FormatObservations(observations_, header_.head_moves());
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -381,7 +420,7 @@ BabblingDataset ParseBabblingDataset(std::string_view text, const std::string& s
     padded.append(body_text.substr(pos));
     std::istringstream in(padded);
     files::TableOptions options;
-    options.exact_cols = kColumns;
+    options.exact_cols = out.header_.head_moves() ? kColumnsHeadMoving : kColumnsHeadFixed;
     options.allow_empty = true;
     try {
       table = files::ParseNumericTable(in, source, options);
@@ -435,6 +474,9 @@ BabblingDataset ParseBabblingDataset(std::string_view text, const std::string& s
       }
     }
     for (int f = 0; f < kFeaturesPerMarker; ++f) o.s[Sz(f)] = table.at(r, kU0 + f);
+    for (int i = 0; i < 6; ++i) {
+      o.head[Sz(i)] = h.head_moves() ? table.at(r, kHead0 + i) : h.head_rad[Sz(i)];
+    }
     ClearUnseenFeatures(o);
     if (!seen_pairs.insert({o.pose, o.marker}).second) {
       fail(kPose, fmt::format("pose {} has marker {} twice", o.pose, o.marker));
@@ -529,7 +571,8 @@ void DatasetWriter::Append(std::span<const Capture> captures) {
     next = std::max(next, c.pose + 1);
   }
   if (!batch.observations().empty()) {
-    files::AppendDurably(path_, BabblingDataset::FormatObservations(batch.observations()));
+    files::AppendDurably(path_, BabblingDataset::FormatObservations(
+                                    batch.observations(), dataset_.header().head_moves()));
     for (const Observation& o : batch.observations()) dataset_.Add(o);
   }
   next_pose_ = next;
@@ -674,7 +717,8 @@ void Schema<control::DatasetHeader>::Describe(Fields<control::DatasetHeader>* f)
            if (v == "cubreach-babbling-dataset") return std::nullopt;
            return fmt::format("expected 'cubreach-babbling-dataset', got '{}'", v);
          });
-  f->Add("version", &H::version, "Format version", Required{}, Range(1, 1));
+  f->Add("version", &H::version, "Format version: 1 the head held, 2 the head moving",
+         Required{}, Range(1, 2));
   f->Add("robot", &H::robot, "The robot or scenario babbled with");
   f->Add("joint_names", &H::joint_names, "The six model joints q0 … q5", Required{},
          [](const std::vector<std::string>& v) -> std::optional<std::string> {
@@ -682,7 +726,9 @@ void Schema<control::DatasetHeader>::Describe(Fields<control::DatasetHeader>* f)
            return fmt::format("expected 6 joint names, got {}", v.size());
          });
   f->Add("held_joint", &H::held_joint, "The joint held fixed while babbling");
-  f->Add("head_rad", &H::head_rad, "Head board angles while babbling [rad]", Required{});
+  f->Add("head_rad", &H::head_rad,
+         "Head board angles while babbling (version 1), the reference view (version 2) [rad]",
+         Required{});
   f->Add("torso_rad", &H::torso_rad, "Torso board angles while babbling [rad]");
   f->Add("cameras", &H::cameras, "Left and right camera", Required{},
          [](const std::vector<control::DatasetCamera>& v) -> std::optional<std::string> {
@@ -698,10 +744,9 @@ void Schema<control::DatasetHeader>::Describe(Fields<control::DatasetHeader>* f)
          });
   f->Add("columns", &H::columns, "The row layout (fixed by the version)",
          [](const std::string& v) -> std::optional<std::string> {
-           const std::string expected =
-               "pose marker eyes q0 q1 q2 q3 q4 q5 px py pz u_left v_left u_right v_right";
-           if (v == expected) return std::nullopt;
-           return fmt::format("expected '{}'", expected);
+           if (v == control::kColumnsV1 || v == control::kColumnsV2) return std::nullopt;
+           return fmt::format("expected '{}' (version 1) or '{}' (version 2)",
+                              control::kColumnsV1, control::kColumnsV2);
          });
 }
 

@@ -5,8 +5,9 @@
 /// memory, its file (atomic creation, durable appends, resume after an interruption), and a
 /// coverage summary of joint space and image space.
 ///
-/// File format "cubreach-babbling-dataset", version 1: a text file whose leading lines start with
-/// "# " and hold a YAML header, followed by one line per observation (one marker at one pose):
+/// File format "cubreach-babbling-dataset", version 1 or 2: a text file whose leading lines start
+/// with "# " and hold a YAML header, followed by one line per observation (one marker at one
+/// pose):
 ///
 /// @code
 ///   # format: cubreach-babbling-dataset
@@ -31,6 +32,9 @@
 /// the largest one in the file), `marker` the 0-based index into the header's markers, `eyes`
 /// which eyes saw it (1 left, 2 right, 3 both; the coordinates of an eye that did not see it
 /// are written as 0), q in radians, p in metres in the hand frame, (u, v) in pixels.
+/// Version 1 is babbled with the head held at `head_rad`. Version 2 is babbled with the head
+/// moving: each row ends with the head encoders at its pose (columns head0 … head5 [rad]), and
+/// `head_rad` is the reference view the forward model learns in (control/gaze/view_transfer.h).
 /// Observations are appended whole lines at a time and flushed to disk, so an interruption
 /// loses at most the record being written; a last line without its newline is such a torn
 /// record, and the loader drops it with a warning instead of failing.
@@ -118,16 +122,23 @@ struct DatasetMarker {
 /// What holds for every observation of a dataset (and of a model trained on it).
 struct DatasetHeader {
   std::string format{"cubreach-babbling-dataset"};
+  /// 1: the head held at head_rad; 2: the head moved, rows carry it (SetHeadMoves).
   int version{1};
   std::string robot{"unnamed"};          ///< free text: the scenario or robot babbled with
   std::vector<std::string> joint_names;  ///< the six model joints, q0 … q5
   HeldJoint held_joint{};
-  std::array<double, 6> head_rad{};   ///< head board angles, held while babbling
+  /// Head board angles: held while babbling (version 1), the reference view (version 2).
+  std::array<double, 6> head_rad{};
   std::array<double, 3> torso_rad{};  ///< torso board angles, held while babbling
   std::vector<DatasetCamera> cameras{DatasetCamera{}, DatasetCamera{}};  ///< left, right
   std::vector<DatasetMarker> markers;
   std::string columns{
       "pose marker eyes q0 q1 q2 q3 q4 q5 px py pz u_left v_left u_right v_right"};
+
+  /// True for version 2: the head moved while babbling.
+  bool head_moves() const { return version >= 2; }
+  /// Makes this a version-2 header (rows carry the head) or a version-1 one.
+  void SetHeadMoves(bool moves);
 
   /// What differs between two headers (for a resume that does not match), or nothing. Angles
   /// and positions compare within `tolerance`.
@@ -149,6 +160,8 @@ struct Observation {
   JointVector q{JointVector::Zero()};
   std::array<double, 3> p_hand_m{};
   std::array<double, 4> s{};  ///< u_left, v_left, u_right, v_right [px] (0 where not seen)
+  /// The head encoders at the pose [rad]: the header's head_rad in a version-1 dataset.
+  std::array<double, 6> head{};
   int line{0};                ///< line in the file it came from (0 when not loaded)
 };
 
@@ -193,7 +206,8 @@ class BabblingDataset {
   std::string Hash() const;
 
   /// The observations as file lines (no header), and the whole file text.
-  static std::string FormatObservations(std::span<const Observation> observations);
+  static std::string FormatObservations(std::span<const Observation> observations,
+                                        bool with_head = false);
   std::string ToText() const;
 
  private:

@@ -8,6 +8,7 @@
 /// Implementations: the learned ANFIS forward model (control/forward_model.h) and, for tests
 /// and benchmarks only, an oracle built from the exact kinematics (control/oracle_model.h).
 
+#include <array>
 #include <string_view>
 
 #include <Eigen/Core>
@@ -48,6 +49,14 @@ class FeatureModel {
   /// s(q) and, when `jacobian` is not null, ∂s/∂q, for joint angles `q` [rad].
   virtual void Predict(const JointVector& q, FeatureVector* features,
                        FeatureJacobian* jacobian) = 0;
+
+  /// Predict from now on for the eyes at head posture `head` (board order [rad]). Returns
+  /// false when the model cannot (it knows one head posture only, and `head` is not it); it
+  /// then predicts for the posture it knows. Real-time safe.
+  virtual bool SetHead(const std::array<double, 6>& head) noexcept {
+    static_cast<void>(head);
+    return false;
+  }
 };
 
 }  // namespace cubreach::control

@@ -6,10 +6,16 @@
 
 #include <fmt/format.h>
 
+#include "control/gaze/view_transfer.h"
+
 namespace cubreach::control {
 
 namespace {
 std::size_t Sz(int i) { return static_cast<std::size_t>(i); }
+
+// A frame's head within this of the reference is taken as at the reference (the encoders'
+// jitter; babbling holds the head within head_tolerance_deg = 0.3° of its start).
+constexpr double kSameHeadRad = 0.3 * 3.14159265358979323846 / 180.0;
 
 std::array<Eigen::Vector3d, kNumMarkers> MarkerPositions(const DatasetHeader& setup) {
   std::array<Eigen::Vector3d, kNumMarkers> p;
@@ -138,6 +144,38 @@ void ForwardModel::PredictPoint(const JointVector& q, const Eigen::Vector3d& p_h
     min_firing = std::min(min_firing, workspace_.max_firing_strength());
   }
   last_min_firing_ = min_firing;
+  if (transfer_) ToView(uv, d_dq);
+}
+
+void ForwardModel::EnableHeadTransfer(const kinematics::IcubKinematics& kinematics) {
+  eye_kinematics_ = kinematics;
+  reference_rig_ = EyesAt(kinematics, bundle_.setup, bundle_.setup.head_rad);
+  view_rig_ = reference_rig_;
+  transfer_ = false;
+}
+
+bool ForwardModel::SetHead(const std::array<double, 6>& head) noexcept {
+  bool at_reference = true;
+  for (std::size_t i = 0; i < head.size(); ++i) {
+    at_reference = at_reference && std::abs(head[i] - bundle_.setup.head_rad[i]) <= 1e-9;
+  }
+  if (!eye_kinematics_.has_value()) return at_reference;
+  transfer_ = !at_reference;
+  if (transfer_) view_rig_ = EyesAt(*eye_kinematics_, bundle_.setup, head);
+  return true;
+}
+
+void ForwardModel::ToView(Eigen::Vector4d* uv,
+                          Eigen::Matrix<double, 4, kNumModelJoints>* d_dq) const noexcept {
+  StereoFeatures seen;
+  Eigen::Matrix4d d_seen_d_reference;
+  if (!TransferView(reference_rig_, view_rig_, *uv, &seen,
+                    d_dq != nullptr ? &d_seen_d_reference : nullptr)) {
+    uv->setConstant(std::numeric_limits<double>::quiet_NaN());
+    return;
+  }
+  *uv = seen;
+  if (d_dq != nullptr) *d_dq = d_seen_d_reference * *d_dq;
 }
 
 void ForwardModel::Predict(const JointVector& q, FeatureVector* features,
@@ -159,6 +197,19 @@ void ForwardModel::Predict(const JointVector& q, FeatureVector* features,
         (*features)[row] = net.Evaluate(x, &workspace_);
       }
       min_firing = std::min(min_firing, workspace_.max_firing_strength());
+    }
+    if (transfer_) {
+      const int row = FeatureIndex(m, 0);
+      Eigen::Vector4d uv = features->segment<kFeaturesPerMarker>(row);
+      if (jacobian != nullptr) {
+        Eigen::Matrix<double, kFeaturesPerMarker, kNumModelJoints> d_dq =
+            jacobian->middleRows<kFeaturesPerMarker>(row);
+        ToView(&uv, &d_dq);
+        jacobian->middleRows<kFeaturesPerMarker>(row) = d_dq;
+      } else {
+        ToView(&uv, nullptr);
+      }
+      features->segment<kFeaturesPerMarker>(row) = uv;
     }
   }
   last_min_firing_ = min_firing;
@@ -209,6 +260,14 @@ ForwardModelAdapter::ForwardModelAdapter(ForwardModel* model, const AdaptationOp
 }
 
 void ForwardModelAdapter::Learn(const Capture& capture) {
+  // The networks predict in the reference view: a frame taken from another head posture says
+  // nothing about them directly.
+  for (std::size_t i = 0; i < capture.head.size(); ++i) {
+    if (std::abs(capture.head[i] - model_->setup().head_rad[i]) > kSameHeadRad) {
+      ++stats_.other_view;
+      return;
+    }
+  }
   const int n = std::min(capture.num_markers, kNumMarkers);
   std::array<double, kNumModelInputs> x{};
   for (int j = 0; j < kNumModelJoints; ++j) x[Sz(j)] = capture.q[Sz(j)];

@@ -53,6 +53,8 @@
 #include "control/anfis/rls.h"
 #include "control/dataset.h"
 #include "control/feature_model.h"
+#include "control/gaze/stereo_rig.h"
+#include "kinematics/frames.h"
 #include "rt/spsc_ring.h"
 
 namespace cubreach::control {
@@ -183,7 +185,22 @@ struct TrainForwardOptions {
   /// A stop ends the training between networks, clustering attempts and epochs; the bundle is
   /// then incomplete (its report's notes say where it stopped) and is not to be used.
   std::stop_token stop;
+  /// The eyes' kinematics (not owned), needed when the dataset's head moved (version 2): each
+  /// observation is carried into the reference view (control/gaze/view_transfer.h).
+  const kinematics::IcubKinematics* eye_kinematics{nullptr};
 };
+
+/// The eyes of set-up `setup` (its torso, its left camera's intrinsics) at head posture `head`.
+StereoRig EyesAt(const kinematics::IcubKinematics& kinematics, const DatasetHeader& setup,
+                 const std::array<double, 6>& head);
+
+/// The observations of `dataset` as seen from its reference view (setup head_rad): those of a
+/// version-1 dataset unchanged; in a version-2 one, each observation taken at another head
+/// posture and seen by both eyes is carried into the reference view, and one seen by one eye
+/// only is dropped (`dropped` counts them). Not real-time.
+std::vector<Observation> ReferenceViewObservations(const BabblingDataset& dataset,
+                                                   const kinematics::IcubKinematics* kinematics,
+                                                   int* dropped = nullptr);
 
 /// Trains the four networks on `dataset` (which must have kNumMarkers markers). Callable from any
 /// thread; progress is reported through options.on_progress on the calling thread. Throws
@@ -193,9 +210,11 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
                                      const TrainForwardOptions& options = {});
 
 /// Held-out style figures of `bundle` on `dataset`: RMSE per output [px] (NaN for an output with
-/// no sample). Not real-time.
-std::array<double, kFeaturesPerMarker> EvaluateForwardModel(const ForwardModelBundle& bundle,
-                                                            const BabblingDataset& dataset);
+/// no sample), in the images each observation was taken in (`kinematics` is needed when the
+/// dataset's head moved). Not real-time.
+std::array<double, kFeaturesPerMarker> EvaluateForwardModel(
+    const ForwardModelBundle& bundle, const BabblingDataset& dataset,
+    const kinematics::IcubKinematics* kinematics = nullptr);
 
 // ---------------------------------------------------------------------------------------------
 // The model at run time.
@@ -246,6 +265,14 @@ class ForwardModel final : public FeatureModel {
   /// check last_min_firing() when that matters. Non-finite q gives NaN features.
   void Predict(const JointVector& q, FeatureVector* features, FeatureJacobian* jacobian) override;
 
+  /// Makes the model valid at every head posture: the networks predict in the reference view
+  /// (setup().head_rad) and, after SetHead, Predict carries their output into the eyes at that
+  /// posture through `kinematics` (control/gaze/view_transfer.h). Not real-time.
+  void EnableHeadTransfer(const kinematics::IcubKinematics& kinematics);
+  bool head_transfer() const { return eye_kinematics_.has_value(); }
+  /// Real-time safe. Without EnableHeadTransfer, true only at the reference posture.
+  bool SetHead(const std::array<double, 6>& head) noexcept override;
+
   /// One network at one input (q, p): the four outputs and, optionally, ∂/∂q (4 × 6).
   /// Real-time safe.
   void PredictPoint(const JointVector& q, const Eigen::Vector3d& p_hand,
@@ -269,6 +296,13 @@ class ForwardModel final : public FeatureModel {
   anfis::Workspace workspace_;
   std::array<Eigen::Vector3d, kNumMarkers> markers_;
   double last_min_firing_{0.0};
+  /// The networks' output at one marker carried from the reference view into view_rig_ (NaN
+  /// when it cannot be: behind an eye).
+  void ToView(Eigen::Vector4d* uv, Eigen::Matrix<double, 4, kNumModelJoints>* d_dq) const noexcept;
+  std::optional<kinematics::IcubKinematics> eye_kinematics_;
+  StereoRig reference_rig_{};
+  StereoRig view_rig_{};
+  bool transfer_{false};  // the view differs from the reference
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -303,6 +337,7 @@ struct AdaptationStats {
   std::int64_t rejected{0};       ///< RLS refused (no rule fires, non-finite)
   std::int64_t published{0};
   std::int64_t dropped{0};        ///< Posts refused because the queue was full
+  std::int64_t other_view{0};     ///< captures from another head posture than the reference: skipped
   double mean_abs_error_px{0.0};  ///< of the last frame's observations, before its update
 };
 

@@ -21,6 +21,12 @@ std::array<double, kin::kArmJoints> OracleModel::BoardAngles(const JointVector& 
   return arm;
 }
 
+bool OracleModel::SetHead(const std::array<double, 6>& head) noexcept {
+  config_.head = head;
+  rig_ = StereoRig::FromHead(kinematics_, config_.torso, config_.head, config_.intrinsics);
+  return true;
+}
+
 void OracleModel::Predict(const JointVector& q, FeatureVector* features,
                           FeatureJacobian* jacobian) {
   const std::array<double, kin::kArmJoints> arm = BoardAngles(q);

@@ -23,7 +23,7 @@ struct OracleModelConfig {
   kinematics::Side arm{kinematics::Side::kRight};
   std::array<double, kinematics::kTorsoJoints> torso{};  ///< board order [rad], held fixed
   double wrist_yaw{0.0};  ///< arm board joint 6 [rad], held fixed
-  std::array<double, kinematics::kHeadJoints> head{};  ///< the fixed head pose [rad]
+  std::array<double, kinematics::kHeadJoints> head{};  ///< the head pose [rad] (SetHead moves it)
   hal::CameraIntrinsics intrinsics{};
   /// The markers in the hand frame [m], in FeatureModel marker order.
   std::array<Eigen::Vector3d, kNumMarkers> p_HandMarker{};
@@ -36,6 +36,8 @@ class OracleModel final : public FeatureModel {
 
   std::string_view name() const override { return "oracle"; }
   void Predict(const JointVector& q, FeatureVector* features, FeatureJacobian* jacobian) override;
+  /// The eyes move to `head` (config().head follows). Real-time safe.
+  bool SetHead(const std::array<double, 6>& head) noexcept override;
 
   const OracleModelConfig& config() const { return config_; }
   /// The cameras at the fixed head pose.

@@ -17,6 +17,7 @@
 #include "control/anfis/thread_pool.h"
 #include "control/anfis/training.h"
 #include "control/forward_model.h"
+#include "control/gaze/view_transfer.h"
 
 namespace cubreach::control {
 
@@ -44,7 +45,53 @@ const char* StageName(TrainProgress::Stage s) {
   return "?";
 }
 
+bool AtHead(const Observation& o, const std::array<double, 6>& head) {
+  for (std::size_t i = 0; i < head.size(); ++i) {
+    if (std::fabs(o.head[i] - head[i]) > 1e-9) return false;
+  }
+  return true;
+}
+
 }  // namespace
+
+StereoRig EyesAt(const kinematics::IcubKinematics& kinematics, const DatasetHeader& setup,
+                 const std::array<double, 6>& head) {
+  return StereoRig::FromHead(kinematics, setup.torso_rad, head, setup.cameras.front().ToIntrinsics());
+}
+
+std::vector<Observation> ReferenceViewObservations(const BabblingDataset& dataset,
+                                                   const kinematics::IcubKinematics* kinematics,
+                                                   int* dropped) {
+  const DatasetHeader& header = dataset.header();
+  if (dropped != nullptr) *dropped = 0;
+  if (!header.head_moves()) return dataset.observations();
+  if (kinematics == nullptr) {
+    throw std::invalid_argument(fmt::format(
+        "{}: the head moved while babbling; the eyes' kinematics are needed to learn from it",
+        dataset.source()));
+  }
+  const StereoRig reference = EyesAt(*kinematics, header, header.head_rad);
+  std::vector<Observation> out;
+  out.reserve(dataset.observations().size());
+  for (const Observation& o : dataset.observations()) {
+    if (AtHead(o, header.head_rad)) {
+      out.push_back(o);
+      continue;
+    }
+    StereoFeatures in_reference;
+    if (!o.seen[0] || !o.seen[1] ||
+        !TransferView(EyesAt(*kinematics, header, o.head), reference,
+                      StereoFeatures(o.s[0], o.s[1], o.s[2], o.s[3]), &in_reference)) {
+      if (dropped != nullptr) ++*dropped;
+      continue;
+    }
+    Observation r = o;
+    for (int f = 0; f < kFeaturesPerMarker; ++f) r.s[Sz(f)] = in_reference[f];
+    r.head = header.head_rad;
+    out.push_back(r);
+  }
+  return out;
+}
 
 std::string TrainProgress::Describe() const {
   std::string out = fmt::format("[{:3.0f} %] {}", 100.0 * fraction, StageName(stage));
@@ -90,13 +137,16 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
     options.on_progress(p);
   };
   report(TrainProgress::Stage::kSplitting, 0, 0, 0, 0.0, std::nullopt, 0.0);
+  int one_eyed = 0;
+  const std::vector<Observation> observations =
+      ReferenceViewObservations(dataset, options.eye_kinematics, &one_eyed);
 
   // Split by pose: every marker of a held-out pose is held out, so that the held-out error
   // measures poses the model has not seen.
   std::vector<std::int64_t> poses;
   {
     std::set<std::int64_t> distinct;
-    for (const Observation& o : dataset.observations()) distinct.insert(o.pose);
+    for (const Observation& o : observations) distinct.insert(o.pose);
     poses.assign(distinct.begin(), distinct.end());
   }
   std::mt19937_64 rng(options.seed);
@@ -118,6 +168,12 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
   tr.epochs = options.epochs;
   tr.check_fraction = options.check_fraction;
   tr.seed = options.seed;
+  if (header.head_moves()) {
+    tr.notes.push_back(fmt::format(
+        "the head moved: the networks predict in the reference view (head_rad), and their errors "
+        "here are in it; {} observations seen by one eye away from it were not used",
+        one_eyed));
+  }
 
   anfis::ThreadPool pool(options.num_threads);
   // Progress weights: clustering ≈ 30 %, training ≈ 65 %, evaluating the rest of each output's time.
@@ -137,7 +193,7 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
     anfis::Dataset train(kNumModelInputs, fmt::format("{} ({}, training)", dataset.source(), orep.name));
     anfis::Dataset check(kNumModelInputs, fmt::format("{} ({}, held out)", dataset.source(), orep.name));
     std::array<double, kNumModelInputs> x{};
-    for (const Observation& o : dataset.observations()) {
+    for (const Observation& o : observations) {
       if (!o.seen[Sz(eye)]) continue;
       Fill(o, &x);
       (check_poses.count(o.pose) != 0 ? check : train).Add(x, o.s[Sz(f)]);
@@ -255,24 +311,36 @@ ForwardModelBundle TrainForwardModel(const BabblingDataset& dataset,
   return bundle;
 }
 
-std::array<double, kFeaturesPerMarker> EvaluateForwardModel(const ForwardModelBundle& bundle,
-                                                            const BabblingDataset& dataset) {
-  std::array<double, kFeaturesPerMarker> rmse{};
-  anfis::Workspace ws(kNumModelInputs, 1, 1);
-  for (const anfis::Model& n : bundle.networks) ws.Reserve(n);
-  std::array<double, kNumModelInputs> x{};
-  for (int f = 0; f < kFeaturesPerMarker; ++f) {
-    const int eye = f / 2;
-    double sum = 0.0;
-    int count = 0;
-    for (const Observation& o : dataset.observations()) {
-      if (!o.seen[Sz(eye)]) continue;
-      Fill(o, &x);
-      const double e = bundle.networks[Sz(f)].Evaluate(x, &ws) - o.s[Sz(f)];
-      sum += e * e;
-      ++count;
+std::array<double, kFeaturesPerMarker> EvaluateForwardModel(
+    const ForwardModelBundle& bundle, const BabblingDataset& dataset,
+    const kinematics::IcubKinematics* kinematics) {
+  ForwardModel model(bundle);
+  if (dataset.header().head_moves()) {
+    if (kinematics == nullptr) {
+      throw std::invalid_argument(fmt::format(
+          "{}: the head moved while babbling; the eyes' kinematics are needed to evaluate on it",
+          dataset.source()));
     }
-    rmse[Sz(f)] = count > 0 ? std::sqrt(sum / count) : std::numeric_limits<double>::quiet_NaN();
+    model.EnableHeadTransfer(*kinematics);
+  }
+  std::array<double, kFeaturesPerMarker> sum{};
+  std::array<int, kFeaturesPerMarker> count{};
+  Eigen::Vector4d s;
+  for (const Observation& o : dataset.observations()) {
+    model.SetHead(o.head);
+    model.PredictPoint(o.q, Eigen::Vector3d(o.p_hand_m[0], o.p_hand_m[1], o.p_hand_m[2]), &s,
+                       nullptr);
+    for (int f = 0; f < kFeaturesPerMarker; ++f) {
+      if (!o.seen[Sz(f / 2)]) continue;
+      const double e = s[f] - o.s[Sz(f)];
+      sum[Sz(f)] += e * e;
+      ++count[Sz(f)];
+    }
+  }
+  std::array<double, kFeaturesPerMarker> rmse{};
+  for (int f = 0; f < kFeaturesPerMarker; ++f) {
+    rmse[Sz(f)] = count[Sz(f)] > 0 ? std::sqrt(sum[Sz(f)] / count[Sz(f)])
+                                   : std::numeric_limits<double>::quiet_NaN();
   }
   return rmse;
 }

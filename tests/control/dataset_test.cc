@@ -241,7 +241,50 @@ TEST_F(DatasetFileTest, ResumeRefusesAnotherSetUp) {
   DatasetHeader moved = TestHeader();
   moved.markers[2].p_hand_m[0] = 0.09;
   EXPECT_THROW(DatasetWriter(file, moved), std::runtime_error);
+  DatasetHeader head_moving = TestHeader();
+  head_moving.SetHeadMoves(true);
+  try {
+    DatasetWriter w(file, head_moving);
+    FAIL() << "resumed a held-head file with the head moving";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("the head held vs moving"));
+  }
   EXPECT_EQ(Read(file), before);  // untouched
+}
+
+TEST_F(DatasetFileTest, AMovingHeadIsWrittenWithEveryRowAndResumed) {
+  const fs::path file = dir_ / "babble-head.dat";
+  DatasetHeader header = TestHeader();
+  header.SetHeadMoves(true);
+  Capture c0 = TestCapture(0), c1 = TestCapture(1);
+  c0.head = header.head_rad;
+  c1.head = header.head_rad;
+  c1.head[2] += 0.1;
+  { DatasetWriter w(file, header); w.Append(c0); }
+  {
+    DatasetWriter w(file, header);  // resumes
+    EXPECT_TRUE(w.resumed());
+    w.Append(c1);
+  }
+  const BabblingDataset d = LoadBabblingDataset(file);
+  EXPECT_EQ(d.header().version, 2);
+  ASSERT_FALSE(d.observations().empty());
+  EXPECT_EQ(d.observations().front().head, header.head_rad);
+  EXPECT_NEAR(d.observations().back().head[2], header.head_rad[2] + 0.1, 1e-12);
+  // A version-2 row without its head columns is located.
+  std::string text = Read(file);
+  const std::size_t last = text.rfind(' ', text.size() - 2);
+  text = text.substr(0, last) + "\n";
+  try {
+    ParseBabblingDataset(text, "cut.dat");
+    FAIL() << "a row without its last column was read";
+  } catch (const DatasetError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("cut.dat:"));
+  }
+  // The version says which columns there are.
+  DatasetHeader mixed = TestHeader();
+  mixed.version = 2;
+  EXPECT_THROW(mixed.Validate(), std::invalid_argument);
 }
 
 TEST_F(DatasetFileTest, SaveIsAtomicAndLoadable) {

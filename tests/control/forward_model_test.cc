@@ -11,6 +11,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -68,17 +69,31 @@ struct Geometry {
     for (const auto& m : scenario.robot.markers) header.markers.push_back({m.name, m.position});
     std::array<double, 6> head = header.head_rad;
     head[kinematics::kEyesVersion] += head_pan_offset_rad;  // a mis-calibrated eye, for drift
-    for (int e = 0; e < 2; ++e) {
-      X_CameraWorld[Sz(e)] =
-          kin.X_WorldCamera(e == 0 ? kinematics::Side::kLeft : kinematics::Side::kRight,
-                            std::array<double, 3>{}, head)
-              .inverse();
-    }
+    X_CameraWorld = CamerasAt(head);
   }
-  // The capture a perfect camera gives at q (markers in view with a 4 px margin).
+  std::array<Eigen::Isometry3d, 2> CamerasAt(const std::array<double, 6>& head) const {
+    std::array<Eigen::Isometry3d, 2> X;
+    for (int e = 0; e < 2; ++e) {
+      X[Sz(e)] = kin.X_WorldCamera(e == 0 ? kinematics::Side::kLeft : kinematics::Side::kRight,
+                                   std::array<double, 3>{}, head)
+                     .inverse();
+    }
+    return X;
+  }
+  // The capture a perfect camera gives at q (markers in view with a 4 px margin), with the
+  // head at the header's posture.
   Capture At(const JointVector& q, std::int64_t pose) const {
+    return At(q, pose, header.head_rad, X_CameraWorld);
+  }
+  // The same with the head at `head` (the cameras' truth, not the header's mis-calibration).
+  Capture At(const JointVector& q, std::int64_t pose, const std::array<double, 6>& head) const {
+    return At(q, pose, head, CamerasAt(head));
+  }
+  Capture At(const JointVector& q, std::int64_t pose, const std::array<double, 6>& head,
+             const std::array<Eigen::Isometry3d, 2>& X_CameraWorld_at) const {
     Capture c;
     c.pose = pose;
+    c.head = head;
     c.num_markers = kNumMarkers;
     std::array<double, 7> arm{};
     for (int j = 0; j < 6; ++j) {
@@ -92,7 +107,7 @@ struct Geometry {
       const Eigen::Vector3d p_World = X_WorldHand * Eigen::Vector3d(p[0], p[1], p[2]);
       for (int e = 0; e < 2; ++e) {
         Eigen::Vector2d uv;
-        if (kinematics::Project(k, X_CameraWorld[Sz(e)] * p_World, &uv) && uv.x() > 4 &&
+        if (kinematics::Project(k, X_CameraWorld_at[Sz(e)] * p_World, &uv) && uv.x() > 4 &&
             uv.y() > 4 && uv.x() < k.width - 5 && uv.y() < k.height - 5) {
           c.markers[Sz(m)].seen[Sz(e)] = true;
           c.markers[Sz(m)].u_px[Sz(e)] = uv.x();
@@ -335,6 +350,194 @@ TEST(ForwardModelTest, TrainingRefusesUnusableData) {
   TrainForwardOptions o;
   o.check_fraction = 1.0;
   EXPECT_THROW(TrainForwardModel(KinematicDataset(g, 100), o), std::invalid_argument);
+}
+
+// ----- Every head posture ------------------------------------------------------------------------
+
+// Random head postures around the default scenario's, within which the default box's hand stays
+// (mostly) in view: neck pitch ±6°, neck yaw ±8°, eyes tilt and version ±5° [rad].
+std::array<double, 6> RandomHead(const Geometry& g, std::mt19937_64* rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::array<double, 6> head = g.header.head_rad;
+  head[0] += 6.0 * kDeg * u(*rng);
+  head[2] += 8.0 * kDeg * u(*rng);
+  head[3] += 5.0 * kDeg * u(*rng);
+  head[4] += 5.0 * kDeg * u(*rng);
+  return head;
+}
+
+// Babbling on the kinematics with the head at a new random posture for every pose: a
+// version-2 dataset whose reference view is the header's head.
+BabblingDataset KinematicHeadMovingDataset(const Geometry& g, int poses, std::uint64_t seed,
+                                           std::int64_t first = 0) {
+  BabblingConfig bc;
+  std::vector<hal::JointLimits> limits;
+  for (const auto& j : kinematics::ArmBoardJoints(kinematics::Side::kRight)) {
+    limits.push_back({j.min_position, j.max_position, 1.0});
+  }
+  Babbler b(bc, limits);
+  DatasetHeader header = g.header;
+  header.SetHeadMoves(true);
+  BabblingDataset d(header, "kinematics, head moving");
+  std::mt19937_64 rng(seed);
+  for (std::int64_t i = first; i < first + poses; ++i) {
+    const Capture c = g.At(b.PoseAt(i), i, RandomHead(g, &rng));
+    if (c.num_seen() > 0) d.Add(c);
+  }
+  return d;
+}
+
+// RMS over every marker coordinate seen of (model − the exact projection) on fresh uniform
+// poses of the default box, each at its own random head posture (markers the truth has in both
+// eyes). `follow_head` false: the model is not told where the head is.
+double TrueErrorOverHeadPostures(ForwardModel* model, const Geometry& g, bool follow_head,
+                                 int poses = 200) {
+  const Babbler b(BabblingConfig{}, [] {
+    std::vector<hal::JointLimits> l;
+    for (const auto& j : kinematics::ArmBoardJoints(kinematics::Side::kRight)) {
+      l.push_back({j.min_position, j.max_position, 1.0});
+    }
+    return l;
+  }());
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  double sum = 0.0;
+  int count = 0;
+  for (int i = 0; i < poses; ++i) {
+    JointVector q;
+    for (int j = 0; j < 6; ++j) q[j] = b.box_min()[j] + u(rng) * (b.box_max()[j] - b.box_min()[j]);
+    const std::array<double, 6> head = RandomHead(g, &rng);
+    const Capture truth = g.At(q, i, head);
+    EXPECT_EQ(model->SetHead(follow_head ? head : g.header.head_rad), true);
+    FeatureVector s;
+    model->Predict(q, &s, nullptr);
+    for (int m = 0; m < kNumMarkers; ++m) {
+      const MarkerCapture& t = truth.markers[Sz(m)];
+      if (!t.seen[0] || !t.seen[1]) continue;
+      for (int e = 0; e < 2; ++e) {
+        const double du = s[FeatureIndex(m, 2 * e)] - t.u_px[Sz(e)];
+        const double dv = s[FeatureIndex(m, 2 * e + 1)] - t.v_px[Sz(e)];
+        sum += du * du + dv * dv;
+        count += 2;
+      }
+    }
+  }
+  EXPECT_GT(count, poses * 10);  // most markers in view
+  return std::sqrt(sum / std::max(count, 1));
+}
+
+TEST(HeadPostureTest, TheVersionTwoDatasetCarriesTheHeadOfEveryRow) {
+  const Geometry g;
+  const BabblingDataset d = KinematicHeadMovingDataset(g, 20, 5);
+  const BabblingDataset back = ParseBabblingDataset(d.ToText(), "round trip");
+  ASSERT_EQ(back.observations().size(), d.observations().size());
+  EXPECT_TRUE(back.header().head_moves());
+  EXPECT_EQ(back.Hash(), d.Hash());
+  bool some_other = false;
+  for (std::size_t i = 0; i < d.observations().size(); ++i) {
+    for (std::size_t h = 0; h < 6; ++h) {
+      EXPECT_NEAR(back.observations()[i].head[h], d.observations()[i].head[h], 1e-12);
+    }
+    some_other = some_other || back.observations()[i].head != g.header.head_rad;
+  }
+  EXPECT_TRUE(some_other);
+  // A version-1 file's rows are at the header's head.
+  const BabblingDataset fixed = KinematicDataset(g, 5);
+  const BabblingDataset fixed_back = ParseBabblingDataset(fixed.ToText(), "v1");
+  for (const Observation& o : fixed_back.observations()) {
+    EXPECT_EQ(o.head, g.header.head_rad);
+  }
+  // Learning from it needs the eyes' kinematics.
+  EXPECT_THROW(TrainForwardModel(KinematicHeadMovingDataset(g, 200, 5)), std::invalid_argument);
+}
+
+TEST(HeadPostureTest, JacobianAtAnotherHeadPostureMatchesCentralDifferences) {
+  const Geometry g;
+  ForwardModel model(SmallBundle());
+  model.EnableHeadTransfer(g.kin);
+  std::mt19937_64 rng(3);
+  for (int trial = 0; trial < 10; ++trial) {
+    ASSERT_TRUE(model.SetHead(RandomHead(g, &rng)));
+    JointVector q;
+    q << -0.4 + 0.01 * trial, 0.8, 0.7, 1.4, 0.5, -0.3;
+    FeatureVector s;
+    FeatureJacobian J;
+    model.Predict(q, &s, &J);
+    ASSERT_TRUE(s.allFinite());
+    for (int j = 0; j < 6; ++j) {
+      const double h = 1e-6;
+      JointVector qp = q, qm = q;
+      qp[j] += h;
+      qm[j] -= h;
+      FeatureVector sp, sm;
+      model.Predict(qp, &sp, nullptr);
+      model.Predict(qm, &sm, nullptr);
+      const FeatureVector fd = (sp - sm) / (2 * h);
+      for (int r = 0; r < kNumFeatures; ++r) {
+        // The transfer's derivative is the triangulation's Gauss–Newton step: exact when the
+        // four predicted coordinates agree on one point, within ~0.5 % for the networks' ~1 px
+        // disagreement.
+        EXPECT_NEAR(J(r, j), fd[r], 0.02 * std::max(1.0, std::fabs(fd[r])))
+            << "row " << r << " joint " << j;
+      }
+    }
+    // PredictPoint carries its output the same way.
+    Eigen::Vector4d uv;
+    const auto& p = g.header.markers[2].p_hand_m;
+    model.PredictPoint(q, Eigen::Vector3d(p[0], p[1], p[2]), &uv, nullptr);
+    for (int f = 0; f < 4; ++f) EXPECT_NEAR(uv[f], s[FeatureIndex(2, f)], 1e-9);
+  }
+  // At the reference posture the transfer is the identity, bit for bit.
+  ForwardModel plain(SmallBundle());
+  ASSERT_TRUE(model.SetHead(g.header.head_rad));
+  JointVector q;
+  q << -0.4, 0.8, 0.7, 1.4, 0.5, -0.3;
+  FeatureVector a, b;
+  model.Predict(q, &a, nullptr);
+  plain.Predict(q, &b, nullptr);
+  EXPECT_EQ(a, b);
+  // Without the eyes' kinematics a model knows its reference posture only.
+  EXPECT_TRUE(plain.SetHead(g.header.head_rad));
+  EXPECT_FALSE(plain.SetHead(RandomHead(g, &rng)));
+}
+
+// The measurement behind the design (docs/forward-model.md): the held-out error in the images
+// at random head postures, of the model that ignores the head, of the same networks carried
+// through the eyes' kinematics, and of networks learnt from babbling with the head moving.
+TEST(HeadPostureTest, TheModelIsValidAtEveryHeadPostureThroughTheEyesKinematics) {
+  const Geometry g;
+  TrainForwardOptions o;
+  o.epochs = 5;
+  o.max_rules = 25;
+  o.eye_kinematics = &g.kin;
+  ForwardModel fixed_head(TrainForwardModel(KinematicDataset(g, 400), o));
+  const double ignoring_head = TrueErrorOverHeadPostures(&fixed_head, g, false);
+  fixed_head.EnableHeadTransfer(g.kin);
+  const double carried = TrueErrorOverHeadPostures(&fixed_head, g, true);
+  const ForwardModelBundle moving_bundle = TrainForwardModel(KinematicHeadMovingDataset(g, 400, 11), o);
+  ForwardModel head_moving(moving_bundle);
+  head_moving.EnableHeadTransfer(g.kin);
+  const double learnt_moving = TrueErrorOverHeadPostures(&head_moving, g, true);
+  // The at-reference error of the same fixed-head networks, for scale.
+  ForwardModel reference(fixed_head.bundle());
+  const double at_reference = [&] {
+    const BabblingDataset fresh = KinematicDataset(g, 200, 5000);
+    const auto rmse = EvaluateForwardModel(reference.bundle(), fresh);
+    double s2 = 0.0;
+    for (double r : rmse) s2 += r * r;
+    return std::sqrt(s2 / 4.0);
+  }();
+  std::printf("true RMS over random head postures: ignoring the head %.2f px, carried %.3f px, "
+              "learnt with the head moving %.3f px (at the reference posture %.3f px)\n",
+              ignoring_head, carried, learnt_moving, at_reference);
+  EXPECT_GT(ignoring_head, 10.0);
+  EXPECT_LT(carried, 1.5 * at_reference + 0.1);
+  EXPECT_LT(learnt_moving, 1.5 * at_reference + 0.1);
+  // EvaluateForwardModel measures a head-moving dataset in the images its rows were taken in.
+  const BabblingDataset moving_check = KinematicHeadMovingDataset(g, 200, 12, 6000);
+  const auto moving_rmse = EvaluateForwardModel(moving_bundle, moving_check, &g.kin);
+  for (double r : moving_rmse) EXPECT_LT(r, 1.5 * at_reference + 0.1);
+  EXPECT_THROW(EvaluateForwardModel(moving_bundle, moving_check), std::invalid_argument);
 }
 
 // ----- Bundle file ---------------------------------------------------------------------------------

@@ -12,6 +12,7 @@
 #include "control/gaze/gaze_controller.h"
 #include "control/gaze/hand_pose.h"
 #include "control/gaze/stereo_rig.h"
+#include "control/gaze/view_transfer.h"
 #include "control/oracle_model.h"
 #include "kinematics/camera.h"
 #include "kinematics/icub.h"
@@ -60,6 +61,48 @@ TEST(StereoRig, TriangulatesExactAndNoisyPoints) {
   EXPECT_LT(worst_exact, 1e-9);
   // 0.25 px noise at ≤ 0.6 m with a 68 mm baseline: a few millimetres at most.
   EXPECT_LT(std::sqrt(sum2_noisy / n), 0.004);
+}
+
+TEST(ViewTransfer, CarriesAPointBetweenHeadPosturesWithItsDerivative) {
+  const kin::IcubKinematics kinematics;
+  const hal::CameraIntrinsics k;
+  const StereoRig from = StereoRig::FromHead(kinematics, kTorso, kHead, k);
+  std::array<double, 6> other = kHead;
+  other[0] += 5 * kDeg;
+  other[2] -= 7 * kDeg;
+  other[4] += 4 * kDeg;
+  const StereoRig to = StereoRig::FromHead(kinematics, kTorso, other, k);
+  auto features = [](const StereoRig& rig, const Eigen::Vector3d& p) {
+    StereoPoint uv;
+    EXPECT_TRUE(rig.ProjectBoth(p, &uv));
+    return StereoFeatures(uv[0].x(), uv[0].y(), uv[1].x(), uv[1].y());
+  };
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> lateral(-0.08, 0.08), depth(0.2, 0.5);
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector3d p = PointAhead(from, lateral(rng), lateral(rng), depth(rng));
+    const StereoFeatures seen_from = features(from, p);
+    StereoFeatures seen_to;
+    Eigen::Matrix4d D;
+    ASSERT_TRUE(TransferView(from, to, seen_from, &seen_to, &D));
+    EXPECT_LT((seen_to - features(to, p)).norm(), 1e-7);
+    // Moving the point moves both views consistently: D carries the one change into the other.
+    for (int axis = 0; axis < 3; ++axis) {
+      const Eigen::Vector3d dp = 1e-6 * Eigen::Vector3d::Unit(axis);
+      const StereoFeatures ds_from = (features(from, p + dp) - features(from, p - dp)) / 2e-6;
+      const StereoFeatures ds_to = (features(to, p + dp) - features(to, p - dp)) / 2e-6;
+      EXPECT_LT((D * ds_from - ds_to).norm(), 1e-4 * std::max(1.0, ds_to.norm()));
+    }
+  }
+  // Into the same eyes it is the identity.
+  const Eigen::Vector3d p = PointAhead(from, 0.01, -0.02, 0.3);
+  StereoFeatures same;
+  ASSERT_TRUE(TransferView(from, from, features(from, p), &same));
+  EXPECT_LT((same - features(from, p)).norm(), 1e-7);
+  // Diverging rays (the left eye looking left, the right right) cannot be carried; the output is left alone.
+  StereoFeatures untouched = StereoFeatures::Constant(-1.0);
+  EXPECT_FALSE(TransferView(from, to, StereoFeatures(20.0, 120.0, 300.0, 120.0), &untouched));
+  EXPECT_EQ(untouched, StereoFeatures::Constant(-1.0));
 }
 
 TEST(StereoRig, RejectsParallelAndDivergingRays) {
