@@ -369,6 +369,7 @@ void Controller::ApplyRequest(const ModeRequest& r, std::int64_t now_ns) {
       babble_target_ = arm_cmd_;
       babble_target_[6] = fixed_wrist_yaw_;
       babble_speed_.fill(0.0);
+      babble_head_moving_ = false;
       arm_desired_ = arm_cmd_;
       babbler_started_ = false;  // started once the head is at the fixed pose (StepBabbler)
     }
@@ -435,7 +436,7 @@ void Controller::StepHoldOrBabble(double dt_s) {
 }
 
 void Controller::StepBabbler(std::int64_t now_ns, double dt_s) {
-  head_desired_ = request_.head_target;
+  if (!babble_head_moving_) head_desired_ = request_.head_target;
   if (!babbler_started_) {
     // The babbler holds the head where it finds it: bring it to the fixed pose first.
     phase_ = Phase::kMoving;
@@ -460,6 +461,17 @@ void Controller::StepBabbler(std::int64_t now_ns, double dt_s) {
   if (command.new_target) {
     babble_target_ = command.position;
     babble_speed_ = command.reference_speed;
+  }
+  if (command.new_head_target) {
+    babble_head_target_ = command.head_position;
+    babble_head_moving_ = true;
+  }
+  if (babble_head_moving_) {
+    // A ramp at the babbling's head speed (the head limiter still bounds it).
+    const double step = babbling_->config().head_speed_deg_s * kDegToRad * dt_s;
+    for (std::size_t j = 0; j < 6; ++j) {
+      head_desired_[j] += std::clamp(babble_head_target_[j] - head_desired_[j], -step, step);
+    }
   }
   // The babbler plans position-mode moves at reference speeds (all joints arriving together);
   // in direct mode the same move is a ramp of set-points at those speeds (the limiter still

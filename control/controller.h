@@ -448,6 +448,9 @@ class Controller {
   Babbler* babbling_{nullptr};   // the babbler the running babble request drives
   bool babbler_started_{false};  // once the head is at the fixed pose
   std::array<double, 7> babble_target_{}, babble_speed_{};
+  // The head's posture for the babbling pose (BabblingConfig::head_range_deg), once one is set.
+  std::array<double, 6> babble_head_target_{};
+  bool babble_head_moving_{false};
   Capture adapter_capture_{};
   TelemetryRecord record_{};
 };

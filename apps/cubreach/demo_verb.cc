@@ -87,10 +87,12 @@ json Vec(const std::array<double, 3>& v) {
   return json::array({v[0], v[1], v[2]});
 }
 
-// The dataset header for the scenario's robot babbling at the fixed head pose.
+// The dataset header for the scenario's robot babbling at the fixed head pose (the reference
+// view, when the head moves).
 control::DatasetHeader MakeHeader(const sim::Scenario& scenario, const sim::SimRobot& robot,
-                                  double wrist_yaw) {
+                                  double wrist_yaw, bool head_moves) {
   control::DatasetHeader h;
+  h.SetHeadMoves(head_moves);
   h.robot = scenario.name;
   const hal::JointGroup* arm = robot.joint_group(hal::kRightArm);
   const auto names = arm->joint_names();
@@ -400,7 +402,8 @@ int RunDemo(const DemoOptions& opt) {
     const auto limits = robot->joint_group(hal::kRightArm)->limits();
     control::Babbler babbler(babbling, limits, nullptr, {k, k});
     control::DatasetWriter writer(run_dir / "babble.dat",
-                                  MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad));
+                                  MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad,
+                                             babbling.head_moves()));
     progress.Say("babbling: {} poses in the box [{}] … [{}] deg (the ball put aside meanwhile)",
                  sizes.babble_poses, fmt::join(babbling.box_min_deg, ", "),
                  fmt::join(babbling.box_max_deg, ", "));
@@ -431,6 +434,7 @@ int RunDemo(const DemoOptions& opt) {
 
     t = progress.elapsed();
     control::TrainForwardOptions train = demo::TrainOptionsFrom(sizes.training);
+    train.eye_kinematics = &simulation->kinematics();  // for a dataset babbled with the head moving
     double next = 0.0;
     train.on_progress = [&](const control::TrainProgress& p) {
       if (progress.elapsed() < next && p.stage != control::TrainProgress::Stage::kDone) return;

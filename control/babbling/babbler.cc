@@ -154,6 +154,10 @@ JointVector Babbler::PoseAt(std::int64_t index) const noexcept {
   return q;
 }
 
+bool BabblingConfig::head_moves() const {
+  return std::any_of(head_range_deg.begin(), head_range_deg.end(), [](double r) { return r > 0.0; });
+}
+
 void Babbler::Start(std::int64_t first_index, std::int64_t num_poses) noexcept {
   first_index_ = std::max<std::int64_t>(first_index, 0);
   index_ = first_index_;
@@ -227,6 +231,18 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
     for (int j = 0; j < kNumModelJoints; ++j) target_[Sz(j)] = q[j];
     target_[6] = wrist_yaw_;
     MoveToTarget(input, command);
+    if (config_.head_moves()) {
+      // Its own stream of the seeded uniform samples (joints 6 … 11 of the pose), so that a
+      // resumed session draws the same head postures.
+      for (int i = 0; i < 6; ++i) {
+        const double head_unit = UniformAt(config_.seed, static_cast<std::uint64_t>(index_),
+                                           kNumModelJoints + i);
+        head_target_[Sz(i)] =
+            head_ref_[Sz(i)] + (2.0 * head_unit - 1.0) * config_.head_range_deg[Sz(i)] * kRad;
+      }
+      command->new_head_target = true;
+      command->head_position = head_target_;
+    }
     return true;
   }
   return false;
@@ -283,6 +299,7 @@ double Babbler::WorstLag(const BabblerInput& input, double elapsed_s, int* joint
 
 BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noexcept {
   command->new_target = false;
+  command->new_head_target = false;
   BabblerPhase phase = phase_.load(std::memory_order_relaxed);
   if (phase == BabblerPhase::kIdle || phase == BabblerPhase::kDone) return phase;
   if (input.arm_position.size() < Sz(kArmJoints) || input.arm_velocity.size() < Sz(kArmJoints)) {
@@ -290,8 +307,17 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
   }
   if (!head_ref_valid_ && input.head_position.size() >= 6) {
     for (int i = 0; i < 6; ++i) head_ref_[Sz(i)] = input.head_position[Sz(i)];
+    head_target_ = head_ref_;
     head_ref_valid_ = true;
   }
+  auto head_at_target = [&]() {
+    bool ok = head_ref_valid_ && input.head_position.size() >= 6;
+    for (int i = 0; i < 6 && ok; ++i) {
+      ok = std::fabs(input.head_position[Sz(i)] - head_target_[Sz(i)]) <=
+           config_.head_tolerance_deg * kRad;
+    }
+    return ok;
+  };
   const std::int64_t now = input.now_ns;
   auto set_phase = [&](BabblerPhase p) {
     phase = p;
@@ -372,7 +398,10 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
       break;
     }
     case BabblerPhase::kSettling: {
-      if (max_speed() >= settle_speed) settle_start_ns_ = now;
+      // A moving head settles with the arm: the frames must be taken from the pose's posture.
+      if (max_speed() >= settle_speed || (config_.head_moves() && !head_at_target())) {
+        settle_start_ns_ = now;
+      }
       if (static_cast<double>(now - settle_start_ns_) * 1e-9 >= config_.settle_s) {
         set_phase(BabblerPhase::kCapturing);
         capture_after_ns_ = now;
@@ -402,12 +431,7 @@ BabblerPhase Babbler::Cycle(const BabblerInput& input, ArmCommand* command) noex
           }
           break;
         }
-        bool head_ok = head_ref_valid_ && input.head_position.size() >= 6;
-        for (int i = 0; i < 6 && head_ok; ++i) {
-          head_ok = std::fabs(input.head_position[Sz(i)] - head_ref_[Sz(i)]) <=
-                    config_.head_tolerance_deg * kRad;
-        }
-        if (!head_ok) {
+        if (!head_at_target()) {
           Bump(head_waits_);
           if (static_cast<double>(now - phase_start_ns_) * 1e-9 > config_.capture_timeout_s) {
             Bump(timeouts_);  // the head did not come back: give the pose up
@@ -535,8 +559,14 @@ void Schema<control::BabblingConfig>::Describe(Fields<control::BabblingConfig>* 
          EachInRange(0, 7));
   f->Add("gate", &B::gate, "When a marker detection is good enough to learn from");
   f->Add("head_tolerance_deg", &B::head_tolerance_deg,
-         "How far the head may be from its pose at the start before captures wait [deg]",
+         "How far the head may be from its posture for the pose before captures wait [deg]",
          Positive{});
+  f->Add("head_range_deg", &B::head_range_deg,
+         "Each pose also moves the head within ± this of where babbling started, per head joint "
+         "(a version-2 dataset) [deg]; all 0 = the head held",
+         EachInRange(0.0, 30.0));
+  f->Add("head_speed_deg_s", &B::head_speed_deg_s,
+         "The head's set-point speed towards a pose's head posture [deg/s]", Range(0.1, 200.0));
   f->Validate([](const B& b) -> std::optional<Problem> {
     for (std::size_t j = 0; j < b.box_min_deg.size(); ++j) {
       if (b.box_min_deg[j] > b.box_max_deg[j]) {

@@ -3,7 +3,7 @@
 /// @file
 /// Motor babbling (D3.5 §2): the arm visits poses spread over a safe joint box, and at each one
 /// the hand markers' image positions are captured from the vision detections, with the head
-/// held still. The Babbler is a real-time component: the controller calls Cycle() once per
+/// held still (or, with head_range_deg, still at a head posture drawn for the pose). The Babbler is a real-time component: the controller calls Cycle() once per
 /// control cycle (BABBLE mode) with the arm and head state and the latest detections; Cycle
 /// returns the arm's position set-points and reference speeds when a new move starts, and puts
 /// each capture into a preallocated ring that a non-real-time thread drains (TryPopCapture, then
@@ -116,9 +116,19 @@ struct BabblingConfig {
   /// Vision object index (PipelineConfig::objects) of each hand marker, in marker order.
   std::vector<int> marker_objects{1, 2, 3, 4, 5};
   MarkerQualityGate gate{};
-  /// The head must stay within this of where it was when babbling started [deg]; captures wait
-  /// while it is not.
+  /// The head must stay within this of its posture for the pose (where it was when babbling
+  /// started, or the pose's head target) [deg]; captures wait while it is not.
   double head_tolerance_deg{0.3};
+  /// With the head moving: each pose also sends the head to a posture drawn uniformly within ±
+  /// this of where babbling started, per head joint (board order: neck pitch, roll, yaw, eyes
+  /// tilt, version, vergence) [deg], so that the data cover the head postures a reach's gaze
+  /// takes; the dataset is then a version-2 one (the head in every row). All 0: the head is held.
+  std::array<double, 6> head_range_deg{};
+  /// The head's set-point speed towards a pose's head target [deg/s].
+  double head_speed_deg_s{30.0};
+
+  /// True when head_range_deg asks the head to move.
+  bool head_moves() const;
 };
 
 /// What the controller gives Cycle. Spans are read during the call only.
@@ -140,6 +150,10 @@ struct ArmCommand {
   bool new_target{false};
   std::array<double, 7> position{};         ///< [rad], inside the limits less the margin
   std::array<double, 7> reference_speed{};  ///< [rad/s]
+  /// With BabblingConfig::head_moves(): the head's posture for the new pose [rad], to be reached
+  /// at head_speed_deg_s. Set with new_target.
+  bool new_head_target{false};
+  std::array<double, 6> head_position{};
 };
 
 /// Writes `command` to `arm` when it has a new target (real-time safe as the HAL is).
@@ -248,7 +262,8 @@ class Babbler {
   bool backing_off_{false};             // the move is the way back after a contact
   bool unreached_{false};
   bool head_ref_valid_{false};
-  std::array<double, 6> head_ref_{};
+  std::array<double, 6> head_ref_{};     // where the head was when babbling started
+  std::array<double, 6> head_target_{};  // the pose's head posture (head_ref_ when held)
   FeatureVector predicted_{FeatureVector::Zero()};
   Capture pending_{};
   bool pending_valid_{false};

@@ -509,6 +509,60 @@ TEST(BabblerTest, WaitsForAFrameTakenAfterSettlingAndForTheHead) {
   for (const Capture& g : got) EXPECT_NEAR(g.head[2], -0.3, 1e-12);
 }
 
+TEST(BabblerTest, AMovingHeadGoesToEachPosesPostureBeforeTheCapture) {
+  BabblingConfig c = SmallConfig();
+  c.num_poses = 6;
+  c.sampling = BabblingSampling::kUniform;
+  c.head_range_deg = {5.0, 0.0, 8.0, 4.0, 4.0, 0.0};
+  ASSERT_TRUE(c.head_moves());
+  auto run = [&](std::int64_t first, int poses, std::vector<std::array<double, 6>>* targets) {
+    FakeRig rig;
+    const std::vector<double> start = rig.head;
+    auto b = std::make_unique<Babbler>(c, FakeLimits());
+    b->Start(first, poses);
+    ArmCommand cmd;
+    std::array<double, 6> head_target{};
+    bool have_target = false;
+    Capture cap;
+    std::vector<Capture> got;
+    while (!b->done() && rig.now_ns < 60'000'000'000) {
+      rig.Step(b.get(), &cmd);
+      if (cmd.new_head_target) {
+        EXPECT_TRUE(cmd.new_target);
+        head_target = cmd.head_position;
+        have_target = true;
+        targets->push_back(head_target);
+        for (std::size_t i = 0; i < 6; ++i) {
+          EXPECT_LE(std::fabs(head_target[i] - start[i]), c.head_range_deg[i] * kDeg + 1e-12);
+        }
+      }
+      // The head follows its target at 20°/s, as a position loop would.
+      for (std::size_t i = 0; have_target && i < 6; ++i) {
+        const double step = 20.0 * kDeg * 0.001;
+        rig.head[i] += std::clamp(head_target[i] - rig.head[i], -step, step);
+      }
+      while (b->TryPopCapture(&cap)) got.push_back(cap);
+    }
+    EXPECT_TRUE(b->done());
+    EXPECT_EQ(got.size(), static_cast<std::size_t>(poses));
+    // Every capture is taken at its pose's head posture, measured.
+    for (std::size_t p = 0; p < got.size(); ++p) {
+      for (std::size_t i = 0; i < 6; ++i) {
+        EXPECT_NEAR(got[p].head[i], (*targets)[p][i], c.head_tolerance_deg * kDeg);
+      }
+    }
+    return got;
+  };
+  std::vector<std::array<double, 6>> all, resumed;
+  run(0, 6, &all);
+  ASSERT_EQ(all.size(), 6u);
+  EXPECT_NE(all[0], all[1]);  // a new posture per pose
+  // A resumed session draws the same head postures for the same poses.
+  run(3, 3, &resumed);
+  ASSERT_EQ(resumed.size(), 3u);
+  for (std::size_t p = 0; p < 3; ++p) EXPECT_EQ(resumed[p], all[p + 3]);
+}
+
 TEST(BabblerTest, QualityGateDropsDoubtfulMarkers) {
   vision::Detection d;
   d.found = true;
