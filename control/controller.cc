@@ -156,6 +156,8 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
   std::array<double, 6> fixed_head{};
   FromHead(fixed_head_, &fixed_head);
   fixed_rig_ = StereoRig::FromHead(kinematics_, torso_angles_, fixed_head, intrinsics_);
+  reach_head_ = fixed_head_;
+  reach_rig_ = fixed_rig_;
   if (!config.hand_markers_m.empty()) {
     if (config.hand_markers_m.size() != static_cast<std::size_t>(kNumMarkers)) {
       throw std::invalid_argument(
@@ -374,6 +376,7 @@ void Controller::ApplyRequest(const ModeRequest& r, std::int64_t now_ns) {
       babbler_started_ = false;  // started once the head is at the fixed pose (StepBabbler)
     }
   }
+  if (mode_ != Mode::kReach) ChooseReachView();
   switch (mode_) {
     case Mode::kHold:
     case Mode::kBabble:
@@ -385,6 +388,7 @@ void Controller::ApplyRequest(const ModeRequest& r, std::int64_t now_ns) {
       break;
     case Mode::kReach:
       phase_ = Phase::kHeadToFixed;
+      ChooseReachView();
       have_target_ = false;
       ball_seen_frames_ = 0;
       request_.arm_target[6] = fixed_wrist_yaw_;
@@ -545,7 +549,7 @@ void Controller::StartServo(std::int64_t now_ns) {
                                          config_.ball_target.approach_world[1],
                                          config_.ball_target.approach_world[2]);
     const Eigen::Vector3d approach_Root = kinematics_.X_RootWorld().linear() * approach_World;
-    const BallTarget bt = MakeBallTarget(fixed_rig_, p_ball, approach_Root, config_.ball_target);
+    const BallTarget bt = MakeBallTarget(reach_rig_, p_ball, approach_Root, config_.ball_target);
     if (!bt.valid) {
       Finish(Phase::kFailed, Outcome::kBadTarget);
       return;
@@ -581,11 +585,11 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
   switch (phase_) {
     case Phase::kHeadToFixed: {
       arm_desired_ = request_.arm_target;
-      FromHead(fixed_head_, &head_desired_);
+      FromHead(reach_head_, &head_desired_);
       const double tol = config_.posture_tolerance_deg * kDegToRad;
       bool there = true;
       for (int j = 0; j < 6; ++j) {
-        const double target = std::clamp(fixed_head_(j), head_limiter_->min_position(j),
+        const double target = std::clamp(reach_head_(j), head_limiter_->min_position(j),
                                          head_limiter_->max_position(j));
         there = there && std::abs(head_q_[static_cast<std::size_t>(j)] - target) < tol;
       }
@@ -622,7 +626,7 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
         const Eigen::Vector3d approach_World(config_.ball_target.approach_world[0],
                                              config_.ball_target.approach_world[1],
                                              config_.ball_target.approach_world[2]);
-        const BallTarget bt = MakeBallTarget(fixed_rig_, p_RootBallSeen_,
+        const BallTarget bt = MakeBallTarget(reach_rig_, p_RootBallSeen_,
                                              kinematics_.X_RootWorld().linear() * approach_World,
                                              config_.ball_target);
         if (bt.valid) {
@@ -644,7 +648,7 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
       const ServoStatus s = servo_.Step(in, &next);
       for (int j = 0; j < kNumModelJoints; ++j) arm_desired_[static_cast<std::size_t>(j)] = next(j);
       arm_desired_[6] = fixed_wrist_yaw_;
-      FromHead(fixed_head_, &head_desired_);
+      FromHead(reach_head_, &head_desired_);
       if (s == ServoStatus::kConverged && phase_ == Phase::kServoing) {
         Finish(Phase::kDone, Outcome::kSucceeded);
       } else if (Finished(s) && s != ServoStatus::kConverged) {
@@ -763,10 +767,26 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
   }
 }
 
+void Controller::ChooseReachView() {
+  reach_head_ = fixed_head_;
+  reach_rig_ = fixed_rig_;
+  FeatureModel* model = model_.load(std::memory_order_acquire);
+  if (model == nullptr) return;
+  if (mode_ == Mode::kReach && config_.reach_head == ReachHead::kCurrent &&
+      config_.jacobian != JacobianSource::kBroyden && model->SetHead(head_q_)) {
+    reach_head_ = ToHead(head_q_);
+    reach_rig_ = StereoRig::FromHead(kinematics_, torso_angles_, head_q_, intrinsics_);
+    return;
+  }
+  std::array<double, 6> fixed_head{};
+  FromHead(fixed_head_, &fixed_head);
+  model->SetHead(fixed_head);
+}
+
 void Controller::LocateUnseenMarkers() {
   constexpr double kMaxReprojectionPx = 1.5;
   markers_located_ +=
-      control::LocateUnseenMarkers(fixed_rig_, p_HandMarker_, config_.hand_fit_max_rms_m,
+      control::LocateUnseenMarkers(reach_rig_, p_HandMarker_, config_.hand_fit_max_rms_m,
                                    kMaxReprojectionPx, &measurement_.features, &measurement_.valid);
 }
 
@@ -937,6 +957,9 @@ void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfi
   f->Add("broyden", &C::broyden, "Broyden Jacobian update and probing");
   f->Add("ball_target", &C::ball_target, "Where the palm goes for the ball");
   f->Add("jacobian", &C::jacobian, "Servo Jacobian: model, model+broyden or broyden");
+  f->Add("reach_head", &C::reach_head,
+         "Where the head is while reaching: fixed (back at fixed_head_deg) or current (where the "
+         "gaze left it, when the model can predict there; else fixed)");
   f->Add("ball_object", &C::ball_object, "Vision pipeline object index of the ball",
          Range{0, vision::kMaxObjects - 1});
   f->Add("marker_objects", &C::marker_objects,

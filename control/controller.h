@@ -68,6 +68,15 @@ enum class JacobianSource : std::uint8_t {
 };
 const char* ToString(JacobianSource source);
 
+/// Where the head is while reaching.
+enum class ReachHead : std::uint8_t {
+  kFixed,    ///< back at fixed_head_deg, the pose the model was babbled with
+  /// Where it is when the reach starts (where the gaze left it, looking at the ball), when the
+  /// model can predict for that posture (FeatureModel::SetHead: a forward model carried through
+  /// the eyes' kinematics, or the oracle); otherwise as kFixed.
+  kCurrent,
+};
+
 enum class ReachKind : std::uint8_t {
   kBall,  ///< the palm marker to the ball's pre-grasp point (ReachTarget)
   kPose,  ///< all five markers to target points in both eyes (D3.5 Fig. 8–9)
@@ -142,6 +151,7 @@ struct ControllerConfig : ControllerTunables {
   BroydenConfig broyden{};
   BallTargetConfig ball_target{};
   JacobianSource jacobian{JacobianSource::kModel};
+  ReachHead reach_head{ReachHead::kFixed};
   /// The markers' centres in the hand frame [m], FeatureModel order. When given, while
   /// reaching a marker the eyes cannot measure (the palm, turned to the table over the ball)
   /// is located from those both eyes see: triangulated, fitted as a rigid hand
@@ -347,6 +357,9 @@ class Controller {
 
   /// The cameras at the fixed head pose (for targets given as 3-D points).
   const StereoRig& fixed_rig() const { return fixed_rig_; }
+  const kinematics::IcubKinematics& kinematics() const { return kinematics_; }
+  /// The eyes the current (or last) reach works in (real-time thread).
+  const StereoRig& reach_rig() const { return reach_rig_; }
   /// The fixed head pose [rad] and the servo box of the six modelled joints.
   const HeadVector& fixed_head() const { return fixed_head_; }
   const JointVector& arm_box_min() const { return box_lo_; }
@@ -368,6 +381,9 @@ class Controller {
   void ProcessFrame(const vision::StereoDetections& d, std::int64_t now_ns);
   /// Fills in unmeasured markers of measurement_ from the rigid fit of the measured ones.
   void LocateUnseenMarkers();
+  /// At a request: the head posture and eyes the reach works in (reach_head_, reach_rig_), and
+  /// the model told so.
+  void ChooseReachView();
   void StepHoldOrBabble(double dt_s);
   void StepBabbler(std::int64_t now_ns, double dt_s);
   void PostToAdapter(const JointVector& q_c);
@@ -384,10 +400,14 @@ class Controller {
   hal::CameraIntrinsics intrinsics_;
   std::array<double, kinematics::kTorsoJoints> torso_angles_{};
   StereoRig fixed_rig_;
+  // The reach's head posture and its eyes: fixed_head_ and fixed_rig_ unless ReachHead::kCurrent
+  // kept the head where it was.
+  StereoRig reach_rig_;
   bool locate_unseen_{false};
   std::array<Eigen::Vector3d, kNumMarkers> p_HandMarker_{};
   std::int64_t markers_located_{0};
   HeadVector fixed_head_{HeadVector::Zero()};
+  HeadVector reach_head_{HeadVector::Zero()};
   JointVector box_lo_{JointVector::Zero()}, box_hi_{JointVector::Zero()};
   double fixed_wrist_yaw_{0.0};
 
@@ -464,6 +484,13 @@ struct EnumNames<control::JacobianSource> {
       {control::JacobianSource::kModel, "model"},
       {control::JacobianSource::kModelBroyden, "model+broyden"},
       {control::JacobianSource::kBroyden, "broyden"},
+  }};
+};
+template <>
+struct EnumNames<control::ReachHead> {
+  static constexpr std::array<std::pair<control::ReachHead, std::string_view>, 2> kNames{{
+      {control::ReachHead::kFixed, "fixed"},
+      {control::ReachHead::kCurrent, "current"},
   }};
 };
 template <>

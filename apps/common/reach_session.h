@@ -207,6 +207,10 @@ struct ReachResult {
   double hand_target_distance_m{0.0};  ///< truth: palm marker to its pre-grasp point
   double hand_ball_distance_m{0.0};    ///< truth: palm marker centre to ball centre
   double ball_displacement_m{0.0};     ///< truth: how far the ball moved during the reach
+  /// The head at the reach's end (encoders, board order) [deg], and the largest difference of a
+  /// head joint from the fixed head pose [deg] (controller.reach_head).
+  std::array<double, 6> head_deg{};
+  double head_from_fixed_deg{0.0};
   /// Servo cycles to convergence (all of them when it did not converge), over every attempt.
   std::int64_t steps{-1};
   double time_s{-1.0};  ///< simulated servo time to convergence (or of the whole servo), summed

@@ -258,6 +258,8 @@ json ReachJson(const demo::ReachResult& r, const json& pictures) {
                                      : json(nullptr);
   j["hand_ball_distance_mm"] = 1000.0 * r.hand_ball_distance_m;
   j["ball_displacement_mm"] = 1000.0 * r.ball_displacement_m;
+  j["head_deg"] = r.head_deg;
+  j["head_from_fixed_deg"] = r.head_from_fixed_deg;
   j["steps"] = r.steps;
   j["attempts"] = r.attempts;
   j["time_s"] = r.time_s;
@@ -384,6 +386,7 @@ int RunDemo(const DemoOptions& opt) {
     progress.Say("model: the oracle (exact kinematics) — a diagnostic run, nothing is learnt");
   } else if (!opt.model.empty()) {
     auto forward = control::ForwardModel::Load(opt.model);
+    forward->EnableHeadTransfer(simulation->kinematics());  // controller.reach_head: current
     summary["model"] = ModelReport(run_dir, forward->bundle());
     summary["model"]["source"] = opt.model;
     progress.Say("model: loaded {}", opt.model);
@@ -448,6 +451,7 @@ int RunDemo(const DemoOptions& opt) {
     progress.Say("training: done, worst held-out RMSE {:.2f} px → model.json",
                  bundle.report.worst_check_rmse_px());
     auto forward = std::make_unique<control::ForwardModel>(std::move(bundle));
+    forward->EnableHeadTransfer(simulation->kinematics());  // controller.reach_head: current
     adapter = std::make_unique<control::ForwardModelAdapter>(
         forward.get(), control::AdaptationOptions{}, &*dataset);
     model = std::move(forward);

@@ -151,6 +151,8 @@ void ModelStore::Train(control::BabblingDataset dataset, std::stop_token stop) {
 }
 
 void ModelStore::InstallModel(std::unique_ptr<control::ForwardModel> model) {
+  // Valid at every head posture (controller.reach_head: current).
+  model->EnableHeadTransfer(controller_->kinematics());
   controller_->SetModel(model.get());
   model_check_rmse_px_.store(model->bundle().report.worst_check_rmse_px());
   const std::lock_guard lock(models_mutex_);

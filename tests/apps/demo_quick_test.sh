@@ -102,6 +102,44 @@ visited=$(grep -o '"visited": [0-9]*' "$tmp/raised.json" | head -1 | cut -d' ' -
 echo "demo_quick_test: raised table: $contacts of 150 moves stopped by a contact, babbling went on"
 rm -rf "$tmp/raised"
 
+# Babbling with the head moving (a new head posture per pose): the dataset is a version-2 one
+# whose rows carry the head the encoders measured, the model learns in the reference view,
+# and it reaches the ball (the reach's head at the reference posture).
+printf 'babbling: {head_range_deg: [6.0, 0.0, 8.0, 5.0, 5.0, 0.0]}\n' > "$tmp/head-demo.yaml"
+"$cubreach" demo --quick --config "$tmp/head-demo.yaml" --json --out "$tmp/head" \
+  > "$tmp/head.json" 2> "$tmp/head.log"
+status=$?
+[[ $status -eq 0 ]] || fail "head moving: exit status $status: $(tail -5 "$tmp/head.log")"
+grep -q '^# version: 2$' "$tmp/head/babble.dat" || fail "head moving: the dataset is not version 2"
+# Distinct neck yaws (head2, column 19) over the rows, and how far from the reference (the
+# header's head_rad, a YAML list of one angle per line) they go.
+ref_yaw=$(awk '/^# head_rad:/ { on = 1; next } on && /^#   - / { if (++k == 3) { print $3; exit } }' \
+  "$tmp/head/babble.dat")
+read -r yaws widest < <(awk -v ref="$ref_yaw" '!/^#/ { if (NF != 22) bad++; n[$19]++;
+  d = $19 - ref; if (d < 0) d = -d; if (d > w) w = d }
+  END { if (bad) print -1, 0; else print length(n), w * 180 / 3.14159265 }' "$tmp/head/babble.dat")
+((yaws > 100)) || fail "head moving: $yaws distinct neck yaws in the rows"
+awk -v w="$widest" 'BEGIN { exit !(w > 4 && w < 8.5) }' ||
+  fail "head moving: the neck yaw went $widest deg from the reference (asked ±8)"
+grep -q "the head moved" "$tmp/head/model.json" || fail "head moving: the model does not say it"
+echo "demo_quick_test: head moving: $yaws neck yaws up to $widest deg from the reference; reached"
+# The head-free reach: the head stays where the gaze left it (looking at the ball), the model is
+# carried into those eyes, and the reach still succeeds; by default the head goes back.
+head_offset() { grep -o '"head_from_fixed_deg": [-0-9.e]*' "$1" | head -1 | cut -d' ' -f2; }
+fixed_offset=$(head_offset "$tmp/head.json")
+awk -v d="$fixed_offset" 'BEGIN { exit !(d != "" && d < 0.5) }' ||
+  fail "reach_head fixed: the head ended $fixed_offset deg from the fixed pose"
+printf 'controller: {reach_head: current}\n' > "$tmp/current-demo.yaml"
+"$cubreach" demo --quick --config "$tmp/current-demo.yaml" --model "$tmp/head/model.json" --json \
+  --out "$tmp/current" > "$tmp/current.json" 2> "$tmp/current.log"
+status=$?
+[[ $status -eq 0 ]] || fail "reach_head current: exit status $status: $(tail -5 "$tmp/current.log")"
+current_offset=$(head_offset "$tmp/current.json")
+awk -v d="$current_offset" 'BEGIN { exit !(d > 1.0) }' ||
+  fail "reach_head current: the head ended $current_offset deg from the fixed pose (not where the gaze left it)"
+echo "demo_quick_test: reach_head current: reached with the head $current_offset deg from the fixed pose"
+rm -rf "$tmp/head" "$tmp/current"
+
 # Again into the same folder: the dataset is complete, so babbling is resumed, not redone.
 "$cubreach" demo --quick --out "$tmp/run" > /dev/null 2> "$tmp/again.log"
 status=$?
