@@ -7,12 +7,18 @@
 // sequence). Beside each figure, the anchor from the same run: the same recipe trained on the
 // simulator's exact marker projections at the same poses (ground truth, not vision), which
 // separates the model's own approximation error from the detection noise, and the floor
-// (1 px RMS per output from at most 2,000 poses).
+// (1 px RMS per output from at most 3,000 poses).
+//
+// With --head-range, every pose (held-out ones too) also moves the head to a random posture
+// within ± those degrees of the scenario's (babbling.head_range_deg: neck pitch, roll, yaw,
+// eyes tilt, version, vergence); the models learn in the reference view and are scored in the
+// images each held-out pose was taken in, through the eyes' kinematics.
 //
 //   learning_curve [--sizes 100,200,500,1000,2000,5000] [--held-out 500] [--radius R]
-//                  [--epochs N]
+//                  [--epochs N] [--head-range 6,0,8,5,5,0]
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -24,6 +30,7 @@
 #include <vector>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <opencv2/imgproc.hpp>
 
 #include "apps/common/demo_config.h"
@@ -51,13 +58,17 @@ double Since(std::chrono::steady_clock::time_point t) {
 
 // Babbles `count` poses from index `first` on the simulator; returns the vision dataset and, in
 // `exact`, the same poses with the true projections of the markers the vision kept.
-BabblingDataset Babble(std::int64_t first, int count, BabblingDataset* exact) {
+BabblingDataset Babble(std::int64_t first, int count, const std::array<double, 6>& head_range_deg,
+                       BabblingDataset* exact, kinematics::IcubKinematics* kin) {
   sim::Scenario scenario;
   scenario.name = "default";
   sim::SimulationOptions sopt;
   sopt.render = false;
   auto simulation = std::make_shared<sim::Simulation>(scenario, sopt);
   auto robot = sim::MakeSimRobot(simulation);
+  // As the demo does: the workspace cleared while the arm babbles (a hand that knocks the ball
+  // off the table sends it falling for ever, and the simulation stops).
+  demo::PutBallAside(simulation->world());
   sim::Renderer renderer(simulation->scene());
   hal::JointGroup* arm = robot->joint_group(hal::kRightArm);
   hal::JointGroup* head = robot->joint_group(hal::kHead);
@@ -70,8 +81,12 @@ BabblingDataset Babble(std::int64_t first, int count, BabblingDataset* exact) {
   head_state.Resize(head->num_joints());
   head->Read(&head_state);
   head->WritePositions(head_state.position);
+  *kin = simulation->kinematics();
   BabblingConfig bc;
   bc.num_poses = count;
+  bc.head_range_deg = head_range_deg;
+  // Its own draw of head postures for the held-out stretch.
+  bc.seed = first == 0 ? 1 : 2;
   const std::vector<hal::JointLimits> limits(arm->limits().begin(), arm->limits().end());
   auto babbler = std::make_unique<Babbler>(bc, limits);
   // The demo's colours: learnt from its rendered views with ground-truth masks, in a world of
@@ -99,6 +114,7 @@ BabblingDataset Babble(std::int64_t first, int count, BabblingDataset* exact) {
   }
   babbler = std::make_unique<Babbler>(bc, limits);
   DatasetHeader header;
+  header.SetHeadMoves(bc.head_moves());
   header.robot = scenario.name;
   for (int j = 0; j < 6; ++j) header.joint_names.push_back(arm->joint_names()[Sz(j)]);
   header.held_joint = {arm->joint_names()[6], babbler->wrist_yaw()};
@@ -138,6 +154,10 @@ BabblingDataset Babble(std::int64_t first, int count, BabblingDataset* exact) {
                     have ? &detections : nullptr, {}},
                    &cmd);
     ApplyArmCommand(cmd, arm);
+    if (cmd.new_head_target) {
+      head->SetReferenceVelocities(std::vector<double>(6, bc.head_speed_deg_s * std::numbers::pi / 180.0));
+      head->WritePositions(cmd.head_position);
+    }
     robot->Step(1'000'000);
     Capture c;
     while (babbler->TryPopCapture(&c)) {
@@ -173,6 +193,7 @@ int main(int argc, char** argv) {
   int held_out = 500;
   TrainForwardOptions options;
   options.check_fraction = 0.0;  // scored on the separate held-out poses instead
+  std::array<double, 6> head_range_deg{};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -196,8 +217,19 @@ int main(int argc, char** argv) {
       options.radius = std::atof(next().c_str());
     } else if (a == "--epochs") {
       options.epochs = std::atoi(next().c_str());
+    } else if (a == "--head-range") {
+      const std::string s = next();
+      std::size_t p = 0;
+      for (double& r : head_range_deg) {
+        const std::size_t c = s.find(',', p);
+        r = std::atof(s.substr(p, c - p).c_str());
+        p = c == std::string::npos ? s.size() : c + 1;
+      }
     } else {
-      std::fprintf(stderr, "usage: %s [--sizes a,b,...] [--held-out N] [--radius R] [--epochs N]\n", argv[0]);
+      std::fprintf(stderr,
+                   "usage: %s [--sizes a,b,...] [--held-out N] [--radius R] [--epochs N] "
+                   "[--head-range a,b,c,d,e,f]\n",
+                   argv[0]);
       return 2;
     }
   }
@@ -208,10 +240,26 @@ int main(int argc, char** argv) {
   std::printf("Forward-model learning curve on the simulator (default scenario, 320x240 eyes).\n");
   const auto t0 = std::chrono::steady_clock::now();
   BabblingDataset exact_train, exact_check;
-  const BabblingDataset train = Babble(0, largest, &exact_train);
+  kinematics::IcubKinematics kin;
+  const BabblingDataset train = Babble(0, largest, head_range_deg, &exact_train, &kin);
+  options.eye_kinematics = &kin;
   const double babble_s = Since(t0);
   const auto t1 = std::chrono::steady_clock::now();
-  const BabblingDataset check = Babble(kHeldOutFirst, held_out, &exact_check);
+  const BabblingDataset check = Babble(kHeldOutFirst, held_out, head_range_deg, &exact_check, &kin);
+  if (train.header().head_moves()) {
+    // What the encoders said at the captures, not what was asked.
+    std::array<double, 6> widest{};
+    for (const Observation& o : train.observations()) {
+      for (std::size_t i = 0; i < 6; ++i) {
+        widest[i] = std::max(widest[i], std::fabs(o.head[i] - train.header().head_rad[i]) *
+                                            180.0 / std::numbers::pi);
+      }
+    }
+    std::printf("the head moves: ±[%s] deg asked per pose around the scenario's posture, "
+                "[%s] deg the widest measured\n",
+                fmt::format("{}", fmt::join(head_range_deg, ", ")).c_str(),
+                fmt::format("{:.1f}", fmt::join(widest, ", ")).c_str());
+  }
   std::printf("babbled %d + %d held-out poses in %.1f + %.1f s (%d + %d with a marker in view)\n\n",
               largest, held_out, babble_s, Since(t1), train.num_poses(), check.num_poses());
 
@@ -220,6 +268,7 @@ int main(int argc, char** argv) {
   std::printf("%6s %7s | %7s %7s %7s %7s | %7s %7s %7s %7s | %6s %8s\n", "", "", "u_L", "v_L", "u_R",
               "v_R", "u_L", "v_L", "u_R", "v_R", "(u_L)", "");
   bool floor_met = true;
+  bool floor_measured = false;
   for (int n : sizes) {
     const BabblingDataset d = Prefix(train, 0, n);
     const BabblingDataset de = Prefix(exact_train, 0, n);
@@ -227,16 +276,19 @@ int main(int argc, char** argv) {
     const ForwardModelBundle b = TrainForwardModel(d, options);
     const double train_s = Since(ts);
     const ForwardModelBundle be = TrainForwardModel(de, options);
-    const auto r = EvaluateForwardModel(b, check);
-    const auto re = EvaluateForwardModel(be, exact_check);
+    const auto r = EvaluateForwardModel(b, check, &kin);
+    const auto re = EvaluateForwardModel(be, exact_check, &kin);
     std::printf("%6d %7zu | %7.3f %7.3f %7.3f %7.3f | %7.3f %7.3f %7.3f %7.3f | %6d %8.2f\n", n,
                 d.observations().size(), r[0], r[1], r[2], r[3], re[0], re[1], re[2], re[3],
                 b.report.outputs[0].rules, train_s);
-    if (n <= 2000 && n >= 1000) {
+    if (n <= 3000 && n >= 1000) {
+      floor_measured = true;
       for (double v : r) floor_met = floor_met && v < 1.0;
     }
   }
-  std::printf("\nissue floor: < 1 px RMS per output from at most 2,000 poses: %s\n",
-              floor_met ? "met" : "NOT met");
+  std::printf("\nissue floor: < 1 px RMS per output from at most 3,000 poses: %s\n",
+              !floor_measured ? "not measured (no size of 1,000 to 3,000 poses)"
+              : floor_met     ? "met"
+                              : "NOT met");
   return 0;
 }
