@@ -774,9 +774,14 @@ void Controller::ChooseReachView() {
   if (model == nullptr) return;
   if (mode_ == Mode::kReach && config_.reach_head == ReachHead::kCurrent &&
       config_.jacobian != JacobianSource::kBroyden && model->SetHead(head_q_)) {
-    reach_head_ = ToHead(head_q_);
-    reach_rig_ = StereoRig::FromHead(kinematics_, torso_angles_, head_q_, intrinsics_);
-    return;
+    // Carried into these eyes, the model must still give every feature where the arm is (a
+    // point the four networks disagree on may not triangulate): else the fixed pose.
+    model->Predict(q_model_, &predicted_, nullptr);
+    if (predicted_.allFinite()) {
+      reach_head_ = ToHead(head_q_);
+      reach_rig_ = StereoRig::FromHead(kinematics_, torso_angles_, head_q_, intrinsics_);
+      return;
+    }
   }
   std::array<double, 6> fixed_head{};
   FromHead(fixed_head_, &fixed_head);

@@ -358,6 +358,9 @@ class Controller {
   /// The cameras at the fixed head pose (for targets given as 3-D points).
   const StereoRig& fixed_rig() const { return fixed_rig_; }
   const kinematics::IcubKinematics& kinematics() const { return kinematics_; }
+  /// The gaze as configured (its head box is the head limiter's).
+  const GazeController& gaze() const { return gaze_; }
+  const std::array<double, kinematics::kTorsoJoints>& torso_angles() const { return torso_angles_; }
   /// The eyes the current (or last) reach works in (real-time thread).
   const StereoRig& reach_rig() const { return reach_rig_; }
   /// The fixed head pose [rad] and the servo box of the six modelled joints.

@@ -23,6 +23,7 @@
 #include "control/babbling/babbler.h"
 #include "control/dataset.h"
 #include "control/forward_model.h"
+#include "control/gaze/hand_gaze.h"
 #include "core/atomic_file.h"
 #include "sim/scenario.h"
 #include "sim/sim_robot.h"
@@ -403,7 +404,16 @@ int RunDemo(const DemoOptions& opt) {
     t = progress.elapsed();
     babbling.num_poses = sizes.babble_poses;
     const auto limits = robot->joint_group(hal::kRightArm)->limits();
-    control::Babbler babbler(babbling, limits, nullptr, {k, k});
+    // With gaze_follows_hand, the head looks at the markers' centroid at each pose.
+    Eigen::Vector3d p_HandCentroid = Eigen::Vector3d::Zero();
+    for (const auto& m : scenario.robot.markers) {
+      p_HandCentroid += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
+    }
+    p_HandCentroid /= static_cast<double>(scenario.robot.markers.size());
+    const control::KinematicHandGaze hand_gaze(simulation->kinematics(), kinematics::Side::kRight,
+                                               rig.controller().torso_angles(), p_HandCentroid,
+                                               rig.controller().gaze());
+    control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze);
     control::DatasetWriter writer(run_dir / "babble.dat",
                                   MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad,
                                              babbling.head_moves()));

@@ -79,11 +79,15 @@ const char* ToString(BabblerPhase phase) {
 }
 
 Babbler::Babbler(const BabblingConfig& config, std::span<const hal::JointLimits> arm_limits,
-                 FeatureModel* predictor, std::array<hal::CameraIntrinsics, 2> cameras)
-    : config_(config), predictor_(predictor), cameras_(cameras) {
+                 FeatureModel* predictor, std::array<hal::CameraIntrinsics, 2> cameras,
+                 const HandGazeAim* hand_gaze)
+    : config_(config), predictor_(predictor), cameras_(cameras), hand_gaze_(hand_gaze) {
   auto fail = [](const std::string& key, const std::string& message) {
     throw std::invalid_argument(fmt::format("babbling: {}: {}", key, message));
   };
+  if (config.gaze_follows_hand && hand_gaze == nullptr) {
+    fail("gaze_follows_hand", "needs where to look for the hand (the arm's kinematics)");
+  }
   if (arm_limits.size() != Sz(kArmJoints)) {
     fail("arm", fmt::format("expected the 7 limits of the arm, got {}", arm_limits.size()));
   }
@@ -155,7 +159,8 @@ JointVector Babbler::PoseAt(std::int64_t index) const noexcept {
 }
 
 bool BabblingConfig::head_moves() const {
-  return std::any_of(head_range_deg.begin(), head_range_deg.end(), [](double r) { return r > 0.0; });
+  return gaze_follows_hand ||
+         std::any_of(head_range_deg.begin(), head_range_deg.end(), [](double r) { return r > 0.0; });
 }
 
 void Babbler::Start(std::int64_t first_index, std::int64_t num_poses) noexcept {
@@ -232,13 +237,18 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
     target_[6] = wrist_yaw_;
     MoveToTarget(input, command);
     if (config_.head_moves()) {
-      // Its own stream of the seeded uniform samples (joints 6 … 11 of the pose), so that a
-      // resumed session draws the same head postures.
+      // Looking at the hand (from where babbling started, so that a resumed session finds the
+      // same posture), then spread: its own stream of the seeded uniform samples (joints 6 … 11
+      // of the pose), so that a resumed session draws the same head postures.
+      const std::array<double, 6> centre =
+          config_.gaze_follows_hand && hand_gaze_ != nullptr
+              ? hand_gaze_->HeadFor(std::span<const double, 7>(target_), head_ref_)
+              : head_ref_;
       for (int i = 0; i < 6; ++i) {
         const double head_unit = UniformAt(config_.seed, static_cast<std::uint64_t>(index_),
                                            kNumModelJoints + i);
         head_target_[Sz(i)] =
-            head_ref_[Sz(i)] + (2.0 * head_unit - 1.0) * config_.head_range_deg[Sz(i)] * kRad;
+            centre[Sz(i)] + (2.0 * head_unit - 1.0) * config_.head_range_deg[Sz(i)] * kRad;
       }
       command->new_head_target = true;
       command->head_position = head_target_;
@@ -567,6 +577,8 @@ void Schema<control::BabblingConfig>::Describe(Fields<control::BabblingConfig>* 
          EachInRange(0.0, 30.0));
   f->Add("head_speed_deg_s", &B::head_speed_deg_s,
          "The head's set-point speed towards a pose's head posture [deg/s]", Range(0.1, 200.0));
+  f->Add("gaze_follows_hand", &B::gaze_follows_hand,
+         "Each pose also turns the head to look at the hand there (a version-2 dataset)");
   f->Validate([](const B& b) -> std::optional<Problem> {
     for (std::size_t j = 0; j < b.box_min_deg.size(); ++j) {
       if (b.box_min_deg[j] > b.box_max_deg[j]) {

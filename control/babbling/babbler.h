@@ -126,9 +126,28 @@ struct BabblingConfig {
   std::array<double, 6> head_range_deg{};
   /// The head's set-point speed towards a pose's head target [deg/s].
   double head_speed_deg_s{30.0};
+  /// Each pose also turns the head to look at the hand there (a HandGazeAim: the hand's
+  /// position from the arm's known kinematics, the posture from the gaze's law), so that the
+  /// markers stay in view over a box larger than one head posture sees; head_range_deg then
+  /// spreads the postures around that one. A version-2 dataset.
+  bool gaze_follows_hand{false};
 
-  /// True when head_range_deg asks the head to move.
+  /// True when the head moves while babbling (head_range_deg or gaze_follows_hand).
   bool head_moves() const;
+};
+
+/// Where the head should look for the hand at an arm posture (BabblingConfig::
+/// gaze_follows_hand). Implemented by control::KinematicHandGaze (control/gaze/hand_gaze.h).
+class HandGazeAim {
+ public:
+  HandGazeAim() = default;
+  HandGazeAim(const HandGazeAim&) = delete;
+  HandGazeAim& operator=(const HandGazeAim&) = delete;
+  virtual ~HandGazeAim() = default;
+  /// The head posture (board order [rad]) that looks at the hand with the arm at `arm` (7,
+  /// board order [rad]), found from `head`. Real-time safe.
+  virtual std::array<double, 6> HeadFor(std::span<const double, 7> arm,
+                                        const std::array<double, 6>& head) const noexcept = 0;
 };
 
 /// What the controller gives Cycle. Spans are read during the call only.
@@ -187,10 +206,12 @@ class Babbler {
   /// Checks `config` against the arm's limits (7, board order): std::invalid_argument naming
   /// the key when the clipped box is empty for a joint, the wrist yaw is outside its limits less
   /// the margin, marker_objects is empty or too long, or a value is out of range. `predictor`
-  /// (may be null; not owned) and `cameras` (left, right) are used by predicted_in_view.
+  /// (may be null; not owned) and `cameras` (left, right) are used by predicted_in_view;
+  /// `hand_gaze` (not owned) by gaze_follows_hand, which refuses a null one.
   Babbler(const BabblingConfig& config, std::span<const hal::JointLimits> arm_limits,
           FeatureModel* predictor = nullptr,
-          std::array<hal::CameraIntrinsics, 2> cameras = {});
+          std::array<hal::CameraIntrinsics, 2> cameras = {},
+          const HandGazeAim* hand_gaze = nullptr);
   Babbler(const Babbler&) = delete;
   Babbler& operator=(const Babbler&) = delete;
 
@@ -239,6 +260,7 @@ class Babbler {
   BabblingConfig config_;
   FeatureModel* predictor_{nullptr};
   std::array<hal::CameraIntrinsics, 2> cameras_{};
+  const HandGazeAim* hand_gaze_{nullptr};
   JointVector box_min_{JointVector::Zero()};
   JointVector box_max_{JointVector::Zero()};
   std::array<double, 7> limit_min_{};

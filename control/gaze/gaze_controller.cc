@@ -147,41 +147,34 @@ bool GazeController::centred_estimate(Eigen::Vector3d* mean, double* spread_m, i
   return true;
 }
 
-GazeStatus GazeController::Step(double now_s, double dt_s, const HeadVector& q_measured,
-                                const HeadVector& q_command, HeadVector* q_next) {
-  *q_next = q_command;
-  if (status_ == GazeStatus::kIdle) return status_;
-  if (!ball_known_ || now_s - last_seen_s_ > config_.lost_after_s) {
-    status_ = GazeStatus::kSearching;
-    centred_since_s_ = -1.0;
-    return status_;
-  }
-  if (status_ == GazeStatus::kSearching) status_ = GazeStatus::kTracking;
-
+bool GazeController::Velocity(const HeadVector& q_measured, const HeadVector& q_command,
+                              const Eigen::Vector3d& p_Root, double gain, double rest_gain,
+                              HeadVector* velocity_out, StereoPoint* predicted) const {
   const HeadArray q = ToArray(q_measured);
   Eigen::Matrix<double, 4, kin::kHeadJoints> J;
   Eigen::Vector4d e;
   for (int eye = 0; eye < 2; ++eye) {
     Eigen::Vector2d uv;
     Eigen::Matrix<double, 2, kin::kHeadJoints> Je;
-    if (!HeadImageJacobian(kinematics_, torso_, q, eye, intrinsics_, p_RootBall_, &uv, &Je)) {
-      return status_;  // behind an eye: hold until a frame says better
+    if (!HeadImageJacobian(kinematics_, torso_, q, eye, intrinsics_, p_Root, &uv, &Je)) {
+      return false;
     }
-    predicted_[static_cast<std::size_t>(eye)] = uv;
+    (*predicted)[static_cast<std::size_t>(eye)] = uv;
     J.block<2, kin::kHeadJoints>(2 * eye, 0) = Je;
     e.segment<2>(2 * eye) = Eigen::Vector2d(intrinsics_.cx, intrinsics_.cy) - uv;
   }
   J.col(kin::kNeckRoll).setZero();  // held: rolling the head does not help to look at a point
   HeadVector rest = HeadVector::Zero();
-  rest(kin::kEyesTilt) = config_.rest_gain_per_s *
+  rest(kin::kEyesTilt) = rest_gain *
                          (config_.eyes_tilt_rest_deg * kDegToRad - q_command(kin::kEyesTilt));
-  rest(kin::kEyesVersion) = config_.rest_gain_per_s * (config_.eyes_version_rest_deg * kDegToRad -
+  rest(kin::kEyesVersion) = rest_gain * (config_.eyes_version_rest_deg * kDegToRad -
                                                        q_command(kin::kEyesVersion));
   // A joint at its box edge that the law drives further out is taken out and the rest solved
   // again: clamping afterwards would leave the image error wherever the clamp bites.
   using HeadMatrix = Eigen::Matrix<double, kin::kHeadJoints, kin::kHeadJoints>;
   std::uint32_t frozen = 1u << kin::kNeckRoll;
-  HeadVector velocity = HeadVector::Zero();
+  HeadVector& velocity = *velocity_out;
+  velocity.setZero();
   for (int iteration = 0; iteration < kin::kHeadJoints; ++iteration) {
     Eigen::Matrix<double, 4, kin::kHeadJoints> Jf = J;
     HeadVector rest_f = rest;
@@ -202,7 +195,7 @@ GazeStatus GazeController::Step(double now_s, double dt_s, const HeadVector& q_m
         N.col(j).setZero();
       }
     }
-    velocity = config_.gain_per_s * (Jpinv * e) + N * rest_f;
+    velocity = gain * (Jpinv * e) + N * rest_f;
     std::uint32_t more = 0;
     for (int j = 0; j < kin::kHeadJoints; ++j) {
       if ((frozen >> j) & 1u) continue;
@@ -216,6 +209,40 @@ GazeStatus GazeController::Step(double now_s, double dt_s, const HeadVector& q_m
   }
   for (int j = 0; j < kin::kHeadJoints; ++j) {
     if ((frozen >> j) & 1u) velocity(j) = 0.0;
+  }
+  return true;
+}
+
+HeadVector GazeController::PostureLookingAt(const Eigen::Vector3d& p_Root,
+                                            const HeadVector& from) const {
+  // Newton steps of the same law: a unit gain step solves the linearised centring at once.
+  HeadVector q = from.cwiseMax(lo_).cwiseMin(hi_);
+  StereoPoint predicted;
+  for (int i = 0; i < 12; ++i) {
+    HeadVector velocity;
+    if (!Velocity(q, q, p_Root, 1.0, 1.0, &velocity, &predicted)) break;
+    const HeadVector next = (q + velocity).cwiseMax(lo_).cwiseMin(hi_);
+    if (!next.allFinite()) break;
+    q = next;
+  }
+  return q;
+}
+
+GazeStatus GazeController::Step(double now_s, double dt_s, const HeadVector& q_measured,
+                                const HeadVector& q_command, HeadVector* q_next) {
+  *q_next = q_command;
+  if (status_ == GazeStatus::kIdle) return status_;
+  if (!ball_known_ || now_s - last_seen_s_ > config_.lost_after_s) {
+    status_ = GazeStatus::kSearching;
+    centred_since_s_ = -1.0;
+    return status_;
+  }
+  if (status_ == GazeStatus::kSearching) status_ = GazeStatus::kTracking;
+
+  HeadVector velocity;
+  if (!Velocity(q_measured, q_command, p_RootBall_, config_.gain_per_s, config_.rest_gain_per_s,
+                &velocity, &predicted_)) {
+    return status_;  // behind an eye: hold until a frame says better
   }
   HeadVector step = dt_s * velocity;
   const double max_step = config_.max_velocity_deg_s * kDegToRad * dt_s;

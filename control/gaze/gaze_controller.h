@@ -98,6 +98,11 @@ class GazeController {
   GazeStatus Step(double now_s, double dt_s, const HeadVector& q_measured,
                   const HeadVector& q_command, HeadVector* q_next);
 
+  /// The head posture (within the box) that looks at `p_Root` as the law would settle, found
+  /// from `from` by a few Newton steps of it (no rate cap, nothing moves): e.g. where to turn
+  /// the head for the hand at a babbling pose. Real-time safe (twelve steps, fixed size).
+  HeadVector PostureLookingAt(const Eigen::Vector3d& p_Root, const HeadVector& from) const;
+
   GazeStatus status() const { return status_; }
   bool ball_known() const { return ball_known_; }
   /// The ball's latest position estimate in the root frame.
@@ -112,6 +117,12 @@ class GazeController {
   const StereoPoint& predicted() const { return predicted_; }
 
  private:
+  /// The law's head velocity to look at `p_Root` from the measured and commanded postures, and
+  /// the point's predicted images; false when it is behind an eye.
+  bool Velocity(const HeadVector& q_measured, const HeadVector& q_command,
+                const Eigen::Vector3d& p_Root, double gain, double rest_gain, HeadVector* velocity,
+                StereoPoint* predicted) const;
+
   kinematics::IcubKinematics kinematics_{};
   std::array<double, kinematics::kTorsoJoints> torso_{};
   hal::CameraIntrinsics intrinsics_{};

@@ -563,6 +563,54 @@ TEST(BabblerTest, AMovingHeadGoesToEachPosesPostureBeforeTheCapture) {
   for (std::size_t p = 0; p < 3; ++p) EXPECT_EQ(resumed[p], all[p + 3]);
 }
 
+// Where a fake gaze would look: a head posture that depends on the arm's target.
+class TestHandGaze final : public HandGazeAim {
+ public:
+  std::array<double, 6> HeadFor(std::span<const double, 7> arm,
+                                const std::array<double, 6>& head) const noexcept override {
+    std::array<double, 6> h = head;
+    h[0] += 0.2 * arm[0];
+    h[2] += 0.3 * arm[1];
+    return h;
+  }
+};
+
+TEST(BabblerTest, AGazeThatFollowsTheHandSendsTheHeadWhereTheHandWillBe) {
+  BabblingConfig c = SmallConfig();
+  c.num_poses = 5;
+  c.gaze_follows_hand = true;
+  EXPECT_TRUE(c.head_moves());
+  EXPECT_THROW(Babbler(c, FakeLimits()), std::invalid_argument);  // no aim given
+  const TestHandGaze aim;
+  FakeRig rig;
+  const std::vector<double> start = rig.head;
+  auto b = std::make_unique<Babbler>(c, FakeLimits(), nullptr,
+                                     std::array<hal::CameraIntrinsics, 2>{}, &aim);
+  b->Start(0);
+  ArmCommand cmd;
+  std::array<double, 6> head_target{};
+  Capture cap;
+  std::vector<Capture> got;
+  int head_targets = 0;
+  while (!b->done() && rig.now_ns < 60'000'000'000) {
+    rig.Step(b.get(), &cmd);
+    if (cmd.new_head_target) {
+      ++head_targets;
+      head_target = cmd.head_position;
+      EXPECT_NEAR(head_target[0], start[0] + 0.2 * cmd.position[0], 1e-12);
+      EXPECT_NEAR(head_target[2], start[2] + 0.3 * cmd.position[1], 1e-12);
+    }
+    for (std::size_t i = 0; head_targets > 0 && i < 6; ++i) rig.head[i] = head_target[i];
+    while (b->TryPopCapture(&cap)) got.push_back(cap);
+  }
+  EXPECT_EQ(head_targets, 5);
+  ASSERT_EQ(got.size(), 5u);
+  // Each capture at the head that looks at its pose's hand.
+  for (const Capture& g : got) {
+    EXPECT_NEAR(g.head[0], start[0] + 0.2 * b->PoseAt(g.pose)[0], 1e-9);
+  }
+}
+
 TEST(BabblerTest, QualityGateDropsDoubtfulMarkers) {
   vision::Detection d;
   d.found = true;

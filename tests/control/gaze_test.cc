@@ -277,6 +277,37 @@ TEST(GazeController, CentresTheBallInBothEyesAndTriangulatesIt) {
   }
 }
 
+TEST(GazeController, FindsThePostureThatLooksAtAPointWithoutMoving) {
+  const kin::IcubKinematics kinematics;
+  const hal::CameraIntrinsics k;
+  GazeController gaze;
+  HeadVector lo, hi, from;
+  const auto joints = kin::HeadBoardJoints();
+  for (int j = 0; j < 6; ++j) {
+    lo(j) = joints[static_cast<std::size_t>(j)].min_position + 3 * kDeg;
+    hi(j) = joints[static_cast<std::size_t>(j)].max_position - 3 * kDeg;
+    from(j) = kHead[static_cast<std::size_t>(j)];
+  }
+  gaze.Configure(kinematics, kTorso, k, lo, hi, GazeConfig{});
+  const StereoRig rig = StereoRig::FromHead(kinematics, kTorso, kHead, k);
+  // Points up to ~20° off the babbling pose's axis, some outside its images (further down, the
+  // neck and the eyes' tilt run out of range).
+  const std::array<Eigen::Vector3d, 5> points{
+      PointAhead(rig, 0.06, 0.04, 0.38), PointAhead(rig, -0.10, -0.05, 0.30),
+      PointAhead(rig, 0.12, 0.05, 0.35), PointAhead(rig, -0.03, 0.0, 0.25),
+      PointAhead(rig, 0.15, -0.04, 0.45)};
+  for (const auto& p : points) {
+    const HeadVector q = gaze.PostureLookingAt(p, from);
+    EXPECT_TRUE(((q - lo).minCoeff() >= -1e-12) && ((hi - q).minCoeff() >= -1e-12));
+    std::array<double, 6> head{};
+    for (int j = 0; j < 6; ++j) head[static_cast<std::size_t>(j)] = q(j);
+    StereoPoint uv;
+    ASSERT_TRUE(StereoRig::FromHead(kinematics, kTorso, head, k).ProjectBoth(p, &uv));
+    for (const auto& e : uv) EXPECT_LT((e - Eigen::Vector2d(k.cx, k.cy)).norm(), 1.0) << (rig.X_CameraRoot[0] * p).transpose();
+    EXPECT_NEAR(q(kin::kNeckRoll), from(kin::kNeckRoll), 1e-12);  // held, as the gaze holds it
+  }
+}
+
 TEST(GazeController, SearchesWhenTheBallIsNeverSeen) {
   const kin::IcubKinematics kinematics;
   GazeController gaze;
