@@ -119,14 +119,34 @@ struct Geometry {
   }
 };
 
-// Babbling on the kinematics: Sobol' poses of the default box.
-BabblingDataset KinematicDataset(const Geometry& g, int poses, std::int64_t first = 0) {
-  BabblingConfig bc;
+// The right arm's joint limits as the babbler takes them.
+std::vector<hal::JointLimits> RightArmLimits() {
   std::vector<hal::JointLimits> limits;
   for (const auto& j : kinematics::ArmBoardJoints(kinematics::Side::kRight)) {
     limits.push_back({j.min_position, j.max_position, 1.0});
   }
-  Babbler b(bc, limits);
+  return limits;
+}
+
+// ∂s/∂q by central differences of Predict (which must not need the Jacobian to give s).
+FeatureJacobian CentralDifferences(FeatureModel* model, const JointVector& q, double h = 1e-6) {
+  FeatureJacobian fd;
+  for (int j = 0; j < kNumModelJoints; ++j) {
+    JointVector qp = q, qm = q;
+    qp[j] += h;
+    qm[j] -= h;
+    FeatureVector sp, sm;
+    model->Predict(qp, &sp, nullptr);
+    model->Predict(qm, &sm, nullptr);
+    fd.col(j) = (sp - sm) / (2 * h);
+  }
+  return fd;
+}
+
+// Babbling on the kinematics: Sobol' poses of the default box.
+BabblingDataset KinematicDataset(const Geometry& g, int poses, std::int64_t first = 0) {
+  BabblingConfig bc;
+  Babbler b(bc, RightArmLimits());
   BabblingDataset d(g.header, "kinematics");
   for (std::int64_t i = first; i < first + poses; ++i) {
     const Capture c = g.At(b.PoseAt(i), i);
@@ -179,19 +199,12 @@ TEST(ForwardModelTest, JacobianMatchesCentralDifferences) {
     FeatureJacobian J;
     model.Predict(q, &s, &J);
     ASSERT_TRUE(s.allFinite());
-    const double h = 1e-6;
+    const FeatureJacobian fd = CentralDifferences(&model, q);
     for (int j = 0; j < 6; ++j) {
-      JointVector qp = q, qm = q;
-      qp[j] += h;
-      qm[j] -= h;
-      FeatureVector sp, sm;
-      model.Predict(qp, &sp, nullptr);
-      model.Predict(qm, &sm, nullptr);
-      const FeatureVector fd = (sp - sm) / (2 * h);
       for (int r = 0; r < kNumFeatures; ++r) {
-        const double err = std::fabs(J(r, j) - fd[r]);
-        worst = std::max(worst, err / std::max(1.0, std::fabs(fd[r])));
-        EXPECT_NEAR(J(r, j), fd[r], 1e-5 * std::max(1.0, std::fabs(fd[r]))) << "row " << r << " joint " << j;
+        const double err = std::fabs(J(r, j) - fd(r, j));
+        worst = std::max(worst, err / std::max(1.0, std::fabs(fd(r, j))));
+        EXPECT_NEAR(J(r, j), fd(r, j), 1e-5 * std::max(1.0, std::fabs(fd(r, j)))) << "row " << r << " joint " << j;
       }
     }
     // Predict without a Jacobian gives the same features.
@@ -371,11 +384,7 @@ std::array<double, 6> RandomHead(const Geometry& g, std::mt19937_64* rng) {
 BabblingDataset KinematicHeadMovingDataset(const Geometry& g, int poses, std::uint64_t seed,
                                            std::int64_t first = 0) {
   BabblingConfig bc;
-  std::vector<hal::JointLimits> limits;
-  for (const auto& j : kinematics::ArmBoardJoints(kinematics::Side::kRight)) {
-    limits.push_back({j.min_position, j.max_position, 1.0});
-  }
-  Babbler b(bc, limits);
+  Babbler b(bc, RightArmLimits());
   DatasetHeader header = g.header;
   header.SetHeadMoves(true);
   BabblingDataset d(header, "kinematics, head moving");
@@ -392,13 +401,7 @@ BabblingDataset KinematicHeadMovingDataset(const Geometry& g, int poses, std::ui
 // eyes). `follow_head` false: the model is not told where the head is.
 double TrueErrorOverHeadPostures(ForwardModel* model, const Geometry& g, bool follow_head,
                                  int poses = 200) {
-  const Babbler b(BabblingConfig{}, [] {
-    std::vector<hal::JointLimits> l;
-    for (const auto& j : kinematics::ArmBoardJoints(kinematics::Side::kRight)) {
-      l.push_back({j.min_position, j.max_position, 1.0});
-    }
-    return l;
-  }());
+  const Babbler b(BabblingConfig{}, RightArmLimits());
   std::mt19937_64 rng(99);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   double sum = 0.0;
@@ -464,20 +467,13 @@ TEST(HeadPostureTest, JacobianAtAnotherHeadPostureMatchesCentralDifferences) {
     FeatureJacobian J;
     model.Predict(q, &s, &J);
     ASSERT_TRUE(s.allFinite());
+    const FeatureJacobian fd = CentralDifferences(&model, q);
     for (int j = 0; j < 6; ++j) {
-      const double h = 1e-6;
-      JointVector qp = q, qm = q;
-      qp[j] += h;
-      qm[j] -= h;
-      FeatureVector sp, sm;
-      model.Predict(qp, &sp, nullptr);
-      model.Predict(qm, &sm, nullptr);
-      const FeatureVector fd = (sp - sm) / (2 * h);
       for (int r = 0; r < kNumFeatures; ++r) {
         // The transfer's derivative is the triangulation's Gauss–Newton step: exact when the
         // four predicted coordinates agree on one point, within ~0.5 % for the networks' ~1 px
         // disagreement.
-        EXPECT_NEAR(J(r, j), fd[r], 0.02 * std::max(1.0, std::fabs(fd[r])))
+        EXPECT_NEAR(J(r, j), fd(r, j), 0.02 * std::max(1.0, std::fabs(fd(r, j))))
             << "row " << r << " joint " << j;
       }
     }
