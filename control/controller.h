@@ -70,7 +70,7 @@ const char* ToString(JacobianSource source);
 
 /// Where the head is while reaching.
 enum class ReachHead : std::uint8_t {
-  kFixed,    ///< back at fixed_head_deg, the pose the model was babbled with
+  kFixed,  ///< back at fixed_head_deg, the pose the model was babbled with
   /// Where it is when the reach starts (where the gaze left it, looking at the ball), when the
   /// model can predict for that posture (FeatureModel::SetHead: a forward model carried through
   /// the eyes' kinematics, or the oracle); otherwise as kFixed.

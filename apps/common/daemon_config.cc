@@ -98,12 +98,6 @@ void ValidateDaemonConfig(const std::filesystem::path& file, const DaemonConfig&
                         "model are the right arm's); a config that names the left arm is "
                         "refused rather than moving the right one");
   }
-  if (config.babbling.head_moves()) {
-    throw ConfigErrorAt(file, "babbling.head_range_deg",
-                        "cubreachd babbles with the head held (its training and the hand fit "
-                        "that locates hidden markers are the fixed head's); babbling with the "
-                        "head moving is `cubreach demo`'s for now: leave this at 0");
-  }
   CheckInJointRanges(file, "controller.fixed_head_deg", c.fixed_head_deg,
                      kinematics::HeadBoardJoints());
   CheckInJointRanges(file, "controller.torso_deg", c.torso_deg, kinematics::TorsoBoardJoints());

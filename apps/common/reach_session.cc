@@ -510,10 +510,9 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
   r.head_from_fixed_deg = 0.0;
   for (std::size_t j = 0; j < r.head_deg.size(); ++j) {
     r.head_deg[j] = s.head[j] * 180.0 / std::numbers::pi;
-    r.head_from_fixed_deg =
-        std::max(r.head_from_fixed_deg,
-                 std::fabs(s.head[j] - controller.fixed_head()(static_cast<int>(j))) * 180.0 /
-                     std::numbers::pi);
+    r.head_from_fixed_deg = std::max(
+        r.head_from_fixed_deg, std::fabs(s.head[j] - controller.fixed_head()(static_cast<int>(j))) *
+                                   180.0 / std::numbers::pi);
   }
   r.outcome = s.outcome;
   r.servo = s.servo;

@@ -414,9 +414,9 @@ int RunDemo(const DemoOptions& opt) {
                                                rig.controller().torso_angles(), p_HandCentroid,
                                                rig.controller().gaze());
     control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze);
-    control::DatasetWriter writer(run_dir / "babble.dat",
-                                  MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad,
-                                             babbling.head_moves()));
+    control::DatasetWriter writer(
+        run_dir / "babble.dat",
+        MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad, babbling.head_moves()));
     progress.Say("babbling: {} poses in the box [{}] … [{}] deg (the ball put aside meanwhile)",
                  sizes.babble_poses, fmt::join(babbling.box_min_deg, ", "),
                  fmt::join(babbling.box_max_deg, ", "));

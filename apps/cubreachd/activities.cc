@@ -63,6 +63,7 @@ control::DatasetHeader DatasetHeaderFor(const app::DaemonConfig& config, const h
                                         const control::ControllerConfig& controller,
                                         const hal::CameraIntrinsics& intrinsics) {
   control::DatasetHeader h;
+  h.SetHeadMoves(config.babbling.head_moves());
   h.robot = robot.backend();
   const hal::JointGroup* arm = robot.joint_group(hal::kRightArm);
   const auto names = arm->joint_names();
@@ -146,8 +147,20 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
         config.model.dataset, DatasetHeaderFor(config, *robot_, controller, intrinsics_));
     control::BabblingConfig babbling = config.babbling;
     babbling.marker_objects = {1, 2, 3, 4, 5};
-    babbler_ = std::make_unique<control::Babbler>(babbling, arm->limits(), nullptr,
-                                                  std::array{intrinsics_, intrinsics_});
+    if (babbling.gaze_follows_hand) {
+      // The head looks at the markers' centroid at each pose (DatasetHeaderFor has checked
+      // that there are five).
+      Eigen::Vector3d p_HandCentroid = Eigen::Vector3d::Zero();
+      for (const auto& p : controller.hand_markers_m) {
+        p_HandCentroid += Eigen::Vector3d(p[0], p[1], p[2]);
+      }
+      p_HandCentroid /= static_cast<double>(controller.hand_markers_m.size());
+      hand_gaze_ = std::make_unique<control::KinematicHandGaze>(
+          controller_->kinematics(), controller.arm_side, controller_->torso_angles(),
+          p_HandCentroid, controller_->gaze());
+    }
+    babbler_ = std::make_unique<control::Babbler>(
+        babbling, arm->limits(), nullptr, std::array{intrinsics_, intrinsics_}, hand_gaze_.get());
   }
   store_ = std::make_unique<ModelStore>(config, controller_.get(), std::move(start),
                                         std::move(writer), babbler_.get());

@@ -30,6 +30,7 @@
 #include "apps/cubreachd/vision_worker.h"
 #include "control/babbling/babbler.h"
 #include "control/controller.h"
+#include "control/gaze/hand_gaze.h"
 #include "hal/robot.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
@@ -176,6 +177,8 @@ class Activities final : public ActivityRunner {
   hal::StereoCamera* cameras_;
   rt::EventLog* events_;
   std::unique_ptr<control::Controller> controller_;
+  // Where the head looks while babbling (babbling.gaze_follows_hand); outlives babbler_.
+  std::unique_ptr<control::KinematicHandGaze> hand_gaze_;
   std::unique_ptr<control::Babbler> babbler_;  // null without a babbling dataset
   std::unique_ptr<ModelStore> store_;          // destroyed before the controller it feeds
   std::array<double, 7> servo_start_{};

@@ -110,6 +110,8 @@ void ModelStore::Train(control::BabblingDataset dataset, std::stop_token stop) {
   pthread_setname_np(pthread_self(), "cubreachd-train");
   try {
     control::TrainForwardOptions options = demo::TrainOptionsFrom(config_.training);
+    options.eye_kinematics =
+        &controller_->kinematics();  // for a dataset babbled with the head moving
     // One core stays with the loop and vision.
     options.num_threads = 1;
     options.stop = stop;
@@ -169,7 +171,8 @@ std::unique_ptr<control::ForwardModel> ModelStore::PlanningCopy() const {
 
 int ModelStore::AddLocatedMarkers(control::BabblingDataset* dataset) const {
   if (!config_.locate_unseen_markers) return 0;
-  return control::AddLocatedMarkers(controller_->fixed_rig(), hand_fit_max_rms_m_, dataset);
+  return control::AddLocatedMarkers(controller_->fixed_rig(), hand_fit_max_rms_m_, dataset,
+                                    &controller_->kinematics());
 }
 
 void ModelStore::Adapt() {

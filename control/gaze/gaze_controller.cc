@@ -165,10 +165,10 @@ bool GazeController::Velocity(const HeadVector& q_measured, const HeadVector& q_
   }
   J.col(kin::kNeckRoll).setZero();  // held: rolling the head does not help to look at a point
   HeadVector rest = HeadVector::Zero();
-  rest(kin::kEyesTilt) = rest_gain *
-                         (config_.eyes_tilt_rest_deg * kDegToRad - q_command(kin::kEyesTilt));
-  rest(kin::kEyesVersion) = rest_gain * (config_.eyes_version_rest_deg * kDegToRad -
-                                                       q_command(kin::kEyesVersion));
+  rest(kin::kEyesTilt) =
+      rest_gain * (config_.eyes_tilt_rest_deg * kDegToRad - q_command(kin::kEyesTilt));
+  rest(kin::kEyesVersion) =
+      rest_gain * (config_.eyes_version_rest_deg * kDegToRad - q_command(kin::kEyesVersion));
   // A joint at its box edge that the law drives further out is taken out and the rest solved
   // again: clamping afterwards would leave the image error wherever the clamp bites.
   using HeadMatrix = Eigen::Matrix<double, kin::kHeadJoints, kin::kHeadJoints>;

@@ -6,6 +6,8 @@
 
 #include <Eigen/SVD>
 
+#include "control/forward_model.h"
+
 namespace cubreach::control {
 
 RigidFit FitRigidMotion(const std::array<Eigen::Vector3d, kNumMarkers>& p_Hand,
@@ -82,7 +84,8 @@ int LocateUnseenMarkers(const StereoRig& rig,
   return located;
 }
 
-int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDataset* dataset) {
+int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDataset* dataset,
+                      const kinematics::IcubKinematics* kinematics) {
   const DatasetHeader& header = dataset->header();
   if (dataset->num_markers() != kNumMarkers) return 0;
   std::array<Eigen::Vector3d, kNumMarkers> p_HandMarker;
@@ -97,12 +100,19 @@ int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDatase
     FeatureVector features{FeatureVector::Zero()};
     std::array<bool, kNumFeatures> valid{};
     std::array<bool, kNumMarkers> observed{};
+    std::array<double, 6> head{};
   };
   std::vector<Pose> poses;
   std::map<std::int64_t, std::size_t> index;
   for (const Observation& o : dataset->observations()) {
     const auto [at, added] = index.try_emplace(o.pose, poses.size());
-    if (added) poses.push_back(Pose{o.pose, o.q});
+    if (added) {
+      Pose fresh;
+      fresh.pose = o.pose;
+      fresh.q = o.q;
+      fresh.head = o.head;
+      poses.push_back(fresh);
+    }
     Pose& pose = poses[at->second];
     pose.observed[static_cast<std::size_t>(o.marker)] = true;
     for (int e = 0; e < 2; ++e) {
@@ -118,7 +128,10 @@ int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDatase
   int added = 0;
   for (Pose& pose : poses) {
     const std::array<bool, kNumFeatures> measured = pose.valid;
-    if (LocateUnseenMarkers(rig, p_HandMarker, max_fit_rms_m, kMaxReprojectionPx, &pose.features,
+    const bool at_reference = pose.head == header.head_rad;
+    if (!at_reference && kinematics == nullptr) continue;
+    const StereoRig eyes = at_reference ? rig : EyesAt(*kinematics, header, pose.head);
+    if (LocateUnseenMarkers(eyes, p_HandMarker, max_fit_rms_m, kMaxReprojectionPx, &pose.features,
                             &pose.valid) == 0) {
       continue;
     }
@@ -128,6 +141,7 @@ int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDatase
       o.pose = pose.pose;
       o.marker = m;
       o.q = pose.q;
+      o.head = pose.head;
       o.p_hand_m = header.markers[static_cast<std::size_t>(m)].p_hand_m;
       for (int e = 0; e < 2; ++e) {
         const int i = FeatureIndex(m, 2 * e);

@@ -46,7 +46,11 @@ int LocateUnseenMarkers(const StereoRig& rig,
 /// was seen by neither eye, the marker as located from the others at that pose
 /// (LocateUnseenMarkers with `rig`, the cameras the dataset was babbled with): the same
 /// estimate the controller servoes on while reaching. Points that would fall outside the
-/// image are not added. Returns the observations added. Not real-time.
-int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDataset* dataset);
+/// image are not added. In a dataset babbled with the head moving, a pose away from the
+/// reference view (`rig`'s) is located with the eyes at its own head posture, through
+/// `kinematics` (without them such poses are left alone). Returns the observations added. Not
+/// real-time.
+int AddLocatedMarkers(const StereoRig& rig, double max_fit_rms_m, BabblingDataset* dataset,
+                      const kinematics::IcubKinematics* kinematics = nullptr);
 
 }  // namespace cubreach::control

@@ -99,7 +99,8 @@ TEST(ViewTransfer, CarriesAPointBetweenHeadPosturesWithItsDerivative) {
   StereoFeatures same;
   ASSERT_TRUE(TransferView(from, from, features(from, p), &same));
   EXPECT_LT((same - features(from, p)).norm(), 1e-7);
-  // Diverging rays (the left eye looking left, the right right) cannot be carried; the output is left alone.
+  // Diverging rays (the left eye looking left, the right right) cannot be carried; the output is
+  // left alone.
   StereoFeatures untouched = StereoFeatures::Constant(-1.0);
   EXPECT_FALSE(TransferView(from, to, StereoFeatures(20.0, 120.0, 300.0, 120.0), &untouched));
   EXPECT_EQ(untouched, StereoFeatures::Constant(-1.0));
@@ -303,7 +304,9 @@ TEST(GazeController, FindsThePostureThatLooksAtAPointWithoutMoving) {
     for (int j = 0; j < 6; ++j) head[static_cast<std::size_t>(j)] = q(j);
     StereoPoint uv;
     ASSERT_TRUE(StereoRig::FromHead(kinematics, kTorso, head, k).ProjectBoth(p, &uv));
-    for (const auto& e : uv) EXPECT_LT((e - Eigen::Vector2d(k.cx, k.cy)).norm(), 1.0) << (rig.X_CameraRoot[0] * p).transpose();
+    for (const auto& e : uv)
+      EXPECT_LT((e - Eigen::Vector2d(k.cx, k.cy)).norm(), 1.0)
+          << (rig.X_CameraRoot[0] * p).transpose();
     EXPECT_NEAR(q(kin::kNeckRoll), from(kin::kNeckRoll), 1e-12);  // held, as the gaze holds it
   }
 }

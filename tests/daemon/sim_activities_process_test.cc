@@ -17,7 +17,9 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <numbers>
 #include <regex>
+#include <set>
 #include <string>
 #include <thread>
 
@@ -381,6 +383,77 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
 // larger than the image: the gaze loses it), refuses a colour the database lacks (file, line,
 // key; the running vision stays), and swaps the first thresholds back (the gaze centres the
 // ball again). The controller's gains go in with the same reload; the track is never restarted.
+// Babbling with the head moving through the daemon (a head posture per pose, head_range_deg):
+// the dataset carries the head per row and trains into a model of the reference view.
+TEST(CubreachdOnTheSimulator, BabblesWithTheHeadMovingAndTrains) {
+  const fs::path dir = test_support::FreshTempDir("proc", "sim-head-moving");
+  test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                                dir / "colours");
+  ASSERT_EQ(colours.Wait(120s), 0) << colours.err();
+  const fs::path config = WriteConfig(dir);
+  {
+    std::ifstream in(config);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    text = std::regex_replace(text, std::regex("\nbabbling:\n"),
+                              "\nbabbling:\n  head_range_deg: [6.0, 0.0, 8.0, 5.0, 5.0, 0.0]\n");
+    ASSERT_NE(text.find("head_range_deg"), std::string::npos);
+    // 60 poses are too few for the hybrid epochs' parameters (the clustering finds ~16 rules at
+    // any radius): the clustered model with least-squares consequents.
+    text = std::regex_replace(text, std::regex("training: \\{[^}]*\\}"),
+                              "training: {epochs: 0, radius: 1.0}");
+    ASSERT_NE(text.find("training: {epochs: 0, radius: 1.0}"), std::string::npos);
+    std::ofstream(config) << text;
+  }
+  const fs::path socket = dir / "ctl.sock";
+  constexpr int kPoses = 60;
+  test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
+  ASSERT_TRUE(daemon.started());
+  json s = StatusUntil(socket, 60s, [](const json& r) { return r["running"] == true; });
+  ASSERT_EQ(s["running"], true) << daemon.err();
+  json reply = Ask(socket, R"({"id":1,"command":"ball","action":"aside"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  reply = Ask(socket, fmt::format(R"({{"id":2,"command":"babble","poses":{}}})", kPoses));
+  ASSERT_EQ(reply["ok"], true) << reply.dump() << daemon.err();
+  s = StatusUntil(socket, 150s, [](const json& r) { return r["state"] != "BABBLING"; });
+  ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
+  s = StatusUntil(socket, 10s, [](const json& r) {
+    return r["activity"]["dataset"]["captures_written"] ==
+           r["activity"]["dataset"]["babbling"]["captures"];
+  });
+  EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 8 / 10) << s.dump();
+  const control::BabblingDataset dataset = control::LoadBabblingDataset(dir / "babble.dat");
+  ASSERT_TRUE(dataset.header().head_moves());
+  // The rows carry the head the encoders measured: a posture per pose, none of them the
+  // reference one (the gaze turned to the hand), all within the head's reach of it.
+  std::set<double> yaws;
+  double widest_deg = 0.0;
+  for (const control::Observation& o : dataset.observations()) {
+    yaws.insert(o.head[2]);
+    for (std::size_t i = 0; i < 6; ++i) {
+      widest_deg = std::max(widest_deg, std::fabs(o.head[i] - dataset.header().head_rad[i]) *
+                                            180.0 / std::numbers::pi);
+    }
+  }
+  EXPECT_GE(static_cast<int>(yaws.size()), dataset.num_poses() * 9 / 10);
+  EXPECT_GT(widest_deg, 1.0);
+  EXPECT_LT(widest_deg, 30.0);
+  reply = Ask(socket, R"({"id":3,"command":"train"})");
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  s = StatusUntil(socket, 120s, [](const json& r) { return r["state"] != "TRAINING"; });
+  ASSERT_EQ(s["state"], "READY") << s.dump() << daemon.err();
+  const control::ForwardModelBundle model = control::LoadForwardModel(dir / "model.json");
+  // Its report says the networks predict in the reference view.
+  bool noted = false;
+  for (const std::string& note : model.report.notes)
+    noted = noted || note.find("the head moved") == 0;
+  EXPECT_TRUE(noted);
+  std::printf("head moving: %d poses, heads up to %.1f deg from the reference, held-out %.2f px\n",
+              dataset.num_poses(), widest_deg,
+              s["activity"]["model"]["worst_check_rmse_px"].get<double>());
+  daemon.Signal(SIGTERM);
+  EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
+}
+
 TEST(CubreachdOnTheSimulator, AReloadWhileTrackingSwapsTheVisionThresholdsAndGainsIn) {
   const fs::path dir = test_support::FreshTempDir("proc", "sim-reload");
   test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
