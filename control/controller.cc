@@ -529,6 +529,19 @@ void Controller::StepTrack(double now_s, double dt_s) {
 
 void Controller::StartServo(std::int64_t now_ns) {
   const double now_s = static_cast<double>(now_ns) * 1e-9;
+  if (reach_head_ != fixed_head_ && !predicted_.allFinite()) {
+    // At the servo's start posture the model carried into the current eyes gives a feature it
+    // cannot (a point that does not triangulate): the head goes back to the fixed pose first
+    // (kHeadToFixed goes on), where the networks predict directly.
+    reach_head_ = fixed_head_;
+    reach_rig_ = fixed_rig_;
+    if (FeatureModel* model = model_.load(std::memory_order_acquire)) {
+      std::array<double, 6> fixed_head{};
+      FromHead(fixed_head_, &fixed_head);
+      model->SetHead(fixed_head);
+    }
+    return;
+  }
   if (request_.reach == ReachKind::kBall) {
     Eigen::Vector3d p_ball;
     if (request_.has_ball) {
