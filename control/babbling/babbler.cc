@@ -250,6 +250,9 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
         head_target_[Sz(i)] =
             centre[Sz(i)] + (2.0 * head_unit - 1.0) * config_.head_range_deg[Sz(i)] * kRad;
       }
+      if (config_.gaze_follows_hand && hand_gaze_ != nullptr) {
+        head_target_ = hand_gaze_->Clamp(head_target_);
+      }
       command->new_head_target = true;
       command->head_position = head_target_;
     }

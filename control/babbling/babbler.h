@@ -148,6 +148,9 @@ class HandGazeAim {
   /// board order [rad]), found from `head`. Real-time safe.
   virtual std::array<double, 6> HeadFor(std::span<const double, 7> arm,
                                         const std::array<double, 6>& head) const noexcept = 0;
+  /// `head` within the box the head may go to: a posture spread by head_range_deg around one
+  /// at the box's edge would otherwise be one the head never reaches. Real-time safe.
+  virtual std::array<double, 6> Clamp(const std::array<double, 6>& head) const noexcept = 0;
 };
 
 /// What the controller gives Cycle. Spans are read during the call only.

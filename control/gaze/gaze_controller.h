@@ -104,6 +104,9 @@ class GazeController {
   HeadVector PostureLookingAt(const Eigen::Vector3d& p_Root, const HeadVector& from) const;
 
   GazeStatus status() const { return status_; }
+  /// The head's box (board order [rad]).
+  const HeadVector& lo() const { return lo_; }
+  const HeadVector& hi() const { return hi_; }
   bool ball_known() const { return ball_known_; }
   /// The ball's latest position estimate in the root frame.
   const Eigen::Vector3d& p_RootBall() const { return p_RootBall_; }

@@ -1,5 +1,7 @@
 #include "control/gaze/hand_gaze.h"
 
+#include <algorithm>
+
 namespace cubreach::control {
 
 KinematicHandGaze::KinematicHandGaze(const kinematics::IcubKinematics& kinematics,
@@ -14,6 +16,15 @@ std::array<double, 6> KinematicHandGaze::HeadFor(std::span<const double, 7> arm,
   const HeadVector q = gaze_.PostureLookingAt(p_Root, Eigen::Map<const HeadVector>(head.data()));
   std::array<double, 6> out{};
   for (int i = 0; i < 6; ++i) out[static_cast<std::size_t>(i)] = q(i);
+  return out;
+}
+
+std::array<double, 6> KinematicHandGaze::Clamp(const std::array<double, 6>& head) const noexcept {
+  std::array<double, 6> out{};
+  for (int i = 0; i < 6; ++i) {
+    out[static_cast<std::size_t>(i)] =
+        std::clamp(head[static_cast<std::size_t>(i)], gaze_.lo()(i), gaze_.hi()(i));
+  }
   return out;
 }
 

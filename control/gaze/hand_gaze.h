@@ -30,6 +30,8 @@ class KinematicHandGaze final : public HandGazeAim {
 
   std::array<double, 6> HeadFor(std::span<const double, 7> arm,
                                 const std::array<double, 6>& head) const noexcept override;
+  /// Within the gaze's head box.
+  std::array<double, 6> Clamp(const std::array<double, 6>& head) const noexcept override;
 
  private:
   kinematics::IcubKinematics kinematics_;

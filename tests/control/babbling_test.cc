@@ -573,12 +573,19 @@ class TestHandGaze final : public HandGazeAim {
     h[2] += 0.3 * arm[1];
     return h;
   }
+  std::array<double, 6> Clamp(const std::array<double, 6>& head) const noexcept override {
+    std::array<double, 6> h = head;
+    h[3] = std::min(h[3], kEyesTiltMax);
+    return h;
+  }
+  static constexpr double kEyesTiltMax = -0.39;  // the rig's head starts at −0.4
 };
 
 TEST(BabblerTest, AGazeThatFollowsTheHandSendsTheHeadWhereTheHandWillBe) {
   BabblingConfig c = SmallConfig();
   c.num_poses = 5;
   c.gaze_follows_hand = true;
+  c.head_range_deg = {0.0, 0.0, 0.0, 3.0, 0.0, 0.0};  // the eyes' tilt spread past the aim's box
   EXPECT_TRUE(c.head_moves());
   EXPECT_THROW(Babbler(c, FakeLimits()), std::invalid_argument);  // no aim given
   const TestHandGaze aim;
@@ -599,12 +606,14 @@ TEST(BabblerTest, AGazeThatFollowsTheHandSendsTheHeadWhereTheHandWillBe) {
       head_target = cmd.head_position;
       EXPECT_NEAR(head_target[0], start[0] + 0.2 * cmd.position[0], 1e-12);
       EXPECT_NEAR(head_target[2], start[2] + 0.3 * cmd.position[1], 1e-12);
+      EXPECT_LE(head_target[3], TestHandGaze::kEyesTiltMax);  // clamped into the aim's box
+      EXPECT_GE(head_target[3], start[3] - 3.0 * kDeg - 1e-12);
     }
     for (std::size_t i = 0; head_targets > 0 && i < 6; ++i) rig.head[i] = head_target[i];
     while (b->TryPopCapture(&cap)) got.push_back(cap);
   }
   EXPECT_EQ(head_targets, 5);
-  ASSERT_EQ(got.size(), 5u);
+  ASSERT_EQ(got.size(), 5u);  // none timed out: every target was one the head could reach
   // Each capture at the head that looks at its pose's hand.
   for (const Capture& g : got) {
     EXPECT_NEAR(g.head[0], start[0] + 0.2 * b->PoseAt(g.pose)[0], 1e-9);

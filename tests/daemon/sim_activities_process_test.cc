@@ -383,8 +383,9 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
 // larger than the image: the gaze loses it), refuses a colour the database lacks (file, line,
 // key; the running vision stays), and swaps the first thresholds back (the gaze centres the
 // ball again). The controller's gains go in with the same reload; the track is never restarted.
-// Babbling with the head moving through the daemon (a head posture per pose, head_range_deg):
-// the dataset carries the head per row and trains into a model of the reference view.
+// Babbling with the head moving through the daemon: the gaze follows the hand at each pose (the
+// arm's kinematics aim the eyes), spread by head_range_deg within the head's box; the dataset
+// carries the head per row and trains into a model of the reference view.
 TEST(CubreachdOnTheSimulator, BabblesWithTheHeadMovingAndTrains) {
   const fs::path dir = test_support::FreshTempDir("proc", "sim-head-moving");
   test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
@@ -395,7 +396,8 @@ TEST(CubreachdOnTheSimulator, BabblesWithTheHeadMovingAndTrains) {
     std::ifstream in(config);
     std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     text = std::regex_replace(text, std::regex("\nbabbling:\n"),
-                              "\nbabbling:\n  head_range_deg: [6.0, 0.0, 8.0, 5.0, 5.0, 0.0]\n");
+                              "\nbabbling:\n  gaze_follows_hand: true\n"
+                              "  head_range_deg: [3.0, 0.0, 4.0, 2.0, 2.0, 0.0]\n");
     ASSERT_NE(text.find("head_range_deg"), std::string::npos);
     // 60 poses are too few for the hybrid epochs' parameters (the clustering finds ~16 rules at
     // any radius): the clustered model with least-squares consequents.
@@ -421,6 +423,9 @@ TEST(CubreachdOnTheSimulator, BabblesWithTheHeadMovingAndTrains) {
            r["activity"]["dataset"]["babbling"]["captures"];
   });
   EXPECT_GE(s["activity"]["dataset"]["poses"].get<int>(), kPoses * 8 / 10) << s.dump();
+  // Every head target is one the head can reach (clamped into its box): the captures do not
+  // wait for it in vain.
+  EXPECT_LE(s["activity"]["dataset"]["babbling"]["timeouts"].get<int>(), kPoses / 10) << s.dump();
   const control::BabblingDataset dataset = control::LoadBabblingDataset(dir / "babble.dat");
   ASSERT_TRUE(dataset.header().head_moves());
   // The rows carry the head the encoders measured: a posture per pose, none of them the
