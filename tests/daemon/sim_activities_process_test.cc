@@ -379,10 +379,6 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
   EXPECT_EQ(again.Wait(20s), 0) << again.err();
 }
 
-// While tracking, `reload` swaps the vision thresholds in (the ball's smallest blob made
-// larger than the image: the gaze loses it), refuses a colour the database lacks (file, line,
-// key; the running vision stays), and swaps the first thresholds back (the gaze centres the
-// ball again). The controller's gains go in with the same reload; the track is never restarted.
 // Babbling with the head moving through the daemon: the gaze follows the hand at each pose (the
 // arm's kinematics aim the eyes), spread by head_range_deg within the head's box; the dataset
 // carries the head per row and trains into a model of the reference view.
@@ -459,6 +455,10 @@ TEST(CubreachdOnTheSimulator, BabblesWithTheHeadMovingAndTrains) {
   EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
 }
 
+// While tracking, `reload` swaps the vision thresholds in (the ball's smallest blob made
+// larger than the image: the gaze loses it), refuses a colour the database lacks (file, line,
+// key; the running vision stays), and swaps the first thresholds back (the gaze centres the
+// ball again). The controller's gains go in with the same reload; the track is never restarted.
 TEST(CubreachdOnTheSimulator, AReloadWhileTrackingSwapsTheVisionThresholdsAndGainsIn) {
   const fs::path dir = test_support::FreshTempDir("proc", "sim-reload");
   test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
