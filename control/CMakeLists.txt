@@ -41,6 +41,7 @@ set(CUBREACH_CONTROL_REACHING_SOURCES
   safety/setpoint_limiter.cc
   safety/fault_monitor.cc
   safety/group_output.cc
+  safety/workspace_guard.cc
   gaze/stereo_rig.cc
   gaze/hand_pose.cc
   gaze/view_transfer.cc

@@ -98,6 +98,8 @@ const char* ToString(Outcome outcome) {
       return "bad-target";
     case Outcome::kServoFailed:
       return "servo-failed";
+    case Outcome::kGuarded:
+      return "guarded";
     case Outcome::kHalError:
       return "hal-error";
   }
@@ -156,6 +158,7 @@ Controller::Controller(const ControllerConfig& config, const kin::IcubKinematics
   std::array<double, 6> fixed_head{};
   FromHead(fixed_head_, &fixed_head);
   fixed_rig_ = StereoRig::FromHead(kinematics_, torso_angles_, fixed_head, intrinsics_);
+  guard_.Configure(kinematics_, config.arm_side, torso_angles_, fixed_head, config.workspace_guard);
   reach_head_ = fixed_head_;
   reach_rig_ = fixed_rig_;
   if (!config.hand_markers_m.empty()) {
@@ -254,6 +257,7 @@ void Controller::Cycle(const ControllerInputs& in, ControllerCommands* out) {
   starting_ = false;
   std::copy_n(arm_state_->position.begin(), 7, arm_q_.begin());
   std::copy_n(head_state_->position.begin(), 6, head_q_.begin());
+  guard_.SetHead(head_q_);
   for (int j = 0; j < kNumModelJoints; ++j) q_model_(j) = arm_q_[static_cast<std::size_t>(j)];
   const std::int64_t arm_stamp = arm_state_->stamp_ns != 0 ? arm_state_->stamp_ns : now_ns;
   const std::int64_t head_stamp = head_state_->stamp_ns != 0 ? head_state_->stamp_ns : now_ns;
@@ -826,6 +830,18 @@ void Controller::Publish(const ControllerWrite& write) {
       head_cmd_ = write.head;
       clamped_ = write.clamped_joints;
     }
+    if (write.guarded) {
+      ++guard_stops_;
+      guard_clearance_ = write.guard_clearance;
+      // A hold or a reach cannot go on: it stops where the guard held it. Babbling goes on
+      // (the pose is given up when the arm does not get there).
+      if (mode_ != Mode::kBabble && mode_ != Mode::kIdle && phase_ != Phase::kFailed) {
+        servo_.Stop();
+        arm_desired_ = write.arm;
+        request_.arm_target = write.arm;
+        Finish(Phase::kFailed, Outcome::kGuarded);
+      }
+    }
   }
   ControllerStatus& st = status_out_.write_buffer();
   st.time_ns = now_ns;
@@ -866,6 +882,8 @@ void Controller::Publish(const ControllerWrite& write) {
   st.telemetry_dropped = telemetry_.dropped();
   st.limited_joints = servo_.limited_joints();
   st.clamped_joints = clamped_;
+  st.guard_stops = guard_stops_;
+  st.guard_clearance = guard_clearance_;
   st.broyden_updates = config_.jacobian == JacobianSource::kBroyden ? broyden_model_.updates()
                                                                     : broyden_correction_.updates();
   status_out_.Publish();
@@ -971,6 +989,8 @@ void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfi
   f->Add("arm_limits", &C::arm_limits, "Set-point limiter of the arm");
   f->Add("head_limits", &C::head_limits, "Set-point limiter of the head");
   f->Include<control::ControllerTunables>(Tunable{});  // servo, gaze, detection gates
+  f->Add("workspace_guard", &C::workspace_guard,
+         "The arm's set-points and babbling's poses checked against the table and the body");
   f->Add("estimator", &C::estimator, "Feature estimator");
   f->Add("broyden", &C::broyden, "Broyden Jacobian update and probing");
   f->Add("ball_target", &C::ball_target, "Where the palm goes for the ball");

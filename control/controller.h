@@ -42,6 +42,7 @@
 #include "control/gaze/gaze_controller.h"
 #include "control/joint_history.h"
 #include "control/safety/setpoint_limiter.h"
+#include "control/safety/workspace_guard.h"
 #include "control/servo/broyden.h"
 #include "control/servo/image_servo.h"
 #include "control/servo/reach_target.h"
@@ -104,6 +105,7 @@ enum class Outcome : std::uint8_t {
   kBadTarget,    ///< the target projects behind an eye / is not finite
   kServoFailed,  ///< see servo status
   kHalError,     ///< a joint group refused a command or reported a fault
+  kGuarded,      ///< the workspace guard stopped the arm short of the table or the body
 };
 const char* ToString(Outcome outcome);
 
@@ -147,6 +149,8 @@ struct ControllerConfig : ControllerTunables {
   std::vector<double> arm_box_max_deg{};
   SetpointLimiterConfig arm_limits{};
   SetpointLimiterConfig head_limits{};
+  /// The arm's set-points and babbling's poses kept away from the table and the body.
+  WorkspaceGuardConfig workspace_guard{};
   EstimatorConfig estimator{};
   BroydenConfig broyden{};
   BallTargetConfig ball_target{};
@@ -225,6 +229,8 @@ struct ControllerStatus {
   std::uint32_t limited_joints{0};  ///< servo: joints held at their limits
   std::uint32_t clamped_joints{0};  ///< safety: joints clamped this cycle (arm bits 0–6, head 8–13)
   std::int64_t broyden_updates{0};
+  std::int64_t guard_stops{0};  ///< cycles the workspace guard held the arm
+  Clearance guard_clearance{};  ///< why, the last time
 };
 
 /// One cycle, for the report and the recorder.
@@ -285,6 +291,8 @@ struct ControllerWrite {
   std::array<double, 6> head{};
   std::uint32_t clamped_joints{0};       ///< arm bits 0–6, head 8–13
   hal::Status status{hal::Status::kOk};  ///< the worse of the groups' answers
+  bool guarded{false};                   ///< the arm's set-points were held by the workspace guard
+  Clearance guard_clearance{};
 };
 
 /// Hints for the vision thread: where the markers and the ball are expected in the next frame
@@ -361,6 +369,9 @@ class Controller {
   /// The gaze as configured (its head box is the head limiter's).
   const GazeController& gaze() const { return gaze_; }
   const std::array<double, kinematics::kTorsoJoints>& torso_angles() const { return torso_angles_; }
+  /// The arm's workspace guard (configured with the controller; the head's box follows the
+  /// measured head every cycle). The cycle's arm output and the babbler check with it.
+  const WorkspaceGuard& workspace_guard() const { return guard_; }
   /// The eyes the current (or last) reach works in (real-time thread).
   const StereoRig& reach_rig() const { return reach_rig_; }
   /// The fixed head pose [rad] and the servo box of the six modelled joints.
@@ -402,6 +413,9 @@ class Controller {
   kinematics::IcubKinematics kinematics_;
   hal::CameraIntrinsics intrinsics_;
   std::array<double, kinematics::kTorsoJoints> torso_angles_{};
+  WorkspaceGuard guard_;
+  std::int64_t guard_stops_{0};
+  Clearance guard_clearance_{};
   StereoRig fixed_rig_;
   // The reach's head posture and its eyes: fixed_head_ and fixed_rig_ unless ReachHead::kCurrent
   // kept the head where it was.

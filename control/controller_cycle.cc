@@ -32,6 +32,8 @@ ControllerWrite ControllerWriteOf(const GroupOutput& arm, hal::Status arm_status
     write.head[j] = head.limiter().last(static_cast<int>(j));
   write.clamped_joints = arm.report().position_clamped | (head.report().position_clamped << 8);
   write.status = Worse(arm_status, head_status);
+  write.guarded = arm.guarded();
+  write.guard_clearance = arm.guard_clearance();
   return write;
 }
 
@@ -42,6 +44,7 @@ ControllerCycle::ControllerCycle(Controller* controller, hal::JointGroup* arm,
   head_state_.Resize(head_->num_joints());
   arm_output_.Configure(arm_->limits(), controller_->config().arm_limits);
   head_output_.Configure(head_->limits(), controller_->config().head_limits);
+  arm_output_.SetGuard(&controller_->workspace_guard());
 }
 
 void ControllerCycle::RetuneLimits(const SetpointLimiterConfig& arm,

@@ -3,12 +3,19 @@
 #include <cmath>
 #include <numbers>
 
+#include "kinematics/body_volume.h"
+
 namespace cubreach::sim {
 
 namespace {
 
 using kinematics::DhChain;
 using kinematics::Side;
+using Geometry = kinematics::BodyGeometry;
+
+Eigen::Vector3d Vec(const std::array<double, 3>& v) {
+  return {v[0], v[1], v[2]};
+}
 
 constexpr double kPi = std::numbers::pi;
 double Rad(double deg) {
@@ -172,7 +179,7 @@ class Builder {
         b.shapes.push_back(Box(X_FrameRoot, {-0.055, -0.07, -0.004}, {0.05, 0.07, 0.045}, kDark));
       } else {
         b.shapes.push_back(
-            Box(X_FrameRoot, {-0.075, -0.08, 0.045}, {0.06, 0.08, 0.2}, config_.colour));
+            Box(X_FrameRoot, Vec(Geometry::kChestMin), Vec(Geometry::kChestMax), config_.colour));
         b.shapes.push_back(Between(ShapeKind::kCapsule, X_FrameRoot, {-0.01, -0.085, 0.178},
                                    {-0.01, 0.085, 0.178}, 0.028, config_.colour));
       }
@@ -217,16 +224,16 @@ class Builder {
         case 5: {  // upper arm, along the shoulder-yaw axis down to the elbow
           const Eigen::Vector3d top = F(4).translation();
           const Eigen::Vector3d elbow = top + arm.link(5).d * F(4).linear().col(2);
-          b.shapes.push_back(
-              Between(ShapeKind::kCapsule, X_FrameRoot, top, elbow, 0.028, config_.colour));
+          b.shapes.push_back(Between(ShapeKind::kCapsule, X_FrameRoot, top, elbow,
+                                     Geometry::kUpperArmRadius, config_.colour));
           b.shapes.push_back(Sphere(X_FrameRoot, F(5).translation(), 0.024, kDark));
           break;
         }
         case 6: {  // forearm, along the pronosupination axis to the wrist
           const Eigen::Vector3d elbow = F(6).translation();
           const Eigen::Vector3d wrist = elbow + arm.link(7).d * F(6).linear().col(2);
-          b.shapes.push_back(
-              Between(ShapeKind::kCapsule, X_FrameRoot, elbow, wrist, 0.024, config_.colour));
+          b.shapes.push_back(Between(ShapeKind::kCapsule, X_FrameRoot, elbow, wrist,
+                                     Geometry::kForearmRadius, config_.colour));
           break;
         }
         case 7:
@@ -292,7 +299,7 @@ class Builder {
       const Eigen::Isometry3d X_FrameRoot = F(j).inverse();
       if (j == 5) {
         b.shapes.push_back(
-            Box(X_FrameRoot, {-0.045, -0.065, 0.27}, {0.07, 0.065, 0.42}, config_.colour));
+            Box(X_FrameRoot, Vec(Geometry::kHeadMin), Vec(Geometry::kHeadMax), config_.colour));
         b.shapes.push_back(Between(ShapeKind::kCylinder, X_FrameRoot, {0.01, 0, 0.2},
                                    {0.01, 0, 0.275}, 0.025, kDark));
       } else if (j == 6) {

@@ -159,6 +159,7 @@ json Babble(demo::LockStepRig& rig, control::Babbler& babbler, control::DatasetW
     out["visited"] = s.poses_visited;
     out["captures"] = s.captures;
     out["skipped_empty"] = s.empty;
+    out["skipped_unsafe"] = s.skipped_unsafe;
     out["unreached"] = s.unreached;
     out["timeouts"] = s.timeouts;
     out["contacts"] = s.contacts;
@@ -413,7 +414,8 @@ int RunDemo(const DemoOptions& opt) {
     const control::KinematicHandGaze hand_gaze(simulation->kinematics(), kinematics::Side::kRight,
                                                rig.controller().torso_angles(), p_HandCentroid,
                                                rig.controller().gaze());
-    control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze);
+    control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze,
+                             &rig.controller().workspace_guard());
     control::DatasetWriter writer(
         run_dir / "babble.dat",
         MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad, babbling.head_moves()));

@@ -160,7 +160,8 @@ Activities::Activities(const app::DaemonConfig& config, hal::Robot* robot,
           p_HandCentroid, controller_->gaze());
     }
     babbler_ = std::make_unique<control::Babbler>(
-        babbling, arm->limits(), nullptr, std::array{intrinsics_, intrinsics_}, hand_gaze_.get());
+        babbling, arm->limits(), nullptr, std::array{intrinsics_, intrinsics_}, hand_gaze_.get(),
+        &controller_->workspace_guard());
   }
   store_ = std::make_unique<ModelStore>(config, controller_.get(), std::move(start),
                                         std::move(writer), babbler_.get());

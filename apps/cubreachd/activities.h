@@ -70,6 +70,8 @@ class ActivityRunner {
   /// The controller's newest telemetry record (features, targets, errors), or null when it
   /// has none (or no longer runs). For the recorder.
   virtual const control::TelemetryRecord* last_record() const { return nullptr; }
+  /// The arm's workspace guard, for the arm group's output (not owned); null: none.
+  virtual const control::WorkspaceGuard* workspace_guard() const { return nullptr; }
   /// Age of the newest detections the controller has [s]; +∞ when there are none.
   virtual double vision_age_s() const = 0;
   /// The model's outputs the last cycle used (for the fault monitor); empty when none.
@@ -139,6 +141,9 @@ class Activities final : public ActivityRunner {
                                : std::span<const double>();
   }
   const control::ControllerStatus& controller_status() const override { return status_; }
+  const control::WorkspaceGuard* workspace_guard() const override {
+    return &controller_->workspace_guard();
+  }
   bool has_model() const override { return store_->has_model(); }
   bool has_dataset() const override { return store_->has_dataset(); }
   bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,

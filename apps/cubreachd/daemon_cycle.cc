@@ -401,6 +401,10 @@ void DaemonCycle::AttachActivities(ActivityRunner* runner) {
     if (groups_[g]->name() == hal::kRightArm) arm_group_ = g;
     if (groups_[g]->name() == hal::kHead) head_group_ = g;
   }
+  // Whatever commands the arm (the activities, a posture, a trajectory), the guard checks it.
+  if (arm_group_ < groups_.size()) {
+    outputs_[arm_group_].SetGuard(runner != nullptr ? runner->workspace_guard() : nullptr);
+  }
 }
 
 void DaemonCycle::RunActivity(const rt::CycleInfo& cycle) {

@@ -270,6 +270,7 @@ nlohmann::json ModelStore::Info() const {
           {"visited", b.poses_visited},
           {"captures", b.captures},
           {"skipped_out_of_view", b.skipped_out_of_view},
+          {"skipped_unsafe", b.skipped_unsafe},
           {"empty", b.empty},
           {"unreached", b.unreached},
           {"timeouts", b.timeouts},

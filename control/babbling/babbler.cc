@@ -80,8 +80,12 @@ const char* ToString(BabblerPhase phase) {
 
 Babbler::Babbler(const BabblingConfig& config, std::span<const hal::JointLimits> arm_limits,
                  FeatureModel* predictor, std::array<hal::CameraIntrinsics, 2> cameras,
-                 const HandGazeAim* hand_gaze)
-    : config_(config), predictor_(predictor), cameras_(cameras), hand_gaze_(hand_gaze) {
+                 const HandGazeAim* hand_gaze, const WorkspaceGuard* guard)
+    : config_(config),
+      predictor_(predictor),
+      cameras_(cameras),
+      hand_gaze_(hand_gaze),
+      guard_(guard) {
   auto fail = [](const std::string& key, const std::string& message) {
     throw std::invalid_argument(fmt::format("babbling: {}: {}", key, message));
   };
@@ -173,8 +177,8 @@ void Babbler::Start(std::int64_t first_index, std::int64_t num_poses) noexcept {
   next_index_.store(index_, std::memory_order_relaxed);
   session_first_.store(first_index_, std::memory_order_relaxed);
   session_end_.store(end_index_, std::memory_order_relaxed);
-  for (auto* c : {&poses_visited_, &captures_, &skipped_, &empty_, &unreached_count_, &timeouts_,
-                  &head_waits_, &ring_full_, &contacts_}) {
+  for (auto* c : {&poses_visited_, &captures_, &skipped_, &skipped_unsafe_, &empty_,
+                  &unreached_count_, &timeouts_, &head_waits_, &ring_full_, &contacts_}) {
     c->store(0, std::memory_order_relaxed);
   }
   last_contact_joint_.store(-1, std::memory_order_relaxed);
@@ -211,6 +215,9 @@ bool Babbler::InView(const JointVector& q) noexcept {
 }
 
 bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcept {
+  // A path check costs up to a few tens of posture checks (~2 µs each): a few per cycle.
+  constexpr int kMaxPathChecksPerCycle = 4;
+  int path_checks = 0;
   for (int tries = 0; index_ < end_index_; ++tries) {
     if (tries >= std::max(config_.max_skips_per_cycle, 1)) return false;  // go on next cycle
     std::array<double, kNumModelJoints> unit{};
@@ -232,6 +239,19 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
       Bump(skipped_);
       ++index_;
       continue;
+    }
+    if (guard_ != nullptr && guard_->enabled()) {
+      if (path_checks++ >= kMaxPathChecksPerCycle) return false;  // go on next cycle
+      std::array<double, kArmJoints> pose{};
+      for (int j = 0; j < kArmJoints; ++j) {
+        pose[Sz(j)] = std::clamp(j < kNumModelJoints ? q[j] : wrist_yaw_, limit_min_[Sz(j)],
+                                 limit_max_[Sz(j)]);
+      }
+      if (!guard_->CheckPath(input.arm_position.first(Sz(kArmJoints)), pose).safe) {
+        Bump(skipped_unsafe_);
+        ++index_;
+        continue;
+      }
     }
     for (int j = 0; j < kNumModelJoints; ++j) target_[Sz(j)] = q[j];
     target_[6] = wrist_yaw_;
@@ -486,6 +506,7 @@ BabblerStats Babbler::stats() const {
   s.poses_visited = poses_visited_.load(std::memory_order_relaxed);
   s.captures = captures_.load(std::memory_order_relaxed);
   s.skipped_out_of_view = skipped_.load(std::memory_order_relaxed);
+  s.skipped_unsafe = skipped_unsafe_.load(std::memory_order_relaxed);
   s.empty = empty_.load(std::memory_order_relaxed);
   s.unreached = unreached_count_.load(std::memory_order_relaxed);
   s.timeouts = timeouts_.load(std::memory_order_relaxed);

@@ -29,7 +29,9 @@
 /// is clipped to the arm's limits less limit_margin, so no set-point ever crosses a limit.
 /// Optionally a feature model (a previous forward model, or the simulator's oracle) predicts where
 /// the markers would appear and poses that would put fewer than min_markers_in_view of them in
-/// both images are skipped without moving.
+/// both images are skipped without moving. With a workspace guard (control/safety/
+/// workspace_guard.h), a pose whose straight path from where the arm is would bring it too
+/// close to the table or the body is skipped without moving, too.
 
 #include <array>
 #include <atomic>
@@ -40,6 +42,7 @@
 #include "control/babbling/sobol.h"
 #include "control/dataset.h"
 #include "control/feature_model.h"
+#include "control/safety/workspace_guard.h"
 #include "core/config_schema.h"
 #include "hal/joint_group.h"
 #include "rt/spsc_ring.h"
@@ -190,6 +193,7 @@ struct BabblerStats {
   std::int64_t poses_visited{0};   ///< since Start
   std::int64_t captures{0};        ///< queued for the writer
   std::int64_t skipped_out_of_view{0};
+  std::int64_t skipped_unsafe{0};  ///< the guard refused the path to the pose
   std::int64_t empty{0};           ///< captured but fewer than min_markers_seen markers passed
   std::int64_t unreached{0};       ///< the move timed out; captured where the arm stopped
   std::int64_t timeouts{0};        ///< no usable frame (or the arm never stopped): skipped
@@ -210,11 +214,12 @@ class Babbler {
   /// the key when the clipped box is empty for a joint, the wrist yaw is outside its limits less
   /// the margin, marker_objects is empty or too long, or a value is out of range. `predictor`
   /// (may be null; not owned) and `cameras` (left, right) are used by predicted_in_view;
-  /// `hand_gaze` (not owned) by gaze_follows_hand, which refuses a null one.
+  /// `hand_gaze` (not owned) by gaze_follows_hand, which refuses a null one; `guard` (may be
+  /// null; not owned) checks each pose's path.
   Babbler(const BabblingConfig& config, std::span<const hal::JointLimits> arm_limits,
           FeatureModel* predictor = nullptr,
           std::array<hal::CameraIntrinsics, 2> cameras = {},
-          const HandGazeAim* hand_gaze = nullptr);
+          const HandGazeAim* hand_gaze = nullptr, const WorkspaceGuard* guard = nullptr);
   Babbler(const Babbler&) = delete;
   Babbler& operator=(const Babbler&) = delete;
 
@@ -264,6 +269,7 @@ class Babbler {
   FeatureModel* predictor_{nullptr};
   std::array<hal::CameraIntrinsics, 2> cameras_{};
   const HandGazeAim* hand_gaze_{nullptr};
+  const WorkspaceGuard* guard_{nullptr};
   JointVector box_min_{JointVector::Zero()};
   JointVector box_max_{JointVector::Zero()};
   std::array<double, 7> limit_min_{};
@@ -301,6 +307,7 @@ class Babbler {
   std::atomic<std::int64_t> poses_visited_{0};
   std::atomic<std::int64_t> captures_{0};
   std::atomic<std::int64_t> skipped_{0};
+  std::atomic<std::int64_t> skipped_unsafe_{0};
   std::atomic<std::int64_t> empty_{0};
   std::atomic<std::int64_t> unreached_count_{0};
   std::atomic<std::int64_t> timeouts_{0};

@@ -1,5 +1,7 @@
 #include "control/safety/group_output.h"
 
+#include <algorithm>
+
 namespace cubreach::control {
 
 void GroupOutput::Configure(std::span<const hal::JointLimits> limits,
@@ -12,10 +14,27 @@ void GroupOutput::Configure(std::span<const hal::JointLimits> limits,
 const LimitReport& GroupOutput::Limit(const GroupCommand& command, const hal::JointState& measured,
                                       double dt_s) {
   report_ = {};
+  guarded_ = false;
   if (command.kind != GroupCommand::Kind::kPositions) return report_;
   if (command.restart) (void)limiter_.Reset(measured.position);
   before_ = limiter_;
   report_ = limiter_.Limit(command.target, dt_s, setpoints_);
+  if (guard_ != nullptr && guard_->enabled() && before_.has_last()) {
+    const Clearance next = guard_->Check(setpoints_);
+    if (!next.safe) {
+      for (std::size_t j = 0; j < setpoints_.size(); ++j) {
+        last_setpoints_[j] = before_.last(static_cast<int>(j));
+      }
+      const Clearance last =
+          guard_->Check(std::span<const double>(last_setpoints_.data(), setpoints_.size()));
+      if (next.margin_m < last.margin_m) {
+        limiter_ = before_;
+        std::copy_n(last_setpoints_.begin(), setpoints_.size(), setpoints_.begin());
+        guarded_ = true;
+        guard_clearance_ = next;
+      }
+    }
+  }
   return report_;
 }
 

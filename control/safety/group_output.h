@@ -7,11 +7,13 @@
 /// (control/controller_cycle.h). Whatever commands a group (a posture, babbling, the servo,
 /// the gaze), its set-points leave through here.
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
 
 #include "control/safety/setpoint_limiter.h"
+#include "control/safety/workspace_guard.h"
 #include "hal/joint_group.h"
 
 namespace cubreach::control {
@@ -48,6 +50,14 @@ class GroupOutput {
   /// that its last set-point stays the one the motors follow.
   hal::Status Write(const GroupCommand& command, hal::JointGroup* group);
 
+  /// The arm's guard (not owned; null: none): the limit phase holds the last set-points when
+  /// the new ones would bring the arm closer than the clearance to the table or the body, and
+  /// closer than the last ones did (so that an arm found too close may still move away).
+  void SetGuard(const WorkspaceGuard* guard) { guard_ = guard; }
+  /// The last limit phase held the set-points for the guard, and why.
+  bool guarded() const { return guarded_; }
+  const Clearance& guard_clearance() const { return guard_clearance_; }
+
   const SetpointLimiter& limiter() const { return limiter_; }
   SetpointLimiter& mutable_limiter() { return limiter_; }
   /// The set-points of the last limit phase.
@@ -59,6 +69,10 @@ class GroupOutput {
   SetpointLimiter before_;  // the limiter as the limit phase found it (after the restart)
   std::vector<double> setpoints_;
   LimitReport report_{};
+  const WorkspaceGuard* guard_{nullptr};
+  std::array<double, kMaxLimitedJoints> last_setpoints_{};
+  bool guarded_{false};
+  Clearance guard_clearance_{};
 };
 
 }  // namespace cubreach::control

@@ -10,6 +10,7 @@
 #include <deque>
 #include <new>
 #include <numbers>
+#include <random>
 #include <set>
 #include <string>
 
@@ -48,7 +49,10 @@ OracleModelConfig DefaultOracle() {
 // The fake robot, the controller and synthetic vision in lock-step.
 class Bench {
  public:
-  explicit Bench(JacobianSource source = JacobianSource::kModel) : robot_(Options()) {
+  /// Without `workspace_guard`, postures anywhere in the fake arm's ±1.5 rad are allowed: most
+  /// tests here hold postures that the iCub's covers could not take over a table.
+  explicit Bench(JacobianSource source = JacobianSource::kModel, bool workspace_guard = false)
+      : robot_(Options()) {
     arm_ = robot_.fake_group("right_arm");
     head_ = robot_.fake_group("head");
     arm_->Enable();
@@ -59,6 +63,7 @@ class Bench {
     arm_->SetPositions(arm0);
     head_->SetPositions(std::vector<double>(oc.head.begin(), oc.head.end()));
     config_.jacobian = source;
+    config_.workspace_guard.enabled = workspace_guard;
     config_.fixed_wrist_yaw_deg = 0.0;
     config_.arm_box_min_deg = {-70.0, 15.0, 10.0, 45.0, -35.0, -40.0};
     config_.arm_box_max_deg = {-30.0, 55.0, 55.0, 95.0, 15.0, 0.0};
@@ -208,6 +213,41 @@ Eigen::Vector3d BallBelowPosture(Bench& b, const JointVector& q) {
   b.oracle().MarkerPositions(q, &p);
   return p[0] - b.kinematics().X_RootWorld().linear() * Eigen::Vector3d(0, -0.5, 1).normalized() *
                     (0.04 + 0.01 + 0.009);
+}
+
+TEST(Controller, TheWorkspaceGuardStopsAHoldShortOfTheTable) {
+  Bench b(JacobianSource::kModel, /*workspace_guard=*/true);
+  const WorkspaceGuard& guard = b.controller().workspace_guard();
+  ASSERT_TRUE(guard.enabled());
+  const std::vector<double> start{-50 * kDeg, 35 * kDeg,  30 * kDeg, 70 * kDeg,
+                                  -10 * kDeg, -20 * kDeg, 0.0};  // the bench's
+  ASSERT_TRUE(guard.Check(start).safe) << Describe(guard.Check(start));
+  // A posture whose hand is in the table: shoulder pitch and elbow down over it.
+  ModeRequest hold;
+  hold.mode = Mode::kHold;
+  hold.has_arm_target = true;
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> u(-1.4, 1.4);
+  bool found = false;
+  for (int i = 0; i < 5000 && !found; ++i) {
+    for (double& q : hold.arm_target) q = u(rng);
+    hold.arm_target[6] = 0.0;
+    const Clearance c = guard.Check(hold.arm_target);
+    found = c.obstacle == GuardObstacle::kTable && c.distance_m == 0.0;
+  }
+  ASSERT_TRUE(found);
+  const auto id = b.Request(hold);
+  ASSERT_TRUE(b.RunUntil(id, 10.0));
+  EXPECT_EQ(b.status().phase, Phase::kFailed);
+  EXPECT_EQ(b.status().outcome, Outcome::kGuarded);
+  EXPECT_GT(b.status().guard_stops, 0);
+  EXPECT_EQ(b.status().guard_clearance.obstacle, GuardObstacle::kTable);
+  // Where the arm was stopped is safe, and it stays there.
+  EXPECT_TRUE(guard.Check(b.arm()->last_command()).safe)
+      << Describe(guard.Check(b.arm()->last_command()));
+  const std::vector<double> stopped = b.arm()->last_command();
+  for (int i = 0; i < 200; ++i) b.Step();
+  for (std::size_t j = 0; j < 7; ++j) EXPECT_NEAR(b.arm()->last_command()[j], stopped[j], 1e-12);
 }
 
 TEST(Controller, HoldsPosturesAndEchoesRequestIds) {
