@@ -91,6 +91,10 @@ struct World::Impl {
   dBodyID ball_body{nullptr};
   int ball_entity{-1};
   dContact surface{};
+  // What the robot touched in this step's collisions (NearCallback), counted in Step.
+  bool robot_touched_static{false};
+  bool robot_touched_ball{false};
+  bool robot_touched_object{false};
 
   ~Impl() {
     if (ray != nullptr) dGeomDestroy(ray);
@@ -193,6 +197,12 @@ struct World::Impl {
     if (!dynamic_a && !dynamic_b) return;
     std::array<dContact, kMaxContactsPerPair> contacts{};
     const int n = dCollide(a, b, kMaxContactsPerPair, &contacts[0].geom, sizeof(dContact));
+    if (n > 0 && (ta->owner == Owner::kRobot || tb->owner == Owner::kRobot)) {
+      const Owner other = ta->owner == Owner::kRobot ? tb->owner : ta->owner;
+      if (other == Owner::kStatic) self->robot_touched_static = true;
+      if (other == Owner::kBall) self->robot_touched_ball = true;
+      if (other == Owner::kObject) self->robot_touched_object = true;
+    }
     for (int i = 0; i < n; ++i) {
       dContact& c = contacts[static_cast<std::size_t>(i)];
       c.surface = self->surface.surface;
@@ -610,7 +620,11 @@ bool World::Step() {
   try {
     ApplyCommands();
     RunBoards();
+    m.robot_touched_static = m.robot_touched_ball = m.robot_touched_object = false;
     dSpaceCollide(m.space, &m, &Impl::NearCallback);
+    contacts_.robot_static_steps += m.robot_touched_static ? 1 : 0;
+    contacts_.robot_ball_steps += m.robot_touched_ball ? 1 : 0;
+    contacts_.robot_object_steps += m.robot_touched_object ? 1 : 0;
     dWorldStep(m.world, scenario_.physics.step_s);
     dJointGroupEmpty(m.contacts);
   } catch (const OdeError& e) {

@@ -68,6 +68,14 @@ struct GroupInfo {
   bool locked{false};                    ///< held by a brake; commands are not accepted
 };
 
+/// Physics steps in which the robot touched something, since the world was built: the
+/// simulator's truth for what a guard or a planner claims to avoid.
+struct ContactCounts {
+  std::uint64_t robot_static_steps{0};  ///< the table, the floor
+  std::uint64_t robot_ball_steps{0};
+  std::uint64_t robot_object_steps{0};
+};
+
 /// Not copyable.
 class World {
  public:
@@ -90,6 +98,7 @@ class World {
   bool Step();
   /// Why the physics stopped; empty while it runs.
   const std::string& failure() const { return failure_; }
+  const ContactCounts& contacts() const { return contacts_; }
 
   // ----- joint groups -----
   std::size_t num_groups() const { return groups_.size(); }
@@ -171,6 +180,7 @@ class World {
   std::int64_t time_ns_{0};
   std::uint64_t steps_{0};
   std::string failure_;
+  ContactCounts contacts_{};
 };
 
 }  // namespace cubreach::sim

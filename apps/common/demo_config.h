@@ -53,9 +53,11 @@ struct DemoConfig {
   /// full/quick below).
   config::Section babbling{};
   StageSizes full{};
-  // 400 poses with the trainer's own recipe (radius 0.85, 40 epochs) reach the scenario's ball in
-  // about 50 s; 250 with 8 epochs (held-out 2.1 px) stopped 12 mm short.
-  StageSizes quick{400, {0.85, 40, 0.2, 60, 1}};
+  // 500 poses with the trainer's own recipe (radius 0.85, 40 epochs) reach the scenario's ball in
+  // about 60 s; 250 with 8 epochs (held-out 2.1 px) stopped 12 mm short. 400 were enough until
+  // the workspace guard skipped the 8 of them closest to the table, the reach's own region:
+  // then the reach needed two attempts, and a rerun failed 12 mm short.
+  StageSizes quick{500, {0.85, 40, 0.2, 60, 1}};
   control::ControllerConfig controller{};
   /// Where the arm waits while the head looks for the ball (board order [deg]).
   std::array<double, 7> home_deg{-50.0, 35.0, 30.0, 70.0, -10.0, -20.0, 0.0};

@@ -118,12 +118,15 @@ control::DatasetHeader MakeHeader(const sim::Scenario& scenario, const sim::SimR
 json Babble(demo::LockStepRig& rig, control::Babbler& babbler, control::DatasetWriter& writer,
             int wanted_poses, Progress& progress) {
   json out;
+  // A session is poses of the sequence, not captures: a pose skipped (out of view, refused by
+  // the workspace guard) or not captured counts as babbled, and resuming goes on after the last
+  // pose in the file.
   const std::int64_t start = writer.next_pose();
-  const int remaining = std::max<int>(0, wanted_poses - writer.dataset().num_poses());
+  const int remaining = static_cast<int>(std::max<std::int64_t>(0, wanted_poses - start));
   out["resumed_poses"] = writer.dataset().num_poses();
   if (remaining == 0) {
-    progress.Say("babbling: {} poses already in {}", writer.dataset().num_poses(),
-                 writer.path().string());
+    progress.Say("babbling: {} poses already babbled into {} ({} captured)", start,
+                 writer.path().string(), writer.dataset().num_poses());
   } else {
     rig.controller().AttachBabbler(&babbler, remaining);
     control::ModeRequest request;
@@ -315,6 +318,10 @@ int RunDemo(const DemoOptions& opt) {
   cfg.controller.hand_markers_m.clear();
   for (const auto& marker : scenario.robot.markers)
     cfg.controller.hand_markers_m.push_back(marker.position);
+  // The workspace guard knows the scenario's table, as a robot's config knows its own.
+  cfg.controller.workspace_guard.table = scenario.table.enabled;
+  cfg.controller.workspace_guard.table_top_centre_m = scenario.table.top_centre;
+  cfg.controller.workspace_guard.table_top_size_m = scenario.table.top_size;
   std::array<double, 7> home = Rad(cfg.home_deg);
   home[6] = babbling.wrist_yaw_deg * kDegToRad;
 

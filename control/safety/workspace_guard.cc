@@ -129,14 +129,18 @@ Clearance WorkspaceGuard::CheckPath(std::span<const double> from,
   if (!std::isfinite(longest)) return Check({});
   const int steps =
       std::max(1, static_cast<int>(std::ceil(longest / (config_.path_step_deg * kRad))));
-  Clearance tightest;
+  // An arm found too close may move away: until it is clear, each posture must be no closer
+  // than the one before it; once clear it must stay clear, and the end must be clear.
+  Clearance previous = Check(from);
+  Clearance tightest = previous.safe ? previous : Clearance{};
   std::array<double, kN> q{};
   for (int s = 1; s <= steps; ++s) {
     const double t = static_cast<double>(s) / steps;
     for (std::size_t j = 0; j < kN; ++j) q[j] = from[j] + t * (to[j] - from[j]);
     const Clearance c = Check(q);
-    if (!c.safe) return c;
-    if (c.margin_m < tightest.margin_m) tightest = c;
+    if (!c.safe && (previous.safe || c.margin_m < previous.margin_m || s == steps)) return c;
+    if (c.safe && c.margin_m < tightest.margin_m) tightest = c;
+    previous = c;
   }
   return tightest;
 }

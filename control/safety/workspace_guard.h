@@ -32,7 +32,7 @@ struct WorkspaceGuardConfig {
   std::array<double, 3> table_top_centre_m{0.45, 0.0, 0.55};
   std::array<double, 2> table_top_size_m{0.6, 1.0};  ///< along the world's x and y
   /// The arm keeps this far from the table and from the chest and head [m].
-  double table_clearance_m{0.015};
+  double table_clearance_m{0.01};
   double body_clearance_m{0.02};
   /// A path is checked at postures this far apart in joint space (the largest joint's step)
   /// [deg].
@@ -71,7 +71,9 @@ class WorkspaceGuard {
   /// disabled.
   Clearance Check(std::span<const double> arm) const noexcept;
   /// Every posture of the straight joint-space line from `from` to `to` (7 each), at
-  /// path_step_deg: the first unsafe one's clearance, else the tightest.
+  /// path_step_deg: the first unsafe one's clearance, else the tightest. From a posture that is
+  /// already too close, the path may go on while it gets no closer (the way out); `to` must be
+  /// clear.
   Clearance CheckPath(std::span<const double> from, std::span<const double> to) const noexcept;
 
  private:

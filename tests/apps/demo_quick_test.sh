@@ -33,7 +33,7 @@ pngs=$(ls "$tmp/run/plots/"*.png 2>/dev/null | wc -l)
 ((pngs >= 6)) || fail "only $pngs plots"
 ls "$tmp/run/pictures/"reach-01-end-left.png >/dev/null || fail "no end-pose picture"
 grep -q '"all_succeeded"' "$tmp/summary.out" || fail "--json printed no summary"
-grep -q "babbling: 400 poses in the box" "$tmp/progress.log" || fail "no babbling progress shown"
+grep -q "babbling: 500 poses in the box" "$tmp/progress.log" || fail "no babbling progress shown"
 
 # The paths plot replayed into a table: every point it draws, and none of them at (0, 0) (a
 # marker the task does not control has weight 0 and target 0 in the telemetry).
@@ -82,7 +82,11 @@ echo "demo_quick_test: the out-of-the-box ball is refused, by the learnt model a
 # babbling goes on to its last pose (simulator physics, not a model of them).
 printf '%s\n' 'name: table-raised' 'table: {top_centre: [0.45, 0.0, 0.62], top_size: [0.6, 1.0]}' \
   'ball: {colour: red, radius: 0.04, position: [0.25, -0.10, 0.66]}' > "$tmp/raised.yaml"
-printf 'scenario: %s\nquick: {babble_poses: 150}\n' "$tmp/raised.yaml" > "$tmp/raised-demo.yaml"
+# The workspace guard would keep the arm off a table it knows (the demo gives it the
+# scenario's): off here, this is the test of the babbler's own contact detection, the one for
+# obstacles no config describes.
+printf 'scenario: %s\nquick: {babble_poses: 150}\ncontroller: {workspace_guard: {enabled: false}}\n' \
+  "$tmp/raised.yaml" > "$tmp/raised-demo.yaml"
 "$cubreach" demo --quick --config "$tmp/raised-demo.yaml" --json --out "$tmp/raised" \
   > "$tmp/raised.json" 2> "$tmp/raised.log"
 status=$?
@@ -144,5 +148,5 @@ rm -rf "$tmp/head" "$tmp/current"
 "$cubreach" demo --quick --out "$tmp/run" > /dev/null 2> "$tmp/again.log"
 status=$?
 [[ $status -eq 0 ]] || fail "second run: exit status $status: $(tail -5 "$tmp/again.log")"
-grep -q "400 poses already in" "$tmp/again.log" || fail "second run did not resume: $(head -5 "$tmp/again.log")"
+grep -q "500 poses already babbled into" "$tmp/again.log" || fail "second run did not resume: $(head -5 "$tmp/again.log")"
 echo "demo_quick_test: ok"

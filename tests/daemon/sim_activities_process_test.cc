@@ -86,7 +86,7 @@ fs::path WriteConfig(const fs::path& dir) {
   // 2-core VM stalls for milliseconds at times, which must not end this test in FAULT.
   text = std::regex_replace(text, std::regex("\nsafety:\n"), "\nsafety:\n  overrun_streak: 100\n");
   text = std::regex_replace(text, std::regex("  dataset: (.*)\n"),
-                            "  dataset: $1\n  training: {epochs: 8, max_rules: 6, radius: 0.5}\n");
+                            "  dataset: $1\n  training: {epochs: 20, max_rules: 6, radius: 0.5}\n");
   const fs::path config = dir / "cubreachd.yaml";
   std::ofstream(config) << text;
   return config;
