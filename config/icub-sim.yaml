@@ -71,3 +71,13 @@ controller:
     - [0.08, 0.0, -0.042]
     - [0.0, -0.038, -0.025]
     - [0.02, 0.034, -0.042]
+  # The arm's set-points and babbling's poses are checked against the table and the body
+  # (docs/control.md, The workspace guard): the table where the simulator has it
+  # (config/scenarios/ball-fixed-on-table.yaml, world frame [m]).
+  workspace_guard:
+    enabled: true
+    table: true
+    table_top_centre_m: [0.45, 0.0, 0.55]
+    table_top_size_m: [0.6, 1.0]
+    table_clearance_m: 0.01
+    body_clearance_m: 0.02

@@ -36,6 +36,10 @@ nlohmann::json ActivityToJson(const DaemonStatus& s) {
             {"steps", c.servo_steps},
             {"elapsed_s", c.servo_elapsed_s}}},
           {"ball", std::move(ball)},
+          {"workspace_guard",
+           {{"stops", c.guard_stops},
+            {"last", c.guard_stops > 0 ? nlohmann::json(control::Describe(c.guard_clearance))
+                                       : nlohmann::json(nullptr)}}},
           {"frames", c.frames},
           {"vision_age_s", std::isfinite(s.vision_age_s) ? nlohmann::json(s.vision_age_s)
                                                          : nlohmann::json(nullptr)},

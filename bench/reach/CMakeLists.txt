@@ -12,3 +12,10 @@ add_executable(reach_compare reach_compare.cc)
 target_link_libraries(reach_compare PRIVATE nlohmann_json::nlohmann_json fmt::fmt
                       cubreach_build_options)
 set_target_properties(reach_compare PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# --- the workspace guard (issue 18): a posture check and a babbling path check, beside the arm's
+# forward kinematics.
+add_executable(reach_workspace_guard_bench workspace_guard_bench.cc)
+target_link_libraries(reach_workspace_guard_bench PRIVATE cubreach::control cubreach::kinematics
+                      cubreach_build_options)
+set_target_properties(reach_workspace_guard_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

@@ -215,8 +215,9 @@ bool Babbler::InView(const JointVector& q) noexcept {
 }
 
 bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcept {
-  // A path check costs up to a few tens of posture checks (~2 µs each): a few per cycle.
-  constexpr int kMaxPathChecksPerCycle = 4;
+  // A path check is a posture check (2 µs, bench/reach/workspace_guard_bench) every 3° of the
+  // longest joint's move: up to ~100 µs across the whole range, so one per cycle.
+  constexpr int kMaxPathChecksPerCycle = 1;
   int path_checks = 0;
   for (int tries = 0; index_ < end_index_; ++tries) {
     if (tries >= std::max(config_.max_skips_per_cycle, 1)) return false;  // go on next cycle

@@ -143,6 +143,14 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     // Free motion through the daemon's limiter never looks like a contact.
     EXPECT_EQ(s["activity"]["dataset"]["babbling"]["contacts"], 0) << s.dump();
     EXPECT_TRUE(s["activity"]["dataset"]["babbling"]["last_contact"].is_null());
+    // Every pose was visited or skipped: the workspace guard refuses the few whose path comes
+    // within its clearance of the table (the arm starts where it fell onto it while idle).
+    const json& babbled = s["activity"]["dataset"]["babbling"];
+    EXPECT_EQ(babbled["visited"].get<int>() + babbled["skipped_unsafe"].get<int>() +
+                  babbled["skipped_out_of_view"].get<int>(),
+              kPoses)
+        << s.dump();
+    EXPECT_TRUE(s["activity"]["workspace_guard"].is_object()) << s.dump();
     const control::BabblingDataset dataset = control::LoadBabblingDataset(dir / "babble.dat");
     EXPECT_EQ(dataset.num_poses(), s["activity"]["dataset"]["poses"].get<int>());
 

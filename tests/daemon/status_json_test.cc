@@ -64,6 +64,9 @@ DaemonStatus FullStatus() {
   s.controller.ball_spread_m = 0.002;
   s.controller.ball_frames = 10;
   s.controller.frames = 77;
+  s.controller.guard_stops = 3;
+  s.controller.guard_clearance = {false, control::GuardObstacle::kTable, kinematics::ArmPart::kHand,
+                                  0.004, -0.006};
   s.controller.arm[0] = 0.5;
   s.controller.head[2] = -0.25;
   s.vision_age_s = 0.02;
@@ -81,7 +84,8 @@ TEST(StatusJson, AStatusWithAFaultAndTheControllersStatusIsEncodedAsBefore) {
       R"(10,"p_root_m":[-0.3,0.1,0.05],"spread_m":0.002},"frames":77,"gaze":"idle","head_deg")"
       R"(:[0.0,0.0,-14.32394487827058,0.0,0.0,0.0],"last_reach":"failed","last_reach_cycle":4)"
       R"(000,"mode":"reach","outcome":"none","phase":"servoing","servo":{"elapsed_s":0.5,"err)"
-      R"(or_px":2.5,"rms_px":1.25,"status":"running","steps":42},"vision_age_s":0.02},"cycle")"
+      R"(or_px":2.5,"rms_px":1.25,"status":"running","steps":42},"vision_age_s":0.02,"workspa)"
+      R"x(ce_guard":{"last":"the hand 4 mm from the table (clearance 10 mm)","stops":3}},"cycle")x"
       R"(:5030,"fault":{"cause":"joint fault","cycle":5021,"description":"right_arm joint 3: )"
       R"(silent, bus-off","previous_cycle_ns":123455789,"time_ns":123456789},"groups":[{"enab)"
       R"(led":true,"faults":"none","last_command":"ok","lifecycle":"active","mode":"position")"
