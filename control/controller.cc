@@ -100,6 +100,8 @@ const char* ToString(Outcome outcome) {
       return "servo-failed";
     case Outcome::kGuarded:
       return "guarded";
+    case Outcome::kContact:
+      return "contact";
     case Outcome::kHalError:
       return "hal-error";
   }
@@ -291,6 +293,8 @@ void Controller::Cycle(const ControllerInputs& in, ControllerCommands* out) {
     estimator_.Estimate(predicted_, q_model_, &estimate_);
   }
 
+  StopOnContact();
+
   // --- by mode
   switch (mode_) {
     case Mode::kIdle:
@@ -315,6 +319,31 @@ void Controller::Cycle(const ControllerInputs& in, ControllerCommands* out) {
 
   // --- the commands (the cycle limits and writes them)
   FillCommands(out);
+}
+
+void Controller::StopOnContact() {
+  if (config_.contact_error_deg <= 0.0 || !commanding_ || starting_ || mode_ == Mode::kIdle ||
+      mode_ == Mode::kBabble || phase_ == Phase::kFailed) {
+    return;
+  }
+  // arm_cmd_ is what the motors were last sent (after the limiter), arm_q_ where they are.
+  int worst_joint = -1;
+  double worst = 0.0;
+  for (std::size_t j = 0; j < arm_q_.size(); ++j) {
+    const double lag = std::abs(arm_cmd_[j] - arm_q_[j]);
+    if (lag > worst) {
+      worst = lag;
+      worst_joint = static_cast<int>(j);
+    }
+  }
+  if (worst <= config_.contact_error_deg * kDegToRad) return;
+  ++contacts_;
+  last_contact_joint_ = worst_joint;
+  last_contact_error_deg_ = worst / kDegToRad;
+  servo_.Stop();
+  arm_desired_ = arm_q_;  // where it is: no longer pushing
+  request_.arm_target = arm_q_;
+  Finish(Phase::kFailed, Outcome::kContact);
 }
 
 void Controller::FillCommands(ControllerCommands* out) const {
@@ -884,6 +913,9 @@ void Controller::Publish(const ControllerWrite& write) {
   st.clamped_joints = clamped_;
   st.guard_stops = guard_stops_;
   st.guard_clearance = guard_clearance_;
+  st.contacts = contacts_;
+  st.last_contact_joint = last_contact_joint_;
+  st.last_contact_error_deg = last_contact_error_deg_;
   st.broyden_updates = config_.jacobian == JacobianSource::kBroyden ? broyden_model_.updates()
                                                                     : broyden_correction_.updates();
   status_out_.Publish();
@@ -1012,6 +1044,10 @@ void Schema<control::ControllerConfig>::Describe(Fields<control::ControllerConfi
   f->Add("settle_velocity_deg_s", &C::settle_velocity_deg_s,
          "And settled when every joint is slower than this [deg/s]", Range{0.0, 1000.0});
   f->Add("settle_s", &C::settle_s, "For this long [s]", Range{0.0, 10.0});
+  f->Add("contact_error_deg", &C::contact_error_deg,
+         "An arm joint this far behind its set-point (holding, tracking, reaching) is a contact: "
+         "stop where it is [deg]; 0 = off",
+         Range{0.0, 90.0});
   f->Add("telemetry_decimation", &C::telemetry_decimation,
          "A telemetry record every this many cycles (and at every frame)", Range{1, 100000});
 }

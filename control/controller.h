@@ -106,6 +106,7 @@ enum class Outcome : std::uint8_t {
   kServoFailed,  ///< see servo status
   kHalError,     ///< a joint group refused a command or reported a fault
   kGuarded,      ///< the workspace guard stopped the arm short of the table or the body
+  kContact,      ///< a joint fell behind its set-point by contact_error_deg: stopped where it was
 };
 const char* ToString(Outcome outcome);
 
@@ -170,6 +171,12 @@ struct ControllerConfig : ControllerTunables {
   double posture_tolerance_deg{0.5};
   double settle_velocity_deg_s{2.0};
   double settle_s{0.15};
+  /// While holding, tracking or reaching, an arm joint this far behind its set-point met
+  /// something (the table, the ball held down, a person): the arm stops where it is measured,
+  /// no longer pushing, and the request fails `contact` [deg]; 0 = off. Free motion at the
+  /// limiter's speeds lags by ≈ 3° in the simulator. Babbling has its own
+  /// (babbling.contact_error_deg), which backs off and goes on with the next pose.
+  double contact_error_deg{10.0};
   /// A telemetry record every this many cycles (and on every frame).
   int telemetry_decimation{1};
 };
@@ -231,6 +238,9 @@ struct ControllerStatus {
   std::int64_t broyden_updates{0};
   std::int64_t guard_stops{0};  ///< cycles the workspace guard held the arm
   Clearance guard_clearance{};  ///< why, the last time
+  std::int64_t contacts{0};     ///< holds and reaches stopped by a contact
+  int last_contact_joint{-1};   ///< the arm joint furthest behind, the last time
+  double last_contact_error_deg{0.0};
 };
 
 /// One cycle, for the report and the recorder.
@@ -392,6 +402,9 @@ class Controller {
   void ApplyRequest(const ModeRequest& request, std::int64_t now_ns);
   void EnterCommanding();
   void FillCommands(ControllerCommands* out) const;
+  /// A hold, track or reach whose arm fell behind its set-points by contact_error_deg stops
+  /// where the arm is and fails kContact.
+  void StopOnContact();
   void ProcessFrame(const vision::StereoDetections& d, std::int64_t now_ns);
   /// Fills in unmeasured markers of measurement_ from the rigid fit of the measured ones.
   void LocateUnseenMarkers();
@@ -416,6 +429,9 @@ class Controller {
   WorkspaceGuard guard_;
   std::int64_t guard_stops_{0};
   Clearance guard_clearance_{};
+  std::int64_t contacts_{0};
+  int last_contact_joint_{-1};
+  double last_contact_error_deg_{0.0};
   StereoRig fixed_rig_;
   // The reach's head posture and its eyes: fixed_head_ and fixed_rig_ unless ReachHead::kCurrent
   // kept the head where it was.

@@ -354,6 +354,13 @@ ActivityEnd Activities::Cycle(const rt::CycleInfo& cycle, SupervisorState state,
         events_->Post(log::Level::kInfo, "reach succeeded at cycle {}: error {} px after {} s",
                       static_cast<double>(cycle.cycle), status_.servo_error_px,
                       status_.servo_elapsed_s);
+      } else if (status_.outcome == control::Outcome::kContact) {
+        events_->Post(log::Level::kWarn,
+                      "reach stopped at cycle {} by a contact: arm joint {} {} deg behind its "
+                      "set-point; the arm holds where it is",
+                      static_cast<double>(cycle.cycle),
+                      static_cast<double>(status_.last_contact_joint),
+                      status_.last_contact_error_deg);
       } else {
         events_->Post(log::Level::kWarn,
                       "reach failed at cycle {} (outcome {}, servo {}): error {} px",

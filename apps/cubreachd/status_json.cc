@@ -40,6 +40,11 @@ nlohmann::json ActivityToJson(const DaemonStatus& s) {
            {{"stops", c.guard_stops},
             {"last", c.guard_stops > 0 ? nlohmann::json(control::Describe(c.guard_clearance))
                                        : nlohmann::json(nullptr)}}},
+          {"contacts",
+           {{"count", c.contacts},
+            {"last", c.contacts > 0 ? nlohmann::json{{"joint", c.last_contact_joint},
+                                                     {"error_deg", c.last_contact_error_deg}}
+                                    : nlohmann::json(nullptr)}}},
           {"frames", c.frames},
           {"vision_age_s", std::isfinite(s.vision_age_s) ? nlohmann::json(s.vision_age_s)
                                                          : nlohmann::json(nullptr)},

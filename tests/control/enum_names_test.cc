@@ -36,7 +36,7 @@ void ExpectDistinctNames(int count, NameOf name_of, const char* what) {
 TEST(EnumNames, EveryEnumeratorHasADistinctName) {
   const auto to_string = [](auto e) { return std::string_view(ToString(e)); };
   ExpectDistinctNames<Phase>(8, to_string, "Phase");
-  ExpectDistinctNames<Outcome>(8, to_string, "Outcome");
+  ExpectDistinctNames<Outcome>(9, to_string, "Outcome");
   ExpectDistinctNames<Mode>(5, to_string, "Mode");
   ExpectDistinctNames<ServoStatus>(7, to_string, "ServoStatus");
   ExpectDistinctNames<GazeStatus>(4, to_string, "GazeStatus");

@@ -65,6 +65,9 @@ DaemonStatus FullStatus() {
   s.controller.ball_frames = 10;
   s.controller.frames = 77;
   s.controller.guard_stops = 3;
+  s.controller.contacts = 1;
+  s.controller.last_contact_joint = 3;
+  s.controller.last_contact_error_deg = 12.5;
   s.controller.guard_clearance = {false, control::GuardObstacle::kTable, kinematics::ArmPart::kHand,
                                   0.004, -0.006};
   s.controller.arm[0] = 0.5;
@@ -78,10 +81,11 @@ DaemonStatus FullStatus() {
 TEST(StatusJson, AStatusWithAFaultAndTheControllersStatusIsEncodedAsBefore) {
   // As the encoding in daemon_cycle.cc made it before it moved (issue 17), with the per-phase
   // timing that came with it ("phases", null before the first complete cycle) and each
-  // group's lifecycle (hal/lifecycle.h).
+  // group's lifecycle (hal/lifecycle.h), the workspace guard's stops and the contacts (issue 18).
   const std::string expected =
       R"({"activity":{"arm_deg":[28.64788975654116,0.0,0.0,0.0,0.0,0.0,0.0],"ball":{"frames":)"
-      R"(10,"p_root_m":[-0.3,0.1,0.05],"spread_m":0.002},"frames":77,"gaze":"idle","head_deg")"
+      R"(10,"p_root_m":[-0.3,0.1,0.05],"spread_m":0.002},"contacts":{"count":1,"last":{"err)"
+      R"(or_deg":12.5,"joint":3}},"frames":77,"gaze":"idle","head_deg")"
       R"(:[0.0,0.0,-14.32394487827058,0.0,0.0,0.0],"last_reach":"failed","last_reach_cycle":4)"
       R"(000,"mode":"reach","outcome":"none","phase":"servoing","servo":{"elapsed_s":0.5,"err)"
       R"(or_px":2.5,"rms_px":1.25,"status":"running","steps":42},"vision_age_s":0.02,"workspa)"
