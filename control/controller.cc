@@ -340,10 +340,14 @@ void Controller::StopOnContact() {
   ++contacts_;
   last_contact_joint_ = worst_joint;
   last_contact_error_deg_ = worst / kDegToRad;
+  StopArmAt(arm_q_, Outcome::kContact);  // where it is: no longer pushing
+}
+
+void Controller::StopArmAt(const std::array<double, 7>& posture, Outcome outcome) {
   servo_.Stop();
-  arm_desired_ = arm_q_;  // where it is: no longer pushing
-  request_.arm_target = arm_q_;
-  Finish(Phase::kFailed, Outcome::kContact);
+  arm_desired_ = posture;
+  request_.arm_target = posture;  // a hold holds there too
+  Finish(Phase::kFailed, outcome);
 }
 
 void Controller::FillCommands(ControllerCommands* out) const {
@@ -865,10 +869,7 @@ void Controller::Publish(const ControllerWrite& write) {
       // A hold or a reach cannot go on: it stops where the guard held it. Babbling goes on
       // (the pose is given up when the arm does not get there).
       if (mode_ != Mode::kBabble && mode_ != Mode::kIdle && phase_ != Phase::kFailed) {
-        servo_.Stop();
-        arm_desired_ = write.arm;
-        request_.arm_target = write.arm;
-        Finish(Phase::kFailed, Outcome::kGuarded);
+        StopArmAt(write.arm, Outcome::kGuarded);
       }
     }
   }

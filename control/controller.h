@@ -405,6 +405,8 @@ class Controller {
   /// A hold, track or reach whose arm fell behind its set-points by contact_error_deg stops
   /// where the arm is and fails kContact.
   void StopOnContact();
+  /// Fails the running request with `outcome`, the arm held at `posture` (board order [rad]).
+  void StopArmAt(const std::array<double, 7>& posture, Outcome outcome);
   void ProcessFrame(const vision::StereoDetections& d, std::int64_t now_ns);
   /// Fills in unmeasured markers of measurement_ from the rigid fit of the measured ones.
   void LocateUnseenMarkers();

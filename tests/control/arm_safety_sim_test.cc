@@ -28,6 +28,25 @@ std::size_t Sz(int i) {
 }
 constexpr double kDegToRad = std::numbers::pi / 180.0;
 
+// The simulated robot of `scenario` (no ball: the table only), lock-step, not rendering, with
+// its arm and head enabled.
+struct SimArm {
+  std::shared_ptr<sim::Simulation> simulation;
+  std::unique_ptr<sim::SimRobot> robot;
+  hal::JointGroup* arm{nullptr};
+  hal::JointGroup* head{nullptr};
+  explicit SimArm(sim::Scenario scenario) {
+    scenario.ball.enabled = false;
+    sim::SimulationOptions options;
+    options.render = false;
+    simulation = std::make_shared<sim::Simulation>(scenario, options);
+    robot = sim::MakeSimRobot(simulation);
+    arm = robot->joint_group(hal::kRightArm);
+    head = robot->joint_group(hal::kHead);
+    for (hal::JointGroup* g : {arm, head}) EXPECT_EQ(g->Enable(), hal::Status::kOk);
+  }
+};
+
 struct BabbleRun {
   std::uint64_t table_steps{0};  ///< physics steps in which the robot touched the table
   BabblerStats stats{};
@@ -36,15 +55,9 @@ struct BabbleRun {
 BabbleRun BabbleOverTheWholeRange(bool guarded, int num_poses) {
   sim::Scenario scenario;
   scenario.name = "default";
-  scenario.ball.enabled = false;  // the table only
-  sim::SimulationOptions sopt;
-  sopt.render = false;
-  auto simulation = std::make_shared<sim::Simulation>(scenario, sopt);
-  auto robot = sim::MakeSimRobot(simulation);
-  hal::JointGroup* arm = robot->joint_group(hal::kRightArm);
-  hal::JointGroup* head = robot->joint_group(hal::kHead);
+  SimArm sim_arm(scenario);
+  auto& [simulation, robot, arm, head] = sim_arm;
   for (hal::JointGroup* g : {arm, head}) {
-    EXPECT_EQ(g->Enable(), hal::Status::kOk);
     EXPECT_EQ(g->SetControlMode(hal::ControlMode::kPosition), hal::Status::kOk);
   }
   hal::JointState arm_state, head_state;
@@ -109,15 +122,9 @@ TEST(ArmSafetySim, AHoldIntoATableTheGuardDoesNotKnowStopsAtTheContact) {
   // The table 7 cm higher than the one the controller's guard was configured with.
   sim::Scenario scenario;
   scenario.name = "table-raised";
-  scenario.ball.enabled = false;
   scenario.table.top_centre[2] = 0.62;
-  sim::SimulationOptions sopt;
-  sopt.render = false;
-  auto simulation = std::make_shared<sim::Simulation>(scenario, sopt);
-  auto robot = sim::MakeSimRobot(simulation);
-  hal::JointGroup* arm = robot->joint_group(hal::kRightArm);
-  hal::JointGroup* head = robot->joint_group(hal::kHead);
-  for (hal::JointGroup* g : {arm, head}) ASSERT_EQ(g->Enable(), hal::Status::kOk);
+  SimArm sim_arm(scenario);
+  auto& [simulation, robot, arm, head] = sim_arm;
   const kinematics::IcubKinematics& kin = simulation->world().kinematics();
 
   // A posture of the demo's box whose hand is 10 cm deep in the raised table: found with a
