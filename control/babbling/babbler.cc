@@ -25,6 +25,16 @@ double UniformAt(std::uint64_t seed, std::uint64_t index, int dim) noexcept {
   return static_cast<double>(z >> 11) * (1.0 / 9007199254740992.0);  // [0, 1)
 }
 
+// `q` within [lo, hi] joint by joint: never a set-point beyond the limits less the margin,
+// whatever the box says.
+std::array<double, kArmJoints> Clamped(const std::array<double, kArmJoints>& q,
+                                       const std::array<double, kArmJoints>& lo,
+                                       const std::array<double, kArmJoints>& hi) noexcept {
+  std::array<double, kArmJoints> out{};
+  for (std::size_t j = 0; j < out.size(); ++j) out[j] = std::clamp(q[j], lo[j], hi[j]);
+  return out;
+}
+
 }  // namespace
 
 bool PassesGate(const vision::Detection& d, const MarkerQualityGate& gate) noexcept {
@@ -241,21 +251,18 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
       ++index_;
       continue;
     }
+    for (int j = 0; j < kNumModelJoints; ++j) target_[Sz(j)] = q[j];
+    target_[6] = wrist_yaw_;
     if (guard_ != nullptr && guard_->enabled()) {
       if (path_checks++ >= kMaxPathChecksPerCycle) return false;  // go on next cycle
-      std::array<double, kArmJoints> pose{};
-      for (int j = 0; j < kArmJoints; ++j) {
-        pose[Sz(j)] = std::clamp(j < kNumModelJoints ? q[j] : wrist_yaw_, limit_min_[Sz(j)],
-                                 limit_max_[Sz(j)]);
-      }
-      if (!guard_->CheckPath(input.arm_position.first(Sz(kArmJoints)), pose).safe) {
+      if (!guard_->CheckPath(input.arm_position.first(Sz(kArmJoints)),
+                             Clamped(target_, limit_min_, limit_max_))
+               .safe) {
         Bump(skipped_unsafe_);
         ++index_;
         continue;
       }
     }
-    for (int j = 0; j < kNumModelJoints; ++j) target_[Sz(j)] = q[j];
-    target_[6] = wrist_yaw_;
     MoveToTarget(input, command);
     if (config_.head_moves()) {
       // Looking at the hand (from where babbling started, so that a resumed session finds the
@@ -285,9 +292,8 @@ bool Babbler::NextTarget(const BabblerInput& input, ArmCommand* command) noexcep
 void Babbler::MoveToTarget(const BabblerInput& input, ArmCommand* command) noexcept {
   // Scale the speeds so that all joints arrive together (a straight line in joint space).
   double longest = 0.0;
+  target_ = Clamped(target_, limit_min_, limit_max_);
   for (int j = 0; j < kArmJoints; ++j) {
-    // Never a set-point beyond the limits less the margin, whatever the box says.
-    target_[Sz(j)] = std::clamp(target_[Sz(j)], limit_min_[Sz(j)], limit_max_[Sz(j)]);
     move_start_[Sz(j)] = input.arm_position[Sz(j)];
     longest = std::max(longest, std::fabs(target_[Sz(j)] - move_start_[Sz(j)]));
   }
