@@ -79,4 +79,42 @@ Shape ObjectShapeOf(const ObjectConfig& object, int index) {
   return s;
 }
 
+std::vector<Shape> CalibrationBoardShapes(const CalibrationBoardConfig& board) {
+  const int nx = board.inner_corners[0], ny = board.inner_corners[1];
+  const double s = board.square_m;
+  constexpr double kPlate = 0.004, kInk = 0.001;  // thickness [m]
+  std::vector<Shape> shapes;
+  Shape plate;
+  plate.kind = ShapeKind::kBox;
+  plate.size =
+      Eigen::Vector3d((nx + 1) * s + 2 * board.margin_m, (ny + 1) * s + 2 * board.margin_m, kPlate);
+  // The plate's face a hair below the squares' (z = 0), so that depth never mixes them.
+  plate.X_FrameShape = Eigen::Isometry3d(Eigen::Translation3d(0, 0, -kInk - 0.5 * kPlate));
+  plate.colour = Colour{0.95, 0.95, 0.95};
+  plate.role = ShapeRole::kBoard;
+  plate.collides = false;
+  shapes.push_back(plate);
+  // Square (i, j) spans x in [(i − nx/2 − 1/2)·s, (i − nx/2 + 1/2)·s]: the inner corners sit at
+  // (k + 1/2 − nx/2)·s, symmetric about the origin. Black where i + j is even (a corner square).
+  for (int i = 0; i <= nx; ++i) {
+    for (int j = 0; j <= ny; ++j) {
+      if ((i + j) % 2 != 0) continue;
+      Shape square = plate;
+      square.size = Eigen::Vector3d(s, s, kInk);
+      square.X_FrameShape = Eigen::Isometry3d(
+          Eigen::Translation3d((i - 0.5 * nx) * s, (j - 0.5 * ny) * s, -0.5 * kInk));
+      square.colour = Colour{0.04, 0.04, 0.04};
+      shapes.push_back(square);
+    }
+  }
+  return shapes;
+}
+
+Eigen::Isometry3d X_WorldBoard(const BoardPoseConfig& pose) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = RotationFromRpyDeg(pose.rotation_deg);
+  X.translation() = Eigen::Vector3d(pose.position[0], pose.position[1], pose.position[2]);
+  return X;
+}
+
 }  // namespace cubreach::sim

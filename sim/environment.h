@@ -2,7 +2,7 @@
 
 /// @file
 /// The scenario's environment as shapes in the world frame: the table (a top on four legs),
-/// the ball and the extra objects.
+/// the ball, the extra objects and the calibration board.
 
 #include <vector>
 
@@ -17,6 +17,11 @@ std::vector<Shape> TableShapes(const TableConfig& table);
 Shape BallShape(const BallConfig& ball);
 /// An extra object as a shape posed in the world.
 Shape ObjectShapeOf(const ObjectConfig& object, int index);
+/// The calibration board's plate and black squares, posed in the board frame (see
+/// CalibrationBoardConfig); drawn only (collides false).
+std::vector<Shape> CalibrationBoardShapes(const CalibrationBoardConfig& board);
+/// The board frame in the world at one of its poses.
+Eigen::Isometry3d X_WorldBoard(const BoardPoseConfig& pose);
 /// Rotation from roll, pitch, yaw [deg] about fixed x, y, z.
 Eigen::Matrix3d RotationFromRpyDeg(const std::array<double, 3>& rpy_deg);
 

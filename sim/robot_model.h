@@ -23,7 +23,7 @@ namespace cubreach::sim {
 enum class ShapeKind { kBox, kSphere, kCylinder, kCapsule };
 
 /// What a shape is, for ground truth and the renderer.
-enum class ShapeRole { kLink, kMarker, kEye, kPupil, kTable, kBall, kObject, kPole };
+enum class ShapeRole { kLink, kMarker, kEye, kPupil, kTable, kBall, kObject, kPole, kBoard };
 
 struct Shape {
   ShapeKind kind{ShapeKind::kBox};

@@ -423,6 +423,32 @@ void Schema<ObjectConfig>::Describe(Fields<ObjectConfig>* f) {
   });
 }
 
+void Schema<BoardPoseConfig>::Describe(Fields<BoardPoseConfig>* f) {
+  f->Add("position", &BoardPoseConfig::position, "Centre of the inner corners in the world [m]",
+         EachInRange{-10.0, 10.0});
+  f->Add("rotation_deg", &BoardPoseConfig::rotation_deg,
+         "Roll, pitch, yaw [deg]; at zero the face looks up, pitch -90 turns it to the robot");
+}
+
+void Schema<CalibrationBoardConfig>::Describe(Fields<CalibrationBoardConfig>* f) {
+  f->Add("enabled", &CalibrationBoardConfig::enabled, "Put the chessboard in the scene");
+  f->Add("inner_corners", &CalibrationBoardConfig::inner_corners,
+         "Corners where four squares meet, along the board's x and y (OpenCV's pattern size)",
+         EachInRange{2, 40});
+  f->Add("square_m", &CalibrationBoardConfig::square_m, "Side of a square [m]",
+         Range{0.002, 0.5});
+  f->Add("margin_m", &CalibrationBoardConfig::margin_m,
+         "White border beyond the outer squares [m]", Range{0.0, 0.5});
+  f->Add("poses", &CalibrationBoardConfig::poses, "Where the board is held, in turn",
+         MaxSize{1000, "poses"});
+  f->Add("hold_s", &CalibrationBoardConfig::hold_s, "Simulated time at each pose [s]",
+         Range{0.001, 3600.0});
+  f->Validate([](const CalibrationBoardConfig& b) -> std::optional<Problem> {
+    if (b.enabled && b.poses.empty()) return Problem{"poses", "expected at least one pose"};
+    return std::nullopt;
+  });
+}
+
 void Schema<LightConfig>::Describe(Fields<LightConfig>* f) {
   f->Add("direction", &LightConfig::direction, "Direction towards the light (world frame)");
   f->Add("diffuse", &LightConfig::diffuse, "Diffuse intensity", Range{0.0, 2.0});
@@ -496,6 +522,8 @@ void Schema<Scenario>::Describe(Fields<Scenario>* f) {
   // collide with the others: 64 is ample for a table scene and keeps that check short.
   f->Add("objects", &Scenario::objects, "Extra objects (at most 64)",
          MaxSize{64, "bodies of a table scene"});
+  f->Add("calibration_board", &Scenario::calibration_board,
+         "A chessboard moved through poses, for camera calibration");
   f->Add("lighting", &Scenario::lighting, "Ambient and directional lights");
   f->Add("cameras", &Scenario::cameras, "The eye cameras");
   f->Add("world_camera", &Scenario::world_camera, "The world-view camera for reports");

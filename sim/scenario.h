@@ -126,6 +126,30 @@ struct ObjectConfig {
   bool fixed{false};
 };
 
+/// One pose of the calibration board: its centre in the world and its roll, pitch, yaw (x,
+/// then y, then z, fixed axes). At zero rotation the printed face looks up (+z); pitch −90°
+/// turns it towards the robot (−x).
+struct BoardPoseConfig {
+  std::array<double, 3> position{0.5, 0.0, 1.0};  ///< [m]
+  std::array<double, 3> rotation_deg{0.0, -90.0, 0.0};
+};
+
+/// A chessboard for camera calibration (`cubreach camera calibrate`): black and white squares
+/// on a white plate, moved through `poses`, each held `hold_s` of simulated time, then from
+/// the first again. Drawn only: it takes no part in the physics.
+///
+/// Board frame: origin at the centre of the inner corners, x along the rows of squares
+/// (`inner_corners[0]` corners), y along the columns (`inner_corners[1]`), z out of the face.
+/// The face (the squares' top) lies at z = 0.
+struct CalibrationBoardConfig {
+  bool enabled{false};
+  std::array<int, 2> inner_corners{9, 6};  ///< corners where four squares meet, along x and y
+  double square_m{0.025};                  ///< side of a square [m]
+  double margin_m{0.025};                  ///< white border beyond the outer squares [m]
+  std::vector<BoardPoseConfig> poses{BoardPoseConfig{}};
+  double hold_s{0.5};  ///< simulated time at each pose [s]
+};
+
 struct LightConfig {
   std::array<double, 3> direction{0.3, 0.4, 1.0};  ///< towards the light (normalised on use)
   double diffuse{0.6};
@@ -173,6 +197,7 @@ struct Scenario {
   TableConfig table{};
   BallConfig ball{};
   std::vector<ObjectConfig> objects{};
+  CalibrationBoardConfig calibration_board{};
   LightingConfig lighting{};
   EyeCameraConfig cameras{};
   WorldCameraConfig world_camera{};
@@ -221,6 +246,8 @@ CUBREACH_SIM_SCHEMA(FloorConfig)
 CUBREACH_SIM_SCHEMA(TableConfig)
 CUBREACH_SIM_SCHEMA(BallConfig)
 CUBREACH_SIM_SCHEMA(ObjectConfig)
+CUBREACH_SIM_SCHEMA(BoardPoseConfig)
+CUBREACH_SIM_SCHEMA(CalibrationBoardConfig)
 CUBREACH_SIM_SCHEMA(LightConfig)
 CUBREACH_SIM_SCHEMA(LightingConfig)
 CUBREACH_SIM_SCHEMA(EyeCameraConfig)

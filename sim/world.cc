@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdarg>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <mutex>
@@ -90,6 +91,8 @@ struct World::Impl {
   dGeomID ball_geom{nullptr};
   dBodyID ball_body{nullptr};
   int ball_entity{-1};
+  int board_entity{-1};              // the calibration board, a kinematic body
+  std::size_t board_pose{SIZE_MAX};  // the pose it holds now
   dContact surface{};
   // What the robot touched in this step's collisions (NearCallback), counted in Step.
   bool robot_touched_static{false};
@@ -330,6 +333,15 @@ World::World(const Scenario& scenario)
       const int e = m.AddEntity(o.name, s.X_FrameShape, {local}, o.mass, Owner::kObject);
       scene_.shapes.push_back({local, e});
     }
+  }
+  if (scenario_.calibration_board.enabled) {
+    const CalibrationBoardConfig& board = scenario_.calibration_board;
+    m.board_entity = m.AddEntity("calibration_board", X_WorldBoard(board.poses.front()),
+                                 CalibrationBoardShapes(board), 1.0, Owner::kObject);
+    dBodySetKinematic(m.entities.back().body);
+    m.board_pose = 0;
+    for (const Shape& s : CalibrationBoardShapes(board))
+      scene_.shapes.push_back({s, m.board_entity});
   }
   scene_.num_bodies = static_cast<int>(m.entities.size());
   m.ray = dCreateRay(nullptr, 1.0);
@@ -618,6 +630,7 @@ bool World::Step() {
     return false;
   }
   try {
+    MoveCalibrationBoard();
     ApplyCommands();
     RunBoards();
     m.robot_touched_static = m.robot_touched_ball = m.robot_touched_object = false;
@@ -639,6 +652,31 @@ bool World::Step() {
   const bool healthy = CheckHealth();
   UpdateStates();
   return healthy;
+}
+
+Eigen::Isometry3d World::X_WorldCalibrationBoard() const {
+  const Impl& m = *impl_;
+  if (m.board_entity < 0) return Eigen::Isometry3d::Identity();
+  const Impl::Entity& e = m.entities[static_cast<std::size_t>(m.board_entity)];
+  return ode::BodyPose(e.body) * e.X_BodyFrame;
+}
+
+void World::MoveCalibrationBoard() {
+  Impl& m = *impl_;
+  if (m.board_entity < 0) return;
+  const CalibrationBoardConfig& board = scenario_.calibration_board;
+  const auto hold_ns = std::max<std::int64_t>(1, std::llround(board.hold_s * 1e9));
+  const auto index = static_cast<std::size_t>(time_ns_ / hold_ns) % board.poses.size();
+  if (index == m.board_pose) return;
+  m.board_pose = index;
+  const Impl::Entity& e = m.entities[static_cast<std::size_t>(m.board_entity)];
+  // CapturePose gives X_WorldBody · X_BodyFrame: the body goes where that is the board's pose.
+  const Eigen::Isometry3d X_WorldBody = X_WorldBoard(board.poses[index]) * e.X_BodyFrame.inverse();
+  dBodySetPosition(e.body, X_WorldBody.translation().x(), X_WorldBody.translation().y(),
+                   X_WorldBody.translation().z());
+  dMatrix3 R;
+  ode::ToOde(X_WorldBody.linear(), R);
+  dBodySetRotation(e.body, R);
 }
 
 void World::CapturePose(ScenePose* pose) const {

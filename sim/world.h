@@ -113,6 +113,9 @@ class World {
   void GetState(std::size_t group, GroupState* state) const;
 
   // ----- scene -----
+  /// The calibration board's frame in the world now (scenario().calibration_board; identity
+  /// when it is not enabled).
+  Eigen::Isometry3d X_WorldCalibrationBoard() const;
   const SceneDescription& scene() const { return scene_; }
   /// Poses now; `pose` sized by scene().num_bodies (resized if not). Real-time safe once sized.
   void CapturePose(ScenePose* pose) const;
@@ -167,6 +170,8 @@ class World {
   void ReadBoard(const GroupRuntime& g, JointArray* q, JointArray* qd) const;
   double HingeAngle(int hinge) const;
   void RefreshHinges();
+  /// Puts the calibration board at the pose its schedule holds at time_ns_.
+  void MoveCalibrationBoard();
 
   Scenario scenario_;
   kinematics::IcubKinematics kin_;

@@ -1,10 +1,11 @@
 # vision: colour database (H–S histograms with a value range), segmentation, blob detection,
-# ellipse/ fitters (EDFE, B2AC, Halíř–Flusser), the one-pass multi-object pipeline and stereo
-# triangulation. Depends on core, rt and hal (StereoFrame, CameraIntrinsics), OpenCV and
-# Eigen; never on drivers, control or sim.
+# ellipse/ fitters (EDFE, B2AC, Halíř–Flusser), the one-pass multi-object pipeline, stereo
+# triangulation and stereo calibration from a chessboard. Depends on core, rt and hal
+# (StereoFrame, CameraIntrinsics), OpenCV and Eigen; never on drivers, control or sim.
 cubreach_add_library(vision
   SOURCES
     blob.cc
+    chessboard_calibration.cc
     color_database.cc
     color_model.cc
     detection.cc
@@ -15,7 +16,7 @@ cubreach_add_library(vision
     point_list.cc
     stereo.cc
   PUBLIC_DEPS cubreach::core cubreach::rt cubreach::hal Eigen3::Eigen opencv_core opencv_imgproc
-  PRIVATE_DEPS opencv_imgcodecs)
+  PRIVATE_DEPS opencv_imgcodecs opencv_calib3d)
 
 # Synthetic scenes for the vision tests and benchmarks (not installed, not in the library).
 add_library(cubreach_vision_synthetic STATIC testing/synthetic_scene.cc)

@@ -170,14 +170,50 @@ Eigen::Isometry3d LoadStereoExtrinsics(const std::filesystem::path& path) {
   return x;
 }
 
-void SaveCameraIntrinsics(const std::filesystem::path& path, const hal::CameraIntrinsics& k) {
-  cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
-                                 cv::FileStorage::FORMAT_YAML);
-  fs << "image_width" << k.width << "image_height" << k.height;
-  const cv::Mat m = (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+namespace {
+
+cv::FileStorage MemoryYaml() {
+  return cv::FileStorage(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY |
+                                     cv::FileStorage::FORMAT_YAML);
+}
+
+cv::Mat CameraMatrix(const hal::CameraIntrinsics& k) {
+  return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+}
+
+cv::Mat Distortion(const hal::CameraIntrinsics& k) {
   cv::Mat d(5, 1, CV_64F);
   for (int i = 0; i < 5; ++i) d.at<double>(i) = k.distortion[static_cast<std::size_t>(i)];
-  fs << "camera_matrix" << m << "distortion_coefficients" << d;
+  return d;
+}
+
+}  // namespace
+
+void SaveCameraIntrinsics(const std::filesystem::path& path, const hal::CameraIntrinsics& k) {
+  cv::FileStorage fs = MemoryYaml();
+  fs << "image_width" << k.width << "image_height" << k.height;
+  fs << "camera_matrix" << CameraMatrix(k) << "distortion_coefficients" << Distortion(k);
+  files::WriteFileAtomically(path, fs.releaseAndGetString());
+}
+
+void SaveStereoCalibration(const std::filesystem::path& path, const hal::CameraIntrinsics& left,
+                           const hal::CameraIntrinsics& right,
+                           const Eigen::Isometry3d& X_RightLeft, const StereoCalibrationNotes& notes) {
+  if (left.width != right.width || left.height != right.height) {
+    throw std::invalid_argument(fmt::format("{}: the eyes' images differ in size ({}×{}, {}×{})",
+                                            path.string(), left.width, left.height, right.width,
+                                            right.height));
+  }
+  cv::Mat R(3, 3, CV_64F), T(3, 1, CV_64F);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) R.at<double>(i, j) = X_RightLeft.linear()(i, j);
+    T.at<double>(i) = X_RightLeft.translation()(i);
+  }
+  cv::FileStorage fs = MemoryYaml();
+  fs << "image_width" << left.width << "image_height" << left.height;
+  fs << "M1" << CameraMatrix(left) << "D1" << Distortion(left);
+  fs << "M2" << CameraMatrix(right) << "D2" << Distortion(right);
+  fs << "R" << R << "T" << T << "rms_px" << notes.rms_px << "views" << notes.views;
   files::WriteFileAtomically(path, fs.releaseAndGetString());
 }
 

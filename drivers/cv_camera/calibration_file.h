@@ -46,4 +46,18 @@ Eigen::Isometry3d LoadStereoExtrinsics(const std::filesystem::path& path);
 /// Writes intrinsics in the single-camera format (for tests and tools), atomically.
 void SaveCameraIntrinsics(const std::filesystem::path& path, const hal::CameraIntrinsics& k);
 
+/// What a stereo calibration file holds besides the cameras: how good it was.
+struct StereoCalibrationNotes {
+  double rms_px{0.0};  ///< reprojection error of the pair [px]
+  int views{0};        ///< board views it was computed from
+};
+
+/// Writes a stereo pair's calibration as one file of stereo_calib.cpp's keys (M1, D1, M2, D2,
+/// R, T) with image_width, image_height, rms_px and views, atomically. It serves as both eyes'
+/// `left_calibration`/`right_calibration` and as the extrinsics (LoadStereoExtrinsics).
+/// std::invalid_argument when the eyes' image sizes differ.
+void SaveStereoCalibration(const std::filesystem::path& path, const hal::CameraIntrinsics& left,
+                           const hal::CameraIntrinsics& right, const Eigen::Isometry3d& X_RightLeft,
+                           const StereoCalibrationNotes& notes);
+
 }  // namespace cubreach::cv_camera

@@ -20,3 +20,10 @@ cubreach_add_test(report_tests LABELS apps
   SOURCES report_verb_test.cc recording_report_test.cc
   DEPS cubreach_demo)
 add_dependencies(report_tests cubreach)
+
+# `cubreach camera calibrate` on the simulator's calibration-board recording: the renderer's
+# intrinsics and the eyes' baseline recovered.
+cubreach_add_test(camera_calibrate_tests LABELS apps vision
+  SOURCES camera_calibrate_test.cc
+  DEPS cubreach::sim cubreach::cv_camera nlohmann_json::nlohmann_json)
+add_dependencies(camera_calibrate_tests cubreach)

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
 
+#include "kinematics/camera.h"
 #include "sim/world.h"
 #include "tests/support/build_paths.h"
 
@@ -121,7 +122,21 @@ TEST_P(RenderedBall, CentroidMatchesTheGroundTruthProjection) {
 INSTANTIATE_TEST_SUITE_P(Sizes, RenderedBall,
                          ::testing::Values(std::pair{320, 240}, std::pair{640, 480}));
 
-TEST(Renderer, EveryShippedScenarioRendersTheBallWhereTheTruthSaysInBothEyes) {
+// The grey level of `image` at the projection of a point of the calibration board.
+double GreyAtBoardPoint(const World& world, const ScenePose& pose, const cv::Mat& image, int eye,
+                        const Eigen::Vector3d& p_Board) {
+  const Eigen::Vector3d p_Camera = pose.X_WorldCamera[static_cast<std::size_t>(eye)].inverse() *
+                                   world.X_WorldCalibrationBoard() * p_Board;
+  Eigen::Vector2d uv;
+  if (!kinematics::Project(world.scene().eye_intrinsics, p_Camera, &uv)) return -1.0;
+  const cv::Vec3b bgr = image.at<cv::Vec3b>(static_cast<int>(std::lround(uv.y())),
+                                            static_cast<int>(std::lround(uv.x())));
+  return (bgr[0] + bgr[1] + bgr[2]) / 3.0;
+}
+
+// A ball scenario: the ball where the truth says. The calibration scenario (no ball): the
+// board's black and white squares where its pose says.
+TEST(Renderer, EveryShippedScenarioRendersTheBallOrTheBoardWhereTheTruthSaysInBothEyes) {
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(fs::path(CUBREACH_SOURCE_DIR) / "config/scenarios")) {
     if (e.path().extension() == ".yaml") files.push_back(e.path());
@@ -143,6 +158,21 @@ TEST(Renderer, EveryShippedScenarioRendersTheBallWhereTheTruthSaysInBothEyes) {
     cv::Scalar mean, stddev;
     cv::meanStdDev(world_view, mean, stddev);
     EXPECT_GT(stddev[0] + stddev[1] + stddev[2], 10.0);  // not a blank picture
+    if (!s.ball.enabled) {
+      ASSERT_TRUE(s.calibration_board.enabled);
+      // Beside the board's centre: square (nx+1)/2 is black (i + j even), the one before it
+      // white (sim/environment.cc).
+      const double half = 0.5 * s.calibration_board.square_m;
+      for (int eye = 0; eye < 2; ++eye) {
+        const cv::Mat& image = eye == 0 ? left : right;
+        const double black = GreyAtBoardPoint(world, pose, image, eye, {half, 0.0, 0.0});
+        const double white = GreyAtBoardPoint(world, pose, image, eye, {-half, 0.0, 0.0});
+        EXPECT_GE(black, 0.0) << "eye " << eye;
+        EXPECT_GT(white - black, 100.0)
+            << "eye " << eye << ": white " << white << ", black " << black;
+      }
+      continue;
+    }
     // Take the ball away: what changes is the ball.
     ASSERT_TRUE(world.SetBallPosition({-3.0, 3.0, 0.5}));
     world.CapturePose(&pose);

@@ -2,12 +2,14 @@
 
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include "kinematics/camera.h"
 #include "sim/world.h"
 #include "tests/support/build_paths.h"
 
@@ -37,7 +39,21 @@ config::ConfigError LoadError(const std::string& text) {
   return config::ConfigError("", 0, 0, "", "");
 }
 
-TEST(Scenario, ShippedScenariosLoadWithTheBallInViewOfBothEyes) {
+// Where a point of the calibration board (board frame) appears in an eye, if in front of it.
+std::optional<Eigen::Vector2d> BoardPointInEye(const World& world, const Eigen::Vector3d& p_Board,
+                                               int eye) {
+  ScenePose pose;
+  world.CapturePose(&pose);
+  const Eigen::Vector3d p_Camera = pose.X_WorldCamera[static_cast<std::size_t>(eye)].inverse() *
+                                   world.X_WorldCalibrationBoard() * p_Board;
+  Eigen::Vector2d uv;
+  if (!kinematics::Project(world.scene().eye_intrinsics, p_Camera, &uv)) return std::nullopt;
+  return uv;
+}
+
+// A ball scenario has its ball in view of both eyes; the calibration scenario (no ball) its
+// board's centre.
+TEST(Scenario, ShippedScenariosLoadWithTheBallOrTheBoardInViewOfBothEyes) {
   const std::vector<fs::path> files = ShippedScenarios();
   ASSERT_GE(files.size(), 7u);
   bool has_default = false;
@@ -49,10 +65,23 @@ TEST(Scenario, ShippedScenariosLoadWithTheBallInViewOfBothEyes) {
     World world(s);
     GroundTruth truth = world.MakeGroundTruth();
     world.ComputeGroundTruth(&truth);
+    EXPECT_EQ(truth.markers.size(), 5u);
+    if (!s.ball.enabled) {
+      ASSERT_TRUE(s.calibration_board.enabled) << "neither a ball nor a calibration board";
+      for (int eye = 0; eye < 2; ++eye) {
+        const std::optional<Eigen::Vector2d> uv =
+            BoardPointInEye(world, Eigen::Vector3d::Zero(), eye);
+        ASSERT_TRUE(uv.has_value()) << "eye " << eye;
+        EXPECT_GT(uv->x(), 0.0);
+        EXPECT_LT(uv->x(), s.cameras.width);
+        EXPECT_GT(uv->y(), 0.0);
+        EXPECT_LT(uv->y(), s.cameras.height);
+      }
+      continue;
+    }
     ASSERT_TRUE(truth.ball.present);
     EXPECT_TRUE(truth.ball.visible(hal::Eye::kLeft));
     EXPECT_TRUE(truth.ball.visible(hal::Eye::kRight));
-    EXPECT_EQ(truth.markers.size(), 5u);
   }
   EXPECT_TRUE(has_default);
 }
