@@ -33,7 +33,8 @@ add_executable(cubreach
   cubreach/ctl_verb.cc
   cubreach/can_verbs.cc
   cubreach/report_verb.cc
-  cubreach/camera_verbs.cc)
+  cubreach/camera_verbs.cc
+  cubreach/calibrate_verbs.cc)
 target_link_libraries(cubreach PRIVATE cubreach_demo cubreach_app_common cubreachd_core CLI11::CLI11
                       cubreach_build_options)
 

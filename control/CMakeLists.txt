@@ -44,6 +44,7 @@ set(CUBREACH_CONTROL_REACHING_SOURCES
   safety/workspace_guard.cc
   gaze/stereo_rig.cc
   gaze/hand_pose.cc
+  gaze/marker_calibration.cc
   gaze/view_transfer.cc
   gaze/hand_gaze.cc
   gaze/gaze_controller.cc

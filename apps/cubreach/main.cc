@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   cubreach::cli::AddCanVerbs(&app);
   cubreach::cli::AddReportVerb(&app);
   cubreach::cli::AddCameraVerbs(&app);
+  cubreach::cli::AddCalibrateVerbs(&app);
 
   try {
     app.parse(argc, argv);

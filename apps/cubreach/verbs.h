@@ -15,13 +15,14 @@ namespace cubreach::cli {
 
 void AddConfigVerbs(CLI::App* app);
 void AddDemoVerb(CLI::App* app);
-void AddAnfisVerbs(CLI::App* app);   // anfis_verbs.cc: train, eval, export, import
-void AddVisionVerbs(CLI::App* app);  // vision_verbs.cc: learn-color, detect, fit-ellipse
-void AddSimVerbs(CLI::App* app);     // sim_verbs.cc: sim
-void AddCtlVerb(CLI::App* app);      // ctl_verb.cc: ctl (client of cubreachd)
-void AddCanVerbs(CLI::App* app);     // can_verbs.cc: can serve-boards, dump, discover, load
-void AddReportVerb(CLI::App* app);   // report_verb.cc: report (remake a run's plots)
-void AddCameraVerbs(CLI::App* app);  // camera_verbs.cc: camera grab
+void AddAnfisVerbs(CLI::App* app);      // anfis_verbs.cc: train, eval, export, import
+void AddVisionVerbs(CLI::App* app);     // vision_verbs.cc: learn-color, detect, fit-ellipse
+void AddSimVerbs(CLI::App* app);        // sim_verbs.cc: sim
+void AddCtlVerb(CLI::App* app);         // ctl_verb.cc: ctl (client of cubreachd)
+void AddCanVerbs(CLI::App* app);        // can_verbs.cc: can serve-boards, dump, discover, load
+void AddReportVerb(CLI::App* app);      // report_verb.cc: report (remake a run's plots)
+void AddCameraVerbs(CLI::App* app);     // camera_verbs.cc: camera grab, calibrate
+void AddCalibrateVerbs(CLI::App* app);  // calibrate_verbs.cc: calibrate hand-markers
 
 /// The buses of a config (can_verbs.cc): a daemon config whose robot uses the `can` (or
 /// `replay`) backend, or a file holding the backend's options alone (`buses: [...]`).

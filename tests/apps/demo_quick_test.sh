@@ -35,6 +35,29 @@ ls "$tmp/run/pictures/"reach-01-end-left.png >/dev/null || fail "no end-pose pic
 grep -q '"all_succeeded"' "$tmp/summary.out" || fail "--json printed no summary"
 grep -q "babbling: 500 poses in the box" "$tmp/progress.log" || fail "no babbling progress shown"
 
+# The hand markers measured from the run's babbling and the exact kinematics
+# (`calibrate hand-markers`) against the scenario's: within 2 mm. The palm faces the table
+# in the whole box, never seen by both eyes: not measured, and said so (exit 1).
+scenario="$(cd "$(dirname "$0")/../.." && pwd)/config/scenarios/default.yaml"
+"$cubreach" calibrate hand-markers --dataset "$tmp/run/babble.dat" > "$tmp/markers.out" 2>&1
+[[ $? -eq 1 ]] || fail "calibrate hand-markers: expected exit 1 (the palm unseen): $(cat "$tmp/markers.out")"
+grep -q "palm: NOT MEASURED" "$tmp/markers.out" || fail "the unseen palm not flagged: $(cat "$tmp/markers.out")"
+measured=$(awk '
+  FNR == NR && /name: .*position: \[/ {
+    n0 = $0; sub(/.*name: /, "", n0); sub(/,.*/, "", n0)
+    p0 = $0; sub(/.*position: \[/, "", p0); sub(/\].*/, "", p0); truth[n0] = p0; next
+  }
+  FNR == NR { next }
+  /^    - \[/ && !/NOT MEASURED/ {
+    name = $NF; line = $0; gsub(/.*\[|\].*/, "", line); split(line, p, ", "); split(truth[name], t, ", ")
+    if (!(name in truth)) { print "unknown " name; exit }
+    d = sqrt((p[1] - t[1]) ^ 2 + (p[2] - t[2]) ^ 2 + (p[3] - t[3]) ^ 2)
+    if (d > 0.002) { print name " " d " m off"; exit }
+    n++
+  }
+  END { print n + 0 }' "$scenario" "$tmp/markers.out")
+[[ "$measured" == 4 ]] || fail "hand markers: $measured: $(cat "$tmp/markers.out")"
+
 # The paths plot replayed into a table: every point it draws, and none of them at (0, 0) (a
 # marker the task does not control has weight 0 and target 0 in the telemetry).
 (cd "$tmp/run/plots" && gnuplot -e "set terminal unknown; set table '$tmp/paths.table'" \

@@ -12,7 +12,7 @@ cubreach_add_test(control_learning_tests LABELS control TIMEOUT 900
 # the oracle model), the estimator and the controller.
 cubreach_add_test(control_reaching_tests LABELS control TIMEOUT 600
   SOURCES safety_test.cc workspace_guard_test.cc gaze_test.cc servo_test.cc estimator_test.cc
-          controller_test.cc
+          controller_test.cc marker_calibration_test.cc
   DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo
        cubreach_test_allocation_counter)
 # ...and on the simulator (tier 2, label slow): the gaze centres and triangulates the ball, the
