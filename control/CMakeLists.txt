@@ -45,6 +45,7 @@ set(CUBREACH_CONTROL_REACHING_SOURCES
   gaze/stereo_rig.cc
   gaze/hand_pose.cc
   gaze/marker_calibration.cc
+  gaze/eye_head_calibration.cc
   gaze/view_transfer.cc
   gaze/hand_gaze.cc
   gaze/gaze_controller.cc
@@ -62,4 +63,5 @@ cubreach_add_library(control
   SOURCES ${CUBREACH_CONTROL_ANFIS_SOURCES} ${CUBREACH_CONTROL_LEARNING_SOURCES}
           ${CUBREACH_CONTROL_REACHING_SOURCES}
   PUBLIC_DEPS cubreach::core cubreach::rt Threads::Threads ${CUBREACH_CONTROL_ANFIS_DEPS}
-              ${CUBREACH_CONTROL_LEARNING_DEPS} ${CUBREACH_CONTROL_REACHING_DEPS})
+              ${CUBREACH_CONTROL_LEARNING_DEPS} ${CUBREACH_CONTROL_REACHING_DEPS}
+  PRIVATE_DEPS opencv_calib3d)  # eye-head calibration (solvePnP, calibrateHandEye)

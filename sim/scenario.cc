@@ -441,6 +441,9 @@ void Schema<CalibrationBoardConfig>::Describe(Fields<CalibrationBoardConfig>* f)
          "White border beyond the outer squares [m]", Range{0.0, 0.5});
   f->Add("poses", &CalibrationBoardConfig::poses, "Where the board is held, in turn",
          MaxSize{1000, "poses"});
+  f->Add("head_poses_deg", &CalibrationBoardConfig::head_poses_deg,
+         "Head postures taken in turn, board order [deg] (empty: the head is left alone)",
+         MaxSize{1000, "postures"});
   f->Add("hold_s", &CalibrationBoardConfig::hold_s, "Simulated time at each pose [s]",
          Range{0.001, 3600.0});
   f->Validate([](const CalibrationBoardConfig& b) -> std::optional<Problem> {

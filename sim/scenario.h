@@ -134,9 +134,11 @@ struct BoardPoseConfig {
   std::array<double, 3> rotation_deg{0.0, -90.0, 0.0};
 };
 
-/// A chessboard for camera calibration (`cubreach camera calibrate`): black and white squares
-/// on a white plate, moved through `poses`, each held `hold_s` of simulated time, then from
-/// the first again. Drawn only: it takes no part in the physics.
+/// A chessboard for camera calibration (`cubreach camera calibrate`, `cubreach calibrate
+/// eye-head`): black and white squares on a white plate, moved through `poses`, each held
+/// `hold_s` of simulated time, then from the first again; meanwhile the head may be moved
+/// through `head_poses_deg` (the same rhythm; position mode, as a client would). Drawn only: it
+/// takes no part in the physics.
 ///
 /// Board frame: origin at the centre of the inner corners, x along the rows of squares
 /// (`inner_corners[0]` corners), y along the columns (`inner_corners[1]`), z out of the face.
@@ -147,6 +149,8 @@ struct CalibrationBoardConfig {
   double square_m{0.025};                  ///< side of a square [m]
   double margin_m{0.025};                  ///< white border beyond the outer squares [m]
   std::vector<BoardPoseConfig> poses{BoardPoseConfig{}};
+  /// Head postures (board order [deg]) taken in turn; empty: the head is left to its clients.
+  std::vector<std::array<double, 6>> head_poses_deg{};
   double hold_s{0.5};  ///< simulated time at each pose [s]
 };
 

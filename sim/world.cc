@@ -92,7 +92,7 @@ struct World::Impl {
   dBodyID ball_body{nullptr};
   int ball_entity{-1};
   int board_entity{-1};              // the calibration board, a kinematic body
-  std::size_t board_pose{SIZE_MAX};  // the pose it holds now
+  std::size_t board_step{SIZE_MAX};  // the schedule's step it is at
   dContact surface{};
   // What the robot touched in this step's collisions (NearCallback), counted in Step.
   bool robot_touched_static{false};
@@ -339,7 +339,6 @@ World::World(const Scenario& scenario)
     m.board_entity = m.AddEntity("calibration_board", X_WorldBoard(board.poses.front()),
                                  CalibrationBoardShapes(board), 1.0, Owner::kObject);
     dBodySetKinematic(m.entities.back().body);
-    m.board_pose = 0;
     for (const Shape& s : CalibrationBoardShapes(board))
       scene_.shapes.push_back({s, m.board_entity});
   }
@@ -630,7 +629,7 @@ bool World::Step() {
     return false;
   }
   try {
-    MoveCalibrationBoard();
+    RunCalibrationSchedule();
     ApplyCommands();
     RunBoards();
     m.robot_touched_static = m.robot_touched_ball = m.robot_touched_object = false;
@@ -661,22 +660,38 @@ Eigen::Isometry3d World::X_WorldCalibrationBoard() const {
   return ode::BodyPose(e.body) * e.X_BodyFrame;
 }
 
-void World::MoveCalibrationBoard() {
+void World::RunCalibrationSchedule() {
   Impl& m = *impl_;
   if (m.board_entity < 0) return;
   const CalibrationBoardConfig& board = scenario_.calibration_board;
   const auto hold_ns = std::max<std::int64_t>(1, std::llround(board.hold_s * 1e9));
-  const auto index = static_cast<std::size_t>(time_ns_ / hold_ns) % board.poses.size();
-  if (index == m.board_pose) return;
-  m.board_pose = index;
+  const auto step = static_cast<std::size_t>(time_ns_ / hold_ns);
+  if (step == m.board_step) return;
+  m.board_step = step;
   const Impl::Entity& e = m.entities[static_cast<std::size_t>(m.board_entity)];
   // CapturePose gives X_WorldBody · X_BodyFrame: the body goes where that is the board's pose.
-  const Eigen::Isometry3d X_WorldBody = X_WorldBoard(board.poses[index]) * e.X_BodyFrame.inverse();
+  const Eigen::Isometry3d X_WorldBody =
+      X_WorldBoard(board.poses[step % board.poses.size()]) * e.X_BodyFrame.inverse();
   dBodySetPosition(e.body, X_WorldBody.translation().x(), X_WorldBody.translation().y(),
                    X_WorldBody.translation().z());
   dMatrix3 R;
   ode::ToOde(X_WorldBody.linear(), R);
   dBodySetRotation(e.body, R);
+  if (!board.head_poses_deg.empty() && head_group_ >= 0) {
+    const auto& posture = board.head_poses_deg[step % board.head_poses_deg.size()];
+    const auto g = static_cast<std::size_t>(head_group_);
+    GroupCommand command = groups_[g].command;
+    if (!command.enabled || command.mode != hal::ControlMode::kPosition) {
+      command.enabled = true;
+      command.mode = hal::ControlMode::kPosition;
+      ++command.mode_serial;
+    }
+    for (std::size_t j = 0; j < posture.size(); ++j) {
+      command.position[j] = posture[j] * std::numbers::pi / 180.0;
+    }
+    ++command.position_serial;
+    SetCommand(g, command);
+  }
 }
 
 void World::CapturePose(ScenePose* pose) const {

@@ -170,8 +170,9 @@ class World {
   void ReadBoard(const GroupRuntime& g, JointArray* q, JointArray* qd) const;
   double HingeAngle(int hinge) const;
   void RefreshHinges();
-  /// Puts the calibration board at the pose its schedule holds at time_ns_.
-  void MoveCalibrationBoard();
+  /// Puts the calibration board at the pose its schedule holds at time_ns_, and commands the
+  /// head to the schedule's posture.
+  void RunCalibrationSchedule();
 
   Scenario scenario_;
   kinematics::IcubKinematics kin_;

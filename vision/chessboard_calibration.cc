@@ -62,6 +62,17 @@ hal::CameraIntrinsics Intrinsics(const cv::Mat& K, const cv::Mat& D, cv::Size si
 
 }  // namespace
 
+std::vector<cv::Point3f> ChessboardGrid(const Chessboard& board) {
+  std::vector<cv::Point3f> grid;
+  for (int r = 0; r < board.inner_rows; ++r) {
+    for (int c = 0; c < board.inner_columns; ++c) {
+      grid.emplace_back(static_cast<float>(c * board.square_m), static_cast<float>(r * board.square_m),
+                        0.0f);
+    }
+  }
+  return grid;
+}
+
 std::vector<cv::Point2f> FindChessboard(const cv::Mat& bgr, const Chessboard& board) {
   const cv::Mat grey = Grey(bgr);
   const cv::Size pattern(board.inner_columns, board.inner_rows);
@@ -169,14 +180,7 @@ StereoCalibrationResult StereoCalibrator::Calibrate() const {
         "spread over the image, tilted, near and far, give good intrinsics)",
         views(), views() == 1 ? "" : "s", kMinViews));
   }
-  std::vector<cv::Point3f> grid;
-  for (int r = 0; r < board_.inner_rows; ++r) {
-    for (int c = 0; c < board_.inner_columns; ++c) {
-      grid.emplace_back(static_cast<float>(c * board_.square_m),
-                        static_cast<float>(r * board_.square_m), 0.0f);
-    }
-  }
-  const std::vector<std::vector<cv::Point3f>> objects(left_corners_.size(), grid);
+  const std::vector<std::vector<cv::Point3f>> objects(left_corners_.size(), ChessboardGrid(board_));
   StereoCalibrationResult out;
   out.views = views();
   try {

@@ -29,6 +29,10 @@ struct Chessboard {
   double square_m{0.025};
 };
 
+/// The inner corners in the board's own frame, in FindChessboard's order: row by row, (c·s,
+/// r·s, 0) [m] for column c and row r.
+std::vector<cv::Point3f> ChessboardGrid(const Chessboard& board);
+
 /// The board's inner corners in `bgr` (or grey), row by row, refined to sub-pixel; empty when
 /// the whole board is not found. A board seen the other way round (turned 180° in its plane)
 /// is listed from the same image corner, so that both eyes of a pair list the same corners in

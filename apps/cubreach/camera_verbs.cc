@@ -123,21 +123,6 @@ struct CalibrateOptions {
   double max_rms_px{1.0};
 };
 
-vision::Chessboard ParseBoard(const CalibrateOptions& o) {
-  vision::Chessboard board;
-  board.square_m = o.square_m;
-  char x = 0;
-  char rest = 0;
-  if (std::sscanf(o.board.c_str(), "%d%c%d%c", &board.inner_columns, &x, &board.inner_rows,
-                  &rest) != 3 ||
-      (x != 'x' && x != 'X') || board.inner_columns < 2 || board.inner_rows < 2) {
-    throw ExitError{2, fmt::format("--board '{}': expected COLUMNSxROWS of inner corners, e.g. "
-                                   "9x6, each at least 2",
-                                   o.board)};
-  }
-  return board;
-}
-
 void PrintCoverage(const vision::StereoCalibrator& calibrator) {
   for (const hal::Eye eye : {hal::Eye::kLeft, hal::Eye::kRight}) {
     const vision::ImageCoverage& c = calibrator.coverage(eye);
@@ -149,7 +134,7 @@ void PrintCoverage(const vision::StereoCalibrator& calibrator) {
 }
 
 void Calibrate(const CalibrateOptions& o) {
-  const vision::Chessboard board = ParseBoard(o);
+  const vision::Chessboard board = ParseChessboard(o.board, o.square_m);
   std::string name;
   std::unique_ptr<hal::StereoCamera> camera;
   const bool folder = !o.dir.empty();
@@ -235,6 +220,21 @@ void Calibrate(const CalibrateOptions& o) {
 }
 
 }  // namespace
+
+vision::Chessboard ParseChessboard(const std::string& pattern, double square_m) {
+  vision::Chessboard board;
+  board.square_m = square_m;
+  char x = 0;
+  char rest = 0;
+  if (std::sscanf(pattern.c_str(), "%d%c%d%c", &board.inner_columns, &x, &board.inner_rows,
+                  &rest) != 3 ||
+      (x != 'x' && x != 'X') || board.inner_columns < 2 || board.inner_rows < 2) {
+    throw ExitError{2, fmt::format("--board '{}': expected COLUMNSxROWS of inner corners, e.g. "
+                                   "9x6, each at least 2",
+                                   pattern)};
+  }
+  return board;
+}
 
 void AddCameraVerbs(CLI::App* app) {
   CLI::App* camera = app->add_subcommand("camera", "Stereo cameras");

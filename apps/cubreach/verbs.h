@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 
 #include "drivers/icub_can/bus_config.h"
+#include "vision/chessboard_calibration.h"
 
 namespace cubreach::cli {
 
@@ -28,6 +29,10 @@ void AddCalibrateVerbs(CLI::App* app);  // calibrate_verbs.cc: calibrate hand-ma
 /// `replay`) backend, or a file holding the backend's options alone (`buses: [...]`).
 /// config::ConfigError for a bad file or another backend.
 std::vector<icub_can::BusConfig> LoadCanBuses(const std::string& file);
+
+/// A chessboard from `--board COLUMNSxROWS` (inner corners) and `--square` [m]
+/// (camera_verbs.cc); ExitError 2 for a bad pattern.
+vision::Chessboard ParseChessboard(const std::string& pattern, double square_m);
 
 /// Thrown by a verb to end the program with `code` after printing `message` on stderr.
 struct ExitError {

@@ -1,10 +1,12 @@
-// `cubreach camera calibrate` end to end on the simulator: the calibration-board scenario's
-// eyes are recorded by `cubreach sim --record`, calibrated from the folder, and the file
-// written must give back the renderer's intrinsics and the eyes' geometry. The truth comes from
+// `cubreach camera calibrate` and `cubreach calibrate eye-head` end to end on the simulator:
+// the calibration scenarios' eyes are recorded by `cubreach sim --record`, calibrated from the
+// folder, and what comes out must give back the renderer's intrinsics and the eyes' geometry. The truth comes from
 // the simulator's own records (the scenario's intrinsics, each frame's X_world_camera from the
 // head kinematics), not from the calibration code.
 
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <numbers>
@@ -163,6 +165,98 @@ TEST_F(CameraCalibrate, TooFewViewsOrAWrongBoardFailSayingWhy) {
       *dir_ / "bad-board");
   EXPECT_EQ(r.code, 2) << r.out << r.err;
   EXPECT_NE(r.err.find("--board '9by6': expected COLUMNSxROWS"), std::string::npos) << r.err;
+}
+
+// `cubreach calibrate eye-head` on the eye-head scenario's recording (the board held still,
+// the head at 16 postures): the cameras' mounting in the eyes as the simulator has it (the
+// kinematics' HN), no encoder offset; then the same images with encoders that read the eyes
+// wrong by known offsets, which it must find.
+struct EyeHeadReport {
+  std::array<double, 2> turned_deg{-1, -1}, moved_mm{-1, -1};
+  std::array<double, 3> offsets_deg{99, 99, 99};
+  double rms_as_read{-1}, rms_with{-1};
+};
+
+EyeHeadReport ParseEyeHead(const std::string& out) {
+  EyeHeadReport r;
+  for (std::size_t e = 0; e < 2; ++e) {
+    const std::string key = std::string(e == 0 ? "left" : "right") + " eye: hand-eye";
+    const std::size_t at = out.find(key);
+    if (at == std::string::npos) continue;
+    const std::size_t refined = out.find("refined: turned ", at);
+    std::sscanf(out.c_str() + refined, "refined: turned %lf deg, moved %lf mm", &r.turned_deg[e],
+                &r.moved_mm[e]);
+  }
+  const std::size_t at = out.find("tilt ");
+  if (at != std::string::npos) {
+    std::sscanf(out.c_str() + at, "tilt %lf deg, version %lf deg, vergence %lf deg",
+                &r.offsets_deg[0], &r.offsets_deg[1], &r.offsets_deg[2]);
+  }
+  const std::size_t rms = out.find("postures: ");
+  if (rms != std::string::npos) {
+    std::sscanf(out.c_str() + rms, "postures: %lf px as read, %lf px", &r.rms_as_read, &r.rms_with);
+  }
+  return r;
+}
+
+TEST(CalibrateEyeHead, FindsTheCamerasInTheEyesAndTheEyesEncoderOffsets) {
+  const fs::path dir = test_support::FreshTempDir("eye-head", "board");
+  const std::string scenario =
+      std::string(CUBREACH_SOURCE_DIR) + "/config/scenarios/eye-head-calibration.yaml";
+  const CliRun sim = Cubreach(
+      {"sim", "--scenario", scenario, "--duration", "16", "--record", (dir / "rec").string()},
+      dir / "sim");
+  ASSERT_EQ(sim.code, 0) << sim.out << sim.err;
+
+  CliRun cal =
+      Cubreach({"calibrate", "eye-head", "--dir", (dir / "rec").string(), "--square", "0.02"},
+               dir / "as-recorded");
+  ASSERT_EQ(cal.code, 0) << cal.out << cal.err;
+  EXPECT_NE(cal.out.find("16 with the head at rest, 16 of them with the board in both eyes"),
+            std::string::npos)
+      << cal.out;
+  EyeHeadReport r = ParseEyeHead(cal.out);
+  for (std::size_t e = 0; e < 2; ++e) {
+    EXPECT_GE(r.turned_deg[e], 0.0) << cal.out;
+    EXPECT_LT(r.turned_deg[e], 0.2) << cal.out;
+    EXPECT_GE(r.moved_mm[e], 0.0) << cal.out;
+    EXPECT_LT(r.moved_mm[e], 1.5) << cal.out;
+  }
+  for (double offset : r.offsets_deg) EXPECT_LT(std::abs(offset), 0.05) << cal.out;
+  EXPECT_LT(r.rms_as_read, 0.3) << cal.out;
+
+  // Encoders that read tilt 1.0 deg, version -0.7 deg and vergence 0.5 deg short.
+  const std::array<double, 3> offsets_deg{1.0, -0.7, 0.5};
+  const fs::path wrong = dir / "wrong-zeros";
+  fs::create_directories(wrong);
+  fs::create_directory_symlink(dir / "rec" / "frames", wrong / "frames");
+  {
+    std::ifstream in(dir / "rec" / "truth.jsonl");
+    std::ofstream out(wrong / "joints.jsonl");
+    for (std::string line; std::getline(in, line);) {
+      const nlohmann::json truth = nlohmann::json::parse(line);
+      std::vector<double> head = truth.at("joints").at("head").get<std::vector<double>>();
+      for (std::size_t i = 0; i < 3; ++i) head[3 + i] -= offsets_deg[i] * std::numbers::pi / 180.0;
+      out << nlohmann::json{{"sequence", truth.at("sequence")},
+                            {"joints", {{"head", head}, {"torso", truth.at("joints").at("torso")}}}}
+                 .dump()
+          << "\n";
+    }
+  }
+  cal = Cubreach({"calibrate", "eye-head", "--dir", wrong.string(), "--square", "0.02"},
+                 dir / "wrong-zeros");
+  ASSERT_EQ(cal.code, 0) << cal.out << cal.err;
+  r = ParseEyeHead(cal.out);
+  for (std::size_t i = 0; i < 3; ++i)
+    EXPECT_NEAR(r.offsets_deg[i], offsets_deg[i], 0.05) << cal.out;
+  EXPECT_GT(r.rms_as_read, 3.0 * r.rms_with) << cal.out;  // the offsets explain the images
+}
+
+TEST(CalibrateEyeHead, AFolderWithoutEncodersIsRefusedSayingWhy) {
+  const fs::path dir = test_support::FreshTempDir("eye-head", "no-joints");
+  const CliRun cal = Cubreach({"calibrate", "eye-head", "--dir", dir.string()}, dir / "cal");
+  EXPECT_EQ(cal.code, 2) << cal.out << cal.err;
+  EXPECT_NE(cal.err.find("no joints.jsonl or truth.jsonl"), std::string::npos) << cal.err;
 }
 
 }  // namespace
