@@ -35,8 +35,9 @@ add_executable(cubreach
   cubreach/report_verb.cc
   cubreach/camera_verbs.cc
   cubreach/calibrate_verbs.cc)
+# highgui: `vision learn-color --camera` lets the region be drawn in a window (cv::selectROI).
 target_link_libraries(cubreach PRIVATE cubreach_demo cubreach_app_common cubreachd_core CLI11::CLI11
-                      cubreach_build_options)
+                      opencv_highgui cubreach_build_options)
 
 # The daemon's parts (control socket and protocol, systemd notification, the supervisor and
 # the cycle with its fault monitor), also used by `cubreach ctl` and the tests.

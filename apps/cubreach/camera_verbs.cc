@@ -48,24 +48,6 @@ struct GrabOptions {
   std::filesystem::path save;
 };
 
-// The cameras of a daemon config (`cameras:`), as cubreachd would open them.
-std::unique_ptr<hal::StereoCamera> ConfiguredCameras(const std::filesystem::path& file,
-                                                     std::string* name) {
-  app::RegisterBackends();
-  const app::DaemonConfig config = app::LoadDaemonConfig(file);  // ConfigError: exit 2
-  if (config.cameras.backend == app::kRobotCameras) {
-    throw ExitError{2, fmt::format("{}: cameras: '{}' are the robot backend's own; camera grab "
-                                   "needs a camera backend (shm, opencv, files)",
-                                   file.string(), app::kRobotCameras)};
-  }
-  *name = fmt::format("{} ({})", config.cameras.backend, file.string());
-  try {
-    return hal::Cameras().Create(config.cameras);
-  } catch (const std::exception& e) {
-    throw ExitError{1, e.what()};
-  }
-}
-
 std::unique_ptr<hal::StereoCamera> ShmCameras(const std::string& name, double timeout_s) {
   shm_camera::ShmCameraOptions options;
   options.name = name;
@@ -84,7 +66,7 @@ std::unique_ptr<hal::StereoCamera> ShmCameras(const std::string& name, double ti
 void Grab(const GrabOptions& o) {
   std::string name = o.shm;
   const std::unique_ptr<hal::StereoCamera> camera =
-      o.config.empty() ? ShmCameras(o.shm, o.timeout_s) : ConfiguredCameras(o.config, &name);
+      o.config.empty() ? ShmCameras(o.shm, o.timeout_s) : OpenConfiguredCameras(o.config, &name);
   const hal::CameraIntrinsics k = camera->intrinsics(hal::Eye::kLeft);
   fmt::print("{}: {}x{}, fx {:.2f} fy {:.2f} cx {:.2f} cy {:.2f}\n", name, k.width, k.height, k.fx,
              k.fy, k.cx, k.cy);
@@ -149,7 +131,7 @@ void Calibrate(const CalibrateOptions& o) {
       throw ExitError{1, e.what()};
     }
   } else if (!o.config.empty()) {
-    camera = ConfiguredCameras(o.config, &name);
+    camera = OpenConfiguredCameras(o.config, &name);
   } else {
     name = o.shm;
     camera = ShmCameras(o.shm, o.timeout_s);
@@ -220,6 +202,23 @@ void Calibrate(const CalibrateOptions& o) {
 }
 
 }  // namespace
+
+std::unique_ptr<hal::StereoCamera> OpenConfiguredCameras(const std::filesystem::path& file,
+                                                         std::string* name) {
+  app::RegisterBackends();
+  const app::DaemonConfig config = app::LoadDaemonConfig(file);  // ConfigError: exit 2
+  if (config.cameras.backend == app::kRobotCameras) {
+    throw ExitError{2, fmt::format("{}: cameras: '{}' are the robot backend's own; this verb "
+                                   "needs a camera backend (shm, opencv, files)",
+                                   file.string(), app::kRobotCameras)};
+  }
+  *name = fmt::format("{} ({})", config.cameras.backend, file.string());
+  try {
+    return hal::Cameras().Create(config.cameras);
+  } catch (const std::exception& e) {
+    throw ExitError{1, e.what()};
+  }
+}
 
 vision::Chessboard ParseChessboard(const std::string& pattern, double square_m) {
   vision::Chessboard board;

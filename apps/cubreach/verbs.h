@@ -4,12 +4,15 @@
 /// Each group of `cubreach` verbs lives in its own file and adds itself to the command line
 /// through one of these functions (called from main.cc).
 
+#include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "drivers/icub_can/bus_config.h"
+#include "hal/stereo_camera.h"
 #include "vision/chessboard_calibration.h"
 
 namespace cubreach::cli {
@@ -29,6 +32,11 @@ void AddCalibrateVerbs(CLI::App* app);  // calibrate_verbs.cc: calibrate hand-ma
 /// `replay`) backend, or a file holding the backend's options alone (`buses: [...]`).
 /// config::ConfigError for a bad file or another backend.
 std::vector<icub_can::BusConfig> LoadCanBuses(const std::string& file);
+
+/// The cameras of a daemon config (`cameras:`), opened as cubreachd would (camera_verbs.cc).
+/// ExitError 2 for a bad config or the robot backend's own cameras, 1 when they do not open.
+std::unique_ptr<hal::StereoCamera> OpenConfiguredCameras(const std::filesystem::path& file,
+                                                         std::string* name);
 
 /// A chessboard from `--board COLUMNSxROWS` (inner corners) and `--square` [m]
 /// (camera_verbs.cc); ExitError 2 for a bad pattern.

@@ -3,10 +3,13 @@
 
 #include <sys/wait.h>
 
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -46,15 +49,18 @@ class Cli : public ::testing::Test {
     cv::imwrite((dir_ / "mask.png").string(), scene.visible_masks[0]);
     o.seed = 6;
     const Ball other{100.2, 150.9, 20.0, ball_.bgr};
-    cv::imwrite((dir_ / "other.png").string(), RenderScene(o, std::span<const Ball>(&other, 1)).bgr);
+    cv::imwrite((dir_ / "other.png").string(),
+                RenderScene(o, std::span<const Ball>(&other, 1)).bgr);
   }
   void TearDown() override { fs::remove_all(dir_); }
 
   Result Run(const std::string& args, const std::string& stdin_text = "") {
     const fs::path in = dir_ / "stdin.txt", out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
     std::ofstream(in) << stdin_text;
-    const std::string command = fmt::format("cd '{}' && '{}' {} < '{}' > '{}' 2> '{}'", dir_.string(),
-                                            CUBREACH_EXE, args, in.string(), out.string(), err.string());
+    // No display: a region is never drawn in a window.
+    const std::string command =
+        fmt::format("cd '{}' && env -u DISPLAY -u WAYLAND_DISPLAY '{}' {} < '{}' > '{}' 2> '{}'",
+                    dir_.string(), CUBREACH_EXE, args, in.string(), out.string(), err.string());
     const int status = std::system(command.c_str());
     auto slurp = [](const fs::path& p) {
       std::ifstream f(p);
@@ -70,10 +76,12 @@ class Cli : public ::testing::Test {
 };
 
 TEST_F(Cli, LearnsDetectsAndDrawsTheBall) {
-  Result r = Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml");
+  Result r =
+      Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("learned colour 'ball'"), std::string::npos);
-  r = Run("vision learn-color --image scene.png --roi 165,90,12,12 --name ball-core --db colors.yaml");
+  r = Run(
+      "vision learn-color --image scene.png --roi 165,90,12,12 --name ball-core --db colors.yaml");
   ASSERT_EQ(r.code, 0) << r.err;
   r = Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml");
   ASSERT_EQ(r.code, 0) << r.err;
@@ -98,6 +106,66 @@ TEST_F(Cli, LearnsDetectsAndDrawsTheBall) {
   r = Run("vision detect --image other.png --db colors.yaml --color ball");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("ball: centre (100."), std::string::npos) << r.out;
+}
+
+// `learn-color --camera`: a pair from a daemon config's cameras (the `files` backend on a
+// `cubreach sim --record` folder), the region around where the simulator says the ball is,
+// the new colour's selection in both eyes, and a warning when a colour of the database takes
+// the new one's pixels.
+TEST_F(Cli, LearnsAColourFromTheCamerasOfADaemonConfigAndWarnsWhenTwoOverlap) {
+  const std::string scenario = std::string(CUBREACH_SOURCE_DIR) + "/config/scenarios/default.yaml";
+  Result r = Run(fmt::format("sim --scenario '{}' --duration 0.05 --record rec", scenario));
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  std::ifstream truth_file(dir_ / "rec" / "truth.jsonl");
+  std::string line;
+  ASSERT_TRUE(std::getline(truth_file, line));
+  const nlohmann::json truth = nlohmann::json::parse(line);
+  std::array<cv::Point2d, 2> ball;
+  std::array<double, 2> radius{};  // of the ball's outline [px]
+  for (std::size_t e = 0; e < 2; ++e) {
+    const auto& eye = truth.at("ball").at("eyes").at(e);
+    ball[e] = cv::Point2d(eye.at("uv").at(0).get<double>(), eye.at("uv").at(1).get<double>());
+    radius[e] = eye.at("outline").at("semi_major").get<double>();
+  }
+  std::ofstream(dir_ / "cameras.yaml")
+      << "robot:\n  backend: fake\ncameras:\n  backend: files\n"
+      << "  options:\n    dir: " << (dir_ / "rec").string() << "\n";
+  // A 10 x 10 region on the ball's lit upper half.
+  const std::string roi =
+      fmt::format("{},{},10,10", std::lround(ball[0].x) - 5, std::lround(ball[0].y) - 12);
+  r = Run("vision learn-color --camera cameras.yaml --roi " + roi +
+          " --name ball --db colors.yaml --show shown");
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_EQ(r.out.find("warning"), std::string::npos) << r.out;  // the database was empty
+  for (std::size_t e = 0; e < 2; ++e) {
+    const std::string eye = e == 0 ? "left" : "right";
+    const std::size_t at = r.out.find(eye + " eye: ");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    int pixels = 0, blob = 0;
+    double u = 0, v = 0;
+    ASSERT_EQ(std::sscanf(
+                  r.out.c_str() + at + eye.size(),
+                  " eye: %d pixels at likelihood >= %*f, the largest blob %d pixels at (%lf, %lf)",
+                  &pixels, &blob, &u, &v),
+              4)
+        << r.out;
+    // The blob is the ball's lit part (its shaded bottom is darker than the region learnt
+    // from): most of the disc, its centre on the ball.
+    EXPECT_GT(blob, 0.3 * std::numbers::pi * radius[e] * radius[e]) << eye;
+    EXPECT_GE(pixels, blob);
+    EXPECT_LT(std::hypot(u - ball[e].x, v - ball[e].y), radius[e]) << eye << " eye: " << r.out;
+    EXPECT_TRUE(fs::exists(dir_ / "shown" / ("ball-" + eye + "-mask.png"))) << eye;
+  }
+  // The same ball learnt again under another name: the database's 'ball' takes its pixels.
+  r = Run("vision learn-color --camera cameras.yaml --roi " + roi + " --name red --db colors.yaml");
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("warning: colour 'ball' of the database takes 100 % of the pixels 'red'"),
+            std::string::npos)
+      << r.out;
+  // Without a region and without a display: told how to give one.
+  r = Run("vision learn-color --camera cameras.yaml --name ball --db colors.yaml", "");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("no display to draw the region in: give --roi"), std::string::npos) << r.err;
 }
 
 TEST_F(Cli, FitsAnEllipseToPointsOnStandardInput) {
@@ -176,7 +244,9 @@ TEST_F(Cli, FitEllipseBadPointLinesGetShortClearErrors) {
 }
 
 TEST_F(Cli, BadInputGetsAClearError) {
-  ASSERT_EQ(Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml").code, 0);
+  ASSERT_EQ(
+      Run("vision learn-color --image scene.png --mask mask.png --name ball --db colors.yaml").code,
+      0);
   Result r = Run("vision detect --image scene.png --db colors.yaml --color purple");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("unknown colour 'purple'"), std::string::npos) << r.err;
