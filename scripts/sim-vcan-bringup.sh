@@ -6,15 +6,33 @@
 # track, reach as on the robot.
 #
 #   scripts/sim-vcan-bringup.sh [--build DIR] [--socket PATH] [--shm NAME] [--check]
+#                               [--robot-config FILE] [--run "CMD; CMD; ..."]
 #
 #   --build DIR    where cubreach and cubreachd are (default: build, the release preset's)
 #   --socket PATH  the daemon's control socket (default: RUN_DIR/cubreachd.sock), so that it
 #                  runs as an ordinary user
 #   --shm NAME     the frame ring (default /cubreach-sim, the `shm` camera's default)
 #   --check        hold the arm, show the status, stop everything and exit (non-interactive)
+#   --robot-config FILE
+#                  the robot (its buses, boards, addresses, encoders, limits) of another
+#                  daemon config, e.g. config/icub.yaml: its interfaces are brought up as vcan
+#                  under their own names, the simulator serves its boards (with the left arm
+#                  when it has one) and the daemon runs config/icub-sim-vcan.yaml with that
+#                  robot section instead of its own
+#   --camera-rate HZ, --wake-ms MS
+#                  the simulator's eyes at HZ frames a second (default the scenario's 30) and
+#                  its boards' ticks run every MS ms (default 1): less CPU where one CPU runs
+#                  everything (user-mode Linux)
+#   --run "CMDS"   perform these `cubreach ctl` commands in turn, each waited for and reported
+#                  on one PASS/FAIL line, then stop everything; exit 1 if one failed. Commands:
+#                  hold, idle, status, ball aside|back, babble N, train, track (until the ball
+#                  is seen), reach (until it ends; its outcome printed), record start|stop.
+#                  A fault during a step (a stall of this machine) is shown, acknowledged with
+#                  hold, and the step tried again (at most 5 times; babbling goes on with the
+#                  poses left, at most 12 times).
 #
-# Without --check it runs until Ctrl-C, then stops the daemon (the arm to its safe state) and
-# the simulator. Logs and the daemon's config are in RUN_DIR (printed).
+# Without --check or --run it runs until Ctrl-C, then stops the daemon (the arm to its safe
+# state) and the simulator. Logs and the daemon's config are in RUN_DIR (printed).
 #
 # vcan: interfaces that exist and are up are used as they are; otherwise, as root (or with
 # CAP_NET_ADMIN), scripts/vcan-up.sh creates them with `ip link`. On a kernel without CAN (as on
@@ -26,13 +44,21 @@ build=$src/build
 socket=""
 shm=/cubreach-sim
 check=0
+robot_config=""
+steps=""
+camera_rate=""
+wake_ms=1
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build) build=$(cd "$2" && pwd); shift 2 ;;
     --socket) socket=$2; shift 2 ;;
     --shm) shm=$2; shift 2 ;;
     --check) check=1; shift ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    --robot-config) robot_config=$(cd "$(dirname "$2")" && pwd)/$(basename "$2"); shift 2 ;;
+    --run) steps=$2; shift 2 ;;
+    --camera-rate) camera_rate=$2; shift 2 ;;
+    --wake-ms) wake_ms=$2; shift 2 ;;
+    -h|--help) sed -n '2,40p' "$0"; exit 0 ;;
     *) echo "sim-vcan-bringup.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -44,8 +70,21 @@ for exe in "$cubreach" "$cubreachd"; do
   [[ -x "$exe" ]] || die "no $exe: build it first (cmake --preset release && cmake --build --preset release --target cubreach cubreachd), or give --build DIR"
 done
 
-# --- vcan0 (right arm) and vcan1 (head, torso): the buses of config/icub-sim-vcan.yaml --------
+# The top-level `robot:` block of a YAML config (to the next top-level key), and the rest.
+robot_block() { awk '/^robot:/ { on = 1; print; next } on && /^[a-z_]+:/ { on = 0 } on' "$1"; }
+without_robot_block() { awk '/^robot:/ { skip = 1; next } skip && /^[a-z_]+:/ { skip = 0 } !skip' "$1"; }
+
+# --- the buses: vcan0 (right arm) and vcan1 (head, torso) of config/icub-sim-vcan.yaml, or
+# those --robot-config names -----------------------------------------------------------------------
 ifaces=(vcan0 vcan1)
+can_config=$src/config/can/vcan-right-arm-head.yaml
+if [[ -n "$robot_config" ]]; then
+  [[ -f "$robot_config" ]] || die "--robot-config $robot_config: no such file"
+  # (no process substitution: user-mode Linux has no /dev/fd)
+  read -r -a ifaces <<< "$(robot_block "$robot_config" | sed -n 's/^ *- interface: *\([^ #]*\).*/\1/p' | tr '\n' ' ')"
+  [[ ${#ifaces[@]} -gt 0 ]] || die "--robot-config $robot_config: no buses (robot.options.buses[].interface)"
+  can_config=$robot_config
+fi
 missing=()
 for i in "${ifaces[@]}"; do
   ip link show dev "$i" 2>/dev/null | grep -q "UP" || missing+=("$i")
@@ -69,8 +108,24 @@ config=$run/cubreachd.yaml
 # root, the loop at SCHED_FIFO 60; the boards' thread below gets 70 where permitted).
 priority=0
 [[ "$(id -u)" != 0 ]] || priority=60
-{ sed "s/^  priority: 0$/  priority: $priority/" "$src/config/icub-sim-vcan.yaml"
+{ if [[ -n "$robot_config" ]]; then
+    # Everything but the robot from the simulator's config; the robot from the other one.
+    without_robot_block "$src/config/icub-sim-vcan.yaml"
+    printf '\n# The robot of %s:\n' "$robot_config"
+    robot_block "$robot_config"
+  else
+    cat "$src/config/icub-sim-vcan.yaml"
+  fi | sed "s/^  priority: 0$/  priority: $priority/"
   printf '\ncontrol:\n  socket: %s\nrecording:\n  dir: %s\n' "$socket" "$run/recordings"; } > "$config"
+# The scenario: the ball held in place; the left arm simulated when the robot has one.
+scenario=$src/config/scenarios/ball-fixed-on-table.yaml
+extra=""
+! grep -q "^ *left_arm:" "$config" || extra+=$'robot: {left_arm: true}\n'
+[[ -z "$camera_rate" ]] || extra+="cameras: {rate_hz: $camera_rate}"$'\n'
+if [[ -n "$extra" ]]; then
+  scenario=$run/scenario.yaml
+  { cat "$src/config/scenarios/ball-fixed-on-table.yaml"; printf '%s' "$extra"; } > "$scenario"
+fi
 
 sim_pid=""; daemon_pid=""
 stop_all() {
@@ -87,8 +142,8 @@ trap 'exit 0' INT TERM
 # --- the simulator: the world behind the boards, its frames in shared memory -------------------
 # The scenario holds the ball in place; the operator takes it aside for the babbling
 # (kill -USR1 the simulator) and puts it back for the reaching (kill -USR2), docs/sim.md.
-(cd "$src" && exec "$cubreach" sim --scenario config/scenarios/ball-fixed-on-table.yaml --can vcan0,vcan1 \
-   --can-config config/can/vcan-right-arm-head.yaml --shm "$shm" --rt-priority 70) > "$run/sim.log" 2>&1 &
+(cd "$src" && exec "$cubreach" sim --scenario "$scenario" --can "$(IFS=,; echo "${ifaces[*]}")" \
+   --can-config "$can_config" --shm "$shm" --rt-priority 70 --wake-ms "$wake_ms") > "$run/sim.log" 2>&1 &
 sim_pid=$!
 for _ in $(seq 300); do
   grep -q "Ctrl-C stops" "$run/sim.log" && break
@@ -116,7 +171,7 @@ for _ in $(seq 300); do
   sleep 0.2
 done
 [[ $ready -eq 1 ]] || die "cubreachd did not enable its joint groups in 60 s: $(tail -20 "$run/cubreachd.log")"
-say "cubreachd (pid $daemon_pid) runs on the simulator (pid $sim_pid) through vcan0/vcan1"
+say "cubreachd (pid $daemon_pid) runs on the simulator (pid $sim_pid) through $(IFS=/; echo "${ifaces[*]}")"
 
 if [[ $check -eq 1 ]]; then
   # The daemon waits for every board before its first cycle (docs/daemon.md): it must not
@@ -133,6 +188,123 @@ if [[ $check -eq 1 ]]; then
   ctl hold | grep -q '"state": "HOLD"' || die "hold refused: $(ctl hold 2>&1; ctl status)"
   ctl status
   say "check passed: HOLD through the virtual boards; stopping"
+  exit 0
+fi
+
+if [[ -n "$steps" ]]; then
+  # The daemon's state and the values at the JSON pointers given (state, values[]): `ctl
+  # status`, or with `wait ARGS...` (poll=(wait --while STATE ...)) after `ctl wait` has waited
+  # in one process (a process each poll costs seconds of CPU under user-mode Linux, beside the
+  # simulator's boards).
+  poll() {
+    local args=(--get /state) out
+    while [[ $# -gt 0 && "$1" != wait ]]; do args+=(--get "$1"); shift; done
+    [[ $# -gt 0 ]] || set -- status
+    out=$(ctl "${args[@]}" "$@" 2>/dev/null) || true
+    [[ -n "$out" ]] || out="?"
+    mapfile -t values <<< "$out"
+    state=${values[0]}
+    values=("${values[@]:1}")
+  }
+  # One step; prints what it did on success (status 0), why not otherwise. A fault leaves
+  # status 3 (the caller holds the arm and tries again).
+  perform() {
+    local cmd=$1 word
+    read -r -a word <<< "$cmd"
+    case "${word[0]}" in
+      ball)
+        # The operator's hands: the simulator behind vcan moves the ball on a signal.
+        local signal said_before
+        case "${word[1]:-}" in
+          aside) signal=USR1 ;;
+          back) signal=USR2 ;;
+          *) echo "expected: ball aside|back"; return 2 ;;
+        esac
+        said_before=$(grep -c "ball ${word[1]}" "$run/sim.log" || true)
+        kill -"$signal" "$sim_pid"
+        local deadline=$((SECONDS + 10))
+        while (($(grep -c "ball ${word[1]}" "$run/sim.log" || true) <= said_before)) &&
+              ((SECONDS < deadline)); do sleep 0.2; done
+        (($(grep -c "ball ${word[1]}" "$run/sim.log" || true) > said_before)) ||
+          { echo "the simulator did not move the ball"; return 1; }
+        grep "ball ${word[1]}" "$run/sim.log" | tail -1 ;;
+      babble)
+        # A fault while babbling (a stall of this machine) ends that babble; the arm is held
+        # again and the rest babbled (the dataset resumes), up to 12 times.
+        [[ ${#word[@]} -eq 2 && ${word[1]} =~ ^[0-9]+$ ]] || { echo "expected: babble N"; return 2; }
+        local limit=$((word[1] * 2 + 120)) before target faults=0 attempt
+        poll /activity/dataset/poses
+        before=${values[0]}
+        [[ $before =~ ^[0-9]+$ ]] || before=0
+        target=$((before + word[1]))
+        for attempt in $(seq 12); do
+          ctl babble $((target - before)) > /dev/null 2>&1 || true
+          poll /activity/dataset/poses wait --while BABBLING --timeout "$limit"
+          [[ ${values[0]:-} =~ ^[0-9]+$ ]] && before=${values[0]}
+          [[ "$state" == FAULT ]] || break
+          faults=$((faults + 1))
+          say "fault while babbling ($before of $target poses): hold, then the rest"
+          ctl hold > /dev/null 2>&1 || true
+          ((before < target)) || break
+        done
+        [[ "$state" != BABBLING ]] || { echo "still babbling after $limit s"; return 1; }
+        [[ "$state" != FAULT ]] || return 3
+        ((before - (target - word[1]) >= word[1] * 9 / 10)) ||
+          { echo "only $((before - (target - word[1]))) of ${word[1]} poses babbled ($faults faults)"; return 1; }
+        echo "$((before - (target - word[1]))) poses babbled ($faults stall faults on the way), $before in the dataset, state $state" ;;
+      train)
+        ctl train > /dev/null 2>&1 || { poll; [[ "$state" != FAULT ]] || return 3; echo "refused (state $state)"; return 1; }
+        poll /activity/model/worst_check_rmse_px wait --while TRAINING --timeout 600
+        [[ "$state" != FAULT ]] || return 3
+        [[ "$state" == READY ]] || { echo "state $state after training"; return 1; }
+        echo "READY, held-out ${values[0]} px (worst network)" ;;
+      track)
+        ctl track > /dev/null 2>&1 || { poll; [[ "$state" != FAULT ]] || return 3; echo "refused (state $state)"; return 1; }
+        poll /activity/ball/p_root_m wait --while TRACKING --until /activity/ball --timeout 60
+        [[ "$state" != FAULT ]] || return 3
+        [[ "$state" == TRACKING && -n "${values[0]:-}" ]] || { echo "the ball not found in 60 s (state $state)"; return 1; }
+        echo "the ball at ${values[0]} m (root frame)" ;;
+      reach)
+        ctl reach > /dev/null 2>&1 || { poll; [[ "$state" != FAULT ]] || return 3; echo "refused (state $state)"; return 1; }
+        poll /activity/last_reach /activity/servo/error_px /activity/servo/elapsed_s \
+          wait --while REACHING --timeout 180
+        [[ "$state" != FAULT ]] || return 3
+        echo "${values[0]}, servo error ${values[1]} px after ${values[2]} s, state $state" ;;
+      *)
+        local out
+        out=$(ctl "${word[@]}" 2>&1) || { poll; [[ "$state" != FAULT ]] || return 3; tail -1 <<< "$out"; return 1; }
+        poll
+        [[ "$state" != FAULT ]] || return 3
+        echo "state $state" ;;
+    esac
+  }
+  failed=0
+  IFS=';' read -r -a commands <<< "$steps"
+  for raw in "${commands[@]}"; do
+    cmd=$(sed 's/^ *//; s/ *$//' <<< "$raw")
+    [[ -n "$cmd" ]] || continue
+    for attempt in 1 2 3 4 5; do
+      set +e
+      said=$(perform "$cmd")
+      code=$?
+      set -e
+      [[ $code -eq 3 ]] || break
+      poll /fault/description
+      say "fault during '$cmd' (attempt $attempt): ${values[0]}; hold, then again"
+      said="a fault each time, the last: ${values[0]}"
+      code=1
+      ctl hold > /dev/null 2>&1 || true
+    done
+    if [[ $code -eq 0 ]]; then
+      printf 'PASS  %-16s %s\n' "$cmd" "$said"
+    else
+      printf 'FAIL  %-16s %s\n' "$cmd" "$said"
+      failed=1
+      break
+    fi
+  done
+  [[ $failed -eq 0 ]] || die "--run stopped at the first failure; logs: $run"
+  say "--run passed; stopping"
   exit 0
 fi
 

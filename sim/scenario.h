@@ -77,7 +77,8 @@ struct RobotConfig {
   bool torso_locked{true};  ///< torso joints held at torso_deg, commands refused
   std::array<double, 3> torso_deg{0.0, 0.0, 0.0};  ///< yaw, roll, pitch
   std::array<double, 7> right_arm_deg{-5.0, 85.0, 45.0, 95.0, -25.0, -35.0, 5.0};
-  std::array<double, 7> left_arm_deg{-20.0, 20.0, 0.0, 30.0, 0.0, 0.0, 0.0};
+  /// Hanging at the side, clear of the default table (the elbow bent forward would meet it).
+  std::array<double, 7> left_arm_deg{0.0, 40.0, 0.0, 15.0, 0.0, 0.0, 0.0};
   /// The head pose the demo babbles with: looking down at the table in front of the right hand.
   std::array<double, 6> head_deg{-32.0, 0.0, -16.0, -25.0, 0.0, 11.0};
   std::vector<MarkerConfig> markers;  ///< on the right hand; defaults in the constructor

@@ -1,6 +1,10 @@
 // `cubreach ctl COMMAND [ARGS]`: the client of cubreachd's control socket.
 
+#include <chrono>
 #include <filesystem>
+#include <thread>
+#include <string>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -18,16 +22,38 @@ struct CtlOptions {
   std::string socket{"/run/cubreach/cubreachd.sock"};
   int timeout_ms{5000};
   bool json{false};
+  std::vector<std::string> get;  ///< JSON pointers into the result: print those values alone
 };
 
-void Send(const CtlOptions& options, const daemon::Request& request) {
+nlohmann::json Ask(const CtlOptions& options, const daemon::Request& request) {
   const std::string reply_line =
       daemon::SendRequest(options.socket, daemon::FormatRequest(request), options.timeout_ms);
-  const nlohmann::json reply = nlohmann::json::parse(reply_line, nullptr, false);
+  nlohmann::json reply = nlohmann::json::parse(reply_line, nullptr, false);
   if (reply.is_discarded() || !reply.is_object()) {
     throw ExitError{1, "cubreachd sent a malformed reply: " + reply_line};
   }
-  if (options.json) {
+  return reply;
+}
+
+void Print(const CtlOptions& options, const nlohmann::json& reply) {
+  if (!options.get.empty() && reply.value("ok", false)) {
+    const nlohmann::json result = reply.value("result", nlohmann::json());
+    for (const std::string& path : options.get) {
+      nlohmann::json::json_pointer pointer;
+      try {
+        pointer = nlohmann::json::json_pointer(path);
+      } catch (const nlohmann::json::exception& e) {
+        throw ExitError{
+            2, fmt::format("--get {}: not a JSON pointer (/state, /activity/last_reach): {}", path,
+                           e.what())};
+      }
+      if (!result.contains(pointer)) {
+        throw ExitError{1, fmt::format("--get {}: the reply has no such value", path)};
+      }
+      const nlohmann::json& value = result.at(pointer);
+      fmt::print("{}\n", value.is_string() ? value.get<std::string>() : value.dump());
+    }
+  } else if (options.json) {
     fmt::print("{}\n", reply.dump(2));
   } else if (reply.value("ok", false)) {
     const auto result = reply.find("result");
@@ -35,6 +61,46 @@ void Send(const CtlOptions& options, const daemon::Request& request) {
   }
   if (!reply.value("ok", false)) {
     throw ExitError{1, "cubreachd: " + reply.value("error", std::string("request failed"))};
+  }
+}
+
+void Send(const CtlOptions& options, const daemon::Request& request) {
+  Print(options, Ask(options, request));
+}
+
+struct WaitOptions {
+  std::string state;  ///< wait while the daemon is in this state
+  std::string until;  ///< and (when given) until this JSON pointer of the status is not null
+  double timeout_s{60.0};
+};
+
+// Polls the status over one process's socket connections (a new `cubreach ctl` process a
+// poll is dear where processes start slowly, as under user-mode Linux), then prints the last
+// status as `status` would.
+void Wait(const CtlOptions& options, const WaitOptions& wait) {
+  daemon::Request request;
+  request.command = daemon::Command::kStatus;
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::duration<double>(wait.timeout_s);
+  nlohmann::json::json_pointer until;
+  try {
+    if (!wait.until.empty()) until = nlohmann::json::json_pointer(wait.until);
+  } catch (const nlohmann::json::exception& e) {
+    throw ExitError{2, fmt::format("--until {}: not a JSON pointer: {}", wait.until, e.what())};
+  }
+  for (;;) {
+    const nlohmann::json reply = Ask(options, request);
+    const nlohmann::json result = reply.value("result", nlohmann::json());
+    const bool in_state = result.value("state", std::string()) == wait.state;
+    const bool unset = !wait.until.empty() && (!result.contains(until) || result.at(until).is_null());
+    if (!in_state || (!wait.until.empty() && !unset)) return Print(options, reply);
+    if (std::chrono::steady_clock::now() > deadline) {
+      Print(options, reply);
+      throw ExitError{1, fmt::format("still {}{} after {} s", wait.state,
+                                     wait.until.empty() ? "" : fmt::format(", {} unset", wait.until),
+                                     wait.timeout_s)};
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
 }
 
@@ -46,6 +112,10 @@ void AddCtlVerb(CLI::App* app) {
   ctl->add_option("--socket", options->socket, "Control socket of the daemon")->capture_default_str();
   ctl->add_option("--timeout-ms", options->timeout_ms, "How long to wait for the reply")->capture_default_str();
   ctl->add_flag("--json", options->json, "Print the whole reply as JSON");
+  ctl->add_option("--get", options->get,
+                  "Print only this value of the result, a JSON pointer (e.g. /state, "
+                  "/activity/last_reach; strings unquoted; repeat for several, one a line): "
+                  "for scripts");
   ctl->require_subcommand(1);
 
   auto simple = [&](const char* name, const char* help, daemon::Command command) {
@@ -62,6 +132,19 @@ void AddCtlVerb(CLI::App* app) {
   simple("idle", "Idle the arm (also acknowledges a FAULT)", daemon::Command::kIdle);
   simple("reload", "Re-read the config file (tunables swap in between cycles)", daemon::Command::kReload);
   simple("shutdown", "Arm to its safe state, flush, exit", daemon::Command::kShutdown);
+
+  auto wait = std::make_shared<WaitOptions>();
+  CLI::App* w = ctl->add_subcommand(
+      "wait", "Wait while the daemon is in a state (and until a status value is set), then print "
+              "the status: for scripts");
+  w->add_option("--while", wait->state, "The state to wait out (BABBLING, TRAINING, REACHING, ...)")
+      ->required();
+  w->add_option("--until", wait->until,
+                "Stop waiting once this JSON pointer of the status is set (e.g. /activity/ball)");
+  w->add_option("--timeout", wait->timeout_s, "At most this long [s] (then exit 1)")
+      ->check(CLI::Range(0.0, 86400.0))
+      ->capture_default_str();
+  w->callback([options, wait] { Wait(*options, *wait); });
 
   auto poses = std::make_shared<int>(0);
   CLI::App* babble = ctl->add_subcommand("babble", "Babble the arm through N safe poses");

@@ -13,7 +13,7 @@ cubreach_add_test(vision_worker_tests LABELS daemon
 cubreach_add_test(cubreachd_process_tests LABELS daemon TIMEOUT 120
   SOURCES cubreachd_process_test.cc
   DEPS cubreachd_core)
-add_dependencies(cubreachd_process_tests cubreachd)
+add_dependencies(cubreachd_process_tests cubreachd cubreach)
 
 # cubreachd and cubreach as processes: recording through the control socket, the report of it.
 cubreach_add_test(daemon_process_tests LABELS daemon

@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
@@ -210,6 +211,54 @@ TEST(Cubreachd, EnablesItsJointGroupsSoThatHoldIsObeyed) {
   EXPECT_NE(ball.value("error", "").find("'ball' moves the sim backend's ball; the fake backend's"),
             std::string::npos)
       << ball.dump();
+  ::kill(daemon.pid(), SIGTERM);
+  ExpectCleanExit(daemon);
+}
+
+// `cubreach ctl --get` and `ctl wait`, the script-facing parts of the client (used by
+// scripts/sim-vcan-bringup.sh --run), against the daemon on the fake backend.
+TEST(Cubreachd, CtlGetPrintsValuesAndWaitWaitsOutAState) {
+  Daemon daemon("ctl-get");
+  daemon.WriteConfig("");
+  daemon.Start();
+  ASSERT_EQ(daemon.WaitRunning()["result"]["running"], true) << daemon.Log();
+  const std::string ctl = std::string(CUBREACH_EXE) + " ctl --socket " + daemon.socket().string();
+  const auto run = [&](const std::string& args, int* code) {
+    std::string out;
+    FILE* pipe = ::popen((ctl + " " + args + " 2>&1").c_str(), "r");
+    char buffer[4096];
+    for (std::size_t n; (n = std::fread(buffer, 1, sizeof(buffer), pipe)) > 0;) out.append(buffer, n);
+    const int status = ::pclose(pipe);
+    *code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return out;
+  };
+  int code = -1;
+  const std::string state = daemon.Ask("status")["result"]["state"].get<std::string>();
+  EXPECT_EQ(run("--get /state --get /groups/0/enabled status", &code), state + "\ntrue\n");
+  EXPECT_EQ(code, 0);
+  // Waiting out the state the daemon is in ends at the timeout, with the status printed.
+  const auto started = Clock::now();
+  std::string out = run("--get /state wait --while " + state + " --timeout 0.5", &code);
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_NE(out.find(state + "\n"), std::string::npos) << out;
+  EXPECT_NE(out.find("cubreach: still " + state + " after 0.5 s"), std::string::npos) << out;
+  EXPECT_GE(Clock::now() - started, 500ms);
+  // Another state: it returns at once.
+  ASSERT_EQ(daemon.Ask("hold")["ok"], true);
+  out = run("--get /state wait --while " + state + " --timeout 30", &code);
+  EXPECT_EQ(code, 0) << out;
+  EXPECT_EQ(out, "HOLD\n");
+  // The fake backend's daemon has no activities: /activity stays null, waited for in vain.
+  out = run("--get /activity wait --while HOLD --until /activity --timeout 0.3", &code);
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_NE(out.find("null\n"), std::string::npos) << out;
+  EXPECT_NE(out.find("still HOLD, /activity unset after 0.3 s"), std::string::npos) << out;
+  out = run("--get /no/such status", &code);
+  EXPECT_EQ(code, 1) << out;
+  EXPECT_NE(out.find("--get /no/such: the reply has no such value"), std::string::npos) << out;
+  out = run("--get state status", &code);
+  EXPECT_EQ(code, 2) << out;
+  EXPECT_NE(out.find("--get state: not a JSON pointer"), std::string::npos) << out;
   ::kill(daemon.pid(), SIGTERM);
   ExpectCleanExit(daemon);
 }
