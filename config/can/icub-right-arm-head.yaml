@@ -2,10 +2,11 @@
 #
 # Encoder factors [ticks/deg], zeros [deg] and CAN addresses are those of the reference robot
 # files (robotology/robots-configuration, iCubTemplates/iCubTemplateV1_4):
-#   right_arm  <- icub_left_arm_safe.ini, joints 0-6 (CanAddresses 1 2 3 4; joint j on address
-#                 CanAddresses[j/2], axis j%2). The arm on the other side of the robot has its
-#                 own bus with the same addresses; check the signs against your robot's
-#                 icub_right_arm_safe.ini before driving a real arm.
+#   right_arm  <- icub_right_arm_safe.ini, joints 0-6 (CanAddresses 1 2 3 4; joint j on address
+#                 CanAddresses[j/2], axis j%2): its own encoder factors and zeros (this file
+#                 carried the left arm's until 2026-12-24). config/icub.yaml is the whole
+#                 robot PC's config (three buses, the left arm too); this one is a bus config
+#                 of two.
 #   head/torso <- icub_head_torso_safe.ini (CanAddresses 1 2 3 5 6, AxisMap 0 1 2 3 4 5 6 8 9 7;
 #                 user joint j on hardware axis AxisMap[j], i.e. address CanAddresses[h/2],
 #                 axis h%2; joint 9 is unused).
@@ -30,13 +31,13 @@ robot:
         groups:
           right_arm:
             joints:
-              - {name: r_shoulder_pitch, board: 1, axis: 0, encoder: -11.38, zero_deg: -180, min_deg: -95.5, max_deg: 10, max_velocity_deg_s: 100}
-              - {name: r_shoulder_roll, board: 1, axis: 1, encoder: -11.38, zero_deg: -315, min_deg: 0, max_deg: 160.8, max_velocity_deg_s: 100}
-              - {name: r_shoulder_yaw, board: 2, axis: 0, encoder: -11.38, zero_deg: 24.26, min_deg: -37, max_deg: 80, max_velocity_deg_s: 100}
-              - {name: r_elbow, board: 2, axis: 1, encoder: -11.38, zero_deg: -180, min_deg: 15, max_deg: 106, max_velocity_deg_s: 100}
-              - {name: r_wrist_prosup, board: 3, axis: 0, encoder: -706.67, zero_deg: 90, min_deg: -90, max_deg: 90, max_velocity_deg_s: 100}
-              - {name: r_wrist_pitch, board: 3, axis: 1, encoder: -978.46, zero_deg: -20, min_deg: -90, max_deg: 0, max_velocity_deg_s: 100}
-              - {name: r_wrist_yaw, board: 4, axis: 0, encoder: -978.46, zero_deg: -52, min_deg: -20, max_deg: 40, max_velocity_deg_s: 100}
+              - {name: r_shoulder_pitch, board: 1, axis: 0, encoder: 11.38, zero_deg: 180, min_deg: -95.5, max_deg: 10, max_velocity_deg_s: 100}
+              - {name: r_shoulder_roll, board: 1, axis: 1, encoder: 11.38, zero_deg: 45, min_deg: 0, max_deg: 160.8, max_velocity_deg_s: 100}
+              - {name: r_shoulder_yaw, board: 2, axis: 0, encoder: 11.38, zero_deg: 245.74, min_deg: -37, max_deg: 80, max_velocity_deg_s: 100}
+              - {name: r_elbow, board: 2, axis: 1, encoder: 11.38, zero_deg: 180, min_deg: 15, max_deg: 106, max_velocity_deg_s: 100}
+              - {name: r_wrist_prosup, board: 3, axis: 0, encoder: 706.67, zero_deg: 90, min_deg: -90, max_deg: 90, max_velocity_deg_s: 100}
+              - {name: r_wrist_pitch, board: 3, axis: 1, encoder: 978.46, zero_deg: -20, min_deg: -90, max_deg: 0, max_velocity_deg_s: 100}
+              - {name: r_wrist_yaw, board: 4, axis: 0, encoder: 978.46, zero_deg: -52, min_deg: -20, max_deg: 40, max_velocity_deg_s: 100}
       - interface: can1
         command_period_s: 0.005
         silence_periods: 3
