@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   cubreach::cli::AddReportVerb(&app);
   cubreach::cli::AddCameraVerbs(&app);
   cubreach::cli::AddCalibrateVerbs(&app);
+  cubreach::cli::AddBringupVerbs(&app);
 
   try {
     app.parse(argc, argv);

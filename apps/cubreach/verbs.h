@@ -26,7 +26,8 @@ void AddCtlVerb(CLI::App* app);         // ctl_verb.cc: ctl (client of cubreachd
 void AddCanVerbs(CLI::App* app);        // can_verbs.cc: can serve-boards, dump, discover, load
 void AddReportVerb(CLI::App* app);      // report_verb.cc: report (remake a run's plots)
 void AddCameraVerbs(CLI::App* app);     // camera_verbs.cc: camera grab, calibrate
-void AddCalibrateVerbs(CLI::App* app);  // calibrate_verbs.cc: calibrate hand-markers
+void AddCalibrateVerbs(CLI::App* app);  // calibrate_verbs.cc: calibrate eye-head, hand-markers
+void AddBringupVerbs(CLI::App* app);    // bringup_verbs.cc: bringup check
 
 /// The buses of a config (can_verbs.cc): a daemon config whose robot uses the `can` (or
 /// `replay`) backend, or a file holding the backend's options alone (`buses: [...]`).

@@ -27,3 +27,9 @@ cubreach_add_test(camera_calibrate_tests LABELS apps vision
   SOURCES camera_calibrate_test.cc
   DEPS cubreach::sim cubreach::cv_camera nlohmann_json::nlohmann_json)
 add_dependencies(camera_calibrate_tests cubreach)
+
+# `cubreach bringup check` on the in-process simulator (the CAN side through vcan:
+# tests/daemon/bringup_check_vcan_test.cc).
+cubreach_add_test(bringup_check_tests LABELS apps
+  SOURCES bringup_check_test.cc)
+add_dependencies(bringup_check_tests cubreach)

@@ -41,6 +41,18 @@ if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_sh
   set_tests_properties(daemon_sim_vcan_tests PROPERTIES LABELS "can;vcan;daemon")
 endif()
 
+# `cubreach bringup check` on the simulator's boards through vcan (user-mode Linux): every
+# step passes, a board the bus lacks and an encoder of the wrong sign fail, naming them.
+if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach)
+  cubreach_add_vcan_test(bringup_check_vcan_tests
+    SOURCES bringup_check_vcan_test.cc
+    TIMEOUT 600)
+  if(TARGET bringup_check_vcan_tests)
+    add_dependencies(bringup_check_vcan_tests cubreach)
+    set_tests_properties(bringup_check_vcan_tests PROPERTIES LABELS "can;vcan;apps")
+  endif()
+endif()
+
 # The daemon's cycle driving the `can` backend's lifecycle: a board silenced and restored
 # rejoins only on `hold`, without a set-point jump. Through vcan (user-mode Linux) and, on the
 # host and under ASan, through the in-process MemoryBus.

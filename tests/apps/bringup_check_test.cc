@@ -1,0 +1,82 @@
+// `cubreach bringup check` on the in-process simulator (config/icub-sim.yaml, the `sim`
+// backend and its own eyes): every step passes; and its colour step fails, naming the file,
+// without a colour database. The CAN side (a missing board, a wrong encoder sign) is
+// bringup_check_vcan_test.cc's, through real vcan.
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tests/support/build_paths.h"
+#include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
+
+namespace cubreach {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+// config/icub-sim.yaml with its colour database at `colors`.
+fs::path SimConfig(const fs::path& dir, const fs::path& colors) {
+  std::string text = ReadFile(fs::path(CUBREACH_SOURCE_DIR) / "config" / "icub-sim.yaml");
+  const std::string from = "colors: runs/cubreachd-sim/colors.yaml";
+  const std::size_t at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << "config/icub-sim.yaml has no '" << from << "'";
+  if (at != std::string::npos) text.replace(at, from.size(), "colors: " + colors.string());
+  // Its relative paths are the daemon's working folder's: the repository's here.
+  const std::string scenarios = "config/scenarios/";
+  const std::size_t s = text.find(scenarios);
+  EXPECT_NE(s, std::string::npos);
+  if (s != std::string::npos) {
+    text.replace(s, scenarios.size(), std::string(CUBREACH_SOURCE_DIR) + "/" + scenarios);
+  }
+  const fs::path file = dir / "icub-sim.yaml";
+  std::ofstream(file) << text;
+  return file;
+}
+
+int Check(const fs::path& config, const fs::path& log, std::string* out, std::string* err) {
+  return test_support::Run({CUBREACH_EXE, "bringup", "check", "--config", config.string()}, log,
+                           out, err, {}, 120s);
+}
+
+TEST(BringupCheckSim, EveryStepPassesOnTheSimulator) {
+  const fs::path dir = test_support::FreshTempDir("bringup-sim", "good");
+  std::string out, err;
+  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                              dir / "colours", &out, &err, {}, 180s),
+            0)
+      << out << err;
+  const int code = Check(SimConfig(dir, dir / "colors.yaml"), dir / "check", &out, &err);
+  EXPECT_EQ(code, 0) << out << err;
+  for (const char* step : {"config", "boards", "encoders", "limits", "hold", "cameras"}) {
+    EXPECT_NE(out.find(std::string("PASS  ") + step), std::string::npos) << step << "\n" << out;
+  }
+  EXPECT_NE(out.find("PASS  boards    sim opened: right_arm (7 joints), head (6 joints), torso"),
+            std::string::npos)
+      << out;
+  EXPECT_NE(out.find("PASS  colours   the ball in both eyes"), std::string::npos) << out;
+  EXPECT_NE(out.find("bring-up check passed"), std::string::npos) << out;
+}
+
+TEST(BringupCheckSim, AMissingColourDatabaseFailsTheColourStepNamingIt) {
+  const fs::path dir = test_support::FreshTempDir("bringup-sim", "no-colours");
+  std::string out, err;
+  const int code = Check(SimConfig(dir, dir / "none.yaml"), dir / "check", &out, &err);
+  EXPECT_EQ(code, 1) << out << err;
+  EXPECT_NE(out.find("PASS  hold"), std::string::npos) << out;
+  EXPECT_NE(out.find("FAIL  colours   " + (dir / "none.yaml").string()), std::string::npos) << out;
+  EXPECT_NE(err.find("bring-up check failed at 'colours'"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace cubreach
