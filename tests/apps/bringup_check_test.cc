@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/support/build_paths.h"
+#include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -20,14 +21,10 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-std::string ReadFile(const fs::path& path) {
-  std::ifstream in(path);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
-
 // config/icub-sim.yaml with its colour database at `colors`.
 fs::path SimConfig(const fs::path& dir, const fs::path& colors) {
-  std::string text = ReadFile(fs::path(CUBREACH_SOURCE_DIR) / "config" / "icub-sim.yaml");
+  std::string text =
+      test_support::ReadText(fs::path(CUBREACH_SOURCE_DIR) / "config" / "icub-sim.yaml");
   const std::string from = "colors: runs/cubreachd-sim/colors.yaml";
   const std::size_t at = text.find(from);
   EXPECT_NE(at, std::string::npos) << "config/icub-sim.yaml has no '" << from << "'";

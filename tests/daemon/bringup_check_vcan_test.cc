@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "tests/support/build_paths.h"
+#include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -41,11 +42,6 @@ bool WaitFor(std::chrono::milliseconds limit, const std::function<bool()>& done)
   return done();
 }
 
-std::string ReadFile(const fs::path& path) {
-  std::ifstream in(path);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
-
 class BringupCheck : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -60,7 +56,8 @@ class BringupCheck : public ::testing::Test {
     // The bring-up's scenario with its eyes at 15 frames a second (as in sim_vcan_test.cc: one
     // emulated CPU for everything).
     const fs::path scenario = *dir_ / "scenario.yaml";
-    std::ofstream(scenario) << ReadFile(kSource / "config/scenarios/ball-fixed-on-table.yaml")
+    std::ofstream(scenario) << test_support::ReadText(kSource /
+                                                      "config/scenarios/ball-fixed-on-table.yaml")
                             << "cameras: {width: 320, height: 240, rate_hz: 15, noise_stddev: 0}\n";
     sim_ = new test_support::Process(
         {CUBREACH_EXE, "sim", "--scenario", scenario.string(), "--can", "vcan0,vcan1",
@@ -81,7 +78,7 @@ class BringupCheck : public ::testing::Test {
   // in it replaced).
   static fs::path Config(const std::string& name,
                          const std::vector<std::pair<std::string, std::string>>& edits = {}) {
-    std::string text = ReadFile(kSource / "config" / "icub-sim-vcan.yaml");
+    std::string text = test_support::ReadText(kSource / "config" / "icub-sim-vcan.yaml");
     std::vector<std::pair<std::string, std::string>> all{
         {"{name: /cubreach-sim}", "{name: " + *ring_ + "}"}};
     all.insert(all.end(), edits.begin(), edits.end());
