@@ -11,7 +11,8 @@
 //   hold      every group that takes commands holds its measured posture in position mode for
 //             0.25 s + --hold-s: after the first 0.25 s no joint is further than
 //             --max-drift-deg from it, and no fault. Left held.
-//   cameras   the config's cameras give a pair (its size, the intrinsics and where from)
+//   cameras   the config's cameras give a pair (its size, the intrinsics and where from); real
+//             cameras (`opencv`, `files`) must have their calibration files
 //   colours   the ball (vision.objects[0]) found in both eyes; which markers are seen, reported
 //
 // Exit 0 when nothing failed, 1 at the first failure (later steps that depend on it are not
@@ -34,6 +35,7 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <yaml-cpp/yaml.h>
 
 #include "apps/common/daemon_config.h"
 #include "apps/cubreach/verbs.h"
@@ -262,8 +264,27 @@ std::optional<hal::StereoFrame> CheckCameras(const app::DaemonConfig& config,
                                         why.empty() ? std::string(hal::ToString(status)) : why));
   }
   const hal::CameraIntrinsics k = camera->intrinsics(hal::Eye::kLeft);
-  report->Pass("cameras", fmt::format("pair {} from {}: {}x{}, fx {:.1f} fy {:.1f}", frame.sequence,
-                                      from, frame.left.cols, frame.left.rows, k.fx, k.fy));
+  const std::string got = fmt::format("pair {} from {}: {}x{}, fx {:.1f} fy {:.1f}", frame.sequence,
+                                      from, frame.left.cols, frame.left.rows, k.fx, k.fy);
+  // Real cameras (`opencv`, and `files` recorded from them) need their calibration: without it
+  // the eyes get the iCub's nominal intrinsics, and triangulation is off by their error.
+  std::string calibration;
+  if (config.cameras.backend == "opencv" || config.cameras.backend == "files") {
+    const YAML::Node& options = config.cameras.options.node;
+    const auto file = [&](const char* key) {
+      return options && options.IsMap() && options[key] ? options[key].as<std::string>() : "";
+    };
+    if (file("left_calibration").empty() || file("right_calibration").empty()) {
+      report->Fail("cameras", fmt::format("{}, but not calibrated: cameras.options."
+                                          "left_calibration and right_calibration are not both "
+                                          "set, so the eyes have the iCub's nominal intrinsics; "
+                                          "calibrate them (cubreach camera calibrate, "
+                                          "docs/cameras.md)",
+                                          got));
+    }
+    calibration = fmt::format(", calibrated by {}", file("left_calibration"));
+  }
+  report->Pass("cameras", got + calibration);
   hal::StereoFrame copy = frame;
   copy.left = frame.left.clone();
   copy.right = frame.right.clone();

@@ -1,7 +1,7 @@
 // `cubreach bringup check` on the in-process simulator (config/icub-sim.yaml, the `sim`
-// backend and its own eyes): every step passes; and its colour step fails, naming the file,
-// without a colour database. The CAN side (a missing board, a wrong encoder sign) is
-// bringup_check_vcan_test.cc's, through real vcan.
+// backend and its own eyes): every step passes; its colour step fails, naming the file,
+// without a colour database; and cameras without their calibration fail. The CAN side (a missing
+// board, a wrong encoder sign) is bringup_check_vcan_test.cc's, through real vcan.
 
 #include <filesystem>
 #include <fstream>
@@ -21,8 +21,9 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-// config/icub-sim.yaml with its colour database at `colors`.
-fs::path SimConfig(const fs::path& dir, const fs::path& colors) {
+// config/icub-sim.yaml with its colour database at `colors` and, when given, `cameras` (a
+// `cameras:` block) instead of the simulator's own eyes.
+fs::path SimConfig(const fs::path& dir, const fs::path& colors, const std::string& cameras = "") {
   std::string text =
       test_support::ReadText(fs::path(CUBREACH_SOURCE_DIR) / "config" / "icub-sim.yaml");
   const std::string from = "colors: runs/cubreachd-sim/colors.yaml";
@@ -35,6 +36,12 @@ fs::path SimConfig(const fs::path& dir, const fs::path& colors) {
   EXPECT_NE(s, std::string::npos);
   if (s != std::string::npos) {
     text.replace(s, scenarios.size(), std::string(CUBREACH_SOURCE_DIR) + "/" + scenarios);
+  }
+  if (!cameras.empty()) {
+    const std::string own = "cameras:\n  backend: robot\n";
+    const std::size_t c = text.find(own);
+    EXPECT_NE(c, std::string::npos) << "config/icub-sim.yaml has no '" << own << "'";
+    if (c != std::string::npos) text.replace(c, own.size(), cameras);
   }
   const fs::path file = dir / "icub-sim.yaml";
   std::ofstream(file) << text;
@@ -73,6 +80,52 @@ TEST(BringupCheckSim, AMissingColourDatabaseFailsTheColourStepNamingIt) {
   EXPECT_NE(out.find("PASS  hold"), std::string::npos) << out;
   EXPECT_NE(out.find("FAIL  colours   " + (dir / "none.yaml").string()), std::string::npos) << out;
   EXPECT_NE(err.find("bring-up check failed at 'colours'"), std::string::npos) << err;
+}
+
+// Real cameras are the `files` backend here (pairs the simulator recorded): without their
+// calibration files the check fails at `cameras`, saying so; with the file `camera calibrate`
+// made from the simulator's chessboard it passes, and finds the ball in them.
+TEST(BringupCheckSim, CamerasWithoutTheirCalibrationFailAndWithItPass) {
+  const fs::path dir = test_support::FreshTempDir("bringup-sim", "cameras");
+  const std::string scenarios = std::string(CUBREACH_SOURCE_DIR) + "/config/scenarios/";
+  std::string out, err;
+  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                              dir / "colours", &out, &err, {}, 180s),
+            0)
+      << out << err;
+  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "sim", "--scenario", scenarios + "default.yaml",
+                               "--duration", "0.1", "--record", (dir / "pairs").string()},
+                              dir / "pairs", &out, &err, {}, 120s),
+            0)
+      << out << err;
+  ASSERT_EQ(
+      test_support::Run({CUBREACH_EXE, "sim", "--scenario", scenarios + "calibration-board.yaml",
+                         "--duration", "5.4", "--record", (dir / "board").string()},
+                        dir / "board", &out, &err, {}, 120s),
+      0)
+      << out << err;
+  ASSERT_EQ(
+      test_support::Run({CUBREACH_EXE, "camera", "calibrate", "--dir", (dir / "board").string(),
+                         "--square", "0.02", "--out", (dir / "stereo.yml").string()},
+                        dir / "calibrate", &out, &err, {}, 120s),
+      0)
+      << out << err;
+  const std::string files =
+      "cameras:\n  backend: files\n  options:\n    dir: " + (dir / "pairs").string() + "\n";
+  int code = Check(SimConfig(dir, dir / "colors.yaml", files), dir / "uncalibrated", &out, &err);
+  EXPECT_EQ(code, 1) << out << err;
+  EXPECT_NE(out.find("PASS  hold"), std::string::npos) << out;
+  EXPECT_NE(out.find("FAIL  cameras"), std::string::npos) << out;
+  EXPECT_NE(out.find("but not calibrated: cameras.options.left_calibration and right_calibration"),
+            std::string::npos)
+      << out;
+  const std::string calibrated = files + "    left_calibration: " + (dir / "stereo.yml").string() +
+                                 "\n    right_calibration: " + (dir / "stereo.yml").string() + "\n";
+  code = Check(SimConfig(dir, dir / "colors.yaml", calibrated), dir / "calibrated", &out, &err);
+  EXPECT_EQ(code, 0) << out << err;
+  EXPECT_NE(out.find("PASS  cameras   pair 1 from files: 320x240"), std::string::npos) << out;
+  EXPECT_NE(out.find(", calibrated by " + (dir / "stereo.yml").string()), std::string::npos) << out;
+  EXPECT_NE(out.find("PASS  colours   the ball in both eyes"), std::string::npos) << out;
 }
 
 }  // namespace

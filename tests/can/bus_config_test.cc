@@ -268,7 +268,9 @@ TEST(BusLoadCheck, ConfigCheckLocatesTheRefusal) {
   std::filesystem::remove(path);
 }
 
-// The example configs load, pass the load check, and use the reference's factors.
+// The example configs load, pass the load check, and use the reference's factors: the robot's
+// (icub-*.yaml) the right arm's own (icub_right_arm_safe.ini: +11.38 ticks/deg, zero 180); the
+// simulator's vcan configs the ones their virtual boards are loaded with.
 TEST(ExampleConfigs, LoadAndFit) {
   RegisterBackends();
   const std::filesystem::path dir = std::filesystem::path(CUBREACH_SOURCE_DIR) / "config" / "can";
@@ -285,8 +287,9 @@ TEST(ExampleConfigs, LoadAndFit) {
       EXPECT_LE(EstimateBusLoad(bus).share, bus.max_bus_load);
       if (bus.groups.count("right_arm") != 0) {
         const JointConfig& shoulder = bus.groups.at("right_arm").joints.at(0);
-        EXPECT_DOUBLE_EQ(shoulder.encoder, -11.38);
-        EXPECT_DOUBLE_EQ(shoulder.zero_deg, -180);
+        const bool robot_config = entry.path().filename().string().rfind("icub-", 0) == 0;
+        EXPECT_DOUBLE_EQ(shoulder.encoder, robot_config ? 11.38 : -11.38);
+        EXPECT_DOUBLE_EQ(shoulder.zero_deg, robot_config ? 180 : -180);
         EXPECT_EQ(shoulder.board, 1);
       }
       if (bus.groups.count("head") != 0) {
