@@ -47,8 +47,8 @@ if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach)
   cubreach_add_vcan_test(bringup_check_vcan_tests
     SOURCES bringup_check_vcan_test.cc
     TIMEOUT 600)
-  if(TARGET bringup_check_vcan_tests)
-    add_dependencies(bringup_check_vcan_tests cubreach)
+  add_dependencies(bringup_check_vcan_tests cubreach)
+  if(TEST bringup_check_vcan_tests)  # not registered in an AddressSanitizer build
     set_tests_properties(bringup_check_vcan_tests PROPERTIES LABELS "can;vcan;apps")
   endif()
 endif()
