@@ -336,11 +336,11 @@ World::World(const Scenario& scenario)
   }
   if (scenario_.calibration_board.enabled) {
     const CalibrationBoardConfig& board = scenario_.calibration_board;
-    m.board_entity = m.AddEntity("calibration_board", X_WorldBoard(board.poses.front()),
-                                 CalibrationBoardShapes(board), 1.0, Owner::kObject);
+    const std::vector<Shape> squares = CalibrationBoardShapes(board);
+    m.board_entity = m.AddEntity("calibration_board", X_WorldBoard(board.poses.front()), squares,
+                                 1.0, Owner::kObject);
     dBodySetKinematic(m.entities.back().body);
-    for (const Shape& s : CalibrationBoardShapes(board))
-      scene_.shapes.push_back({s, m.board_entity});
+    for (const Shape& s : squares) scene_.shapes.push_back({s, m.board_entity});
   }
   scene_.num_bodies = static_cast<int>(m.entities.size());
   m.ray = dCreateRay(nullptr, 1.0);

@@ -5,6 +5,7 @@
 cubreach_add_library(vision
   SOURCES
     blob.cc
+    camera_matrix.cc
     chessboard_calibration.cc
     color_database.cc
     color_model.cc

@@ -67,6 +67,12 @@ kinematics::IcubKinematics Kinematics(const std::string& arm, const std::string&
   return kinematics::IcubKinematics(versions, kinematics::RobotPlacement{});
 }
 
+/// Declares `--arm-version` and `--head-version` on `verb`, for Kinematics().
+void AddKinematicsVersionOptions(CLI::App* verb, std::string* arm, std::string* head) {
+  verb->add_option("--arm-version", *arm, "iKin arm and torso version")->capture_default_str();
+  verb->add_option("--head-version", *head, "iKin eye version")->capture_default_str();
+}
+
 void HandMarkers(const HandMarkersOptions& o) {
   control::BabblingDataset dataset;
   try {
@@ -287,9 +293,7 @@ void AddCalibrateVerbs(CLI::App* app) {
                 "Leave out observations further than this from the fit [px]")
       ->check(CLI::Range(0.1, 1000.0))
       ->capture_default_str();
-  h->add_option("--arm-version", markers->arm_version, "iKin arm and torso version")
-      ->capture_default_str();
-  h->add_option("--head-version", markers->head_version, "iKin eye version")->capture_default_str();
+  AddKinematicsVersionOptions(h, &markers->arm_version, &markers->head_version);
   h->callback([markers] { HandMarkers(*markers); });
 
   auto eye_head = std::make_shared<EyeHeadOptions>();
@@ -302,17 +306,11 @@ void AddCalibrateVerbs(CLI::App* app) {
                 "folder)")
       ->required()
       ->check(CLI::ExistingDirectory);
-  e->add_option("--board", eye_head->board, "Inner corners COLUMNSxROWS")->capture_default_str();
-  e->add_option("--square", eye_head->square_m, "Side of a square [m]")
-      ->check(CLI::Range(1e-4, 1.0))
-      ->capture_default_str();
+  AddChessboardOptions(e, &eye_head->board, &eye_head->square_m);
   e->add_option("--calibration", eye_head->calibration,
                 "The eyes' intrinsics (camera calibrate's file); default: the iCub's nominal ones")
       ->check(CLI::ExistingFile);
-  e->add_option("--arm-version", eye_head->arm_version, "iKin arm and torso version")
-      ->capture_default_str();
-  e->add_option("--head-version", eye_head->head_version, "iKin eye version")
-      ->capture_default_str();
+  AddKinematicsVersionOptions(e, &eye_head->arm_version, &eye_head->head_version);
   e->callback([eye_head] { EyeHead(*eye_head); });
 }
 

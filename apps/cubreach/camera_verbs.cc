@@ -235,6 +235,13 @@ vision::Chessboard ParseChessboard(const std::string& pattern, double square_m) 
   return board;
 }
 
+void AddChessboardOptions(CLI::App* verb, std::string* pattern, double* square_m) {
+  verb->add_option("--board", *pattern, "Inner corners COLUMNSxROWS")->capture_default_str();
+  verb->add_option("--square", *square_m, "Side of a square [m]")
+      ->check(CLI::Range(1e-4, 1.0))
+      ->capture_default_str();
+}
+
 void AddCameraVerbs(CLI::App* app) {
   CLI::App* camera = app->add_subcommand("camera", "Stereo cameras");
   camera->require_subcommand(1);
@@ -272,10 +279,7 @@ void AddCameraVerbs(CLI::App* app) {
   dir->excludes(shm)->excludes(config);
   shm->excludes(config);
   c->add_option("--out", cal->out, "The calibration file to write (OpenCV YAML)")->required();
-  c->add_option("--board", cal->board, "Inner corners COLUMNSxROWS")->capture_default_str();
-  c->add_option("--square", cal->square_m, "Side of a square [m]")
-      ->check(CLI::Range(1e-4, 1.0))
-      ->capture_default_str();
+  AddChessboardOptions(c, &cal->board, &cal->square_m);
   c->add_option("--views", cal->views, "Live: stop after this many kept views")
       ->check(CLI::Range(vision::StereoCalibrator::kMinViews, 1000))
       ->capture_default_str();

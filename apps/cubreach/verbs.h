@@ -42,6 +42,8 @@ std::unique_ptr<hal::StereoCamera> OpenConfiguredCameras(const std::filesystem::
 /// A chessboard from `--board COLUMNSxROWS` (inner corners) and `--square` [m]
 /// (camera_verbs.cc); ExitError 2 for a bad pattern.
 vision::Chessboard ParseChessboard(const std::string& pattern, double square_m);
+/// Declares `--board` and `--square` on `verb` (camera_verbs.cc), for ParseChessboard.
+void AddChessboardOptions(CLI::App* verb, std::string* pattern, double* square_m);
 
 /// Thrown by a verb to end the program with `code` after printing `message` on stderr.
 struct ExitError {

@@ -9,6 +9,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "kinematics/icub.h"
+#include "vision/camera_matrix.h"
 #include "vision/stereo.h"
 
 namespace cubreach::control {
@@ -173,10 +174,8 @@ EyeHeadCalibration CalibrateEyeHead(const std::vector<EyeHeadView>& views,
   out.views = static_cast<int>(both.size());
   try {
     for (std::size_t e = 0; e < 2; ++e) {
-      const cv::Mat K =
-          (cv::Mat_<double>(3, 3) << eyes[e].fx, 0, eyes[e].cx, 0, eyes[e].fy, eyes[e].cy, 0, 0, 1);
-      cv::Mat D(5, 1, CV_64F);
-      for (int i = 0; i < 5; ++i) D.at<double>(i) = eyes[e].distortion[static_cast<std::size_t>(i)];
+      const cv::Mat K = vision::CameraMatrix(eyes[e]);
+      const cv::Mat D = vision::DistortionVector(eyes[e]);
       std::vector<cv::Mat> R_link, t_link, R_board, t_board;
       for (const EyeHeadView& v : both) {
         cv::Mat rvec, tvec, R, t;
@@ -202,12 +201,9 @@ EyeHeadCalibration CalibrateEyeHead(const std::vector<EyeHeadView>& views,
   // images, so each is fitted with the other held):
   //  - the cameras' mounting, starting from the hand–eye estimate, with the encoders as read;
   //  - the eyes' zeros, with the cameras where the kinematics put them.
-  const cv::Mat K =
-      (cv::Mat_<double>(3, 3) << eyes[0].fx, 0, eyes[0].cx, 0, eyes[0].fy, eyes[0].cy, 0, 0, 1);
-  cv::Mat D(5, 1, CV_64F);
-  for (int i = 0; i < 5; ++i) D.at<double>(i) = eyes[0].distortion[static_cast<std::size_t>(i)];
   cv::Mat rvec, tvec, R;
-  cv::solvePnP(grid, both.front().corners[0], K, D, rvec, tvec);
+  cv::solvePnP(grid, both.front().corners[0], vision::CameraMatrix(eyes[0]),
+               vision::DistortionVector(eyes[0]), rvec, tvec);
   cv::Rodrigues(rvec, R);
   const Eigen::Isometry3d board_start =
       kinematics.X_RootCamera(kin::Side::kLeft, both.front().torso, both.front().head) *

@@ -4,4 +4,4 @@
 cubreach_add_library(cv_camera
   SOURCES calibration.cc calibration_file.cc files_stereo_camera.cc opencv_stereo_camera.cc
   PUBLIC_DEPS cubreach::core cubreach::rt cubreach::hal Eigen3::Eigen opencv_core fmt::fmt
-  PRIVATE_DEPS opencv_imgcodecs opencv_videoio)
+  PRIVATE_DEPS cubreach::vision opencv_imgcodecs opencv_videoio)

@@ -8,6 +8,7 @@
 #include <opencv2/core/persistence.hpp>
 
 #include "core/atomic_file.h"
+#include "vision/camera_matrix.h"
 
 namespace cubreach::cv_camera {
 
@@ -177,22 +178,13 @@ cv::FileStorage MemoryYaml() {
                                      cv::FileStorage::FORMAT_YAML);
 }
 
-cv::Mat CameraMatrix(const hal::CameraIntrinsics& k) {
-  return (cv::Mat_<double>(3, 3) << k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
-}
-
-cv::Mat Distortion(const hal::CameraIntrinsics& k) {
-  cv::Mat d(5, 1, CV_64F);
-  for (int i = 0; i < 5; ++i) d.at<double>(i) = k.distortion[static_cast<std::size_t>(i)];
-  return d;
-}
-
 }  // namespace
 
 void SaveCameraIntrinsics(const std::filesystem::path& path, const hal::CameraIntrinsics& k) {
   cv::FileStorage fs = MemoryYaml();
   fs << "image_width" << k.width << "image_height" << k.height;
-  fs << "camera_matrix" << CameraMatrix(k) << "distortion_coefficients" << Distortion(k);
+  fs << "camera_matrix" << vision::CameraMatrix(k) << "distortion_coefficients"
+     << vision::DistortionVector(k);
   files::WriteFileAtomically(path, fs.releaseAndGetString());
 }
 
@@ -211,8 +203,8 @@ void SaveStereoCalibration(const std::filesystem::path& path, const hal::CameraI
   }
   cv::FileStorage fs = MemoryYaml();
   fs << "image_width" << left.width << "image_height" << left.height;
-  fs << "M1" << CameraMatrix(left) << "D1" << Distortion(left);
-  fs << "M2" << CameraMatrix(right) << "D2" << Distortion(right);
+  fs << "M1" << vision::CameraMatrix(left) << "D1" << vision::DistortionVector(left);
+  fs << "M2" << vision::CameraMatrix(right) << "D2" << vision::DistortionVector(right);
   fs << "R" << R << "T" << T << "rms_px" << notes.rms_px << "views" << notes.views;
   files::WriteFileAtomically(path, fs.releaseAndGetString());
 }
