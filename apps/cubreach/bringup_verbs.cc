@@ -14,18 +14,32 @@
 //   cameras   the config's cameras give a pair (its size, the intrinsics and where from); real
 //             cameras (`opencv`, `files`) must have their calibration files
 //   colours   the ball (vision.objects[0]) found in both eyes; which markers are seen, reported
+//   jog       with --jog: each joint named, one at a time, moved --jog-deg and back at
+//             --jog-speed, slowly, in position mode, the others held. The encoder must follow
+//             the command and no other joint move; what the operator should see is printed
+//             (the hand's motion, the eyes' turn, from the kinematics), and the eyes check it:
+//             the markers' image motion against the motion the kinematics predicts, and against
+//             the opposite one (a joint that reads right but turns the wrong way: a wrong
+//             encoder sign with a zero that makes the reading plausible). --ask waits for the
+//             operator's y/n at each joint.
 //
 // Exit 0 when nothing failed, 1 at the first failure (later steps that depend on it are not
 // run), 2 for a bad command line.
 
+#include <poll.h>
 #include <pthread.h>
 #include <sched.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <array>
+#include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <future>
 #include <memory>
 #include <numbers>
 #include <optional>
@@ -39,7 +53,11 @@
 
 #include "apps/common/daemon_config.h"
 #include "apps/cubreach/verbs.h"
+#include "apps/cubreachd/activities.h"
+#include "control/feature_model.h"
+#include "control/gaze/stereo_rig.h"
 #include "hal/backend_registry.h"
+#include "kinematics/frames.h"
 #include "vision/color_database.h"
 #include "vision/pipeline.h"
 
@@ -53,7 +71,15 @@ struct BringupOptions {
   double hold_s{1.0};
   double max_drift_deg{0.5};
   double camera_timeout_s{5.0};
+  std::vector<std::string> jog;  ///< joints to move one at a time; "all": every one held
+  double jog_deg{5.0};
+  double jog_speed_deg_s{2.0};
+  bool ask{false};  ///< wait for the operator's y/n after each jog
 };
+
+double Rad(double deg) {
+  return deg * std::numbers::pi / 180.0;
+}
 
 double Deg(double rad) {
   return rad * 180.0 / std::numbers::pi;
@@ -146,10 +172,118 @@ void CheckLimits(const app::DaemonConfig& config, hal::Robot& robot, Report* rep
                                      config.limits.position_margin_deg, caps));
 }
 
-void CheckHold(const app::DaemonConfig& config, const BringupOptions& o, hal::Robot& robot,
-               Report* report) {
-  std::vector<hal::JointGroup*> held;
-  std::vector<hal::JointState> start;
+// A fault that clears at the next reads (this process held up past a board's silence bound)
+// is counted; one that lasts 50 ms is real.
+class FaultGrace {
+ public:
+  /// This cycle's first fault ("" for none); true once one has lasted 50 ms.
+  bool Lasting(const std::string& fault) {
+    const auto now = std::chrono::steady_clock::now();
+    if (fault.empty()) {
+      faulted_ = false;
+      return false;
+    }
+    if (!faulted_) {
+      faulted_ = true;
+      since_ = now;
+      ++passing_;
+      return false;
+    }
+    return now - since_ > std::chrono::milliseconds(50);
+  }
+  /// "; N passing faults (this process held up)", or "" for none.
+  std::string Note() const {
+    if (passing_ == 0) return "";
+    return fmt::format("; {} passing fault{} (this process held up)", passing_,
+                       passing_ == 1 ? "" : "s");
+  }
+
+ private:
+  bool faulted_{false};
+  std::chrono::steady_clock::time_point since_{};
+  int passing_{0};
+};
+
+// The groups that take commands, held in position mode as cubreachd's loop holds them: every
+// cycle their set-points written, the robot stepped, a period slept, every group read. A jog
+// moves one joint's target.
+class HoldLoop {
+ public:
+  HoldLoop(hal::Robot& robot, double period_s) : robot_(robot), period_s_(period_s) {}
+
+  void Add(hal::JointGroup* group, const hal::JointState& posture) {
+    groups_.push_back(group);
+    targets_.push_back(posture);
+    readings_.push_back(posture);
+  }
+  std::size_t size() const { return groups_.size(); }
+  hal::JointGroup& group(std::size_t g) const { return *groups_[g]; }
+  /// What group `g` is held at.
+  hal::JointState& target(std::size_t g) { return targets_[g]; }
+  /// Group `g` as read in the last cycle.
+  const hal::JointState& reading(std::size_t g) const { return readings_[g]; }
+  const FaultGrace& grace() const { return grace_; }
+
+  /// One cycle; the first joint fault read ("" for none).
+  std::string Cycle() {
+    for (std::size_t g = 0; g < groups_.size(); ++g) {
+      (void)groups_[g]->WritePositions(targets_[g].position);
+    }
+    robot_.Step(static_cast<std::int64_t>(period_s_ * 1e9));
+    std::this_thread::sleep_for(std::chrono::duration<double>(period_s_));
+    std::string fault;
+    for (std::size_t g = 0; g < groups_.size(); ++g) {
+      groups_[g]->Read(&readings_[g]);
+      for (std::size_t j = 0; j < readings_[g].faults.size() && fault.empty(); ++j) {
+        if (readings_[g].faults[j] != hal::kNoFault) {
+          fault = fmt::format("{} {}: {}", groups_[g]->name(), groups_[g]->joint_names()[j],
+                              hal::DescribeFaults(readings_[g].faults[j]));
+        }
+      }
+    }
+    return fault;
+  }
+  /// Cycle(), failing `step` on a fault that has lasted 50 ms.
+  void CycleOrFail(const std::string& step, Report* report) {
+    const std::string fault = Cycle();
+    if (grace_.Lasting(fault)) report->Fail(step, fault + " (for 50 ms)");
+  }
+  /// Runs `work` on another thread while cycling, and returns its result: the boards must keep
+  /// hearing from the robot PC, and a pause of the reads longer than their silence bound would
+  /// read as a silent board.
+  /// A step that fails meanwhile sets abandoned() and waits for `work` to end.
+  template <class Work>
+  auto CycleWhile(Work&& work, const std::string& step, Report* report) {
+    // The work at normal priority: a thread inherits the loop's SCHED_FIFO, and on one CPU a
+    // busy one of the same priority would keep the loop from running.
+    auto done = std::async(std::launch::async, [&work] {
+      sched_param normal{};
+      (void)pthread_setschedparam(pthread_self(), SCHED_OTHER, &normal);
+      return work();
+    });
+    try {
+      while (done.wait_for(std::chrono::seconds(0)) != std::future_status::ready) {
+        CycleOrFail(step, report);
+      }
+    } catch (...) {
+      abandoned_ = true;
+      done.wait();
+      throw;
+    }
+    return done.get();
+  }
+  const std::atomic<bool>& abandoned() const { return abandoned_; }
+
+ private:
+  hal::Robot& robot_;
+  double period_s_;
+  std::vector<hal::JointGroup*> groups_;
+  std::vector<hal::JointState> targets_, readings_;
+  FaultGrace grace_;
+  std::atomic<bool> abandoned_{false};
+};
+
+void CheckHold(const BringupOptions& o, hal::Robot& robot, HoldLoop* loop, Report* report) {
   for (hal::JointGroup* group : Groups(robot)) {
     if (!group->SupportsMode(hal::ControlMode::kPosition)) continue;  // a locked torso
     hal::Status status = group->Enable();
@@ -169,10 +303,8 @@ void CheckHold(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
       report->Fail("hold",
                    fmt::format("{} refused position mode at its measured posture", group->name()));
     }
-    held.push_back(group);
-    start.push_back(state);
+    loop->Add(group, state);
   }
-  const auto period = std::chrono::duration<double>(config.loop.period_s);
   // An arm idle until now may be sagging when the hold begins: the drift counts from a quarter
   // of a second on, once the boards have taken it.
   const auto begin = std::chrono::steady_clock::now();
@@ -180,82 +312,62 @@ void CheckHold(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
   const auto end = settled + std::chrono::duration<double>(o.hold_s);
   double drift = 0.0;
   std::string worst;
-  // A fault that clears at the next reads (this process held up past a board's silence bound)
-  // is counted; one that lasts 50 ms fails.
-  int passing_faults = 0;
-  bool faulted = false;
-  auto faulted_since = std::chrono::steady_clock::now();
   while (std::chrono::steady_clock::now() < end) {
-    for (std::size_t g = 0; g < held.size(); ++g) {
-      (void)held[g]->WritePositions(start[g].position);  // as a loop would, every cycle
-    }
-    robot.Step(static_cast<std::int64_t>(config.loop.period_s * 1e9));
-    std::this_thread::sleep_for(period);
-    std::string fault;
-    for (std::size_t g = 0; g < held.size(); ++g) {
-      const hal::JointState now = ReadGroup(*held[g]);
+    loop->CycleOrFail("hold", report);
+    if (std::chrono::steady_clock::now() <= settled) continue;
+    for (std::size_t g = 0; g < loop->size(); ++g) {
+      const hal::JointState& now = loop->reading(g);
       for (std::size_t j = 0; j < now.position.size(); ++j) {
-        if (now.faults[j] != hal::kNoFault && fault.empty()) {
-          fault = fmt::format("{} {}: {}", held[g]->name(), held[g]->joint_names()[j],
-                              hal::DescribeFaults(now.faults[j]));
-        }
-        const double d = std::abs(Deg(now.position[j] - start[g].position[j]));
-        if (std::chrono::steady_clock::now() > settled && d > drift) {
+        const double d = std::abs(Deg(now.position[j] - loop->target(g).position[j]));
+        if (d > drift) {
           drift = d;
-          worst = held[g]->joint_names()[j];
+          worst = loop->group(g).joint_names()[j];
         }
       }
-    }
-    const auto now = std::chrono::steady_clock::now();
-    if (fault.empty()) {
-      faulted = false;
-    } else if (!faulted) {
-      faulted = true;
-      faulted_since = now;
-      ++passing_faults;
-    } else if (now - faulted_since > std::chrono::milliseconds(50)) {
-      report->Fail("hold", fault + " (for 50 ms)");
     }
   }
   if (drift > o.max_drift_deg) {
     report->Fail("hold", fmt::format("{} moved {:.2f} deg while held (bound {} deg)", worst, drift,
                                      o.max_drift_deg));
   }
-  report->Pass(
-      "hold",
-      fmt::format("{} groups held {} s in position mode, the arm moved at most "
-                  "{:.2f} deg{}{}; left held",
-                  held.size(), o.hold_s, drift, worst.empty() ? "" : fmt::format(" ({})", worst),
-                  passing_faults == 0
-                      ? ""
-                      : fmt::format("; {} passing fault{} (this process held up)", passing_faults,
-                                    passing_faults == 1 ? "" : "s")));
+  report->Pass("hold",
+               fmt::format("{} groups held {} s in position mode, the arm moved at most "
+                           "{:.2f} deg{}{}; left held",
+                           loop->size(), o.hold_s, drift,
+                           worst.empty() ? "" : fmt::format(" ({})", worst), loop->grace().Note()));
 }
 
-// The pair, or none (the step says why).
-std::optional<hal::StereoFrame> CheckCameras(const app::DaemonConfig& config,
-                                             const BringupOptions& o, hal::Robot& robot,
-                                             Report* report) {
+// The eyes, kept open for the jog: the config's cameras (or the robot backend's own), their
+// first pair.
+struct Eyes {
   std::unique_ptr<hal::StereoCamera> own;
-  hal::StereoCamera* camera = nullptr;
+  hal::StereoCamera* camera{nullptr};
+  hal::StereoFrame frame;
+};
+
+// The eyes with a first pair, or none (the step says why).
+std::optional<Eyes> CheckCameras(const app::DaemonConfig& config, const BringupOptions& o,
+                                 hal::Robot& robot, Report* report) {
+  Eyes eyes;
   std::string from = config.cameras.backend;
   if (config.cameras.backend == app::kRobotCameras) {
-    camera = robot.cameras();
+    eyes.camera = robot.cameras();
     from = fmt::format("the {} backend's own", config.robot.backend);
-    if (camera == nullptr) {
+    if (eyes.camera == nullptr) {
       report->Skip("cameras", fmt::format("the {} backend has no cameras and the config names none",
                                           config.robot.backend));
       return std::nullopt;
     }
   } else {
     try {
-      own = hal::Cameras().Create(config.cameras);
+      eyes.own = hal::Cameras().Create(config.cameras);
     } catch (const std::exception& e) {
       report->Fail("cameras", e.what());
     }
-    camera = own.get();
+    eyes.camera = eyes.own.get();
   }
-  hal::StereoFrame frame;
+  hal::StereoCamera* camera = eyes.camera;
+  hal::StereoFrame& frame = eyes.frame;
   const hal::Status status =
       camera->Grab(&frame, static_cast<std::int64_t>(o.camera_timeout_s * 1e9));
   if (status != hal::Status::kOk) {
@@ -285,16 +397,17 @@ std::optional<hal::StereoFrame> CheckCameras(const app::DaemonConfig& config,
     calibration = fmt::format(", calibrated by {}", file("left_calibration"));
   }
   report->Pass("cameras", got + calibration);
-  hal::StereoFrame copy = frame;
-  copy.left = frame.left.clone();
-  copy.right = frame.right.clone();
-  return copy;
+  frame.left = frame.left.clone();  // the camera's buffers are reused by the next grab
+  frame.right = frame.right.clone();
+  return eyes;
 }
 
-void CheckColours(const app::DaemonConfig& config, const hal::StereoFrame& frame, Report* report) {
+// The vision pipeline of the config's colours and objects (for the jog), or none.
+std::unique_ptr<vision::Pipeline> CheckColours(const app::DaemonConfig& config,
+                                               const hal::StereoFrame& frame, Report* report) {
   if (config.vision.colors.empty() || config.vision.objects.empty()) {
     report->Skip("colours", "no vision.colors or vision.objects in the config");
-    return;
+    return nullptr;
   }
   vision::ColorDatabase db;
   try {
@@ -343,6 +456,346 @@ void CheckColours(const app::DaemonConfig& config, const hal::StereoFrame& frame
                                           : fmt::format(" (not: {}; turn the hand to the eyes "
                                                         "to check them)",
                                                         fmt::join(unseen, ", "))));
+  return pipeline;
+}
+
+// --- jog: one joint at a time ------------------------------------------------------------------
+
+// The robot's posture as the kinematics takes it, from the held groups' readings (or targets).
+// A torso without a group stands at controller.torso_deg; a missing head or arm at zero.
+struct Posture {
+  kinematics::TorsoAngles torso{};
+  kinematics::HeadAngles head{};
+  std::array<kinematics::ArmAngles, 2> arms{};  ///< kinematics::Side order: left, right
+};
+
+std::optional<kinematics::Side> ArmSide(const std::string& group) {
+  if (group == "left_arm") return kinematics::Side::kLeft;
+  if (group == "right_arm") return kinematics::Side::kRight;
+  return std::nullopt;
+}
+
+Posture PostureOf(const app::DaemonConfig& config, const HoldLoop& loop,
+                  const std::vector<hal::JointState>& states) {
+  Posture p;
+  for (std::size_t i = 0; i < 3; ++i) p.torso[i] = Rad(config.controller.torso_deg[i]);
+  const auto copy = [](const hal::JointState& s, auto* to) {
+    for (std::size_t j = 0; j < std::min(to->size(), s.position.size()); ++j) {
+      (*to)[j] = s.position[j];
+    }
+  };
+  for (std::size_t g = 0; g < loop.size(); ++g) {
+    const std::string name = loop.group(g).name();
+    if (name == "torso") copy(states[g], &p.torso);
+    if (name == "head") copy(states[g], &p.head);
+    if (const auto side = ArmSide(name)) copy(states[g], &p.arms[static_cast<std::size_t>(*side)]);
+  }
+  return p;
+}
+
+// What the operator should see when the robot goes from `before` to `after`, in the world
+// frame (x forward, y to the robot's left, z up): each hand's motion, each eye's turn.
+std::string ExpectedMotion(const kinematics::IcubKinematics& kin, const Posture& before,
+                           const Posture& after) {
+  std::vector<std::string> parts;
+  const auto axes = [](const Eigen::Vector3d& d, const char* plus[3], const char* minus[3]) {
+    std::vector<std::string> words;
+    for (int i = 0; i < 3; ++i) {
+      if (std::abs(d[i]) >= 0.002) {
+        words.push_back(
+            fmt::format("{:.1f} cm {}", std::abs(d[i]) * 100, d[i] > 0 ? plus[i] : minus[i]));
+      }
+    }
+    return words;
+  };
+  static const char* kPlus[3] = {"forward", "to the robot's left", "up"};
+  static const char* kMinus[3] = {"back", "to the robot's right", "down"};
+  for (const kinematics::Side side : {kinematics::Side::kRight, kinematics::Side::kLeft}) {
+    const std::size_t s = static_cast<std::size_t>(side);
+    const Eigen::Vector3d d = kin.X_WorldHand(side, after.torso, after.arms[s]).translation() -
+                              kin.X_WorldHand(side, before.torso, before.arms[s]).translation();
+    const std::vector<std::string> words = axes(d, kPlus, kMinus);
+    if (!words.empty()) {
+      parts.push_back(fmt::format("the {} hand {}",
+                                  side == kinematics::Side::kRight ? "right" : "left",
+                                  fmt::join(words, ", ")));
+    }
+  }
+  for (const kinematics::Side side : {kinematics::Side::kLeft, kinematics::Side::kRight}) {
+    const Eigen::Vector3d a = kin.X_WorldCamera(side, before.torso, before.head).linear().col(2);
+    const Eigen::Vector3d b = kin.X_WorldCamera(side, after.torso, after.head).linear().col(2);
+    const double left = Deg(std::atan2(b.y(), b.x()) - std::atan2(a.y(), a.x()));
+    const double up =
+        Deg(std::asin(std::clamp(b.z(), -1.0, 1.0)) - std::asin(std::clamp(a.z(), -1.0, 1.0)));
+    std::vector<std::string> words;
+    if (std::abs(left) >= 0.5)
+      words.push_back(fmt::format("{:.1f} deg {}", std::abs(left), left > 0 ? "left" : "right"));
+    if (std::abs(up) >= 0.5)
+      words.push_back(fmt::format("{:.1f} deg {}", std::abs(up), up > 0 ? "up" : "down"));
+    if (!words.empty()) {
+      parts.push_back(fmt::format("the {} eye turns {}",
+                                  side == kinematics::Side::kLeft ? "left" : "right",
+                                  fmt::join(words, " and ")));
+    }
+  }
+  if (parts.empty()) return "no hand or eye moves more than 2 mm or 0.5 deg";
+  return fmt::format("{}", fmt::join(parts, "; "));
+}
+
+// The hand markers' pixels in a fresh pair: [marker][eye], none where not found.
+using MarkerPixels =
+    std::array<std::array<std::optional<Eigen::Vector2d>, 2>, control::kNumMarkers>;
+
+// What the eyes make of a jog: the markers' image motion against the motion the kinematics
+// predicts and against the opposite one.
+struct EyesVerdict {
+  enum class Kind { kNone, kTooSmall, kAgree, kOpposite } kind{Kind::kNone};
+  std::string text;
+};
+
+// Watches the hand's markers (config.vision.objects[1..5], controller.hand_markers_m on the
+// arm controller.arm_side names) before and after each jog.
+class MarkerWatch {
+ public:
+  MarkerWatch(const app::DaemonConfig& config, Eyes* eyes, vision::Pipeline* pipeline)
+      : eyes_(eyes), pipeline_(pipeline), intrinsics_(eyes->camera->intrinsics(hal::Eye::kLeft)) {
+    for (const auto& m : config.controller.hand_markers_m) {
+      markers_.emplace_back(m[0], m[1], m[2]);
+    }
+    side_ = config.controller.arm_side;
+    usable_ = config.vision.objects.size() > control::kNumMarkers &&
+              markers_.size() >= control::kNumMarkers;
+  }
+  bool usable() const { return usable_; }
+
+  // A pair newer than the last one, so taken after the call (it runs while the loop holds).
+  MarkerPixels See() {
+    MarkerPixels px{};
+    for (int fresh = 0; fresh < 2; ++fresh) {  // the first may have been waiting in the camera
+      if (eyes_->camera->Grab(&eyes_->frame, 2'000'000'000) != hal::Status::kOk) return px;
+    }
+    std::array<vision::EyeDetections, 2> seen;
+    pipeline_->Detect(eyes_->frame.left, &seen[0]);
+    pipeline_->Detect(eyes_->frame.right, &seen[1]);
+    for (std::size_t m = 0; m < control::kNumMarkers; ++m) {
+      for (std::size_t e = 0; e < 2; ++e) {
+        const vision::Detection& d = seen[e].objects[m + 1];
+        if (d.found) px[m][e] = Eigen::Vector2d(d.u_px, d.v_px);
+      }
+    }
+    return px;
+  }
+
+  EyesVerdict Judge(const kinematics::IcubKinematics& kin, const Posture& before,
+                    const Posture& after, const Posture& opposite, const MarkerPixels& seen_before,
+                    const MarkerPixels& seen_after) const {
+    double to_predicted = 0.0, to_opposite = 0.0, separation = 0.0;
+    int n = 0;
+    for (std::size_t m = 0; m < control::kNumMarkers; ++m) {
+      for (int e = 0; e < 2; ++e) {
+        const auto& a = seen_before[m][static_cast<std::size_t>(e)];
+        const auto& b = seen_after[m][static_cast<std::size_t>(e)];
+        Eigen::Vector2d p0, p1, p2;
+        if (!a || !b || !Project(kin, before, m, e, &p0) || !Project(kin, after, m, e, &p1) ||
+            !Project(kin, opposite, m, e, &p2)) {
+          continue;
+        }
+        const Eigen::Vector2d moved = *b - *a;
+        to_predicted += (moved - (p1 - p0)).squaredNorm();
+        to_opposite += (moved - (p2 - p0)).squaredNorm();
+        separation += (p1 - p2).squaredNorm();
+        ++n;
+      }
+    }
+    if (n == 0) return {EyesVerdict::Kind::kNone, "the eyes saw no marker both before and after"};
+    const auto rms = [n](double sum) { return std::sqrt(sum / n); };
+    const std::string figures = fmt::format(
+        "{} marker images: {:.1f} px from the predicted motion, {:.1f} px from the opposite", n,
+        rms(to_predicted), rms(to_opposite));
+    if (rms(separation) < 3.0) {
+      return {
+          EyesVerdict::Kind::kTooSmall,
+          fmt::format("too small a motion for the eyes to tell ({}; the two differ by {:.1f} px)",
+                      figures, rms(separation))};
+    }
+    if (to_predicted < to_opposite)
+      return {EyesVerdict::Kind::kAgree, "the eyes agree (" + figures + ")"};
+    return {EyesVerdict::Kind::kOpposite, "the eyes saw it move the other way (" + figures + ")"};
+  }
+
+ private:
+  bool Project(const kinematics::IcubKinematics& kin, const Posture& p, std::size_t marker, int eye,
+               Eigen::Vector2d* uv) const {
+    const control::StereoRig rig = control::StereoRig::FromHead(kin, p.torso, p.head, intrinsics_);
+    const Eigen::Vector3d p_Root =
+        kin.X_RootHand(side_, p.torso, p.arms[static_cast<std::size_t>(side_)]) * markers_[marker];
+    return rig.Project(p_Root, eye, uv);
+  }
+
+  Eyes* eyes_;
+  vision::Pipeline* pipeline_;
+  hal::CameraIntrinsics intrinsics_;
+  std::vector<Eigen::Vector3d> markers_;
+  kinematics::Side side_{kinematics::Side::kRight};
+  bool usable_{false};
+};
+
+// A line from stdin; "(no answer)" at its end, or once `abandon` is set (the step failed).
+std::string ReadAnswer(const std::atomic<bool>& abandon) {
+  std::string line;
+  while (!abandon) {
+    pollfd in{STDIN_FILENO, POLLIN, 0};
+    const int ready = ::poll(&in, 1, 100);
+    if (ready < 0 && errno != EINTR) break;
+    if (ready <= 0) continue;
+    char c = 0;
+    if (::read(STDIN_FILENO, &c, 1) != 1) break;  // the end of the input
+    if (c == '\n') return line;
+    line.push_back(c);
+  }
+  return line.empty() ? "(no answer)" : line;
+}
+
+// Moves joint `j` of held group `g` towards `goal` [rad] at `speed` [rad/s], then holds it
+// there for `dwell`.
+void Ramp(HoldLoop* loop, std::size_t g, std::size_t j, double goal, double speed,
+          std::chrono::duration<double> dwell, Report* report) {
+  const double from = loop->target(g).position[j];
+  const auto begin = std::chrono::steady_clock::now();
+  const double duration_s = std::abs(goal - from) / speed;
+  while (true) {
+    const double t =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+    const double f = duration_s > 0.0 ? std::min(1.0, t / duration_s) : 1.0;
+    loop->target(g).position[j] = from + f * (goal - from);
+    loop->CycleOrFail("jog", report);
+    if (f >= 1.0) break;
+  }
+  const auto end = std::chrono::steady_clock::now() + dwell;
+  while (std::chrono::steady_clock::now() < end) loop->CycleOrFail("jog", report);
+}
+
+// The joints --jog names, as (group, joint) of the held groups, in the order named ("all":
+// every held joint, group by group).
+std::vector<std::pair<std::size_t, std::size_t>> JointsToJog(const std::vector<std::string>& names,
+                                                             const HoldLoop& loop, Report* report) {
+  std::vector<std::pair<std::size_t, std::size_t>> joints;
+  std::vector<std::string> known;
+  for (std::size_t g = 0; g < loop.size(); ++g) {
+    const auto joint_names = loop.group(g).joint_names();
+    for (std::size_t j = 0; j < joint_names.size(); ++j) known.push_back(joint_names[j]);
+  }
+  for (const std::string& name : names) {
+    bool found = false;
+    for (std::size_t g = 0; g < loop.size(); ++g) {
+      const auto joint_names = loop.group(g).joint_names();
+      for (std::size_t j = 0; j < joint_names.size(); ++j) {
+        if (name == "all" || joint_names[j] == name) {
+          joints.emplace_back(g, j);
+          found = true;
+        }
+      }
+    }
+    if (!found) {
+      report->Fail("jog", fmt::format("no held joint '{}' (the held joints: {})", name,
+                                      fmt::join(known, ", ")));
+    }
+  }
+  return joints;
+}
+
+void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Robot& robot,
+               HoldLoop* loop, MarkerWatch* watch, Report* report) {
+  const kinematics::IcubKinematics kin = daemon::KinematicsOf(robot);
+  for (const auto& [g, j] : JointsToJog(o.jog, *loop, report)) {
+    hal::JointGroup& group = loop->group(g);
+    const std::string name = group.joint_names()[j];
+    const hal::JointLimits limits = group.limits()[j];
+    const double margin = Rad(config.limits.position_margin_deg);
+    double cap = limits.max_velocity * config.limits.velocity_fraction;
+    if (config.limits.max_velocity_deg_s > 0.0)
+      cap = std::min(cap, Rad(config.limits.max_velocity_deg_s));
+    const double speed = std::min(Rad(o.jog_speed_deg_s), cap);
+    const double start = loop->target(g).position[j];
+    // Away from the nearer limit, inside the limiter's margin.
+    double delta = Rad(o.jog_deg);
+    if (start + delta > limits.max_position - margin) delta = -delta;
+    if (start + delta < limits.min_position + margin ||
+        start + delta > limits.max_position - margin) {
+      report->Fail("jog", fmt::format("{} at {:.1f} deg has no room for {} deg inside its limits "
+                                      "[{:.1f}, {:.1f}] less {} deg",
+                                      name, Deg(start), o.jog_deg, Deg(limits.min_position),
+                                      Deg(limits.max_position), config.limits.position_margin_deg));
+    }
+    std::vector<hal::JointState> held(loop->size());
+    for (std::size_t k = 0; k < loop->size(); ++k) held[k] = loop->target(k);
+    const Posture before = PostureOf(config, *loop, held);
+    MarkerPixels seen_before{};
+    if (watch != nullptr)
+      seen_before = loop->CycleWhile([&] { return watch->See(); }, "jog", report);
+
+    Ramp(loop, g, j, start + delta, speed, std::chrono::milliseconds(500), report);
+    const double moved = loop->reading(g).position[j] - start;
+    std::string others;
+    double worst_other = 0.0;
+    for (std::size_t k = 0; k < loop->size(); ++k) {
+      for (std::size_t i = 0; i < loop->reading(k).position.size(); ++i) {
+        if (k == g && i == j) continue;
+        const double d = std::abs(Deg(loop->reading(k).position[i] - loop->target(k).position[i]));
+        if (d > worst_other) {
+          worst_other = d;
+          others = loop->group(k).joint_names()[i];
+        }
+      }
+    }
+    std::vector<hal::JointState> read(loop->size());
+    for (std::size_t k = 0; k < loop->size(); ++k) read[k] = loop->target(k);
+    read[g].position[j] = start + moved;
+    const Posture after = PostureOf(config, *loop, read);
+    read[g].position[j] = start - moved;  // what the robot did if the reading's sign is wrong
+    const Posture opposite = PostureOf(config, *loop, read);
+    const std::string expected = ExpectedMotion(kin, before, after);
+    EyesVerdict eyes{EyesVerdict::Kind::kNone, "no eyes check (no cameras, colours or markers)"};
+    if (watch != nullptr) {
+      const MarkerPixels seen_after = loop->CycleWhile([&] { return watch->See(); }, "jog", report);
+      eyes = watch->Judge(kin, before, after, opposite, seen_before, seen_after);
+    }
+    std::string answer;
+    if (o.ask) {
+      fmt::print("        {} {:+.1f} deg: {}. Is that what it did? [y/n] ", name, Deg(moved),
+                 expected);
+      std::fflush(stdout);
+      answer = loop->CycleWhile([&] { return ReadAnswer(loop->abandoned()); }, "jog", report);
+    }
+    Ramp(loop, g, j, start, speed, std::chrono::milliseconds(300), report);
+
+    const std::string what =
+        fmt::format("{} {:+.1f} deg at {:.1f} deg/s", name, Deg(delta), Deg(speed));
+    const double follow_tolerance = std::max(Rad(0.5), 0.2 * std::abs(delta));
+    if (std::abs(moved - delta) > follow_tolerance) {
+      report->Fail("jog", fmt::format("{}: the encoder read {:+.2f} deg (a brake, a stop, a board "
+                                      "not in position mode, or the wrong axis?)",
+                                      what, Deg(moved)));
+    }
+    if (worst_other > std::max(1.0, o.max_drift_deg)) {
+      report->Fail("jog",
+                   fmt::format("{}: {} moved {:.2f} deg too (the wrong axis, or a coupling?)", what,
+                               others, worst_other));
+    }
+    if (eyes.kind == EyesVerdict::Kind::kOpposite) {
+      report->Fail("jog", fmt::format("{}: the encoder read {:+.2f} deg, but {}: a wrong encoder "
+                                      "sign, with a zero that makes the reading look right?",
+                                      what, Deg(moved), eyes.text));
+    }
+    if (o.ask && answer.rfind('y', 0) != 0 && answer.rfind('Y', 0) != 0) {
+      report->Fail("jog",
+                   fmt::format("{}: the operator answered '{}' to: {}", what, answer, expected));
+    }
+    report->Pass("jog", fmt::format("{}: read {:+.2f} deg, the others still (at most {:.2f} deg); "
+                                    "expected: {}; {}{}",
+                                    what, Deg(moved), worst_other, expected, eyes.text,
+                                    o.ask ? "; the operator confirmed" : ""));
+  }
 }
 
 void BringupCheck(const BringupOptions& o) {
@@ -383,13 +836,28 @@ void BringupCheck(const BringupOptions& o) {
   ReadUntilFresh(*robot, config.loop.period_s, std::chrono::seconds(1));
   CheckEncoders(*robot, &report);
   CheckLimits(config, *robot, &report);
-  CheckHold(config, o, *robot, &report);
-  if (const std::optional<hal::StereoFrame> frame = CheckCameras(config, o, *robot, &report)) {
-    CheckColours(config, *frame, &report);
+  HoldLoop loop(*robot, config.loop.period_s);
+  CheckHold(o, *robot, &loop, &report);
+  // From here on the loop holds the groups while each step works beside it.
+  std::optional<Eyes> eyes =
+      loop.CycleWhile([&] { return CheckCameras(config, o, *robot, &report); }, "cameras", &report);
+  std::unique_ptr<vision::Pipeline> pipeline;
+  if (eyes) {
+    pipeline = loop.CycleWhile([&] { return CheckColours(config, eyes->frame, &report); },
+                               "colours", &report);
   } else {
     report.Skip("colours", "no pair");
   }
-  fmt::print("bring-up check passed (docs/bring-up.md: the joints' directions need a person)\n");
+  if (o.jog.empty()) {
+    report.Skip("jog", "no --jog: nothing moved (the joints' directions, docs/bring-up.md)");
+  } else {
+    std::optional<MarkerWatch> watch;
+    if (eyes && pipeline) watch.emplace(config, &*eyes, pipeline.get());
+    if (watch && !watch->usable()) watch.reset();
+    CheckJogs(config, o, *robot, &loop, watch ? &*watch : nullptr, &report);
+  }
+  fmt::print("bring-up check passed{}\n",
+             o.jog.empty() ? " (the joints' directions: --jog all, docs/bring-up.md)" : "");
 }
 
 }  // namespace
@@ -401,7 +869,8 @@ void AddBringupVerbs(CLI::App* app) {
   CLI::App* check = bringup->add_subcommand(
       "check",
       "The checklist's automatic steps, one PASS/FAIL line each: config, boards, encoders, "
-      "limits, hold, cameras, colours (cubreachd must not be running)");
+      "limits, hold, cameras, colours, and with --jog the joints' directions (cubreachd must not "
+      "be running)");
   check->add_option("--config", options->config, "The daemon config (cubreachd's)")
       ->required()
       ->check(CLI::ExistingFile);
@@ -421,6 +890,19 @@ void AddBringupVerbs(CLI::App* app) {
   check->add_option("--camera-timeout", options->camera_timeout_s, "Wait this long for a pair [s]")
       ->check(CLI::Range(0.0, 600.0))
       ->capture_default_str();
+  check
+      ->add_option("--jog", options->jog,
+                   "Move these joints one at a time, slowly, and back (comma-separated names, "
+                   "or all): the encoder must follow, and the eyes check the direction")
+      ->delimiter(',');
+  check->add_option("--jog-deg", options->jog_deg, "How far each jog goes [deg]")
+      ->check(CLI::Range(0.5, 20.0))
+      ->capture_default_str();
+  check->add_option("--jog-speed", options->jog_speed_deg_s, "How fast it goes [deg/s]")
+      ->check(CLI::Range(0.1, 20.0))
+      ->capture_default_str();
+  check->add_flag("--ask", options->ask,
+                  "After each jog, wait for the operator's y/n: did the robot do what is printed?");
   check->callback([options] { BringupCheck(*options); });
 }
 

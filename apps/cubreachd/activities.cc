@@ -30,14 +30,6 @@ hal::JointGroup* RequiredGroup(hal::Robot& robot, std::string_view name) {
   return group;
 }
 
-// The simulator knows its robot's placement and versions; other backends are the iCub's.
-kinematics::IcubKinematics KinematicsOf(hal::Robot& robot) {
-  if (auto* sim_robot = dynamic_cast<sim::SimRobot*>(&robot)) {
-    return sim_robot->simulation().kinematics();
-  }
-  return kinematics::IcubKinematics{};
-}
-
 // The model is only valid where it was babbled: head pose, held wrist yaw, torso, markers.
 control::ControllerConfig ControllerConfigFor(const app::DaemonConfig& config,
                                               const control::ForwardModel* model) {
@@ -91,6 +83,14 @@ control::DatasetHeader DatasetHeaderFor(const app::DaemonConfig& config, const h
 }
 
 }  // namespace
+
+// The simulator knows its robot's placement and versions; other backends are the iCub's.
+kinematics::IcubKinematics KinematicsOf(hal::Robot& robot) {
+  if (auto* sim_robot = dynamic_cast<sim::SimRobot*>(&robot)) {
+    return sim_robot->simulation().kinematics();
+  }
+  return kinematics::IcubKinematics{};
+}
 
 const char* ToString(ActivityEnd end) {
   switch (end) {

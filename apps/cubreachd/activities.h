@@ -32,6 +32,7 @@
 #include "control/controller.h"
 #include "control/gaze/hand_gaze.h"
 #include "hal/robot.h"
+#include "kinematics/frames.h"
 #include "rt/event_log.h"
 #include "rt/loop.h"
 #include "rt/triple_buffer.h"
@@ -101,6 +102,10 @@ class ActivityRunner {
   /// arm's and the head's commands through the daemon cycle's limiters (one per group).
   virtual void Retune(const control::ControllerTunables& tunables) = 0;
 };
+
+/// The kinematics of `robot`: the simulator's own placement and versions for the `sim`
+/// backend, the iCub's (IcubKinematics{}) for every other.
+kinematics::IcubKinematics KinematicsOf(hal::Robot& robot);
 
 /// The real activities: controller, model, babbling dataset, training and vision thread on a
 /// robot's arm, head and cameras. Not copyable.

@@ -1,5 +1,6 @@
 // `cubreach bringup check` on the in-process simulator (config/icub-sim.yaml, the `sim`
-// backend and its own eyes): every step passes; its colour step fails, naming the file,
+// backend and its own eyes): every step passes, jogs included, and the operator's answers
+// count; its colour step fails, naming the file,
 // without a colour database; and cameras without their calibration fail. The CAN side (a missing
 // board, a wrong encoder sign) is bringup_check_vcan_test.cc's, through real vcan.
 
@@ -48,9 +49,18 @@ fs::path SimConfig(const fs::path& dir, const fs::path& colors, const std::strin
   return file;
 }
 
-int Check(const fs::path& config, const fs::path& log, std::string* out, std::string* err) {
-  return test_support::Run({CUBREACH_EXE, "bringup", "check", "--config", config.string()}, log,
-                           out, err, {}, 120s);
+int Check(const fs::path& config, const fs::path& log, std::string* out, std::string* err,
+          const std::vector<std::string>& more = {}) {
+  std::vector<std::string> argv{CUBREACH_EXE, "bringup", "check", "--config", config.string()};
+  argv.insert(argv.end(), more.begin(), more.end());
+  return test_support::Run(argv, log, out, err, {}, 120s);
+}
+
+// The PASS line of the jog of `joint`, or "" (a failure) when there is none.
+std::string JogLine(const std::string& out, const std::string& joint) {
+  const std::size_t at = out.find("PASS  jog       " + joint + " ");
+  EXPECT_NE(at, std::string::npos) << joint << "\n" << out;
+  return at == std::string::npos ? "" : out.substr(at, out.find('\n', at) - at);
 }
 
 TEST(BringupCheckSim, EveryStepPassesOnTheSimulator) {
@@ -60,16 +70,59 @@ TEST(BringupCheckSim, EveryStepPassesOnTheSimulator) {
                               dir / "colours", &out, &err, {}, 180s),
             0)
       << out << err;
-  const int code = Check(SimConfig(dir, dir / "colors.yaml"), dir / "check", &out, &err);
+  const fs::path config = SimConfig(dir, dir / "colors.yaml");
+  const int code = Check(config, dir / "check", &out, &err, {"--jog", "r_elbow,eyes_tilt"});
   EXPECT_EQ(code, 0) << out << err;
   for (const char* step : {"config", "boards", "encoders", "limits", "hold", "cameras"}) {
     EXPECT_NE(out.find(std::string("PASS  ") + step), std::string::npos) << step << "\n" << out;
   }
+  // Each joint out and back at 2 deg/s; the encoder follows; the hand and the eyes as the
+  // kinematics say, and the markers' images with them.
+  const std::string elbow = JogLine(out, "r_elbow");
+  EXPECT_NE(elbow.find("r_elbow +5.0 deg at 2.0 deg/s: read +5.0"), std::string::npos) << elbow;
+  EXPECT_NE(elbow.find("expected: the right hand "), std::string::npos) << elbow;
+  EXPECT_NE(elbow.find("the eyes agree ("), std::string::npos) << elbow;
+  const std::string tilt = JogLine(out, "eyes_tilt");
+  EXPECT_NE(tilt.find("the left eye turns "), std::string::npos) << tilt;
+  EXPECT_NE(tilt.find(" deg up"), std::string::npos) << tilt;
+  EXPECT_NE(tilt.find("the eyes agree ("), std::string::npos) << tilt;
   EXPECT_NE(out.find("PASS  boards    sim opened: right_arm (7 joints), head (6 joints), torso"),
             std::string::npos)
       << out;
   EXPECT_NE(out.find("PASS  colours   the ball in both eyes"), std::string::npos) << out;
   EXPECT_NE(out.find("bring-up check passed"), std::string::npos) << out;
+}
+
+// With --ask the operator answers each jog on stdin: yes passes, anything else fails, naming
+// the answer and what was expected; a locked or unknown joint fails before anything moves.
+TEST(BringupCheckSim, TheOperatorsAnswerToEachJogCounts) {
+  const fs::path dir = test_support::FreshTempDir("bringup-sim", "ask");
+  std::string out, err;
+  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                              dir / "colours", &out, &err, {}, 180s),
+            0)
+      << out << err;
+  const fs::path config = SimConfig(dir, dir / "colors.yaml");
+  const int code = test_support::Run(
+      {"/bin/sh", "-c",
+       "printf 'y\\nno\\n' | \"$0\" bringup check --config \"$1\" --hold-s 0.2 --jog-deg 2 --ask "
+       "--jog r_wrist_pitch,neck_pitch",
+       CUBREACH_EXE, config.string()},
+      dir / "ask", &out, &err, {}, 120s);
+  EXPECT_EQ(code, 1) << out << err;
+  EXPECT_NE(JogLine(out, "r_wrist_pitch").find("; the operator confirmed"), std::string::npos);
+  EXPECT_NE(out.find("FAIL  jog       neck_pitch +2.0 deg at 2.0 deg/s: the operator answered "
+                     "'no' to: the left eye turns "),
+            std::string::npos)
+      << out;
+  EXPECT_NE(out.find("neck_pitch +2.0 deg: the left eye turns"), std::string::npos)
+      << "no question asked:\n"
+      << out;
+  EXPECT_EQ(Check(config, dir / "locked", &out, &err, {"--jog", "torso_yaw"}), 1) << out << err;
+  EXPECT_NE(out.find("FAIL  jog       no held joint 'torso_yaw' (the held joints: "
+                     "r_shoulder_pitch, "),
+            std::string::npos)
+      << out;
 }
 
 TEST(BringupCheckSim, AMissingColourDatabaseFailsTheColourStepNamingIt) {

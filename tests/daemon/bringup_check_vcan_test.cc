@@ -99,14 +99,15 @@ class BringupCheck : public ::testing::Test {
     int code{-1};
     std::string out, err;
   };
-  static Result Check(const fs::path& config) {
+  static Result Check(const fs::path& config, const std::vector<std::string>& more = {}) {
     Result r;
-    r.code = test_support::Run(
-        // SCHED_FIFO below the boards' 70, as the daemon's loop in sim_vcan_test.cc (the guest's
-        // root may): one emulated CPU runs the simulator, its renderer and the check.
-        {CUBREACH_EXE, "bringup", "check", "--config", config.string(), "--camera-timeout", "20",
-         "--rt-priority", "60"},
-        *dir_ / config.stem(), &r.out, &r.err, {}, 180s);
+    // SCHED_FIFO below the boards' 70, as the daemon's loop in sim_vcan_test.cc (the guest's
+    // root may): one emulated CPU runs the simulator, its renderer and the check.
+    std::vector<std::string> argv{CUBREACH_EXE, "bringup",       "check",
+                                  "--config",   config.string(), "--camera-timeout",
+                                  "20",         "--rt-priority", "60"};
+    argv.insert(argv.end(), more.begin(), more.end());
+    r.code = test_support::Run(argv, *dir_ / config.stem(), &r.out, &r.err, {}, 180s);
     std::printf("%s", r.out.c_str());
     return r;
   }
@@ -120,10 +121,16 @@ std::string* BringupCheck::ring_ = nullptr;
 test_support::Process* BringupCheck::sim_ = nullptr;
 
 TEST_F(BringupCheck, EveryStepPassesOnTheSimulatorsBoardsAndEyes) {
-  const Result r = Check(Config("good"));
+  const Result r = Check(Config("good"), {"--jog", "r_elbow,neck_yaw"});
   EXPECT_EQ(r.code, 0) << r.out << r.err;
   for (const char* step : {"config", "boards", "encoders", "limits", "hold", "cameras"}) {
     EXPECT_NE(r.out.find(std::string("PASS  ") + step), std::string::npos) << step << "\n" << r.out;
+  }
+  for (const char* joint : {"r_elbow", "neck_yaw"}) {
+    const std::size_t at = r.out.find(std::string("PASS  jog       ") + joint + " +5.0 deg");
+    ASSERT_NE(at, std::string::npos) << joint << "\n" << r.out;
+    const std::string line = r.out.substr(at, r.out.find('\n', at) - at);
+    EXPECT_NE(line.find("the eyes agree"), std::string::npos) << line;
   }
   EXPECT_NE(r.out.find("PASS  colours   the ball in both eyes"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("right_arm 7 joints, head 6 joints"), std::string::npos) << r.out;
@@ -153,6 +160,27 @@ TEST_F(BringupCheck, AnEncoderWithTheWrongSignFailsNamingItBeforeAnythingMoves) 
   EXPECT_NE(r.out.find("r_elbow reads"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("(a wrong encoder sign or zero?)"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("hold"), std::string::npos) << "the arm was driven:\n" << r.out;
+}
+
+// The elbow with the other sign and a zero that keeps its reading inside its limits: reading =
+// ticks / encoder - zero, so +11.38 with zero -10 reads 190 deg minus the angle that -11.38 with
+// zero -180 reads (the scenario starts it at 95 deg). Encoders and hold pass; the jog turns the
+// elbow the other way than it reads, and the eyes see the hand go there. Held this way, the
+// elbow moved 1.2 deg in the hold (0.1 deg with the right sign; not looked into): the hold's
+// bound is not this test's subject.
+TEST_F(BringupCheck, AJointThatReadsRightButTurnsTheWrongWayFailsItsJogByTheEyes) {
+  const Result r = Check(
+      Config("wrong-way", {{"{name: r_elbow, board: 2, axis: 1, encoder: -11.38, zero_deg: -180,",
+                            "{name: r_elbow, board: 2, axis: 1, encoder: 11.38, zero_deg: -10,"}}),
+      {"--jog", "r_elbow", "--max-drift-deg", "3"});
+  EXPECT_EQ(r.code, 1) << r.out << r.err;
+  EXPECT_NE(r.out.find("PASS  encoders"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("PASS  hold"), std::string::npos) << r.out;
+  // +5 or -5 deg: away from the nearer limit of where the elbow reads.
+  EXPECT_NE(r.out.find("FAIL  jog       r_elbow "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(" deg at 2.0 deg/s: the encoder read "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("the eyes saw it move the other way"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("a wrong encoder sign"), std::string::npos) << r.out;
 }
 
 }  // namespace
