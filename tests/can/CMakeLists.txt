@@ -19,7 +19,7 @@ set(CUBREACH_NO_TEST_RAN "\\[==========\\] 0 tests from")
 # registered (its logic is covered by the executable's Memory/* variants, see below).
 set(CUBREACH_VCAN_RUNNER ${PROJECT_SOURCE_DIR}/tests/vcan/run-in-uml.sh)
 function(cubreach_add_vcan_test name)
-  cmake_parse_arguments(ARG "" "FILTER;HOST_ONLY_FILTER;TIMEOUT" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "FILTER;HOST_ONLY_FILTER;TIMEOUT;IFACES" "SOURCES;DEPS" ${ARGN})
   if(NOT ARG_FILTER)
     set(ARG_FILTER "*")
   endif()
@@ -39,8 +39,12 @@ function(cubreach_add_vcan_test name)
     endif()
     set(host_only --host-only-args "--gtest_filter=${ARG_HOST_ONLY_FILTER}")
   endif()
+  set(ifaces "")
+  if(ARG_IFACES)  # the runner's default: vcan0 vcan1
+    set(ifaces --ifaces "${ARG_IFACES}")
+  endif()
   add_test(NAME ${name}
-           COMMAND ${CUBREACH_VCAN_RUNNER} --timeout ${ARG_TIMEOUT} ${host_only} --
+           COMMAND ${CUBREACH_VCAN_RUNNER} --timeout ${ARG_TIMEOUT} ${host_only} ${ifaces} --
                    $<TARGET_FILE:${name}> --gtest_color=no --gtest_filter=${ARG_FILTER})
   math(EXPR ctest_timeout "${ARG_TIMEOUT} + 15")
   # Alone: the guest has one CPU, and beside another heavy test (ctest -j2) it stalls for

@@ -41,6 +41,20 @@ if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_sh
   set_tests_properties(daemon_sim_vcan_tests PROPERTIES LABELS "can;vcan;daemon")
 endif()
 
+# config/icub.yaml, the robot PC's config, on the simulator's boards of the same file through
+# vcan0..vcan2 (user-mode Linux): babble, train and reach.
+if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_shm_camera)
+  cubreach_add_vcan_test(daemon_icub_config_vcan_tests
+    SOURCES icub_config_vcan_test.cc
+    DEPS cubreachd_core
+    IFACES "vcan0 vcan1 vcan2"
+    TIMEOUT 1200)
+  add_dependencies(daemon_icub_config_vcan_tests cubreachd cubreach)
+  if(TEST daemon_icub_config_vcan_tests)  # not registered in an AddressSanitizer build
+    set_tests_properties(daemon_icub_config_vcan_tests PROPERTIES LABELS "can;vcan;daemon")
+  endif()
+endif()
+
 # `cubreach bringup check` on the simulator's boards through vcan (user-mode Linux): every
 # step passes, a board the bus lacks and an encoder of the wrong sign fail, naming them.
 if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach)

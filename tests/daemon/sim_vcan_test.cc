@@ -27,10 +27,9 @@
 #include <opencv2/core.hpp>
 
 #include "apps/common/daemon_config.h"
-#include "apps/cubreachd/control_socket.h"
-#include "control/dataset.h"
 #include "drivers/shm_camera/shm_stereo_camera.h"
 #include "rt/clock.h"
+#include "tests/daemon/operator_session.h"
 #include "tests/support/build_paths.h"
 #include "tests/support/plot_files.h"
 #include "tests/support/process.h"
@@ -58,22 +57,6 @@ TEST(SimVcanConfig, LoadsAndServesTheBoardsOfTheSimulatorsDefaultBuses) {
       << "config/icub-sim-vcan.yaml and config/can/vcan-right-arm-head.yaml have other buses";
 }
 
-// Patient: no reply time is claimed here. In the guest the socket's thread runs at normal
-// priority on one CPU beside the SCHED_FIFO loop and the simulator, and a loaded host once held a
-// reply past 2 s.
-json Ask(const fs::path& socket, const std::string& command, int timeout_ms = 10000) {
-  return json::parse(SendRequest(socket, R"({"id":1,"command":")" + command + R"("})", timeout_ms));
-}
-
-bool WaitFor(std::chrono::milliseconds limit, const std::function<bool()>& done) {
-  const auto deadline = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (done()) return true;
-    std::this_thread::sleep_for(50ms);
-  }
-  return done();
-}
-
 TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) {
   // Each line as it is printed: a test the harness stops at its time limit keeps its story.
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
@@ -82,29 +65,23 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   const std::string shm = "/cubreach-simvcan-" + std::to_string(::getpid());
   const fs::path config = dir / "cubreachd.yaml";
   {
-    // The loop at SCHED_FIFO (the guest's root may): user-mode Linux runs every process of
-    // the test on one CPU, with the simulator's physics and rendering beside the daemon.
-    std::string text = test_support::ReadText(kSource / "config" / "icub-sim-vcan.yaml");
-    const std::string normal = "realtime:\n  priority: 0\n";
-    ASSERT_NE(text.find(normal), std::string::npos);
-    text.replace(text.find(normal), normal.size(), "realtime:\n  priority: 60\n");
-    // The loop's timing is bench/daemon's subject (as in sim_activities_process_test.cc):
-    // while babbling, user-mode Linux overruns 5 ms cycles in streaks.
-    const std::string safety = "\nsafety:\n";
-    ASSERT_NE(text.find(safety), std::string::npos);
-    text.replace(text.find(safety), safety.size(), "\nsafety:\n  overrun_streak: 100\n");
-    // A short babble: a small model (the in-process simulator test's recipe).
-    const std::string model = "\nmodel:\n";
-    ASSERT_NE(text.find(model), std::string::npos);
-    text.replace(text.find(model), model.size(),
-                 "\nmodel:\n  training: {epochs: 8, max_rules: 6, radius: 0.5}\n");
-    // The test's own ring and files.
-    const std::string ring = "{name: /cubreach-sim}";
-    ASSERT_NE(text.find(ring), std::string::npos);
-    text.replace(text.find(ring), ring.size(), "{name: " + shm + "}");
-    for (std::size_t at; (at = text.find("runs/sim-vcan/")) != std::string::npos;) {
-      text.replace(at, std::string("runs/sim-vcan/").size(), dir.string() + "/");
-    }
+    const std::string text = ReplacedEverywhere(
+        Edited(test_support::ReadText(kSource / "config" / "icub-sim-vcan.yaml"),
+               {// The loop at SCHED_FIFO (the guest's root may): user-mode Linux runs every
+                // process of the test on one CPU, with the simulator's physics and rendering
+                // beside the daemon.
+                {"realtime:\n  priority: 0\n", "realtime:\n  priority: 60\n"},
+                // The loop's timing is bench/daemon's subject (as in
+                // sim_activities_process_test.cc): while babbling, user-mode Linux overruns 5 ms
+                // cycles in streaks.
+                {"\nsafety:\n", "\nsafety:\n  overrun_streak: 100\n"},
+                // A short babble: a small model (the in-process simulator test's recipe).
+                {"\nmodel:\n", "\nmodel:\n  training: {epochs: 8, max_rules: 6, radius: 0.5}\n"},
+                // The test's own ring and files.
+                {"{name: /cubreach-sim}", "{name: " + shm + "}"}},
+               "config/icub-sim-vcan.yaml"),
+        "runs/sim-vcan/", dir.string() + "/");
+    ASSERT_FALSE(HasFailure());
     std::ofstream out(config);
     out << text << "\ncontrol:\n  socket: " << socket.string()
         << "\nrecording:\n  dir: " << (dir / "recordings").string() << "\n";
@@ -141,21 +118,9 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       << sim.out();
   EXPECT_NE(sim.out().find("serving boards 1 2 3 5 6 (head, torso) on vcan1"), std::string::npos)
       << sim.out();
-  // The operator's hands: the ball aside for the babbling (SIGUSR1), back for the reaching
-  // (SIGUSR2). True when the simulator says it moved the ball.
-  const auto move_ball = [&](int signal, const std::string& said) {
-    const auto count = [&] {
-      std::size_t n = 0;
-      const std::string out = sim.out();
-      for (std::size_t at = out.find(said); at != std::string::npos; at = out.find(said, at + 1))
-        ++n;
-      return n;
-    };
-    const std::size_t before = count();
-    sim.Signal(signal);
-    return WaitFor(10s, [&] { return count() > before; });
-  };
-  ASSERT_TRUE(move_ball(SIGUSR1, "ball aside: ")) << sim.out() << sim.err();
+  // The operator's hands: the ball aside for the babbling, back for the reaching.
+  OperatorSession session(socket, &sim);
+  ASSERT_TRUE(session.MoveBall(SIGUSR1, "ball aside: ")) << sim.out() << sim.err();
 
   // The simulator's pairs, through the `shm` backend's camera.
   shm_camera::ShmCameraOptions camera_options;
@@ -196,28 +161,15 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   }
 
   test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
-  json status;
-  // Its start locks its memory (mlockall): in the guest, on a host busy with two compilers,
-  // the first cycle came only after more than a minute once.
-  const bool ready = WaitFor(180s, [&] {
-    try {
-      status = Ask(socket, "status")["result"];
-    } catch (const std::exception&) {
-      return false;  // not listening yet
-    }
-    if (status["groups"].size() != 3) return false;
-    for (const json& g : status["groups"]) {
-      if (!g["enabled"].get<bool>()) return false;
-    }
-    return true;
-  });
-  ASSERT_TRUE(ready) << status.dump() << "\n" << daemon.err() << "\n" << sim.err();
+  ASSERT_TRUE(session.WaitUntilEnabled(3, 180s)) << session.status().dump() << "\n"
+                                                 << daemon.err() << "\n"
+                                                 << sim.err();
 
   // `cubreach ctl hold`, until the daemon takes it: the daemon starts only once every board
   // has broadcast (CanRobot::WaitForBoards), but under user-mode Linux on a loaded machine a
   // board can still look silent for a cycle or two; hold leaves FAULT only once its cause has
   // gone.
-  const auto hold = [&] {
+  {
     std::string out, err;
     int code = -1;
     for (int attempt = 0; attempt < 20 && code != 0; ++attempt) {
@@ -225,33 +177,12 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
       code = test_support::Run({CUBREACH_EXE, "ctl", "--socket", socket.string(), "hold"},
                                dir / "hold", &out, &err, {}, 30s);
     }
-    EXPECT_EQ(code, 0) << out << err;
+    ASSERT_EQ(code, 0) << out << err;
     EXPECT_NE(out.find("\"state\": \"HOLD\""), std::string::npos) << out;
-    return code == 0;
-  };
-  // After a stall fault, the arm is held again straight through the socket: a `cubreach ctl`
-  // process takes seconds to start in the guest, and babbling or reaching loses them each time.
-  const auto hold_again = [&] {
-    json reply;
-    const bool held = WaitFor(10s, [&] {
-      reply = Ask(socket, "hold");
-      return reply["ok"].get<bool>();
-    });
-    EXPECT_TRUE(held) << reply.dump();
-    return held;
-  };
-  // Held, and still held half a second later. A stall fault (below) in between is counted and
-  // the arm held again.
-  int stall_faults = 0;
-  for (int attempt = 0; attempt < 6; ++attempt) {
-    ASSERT_TRUE(attempt == 0 ? hold() : hold_again());
-    std::this_thread::sleep_for(500ms);
-    status = Ask(socket, "status")["result"];
-    if (status["state"] != "FAULT") break;
-    ++stall_faults;
-    std::printf("fault while holding: %s\n", status["fault"].dump().c_str());
   }
-  EXPECT_EQ(status["state"], "HOLD") << status.dump();
+  // Held, and still held half a second later (a stall fault in between: held again).
+  ASSERT_TRUE(session.HoldSteadily()) << session.status().dump();
+  json status = session.status();
   EXPECT_TRUE(status["fault"].is_null()) << status.dump();
   for (const json& g : status["groups"]) {
     EXPECT_TRUE(g["enabled"].get<bool>()) << g.dump();
@@ -260,29 +191,23 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   }
 
   // Tracking: the daemon's vision thread reads the ring; the frames' stamps are on the robot
-  // PC's clock, so their age is small; the gaze moves the head through the boards. The whole
-  // guest can stall for 100 ms and more when the host is loaded (CI ran this beside the demo):
-  // the boards then look silent and the daemon faults, as it should. Such a fault before the
-  // kill is counted, printed, and the track started again from HOLD (at most 5 times).
+  // PC's clock, so their age is small; the gaze moves the head through the boards. A stall
+  // fault meanwhile is counted, and the track started again from HOLD (at most 5 times).
   bool tracked = false;
   for (int attempt = 0; attempt < 6 && !tracked; ++attempt) {
     if (attempt > 0) {
-      ++stall_faults;
-      std::printf("fault before the kill, attempt %d: %s\n", attempt,
-                  status["fault"].dump().c_str());
-      ASSERT_TRUE(hold_again());
+      ASSERT_TRUE(session.FaultThenHold("tracking"));
     }
-    const json track = Ask(socket, "track");
+    const json track = session.Ask("track");
     if (!track["ok"].get<bool>()) {  // faulted again between hold and track
-      status = Ask(socket, "status")["result"];
-      ASSERT_EQ(status["state"], "FAULT") << track.dump() << status.dump();
+      ASSERT_EQ(session.Status()["state"], "FAULT") << track.dump() << session.status().dump();
       continue;
     }
     EXPECT_EQ(track["result"]["state"], "TRACKING");
     bool faulted = false;
     tracked = WaitFor(20s,
                       [&] {
-                        status = Ask(socket, "status")["result"];
+                        status = session.Status();
                         faulted = status["state"] == "FAULT";
                         return faulted || status["activity"]["frames"].get<int>() >= 10;
                       }) &&
@@ -297,166 +222,40 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   EXPECT_LT(status["activity"]["vision_age_s"].get<double>(), 0.5) << status.dump();
   EXPECT_GE(status["activity"]["vision_age_s"].get<double>(), 0.0) << status.dump();
 
-  // Babble, train and reach through the boards, as an operator would on the robot. A stall
-  // fault on the way (above) is counted, the arm held again and the activity asked again.
-  const auto fault_then_hold = [&](const std::string& during) {
-    ++stall_faults;
-    std::printf("fault while %s: %s\n", during.c_str(), status["fault"].dump().c_str());
-    return hold_again();
-  };
-  // Asks `command` and waits up to `limit` for the daemon to leave `running`; false (the
-  // fault counted and the arm held) on a fault.
-  const auto run = [&](const std::string& command, const std::string& running,
-                       std::chrono::seconds limit) {
-    const json reply = json::parse(SendRequest(socket, command, 5000));
-    status = Ask(socket, "status")["result"];
-    if (!reply["ok"].get<bool>()) {
-      EXPECT_EQ(status["state"], "FAULT") << "refused: " << reply.dump() << status.dump();
-      if (status["state"] == "FAULT") (void)fault_then_hold(running);
-      return false;
-    }
-    WaitFor(limit, [&] {
-      status = Ask(socket, "status")["result"];
-      return status["state"] != running;
-    });
-    if (status["state"] == "FAULT") {
-      (void)fault_then_hold(running);
-      return false;
-    }
-    return true;
-  };
-  ASSERT_TRUE(hold());
-  constexpr int kPoses = 100;
-  const auto babble_started = std::chrono::steady_clock::now();
-  int poses = 0;
-  for (int attempt = 0; attempt < 12 && poses < kPoses * 9 / 10; ++attempt) {
-    (void)run(R"({"id":2,"command":"babble","poses":)" + std::to_string(kPoses - poses) + "}",
-              "BABBLING", std::chrono::seconds(3 * kPoses));
-    EXPECT_NE(status["state"], "BABBLING") << "babbling " << kPoses << " poses took too long";
-    // The last captures reach the file within the main thread's next round.
-    WaitFor(5s, [&] {
-      status = Ask(socket, "status")["result"];
-      return status["activity"]["dataset"]["captures_written"] ==
-             status["activity"]["dataset"]["babbling"]["captures"];
-    });
-    poses = status["activity"]["dataset"]["poses"];
-  }
-  const double babble_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - babble_started).count();
-  std::printf("babbled %d poses through the boards in %.0f s\n", poses, babble_s);
-  ASSERT_GE(poses, kPoses * 9 / 10) << status.dump() << daemon.err();
-  EXPECT_EQ(control::LoadBabblingDataset(dir / "babble.dat").num_poses(), poses);
-
-  bool trained = false;
-  for (int attempt = 0; attempt < 3 && !trained; ++attempt) {
-    trained = run(R"({"id":3,"command":"train"})", "TRAINING", 300s);
-  }
-  ASSERT_TRUE(trained) << status.dump() << daemon.err();
-  ASSERT_EQ(status["state"], "READY") << status.dump() << daemon.err();
+  // Babble, train and reach through the boards, as an operator would on the robot.
+  BabbleTrainAndReach(session, config, dir / "babble.dat", 100, daemon);
+  if (HasFatalFailure()) return;
   ASSERT_TRUE(fs::exists(dir / "model.json"));
-  std::printf("trained: held-out RMSE %.2f px\n",
-              status["activity"]["model"]["worst_check_rmse_px"].get<double>());
-
-  // Track the ball, then reach it, until a reach arrives (at most three: each one's frames
-  // adapt the model online). With the palm located from the other markers for training, the
-  // first one did, here and on the in-process simulator.
-  // Waits (30 s at most, a FAULT ends it) for the track to centre and triangulate the ball.
-  const auto centred_while_tracking = [&] {
-    return WaitFor(30s,
-                   [&] {
-                     status = Ask(socket, "status")["result"];
-                     return status["state"] == "FAULT" || (status["activity"]["phase"] == "done" &&
-                                                           status["activity"]["ball"].is_object());
-                   }) &&
-           status["state"] == "TRACKING";
-  };
-  const auto track = [&] {
-    for (int attempt = 0; attempt < 4; ++attempt) {
-      if (Ask(socket, "track")["ok"].get<bool>() && centred_while_tracking()) return true;
-      status = Ask(socket, "status")["result"];
-      if (status["state"] != "FAULT") break;
-      if (!fault_then_hold("tracking")) break;
-    }
-    return false;
-  };
-  // The ball back once `track` has taken the arm from the last babbling pose to the servo's
-  // start (the centre of the babbling box, clear of the ball's place); the gaze searches
-  // meanwhile, and finds it in the track() below.
-  app::RegisterBackends();
-  const app::DaemonConfig loaded = app::LoadDaemonConfig(config);
-  ASSERT_EQ(loaded.controller.arm_box_min_deg.size(), 6u);
-  const auto at_box_centre = [&] {
-    status = Ask(socket, "status")["result"];
-    if (!status["activity"]["arm_deg"].is_array()) return false;
-    for (std::size_t j = 0; j < 6; ++j) {
-      const double centre =
-          0.5 * (loaded.controller.arm_box_min_deg[j] + loaded.controller.arm_box_max_deg[j]);
-      if (std::abs(status["activity"]["arm_deg"][j].get<double>() - centre) > 1.0) return false;
-    }
-    return true;
-  };
-  bool clear = false;
-  for (int attempt = 0; attempt < 4 && !clear; ++attempt) {
-    clear = Ask(socket, "track")["ok"].get<bool>() && WaitFor(30s, at_box_centre);
-    if (!clear && status["state"] == "FAULT" && !fault_then_hold("tracking")) break;
-  }
-  ASSERT_TRUE(clear) << status.dump() << daemon.err();
-  ASSERT_TRUE(move_ball(SIGUSR2, "ball back: ")) << sim.out() << sim.err();
-  // That track goes on and finds the ball (a stall fault meanwhile: track() again below).
-  const bool centred = centred_while_tracking();
-  if (!centred && status["state"] == "FAULT") (void)fault_then_hold("tracking");
-
-  std::string how;
-  int reaches = 0;
-  for (int attempt = 0; attempt < 6 && reaches < 3 && how != "succeeded"; ++attempt) {
-    if (attempt > 0 || !centred) {
-      ASSERT_TRUE(track()) << status.dump() << daemon.err() << sim.out();
-    }
-    if (!run(R"({"id":4,"command":"reach"})", "REACHING", 60s)) continue;  // a stall fault
-    ++reaches;
-    ASSERT_EQ(status["state"], "HOLD") << status.dump();
-    how = status["activity"]["last_reach"];
-    std::printf("reach %d %s (%s): error %.2f px after %.2f s, %d servo steps\n", reaches,
-                how.c_str(), status["activity"]["servo"]["status"].get<std::string>().c_str(),
-                status["activity"]["servo"]["error_px"].get<double>(),
-                status["activity"]["servo"]["elapsed_s"].get<double>(),
-                status["activity"]["servo"]["steps"].get<int>());
-  }
-  EXPECT_EQ(how, "succeeded") << status.dump();
-  RecordProperty("reaches_to_success", std::to_string(reaches));
 
   // Kill the world in the middle of a reach: its boards fall silent. The fault's own time
   // (its cycle's wake-up, CLOCK_MONOTONIC in the same kernel) against the kill's is the
   // daemon's reaction; the first status that shows it adds the test's round trips.
   bool reaching = false;
   for (int attempt = 0; attempt < 4 && !reaching; ++attempt) {
-    ASSERT_TRUE(track()) << status.dump() << daemon.err();
-    ASSERT_TRUE(Ask(socket, "reach")["ok"].get<bool>());
+    ASSERT_TRUE(session.Track()) << session.status().dump() << daemon.err();
+    ASSERT_TRUE(session.Ask("reach")["ok"].get<bool>());
     reaching =
         WaitFor(10s,
                 [&] {
-                  status = Ask(socket, "status")["result"];
+                  status = session.Status();
                   return status["state"] != "REACHING" || status["activity"]["phase"] == "servoing";
                 }) &&
         status["state"] == "REACHING";
     if (!reaching && status["state"] == "FAULT") {
-      ASSERT_TRUE(fault_then_hold("reaching"));
+      ASSERT_TRUE(session.FaultThenHold("reaching"));
     }
   }
   ASSERT_TRUE(reaching) << status.dump();
-  std::printf("stall faults before the kill: %d\n", stall_faults);
-  RecordProperty("stall_faults_before_kill", std::to_string(stall_faults));
-  // Each is retried above, a bounded number of times per step; all together, more than this
-  // many is no passing stall but a daemon or a guest that cannot keep its boards heard.
-  constexpr int kStallFaultBudget = 8;
-  EXPECT_LE(stall_faults, kStallFaultBudget) << "stall faults before the kill";
+  std::printf("stall faults before the kill: %d\n", session.stall_faults());
+  RecordProperty("stall_faults_before_kill", std::to_string(session.stall_faults()));
+  EXPECT_LE(session.stall_faults(), kStallFaultBudget) << "stall faults before the kill";
   const std::uint64_t cycle_before = status["cycle"];
   const std::int64_t killed_ns = rt::MonotonicNanos();
   sim.Signal(SIGKILL);
   std::int64_t seen_ns = 0;
   int polls = 0;
   while (rt::MonotonicNanos() - killed_ns < 2'000'000'000) {
-    status = Ask(socket, "status")["result"];
+    status = session.Status();
     ++polls;
     if (status["state"] == "FAULT") {
       seen_ns = rt::MonotonicNanos();
@@ -501,7 +300,7 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
   EXPECT_TRUE(any_silent) << status.dump();
 
   // The boards stay silent: the fault persists (so it was no passing stall).
-  const json again = Ask(socket, "hold");
+  const json again = session.Ask("hold");
   EXPECT_FALSE(again["ok"].get<bool>()) << again.dump();
   EXPECT_NE(again.value("error", "").find("the fault persists"), std::string::npos) << again.dump();
   EXPECT_GT(fault_cycle, cycle_before) << "the fault came before the kill";
@@ -517,8 +316,8 @@ TEST(SimVcan, HoldThroughTheBoardsFramesThroughShmAndFaultWhenTheSimulatorDies) 
 
   // And so does the daemon's vision thread.
   EXPECT_TRUE(WaitFor(10s, [&] {
-    return Ask(socket, "status")["result"]["activity"]["vision"]["cameras_failed"] == true;
-  })) << Ask(socket, "status").dump();
+    return session.Status()["activity"]["vision"]["cameras_failed"] == true;
+  })) << session.Ask("status").dump();
 
   daemon.Signal(SIGTERM);
   EXPECT_EQ(daemon.Wait(20s), 0) << daemon.err();
