@@ -56,6 +56,7 @@
 #include "apps/cubreachd/activities.h"
 #include "control/feature_model.h"
 #include "control/gaze/stereo_rig.h"
+#include "control/safety/workspace_guard.h"
 #include "hal/backend_registry.h"
 #include "kinematics/frames.h"
 #include "vision/color_database.h"
@@ -157,16 +158,22 @@ void CheckEncoders(hal::Robot& robot, Report* report) {
   report->Pass("encoders", summary + ", every one without a fault and inside its limits");
 }
 
+// The set-point limiter's cap [rad/s] for a joint whose own limit is `joint_max` [rad/s].
+double VelocityCap(const app::DaemonConfig& config, double joint_max) {
+  double cap = joint_max * config.limits.velocity_fraction;
+  if (config.limits.max_velocity_deg_s > 0.0) {
+    cap = std::min(cap, Rad(config.limits.max_velocity_deg_s));
+  }
+  return cap;
+}
+
 void CheckLimits(const app::DaemonConfig& config, hal::Robot& robot, Report* report) {
   std::string caps;
   for (hal::JointGroup* group : Groups(robot)) {
     double fastest = 0.0;
-    for (const hal::JointLimits& l : group->limits())
-      fastest = std::max(fastest, Deg(l.max_velocity));
-    double cap = fastest * config.limits.velocity_fraction;
-    if (config.limits.max_velocity_deg_s > 0.0)
-      cap = std::min(cap, config.limits.max_velocity_deg_s);
-    caps += fmt::format("{}{} {:.0f} deg/s", caps.empty() ? "" : ", ", group->name(), cap);
+    for (const hal::JointLimits& l : group->limits()) fastest = std::max(fastest, l.max_velocity);
+    caps += fmt::format("{}{} {:.0f} deg/s", caps.empty() ? "" : ", ", group->name(),
+                        Deg(VelocityCap(config, fastest)));
   }
   report->Pass("limits", fmt::format("set-points {} deg inside the joint limits, at most {}",
                                      config.limits.position_margin_deg, caps));
@@ -704,6 +711,50 @@ std::vector<std::pair<std::size_t, std::size_t>> JointsToJog(const std::vector<s
   return joints;
 }
 
+// The jog's step [rad]: `size` away from the nearer limit, inside the limiter's margin, and for
+// an arm joint along a path the workspace guard clears (the other way when not). Fails the step,
+// saying why, when neither way has room. A torso or head jog is not checked against the table.
+double JogStep(const app::DaemonConfig& config, const kinematics::IcubKinematics& kin,
+               HoldLoop& loop, std::size_t g, std::size_t j, double size, Report* report) {
+  const hal::JointGroup& group = loop.group(g);
+  const std::string name = group.joint_names()[j];
+  const hal::JointLimits limits = group.limits()[j];
+  const double margin = Rad(config.limits.position_margin_deg);
+  const std::vector<double>& at = loop.target(g).position;
+  const double start = at[j];
+  const std::optional<kinematics::Side> side = ArmSide(group.name());
+  control::WorkspaceGuard guard;
+  if (side && at.size() == kinematics::kArmJoints) {
+    std::vector<hal::JointState> held(loop.size());
+    for (std::size_t k = 0; k < loop.size(); ++k) held[k] = loop.target(k);
+    const Posture posture = PostureOf(config, loop, held);
+    guard.Configure(kin, *side, posture.torso, posture.head, config.controller.workspace_guard);
+  }
+  std::vector<std::string> why;
+  const double first = start + size > limits.max_position - margin ? -size : size;
+  for (const double step : {first, -first}) {
+    const double to = start + step;
+    if (to < limits.min_position + margin || to > limits.max_position - margin) {
+      why.push_back(fmt::format("{:+.1f} deg leaves its limits [{:.1f}, {:.1f}] less {} deg",
+                                Deg(step), Deg(limits.min_position), Deg(limits.max_position),
+                                config.limits.position_margin_deg));
+      continue;
+    }
+    if (guard.enabled()) {
+      std::vector<double> end = at;
+      end[j] = to;
+      const control::Clearance c = guard.CheckPath(at, end);
+      if (!c.safe) {
+        why.push_back(fmt::format("{:+.1f} deg: {}", Deg(step), control::Describe(c)));
+        continue;
+      }
+    }
+    return step;
+  }
+  report->Fail("jog", fmt::format("{} at {:.1f} deg has no room to jog: {}", name, Deg(start),
+                                  fmt::join(why, "; ")));
+}
+
 void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Robot& robot,
                HoldLoop* loop, MarkerWatch* watch, Report* report) {
   const kinematics::IcubKinematics kin = daemon::KinematicsOf(robot);
@@ -711,22 +762,9 @@ void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
     hal::JointGroup& group = loop->group(g);
     const std::string name = group.joint_names()[j];
     const hal::JointLimits limits = group.limits()[j];
-    const double margin = Rad(config.limits.position_margin_deg);
-    double cap = limits.max_velocity * config.limits.velocity_fraction;
-    if (config.limits.max_velocity_deg_s > 0.0)
-      cap = std::min(cap, Rad(config.limits.max_velocity_deg_s));
-    const double speed = std::min(Rad(o.jog_speed_deg_s), cap);
+    const double speed = std::min(Rad(o.jog_speed_deg_s), VelocityCap(config, limits.max_velocity));
     const double start = loop->target(g).position[j];
-    // Away from the nearer limit, inside the limiter's margin.
-    double delta = Rad(o.jog_deg);
-    if (start + delta > limits.max_position - margin) delta = -delta;
-    if (start + delta < limits.min_position + margin ||
-        start + delta > limits.max_position - margin) {
-      report->Fail("jog", fmt::format("{} at {:.1f} deg has no room for {} deg inside its limits "
-                                      "[{:.1f}, {:.1f}] less {} deg",
-                                      name, Deg(start), o.jog_deg, Deg(limits.min_position),
-                                      Deg(limits.max_position), config.limits.position_margin_deg));
-    }
+    const double delta = JogStep(config, kin, *loop, g, j, Rad(o.jog_deg), report);
     std::vector<hal::JointState> held(loop->size());
     for (std::size_t k = 0; k < loop->size(); ++k) held[k] = loop->target(k);
     const Posture before = PostureOf(config, *loop, held);
