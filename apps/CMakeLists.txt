@@ -35,7 +35,9 @@ add_executable(cubreach
   cubreach/report_verb.cc
   cubreach/camera_verbs.cc
   cubreach/calibrate_verbs.cc
-  cubreach/bringup_verbs.cc)
+  cubreach/bringup_verbs.cc
+  cubreach/hold_loop.cc
+  cubreach/record_head_verb.cc)
 # highgui: `vision learn-color --camera` lets the region be drawn in a window (cv::selectROI).
 target_link_libraries(cubreach PRIVATE cubreach_demo cubreach_app_common cubreachd_core CLI11::CLI11
                       opencv_highgui cubreach_build_options)

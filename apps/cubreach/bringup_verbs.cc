@@ -52,6 +52,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "apps/common/daemon_config.h"
+#include "apps/cubreach/hold_loop.h"
 #include "apps/cubreach/verbs.h"
 #include "apps/cubreachd/activities.h"
 #include "control/feature_model.h"
@@ -116,20 +117,6 @@ hal::JointState ReadGroup(hal::JointGroup& group) {
   return state;
 }
 
-// Reads every group, as a loop's cycles would, until none reports a fault or `limit` passes:
-// the broadcasts queued since Configure are read oldest first, and a pause of this process
-// longer than a board's silence bound reads as a silent board until the queue is drained.
-void ReadUntilFresh(hal::Robot& robot, double period_s, std::chrono::milliseconds limit) {
-  const auto deadline = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < deadline) {
-    robot.Step(static_cast<std::int64_t>(period_s * 1e9));
-    std::this_thread::sleep_for(std::chrono::duration<double>(period_s));
-    hal::FaultMask faults = hal::kNoFault;
-    for (hal::JointGroup* group : Groups(robot)) faults |= ReadGroup(*group).any_fault();
-    if (faults == hal::kNoFault) return;
-  }
-}
-
 void CheckEncoders(hal::Robot& robot, Report* report) {
   constexpr double kTolerance = 2.0 * std::numbers::pi / 180.0;  // a board may overshoot a stop
   std::vector<std::string> wrong;
@@ -158,160 +145,20 @@ void CheckEncoders(hal::Robot& robot, Report* report) {
   report->Pass("encoders", summary + ", every one without a fault and inside its limits");
 }
 
-// The set-point limiter's cap [rad/s] for a joint whose own limit is `joint_max` [rad/s].
-double VelocityCap(const app::DaemonConfig& config, double joint_max) {
-  double cap = joint_max * config.limits.velocity_fraction;
-  if (config.limits.max_velocity_deg_s > 0.0) {
-    cap = std::min(cap, Rad(config.limits.max_velocity_deg_s));
-  }
-  return cap;
-}
-
 void CheckLimits(const app::DaemonConfig& config, hal::Robot& robot, Report* report) {
   std::string caps;
   for (hal::JointGroup* group : Groups(robot)) {
     double fastest = 0.0;
     for (const hal::JointLimits& l : group->limits()) fastest = std::max(fastest, l.max_velocity);
     caps += fmt::format("{}{} {:.0f} deg/s", caps.empty() ? "" : ", ", group->name(),
-                        Deg(VelocityCap(config, fastest)));
+                        Deg(VelocityCap(config.limits, fastest)));
   }
   report->Pass("limits", fmt::format("set-points {} deg inside the joint limits, at most {}",
                                      config.limits.position_margin_deg, caps));
 }
 
-// A fault that clears at the next reads (this process held up past a board's silence bound)
-// is counted; one that lasts 50 ms is real.
-class FaultGrace {
- public:
-  /// This cycle's first fault ("" for none); true once one has lasted 50 ms.
-  bool Lasting(const std::string& fault) {
-    const auto now = std::chrono::steady_clock::now();
-    if (fault.empty()) {
-      faulted_ = false;
-      return false;
-    }
-    if (!faulted_) {
-      faulted_ = true;
-      since_ = now;
-      ++passing_;
-      return false;
-    }
-    return now - since_ > std::chrono::milliseconds(50);
-  }
-  /// "; N passing faults (this process held up)", or "" for none.
-  std::string Note() const {
-    if (passing_ == 0) return "";
-    return fmt::format("; {} passing fault{} (this process held up)", passing_,
-                       passing_ == 1 ? "" : "s");
-  }
-
- private:
-  bool faulted_{false};
-  std::chrono::steady_clock::time_point since_{};
-  int passing_{0};
-};
-
-// The groups that take commands, held in position mode as cubreachd's loop holds them: every
-// cycle their set-points written, the robot stepped, a period slept, every group read. A jog
-// moves one joint's target.
-class HoldLoop {
- public:
-  HoldLoop(hal::Robot& robot, double period_s) : robot_(robot), period_s_(period_s) {}
-
-  void Add(hal::JointGroup* group, const hal::JointState& posture) {
-    groups_.push_back(group);
-    targets_.push_back(posture);
-    readings_.push_back(posture);
-  }
-  std::size_t size() const { return groups_.size(); }
-  hal::JointGroup& group(std::size_t g) const { return *groups_[g]; }
-  /// What group `g` is held at.
-  hal::JointState& target(std::size_t g) { return targets_[g]; }
-  /// Group `g` as read in the last cycle.
-  const hal::JointState& reading(std::size_t g) const { return readings_[g]; }
-  const FaultGrace& grace() const { return grace_; }
-
-  /// One cycle; the first joint fault read ("" for none).
-  std::string Cycle() {
-    for (std::size_t g = 0; g < groups_.size(); ++g) {
-      (void)groups_[g]->WritePositions(targets_[g].position);
-    }
-    robot_.Step(static_cast<std::int64_t>(period_s_ * 1e9));
-    std::this_thread::sleep_for(std::chrono::duration<double>(period_s_));
-    std::string fault;
-    for (std::size_t g = 0; g < groups_.size(); ++g) {
-      groups_[g]->Read(&readings_[g]);
-      for (std::size_t j = 0; j < readings_[g].faults.size() && fault.empty(); ++j) {
-        if (readings_[g].faults[j] != hal::kNoFault) {
-          fault = fmt::format("{} {}: {}", groups_[g]->name(), groups_[g]->joint_names()[j],
-                              hal::DescribeFaults(readings_[g].faults[j]));
-        }
-      }
-    }
-    return fault;
-  }
-  /// Cycle(), failing `step` on a fault that has lasted 50 ms.
-  void CycleOrFail(const std::string& step, Report* report) {
-    const std::string fault = Cycle();
-    if (grace_.Lasting(fault)) report->Fail(step, fault + " (for 50 ms)");
-  }
-  /// Runs `work` on another thread while cycling, and returns its result: the boards must keep
-  /// hearing from the robot PC, and a pause of the reads longer than their silence bound would
-  /// read as a silent board.
-  /// A step that fails meanwhile sets abandoned() and waits for `work` to end.
-  template <class Work>
-  auto CycleWhile(Work&& work, const std::string& step, Report* report) {
-    // The work at normal priority: a thread inherits the loop's SCHED_FIFO, and on one CPU a
-    // busy one of the same priority would keep the loop from running.
-    auto done = std::async(std::launch::async, [&work] {
-      sched_param normal{};
-      (void)pthread_setschedparam(pthread_self(), SCHED_OTHER, &normal);
-      return work();
-    });
-    try {
-      while (done.wait_for(std::chrono::seconds(0)) != std::future_status::ready) {
-        CycleOrFail(step, report);
-      }
-    } catch (...) {
-      abandoned_ = true;
-      done.wait();
-      throw;
-    }
-    return done.get();
-  }
-  const std::atomic<bool>& abandoned() const { return abandoned_; }
-
- private:
-  hal::Robot& robot_;
-  double period_s_;
-  std::vector<hal::JointGroup*> groups_;
-  std::vector<hal::JointState> targets_, readings_;
-  FaultGrace grace_;
-  std::atomic<bool> abandoned_{false};
-};
-
-void CheckHold(const BringupOptions& o, hal::Robot& robot, HoldLoop* loop, Report* report) {
-  for (hal::JointGroup* group : Groups(robot)) {
-    if (!group->SupportsMode(hal::ControlMode::kPosition)) continue;  // a locked torso
-    hal::Status status = group->Enable();
-    for (int i = 0; i < 200 && status == hal::Status::kBusy; ++i) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(10));
-      status = group->Enable();
-    }
-    if (status == hal::Status::kUnsupported) continue;
-    if (status != hal::Status::kOk) {
-      report->Fail(
-          "hold", fmt::format("{} could not be enabled: {}", group->name(), hal::ToString(status)));
-    }
-    (void)group->Activate();
-    const hal::JointState state = ReadGroup(*group);
-    if (group->SetControlMode(hal::ControlMode::kPosition) != hal::Status::kOk ||
-        group->WritePositions(state.position) != hal::Status::kOk) {
-      report->Fail("hold",
-                   fmt::format("{} refused position mode at its measured posture", group->name()));
-    }
-    loop->Add(group, state);
-  }
+void CheckHold(const BringupOptions& o, HoldLoop* loop, Report* report) {
+  if (const std::string why = loop->HoldEveryGroup(); !why.empty()) report->Fail("hold", why);
   // An arm idle until now may be sagging when the hold begins: the drift counts from a quarter
   // of a second on, once the boards have taken it.
   const auto begin = std::chrono::steady_clock::now();
@@ -320,7 +167,7 @@ void CheckHold(const BringupOptions& o, hal::Robot& robot, HoldLoop* loop, Repor
   double drift = 0.0;
   std::string worst;
   while (std::chrono::steady_clock::now() < end) {
-    loop->CycleOrFail("hold", report);
+    loop->CycleOrFail("hold");
     if (std::chrono::steady_clock::now() <= settled) continue;
     for (std::size_t g = 0; g < loop->size(); ++g) {
       const hal::JointState& now = loop->reading(g);
@@ -663,25 +510,6 @@ std::string ReadAnswer(const std::atomic<bool>& abandon) {
   return line.empty() ? "(no answer)" : line;
 }
 
-// Moves joint `j` of held group `g` towards `goal` [rad] at `speed` [rad/s], then holds it
-// there for `dwell`.
-void Ramp(HoldLoop* loop, std::size_t g, std::size_t j, double goal, double speed,
-          std::chrono::duration<double> dwell, Report* report) {
-  const double from = loop->target(g).position[j];
-  const auto begin = std::chrono::steady_clock::now();
-  const double duration_s = std::abs(goal - from) / speed;
-  while (true) {
-    const double t =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
-    const double f = duration_s > 0.0 ? std::min(1.0, t / duration_s) : 1.0;
-    loop->target(g).position[j] = from + f * (goal - from);
-    loop->CycleOrFail("jog", report);
-    if (f >= 1.0) break;
-  }
-  const auto end = std::chrono::steady_clock::now() + dwell;
-  while (std::chrono::steady_clock::now() < end) loop->CycleOrFail("jog", report);
-}
-
 // The joints --jog names, as (group, joint) of the held groups, in the order named ("all":
 // every held joint, group by group).
 std::vector<std::pair<std::size_t, std::size_t>> JointsToJog(const std::vector<std::string>& names,
@@ -762,17 +590,19 @@ void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
     hal::JointGroup& group = loop->group(g);
     const std::string name = group.joint_names()[j];
     const hal::JointLimits limits = group.limits()[j];
-    const double speed = std::min(Rad(o.jog_speed_deg_s), VelocityCap(config, limits.max_velocity));
+    const double speed =
+        std::min(Rad(o.jog_speed_deg_s), VelocityCap(config.limits, limits.max_velocity));
     const double start = loop->target(g).position[j];
     const double delta = JogStep(config, kin, *loop, g, j, Rad(o.jog_deg), report);
     std::vector<hal::JointState> held(loop->size());
     for (std::size_t k = 0; k < loop->size(); ++k) held[k] = loop->target(k);
     const Posture before = PostureOf(config, *loop, held);
     MarkerPixels seen_before{};
-    if (watch != nullptr)
-      seen_before = loop->CycleWhile([&] { return watch->See(); }, "jog", report);
+    if (watch != nullptr) seen_before = loop->CycleWhile([&] { return watch->See(); }, "jog");
 
-    Ramp(loop, g, j, start + delta, speed, std::chrono::milliseconds(500), report);
+    std::vector<double> goal = loop->target(g).position;
+    goal[j] = start + delta;
+    loop->Ramp(g, goal, speed, std::chrono::milliseconds(500), "jog");
     const double moved = loop->reading(g).position[j] - start;
     std::string others;
     double worst_other = 0.0;
@@ -795,7 +625,7 @@ void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
     const std::string expected = ExpectedMotion(kin, before, after);
     EyesVerdict eyes{EyesVerdict::Kind::kNone, "no eyes check (no cameras, colours or markers)"};
     if (watch != nullptr) {
-      const MarkerPixels seen_after = loop->CycleWhile([&] { return watch->See(); }, "jog", report);
+      const MarkerPixels seen_after = loop->CycleWhile([&] { return watch->See(); }, "jog");
       eyes = watch->Judge(kin, before, after, opposite, seen_before, seen_after);
     }
     std::string answer;
@@ -803,9 +633,10 @@ void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
       fmt::print("        {} {:+.1f} deg: {}. Is that what it did? [y/n] ", name, Deg(moved),
                  expected);
       std::fflush(stdout);
-      answer = loop->CycleWhile([&] { return ReadAnswer(loop->abandoned()); }, "jog", report);
+      answer = loop->CycleWhile([&] { return ReadAnswer(loop->abandoned()); }, "jog");
     }
-    Ramp(loop, g, j, start, speed, std::chrono::milliseconds(300), report);
+    goal[j] = start;
+    loop->Ramp(g, goal, speed, std::chrono::milliseconds(300), "jog");
 
     const std::string what =
         fmt::format("{} {:+.1f} deg at {:.1f} deg/s", name, Deg(delta), Deg(speed));
@@ -838,14 +669,7 @@ void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
 
 void BringupCheck(const BringupOptions& o) {
   Report report;
-  if (o.rt_priority > 0) {
-    sched_param param{};
-    param.sched_priority = o.rt_priority;
-    if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param); e != 0) {
-      fmt::print(stderr, "warning: SCHED_FIFO {} refused ({}): the check runs at normal priority\n",
-                 o.rt_priority, std::strerror(e));
-    }
-  }
+  SetLoopPriority(o.rt_priority, "the check");
   app::RegisterBackends();
   app::DaemonConfig config;
   try {
@@ -874,15 +698,17 @@ void BringupCheck(const BringupOptions& o) {
   ReadUntilFresh(*robot, config.loop.period_s, std::chrono::seconds(1));
   CheckEncoders(*robot, &report);
   CheckLimits(config, *robot, &report);
-  HoldLoop loop(*robot, config.loop.period_s);
-  CheckHold(o, *robot, &loop, &report);
+  HoldLoop loop(
+      *robot, config.loop.period_s,
+      [&report](const std::string& step, const std::string& fault) { report.Fail(step, fault); });
+  CheckHold(o, &loop, &report);
   // From here on the loop holds the groups while each step works beside it.
   std::optional<Eyes> eyes =
-      loop.CycleWhile([&] { return CheckCameras(config, o, *robot, &report); }, "cameras", &report);
+      loop.CycleWhile([&] { return CheckCameras(config, o, *robot, &report); }, "cameras");
   std::unique_ptr<vision::Pipeline> pipeline;
   if (eyes) {
-    pipeline = loop.CycleWhile([&] { return CheckColours(config, eyes->frame, &report); },
-                               "colours", &report);
+    pipeline =
+        loop.CycleWhile([&] { return CheckColours(config, eyes->frame, &report); }, "colours");
   } else {
     report.Skip("colours", "no pair");
   }

@@ -10,6 +10,7 @@
 // was never seen by both eyes (the block then gives the dataset's value for it, marked).
 //
 //   cubreach calibrate eye-head --dir DIR [--board 9x6] [--square 0.025] [--calibration FILE]
+//   (the folder recorded on the robot by `cubreach calibrate record-head`, record_head_verb.cc)
 //
 // The camera in each eye (hand-eye) and the eyes' encoder zeros from a chessboard held still
 // and seen from several head postures (control/gaze/eye_head_calibration.h). DIR holds the
@@ -312,6 +313,7 @@ void AddCalibrateVerbs(CLI::App* app) {
       ->check(CLI::ExistingFile);
   AddKinematicsVersionOptions(e, &eye_head->arm_version, &eye_head->head_version);
   e->callback([eye_head] { EyeHead(*eye_head); });
+  AddRecordHeadVerb(calibrate);
 }
 
 }  // namespace cubreach::cli

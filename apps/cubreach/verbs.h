@@ -28,6 +28,7 @@ void AddReportVerb(CLI::App* app);      // report_verb.cc: report (remake a run'
 void AddCameraVerbs(CLI::App* app);     // camera_verbs.cc: camera grab, calibrate
 void AddCalibrateVerbs(CLI::App* app);  // calibrate_verbs.cc: calibrate eye-head, hand-markers
 void AddBringupVerbs(CLI::App* app);    // bringup_verbs.cc: bringup check
+void AddRecordHeadVerb(CLI::App* calibrate);  // record_head_verb.cc: calibrate record-head
 
 /// The buses of a config (can_verbs.cc): a daemon config whose robot uses the `can` (or
 /// `replay`) backend, or a file holding the backend's options alone (`buses: [...]`).

@@ -1,8 +1,8 @@
 // `cubreach camera calibrate` and `cubreach calibrate eye-head` end to end on the simulator:
 // the calibration scenarios' eyes are recorded by `cubreach sim --record`, calibrated from the
-// folder, and what comes out must give back the renderer's intrinsics and the eyes' geometry. The truth comes from
-// the simulator's own records (the scenario's intrinsics, each frame's X_world_camera from the
-// head kinematics), not from the calibration code.
+// folder, and what comes out must give back the renderer's intrinsics and the eyes' geometry. The
+// truth comes from the simulator's own records (the scenario's intrinsics, each frame's
+// X_world_camera from the head kinematics), not from the calibration code.
 
 #include <array>
 #include <cmath>
@@ -20,6 +20,7 @@
 #include "drivers/cv_camera/calibration_file.h"
 #include "sim/scenario.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -250,6 +251,60 @@ TEST(CalibrateEyeHead, FindsTheCamerasInTheEyesAndTheEyesEncoderOffsets) {
   for (std::size_t i = 0; i < 3; ++i)
     EXPECT_NEAR(r.offsets_deg[i], offsets_deg[i], 0.05) << cal.out;
   EXPECT_GT(r.rms_as_read, 3.0 * r.rms_with) << cal.out;  // the offsets explain the images
+}
+
+// The same, recorded as on the robot: `calibrate record-head` on config/icub-sim.yaml (the
+// `sim` backend) with the eye-head scenario (the board held still): the head held and moved
+// through 12 postures, each pair saved with the encoders it read; eye-head then finds the
+// simulator's geometry from that folder as from the simulator's own recording.
+TEST(CalibrateEyeHead, RecordHeadRecordsWhatEyeHeadNeedsOnTheRobotADaemonConfigNames) {
+  const fs::path dir = test_support::FreshTempDir("eye-head", "record-head");
+  std::string text = test_support::ReadText(fs::path(CUBREACH_SOURCE_DIR) / "config/icub-sim.yaml");
+  const std::string from = "scenario: config/scenarios/ball-fixed-on-table.yaml";
+  ASSERT_NE(text.find(from), std::string::npos) << "config/icub-sim.yaml has no '" << from << "'";
+  text.replace(text.find(from), from.size(),
+               "scenario: " + std::string(CUBREACH_SOURCE_DIR) +
+                   "/config/scenarios/eye-head-calibration.yaml");
+  const fs::path config = dir / "icub-sim.yaml";
+  std::ofstream(config) << text;
+
+  const CliRun rec = Cubreach(
+      {"calibrate", "record-head", "--config", config.string(), "--dir", (dir / "rec").string(),
+       "--postures", "12", "--span-deg", "6", "--settle-s", "0.5", "--square", "0.02"},
+      dir / "record");
+  ASSERT_EQ(rec.code, 0) << rec.out << rec.err;
+  EXPECT_NE(rec.out.find("posture 12/12: head ["), std::string::npos) << rec.out;
+  // How many postures had the board in both eyes: most (one at the span's edge here had not),
+  // and eye-head must find it in as many.
+  int with_board = -1;
+  const std::size_t counted = rec.out.find("12 postures, ");
+  ASSERT_NE(counted, std::string::npos) << rec.out;
+  std::sscanf(rec.out.c_str() + counted, "12 postures, %d with the board", &with_board);
+  EXPECT_GE(with_board, 10) << rec.out;
+  int lines = 0;
+  {
+    std::ifstream in(dir / "rec" / "joints.jsonl");
+    for (std::string line; std::getline(in, line);) lines += !line.empty();
+  }
+  EXPECT_EQ(lines, 24);
+  EXPECT_TRUE(fs::exists(dir / "rec" / "000023_right.png"));
+
+  const CliRun cal = Cubreach(
+      {"calibrate", "eye-head", "--dir", (dir / "rec").string(), "--square", "0.02"}, dir / "cal");
+  ASSERT_EQ(cal.code, 0) << cal.out << cal.err;
+  EXPECT_NE(cal.out.find("24 pairs, 12 with the head at rest, " + std::to_string(with_board) +
+                         " of them with the board in both eyes"),
+            std::string::npos)
+      << cal.out;
+  const EyeHeadReport r = ParseEyeHead(cal.out);
+  for (std::size_t e = 0; e < 2; ++e) {
+    EXPECT_GE(r.turned_deg[e], 0.0) << cal.out;
+    EXPECT_LT(r.turned_deg[e], 0.2) << cal.out;
+    EXPECT_GE(r.moved_mm[e], 0.0) << cal.out;
+    EXPECT_LT(r.moved_mm[e], 1.5) << cal.out;
+  }
+  for (double offset : r.offsets_deg) EXPECT_LT(std::abs(offset), 0.05) << cal.out;
+  EXPECT_LT(r.rms_as_read, 0.3) << cal.out;
 }
 
 TEST(CalibrateEyeHead, AFolderWithoutEncodersIsRefusedSayingWhy) {
