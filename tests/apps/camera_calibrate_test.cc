@@ -200,6 +200,19 @@ EyeHeadReport ParseEyeHead(const std::string& out) {
   return r;
 }
 
+// The simulator's cameras sit where the kinematics put them (HN) and its encoders have no
+// offset: eye-head must find so, within 0.2 deg and 1.5 mm, 0.05 deg, 0.3 px.
+void ExpectTheSimulatorsGeometry(const EyeHeadReport& r, const std::string& out) {
+  for (std::size_t e = 0; e < 2; ++e) {
+    EXPECT_GE(r.turned_deg[e], 0.0) << out;
+    EXPECT_LT(r.turned_deg[e], 0.2) << out;
+    EXPECT_GE(r.moved_mm[e], 0.0) << out;
+    EXPECT_LT(r.moved_mm[e], 1.5) << out;
+  }
+  for (double offset : r.offsets_deg) EXPECT_LT(std::abs(offset), 0.05) << out;
+  EXPECT_LT(r.rms_as_read, 0.3) << out;
+}
+
 TEST(CalibrateEyeHead, FindsTheCamerasInTheEyesAndTheEyesEncoderOffsets) {
   const fs::path dir = test_support::FreshTempDir("eye-head", "board");
   const std::string scenario =
@@ -217,14 +230,7 @@ TEST(CalibrateEyeHead, FindsTheCamerasInTheEyesAndTheEyesEncoderOffsets) {
             std::string::npos)
       << cal.out;
   EyeHeadReport r = ParseEyeHead(cal.out);
-  for (std::size_t e = 0; e < 2; ++e) {
-    EXPECT_GE(r.turned_deg[e], 0.0) << cal.out;
-    EXPECT_LT(r.turned_deg[e], 0.2) << cal.out;
-    EXPECT_GE(r.moved_mm[e], 0.0) << cal.out;
-    EXPECT_LT(r.moved_mm[e], 1.5) << cal.out;
-  }
-  for (double offset : r.offsets_deg) EXPECT_LT(std::abs(offset), 0.05) << cal.out;
-  EXPECT_LT(r.rms_as_read, 0.3) << cal.out;
+  ExpectTheSimulatorsGeometry(r, cal.out);
 
   // Encoders that read tilt 1.0 deg, version -0.7 deg and vergence 0.5 deg short.
   const std::array<double, 3> offsets_deg{1.0, -0.7, 0.5};
@@ -297,14 +303,7 @@ TEST(CalibrateEyeHead, RecordHeadRecordsWhatEyeHeadNeedsOnTheRobotADaemonConfigN
             std::string::npos)
       << cal.out;
   const EyeHeadReport r = ParseEyeHead(cal.out);
-  for (std::size_t e = 0; e < 2; ++e) {
-    EXPECT_GE(r.turned_deg[e], 0.0) << cal.out;
-    EXPECT_LT(r.turned_deg[e], 0.2) << cal.out;
-    EXPECT_GE(r.moved_mm[e], 0.0) << cal.out;
-    EXPECT_LT(r.moved_mm[e], 1.5) << cal.out;
-  }
-  for (double offset : r.offsets_deg) EXPECT_LT(std::abs(offset), 0.05) << cal.out;
-  EXPECT_LT(r.rms_as_read, 0.3) << cal.out;
+  ExpectTheSimulatorsGeometry(r, cal.out);
 }
 
 TEST(CalibrateEyeHead, AFolderWithoutEncodersIsRefusedSayingWhy) {
