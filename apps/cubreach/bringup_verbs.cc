@@ -558,6 +558,13 @@ double JogStep(const app::DaemonConfig& config, const kinematics::IcubKinematics
     const Posture posture = PostureOf(config, loop, held);
     guard.Configure(kin, *side, posture.torso, posture.head, config.controller.workspace_guard);
   }
+  if (guard.enabled()) {
+    if (const control::Clearance c = guard.Check(at); !c.safe) {
+      report->Fail("jog", fmt::format("{} at {:.1f} deg: the arm is already too close ({}); "
+                                      "move it clear before jogging",
+                                      name, Deg(start), control::Describe(c)));
+    }
+  }
   std::vector<std::string> why;
   const double first = start + size > limits.max_position - margin ? -size : size;
   for (const double step : {first, -first}) {

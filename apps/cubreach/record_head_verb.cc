@@ -59,8 +59,9 @@ void SavePng(const std::filesystem::path& path, const cv::Mat& image) {
       path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
 }
 
-// Still: no head joint further than this from where it stood, for kStillFor.
-constexpr double kStillRad = 0.005 * kRadPerDeg;
+// Still: no head joint further than this from where it stood, for kStillFor. A few encoder
+// ticks (the vergence's is 0.0034 deg) above a board's dither, far below what eye-head resolves.
+constexpr double kStillRad = 0.02 * kRadPerDeg;
 constexpr auto kStillFor = std::chrono::milliseconds(300);
 
 double MaxChange(const std::vector<double>& a, const std::vector<double>& b) {

@@ -94,8 +94,8 @@ TEST(BringupCheckSim, EveryStepPassesOnTheSimulator) {
 }
 
 // With --ask the operator answers each jog on stdin: yes passes, anything else fails, naming
-// the answer and what was expected; a jog the workspace guard refuses both ways, and a locked
-// or unknown joint, fail before anything moves.
+// the answer and what was expected; an arm jog the workspace guard refuses (the arm already too
+// close to the table), and a locked or unknown joint, fail before anything moves.
 TEST(BringupCheckSim, TheOperatorsAnswerToEachJogCounts) {
   const fs::path dir = test_support::FreshTempDir("bringup-sim", "ask");
   std::string out, err;
@@ -119,8 +119,8 @@ TEST(BringupCheckSim, TheOperatorsAnswerToEachJogCounts) {
   EXPECT_NE(out.find("neck_pitch +2.0 deg: the left eye turns"), std::string::npos)
       << "no question asked:\n"
       << out;
-  // The workspace guard's table clearance made 0.4 m: neither way is clear for the elbow, and
-  // the step fails before it moves.
+  // The workspace guard's table clearance made 0.4 m: the arm is already too close to the
+  // table, and the step fails before it moves.
   const fs::path guarded = dir / "guarded.yaml";
   {
     std::string text = test_support::ReadText(config);
@@ -131,8 +131,10 @@ TEST(BringupCheckSim, TheOperatorsAnswerToEachJogCounts) {
   }
   EXPECT_EQ(Check(guarded, dir / "guarded", &out, &err, {"--jog", "r_elbow"}), 1) << out << err;
   EXPECT_NE(out.find("FAIL  jog       r_elbow at "), std::string::npos) << out;
-  EXPECT_NE(out.find("has no room to jog: +5.0 deg: the "), std::string::npos) << out;
-  EXPECT_NE(out.find("from the table"), std::string::npos) << out;
+  EXPECT_NE(out.find(" deg: the arm is already too close (the "), std::string::npos) << out;
+  EXPECT_NE(out.find(" mm from the table (clearance 400 mm)); move it clear before jogging"),
+            std::string::npos)
+      << out;
   EXPECT_EQ(out.find("PASS  jog"), std::string::npos) << out;
   EXPECT_EQ(Check(config, dir / "locked", &out, &err, {"--jog", "torso_yaw"}), 1) << out << err;
   EXPECT_NE(out.find("FAIL  jog       no held joint 'torso_yaw' (the held joints: "

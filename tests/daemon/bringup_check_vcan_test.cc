@@ -120,8 +120,13 @@ fs::path* BringupCheck::dir_ = nullptr;
 std::string* BringupCheck::ring_ = nullptr;
 test_support::Process* BringupCheck::sim_ = nullptr;
 
+// The jogs without the workspace guard's table: idle until the check holds it, the simulator's
+// arm has come to rest on the table (r_elbow 83 deg of the scenario's 95), where the guard
+// refuses every arm jog ("the arm is already too close"; bringup_check_test.cc tests the guard's
+// refusal).
 TEST_F(BringupCheck, EveryStepPassesOnTheSimulatorsBoardsAndEyes) {
-  const Result r = Check(Config("good"), {"--jog", "r_elbow,neck_yaw"});
+  const Result r = Check(Config("good", {{"    table: true\n", "    table: false\n"}}),
+                         {"--jog", "r_elbow,neck_yaw"});
   EXPECT_EQ(r.code, 0) << r.out << r.err;
   for (const char* step : {"config", "boards", "encoders", "limits", "hold", "cameras"}) {
     EXPECT_NE(r.out.find(std::string("PASS  ") + step), std::string::npos) << step << "\n" << r.out;
