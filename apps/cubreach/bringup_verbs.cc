@@ -553,9 +553,7 @@ double JogStep(const app::DaemonConfig& config, const kinematics::IcubKinematics
   const std::optional<kinematics::Side> side = ArmSide(group.name());
   control::WorkspaceGuard guard;
   if (side && at.size() == kinematics::kArmJoints) {
-    std::vector<hal::JointState> held(loop.size());
-    for (std::size_t k = 0; k < loop.size(); ++k) held[k] = loop.target(k);
-    const Posture posture = PostureOf(config, loop, held);
+    const Posture posture = PostureOf(config, loop, loop.targets());
     guard.Configure(kin, *side, posture.torso, posture.head, config.controller.workspace_guard);
   }
   if (guard.enabled()) {
@@ -601,9 +599,7 @@ void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
         std::min(Rad(o.jog_speed_deg_s), VelocityCap(config.limits, limits.max_velocity));
     const double start = loop->target(g).position[j];
     const double delta = JogStep(config, kin, *loop, g, j, Rad(o.jog_deg), report);
-    std::vector<hal::JointState> held(loop->size());
-    for (std::size_t k = 0; k < loop->size(); ++k) held[k] = loop->target(k);
-    const Posture before = PostureOf(config, *loop, held);
+    const Posture before = PostureOf(config, *loop, loop->targets());
     MarkerPixels seen_before{};
     if (watch != nullptr) seen_before = loop->CycleWhile([&] { return watch->See(); }, "jog");
 
@@ -623,8 +619,7 @@ void CheckJogs(const app::DaemonConfig& config, const BringupOptions& o, hal::Ro
         }
       }
     }
-    std::vector<hal::JointState> read(loop->size());
-    for (std::size_t k = 0; k < loop->size(); ++k) read[k] = loop->target(k);
+    std::vector<hal::JointState> read = loop->targets();
     read[g].position[j] = start + moved;
     const Posture after = PostureOf(config, *loop, read);
     read[g].position[j] = start - moved;  // what the robot did if the reading's sign is wrong

@@ -206,7 +206,12 @@ void Calibrate(const CalibrateOptions& o) {
 std::unique_ptr<hal::StereoCamera> OpenConfiguredCameras(const std::filesystem::path& file,
                                                          std::string* name) {
   app::RegisterBackends();
-  const app::DaemonConfig config = app::LoadDaemonConfig(file);  // ConfigError: exit 2
+  return OpenConfiguredCameras(app::LoadDaemonConfig(file), file, name);  // ConfigError: exit 2
+}
+
+std::unique_ptr<hal::StereoCamera> OpenConfiguredCameras(const app::DaemonConfig& config,
+                                                         const std::filesystem::path& file,
+                                                         std::string* name) {
   if (config.cameras.backend == app::kRobotCameras) {
     throw ExitError{2, fmt::format("{}: cameras: '{}' are the robot backend's own; this verb "
                                    "needs a camera backend (shm, opencv, files)",

@@ -71,6 +71,8 @@ class HoldLoop {
   /// What group `g` is held at.
   hal::JointState& target(std::size_t g) { return targets_[g]; }
   const hal::JointState& target(std::size_t g) const { return targets_[g]; }
+  /// Every group's target, in group order.
+  const std::vector<hal::JointState>& targets() const { return targets_; }
   /// Group `g` as read in the last cycle.
   const hal::JointState& reading(std::size_t g) const { return readings_[g]; }
   const FaultGrace& grace() const { return grace_; }

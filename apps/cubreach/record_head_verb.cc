@@ -110,7 +110,7 @@ void RecordHead(const RecordHeadOptions& o) {
   hal::StereoCamera* camera = robot->cameras();
   if (config.cameras.backend != app::kRobotCameras) {
     std::string name;
-    own = OpenConfiguredCameras(o.config, &name);
+    own = OpenConfiguredCameras(config, o.config, &name);
     camera = own.get();
   }
   if (camera == nullptr) {

@@ -15,6 +15,10 @@
 #include "hal/stereo_camera.h"
 #include "vision/chessboard_calibration.h"
 
+namespace cubreach::app {
+struct DaemonConfig;
+}  // namespace cubreach::app
+
 namespace cubreach::cli {
 
 void AddConfigVerbs(CLI::App* app);
@@ -38,6 +42,10 @@ std::vector<icub_can::BusConfig> LoadCanBuses(const std::string& file);
 /// The cameras of a daemon config (`cameras:`), opened as cubreachd would (camera_verbs.cc).
 /// ExitError 2 for a bad config or the robot backend's own cameras, 1 when they do not open.
 std::unique_ptr<hal::StereoCamera> OpenConfiguredCameras(const std::filesystem::path& file,
+                                                         std::string* name);
+/// The same for a config already loaded from `file`.
+std::unique_ptr<hal::StereoCamera> OpenConfiguredCameras(const app::DaemonConfig& config,
+                                                         const std::filesystem::path& file,
                                                          std::string* name);
 
 /// A chessboard from `--board COLUMNSxROWS` (inner corners) and `--square` [m]

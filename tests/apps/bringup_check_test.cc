@@ -49,6 +49,15 @@ fs::path SimConfig(const fs::path& dir, const fs::path& colors, const std::strin
   return file;
 }
 
+// The colour database in `dir` (colors.yaml), as the bring-up script makes it.
+void LearnColours(const fs::path& dir) {
+  std::string out, err;
+  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                              dir / "colours", &out, &err, {}, 180s),
+            0)
+      << out << err;
+}
+
 int Check(const fs::path& config, const fs::path& log, std::string* out, std::string* err,
           const std::vector<std::string>& more = {}) {
   std::vector<std::string> argv{CUBREACH_EXE, "bringup", "check", "--config", config.string()};
@@ -66,10 +75,8 @@ std::string JogLine(const std::string& out, const std::string& joint) {
 TEST(BringupCheckSim, EveryStepPassesOnTheSimulator) {
   const fs::path dir = test_support::FreshTempDir("bringup-sim", "good");
   std::string out, err;
-  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
-                              dir / "colours", &out, &err, {}, 180s),
-            0)
-      << out << err;
+  LearnColours(dir);
+  if (HasFatalFailure()) return;
   const fs::path config = SimConfig(dir, dir / "colors.yaml");
   const int code = Check(config, dir / "check", &out, &err, {"--jog", "r_elbow,eyes_tilt"});
   EXPECT_EQ(code, 0) << out << err;
@@ -99,10 +106,8 @@ TEST(BringupCheckSim, EveryStepPassesOnTheSimulator) {
 TEST(BringupCheckSim, TheOperatorsAnswerToEachJogCounts) {
   const fs::path dir = test_support::FreshTempDir("bringup-sim", "ask");
   std::string out, err;
-  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
-                              dir / "colours", &out, &err, {}, 180s),
-            0)
-      << out << err;
+  LearnColours(dir);
+  if (HasFatalFailure()) return;
   const fs::path config = SimConfig(dir, dir / "colors.yaml");
   const int code = test_support::Run(
       {"/bin/sh", "-c",
@@ -160,10 +165,8 @@ TEST(BringupCheckSim, CamerasWithoutTheirCalibrationFailAndWithItPass) {
   const fs::path dir = test_support::FreshTempDir("bringup-sim", "cameras");
   const std::string scenarios = std::string(CUBREACH_SOURCE_DIR) + "/config/scenarios/";
   std::string out, err;
-  ASSERT_EQ(test_support::Run({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
-                              dir / "colours", &out, &err, {}, 180s),
-            0)
-      << out << err;
+  LearnColours(dir);
+  if (HasFatalFailure()) return;
   ASSERT_EQ(test_support::Run({CUBREACH_EXE, "sim", "--scenario", scenarios + "default.yaml",
                                "--duration", "0.1", "--record", (dir / "pairs").string()},
                               dir / "pairs", &out, &err, {}, 120s),
