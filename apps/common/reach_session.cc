@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "control/forward_model.h"
+#include "control/gaze/hand_gaze.h"
 #include "control/servo/reach_target.h"
 #include "kinematics/camera.h"
 #include "kinematics/icub.h"
@@ -258,6 +259,7 @@ void LockStepRig::Step() {
   }
   cycle_->Run(now, options_.control_period_s);  // read, controller, limit, write
   robot_->Step(period_ns_);
+  last_step_end_ns_ = robot_->now_ns();
   Vision();
   control::TelemetryRecord record;
   while (controller_->PopTelemetry(&record)) {
@@ -317,6 +319,17 @@ bool LockStepRig::RunUntil(const std::function<bool(const control::ControllerSta
 
 bool LockStepRig::Request(control::ModeRequest request, double timeout_s,
                           const std::function<void()>& each) {
+  if (last_step_end_ns_ >= 0 && robot_->now_ns() != last_step_end_ns_) {
+    // Another rig's controller has moved the robot since this one last cycled: its set-points
+    // are stale (a hold would see a joint far behind them: a contact). Idle first, so that the
+    // request starts again from the measured joints, and drop the frames it had in flight.
+    in_flight_.clear();
+    control::ModeRequest idle;
+    idle.mode = control::Mode::kIdle;
+    idle.id = next_id_++;
+    if (!controller_->RequestMode(idle))
+      throw std::runtime_error("the controller's request queue is full");
+  }
   request.id = next_id_++;
   if (!controller_->RequestMode(request))
     throw std::runtime_error("the controller's request queue is full");
@@ -412,6 +425,20 @@ bool PlaceBall(LockStepRig& rig, const std::array<double, 7>& home, double timeo
   return world.SetBallPosition(p_World);
 }
 
+BallTrack TrackBall(LockStepRig& rig, double timeout_s) {
+  BallTrack t;
+  control::ModeRequest track;
+  track.mode = control::Mode::kTrack;
+  const double t0 = rig.now_s();
+  t.tracked = rig.Request(track, timeout_s);
+  t.time_s = rig.now_s() - t0;
+  const control::ControllerStatus& s = rig.status();
+  t.p_RootBall = Eigen::Vector3d(s.p_RootBall[0], s.p_RootBall[1], s.p_RootBall[2]);
+  t.spread_m = s.ball_spread_m;
+  t.known = t.tracked || s.ball_known;
+  return t;
+}
+
 ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
                      const ReachOptions& options, int index,
                      const Eigen::Vector3d* p_RootBallGiven) {
@@ -429,15 +456,12 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
 
   Eigen::Vector3d p_RootBall = p_RootBallTrue;
   if (p_RootBallGiven == nullptr) {
-    control::ModeRequest track;
-    track.mode = control::Mode::kTrack;
-    const double t0 = rig.now_s();
-    r.tracked = rig.Request(track, options.track_timeout_s);
-    r.track_time_s = rig.now_s() - t0;
-    const control::ControllerStatus& s = rig.status();
-    p_RootBall = Eigen::Vector3d(s.p_RootBall[0], s.p_RootBall[1], s.p_RootBall[2]);
-    r.triangulation_spread_m = s.ball_spread_m;
-    if (!r.tracked && !s.ball_known) {
+    const BallTrack track = TrackBall(rig, options.track_timeout_s);
+    r.tracked = track.tracked;
+    r.track_time_s = track.time_s;
+    p_RootBall = track.p_RootBall;
+    r.triangulation_spread_m = track.spread_m;
+    if (!track.known) {
       r.outcome = control::Outcome::kNoBall;
       return r;
     }
@@ -564,103 +588,158 @@ std::array<double, 7> BabblingBoxCentre(const control::BabblingConfig& babbling)
   return centre;
 }
 
-std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
-                                                  const control::ControllerConfig& config,
-                                                  int count, std::uint64_t seed,
-                                                  const ReachableOptions& reachable) {
+BallReachability::BallReachability(const sim::Scenario& scenario,
+                                   const control::ControllerConfig& config,
+                                   const ReachableOptions& reachable)
+    : config_(config),
+      kinematics_(sim::ScenarioKinematics(scenario.robot)),
+      ball_radius_m_(scenario.ball.radius),
+      table_z_(scenario.table.top_centre[2]) {
   std::array<double, 6> head{};
   for (int i = 0; i < 6; ++i)
     head[static_cast<std::size_t>(i)] =
         config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
-  const control::OracleModelConfig oc =
-      OracleConfig(scenario, head, config.fixed_wrist_yaw_deg * kDegToRad);
-  const kin::IcubKinematics kinematics = sim::ScenarioKinematics(scenario.robot);
-  control::OracleModel oracle(kinematics, oc);
+  oracle_ = std::make_unique<control::OracleModel>(
+      kinematics_, OracleConfig(scenario, head, config.fixed_wrist_yaw_deg * kDegToRad));
   const auto joints =
       kin::ArmBoardJoints(kin::Side::kRight, kin::ParseHardwareVersion(scenario.robot.arm_version));
-  control::JointVector lo, hi;
   for (int j = 0; j < control::kNumModelJoints; ++j) {
     const auto k = static_cast<std::size_t>(j);
     const double margin = config.arm_limits.position_margin_deg * kDegToRad;
-    lo(j) = joints[k].min_position + margin;
-    hi(j) = joints[k].max_position - margin;
+    lo_(j) = joints[k].min_position + margin;
+    hi_(j) = joints[k].max_position - margin;
     if (config.arm_box_min_deg.size() == 6)
-      lo(j) = std::max(lo(j), config.arm_box_min_deg[k] * kDegToRad);
+      lo_(j) = std::max(lo_(j), config.arm_box_min_deg[k] * kDegToRad);
     if (config.arm_box_max_deg.size() == 6)
-      hi(j) = std::min(hi(j), config.arm_box_max_deg[k] * kDegToRad);
+      hi_(j) = std::min(hi_(j), config.arm_box_max_deg[k] * kDegToRad);
   }
-  control::JointVector start = 0.5 * (lo + hi);
+  start_ = 0.5 * (lo_ + hi_);
   if (reachable.servo_start) {
     for (int j = 0; j < control::kNumModelJoints; ++j)
-      start(j) = std::clamp((*reachable.servo_start)[static_cast<std::size_t>(j)], lo(j), hi(j));
+      start_(j) = std::clamp((*reachable.servo_start)[static_cast<std::size_t>(j)], lo_(j), hi_(j));
   }
-  const double pinned = (config.servo.limit_margin_deg + reachable.pinned_deg) * kDegToRad;
-  const Eigen::Vector3d approach_World(config.ball_target.approach_world[0],
-                                       config.ball_target.approach_world[1],
-                                       config.ball_target.approach_world[2]);
+  pinned_rad_ = (config.servo.limit_margin_deg + reachable.pinned_deg) * kDegToRad;
+}
+
+BallReachability::~BallReachability() = default;
+
+bool BallReachability::Reachable(const Eigen::Vector3d& p_World,
+                                 control::JointVector* posture) const {
+  control::OracleModel& oracle = *oracle_;  // Predict caches; not shared across threads
+  const Eigen::Vector3d approach_World(config_.ball_target.approach_world[0],
+                                       config_.ball_target.approach_world[1],
+                                       config_.ball_target.approach_world[2]);
   const Eigen::Vector3d approach_Root =
-      kinematics.X_RootWorld().linear() * approach_World.normalized();
-  const double r_ball = scenario.ball.radius;
-  const double table_z = scenario.table.top_centre[2];
-  const hal::CameraIntrinsics k = oc.intrinsics;
+      kinematics_.X_RootWorld().linear() * approach_World.normalized();
+  const hal::CameraIntrinsics k = oracle.config().intrinsics;
+  const Eigen::Vector3d p_Root = kinematics_.X_RootWorld() * p_World;
+  // Wholly in view of both eyes, with room around it.
+  for (int e = 0; e < 2; ++e) {
+    kin::ImageEllipse outline;
+    if (!kin::ProjectSphere(k, oracle.rig().X_CameraRoot[static_cast<std::size_t>(e)] * p_Root,
+                            ball_radius_m_, &outline))
+      return false;
+    const double margin = outline.semi_major + 8.0;
+    if (!(outline.centre.x() > margin && outline.centre.x() < k.width - margin &&
+          outline.centre.y() > margin && outline.centre.y() < k.height - margin))
+      return false;
+  }
+  // Reachable: the oracle servo converges there from the box centre, clear of ball and table.
+  const control::BallTarget target =
+      control::MakeBallTarget(oracle.rig(), p_Root, approach_Root, config_.ball_target);
+  if (!target.valid) return false;
+  control::ImageServo servo;
+  control::ServoConfig sc = config_.servo;
+  // Exactly reachable: with exact features the servo gets there to a tenth of its tolerance.
+  // A ball whose point lies just beyond the box's edge would pass at the tolerance itself,
+  // and the servo on the robot, with vision's noise, then stalls a fraction of a pixel away.
+  sc.converged_px = 0.1 * config_.servo.converged_px;
+  servo.Configure(sc, lo_, hi_);
+  servo.Start(target.servo);
+  control::JointVector q = start_, cmd = start_;
+  control::ServoInput in;
+  in.dt_s = 0.004;
+  control::ServoStatus status = control::ServoStatus::kRunning;
+  for (int i = 0; i < 6000 && status == control::ServoStatus::kRunning; ++i) {
+    oracle.Predict(q, &in.features, &in.jacobian);
+    in.q_command = cmd;
+    control::JointVector next;
+    status = servo.Step(in, &next);
+    cmd = next;
+    q += (1.0 - std::exp(-in.dt_s * 60.0)) * (cmd - q);
+  }
+  if (status != control::ServoStatus::kConverged) return false;
+  const auto num_pinned =
+      ((q - lo_).array() < pinned_rad_ || (hi_ - q).array() < pinned_rad_).count();
+  if (num_pinned > control::kNumModelJoints - 3) return false;
+  std::array<Eigen::Vector3d, kNumMarkers> markers;
+  oracle.MarkerPositions(q, &markers);
+  for (int m = 0; m < kNumMarkers; ++m) {
+    const Eigen::Vector3d w = kinematics_.X_WorldRoot() * markers[static_cast<std::size_t>(m)];
+    if ((w - p_World).norm() <= ball_radius_m_ + 0.012 || w.z() <= table_z_ + 0.012) return false;
+  }
+  // The palm marker must be seen at the end (it is what the servo's error is measured on).
+  control::FeatureVector s;
+  oracle.Predict(q, &s, nullptr);
+  if (!(kin::InImage(k, s.segment<2>(0)) && kin::InImage(k, s.segment<2>(2)))) return false;
+  if (posture != nullptr) *posture = q;
+  return true;
+}
+
+std::array<double, 6> HeadLookingAtHand(const sim::Scenario& scenario,
+                                        const control::ControllerConfig& config,
+                                        const std::array<double, 7>& arm,
+                                        const std::array<double, 6>& from_deg) {
+  const kin::IcubKinematics kinematics = sim::ScenarioKinematics(scenario.robot);
+  std::array<double, kin::kTorsoJoints> torso{};
+  for (std::size_t i = 0; i < torso.size(); ++i) torso[i] = scenario.robot.torso_deg[i] * kDegToRad;
+  const auto joints = kin::HeadBoardJoints(kin::ParseHardwareVersion(scenario.robot.head_version));
+  control::HeadVector lo, hi;
+  const double margin = config.head_limits.position_margin_deg * kDegToRad;
+  for (int j = 0; j < 6; ++j) {
+    lo(j) = joints[static_cast<std::size_t>(j)].min_position + margin;
+    hi(j) = joints[static_cast<std::size_t>(j)].max_position - margin;
+  }
+  control::GazeController gaze;
+  gaze.Configure(kinematics, torso, sim::EyeIntrinsics(scenario.cameras), lo, hi, config.gaze);
+  Eigen::Vector3d p_HandCentroid = Eigen::Vector3d::Zero();
+  for (const auto& m : scenario.robot.markers)
+    p_HandCentroid += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
+  p_HandCentroid /= static_cast<double>(scenario.robot.markers.size());
+  const control::KinematicHandGaze aim(kinematics, kin::Side::kRight, torso, p_HandCentroid, gaze);
+  std::array<double, 6> from{};
+  for (std::size_t j = 0; j < 6; ++j) from[j] = from_deg[j] * kDegToRad;
+  std::array<double, 6> head = aim.HeadFor(arm, from);
+  for (double& h : head) h /= kDegToRad;
+  return head;
+}
+
+std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
+                                                  const control::ControllerConfig& config,
+                                                  int count, std::uint64_t seed,
+                                                  const ReachableOptions& reachable) {
+  return SampleReachableBalls(scenario, {{config, reachable}}, count, seed, TableArea{});
+}
+
+std::vector<Eigen::Vector3d> SampleReachableBalls(
+    const sim::Scenario& scenario,
+    const std::vector<std::pair<control::ControllerConfig, ReachableOptions>>& configs, int count,
+    std::uint64_t seed, const TableArea& area) {
+  std::vector<std::unique_ptr<BallReachability>> checks;
+  for (const auto& [config, reachable] : configs)
+    checks.push_back(std::make_unique<BallReachability>(scenario, config, reachable));
+  const double z = scenario.table.top_centre[2] + scenario.ball.radius;
   std::mt19937_64 rng(seed);
-  // The part of the table in front of the right hand.
-  std::uniform_real_distribution<double> ux(0.12, 0.42), uy(-0.34, 0.06);
+  std::uniform_real_distribution<double> ux(area.x_min, area.x_max), uy(area.y_min, area.y_max);
   std::vector<Eigen::Vector3d> balls;
   for (int attempt = 0; attempt < 200 * count && static_cast<int>(balls.size()) < count;
        ++attempt) {
-    const Eigen::Vector3d p_World(ux(rng), uy(rng), table_z + r_ball);
-    const Eigen::Vector3d p_Root = kinematics.X_RootWorld() * p_World;
-    // Wholly in view of both eyes, with room around it.
-    bool in_view = true;
-    for (int e = 0; e < 2 && in_view; ++e) {
-      kin::ImageEllipse outline;
-      in_view = kin::ProjectSphere(
-          k, oracle.rig().X_CameraRoot[static_cast<std::size_t>(e)] * p_Root, r_ball, &outline);
-      const double margin = outline.semi_major + 8.0;
-      in_view = in_view && outline.centre.x() > margin && outline.centre.x() < k.width - margin &&
-                outline.centre.y() > margin && outline.centre.y() < k.height - margin;
+    const Eigen::Vector3d p_World(ux(rng), uy(rng), z);
+    for (const auto& check : checks) {
+      if (!check->Reachable(p_World)) continue;
+      balls.push_back(p_World);
+      break;
     }
-    if (!in_view) continue;
-    // Reachable: the oracle servo converges there from the box centre, clear of ball and table.
-    const control::BallTarget target =
-        control::MakeBallTarget(oracle.rig(), p_Root, approach_Root, config.ball_target);
-    if (!target.valid) continue;
-    control::ImageServo servo;
-    control::ServoConfig sc = config.servo;
-    // Exactly reachable: with exact features the servo gets there to a tenth of its tolerance.
-    // A ball whose point lies just beyond the box's edge would pass at the tolerance itself,
-    // and the servo on the robot, with vision's noise, then stalls a fraction of a pixel away.
-    sc.converged_px = 0.1 * config.servo.converged_px;
-    servo.Configure(sc, lo, hi);
-    servo.Start(target.servo);
-    control::JointVector q = start, cmd = start;
-    control::ServoInput in;
-    in.dt_s = 0.004;
-    control::ServoStatus status = control::ServoStatus::kRunning;
-    for (int i = 0; i < 6000 && status == control::ServoStatus::kRunning; ++i) {
-      oracle.Predict(q, &in.features, &in.jacobian);
-      in.q_command = cmd;
-      control::JointVector next;
-      status = servo.Step(in, &next);
-      cmd = next;
-      q += (1.0 - std::exp(-in.dt_s * 60.0)) * (cmd - q);
-    }
-    if (status != control::ServoStatus::kConverged) continue;
-    const auto num_pinned = ((q - lo).array() < pinned || (hi - q).array() < pinned).count();
-    if (num_pinned > control::kNumModelJoints - 3) continue;
-    std::array<Eigen::Vector3d, kNumMarkers> markers;
-    oracle.MarkerPositions(q, &markers);
-    bool clear = true;
-    control::FeatureVector s;
-    oracle.Predict(q, &s, nullptr);
-    for (int m = 0; m < kNumMarkers; ++m) {
-      const Eigen::Vector3d w = kinematics.X_WorldRoot() * markers[static_cast<std::size_t>(m)];
-      clear = clear && (w - p_World).norm() > r_ball + 0.012 && w.z() > table_z + 0.012;
-    }
-    // The palm marker must be seen at the end (it is what the servo's error is measured on).
-    clear = clear && kin::InImage(k, s.segment<2>(0)) && kin::InImage(k, s.segment<2>(2));
-    if (clear) balls.push_back(p_World);
   }
   if (static_cast<int>(balls.size()) < count) {
     throw std::runtime_error(

@@ -19,6 +19,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core/mat.hpp>
@@ -113,7 +114,10 @@ class LockStepRig {
   /// runs after every cycle. Returns whether `done` held.
   bool RunUntil(const std::function<bool(const control::ControllerStatus&)>& done, double timeout_s,
                 const std::function<void()>& each = {});
-  /// Sends a request with a fresh id and runs until it is done (done_id) or `timeout_s`.
+  /// Sends a request with a fresh id and runs until it is done (done_id) or `timeout_s`. Several
+  /// rigs may share one robot (one per workspace tile), one stepping at a time: a rig whose
+  /// robot another rig has stepped since idles its controller first, so that the request starts
+  /// from the measured joints.
   bool Request(control::ModeRequest request, double timeout_s,
                const std::function<void()>& each = {});
 
@@ -154,6 +158,7 @@ class LockStepRig {
   std::vector<control::TelemetryRecord> telemetry_;
   std::vector<FrameTruth> truth_log_;
   std::uint64_t frames_processed_{0};
+  std::int64_t last_step_end_ns_{-1};  // the robot's time after this rig's last step
 };
 
 /// A picture of one instant: world view and both eyes, with the detections drawn on the eyes
@@ -239,6 +244,18 @@ bool PutBallAside(sim::World& world);
 bool PlaceBall(LockStepRig& rig, const std::array<double, 7>& home, double timeout_s,
                const Eigen::Vector3d& p_World);
 
+/// What tracking the ball gave.
+struct BallTrack {
+  bool tracked{false};  ///< the gaze centred it in time
+  bool known{false};    ///< triangulated (tracked, or seen though not centred in time)
+  double time_s{0.0};
+  Eigen::Vector3d p_RootBall{Eigen::Vector3d::Zero()};
+  double spread_m{0.0};  ///< of the averaged triangulations
+};
+
+/// Tracks the ball from where the head is, for up to `timeout_s` of simulated time.
+BallTrack TrackBall(LockStepRig& rig, double timeout_s);
+
 /// Looks at the ball (track), then reaches it. `home` (board order [rad]) is where the arm
 /// waits during tracking. When `ball` is given, tracking is skipped and that root-frame
 /// position is reached (the benchmark reuses one triangulation for several Jacobians).
@@ -263,12 +280,58 @@ struct ReachableOptions {
   double pinned_deg{1.0};
 };
 
-/// Random ball positions on the table that are in view of both eyes at the fixed head pose
-/// and whose pre-grasp point the oracle servo reaches inside the servo's box with at least three
-/// joints free (a kinematic check, no physics): "reachable". Deterministic for a seed.
+/// Whether a ball on the table is reachable with a controller config's box and fixed head: in
+/// view of both eyes at the fixed head pose, and its pre-grasp point reached by the oracle servo
+/// inside the servo's box with at least three joints free, clear of the ball and the table (a
+/// kinematic check, no physics). Not copyable; not real-time.
+class BallReachability {
+ public:
+  BallReachability(const sim::Scenario& scenario, const control::ControllerConfig& config,
+                   const ReachableOptions& reachable = {});
+  ~BallReachability();
+  BallReachability(const BallReachability&) = delete;
+  BallReachability& operator=(const BallReachability&) = delete;
+
+  /// The ball's centre `p_World`; `posture` (optional): the oracle servo's final arm posture.
+  bool Reachable(const Eigen::Vector3d& p_World, control::JointVector* posture = nullptr) const;
+
+ private:
+  control::ControllerConfig config_;
+  kinematics::IcubKinematics kinematics_;
+  std::unique_ptr<control::OracleModel> oracle_;
+  control::JointVector lo_, hi_, start_;
+  double pinned_rad_{0.0};
+  double ball_radius_m_{0.0};
+  double table_z_{0.0};
+};
+
+/// The head posture (board order [deg]) that looks at the right hand at arm posture `arm` (board
+/// order [rad]): the scenario markers' centroid centred in both eyes by the gaze's own law
+/// (control::KinematicHandGaze), within the head's joint limits less config.head_limits' margin,
+/// found from `from_deg`. Where a workspace tile's babbling and reaches look.
+std::array<double, 6> HeadLookingAtHand(const sim::Scenario& scenario,
+                                        const control::ControllerConfig& config,
+                                        const std::array<double, 7>& arm,
+                                        const std::array<double, 6>& from_deg);
+
+/// Where random balls are drawn on the table top (world frame) [m]. The default is the part of
+/// the table in front of the right hand.
+struct TableArea {
+  double x_min{0.12}, x_max{0.42};
+  double y_min{-0.34}, y_max{0.06};
+};
+
+/// Random ball positions on the table that BallReachability finds reachable with `config`.
+/// Deterministic for a seed.
 std::vector<Eigen::Vector3d> SampleReachableBalls(const sim::Scenario& scenario,
                                                   const control::ControllerConfig& config,
                                                   int count, std::uint64_t seed,
                                                   const ReachableOptions& reachable = {});
+/// Random ball positions in `area` reachable with any of the configs (e.g. one per workspace
+/// tile), each with its own options. Deterministic for a seed.
+std::vector<Eigen::Vector3d> SampleReachableBalls(
+    const sim::Scenario& scenario,
+    const std::vector<std::pair<control::ControllerConfig, ReachableOptions>>& configs, int count,
+    std::uint64_t seed, const TableArea& area);
 
 }  // namespace cubreach::demo
