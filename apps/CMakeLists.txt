@@ -14,7 +14,7 @@ endforeach()
 # vision in the loop, reach episodes measured against ground truth), its configuration and the
 # run report. Used by `cubreach demo`, its tests and bench/reach.
 add_library(cubreach_demo STATIC common/reach_session.cc common/report.cc
-            common/recording_report.cc common/decimate.cc)
+            common/recording_report.cc common/decimate.cc common/workspace_tiles.cc)
 target_include_directories(cubreach_demo PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_demo PUBLIC cubreach_app_common cubreach::control cubreach::sim
                       cubreach::vision

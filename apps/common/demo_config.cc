@@ -51,6 +51,11 @@ void Schema<demo::DemoConfig>::Describe(Fields<demo::DemoConfig>* f) {
          "Ground-truth outlines are shrunk by this factor for colour learning", Range{0.1, 1.0});
   f->Add("babbling", &C::babbling, "Babbling engine settings (control::BabblingConfig)");
   f->Add("full", &C::full, "Sizes of the full demo");
+  f->Add("tile_sizes", &C::tile_sizes, "Sizes of each workspace tile after the first (full demo)");
+  f->Add("tile_shifts_deg", &C::tile_shifts_deg,
+         "Workspace tiles: the babbling box shifted by these angles (six model joints) [deg], "
+         "each learnt by a model of its own; --quick learns the first only",
+         NonEmpty{});
   f->Add("quick", &C::quick, "Sizes of `cubreach demo --quick`");
   f->Add("controller", &C::controller, "The real-time controller");
   f->Add("home_deg", &C::home_deg, "Where the arm waits while the head looks (board order) [deg]");
@@ -60,7 +65,9 @@ void Schema<demo::DemoConfig>::Describe(Fields<demo::DemoConfig>* f) {
          "Random balls: a joint of the exact-kinematics solution this close to the servo's limit "
          "margin is pinned; more than three pinned, not reachable [deg]",
          Range{0.0, 20.0});
-  f->Add("targets", &C::targets, "Reaches: the scenario's ball, then random positions",
+  f->Add("targets", &C::targets,
+         "Reaches of the full demo: the scenario's ball, then random positions any tile reaches "
+         "(--quick: 1)",
          Range{1, 10000});
   f->Add("seed", &C::seed, "Seed of the random ball positions");
   f->Add("track_timeout_s", &C::track_timeout_s, "Give up looking for the ball after [s]",

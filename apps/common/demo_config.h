@@ -53,11 +53,24 @@ struct DemoConfig {
   /// full/quick below).
   config::Section babbling{};
   StageSizes full{};
+  /// The workspace as tiles (apps/common/workspace_tiles.h): each the babbling box shifted by
+  /// these angles (the six model joints, board order [deg]), babbled and learnt by a model of its
+  /// own. The full demo learns every tile; --quick only the first.
+  // Proposed by bench/reach/workspace_coverage --plan: the base box reaches 9 of the 110 table
+  // cells (2 cm) the arm reaches over its whole range; with these four, 44.
+  std::vector<std::array<double, 6>> tile_shifts_deg{{0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
+                                                     {-13.0, -18.0, 11.0, -8.0, -4.0, 14.0},
+                                                     {-15.0, 23.0, 46.0, 15.0, -2.0, -29.0},
+                                                     {-24.0, -21.0, 6.0, -32.0, -5.0, 14.0},
+                                                     {-3.0, -9.0, 12.0, 12.0, -4.0, 14.0}};
   // 500 poses with the trainer's own recipe (radius 0.85, 40 epochs) reach the scenario's ball in
   // about 60 s; 250 with 8 epochs (held-out 2.1 px) stopped 12 mm short. 400 were enough until
   // the workspace guard skipped the 8 of them closest to the table, the reach's own region:
   // then the reach needed two attempts, and a rerun failed 12 mm short.
   StageSizes quick{500, {0.85, 40, 0.2, 60, 1}};
+  /// Each workspace tile after the first, in the full demo: the quick recipe, which learns a
+  /// box to ~0.7 px from 500 poses.
+  StageSizes tile_sizes{500, {0.85, 40, 0.2, 60, 1}};
   control::ControllerConfig controller{};
   /// Where the arm waits while the head looks for the ball (board order [deg]).
   std::array<double, 7> home_deg{-50.0, 35.0, 30.0, 70.0, -10.0, -20.0, 0.0};
@@ -67,7 +80,9 @@ struct DemoConfig {
   /// Random balls: a joint of the exact-kinematics solution this close to the servo's limit
   /// margin is pinned; more than three pinned, not reachable (demo::ReachableOptions) [deg].
   double reachable_pinned_deg{1.0};
-  int targets{1};  ///< reaches (the first at the scenario's ball, then random positions)
+  /// Reaches of the full demo: the first at the scenario's ball, then random positions any
+  /// tile reaches; --quick reaches the scenario's ball only (unless --targets).
+  int targets{5};
   std::uint64_t seed{1};  ///< of the random ball positions
   double track_timeout_s{8.0};
   double reach_timeout_s{25.0};

@@ -355,8 +355,9 @@ std::string ReachesScript(const std::string& data) {
 }
 
 // The table from above (world frame: x forward, y left; the robot at the origin, seen from
-// behind it): every ball, reached, failed or refused before the arm moved.
-std::string TableMapScript(const std::string& data, const json& table) {
+// behind it): every ball, reached, failed or refused before the arm moved; with workspace tiles,
+// each label says which tile reached or tried it ("3/t2").
+std::string TableMapScript(const std::string& data, const json& table, bool tiles) {
   std::string s = "set size ratio -1\nset grid lc rgb '#dddddd'\n";
   s += "set xlabel 'y [m] (left of the robot)'\nset ylabel 'x [m] (in front of the robot)'\n";
   s += "set key outside bottom center horizontal\n";
@@ -380,9 +381,9 @@ std::string TableMapScript(const std::string& data, const json& table) {
       "plot {0} using ($4==1 ? $3 : 1/0):2 with points pt 7 ps 1.6 lc rgb '#1a9641' title "
       "'reached', \\\n  {0} using ($4==0 ? $3 : 1/0):2 with points pt 2 ps 1.8 lw 2 lc rgb "
       "'#d7191c' title 'failed', \\\n  {0} using ($4==2 ? $3 : 1/0):2 with points pt 9 ps 1.8 "
-      "lc rgb '#fdae61' title 'refused (unreachable)', \\\n  {0} using 3:2:(sprintf('%d', $1)) "
+      "lc rgb '#fdae61' title 'refused (unreachable)', \\\n  {0} using 3:2:({1}) "
       "with labels offset 0,1 font ',8' notitle\n",
-      d);
+      d, tiles ? "$5 >= 0 ? sprintf('%d/t%d', $1, $5) : sprintf('%d', $1)" : "sprintf('%d', $1)");
   return s;
 }
 
@@ -423,6 +424,29 @@ std::string SummaryMarkdown(const json& summary) {
     }
     md += "\n";
   }
+  const json tiles = summary.value("tiles", json::array());
+  if (tiles.size() > 1) {
+    md +=
+        "## Workspace tiles\n\nEach tile is the babbling box shifted, babbled at a head looking "
+        "at its centre and learnt by a model of its own; a ball goes to the tile whose model "
+        "reaches it with the least joint motion.\n\n| tile | box shift [deg] | head [deg] | poses "
+        "| observations | worst held-out RMSE [px] | babbling [s] | training [s] |\n"
+        "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& t : tiles) {
+      const json& b = t.value("babbling", json::object());
+      const json& m = t.value("model", json::object());
+      std::string shift, head;
+      for (const auto& v : t.value("shift_deg", json::array()))
+        shift += (shift.empty() ? "" : ", ") + fmt::format("{:.0f}", v.get<double>());
+      for (const auto& v : t.value("head_deg", json::array()))
+        head += (head.empty() ? "" : ", ") + fmt::format("{:.1f}", v.get<double>());
+      md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", t.value("name", "?"), shift,
+                        head, Fmt(b, "poses", "{:.0f}"), Fmt(b, "observations", "{:.0f}"),
+                        Fmt(m, "worst_check_rmse_px", "{:.2f}"), Fmt(b, "wall_s", "{:.1f}"),
+                        Fmt(m, "wall_s", "{:.1f}"));
+    }
+    md += "\n";
+  }
   if (summary.contains("reaches")) {
     md +=
         "## Reaches\n\n| # | result | triangulation error [mm] | final image error [px] (servo / "
@@ -435,7 +459,9 @@ std::string SummaryMarkdown(const json& summary) {
           r.value("success", false) ? "reached"
           : r.contains("refused")   ? "UNREACHABLE"
                                     : "FAILED",
-          r.contains("refused") ? "predicted, not attempted" : r.value("servo", "?"),
+          (r.contains("refused") ? std::string("predicted, not attempted")
+                                 : r.value("servo", std::string("?"))) +
+              (r.contains("tile") ? ", " + r["tile"].get<std::string>() : std::string()),
           Fmt(r, "triangulation_error_mm", "{:.1f}"), Fmt(r, "image_error_px", "{:.2f}"),
           Fmt(r, "true_image_error_px", "{:.2f}"), Fmt(r, "hand_target_distance_mm", "{:.1f}"),
           Fmt(r, "hand_ball_distance_mm", "{:.1f}"), Fmt(r, "ball_displacement_mm", "{:.1f}"),
@@ -449,6 +475,7 @@ std::string SummaryMarkdown(const json& summary) {
 ReportFiles WriteReport(const fs::path& run_dir) {
   ReportFiles files;
   const json summary = ReadSummary(run_dir);
+  const json tiles = summary.value("tiles", json::array());
   const fs::path plots = run_dir / "plots";
   fs::create_directories(plots);
   const int width = summary.value("cameras", json::object()).value("width", 320);
@@ -504,16 +531,23 @@ ReportFiles WriteReport(const fs::path& run_dir) {
       const json& p = r.value("p_world_ball", json::array());
       if (p.size() < 2) continue;
       const double result = r.value("success", false) ? 1.0 : r.contains("refused") ? 2.0 : 0.0;
-      rows.push_back({r.value("index", 0.0), p[0].get<double>(), p[1].get<double>(), result});
+      // Column 5: the tile (its index in the summary's tiles), -1 none.
+      double tile = -1.0;
+      for (std::size_t t = 0; t < tiles.size(); ++t)
+        if (r.value("tile", std::string()) == tiles[t].value("name", std::string()))
+          tile = static_cast<double>(t);
+      rows.push_back({r.value("index", 0.0), p[0].get<double>(), p[1].get<double>(), result, tile});
     }
-    WriteTable(run_dir / "data" / "table-map.tsv", {"index", "x_m", "y_m", "result"}, rows);
-    WriteScript(plots / "table-map.gp",
-                TableMapScript("../data/table-map.tsv", summary.value("table", json())));
+    WriteTable(run_dir / "data" / "table-map.tsv", {"index", "x_m", "y_m", "result", "tile"}, rows);
+    WriteScript(
+        plots / "table-map.gp",
+        TableMapScript("../data/table-map.tsv", summary.value("table", json()), tiles.size() > 1));
     RunGnuplot(plots / "table-map.gp", plots / "table-map", "700,600", "700,600", &files);
     md += fmt::format(
         "## The table from above\n\nEach ball where it lay: reached, failed (the reaches' table "
-        "says how) or refused before the arm moved (the model knows no posture for it).\n\n"
+        "says how) or refused before the arm moved (the model knows no posture for it){}.\n\n"
         "![table map]({})\n\n",
+        tiles.size() > 1 ? "; labelled ball/tile, the tile's number in the tiles' table" : "",
         relative(plots / "table-map.png"));
   }
   if (summary.value("reaches", json::array()).size() > 1) {

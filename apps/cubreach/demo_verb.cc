@@ -18,6 +18,7 @@
 #include "apps/common/demo_config.h"
 #include "apps/common/reach_session.h"
 #include "apps/common/report.h"
+#include "apps/common/workspace_tiles.h"
 #include "apps/cubreach/verbs.h"
 #include "control/anfis/model_file.h"
 #include "control/babbling/babbler.h"
@@ -44,7 +45,8 @@ struct DemoOptions {
   int targets{0};  // 0 = the config's
   bool json{false};
   std::string out;
-  std::string model;  // reuse a trained model file: no babbling, no training
+  std::string model;  // reuse a trained model file or run folder: no babbling, no training
+  int tiles{0};       // 0 = the config's
   bool oracle{false};
   std::string jacobian;
   std::uint64_t seed{0};
@@ -280,6 +282,182 @@ json ReachJson(const demo::ReachResult& r, const json& pictures) {
   return j;
 }
 
+// A tile's model and what it was learnt from.
+struct TileModel {
+  std::unique_ptr<control::FeatureModel> model;
+  std::unique_ptr<control::ForwardModelAdapter> adapter;
+  std::optional<control::BabblingDataset> dataset;
+};
+
+// Babbles tile `tile` with its rig into DIR/babble.dat (resuming it) and trains its model into
+// DIR/model.json. The ball is aside meanwhile. `out` gets the tile's babbling and model figures.
+TileModel LearnTile(demo::LockStepRig& rig, const demo::WorkspaceTile& tile,
+                    const demo::StageSizes& sizes, const sim::Scenario& scenario,
+                    const fs::path& dir, Progress& progress, json* out, json* timing) {
+  sim::Simulation& simulation = rig.simulation();
+  sim::SimRobot& robot = rig.robot();
+  const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
+  fs::create_directories(dir);
+  double t = progress.elapsed();
+  control::BabblingConfig babbling = tile.babbling;
+  babbling.num_poses = sizes.babble_poses;
+  const auto limits = robot.joint_group(hal::kRightArm)->limits();
+  // With gaze_follows_hand, the head looks at the markers' centroid at each pose.
+  Eigen::Vector3d p_HandCentroid = Eigen::Vector3d::Zero();
+  for (const auto& m : scenario.robot.markers) {
+    p_HandCentroid += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
+  }
+  p_HandCentroid /= static_cast<double>(scenario.robot.markers.size());
+  const control::KinematicHandGaze hand_gaze(simulation.kinematics(), kinematics::Side::kRight,
+                                             rig.controller().torso_angles(), p_HandCentroid,
+                                             rig.controller().gaze());
+  control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze,
+                           &rig.controller().workspace_guard());
+  control::DatasetHeader header =
+      MakeHeader(scenario, robot, babbling.wrist_yaw_deg * kDegToRad, babbling.head_moves());
+  // The tile's model is babbled and used at its own head.
+  for (std::size_t j = 0; j < 6; ++j)
+    header.head_rad[j] = rig.controller().fixed_head()(static_cast<int>(j));
+  control::DatasetWriter writer(dir / "babble.dat", header);
+  // The base tile speaks as the one-box demo always has ("babbling: …").
+  const std::string label = tile.name == "base" ? std::string() : " " + tile.name;
+  progress.Say("babbling{}: {} poses in the box [{}] … [{}] deg", label, sizes.babble_poses,
+               fmt::join(babbling.box_min_deg, ", "), fmt::join(babbling.box_max_deg, ", "));
+  (*out)["name"] = tile.name;
+  (*out)["shift_deg"] = tile.shift_deg;
+  (*out)["head_deg"] = tile.controller.fixed_head_deg;
+  (*out)["babbling"] = Babble(rig, babbler, writer, sizes.babble_poses, progress);
+  TileModel m;
+  m.dataset = writer.dataset();
+  const double babbling_s = progress.elapsed() - t;
+  const control::CoverageSummary coverage = control::SummarizeCoverage(
+      *m.dataset, std::vector<double>(babbler.box_min().data(), babbler.box_min().data() + 6),
+      std::vector<double>(babbler.box_max().data(), babbler.box_max().data() + 6));
+  json& b = (*out)["babbling"];
+  b["poses"] = coverage.poses;
+  b["observations"] = coverage.observations;
+  b["box_cell_fraction"] = coverage.box_cell_fraction;
+  b["image_cell_fraction"] = {coverage.eyes[0].cell_fraction, coverage.eyes[1].cell_fraction};
+  b["coverage_text"] = coverage.ToText();
+  b["wall_s"] = babbling_s;
+  WriteBabblingData(dir, *m.dataset);
+  progress.Say("babbling{}: {} poses, {} observations in {}", label, coverage.poses,
+               coverage.observations, (dir / "babble.dat").string());
+
+  t = progress.elapsed();
+  control::TrainForwardOptions train = demo::TrainOptionsFrom(sizes.training);
+  train.eye_kinematics = &simulation.kinematics();  // for a dataset babbled with the head moving
+  double next = 0.0;
+  train.on_progress = [&](const control::TrainProgress& p) {
+    if (progress.elapsed() < next && p.stage != control::TrainProgress::Stage::kDone) return;
+    next = progress.elapsed() + 5.0;
+    progress.Say("training{}: {}", label, p.Describe());
+  };
+  control::ForwardModelBundle bundle = control::TrainForwardModel(*m.dataset, train);
+  control::SaveForwardModel(dir / "model.json", bundle);
+  (*out)["model"] = ModelReport(dir, bundle);
+  (*out)["model"]["wall_s"] = progress.elapsed() - t;
+  (*timing)["babbling_s"] = timing->value("babbling_s", 0.0) + babbling_s;
+  (*timing)["training_s"] = timing->value("training_s", 0.0) + (progress.elapsed() - t);
+  progress.Say("training{}: done, worst held-out RMSE {:.2f} px → {}", label,
+               bundle.report.worst_check_rmse_px(), (dir / "model.json").string());
+  auto forward = std::make_unique<control::ForwardModel>(std::move(bundle));
+  forward->EnableHeadTransfer(simulation.kinematics());  // controller.reach_head: current
+  m.adapter = std::make_unique<control::ForwardModelAdapter>(
+      forward.get(), control::AdaptationOptions{}, &*m.dataset);
+  m.model = std::move(forward);
+  return m;
+}
+
+struct TiledReach {
+  demo::ReachResult result;
+  int tile{-1};                          // the tile that reached (or tried last), -1 none
+  std::vector<std::string> tiles_tried;  // in order
+};
+
+// One tile: demo::RunReach. Tiles: the ball is tracked from the first tile's head, the tiles
+// whose models reach it are ranked (demo::ChooseTile), and the best one's rig reaches the
+// tracked ball from the tile's servo start (the next one's when it stalls); a ball no tile's
+// model reaches is refused with every tile's reason.
+TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
+                          const std::vector<demo::WorkspaceTile>& tiles,
+                          const std::array<double, 7>& home, demo::ReachOptions options,
+                          int index) {
+  TiledReach out;
+  if (tiles.size() == 1) {
+    out.tile = 0;
+    out.result = demo::RunReach(*rigs.front(), home, options, index);
+    return out;
+  }
+  demo::LockStepRig& first = *rigs.front();
+  demo::GoHome(first, home, options.home_timeout_s);
+  const demo::BallTrack track = demo::TrackBall(first, options.track_timeout_s);
+  if (!track.known) {
+    // RunReach's own answer for a ball the eyes do not find.
+    out.result = demo::RunReach(first, home, options, index);
+    return out;
+  }
+  const demo::TileChoice choice =
+      demo::ChooseTile(rigs, tiles, track.p_RootBall, options.prediction);
+  if (choice.tile < 0) {
+    demo::ReachResult& r = out.result;
+    r.index = index;
+    const sim::GroundTruth truth = first.simulation().Truth();
+    const kinematics::IcubKinematics& kin = first.simulation().kinematics();
+    r.p_WorldBall = {truth.ball.p_World.x(), truth.ball.p_World.y(), truth.ball.p_World.z()};
+    const Eigen::Vector3d estimate = kin.X_WorldRoot() * track.p_RootBall;
+    r.p_WorldBallEstimate = {estimate.x(), estimate.y(), estimate.z()};
+    r.triangulation_error_m = (estimate - truth.ball.p_World).norm();
+    r.tracked = track.tracked;
+    r.track_time_s = track.time_s;
+    r.outcome = control::Outcome::kServoFailed;
+    r.refused = "unreachable by every tile's model: " + choice.refused;
+    r.steps = 0;
+    r.time_s = 0.0;
+    r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
+    r.hand_target_distance_m = std::nan("");
+    r.true_image_error_px = std::nan("");
+    if (choice.predictions.front()) {
+      r.prediction = choice.predictions.front();
+      r.servo = r.prediction->status;
+      r.image_error_px = r.prediction->error_px;
+    }
+    if (options.pictures) {
+      r.start = demo::TakePictures(first.simulation(), first.last_frame(), first.last_detections(),
+                                   nullptr);
+      r.end = r.start;
+    }
+    return out;
+  }
+  // The best tile first; when its servo stalls (the controller's own outcome, not the truth),
+  // the next, with its attempts and time added.
+  int attempts = 0;
+  std::int64_t steps = 0;
+  double time_s = 0.0;
+  for (const int t : choice.ranked) {
+    const demo::WorkspaceTile& tile = tiles[static_cast<std::size_t>(t)];
+    if (options.servo_start) options.servo_start = tile.servo_start;
+    out.tile = t;
+    out.result =
+        demo::RunReach(*rigs[static_cast<std::size_t>(t)], home, options, index, &track.p_RootBall);
+    attempts += out.result.attempts;
+    steps += std::max<std::int64_t>(0, out.result.steps);
+    time_s += std::max(0.0, out.result.time_s);
+    out.tiles_tried.push_back(tile.name);
+    const bool stalled = out.result.outcome == control::Outcome::kServoFailed &&
+                         (out.result.servo == control::ServoStatus::kOutOfReach ||
+                          out.result.servo == control::ServoStatus::kNoProgress);
+    if (!stalled) break;
+  }
+  out.result.attempts = attempts;
+  out.result.steps = steps;
+  out.result.time_s = time_s;
+  out.result.tracked = track.tracked;
+  out.result.track_time_s = track.time_s;
+  out.result.triangulation_spread_m = track.spread_m;
+  return out;
+}
+
 int RunDemo(const DemoOptions& opt) {
   Progress progress;
   json summary;
@@ -295,7 +473,11 @@ int RunDemo(const DemoOptions& opt) {
   } else if (fs::exists("config/demo.yaml")) {
     cfg = config::LoadFile<demo::DemoConfig>("config/demo.yaml");
   }
-  if (opt.targets > 0) cfg.targets = opt.targets;
+  if (opt.targets > 0) {
+    cfg.targets = opt.targets;
+  } else if (opt.quick) {
+    cfg.targets = 1;
+  }
   if (opt.seed != 0) cfg.seed = opt.seed;
   if (!opt.jacobian.empty()) {
     cfg.controller.jacobian =
@@ -304,24 +486,14 @@ int RunDemo(const DemoOptions& opt) {
   const demo::StageSizes& sizes = opt.quick ? cfg.quick : cfg.full;
   sim::Scenario scenario = cfg.scenario.empty() ? sim::Scenario{} : sim::LoadScenario(cfg.scenario);
   control::BabblingConfig babbling = config::LoadSection<control::BabblingConfig>(cfg.babbling);
-  babbling.marker_objects = {1, 2, 3, 4, 5};
-  // One set-up for the model and the servo: the head pose the scenario babbles with, the
-  // babbling's wrist yaw and joint box.
-  for (std::size_t i = 0; i < 6; ++i) cfg.controller.fixed_head_deg[i] = scenario.robot.head_deg[i];
-  cfg.controller.fixed_wrist_yaw_deg = babbling.wrist_yaw_deg;
-  cfg.controller.arm_box_min_deg.assign(babbling.box_min_deg.begin(), babbling.box_min_deg.end());
-  cfg.controller.arm_box_max_deg.assign(babbling.box_max_deg.begin(), babbling.box_max_deg.end());
-  cfg.controller.ball_object = demo::kBallObject;
-  cfg.controller.marker_objects = {1, 2, 3, 4, 5};
-  cfg.controller.ball_target.ball_radius_m = scenario.ball.radius;
-  cfg.controller.ball_target.marker_radius_m = scenario.robot.markers.at(0).radius;
-  cfg.controller.hand_markers_m.clear();
-  for (const auto& marker : scenario.robot.markers)
-    cfg.controller.hand_markers_m.push_back(marker.position);
-  // The workspace guard knows the scenario's table, as a robot's config knows its own.
-  cfg.controller.workspace_guard.table = scenario.table.enabled;
-  cfg.controller.workspace_guard.table_top_centre_m = scenario.table.top_centre;
-  cfg.controller.workspace_guard.table_top_size_m = scenario.table.top_size;
+  // The workspace as tiles, each its own box, head and model (apps/common/workspace_tiles.h);
+  // --quick and a given model file: the first tile only.
+  int tile_count = opt.tiles > 0 ? opt.tiles : -1;
+  if (opt.quick || (!opt.model.empty() && !fs::is_directory(opt.model))) tile_count = 1;
+  const std::vector<demo::WorkspaceTile> tiles =
+      demo::MakeWorkspaceTiles(cfg, scenario, tile_count);
+  babbling = tiles.front().babbling;
+  cfg.controller = tiles.front().controller;
   std::array<double, 7> home = Rad(cfg.home_deg);
   home[6] = babbling.wrist_yaw_deg * kDegToRad;
 
@@ -376,107 +548,84 @@ int RunDemo(const DemoOptions& opt) {
   rig_options.control_period_s = cfg.control_period_s;
   rig_options.vision_latency_s = cfg.vision_latency_s;
   rig_options.search_windows = cfg.search_windows;
-  demo::LockStepRig rig(robot.get(), &pipeline, cfg.controller, rig_options);
+  // One rig (controller) per tile on the one simulated robot; only one steps at a time.
+  std::vector<std::unique_ptr<demo::LockStepRig>> rigs;
+  std::vector<demo::LockStepRig*> rig_list;
+  for (const auto& tile : tiles) {
+    rigs.push_back(
+        std::make_unique<demo::LockStepRig>(robot.get(), &pipeline, tile.controller, rig_options));
+    rig_list.push_back(rigs.back().get());
+  }
+  demo::LockStepRig& rig = *rigs.front();
   summary["joint_names"] = json::array();
   for (const auto& n : robot->joint_group(hal::kRightArm)->joint_names())
     summary["joint_names"].push_back(n);
 
-  // --- the model: learnt (babble + train), loaded, or the oracle
-  std::unique_ptr<control::FeatureModel> model;
-  std::unique_ptr<control::ForwardModelAdapter> adapter;
-  std::optional<control::BabblingDataset> dataset;
+  // --- the models: learnt (babble + train), loaded, or the oracle; one per tile
+  std::vector<TileModel> models(tiles.size());
   if (opt.oracle) {
-    std::array<double, 6> head{};
-    for (std::size_t i = 0; i < 6; ++i) head[i] = cfg.controller.fixed_head_deg[i] * kDegToRad;
-    model = std::make_unique<control::OracleModel>(
-        simulation->kinematics(),
-        demo::OracleConfig(scenario, head, cfg.controller.fixed_wrist_yaw_deg * kDegToRad));
+    for (std::size_t i = 0; i < tiles.size(); ++i) {
+      std::array<double, 6> head{};
+      for (std::size_t j = 0; j < 6; ++j)
+        head[j] = tiles[i].controller.fixed_head_deg[j] * kDegToRad;
+      models[i].model = std::make_unique<control::OracleModel>(
+          simulation->kinematics(),
+          demo::OracleConfig(scenario, head, tiles[i].controller.fixed_wrist_yaw_deg * kDegToRad));
+    }
     summary["model"] = {{"kind", "oracle"}};
     progress.Say("model: the oracle (exact kinematics) — a diagnostic run, nothing is learnt");
   } else if (!opt.model.empty()) {
-    auto forward = control::ForwardModel::Load(opt.model);
-    forward->EnableHeadTransfer(simulation->kinematics());  // controller.reach_head: current
-    summary["model"] = ModelReport(run_dir, forward->bundle());
-    summary["model"]["source"] = opt.model;
-    progress.Say("model: loaded {}", opt.model);
-    // The run that trained it left its babbling data beside it: adapt online as that run did.
-    const fs::path babble = fs::path(opt.model).parent_path() / "babble.dat";
-    if (fs::exists(babble)) {
-      dataset = control::LoadBabblingDataset(babble);
-      adapter = std::make_unique<control::ForwardModelAdapter>(
-          forward.get(), control::AdaptationOptions{}, &*dataset);
-      progress.Say("model: online adaptation primed with {}", babble.string());
+    // A model file is one tile's (the first); a run folder holds every tile's.
+    for (std::size_t i = 0; i < tiles.size(); ++i) {
+      const fs::path file = !fs::is_directory(opt.model) ? fs::path(opt.model)
+                            : i == 0                     ? fs::path(opt.model) / "model.json"
+                                     : fs::path(opt.model) / "tiles" / tiles[i].name / "model.json";
+      auto forward = control::ForwardModel::Load(file);
+      forward->EnableHeadTransfer(simulation->kinematics());  // controller.reach_head: current
+      if (i == 0) {
+        summary["model"] = ModelReport(run_dir, forward->bundle());
+        summary["model"]["source"] = file.string();
+      }
+      progress.Say("model: loaded {}", file.string());
+      // The run that trained it left its babbling data beside it: adapt online as that run did.
+      const fs::path babble = file.parent_path() / "babble.dat";
+      if (fs::exists(babble)) {
+        models[i].dataset = control::LoadBabblingDataset(babble);
+        models[i].adapter = std::make_unique<control::ForwardModelAdapter>(
+            forward.get(), control::AdaptationOptions{}, &*models[i].dataset);
+        progress.Say("model: online adaptation primed with {}", babble.string());
+      }
+      models[i].model = std::move(forward);
     }
-    model = std::move(forward);
   } else {
-    t = progress.elapsed();
-    babbling.num_poses = sizes.babble_poses;
-    const auto limits = robot->joint_group(hal::kRightArm)->limits();
-    // With gaze_follows_hand, the head looks at the markers' centroid at each pose.
-    Eigen::Vector3d p_HandCentroid = Eigen::Vector3d::Zero();
-    for (const auto& m : scenario.robot.markers) {
-      p_HandCentroid += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
-    }
-    p_HandCentroid /= static_cast<double>(scenario.robot.markers.size());
-    const control::KinematicHandGaze hand_gaze(simulation->kinematics(), kinematics::Side::kRight,
-                                               rig.controller().torso_angles(), p_HandCentroid,
-                                               rig.controller().gaze());
-    control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze,
-                             &rig.controller().workspace_guard());
-    control::DatasetWriter writer(
-        run_dir / "babble.dat",
-        MakeHeader(scenario, *robot, babbling.wrist_yaw_deg * kDegToRad, babbling.head_moves()));
-    progress.Say("babbling: {} poses in the box [{}] … [{}] deg (the ball put aside meanwhile)",
-                 sizes.babble_poses, fmt::join(babbling.box_min_deg, ", "),
-                 fmt::join(babbling.box_max_deg, ", "));
-    // The arm explores a box that reaches over the ball: as on the robot, the workspace is
+    // The arm explores boxes that reach over the ball: as on the robot, the workspace is
     // cleared while it babbles, and the ball put back afterwards.
     const Eigen::Vector3d ball_home = simulation->world().BallPosition();
     const bool ball_parked = demo::PutBallAside(simulation->world());
-    summary["babbling"] = Babble(rig, babbler, writer, sizes.babble_poses, progress);
+    summary["tiles"] = json::array();
+    for (std::size_t i = 0; i < tiles.size(); ++i) {
+      // The first tile's files stay at the top of the run folder, where the report reads them.
+      const fs::path dir = i == 0 ? run_dir : run_dir / "tiles" / tiles[i].name;
+      const demo::StageSizes& tile_sizes = i == 0 ? sizes : cfg.tile_sizes;
+      json tile_summary;
+      models[i] = LearnTile(*rigs[i], tiles[i], tile_sizes, scenario, dir, progress, &tile_summary,
+                            &timing);
+      summary["tiles"].push_back(tile_summary);
+      if (i == 0) {
+        summary["babbling"] = tile_summary["babbling"];
+        summary["model"] = tile_summary["model"];
+      }
+    }
     // The last pose may hold the hand where the ball was: the arm goes home first.
     if (ball_parked &&
         !demo::PlaceBall(rig, home, demo::ReachOptions{}.home_timeout_s, ball_home)) {
       throw std::runtime_error("the ball cannot be put back where it was before babbling");
     }
-    dataset = writer.dataset();
-    timing["babbling_s"] = progress.elapsed() - t;
-    const control::CoverageSummary coverage = control::SummarizeCoverage(
-        *dataset, std::vector<double>(babbler.box_min().data(), babbler.box_min().data() + 6),
-        std::vector<double>(babbler.box_max().data(), babbler.box_max().data() + 6));
-    summary["babbling"]["poses"] = coverage.poses;
-    summary["babbling"]["observations"] = coverage.observations;
-    summary["babbling"]["box_cell_fraction"] = coverage.box_cell_fraction;
-    summary["babbling"]["image_cell_fraction"] = {coverage.eyes[0].cell_fraction,
-                                                  coverage.eyes[1].cell_fraction};
-    summary["babbling"]["coverage_text"] = coverage.ToText();
-    WriteBabblingData(run_dir, *dataset);
-    progress.Say("babbling: {} poses, {} observations in babble.dat", coverage.poses,
-                 coverage.observations);
-
-    t = progress.elapsed();
-    control::TrainForwardOptions train = demo::TrainOptionsFrom(sizes.training);
-    train.eye_kinematics = &simulation->kinematics();  // for a dataset babbled with the head moving
-    double next = 0.0;
-    train.on_progress = [&](const control::TrainProgress& p) {
-      if (progress.elapsed() < next && p.stage != control::TrainProgress::Stage::kDone) return;
-      next = progress.elapsed() + 5.0;
-      progress.Say("training: {}", p.Describe());
-    };
-    control::ForwardModelBundle bundle = control::TrainForwardModel(*dataset, train);
-    control::SaveForwardModel(run_dir / "model.json", bundle);
-    summary["model"] = ModelReport(run_dir, bundle);
-    timing["training_s"] = progress.elapsed() - t;
-    progress.Say("training: done, worst held-out RMSE {:.2f} px → model.json",
-                 bundle.report.worst_check_rmse_px());
-    auto forward = std::make_unique<control::ForwardModel>(std::move(bundle));
-    forward->EnableHeadTransfer(simulation->kinematics());  // controller.reach_head: current
-    adapter = std::make_unique<control::ForwardModelAdapter>(
-        forward.get(), control::AdaptationOptions{}, &*dataset);
-    model = std::move(forward);
   }
-  rig.controller().SetModel(model.get());
-  if (adapter) rig.AttachAdapter(adapter.get());
+  for (std::size_t i = 0; i < tiles.size(); ++i) {
+    rigs[i]->controller().SetModel(models[i].model.get());
+    if (models[i].adapter) rigs[i]->AttachAdapter(models[i].adapter.get());
+  }
 
   // --- reaches
   t = progress.elapsed();
@@ -485,17 +634,21 @@ int RunDemo(const DemoOptions& opt) {
   reach_options.reach_timeout_s = cfg.reach_timeout_s;
   reach_options.success_distance_m = cfg.success_distance_m;
   reach_options.attempts = cfg.reach_attempts;
-  demo::ReachableOptions reachable;
-  reachable.pinned_deg = cfg.reachable_pinned_deg;
-  reachable.servo_start = home;
-  if (cfg.servo_from_box_centre) {
-    reach_options.servo_start = demo::BabblingBoxCentre(babbling);
-    reachable.servo_start = reach_options.servo_start;
+  std::vector<std::pair<control::ControllerConfig, demo::ReachableOptions>> reachable;
+  for (const auto& tile : tiles) {
+    demo::ReachableOptions r;
+    r.pinned_deg = cfg.reachable_pinned_deg;
+    r.servo_start = cfg.servo_from_box_centre ? tile.servo_start : home;
+    reachable.emplace_back(tile.controller, r);
   }
+  if (cfg.servo_from_box_centre) reach_options.servo_start = tiles.front().servo_start;
   std::vector<Eigen::Vector3d> balls;
   if (cfg.targets > 1) {
-    balls =
-        demo::SampleReachableBalls(scenario, cfg.controller, cfg.targets - 1, cfg.seed, reachable);
+    // One tile: the part of the table in front of the right hand, as always; tiles: the table
+    // the right arm reaches over its whole range (bench/reach/workspace_coverage).
+    const demo::TableArea area =
+        tiles.size() == 1 ? demo::TableArea{} : demo::TableArea{0.12, 0.34, -0.36, 0.08};
+    balls = demo::SampleReachableBalls(scenario, reachable, cfg.targets - 1, cfg.seed, area);
   }
   int succeeded = 0;
   summary["reaches"] = json::array();
@@ -509,8 +662,10 @@ int RunDemo(const DemoOptions& opt) {
       }
     }
     reach_options.pictures = i <= 3;
-    demo::ReachResult r = demo::RunReach(rig, home, reach_options, i);
-    if (adapter) adapter->Process();
+    const TiledReach tiled = ReachWithTiles(rig_list, tiles, home, reach_options, i);
+    const demo::ReachResult& r = tiled.result;
+    for (auto& m : models)
+      if (m.adapter) m.adapter->Process();
     json pictures;
     if (reach_options.pictures) {
       for (const auto& [when, p] : {std::pair{"start", &r.start}, std::pair{"end", &r.end}}) {
@@ -524,7 +679,10 @@ int RunDemo(const DemoOptions& opt) {
         }
       }
     }
-    summary["reaches"].push_back(ReachJson(r, pictures));
+    json reach_json = ReachJson(r, pictures);
+    if (tiled.tile >= 0) reach_json["tile"] = tiles[static_cast<std::size_t>(tiled.tile)].name;
+    if (tiled.tiles_tried.size() > 1) reach_json["tiles_tried"] = tiled.tiles_tried;
+    summary["reaches"].push_back(reach_json);
     if (!r.refused.empty()) {
       progress.Say("reach {}/{}: not attempted — {}", i, cfg.targets, r.refused);
       continue;
@@ -532,19 +690,23 @@ int RunDemo(const DemoOptions& opt) {
     report::WriteReachTelemetry(run_dir, i, r.telemetry);
     if (r.success) ++succeeded;
     progress.Say(
-        "reach {}/{}: {} — {} after {:.2f} s ({} steps{}), image error {:.2f} px (truth {:.2f}), "
+        "reach {}/{}{}: {} — {} after {:.2f} s ({} steps{}), image error {:.2f} px (truth {:.2f}), "
         "palm {:.1f} mm "
         "from its pre-grasp point, triangulation error {:.1f} mm",
-        i, cfg.targets, r.success ? "reached" : "FAILED", control::ToString(r.servo), r.time_s,
-        r.steps, r.attempts > 1 ? fmt::format(", {} attempts", r.attempts) : "", r.image_error_px,
+        i, cfg.targets,
+        tiles.size() > 1 && tiled.tile >= 0
+            ? " with " + fmt::format("{}", fmt::join(tiled.tiles_tried, " then "))
+            : std::string(),
+        r.success ? "reached" : "FAILED", control::ToString(r.servo), r.time_s, r.steps,
+        r.attempts > 1 ? fmt::format(", {} attempts", r.attempts) : "", r.image_error_px,
         r.true_image_error_px, 1000.0 * r.hand_target_distance_m, 1000.0 * r.triangulation_error_m);
   }
   timing["reaching_s"] = progress.elapsed() - t;
   summary["result"] = {{"reaches", cfg.targets},
                        {"succeeded", succeeded},
                        {"all_succeeded", succeeded == cfg.targets}};
-  if (adapter) {
-    const control::AdaptationStats a = adapter->stats();
+  if (models.front().adapter) {
+    const control::AdaptationStats a = models.front().adapter->stats();
     summary["adaptation"] = {{"frames", a.frames},
                              {"updates", a.updates},
                              {"published", a.published},
@@ -579,7 +741,12 @@ void AddDemoVerb(CLI::App* app) {
   demo->add_flag("--json", opt->json, "Print the summary as JSON on stdout");
   demo->add_option("--out", opt->out, "Report folder (default: runs/demo-DATE-TIME)");
   demo->add_option("--model", opt->model,
-                   "Use this trained model file instead of babbling and training");
+                   "Use this trained model file (the first tile's) or an earlier run's folder "
+                   "(every tile's) instead of babbling and training");
+  demo->add_option("--tiles", opt->tiles,
+                   "Learn and use only the first N workspace tiles (default: the config's "
+                   "tile_shifts_deg; --quick: 1)")
+      ->check(CLI::Range(1, 1000));
   demo->add_flag("--oracle", opt->oracle,
                  "Diagnostic: servo with the exact kinematics instead of a learnt model");
   demo->add_option("--jacobian", opt->jacobian, "Servo Jacobian: model, model+broyden or broyden");

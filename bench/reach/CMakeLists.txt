@@ -19,3 +19,8 @@ add_executable(reach_workspace_guard_bench workspace_guard_bench.cc)
 target_link_libraries(reach_workspace_guard_bench PRIVATE cubreach::control cubreach::kinematics
                       cubreach_build_options)
 set_target_properties(reach_workspace_guard_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+
+# --- the workspace tiles (issue 18): which part of the table the base box and the tiles reach.
+add_executable(reach_workspace_coverage workspace_coverage.cc)
+target_link_libraries(reach_workspace_coverage PRIVATE cubreach_demo cubreach_build_options)
+set_target_properties(reach_workspace_coverage PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

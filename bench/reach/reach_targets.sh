@@ -9,11 +9,12 @@
 # over the seeds and its mean. The seeds are fixed before the run (issue 18: a figure is the
 # mean over at least three seeds, each reported, none chosen after looking at its result).
 #
-#   bench/reach/reach_targets.sh [--model MODEL.json] [--targets N] [--seeds 1,7,13]
+#   bench/reach/reach_targets.sh [--model MODEL.json|RUN_DIR] [--targets N] [--seeds 1,7,13]
 #                                [--jacobians oracle,learnt,broyden] [--out DIR]
 #
 # Without --model, a full `cubreach demo` first babbles and trains one (its run is kept in
-# DIR/train). Run from the source tree after building (cmake --preset release && ninja -C build).
+# DIR/train). --model MODEL.json benchmarks the first tile's box; --model RUN_DIR (a full demo's
+# folder) every workspace tile (apps/common/workspace_tiles.h). Run from the source tree after building (cmake --preset release && ninja -C build).
 set -euo pipefail
 model="" targets=100 out=build/bench-reach seeds=1,7,13 jacobians=oracle,learnt,broyden
 usage="usage: $0 [--model MODEL.json] [--targets N] [--seeds S1,S2,...] [--jacobians oracle,learnt,broyden] [--out DIR]"
@@ -40,6 +41,11 @@ if [[ -z "$model" ]]; then
   model="$out/train/model.json"
   [[ -f "$model" ]] || { echo "$0: training failed, see $out/train.log" >&2; exit 1; }
 fi
+# A model file is one box's (the first workspace tile's): the oracle works in that box too. A run
+# folder holds every tile's model: the balls come from the whole tiled workspace, and the oracle
+# works in every tile.
+oracle_tiles=(--tiles 1)
+[[ -d "$model" ]] && oracle_tiles=()
 # A failed reach makes the demo exit 1; the comparison says which.
 run() {
   local label=$1; shift
@@ -53,7 +59,7 @@ for seed in "${seed_list[@]}"; do
   summaries=()
   for jacobian in "${jacobian_list[@]}"; do
     case "$jacobian" in
-      oracle) run "seed$seed-oracle" --oracle --seed "$seed" ;;
+      oracle) run "seed$seed-oracle" --oracle "${oracle_tiles[@]}" --seed "$seed" ;;
       learnt) run "seed$seed-learnt" --model "$model" --seed "$seed" ;;
       broyden) run "seed$seed-broyden" --model "$model" --jacobian broyden --seed "$seed" ;;
       *) echo "$usage" >&2; exit 2 ;;

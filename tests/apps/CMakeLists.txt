@@ -13,6 +13,10 @@ if(NOT CUBREACH_SANITIZE)
   add_test(NAME apps.demo_quick
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_quick_test.sh $<TARGET_FILE:cubreach>)
   set_tests_properties(apps.demo_quick PROPERTIES LABELS "apps;control;slow" TIMEOUT 900)
+  # Two workspace tiles learnt (about two minutes): a ball only the second reaches is reached.
+  add_test(NAME apps.demo_tiles
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_tiles_test.sh $<TARGET_FILE:cubreach>)
+  set_tests_properties(apps.demo_tiles PROPERTIES LABELS "apps;control;slow" TIMEOUT 900)
 endif()
 
 # `cubreach report RUN_DIR` run as a process on folders written by the demo's writers.

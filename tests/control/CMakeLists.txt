@@ -19,7 +19,7 @@ cubreach_add_test(control_reaching_tests LABELS control TIMEOUT 600
 # servo reaches fixed scenarios, the workspace guard keeps babbling off the table, and a hold into
 # a table the guard does not know stops at the contact.
 cubreach_add_test(control_reaching_sim_tests LABELS control slow TIMEOUT 600
-  SOURCES reach_sim_test.cc arm_safety_sim_test.cc
+  SOURCES reach_sim_test.cc arm_safety_sim_test.cc workspace_tiles_test.cc
   DEPS cubreach::control cubreach::kinematics cubreach::sim cubreach::hal_fake cubreach_demo)
 
 # --- safety (issue 8): the daemon's fault monitor. Its own executable because it counts

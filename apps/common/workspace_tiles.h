@@ -1,0 +1,72 @@
+#pragma once
+
+/// @file
+/// The demo's workspace as tiles. One ANFIS forward model learns a box of ±10–13° per joint to
+/// a fraction of a pixel; over a box twice as wide the same recipe is 3–5 px off (issue 18's
+/// measurements), because each rule's linear consequent must then cover twice the curvature. So
+/// the arm's workspace is covered by several boxes — the babbling box shifted — each babbled at
+/// a head posture that looks at its own centre, and learnt by a model of its own (four ANFIS
+/// networks, as D3.5's). A ball is reached with the tile whose model's rollout reaches it most
+/// centrally in its box (control/servo/reach_prediction.h, ChooseTile).
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <optional>
+
+#include <Eigen/Core>
+
+#include "apps/common/demo_config.h"
+#include "apps/common/reach_session.h"
+#include "control/babbling/babbler.h"
+#include "control/controller.h"
+#include "sim/scenario.h"
+
+namespace cubreach::demo {
+
+/// The demo's controller config for babbling `babbling`'s box at the scenario's head: the box,
+/// the fixed head and wrist yaw, the ball's and markers' objects and sizes, the markers' layout
+/// and the workspace guard's table, all from the scenario and the babbling config.
+control::ControllerConfig DemoControllerConfig(const DemoConfig& config,
+                                               const sim::Scenario& scenario,
+                                               const control::BabblingConfig& babbling);
+
+struct WorkspaceTile {
+  std::string name;                      ///< "base", then "tile-1", …
+  std::array<double, 6> shift_deg{};     ///< of the babbling box
+  control::BabblingConfig babbling;      ///< its box, at its head
+  control::ControllerConfig controller;  ///< its box and fixed head (the model's view)
+  std::array<double, 7> servo_start{};   ///< the box centre at the wrist yaw [rad]
+};
+
+/// The tiles of config.tile_shifts_deg (the first `count` of them; all when count < 0). A tile's
+/// head looks at the hand at its box's centre (HeadLookingAtHand), except the base tile (no
+/// shift) which keeps the scenario's head. Throws std::invalid_argument for a tile whose box
+/// leaves the arm's joint limits.
+std::vector<WorkspaceTile> MakeWorkspaceTiles(const DemoConfig& config,
+                                              const sim::Scenario& scenario, int count = -1);
+
+/// Which tile reaches a ball.
+struct TileChoice {
+  int tile{-1};  ///< index into the tiles; -1: no tile's model reaches the ball
+  /// Every tile whose model reaches it, best first (`tile` is the first): the next to try when
+  /// a tile's servo stalls.
+  std::vector<int> ranked;
+  /// Each tile's rollout (none: the tile has no model).
+  std::vector<std::optional<control::ReachPrediction>> predictions;
+  /// When no tile reaches it: each tile's reason ("base: stalls 12.3 px short …; tile-1: …").
+  std::string refused;
+};
+
+/// Rolls the servo out on each tile's model (its rig's controller: model, box, fixed eyes) from
+/// the tile's servo start towards the ball at `p_RootBall`, and chooses, of the tiles whose
+/// rollout reaches it (converged before stalled within the tolerance), the one whose final
+/// posture lies farthest inside its box (the smallest distance to a face, as a fraction of the
+/// joint's range), and ranks the others so. `rigs[t]` is tile t's rig. The
+/// lock-step rigs run on this thread, so their models are free between steps.
+TileChoice ChooseTile(const std::vector<LockStepRig*>& rigs,
+                      const std::vector<WorkspaceTile>& tiles, const Eigen::Vector3d& p_RootBall,
+                      const control::ReachPredictionOptions& options = {});
+
+}  // namespace cubreach::demo
