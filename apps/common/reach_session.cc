@@ -686,6 +686,13 @@ bool BallReachability::Reachable(const Eigen::Vector3d& p_World,
   return true;
 }
 
+Eigen::Vector3d HandMarkerCentroid(const sim::Scenario& scenario) {
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  for (const auto& m : scenario.robot.markers)
+    p += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
+  return p / static_cast<double>(scenario.robot.markers.size());
+}
+
 std::array<double, 6> HeadLookingAtHand(const sim::Scenario& scenario,
                                         const control::ControllerConfig& config,
                                         const std::array<double, 7>& arm,
@@ -702,11 +709,8 @@ std::array<double, 6> HeadLookingAtHand(const sim::Scenario& scenario,
   }
   control::GazeController gaze;
   gaze.Configure(kinematics, torso, sim::EyeIntrinsics(scenario.cameras), lo, hi, config.gaze);
-  Eigen::Vector3d p_HandCentroid = Eigen::Vector3d::Zero();
-  for (const auto& m : scenario.robot.markers)
-    p_HandCentroid += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
-  p_HandCentroid /= static_cast<double>(scenario.robot.markers.size());
-  const control::KinematicHandGaze aim(kinematics, kin::Side::kRight, torso, p_HandCentroid, gaze);
+  const control::KinematicHandGaze aim(kinematics, kin::Side::kRight, torso,
+                                       HandMarkerCentroid(scenario), gaze);
   std::array<double, 6> from{};
   for (std::size_t j = 0; j < 6; ++j) from[j] = from_deg[j] * kDegToRad;
   std::array<double, 6> head = aim.HeadFor(arm, from);

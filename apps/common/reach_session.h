@@ -305,6 +305,10 @@ class BallReachability {
   double table_z_{0.0};
 };
 
+/// The centroid of the scenario's hand markers in the hand frame [m]: where the head looks for
+/// the hand.
+Eigen::Vector3d HandMarkerCentroid(const sim::Scenario& scenario);
+
 /// The head posture (board order [deg]) that looks at the right hand at arm posture `arm` (board
 /// order [rad]): the scenario markers' centroid centred in both eyes by the gaze's own law
 /// (control::KinematicHandGaze), within the head's joint limits less config.head_limits' margin,

@@ -1,6 +1,7 @@
 // `cubreach demo`: the main job. On the simulator, in one process: learn the colours, babble,
 // train the forward model, find and triangulate the ball, reach it, and write a report.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -303,14 +304,9 @@ TileModel LearnTile(demo::LockStepRig& rig, const demo::WorkspaceTile& tile,
   babbling.num_poses = sizes.babble_poses;
   const auto limits = robot.joint_group(hal::kRightArm)->limits();
   // With gaze_follows_hand, the head looks at the markers' centroid at each pose.
-  Eigen::Vector3d p_HandCentroid = Eigen::Vector3d::Zero();
-  for (const auto& m : scenario.robot.markers) {
-    p_HandCentroid += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
-  }
-  p_HandCentroid /= static_cast<double>(scenario.robot.markers.size());
-  const control::KinematicHandGaze hand_gaze(simulation.kinematics(), kinematics::Side::kRight,
-                                             rig.controller().torso_angles(), p_HandCentroid,
-                                             rig.controller().gaze());
+  const control::KinematicHandGaze hand_gaze(
+      simulation.kinematics(), kinematics::Side::kRight, rig.controller().torso_angles(),
+      demo::HandMarkerCentroid(scenario), rig.controller().gaze());
   control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze,
                            &rig.controller().workspace_guard());
   control::DatasetHeader header =
@@ -375,10 +371,44 @@ struct TiledReach {
   std::vector<std::string> tiles_tried;  // in order
 };
 
+// The result for a ball no tile's model reaches: refused before the arm moves, with every tile's
+// reason, measured against the truth as RunReach measures its own refusals.
+demo::ReachResult Refused(demo::LockStepRig& rig, const demo::BallTrack& track,
+                          const demo::TileChoice& choice, int index, bool pictures) {
+  demo::ReachResult r;
+  r.index = index;
+  const sim::GroundTruth truth = rig.simulation().Truth();
+  const kinematics::IcubKinematics& kin = rig.simulation().kinematics();
+  r.p_WorldBall = {truth.ball.p_World.x(), truth.ball.p_World.y(), truth.ball.p_World.z()};
+  const Eigen::Vector3d estimate = kin.X_WorldRoot() * track.p_RootBall;
+  r.p_WorldBallEstimate = {estimate.x(), estimate.y(), estimate.z()};
+  r.triangulation_error_m = (estimate - truth.ball.p_World).norm();
+  r.tracked = track.tracked;
+  r.track_time_s = track.time_s;
+  r.outcome = control::Outcome::kServoFailed;
+  r.refused = "unreachable by every tile's model: " + choice.refused;
+  r.steps = 0;
+  r.time_s = 0.0;
+  r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
+  r.hand_target_distance_m = std::nan("");
+  r.true_image_error_px = std::nan("");
+  if (choice.predictions.front()) {
+    r.prediction = choice.predictions.front();
+    r.servo = r.prediction->status;
+    r.image_error_px = r.prediction->error_px;
+  }
+  if (pictures) {
+    r.start =
+        demo::TakePictures(rig.simulation(), rig.last_frame(), rig.last_detections(), nullptr);
+    r.end = r.start;
+  }
+  return r;
+}
+
 // One tile: demo::RunReach. Tiles: the ball is tracked from the first tile's head, the tiles
 // whose models reach it are ranked (demo::ChooseTile), and the best one's rig reaches the
-// tracked ball from the tile's servo start (the next one's when it stalls); a ball no tile's
-// model reaches is refused with every tile's reason.
+// tracked ball from the tile's servo start (the next one's, the ball looked at again, when it
+// stops short); a ball no tile's model reaches is refused with every tile's reason.
 TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
                           const std::vector<demo::WorkspaceTile>& tiles,
                           const std::array<double, 7>& home, demo::ReachOptions options,
@@ -391,69 +421,62 @@ TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
   }
   demo::LockStepRig& first = *rigs.front();
   demo::GoHome(first, home, options.home_timeout_s);
-  const demo::BallTrack track = demo::TrackBall(first, options.track_timeout_s);
+  demo::BallTrack track = demo::TrackBall(first, options.track_timeout_s);
   if (!track.known) {
     // RunReach's own answer for a ball the eyes do not find.
     out.result = demo::RunReach(first, home, options, index);
     return out;
   }
-  const demo::TileChoice choice =
-      demo::ChooseTile(rigs, tiles, track.p_RootBall, options.prediction);
-  if (choice.tile < 0) {
-    demo::ReachResult& r = out.result;
-    r.index = index;
-    const sim::GroundTruth truth = first.simulation().Truth();
-    const kinematics::IcubKinematics& kin = first.simulation().kinematics();
-    r.p_WorldBall = {truth.ball.p_World.x(), truth.ball.p_World.y(), truth.ball.p_World.z()};
-    const Eigen::Vector3d estimate = kin.X_WorldRoot() * track.p_RootBall;
-    r.p_WorldBallEstimate = {estimate.x(), estimate.y(), estimate.z()};
-    r.triangulation_error_m = (estimate - truth.ball.p_World).norm();
-    r.tracked = track.tracked;
-    r.track_time_s = track.time_s;
-    r.outcome = control::Outcome::kServoFailed;
-    r.refused = "unreachable by every tile's model: " + choice.refused;
-    r.steps = 0;
-    r.time_s = 0.0;
-    r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
-    r.hand_target_distance_m = std::nan("");
-    r.true_image_error_px = std::nan("");
-    if (choice.predictions.front()) {
-      r.prediction = choice.predictions.front();
-      r.servo = r.prediction->status;
-      r.image_error_px = r.prediction->error_px;
-    }
-    if (options.pictures) {
-      r.start = demo::TakePictures(first.simulation(), first.last_frame(), first.last_detections(),
-                                   nullptr);
-      r.end = r.start;
-    }
-    return out;
-  }
-  // The best tile first; when its servo stalls (the controller's own outcome, not the truth),
-  // the next, with its attempts and time added.
+  // The best tile first. When its reach stops short — the servo stalled, the workspace guard or
+  // a contact stopped it (the controller's own outcome, not the truth) — the ball is looked at
+  // again (a touch may have moved it) and the best tile not yet tried goes next.
   int attempts = 0;
   std::int64_t steps = 0;
   double time_s = 0.0;
-  for (const int t : choice.ranked) {
-    const demo::WorkspaceTile& tile = tiles[static_cast<std::size_t>(t)];
+  double track_time_s = 0.0;
+  while (out.tiles_tried.size() < tiles.size()) {
+    track_time_s += track.time_s;
+    const demo::TileChoice choice =
+        demo::ChooseTile(rigs, tiles, track.p_RootBall, options.prediction);
+    int next = -1;
+    for (const int t : choice.ranked) {
+      const std::string& name = tiles[static_cast<std::size_t>(t)].name;
+      if (std::find(out.tiles_tried.begin(), out.tiles_tried.end(), name) ==
+          out.tiles_tried.end()) {
+        next = t;
+        break;
+      }
+    }
+    if (next < 0 && out.tiles_tried.empty()) {
+      out.result = Refused(first, track, choice, index, options.pictures);
+      return out;
+    }
+    if (next < 0) break;
+    const demo::WorkspaceTile& tile = tiles[static_cast<std::size_t>(next)];
     if (options.servo_start) options.servo_start = tile.servo_start;
-    out.tile = t;
-    out.result =
-        demo::RunReach(*rigs[static_cast<std::size_t>(t)], home, options, index, &track.p_RootBall);
+    out.tile = next;
+    out.result = demo::RunReach(*rigs[static_cast<std::size_t>(next)], home, options, index,
+                                &track.p_RootBall);
     attempts += out.result.attempts;
     steps += std::max<std::int64_t>(0, out.result.steps);
     time_s += std::max(0.0, out.result.time_s);
     out.tiles_tried.push_back(tile.name);
-    const bool stalled = out.result.outcome == control::Outcome::kServoFailed &&
+    const control::Outcome o = out.result.outcome;
+    const bool stalled = o == control::Outcome::kServoFailed &&
                          (out.result.servo == control::ServoStatus::kOutOfReach ||
                           out.result.servo == control::ServoStatus::kNoProgress);
-    if (!stalled) break;
+    if (!stalled && o != control::Outcome::kGuarded && o != control::Outcome::kContact) break;
+    demo::GoHome(first, home, options.home_timeout_s);
+    // Only a ball centred again counts: the gaze keeps its last estimate of a ball it has lost
+    // (knocked off the table, it is not where it was).
+    track = demo::TrackBall(first, options.track_timeout_s);
+    if (!track.tracked) break;
   }
   out.result.attempts = attempts;
   out.result.steps = steps;
   out.result.time_s = time_s;
   out.result.tracked = track.tracked;
-  out.result.track_time_s = track.time_s;
+  out.result.track_time_s = track_time_s;
   out.result.triangulation_spread_m = track.spread_m;
   return out;
 }
