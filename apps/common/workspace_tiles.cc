@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "apps/common/daemon_config.h"
 #include "apps/common/reach_session.h"
 #include "kinematics/icub.h"
 
@@ -50,7 +51,8 @@ control::ControllerConfig DemoControllerConfig(const DemoConfig& config,
 }
 
 std::vector<WorkspaceTile> MakeWorkspaceTiles(const DemoConfig& config,
-                                              const sim::Scenario& scenario, int count) {
+                                              const sim::Scenario& scenario, int count,
+                                              const std::filesystem::path& config_file) {
   const control::BabblingConfig base =
       config::LoadSection<control::BabblingConfig>(config.babbling);
   const auto joints = kinematics::ArmBoardJoints(
@@ -72,10 +74,13 @@ std::vector<WorkspaceTile> MakeWorkspaceTiles(const DemoConfig& config,
       tile.babbling.box_max_deg[j] += tile.shift_deg[j];
       const double lo = joints[j].min_position / kDegToRad, hi = joints[j].max_position / kDegToRad;
       if (tile.babbling.box_min_deg[j] < lo || tile.babbling.box_max_deg[j] > hi) {
-        throw std::invalid_argument(fmt::format(
-            "tile_shifts_deg[{}]: the shifted box of joint {} ({:.1f} … {:.1f} deg) leaves its "
-            "limits ({:.1f} … {:.1f} deg)",
-            t, j, tile.babbling.box_min_deg[j], tile.babbling.box_max_deg[j], lo, hi));
+        const std::string key = fmt::format("tile_shifts_deg[{}]", t);
+        const std::string message = fmt::format(
+            "the shifted box of joint {} ({:.1f} … {:.1f} deg) leaves its limits ({:.1f} … "
+            "{:.1f} deg)",
+            j, tile.babbling.box_min_deg[j], tile.babbling.box_max_deg[j], lo, hi);
+        if (!config_file.empty()) throw app::ConfigErrorAt(config_file, key, message);
+        throw std::invalid_argument(key + ": " + message);
       }
     }
     tile.servo_start = BabblingBoxCentre(tile.babbling);

@@ -10,6 +10,7 @@
 /// centrally in its box (control/servo/reach_prediction.h, ChooseTile).
 
 #include <array>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -42,10 +43,12 @@ struct WorkspaceTile {
 
 /// The tiles of config.tile_shifts_deg (the first `count` of them; all when count < 0). A tile's
 /// head looks at the hand at its box's centre (HeadLookingAtHand), except the base tile (no
-/// shift) which keeps the scenario's head. Throws std::invalid_argument for a tile whose box
-/// leaves the arm's joint limits.
+/// shift) which keeps the scenario's head. A tile whose box leaves the arm's joint limits
+/// throws config::ConfigError at `config_file`'s line of that tile (std::invalid_argument when
+/// the config came from no file).
 std::vector<WorkspaceTile> MakeWorkspaceTiles(const DemoConfig& config,
-                                              const sim::Scenario& scenario, int count = -1);
+                                              const sim::Scenario& scenario, int count = -1,
+                                              const std::filesystem::path& config_file = {});
 
 /// Which tile reaches a ball.
 struct TileChoice {

@@ -491,11 +491,13 @@ int RunDemo(const DemoOptions& opt) {
 
   // --- configuration
   demo::DemoConfig cfg;
+  fs::path config_file;
   if (!opt.config.empty()) {
-    cfg = config::LoadFile<demo::DemoConfig>(opt.config);
+    config_file = opt.config;
   } else if (fs::exists("config/demo.yaml")) {
-    cfg = config::LoadFile<demo::DemoConfig>("config/demo.yaml");
+    config_file = "config/demo.yaml";
   }
+  if (!config_file.empty()) cfg = config::LoadFile<demo::DemoConfig>(config_file);
   if (opt.targets > 0) {
     cfg.targets = opt.targets;
   } else if (opt.quick) {
@@ -508,14 +510,13 @@ int RunDemo(const DemoOptions& opt) {
   }
   const demo::StageSizes& sizes = opt.quick ? cfg.quick : cfg.full;
   sim::Scenario scenario = cfg.scenario.empty() ? sim::Scenario{} : sim::LoadScenario(cfg.scenario);
-  control::BabblingConfig babbling = config::LoadSection<control::BabblingConfig>(cfg.babbling);
   // The workspace as tiles, each its own box, head and model (apps/common/workspace_tiles.h);
   // --quick and a given model file: the first tile only.
   int tile_count = opt.tiles > 0 ? opt.tiles : -1;
   if (opt.quick || (!opt.model.empty() && !fs::is_directory(opt.model))) tile_count = 1;
   const std::vector<demo::WorkspaceTile> tiles =
-      demo::MakeWorkspaceTiles(cfg, scenario, tile_count);
-  babbling = tiles.front().babbling;
+      demo::MakeWorkspaceTiles(cfg, scenario, tile_count, config_file);
+  const control::BabblingConfig& babbling = tiles.front().babbling;
   cfg.controller = tiles.front().controller;
   std::array<double, 7> home = Rad(cfg.home_deg);
   home[6] = babbling.wrist_yaw_deg * kDegToRad;

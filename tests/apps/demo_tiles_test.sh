@@ -25,6 +25,15 @@ tile_shifts_deg:
   - [-13, -18, 11, -8, -4, 14]
 YAML
 
+# A tile whose box leaves the joint limits: an error at the file, line and key, before anything
+# runs (exit 2).
+printf 'tile_shifts_deg:\n  - [0, 0, 0, 0, 0, 0]\n  - [0, 0, 0, 30, 0, 0]\n' > "$tmp/bad.yaml"
+"$cubreach" demo --config "$tmp/bad.yaml" --out "$tmp/bad" > /dev/null 2> "$tmp/bad.log"
+status=$?
+[[ $status -eq 2 ]] || fail "a tile outside the limits: exit $status, not 2"
+grep -q "bad.yaml:3.*tile_shifts_deg\[1\].*joint 3" "$tmp/bad.log" ||
+  fail "a tile outside the limits: the error does not name file, line and key: $(cat "$tmp/bad.log")"
+
 start=$SECONDS
 "$cubreach" demo --config "$tmp/demo.yaml" --json --out "$tmp/run" > "$tmp/run.json" 2> "$tmp/run.log"
 status=$?
