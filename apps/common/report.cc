@@ -429,7 +429,8 @@ std::string SummaryMarkdown(const json& summary) {
     md +=
         "## Workspace tiles\n\nEach tile is the babbling box shifted, babbled at a head looking "
         "at its centre and learnt by a model of its own; a ball goes to the tile whose model "
-        "reaches it with the least joint motion.\n\n| tile | box shift [deg] | head [deg] | poses "
+        "reaches it most centrally in its box, the next when its reach stops short.\n\n| tile | "
+        "box shift [deg] | head [deg] | poses "
         "| observations | worst held-out RMSE [px] | babbling [s] | training [s] |\n"
         "|---|---|---|---|---|---|---|---|\n";
     for (const auto& t : tiles) {
