@@ -8,10 +8,10 @@
 //                            [--tiles "s0,…,s5;s0,…,s5;…"]   (the config's tile_shifts_deg)
 //                            [--plan [--plan-tiles 8] [--plan-stride 3]] [--ball X,Y]
 //
-// --ball X,Y says which tiles reach one ball on the table. --plan proposes tiles: the cells the oracle reaches over the arm's whole joint range (less the
-// margins) are covered greedily from the base box on: each round, of the tiles centred on the
-// postures that reach (every stride-th of) the cells left, the one that reaches the most; the
-// shifts are printed in the config's form.
+// --ball X,Y says which tiles reach one ball on the table. --plan proposes tiles: the cells the
+// oracle reaches over the arm's whole joint range (less the margins) are covered greedily from the
+// base box on: each round, of the tiles centred on the postures that reach (every stride-th of) the
+// cells left, the one that reaches the most; the shifts are printed in the config's form.
 
 #include <cstdio>
 #include <sstream>
@@ -52,7 +52,6 @@ int Plan(demo::DemoConfig cfg, const sim::Scenario& scenario, double step, int m
   constexpr double kDeg = 180.0 / 3.14159265358979323846;
   const double margin = cfg.controller.arm_limits.position_margin_deg;
   // The whole range: one tile whose box is the joint limits less the margin.
-  demo::DemoConfig whole = cfg;
   control::BabblingConfig wide = base;
   for (std::size_t j = 0; j < 6; ++j) {
     wide.box_min_deg[j] = joints[j].min_position * kDeg + margin;
@@ -76,7 +75,6 @@ int Plan(demo::DemoConfig cfg, const sim::Scenario& scenario, double step, int m
   std::vector<std::array<double, 6>> plan_shifts;
   // Greedy: each round, of the tiles centred on the postures of the cells left, the one that
   // reaches the most of them (every `stride`-th cell tried).
-  std::vector<std::vector<bool>> none;
   for (int round = 0; round < max_tiles; ++round) {
     std::vector<std::array<double, 6>> candidates;
     if (round == 0) {
@@ -206,26 +204,28 @@ int main(int argc, char** argv) {
                  checks[t]->Reachable(ball) ? "reaches it" : "does not reach it");
     return 0;
   }
-  const double x0 = scenario.table.top_centre[0] - 0.5 * scenario.table.top_size[0];
-  const double x1 = scenario.table.top_centre[0] + 0.5 * scenario.table.top_size[0];
   int cells = 0, base = 0, any = 0;
   // Rows far (large x) to near, columns left (+y) to right (−y): the robot's view from above.
-  for (double x = x1 - 0.5 * step; x > x0; x -= step) {
-    std::string row = fmt::format("x {:5.2f} ", x);
-    for (double y = 0.25; y > -0.55; y -= step) {
-      ++cells;
-      char c = '.';
-      for (std::size_t t = 0; t < checks.size(); ++t) {
-        if (!checks[t]->Reachable(Eigen::Vector3d(x, y, z))) continue;
-        c = static_cast<char>('0' + t);
-        if (t == 0) ++base;
-        ++any;
-        break;
-      }
-      row += c;
+  std::string row;
+  double row_x = std::nan("");
+  for (const Eigen::Vector3d& cell : Cells(scenario, step)) {
+    if (cell.x() != row_x) {  // a new row
+      if (!row.empty()) fmt::print("{}\n", row);
+      row_x = cell.x();
+      row = fmt::format("x {:5.2f} ", row_x);
     }
-    fmt::print("{}\n", row);
+    ++cells;
+    char c = '.';
+    for (std::size_t t = 0; t < checks.size(); ++t) {
+      if (!checks[t]->Reachable(cell)) continue;
+      c = static_cast<char>('0' + t);
+      if (t == 0) ++base;
+      ++any;
+      break;
+    }
+    row += c;
   }
+  fmt::print("{}\n", row);
   fmt::print(
       "cells {} (step {:.3f} m): the base box reaches {} ({:.1f} %), the {} tiles {} ({:.1f} %), "
       "{:.1f}x\n",
