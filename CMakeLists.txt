@@ -27,6 +27,7 @@ include(CubreachTargets)
 # Bottom-up: every folder only links folders listed before it.
 add_subdirectory(core)
 add_subdirectory(rt)
+add_subdirectory(ros2)
 add_subdirectory(hal)
 add_subdirectory(kinematics)
 add_subdirectory(drivers)
