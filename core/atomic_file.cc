@@ -29,14 +29,14 @@ void WriteAll(int fd, std::string_view data, const std::filesystem::path& path) 
   }
 }
 
+}  // namespace
+
 void SyncFolder(const std::filesystem::path& folder) {
   const int fd = ::open(folder.empty() ? "." : folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (fd < 0) return;  // best effort: some file systems cannot open folders
   ::fsync(fd);
   ::close(fd);
 }
-
-}  // namespace
 
 void WriteFileAtomically(const std::filesystem::path& path, std::string_view contents) {
   const std::filesystem::path folder = path.parent_path();

@@ -24,4 +24,8 @@ void WriteFileAtomically(const std::filesystem::path& path,
 /// returning, so that an interrupted writer leaves every earlier record intact.
 void AppendDurably(const std::filesystem::path& path, std::string_view records);
 
+/// Flushes `folder`'s entries to disk (after a rename into it, so the new name survives a
+/// crash); best effort: some file systems cannot open folders. An empty path is ".".
+void SyncFolder(const std::filesystem::path& folder);
+
 }  // namespace cubreach::files

@@ -11,6 +11,8 @@
 
 #include <fmt/format.h>
 
+#include "core/atomic_file.h"
+
 namespace cubreach::rt {
 
 namespace fs = std::filesystem;
@@ -19,13 +21,6 @@ namespace {
 
 [[noreturn]] void ThrowErrno(const std::string& what, const fs::path& path) {
   throw std::system_error(errno, std::generic_category(), what + " '" + path.string() + "'");
-}
-
-void SyncFolder(const fs::path& folder) {
-  const int fd = ::open(folder.empty() ? "." : folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) return;  // best effort
-  ::fsync(fd);
-  ::close(fd);
 }
 
 }  // namespace
@@ -100,7 +95,7 @@ void TableFileWriter::Finish() {
   fd_ = -1;
   if (::close(fd) != 0) ThrowErrno("cannot close", partial_);
   if (::rename(partial_.c_str(), path_.c_str()) != 0) ThrowErrno("cannot rename", partial_);
-  SyncFolder(path_.parent_path());
+  files::SyncFolder(path_.parent_path());
 }
 
 RecorderBase::~RecorderBase() {
