@@ -34,6 +34,7 @@ add_subdirectory(drivers)
 add_subdirectory(vision)
 add_subdirectory(control)
 add_subdirectory(sim)
+add_subdirectory(dds)
 add_subdirectory(apps)
 
 if(CUBREACH_BUILD_TESTS)

@@ -8,6 +8,8 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d highgui)
 find_package(CLI11 REQUIRED)
+# ROS 2 over DDS (dds/): Cyclone's C library and its IDL compiler, idlc (cyclonedds-tools).
+find_package(CycloneDDS REQUIRED)
 pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
 set(OpenGL_GL_PREFERENCE GLVND)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)

@@ -10,6 +10,8 @@ packages=(
   libeigen3-dev libopencv-dev libode-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
   nlohmann-json3-dev libcli11-dev libsystemd-dev libreaderwriterqueue-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
+  # ROS 2 over DDS: Cyclone DDS's C library and its IDL compiler (idlc), ddsperf for the benchmark
+  cyclonedds-dev cyclonedds-tools
   # tests, benchmarks, reports
   libgtest-dev libgmock-dev libbenchmark-dev libfuzzylite-dev rt-tests gnuplot-nox
   # CAN: can-utils, and a user-mode Linux kernel with vcan for hosts whose kernel has no CAN

@@ -6,7 +6,7 @@ target_link_libraries(cubreach_test_allocation_counter PRIVATE cubreach_build_op
 
 # Tests, one folder per module; each test carries the module's ctest label
 # (ctest -L anfis, ctest -L can, ...). Folders appear as their modules land.
-foreach(module core rt ros2 hal kinematics anfis vision sim can shm_camera cv_camera control daemon apps)
+foreach(module core rt ros2 hal kinematics anfis vision sim can shm_camera cv_camera control dds daemon apps)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -287,5 +287,7 @@ void Schema<app::DaemonConfig>::Describe(Fields<app::DaemonConfig>* f) {
   f->Add("activities", &app::DaemonConfig::activities, "Tracking and reaching");
   f->Add("babbling", &app::DaemonConfig::babbling,
          "Motor babbling: the joint box, settling, capture; num_poses for `babble` alone");
+  f->Add("dds", &app::DaemonConfig::dds,
+         "ROS 2 over DDS: the domain, the interface and the topics published");
 }
 }  // namespace cubreach::config

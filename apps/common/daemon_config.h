@@ -14,6 +14,7 @@
 #include "control/safety/setpoint_limiter.h"
 #include "core/config_schema.h"
 #include "core/log.h"
+#include "dds/dds_config.h"
 #include "hal/backend_registry.h"
 #include "rt/loop.h"
 #include "rt/rt_setup.h"
@@ -118,6 +119,8 @@ struct DaemonConfig {
   /// `babble`: the safe box, settling and capture (control::BabblingConfig; num_poses is the
   /// default of `babble` without a count).
   cubreach::control::BabblingConfig babbling{};
+  /// ROS 2 over DDS: the topics published (docs/dds.md). Off by default.
+  cubreach::dds::DdsConfig dds{};
 };
 
 /// Loads `file` and checks the selected backends' options, and what the daemon checks when it

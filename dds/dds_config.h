@@ -1,0 +1,61 @@
+#pragma once
+
+/// @file
+/// The daemon's `dds` section: whether it joins a DDS domain, on which interface, and which
+/// ROS 2 topics it publishes (docs/dds.md). Off by default. The transport defaults keep
+/// every packet on this host: the loopback interface, multicast off, and 127.0.0.1 as the only
+/// unicast discovery peer. A robot PC that serves laptops names its network interface and
+/// the peers (or turns multicast on) explicitly.
+
+#include <string>
+#include <vector>
+
+#include "core/config_schema.h"
+
+namespace cubreach::dds {
+
+/// The topics cubreachd can publish, by their names in `dds.topics`.
+inline constexpr std::string_view kJointStatesTopic = "joint_states";
+inline constexpr std::string_view kStatusTopic = "status";
+inline constexpr std::string_view kBallTopic = "ball";
+
+struct DdsConfig {
+  bool enabled{false};
+  int domain_id{0};  ///< ROS_DOMAIN_ID of the graph to join
+  /// The network interface DDS uses (name or address). Loopback by default: traffic leaves
+  /// this host only when the config says so.
+  std::string interface { "lo" };
+  bool allow_multicast{false};
+  /// Unicast discovery peers (needed when multicast is off).
+  std::vector<std::string> peers{"127.0.0.1"};
+  /// ROS namespace of every topic, e.g. "icub": rt/icub/joint_states; empty = the root.
+  std::string topic_prefix{};
+  /// What is published: joint_states (sensor_msgs/JointState), status (std_msgs/String,
+  /// the `status` JSON) and ball (geometry_msgs/PointStamped in the root frame).
+  std::vector<std::string> topics{std::string(kJointStatesTopic), std::string(kStatusTopic),
+                                  std::string(kBallTopic)};
+  double joint_states_rate_hz{100.0};
+  double status_rate_hz{5.0};
+  double ball_rate_hz{30.0};
+};
+
+/// Cyclone DDS's configuration (XML) for `config`: its interface, multicast and peers, and
+/// the domain id. Passed to dds_create_domain, so that the daemon does not depend on
+/// CYCLONEDDS_URI.
+std::string CycloneConfigXml(const DdsConfig& config);
+
+/// The DDS topic name of ROS topic `name` under namespace `prefix`, as rmw_cyclonedds makes
+/// it: "rt/" + prefix + "/" + name, without doubled or trailing slashes. E.g. ("", "joint_states")
+/// → "rt/joint_states", ("icub", "cubreach/ball") → "rt/icub/cubreach/ball".
+std::string RosTopicName(std::string_view prefix, std::string_view name);
+
+bool Publishes(const DdsConfig& config, std::string_view topic);
+
+}  // namespace cubreach::dds
+
+namespace cubreach::config {
+template <>
+struct Schema<dds::DdsConfig> {
+  static void Describe(Fields<dds::DdsConfig>* f);
+};
+}  // namespace cubreach::config
