@@ -2,7 +2,7 @@
 add_library(cubreach_app_common STATIC common/daemon_config.cc common/demo_config.cc)
 target_include_directories(cubreach_app_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_app_common PUBLIC cubreach::core cubreach::rt cubreach::hal
-                      cubreach::hal_fake PRIVATE cubreach_build_options)
+                      cubreach::hal_fake cubreach::dds PRIVATE cubreach_build_options)
 # The module libraries, as they exist.
 foreach(module kinematics drivers shm_camera cv_camera vision control sim)
   if(TARGET cubreach_${module})
@@ -57,11 +57,12 @@ add_library(cubreachd_core STATIC
   cubreachd/model_store.cc
   cubreachd/vision_worker.cc
   cubreachd/reach_target.cc
-  cubreachd/sim_ball.cc)
+  cubreachd/sim_ball.cc
+  cubreachd/dds_publisher.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
-                      cubreach::control cubreach::vision cubreach_app_common
-                      nlohmann_json::nlohmann_json PRIVATE PkgConfig::SYSTEMD cubreach_build_options)
+                      cubreach::control cubreach::vision cubreach_app_common cubreach::dds
+                      cubreach::ros2 nlohmann_json::nlohmann_json PRIVATE PkgConfig::SYSTEMD cubreach_build_options)
 
 add_executable(cubreachd cubreachd/main.cc)
 target_link_libraries(cubreachd PRIVATE cubreachd_core cubreach_app_common CLI11::CLI11

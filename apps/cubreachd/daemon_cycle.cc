@@ -206,11 +206,19 @@ void DaemonCycle::Run(const rt::CycleInfo& cycle) {
   for (std::size_t i = 0; i < num_answers_; ++i) (void)decisions_.TryPush(answers_[i]);
   num_answers_ = 0;
   const std::int64_t work_end_ns = end_phase(CyclePhase::kTelemetry);
-  if (observer_ != nullptr) {
-    observer_->Observe(cycle, *this, work_end_ns,
-                       activities_ != nullptr ? activities_->last_record() : nullptr);
+  const control::TelemetryRecord* record =
+      activities_ != nullptr ? activities_->last_record() : nullptr;
+  for (std::size_t i = 0; i < num_observers_; ++i) {
+    observers_[i]->Observe(cycle, *this, work_end_ns, record);
   }
   KeepPhaseTimes(cycle.cycle, start_ns, work_end_ns);
+}
+
+void DaemonCycle::AttachObserver(CycleObserver* observer) {
+  if (num_observers_ == observers_.size()) {
+    throw std::length_error(fmt::format("more than {} cycle observers", kMaxCycleObservers));
+  }
+  observers_[num_observers_++] = observer;
 }
 
 void DaemonCycle::KeepPhaseTimes(std::uint64_t cycle, std::int64_t start_ns,

@@ -171,6 +171,9 @@ class CycleObserver {
                        std::int64_t work_end_ns, const control::TelemetryRecord* record) = 0;
 };
 
+/// Observers a cycle can have (DaemonCycle::AttachObserver).
+inline constexpr std::size_t kMaxCycleObservers = 4;
+
 class DaemonCycle {
  public:
   /// `groups` (at most control::kMaxMonitoredGroups) must outlive this object, as must
@@ -193,9 +196,10 @@ class DaemonCycle {
   /// hardware returns at once). Without one, whoever runs the cycle steps the robot. Not
   /// owned. Call before the loop starts.
   void AttachRobot(hal::Robot* robot) { robot_ = robot; }
-  /// The recorder, called in every cycle's telemetry phase. Not owned (may be null). Call
-  /// before the loop starts.
-  void AttachObserver(CycleObserver* observer) { observer_ = observer; }
+  /// An observer (the recorder, the DDS publisher), called in every cycle's telemetry phase,
+  /// in the order attached. Not owned. Call before the loop starts; at most
+  /// kMaxCycleObservers (std::length_error beyond).
+  void AttachObserver(CycleObserver* observer);
 
   // --- real-time side (the loop's thread) ---
 
@@ -325,7 +329,8 @@ class DaemonCycle {
   control::ControllerCommands activity_commands_{};
   bool activity_cycled_{false};  // this cycle: the controller's write is published back
   hal::Robot* robot_{nullptr};
-  CycleObserver* observer_{nullptr};
+  std::array<CycleObserver*, kMaxCycleObservers> observers_{};
+  std::size_t num_observers_{0};
   hal::FaultMask reported_faults_{hal::kNoFault};  // the joint-fault flags last logged
   std::array<std::int64_t, kNumCyclePhases> phase_ns_{};  // this cycle's, as measured so far
   PhaseTimes phase_times_{};                              // of the last complete cycle

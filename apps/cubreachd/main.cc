@@ -22,12 +22,14 @@
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <spdlog/spdlog.h>
 
 #include "apps/common/daemon_config.h"
 #include "apps/cubreachd/activities.h"
 #include "apps/cubreachd/control_socket.h"
 #include "apps/cubreachd/daemon_cycle.h"
+#include "apps/cubreachd/dds_publisher.h"
 #include "apps/cubreachd/recording.h"
 #include "apps/cubreachd/reload.h"
 #include "apps/cubreachd/sim_ball.h"
@@ -171,6 +173,40 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   cycle.AttachRobot(robot.get());
   cycle.AttachObserver(&recorder);
 
+  // `status`: the cycle's, with the loop's timing, the recording and the activity. Read by
+  // the socket's thread and by the DDS publisher's.
+  const auto status_reply = [&](std::uint64_t id) {
+    daemon::Request request;
+    request.id = id;
+    request.command = daemon::Command::kStatus;
+    nlohmann::json reply = daemon::ReplyToJson(cycle.Handle(request));
+    if (!reply.value("ok", false)) return reply;
+    const rt::TimingStats::Snapshot stats = loop.stats().Take();
+    const auto& w = stats.wake_latency;
+    reply["result"]["loop"] = {
+        {"cycles", loop.cycles()},
+        {"period_s", config.loop.period_s},
+        {"overruns", stats.overruns},
+        {"missed_periods", stats.missed_periods},
+        {"wake_latency_us", {{"p50", w.p50_us}, {"p99", w.p99_us}, {"max", w.max_us}}},
+        {"compute_us_max", stats.compute.max_us},
+        {"events_dropped", events.dropped()}};
+    reply["result"]["recording"] = recorder.Status();
+    if (activities) reply["result"]["activity"].update(activities->Info());
+    return reply;
+  };
+
+  // ROS 2 over DDS (`dds` section): fed by the cycle's telemetry like the recorder.
+  std::unique_ptr<daemon::DdsPublisher> dds_publisher;
+  if (config.dds.enabled) {
+    dds_publisher = std::make_unique<daemon::DdsPublisher>(
+        config.dds, groups, config.loop.period_s, &cycle,
+        [&] { return status_reply(0).value("result", nlohmann::json()); });
+    cycle.AttachObserver(dds_publisher.get());
+    spdlog::info("cubreachd: dds: domain {} on interface {}, topics {}", config.dds.domain_id,
+                 config.dds.interface, fmt::join(config.dds.topics, ", "));
+  }
+
   daemon::ControlSocketOptions socket_options;
   socket_options.path = config.control.socket;
   socket_options.group = config.control.group;
@@ -186,22 +222,14 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     if (request.command == daemon::Command::kRecord) return recorder.Handle(request);
     if (request.command == daemon::Command::kBall)
       return daemon::MoveSimulatorBall(*robot, request);
-    nlohmann::json reply = daemon::ReplyToJson(cycle.Handle(request));
-    if (request.command == daemon::Command::kStatus && reply.value("ok", false)) {
-      const rt::TimingStats::Snapshot stats = loop.stats().Take();
-      const auto& w = stats.wake_latency;
-      reply["result"]["loop"] = {
-          {"cycles", loop.cycles()},
-          {"period_s", config.loop.period_s},
-          {"overruns", stats.overruns},
-          {"missed_periods", stats.missed_periods},
-          {"wake_latency_us", {{"p50", w.p50_us}, {"p99", w.p99_us}, {"max", w.max_us}}},
-          {"compute_us_max", stats.compute.max_us},
-          {"events_dropped", events.dropped()}};
-      reply["result"]["recording"] = recorder.Status();
-      if (activities) reply["result"]["activity"].update(activities->Info());
+    if (request.command == daemon::Command::kStatus) {
+      nlohmann::json reply = status_reply(request.id);
+      if (dds_publisher && reply.value("ok", false)) {
+        reply["result"]["dds"] = dds_publisher->Status();
+      }
+      return reply;
     }
-    return reply;
+    return daemon::ReplyToJson(cycle.Handle(request));
   });
   spdlog::info("cubreachd: control socket at {}", socket_options.path.string());
 
@@ -236,6 +264,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     });
   });
   socket.Start();
+  if (dds_publisher) dds_publisher->Start();
 
   // The main thread: the log, and systemd (READY once the loop has run a few cycles, STATUS
   // once a second, watchdog pings only while the loop's cycle counter advances).
@@ -281,6 +310,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   rt_thread.join();
+  if (dds_publisher) dds_publisher->Stop();
   if (activities) activities->StopVision();
   if (!stopping_said) notifier.Stopping();
   socket.Stop();  // after the loop: a `shutdown` reply was written before the socket polls again

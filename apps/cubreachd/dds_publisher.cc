@@ -1,0 +1,199 @@
+#include "apps/cubreachd/dds_publisher.h"
+
+#include <pthread.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <spdlog/spdlog.h>
+
+#include "ros2/message_types.h"
+#include "ros2/messages.h"
+#include "ros_types.h"
+#include "rt/clock.h"
+
+namespace cubreach::daemon {
+namespace {
+
+builtin_interfaces_msg_dds__Time_ StampOf(std::int64_t realtime_ns) {
+  const ros2::Time t = ros2::TimeFromNanos(realtime_ns);
+  return {t.sec, t.nanosec};
+}
+
+// The cycles between two samples for `rate_hz` on a loop of `period_s`, at least 1.
+std::uint64_t CyclesPerSample(double rate_hz, double period_s) {
+  return std::max<std::uint64_t>(
+      1, static_cast<std::uint64_t>(std::llround(1.0 / (rate_hz * period_s))));
+}
+
+}  // namespace
+
+/// One topic's writer and what it has published.
+struct DdsPublisher::Writer {
+  Writer(const dds::Participant& participant, std::string_view topic,
+         const dds_topic_descriptor_t* descriptor, std::string_view type_hash)
+      : endpoint(participant, dds::Endpoint::Kind::kWriter, topic, descriptor, type_hash,
+                 dds::kDefaultQos),
+        ros_topic(topic) {}
+  void Write(const void* sample) {
+    const dds_return_t code = endpoint.Write(sample);
+    if (code == DDS_RETCODE_OK) {
+      published.fetch_add(1, std::memory_order_relaxed);
+    } else if (failed.fetch_add(1, std::memory_order_relaxed) == 0) {
+      spdlog::warn("cubreachd: dds: writing {}: {} (further failures are counted)",
+                   endpoint.topic_name(), dds_strretcode(code));
+    }
+  }
+  dds::Endpoint endpoint;
+  std::string ros_topic;
+  std::atomic<std::uint64_t> published{0};
+  std::atomic<std::uint64_t> failed{0};
+};
+
+DdsPublisher::DdsPublisher(const dds::DdsConfig& config,
+                           const std::vector<hal::JointGroup*>& groups, double loop_period_s,
+                           DaemonCycle* cycle, std::function<nlohmann::json()> status)
+    : config_(config),
+      groups_(groups),
+      cycle_(cycle),
+      status_(std::move(status)),
+      every_n_cycles_(CyclesPerSample(config.joint_states_rate_hz, loop_period_s)),
+      ring_(std::make_unique<rt::SpscRing<JointSample, 256>>()) {
+  for (const hal::JointGroup* group : groups_) {
+    for (const std::string& name : group->joint_names()) {
+      if (joint_names_.size() < kMaxPublishedJoints) joint_names_.push_back(name);
+    }
+  }
+  num_joints_ = joint_names_.size();
+  for (std::string& name : joint_names_) name_pointers_.push_back(name.data());
+  participant_ = std::make_unique<dds::Participant>(config_);
+  if (dds::Publishes(config_, dds::kJointStatesTopic)) {
+    joints_ = std::make_unique<Writer>(*participant_, "joint_states",
+                                       &sensor_msgs_msg_dds__JointState__desc,
+                                       ros2::TypeOf<ros2::JointState>().type_hash);
+  }
+  if (dds::Publishes(config_, dds::kStatusTopic)) {
+    status_writer_ =
+        std::make_unique<Writer>(*participant_, "cubreach/status", &std_msgs_msg_dds__String__desc,
+                                 ros2::TypeOf<ros2::String>().type_hash);
+  }
+  if (dds::Publishes(config_, dds::kBallTopic)) {
+    ball_ = std::make_unique<Writer>(*participant_, "cubreach/ball",
+                                     &geometry_msgs_msg_dds__PointStamped__desc,
+                                     ros2::TypeOf<ros2::PointStamped>().type_hash);
+  }
+}
+
+DdsPublisher::~DdsPublisher() {
+  Stop();
+}
+
+void DdsPublisher::Start() {
+  if (thread_.joinable()) return;
+  stop_.store(false);
+  thread_ = std::thread([this] { Run(); });
+}
+
+void DdsPublisher::Stop() {
+  stop_.store(true);
+  if (thread_.joinable()) thread_.join();
+}
+
+void DdsPublisher::Observe(const rt::CycleInfo& info, const DaemonCycle& cycle,
+                           std::int64_t /*work_end_ns*/, const control::TelemetryRecord*) {
+  if (joints_ == nullptr || info.cycle % every_n_cycles_ != 0) return;
+  JointSample sample;
+  sample.stamp_ns = rt::RealtimeNanos();
+  sample.cycle = info.cycle;
+  std::size_t j = 0;
+  for (const hal::JointState& state : cycle.joint_states()) {
+    for (std::size_t k = 0; k < state.position.size() && j < num_joints_; ++k, ++j) {
+      sample.position[j] = state.position[k];
+      sample.velocity[j] = k < state.velocity.size() ? state.velocity[k] : std::nan("");
+    }
+  }
+  (void)ring_->TryPush(sample);
+}
+
+void DdsPublisher::Run() {
+  pthread_setname_np(pthread_self(), "cubreachd-dds");
+  using Clock = std::chrono::steady_clock;
+  const auto status_period = std::chrono::duration<double>(1.0 / config_.status_rate_hz);
+  const auto ball_period = std::chrono::duration<double>(1.0 / config_.ball_rate_hz);
+  // Half a joint sample's period, within 1 … 20 ms: the ring never holds more than a few.
+  const auto poll =
+      std::chrono::duration<double>(std::clamp(0.5 / config_.joint_states_rate_hz, 0.001, 0.02));
+  auto next_status = Clock::now();
+  auto next_ball = Clock::now();
+  JointSample sample;
+  while (!stop_.load()) {
+    while (ring_->TryPop(&sample)) PublishJoints(sample);
+    const auto now = Clock::now();
+    if (status_writer_ != nullptr && now >= next_status) {
+      PublishStatus();
+      next_status = now + std::chrono::duration_cast<Clock::duration>(status_period);
+    }
+    if (ball_ != nullptr && now >= next_ball) {
+      PublishBall();
+      next_ball = now + std::chrono::duration_cast<Clock::duration>(ball_period);
+    }
+    std::this_thread::sleep_for(poll);
+  }
+}
+
+void DdsPublisher::PublishJoints(JointSample& sample) {
+  // The generated type's sequences point at the sample and the names (not owned: _release
+  // false), so that nothing is copied or allocated per message; dds_write serialises them.
+  char frame[] = "";
+  sensor_msgs_msg_dds__JointState_ msg{};
+  msg.header.stamp = StampOf(sample.stamp_ns);
+  msg.header.frame_id = frame;
+  const auto n = static_cast<std::uint32_t>(num_joints_);
+  msg.name = {n, n, name_pointers_.data(), false};
+  msg.position = {n, n, sample.position.data(), false};
+  msg.velocity = {n, n, sample.velocity.data(), false};
+  msg.effort = {0, 0, nullptr, false};
+  joints_->Write(&msg);
+}
+
+void DdsPublisher::PublishStatus() {
+  std::string text;
+  try {
+    text = status_().dump();
+  } catch (const std::exception& e) {
+    text = nlohmann::json{{"error", e.what()}}.dump();
+  }
+  std_msgs_msg_dds__String_ msg{};
+  msg.data = text.data();
+  status_writer_->Write(&msg);
+}
+
+void DdsPublisher::PublishBall() {
+  const DaemonStatus status = cycle_->status();
+  if (!status.has_activities || !status.controller.ball_known) return;
+  char frame[] = "root";
+  geometry_msgs_msg_dds__PointStamped_ msg{};
+  msg.header.stamp = StampOf(rt::RealtimeNanos());
+  msg.header.frame_id = frame;
+  msg.point = {status.controller.p_RootBall[0], status.controller.p_RootBall[1],
+               status.controller.p_RootBall[2]};
+  ball_->Write(&msg);
+}
+
+nlohmann::json DdsPublisher::Status() const {
+  nlohmann::json topics = nlohmann::json::object();
+  for (const Writer* writer : {joints_.get(), status_writer_.get(), ball_.get()}) {
+    if (writer == nullptr) continue;
+    topics[writer->endpoint.topic_name()] = {
+        {"published", writer->published.load(std::memory_order_relaxed)},
+        {"failed", writer->failed.load(std::memory_order_relaxed)},
+        {"matched", writer->endpoint.matched()}};
+  }
+  return {{"domain_id", config_.domain_id},
+          {"interface", config_.interface},
+          {"topics", std::move(topics)},
+          {"joint_samples_dropped", ring_->dropped()}};
+}
+
+}  // namespace cubreach::daemon

@@ -1,0 +1,97 @@
+#pragma once
+
+/// @file
+/// cubreachd on the ROS 2 graph (the config's `dds` section, docs/dds.md): a participant in
+/// the configured domain publishes
+///   - `joint_states` (sensor_msgs/JointState): every joint group's positions and velocities,
+///     the config's joint names, at `joint_states_rate_hz`;
+///   - `cubreach/status` (std_msgs/String): the `status` reply's JSON, at `status_rate_hz`;
+///   - `cubreach/ball` (geometry_msgs/PointStamped, frame "root"): the triangulated ball while
+///     the controller knows it, at `ball_rate_hz`.
+/// Nothing in the real-time cycle waits on DDS: the cycle's telemetry phase (Observe) copies
+/// one fixed-size joint sample into a lock-free ring every n-th cycle, and a thread of its
+/// own drains the ring and writes the samples; the status and the ball are read by that
+/// thread as the control socket reads them.
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "apps/cubreachd/daemon_cycle.h"
+#include "dds/dds_config.h"
+#include "dds/participant.h"
+#include "hal/joint_group.h"
+#include "rt/spsc_ring.h"
+
+namespace cubreach::daemon {
+
+/// Joints published, over all groups; further joints are left out (the iCub has 53).
+inline constexpr std::size_t kMaxPublishedJoints = 64;
+
+/// The frame of the ball's position: the iCub's root frame (kinematics/).
+inline constexpr char kBallFrame[] = "root";
+
+/// One cycle's joints as the ring carries them. Plain.
+struct JointSample {
+  std::int64_t stamp_ns{0};  ///< CLOCK_REALTIME when the cycle's work ended (ROS stamps)
+  std::uint64_t cycle{0};
+  std::array<double, kMaxPublishedJoints> position{};
+  std::array<double, kMaxPublishedJoints> velocity{};
+};
+
+class DdsPublisher final : public CycleObserver {
+ public:
+  /// `groups` and `cycle` must outlive this object; `status` returns the `status` reply's
+  /// result and may be called from the publishing thread. Joins the domain and creates the
+  /// writers; throws dds::DdsError.
+  DdsPublisher(const dds::DdsConfig& config, const std::vector<hal::JointGroup*>& groups,
+               double loop_period_s, DaemonCycle* cycle, std::function<nlohmann::json()> status);
+  DdsPublisher(const DdsPublisher&) = delete;
+  DdsPublisher& operator=(const DdsPublisher&) = delete;
+  ~DdsPublisher() override;
+
+  /// Starts the publishing thread.
+  void Start();
+  /// Stops it (also at destruction).
+  void Stop();
+
+  /// Real-time side: every n-th cycle, the joints into the ring (dropped and counted when
+  /// it is full). No allocation, lock or system call beyond reading the clock.
+  void Observe(const rt::CycleInfo& info, const DaemonCycle& cycle, std::int64_t work_end_ns,
+               const control::TelemetryRecord* record) override;
+
+  /// {"domain_id", "interface", "topics": {topic: {"published", "matched"}}, "dropped"}
+  nlohmann::json Status() const;
+
+ private:
+  struct Writer;
+  void Run();
+  void PublishJoints(JointSample& sample);
+  void PublishStatus();
+  void PublishBall();
+
+  dds::DdsConfig config_;
+  std::vector<hal::JointGroup*> groups_;
+  DaemonCycle* cycle_;
+  std::function<nlohmann::json()> status_;
+  std::size_t num_joints_{0};
+  std::vector<std::string> joint_names_;
+  std::vector<char*> name_pointers_;  // into joint_names_, for the generated type
+  std::uint64_t every_n_cycles_{1};
+
+  std::unique_ptr<dds::Participant> participant_;
+  std::unique_ptr<Writer> joints_, status_writer_, ball_;
+
+  std::unique_ptr<rt::SpscRing<JointSample, 256>> ring_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace cubreach::daemon

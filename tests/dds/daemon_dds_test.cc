@@ -1,0 +1,222 @@
+// cubreachd on the ROS 2 graph, as processes: the daemon (fake backend, `dds` on) and a
+// subscriber that shares none of its code (ros_listener: its own IDL, Cyclone's C API). All
+// DDS traffic stays on loopback: the daemon's `dds` section says `lo`, and the listener gets
+// CYCLONEDDS_URI with multicast off and 127.0.0.1 as its peer. Each test uses a domain of its
+// own, so that tests running at the same time do not hear each other.
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "apps/cubreachd/control_socket.h"
+#include "tests/support/build_paths.h"
+#include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
+#include "tests/support/tsv.h"
+
+namespace cubreach {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = std::chrono::steady_clock;
+
+// The fake groups' joints start at their lower limits (home clamped into the range), so each
+// group's positions are values of its own.
+constexpr double kArmHome = 0.25;
+constexpr double kHeadHome = -0.3;
+
+std::filesystem::path ListenerExe() {
+  return std::filesystem::read_symlink("/proc/self/exe").parent_path() / "ros_listener";
+}
+
+// Loopback only, unicast discovery (../shared/reference/ros2-dds-mcap.md §0).
+std::map<std::string, std::string> LoopbackEnv() {
+  return {{"CYCLONEDDS_URI",
+           "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/>"
+           "</Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><Peers>"
+           "<Peer address=\"127.0.0.1\"/></Peers><ParticipantIndex>auto</ParticipantIndex>"
+           "<MaxAutoParticipantIndex>100</MaxAutoParticipantIndex></Discovery></Domain>"
+           "</CycloneDDS>"}};
+}
+
+// A domain per test and process (0 … 231 are valid; ROS uses 0 … 101 by default).
+int DomainFor(int test) {
+  return 102 + (static_cast<int>(::getpid()) * 3 + test) % 120;
+}
+
+std::vector<nlohmann::json> JsonLines(const std::string& text) {
+  std::vector<nlohmann::json> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    if (!line.empty()) lines.push_back(nlohmann::json::parse(line));
+  }
+  return lines;
+}
+
+class DaemonDds : public ::testing::Test {
+ protected:
+  void StartDaemon(const std::string& dds_section) {
+    const std::filesystem::path config = dir_ / "cubreachd.yaml";
+    std::ofstream(config) << fmt::format(
+        "loop:\n  period_s: 0.002\n"
+        "realtime:\n  priority: 0\n"
+        "robot:\n  backend: fake\n  options:\n    groups:\n"
+        "      right_arm: {{num_joints: 7, min_position: {}, max_position: 1.5}}\n"
+        "      head: {{num_joints: 6, min_position: -1.0, max_position: {}}}\n"
+        "control:\n  socket: {}\n"
+        "recording:\n  dir: {}\n"
+        "safety:\n  overrun_streak: 100000\n"
+        "{}",
+        kArmHome, kHeadHome, socket_.string(), (dir_ / "recordings").string(), dds_section);
+    daemon_ = std::make_unique<test_support::Process>(
+        std::vector<std::string>{CUBREACHD_EXE, "--config", config.string()}, dir_ / "cubreachd");
+    ASSERT_TRUE(daemon_->started());
+    const auto deadline = Clock::now() + 30s;
+    while (Clock::now() < deadline) {
+      try {
+        if (Ask("status")["result"]["running"] == true) return;
+      } catch (const std::exception&) {
+        // not listening yet
+      }
+      ASSERT_EQ(daemon_->Wait(0ms), -1) << "cubreachd exited\n" << daemon_->err();
+      std::this_thread::sleep_for(20ms);
+    }
+    FAIL() << "cubreachd did not come up\n" << daemon_->err();
+  }
+
+  nlohmann::json Ask(const std::string& command, const std::string& extra = "") {
+    return nlohmann::json::parse(daemon::SendRequest(
+        socket_, R"({"id":1,"command":")" + command + "\"" + extra + "}", 10000));
+  }
+
+  // Runs the listener to its end; its stdout's JSON lines.
+  std::vector<nlohmann::json> Listen(int domain, const std::string& topic, const std::string& type,
+                                     int count, double timeout_s) {
+    std::string out, err;
+    const int code = test_support::Run(
+        {ListenerExe().string(), "--domain", std::to_string(domain), "--topic", topic, "--type",
+         type, "--count", std::to_string(count), "--timeout-s", std::to_string(timeout_s)},
+        dir_ / ("listener-" + std::to_string(listeners_++)), &out, &err, LoopbackEnv(),
+        std::chrono::milliseconds(static_cast<int>(timeout_s * 1000) + 30000));
+    EXPECT_EQ(code, 0) << err;
+    return JsonLines(out);
+  }
+
+  std::string Section(int domain) const {
+    return fmt::format(
+        "dds:\n  enabled: true\n  domain_id: {}\n  interface: lo\n  joint_states_rate_hz: 100\n"
+        "  status_rate_hz: 20\n",
+        domain);
+  }
+
+  void SetUp() override {
+    dir_ = test_support::FreshTempDir(
+        "dds", ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    socket_ = dir_ / "d.sock";
+  }
+
+  std::filesystem::path dir_, socket_;
+  std::unique_ptr<test_support::Process> daemon_;
+  int listeners_{0};
+};
+
+TEST_F(DaemonDds, JointStatesReachASubscriberOfItsOwnAsTheRecordingHasThem) {
+  const int domain = DomainFor(0);
+  StartDaemon(Section(domain));
+  const std::filesystem::path recording = dir_ / "recordings" / "rec";
+  const nlohmann::json started =
+      Ask("record", R"(,"action":"start","dir":")" + recording.string() + "\"");
+  ASSERT_EQ(started["ok"], true) << started.dump();
+  const std::vector<nlohmann::json> messages =
+      Listen(domain, "rt/joint_states", "joint_states", 60, 30.0);
+  const nlohmann::json status = Ask("status");
+  ASSERT_EQ(Ask("record", R"(,"action":"stop")")["ok"], true);
+
+  ASSERT_EQ(messages.size(), 60u) << daemon_->err();
+  // The recording's joints, in its column order ("<group>_q<j>": the fake backend names
+  // joint j of a group "<group>_<j>"), from its last row.
+  const test_support::Tsv table = test_support::ReadTsv(recording / "data" / "cycles.tsv");
+  ASSERT_FALSE(table.rows.empty());
+  std::vector<std::string> names;
+  std::vector<double> recorded_q, recorded_qd;
+  for (const std::string& column : table.columns) {
+    const std::size_t q = column.rfind("_q");
+    if (q == std::string::npos || column.find("_qd") != std::string::npos ||
+        column.find("_qref") != std::string::npos) {
+      continue;
+    }
+    const std::string group = column.substr(0, q), joint = column.substr(q + 2);
+    names.push_back(group + "_" + joint);
+    recorded_q.push_back(table.rows.back()[table.col(column)]);
+    recorded_qd.push_back(table.rows.back()[table.col(group + "_qd" + joint)]);
+  }
+  ASSERT_EQ(names.size(), 13u);
+  ASSERT_EQ(std::count(recorded_q.begin(), recorded_q.end(), kArmHome), 7);
+  ASSERT_EQ(std::count(recorded_q.begin(), recorded_q.end(), kHeadHome), 6);
+
+  std::vector<double> stamps;
+  for (const nlohmann::json& m : messages) {
+    EXPECT_EQ(m["name"].get<std::vector<std::string>>(), names);
+    EXPECT_EQ(m["position"].get<std::vector<double>>(), recorded_q);
+    EXPECT_EQ(m["velocity"].get<std::vector<double>>(), recorded_qd);
+    EXPECT_TRUE(m["effort"].empty());
+    stamps.push_back(m["stamp"]["sec"].get<double>() + m["stamp"]["nanosec"].get<double>() * 1e-9);
+  }
+  // Wall-clock stamps (ROS time), increasing, one every 5 cycles of 2 ms: the median gap is
+  // 10 ms even when a loaded machine delays some.
+  const double now_s =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  EXPECT_NEAR(stamps.back(), now_s, 60.0);
+  std::vector<double> gaps;
+  for (std::size_t i = 1; i < stamps.size(); ++i) {
+    EXPECT_GT(stamps[i], stamps[i - 1]);
+    gaps.push_back(stamps[i] - stamps[i - 1]);
+  }
+  std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+  EXPECT_NEAR(gaps[gaps.size() / 2], 0.010, 0.0015);
+
+  // The daemon's own account: what it published and that a reader matched.
+  ASSERT_TRUE(status["result"].contains("dds")) << status.dump();
+  const nlohmann::json& topic = status["result"]["dds"]["topics"]["rt/joint_states"];
+  EXPECT_GE(topic["published"].get<int>(), 60);
+  EXPECT_EQ(topic["failed"], 0);
+}
+
+TEST_F(DaemonDds, StatusIsTheStatusRepliesJson) {
+  const int domain = DomainFor(1);
+  StartDaemon(Section(domain));
+  const std::vector<nlohmann::json> messages =
+      Listen(domain, "rt/cubreach/status", "string", 3, 30.0);
+  ASSERT_EQ(messages.size(), 3u) << daemon_->err();
+  std::uint64_t last_cycle = 0;
+  for (const nlohmann::json& m : messages) {
+    const nlohmann::json status = nlohmann::json::parse(m["data"].get<std::string>());
+    EXPECT_EQ(status["running"], true);
+    EXPECT_EQ(status["state"], Ask("status")["result"]["state"]);
+    EXPECT_GT(status["cycle"].get<std::uint64_t>(), last_cycle);
+    last_cycle = status["cycle"].get<std::uint64_t>();
+    EXPECT_EQ(status["groups"].size(), 2u);
+  }
+}
+
+TEST_F(DaemonDds, WithDdsOffNothingIsPublished) {
+  const int domain = DomainFor(2);
+  StartDaemon(fmt::format("dds:\n  enabled: false\n  domain_id: {}\n", domain));
+  EXPECT_TRUE(Listen(domain, "rt/joint_states", "joint_states", 1, 3.0).empty());
+  EXPECT_FALSE(Ask("status")["result"].contains("dds"));
+}
+
+}  // namespace
+}  // namespace cubreach

@@ -1,0 +1,141 @@
+// A ROS 2-style subscriber for the tests, independent of the daemon's code: its own IDL
+// (listener_types.idl), Cyclone's C API only, the transport from CYCLONEDDS_URI (the tests
+// set loopback, no multicast). Prints one JSON line per sample received and exits after
+// --count samples or --timeout-s seconds (exit 0 either way; the test counts the lines).
+//
+//   ros_listener --domain D --topic rt/joint_states --type joint_states [--count N]
+//                [--timeout-s S] [--best-effort]
+
+#include <dds/dds.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "listener_types.h"
+
+namespace {
+
+nlohmann::json StampJson(const builtin_interfaces_msg_dds__Time_& t) {
+  return {{"sec", t.sec_}, {"nanosec", t.nanosec_}};
+}
+
+template <typename Sequence>
+nlohmann::json Numbers(const Sequence& s) {
+  nlohmann::json out = nlohmann::json::array();
+  for (std::uint32_t i = 0; i < s._length; ++i) out.push_back(s._buffer[i]);
+  return out;
+}
+
+nlohmann::json ToJson(const sensor_msgs_msg_dds__JointState_& m) {
+  nlohmann::json names = nlohmann::json::array();
+  for (std::uint32_t i = 0; i < m.name_._length; ++i) names.push_back(m.name_._buffer[i]);
+  return {{"stamp", StampJson(m.header_.stamp_)},
+          {"frame_id", m.header_.frame_id_},
+          {"name", names},
+          {"position", Numbers(m.position_)},
+          {"velocity", Numbers(m.velocity_)},
+          {"effort", Numbers(m.effort_)}};
+}
+nlohmann::json ToJson(const std_msgs_msg_dds__String_& m) {
+  return {{"data", m.data_}};
+}
+nlohmann::json ToJson(const geometry_msgs_msg_dds__PointStamped_& m) {
+  return {{"stamp", StampJson(m.header_.stamp_)},
+          {"frame_id", m.header_.frame_id_},
+          {"point", {m.point_.x_, m.point_.y_, m.point_.z_}}};
+}
+
+template <typename T>
+int Listen(dds_entity_t participant, const dds_topic_descriptor_t* descriptor,
+           const std::string& topic_name, bool reliable, int count, double timeout_s) {
+  dds_qos_t* qos = dds_create_qos();
+  dds_qset_reliability(qos, reliable ? DDS_RELIABILITY_RELIABLE : DDS_RELIABILITY_BEST_EFFORT,
+                       DDS_INFINITY);
+  dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 100);
+  const dds_entity_t topic =
+      dds_create_topic(participant, descriptor, topic_name.c_str(), nullptr, nullptr);
+  if (topic < 0) {
+    std::fprintf(stderr, "ros_listener: topic: %s\n", dds_strretcode(topic));
+    return 1;
+  }
+  const dds_entity_t reader = dds_create_reader(participant, topic, qos, nullptr);
+  dds_delete_qos(qos);
+  if (reader < 0) {
+    std::fprintf(stderr, "ros_listener: reader: %s\n", dds_strretcode(reader));
+    return 1;
+  }
+  std::fprintf(stderr, "ros_listener: listening on %s\n", topic_name.c_str());
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                            std::chrono::duration<double>(timeout_s));
+  int received = 0;
+  void* samples[1] = {nullptr};
+  dds_sample_info_t info[1];
+  while (received < count && std::chrono::steady_clock::now() < deadline) {
+    const dds_return_t n = dds_take(reader, samples, info, 1, 1);
+    if (n > 0 && info[0].valid_data) {
+      std::printf("%s\n", ToJson(*static_cast<const T*>(samples[0])).dump().c_str());
+      std::fflush(stdout);
+      ++received;
+    }
+    if (n > 0) dds_return_loan(reader, samples, n);
+    if (n <= 0) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int domain = 0, count = 1;
+  double timeout_s = 10.0;
+  bool reliable = true;
+  std::string topic, type;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    const char* value = i + 1 < argc ? argv[i + 1] : "";
+    if (arg == "--domain")
+      domain = std::atoi(value), ++i;
+    else if (arg == "--topic")
+      topic = value, ++i;
+    else if (arg == "--type")
+      type = value, ++i;
+    else if (arg == "--count")
+      count = std::atoi(value), ++i;
+    else if (arg == "--timeout-s")
+      timeout_s = std::atof(value), ++i;
+    else if (arg == "--best-effort")
+      reliable = false;
+    else {
+      std::fprintf(stderr, "ros_listener: unknown argument %s\n", arg.c_str());
+      return 2;
+    }
+  }
+  const dds_entity_t participant =
+      dds_create_participant(static_cast<dds_domainid_t>(domain), nullptr, nullptr);
+  if (participant < 0) {
+    std::fprintf(stderr, "ros_listener: participant: %s\n", dds_strretcode(participant));
+    return 1;
+  }
+  int status = 2;
+  if (type == "joint_states") {
+    status = Listen<sensor_msgs_msg_dds__JointState_>(
+        participant, &sensor_msgs_msg_dds__JointState__desc, topic, reliable, count, timeout_s);
+  } else if (type == "string") {
+    status = Listen<std_msgs_msg_dds__String_>(participant, &std_msgs_msg_dds__String__desc, topic,
+                                               reliable, count, timeout_s);
+  } else if (type == "point") {
+    status = Listen<geometry_msgs_msg_dds__PointStamped_>(
+        participant, &geometry_msgs_msg_dds__PointStamped__desc, topic, reliable, count, timeout_s);
+  } else {
+    std::fprintf(stderr, "ros_listener: --type joint_states|string|point\n");
+  }
+  dds_delete(participant);
+  return status;
+}
