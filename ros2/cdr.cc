@@ -47,6 +47,14 @@ class CdrWriter {
     out_->insert(out_->end(), s.begin(), s.end());
     out_->push_back(0);
   }
+  /// Ends the payload as Cyclone DDS does on the wire: zeros up to a multiple of 4 bytes,
+  /// their count in the low two bits of the encapsulation options (XTypes 1.3, 7.4.3.5), so
+  /// that a recording holds exactly the bytes a DDS reader receives.
+  void PadToFour() {
+    const std::size_t padding = (4 - (out_->size() - kHeaderSize) % 4) % 4;
+    out_->resize(out_->size() + padding, 0);
+    (*out_)[3] = static_cast<std::uint8_t>(padding);
+  }
   template <class V>
   void PrimitiveSequence(const std::vector<V>& values) {
     Count(values.size());
@@ -315,6 +323,7 @@ template <class T>
 void EncodeInto(const T& msg, std::vector<std::uint8_t>* out) {
   CdrWriter w(out);
   Write(w, msg);
+  w.PadToFour();
 }
 
 }  // namespace

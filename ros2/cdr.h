@@ -26,7 +26,9 @@ class CdrError : public std::runtime_error {
 };
 
 /// Encodes `msg` into `out`, which is cleared first (its capacity is kept, so a caller
-/// encoding many messages reuses one buffer).
+/// encoding many messages reuses one buffer). The payload ends padded to a multiple of 4
+/// bytes with the padding's length in the encapsulation options, byte for byte what Cyclone
+/// DDS sends (tests/dds/cdr_identity_test.cc).
 void Encode(const Time& msg, std::vector<std::uint8_t>* out);
 void Encode(const Duration& msg, std::vector<std::uint8_t>* out);
 void Encode(const Header& msg, std::vector<std::uint8_t>* out);

@@ -8,8 +8,8 @@ target_link_libraries(ros_listener PRIVATE ros_listener_types CycloneDDS::ddsc
 set_target_properties(ros_listener PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
 
 cubreach_add_test(dds_tests LABELS dds
-  SOURCES dds_config_test.cc
-  DEPS cubreach::dds cubreach_app_common)
+  SOURCES dds_config_test.cc cdr_identity_test.cc
+  DEPS cubreach::dds cubreach::ros2 cubreach_app_common)
 
 # cubreachd publishing to the listener, both as processes (loopback only).
 cubreach_add_test(daemon_dds_tests LABELS dds daemon TIMEOUT 180

@@ -86,7 +86,9 @@ GTEST_TEST(Cdr, EncodeClearsTheBufferAndKeepsItsCapacity) {
   const std::size_t capacity = out.capacity();
   const std::uint8_t* data = out.data();
   Encode(String{"a"}, &out);
-  EXPECT_EQ(out, (Bytes{0, 1, 0, 0, 2, 0, 0, 0, 'a', 0}));
+  // Padded to a multiple of 4 after the header, as Cyclone DDS sends it: 2 bytes, counted in
+  // the encapsulation options' low bits.
+  EXPECT_EQ(out, (Bytes{0, 1, 0, 2, 2, 0, 0, 0, 'a', 0, 0, 0}));
   EXPECT_EQ(out.capacity(), capacity);
   EXPECT_EQ(out.data(), data);
 }
@@ -141,7 +143,9 @@ GTEST_TEST(Cdr, PointStampedBytesWorkedByHand) {
 template <class T>
 void ExpectEveryTruncationRejected(const T& msg) {
   const Bytes full = Encode(msg);
-  for (std::size_t n = 0; n < full.size(); ++n) {
+  // The trailing padding (its length in the options' low two bits) is no content.
+  const std::size_t content = full.size() - (full[3] & 0x03u);
+  for (std::size_t n = 0; n < content; ++n) {
     const std::span<const std::uint8_t> prefix(full.data(), n);
     EXPECT_THROW(Decode<T>(prefix), CdrError) << "prefix of " << n << " of " << full.size();
   }
