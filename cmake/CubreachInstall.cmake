@@ -6,7 +6,7 @@ install(TARGETS ${cubreach_libraries} EXPORT cubreachTargets
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-foreach(folder core rt hal kinematics drivers vision control sim dds)
+foreach(folder core rt ros2 hal kinematics drivers vision control sim dds)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/${folder}/
           DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/cubreach/${folder}
           FILES_MATCHING PATTERN "*.h")

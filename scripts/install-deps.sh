@@ -8,7 +8,7 @@ packages=(
   build-essential cmake ninja-build ccache pkg-config git clang clang-format libclang-rt-14-dev
   # libraries
   libeigen3-dev libopencv-dev libode-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
-  nlohmann-json3-dev libcli11-dev libsystemd-dev libreaderwriterqueue-dev
+  nlohmann-json3-dev libcli11-dev libsystemd-dev libreaderwriterqueue-dev zlib1g-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri
   # ROS 2 over DDS: Cyclone DDS's C library and its IDL compiler (idlc), ddsperf for the benchmark
   cyclonedds-dev cyclonedds-tools

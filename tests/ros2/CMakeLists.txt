@@ -1,6 +1,6 @@
 # ros2: messages, CDR, type hashes and MCAP files (docs/ros2.md).
 cubreach_add_test(ros2_tests LABELS ros2
-  SOURCES cdr_test.cc message_types_test.cc
+  SOURCES cdr_test.cc message_types_test.cc mcap_test.cc
   DEPS cubreach::ros2)
 
 # The type hashes of ros2/message_types.cc against an independent Python reimplementation of
