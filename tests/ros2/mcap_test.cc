@@ -116,14 +116,18 @@ GTEST_TEST(Mcap, EveryFlippedByteIsDetected) {
     original.assign(std::istreambuf_iterator<char>(in), {});
   }
   ASSERT_GT(original.size(), 1000u);
+  // Each byte flipped in place and back (rewriting the whole file each time would make ext4
+  // flush it at every close: seconds).
   const fs::path flipped = dir / "flipped.mcap";
+  fs::copy_file(path, flipped);
+  std::fstream file(flipped, std::ios::binary | std::ios::in | std::ios::out);
   for (std::size_t i = 0; i < original.size(); ++i) {
-    std::vector<char> bytes = original;
-    bytes[i] = static_cast<char>(bytes[i] ^ 0x10);
-    {
-      std::ofstream out(flipped, std::ios::binary | std::ios::trunc);
-      out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    }
+    const auto put = [&](char c) {
+      file.seekp(static_cast<std::streamoff>(i));
+      file.put(c);
+      file.flush();
+    };
+    put(static_cast<char>(original[i] ^ 0x10));
     EXPECT_THROW(
         {
           const McapReader reader(flipped);
@@ -131,7 +135,12 @@ GTEST_TEST(Mcap, EveryFlippedByteIsDetected) {
         },
         McapError)
         << "byte " << i << " of " << original.size();
+    put(original[i]);
   }
+  file.close();
+  int messages = 0;
+  McapReader(flipped).ReadMessages([&](const McapMessage&) { ++messages; });
+  EXPECT_EQ(messages, 6);  // every byte restored
 }
 
 GTEST_TEST(Mcap, ErrorsNameTheFileAndOffset) {
