@@ -13,7 +13,7 @@ packages=(
   # ROS 2 over DDS: Cyclone DDS's C library and its IDL compiler (idlc), ddsperf for the benchmark
   cyclonedds-dev cyclonedds-tools
   # tests, benchmarks, reports
-  libgtest-dev libgmock-dev libbenchmark-dev libfuzzylite-dev rt-tests gnuplot-nox
+  libgtest-dev libgmock-dev libbenchmark-dev libfuzzylite-dev rt-tests gnuplot-nox nodejs
   # CAN: can-utils, and a user-mode Linux kernel with vcan for hosts whose kernel has no CAN
   can-utils user-mode-linux kmod iproute2
 )

@@ -14,3 +14,16 @@ add_test(NAME ros2.type_hashes
          COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/rihs01.py
                  --tool $<TARGET_FILE:print_message_types>)
 set_tests_properties(ros2.type_hashes PROPERTIES LABELS ros2 TIMEOUT 60)
+
+# The MCAP files and CDR bytes checked by tools we did not write: node's @mcap/core (CRCs,
+# indexes, statistics) and @foxglove/rosmsg2-serialization (every message decoded with the
+# schema in the file, and encoded again byte for byte); tests/ros2/node/.
+add_executable(write_mcap_sample write_mcap_sample.cc)
+target_link_libraries(write_mcap_sample PRIVATE cubreach::ros2 nlohmann_json::nlohmann_json
+                      fmt::fmt cubreach_build_options)
+set_target_properties(write_mcap_sample PROPERTIES
+  RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+add_test(NAME ros2.mcap_node_check
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/node_check.sh $<TARGET_FILE:write_mcap_sample>
+                 ${PROJECT_SOURCE_DIR})
+set_tests_properties(ros2.mcap_node_check PROPERTIES LABELS ros2 TIMEOUT 300)
