@@ -2,8 +2,8 @@
 
 /// @file
 /// Writes MCAP files (https://mcap.dev/spec) with the "ros2" profile: ros2msg schemas, CDR
-/// messages. Our own writer (Debian has no MCAP library and the project vendors none); its
-/// files open in Foxglove and in @mcap/core's indexed reader (tests/ros2/node checks both).
+/// messages. Our own writer (Debian has no MCAP library and the project vendors none); @mcap/core's
+/// indexed and streaming readers read its files (ros2.mcap_node_check, tests/ros2/node).
 ///
 /// Layout: magic, Header; chunks (uncompressed), each holding the Schema and Channel records
 /// added since the previous chunk and the messages, and followed by one MessageIndex per channel
