@@ -17,7 +17,7 @@ endfunction()
 
 cubreach_add_fuzzer(config SOURCES config_fuzz.cc DEPS cubreach::core cubreach::rt cubreach::hal
                     cubreach_app_common)
-foreach(harness anfis vision can control daemon)
+foreach(harness anfis vision can control daemon ros2)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${harness}.cmake)
     include(${CMAKE_CURRENT_SOURCE_DIR}/${harness}.cmake)
   endif()
