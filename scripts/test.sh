@@ -154,10 +154,10 @@ asan_targets=(core_tests rt_tests hal_tests daemon_tests kinematics_tests
   anfis_rt_test anfis_fuzzylite_test
   vision_ellipse_tests vision_color_tests vision_pipeline_tests vision_detection_tests
   vision_stereo_tests vision_realtime_tests shm_camera_tests cv_camera_tests
-  cv_camera_calibration_tests)
+  cv_camera_calibration_tests ros2_tests print_message_types write_mcap_sample)
 # Labels of those tests; the vcan ones (user-mode Linux) and the command-line ones need targets
 # that are not built here.
-asan_labels='^(core|rt|hal|daemon|kinematics|can|anfis|vision|camera)$'
+asan_labels='^(core|rt|hal|daemon|kinematics|can|anfis|vision|camera|ros2)$'
 asan_exclude='^(can_sim|can_cli|can_.*vcan|apps\.)'
 
 step "tier 4: ASan+UBSan build"
