@@ -1,7 +1,7 @@
 # ros2: messages, CDR, type hashes and MCAP files (docs/ros2.md).
 cubreach_add_test(ros2_tests LABELS ros2
   SOURCES cdr_test.cc message_types_test.cc mcap_test.cc
-  DEPS cubreach::ros2)
+  DEPS cubreach::ros2 yaml-cpp)
 
 # The type hashes of ros2/message_types.cc against an independent Python reimplementation of
 # rosidl's algorithm from the types' field lists.

@@ -7,6 +7,8 @@
 #include <system_error>
 #include <vector>
 
+#include <yaml-cpp/yaml.h>
+
 #include "ros2/cdr.h"
 #include "ros2/mcap_reader.h"
 #include "ros2/mcap_writer.h"
@@ -225,6 +227,14 @@ GTEST_TEST(Mcap, OfferedQosYamlIsRosbag2s) {
             "    nsec: 854775807\n"
             "  avoid_ros_namespace_conventions: false\n");
   EXPECT_NE(OfferedQosYaml(false, 1).find("reliability: best_effort\n"), std::string::npos);
+  // rosbag2 reads it with yaml-cpp: a list of one profile.
+  const YAML::Node profiles = YAML::Load(OfferedQosYaml(false, 1));
+  ASSERT_TRUE(profiles.IsSequence());
+  ASSERT_EQ(profiles.size(), 1u);
+  EXPECT_EQ(profiles[0]["depth"].as<int>(), 1);
+  EXPECT_EQ(profiles[0]["reliability"].as<std::string>(), "best_effort");
+  EXPECT_EQ(profiles[0]["deadline"]["nsec"].as<std::uint64_t>(), 854775807u);
+  EXPECT_FALSE(profiles[0]["avoid_ros_namespace_conventions"].as<bool>());
 }
 
 }  // namespace
