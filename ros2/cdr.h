@@ -2,8 +2,8 @@
 
 /// @file
 /// The messages of ros2/messages.h in the bytes ROS 2 puts on the wire and in rosbag2/MCAP
-/// files: XCDR1, little-endian, with the 4-byte encapsulation header `00 01 00 00` (CDR_LE)
-/// that rmw_cyclonedds and rmw_fastrtps write. Alignment counts from after that header; a
+/// files: XCDR1, little-endian, after the 4-byte encapsulation header `00 01 00 0p` (CDR_LE;
+/// p, the trailing padding's length, see Encode). Alignment counts from after that header; a
 /// primitive is aligned to its size (so float64 to 8, XCDR1's rule); a string is a uint32
 /// length counting its terminating NUL, its bytes and the NUL; a sequence is a uint32 count
 /// and then its elements, each aligned as it would be alone (no padding when empty).
