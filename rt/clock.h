@@ -41,4 +41,13 @@ inline std::int64_t RealtimeNanos() {
   return ToNanos(t);
 }
 
+/// CLOCK_REALTIME − CLOCK_MONOTONIC [ns], read once per process (the first call; make it
+/// before the loop starts). A cycle's wall-clock stamp is its monotonic deadline plus this,
+/// so that every consumer (the DDS publisher, the MCAP recording) stamps a cycle alike even
+/// if the wall clock is stepped later.
+inline std::int64_t RealtimeOffsetNanos() {
+  static const std::int64_t offset = RealtimeNanos() - MonotonicNanos();
+  return offset;
+}
+
 }  // namespace cubreach::rt

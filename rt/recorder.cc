@@ -104,7 +104,7 @@ RecorderBase::~RecorderBase() {
 }
 
 void RecorderBase::Start(const fs::path& path, std::vector<std::string> columns,
-                         const RecorderOptions& options) {
+                         const RecorderOptions& options, std::unique_ptr<RowSink> sink) {
   std::lock_guard lock(control_mutex_);
   if (state_.load(std::memory_order_acquire) != kOff) {
     throw std::logic_error(fmt::format("already recording into '{}'", path_.string()));
@@ -116,6 +116,7 @@ void RecorderBase::Start(const fs::path& path, std::vector<std::string> columns,
   // A loop that was taken as stopped (Stop's timeout) may have queued a row late.
   DiscardQueued();
   writer_ = std::make_unique<TableFileWriter>(path, columns);
+  sink_ = std::move(sink);
   path_ = path;
   options_ = options;
   pushed_.store(0, std::memory_order_relaxed);
@@ -146,7 +147,9 @@ std::size_t RecorderBase::DrainLocked() {
   if (failed_.load(std::memory_order_acquire) || !writer_) return 0;
   std::size_t n = 0;
   try {
-    while (PopInto(writer_.get())) {
+    for (std::span<const double> row = Pop(); !row.empty(); row = Pop()) {
+      writer_->Append(row);
+      if (sink_) sink_->Append(row);
       ++n;
       if (writer_->buffered_bytes() >= options_.block_bytes) writer_->Flush(false);
     }
@@ -172,6 +175,7 @@ void RecorderBase::WriterLoop() {
       const bool sync = now - last_sync >= options_.sync_interval;
       try {
         writer_->Flush(sync);
+        if (sink_) sink_->Flush(sync);
       } catch (const std::exception& e) {
         SetError(e.what());
       }
@@ -203,6 +207,7 @@ RecorderSummary RecorderBase::Stop(std::chrono::milliseconds producer_timeout) {
   if (!failed_.load(std::memory_order_acquire)) {
     try {
       writer_->Finish();
+      if (sink_) sink_->Finish();
     } catch (const std::exception& e) {
       SetError(e.what());
     }
@@ -218,6 +223,7 @@ RecorderSummary RecorderBase::Stop(std::chrono::milliseconds producer_timeout) {
     summary.error = error_;
   }
   writer_.reset();
+  sink_.reset();
   last_ = summary;
   state_.store(kOff, std::memory_order_release);
   return summary;

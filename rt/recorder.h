@@ -69,6 +69,18 @@ class TableFileWriter {
   std::vector<bool> has_data_;
 };
 
+/// Another destination for the recorded rows (e.g. an MCAP file): the writer thread hands it
+/// every row the table gets, in order, and flushes and finishes it with the table. Not
+/// real-time. Its methods may throw; the recording then fails as for the table.
+class RowSink {
+ public:
+  virtual ~RowSink() = default;
+  virtual void Append(std::span<const double> row) = 0;
+  virtual void Flush(bool sync) = 0;
+  /// Completes the file under its final name.
+  virtual void Finish() = 0;
+};
+
 struct RecorderOptions {
   std::size_t block_bytes{256 * 1024};            ///< written when this much is buffered
   std::chrono::milliseconds flush_interval{250};  ///< and at least this often
@@ -114,8 +126,9 @@ class RecorderBase {
   /// Starts recording into `path` (PartialPath(path) until Stop) with these column names.
   /// Throws std::logic_error when already recording, std::invalid_argument for more columns
   /// than a row holds, std::system_error when the file cannot be created.
+  /// `sink` (may be null) gets every row too.
   void Start(const std::filesystem::path& path, std::vector<std::string> columns,
-             const RecorderOptions& options = {});
+             const RecorderOptions& options = {}, std::unique_ptr<RowSink> sink = nullptr);
   /// Stops: waits up to `producer_timeout` for the loop to acknowledge (a loop that no longer
   /// runs is taken as having stopped pushing), writes the remaining rows and finishes the file.
   /// Does nothing but return the last summary when not recording.
@@ -136,8 +149,8 @@ class RecorderBase {
 
  private:
   virtual std::size_t max_columns() const = 0;
-  /// Pops one row into the writer (false when the ring is empty).
-  virtual bool PopInto(TableFileWriter* writer) = 0;
+  /// Pops one row (empty when the ring is empty); valid until the next call.
+  virtual std::span<const double> Pop() = 0;
   virtual void DiscardQueued() = 0;
   void WriterLoop();
   std::size_t DrainLocked();
@@ -155,6 +168,7 @@ class RecorderBase {
   std::string error_;
   RecorderOptions options_;
   std::unique_ptr<TableFileWriter> writer_;
+  std::unique_ptr<RowSink> sink_;
   std::thread thread_;
   std::filesystem::path path_;
   RecorderSummary last_;
@@ -180,10 +194,9 @@ class Recorder final : public RecorderBase {
 
  private:
   std::size_t max_columns() const override { return MaxColumns; }
-  bool PopInto(TableFileWriter* writer) override {
-    if (!ring_.TryPop(&scratch_)) return false;
-    writer->Append(scratch_);
-    return true;
+  std::span<const double> Pop() override {
+    if (!ring_.TryPop(&scratch_)) return {};
+    return scratch_;
   }
   void DiscardQueued() override {
     while (ring_.TryPop(&scratch_)) {

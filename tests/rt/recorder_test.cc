@@ -137,6 +137,60 @@ TEST(Recorder, AFullRingDropsAndCountsWithoutWaiting) {
   recorder.Stop(0ms);
 }
 
+// A second destination (the daemon's MCAP file) gets every row the table gets, in order, and
+// is finished when the table is; a sink that throws fails the recording, as the table would.
+class RowsKept final : public RowSink {
+ public:
+  explicit RowsKept(std::vector<std::array<double, 8>>* rows, bool* finished, bool fail = false)
+      : rows_(rows), finished_(finished), fail_(fail) {}
+  void Append(std::span<const double> row) override {
+    if (fail_) throw std::runtime_error("sink: disk full");
+    rows_->emplace_back();
+    std::copy(row.begin(), row.end(), rows_->back().begin());
+  }
+  void Flush(bool) override {}
+  void Finish() override { *finished_ = true; }
+
+ private:
+  std::vector<std::array<double, 8>>* rows_;
+  bool* finished_;
+  bool fail_;
+};
+
+TEST(Recorder, ASinkGetsEveryRowTheTableGetsAndIsFinishedWithIt) {
+  const fs::path dir = TempDir("sink");
+  std::vector<std::array<double, 8>> rows;
+  bool finished = false;
+  Recorder<8, 64> recorder;
+  recorder.Start(dir / "t.tsv", Names(5), {}, std::make_unique<RowsKept>(&rows, &finished));
+  for (int i = 0; i < 40; ++i) {
+    ASSERT_TRUE(recorder.active());
+    ASSERT_TRUE(recorder.Push(RowFor(i)));
+    if (i % 10 == 0) std::this_thread::sleep_for(2ms);
+  }
+  const RecorderSummary summary = recorder.Stop();
+  EXPECT_TRUE(summary.error.empty()) << summary.error;
+  EXPECT_TRUE(finished);
+  const test_support::Tsv t = test_support::ReadTsv(dir / "t.tsv");
+  ASSERT_EQ(rows.size(), t.rows.size());
+  ASSERT_EQ(rows.size(), 40u);
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    for (std::size_t c = 0; c < 5; ++c) {
+      EXPECT_TRUE(SameValue(rows[r][c], t.rows[r][c])) << "row " << r << " column " << c;
+    }
+  }
+
+  bool failed_finished = false;
+  std::vector<std::array<double, 8>> none;
+  recorder.Start(dir / "u.tsv", Names(5), {},
+                 std::make_unique<RowsKept>(&none, &failed_finished, /*fail=*/true));
+  ASSERT_TRUE(recorder.active());
+  ASSERT_TRUE(recorder.Push(RowFor(0)));
+  const RecorderSummary failed = recorder.Stop();
+  EXPECT_EQ(failed.error, "sink: disk full");
+  EXPECT_FALSE(failed_finished);
+}
+
 TEST(Recorder, RowsAreInThePartialFileWhileRecordingAndTheFinalNameOnlyAfterStop) {
   const fs::path dir = TempDir("partial");
   RecorderOptions manual;
