@@ -58,7 +58,8 @@ add_library(cubreachd_core STATIC
   cubreachd/vision_worker.cc
   cubreachd/reach_target.cc
   cubreachd/sim_ball.cc
-  cubreachd/dds_publisher.cc)
+  cubreachd/dds_publisher.cc
+  cubreachd/mcap_recording.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::control cubreach::vision cubreach_app_common cubreach::dds

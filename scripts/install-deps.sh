@@ -17,6 +17,9 @@ packages=(
   # CAN: can-utils, and a user-mode Linux kernel with vcan for hosts whose kernel has no CAN
   can-utils user-mode-linux kmod iproute2
 )
+# npm installs the node packages of the MCAP checks (scripts/install-node-deps.sh). Debian ships
+# it as a package of its own; a nodejs that bundles npm (NodeSource's) conflicts with that one.
+command -v npm >/dev/null || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do

@@ -60,6 +60,7 @@ DdsPublisher::DdsPublisher(const dds::DdsConfig& config,
       status_(std::move(status)),
       every_n_cycles_(CyclesPerSample(config.joint_states_rate_hz, loop_period_s)),
       ring_(std::make_unique<rt::SpscRing<JointSample, 256>>()) {
+  (void)rt::RealtimeOffsetNanos();  // read once, before the loop runs
   for (const hal::JointGroup* group : groups_) {
     for (const std::string& name : group->joint_names()) {
       if (joint_names_.size() < kMaxPublishedJoints) joint_names_.push_back(name);
@@ -104,7 +105,7 @@ void DdsPublisher::Observe(const rt::CycleInfo& info, const DaemonCycle& cycle,
                            std::int64_t /*work_end_ns*/, const control::TelemetryRecord*) {
   if (joints_ == nullptr || info.cycle % every_n_cycles_ != 0) return;
   JointSample sample;
-  sample.stamp_ns = rt::RealtimeNanos();
+  sample.stamp_ns = info.deadline_ns + rt::RealtimeOffsetNanos();  // as the recording's
   sample.cycle = info.cycle;
   std::size_t j = 0;
   for (const hal::JointState& state : cycle.joint_states()) {

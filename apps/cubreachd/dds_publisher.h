@@ -40,7 +40,8 @@ inline constexpr char kBallFrame[] = "root";
 
 /// One cycle's joints as the ring carries them. Plain.
 struct JointSample {
-  std::int64_t stamp_ns{0};  ///< CLOCK_REALTIME when the cycle's work ended (ROS stamps)
+  /// The cycle's deadline on the wall clock (rt::RealtimeOffsetNanos), as a recording stamps it
+  std::int64_t stamp_ns{0};
   std::uint64_t cycle{0};
   std::array<double, kMaxPublishedJoints> position{};
   std::array<double, kMaxPublishedJoints> velocity{};

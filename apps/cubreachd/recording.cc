@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "apps/cubreachd/mcap_recording.h"
 #include "core/atomic_file.h"
 #include "core/config_schema.h"
 #include "hal/robot.h"
@@ -28,6 +29,7 @@ constexpr std::size_t kMaxQuotedPathBytes = 256;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr const char* kTable = "data/cycles.tsv";
+constexpr const char* kMcap = "data/recording.mcap";
 constexpr const char* kMeta = "recording.json";
 
 // "m0_l_u" … "m4_r_v": marker, eye, coordinate (control::FeatureIndex order).
@@ -65,6 +67,7 @@ DaemonRecorder::DaemonRecorder(const std::vector<hal::JointGroup*>& groups, Reco
       setup_(std::move(setup)),
       recorder_(std::make_unique<CycleRecorder>()),
       every_(static_cast<std::uint64_t>(std::max(1, setup_.every_n_cycles))) {
+  (void)rt::RealtimeOffsetNanos();  // read once, before the loop runs (the MCAP's stamps)
   row_.fill(kNaN);
   auto add = [&](std::string name, const char* unit) {
     columns_.push_back(std::move(name));
@@ -130,7 +133,7 @@ void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
   const std::uint64_t session = session_.load(std::memory_order_relaxed);
   if (session != seen_session_) {
     seen_session_ = session;
-    t0_ns_ = info.deadline_ns;
+    t0_ns_.store(info.deadline_ns, std::memory_order_relaxed);  // the ring publishes it
     first_cycle_ = info.cycle;
   }
   if ((info.cycle - first_cycle_) % every_ != 0) return;
@@ -138,7 +141,7 @@ void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
   CycleRecorder::Row& r = row_;
   std::size_t c = 0;
   r[c++] = static_cast<double>(info.cycle);
-  r[c++] = static_cast<double>(info.deadline_ns - t0_ns_) * 1e-9;
+  r[c++] = static_cast<double>(info.deadline_ns - t0_ns_.load(std::memory_order_relaxed)) * 1e-9;
   r[c++] = static_cast<double>(cycle.supervisor().state());
   r[c++] = static_cast<double>(cycle.monitor().fault().cause);
   const std::span<const hal::JointState> states = cycle.joint_states();
@@ -205,6 +208,7 @@ json DaemonRecorder::Meta(bool complete, const rt::RecorderSummary* summary) con
   json meta = {{"kind", "cubreachd recording"},
                {"format", 1},
                {"data", kTable},
+               {"mcap", kMcap},
                {"complete", complete},
                {"start_utc", start_utc_},
                {"start_monotonic_ns", start_monotonic_ns_},
@@ -227,6 +231,24 @@ json DaemonRecorder::Meta(bool complete, const rt::RecorderSummary* summary) con
 
 void DaemonRecorder::WriteMeta(bool complete, const rt::RecorderSummary* summary) const {
   files::WriteFileAtomically(dir_ / kMeta, Meta(complete, summary).dump(2) + "\n");
+}
+
+McapRecordingLayout DaemonRecorder::McapLayout() const {
+  McapRecordingLayout layout;
+  layout.columns = columns_;
+  layout.units = units_;
+  const auto column = [&](const std::string& name) {
+    return static_cast<std::size_t>(std::find(columns_.begin(), columns_.end(), name) -
+                                    columns_.begin());
+  };
+  layout.time_column = column("t_s");
+  for (const Channel& channel : channels_) {
+    const hal::JointGroup& group = *groups_[channel.group];
+    layout.joint_names.push_back(group.joint_names()[channel.joint]);
+    layout.position_columns.push_back(column(fmt::format("{}_q{}", group.name(), channel.joint)));
+    layout.velocity_columns.push_back(column(fmt::format("{}_qd{}", group.name(), channel.joint)));
+  }
+  return layout;
 }
 
 json DaemonRecorder::Start(const fs::path& requested) {
@@ -280,7 +302,8 @@ json DaemonRecorder::Start(const fs::path& requested) {
   WriteMeta(false, nullptr);
   session_.store(session_.load(std::memory_order_relaxed) + 1, std::memory_order_relaxed);
   // Publishes session_ too (the loop reads it after seeing the recording start).
-  recorder_->Start(dir_ / kTable, columns_, setup_.writer);
+  recorder_->Start(dir_ / kTable, columns_, setup_.writer,
+                   std::make_unique<McapRecordingSink>(dir_ / kMcap, McapLayout(), &t0_ns_));
   spdlog::info("cubreachd: recording into {}", dir_.string());
   return Status();
 }

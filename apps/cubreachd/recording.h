@@ -11,6 +11,8 @@
 ///                     rows written and dropped, "complete": true
 ///   data/cycles.tsv   the rows ("# " header of column names; data/cycles.tsv.partial while
 ///                     recording or after a crash)
+///   data/recording.mcap  the same rows as MCAP (ROS 2 profile: /joint_states and
+///                     /cubreach/telemetry, apps/cubreachd/mcap_recording.h)
 /// @endcode
 /// `cubreach report DIR` makes the plots (docs/daemon.md, "Recording").
 
@@ -26,6 +28,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/cubreachd/daemon_cycle.h"
+#include "apps/cubreachd/mcap_recording.h"
 #include "apps/cubreachd/protocol.h"
 #include "control/controller.h"
 #include "control/feature_model.h"
@@ -122,6 +125,7 @@ class DaemonRecorder final : public CycleObserver {
     std::size_t joint;
   };
   nlohmann::json Meta(bool complete, const rt::RecorderSummary* summary) const;
+  McapRecordingLayout McapLayout() const;
   void WriteMeta(bool complete, const rt::RecorderSummary* summary) const;
 
   std::vector<hal::JointGroup*> groups_;
@@ -139,7 +143,9 @@ class DaemonRecorder final : public CycleObserver {
   // its time origin.
   std::atomic<std::uint64_t> session_{0};
   std::uint64_t seen_session_{0};  // loop side
-  std::int64_t t0_ns_{0};          // loop side
+  // Loop side: the first recorded cycle's deadline; the MCAP sink reads it after that
+  // cycle's row (the ring orders the two).
+  std::atomic<std::int64_t> t0_ns_{0};
   std::uint64_t first_cycle_{0};   // loop side
 
   std::filesystem::path dir_;  // control side

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -114,6 +115,24 @@ class DaemonDds : public ::testing::Test {
     return JsonLines(out);
   }
 
+  // The MCAP file's messages as JSON, decoded by tests/ros2/node/dump_mcap.cjs.
+  std::vector<nlohmann::json> DumpMcap(const std::filesystem::path& file) {
+    std::string modules, err;
+    const std::string source = CUBREACH_SOURCE_DIR;
+    EXPECT_EQ(test_support::Run({"/bin/bash", source + "/scripts/install-node-deps.sh"},
+                                dir_ / "node-deps", &modules, &err),
+              0)
+        << err;
+    while (!modules.empty() && modules.back() == '\n') modules.pop_back();
+    std::string out;
+    EXPECT_EQ(test_support::Run({"/usr/bin/env", "node", source + "/tests/ros2/node/dump_mcap.cjs",
+                                 file.string()},
+                                dir_ / "dump-mcap", &out, &err, {{"NODE_PATH", modules}}),
+              0)
+        << err;
+    return JsonLines(out);
+  }
+
   std::string Section(int domain) const {
     return fmt::format(
         "dds:\n  enabled: true\n  domain_id: {}\n  interface: lo\n  joint_states_rate_hz: 100\n"
@@ -186,6 +205,53 @@ TEST_F(DaemonDds, JointStatesReachASubscriberOfItsOwnAsTheRecordingHasThem) {
   }
   std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
   EXPECT_NEAR(gaps[gaps.size() / 2], 0.010, 0.0015);
+
+  // The recording's MCAP, read and decoded by tools we did not write (@mcap/core with every
+  // CRC checked, @foxglove/rosmsg2-serialization with the file's own schemas): a message per
+  // recorded cycle on each channel, the table's rows, and every joint state the listener got
+  // among them, stamped alike and equal.
+  const std::vector<nlohmann::json> mcap = DumpMcap(recording / "data" / "recording.mcap");
+  std::map<std::pair<std::int64_t, std::int64_t>, nlohmann::json> recorded_joints;
+  std::vector<nlohmann::json> telemetry;
+  for (const nlohmann::json& m : mcap) {
+    if (m["topic"] == "/joint_states") {
+      EXPECT_EQ(m["schema"], "sensor_msgs/msg/JointState");
+      const nlohmann::json& stamp = m["message"]["header"]["stamp"];
+      recorded_joints[{stamp["sec"].get<std::int64_t>(), stamp["nanosec"].get<std::int64_t>()}] =
+          m["message"];
+    } else if (m["topic"] == "/cubreach/telemetry") {
+      EXPECT_EQ(m["schema"], "std_msgs/msg/Float64MultiArray");
+      telemetry.push_back(m["message"]);
+    } else {
+      ADD_FAILURE() << "unexpected topic " << m["topic"];
+    }
+  }
+  EXPECT_EQ(recorded_joints.size(), table.rows.size());
+  ASSERT_EQ(telemetry.size(), table.rows.size());
+  for (std::size_t r = 0; r < table.rows.size(); r += 97) {
+    const nlohmann::json& data = telemetry[r]["data"];
+    ASSERT_EQ(data.size(), table.columns.size());
+    for (std::size_t c = 0; c < table.columns.size(); ++c) {
+      const double recorded = table.rows[r][c];
+      if (std::isnan(recorded)) {
+        EXPECT_TRUE(data[c].is_null()) << table.columns[c];
+      } else {
+        EXPECT_EQ(data[c].get<double>(), recorded) << table.columns[c] << " row " << r;
+      }
+    }
+  }
+  int matched = 0;
+  for (const nlohmann::json& m : messages) {
+    const auto found = recorded_joints.find(
+        {m["stamp"]["sec"].get<std::int64_t>(), m["stamp"]["nanosec"].get<std::int64_t>()});
+    if (found == recorded_joints.end()) continue;  // published before or after the recording
+    ++matched;
+    EXPECT_EQ(found->second["name"], m["name"]);
+    EXPECT_EQ(found->second["position"], m["position"]);
+    EXPECT_EQ(found->second["velocity"], m["velocity"]);
+  }
+  // The listener's messages came while the daemon recorded (it started first, stopped after).
+  EXPECT_GE(matched, 50) << "of " << messages.size();
 
   // The daemon's own account: what it published and that a reader matched.
   ASSERT_TRUE(status["result"].contains("dds")) << status.dump();
