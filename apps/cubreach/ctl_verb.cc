@@ -157,8 +157,10 @@ void AddCtlVerb(CLI::App* app) {
   });
 
   auto target = std::make_shared<std::vector<std::string>>();
-  CLI::App* reach = ctl->add_subcommand("reach", "Reach the ball, or a target pose: reach [ball | pose FILE]");
-  reach->add_option("TARGET", *target, "ball (default), or: pose FILE")->expected(0, 2);
+  CLI::App* reach = ctl->add_subcommand(
+      "reach", "Reach the ball, a target pose or a point: reach [ball | pose FILE | point X Y Z]");
+  reach->add_option("TARGET", *target, "ball (default), or: pose FILE, or: point X Y Z (root frame, m)")
+      ->expected(0, 4);
   reach->callback([options, target] {
     daemon::Request request;
     request.command = daemon::Command::kReach;
@@ -170,8 +172,20 @@ void AddCtlVerb(CLI::App* app) {
       const std::filesystem::path file = (*target)[1];
       request.file =
           file.has_parent_path() ? std::filesystem::absolute(file).string() : file.string();
+    } else if (!target->empty() && (*target)[0] == "point") {
+      if (target->size() != 4) throw ExitError{2, "reach point needs X Y Z (root frame, m)"};
+      request.target = daemon::ReachTarget::kPoint;
+      for (std::size_t i = 0; i < 3; ++i) {
+        try {
+          std::size_t used = 0;
+          request.point[i] = std::stod((*target)[i + 1], &used);
+          if (used != (*target)[i + 1].size()) throw std::invalid_argument("trailing");
+        } catch (const std::exception&) {
+          throw ExitError{2, fmt::format("reach point: '{}' is not a number", (*target)[i + 1])};
+        }
+      }
     } else if (!target->empty() && ((*target)[0] != "ball" || target->size() != 1)) {
-      throw ExitError{2, "expected: reach [ball | pose FILE]"};
+      throw ExitError{2, "expected: reach [ball | pose FILE | point X Y Z]"};
     }
     Send(*options, request);
   });

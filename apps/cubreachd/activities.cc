@@ -239,7 +239,7 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
         show_id_ = show.id;
         return;
       }
-      if (goal.aim != ReachGoal::Aim::kBall) {
+      if (goal.aim != ReachGoal::Aim::kBall && goal.aim != ReachGoal::Aim::kPoint) {
         std::array<double, control::kNumFeatures> features = goal.features;
         if (goal.aim == ReachGoal::Aim::kPosePredicted) {
           // With the loop's model as it is now (adapted online, maybe), so that the targets
@@ -261,9 +261,10 @@ void Activities::Enter(SupervisorState state, std::int64_t babble_poses) {
       }
       control::ModeRequest reach = MakeRequest(control::Mode::kReach);
       reach.reach = control::ReachKind::kBall;
-      // The ball as the tracking triangulated it; without one, the controller's own gaze.
-      reach.has_ball = status_.ball_known;
-      reach.p_RootBall = status_.p_RootBall;
+      // The point asked for; or the ball as the tracking triangulated it; without one, the
+      // controller's own gaze.
+      reach.has_ball = goal.aim == ReachGoal::Aim::kPoint || status_.ball_known;
+      reach.p_RootBall = goal.aim == ReachGoal::Aim::kPoint ? goal.point : status_.p_RootBall;
       reach.has_arm_target = config_.activities.servo_from_box_centre;
       reach.arm_target = servo_start_;
       (void)controller_->RequestMode(reach);
@@ -458,11 +459,14 @@ double Activities::vision_age_s() const {
   return vision_->age_s(robot_->now_ns());
 }
 
-bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path& file,
-                                std::string* error) {
+bool Activities::SetReachTarget(const Request& request, std::string* error) {
   ReachGoal goal;
-  std::filesystem::path resolved = file;
-  if (target == ReachTarget::kPose) {
+  std::filesystem::path resolved = request.file;
+  const std::filesystem::path& file = request.file;
+  if (request.target == ReachTarget::kPoint) {
+    goal.aim = ReachGoal::Aim::kPoint;
+    goal.point = request.point;
+  } else if (request.target == ReachTarget::kPose) {
     try {
       const PoseTargetFile pose =
           LoadRequestedPoseFile(config_.activities.targets_dir, file, &resolved);
@@ -482,7 +486,11 @@ bool Activities::SetReachTarget(ReachTarget target, const std::filesystem::path&
     }
   }
   reach_goal_.Write(goal);
-  reach_target_text_ = goal.aim == ReachGoal::Aim::kBall ? "ball" : "pose " + resolved.string();
+  reach_target_text_ = goal.aim == ReachGoal::Aim::kBall ? std::string("ball")
+                       : goal.aim == ReachGoal::Aim::kPoint
+                           ? fmt::format("point ({:.3f}, {:.3f}, {:.3f}) m", goal.point[0],
+                                         goal.point[1], goal.point[2])
+                           : "pose " + resolved.string();
   if (goal.aim == ReachGoal::Aim::kPoseShown) reach_target_text_ += " (shown)";
   return true;
 }

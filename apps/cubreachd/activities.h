@@ -82,11 +82,10 @@ class ActivityRunner {
   virtual bool has_model() const = 0;
   virtual bool has_dataset() const = 0;
   /// What the next REACHING reaches (the socket's thread, before it asks the supervisor to
-  /// reach): the ball, or the pose in `file` (apps/cubreachd/reach_target.h). False, the
-  /// target unchanged, with `*error` naming the file, line and key or saying why, when the
-  /// file cannot be used.
-  virtual bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
-                              std::string* error) = 0;
+  /// reach): `request`'s target — the ball, the pose in its file
+  /// (apps/cubreachd/reach_target.h), or its point. False, the target unchanged, with
+  /// `*error` naming the file, line and key or saying why, when the file cannot be used.
+  virtual bool SetReachTarget(const Request& request, std::string* error) = 0;
   /// Before a ball reach (the socket's thread): the servo rolled out on a copy of the model
   /// towards the ball `status` has triangulated, with the servo's `servo` settings
   /// (control/servo/reach_prediction.h). False, with the reason in `*why`, when the model
@@ -151,8 +150,7 @@ class Activities final : public ActivityRunner {
   }
   bool has_model() const override { return store_->has_model(); }
   bool has_dataset() const override { return store_->has_dataset(); }
-  bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
-                      std::string* error) override;
+  bool SetReachTarget(const Request& request, std::string* error) override;
   bool PredictBallReach(const control::ControllerStatus& status, const control::ServoConfig& servo,
                         std::string* why) override;
   void Retune(const control::ControllerTunables& tunables) override {
@@ -203,10 +201,12 @@ class Activities final : public ActivityRunner {
       kPoseFeatures,   // `features`, from the file's image points
       kPosePredicted,  // the loop predicts the features at `joints` with its model
       kPoseShown,      // ... or sees them there first (reach_target.h)
+      kPoint,          // `point`, reached as a ball there would be
     };
     Aim aim{Aim::kBall};
     std::array<double, control::kNumModelJoints> joints{};  // [rad]
     std::array<double, control::kNumFeatures> features{};
+    std::array<double, 3> point{};  // root frame [m]
   };
   rt::TripleBuffer<ReachGoal> reach_goal_{ReachGoal{}};
   std::string reach_target_text_{"ball"};  // for Info (the socket's thread)

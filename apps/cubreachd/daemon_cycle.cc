@@ -704,13 +704,17 @@ HandleResult DaemonCycle::Handle(const Request& request, std::chrono::millisecon
       }
       if (request.command == Command::kReach) {
         std::string error;
-        if (!activities_->SetReachTarget(request.target, request.file, &error)) {
+        if (!activities_->SetReachTarget(request, &error)) {
           return refuse("reach pose refused: " + error);
         }
-        if (request.target == ReachTarget::kBall) {
+        if (request.target == ReachTarget::kBall || request.target == ReachTarget::kPoint) {
           const DaemonStatus now = status();
-          if (!activities_->PredictBallReach(now.controller, now.tunables.controller.servo,
-                                             &error)) {
+          control::ControllerStatus target = now.controller;
+          if (request.target == ReachTarget::kPoint) {  // predicted as a ball there
+            target.ball_known = true;
+            target.p_RootBall = request.point;
+          }
+          if (!activities_->PredictBallReach(target, now.tunables.controller.servo, &error)) {
             return refuse("reach refused: " + error);
           }
         }

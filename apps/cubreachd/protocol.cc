@@ -1,6 +1,7 @@
 #include "apps/cubreachd/protocol.h"
 
 #include <array>
+#include <cmath>
 #include <utility>
 
 #include <fmt/format.h>
@@ -34,7 +35,7 @@ using json = nlohmann::json;
 bool KeyAllowed(Command command, const std::string& key) {
   switch (command) {
     case Command::kBabble: return key == "poses";
-    case Command::kReach: return key == "target" || key == "file";
+    case Command::kReach: return key == "target" || key == "file" || key == "point";
     case Command::kRecord: return key == "action" || key == "dir";
     case Command::kBall: return key == "action";
     default: return false;
@@ -98,10 +99,31 @@ std::variant<Request, ProtocolError> ParseRequest(std::string_view line) {
     case Command::kReach: {
       const auto target = doc.find("target");
       if (target != doc.end()) {
-        if (!target->is_string() || (*target != "ball" && *target != "pose")) {
-          return ProtocolError{request.id, "'target' must be \"ball\" or \"pose\""};
+        if (!target->is_string() || (*target != "ball" && *target != "pose" && *target != "point")) {
+          return ProtocolError{request.id, "'target' must be \"ball\", \"pose\" or \"point\""};
         }
-        request.target = *target == "ball" ? ReachTarget::kBall : ReachTarget::kPose;
+        request.target = *target == "ball"   ? ReachTarget::kBall
+                         : *target == "pose" ? ReachTarget::kPose
+                                             : ReachTarget::kPoint;
+      }
+      const auto point = doc.find("point");
+      if ((point != doc.end()) != (request.target == ReachTarget::kPoint)) {
+        return ProtocolError{request.id, "'point' [x, y, z] goes with 'target': \"point\", and only"};
+      }
+      if (point != doc.end()) {
+        if (!point->is_array() || point->size() != 3) {
+          return ProtocolError{request.id, "'point' must be [x, y, z] (the root frame, metres)"};
+        }
+        for (std::size_t i = 0; i < 3; ++i) {
+          const json& v = (*point)[i];
+          if (!v.is_number() || !std::isfinite(v.get<double>()) ||
+              std::abs(v.get<double>()) > kMaxReachPointM) {
+            return ProtocolError{request.id,
+                                 fmt::format("'point' coordinates must be finite numbers within "
+                                             "±{} m", kMaxReachPointM)};
+          }
+          request.point[i] = v.get<double>();
+        }
       }
       const auto file = doc.find("file");
       if (file != doc.end()) {
@@ -154,8 +176,11 @@ std::string FormatRequest(const Request& request) {
       if (request.poses) doc["poses"] = *request.poses;
       break;
     case Command::kReach:
-      doc["target"] = request.target == ReachTarget::kBall ? "ball" : "pose";
+      doc["target"] = request.target == ReachTarget::kBall   ? "ball"
+                      : request.target == ReachTarget::kPose ? "pose"
+                                                             : "point";
       if (!request.file.empty()) doc["file"] = request.file;
+      if (request.target == ReachTarget::kPoint) doc["point"] = request.point;
       break;
     case Command::kRecord:
       doc["action"] = request.record_start ? "start" : "stop";

@@ -12,6 +12,7 @@
 ///   | ball [action: "aside" | "back"] (the sim backend's ball, as an operator moves it) | shutdown
 
 #include <cstddef>
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -40,7 +41,12 @@ enum class Command {
 };
 std::string_view ToString(Command command);
 
-enum class ReachTarget { kBall, kPose };
+/// What a reach reaches: the tracked ball, a target pose (a file), or a point in the root frame
+/// (`cubreach/reach_goal` over DDS, `ctl reach point X Y Z`), reached as a ball there would be.
+enum class ReachTarget { kBall, kPose, kPoint };
+
+/// The largest |coordinate| of a reach point [m]: beyond it, a point is a mistake, not a goal.
+inline constexpr double kMaxReachPointM = 10.0;
 
 struct Request {
   std::int64_t id{0};  ///< echoed in the reply; 0 when the client gave none
@@ -48,6 +54,7 @@ struct Request {
   std::optional<int> poses;  ///< babble: number of poses (default from config)
   ReachTarget target{ReachTarget::kBall};
   std::string file;     ///< reach pose: file with five target points per eye
+  std::array<double, 3> point{};  ///< reach point: the root frame's x, y, z [m]
   bool record_start{true};
   std::string dir;  ///< record start: the folder to record into (default: by time, config's)
   bool ball_aside{true};  ///< ball: aside (out of the arm's way) or back to the scenario's place

@@ -717,14 +717,13 @@ class ScriptedActivities final : public ActivityRunner {
   const control::ControllerStatus& controller_status() const override { return status; }
   bool has_model() const override { return model; }
   bool has_dataset() const override { return dataset; }
-  bool SetReachTarget(ReachTarget target, const std::filesystem::path& file,
-                      std::string* error) override {
+  bool SetReachTarget(const Request& request, std::string* error) override {
     if (!target_error.empty()) {
       *error = target_error;
       return false;
     }
-    reach_target = target;
-    reach_file = file;
+    reach_target = request.target;
+    reach_file = request.file;
     return true;
   }
   void Retune(const control::ControllerTunables& tunables) override {

@@ -52,6 +52,13 @@ TEST(Protocol, FormatThenParseIsIdentity) {
   EXPECT_EQ(back.id, 9);
   EXPECT_EQ(back.command, Command::kReach);
   EXPECT_EQ(back.file, "a b.yaml");
+  Request point;
+  point.command = Command::kReach;
+  point.target = ReachTarget::kPoint;
+  point.point = {0.25, -0.125, 0.59};
+  const Request point_back = Parse(FormatRequest(point));
+  EXPECT_EQ(point_back.target, ReachTarget::kPoint);
+  EXPECT_EQ(point_back.point, point.point);
   Request ball;
   ball.command = Command::kBall;
   ball.ball_aside = false;
@@ -71,7 +78,18 @@ TEST(Protocol, MalformedRequestsSayWhatWasExpected) {
   EXPECT_EQ(ErrorOf(R"({"command":"status","poses":3})"), "'status' takes no argument 'poses'");
   EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"pose"})"),
             "reach pose needs 'file' (five target points per eye)");
-  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"moon"})"), "'target' must be \"ball\" or \"pose\"");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"moon"})"),
+            "'target' must be \"ball\", \"pose\" or \"point\"");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"point"})"),
+            "'point' [x, y, z] goes with 'target': \"point\", and only");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","point":[0.2,0,0.6]})"),
+            "'point' [x, y, z] goes with 'target': \"point\", and only");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"point","point":[0.2,0]})"),
+            "'point' must be [x, y, z] (the root frame, metres)");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"point","point":[0.2,0,"z"]})"),
+            "'point' coordinates must be finite numbers within ±10 m");
+  EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"point","point":[0.2,0,1e9]})"),
+            "'point' coordinates must be finite numbers within ±10 m");
   EXPECT_EQ(ErrorOf(R"({"command":"record"})"), "record needs 'action': \"start\" or \"stop\"");
   EXPECT_EQ(ErrorOf(R"({"command":"ball","action":"away"})"),
             "ball needs 'action': \"aside\" or \"back\"");
