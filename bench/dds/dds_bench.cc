@@ -1,0 +1,555 @@
+// bench/dds/dds_bench: our DDS code path under load, for bench/dds/netns.sh (across two network
+// namespaces, beside Cyclone's ddsperf on the same path) and bench/dds/loop_latency.sh (stereo
+// images beside the daemon). Every endpoint is a dds::Participant / dds::Endpoint writer or
+// reader of the generated ROS types (ros_types.h), written the way cubreachd writes them
+// (apps/cubreachd/dds_publisher.cc: sequences pointing at our buffers, dds_write serialising),
+// so the figures are those of the daemon's path, not of ddsperf's.
+//
+//   dds_bench pub  --type joint_states|images [--rate HZ (0: as fast as it goes)] --duration S
+//   dds_bench sub  --type joint_states|images --duration S      (per-second lines + "summary:")
+//   dds_bench ping --type joint_states|images [--rate HZ] --duration S   (round trips)
+//   dds_bench pong --type joint_states|images --duration S
+//   dds_bench size --type joint_states|images     (the CDR payload's bytes, for ddsperf's size)
+//   dds_bench xml                                  (the Cyclone XML our participant uses)
+// Transport options (all modes): --domain, --interface (default lo), --peer (default
+// 127.0.0.1), as the daemon's `dds` section has them; multicast is always off.
+// `images` is a stereo pair per period: cubreach/left/image_raw and cubreach/right/image_raw,
+// --width x --height rgb8 (default 320×240); `joint_states` has --joints joints (default 16).
+// Each message carries its sequence number in header.frame_id and its send time (CLOCK_REALTIME,
+// one clock for every namespace of this host) in header.stamp: the subscriber counts losses and
+// one-way latency from them.
+
+#include <dds/dds.h>
+#include <time.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <numeric>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fmt/format.h>
+#include <CLI/CLI.hpp>
+
+#include "dds/dds_config.h"
+#include "dds/participant.h"
+#include "ros2/cdr.h"
+#include "ros2/message_types.h"
+#include "ros2/messages.h"
+#include "ros_types.h"
+
+namespace {
+
+using cubreach::dds::Endpoint;
+using cubreach::dds::Participant;
+using cubreach::dds::RosQos;
+
+struct Options {
+  std::string type{"joint_states"};
+  double rate_hz{0.0};
+  double duration_s{10.0};
+  double wait_match_s{10.0};
+  int joints{16};
+  int width{320};
+  int height{240};
+  bool batch{false};
+  std::string qos{"auto"};  // auto: the daemon's (default for joint_states, image QoS for images)
+  cubreach::dds::DdsConfig dds;
+};
+
+bool IsImages(const Options& o) {
+  return o.type == "images";
+}
+
+RosQos QosOf(const Options& o) {
+  if (o.qos == "reliable") return cubreach::dds::kDefaultQos;
+  if (o.qos == "best_effort") return cubreach::dds::kImageQos;
+  return IsImages(o) ? cubreach::dds::kImageQos : cubreach::dds::kDefaultQos;
+}
+
+std::int64_t RealtimeNanos() {
+  timespec t{};
+  clock_gettime(CLOCK_REALTIME, &t);
+  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+}
+
+std::int64_t MonotonicNanos() {
+  timespec t{};
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
+}
+
+void SleepUntil(std::int64_t monotonic_ns) {
+  const timespec t{static_cast<time_t>(monotonic_ns / 1'000'000'000),
+                   static_cast<long>(monotonic_ns % 1'000'000'000)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, nullptr) == EINTR) {
+  }
+}
+
+builtin_interfaces_msg_dds__Time_ StampNow() {
+  const std::int64_t ns = RealtimeNanos();
+  return {static_cast<std::int32_t>(ns / 1'000'000'000),
+          static_cast<std::uint32_t>(ns % 1'000'000'000)};
+}
+
+double Quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const auto rank =
+      static_cast<std::size_t>(std::max(1.0, std::ceil(q * static_cast<double>(v.size()))));
+  return v[std::min(rank, v.size()) - 1];
+}
+
+/// The messages one "sample" of a type is: one joint state, or a left and a right image. The
+/// generated types' sequences point at buffers owned here (_release false), as the daemon's
+/// do, so writing allocates nothing of ours.
+class Messages {
+ public:
+  explicit Messages(const Options& o) : images_(IsImages(o)) {
+    if (images_) {
+      pixels_.assign(static_cast<std::size_t>(o.width) * static_cast<std::size_t>(o.height) * 3, 0);
+      for (std::size_t i = 0; i < pixels_.size(); ++i) pixels_[i] = static_cast<std::uint8_t>(i);
+      for (auto* image : {&left_, &right_}) {
+        *image = {};
+        image->header.frame_id = frame_;
+        image->height = static_cast<std::uint32_t>(o.height);
+        image->width = static_cast<std::uint32_t>(o.width);
+        image->encoding = encoding_;
+        image->step = static_cast<std::uint32_t>(o.width * 3);
+        const auto n = static_cast<std::uint32_t>(pixels_.size());
+        image->data = {n, n, pixels_.data(), false};
+      }
+    } else {
+      for (int j = 0; j < o.joints; ++j) names_.push_back(fmt::format("joint_{:02}", j));
+      for (std::string& name : names_) name_pointers_.push_back(name.data());
+      position_.assign(static_cast<std::size_t>(o.joints), 0.1);
+      velocity_.assign(static_cast<std::size_t>(o.joints), 0.0);
+      const auto n = static_cast<std::uint32_t>(o.joints);
+      joints_ = {};
+      joints_.header.frame_id = frame_;
+      joints_.name = {n, n, name_pointers_.data(), false};
+      joints_.position = {n, n, position_.data(), false};
+      joints_.velocity = {n, n, velocity_.data(), false};
+      joints_.effort = {0, 0, nullptr, false};
+    }
+  }
+  /// Stamps `seq` and now into every message of the sample.
+  void Stamp(std::uint64_t seq) {
+    std::snprintf(frame_, sizeof frame_, "%llu", static_cast<unsigned long long>(seq));
+    const auto stamp = StampNow();
+    left_.header.stamp = right_.header.stamp = joints_.header.stamp = stamp;
+    if (!images_) position_[0] = static_cast<double>(seq);
+  }
+  const void* joints() const { return &joints_; }
+  const void* left() const { return &left_; }
+  const void* right() const { return &right_; }
+
+ private:
+  bool images_;
+  char frame_[24] = "0";
+  char encoding_[8] = "rgb8";
+  std::vector<std::uint8_t> pixels_;
+  std::vector<std::string> names_;
+  std::vector<char*> name_pointers_;
+  std::vector<double> position_, velocity_;
+  sensor_msgs_msg_dds__JointState_ joints_{};
+  sensor_msgs_msg_dds__Image_ left_{}, right_{};
+};
+
+/// The CDR body (without the 4-byte encapsulation header) of one message of the type, as our
+/// own encoder (ros2/cdr.h, checked byte-equal to Cyclone's) makes it: ddsperf's `size`.
+std::size_t PayloadBytes(const Options& o) {
+  if (IsImages(o)) {
+    cubreach::ros2::Image image;
+    image.header.frame_id = "1000000";
+    image.height = static_cast<std::uint32_t>(o.height);
+    image.width = static_cast<std::uint32_t>(o.width);
+    image.encoding = "rgb8";
+    image.step = static_cast<std::uint32_t>(o.width * 3);
+    image.data.assign(static_cast<std::size_t>(o.width * o.height * 3), 0);
+    return cubreach::ros2::Encode(image).size() - 4;
+  }
+  cubreach::ros2::JointState joints;
+  joints.header.frame_id = "1000000";
+  for (int j = 0; j < o.joints; ++j) joints.name.push_back(fmt::format("joint_{:02}", j));
+  joints.position.assign(static_cast<std::size_t>(o.joints), 0.0);
+  joints.velocity.assign(static_cast<std::size_t>(o.joints), 0.0);
+  return cubreach::ros2::Encode(joints).size() - 4;
+}
+
+const dds_topic_descriptor_t* DescriptorOf(const Options& o) {
+  return IsImages(o) ? &sensor_msgs_msg_dds__Image__desc : &sensor_msgs_msg_dds__JointState__desc;
+}
+
+std::string_view TypeHashOf(const Options& o) {
+  return IsImages(o) ? cubreach::ros2::TypeOf<cubreach::ros2::Image>().type_hash
+                     : cubreach::ros2::TypeOf<cubreach::ros2::JointState>().type_hash;
+}
+
+/// The topics a sample goes to: joint_states, or the two images.
+std::vector<std::string> TopicsOf(const Options& o, std::string_view suffix = "") {
+  if (IsImages(o)) {
+    return {fmt::format("cubreach/left/image_raw{}", suffix),
+            fmt::format("cubreach/right/image_raw{}", suffix)};
+  }
+  return {fmt::format("joint_states{}", suffix)};
+}
+
+std::vector<std::unique_ptr<Endpoint>> MakeEndpoints(const Participant& participant,
+                                                     const Options& o, Endpoint::Kind kind,
+                                                     const std::vector<std::string>& topics) {
+  std::vector<std::unique_ptr<Endpoint>> endpoints;
+  for (const std::string& topic : topics) {
+    endpoints.push_back(std::make_unique<Endpoint>(participant, kind, topic, DescriptorOf(o),
+                                                   TypeHashOf(o), QosOf(o)));
+  }
+  return endpoints;
+}
+
+/// Waits until every endpoint is matched (false after wait_match_s).
+bool WaitMatched(const std::vector<std::unique_ptr<Endpoint>>& endpoints, double seconds) {
+  const std::int64_t give_up = MonotonicNanos() + static_cast<std::int64_t>(seconds * 1e9);
+  while (MonotonicNanos() < give_up) {
+    if (std::all_of(endpoints.begin(), endpoints.end(),
+                    [](const auto& e) { return e->matched() > 0; })) {
+      return true;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+int Publish(const Options& o) {
+  Participant participant(o.dds);
+  // ddsperf turns Cyclone's write batching on for its whole process (ddsperf.c, main) and
+  // flushes only pings: consecutive samples share RTPS messages. The daemon does not batch;
+  // --batch measures what batching would give our path, beside the daemon's way.
+  if (o.batch) dds_write_set_batch(true);
+  const auto writers = MakeEndpoints(participant, o, Endpoint::Kind::kWriter, TopicsOf(o));
+  if (!WaitMatched(writers, o.wait_match_s)) {
+    fmt::print(stderr, "dds_bench pub: no subscriber matched within {} s\n", o.wait_match_s);
+    return 1;
+  }
+  Messages messages(o);
+  const std::int64_t start = MonotonicNanos();
+  const auto end = start + static_cast<std::int64_t>(o.duration_s * 1e9);
+  const std::int64_t period =
+      o.rate_hz > 0 ? static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz)) : 0;
+  std::uint64_t seq = 0, failed = 0;
+  std::int64_t next = start;
+  while (MonotonicNanos() < end) {
+    if (period > 0) {
+      next += period;
+      SleepUntil(next);
+    }
+    messages.Stamp(++seq);
+    if (IsImages(o)) {
+      failed += writers[0]->Write(messages.left()) != DDS_RETCODE_OK;
+      failed += writers[1]->Write(messages.right()) != DDS_RETCODE_OK;
+    } else {
+      failed += writers[0]->Write(messages.joints()) != DDS_RETCODE_OK;
+    }
+    if (o.batch && period > 0) {
+      for (const auto& w : writers) dds_write_flush(w->handle());
+    }
+  }
+  if (o.batch) {
+    for (const auto& w : writers) dds_write_flush(w->handle());
+  }
+  const double elapsed = static_cast<double>(MonotonicNanos() - start) * 1e-9;
+  const auto per_sample = static_cast<double>(writers.size());
+  fmt::print("pub: {} {} samples ({} messages) in {:.2f} s = {:.0f} messages/s, {} failed writes\n",
+             seq, o.type, static_cast<double>(seq) * per_sample, elapsed,
+             static_cast<double>(seq) * per_sample / elapsed, failed);
+  std::fflush(stdout);
+  // Reliable: let the readers have the last samples before the participant goes.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  return failed == 0 ? 0 : 1;
+}
+
+/// Counts what a reader takes, per second, with the losses (gaps in the sequence numbers) and
+/// the one-way latency (receive time minus stamp) of a sample of them.
+/// Written by Cyclone's receive thread (the listener), read by the main thread: `received`
+/// while running, the rest after the listener is gone.
+struct ReaderStats {
+  bool images{false};
+  std::atomic<std::uint64_t> received{0};
+  std::uint64_t lost{0}, first_seq{0}, last_seq{0};
+  std::vector<double> latency_us;
+};
+
+void TakeAll(dds_entity_t reader, bool images, ReaderStats* stats) {
+  constexpr int kMax = 64;
+  void* samples[kMax] = {};
+  dds_sample_info_t infos[kMax];
+  while (true) {
+    const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
+    if (n <= 0) return;
+    const std::int64_t now = RealtimeNanos();
+    for (int i = 0; i < n; ++i) {
+      if (!infos[i].valid_data) continue;
+      const std_msgs_msg_dds__Header_& header =
+          images ? static_cast<const sensor_msgs_msg_dds__Image_*>(samples[i])->header
+                 : static_cast<const sensor_msgs_msg_dds__JointState_*>(samples[i])->header;
+      const auto seq = std::strtoull(header.frame_id, nullptr, 10);
+      if (stats->last_seq != 0 && seq > stats->last_seq + 1)
+        stats->lost += seq - stats->last_seq - 1;
+      if (stats->first_seq == 0) stats->first_seq = seq;
+      stats->last_seq = std::max<std::uint64_t>(stats->last_seq, seq);
+      stats->received.fetch_add(1, std::memory_order_relaxed);
+      const std::int64_t sent = static_cast<std::int64_t>(header.stamp.sec) * 1'000'000'000 +
+                                static_cast<std::int64_t>(header.stamp.nanosec);
+      if (stats->latency_us.size() < 2'000'000) {
+        stats->latency_us.push_back(static_cast<double>(now - sent) * 1e-3);
+      }
+    }
+    dds_return_loan(reader, samples, n);
+  }
+}
+
+/// Takes on Cyclone's receive thread, as `ddsperf sub` does by default (its listener mode):
+/// a waitset would wake our thread for every sample, and that hand-off, not DDS, limited the
+/// rate (a third of ddsperf's on loopback).
+void OnDataAvailable(dds_entity_t reader, void* arg) {
+  auto* stats = static_cast<ReaderStats*>(arg);
+  TakeAll(reader, stats->images, stats);
+}
+
+int Subscribe(const Options& o) {
+  Participant participant(o.dds);
+  const auto readers = MakeEndpoints(participant, o, Endpoint::Kind::kReader, TopicsOf(o));
+  std::vector<ReaderStats> stats(readers.size());
+  for (std::size_t i = 0; i < readers.size(); ++i) {
+    stats[i].images = IsImages(o);
+    dds_listener_t* listener = dds_create_listener(&stats[i]);
+    dds_lset_data_available(listener, OnDataAvailable);
+    dds_set_listener(readers[i]->handle(), listener);
+    dds_delete_listener(listener);
+  }
+  const std::size_t bytes = PayloadBytes(o);
+  fmt::print("sub: {} on {}, payload {} bytes per message, QoS {}\n", o.type,
+             readers[0]->topic_name(), bytes, QosOf(o).reliable ? "reliable" : "best-effort");
+  std::fflush(stdout);
+  // The clock starts at the first sample, so that discovery is not part of the duration.
+  std::int64_t first = 0, next_report = 0;
+  std::uint64_t received_at_report = 0;
+  std::vector<double> per_second;  // messages in each whole second after the first
+  const std::int64_t give_up = MonotonicNanos() + static_cast<std::int64_t>(o.wait_match_s * 1e9);
+  while (true) {
+    const std::int64_t now = MonotonicNanos();
+    if (first == 0 && now > give_up) break;
+    if (first != 0 && now > first + static_cast<std::int64_t>(o.duration_s * 1e9)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::uint64_t total = 0;
+    for (const auto& s : stats) total += s.received.load(std::memory_order_relaxed);
+    const std::int64_t t = MonotonicNanos();
+    if (first == 0 && total > 0) {
+      first = t;
+      next_report = t + 1'000'000'000;
+      received_at_report = total;
+    }
+    if (first != 0 && t >= next_report) {
+      const auto delta = static_cast<double>(total - received_at_report);
+      per_second.push_back(delta);
+      fmt::print("{:6.1f} s  {:9.0f} messages/s  {:8.2f} MB/s\n",
+                 static_cast<double>(t - first) * 1e-9, delta,
+                 delta * static_cast<double>(bytes) * 1e-6);
+      std::fflush(stdout);
+      received_at_report = total;
+      next_report += 1'000'000'000;
+    }
+  }
+  for (const auto& reader : readers) dds_set_listener(reader->handle(), nullptr);
+  std::uint64_t received = 0, lost = 0, first_seq = 0, last_seq = 0;
+  std::vector<double> latency;
+  for (const auto& s : stats) {
+    received += s.received;
+    lost += s.lost;
+    first_seq = s.first_seq;
+    last_seq = s.last_seq;
+    latency.insert(latency.end(), s.latency_us.begin(), s.latency_us.end());
+  }
+  // Steady state: the whole seconds but the first (the writer starting) and the last.
+  double rate = 0;
+  if (per_second.size() >= 3) {
+    for (std::size_t i = 1; i + 1 < per_second.size(); ++i) rate += per_second[i];
+    rate /= static_cast<double>(per_second.size() - 2);
+  } else if (!per_second.empty()) {
+    for (double r : per_second) rate += r;
+    rate /= static_cast<double>(per_second.size());
+  }
+  fmt::print(
+      "summary: received {} lost {} seq {}..{} messages_per_s {:.1f} MB_per_s {:.3f} payload_bytes "
+      "{} "
+      "latency_us_p50 {:.1f} p99 {:.1f} max {:.1f}\n",
+      received, lost, first_seq, last_seq, rate, rate * static_cast<double>(bytes) * 1e-6, bytes,
+      Quantile(latency, 0.5), Quantile(latency, 0.99), Quantile(latency, 1.0));
+  return received > 0 ? 0 : 1;
+}
+
+/// Round trips: one sample out on …/ping, the same back on …/pong, the next at the next tick.
+int Ping(const Options& o) {
+  Participant participant(o.dds);
+  Options one = o;  // one message per round trip, also for images (ddsperf's ping is one)
+  const auto writers =
+      MakeEndpoints(participant, one, Endpoint::Kind::kWriter, {TopicsOf(one, "_ping").front()});
+  const auto readers =
+      MakeEndpoints(participant, one, Endpoint::Kind::kReader, {TopicsOf(one, "_pong").front()});
+  if (!WaitMatched(writers, o.wait_match_s) || !WaitMatched(readers, o.wait_match_s)) {
+    fmt::print(stderr, "dds_bench ping: no pong matched within {} s\n", o.wait_match_s);
+    return 1;
+  }
+  const dds_entity_t waitset = dds_create_waitset(participant.handle());
+  const dds_entity_t condition = dds_create_readcondition(readers[0]->handle(), DDS_ANY_STATE);
+  dds_waitset_attach(waitset, condition, 0);
+  Messages messages(one);
+  std::vector<double> rtt_us;
+  std::uint64_t seq = 0, timeouts = 0;
+  const std::int64_t start = MonotonicNanos();
+  const auto end = start + static_cast<std::int64_t>(o.duration_s * 1e9);
+  const std::int64_t period =
+      o.rate_hz > 0 ? static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz)) : 0;
+  std::int64_t next = start;
+  while (MonotonicNanos() < end) {
+    if (period > 0) {
+      next += period;
+      SleepUntil(next);
+    }
+    messages.Stamp(++seq);
+    const std::int64_t sent = MonotonicNanos();
+    writers[0]->Write(IsImages(one) ? messages.left() : messages.joints());
+    bool answered = false;
+    while (!answered && MonotonicNanos() < sent + 1'000'000'000) {
+      dds_attach_t triggered;
+      dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(100));
+      void* samples[8] = {};
+      dds_sample_info_t infos[8];
+      const dds_return_t n = dds_take(readers[0]->handle(), samples, infos, 8, 8);
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        const std_msgs_msg_dds__Header_& header =
+            IsImages(one)
+                ? static_cast<const sensor_msgs_msg_dds__Image_*>(samples[i])->header
+                : static_cast<const sensor_msgs_msg_dds__JointState_*>(samples[i])->header;
+        if (std::strtoull(header.frame_id, nullptr, 10) == seq) answered = true;
+      }
+      if (n > 0) dds_return_loan(readers[0]->handle(), samples, n);
+    }
+    if (answered) {
+      rtt_us.push_back(static_cast<double>(MonotonicNanos() - sent) * 1e-3);
+    } else {
+      ++timeouts;
+    }
+    if (period > 0) next = std::max(next, MonotonicNanos() - period);  // no catching up
+  }
+  fmt::print(
+      "summary: round_trips {} timeouts {} rtt_us_mean {:.1f} p50 {:.1f} p90 {:.1f} p99 {:.1f} "
+      "max {:.1f} payload_bytes {}\n",
+      rtt_us.size(), timeouts,
+      rtt_us.empty()
+          ? 0.0
+          : std::accumulate(rtt_us.begin(), rtt_us.end(), 0.0) / static_cast<double>(rtt_us.size()),
+      Quantile(rtt_us, 0.5), Quantile(rtt_us, 0.9), Quantile(rtt_us, 0.99), Quantile(rtt_us, 1.0),
+      PayloadBytes(one));
+  dds_delete(waitset);
+  return rtt_us.empty() ? 1 : 0;
+}
+
+int Pong(const Options& o) {
+  Participant participant(o.dds);
+  const auto readers =
+      MakeEndpoints(participant, o, Endpoint::Kind::kReader, {TopicsOf(o, "_ping").front()});
+  const auto writers =
+      MakeEndpoints(participant, o, Endpoint::Kind::kWriter, {TopicsOf(o, "_pong").front()});
+  const dds_entity_t waitset = dds_create_waitset(participant.handle());
+  const dds_entity_t condition = dds_create_readcondition(readers[0]->handle(), DDS_ANY_STATE);
+  dds_waitset_attach(waitset, condition, 0);
+  const std::int64_t end = MonotonicNanos() + static_cast<std::int64_t>(o.duration_s * 1e9);
+  std::uint64_t answered = 0;
+  while (MonotonicNanos() < end) {
+    dds_attach_t triggered;
+    dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(100));
+    void* samples[8] = {};
+    dds_sample_info_t infos[8];
+    const dds_return_t n = dds_take(readers[0]->handle(), samples, infos, 8, 8);
+    for (int i = 0; i < n; ++i) {
+      if (infos[i].valid_data && writers[0]->Write(samples[i]) == DDS_RETCODE_OK) ++answered;
+    }
+    if (n > 0) dds_return_loan(readers[0]->handle(), samples, n);
+  }
+  fmt::print("pong: answered {}\n", answered);
+  dds_delete(waitset);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Our DDS path (dds::Participant/Endpoint, generated ROS types) under load"};
+  app.require_subcommand(1);
+  Options o;
+  std::string peer = "127.0.0.1";
+  auto add_common = [&](CLI::App* sub) {
+    sub->add_option("--type", o.type, "joint_states or images (a stereo pair per sample)")
+        ->check(CLI::IsMember({"joint_states", "images"}))
+        ->capture_default_str();
+    sub->add_option("--domain", o.dds.domain_id, "DDS domain")->capture_default_str();
+    sub->add_option("--interface", o.dds.interface, "Network interface (name or address)")
+        ->capture_default_str();
+    sub->add_option("--peer", peer, "Unicast discovery peer")->capture_default_str();
+    sub->add_option("--joints", o.joints, "Joints per joint_states message")
+        ->check(CLI::Range(1, 64))
+        ->capture_default_str();
+    sub->add_option("--width", o.width, "Image width")->capture_default_str();
+    sub->add_option("--height", o.height, "Image height")->capture_default_str();
+    sub->add_option("--qos", o.qos,
+                    "auto (the daemon's: reliable keep-last 10 for joint_states, best-effort "
+                    "keep-last 1 for images), reliable or best_effort")
+        ->check(CLI::IsMember({"auto", "reliable", "best_effort"}))
+        ->capture_default_str();
+    sub->add_option("-d,--duration", o.duration_s, "Seconds to run (sub: from the first sample)")
+        ->capture_default_str();
+    sub->add_option("--rate", o.rate_hz, "Samples per second (0: as fast as it goes)")
+        ->capture_default_str();
+    sub->add_option("--wait-match", o.wait_match_s, "Seconds to wait for the other side")
+        ->capture_default_str();
+  };
+  CLI::App* pub = app.add_subcommand("pub", "Publish samples");
+  pub->add_flag("--batch", o.batch,
+                "Cyclone's write batching on (as ddsperf has it), flushed after each sample "
+                "when --rate is set, else only when a packet is full");
+  CLI::App* sub = app.add_subcommand("sub", "Receive and count samples");
+  CLI::App* ping = app.add_subcommand("ping", "Round trips against a pong");
+  CLI::App* pong = app.add_subcommand("pong", "Answer pings");
+  CLI::App* size = app.add_subcommand("size", "Print one message's CDR payload bytes");
+  CLI::App* xml = app.add_subcommand("xml", "Print the Cyclone XML of the transport options");
+  for (CLI::App* s : {pub, sub, ping, pong, size, xml}) add_common(s);
+  CLI11_PARSE(app, argc, argv);
+  o.dds.enabled = true;
+  o.dds.allow_multicast = false;
+  o.dds.peers = {peer};
+  try {
+    if (*pub) return Publish(o);
+    if (*sub) return Subscribe(o);
+    if (*ping) return Ping(o);
+    if (*pong) return Pong(o);
+    if (*size) {
+      fmt::print("{}\n", PayloadBytes(o));
+      return 0;
+    }
+    if (*xml) {
+      fmt::print("{}\n", cubreach::dds::CycloneConfigXml(o.dds));
+      return 0;
+    }
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "dds_bench: {}\n", e.what());
+    return 1;
+  }
+  return 2;
+}
