@@ -71,14 +71,13 @@ bool Publishes(const DdsConfig& config, std::string_view topic) {
 
 namespace cubreach::config {
 
-void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
-  using D = dds::DdsConfig;
+void Schema<dds::DdsTransport>::Describe(Fields<dds::DdsTransport>* f) {
+  using D = dds::DdsTransport;
   const auto xml_safe = [](const std::string& v) -> std::optional<std::string> {
     if (v.empty()) return "must not be empty";
     if (!dds::XmlSafe(v)) return "must not contain < > & \" or '";
     return std::nullopt;
   };
-  f->Add("enabled", &D::enabled, "Join a DDS domain and publish the topics below");
   f->Add("domain_id", &D::domain_id, "DDS domain (ROS_DOMAIN_ID)", Range{0, 232});
   f->Add("interface", &D::interface,
          "Network interface (name or address) DDS uses; lo keeps the traffic on this host",
@@ -92,6 +91,12 @@ void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
            }
            return std::nullopt;
          });
+}
+
+void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
+  using D = dds::DdsConfig;
+  f->Add("enabled", &D::enabled, "Join a DDS domain and publish the topics below");
+  f->Include<dds::DdsTransport>();
   f->Add("topic_prefix", &D::topic_prefix,
          "ROS namespace of every topic (e.g. icub: rt/icub/joint_states); empty = the root",
          [](const std::string& v) -> std::optional<std::string> {

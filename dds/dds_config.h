@@ -19,8 +19,10 @@ inline constexpr std::string_view kJointStatesTopic = "joint_states";
 inline constexpr std::string_view kStatusTopic = "status";
 inline constexpr std::string_view kBallTopic = "ball";
 
-struct DdsConfig {
-  bool enabled{false};
+/// Where DDS traffic goes: the domain, the interface, multicast and the unicast peers. Its
+/// own struct (and schema), so that every DDS user's config — the daemon's `dds` section,
+/// the `dds` camera backend's options — spells and checks these keys alike.
+struct DdsTransport {
   int domain_id{0};  ///< ROS_DOMAIN_ID of the graph to join
   /// The network interface DDS uses (name or address). Loopback by default: traffic leaves
   /// this host only when the config says so.
@@ -28,6 +30,10 @@ struct DdsConfig {
   bool allow_multicast{false};
   /// Unicast discovery peers (needed when multicast is off).
   std::vector<std::string> peers{"127.0.0.1"};
+};
+
+struct DdsConfig : DdsTransport {
+  bool enabled{false};
   /// ROS namespace of every topic, e.g. "icub": rt/icub/joint_states; empty = the root.
   std::string topic_prefix{};
   /// What is published: joint_states (sensor_msgs/JointState), status (std_msgs/String,
@@ -54,6 +60,10 @@ bool Publishes(const DdsConfig& config, std::string_view topic);
 }  // namespace cubreach::dds
 
 namespace cubreach::config {
+template <>
+struct Schema<dds::DdsTransport> {
+  static void Describe(Fields<dds::DdsTransport>* f);
+};
 template <>
 struct Schema<dds::DdsConfig> {
   static void Describe(Fields<dds::DdsConfig>* f);

@@ -1,9 +1,23 @@
 #include "dds/participant.h"
 
+#include <map>
+#include <mutex>
+
 #include <fmt/format.h>
 
 namespace cubreach::dds {
 namespace {
+
+// The domains this process created, with their participants' count: deleting a domain
+// deletes every participant in it, so the last participant deletes it, not the first made.
+struct Domains {
+  std::mutex mutex;
+  std::map<dds_domainid_t, std::pair<dds_entity_t, int>> created;  // id → (handle, users)
+};
+Domains& ProcessDomains() {
+  static Domains* domains = new Domains;  // never destroyed: participants may outlive statics
+  return *domains;
+}
 
 // Deletes a qos object when it goes out of scope.
 struct QosDeleter {
@@ -24,13 +38,21 @@ DdsError::DdsError(std::string_view what, dds_return_t code)
 Participant::Participant(const DdsConfig& config) : config_(config) {
   const std::string xml = CycloneConfigXml(config);
   const auto domain_id = static_cast<dds_domainid_t>(config.domain_id);
-  const dds_entity_t domain = dds_create_domain(domain_id, xml.c_str());
-  if (domain >= 0) {
-    domain_ = domain;
-  } else if (domain != DDS_RETCODE_PRECONDITION_NOT_MET) {  // not "exists already"
-    throw DdsError(
-        fmt::format("creating domain {} on interface '{}'", config.domain_id, config.interface),
-        domain);
+  Domains& domains = ProcessDomains();
+  std::lock_guard lock(domains.mutex);
+  if (auto it = domains.created.find(domain_id); it != domains.created.end()) {
+    ++it->second.second;  // made by an earlier participant of this process: shared
+    domain_ = it->second.first;
+  } else {
+    const dds_entity_t domain = dds_create_domain(domain_id, xml.c_str());
+    if (domain >= 0) {
+      domain_ = domain;
+      domains.created[domain_id] = {domain, 1};
+    } else if (domain != DDS_RETCODE_PRECONDITION_NOT_MET) {  // not "exists already"
+      throw DdsError(
+          fmt::format("creating domain {} on interface '{}'", config.domain_id, config.interface),
+          domain);
+    }
   }
   QosDeleter qos{dds_create_qos()};
   // rmw's participant USER_DATA: with an enclave, ROS 2's graph cache knows the participant.
@@ -39,14 +61,27 @@ Participant::Participant(const DdsConfig& config) : config_(config) {
   participant_ = dds_create_participant(domain_id, qos.qos, nullptr);
   if (participant_ < 0) {
     const dds_return_t code = participant_;
-    if (domain_ > 0) dds_delete(domain_);
+    ReleaseDomain();
     throw DdsError(fmt::format("creating a participant in domain {}", config.domain_id), code);
   }
 }
 
+// Called with the domains' mutex held.
+void Participant::ReleaseDomain() {
+  if (domain_ <= 0) return;
+  auto& created = ProcessDomains().created;
+  const auto id = static_cast<dds_domainid_t>(config_.domain_id);
+  if (auto it = created.find(id); it != created.end() && --it->second.second == 0) {
+    created.erase(it);
+    dds_delete(domain_);
+  }
+  domain_ = 0;
+}
+
 Participant::~Participant() {
+  std::lock_guard lock(ProcessDomains().mutex);
   dds_delete(participant_);
-  if (domain_ > 0) dds_delete(domain_);
+  ReleaseDomain();
 }
 
 Endpoint::Endpoint(const Participant& participant, Kind kind, std::string_view ros_topic,
@@ -61,9 +96,13 @@ Endpoint::Endpoint(const Participant& participant, Kind kind, std::string_view r
   dds_qset_writer_data_lifecycle(q.qos, false);
   const std::string user_data = fmt::format("typehash={};", type_hash);
   dds_qset_userdata(q.qos, user_data.data(), user_data.size());
-  topic_ =
-      Check(dds_create_topic(participant.handle(), descriptor, topic_name_.c_str(), q.qos, nullptr),
-            fmt::format("creating topic {}", topic_name_));
+  // The topic itself gets no QoS: every policy is the endpoint's, so that a reader and a
+  // writer of one topic with different QoS (a best-effort image reader a few deep, a
+  // keep-last-1 writer) can be made on one participant (Cyclone refuses a second topic
+  // entity whose QoS differs from the first's: "Inconsistent Policy").
+  topic_ = Check(
+      dds_create_topic(participant.handle(), descriptor, topic_name_.c_str(), nullptr, nullptr),
+      fmt::format("creating topic {}", topic_name_));
   endpoint_ = kind == Kind::kWriter
                   ? dds_create_writer(participant.handle(), topic_, q.qos, nullptr)
                   : dds_create_reader(participant.handle(), topic_, q.qos, nullptr);

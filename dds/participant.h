@@ -51,8 +51,13 @@ class Participant {
   const DdsConfig& config() const { return config_; }
 
  private:
+  /// Drops this participant's use of the domain; the last user deletes it.
+  void ReleaseDomain();
+
   DdsConfig config_;
-  dds_entity_t domain_{0};  // 0: the domain existed already (another participant made it)
+  /// The domain this process made for the config (shared by every participant of this
+  /// process in that domain, deleted by the last one); 0 when it was not made here.
+  dds_entity_t domain_{0};
   dds_entity_t participant_{0};
 };
 

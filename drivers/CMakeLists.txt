@@ -1,5 +1,6 @@
 # drivers: SocketCAN (socketcan/), the iCub CAN protocol, the `can` and `replay` HAL backends
-# and the virtual iCub boards (icub_can/); the camera backends shm_camera/ and cv_camera/.
+# and the virtual iCub boards (icub_can/); the camera backends shm_camera/, cv_camera/ and
+# dds_camera/ (after cv_camera: it takes its calibration files).
 cubreach_add_library(drivers
   SOURCES
     socketcan/error_frame.cc
@@ -21,3 +22,4 @@ cubreach_add_library(drivers
 
 add_subdirectory(shm_camera)
 add_subdirectory(cv_camera)
+add_subdirectory(dds_camera)

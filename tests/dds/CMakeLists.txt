@@ -16,3 +16,8 @@ cubreach_add_test(daemon_dds_tests LABELS dds daemon TIMEOUT 180
   SOURCES daemon_dds_test.cc
   DEPS cubreachd_core)
 add_dependencies(daemon_dds_tests cubreachd ros_listener)
+
+# The `dds` camera backend and its publisher in one process (drivers/dds_camera; loopback).
+cubreach_add_test(dds_camera_tests LABELS dds camera TIMEOUT 120
+  SOURCES dds_camera_test.cc
+  DEPS cubreach::dds_camera cubreach::ros2)
