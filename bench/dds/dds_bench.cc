@@ -20,6 +20,7 @@
 // one-way latency from them.
 
 #include <dds/dds.h>
+#include <signal.h>
 #include <time.h>
 
 #include <algorithm>
@@ -28,6 +29,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <iterator>
 #include <memory>
 #include <numeric>
 #include <string>
@@ -49,6 +51,27 @@ namespace {
 using cubreach::dds::Endpoint;
 using cubreach::dds::Participant;
 using cubreach::dds::RosQos;
+
+/// Set by SIGTERM and SIGINT: pub, sub, ping and pong stop and print what they have (the
+/// scripts end their side processes that way).
+std::atomic<bool> g_stop{false};
+
+void OnSignal(int) {
+  g_stop.store(true);
+}
+
+/// The daemon's joint names on the sim backend (what its joint_states carry, 16 joints), so
+/// that our messages have the daemon's size; further joints are named joint_NN.
+constexpr const char* kDaemonJointNames[] = {
+    "r_shoulder_pitch", "r_shoulder_roll", "r_shoulder_yaw", "r_elbow",
+    "r_wrist_prosup",   "r_wrist_pitch",   "r_wrist_yaw",    "neck_pitch",
+    "neck_roll",        "neck_yaw",        "eyes_tilt",      "eyes_version",
+    "eyes_vergence",    "torso_yaw",       "torso_roll",     "torso_pitch"};
+
+std::string JointName(int j) {
+  constexpr int kNamed = static_cast<int>(std::size(kDaemonJointNames));
+  return j < kNamed ? std::string(kDaemonJointNames[j]) : fmt::format("joint_{:02}", j);
+}
 
 struct Options {
   std::string type{"joint_states"};
@@ -126,7 +149,7 @@ class Messages {
         image->data = {n, n, pixels_.data(), false};
       }
     } else {
-      for (int j = 0; j < o.joints; ++j) names_.push_back(fmt::format("joint_{:02}", j));
+      for (int j = 0; j < o.joints; ++j) names_.push_back(JointName(j));
       for (std::string& name : names_) name_pointers_.push_back(name.data());
       position_.assign(static_cast<std::size_t>(o.joints), 0.1);
       velocity_.assign(static_cast<std::size_t>(o.joints), 0.0);
@@ -177,7 +200,7 @@ std::size_t PayloadBytes(const Options& o) {
   }
   cubreach::ros2::JointState joints;
   joints.header.frame_id = "1000000";
-  for (int j = 0; j < o.joints; ++j) joints.name.push_back(fmt::format("joint_{:02}", j));
+  for (int j = 0; j < o.joints; ++j) joints.name.push_back(JointName(j));
   joints.position.assign(static_cast<std::size_t>(o.joints), 0.0);
   joints.velocity.assign(static_cast<std::size_t>(o.joints), 0.0);
   return cubreach::ros2::Encode(joints).size() - 4;
@@ -243,7 +266,7 @@ int Publish(const Options& o) {
       o.rate_hz > 0 ? static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz)) : 0;
   std::uint64_t seq = 0, failed = 0;
   std::int64_t next = start;
-  while (MonotonicNanos() < end) {
+  while (MonotonicNanos() < end && !g_stop.load()) {
     if (period > 0) {
       next += period;
       SleepUntil(next);
@@ -343,7 +366,7 @@ int Subscribe(const Options& o) {
   const std::int64_t give_up = MonotonicNanos() + static_cast<std::int64_t>(o.wait_match_s * 1e9);
   while (true) {
     const std::int64_t now = MonotonicNanos();
-    if (first == 0 && now > give_up) break;
+    if (g_stop.load() || (first == 0 && now > give_up)) break;
     if (first != 0 && now > first + static_cast<std::int64_t>(o.duration_s * 1e9)) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
     std::uint64_t total = 0;
@@ -416,7 +439,7 @@ int Ping(const Options& o) {
   const std::int64_t period =
       o.rate_hz > 0 ? static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz)) : 0;
   std::int64_t next = start;
-  while (MonotonicNanos() < end) {
+  while (MonotonicNanos() < end && !g_stop.load()) {
     if (period > 0) {
       next += period;
       SleepUntil(next);
@@ -472,7 +495,7 @@ int Pong(const Options& o) {
   dds_waitset_attach(waitset, condition, 0);
   const std::int64_t end = MonotonicNanos() + static_cast<std::int64_t>(o.duration_s * 1e9);
   std::uint64_t answered = 0;
-  while (MonotonicNanos() < end) {
+  while (MonotonicNanos() < end && !g_stop.load()) {
     dds_attach_t triggered;
     dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(100));
     void* samples[8] = {};
@@ -531,6 +554,8 @@ int main(int argc, char** argv) {
   CLI::App* xml = app.add_subcommand("xml", "Print the Cyclone XML of the transport options");
   for (CLI::App* s : {pub, sub, ping, pong, size, xml}) add_common(s);
   CLI11_PARSE(app, argc, argv);
+  signal(SIGTERM, OnSignal);
+  signal(SIGINT, OnSignal);
   o.dds.enabled = true;
   o.dds.allow_multicast = false;
   o.dds.peers = {peer};
