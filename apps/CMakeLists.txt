@@ -4,7 +4,7 @@ target_include_directories(cubreach_app_common PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_app_common PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::hal_fake cubreach::dds PRIVATE cubreach_build_options)
 # The module libraries, as they exist.
-foreach(module kinematics drivers shm_camera cv_camera vision control sim)
+foreach(module kinematics drivers shm_camera cv_camera dds_camera vision control sim)
   if(TARGET cubreach_${module})
     target_link_libraries(cubreach_app_common PUBLIC cubreach::${module})
   endif()

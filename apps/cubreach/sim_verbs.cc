@@ -3,6 +3,7 @@
 //   cubreach sim --scenario FILE [--duration S] [--record DIR] [--snapshot OUT.png]
 //                [--realtime [--rate X]]
 //                [--can IFACE[,IFACE2] [--can-config FILE]] [--shm NAME]
+//                [--dds [--dds-domain N] [--dds-prefix P] [--dds-max-rate HZ]]
 //
 // The robot holds its scenario pose (every group powered, in position mode) while the world
 // runs. Lock-step by default (as fast as possible); --realtime paces the world to the wall
@@ -13,8 +14,10 @@
 // of --can-config's buses on the interfaces named (icub_can::BoardServer, attached through
 // `SimClients::attach` instead of HoldPose(): the world knows nothing of CAN), and every
 // rendered pair published to the shared-memory ring NAME (drivers/shm_camera) for the `shm`
-// camera backend. There SIGUSR1 takes the ball aside and SIGUSR2 puts it back, as the
-// operator's hands do on the robot (out of the babbling arm's way).
+// camera backend; with --dds, also as two sensor_msgs/Image topics on the ROS 2 graph
+// (drivers/dds_camera, loopback only by default) for the `dds` camera backend. There SIGUSR1 takes
+// the ball aside and SIGUSR2 puts it back, as the operator's hands do on the robot (out of the
+// babbling arm's way).
 
 #include <pthread.h>
 #include <sched.h>
@@ -37,6 +40,7 @@
 #include <fmt/format.h>
 
 #include "apps/cubreach/verbs.h"
+#include "drivers/dds_camera/dds_frame_publisher.h"
 #include "drivers/icub_can/virtual_board_server.h"
 #include "drivers/shm_camera/shm_frame_publisher.h"
 #include "hal/robot.h"
@@ -60,11 +64,15 @@ struct SimRunOptions {
   // Serving the robot PC (--can, --shm): paced, until a signal when no --duration is given.
   std::string can;  ///< IFACE[,IFACE2]
   std::filesystem::path can_config{"config/can/vcan-right-arm-head.yaml"};
-  std::string shm;      ///< /NAME
-  int rt_priority{0};   ///< SCHED_FIFO priority of the boards' thread; 0 = none
-  double wake_ms{1.0};  ///< how often the boards' thread runs their 1 ms ticks
+  std::string shm;  ///< /NAME
+  bool dds{false};  ///< publish the eyes as sensor_msgs/Image topics
+  int dds_domain{0};
+  std::string dds_prefix{"cubreach"};
+  double dds_max_rate_hz{0.0};  ///< 0: every rendered pair
+  int rt_priority{0};           ///< SCHED_FIFO priority of the boards' thread; 0 = none
+  double wake_ms{1.0};          ///< how often the boards' thread runs their 1 ms ticks
   bool duration_given{false};
-  bool serving() const { return !can.empty() || !shm.empty(); }
+  bool serving() const { return !can.empty() || !shm.empty() || dds; }
 };
 
 std::atomic<bool> g_stop{false};
@@ -151,7 +159,7 @@ int ServeRobot(const SimRunOptions& options) {
   sim::SimulationOptions sim_options;
   sim_options.paced = true;
   sim_options.real_time_factor = options.rate;
-  sim_options.render = !options.shm.empty();
+  sim_options.render = !options.shm.empty() || options.dds;
   auto simulation = std::make_shared<sim::Simulation>(scenario, sim_options);
   auto robot = sim::MakeSimRobot(simulation);
 
@@ -167,11 +175,33 @@ int ServeRobot(const SimRunOptions& options) {
     } catch (const std::exception& e) {
       throw ExitError{1, fmt::format("--shm {}: {}", options.shm, e.what())};
     }
-    // On the rendering thread, once per pair: a copy into the ring, never a wait. The stamps
-    // go out on CLOCK_MONOTONIC, the robot PC's clock (the `can` backend's): the capture's
+    fmt::print("publishing the stereo pairs ({}x{}) to shared memory {}\n", geometry.width,
+               geometry.height, options.shm);
+  }
+  std::unique_ptr<dds_camera::DdsFramePublisher> dds_publisher;
+  if (options.dds) {
+    dds::DdsTransport transport;  // loopback, no multicast, 127.0.0.1: this host only
+    transport.domain_id = options.dds_domain;
+    dds_camera::DdsFramePublisherOptions dds_options;
+    dds_options.topic_prefix = options.dds_prefix;
+    dds_options.max_rate_hz = options.dds_max_rate_hz;
+    try {
+      dds_publisher = std::make_unique<dds_camera::DdsFramePublisher>(transport, dds_options);
+    } catch (const std::exception& e) {
+      throw ExitError{1, fmt::format("--dds: {}", e.what())};
+    }
+    fmt::print("publishing the stereo pairs to DDS domain {} on {}: {} and {}\n",
+               options.dds_domain, transport.interface, dds_publisher->topic_name(hal::Eye::kLeft),
+               dds_publisher->topic_name(hal::Eye::kRight));
+  }
+  if (publisher || dds_publisher) {
+    // On the rendering thread, once per pair: a copy into the ring (never a wait) and the
+    // DDS samples. The stamps go out on CLOCK_MONOTONIC, the robot PC's clock (the `can`
+    // backend's; DDS sends them on the wall clock, shifted back by its reader): the capture's
     // simulated time is mapped through the paced world's present (simulated seconds run at
     // `rate` wall seconds' pace), so that the daemon can tell a frame's age.
-    simulation->SetFrameCallback([p = publisher.get(), sim = simulation.get(), rate = options.rate](
+    simulation->SetFrameCallback([p = publisher.get(), d = dds_publisher.get(),
+                                  sim = simulation.get(), rate = options.rate](
                                      const hal::StereoFrame& frame, const sim::GroundTruth&) {
       const std::int64_t mono_now = rt::MonotonicNanos();
       const std::int64_t sim_now = sim->now_ns();
@@ -184,10 +214,9 @@ int ServeRobot(const SimRunOptions& options) {
       stamped.sequence = frame.sequence;
       stamped.left_capture_ns = to_monotonic(frame.left_capture_ns);
       stamped.right_capture_ns = to_monotonic(frame.right_capture_ns);
-      p->Publish(stamped);
+      if (p != nullptr) p->Publish(stamped);
+      if (d != nullptr) d->Publish(stamped);
     });
-    fmt::print("publishing the stereo pairs ({}x{}) to shared memory {}\n", geometry.width,
-               geometry.height, options.shm);
   }
 
   std::unique_ptr<icub_can::BoardServer> server;
@@ -273,6 +302,7 @@ int ServeRobot(const SimRunOptions& options) {
              static_cast<double>(simulation->now_ns()) * 1e-9,
              static_cast<double>(simulation->max_lag_ns()) * 1e-6);
   if (publisher) fmt::print(", {} stereo pairs published", publisher->published());
+  if (dds_publisher) fmt::print(", {} stereo pairs on DDS", dds_publisher->published());
   if (server) {
     const auto s = server->stats();
     fmt::print(", boards: {} ticks ({} late, {} skipped), {} frames in, {} out", s.ticks,
@@ -354,10 +384,11 @@ void AddSimVerbs(CLI::App* app) {
       ->required()
       ->check(CLI::ExistingFile);
   CLI::Option* duration =
-      verb->add_option("--duration", options->duration_s,
-                       "Simulated seconds to run (with --can/--shm: wall-clock seconds; without "
-                       "it they run until SIGINT/SIGTERM; SIGUSR1 then takes the ball aside, "
-                       "SIGUSR2 puts it back)")
+      verb->add_option(
+              "--duration", options->duration_s,
+              "Simulated seconds to run (with --can/--shm/--dds: wall-clock seconds; without "
+              "it they run until SIGINT/SIGTERM; SIGUSR1 then takes the ball aside, "
+              "SIGUSR2 puts it back)")
           ->check(CLI::Range(0.0, 86400.0))
           ->default_val(5.0);
   verb->add_option("--record", options->record,
@@ -377,6 +408,19 @@ void AddSimVerbs(CLI::App* app) {
   verb->add_option("--shm", options->shm,
                    "Publish the stereo pairs to this shared-memory ring ('/NAME'), read by the "
                    "`shm` camera backend");
+  verb->add_flag("--dds", options->dds,
+                 "Publish the stereo pairs as sensor_msgs/Image topics (rgb8) on DDS, read by "
+                 "the `dds` camera backend; on loopback only (no multicast, 127.0.0.1 the peer)");
+  verb->add_option("--dds-domain", options->dds_domain,
+                   "With --dds: the DDS domain (ROS_DOMAIN_ID)")
+      ->check(CLI::Range(0, 232));
+  verb->add_option("--dds-prefix", options->dds_prefix,
+                   "With --dds: the topics are PREFIX/left/image_raw and PREFIX/right/image_raw")
+      ->default_val("cubreach");
+  verb->add_option("--dds-max-rate", options->dds_max_rate_hz,
+                   "With --dds: pairs per second at most (0: every rendered pair)")
+      ->check(CLI::Range(0.0, 1000.0))
+      ->default_val(0.0);
   verb->add_option("--rt-priority", options->rt_priority,
                    "With --can: SCHED_FIFO priority of the boards' thread (0: normal)")
       ->check(CLI::Range(0, 99));
@@ -389,7 +433,7 @@ void AddSimVerbs(CLI::App* app) {
     if (options->serving()) {
       options->duration_given = duration->count() > 0;
       if (!options->record.empty() || !options->snapshot.empty()) {
-        throw ExitError{2, "--record and --snapshot are not available with --can/--shm"};
+        throw ExitError{2, "--record and --snapshot are not available with --can/--shm/--dds"};
       }
       const int code = ServeRobot(*options);
       if (code != 0) throw ExitError{code, ""};

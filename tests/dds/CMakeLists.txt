@@ -21,3 +21,10 @@ add_dependencies(daemon_dds_tests cubreachd ros_listener)
 cubreach_add_test(dds_camera_tests LABELS dds camera TIMEOUT 120
   SOURCES dds_camera_test.cc
   DEPS cubreach::dds_camera cubreach::ros2)
+
+# `cubreach sim --dds` as a process, its eyes through the `dds` camera here (loopback).
+cubreach_add_test(sim_dds_camera_tests LABELS dds camera sim TIMEOUT 180
+  SOURCES sim_dds_camera_test.cc
+  DEPS cubreach::dds_camera opencv_imgcodecs)
+add_dependencies(sim_dds_camera_tests cubreach)
+
