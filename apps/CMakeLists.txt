@@ -59,6 +59,7 @@ add_library(cubreachd_core STATIC
   cubreachd/reach_target.cc
   cubreachd/sim_ball.cc
   cubreachd/dds_publisher.cc
+  cubreachd/dds_commands.cc
   cubreachd/mcap_recording.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal

@@ -113,6 +113,9 @@ void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
            }
            return std::nullopt;
          });
+  f->Add("accept_commands", &D::accept_commands,
+         "Take reach goals from cubreach/reach_goal (any host on the interface can publish: "
+         "DDS has no security here)");
   f->Add("joint_states_rate_hz", &D::joint_states_rate_hz,
          "joint_states messages per second (at most the loop's rate)", Range{0.1, 10000.0});
   f->Add("status_rate_hz", &D::status_rate_hz, "status messages per second", Range{0.01, 100.0});

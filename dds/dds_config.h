@@ -40,6 +40,10 @@ struct DdsConfig : DdsTransport {
   /// the `status` JSON) and ball (geometry_msgs/PointStamped in the root frame).
   std::vector<std::string> topics{std::string(kJointStatesTopic), std::string(kStatusTopic),
                                   std::string(kBallTopic)};
+  /// Take commands from the graph: `cubreach/reach_goal` (geometry_msgs/PointStamped in the
+  /// root frame: reach that point). Off by default: DDS without its security plugins lets any
+  /// host that reaches the interface publish.
+  bool accept_commands{false};
   double joint_states_rate_hz{100.0};
   double status_rate_hz{5.0};
   double ball_rate_hz{30.0};

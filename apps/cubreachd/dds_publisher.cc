@@ -51,14 +51,14 @@ struct DdsPublisher::Writer {
   std::atomic<std::uint64_t> failed{0};
 };
 
-DdsPublisher::DdsPublisher(const dds::DdsConfig& config,
+DdsPublisher::DdsPublisher(const dds::Participant& participant,
                            const std::vector<hal::JointGroup*>& groups, double loop_period_s,
                            DaemonCycle* cycle, std::function<nlohmann::json()> status)
-    : config_(config),
+    : config_(participant.config()),
       groups_(groups),
       cycle_(cycle),
       status_(std::move(status)),
-      every_n_cycles_(CyclesPerSample(config.joint_states_rate_hz, loop_period_s)),
+      every_n_cycles_(CyclesPerSample(config_.joint_states_rate_hz, loop_period_s)),
       ring_(std::make_unique<rt::SpscRing<JointSample, 256>>()) {
   (void)rt::RealtimeOffsetNanos();  // read once, before the loop runs
   for (const hal::JointGroup* group : groups_) {
@@ -68,19 +68,18 @@ DdsPublisher::DdsPublisher(const dds::DdsConfig& config,
   }
   num_joints_ = joint_names_.size();
   for (std::string& name : joint_names_) name_pointers_.push_back(name.data());
-  participant_ = std::make_unique<dds::Participant>(config_);
   if (dds::Publishes(config_, dds::kJointStatesTopic)) {
-    joints_ = std::make_unique<Writer>(*participant_, "joint_states",
+    joints_ = std::make_unique<Writer>(participant, "joint_states",
                                        &sensor_msgs_msg_dds__JointState__desc,
                                        ros2::TypeOf<ros2::JointState>().type_hash);
   }
   if (dds::Publishes(config_, dds::kStatusTopic)) {
     status_writer_ =
-        std::make_unique<Writer>(*participant_, "cubreach/status", &std_msgs_msg_dds__String__desc,
+        std::make_unique<Writer>(participant, "cubreach/status", &std_msgs_msg_dds__String__desc,
                                  ros2::TypeOf<ros2::String>().type_hash);
   }
   if (dds::Publishes(config_, dds::kBallTopic)) {
-    ball_ = std::make_unique<Writer>(*participant_, "cubreach/ball",
+    ball_ = std::make_unique<Writer>(participant, "cubreach/ball",
                                      &geometry_msgs_msg_dds__PointStamped__desc,
                                      ros2::TypeOf<ros2::PointStamped>().type_hash);
   }

@@ -49,10 +49,10 @@ struct JointSample {
 
 class DdsPublisher final : public CycleObserver {
  public:
-  /// `groups` and `cycle` must outlive this object; `status` returns the `status` reply's
-  /// result and may be called from the publishing thread. Joins the domain and creates the
-  /// writers; throws dds::DdsError.
-  DdsPublisher(const dds::DdsConfig& config, const std::vector<hal::JointGroup*>& groups,
+  /// `participant`, `groups` and `cycle` must outlive this object; `status` returns the
+  /// `status` reply's result and may be called from the publishing thread. Creates the
+  /// writers of the topics its config publishes; throws dds::DdsError.
+  DdsPublisher(const dds::Participant& participant, const std::vector<hal::JointGroup*>& groups,
                double loop_period_s, DaemonCycle* cycle, std::function<nlohmann::json()> status);
   DdsPublisher(const DdsPublisher&) = delete;
   DdsPublisher& operator=(const DdsPublisher&) = delete;
@@ -87,7 +87,6 @@ class DdsPublisher final : public CycleObserver {
   std::vector<char*> name_pointers_;  // into joint_names_, for the generated type
   std::uint64_t every_n_cycles_{1};
 
-  std::unique_ptr<dds::Participant> participant_;
   std::unique_ptr<Writer> joints_, status_writer_, ball_;
 
   std::unique_ptr<rt::SpscRing<JointSample, 256>> ring_;

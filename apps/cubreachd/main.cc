@@ -29,6 +29,7 @@
 #include "apps/cubreachd/activities.h"
 #include "apps/cubreachd/control_socket.h"
 #include "apps/cubreachd/daemon_cycle.h"
+#include "apps/cubreachd/dds_commands.h"
 #include "apps/cubreachd/dds_publisher.h"
 #include "apps/cubreachd/recording.h"
 #include "apps/cubreachd/reload.h"
@@ -196,15 +197,24 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     return reply;
   };
 
-  // ROS 2 over DDS (`dds` section): fed by the cycle's telemetry like the recorder.
+  // ROS 2 over DDS (`dds` section): the publisher is fed by the cycle's telemetry like the
+  // recorder; commands taken from the graph go through the control socket (dds_commands.h).
+  std::unique_ptr<dds::Participant> dds_participant;
   std::unique_ptr<daemon::DdsPublisher> dds_publisher;
+  std::unique_ptr<daemon::DdsCommandSubscriber> dds_commands;
   if (config.dds.enabled) {
+    dds_participant = std::make_unique<dds::Participant>(config.dds);
     dds_publisher = std::make_unique<daemon::DdsPublisher>(
-        config.dds, groups, config.loop.period_s, &cycle,
+        *dds_participant, groups, config.loop.period_s, &cycle,
         [&] { return status_reply(0).value("result", nlohmann::json()); });
     cycle.AttachObserver(dds_publisher.get());
-    spdlog::info("cubreachd: dds: domain {} on interface {}, topics {}", config.dds.domain_id,
-                 config.dds.interface, fmt::join(config.dds.topics, ", "));
+    if (config.dds.accept_commands) {
+      dds_commands =
+          std::make_unique<daemon::DdsCommandSubscriber>(*dds_participant, config.control.socket);
+    }
+    spdlog::info("cubreachd: dds: domain {} on interface {}, topics {}; commands {}",
+                 config.dds.domain_id, config.dds.interface, fmt::join(config.dds.topics, ", "),
+                 dds_commands ? "accepted (cubreach/reach_goal)" : "not accepted");
   }
 
   daemon::ControlSocketOptions socket_options;
@@ -226,6 +236,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
       nlohmann::json reply = status_reply(request.id);
       if (dds_publisher && reply.value("ok", false)) {
         reply["result"]["dds"] = dds_publisher->Status();
+        if (dds_commands) reply["result"]["dds"]["commands"] = dds_commands->Status();
       }
       return reply;
     }
@@ -265,6 +276,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   });
   socket.Start();
   if (dds_publisher) dds_publisher->Start();
+  if (dds_commands) dds_commands->Start();
 
   // The main thread: the log, and systemd (READY once the loop has run a few cycles, STATUS
   // once a second, watchdog pings only while the loop's cycle counter advances).
@@ -310,6 +322,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   rt_thread.join();
+  if (dds_commands) dds_commands->Stop();  // before the socket stops: it may be asking it
   if (dds_publisher) dds_publisher->Stop();
   if (activities) activities->StopVision();
   if (!stopping_said) notifier.Stopping();

@@ -28,3 +28,8 @@ cubreach_add_test(sim_dds_camera_tests LABELS dds camera sim TIMEOUT 180
   DEPS cubreach::dds_camera opencv_imgcodecs)
 add_dependencies(sim_dds_camera_tests cubreach)
 
+# cubreachd with the `dds` cameras on `cubreach sim --dds`, both as processes (loopback).
+cubreach_add_test(daemon_dds_camera_tests LABELS dds daemon camera sim TIMEOUT 300
+  SOURCES daemon_dds_camera_test.cc
+  DEPS cubreachd_core)
+add_dependencies(daemon_dds_camera_tests cubreachd cubreach)

@@ -12,6 +12,8 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <iterator>
 #include <map>
 #include <sstream>
 #include <string>
@@ -23,6 +25,7 @@
 
 #include "apps/cubreachd/control_socket.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
@@ -37,20 +40,6 @@ using Clock = std::chrono::steady_clock;
 // group's positions are values of its own.
 constexpr double kArmHome = 0.25;
 constexpr double kHeadHome = -0.3;
-
-std::filesystem::path ListenerExe() {
-  return std::filesystem::read_symlink("/proc/self/exe").parent_path() / "ros_listener";
-}
-
-// Loopback only, unicast discovery (../shared/reference/ros2-dds-mcap.md §0).
-std::map<std::string, std::string> LoopbackEnv() {
-  return {{"CYCLONEDDS_URI",
-           "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/>"
-           "</Interfaces><AllowMulticast>false</AllowMulticast></General><Discovery><Peers>"
-           "<Peer address=\"127.0.0.1\"/></Peers><ParticipantIndex>auto</ParticipantIndex>"
-           "<MaxAutoParticipantIndex>100</MaxAutoParticipantIndex></Discovery></Domain>"
-           "</CycloneDDS>"}};
-}
 
 // A domain per test and process (0 … 231 are valid; ROS uses 0 … 101 by default).
 int DomainFor(int test) {
@@ -106,13 +95,44 @@ class DaemonDds : public ::testing::Test {
   std::vector<nlohmann::json> Listen(int domain, const std::string& topic, const std::string& type,
                                      int count, double timeout_s) {
     std::string out, err;
-    const int code = test_support::Run(
-        {ListenerExe().string(), "--domain", std::to_string(domain), "--topic", topic, "--type",
-         type, "--count", std::to_string(count), "--timeout-s", std::to_string(timeout_s)},
-        dir_ / ("listener-" + std::to_string(listeners_++)), &out, &err, LoopbackEnv(),
-        std::chrono::milliseconds(static_cast<int>(timeout_s * 1000) + 30000));
+    const int code =
+        test_support::Run({test_support::RosListenerExe().string(), "--domain",
+                           std::to_string(domain), "--topic", topic, "--type", type, "--count",
+                           std::to_string(count), "--timeout-s", std::to_string(timeout_s)},
+                          dir_ / ("listener-" + std::to_string(listeners_++)), &out, &err,
+                          test_support::DdsLoopbackEnv(),
+                          std::chrono::milliseconds(static_cast<int>(timeout_s * 1000) + 30000));
     EXPECT_EQ(code, 0) << err;
     return JsonLines(out);
+  }
+
+  // Publishes one reach goal (ros_listener --publish-point); its exit code.
+  int PublishGoal(int domain, const std::string& point, const std::string& frame,
+                  double timeout_s = 20.0) {
+    std::string out, err;
+    return test_support::Run(
+        {test_support::RosListenerExe().string(), "--domain", std::to_string(domain), "--topic",
+         "rt/cubreach/reach_goal", "--publish-point", point, "--frame", frame, "--timeout-s",
+         std::to_string(timeout_s)},
+        dir_ / ("publisher-" + std::to_string(listeners_++)), &out, &err,
+        test_support::DdsLoopbackEnv(), std::chrono::seconds(60));
+  }
+
+  // Polls `status` until its dds.commands.reach_goal satisfies `done`.
+  nlohmann::json WaitReachGoals(const std::function<bool(const nlohmann::json&)>& done) {
+    nlohmann::json goals;
+    const auto deadline = Clock::now() + 20s;
+    while (Clock::now() < deadline) {
+      goals = Ask("status")["result"]["dds"]["commands"]["reach_goal"];
+      if (done(goals)) break;
+      std::this_thread::sleep_for(20ms);
+    }
+    return goals;
+  }
+
+  std::string DaemonLog() {
+    std::ifstream in(dir_ / "cubreachd.err");
+    return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   }
 
   // The MCAP file's messages as JSON, decoded by tests/ros2/node/dump_mcap.cjs.
@@ -275,6 +295,48 @@ TEST_F(DaemonDds, StatusIsTheStatusRepliesJson) {
     last_cycle = status["cycle"].get<std::uint64_t>();
     EXPECT_EQ(status["groups"].size(), 2u);
   }
+}
+
+TEST_F(DaemonDds, ReachGoalsAreNotTakenUnlessCommandsAreAccepted) {
+  const int domain = DomainFor(3);
+  StartDaemon(Section(domain));
+  // No reader of cubreach/reach_goal: the publisher finds no subscriber to match.
+  EXPECT_EQ(PublishGoal(domain, "0.25,0,0.59", "root", 3.0), 3);
+  const nlohmann::json status = Ask("status")["result"];
+  EXPECT_FALSE(status["dds"].contains("commands")) << status["dds"].dump();
+  EXPECT_EQ(status["state"], "IDLE");
+  EXPECT_EQ(DaemonLog().find("reach_goal ("), std::string::npos) << DaemonLog();
+}
+
+TEST_F(DaemonDds, AReachGoalGoesThroughTheSupervisorAndAMalformedOneIsIgnored) {
+  const int domain = DomainFor(4);
+  StartDaemon(Section(domain) + "  accept_commands: true\n");
+  const std::string state = Ask("status")["result"]["state"];
+  // A well-formed goal reaches the supervisor, which refuses it as it would refuse `cubreach
+  // ctl reach point`: the fake robot has no cameras or model (no activities).
+  ASSERT_EQ(PublishGoal(domain, "0.25,0,0.59", "root"), 0);
+  nlohmann::json goals =
+      WaitReachGoals([](const nlohmann::json& g) { return g.value("refused", 0) == 1; });
+  EXPECT_EQ(goals["received"], 1) << goals.dump();
+  EXPECT_EQ(goals["refused"], 1) << goals.dump();
+  EXPECT_EQ(goals["accepted"], 0) << goals.dump();
+  EXPECT_NE(DaemonLog().find("cubreach/reach_goal (0.250, 0.000, 0.590) m refused: 'reach' needs "
+                             "the activities"),
+            std::string::npos)
+      << DaemonLog();
+  // Another frame, and a coordinate that is no number: logged, and nothing is asked.
+  ASSERT_EQ(PublishGoal(domain, "0.25,0,0.59", "map"), 0);
+  ASSERT_EQ(PublishGoal(domain, "nan,0,0.59", "root"), 0);
+  goals = WaitReachGoals([](const nlohmann::json& g) { return g.value("ignored", 0) == 2; });
+  EXPECT_EQ(goals["received"], 3) << goals.dump();
+  EXPECT_EQ(goals["ignored"], 2) << goals.dump();
+  EXPECT_EQ(goals["refused"], 1) << goals.dump();
+  EXPECT_NE(DaemonLog().find("reach_goal ignored: frame_id 'map' is not 'root'"), std::string::npos)
+      << DaemonLog();
+  EXPECT_NE(DaemonLog().find("reach_goal ignored: the point (nan, 0, 0.59) is not finite"),
+            std::string::npos)
+      << DaemonLog();
+  EXPECT_EQ(Ask("status")["result"]["state"], state);
 }
 
 TEST_F(DaemonDds, WithDdsOffNothingIsPublished) {

@@ -5,6 +5,11 @@
 //
 //   ros_listener --domain D --topic rt/joint_states --type joint_states [--count N]
 //                [--timeout-s S] [--best-effort]
+//
+// Or it publishes one geometry_msgs/PointStamped, once a subscriber has matched, and exits 0
+// once that subscriber has acknowledged it (3: no subscriber matched within the timeout):
+//
+//   ros_listener --domain D --topic rt/cubreach/reach_goal --publish-point X,Y,Z [--frame F]
 
 #include <dds/dds.h>
 
@@ -90,6 +95,46 @@ int Listen(dds_entity_t participant, const dds_topic_descriptor_t* descriptor,
   return 0;
 }
 
+int PublishPoint(dds_entity_t participant, const std::string& topic_name, const double (&p)[3],
+                 std::string frame, double timeout_s) {
+  dds_qos_t* qos = dds_create_qos();
+  dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_INFINITY);
+  dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 10);
+  const dds_entity_t topic =
+      dds_create_topic(participant, &geometry_msgs_msg_dds__PointStamped__desc, topic_name.c_str(),
+                       nullptr, nullptr);
+  const dds_entity_t writer = dds_create_writer(participant, topic, qos, nullptr);
+  dds_delete_qos(qos);
+  if (topic < 0 || writer < 0) {
+    std::fprintf(stderr, "ros_listener: writer: %s\n", dds_strretcode(writer < 0 ? writer : topic));
+    return 1;
+  }
+  const auto deadline = std::chrono::steady_clock::now() +
+                        std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                            std::chrono::duration<double>(timeout_s));
+  dds_publication_matched_status_t matched{};
+  while (std::chrono::steady_clock::now() < deadline) {
+    dds_get_publication_matched_status(writer, &matched);
+    if (matched.current_count > 0) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  if (matched.current_count == 0) {
+    std::fprintf(stderr, "ros_listener: no subscriber matched %s\n", topic_name.c_str());
+    return 3;
+  }
+  geometry_msgs_msg_dds__PointStamped_ sample{};
+  const auto now = std::chrono::system_clock::now().time_since_epoch();
+  sample.header_.stamp_.sec_ =
+      static_cast<std::int32_t>(std::chrono::duration_cast<std::chrono::seconds>(now).count());
+  sample.header_.frame_id_ = frame.data();
+  sample.point_ = {p[0], p[1], p[2]};
+  if (const dds_return_t rc = dds_write(writer, &sample); rc != DDS_RETCODE_OK) {
+    std::fprintf(stderr, "ros_listener: write: %s\n", dds_strretcode(rc));
+    return 1;
+  }
+  return dds_wait_for_acks(writer, DDS_SECS(10)) == DDS_RETCODE_OK ? 0 : 4;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -97,25 +142,39 @@ int main(int argc, char** argv) {
   double timeout_s = 10.0;
   bool reliable = true;
   std::string topic, type;
+  std::string frame = "root";
+  bool publish = false;
+  double point[3] = {0, 0, 0};
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     const char* value = i + 1 < argc ? argv[i + 1] : "";
-    if (arg == "--domain")
-      domain = std::atoi(value), ++i;
-    else if (arg == "--topic")
-      topic = value, ++i;
-    else if (arg == "--type")
-      type = value, ++i;
-    else if (arg == "--count")
-      count = std::atoi(value), ++i;
-    else if (arg == "--timeout-s")
-      timeout_s = std::atof(value), ++i;
-    else if (arg == "--best-effort")
+    bool takes_value = true;
+    if (arg == "--domain") {
+      domain = std::atoi(value);
+    } else if (arg == "--topic") {
+      topic = value;
+    } else if (arg == "--type") {
+      type = value;
+    } else if (arg == "--count") {
+      count = std::atoi(value);
+    } else if (arg == "--timeout-s") {
+      timeout_s = std::atof(value);
+    } else if (arg == "--frame") {
+      frame = value;
+    } else if (arg == "--publish-point") {
+      publish = std::sscanf(value, "%lf,%lf,%lf", &point[0], &point[1], &point[2]) == 3;
+      if (!publish) {
+        std::fprintf(stderr, "ros_listener: --publish-point X,Y,Z\n");
+        return 2;
+      }
+    } else if (arg == "--best-effort") {
       reliable = false;
-    else {
+      takes_value = false;
+    } else {
       std::fprintf(stderr, "ros_listener: unknown argument %s\n", arg.c_str());
       return 2;
     }
+    if (takes_value) ++i;
   }
   const dds_entity_t participant =
       dds_create_participant(static_cast<dds_domainid_t>(domain), nullptr, nullptr);
@@ -124,7 +183,9 @@ int main(int argc, char** argv) {
     return 1;
   }
   int status = 2;
-  if (type == "joint_states") {
+  if (publish) {
+    status = PublishPoint(participant, topic, point, frame, timeout_s);
+  } else if (type == "joint_states") {
     status = Listen<sensor_msgs_msg_dds__JointState_>(
         participant, &sensor_msgs_msg_dds__JointState__desc, topic, reliable, count, timeout_s);
   } else if (type == "string") {

@@ -1,0 +1,116 @@
+// cubreachd with `cameras: {backend: dds}` sees what `cubreach sim --dds` renders, both as
+// processes: the simulator publishes its eyes as sensor_msgs/Image topics on loopback (its
+// transport defaults), the daemon (fake joints: right_arm 7, head 6) pairs them in its vision
+// thread, detects the ball with the colours `cubreach demo --colours-only` learnt, and its
+// controller locates it; `status` says so. A domain of its own per process.
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "apps/cubreachd/control_socket.h"
+#include "tests/support/build_paths.h"
+#include "tests/support/process.h"
+#include "tests/support/temp_dir.h"
+
+namespace cubreach {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+// Away from the other DDS tests' domains (102 + …) and from 229, 230.
+int Domain() {
+  return 102 + (static_cast<int>(::getpid()) * 7 + 113) % 120;
+}
+
+// `status` until `done` holds or `timeout` passes; the last result.
+json StatusUntil(const fs::path& socket, std::chrono::seconds timeout,
+                 const std::function<bool(const json&)>& done) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  json result;
+  while (std::chrono::steady_clock::now() < deadline) {
+    try {
+      const json reply =
+          json::parse(daemon::SendRequest(socket, R"({"id":1,"command":"status"})", 10000));
+      if (reply.value("ok", false)) {
+        result = reply["result"];
+        if (done(result)) return result;
+      }
+    } catch (const std::exception&) {
+      // not listening yet
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  return result;
+}
+
+TEST(DaemonDdsCamera, CubreachdSeesTheSimulatorsBallThroughTheDdsCameras) {
+  const fs::path dir = test_support::FreshTempDir("dds", "daemon-camera");
+  const fs::path source = CUBREACH_SOURCE_DIR;
+  test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
+                                dir / "colours");
+  ASSERT_EQ(colours.Wait(180s), 0) << colours.err();
+  ASSERT_TRUE(fs::exists(dir / "colors.yaml"));
+
+  const int domain = Domain();
+  test_support::Process sim(
+      {CUBREACH_EXE, "sim", "--scenario", (source / "config/scenarios/default.yaml").string(),
+       "--dds", "--dds-domain", std::to_string(domain)},
+      dir / "sim");
+  ASSERT_TRUE(sim.started());
+
+  const fs::path socket = dir / "ctl.sock";
+  const fs::path config = dir / "cubreachd.yaml";
+  std::ofstream(config) << fmt::format(
+      "loop:\n  period_s: 0.002\n"
+      "realtime:\n  priority: 0\n"
+      "robot:\n  backend: fake\n  options:\n    groups:\n"
+      "      right_arm: {{num_joints: 7, min_position: -1.5, max_position: 1.5}}\n"
+      "      head: {{num_joints: 6, min_position: -1.0, max_position: 1.0}}\n"
+      "control:\n  socket: {}\n"
+      "recording:\n  dir: {}\n"
+      "safety:\n  overrun_streak: 100000\n  max_vision_age_s: 1.0\n"
+      "cameras:\n  backend: dds\n  options: {{domain_id: {}, pair_tolerance_s: 0.005}}\n"
+      "vision:\n  colors: {}\n  objects:\n"
+      "    - {{color: ball, min_likelihood: 0.1, min_area_px: 20}}\n"
+      "    - {{color: palm, min_likelihood: 0.1, min_area_px: 6}}\n"
+      "    - {{color: back, min_likelihood: 0.1, min_area_px: 6}}\n"
+      "    - {{color: fingertips, min_likelihood: 0.1, min_area_px: 6}}\n"
+      "    - {{color: thumb_side, min_likelihood: 0.1, min_area_px: 6}}\n"
+      "    - {{color: little_side, min_likelihood: 0.1, min_area_px: 6}}\n",
+      socket.string(), (dir / "recordings").string(), domain, (dir / "colors.yaml").string());
+  test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
+  ASSERT_TRUE(daemon.started());
+
+  // The first pairs wait for the simulator's renderer; then the ball is seen in both eyes.
+  const json s = StatusUntil(socket, 90s, [](const json& r) {
+    return r.contains("activity") && r["activity"]["vision"]["frames"].get<int>() >= 30 &&
+           r["activity"]["ball"].is_object();
+  });
+  ASSERT_TRUE(s.contains("activity")) << s.dump() << daemon.err() << sim.err();
+  const json& activity = s["activity"];
+  EXPECT_EQ(activity["cameras"], "dds");
+  EXPECT_GE(activity["vision"]["frames"].get<int>(), 30) << s.dump() << daemon.err();
+  EXPECT_EQ(activity["vision"]["cameras_failed"], 0) << s.dump();
+  ASSERT_TRUE(activity["ball"].is_object()) << s.dump() << daemon.err();
+  EXPECT_GT(activity["ball"]["frames"].get<int>(), 0) << s.dump();
+
+  daemon.Signal(SIGTERM);
+  EXPECT_EQ(daemon.Wait(30s), 0) << daemon.err();
+  sim.Signal(SIGTERM);
+  EXPECT_EQ(sim.Wait(20s), 0) << sim.err();
+}
+
+}  // namespace
+}  // namespace cubreach
