@@ -25,7 +25,7 @@ add_dependencies(daemon_process_tests cubreachd cubreach)
 cubreach_add_test(daemon_sim_process_tests LABELS daemon sim slow TIMEOUT 600
   SOURCES sim_activities_process_test.cc
   DEPS cubreachd_core)
-add_dependencies(daemon_sim_process_tests cubreachd cubreach)
+add_dependencies(daemon_sim_process_tests cubreachd cubreach ros_listener)
 
 # The simulated robot PC through vcan (user-mode Linux, tests/vcan/run-in-uml.sh): `cubreach
 # sim --can --shm`, cubreachd on config/icub-sim-vcan.yaml, `cubreach ctl`, the `shm` camera,

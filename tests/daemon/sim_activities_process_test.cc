@@ -33,6 +33,7 @@
 #include "control/dataset.h"
 #include "control/forward_model.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
@@ -99,6 +100,10 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
   ASSERT_EQ(colours.Wait(120s), 0) << colours.err();
   ASSERT_TRUE(fs::exists(dir / "colors.yaml"));
   const fs::path config = WriteConfig(dir);
+  // On the ROS 2 graph (loopback, a domain of its own), taking reach goals.
+  const int domain = 102 + static_cast<int>(::getpid()) % 120;
+  std::ofstream(config, std::ios::app)
+      << fmt::format("dds:\n  enabled: true\n  domain_id: {}\n  accept_commands: true\n", domain);
   const fs::path socket = dir / "ctl.sock";
 
   constexpr int kPoses = 100;
@@ -195,6 +200,7 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     ASSERT_EQ(s["activity"]["phase"], "done") << s.dump() << daemon.err();
     EXPECT_EQ(s["activity"]["gaze"], "centred");
     EXPECT_LT(s["activity"]["ball"]["spread_m"].get<double>(), 0.01);
+    const std::vector<double> ball = s["activity"]["ball"]["p_root_m"];
 
     // Reaching from the tracked ball, recorded: it runs (the servo takes steps) and ends;
     // HOLD either way.
@@ -250,6 +256,30 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     std::printf("adaptation: %d frames, %d updates, %d outliers, last frame's error %.2f px\n",
                 adaptation["frames"].get<int>(), adaptation["updates"].get<int>(),
                 adaptation["outliers"].get<int>(), adaptation["mean_abs_error_px"].get<double>());
+
+    // The same ball as a reach goal from the ROS 2 graph (cubreach/reach_goal, published by a
+    // process of its own): through the socket, the supervisor and the limiters as `reach`, it
+    // reaches the point and arrives.
+    std::string out, err;
+    ASSERT_EQ(
+        test_support::Run({test_support::RosListenerExe().string(), "--domain",
+                           std::to_string(domain), "--topic", "rt/cubreach/reach_goal",
+                           "--publish-point", fmt::format("{},{},{}", ball[0], ball[1], ball[2]),
+                           "--frame", "root", "--timeout-s", "20"},
+                          dir / "reach-goal", &out, &err, test_support::DdsLoopbackEnv(), 60s),
+        0)
+        << err;
+    s = StatusUntil(socket, 20s, [](const json& r) {
+      return r["dds"]["commands"]["reach_goal"]["accepted"] == 1;
+    });
+    ASSERT_EQ(s["dds"]["commands"]["reach_goal"]["accepted"], 1) << s.dump() << daemon.err();
+    EXPECT_EQ(s["activity"]["reach_target"].get<std::string>().rfind("point (", 0), 0u) << s.dump();
+    s = StatusUntil(socket, 60s, [](const json& r) { return r["state"] != "REACHING"; });
+    ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
+    EXPECT_EQ(s["activity"]["last_reach"], "succeeded") << s.dump();
+    std::printf("reach goal over DDS (%.3f, %.3f, %.3f) m: %s, error %.2f px\n", ball[0], ball[1],
+                ball[2], s["activity"]["last_reach"].get<std::string>().c_str(),
+                s["activity"]["servo"]["error_px"].get<double>());
 
     // reach pose FILE: a posture of the babbling box, away from the servo's start at its
     // centre, shown first (the targets are the markers as seen there), with the ball aside
