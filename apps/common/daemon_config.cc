@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "drivers/cv_camera/opencv_stereo_camera.h"
+#include "drivers/dds_camera/dds_stereo_camera.h"
 #include "drivers/icub_can/can_backend.h"
 #include "drivers/shm_camera/shm_stereo_camera.h"
 #include "hal/fake/fake_robot.h"
@@ -180,6 +181,7 @@ void RegisterBackends() {
     icub_can::RegisterBackends();   // can, replay
     shm_camera::RegisterBackend();  // the shm camera
     cv_camera::RegisterBackends();  // opencv, files
+    dds_camera::RegisterBackend();  // the dds camera (sensor_msgs/Image topics)
     return true;
   }();
   (void)once;

@@ -1,14 +1,18 @@
 // cubreachd with `cameras: {backend: dds}` sees what `cubreach sim --dds` renders, both as
 // processes: the simulator publishes its eyes as sensor_msgs/Image topics on loopback (its
 // transport defaults), the daemon (fake joints: right_arm 7, head 6) pairs them in its vision
-// thread, detects the ball with the colours `cubreach demo --colours-only` learnt, and its
-// controller locates it; `status` says so. A domain of its own per process.
+// thread and detects the ball with the colours `cubreach demo --colours-only` learnt; once its
+// fake head is where the simulator's is (babbling holds the head at controller.fixed_head_deg,
+// the scenario's head pose), its controller triangulates the ball where the scenario put it.
+// `status` says so. A domain of its own per process.
 
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <unistd.h>
 
+#include <array>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -88,23 +92,47 @@ TEST(DaemonDdsCamera, CubreachdSeesTheSimulatorsBallThroughTheDdsCameras) {
       "    - {{color: back, min_likelihood: 0.1, min_area_px: 6}}\n"
       "    - {{color: fingertips, min_likelihood: 0.1, min_area_px: 6}}\n"
       "    - {{color: thumb_side, min_likelihood: 0.1, min_area_px: 6}}\n"
-      "    - {{color: little_side, min_likelihood: 0.1, min_area_px: 6}}\n",
-      socket.string(), (dir / "recordings").string(), domain, (dir / "colors.yaml").string());
+      "    - {{color: little_side, min_likelihood: 0.1, min_area_px: 6}}\n"
+      "controller:\n  fixed_head_deg: [-32.0, 0.0, -16.0, -25.0, 0.0, 11.0]\n"  // default.yaml's
+      "  hand_markers_m:\n    - [0.0, 0.0, -0.003]\n    - [-0.01, 0.0, -0.047]\n"
+      "    - [0.08, 0.0, -0.042]\n    - [0.0, -0.038, -0.025]\n    - [0.02, 0.034, -0.042]\n"
+      "model:\n  dataset: {}\n",
+      socket.string(), (dir / "recordings").string(), domain, (dir / "colors.yaml").string(),
+      (dir / "babble.dat").string());
   test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
   ASSERT_TRUE(daemon.started());
 
-  // The first pairs wait for the simulator's renderer; then the ball is seen in both eyes.
-  const json s = StatusUntil(socket, 90s, [](const json& r) {
-    return r.contains("activity") && r["activity"]["vision"]["frames"].get<int>() >= 30 &&
-           r["activity"]["ball"].is_object();
+  // The first pairs wait for the simulator's renderer.
+  json s = StatusUntil(socket, 90s, [](const json& r) {
+    return r.contains("activity") && r["activity"].is_object() &&
+           r["activity"]["vision"]["frames"].get<int>() >= 30;
   });
-  ASSERT_TRUE(s.contains("activity")) << s.dump() << daemon.err() << sim.err();
+  ASSERT_TRUE(s.contains("activity") && s["activity"].is_object())
+      << s.dump() << daemon.err() << sim.err();
+  EXPECT_EQ(s["activity"]["cameras"], "dds");
+  ASSERT_GE(s["activity"]["vision"]["frames"].get<int>(), 30) << s.dump() << daemon.err();
+  EXPECT_EQ(s["activity"]["vision"]["cameras_failed"], false) << s.dump();
+
+  // The head to the scenario's pose (babbling's), and the ball located from there.
+  const json babble =
+      json::parse(daemon::SendRequest(socket, R"({"id":2,"command":"babble","poses":3})", 10000));
+  ASSERT_EQ(babble.value("ok", false), true) << babble.dump();
+  s = StatusUntil(socket, 60s, [](const json& r) {
+    if (!r["activity"]["ball"].is_object()) return false;
+    const json& head = r["activity"]["head_deg"];
+    return std::abs(head[0].get<double>() + 32.0) < 0.1 &&
+           std::abs(head[5].get<double>() - 11.0) < 0.1;
+  });
   const json& activity = s["activity"];
-  EXPECT_EQ(activity["cameras"], "dds");
-  EXPECT_GE(activity["vision"]["frames"].get<int>(), 30) << s.dump() << daemon.err();
-  EXPECT_EQ(activity["vision"]["cameras_failed"], 0) << s.dump();
   ASSERT_TRUE(activity["ball"].is_object()) << s.dump() << daemon.err();
-  EXPECT_GT(activity["ball"]["frames"].get<int>(), 0) << s.dump();
+  // default.yaml's ball at [0.25, -0.10, 0.59] in the world, the root at [-0.026, 0, 0.5976]:
+  // in the root frame (x backwards, y to the right, z up) [-0.276, 0.10, -0.0076].
+  const std::array<double, 3> expected{-0.276, 0.10, -0.0076};
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_NEAR(activity["ball"]["p_root_m"][i].get<double>(), expected[i], 0.01)
+        << i << ": " << activity["ball"].dump();
+  }
+  EXPECT_GT(activity["vision"]["frames"].get<int>(), 30);
 
   daemon.Signal(SIGTERM);
   EXPECT_EQ(daemon.Wait(30s), 0) << daemon.err();
