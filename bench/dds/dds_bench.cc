@@ -29,6 +29,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <iterator>
 #include <memory>
 #include <numeric>
@@ -305,14 +306,23 @@ struct ReaderStats {
   std::atomic<std::uint64_t> received{0};
   std::uint64_t lost{0}, first_seq{0}, last_seq{0};
   std::vector<double> latency_us;
+  /// Samples of our own that dds_take fills, reusing their strings and sequences from one
+  /// take to the next (a loan is freed, contents and all, at every return: the allocations
+  /// then cost more than the rest of the reader's work, ddsperf's one-sequence type aside).
+  std::vector<void*> buffers;
+  const dds_topic_descriptor_t* descriptor{nullptr};
+  ~ReaderStats() {
+    for (void* b : buffers) dds_sample_free(b, descriptor, DDS_FREE_ALL);
+  }
 };
 
+constexpr int kTakeMax = 64;
+
 void TakeAll(dds_entity_t reader, bool images, ReaderStats* stats) {
-  constexpr int kMax = 64;
-  void* samples[kMax] = {};
-  dds_sample_info_t infos[kMax];
+  void** samples = stats->buffers.data();
+  dds_sample_info_t infos[kTakeMax];
   while (true) {
-    const dds_return_t n = dds_take(reader, samples, infos, kMax, kMax);
+    const dds_return_t n = dds_take(reader, samples, infos, kTakeMax, kTakeMax);
     if (n <= 0) return;
     const std::int64_t now = RealtimeNanos();
     for (int i = 0; i < n; ++i) {
@@ -332,7 +342,6 @@ void TakeAll(dds_entity_t reader, bool images, ReaderStats* stats) {
         stats->latency_us.push_back(static_cast<double>(now - sent) * 1e-3);
       }
     }
-    dds_return_loan(reader, samples, n);
   }
 }
 
@@ -350,6 +359,12 @@ int Subscribe(const Options& o) {
   std::vector<ReaderStats> stats(readers.size());
   for (std::size_t i = 0; i < readers.size(); ++i) {
     stats[i].images = IsImages(o);
+    stats[i].descriptor = DescriptorOf(o);
+    for (int k = 0; k < kTakeMax; ++k) {
+      void* buffer = dds_alloc(stats[i].descriptor->m_size);
+      std::memset(buffer, 0, stats[i].descriptor->m_size);  // empty strings and sequences
+      stats[i].buffers.push_back(buffer);
+    }
     dds_listener_t* listener = dds_create_listener(&stats[i]);
     dds_lset_data_available(listener, OnDataAvailable);
     dds_set_listener(readers[i]->handle(), listener);
