@@ -17,7 +17,7 @@ add_library(cubreach_demo STATIC common/reach_session.cc common/report.cc
             common/recording_report.cc common/decimate.cc common/workspace_tiles.cc)
 target_include_directories(cubreach_demo PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreach_demo PUBLIC cubreach_app_common cubreach::control cubreach::sim
-                      cubreach::vision
+                      cubreach::vision cubreach::ros2
                       nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs
                       PRIVATE cubreach_build_options)
 # --- end demo

@@ -20,9 +20,13 @@
 #include <fmt/format.h>
 
 #include "apps/common/decimate.h"
+#include "apps/common/recording_files.h"
 #include "apps/common/report.h"
 #include "core/atomic_file.h"
 #include "core/config_schema.h"
+#include "ros2/cdr.h"
+#include "ros2/mcap_reader.h"
+#include "ros2/messages.h"
 
 namespace cubreach::report {
 
@@ -31,7 +35,7 @@ using nlohmann::json;
 
 namespace {
 
-constexpr const char* kMetaFile = "recording.json";
+constexpr const char* kMetaFile = app::kRecordingMetaFile;
 
 std::string GpQuote(const std::string& s) {
   std::string q = "'";
@@ -150,6 +154,63 @@ void ReadRows(const fs::path& table, std::size_t num_columns, std::uint64_t max_
     ++check->rows;
     on_row(row);
   }
+}
+
+// The MCAP file's telemetry channel (apps/cubreachd/mcap_recording.h); McapError when the file
+// has none.
+const ros2::McapChannel& TelemetryChannel(const ros2::McapReader& reader) {
+  for (const auto& [id, channel] : reader.channels()) {
+    if (channel.topic == app::kTelemetryRecordingTopic) return channel;
+  }
+  throw ros2::McapError(
+      fmt::format("{}: no channel {}", reader.path().string(), app::kTelemetryRecordingTopic));
+}
+
+std::vector<std::string> McapColumns(const ros2::McapReader& reader) {
+  const ros2::McapChannel& channel = TelemetryChannel(reader);
+  const auto it = channel.metadata.find("columns");
+  if (it == channel.metadata.end() || it->second.empty()) {
+    throw ros2::McapError(
+        fmt::format("{}: channel {} names no columns", reader.path().string(), channel.topic));
+  }
+  std::vector<std::string> columns;
+  std::istringstream names(it->second);
+  for (std::string name; std::getline(names, name, '\t');) columns.push_back(name);
+  return columns;
+}
+
+// ReadRows for data/recording.mcap: each /cubreach/telemetry message is a row; one that does
+// not decode, or holds another number of values, is left out and named by its sequence.
+template <typename OnRow>
+void ReadMcapRows(const ros2::McapReader& reader, std::size_t num_columns, std::uint64_t max_rows,
+                  TableCheck* check, OnRow&& on_row) {
+  const std::uint16_t channel = TelemetryChannel(reader).id;
+  check->has_data.assign(num_columns, false);
+  ros2::Float64MultiArray message;
+  reader.ReadMessages([&](const ros2::McapMessage& m) {
+    if (m.channel->id != channel || check->rows >= max_rows) return;
+    std::string why;
+    try {
+      message = ros2::Decode<ros2::Float64MultiArray>(m.data);
+      if (message.data.size() != num_columns) {
+        why = fmt::format("{} values, not {}", message.data.size(), num_columns);
+      }
+    } catch (const ros2::CdrError& e) {
+      why = e.what();
+    }
+    if (!why.empty()) {
+      if (check->bad.size() < kBadRowsNamed) {
+        check->bad.push_back(fmt::format("message {}: {}", m.sequence, why));
+      }
+      ++check->bad_rows;
+      return;
+    }
+    for (std::size_t c = 0; c < num_columns; ++c) {
+      if (!std::isnan(message.data[c])) check->has_data[c] = true;
+    }
+    ++check->rows;
+    on_row(message.data);
+  });
 }
 
 class Columns {
@@ -388,13 +449,20 @@ ReportFiles WriteRecordingReport(const fs::path& run_dir, const RecordingReportP
     }
   }
   auto relative = [&](const fs::path& p) { return fs::relative(p, run_dir).string(); };
-  const std::string data_name = meta.value("data", std::string("data/cycles.tsv"));
+  const std::string data_name = meta.value("data", std::string(app::kRecordingTable));
+  const std::string mcap_name = meta.value("mcap", std::string(app::kRecordingMcap));
   fs::path table = run_dir / data_name;
-  if (!fs::exists(table)) {
+  // Without the table, the MCAP file's telemetry is the same rows.
+  std::unique_ptr<ros2::McapReader> mcap;
+  if (!fs::exists(table) && !fs::exists(table.string() + ".partial") &&
+      fs::exists(run_dir / mcap_name)) {
+    mcap = std::make_unique<ros2::McapReader>(run_dir / mcap_name);
+    table = run_dir / mcap_name;
+  } else if (!fs::exists(table)) {
     const fs::path unfinished = fs::path(table.string() + ".partial");
     if (!fs::exists(unfinished)) {
-      throw std::runtime_error(
-          fmt::format("{}: no {} (nor {}.partial)", run_dir.string(), data_name, data_name));
+      throw std::runtime_error(fmt::format("{}: no {} (nor {}.partial, nor {})", run_dir.string(),
+                                           data_name, data_name, mcap_name));
     }
     table = unfinished;
     files.warnings.push_back(fmt::format(
@@ -402,7 +470,16 @@ ReportFiles WriteRecordingReport(const fs::path& run_dir, const RecordingReportP
         "{}, which may end with a part of a row",
         relative(table)));
   }
-  const std::vector<std::string> names = ReadHeader(table);
+  const std::vector<std::string> names = mcap ? McapColumns(*mcap) : ReadHeader(table);
+  // The rows, from the table or the MCAP file.
+  const auto read_rows = [&](std::uint64_t max_rows, const std::string& what, TableCheck* check,
+                             const auto& on_row) {
+    if (mcap) {
+      ReadMcapRows(*mcap, names.size(), max_rows, check, on_row);
+    } else {
+      ReadRows(table, names.size(), max_rows, what, progress, check, on_row);
+    }
+  };
 
   // What the table holds, as it is (recording.json says what was written, not what is left):
   // its rows, which columns hold data, what is malformed.
@@ -412,8 +489,8 @@ ReportFiles WriteRecordingReport(const fs::path& run_dir, const RecordingReportP
                          static_cast<double>(fs::file_size(table)) / 1e6));
   }
   TableCheck check;
-  ReadRows(table, names.size(), std::numeric_limits<std::uint64_t>::max(), "checking " + table_name,
-           progress, &check, [](const Row&) {});
+  read_rows(std::numeric_limits<std::uint64_t>::max(), "checking " + table_name, &check,
+            [](const Row&) {});
   const std::uint64_t rows = check.rows;
   if (check.cut_line != 0) {
     files.warnings.push_back(fmt::format(
@@ -568,10 +645,9 @@ ReportFiles WriteRecordingReport(const fs::path& run_dir, const RecordingReportP
   // The rows once more, into every plot's decimated series (the same rows as counted).
   for (Plot& p : todo) p.data->Start(rows);
   TableCheck again;
-  ReadRows(table, names.size(), rows, "decimating " + table_name, progress, &again,
-           [&](const Row& row) {
-             for (Plot& p : todo) p.data->AddRow(row);
-           });
+  read_rows(rows, "decimating " + table_name, &again, [&](const Row& row) {
+    for (Plot& p : todo) p.data->AddRow(row);
+  });
   fs::create_directories(plots);
   for (std::size_t i = 0; i < todo.size(); ++i) {
     Plot& p = todo[i];

@@ -81,12 +81,13 @@ using RecordingReportProgress = std::function<void(const std::string&)>;
 /// set-points and velocities against time, the loop's timing, the supervisor state, and the
 /// features against their targets and the error when those columns hold data. Reads
 /// data/cycles.tsv (or, from a recording that was not finished, data/cycles.tsv.partial, with
-/// a warning), twice: to check it, then into each plot's series, decimated for the plot's
-/// width (SeriesDecimator, apps/common/decimate.h) and written to plots/TAG.dat. A table that
-/// is truncated (a last line without its newline), has malformed rows (left out, named by line)
-/// or fewer rows than recording.json says were written still gets its report, with warnings
-/// (in `warnings` and at the top of report.md). Throws std::runtime_error as WriteReport does,
-/// or for a recording without recording.json, a header or a required column.
+/// a warning; or, without either, data/recording.mcap's /cubreach/telemetry rows), twice: to check
+/// it, then into each plot's series, decimated for the plot's width (SeriesDecimator,
+/// apps/common/decimate.h) and written to plots/TAG.dat. A table that is truncated (a last line
+/// without its newline), has malformed rows (left out, named by line) or fewer rows than
+/// recording.json says were written still gets its report, with warnings (in `warnings` and at the
+/// top of report.md). Throws std::runtime_error as WriteReport does, or for a recording without
+/// recording.json, a header or a required column.
 ReportFiles WriteRecordingReport(const std::filesystem::path& run_dir,
                                  const RecordingReportProgress& progress = {});
 

@@ -16,11 +16,11 @@ McapRecordingSink::McapRecordingSink(std::filesystem::path path, McapRecordingLa
                                      const std::atomic<std::int64_t>* t0_ns)
     : layout_(std::move(layout)), t0_ns_(t0_ns), writer_(std::move(path)) {
   const std::string reliable = ros2::OfferedQosYaml(true, 10);
-  joints_channel_ = writer_.AddChannel(kJointStatesRecordingTopic,
+  joints_channel_ = writer_.AddChannel(app::kJointStatesRecordingTopic,
                                        writer_.AddSchema(ros2::TypeOf<ros2::JointState>()),
                                        {{"offered_qos_profiles", reliable}});
   telemetry_channel_ = writer_.AddChannel(
-      kTelemetryRecordingTopic, writer_.AddSchema(ros2::TypeOf<ros2::Float64MultiArray>()),
+      app::kTelemetryRecordingTopic, writer_.AddSchema(ros2::TypeOf<ros2::Float64MultiArray>()),
       {{"offered_qos_profiles", reliable},
        {"columns", fmt::format("{}", fmt::join(layout_.columns, "\t"))},
        {"units", fmt::format("{}", fmt::join(layout_.units, "\t"))}});

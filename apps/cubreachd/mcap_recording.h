@@ -21,14 +21,12 @@
 #include <string>
 #include <vector>
 
+#include "apps/common/recording_files.h"
 #include "ros2/mcap_writer.h"
 #include "ros2/messages.h"
 #include "rt/recorder.h"
 
 namespace cubreach::daemon {
-
-inline constexpr char kJointStatesRecordingTopic[] = "/joint_states";
-inline constexpr char kTelemetryRecordingTopic[] = "/cubreach/telemetry";
 
 /// Where the rows' values are.
 struct McapRecordingLayout {

@@ -28,9 +28,9 @@ namespace {
 constexpr std::size_t kMaxQuotedPathBytes = 256;
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr const char* kTable = "data/cycles.tsv";
-constexpr const char* kMcap = "data/recording.mcap";
-constexpr const char* kMeta = "recording.json";
+constexpr const char* kTable = app::kRecordingTable;
+constexpr const char* kMcap = app::kRecordingMcap;
+constexpr const char* kMeta = app::kRecordingMetaFile;
 
 // "m0_l_u" … "m4_r_v": marker, eye, coordinate (control::FeatureIndex order).
 std::string FeatureName(std::size_t i) {

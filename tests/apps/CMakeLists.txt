@@ -22,7 +22,7 @@ endif()
 # `cubreach report RUN_DIR` run as a process on folders written by the demo's writers.
 cubreach_add_test(report_tests LABELS apps
   SOURCES report_verb_test.cc recording_report_test.cc
-  DEPS cubreach_demo)
+  DEPS cubreach_demo cubreachd_core)
 add_dependencies(report_tests cubreach)
 
 # `cubreach camera calibrate` on the simulator's calibration-board recording: the renderer's

@@ -18,10 +18,12 @@
 
 #include "apps/common/decimate.h"
 #include "apps/common/report.h"
+#include "apps/cubreachd/mcap_recording.h"
 #include "tests/support/build_paths.h"
 #include "tests/support/plot_files.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
+#include "tests/support/tsv.h"
 
 namespace cubreach::report {
 namespace {
@@ -324,6 +326,45 @@ TEST(RecordingReport, AMalformedRowIsLeftOutAndNamedByItsLine) {
   EXPECT_NE(w.find(fmt::format(" fields, not {}", r.columns.size())), std::string::npos) << w;
   EXPECT_NE(w.find("line 20: field 2 ('x\"y<z"), std::string::npos) << w;
   EXPECT_NE(ReadText(r.dir / "report.md").find("498 rows in the table"), std::string::npos);
+}
+
+// A recording whose table is gone is reported from its MCAP file (the daemon's writer,
+// daemon::McapRecordingSink, fed the table's rows): the same rows, so the same plotted data.
+TEST(RecordingReport, WithoutItsTableARecordingIsReportedFromItsMcapFileAlike) {
+  const fs::path base = TempDir("mcap");
+  const Recording r = WriteRecording(base / "rec", 3000);
+  (void)WriteRecordingReport(r.dir);
+  const test_support::Tsv table = test_support::ReadTsv(r.dir / "data" / "cycles.tsv");
+  {
+    daemon::McapRecordingLayout layout;
+    layout.columns = table.columns;
+    layout.units.assign(table.columns.size(), "?");
+    layout.time_column = table.col("t_s");
+    for (int j = 0; j < 2; ++j) {
+      layout.joint_names.push_back(fmt::format("j{}", j));
+      layout.position_columns.push_back(table.col(fmt::format("right_arm_q{}", j)));
+      layout.velocity_columns.push_back(table.col(fmt::format("right_arm_qd{}", j)));
+    }
+    const std::atomic<std::int64_t> t0_ns{1'000'000'000};
+    daemon::McapRecordingSink sink(r.dir / "data" / "recording.mcap", layout, &t0_ns);
+    for (const std::vector<double>& row : table.rows) sink.Append(row);
+    sink.Finish();
+  }
+  const fs::path from_table = base / "from-table";
+  fs::rename(r.dir / "plots", from_table);
+  fs::remove(r.dir / "data" / "cycles.tsv");
+
+  const ReportFiles files = WriteRecordingReport(r.dir);
+  EXPECT_TRUE(files.warnings.empty()) << files.warnings.front();
+  EXPECT_NE(ReadText(r.dir / "report.md").find("3000 rows in the table"), std::string::npos);
+  int compared = 0;
+  for (const fs::directory_entry& e : fs::directory_iterator(from_table)) {
+    if (e.path().extension() != ".dat") continue;
+    EXPECT_EQ(ReadText(r.dir / "plots" / e.path().filename()), ReadText(e.path()))
+        << e.path().filename();
+    ++compared;
+  }
+  EXPECT_GE(compared, 4);
 }
 
 }  // namespace

@@ -1,0 +1,17 @@
+#pragma once
+
+/// @file
+/// The files of a cubreachd recording folder and the MCAP file's topics, as the daemon writes
+/// them (apps/cubreachd/recording.h, mcap_recording.h) and `cubreach report` reads them.
+
+namespace cubreach::app {
+
+inline constexpr char kRecordingMetaFile[] = "recording.json";
+inline constexpr char kRecordingTable[] = "data/cycles.tsv";
+inline constexpr char kRecordingMcap[] = "data/recording.mcap";
+inline constexpr char kJointStatesRecordingTopic[] = "/joint_states";
+/// std_msgs/Float64MultiArray: one recorded row; the channel's metadata "columns" and "units"
+/// (tab-separated) name them.
+inline constexpr char kTelemetryRecordingTopic[] = "/cubreach/telemetry";
+
+}  // namespace cubreach::app
