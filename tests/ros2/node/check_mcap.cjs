@@ -23,17 +23,8 @@ function check(condition, what) {
   if (!condition) fail(what);
 }
 
-// Typed arrays (float64[], uint8[]) as plain arrays, so both sides compare alike.
-function plain(value) {
-  if (ArrayBuffer.isView(value)) return Array.from(value);
-  if (Array.isArray(value)) return value.map(plain);
-  if (value !== null && typeof value === "object") {
-    const out = {};
-    for (const key of Object.keys(value)) out[key] = plain(value[key]);
-    return out;
-  }
-  return value;
-}
+// Typed arrays as plain arrays, so that both sides compare alike (plain.cjs).
+const { plain } = require("./plain.cjs");
 
 // Exact comparison: same keys, numbers identical (Object.is: -0 and NaN as themselves).
 function compare(actual, expected, where) {

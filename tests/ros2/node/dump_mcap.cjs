@@ -15,17 +15,7 @@ const { FileHandleReadable } = require("@mcap/nodejs");
 const { parse } = require("@foxglove/rosmsg");
 const { MessageReader } = require("@foxglove/rosmsg2-serialization");
 
-function plain(value) {
-  if (typeof value === "bigint") return value.toString();
-  if (ArrayBuffer.isView(value)) return Array.from(value);
-  if (Array.isArray(value)) return value.map(plain);
-  if (value !== null && typeof value === "object") {
-    const out = {};
-    for (const key of Object.keys(value)) out[key] = plain(value[key]);
-    return out;
-  }
-  return value;
-}
+const { plain } = require("./plain.cjs");
 
 async function main() {
   const path = process.argv[2];
