@@ -32,6 +32,7 @@
 #include <cstring>
 #include <iterator>
 #include <memory>
+#include <mutex>
 #include <numeric>
 #include <string>
 #include <thread>
@@ -297,6 +298,18 @@ int Publish(const Options& o) {
   return failed == 0 ? 0 : 1;
 }
 
+/// `n` zeroed samples of `descriptor`'s type (empty strings and sequences) for dds_take to
+/// fill; freed with dds_sample_free(…, DDS_FREE_ALL).
+std::vector<void*> SampleBuffers(const dds_topic_descriptor_t* descriptor, int n) {
+  std::vector<void*> buffers;
+  for (int k = 0; k < n; ++k) {
+    void* buffer = dds_alloc(descriptor->m_size);
+    std::memset(buffer, 0, descriptor->m_size);
+    buffers.push_back(buffer);
+  }
+  return buffers;
+}
+
 /// Counts what a reader takes, per second, with the losses (gaps in the sequence numbers) and
 /// the one-way latency (receive time minus stamp) of a sample of them.
 /// Written by Cyclone's receive thread (the listener), read by the main thread: `received`
@@ -360,11 +373,7 @@ int Subscribe(const Options& o) {
   for (std::size_t i = 0; i < readers.size(); ++i) {
     stats[i].images = IsImages(o);
     stats[i].descriptor = DescriptorOf(o);
-    for (int k = 0; k < kTakeMax; ++k) {
-      void* buffer = dds_alloc(stats[i].descriptor->m_size);
-      std::memset(buffer, 0, stats[i].descriptor->m_size);  // empty strings and sequences
-      stats[i].buffers.push_back(buffer);
-    }
+    stats[i].buffers = SampleBuffers(stats[i].descriptor, kTakeMax);
     dds_listener_t* listener = dds_create_listener(&stats[i]);
     dds_lset_data_available(listener, OnDataAvailable);
     dds_set_listener(readers[i]->handle(), listener);
@@ -431,72 +440,121 @@ int Subscribe(const Options& o) {
   return received > 0 ? 0 : 1;
 }
 
-/// Round trips: one sample out on …/ping, the same back on …/pong, the next at the next tick.
+/// The ping side's state, shared with the pong reader's listener (Cyclone's receive thread),
+/// which times the round trip where the answer arrives, as ddsperf's ping does: no hand-off
+/// to another thread inside the measured time.
+struct PingState {
+  bool images{false};
+  std::atomic<std::uint64_t> seq{0};       // the ping in flight
+  std::atomic<std::int64_t> sent_ns{0};    // when it was written (monotonic)
+  std::atomic<std::uint64_t> answered{0};  // the last seq answered
+  std::mutex mutex;
+  std::vector<double> rtt_us;
+  std::vector<void*> buffers;
+  const dds_topic_descriptor_t* descriptor{nullptr};
+  ~PingState() {
+    for (void* b : buffers) dds_sample_free(b, descriptor, DDS_FREE_ALL);
+  }
+};
+
+void OnPong(dds_entity_t reader, void* arg) {
+  auto* state = static_cast<PingState*>(arg);
+  dds_sample_info_t infos[8];
+  dds_return_t n;
+  while ((n = dds_take(reader, state->buffers.data(), infos, 8, 8)) > 0) {
+    const std::int64_t now = MonotonicNanos();
+    for (int i = 0; i < n; ++i) {
+      if (!infos[i].valid_data) continue;
+      const std_msgs_msg_dds__Header_& header =
+          state->images
+              ? static_cast<const sensor_msgs_msg_dds__Image_*>(state->buffers[i])->header
+              : static_cast<const sensor_msgs_msg_dds__JointState_*>(state->buffers[i])->header;
+      const auto seq = std::strtoull(header.frame_id, nullptr, 10);
+      if (seq == state->seq.load() && state->answered.load() != seq) {
+        state->answered.store(seq);
+        std::lock_guard<std::mutex> lock(state->mutex);
+        state->rtt_us.push_back(static_cast<double>(now - state->sent_ns.load()) * 1e-3);
+      }
+    }
+  }
+}
+
+/// Round trips: one sample out on …_ping, the same back on …_pong, the next at the next tick
+/// (a ping not answered by then is a timeout).
 int Ping(const Options& o) {
   Participant participant(o.dds);
-  Options one = o;  // one message per round trip, also for images (ddsperf's ping is one)
   const auto writers =
-      MakeEndpoints(participant, one, Endpoint::Kind::kWriter, {TopicsOf(one, "_ping").front()});
+      MakeEndpoints(participant, o, Endpoint::Kind::kWriter, {TopicsOf(o, "_ping").front()});
   const auto readers =
-      MakeEndpoints(participant, one, Endpoint::Kind::kReader, {TopicsOf(one, "_pong").front()});
+      MakeEndpoints(participant, o, Endpoint::Kind::kReader, {TopicsOf(o, "_pong").front()});
   if (!WaitMatched(writers, o.wait_match_s) || !WaitMatched(readers, o.wait_match_s)) {
     fmt::print(stderr, "dds_bench ping: no pong matched within {} s\n", o.wait_match_s);
     return 1;
   }
-  const dds_entity_t waitset = dds_create_waitset(participant.handle());
-  const dds_entity_t condition = dds_create_readcondition(readers[0]->handle(), DDS_ANY_STATE);
-  dds_waitset_attach(waitset, condition, 0);
-  Messages messages(one);
-  std::vector<double> rtt_us;
-  std::uint64_t seq = 0, timeouts = 0;
+  PingState state;
+  state.images = IsImages(o);
+  state.descriptor = DescriptorOf(o);
+  state.buffers = SampleBuffers(state.descriptor, 8);
+  dds_listener_t* listener = dds_create_listener(&state);
+  dds_lset_data_available(listener, OnPong);
+  dds_set_listener(readers[0]->handle(), listener);
+  dds_delete_listener(listener);
+  Messages messages(o);
+  std::uint64_t seq = 0;
   const std::int64_t start = MonotonicNanos();
   const auto end = start + static_cast<std::int64_t>(o.duration_s * 1e9);
   const std::int64_t period =
-      o.rate_hz > 0 ? static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz)) : 0;
+      static_cast<std::int64_t>(std::llround(1e9 / std::max(1.0, o.rate_hz)));
   std::int64_t next = start;
   while (MonotonicNanos() < end && !g_stop.load()) {
-    if (period > 0) {
-      next += period;
-      SleepUntil(next);
-    }
+    next += period;
     messages.Stamp(++seq);
-    const std::int64_t sent = MonotonicNanos();
-    writers[0]->Write(IsImages(one) ? messages.left() : messages.joints());
-    bool answered = false;
-    while (!answered && MonotonicNanos() < sent + 1'000'000'000) {
-      dds_attach_t triggered;
-      dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(100));
-      void* samples[8] = {};
-      dds_sample_info_t infos[8];
-      const dds_return_t n = dds_take(readers[0]->handle(), samples, infos, 8, 8);
-      for (int i = 0; i < n; ++i) {
-        if (!infos[i].valid_data) continue;
-        const std_msgs_msg_dds__Header_& header =
-            IsImages(one)
-                ? static_cast<const sensor_msgs_msg_dds__Image_*>(samples[i])->header
-                : static_cast<const sensor_msgs_msg_dds__JointState_*>(samples[i])->header;
-        if (std::strtoull(header.frame_id, nullptr, 10) == seq) answered = true;
-      }
-      if (n > 0) dds_return_loan(readers[0]->handle(), samples, n);
-    }
-    if (answered) {
-      rtt_us.push_back(static_cast<double>(MonotonicNanos() - sent) * 1e-3);
-    } else {
-      ++timeouts;
-    }
-    if (period > 0) next = std::max(next, MonotonicNanos() - period);  // no catching up
+    state.seq.store(seq);
+    state.sent_ns.store(MonotonicNanos());
+    writers[0]->Write(IsImages(o) ? messages.left() : messages.joints());
+    SleepUntil(next);
+    next = std::max(next, MonotonicNanos() - period);  // no catching up after a stall
   }
+  dds_set_listener(readers[0]->handle(), nullptr);
+  std::vector<double> rtt_us;
+  {
+    std::lock_guard<std::mutex> lock(state.mutex);
+    rtt_us = state.rtt_us;
+  }
+  const double mean = rtt_us.empty() ? 0.0
+                                     : std::accumulate(rtt_us.begin(), rtt_us.end(), 0.0) /
+                                           static_cast<double>(rtt_us.size());
   fmt::print(
       "summary: round_trips {} timeouts {} rtt_us_mean {:.1f} p50 {:.1f} p90 {:.1f} p99 {:.1f} "
       "max {:.1f} payload_bytes {}\n",
-      rtt_us.size(), timeouts,
-      rtt_us.empty()
-          ? 0.0
-          : std::accumulate(rtt_us.begin(), rtt_us.end(), 0.0) / static_cast<double>(rtt_us.size()),
-      Quantile(rtt_us, 0.5), Quantile(rtt_us, 0.9), Quantile(rtt_us, 0.99), Quantile(rtt_us, 1.0),
-      PayloadBytes(one));
-  dds_delete(waitset);
+      rtt_us.size(), seq - rtt_us.size(), mean, Quantile(rtt_us, 0.5), Quantile(rtt_us, 0.9),
+      Quantile(rtt_us, 0.99), Quantile(rtt_us, 1.0), PayloadBytes(o));
   return rtt_us.empty() ? 1 : 0;
+}
+
+/// The pong side: answers each ping from the ping reader's listener, on Cyclone's receive
+/// thread, with the very sample taken (as ddsperf's pong does).
+struct PongState {
+  dds_entity_t writer{0};
+  std::atomic<std::uint64_t> answered{0};
+  std::vector<void*> buffers;
+  const dds_topic_descriptor_t* descriptor{nullptr};
+  ~PongState() {
+    for (void* b : buffers) dds_sample_free(b, descriptor, DDS_FREE_ALL);
+  }
+};
+
+void OnPing(dds_entity_t reader, void* arg) {
+  auto* state = static_cast<PongState*>(arg);
+  dds_sample_info_t infos[8];
+  dds_return_t n;
+  while ((n = dds_take(reader, state->buffers.data(), infos, 8, 8)) > 0) {
+    for (int i = 0; i < n; ++i) {
+      if (infos[i].valid_data && dds_write(state->writer, state->buffers[i]) == DDS_RETCODE_OK) {
+        state->answered.fetch_add(1, std::memory_order_relaxed);
+      }
+    }
+  }
 }
 
 int Pong(const Options& o) {
@@ -505,24 +563,20 @@ int Pong(const Options& o) {
       MakeEndpoints(participant, o, Endpoint::Kind::kReader, {TopicsOf(o, "_ping").front()});
   const auto writers =
       MakeEndpoints(participant, o, Endpoint::Kind::kWriter, {TopicsOf(o, "_pong").front()});
-  const dds_entity_t waitset = dds_create_waitset(participant.handle());
-  const dds_entity_t condition = dds_create_readcondition(readers[0]->handle(), DDS_ANY_STATE);
-  dds_waitset_attach(waitset, condition, 0);
+  PongState state;
+  state.writer = writers[0]->handle();
+  state.descriptor = DescriptorOf(o);
+  state.buffers = SampleBuffers(state.descriptor, 8);
+  dds_listener_t* listener = dds_create_listener(&state);
+  dds_lset_data_available(listener, OnPing);
+  dds_set_listener(readers[0]->handle(), listener);
+  dds_delete_listener(listener);
   const std::int64_t end = MonotonicNanos() + static_cast<std::int64_t>(o.duration_s * 1e9);
-  std::uint64_t answered = 0;
   while (MonotonicNanos() < end && !g_stop.load()) {
-    dds_attach_t triggered;
-    dds_waitset_wait(waitset, &triggered, 1, DDS_MSECS(100));
-    void* samples[8] = {};
-    dds_sample_info_t infos[8];
-    const dds_return_t n = dds_take(readers[0]->handle(), samples, infos, 8, 8);
-    for (int i = 0; i < n; ++i) {
-      if (infos[i].valid_data && writers[0]->Write(samples[i]) == DDS_RETCODE_OK) ++answered;
-    }
-    if (n > 0) dds_return_loan(readers[0]->handle(), samples, n);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
-  fmt::print("pong: answered {}\n", answered);
-  dds_delete(waitset);
+  dds_set_listener(readers[0]->handle(), nullptr);
+  fmt::print("pong: answered {}\n", state.answered.load());
   return 0;
 }
 

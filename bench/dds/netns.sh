@@ -15,7 +15,8 @@
 # reliable): messages/s and MB/s received (the steady seconds: each run's first and last whole
 # second left out) by ours and by ddsperf, the ratio (goal: ours >= 0.8 × ddsperf), our losses
 # and one-way latency under that load (receive time minus the header's stamp: one host clock);
-# then round trips at 100 Hz, ours (dds_bench ping/pong) beside ddsperf ping/pong.
+# then round trips at 100 Hz, ours (dds_bench ping/pong, timed and answered in the readers'
+# listeners as ddsperf does) beside ddsperf ping/pong (which prints half round trips: doubled).
 # Each case runs --duration seconds (default 10) per tool: keep it short on a shared machine.
 #
 # Build: cmake --preset release && cmake --build --preset release --target dds_bench
@@ -172,7 +173,8 @@ run_pingpong() {
   "${in_a[@]}" env CYCLONEDDS_URI="$uri_a" ddsperf -D "$duration" -i $domain ping 100Hz size "$size" \
     > "$out/$name.ddsperf.ping" 2>&1 || true
   wait "$pong" 2> /dev/null || true
-  # ddsperf prints a distribution per second: the median of its p50s, the highest p99 and max.
+  # ddsperf prints a distribution per second of HALF the round trip (ddsperf.c, process_pong:
+  # (tnow - source_timestamp) / 2): doubled here; the median of its p50s, the highest p99 and max.
   local theirs lines p50
   lines=$(grep -o '50% [0-9.]*us 90% [0-9.]*us 99% [0-9.]*us max [0-9.]*us cnt [0-9]*' \
     "$out/$name.ddsperf.ping" | tr -d 'us%' || true)
@@ -181,7 +183,7 @@ run_pingpong() {
   else
     p50=$(awk '{print $2}' <<< "$lines" | sort -g | awk '{v[NR] = $1} END {print v[int((NR + 1) / 2)]}')
     theirs=$(awk -v p50="$p50" '{if ($6 > p99) p99 = $6; if ($8 > mx) mx = $8; n += $10}
-      END {printf "%d %.0f %.0f %.0f", n, p50, p99, mx}' <<< "$lines")
+      END {printf "%d %.0f %.0f %.0f", n, 2 * p50, 2 * p99, 2 * mx}' <<< "$lines")
   fi
   pings+=("$(printf "%-22s %8d   ours %6s rt  %8.0f %8.0f %8.0f   ddsperf %6s rt  %8.0f %8.0f %8.0f" \
     "$name" "$size" "$(field round_trips "$out/$name.ours.ping")" \
@@ -215,7 +217,7 @@ for r in "${results[@]}"; do echo "$r"; done
 echo "(MB/s = messages/s × payload bytes; one-way latency [µs] of ours under that load: receive minus stamp)"
 echo
 printf "%-22s %8s   %-35s   %s\n" "round trip at 100 Hz" "bytes" "ours: count, p50 p99 max [µs]" \
-  "ddsperf: count, median 1-s p50, highest 1-s p99, max [µs]"
+  "ddsperf: count, median 1-s p50, highest 1-s p99, max [µs] (its half round trips × 2)"
 for r in "${pings[@]}"; do echo "$r"; done
 echo
 echo "raw outputs: $out"
