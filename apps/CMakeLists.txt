@@ -59,11 +59,13 @@ add_library(cubreachd_core STATIC
   cubreachd/reach_target.cc
   cubreachd/sim_ball.cc
   cubreachd/dds_publisher.cc
+  cubreachd/image_publisher.cc
   cubreachd/dds_commands.cc
   cubreachd/mcap_recording.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal
                       cubreach::control cubreach::vision cubreach_app_common cubreach::dds
+                      cubreach::dds_camera
                       cubreach::ros2 nlohmann_json::nlohmann_json PRIVATE PkgConfig::SYSTEMD cubreach_build_options)
 
 add_executable(cubreachd cubreachd/main.cc)

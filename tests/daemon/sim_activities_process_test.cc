@@ -101,7 +101,7 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
   ASSERT_TRUE(fs::exists(dir / "colors.yaml"));
   const fs::path config = WriteConfig(dir);
   // On the ROS 2 graph (loopback, a domain of its own), taking reach goals.
-  const int domain = 102 + static_cast<int>(::getpid()) % 120;
+  const int domain = test_support::LockDdsDomain();
   std::ofstream(config, std::ios::app)
       << fmt::format("dds:\n  enabled: true\n  domain_id: {}\n  accept_commands: true\n", domain);
   const fs::path socket = dir / "ctl.sock";

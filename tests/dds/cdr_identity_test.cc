@@ -16,6 +16,7 @@
 #include "ros2/cdr.h"
 #include "ros2/messages.h"
 #include "ros_types.h"
+#include "tests/support/dds_loopback.h"
 
 namespace cubreach::dds {
 namespace {
@@ -56,7 +57,7 @@ class CdrIdentity : public ::testing::Test {
   static DdsConfig Config() {
     DdsConfig config;
     config.enabled = true;
-    config.domain_id = 229;
+    config.domain_id = test_support::LockDdsDomain();
     return config;
   }
   Participant participant_{Config()};

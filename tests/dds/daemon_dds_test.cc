@@ -1,8 +1,9 @@
 // cubreachd on the ROS 2 graph, as processes: the daemon (fake backend, `dds` on) and a
 // subscriber that shares none of its code (ros_listener: its own IDL, Cyclone's C API). All
 // DDS traffic stays on loopback: the daemon's `dds` section says `lo`, and the listener gets
-// CYCLONEDDS_URI with multicast off and 127.0.0.1 as its peer. Each test uses a domain of its
-// own, so that tests running at the same time do not hear each other.
+// CYCLONEDDS_URI with multicast off and 127.0.0.1 as its peer. Each test locks a domain of its
+// own (test_support::LockDdsDomain), so that tests running at the same time never hear each
+// other.
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -40,11 +41,6 @@ using Clock = std::chrono::steady_clock;
 // group's positions are values of its own.
 constexpr double kArmHome = 0.25;
 constexpr double kHeadHome = -0.3;
-
-// A domain per test and process (0 … 231 are valid; ROS uses 0 … 101 by default).
-int DomainFor(int test) {
-  return 102 + (static_cast<int>(::getpid()) * 3 + test) % 120;
-}
 
 std::vector<nlohmann::json> JsonLines(const std::string& text) {
   std::vector<nlohmann::json> lines;
@@ -172,7 +168,7 @@ class DaemonDds : public ::testing::Test {
 };
 
 TEST_F(DaemonDds, JointStatesReachASubscriberOfItsOwnAsTheRecordingHasThem) {
-  const int domain = DomainFor(0);
+  const int domain = test_support::LockDdsDomain();
   StartDaemon(Section(domain));
   const std::filesystem::path recording = dir_ / "recordings" / "rec";
   const nlohmann::json started =
@@ -281,7 +277,7 @@ TEST_F(DaemonDds, JointStatesReachASubscriberOfItsOwnAsTheRecordingHasThem) {
 }
 
 TEST_F(DaemonDds, StatusIsTheStatusRepliesJson) {
-  const int domain = DomainFor(1);
+  const int domain = test_support::LockDdsDomain();
   StartDaemon(Section(domain));
   const std::vector<nlohmann::json> messages =
       Listen(domain, "rt/cubreach/status", "string", 3, 30.0);
@@ -298,7 +294,7 @@ TEST_F(DaemonDds, StatusIsTheStatusRepliesJson) {
 }
 
 TEST_F(DaemonDds, ReachGoalsAreNotTakenUnlessCommandsAreAccepted) {
-  const int domain = DomainFor(3);
+  const int domain = test_support::LockDdsDomain();
   StartDaemon(Section(domain));
   // No reader of cubreach/reach_goal: the publisher finds no subscriber to match.
   EXPECT_EQ(PublishGoal(domain, "0.25,0,0.59", "root", 3.0), 3);
@@ -309,7 +305,7 @@ TEST_F(DaemonDds, ReachGoalsAreNotTakenUnlessCommandsAreAccepted) {
 }
 
 TEST_F(DaemonDds, AReachGoalGoesThroughTheSupervisorAndAMalformedOneIsIgnored) {
-  const int domain = DomainFor(4);
+  const int domain = test_support::LockDdsDomain();
   StartDaemon(Section(domain) + "  accept_commands: true\n");
   const std::string state = Ask("status")["result"]["state"];
   // A well-formed goal reaches the supervisor, which refuses it as it would refuse `cubreach
@@ -340,7 +336,7 @@ TEST_F(DaemonDds, AReachGoalGoesThroughTheSupervisorAndAMalformedOneIsIgnored) {
 }
 
 TEST_F(DaemonDds, WithDdsOffNothingIsPublished) {
-  const int domain = DomainFor(2);
+  const int domain = test_support::LockDdsDomain();
   StartDaemon(fmt::format("dds:\n  enabled: false\n  domain_id: {}\n", domain));
   EXPECT_TRUE(Listen(domain, "rt/joint_states", "joint_states", 1, 3.0).empty());
   EXPECT_FALSE(Ask("status")["result"].contains("dds"));

@@ -13,6 +13,7 @@
 #include "dds/dds_config.h"
 #include "dds/participant.h"
 #include "ros_types.h"
+#include "tests/support/dds_loopback.h"
 #include "tests/support/temp_dir.h"
 
 namespace cubreach::dds {
@@ -70,7 +71,7 @@ TEST(DdsConfig, ABadSectionNamesFileLineAndKey) {
 TEST(DdsParticipant, AWriterAndAReaderOfOneTopicMeetOnLoopback) {
   DdsConfig config;
   config.enabled = true;
-  config.domain_id = 230;
+  config.domain_id = test_support::LockDdsDomain();
   const Participant participant(config);
   const Endpoint writer(participant, Endpoint::Kind::kWriter, "test/points",
                         &geometry_msgs_msg_dds__PointStamped__desc, "RIHS01_0", kDefaultQos);
