@@ -103,12 +103,13 @@ void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
            if (!dds::RosNameSafe(v)) return "letters, digits, '_' and '/' only";
            return std::nullopt;
          });
-  f->Add("topics", &D::topics, "Topics to publish: joint_states, status, ball",
+  f->Add("topics", &D::topics, "Topics to publish: joint_states, status, ball, images",
          [](const std::vector<std::string>& v) -> std::optional<std::string> {
-           constexpr std::array known{dds::kJointStatesTopic, dds::kStatusTopic, dds::kBallTopic};
+           constexpr std::array known{dds::kJointStatesTopic, dds::kStatusTopic, dds::kBallTopic,
+                                      dds::kImagesTopic};
            for (const std::string& topic : v) {
              if (std::find(known.begin(), known.end(), topic) == known.end()) {
-               return fmt::format("unknown topic '{}' (joint_states, status, ball)", topic);
+               return fmt::format("unknown topic '{}' (joint_states, status, ball, images)", topic);
              }
            }
            return std::nullopt;
@@ -121,6 +122,9 @@ void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
   f->Add("status_rate_hz", &D::status_rate_hz, "status messages per second", Range{0.01, 100.0});
   f->Add("ball_rate_hz", &D::ball_rate_hz,
          "ball messages per second, while the ball's position is known", Range{0.1, 1000.0});
+  f->Add("images_rate_hz", &D::images_rate_hz,
+         "Image pairs per second at most (topic images: the vision thread's pairs)",
+         Range{0.1, 100.0});
 }
 
 }  // namespace cubreach::config

@@ -18,6 +18,9 @@ namespace cubreach::dds {
 inline constexpr std::string_view kJointStatesTopic = "joint_states";
 inline constexpr std::string_view kStatusTopic = "status";
 inline constexpr std::string_view kBallTopic = "ball";
+/// cubreach/left/image_raw and cubreach/right/image_raw (sensor_msgs/Image, rgb8): the pairs
+/// the vision thread grabs. Not in the default topics: images are heavy on a shared network.
+inline constexpr std::string_view kImagesTopic = "images";
 
 /// Where DDS traffic goes: the domain, the interface, multicast and the unicast peers. Its
 /// own struct (and schema), so that every DDS user's config — the daemon's `dds` section,
@@ -47,6 +50,8 @@ struct DdsConfig : DdsTransport {
   double joint_states_rate_hz{100.0};
   double status_rate_hz{5.0};
   double ball_rate_hz{30.0};
+  /// Image pairs per second at most (topic "images"): the vision thread offers every pair.
+  double images_rate_hz{10.0};
 };
 
 /// Cyclone DDS's configuration (XML) for `config`: its interface, multicast and peers, and

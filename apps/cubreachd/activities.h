@@ -128,6 +128,8 @@ class Activities final : public ActivityRunner {
   /// Starts and stops the vision thread (idempotent).
   void StartVision() { vision_->Start(); }
   void StopVision() { vision_->Stop(); }
+  /// The vision thread's pairs to `sink` too (VisionWorker::SetFrameSink).
+  void SetFrameSink(std::shared_ptr<FrameSink> sink) { vision_->SetFrameSink(std::move(sink)); }
 
   /// The non-real-time duties, called every few tens of milliseconds by one thread: the
   /// model store's (the dataset file, training when TRAINING asks, online adaptation).

@@ -31,6 +31,7 @@
 #include "apps/cubreachd/daemon_cycle.h"
 #include "apps/cubreachd/dds_commands.h"
 #include "apps/cubreachd/dds_publisher.h"
+#include "apps/cubreachd/image_publisher.h"
 #include "apps/cubreachd/recording.h"
 #include "apps/cubreachd/reload.h"
 #include "apps/cubreachd/sim_ball.h"
@@ -202,6 +203,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   std::unique_ptr<dds::Participant> dds_participant;
   std::unique_ptr<daemon::DdsPublisher> dds_publisher;
   std::unique_ptr<daemon::DdsCommandSubscriber> dds_commands;
+  std::shared_ptr<daemon::DdsImagePublisher> dds_images;  // the vision thread's pairs
   if (config.dds.enabled) {
     dds_participant = std::make_unique<dds::Participant>(config.dds);
     dds_publisher = std::make_unique<daemon::DdsPublisher>(
@@ -211,6 +213,16 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     if (config.dds.accept_commands) {
       dds_commands =
           std::make_unique<daemon::DdsCommandSubscriber>(*dds_participant, config.control.socket);
+    }
+    // Images (image_publisher.h): offered by the vision thread, written by a thread of their own.
+    if (dds::Publishes(config.dds, dds::kImagesTopic)) {
+      if (activities) {
+        dds_images = std::make_shared<daemon::DdsImagePublisher>(*dds_participant,
+                                                                 config.dds.images_rate_hz);
+        activities->SetFrameSink(dds_images);
+      } else {
+        spdlog::warn("cubreachd: dds: topic images asked for, but there is no vision thread");
+      }
     }
     spdlog::info("cubreachd: dds: domain {} on interface {}, topics {}; commands {}",
                  config.dds.domain_id, config.dds.interface, fmt::join(config.dds.topics, ", "),
@@ -237,6 +249,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
       if (dds_publisher && reply.value("ok", false)) {
         reply["result"]["dds"] = dds_publisher->Status();
         if (dds_commands) reply["result"]["dds"]["commands"] = dds_commands->Status();
+        if (dds_images) reply["result"]["dds"]["images"] = dds_images->Status();
       }
       return reply;
     }
@@ -277,6 +290,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   socket.Start();
   if (dds_publisher) dds_publisher->Start();
   if (dds_commands) dds_commands->Start();
+  if (dds_images) dds_images->Start();
 
   // The main thread: the log, and systemd (READY once the loop has run a few cycles, STATUS
   // once a second, watchdog pings only while the loop's cycle counter advances).
@@ -324,6 +338,10 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   rt_thread.join();
   if (dds_commands) dds_commands->Stop();  // before the socket stops: it may be asking it
   if (dds_publisher) dds_publisher->Stop();
+  if (dds_images) {
+    activities->SetFrameSink(nullptr);
+    dds_images->Stop();
+  }
   if (activities) activities->StopVision();
   if (!stopping_said) notifier.Stopping();
   socket.Stop();  // after the loop: a `shutdown` reply was written before the socket polls again

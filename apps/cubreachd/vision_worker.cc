@@ -138,7 +138,18 @@ void VisionWorker::Loop(std::stop_token stop) {
     detections_.Write(detections);
     last_capture_ns_.store(frame.capture_ns(), std::memory_order_release);
     frames_.fetch_add(1, std::memory_order_relaxed);
+    std::shared_ptr<FrameSink> sink;
+    {
+      const std::lock_guard lock(sink_mutex_);
+      sink = sink_;
+    }
+    if (sink != nullptr) sink->Offer(frame);
   }
+}
+
+void VisionWorker::SetFrameSink(std::shared_ptr<FrameSink> sink) {
+  const std::lock_guard lock(sink_mutex_);
+  sink_ = std::move(sink);
 }
 
 void VisionWorker::RetuneVision(const app::VisionConfig& vision) {

@@ -46,6 +46,14 @@ struct VisionStats {
   double detect_ms_max{0.0};
 };
 
+/// Takes the pairs the vision thread grabs, on that thread (the daemon's image topics,
+/// image_publisher.h): it must return at once, copying what it keeps.
+class FrameSink {
+ public:
+  virtual ~FrameSink() = default;
+  virtual void Offer(const hal::StereoFrame& frame) = 0;
+};
+
 /// The vision thread and what it owns. Not copyable.
 class VisionWorker {
  public:
@@ -85,6 +93,10 @@ class VisionWorker {
 
   VisionStats Stats() const;
 
+  /// Every pair grabbed from now on is offered to `sink` after its detection (null: none).
+  /// Any thread; the sink is kept alive while the vision thread offers it a pair.
+  void SetFrameSink(std::shared_ptr<FrameSink> sink);
+
  private:
   void Loop(std::stop_token stop);
 
@@ -121,6 +133,9 @@ class VisionWorker {
   std::unique_ptr<Settings> next_;  // under next_mutex_
   std::atomic<bool> next_pending_{false};
   std::atomic<std::uint64_t> retunes_{0};  // taken by the vision thread
+
+  mutable std::mutex sink_mutex_;  // held only to copy sink_ (never by the loop)
+  std::shared_ptr<FrameSink> sink_;
 };
 
 }  // namespace cubreach::daemon

@@ -21,8 +21,16 @@ std::string ImageTopic(std::string_view prefix, hal::Eye eye) {
 
 DdsFramePublisher::DdsFramePublisher(std::shared_ptr<dds::Participant> participant,
                                      const DdsFramePublisherOptions& options)
-    : participant_(std::move(participant)), options_(options) {
-  if (participant_ == nullptr) throw std::invalid_argument("dds frame publisher: no participant");
+    : DdsFramePublisher(participant != nullptr
+                            ? *participant
+                            : throw std::invalid_argument("dds frame publisher: no participant"),
+                        options) {
+  owned_ = std::move(participant);
+}
+
+DdsFramePublisher::DdsFramePublisher(const dds::Participant& participant,
+                                     const DdsFramePublisherOptions& options)
+    : participant_(&participant), options_(options) {
   if (!(options.max_rate_hz >= 0.0)) {
     throw std::invalid_argument(
         fmt::format("dds frame publisher: max_rate_hz {} is negative", options.max_rate_hz));

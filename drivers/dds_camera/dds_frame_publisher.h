@@ -42,6 +42,10 @@ class DdsFramePublisher {
   /// dds::DdsError; std::invalid_argument for a bad prefix or rate.
   DdsFramePublisher(std::shared_ptr<dds::Participant> participant,
                     const DdsFramePublisherOptions& options = {});
+  /// Writers on `participant`, which must outlive this object (the daemon's, made by its
+  /// main for every DDS user).
+  DdsFramePublisher(const dds::Participant& participant,
+                    const DdsFramePublisherOptions& options = {});
   /// Joins the domain `transport` names with a participant of its own.
   explicit DdsFramePublisher(const dds::DdsTransport& transport,
                              const DdsFramePublisherOptions& options = {});
@@ -67,7 +71,8 @@ class DdsFramePublisher {
  private:
   bool Write(hal::Eye eye, const cv::Mat& bgr, std::int64_t capture_ns);
 
-  std::shared_ptr<dds::Participant> participant_;
+  std::shared_ptr<dds::Participant> owned_;  // null when the participant is the caller's
+  const dds::Participant* participant_;
   DdsFramePublisherOptions options_;
   std::unique_ptr<dds::Endpoint> writers_[2];
   std::vector<std::uint8_t> rgb_[2];  // reused conversion buffers

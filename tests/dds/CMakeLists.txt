@@ -31,5 +31,5 @@ add_dependencies(sim_dds_camera_tests cubreach)
 # cubreachd with the `dds` cameras on `cubreach sim --dds`, both as processes (loopback).
 cubreach_add_test(daemon_dds_camera_tests LABELS dds daemon camera sim TIMEOUT 300
   SOURCES daemon_dds_camera_test.cc
-  DEPS cubreachd_core)
+  DEPS cubreachd_core cubreach::dds_camera)
 add_dependencies(daemon_dds_camera_tests cubreachd cubreach)

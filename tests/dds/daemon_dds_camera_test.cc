@@ -15,13 +15,17 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 
 #include "apps/cubreachd/control_socket.h"
+#include "drivers/dds_camera/dds_stereo_camera.h"
 #include "tests/support/build_paths.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
@@ -59,49 +63,73 @@ json StatusUntil(const fs::path& socket, std::chrono::seconds timeout,
   return result;
 }
 
-TEST(DaemonDdsCamera, CubreachdSeesTheSimulatorsBallThroughTheDdsCameras) {
-  const fs::path dir = test_support::FreshTempDir("dds", "daemon-camera");
-  const fs::path source = CUBREACH_SOURCE_DIR;
-  test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir.string()},
-                                dir / "colours");
-  ASSERT_EQ(colours.Wait(180s), 0) << colours.err();
-  ASSERT_TRUE(fs::exists(dir / "colors.yaml"));
+// The simulator serving its eyes in `domain`, and cubreachd taking them with the dds cameras
+// (its config gets `extra` at the end).
+class DaemonDdsCamera : public ::testing::Test {
+ protected:
+  void StartBoth(const std::string& name, int domain, const std::string& extra) {
+    dir_ = test_support::FreshTempDir("dds", name);
+    const fs::path source = CUBREACH_SOURCE_DIR;
+    test_support::Process colours({CUBREACH_EXE, "demo", "--colours-only", "--out", dir_.string()},
+                                  dir_ / "colours");
+    ASSERT_EQ(colours.Wait(180s), 0) << colours.err();
+    ASSERT_TRUE(fs::exists(dir_ / "colors.yaml"));
+    sim_ = std::make_unique<test_support::Process>(
+        std::vector<std::string>{CUBREACH_EXE, "sim", "--scenario",
+                                 (source / "config/scenarios/default.yaml").string(), "--dds",
+                                 "--dds-domain", std::to_string(domain)},
+        dir_ / "sim");
+    ASSERT_TRUE(sim_->started());
+    socket_ = dir_ / "ctl.sock";
+    const fs::path config = dir_ / "cubreachd.yaml";
+    std::ofstream(config) << fmt::format(
+        "loop:\n  period_s: 0.002\n"
+        "realtime:\n  priority: 0\n"
+        "robot:\n  backend: fake\n  options:\n    groups:\n"
+        "      right_arm: {{num_joints: 7, min_position: -1.5, max_position: 1.5}}\n"
+        "      head: {{num_joints: 6, min_position: -1.0, max_position: 1.0}}\n"
+        "control:\n  socket: {}\n"
+        "recording:\n  dir: {}\n"
+        "safety:\n  overrun_streak: 100000\n  max_vision_age_s: 1.0\n"
+        "cameras:\n  backend: dds\n  options: {{domain_id: {}, pair_tolerance_s: 0.005}}\n"
+        "vision:\n  colors: {}\n  objects:\n"
+        "    - {{color: ball, min_likelihood: 0.1, min_area_px: 20}}\n"
+        "    - {{color: palm, min_likelihood: 0.1, min_area_px: 6}}\n"
+        "    - {{color: back, min_likelihood: 0.1, min_area_px: 6}}\n"
+        "    - {{color: fingertips, min_likelihood: 0.1, min_area_px: 6}}\n"
+        "    - {{color: thumb_side, min_likelihood: 0.1, min_area_px: 6}}\n"
+        "    - {{color: little_side, min_likelihood: 0.1, min_area_px: 6}}\n"
+        "controller:\n  fixed_head_deg: [-32.0, 0.0, -16.0, -25.0, 0.0, 11.0]\n"  // default.yaml's
+        "  hand_markers_m:\n    - [0.0, 0.0, -0.003]\n    - [-0.01, 0.0, -0.047]\n"
+        "    - [0.08, 0.0, -0.042]\n    - [0.0, -0.038, -0.025]\n    - [0.02, 0.034, -0.042]\n"
+        "model:\n  dataset: {}\n{}",
+        socket_.string(), (dir_ / "recordings").string(), domain, (dir_ / "colors.yaml").string(),
+        (dir_ / "babble.dat").string(), extra);
+    daemon_ = std::make_unique<test_support::Process>(
+        std::vector<std::string>{CUBREACHD_EXE, "--config", config.string()}, dir_ / "cubreachd");
+    ASSERT_TRUE(daemon_->started());
+  }
 
-  const int domain = Domain();
-  test_support::Process sim(
-      {CUBREACH_EXE, "sim", "--scenario", (source / "config/scenarios/default.yaml").string(),
-       "--dds", "--dds-domain", std::to_string(domain)},
-      dir / "sim");
-  ASSERT_TRUE(sim.started());
+  void TearDown() override {
+    if (daemon_) {
+      daemon_->Signal(SIGTERM);
+      EXPECT_EQ(daemon_->Wait(30s), 0) << daemon_->err();
+    }
+    if (sim_) {
+      sim_->Signal(SIGTERM);
+      EXPECT_EQ(sim_->Wait(20s), 0) << sim_->err();
+    }
+  }
 
-  const fs::path socket = dir / "ctl.sock";
-  const fs::path config = dir / "cubreachd.yaml";
-  std::ofstream(config) << fmt::format(
-      "loop:\n  period_s: 0.002\n"
-      "realtime:\n  priority: 0\n"
-      "robot:\n  backend: fake\n  options:\n    groups:\n"
-      "      right_arm: {{num_joints: 7, min_position: -1.5, max_position: 1.5}}\n"
-      "      head: {{num_joints: 6, min_position: -1.0, max_position: 1.0}}\n"
-      "control:\n  socket: {}\n"
-      "recording:\n  dir: {}\n"
-      "safety:\n  overrun_streak: 100000\n  max_vision_age_s: 1.0\n"
-      "cameras:\n  backend: dds\n  options: {{domain_id: {}, pair_tolerance_s: 0.005}}\n"
-      "vision:\n  colors: {}\n  objects:\n"
-      "    - {{color: ball, min_likelihood: 0.1, min_area_px: 20}}\n"
-      "    - {{color: palm, min_likelihood: 0.1, min_area_px: 6}}\n"
-      "    - {{color: back, min_likelihood: 0.1, min_area_px: 6}}\n"
-      "    - {{color: fingertips, min_likelihood: 0.1, min_area_px: 6}}\n"
-      "    - {{color: thumb_side, min_likelihood: 0.1, min_area_px: 6}}\n"
-      "    - {{color: little_side, min_likelihood: 0.1, min_area_px: 6}}\n"
-      "controller:\n  fixed_head_deg: [-32.0, 0.0, -16.0, -25.0, 0.0, 11.0]\n"  // default.yaml's
-      "  hand_markers_m:\n    - [0.0, 0.0, -0.003]\n    - [-0.01, 0.0, -0.047]\n"
-      "    - [0.08, 0.0, -0.042]\n    - [0.0, -0.038, -0.025]\n    - [0.02, 0.034, -0.042]\n"
-      "model:\n  dataset: {}\n",
-      socket.string(), (dir / "recordings").string(), domain, (dir / "colors.yaml").string(),
-      (dir / "babble.dat").string());
-  test_support::Process daemon({CUBREACHD_EXE, "--config", config.string()}, dir / "cubreachd");
-  ASSERT_TRUE(daemon.started());
+  fs::path dir_, socket_;
+  std::unique_ptr<test_support::Process> sim_, daemon_;
+};
 
+TEST_F(DaemonDdsCamera, CubreachdSeesTheSimulatorsBallThroughTheDdsCameras) {
+  ASSERT_NO_FATAL_FAILURE(StartBoth("daemon-camera", Domain(), ""));
+  const fs::path& socket = socket_;
+  test_support::Process& daemon = *daemon_;
+  test_support::Process& sim = *sim_;
   // The first pairs wait for the simulator's renderer.
   json s = StatusUntil(socket, 90s, [](const json& r) {
     return r.contains("activity") && r["activity"].is_object() &&
@@ -133,11 +161,45 @@ TEST(DaemonDdsCamera, CubreachdSeesTheSimulatorsBallThroughTheDdsCameras) {
         << i << ": " << activity["ball"].dump();
   }
   EXPECT_GT(activity["vision"]["frames"].get<int>(), 30);
+}
 
-  daemon.Signal(SIGTERM);
-  EXPECT_EQ(daemon.Wait(30s), 0) << daemon.err();
-  sim.Signal(SIGTERM);
-  EXPECT_EQ(sim.Wait(20s), 0) << sim.err();
+// With `images` among its topics, cubreachd republishes the pairs its vision thread grabbed
+// (here: the simulator's, from another domain) at dds.images_rate_hz; a dds camera here takes
+// them, pixel-equal to the simulator's own (the scene is static).
+TEST_F(DaemonDdsCamera, ImagesTopicsCarryTheVisionThreadsPairsAtTheirRate) {
+  const int sim_domain = Domain();
+  const int daemon_domain = 102 + (sim_domain - 102 + 1) % 120;  // 102 … 221, not the sim's
+  ASSERT_NO_FATAL_FAILURE(
+      StartBoth("daemon-images", sim_domain,
+                fmt::format("dds:\n  enabled: true\n  domain_id: {}\n  topics: [status, images]\n"
+                            "  images_rate_hz: 5\n",
+                            daemon_domain)));
+  dds_camera::DdsCameraOptions direct_options;
+  direct_options.domain_id = sim_domain;
+  dds_camera::DdsStereoCamera direct(direct_options);
+  dds_camera::DdsCameraOptions daemon_options;
+  daemon_options.domain_id = daemon_domain;
+  dds_camera::DdsStereoCamera through_daemon(daemon_options);
+
+  hal::StereoFrame reference, frame;
+  ASSERT_EQ(direct.Grab(&reference, 60'000'000'000), hal::Status::kOk) << sim_->err();
+  ASSERT_EQ(through_daemon.Grab(&frame, 60'000'000'000), hal::Status::kOk) << daemon_->err();
+  EXPECT_EQ(cv::norm(frame.left, reference.left, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(frame.right, reference.right, cv::NORM_INF), 0);
+
+  // 5 pairs a second at most, though the simulator renders 30.
+  int pairs = 0;
+  const auto until = std::chrono::steady_clock::now() + 3s;
+  while (std::chrono::steady_clock::now() < until) {
+    if (through_daemon.Grab(&frame, 100'000'000) == hal::Status::kOk) ++pairs;
+  }
+  EXPECT_GE(pairs, 10);
+  EXPECT_LE(pairs, 17);
+  const json s = StatusUntil(socket_, 10s, [](const json&) { return true; });
+  ASSERT_TRUE(s.contains("dds")) << s.dump();
+  EXPECT_GE(s["dds"]["images"]["published"].get<int>(), pairs) << s["dds"].dump();
+  EXPECT_EQ(s["dds"]["images"]["topics"][0], "rt/cubreach/left/image_raw");
+  EXPECT_EQ(s["dds"]["images"]["failed"], 0);
 }
 
 }  // namespace
