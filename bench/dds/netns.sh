@@ -185,6 +185,7 @@ run_pingpong() {
     theirs=$(awk -v p50="$p50" '{if ($6 > p99) p99 = $6; if ($8 > mx) mx = $8; n += $10}
       END {printf "%d %.0f %.0f %.0f", n, 2 * p50, 2 * p99, 2 * mx}' <<< "$lines")
   fi
+  # shellcheck disable=SC2086  # $theirs is four numbers
   pings+=("$(printf "%-22s %8d   ours %6s rt  %8.0f %8.0f %8.0f   ddsperf %6s rt  %8.0f %8.0f %8.0f" \
     "$name" "$size" "$(field round_trips "$out/$name.ours.ping")" \
     "$(field p50 "$out/$name.ours.ping")" "$(field p99 "$out/$name.ours.ping")" \
