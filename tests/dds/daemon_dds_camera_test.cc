@@ -27,6 +27,7 @@
 #include "apps/cubreachd/control_socket.h"
 #include "drivers/dds_camera/dds_stereo_camera.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -37,9 +38,9 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using nlohmann::json;
 
-// Away from the other DDS tests' domains (102 + …) and from 229, 230.
+// A domain no other test process uses meanwhile (tests/support/dds_loopback.h).
 int Domain() {
-  return 102 + (static_cast<int>(::getpid()) * 7 + 113) % 120;
+  return test_support::LockDdsDomain();
 }
 
 // `status` until `done` holds or `timeout` passes; the last result.
@@ -168,7 +169,7 @@ TEST_F(DaemonDdsCamera, CubreachdSeesTheSimulatorsBallThroughTheDdsCameras) {
 // them, pixel-equal to the simulator's own (the scene is static).
 TEST_F(DaemonDdsCamera, ImagesTopicsCarryTheVisionThreadsPairsAtTheirRate) {
   const int sim_domain = Domain();
-  const int daemon_domain = 102 + (sim_domain - 102 + 1) % 120;  // 102 … 221, not the sim's
+  const int daemon_domain = Domain();
   ASSERT_NO_FATAL_FAILURE(
       StartBoth("daemon-images", sim_domain,
                 fmt::format("dds:\n  enabled: true\n  domain_id: {}\n  topics: [status, images]\n"

@@ -3,7 +3,6 @@
 // the only peer), each test in a DDS domain of its own.
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cstdint>
@@ -24,6 +23,7 @@
 #include "ros2/messages.h"
 #include "ros_types.h"
 #include "rt/clock.h"
+#include "tests/support/dds_loopback.h"
 
 namespace cubreach::dds_camera {
 namespace {
@@ -31,9 +31,9 @@ namespace {
 using namespace std::chrono_literals;
 constexpr std::int64_t kMs = 1'000'000;
 
-// A domain per test and process, away from daemon_dds_test's (102 + …) and from 229, 230.
-int DomainFor(int test) {
-  return 102 + (static_cast<int>(::getpid()) * 7 + 61 + test) % 120;
+// A domain no other test process uses meanwhile (tests/support/dds_loopback.h).
+int FreeDomain() {
+  return test_support::LockDdsDomain();
 }
 
 DdsCameraOptions CameraOptions(int domain, int width = 64, int height = 48) {
@@ -94,7 +94,7 @@ struct Rig {
 };
 
 TEST(DdsCamera, GrabsPairsPixelEqualToThePublishedOnes) {
-  Rig rig(DomainFor(0), CameraOptions(0));
+  Rig rig(FreeDomain(), CameraOptions(0));
   WaitMatched(*rig.publisher, *rig.camera);
   // Best effort: a pair may be lost on the way, so pairs go out until three came back.
   std::map<std::int64_t, hal::StereoFrame> sent;  // by left stamp
@@ -123,7 +123,7 @@ TEST(DdsCamera, GrabsPairsPixelEqualToThePublishedOnes) {
 }
 
 TEST(DdsCamera, AcceptsBgr8AndStepsWiderThanARow) {
-  Rig rig(DomainFor(1), CameraOptions(0, 4, 2));
+  Rig rig(FreeDomain(), CameraOptions(0, 4, 2));
   WaitMatched(*rig.publisher, *rig.camera);
   dds::Endpoint writer[2] = {
       {*rig.participant, dds::Endpoint::Kind::kWriter, "cubreach/left/image_raw",
@@ -164,7 +164,7 @@ TEST(DdsCamera, AcceptsBgr8AndStepsWiderThanARow) {
 TEST(DdsCamera, ImagesStampedFurtherApartThanTheToleranceAreNotPaired) {
   DdsCameraOptions options = CameraOptions(0);
   options.pair_tolerance_s = 0.005;
-  Rig rig(DomainFor(2), options);
+  Rig rig(FreeDomain(), options);
   WaitMatched(*rig.publisher, *rig.camera);
   hal::StereoFrame got;
   // 6 ms apart: never one pair, however many come.
@@ -187,7 +187,7 @@ TEST(DdsCamera, ImagesStampedFurtherApartThanTheToleranceAreNotPaired) {
 }
 
 TEST(DdsCamera, MalformedImagesAreCountedAndDropped) {
-  Rig rig(DomainFor(3), CameraOptions(0, 4, 2));
+  Rig rig(FreeDomain(), CameraOptions(0, 4, 2));
   WaitMatched(*rig.publisher, *rig.camera);
   dds::Endpoint left(*rig.participant, dds::Endpoint::Kind::kWriter, "cubreach/left/image_raw",
                      &sensor_msgs_msg_dds__Image__desc, ros2::TypeOf<ros2::Image>().type_hash,
@@ -250,7 +250,7 @@ TEST(DdsCamera, MalformedImagesAreCountedAndDropped) {
 // A publisher and a camera with participants of their own in one domain of one process: the
 // domain outlives the first participant made in it (deleting a domain deletes its participants).
 TEST(DdsCamera, ParticipantsOfTheirOwnShareTheProcesssDomain) {
-  const int domain = DomainFor(5);
+  const int domain = FreeDomain();
   dds::DdsTransport transport;
   transport.domain_id = domain;
   DdsFramePublisherOptions po;
@@ -276,7 +276,7 @@ TEST(DdsCamera, ParticipantsOfTheirOwnShareTheProcesssDomain) {
 }
 
 TEST(DdsCamera, GrabTimesOutWhenNothingComes) {
-  DdsStereoCamera camera(CameraOptions(DomainFor(4)));
+  DdsStereoCamera camera(CameraOptions(FreeDomain()));
   hal::StereoFrame frame;
   const std::int64_t t0 = rt::MonotonicNanos();
   EXPECT_EQ(camera.Grab(&frame, 200 * kMs), hal::Status::kTimeout);

@@ -21,6 +21,7 @@
 #include "drivers/dds_camera/dds_stereo_camera.h"
 #include "rt/clock.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
 
@@ -30,9 +31,9 @@ namespace {
 using namespace std::chrono_literals;
 constexpr std::int64_t kSecond = 1'000'000'000;
 
-// A domain per process, away from the other DDS tests' (102 + …) and from 229, 230.
+// A domain no other test process uses meanwhile (tests/support/dds_loopback.h).
 int Domain() {
-  return 102 + (static_cast<int>(::getpid()) * 7 + 97) % 120;
+  return test_support::LockDdsDomain();
 }
 
 // The last pair the lock-step simulator records of `scenario` in `duration_s` (PNG, BGR).
