@@ -41,6 +41,19 @@ if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_sh
   set_tests_properties(daemon_sim_vcan_tests PROPERTIES LABELS "can;vcan;daemon")
 endif()
 
+# As daemon_sim_vcan_tests, with the eyes over DDS (`cubreach sim --can … --dds`, the `dds`
+# camera backend; the guest's loopback): babble, train, track and reach.
+if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_dds_camera)
+  cubreach_add_vcan_test(daemon_sim_vcan_dds_tests
+    SOURCES sim_vcan_dds_test.cc
+    DEPS cubreachd_core
+    TIMEOUT 900)
+  add_dependencies(daemon_sim_vcan_dds_tests cubreachd cubreach)
+  if(TEST daemon_sim_vcan_dds_tests)  # not registered in an AddressSanitizer build
+    set_tests_properties(daemon_sim_vcan_dds_tests PROPERTIES LABELS "can;vcan;daemon;camera")
+  endif()
+endif()
+
 # config/icub.yaml, the robot PC's config, on the simulator's boards of the same file through
 # vcan0..vcan2 (user-mode Linux): babble, train and reach.
 if(COMMAND cubreach_add_vcan_test AND TARGET cubreach_sim AND TARGET cubreach_shm_camera)
