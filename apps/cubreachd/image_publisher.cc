@@ -15,9 +15,11 @@ dds_camera::DdsFramePublisherOptions Options() {
 }
 }  // namespace
 
-DdsImagePublisher::DdsImagePublisher(const dds::Participant& participant, double max_rate_hz)
+DdsImagePublisher::DdsImagePublisher(const dds::Participant& participant, double max_rate_hz,
+                                     std::function<std::int64_t()> robot_now_ns)
     : publisher_(participant, Options()),
-      period_ns_(static_cast<std::int64_t>(std::llround(1e9 / max_rate_hz))) {}
+      period_ns_(static_cast<std::int64_t>(std::llround(1e9 / max_rate_hz))),
+      robot_now_ns_(std::move(robot_now_ns)) {}
 
 DdsImagePublisher::~DdsImagePublisher() {
   Stop();
@@ -56,6 +58,7 @@ void DdsImagePublisher::Offer(const hal::StereoFrame& frame) {
     pending_.left_capture_ns = frame.left_capture_ns;
     pending_.right_capture_ns = frame.right_capture_ns;
     pending_.sequence = frame.sequence;
+    pending_to_wall_ns_ = rt::RealtimeNanos() - robot_now_ns_();
     has_pending_ = true;
   }
   wake_.notify_one();
@@ -64,15 +67,17 @@ void DdsImagePublisher::Offer(const hal::StereoFrame& frame) {
 void DdsImagePublisher::Run() {
   pthread_setname_np(pthread_self(), "cubreachd-img");
   hal::StereoFrame frame;
+  std::int64_t to_wall_ns = 0;
   while (true) {
     {
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [this] { return stop_ || has_pending_; });
       if (stop_) return;
       std::swap(frame, pending_);  // the buffers go back and forth: no allocation
+      to_wall_ns = pending_to_wall_ns_;
       has_pending_ = false;
     }
-    publisher_.Publish(frame);
+    publisher_.Publish(frame, to_wall_ns);
   }
 }
 

@@ -10,6 +10,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <thread>
 
@@ -23,8 +24,11 @@ namespace cubreach::daemon {
 
 class DdsImagePublisher final : public FrameSink {
  public:
-  /// Writers on `participant` (which must outlive this object); throws dds::DdsError.
-  DdsImagePublisher(const dds::Participant& participant, double max_rate_hz);
+  /// Writers on `participant` (which must outlive this object); `robot_now_ns` reads the clock
+  /// the pairs' capture times are on (hal::Robot::now_ns), so that their stamps are on the wall
+  /// clock whatever that clock is. Throws dds::DdsError.
+  DdsImagePublisher(const dds::Participant& participant, double max_rate_hz,
+                    std::function<std::int64_t()> robot_now_ns);
   ~DdsImagePublisher() override;
   DdsImagePublisher(const DdsImagePublisher&) = delete;
   DdsImagePublisher& operator=(const DdsImagePublisher&) = delete;
@@ -48,9 +52,11 @@ class DdsImagePublisher final : public FrameSink {
   std::int64_t next_due_ns_{0};  // the vision thread's
   std::mutex mutex_;
   std::condition_variable wake_;
-  hal::StereoFrame pending_;  // under mutex_
-  bool has_pending_{false};   // under mutex_
-  bool stop_{false};          // under mutex_
+  std::function<std::int64_t()> robot_now_ns_;
+  hal::StereoFrame pending_;            // under mutex_
+  std::int64_t pending_to_wall_ns_{0};  // under mutex_: the robot's clock → the wall clock
+  bool has_pending_{false};             // under mutex_
+  bool stop_{false};                    // under mutex_
   std::thread thread_;
   std::atomic<std::uint64_t> offered_{0}, replaced_{0};
 };

@@ -217,8 +217,8 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
     // Images (image_publisher.h): offered by the vision thread, written by a thread of their own.
     if (dds::Publishes(config.dds, dds::kImagesTopic)) {
       if (activities) {
-        dds_images = std::make_shared<daemon::DdsImagePublisher>(*dds_participant,
-                                                                 config.dds.images_rate_hz);
+        dds_images = std::make_shared<daemon::DdsImagePublisher>(
+            *dds_participant, config.dds.images_rate_hz, [&robot] { return robot->now_ns(); });
         activities->SetFrameSink(dds_images);
       } else {
         spdlog::warn("cubreachd: dds: topic images asked for, but there is no vision thread");

@@ -65,7 +65,7 @@ const std::string& DdsFramePublisher::topic_name(hal::Eye eye) const {
   return writers_[static_cast<int>(eye)]->topic_name();
 }
 
-bool DdsFramePublisher::Publish(const hal::StereoFrame& frame) {
+bool DdsFramePublisher::Publish(const hal::StereoFrame& frame, std::int64_t to_wall_ns) {
   for (const cv::Mat* image : {&frame.left, &frame.right}) {
     if (image->empty() || image->type() != CV_8UC3) {
       throw std::invalid_argument(
@@ -83,13 +83,13 @@ bool DdsFramePublisher::Publish(const hal::StereoFrame& frame) {
     }
     next_due_ns_ = std::max(next_due_ns_, now - period_ns_) + period_ns_;
   }
-  const bool left = Write(hal::Eye::kLeft, frame.left, frame.left_capture_ns);
-  const bool right = Write(hal::Eye::kRight, frame.right, frame.right_capture_ns);
+  const bool left = Write(hal::Eye::kLeft, frame.left, frame.left_capture_ns + to_wall_ns);
+  const bool right = Write(hal::Eye::kRight, frame.right, frame.right_capture_ns + to_wall_ns);
   if (left && right) published_.fetch_add(1, std::memory_order_relaxed);
   return true;
 }
 
-bool DdsFramePublisher::Write(hal::Eye eye, const cv::Mat& bgr, std::int64_t capture_ns) {
+bool DdsFramePublisher::Write(hal::Eye eye, const cv::Mat& bgr, std::int64_t stamp_ns) {
   const int e = static_cast<int>(eye);
   const auto width = static_cast<std::uint32_t>(bgr.cols);
   const auto height = static_cast<std::uint32_t>(bgr.rows);
@@ -101,7 +101,7 @@ bool DdsFramePublisher::Write(hal::Eye eye, const cv::Mat& bgr, std::int64_t cap
 
   std::string& frame_id = e == 0 ? options_.left_frame_id : options_.right_frame_id;
   char encoding[] = "rgb8";
-  const ros2::Time stamp = ros2::TimeFromNanos(capture_ns + rt::RealtimeOffsetNanos());
+  const ros2::Time stamp = ros2::TimeFromNanos(stamp_ns);
   sensor_msgs_msg_dds__Image_ msg{};
   msg.header.stamp = {stamp.sec, stamp.nanosec};
   msg.header.frame_id = frame_id.data();

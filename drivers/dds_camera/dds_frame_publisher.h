@@ -16,6 +16,7 @@
 #include "dds/dds_config.h"
 #include "dds/participant.h"
 #include "hal/stereo_camera.h"
+#include "rt/clock.h"
 
 namespace cubreach::dds_camera {
 
@@ -54,10 +55,11 @@ class DdsFramePublisher {
   ~DdsFramePublisher();
 
   /// Publishes both images of `frame` (8-bit BGR, CV_8UC3, else std::invalid_argument) as
-  /// "rgb8", step 3·width, stamped with each eye's capture time on the wall clock
-  /// (CLOCK_MONOTONIC + rt::RealtimeOffsetNanos(): ROS stamps are wall-clock times). Returns
-  /// false when the pair is skipped for the rate limit.
-  bool Publish(const hal::StereoFrame& frame);
+  /// "rgb8", step 3·width, stamped with each eye's capture time on the wall clock (ROS stamps
+  /// are wall-clock times): capture time + `to_wall_ns`, by default rt::RealtimeOffsetNanos()
+  /// for captures on CLOCK_MONOTONIC; a capture on another clock (the `sim` backend's) passes
+  /// that clock's offset. Returns false when the pair is skipped for the rate limit.
+  bool Publish(const hal::StereoFrame& frame, std::int64_t to_wall_ns = rt::RealtimeOffsetNanos());
 
   std::uint64_t published() const { return published_.load(std::memory_order_relaxed); }
   std::uint64_t skipped() const { return skipped_.load(std::memory_order_relaxed); }
@@ -69,7 +71,7 @@ class DdsFramePublisher {
   const std::string& topic_name(hal::Eye eye) const;
 
  private:
-  bool Write(hal::Eye eye, const cv::Mat& bgr, std::int64_t capture_ns);
+  bool Write(hal::Eye eye, const cv::Mat& bgr, std::int64_t stamp_ns);
 
   std::shared_ptr<dds::Participant> owned_;  // null when the participant is the caller's
   const dds::Participant* participant_;
