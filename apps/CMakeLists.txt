@@ -61,6 +61,7 @@ add_library(cubreachd_core STATIC
   cubreachd/dds_publisher.cc
   cubreachd/image_publisher.cc
   cubreachd/dds_commands.cc
+  cubreachd/joint_trajectory.cc
   cubreachd/mcap_recording.cc)
 target_include_directories(cubreachd_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(cubreachd_core PUBLIC cubreach::core cubreach::rt cubreach::hal

@@ -275,6 +275,11 @@ std::optional<RequestMessage> DaemonCycle::TakeRequests(const rt::CycleInfo& cyc
     }
     const Decision decision = supervisor_.Request(request.trigger, cycle.cycle);
     if (decision.accepted && request.trigger == Trigger::kBabble) babble_poses_ = request.count;
+    if (decision.accepted && request.trajectory && decision.state == SupervisorState::kHold) {
+      trajectory_handoff_.Update();  // written before the request was pushed
+      trajectory_ = trajectory_handoff_.read_buffer();
+      trajectory_pending_ = true;
+    }
     Answer(request, decision, cycle.cycle);
   }
   return recovery;
@@ -322,6 +327,38 @@ void DaemonCycle::RunBehaviour(const rt::CycleInfo& cycle, bool stopping) {
     // at a later cycle, and a hold cut by the speed limit goes on towards its target.
     ContinuePosture();
   }
+  if (!stopping) FollowTrajectory(cycle);
+}
+
+void DaemonCycle::FollowTrajectory(const rt::CycleInfo& cycle) {
+  const bool holding = supervisor_.state() == SupervisorState::kHold && posture_ == Posture::kHold;
+  bool restart = false;
+  if (std::exchange(trajectory_pending_, false) && holding) {
+    // From where the joints are (as a new hold starts), so that nothing jumps.
+    StartPosture(Posture::kHold);
+    const std::vector<double>& from = hold_positions_[trajectory_.group];
+    for (std::size_t k = 0; k < trajectory_.num_joints; ++k) {
+      trajectory_from_[k] = from[trajectory_.joints[k]];
+    }
+    trajectory_start_ns_ = cycle.deadline_ns;
+    trajectory_active_ = true;
+    ++trajectories_started_;
+    restart = true;
+  }
+  if (!trajectory_active_) return;
+  if (!holding || postured_state_ != SupervisorState::kHold) {
+    trajectory_active_ = false;  // another state's posture took over
+    return;
+  }
+  const double t_s = static_cast<double>(cycle.deadline_ns - trajectory_start_ns_) * 1e-9;
+  std::vector<double>& target = hold_positions_[trajectory_.group];
+  for (std::size_t k = 0; k < trajectory_.num_joints; ++k) {
+    target[trajectory_.joints[k]] = TrajectoryPosition(trajectory_, k, trajectory_from_[k], t_s);
+  }
+  CommandGroup(trajectory_.group, restart);
+  // Past the last point: the hold keeps its position (ContinuePosture while the limiter
+  // still cuts the way there).
+  if (t_s >= trajectory_.time_s[trajectory_.num_points - 1]) trajectory_active_ = false;
 }
 
 void DaemonCycle::LimitGroups() {
@@ -616,6 +653,8 @@ void DaemonCycle::Publish(std::uint64_t cycle) {
   s.tunables_generation = tunables_generation_;
   s.tunables_cycle = tunables_cycle_;
   s.stopping = shutdown_started_;
+  s.trajectory_active = trajectory_active_;
+  s.trajectories_started = trajectories_started_;
   s.num_recent_transitions = supervisor_.RecentTransitions(s.transitions);
   s.num_transitions = supervisor_.num_transitions();
   for (std::size_t g = 0; g < groups_.size(); ++g) {
@@ -638,13 +677,13 @@ void DaemonCycle::Publish(std::uint64_t cycle) {
 }
 
 std::uint64_t DaemonCycle::Submit(Trigger trigger, std::chrono::nanoseconds expiry,
-                                  std::int64_t count) {
+                                  std::int64_t count, bool trajectory) {
   const std::uint64_t id = next_request_id_++;
   const std::int64_t now = rt::MonotonicNanos();
   const std::int64_t expires = expiry.count() >= std::numeric_limits<std::int64_t>::max() - now
                                    ? std::numeric_limits<std::int64_t>::max()
                                    : now + expiry.count();
-  return requests_.TryPush({id, trigger, expires, count}) ? id : 0;
+  return requests_.TryPush({id, trigger, expires, count, trajectory}) ? id : 0;
 }
 
 std::optional<DecisionMessage> DaemonCycle::TakeDecision(std::uint64_t id) {
@@ -657,8 +696,8 @@ std::optional<DecisionMessage> DaemonCycle::TakeDecision(std::uint64_t id) {
 
 std::optional<DecisionMessage> DaemonCycle::Decide(Trigger trigger,
                                                    std::chrono::milliseconds timeout,
-                                                   std::int64_t count) {
-  const std::uint64_t id = Submit(trigger, timeout, count);
+                                                   std::int64_t count, bool trajectory) {
+  const std::uint64_t id = Submit(trigger, timeout, count, trajectory);
   if (id == 0) return std::nullopt;
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   while (true) {
@@ -721,10 +760,22 @@ HandleResult DaemonCycle::Handle(const Request& request, std::chrono::millisecon
       }
       [[fallthrough]];
     case Command::kHold:
-    case Command::kIdle: {
+    case Command::kIdle:
+    case Command::kTrajectory: {
+      const bool trajectory = request.command == Command::kTrajectory;
+      if (trajectory) {
+        const DaemonStatus now = status();
+        if (now.state == SupervisorState::kFault) {
+          return refuse("trajectory refused in FAULT: acknowledge the fault first (hold or idle)");
+        }
+        TrajectoryGoal& goal = trajectory_handoff_.write_buffer();
+        const std::string why = ValidateTrajectory(request, groups_, now.tunables.limits, &goal);
+        if (!why.empty()) return refuse("trajectory refused: " + why);
+        trajectory_handoff_.Publish();
+      }
       const Trigger trigger = TriggerOf(request.command);
       const std::optional<DecisionMessage> answer =
-          Decide(trigger, timeout, request.poses.value_or(0));
+          Decide(trigger, timeout, request.poses.value_or(0), trajectory);
       if (!answer) return refuse("the control loop did not answer");
       reply.status = status();
       const Decision& d = answer->decision;

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "apps/cubreachd/activities.h"
+#include "apps/cubreachd/joint_trajectory.h"
 #include "apps/cubreachd/protocol.h"
 #include "apps/cubreachd/supervisor.h"
 #include "control/controller_cycle.h"
@@ -65,6 +66,8 @@ struct RequestMessage {
   /// must not see its command obeyed later.
   std::int64_t expires_ns{std::numeric_limits<std::int64_t>::max()};
   std::int64_t count{0};  ///< babble: the poses asked for (0: the config's)
+  /// hold along the trajectory the socket handed over (DaemonCycle::Handle, `trajectory`)
+  bool trajectory{false};
 };
 
 /// The loop's answer to one request.
@@ -128,6 +131,9 @@ struct DaemonStatus {
   int num_groups{0};
   std::uint64_t requests_decided{0};
   PhaseTimes phases{};
+  /// `trajectory`: one is being followed, and how many the loop started.
+  bool trajectory_active{false};
+  std::uint64_t trajectories_started{0};
   /// Tracking and reaching (when an ActivityRunner is attached).
   bool has_activities{false};
   control::ControllerStatus controller{};
@@ -252,13 +258,13 @@ class DaemonCycle {
   /// cycle that starts more than `expiry` after this call refuses it.
   std::uint64_t Submit(Trigger trigger,
                        std::chrono::nanoseconds expiry = std::chrono::nanoseconds::max(),
-                       std::int64_t count = 0);
+                       std::int64_t count = 0, bool trajectory = false);
   /// The decision on request `id` if the loop made it. Answers come in the order they were
   /// decided; those popped before `id`'s are discarded (the socket waits for one at a time).
   std::optional<DecisionMessage> TakeDecision(std::uint64_t id);
   /// Submit, then wait for the decision up to `timeout`. Empty when the loop did not answer.
   std::optional<DecisionMessage> Decide(Trigger trigger, std::chrono::milliseconds timeout,
-                                        std::int64_t count = 0);
+                                        std::int64_t count = 0, bool trajectory = false);
 
   /// Answers a control-socket request: `status`, `hold` / `idle` and, with activities,
   /// `babble [N]`, `train`, `track` and `reach` (the ball) through the supervisor, and
@@ -295,6 +301,9 @@ class DaemonCycle {
   void RunShutdown();
   void FinishShutdown(std::uint64_t cycle);  // after the write: was the safe state taken?
   void CommandGroup(std::size_t group, bool restart);
+  // The trajectory accepted (trajectory_pending_) started, or the one running followed: its
+  // group's hold target moves along it. Any other posture ends it.
+  void FollowTrajectory(const rt::CycleInfo& cycle);
   void ContinuePosture();
   void PostFault(std::uint64_t cycle);
   void DriveLifecycle(std::uint64_t cycle);
@@ -312,6 +321,15 @@ class DaemonCycle {
   std::vector<hal::JointState> states_;
   std::array<hal::Status, control::kMaxMonitoredGroups> read_status_{};
   std::vector<std::vector<double>> hold_positions_;  // sized once: the hold's target
+  // `trajectory`: the socket's validated goal (written before its request is submitted),
+  // and the loop's copy it follows as the hold's moving target (FollowTrajectory).
+  rt::TripleBuffer<TrajectoryGoal> trajectory_handoff_{TrajectoryGoal{}};
+  TrajectoryGoal trajectory_{};
+  std::array<double, kMaxTrajectoryJoints> trajectory_from_{};  // the joints when it started
+  std::int64_t trajectory_start_ns_{0};
+  bool trajectory_pending_{false};  // accepted this cycle: starts in the behaviour
+  bool trajectory_active_{false};
+  std::uint64_t trajectories_started_{0};
   // Per group, this cycle: the behaviour's command (and whether a posture made it), the one
   // limiter and its set-points, the group's answer to the write.
   std::array<control::GroupCommand, control::kMaxMonitoredGroups> commands_{};

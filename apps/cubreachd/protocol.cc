@@ -9,7 +9,7 @@
 namespace cubreach::daemon {
 
 namespace {
-constexpr std::array<std::pair<Command, std::string_view>, 11> kCommands{{
+constexpr std::array<std::pair<Command, std::string_view>, 12> kCommands{{
     {Command::kStatus, "status"},
     {Command::kBabble, "babble"},
     {Command::kTrain, "train"},
@@ -20,6 +20,7 @@ constexpr std::array<std::pair<Command, std::string_view>, 11> kCommands{{
     {Command::kReload, "reload"},
     {Command::kRecord, "record"},
     {Command::kBall, "ball"},
+    {Command::kTrajectory, "trajectory"},
     {Command::kShutdown, "shutdown"},
 }};
 
@@ -38,6 +39,7 @@ bool KeyAllowed(Command command, const std::string& key) {
     case Command::kReach: return key == "target" || key == "file" || key == "point";
     case Command::kRecord: return key == "action" || key == "dir";
     case Command::kBall: return key == "action";
+    case Command::kTrajectory: return key == "joint_names" || key == "points";
     default: return false;
   }
 }
@@ -164,6 +166,45 @@ std::variant<Request, ProtocolError> ParseRequest(std::string_view line) {
       request.ball_aside = *action == "aside";
       break;
     }
+    case Command::kTrajectory: {
+      const auto names = doc.find("joint_names");
+      if (names == doc.end() || !names->is_array()) {
+        return ProtocolError{request.id, "trajectory needs 'joint_names': [name, ...]"};
+      }
+      for (const json& joint : *names) {
+        if (!joint.is_string()) return ProtocolError{request.id, "'joint_names' must be strings"};
+        request.joint_names.push_back(joint.get<std::string>());
+      }
+      const auto points = doc.find("points");
+      if (points == doc.end() || !points->is_array()) {
+        return ProtocolError{request.id,
+                             "trajectory needs 'points': [{positions, time_from_start_s}, ...]"};
+      }
+      const auto numbers = [](const json& array, std::vector<double>* out) {
+        if (!array.is_array()) return false;
+        for (const json& v : array) {
+          if (!v.is_number()) return false;
+          out->push_back(v.get<double>());
+        }
+        return true;
+      };
+      for (const json& p : *points) {
+        TrajectoryPoint point;
+        const auto positions = p.is_object() ? p.find("positions") : p.end();
+        const auto time = p.is_object() ? p.find("time_from_start_s") : p.end();
+        const auto velocities = p.is_object() ? p.find("velocities") : p.end();
+        if (!p.is_object() || positions == p.end() || !numbers(*positions, &point.positions) ||
+            time == p.end() || !time->is_number() ||
+            (velocities != p.end() && !numbers(*velocities, &point.velocities))) {
+          return ProtocolError{request.id,
+                               "a trajectory point is {\"positions\": [numbers], "
+                               "\"time_from_start_s\": number[, \"velocities\": [numbers]]}"};
+        }
+        point.time_from_start_s = time->get<double>();
+        request.points.push_back(std::move(point));
+      }
+      break;
+    }
     default: break;
   }
   return request;
@@ -189,6 +230,17 @@ std::string FormatRequest(const Request& request) {
     case Command::kBall:
       doc["action"] = request.ball_aside ? "aside" : "back";
       break;
+    case Command::kTrajectory: {
+      doc["joint_names"] = request.joint_names;
+      json points = json::array();
+      for (const TrajectoryPoint& p : request.points) {
+        json point = {{"positions", p.positions}, {"time_from_start_s", p.time_from_start_s}};
+        if (!p.velocities.empty()) point["velocities"] = p.velocities;
+        points.push_back(std::move(point));
+      }
+      doc["points"] = std::move(points);
+      break;
+    }
     default: break;
   }
   return doc.dump();

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 #include <string_view>
 #include <variant>
 
@@ -37,6 +38,7 @@ enum class Command {
   kReload,
   kRecord,
   kBall,
+  kTrajectory,
   kShutdown
 };
 std::string_view ToString(Command command);
@@ -48,6 +50,14 @@ enum class ReachTarget { kBall, kPose, kPoint };
 /// The largest |coordinate| of a reach point [m]: beyond it, a point is a mistake, not a goal.
 inline constexpr double kMaxReachPointM = 10.0;
 
+/// One point of a `trajectory` (trajectory_msgs/JointTrajectoryPoint's positions, velocities
+/// and time_from_start).
+struct TrajectoryPoint {
+  std::vector<double> positions;   ///< [rad], one per joint name
+  std::vector<double> velocities;  ///< [rad/s], none or one per joint name
+  double time_from_start_s{0.0};
+};
+
 struct Request {
   std::int64_t id{0};  ///< echoed in the reply; 0 when the client gave none
   Command command{Command::kStatus};
@@ -58,6 +68,9 @@ struct Request {
   bool record_start{true};
   std::string dir;  ///< record start: the folder to record into (default: by time, config's)
   bool ball_aside{true};  ///< ball: aside (out of the arm's way) or back to the scenario's place
+  /// trajectory: the joints, and the points to pass (joint_trajectory.h)
+  std::vector<std::string> joint_names;
+  std::vector<TrajectoryPoint> points;
 };
 
 struct ProtocolError {

@@ -159,6 +159,7 @@ nlohmann::json StatusToJson(const DaemonStatus& s) {
           {"num_transitions", s.num_transitions},
           {"groups", std::move(groups)},
           {"phases", PhaseTimesToJson(s.phases)},
+          {"trajectory", {{"active", s.trajectory_active}, {"started", s.trajectories_started}}},
           {"activity", s.has_activities ? ActivityToJson(s) : nlohmann::json(nullptr)}};
 }
 

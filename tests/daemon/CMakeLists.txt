@@ -1,7 +1,7 @@
 cubreach_add_test(daemon_tests LABELS daemon
   SOURCES protocol_test.cc control_socket_test.cc systemd_notify_test.cc supervisor_test.cc
           daemon_cycle_test.cc reload_test.cc recording_test.cc reach_target_test.cc
-          status_json_test.cc model_store_test.cc
+          status_json_test.cc model_store_test.cc joint_trajectory_test.cc
   DEPS cubreachd_core cubreach::hal_fake cubreach_test_allocation_counter)
 
 # The vision thread on its own (VisionWorker): the fake backend's cameras, synthetic balls.

@@ -461,6 +461,97 @@ class CyclesInBackground {
   std::thread thread_;
 };
 
+// `trajectory`: the joints named go through the points at their times, each step within the
+// limiter's speed (a leg too fast for it lags and arrives after the end), the others hold,
+// and after the last point the group holds there; HOLD throughout.
+TEST(DaemonCycle, ATrajectoryTakesItsJointsThroughItsPointsWithinTheLimiterThenHolds) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  std::int64_t t_ns = 0;
+  const auto run = [&] {
+    rt::CycleInfo info = rig.Next();
+    info.deadline_ns = info.wake_ns = t_ns;
+    cycle.Run(info);
+    rig.robot.Step(1'000'000);
+    t_ns += 1'000'000;
+  };
+  run();
+  Request request;
+  request.id = 4;
+  request.command = Command::kTrajectory;
+  request.joint_names = {"right_arm_2", "right_arm_0"};
+  // Joint 2 from 0.3 to 0.5 in 0.5 s (0.4 rad/s), then to 0.1 in 0.5 s (0.8 rad/s: beyond the
+  // limiter's 0.5 rad/s); joint 0 from 0.1 to 0.3, then 0.2.
+  request.points = {{{0.5, 0.3}, {}, 0.5}, {{0.1, 0.2}, {0.0, 0.0}, 1.0}};
+  nlohmann::json reply;
+  std::atomic<bool> answered{false};
+  std::thread socket([&] {
+    reply = ReplyToJson(cycle.Handle(request, 5000ms));
+    answered = true;
+  });
+  // The cycle that decides starts it (its deadline is the trajectory's time 0).
+  std::int64_t start_ns = -1;
+  while (!answered || start_ns < 0) {
+    run();
+    if (start_ns < 0 && cycle.status().trajectories_started == 1) start_ns = t_ns - 1'000'000;
+    std::this_thread::sleep_for(100us);
+  }
+  socket.join();
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  EXPECT_EQ(reply["result"]["state"], "HOLD");
+  double previous2 = rig.arm->last_command()[2];
+  double at_half0 = 0.0, at_end0 = 0.0;
+  for (int i = 0; i < 2000; ++i) {
+    run();
+    const std::vector<double> command = rig.arm->last_command();
+    const double t_s = static_cast<double>(t_ns - 1'000'000 - start_ns) * 1e-9;
+    EXPECT_LE(std::abs(command[2] - previous2), 0.0005 + 1e-12) << "at " << t_s << " s";
+    previous2 = command[2];
+    EXPECT_DOUBLE_EQ(command[1], 0.2) << "a joint the trajectory does not name holds";
+    if (std::abs(t_s - 0.5) < 1e-9) at_half0 = command[0];
+    if (std::abs(t_s - 1.0) < 1e-9) at_end0 = command[0];
+    if (std::abs(t_s - 0.25) < 1e-9) {
+      EXPECT_NEAR(command[0], 0.2, 1e-9) << "half way to 0.3";
+    }
+  }
+  EXPECT_NEAR(at_half0, 0.3, 1e-9);
+  EXPECT_NEAR(at_end0, 0.2, 1e-9);
+  EXPECT_NEAR(rig.arm->last_command()[2], 0.1, 1e-12) << "the lagging joint arrived after the end";
+  const DaemonStatus status = cycle.status();
+  EXPECT_EQ(status.state, SupervisorState::kHold);
+  EXPECT_FALSE(status.trajectory_active);
+  EXPECT_EQ(status.trajectories_started, 1u);
+}
+
+// A trajectory the checks refuse changes nothing: the supervisor is not asked.
+TEST(DaemonCycle, ATrajectoryOutsideTheLimitsOrMalformedIsRefusedAndNothingMoves) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  std::optional<CyclesInBackground> loop;
+  loop.emplace(rig, cycle);
+  Request request;
+  request.command = Command::kTrajectory;
+  request.joint_names = {"right_arm_0"};
+  request.points = {{{1.49}, {}, 1.0}};  // beyond 1.5 rad less 3 deg
+  nlohmann::json reply = ReplyToJson(cycle.Handle(request, 5000ms));
+  EXPECT_EQ(reply["ok"], false);
+  EXPECT_NE(reply["error"].get<std::string>().find(
+                "trajectory refused: point 0: joint 'right_arm_0' at 1.4900 rad is outside its "
+                "limits less the margin [-1.4476, 1.4476] rad"),
+            std::string::npos)
+      << reply.dump();
+  request.joint_names = {"right_arm_0", "head_0"};
+  request.points = {{{0.1, 0.1}, {}, 1.0}};
+  reply = ReplyToJson(cycle.Handle(request, 5000ms));
+  EXPECT_NE(reply["error"].get<std::string>().find("joints of two groups"), std::string::npos)
+      << reply.dump();
+  const std::size_t written = rig.arm->commands_written();
+  loop.reset();
+  EXPECT_EQ(cycle.status().state, SupervisorState::kIdle);
+  EXPECT_EQ(cycle.status().trajectories_started, 0u);
+  EXPECT_EQ(rig.arm->commands_written(), written);
+}
+
 TEST(DaemonCycle, AcceptedHoldSaysWhichGroupsRefusedThePosture) {
   Rig rig;
   rig.robot.fake_group("head")->Disable();  // not powered: commands are refused

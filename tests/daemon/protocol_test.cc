@@ -59,6 +59,17 @@ TEST(Protocol, FormatThenParseIsIdentity) {
   const Request point_back = Parse(FormatRequest(point));
   EXPECT_EQ(point_back.target, ReachTarget::kPoint);
   EXPECT_EQ(point_back.point, point.point);
+  Request trajectory;
+  trajectory.command = Command::kTrajectory;
+  trajectory.joint_names = {"r_elbow", "r_wrist_prosup"};
+  trajectory.points = {{{0.1, 0.2}, {}, 0.5}, {{0.3, 0.4}, {0.0, 0.0}, 1.25}};
+  const Request trajectory_back = Parse(FormatRequest(trajectory));
+  EXPECT_EQ(trajectory_back.joint_names, trajectory.joint_names);
+  ASSERT_EQ(trajectory_back.points.size(), 2u);
+  EXPECT_EQ(trajectory_back.points[1].positions, trajectory.points[1].positions);
+  EXPECT_EQ(trajectory_back.points[1].velocities, trajectory.points[1].velocities);
+  EXPECT_TRUE(trajectory_back.points[0].velocities.empty());
+  EXPECT_EQ(trajectory_back.points[1].time_from_start_s, 1.25);
   Request ball;
   ball.command = Command::kBall;
   ball.ball_aside = false;
@@ -91,6 +102,13 @@ TEST(Protocol, MalformedRequestsSayWhatWasExpected) {
   EXPECT_EQ(ErrorOf(R"({"command":"reach","target":"point","point":[0.2,0,1e9]})"),
             "'point' coordinates must be finite numbers within ±10 m");
   EXPECT_EQ(ErrorOf(R"({"command":"record"})"), "record needs 'action': \"start\" or \"stop\"");
+  EXPECT_EQ(ErrorOf(R"({"command":"trajectory","points":[]})"),
+            "trajectory needs 'joint_names': [name, ...]");
+  EXPECT_EQ(ErrorOf(R"({"command":"trajectory","joint_names":["a"]})"),
+            "trajectory needs 'points': [{positions, time_from_start_s}, ...]");
+  EXPECT_NE(ErrorOf(R"({"command":"trajectory","joint_names":["a"],"points":[{"positions":[1]}]})")
+                .find("a trajectory point is {\"positions\": [numbers], \"time_from_start_s\""),
+            std::string::npos);
   EXPECT_EQ(ErrorOf(R"({"command":"ball","action":"away"})"),
             "ball needs 'action': \"aside\" or \"back\"");
   EXPECT_EQ(ErrorOf(R"({"command":"ball","action":"aside","dir":"x"})"),
