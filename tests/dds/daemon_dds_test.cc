@@ -16,6 +16,7 @@
 #include <functional>
 #include <iterator>
 #include <map>
+#include <numbers>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -114,16 +115,27 @@ class DaemonDds : public ::testing::Test {
         test_support::DdsLoopbackEnv(), std::chrono::seconds(60));
   }
 
-  // Polls `status` until its dds.commands.reach_goal satisfies `done`.
-  nlohmann::json WaitReachGoals(const std::function<bool(const nlohmann::json&)>& done) {
-    nlohmann::json goals;
+  // Publishes one joint trajectory (ros_listener --publish-trajectory); its exit code.
+  int PublishTrajectory(int domain, const std::string& spec) {
+    std::string out, err;
+    return test_support::Run(
+        {test_support::RosListenerExe().string(), "--domain", std::to_string(domain), "--topic",
+         "rt/cubreach/joint_trajectory", "--publish-trajectory", spec, "--timeout-s", "20"},
+        dir_ / ("publisher-" + std::to_string(listeners_++)), &out, &err,
+        test_support::DdsLoopbackEnv(), std::chrono::seconds(60));
+  }
+
+  // Polls `status` until its dds.commands.`which` satisfies `done`.
+  nlohmann::json WaitCommands(const std::function<bool(const nlohmann::json&)>& done,
+                              const std::string& which = "reach_goal") {
+    nlohmann::json counters;
     const auto deadline = Clock::now() + 20s;
     while (Clock::now() < deadline) {
-      goals = Ask("status")["result"]["dds"]["commands"]["reach_goal"];
-      if (done(goals)) break;
+      counters = Ask("status")["result"]["dds"]["commands"][which];
+      if (done(counters)) break;
       std::this_thread::sleep_for(20ms);
     }
-    return goals;
+    return counters;
   }
 
   std::string DaemonLog() {
@@ -312,7 +324,7 @@ TEST_F(DaemonDds, AReachGoalGoesThroughTheSupervisorAndAMalformedOneIsIgnored) {
   // ctl reach point`: the fake robot has no cameras or model (no activities).
   ASSERT_EQ(PublishGoal(domain, "0.25,0,0.59", "root"), 0);
   nlohmann::json goals =
-      WaitReachGoals([](const nlohmann::json& g) { return g.value("refused", 0) == 1; });
+      WaitCommands([](const nlohmann::json& g) { return g.value("refused", 0) == 1; });
   EXPECT_EQ(goals["received"], 1) << goals.dump();
   EXPECT_EQ(goals["refused"], 1) << goals.dump();
   EXPECT_EQ(goals["accepted"], 0) << goals.dump();
@@ -323,7 +335,7 @@ TEST_F(DaemonDds, AReachGoalGoesThroughTheSupervisorAndAMalformedOneIsIgnored) {
   // Another frame, and a coordinate that is no number: logged, and nothing is asked.
   ASSERT_EQ(PublishGoal(domain, "0.25,0,0.59", "map"), 0);
   ASSERT_EQ(PublishGoal(domain, "nan,0,0.59", "root"), 0);
-  goals = WaitReachGoals([](const nlohmann::json& g) { return g.value("ignored", 0) == 2; });
+  goals = WaitCommands([](const nlohmann::json& g) { return g.value("ignored", 0) == 2; });
   EXPECT_EQ(goals["received"], 3) << goals.dump();
   EXPECT_EQ(goals["ignored"], 2) << goals.dump();
   EXPECT_EQ(goals["refused"], 1) << goals.dump();
@@ -333,6 +345,52 @@ TEST_F(DaemonDds, AReachGoalGoesThroughTheSupervisorAndAMalformedOneIsIgnored) {
             std::string::npos)
       << DaemonLog();
   EXPECT_EQ(Ask("status")["result"]["state"], state);
+}
+
+// A trajectory from the graph moves the named joints there through the limiters (the joint
+// states say where they went); one beyond the limits is refused by the daemon's checks.
+TEST_F(DaemonDds, AJointTrajectoryIsFollowedAndOneBeyondTheLimitsIsRefused) {
+  const int domain = test_support::LockDdsDomain();
+  StartDaemon(Section(domain) + "  accept_commands: true\n");
+  ASSERT_EQ(PublishTrajectory(domain, "right_arm_1,right_arm_4@0.2:0.4,0.5@0.4:0.6,0.7"), 0);
+  nlohmann::json counters = WaitCommands(
+      [](const nlohmann::json& c) { return c.value("accepted", 0) == 1; }, "joint_trajectory");
+  ASSERT_EQ(counters["accepted"], 1) << counters.dump() << DaemonLog();
+  nlohmann::json status;
+  const auto deadline = Clock::now() + 20s;
+  while (Clock::now() < deadline) {
+    status = Ask("status")["result"];
+    if (status["trajectory"]["started"] == 1 && status["trajectory"]["active"] == false) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(status["state"], "HOLD") << status.dump();
+  ASSERT_EQ(status["trajectory"]["started"], 1) << status.dump();
+  // Where the joints went: the joint states a second later (the arm moves at most 0.5 rad/s).
+  std::this_thread::sleep_for(1500ms);
+  const std::vector<nlohmann::json> states =
+      Listen(domain, "rt/joint_states", "joint_states", 1, 20.0);
+  ASSERT_EQ(states.size(), 1u);
+  const std::vector<std::string> names = states[0]["name"];
+  const std::vector<double> q = states[0]["position"];
+  const auto at = [&](const std::string& name) {
+    return q[static_cast<std::size_t>(std::find(names.begin(), names.end(), name) - names.begin())];
+  };
+  EXPECT_NEAR(at("right_arm_1"), 0.6, 1e-3);
+  EXPECT_NEAR(at("right_arm_4"), 0.7, 1e-3);
+  // A joint not named holds: its home is the lower limit, which the hold brings inside the
+  // limits less the 3 degree margin.
+  EXPECT_NEAR(at("right_arm_0"), kArmHome + 3.0 * std::numbers::pi / 180.0, 1e-9);
+
+  ASSERT_EQ(PublishTrajectory(domain, "right_arm_1@0.5:2.0"), 0);
+  counters = WaitCommands([](const nlohmann::json& c) { return c.value("refused", 0) == 1; },
+                          "joint_trajectory");
+  EXPECT_EQ(counters["refused"], 1) << counters.dump();
+  EXPECT_NE(DaemonLog().find("cubreach/joint_trajectory (1 joints, 1 points) refused: trajectory "
+                             "refused: point 0: joint 'right_arm_1' at 2.0000 rad is outside its "
+                             "limits less the margin"),
+            std::string::npos)
+      << DaemonLog();
+  EXPECT_EQ(Ask("status")["result"]["trajectory"]["started"], 1);
 }
 
 TEST_F(DaemonDds, WithDdsOffNothingIsPublished) {
