@@ -33,6 +33,7 @@
 #include "control/dataset.h"
 #include "control/forward_model.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/daemon_status.h"
 #include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
@@ -49,25 +50,7 @@ json Ask(const fs::path& socket, const std::string& line) {
   return json::parse(SendRequest(socket, line, 10000));
 }
 
-// Asks `status` until `done` holds or `timeout` passes; returns the last result.
-json StatusUntil(const fs::path& socket, std::chrono::seconds timeout,
-                 const std::function<bool(const json&)>& done) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  json result;
-  while (std::chrono::steady_clock::now() < deadline) {
-    try {
-      const json reply = Ask(socket, R"({"id":1,"command":"status"})");
-      if (reply.value("ok", false)) {
-        result = reply["result"];
-        if (done(result)) return result;
-      }
-    } catch (const std::exception&) {
-      // not listening yet
-    }
-    std::this_thread::sleep_for(100ms);
-  }
-  return result;
-}
+using test_support::StatusUntil;
 
 // config/icub-sim.yaml with every file in `dir`, and a short training recipe.
 fs::path WriteConfig(const fs::path& dir) {

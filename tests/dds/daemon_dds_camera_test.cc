@@ -27,6 +27,7 @@
 #include "apps/cubreachd/control_socket.h"
 #include "drivers/dds_camera/dds_stereo_camera.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/daemon_status.h"
 #include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
@@ -43,26 +44,7 @@ int Domain() {
   return test_support::LockDdsDomain();
 }
 
-// `status` until `done` holds or `timeout` passes; the last result.
-json StatusUntil(const fs::path& socket, std::chrono::seconds timeout,
-                 const std::function<bool(const json&)>& done) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  json result;
-  while (std::chrono::steady_clock::now() < deadline) {
-    try {
-      const json reply =
-          json::parse(daemon::SendRequest(socket, R"({"id":1,"command":"status"})", 10000));
-      if (reply.value("ok", false)) {
-        result = reply["result"];
-        if (done(result)) return result;
-      }
-    } catch (const std::exception&) {
-      // not listening yet
-    }
-    std::this_thread::sleep_for(100ms);
-  }
-  return result;
-}
+using test_support::StatusUntil;
 
 // The simulator serving its eyes in `domain`, and cubreachd taking them with the dds cameras
 // (its config gets `extra` at the end).

@@ -27,6 +27,7 @@
 
 #include "apps/cubreachd/control_socket.h"
 #include "tests/support/build_paths.h"
+#include "tests/support/daemon_status.h"
 #include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
 #include "tests/support/temp_dir.h"
@@ -128,14 +129,11 @@ class DaemonDds : public ::testing::Test {
   // Polls `status` until its dds.commands.`which` satisfies `done`.
   nlohmann::json WaitCommands(const std::function<bool(const nlohmann::json&)>& done,
                               const std::string& which = "reach_goal") {
-    nlohmann::json counters;
-    const auto deadline = Clock::now() + 20s;
-    while (Clock::now() < deadline) {
-      counters = Ask("status")["result"]["dds"]["commands"][which];
-      if (done(counters)) break;
-      std::this_thread::sleep_for(20ms);
-    }
-    return counters;
+    const auto counters = [&](nlohmann::json status) {  // a copy: a key it lacks reads as null
+      return status["dds"]["commands"][which];
+    };
+    return counters(test_support::StatusUntil(
+        socket_, 20s, [&](const nlohmann::json& status) { return done(counters(status)); }));
   }
 
   std::string DaemonLog() {
