@@ -776,12 +776,14 @@ void Controller::ProcessFrame(const vision::StereoDetections& d, std::int64_t no
   }
   if (!head_history_.At(capture, &obs.head)) obs.head = ToHead(head_q_);
   gaze_.Observe(obs, now_s);
+  std::array<double, 6> head_at_capture{};
+  FromHead(obs.head, &head_at_capture);
+  const StereoRig rig_at_capture =
+      StereoRig::FromHead(kinematics_, torso_angles_, head_at_capture, intrinsics_);
+  TriangulateMarkers(rig_at_capture);
   if (mode_ == Mode::kReach && ball_whole &&
       (phase_ == Phase::kServoing || phase_ == Phase::kDone)) {
-    std::array<double, 6> head{};
-    FromHead(obs.head, &head);
-    const Triangulation t =
-        Triangulate(StereoRig::FromHead(kinematics_, torso_angles_, head, intrinsics_), obs.uv);
+    const Triangulation t = Triangulate(rig_at_capture, obs.uv);
     if (t.valid) {
       p_RootBallSeen_ = ball_seen_frames_ == 0 ? t.p_Root : 0.7 * p_RootBallSeen_ + 0.3 * t.p_Root;
       ++ball_seen_frames_;
@@ -836,6 +838,26 @@ void Controller::ChooseReachView() {
   std::array<double, 6> fixed_head{};
   FromHead(fixed_head_, &fixed_head);
   model->SetHead(fixed_head);
+}
+
+void Controller::TriangulateMarkers(const StereoRig& rig) {
+  markers_seen_ = 0;
+  for (int m = 0; m < kNumMarkers; ++m) {
+    auto& p = p_RootMarkers_[static_cast<std::size_t>(m)];
+    p = {kNaN, kNaN, kNaN};
+    const int left = FeatureIndex(m, 0), right = FeatureIndex(m, 2);
+    if (!measurement_.valid[static_cast<std::size_t>(left)] ||
+        !measurement_.valid[static_cast<std::size_t>(right)]) {
+      continue;
+    }
+    const StereoPoint uv{
+        Eigen::Vector2d(measurement_.features(left), measurement_.features(left + 1)),
+        Eigen::Vector2d(measurement_.features(right), measurement_.features(right + 1))};
+    const Triangulation t = Triangulate(rig, uv);
+    if (!t.valid || !(t.reprojection_rms_px <= kMaxMarkerReprojectionPx)) continue;
+    p = {t.p_Root.x(), t.p_Root.y(), t.p_Root.z()};
+    markers_seen_ |= 1u << m;
+  }
 }
 
 void Controller::LocateUnseenMarkers() {
@@ -903,6 +925,8 @@ void Controller::Publish(const ControllerWrite& write) {
   }
   st.ball_spread_m = spread;
   st.ball_frames = frames;
+  st.markers_seen = markers_seen_;
+  st.p_RootMarkers = p_RootMarkers_;
   st.arm = arm_q_;
   st.head = head_q_;
   st.frames = frames_;
@@ -957,7 +981,13 @@ void Controller::Publish(const ControllerWrite& write) {
   } else {
     r.ball_uv.fill(kNaN);
   }
-  r.p_RootBall = st.p_RootBall;
+  r.ball_known = st.ball_known;
+  r.p_RootBall = st.ball_known ? st.p_RootBall : std::array<double, 3>{kNaN, kNaN, kNaN};
+  if (new_frame_) {
+    r.p_RootMarkers = p_RootMarkers_;
+  } else {
+    for (auto& unseen : r.p_RootMarkers) unseen = {kNaN, kNaN, kNaN};
+  }
   r.error_px = servo_.max_error_px();
   r.rms_px = servo_.rms_error_px();
   r.limited_joints = servo_.limited_joints();

@@ -58,6 +58,10 @@ namespace cubreach::control {
 class Babbler;
 class ForwardModelAdapter;
 
+/// A marker's two image points whose triangulation reprojects worse than this are taken for
+/// two different blobs (or a marker half hidden in one eye) and not reported [px].
+inline constexpr double kMaxMarkerReprojectionPx = 3.0;
+
 enum class Mode : std::uint8_t { kIdle, kHold, kBabble, kTrack, kReach };
 const char* ToString(Mode mode);
 
@@ -225,6 +229,11 @@ struct ControllerStatus {
   bool ball_known{false};
   std::array<double, 3> p_RootBall{};  ///< latest ball estimate (root frame)
   double ball_spread_m{0.0};
+  /// The markers triangulated from the latest frame (root frame [m]): bit m of `markers_seen`
+  /// is set when marker m was seen in both eyes and its two points agree (reprojection within
+  /// kMaxMarkerReprojectionPx); the others' positions are NaN.
+  std::uint32_t markers_seen{0};
+  std::array<std::array<double, 3>, kNumMarkers> p_RootMarkers{};
   int ball_frames{0};
   std::array<double, 7> arm{};   ///< measured [rad]
   std::array<double, 6> head{};  ///< measured [rad]
@@ -264,7 +273,10 @@ struct TelemetryRecord {
   std::array<double, kNumFeatures> weights{};
   std::array<double, kNumFeatures> measured{};  ///< the frame's (NaN when unseen / no frame)
   std::array<double, 4> ball_uv{};              ///< the frame's ball (NaN when unseen)
-  std::array<double, 3> p_RootBall{};
+  bool ball_known{false};
+  std::array<double, 3> p_RootBall{};  ///< the ball's estimate (NaN while unknown)
+  /// The frame's markers triangulated (root frame [m]; NaN when unseen / no frame).
+  std::array<std::array<double, 3>, kNumMarkers> p_RootMarkers{};
   double error_px{0.0};
   double rms_px{0.0};
   std::uint32_t limited_joints{0};
@@ -410,6 +422,8 @@ class Controller {
   void ProcessFrame(const vision::StereoDetections& d, std::int64_t now_ns);
   /// Fills in unmeasured markers of measurement_ from the rigid fit of the measured ones.
   void LocateUnseenMarkers();
+  /// The frame's markers seen in both eyes, triangulated through `rig` (the head at capture).
+  void TriangulateMarkers(const StereoRig& rig);
   /// At a request: the head posture and eyes the reach works in (reach_head_, reach_rig_), and
   /// the model told so.
   void ChooseReachView();
@@ -500,6 +514,8 @@ class Controller {
   std::int64_t frame_capture_ns_{0};
   FeatureMeasurement measurement_{};
   std::array<double, 4> ball_uv_{};
+  std::uint32_t markers_seen_{0};
+  std::array<std::array<double, 3>, kNumMarkers> p_RootMarkers_{};
   Babbler* babbling_{nullptr};   // the babbler the running babble request drives
   bool babbler_started_{false};  // once the head is at the fixed pose
   std::array<double, 7> babble_target_{}, babble_speed_{};

@@ -395,6 +395,35 @@ TEST(Controller, TracksTheBallThenReachesItWithTheOracle) {
   }
 }
 
+TEST(Controller, TriangulatesTheMarkersEachFrameShowsInBothEyes) {
+  Bench b;
+  b.hide_marker(2);
+  ModeRequest hold;  // a posture of the babbling box, where the eyes see the hand
+  hold.mode = Mode::kHold;
+  hold.has_arm_target = true;
+  hold.arm_target = {-45 * kDeg, 35 * kDeg, 35 * kDeg, 65 * kDeg, 0.0, -10 * kDeg, 0.0};
+  ASSERT_TRUE(b.RunUntil(b.Request(hold), 5.0));
+  for (int i = 0; i < 500; ++i) b.Step();  // still, and a few frames since
+  ASSERT_GT(b.status().frames, 10u);
+  // Truth: the markers where the kinematics put them at the measured joints (the frames are
+  // rendered from the same kinematics at the capture's joints; the arm is still).
+  JointVector q;
+  for (int j = 0; j < 6; ++j) q(j) = b.status().arm[static_cast<std::size_t>(j)];
+  std::array<Eigen::Vector3d, kNumMarkers> truth;
+  b.oracle().MarkerPositions(q, &truth);
+  EXPECT_EQ(b.status().markers_seen, 0b11011u) << "marker 2 is hidden";
+  for (int m = 0; m < kNumMarkers; ++m) {
+    const auto& p = b.status().p_RootMarkers[static_cast<std::size_t>(m)];
+    if (m == 2) {
+      EXPECT_TRUE(std::isnan(p[0]) && std::isnan(p[1]) && std::isnan(p[2]));
+      continue;
+    }
+    const double error =
+        (Eigen::Vector3d(p[0], p[1], p[2]) - truth[static_cast<std::size_t>(m)]).norm();
+    EXPECT_LT(error, 1e-4) << "marker " << m;
+  }
+}
+
 TEST(Controller, AReachServoesFromWhereTheArmWasSent) {
   // The demo sends the arm into the babbling box (where the model was trained) before the servo
   // starts: the servo must not start on the way there.
