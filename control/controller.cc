@@ -933,7 +933,7 @@ void Controller::Publish(const ControllerWrite& write) {
   st.points_accepted = estimator_.accepted();
   st.points_rejected = estimator_.rejected();
   st.markers_located = markers_located_;
-  st.telemetry_dropped = telemetry_.dropped();
+  st.telemetry_dropped = telemetry_->dropped();
   st.limited_joints = servo_.limited_joints();
   st.clamped_joints = clamped_;
   st.guard_stops = guard_stops_;
@@ -991,7 +991,7 @@ void Controller::Publish(const ControllerWrite& write) {
   r.error_px = servo_.max_error_px();
   r.rms_px = servo_.rms_error_px();
   r.limited_joints = servo_.limited_joints();
-  telemetry_.TryPush(r);
+  telemetry_->TryPush(r);
 }
 
 bool MarkerSearchWindows(const VisionHints& hints, const std::array<int, 5>& marker_objects,

@@ -379,7 +379,7 @@ class Controller {
   /// The newest status fetched by PollStatus.
   const ControllerStatus& status() const { return status_out_.read_buffer(); }
   /// Pops one telemetry record; false when the ring is empty.
-  bool PopTelemetry(TelemetryRecord* record) { return telemetry_.TryPop(record); }
+  bool PopTelemetry(TelemetryRecord* record) { return telemetry_->TryPop(record); }
   /// The vision thread publishes its detections here (write_buffer + Publish, or Write).
   rt::TripleBuffer<vision::StereoDetections>& detections() { return detections_; }
   /// The vision thread reads its hints here (Update + read_buffer).
@@ -469,7 +469,9 @@ class Controller {
   rt::TripleBuffer<vision::StereoDetections> detections_;
   rt::TripleBuffer<VisionHints> hints_;
   rt::TripleBuffer<ControllerStatus> status_out_;
-  rt::SpscRing<TelemetryRecord, kTelemetryCapacity> telemetry_;
+  // On the heap (~9 MB): a Controller fits on a thread's stack.
+  std::unique_ptr<rt::SpscRing<TelemetryRecord, kTelemetryCapacity>> telemetry_{
+      std::make_unique<rt::SpscRing<TelemetryRecord, kTelemetryCapacity>>()};
 
   // Parts. The limiters are the cycle's (this cycle's inputs).
   const SetpointLimiter* arm_limiter_{nullptr};
