@@ -16,15 +16,14 @@ bool XmlSafe(std::string_view text) {
   });
 }
 
-// A ROS name: letters, digits, '_' and '/' (rcl's rules, simplified: no '~', no '{}').
+}  // namespace
+
 bool RosNameSafe(std::string_view text) {
   return std::all_of(text.begin(), text.end(), [](char c) {
     return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
            c == '/';
   });
 }
-
-}  // namespace
 
 std::string CycloneConfigXml(const DdsConfig& config) {
   std::string peers;
@@ -103,13 +102,14 @@ void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
            if (!dds::RosNameSafe(v)) return "letters, digits, '_' and '/' only";
            return std::nullopt;
          });
-  f->Add("topics", &D::topics, "Topics to publish: joint_states, status, ball, images",
+  f->Add("topics", &D::topics, "Topics to publish: joint_states, status, ball, markers, images",
          [](const std::vector<std::string>& v) -> std::optional<std::string> {
            constexpr std::array known{dds::kJointStatesTopic, dds::kStatusTopic, dds::kBallTopic,
-                                      dds::kImagesTopic};
+                                      dds::kMarkersTopic, dds::kImagesTopic};
            for (const std::string& topic : v) {
              if (std::find(known.begin(), known.end(), topic) == known.end()) {
-               return fmt::format("unknown topic '{}' (joint_states, status, ball, images)", topic);
+               return fmt::format(
+                   "unknown topic '{}' (joint_states, status, ball, markers, images)", topic);
              }
            }
            return std::nullopt;
@@ -121,7 +121,8 @@ void Schema<dds::DdsConfig>::Describe(Fields<dds::DdsConfig>* f) {
          "joint_states messages per second (at most the loop's rate)", Range{0.1, 10000.0});
   f->Add("status_rate_hz", &D::status_rate_hz, "status messages per second", Range{0.01, 100.0});
   f->Add("ball_rate_hz", &D::ball_rate_hz,
-         "ball messages per second, while the ball's position is known", Range{0.1, 1000.0});
+         "ball and marker messages per second at most (one per frame: the vision's rate)",
+         Range{0.1, 1000.0});
   f->Add("images_rate_hz", &D::images_rate_hz,
          "Image pairs per second at most (topic images: the vision thread's pairs)",
          Range{0.1, 100.0});

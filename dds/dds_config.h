@@ -18,6 +18,8 @@ namespace cubreach::dds {
 inline constexpr std::string_view kJointStatesTopic = "joint_states";
 inline constexpr std::string_view kStatusTopic = "status";
 inline constexpr std::string_view kBallTopic = "ball";
+/// `cubreach/markers/<name>`: each hand marker triangulated, named by its colour.
+inline constexpr std::string_view kMarkersTopic = "markers";
 /// cubreach/left/image_raw and cubreach/right/image_raw (sensor_msgs/Image, rgb8): the pairs
 /// the vision thread grabs. Not in the default topics: images are heavy on a shared network.
 inline constexpr std::string_view kImagesTopic = "images";
@@ -40,16 +42,16 @@ struct DdsConfig : DdsTransport {
   /// ROS namespace of every topic, e.g. "icub": rt/icub/joint_states; empty = the root.
   std::string topic_prefix{};
   /// What is published: joint_states (sensor_msgs/JointState), status (std_msgs/String,
-  /// the `status` JSON) and ball (geometry_msgs/PointStamped in the root frame).
+  /// the `status` JSON), ball and markers (geometry_msgs/PointStamped in the root frame).
   std::vector<std::string> topics{std::string(kJointStatesTopic), std::string(kStatusTopic),
-                                  std::string(kBallTopic)};
+                                  std::string(kBallTopic), std::string(kMarkersTopic)};
   /// Take commands from the graph: `cubreach/reach_goal` (geometry_msgs/PointStamped in the
   /// root frame: reach that point). Off by default: DDS without its security plugins lets any
   /// host that reaches the interface publish.
   bool accept_commands{false};
   double joint_states_rate_hz{100.0};
   double status_rate_hz{5.0};
-  double ball_rate_hz{30.0};
+  double ball_rate_hz{30.0};  ///< the ball's and the markers' messages, at most
   /// Image pairs per second at most (topic "images"): the vision thread offers every pair.
   double images_rate_hz{10.0};
 };
@@ -65,6 +67,9 @@ std::string CycloneConfigXml(const DdsConfig& config);
 std::string RosTopicName(std::string_view prefix, std::string_view name);
 
 bool Publishes(const DdsConfig& config, std::string_view topic);
+
+/// A ROS name: letters, digits, '_' and '/' (rcl's rules, simplified: no '~', no '{}').
+bool RosNameSafe(std::string_view text);
 
 }  // namespace cubreach::dds
 

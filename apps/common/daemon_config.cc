@@ -136,12 +136,34 @@ void ValidateDaemonConfig(const std::filesystem::path& file, const DaemonConfig&
         fmt::format("no group '{}' on this machine (getent group {} finds none)",
                     config::Excerpt(config.control.group), config::Excerpt(config.control.group)));
   }
+  if (config.dds.enabled && dds::Publishes(config.dds, dds::kMarkersTopic)) {
+    const std::vector<std::string> names = MarkerNames(config.vision);
+    for (std::size_t m = 0; m < names.size(); ++m) {
+      if (names[m].empty() || !dds::RosNameSafe(names[m]) ||
+          names[m].find('/') != std::string::npos) {
+        throw ConfigErrorAt(
+            file, fmt::format("vision.objects[{}].color", m + 1),
+            fmt::format("'{}' names the marker's topic cubreach/markers/{}: letters, digits and "
+                        "'_' only (or leave markers out of dds.topics)",
+                        config::Excerpt(names[m]), config::Excerpt(names[m])));
+      }
+    }
+  }
   constexpr std::size_t kSunPathBytes = sizeof(sockaddr_un::sun_path) - 1;
   if (config.control.socket.string().size() > kSunPathBytes) {
     throw ConfigErrorAt(file, "control.socket",
                         fmt::format("is {} bytes long; a Unix socket's path holds at most {}",
                                     config.control.socket.string().size(), kSunPathBytes));
   }
+}
+
+std::vector<std::string> MarkerNames(const VisionConfig& vision) {
+  std::vector<std::string> names;
+  if (vision.objects.size() != static_cast<std::size_t>(1 + control::kNumMarkers)) return names;
+  for (int m = 1; m <= control::kNumMarkers; ++m) {
+    names.push_back(vision.objects[static_cast<std::size_t>(m)].color);
+  }
+  return names;
 }
 
 std::string EffectiveConfig(const DaemonConfig& config) {

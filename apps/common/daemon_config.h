@@ -132,7 +132,8 @@ DaemonConfig LoadDaemonConfig(const std::filesystem::path& file);
 /// only (`controller.arm_side: left` is refused, so that a config naming one arm never moves
 /// the other); fixed_head_deg, torso_deg and the arm box inside the iCub's joint ranges; the
 /// box's two corners of six values, min below max; five hand markers or none; a socket path
-/// that fits a Unix socket's address; a `control.group` that exists. Throws
+/// that fits a Unix socket's address; a `control.group` that exists; marker colours that can
+/// name their DDS topics when `dds` publishes markers. Throws
 /// config::ConfigError located in `file`.
 void ValidateDaemonConfig(const std::filesystem::path& file, const DaemonConfig& config);
 
@@ -140,6 +141,10 @@ void ValidateDaemonConfig(const std::filesystem::path& file, const DaemonConfig&
 /// when it does not: a default).
 config::ConfigError ConfigErrorAt(const std::filesystem::path& file, const std::string& key,
                                   const std::string& message);
+
+/// The hand markers' names: the colours of objects 1 … 5, in the model's marker order; none
+/// unless `vision` has the six objects.
+std::vector<std::string> MarkerNames(const VisionConfig& vision);
 
 /// The effective configuration, backends' options included, as YAML.
 std::string EffectiveConfig(const DaemonConfig& config);

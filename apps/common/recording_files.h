@@ -13,5 +13,10 @@ inline constexpr char kJointStatesRecordingTopic[] = "/joint_states";
 /// std_msgs/Float64MultiArray: one recorded row; the channel's metadata "columns" and "units"
 /// (tab-separated) name them.
 inline constexpr char kTelemetryRecordingTopic[] = "/cubreach/telemetry";
+/// geometry_msgs/PointStamped (frame "root"): the ball's estimate after each frame.
+inline constexpr char kBallRecordingTopic[] = "/cubreach/ball";
+/// geometry_msgs/PointStamped (frame "root"): `/cubreach/markers/<name>`, a hand marker
+/// triangulated from a frame.
+inline constexpr char kMarkersRecordingTopicPrefix[] = "/cubreach/markers/";
 
 }  // namespace cubreach::app

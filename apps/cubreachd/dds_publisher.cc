@@ -53,13 +53,14 @@ struct DdsPublisher::Writer {
 
 DdsPublisher::DdsPublisher(const dds::Participant& participant,
                            const std::vector<hal::JointGroup*>& groups, double loop_period_s,
-                           DaemonCycle* cycle, std::function<nlohmann::json()> status)
+                           std::function<nlohmann::json()> status,
+                           const std::vector<std::string>& marker_names)
     : config_(participant.config()),
       groups_(groups),
-      cycle_(cycle),
       status_(std::move(status)),
       every_n_cycles_(CyclesPerSample(config_.joint_states_rate_hz, loop_period_s)),
-      ring_(std::make_unique<rt::SpscRing<JointSample, 256>>()) {
+      ring_(std::make_unique<rt::SpscRing<JointSample, 256>>()),
+      frames_(std::make_unique<rt::SpscRing<FrameSample, 64>>()) {
   (void)rt::RealtimeOffsetNanos();  // read once, before the loop runs
   for (const hal::JointGroup* group : groups_) {
     for (const std::string& name : group->joint_names()) {
@@ -83,6 +84,14 @@ DdsPublisher::DdsPublisher(const dds::Participant& participant,
                                      &geometry_msgs_msg_dds__PointStamped__desc,
                                      ros2::TypeOf<ros2::PointStamped>().type_hash);
   }
+  if (dds::Publishes(config_, dds::kMarkersTopic) &&
+      marker_names.size() == static_cast<std::size_t>(control::kNumMarkers)) {
+    for (const std::string& name : marker_names) {
+      markers_.push_back(std::make_unique<Writer>(participant, "cubreach/markers/" + name,
+                                                  &geometry_msgs_msg_dds__PointStamped__desc,
+                                                  ros2::TypeOf<ros2::PointStamped>().type_hash));
+    }
+  }
 }
 
 DdsPublisher::~DdsPublisher() {
@@ -101,10 +110,22 @@ void DdsPublisher::Stop() {
 }
 
 void DdsPublisher::Observe(const rt::CycleInfo& info, const DaemonCycle& cycle,
-                           std::int64_t /*work_end_ns*/, const control::TelemetryRecord*) {
+                           std::int64_t /*work_end_ns*/, const control::TelemetryRecord* record) {
+  const std::int64_t stamp_ns = info.deadline_ns + rt::RealtimeOffsetNanos();  // as recordings
+  // A frame once, in the first cycle that sees its record (a record stays the latest for
+  // several cycles).
+  if (record != nullptr && record->new_frame && record->cycle != last_frame_record_ &&
+      (ball_ != nullptr || !markers_.empty())) {
+    last_frame_record_ = record->cycle;
+    FrameSample frame;
+    frame.stamp_ns = stamp_ns;
+    frame.ball = record->p_RootBall;
+    frame.markers = record->p_RootMarkers;
+    (void)frames_->TryPush(frame);
+  }
   if (joints_ == nullptr || info.cycle % every_n_cycles_ != 0) return;
   JointSample sample;
-  sample.stamp_ns = info.deadline_ns + rt::RealtimeOffsetNanos();  // as the recording's
+  sample.stamp_ns = stamp_ns;
   sample.cycle = info.cycle;
   std::size_t j = 0;
   for (const hal::JointState& state : cycle.joint_states()) {
@@ -120,23 +141,29 @@ void DdsPublisher::Run() {
   pthread_setname_np(pthread_self(), "cubreachd-dds");
   using Clock = std::chrono::steady_clock;
   const auto status_period = std::chrono::duration<double>(1.0 / config_.status_rate_hz);
-  const auto ball_period = std::chrono::duration<double>(1.0 / config_.ball_rate_hz);
+  const auto frame_period = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(1.0 / config_.ball_rate_hz));
   // Half a joint sample's period, within 1 … 20 ms: the ring never holds more than a few.
   const auto poll =
       std::chrono::duration<double>(std::clamp(0.5 / config_.joint_states_rate_hz, 0.001, 0.02));
   auto next_status = Clock::now();
-  auto next_ball = Clock::now();
+  auto next_frame = Clock::now();
   JointSample sample;
+  FrameSample frame;
   while (!stop_.load()) {
     while (ring_->TryPop(&sample)) PublishJoints(sample);
     const auto now = Clock::now();
+    // At most the rate: a frame due (up to a tenth of a period early) is written, others
+    // are left out; the newest pending is the one written.
+    bool have_frame = false;
+    while (frames_->TryPop(&frame)) have_frame = true;
+    if (have_frame && now >= next_frame - frame_period / 10) {
+      PublishFrame(frame);
+      next_frame = std::max(next_frame, now - frame_period) + frame_period;
+    }
     if (status_writer_ != nullptr && now >= next_status) {
       PublishStatus();
       next_status = now + std::chrono::duration_cast<Clock::duration>(status_period);
-    }
-    if (ball_ != nullptr && now >= next_ball) {
-      PublishBall();
-      next_ball = now + std::chrono::duration_cast<Clock::duration>(ball_period);
     }
     std::this_thread::sleep_for(poll);
   }
@@ -169,21 +196,25 @@ void DdsPublisher::PublishStatus() {
   status_writer_->Write(&msg);
 }
 
-void DdsPublisher::PublishBall() {
-  const DaemonStatus status = cycle_->status();
-  if (!status.has_activities || !status.controller.ball_known) return;
+void DdsPublisher::PublishFrame(const FrameSample& sample) {
   char frame[] = "root";
   geometry_msgs_msg_dds__PointStamped_ msg{};
-  msg.header.stamp = StampOf(rt::RealtimeNanos());
+  msg.header.stamp = StampOf(sample.stamp_ns);
   msg.header.frame_id = frame;
-  msg.point = {status.controller.p_RootBall[0], status.controller.p_RootBall[1],
-               status.controller.p_RootBall[2]};
-  ball_->Write(&msg);
+  const auto write = [&](Writer* writer, const std::array<double, 3>& p) {
+    if (writer == nullptr || !std::isfinite(p[0] + p[1] + p[2])) return;
+    msg.point = {p[0], p[1], p[2]};
+    writer->Write(&msg);
+  };
+  write(ball_.get(), sample.ball);
+  for (std::size_t m = 0; m < markers_.size(); ++m) write(markers_[m].get(), sample.markers[m]);
 }
 
 nlohmann::json DdsPublisher::Status() const {
   nlohmann::json topics = nlohmann::json::object();
-  for (const Writer* writer : {joints_.get(), status_writer_.get(), ball_.get()}) {
+  std::vector<const Writer*> writers{joints_.get(), status_writer_.get(), ball_.get()};
+  for (const auto& marker : markers_) writers.push_back(marker.get());
+  for (const Writer* writer : writers) {
     if (writer == nullptr) continue;
     topics[writer->endpoint.topic_name()] = {
         {"published", writer->published.load(std::memory_order_relaxed)},
@@ -193,7 +224,8 @@ nlohmann::json DdsPublisher::Status() const {
   return {{"domain_id", config_.domain_id},
           {"interface", config_.interface},
           {"topics", std::move(topics)},
-          {"joint_samples_dropped", ring_->dropped()}};
+          {"joint_samples_dropped", ring_->dropped()},
+          {"frame_samples_dropped", frames_->dropped()}};
 }
 
 }  // namespace cubreach::daemon

@@ -170,6 +170,7 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   recording.backend = robot->backend();
   recording.config_file = std::filesystem::absolute(config_file);
   recording.period_s = config.loop.period_s;
+  recording.marker_names = app::MarkerNames(config.vision);
   daemon::DaemonRecorder recorder(groups, recording);
   // The cycle steps the robot and feeds the recorder itself (daemon_cycle.h: Run).
   cycle.AttachRobot(robot.get());
@@ -207,8 +208,9 @@ int RunDaemon(const std::string& config_file, const app::DaemonConfig& config,
   if (config.dds.enabled) {
     dds_participant = std::make_unique<dds::Participant>(config.dds);
     dds_publisher = std::make_unique<daemon::DdsPublisher>(
-        *dds_participant, groups, config.loop.period_s, &cycle,
-        [&] { return status_reply(0).value("result", nlohmann::json()); });
+        *dds_participant, groups, config.loop.period_s,
+        [&] { return status_reply(0).value("result", nlohmann::json()); },
+        app::MarkerNames(config.vision));
     cycle.AttachObserver(dds_publisher.get());
     if (config.dds.accept_commands) {
       dds_commands =

@@ -24,6 +24,15 @@ McapRecordingSink::McapRecordingSink(std::filesystem::path path, McapRecordingLa
       {{"offered_qos_profiles", reliable},
        {"columns", fmt::format("{}", fmt::join(layout_.columns, "\t"))},
        {"units", fmt::format("{}", fmt::join(layout_.units, "\t"))}});
+  const std::uint16_t point_schema = writer_.AddSchema(ros2::TypeOf<ros2::PointStamped>());
+  ball_channel_ = writer_.AddChannel(app::kBallRecordingTopic, point_schema,
+                                     {{"offered_qos_profiles", reliable}});
+  for (std::size_t m = 0; m < layout_.marker_names.size(); ++m) {
+    marker_channels_[m] =
+        writer_.AddChannel(app::kMarkersRecordingTopicPrefix + layout_.marker_names[m],
+                           point_schema, {{"offered_qos_profiles", reliable}});
+  }
+  point_.header.frame_id = "root";
   joints_.name = layout_.joint_names;
   joints_.position.resize(layout_.joint_names.size());
   joints_.velocity.resize(layout_.joint_names.size());
@@ -49,6 +58,19 @@ void McapRecordingSink::Append(std::span<const double> row) {
   std::copy_n(row.begin(), telemetry_.data.size(), telemetry_.data.begin());
   ros2::Encode(telemetry_, &bytes_);
   writer_.Write(telemetry_channel_, sequence_, stamp_ns, stamp_ns, bytes_);
+  if (row[layout_.new_frame_column] == 1.0) {
+    point_.header.stamp = joints_.header.stamp;
+    const auto write_point = [&](std::uint16_t channel, const std::array<std::size_t, 3>& at) {
+      point_.point = {row[at[0]], row[at[1]], row[at[2]]};
+      if (!std::isfinite(point_.point.x + point_.point.y + point_.point.z)) return;
+      ros2::Encode(point_, &bytes_);
+      writer_.Write(channel, sequence_, stamp_ns, stamp_ns, bytes_);
+    };
+    write_point(ball_channel_, layout_.ball_columns);
+    for (std::size_t m = 0; m < layout_.marker_names.size(); ++m) {
+      write_point(marker_channels_[m], layout_.marker_columns[m]);
+    }
+  }
   ++sequence_;
 }
 

@@ -10,10 +10,17 @@
 ///     carry is the same bytes in the file as on the wire;
 ///   - `/cubreach/telemetry` (std_msgs/Float64MultiArray): the whole row of cycles.tsv (one
 ///     dimension, "columns"); the column names and units are the channel's metadata
-///     ("columns" and "units", tab-separated).
+///     ("columns" and "units", tab-separated);
+/// and per row with a frame (column new_frame)
+///   - `/cubreach/ball` (geometry_msgs/PointStamped, frame "root") while the ball is known;
+///   - `/cubreach/markers/<name>` (the same) for each marker the frame triangulated.
+/// The DDS publisher writes the ball and the markers of the same cycles (at most its rate):
+/// those messages too are the same bytes.
+/// Not recorded: the images (7 MB/s at 30 Hz) and the status (the rows hold its figures).
 /// The file is written by the recorder's writer thread (rt::RowSink) and appears under its
 /// name when the recording stops (until then: recording.mcap.partial).
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
@@ -22,6 +29,7 @@
 #include <vector>
 
 #include "apps/common/recording_files.h"
+#include "control/feature_model.h"
 #include "ros2/mcap_writer.h"
 #include "ros2/messages.h"
 #include "rt/recorder.h"
@@ -35,6 +43,11 @@ struct McapRecordingLayout {
   std::size_t time_column{1};            ///< t_s: seconds since the recording's first cycle
   std::vector<std::string> joint_names;  ///< the recorded joints, in column order
   std::vector<std::size_t> position_columns, velocity_columns;  ///< per joint
+  std::size_t new_frame_column{0};
+  std::array<std::size_t, 3> ball_columns{};
+  /// The markers' names (their topics) and columns; no names: no marker topics.
+  std::vector<std::string> marker_names;
+  std::array<std::array<std::size_t, 3>, control::kNumMarkers> marker_columns{};
 };
 
 class McapRecordingSink final : public rt::RowSink {
@@ -54,11 +67,13 @@ class McapRecordingSink final : public rt::RowSink {
   McapRecordingLayout layout_;
   const std::atomic<std::int64_t>* t0_ns_;
   ros2::McapWriter writer_;
-  std::uint16_t joints_channel_{0}, telemetry_channel_{0};
+  std::uint16_t joints_channel_{0}, telemetry_channel_{0}, ball_channel_{0};
+  std::array<std::uint16_t, control::kNumMarkers> marker_channels_{};
   std::uint32_t sequence_{0};
   // Reused per row: nothing is allocated once the first row sized them.
   ros2::JointState joints_;
   ros2::Float64MultiArray telemetry_;
+  ros2::PointStamped point_;
   std::vector<std::uint8_t> bytes_;
 };
 

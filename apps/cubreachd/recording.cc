@@ -60,6 +60,10 @@ void SampleTelemetry(const control::TelemetryRecord& record, ActivitySample* sam
   sample->commanding = record.commanding;
   sample->arm_command = record.arm_command;
   sample->head_command = record.head_command;
+  sample->new_frame = record.new_frame;
+  sample->record_cycle = record.cycle;
+  sample->ball = record.p_RootBall;
+  sample->markers = record.p_RootMarkers;
 }
 
 DaemonRecorder::DaemonRecorder(const std::vector<hal::JointGroup*>& groups, RecordingSetup setup)
@@ -99,6 +103,15 @@ DaemonRecorder::DaemonRecorder(const std::vector<hal::JointGroup*>& groups, Reco
   }
   for (const char* suffix : {"", "_target", "_error"}) {
     for (std::size_t i = 0; i < kNumRecordedFeatures; ++i) add(FeatureName(i) + suffix, "px");
+  }
+  add("new_frame", "1 when a frame's detections arrived in this row's cycle");
+  for (const char* axis : {"x", "y", "z"}) {
+    add(fmt::format("ball_{}", axis), "m (root frame; NaN while the ball is unknown)");
+  }
+  for (std::size_t m = 0; m < kNumRecordedMarkers; ++m) {
+    for (const char* axis : {"x", "y", "z"}) {
+      add(fmt::format("m{}_{}", m, axis), "m (root frame, this row's frame; NaN when unseen)");
+    }
   }
   // Each phase's time (DaemonCycle::Run; the telemetry's up to the recorder's call). Readers
   // take columns by name: a recording from before them has none.
@@ -167,6 +180,15 @@ void DaemonRecorder::Record(const rt::CycleInfo& info, const DaemonCycle& cycle,
        {activity ? &activity->features : nullptr, activity ? &activity->targets : nullptr,
         activity ? &activity->errors : nullptr}) {
     for (std::size_t i = 0; i < kNumRecordedFeatures; ++i) r[c++] = values ? (*values)[i] : kNaN;
+  }
+  // A frame once, in the first row that sees its record.
+  const bool frame =
+      activity != nullptr && activity->new_frame && activity->record_cycle != last_frame_record_;
+  if (frame) last_frame_record_ = activity->record_cycle;
+  r[c++] = frame ? 1.0 : 0.0;
+  for (std::size_t k = 0; k < 3; ++k) r[c++] = activity ? activity->ball[k] : kNaN;
+  for (std::size_t m = 0; m < kNumRecordedMarkers; ++m) {
+    for (std::size_t k = 0; k < 3; ++k) r[c++] = frame ? activity->markers[m][k] : kNaN;
   }
   const std::span<const std::int64_t> phases = cycle.phase_ns();
   for (std::size_t p = 0; p < kNumCyclePhases; ++p) r[c++] = static_cast<double>(phases[p]) * 1e-3;
@@ -242,6 +264,18 @@ McapRecordingLayout DaemonRecorder::McapLayout() const {
                                     columns_.begin());
   };
   layout.time_column = column("t_s");
+  layout.new_frame_column = column("new_frame");
+  for (std::size_t k = 0; k < 3; ++k) {
+    layout.ball_columns[k] = column(fmt::format("ball_{}", "xyz"[k]));
+  }
+  if (setup_.marker_names.size() == kNumRecordedMarkers) {
+    layout.marker_names = setup_.marker_names;
+    for (std::size_t m = 0; m < kNumRecordedMarkers; ++m) {
+      for (std::size_t k = 0; k < 3; ++k) {
+        layout.marker_columns[m][k] = column(fmt::format("m{}_{}", m, "xyz"[k]));
+      }
+    }
+  }
   for (const Channel& channel : channels_) {
     const hal::JointGroup& group = *groups_[channel.group];
     layout.joint_names.push_back(group.joint_names()[channel.joint]);

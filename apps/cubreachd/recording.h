@@ -11,8 +11,9 @@
 ///                     rows written and dropped, "complete": true
 ///   data/cycles.tsv   the rows ("# " header of column names; data/cycles.tsv.partial while
 ///                     recording or after a crash)
-///   data/recording.mcap  the same rows as MCAP (ROS 2 profile: /joint_states and
-///                     /cubreach/telemetry, apps/cubreachd/mcap_recording.h)
+///   data/recording.mcap  the same rows as MCAP (ROS 2 profile: /joint_states,
+///                     /cubreach/telemetry, and per frame /cubreach/ball and
+///                     /cubreach/markers/<name>: apps/cubreachd/mcap_recording.h)
 /// @endcode
 /// `cubreach report DIR` makes the plots (docs/daemon.md, "Recording").
 
@@ -41,11 +42,13 @@ namespace cubreach::daemon {
 /// Joints recorded, over all groups (the iCub has 53); further joints are left out.
 inline constexpr std::size_t kMaxRecordedJoints = 64;
 inline constexpr std::size_t kNumRecordedFeatures = control::kNumFeatures;
+inline constexpr std::size_t kNumRecordedMarkers = control::kNumMarkers;
 /// cycle, t_s, state, fault; q, qd, qref per joint; feature, target, error per feature;
-/// the time of each phase of the cycle (CyclePhase); wake latency, compute time, overrun,
-/// missed periods.
-inline constexpr std::size_t kRecordColumns =
-    4 + 3 * kMaxRecordedJoints + 3 * kNumRecordedFeatures + kNumCyclePhases + 4;
+/// new_frame, the ball (x, y, z), each marker (x, y, z); the time of each phase of the cycle
+/// (CyclePhase); wake latency, compute time, overrun, missed periods.
+inline constexpr std::size_t kRecordColumns = 4 + 3 * kMaxRecordedJoints +
+                                              3 * kNumRecordedFeatures + 1 + 3 +
+                                              3 * kNumRecordedMarkers + kNumCyclePhases + 4;
 /// Rows queued between the loop and the writer (about 4 s at 1 kHz).
 inline constexpr std::size_t kRecordRingCapacity = 4096;
 using CycleRecorder = rt::Recorder<kRecordColumns, kRecordRingCapacity>;
@@ -60,6 +63,13 @@ struct ActivitySample {
   bool commanding{false};
   std::array<double, 7> arm_command{};   ///< hal::kRightArm's joints in order
   std::array<double, 6> head_command{};  ///< hal::kHead's
+  /// The record's frame: whether detections arrived in the controller's cycle `record_cycle`
+  /// (a record stays the latest for several of the daemon's cycles).
+  bool new_frame{false};
+  std::uint64_t record_cycle{0};
+  std::array<double, 3> ball{};  ///< root frame [m]; NaN while unknown
+  /// The frame's markers, root frame [m]; NaN when unseen.
+  std::array<std::array<double, 3>, kNumRecordedMarkers> markers{};
 };
 
 /// Fills `sample` from the controller's telemetry `record`: the estimated features, their
@@ -76,6 +86,8 @@ struct RecordingSetup {
   std::filesystem::path config_file;
   double period_s{0.001};
   rt::RecorderOptions writer{};
+  /// The hand markers' names (MarkerNames), for their MCAP topics; empty: none recorded there.
+  std::vector<std::string> marker_names;
 };
 
 /// The daemon cycle's telemetry phase calls Observe (DaemonCycle::AttachObserver).
@@ -135,8 +147,9 @@ class DaemonRecorder final : public CycleObserver {
   std::size_t arm_group_{0}, head_group_{0};
   std::vector<std::string> columns_, units_;
   std::unique_ptr<CycleRecorder> recorder_;
-  CycleRecorder::Row row_{};  // the loop's scratch row
-  ActivitySample activity_{};  // the loop's scratch sample (Observe)
+  CycleRecorder::Row row_{};            // the loop's scratch row
+  ActivitySample activity_{};           // the loop's scratch sample (Observe)
+  std::uint64_t last_frame_record_{0};  // the controller cycle of the last frame recorded
 
   std::uint64_t every_{1};
   // Start counts the recordings; the loop takes the first cycle it records of a new one as
@@ -146,7 +159,7 @@ class DaemonRecorder final : public CycleObserver {
   // Loop side: the first recorded cycle's deadline; the MCAP sink reads it after that
   // cycle's row (the ring orders the two).
   std::atomic<std::int64_t> t0_ns_{0};
-  std::uint64_t first_cycle_{0};   // loop side
+  std::uint64_t first_cycle_{0};  // loop side
 
   std::filesystem::path dir_;  // control side
   std::string start_utc_;

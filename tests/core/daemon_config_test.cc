@@ -24,12 +24,14 @@ TEST(DaemonConfig, ShippedExampleIsValid) {
   EXPECT_EQ(c.robot.backend, "fake");
   const std::string effective = EffectiveConfig(c);
   EXPECT_NE(effective.find("num_joints: 7"), std::string::npos) << effective;
-  EXPECT_NE(effective.find("time_constant_s"), std::string::npos) << "defaults of the backend shown";
+  EXPECT_NE(effective.find("time_constant_s"), std::string::npos)
+      << "defaults of the backend shown";
 }
 
 TEST(DaemonConfig, UnknownBackendIsLocated) {
   RegisterBackends();
-  const auto path = WriteTemp("cubreach-unknown-backend.yaml", "loop: {period_s: 0.002}\nrobot:\n  backend: sims\n");
+  const auto path = WriteTemp("cubreach-unknown-backend.yaml",
+                              "loop: {period_s: 0.002}\nrobot:\n  backend: sims\n");
   try {
     (void)LoadDaemonConfig(path);
     FAIL();
@@ -186,6 +188,11 @@ TEST(DaemonConfig, WhatTheDaemonWouldRefuseConfigCheckRefusesAtTheKey) {
       {"control:\n  socket: /tmp/" + std::string(120, 's') + ".sock\n", "control.socket",
        "a Unix socket's path holds at most 107"},
       {"control:\n  group: no-such-group-here\n", "control.group", "no group 'no-such-group-here'"},
+      // A marker's colour names its DDS topic cubreach/markers/<colour>.
+      {"vision:\n  colors: colors.yaml\n  objects:\n    - {color: ball}\n    - {color: palm}\n"
+       "    - {color: back}\n    - {color: finger-tips}\n    - {color: thumb}\n"
+       "    - {color: little}\ndds:\n  enabled: true\n",
+       "vision.objects[3].color", "names the marker's topic cubreach/markers/finger-tips"},
   };
   for (const Case& c : cases) {
     const auto path =

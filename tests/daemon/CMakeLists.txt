@@ -24,7 +24,7 @@ add_dependencies(daemon_process_tests cubreachd cubreach)
 # cubreachd on the simulator, as a process: babble, train, track and reach through the socket.
 cubreach_add_test(daemon_sim_process_tests LABELS daemon sim slow TIMEOUT 600
   SOURCES sim_activities_process_test.cc
-  DEPS cubreachd_core)
+  DEPS cubreachd_core cubreach::sim)
 add_dependencies(daemon_sim_process_tests cubreachd cubreach ros_listener)
 
 # The simulated robot PC through vcan (user-mode Linux, tests/vcan/run-in-uml.sh): `cubreach

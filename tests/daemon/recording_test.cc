@@ -11,8 +11,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "hal/fake/fake_robot.h"
+#include "ros2/cdr.h"
+#include "ros2/mcap_reader.h"
+#include "ros2/messages.h"
 #include "rt/clock.h"
 #include "tests/support/allocation_counter.h"
 #include "tests/support/temp_dir.h"
@@ -85,7 +89,8 @@ TEST(DaemonRecorder, ColumnsNameEveryJointOfEveryGroupAndTheTimings) {
   Rig rig;
   DaemonRecorder recorder(rig.groups, Rig::Setup(TempDir("columns")));
   const std::vector<std::string>& c = recorder.columns();
-  ASSERT_EQ(c.size(), 4 + 3 * (6 + 7) + 3 * kNumRecordedFeatures + kNumCyclePhases + 4);
+  ASSERT_EQ(c.size(), 4 + 3 * (6 + 7) + 3 * kNumRecordedFeatures + 1 + 3 + 3 * kNumRecordedMarkers +
+                          kNumCyclePhases + 4);
   EXPECT_EQ(c[0], "cycle");
   EXPECT_EQ(c[1], "t_s");
   EXPECT_EQ(c[4], "head_q0");
@@ -94,6 +99,11 @@ TEST(DaemonRecorder, ColumnsNameEveryJointOfEveryGroupAndTheTimings) {
   EXPECT_EQ(c[4 + 39], "m0_l_u");
   EXPECT_EQ(c[4 + 39 + 3], "m0_r_v");
   EXPECT_EQ(c[4 + 39 + kNumRecordedFeatures], "m0_l_u_target");
+  const std::size_t frame = 4 + 39 + 3 * kNumRecordedFeatures;
+  EXPECT_EQ(c[frame], "new_frame");
+  EXPECT_EQ(c[frame + 1], "ball_x");
+  EXPECT_EQ(c[frame + 4], "m0_x");
+  EXPECT_EQ(c[frame + 3 + 3 * kNumRecordedMarkers], "m4_z");
   EXPECT_EQ(c.back(), "missed_periods");
   EXPECT_EQ(recorder.units().size(), c.size());
 }
@@ -227,6 +237,77 @@ TEST(DaemonRecorder, FeaturesTheTaskDoesNotControlHaveNaNTargetsAndErrors) {
     EXPECT_FALSE(std::isnan(row[t.col(unused)])) << unused << ": the estimate is recorded";
     EXPECT_TRUE(std::isnan(row[t.col(std::string(unused) + "_target")])) << unused;
     EXPECT_TRUE(std::isnan(row[t.col(std::string(unused) + "_error")])) << unused;
+  }
+}
+
+// A frame's ball and markers: in the first row whose record has the frame (a record stays the
+// controller's latest for several cycles), in the table and in the MCAP file as PointStamped
+// messages on /cubreach/ball and /cubreach/markers/<name>, stamped like that row's joints.
+TEST(DaemonRecorder, AFramesBallAndMarkersAreRecordedOnceInTheTableAndTheMcapFile) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, MonitorConfig(), nullptr);
+  const fs::path dir = TempDir("frames");
+  RecordingSetup setup = Rig::Setup(dir);
+  setup.marker_names = {"palm", "back", "fingertips", "thumb_side", "little_side"};
+  DaemonRecorder recorder(rig.groups, setup);
+  recorder.Start(dir);
+  ActivitySample sample;
+  sample.features.fill(std::nan(""));
+  sample.targets = sample.errors = sample.features;
+  sample.ball = {0.1, -0.2, 0.3};
+  for (std::size_t m = 0; m < kNumRecordedMarkers; ++m) {
+    sample.markers[m] = {0.01 * static_cast<double>(m), 0.5, -0.25};
+  }
+  sample.markers[2].fill(std::nan(""));  // unseen
+  sample.new_frame = true;
+  sample.record_cycle = 7;
+  rig.Cycle(cycle, recorder, &sample);  // row 0: the frame
+  rig.Cycle(cycle, recorder, &sample);  // row 1: the same record again
+  sample.new_frame = false;
+  sample.record_cycle = 8;
+  sample.ball.fill(std::nan(""));       // the ball lost
+  rig.Cycle(cycle, recorder, &sample);  // row 2: no frame
+  recorder.Stop(/*loop_running=*/false);
+
+  const test_support::Tsv t = test_support::ReadTsv(dir / "data" / "cycles.tsv");
+  ASSERT_EQ(t.rows.size(), 3u);
+  EXPECT_EQ(t.rows[0][t.col("new_frame")], 1.0);
+  EXPECT_EQ(t.rows[1][t.col("new_frame")], 0.0);
+  EXPECT_EQ(t.rows[2][t.col("new_frame")], 0.0);
+  EXPECT_EQ(t.rows[0][t.col("ball_y")], -0.2);
+  EXPECT_EQ(t.rows[1][t.col("ball_y")], -0.2) << "the estimate, in every row";
+  EXPECT_TRUE(std::isnan(t.rows[2][t.col("ball_y")]));
+  EXPECT_EQ(t.rows[0][t.col("m4_x")], 0.04);
+  EXPECT_TRUE(std::isnan(t.rows[0][t.col("m2_x")]));
+  EXPECT_TRUE(std::isnan(t.rows[1][t.col("m4_x")])) << "a frame is recorded once";
+
+  // The MCAP file, read back; the stamps are those of the rows' /joint_states.
+  std::map<std::string, std::vector<ros2::PointStamped>> points;
+  std::vector<ros2::Time> joint_stamps;
+  ros2::McapReader reader(dir / "data" / "recording.mcap");
+  reader.ReadMessages([&](const ros2::McapMessage& message) {
+    if (message.channel->topic == "/joint_states") {
+      joint_stamps.push_back(ros2::Decode<ros2::JointState>(message.data).header.stamp);
+    } else if (message.schema != nullptr &&
+               message.schema->name == "geometry_msgs/msg/PointStamped") {
+      points[message.channel->topic].push_back(ros2::Decode<ros2::PointStamped>(message.data));
+    }
+  });
+  ASSERT_EQ(joint_stamps.size(), 3u);
+  ASSERT_EQ(points["/cubreach/ball"].size(), 1u);
+  const ros2::PointStamped& ball = points["/cubreach/ball"][0];
+  EXPECT_EQ(ball.header.frame_id, "root");
+  EXPECT_EQ(ball.header.stamp, joint_stamps[0]);
+  EXPECT_EQ(ball.point.x, 0.1);
+  EXPECT_EQ(ball.point.z, 0.3);
+  for (std::size_t m = 0; m < kNumRecordedMarkers; ++m) {
+    const std::vector<ros2::PointStamped>& marker =
+        points["/cubreach/markers/" + setup.marker_names[m]];
+    ASSERT_EQ(marker.size(), m == 2 ? 0u : 1u) << setup.marker_names[m];
+    if (m == 2) continue;
+    EXPECT_EQ(marker[0].header.stamp, joint_stamps[0]);
+    EXPECT_EQ(marker[0].point.x, 0.01 * static_cast<double>(m));
+    EXPECT_EQ(marker[0].point.y, 0.5);
   }
 }
 

@@ -17,6 +17,8 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
+#include <memory>
 #include <numbers>
 #include <regex>
 #include <set>
@@ -32,10 +34,13 @@
 #include "apps/cubreachd/supervisor.h"
 #include "control/dataset.h"
 #include "control/forward_model.h"
+#include "kinematics/frames.h"
+#include "sim/scenario.h"
 #include "tests/support/build_paths.h"
 #include "tests/support/daemon_status.h"
 #include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
+#include "tests/support/ros_peers.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
 
@@ -185,17 +190,116 @@ TEST(CubreachdOnTheSimulator, BabbleTrainTrackAndReachThroughTheControlSocket) {
     EXPECT_LT(s["activity"]["ball"]["spread_m"].get<double>(), 0.01);
     const std::vector<double> ball = s["activity"]["ball"]["p_root_m"];
 
+    // On the ROS 2 graph, while the gaze holds the ball and the arm waits (an independent
+    // subscriber per topic): the ball where the scenario put it, and each marker the eyes
+    // triangulate where the kinematics put it at the measured joints (the simulator's truth:
+    // its robot placement and its markers in the hand frame).
+    const sim::Scenario scenario = sim::LoadScenario(fs::path(CUBREACH_SOURCE_DIR) /
+                                                     "config/scenarios/ball-fixed-on-table.yaml");
+    const kinematics::IcubKinematics truth_kinematics = sim::ScenarioKinematics(scenario.robot);
+    const std::vector<std::string> marker_names = app::MarkerNames(loaded.vision);
+    ASSERT_EQ(marker_names.size(), 5u);
+    {
+      std::vector<std::unique_ptr<test_support::Process>> listeners;
+      listeners.push_back(test_support::StartRosListener(domain, "rt/cubreach/ball", "point", 5,
+                                                         15.0, dir / "still-ball"));
+      for (const std::string& name : marker_names) {
+        listeners.push_back(test_support::StartRosListener(
+            domain, "rt/cubreach/markers/" + name, "point", 5, 8.0, dir / ("still-" + name)));
+      }
+      for (auto& listener : listeners) ASSERT_EQ(listener->Wait(40s), 0) << listener->err();
+      const json still = Ask(socket, R"({"id":39,"command":"status"})")["result"];
+      ASSERT_EQ(still["state"], "TRACKING") << still.dump();
+      std::array<double, 7> arm{};
+      for (std::size_t j = 0; j < 7; ++j) {
+        arm[j] = still["activity"]["arm_deg"][j].get<double>() * std::numbers::pi / 180.0;
+      }
+      std::array<double, 3> torso{};
+      for (std::size_t j = 0; j < 3; ++j) {
+        torso[j] = loaded.controller.torso_deg[j] * std::numbers::pi / 180.0;
+      }
+      const Eigen::Isometry3d X_RootHand =
+          truth_kinematics.X_RootHand(kinematics::Side::kRight, torso, arm);
+      const Eigen::Vector3d ball_truth =
+          truth_kinematics.X_RootWorld() * Eigen::Vector3d(scenario.ball.position[0],
+                                                           scenario.ball.position[1],
+                                                           scenario.ball.position[2]);
+      const auto error_of = [](const json& message, const Eigen::Vector3d& truth) {
+        EXPECT_EQ(message["frame_id"], "root");
+        const std::vector<double> p = message["point"];
+        return (Eigen::Vector3d(p[0], p[1], p[2]) - truth).norm();
+      };
+      const std::vector<json> balls = test_support::JsonLines(listeners[0]->out());
+      EXPECT_EQ(balls.size(), 5u) << listeners[0]->err();
+      for (const json& message : balls) {
+        const double error = error_of(message, ball_truth);
+        EXPECT_LT(error, 0.005) << message.dump();
+        std::printf("ball over DDS: %.1f mm from the scenario's\n", error * 1e3);
+      }
+      int markers_heard = 0;
+      for (std::size_t m = 0; m < marker_names.size(); ++m) {
+        const std::vector<json> points = test_support::JsonLines(listeners[1 + m]->out());
+        if (!points.empty()) ++markers_heard;
+        const auto& p_Hand = scenario.robot.markers[m].position;
+        const Eigen::Vector3d truth = X_RootHand * Eigen::Vector3d(p_Hand[0], p_Hand[1], p_Hand[2]);
+        for (const json& message : points) {
+          const double error = error_of(message, truth);
+          EXPECT_LT(error, 0.005) << marker_names[m] << ": " << message.dump();
+          std::printf("marker %s over DDS: %.1f mm from the kinematics'\n", marker_names[m].c_str(),
+                      error * 1e3);
+        }
+      }
+      // The hand is turned to the ball: some markers face away from the eyes.
+      EXPECT_GE(markers_heard, 3);
+    }
+
     // Reaching from the tracked ball, recorded: it runs (the servo takes steps) and ends;
     // HOLD either way.
     const fs::path recording = dir / "recordings" / "reach";
     reply = Ask(socket, R"({"id":40,"command":"record","action":"start","dir":"reach"})");
     ASSERT_EQ(reply["ok"], true) << reply.dump();
+    // The ball and a marker on the graph while the reach is recorded: each message is in the
+    // recording's MCAP file, the same stamp and the same point.
+    std::vector<std::unique_ptr<test_support::Process>> reach_listeners;
+    for (const std::string& topic :
+         {std::string("rt/cubreach/ball"), "rt/cubreach/markers/" + marker_names[3]}) {
+      reach_listeners.push_back(test_support::StartRosListener(
+          domain, topic, "point", 20, 20.0,
+          dir / ("reach-" + std::to_string(reach_listeners.size()))));
+    }
     reply = Ask(socket, R"({"id":7,"command":"reach"})");
     ASSERT_EQ(reply["ok"], true) << reply.dump();
     s = StatusUntil(socket, 60s, [](const json& r) { return r["state"] != "REACHING"; });
     ASSERT_EQ(s["state"], "HOLD") << s.dump() << daemon.err();
+    for (auto& listener : reach_listeners) ASSERT_EQ(listener->Wait(40s), 0) << listener->err();
     reply = Ask(socket, R"({"id":41,"command":"record","action":"stop"})");
     ASSERT_EQ(reply["ok"], true) << reply.dump();
+    {
+      const std::vector<json> mcap =
+          test_support::DumpMcap(recording / "data" / "recording.mcap", dir);
+      for (std::size_t l = 0; l < reach_listeners.size(); ++l) {
+        const std::string topic =
+            l == 0 ? "/cubreach/ball" : "/cubreach/markers/" + marker_names[3];
+        std::map<std::pair<std::int64_t, std::int64_t>, std::vector<double>> recorded;
+        for (const json& line : mcap) {
+          if (line["topic"] != topic) continue;
+          EXPECT_EQ(line["schema"], "geometry_msgs/msg/PointStamped");
+          const json& m = line["message"];
+          recorded[{m["header"]["stamp"]["sec"], m["header"]["stamp"]["nanosec"]}] = {
+              m["point"]["x"], m["point"]["y"], m["point"]["z"]};
+        }
+        const std::vector<json> heard = test_support::JsonLines(reach_listeners[l]->out());
+        EXPECT_GE(heard.size(), 10u) << topic << reach_listeners[l]->err();
+        EXPECT_GE(recorded.size(), heard.size()) << topic;
+        for (const json& message : heard) {
+          const auto it = recorded.find({message["stamp"]["sec"], message["stamp"]["nanosec"]});
+          ASSERT_NE(it, recorded.end()) << topic << " not recorded: " << message.dump();
+          EXPECT_EQ(it->second, message["point"].get<std::vector<double>>()) << topic;
+        }
+        std::printf("%s: %zu messages over DDS, each in the MCAP file (%zu there)\n", topic.c_str(),
+                    heard.size(), recorded.size());
+      }
+    }
     {
       // The set-points are the controller's while it commands, the daemon's hold's after.
       const test_support::Tsv t = test_support::ReadTsv(recording / "data" / "cycles.tsv");

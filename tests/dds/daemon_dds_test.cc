@@ -30,6 +30,7 @@
 #include "tests/support/daemon_status.h"
 #include "tests/support/dds_loopback.h"
 #include "tests/support/process.h"
+#include "tests/support/ros_peers.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tsv.h"
 
@@ -44,14 +45,7 @@ using Clock = std::chrono::steady_clock;
 constexpr double kArmHome = 0.25;
 constexpr double kHeadHome = -0.3;
 
-std::vector<nlohmann::json> JsonLines(const std::string& text) {
-  std::vector<nlohmann::json> lines;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);) {
-    if (!line.empty()) lines.push_back(nlohmann::json::parse(line));
-  }
-  return lines;
-}
+using test_support::JsonLines;
 
 class DaemonDds : public ::testing::Test {
  protected:
@@ -143,20 +137,7 @@ class DaemonDds : public ::testing::Test {
 
   // The MCAP file's messages as JSON, decoded by tests/ros2/node/dump_mcap.cjs.
   std::vector<nlohmann::json> DumpMcap(const std::filesystem::path& file) {
-    std::string modules, err;
-    const std::string source = CUBREACH_SOURCE_DIR;
-    EXPECT_EQ(test_support::Run({"/bin/bash", source + "/scripts/install-node-deps.sh"},
-                                dir_ / "node-deps", &modules, &err),
-              0)
-        << err;
-    while (!modules.empty() && modules.back() == '\n') modules.pop_back();
-    std::string out;
-    EXPECT_EQ(test_support::Run({"/usr/bin/env", "node", source + "/tests/ros2/node/dump_mcap.cjs",
-                                 file.string()},
-                                dir_ / "dump-mcap", &out, &err, {{"NODE_PATH", modules}}),
-              0)
-        << err;
-    return JsonLines(out);
+    return test_support::DumpMcap(file, dir_);
   }
 
   std::string Section(int domain) const {
