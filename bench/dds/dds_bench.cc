@@ -6,7 +6,10 @@
 // so the figures are those of the daemon's path, not of ddsperf's.
 //
 //   dds_bench pub  --type joint_states|images [--rate HZ (0: as fast as it goes)] --duration S
-//   dds_bench sub  --type joint_states|images --duration S      (per-second lines + "summary:")
+//                  [--batch (Cyclone's write batching)] [--burst N (samples per period; with
+//                  --batch one dds_write_flush per burst)]    (prints its process's CPU time)
+//   dds_bench sub  --type joint_states|images --duration S      (per-second lines + "summary:",
+//                  with the process's CPU time per message received)
 //   dds_bench ping --type joint_states|images [--rate HZ] --duration S   (round trips)
 //   dds_bench pong --type joint_states|images --duration S
 //   dds_bench size --type joint_states|images     (the CDR payload's bytes, for ddsperf's size)
@@ -25,6 +28,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -84,7 +88,9 @@ struct Options {
   int width{320};
   int height{240};
   bool batch{false};
-  std::string qos{"auto"};  // auto: the daemon's (default for joint_states, image QoS for images)
+  int burst{1};              // pub: samples written back to back per period
+  bool flush_bursts{false};  // pub --batch: one dds_write_flush per burst (--rate or --burst)
+  std::string qos{"auto"};   // auto: the daemon's (default for joint_states, image QoS for images)
   cubreach::dds::DdsConfig dds;
 };
 
@@ -110,17 +116,18 @@ std::int64_t MonotonicNanos() {
   return static_cast<std::int64_t>(t.tv_sec) * 1'000'000'000 + t.tv_nsec;
 }
 
+/// CPU seconds (user + system) of this process, every thread (Cyclone's included) so far.
+double ProcessCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + static_cast<double>(t.tv_nsec) * 1e-9;
+}
+
 void SleepUntil(std::int64_t monotonic_ns) {
   const timespec t{static_cast<time_t>(monotonic_ns / 1'000'000'000),
                    static_cast<long>(monotonic_ns % 1'000'000'000)};
   while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, nullptr) == EINTR) {
   }
-}
-
-builtin_interfaces_msg_dds__Time_ StampNow() {
-  const std::int64_t ns = RealtimeNanos();
-  return {static_cast<std::int32_t>(ns / 1'000'000'000),
-          static_cast<std::uint32_t>(ns % 1'000'000'000)};
 }
 
 double Quantile(std::vector<double> v, double q) {
@@ -164,12 +171,16 @@ class Messages {
       joints_.effort = {0, 0, nullptr, false};
     }
   }
-  /// Stamps `seq` and now into every message of the sample.
-  void Stamp(std::uint64_t seq) {
-    std::snprintf(frame_, sizeof frame_, "%llu", static_cast<unsigned long long>(seq));
-    const auto stamp = StampNow();
+  /// Stamps `seq` and now into every message of the sample; returns the stamp (CLOCK_REALTIME
+  /// ns, the clock dds_write reads for the source timestamp).
+  std::int64_t Stamp(std::uint64_t seq) {
+    *std::to_chars(frame_, frame_ + sizeof frame_ - 1, seq).ptr = '\0';
+    const std::int64_t ns = RealtimeNanos();
+    const builtin_interfaces_msg_dds__Time_ stamp{static_cast<std::int32_t>(ns / 1'000'000'000),
+                                                  static_cast<std::uint32_t>(ns % 1'000'000'000)};
     left_.header.stamp = right_.header.stamp = joints_.header.stamp = stamp;
     if (!images_) position_[0] = static_cast<double>(seq);
+    return ns;
   }
   const void* joints() const { return &joints_; }
   const void* left() const { return &left_; }
@@ -263,24 +274,34 @@ int Publish(const Options& o) {
   }
   Messages messages(o);
   const std::int64_t start = MonotonicNanos();
+  const double cpu_start = ProcessCpuSeconds();
   const auto end = start + static_cast<std::int64_t>(o.duration_s * 1e9);
   const std::int64_t period =
       o.rate_hz > 0 ? static_cast<std::int64_t>(std::llround(1e9 / o.rate_hz)) : 0;
-  std::uint64_t seq = 0, failed = 0;
+  std::uint64_t seq = 0, failed = 0, bursts = 0;
   std::int64_t next = start;
-  while (MonotonicNanos() < end && !g_stop.load()) {
+  // One clock read per sample, as the daemon has (its stamp is the cycle's deadline, dds_write
+  // reads the clock for the source timestamp): the stamp's, passed to dds_write_ts as that
+  // source timestamp, and the end of the run checked every 64 bursts when not paced. Three
+  // reads per sample (loop, stamp, dds_write) were a tenth of the writer's time on this VM's
+  // kvm-clock (~34 ns a read); ddsperf's pub reads it once per 1-10 samples.
+  while ((period == 0 && bursts % 64 != 0) || MonotonicNanos() < end) {
+    if (g_stop.load()) break;
     if (period > 0) {
       next += period;
       SleepUntil(next);
     }
-    messages.Stamp(++seq);
-    if (IsImages(o)) {
-      failed += writers[0]->Write(messages.left()) != DDS_RETCODE_OK;
-      failed += writers[1]->Write(messages.right()) != DDS_RETCODE_OK;
-    } else {
-      failed += writers[0]->Write(messages.joints()) != DDS_RETCODE_OK;
+    for (int b = 0; b < o.burst; ++b) {
+      const std::int64_t stamp = messages.Stamp(++seq);
+      if (IsImages(o)) {
+        failed += dds_write_ts(writers[0]->handle(), messages.left(), stamp) != DDS_RETCODE_OK;
+        failed += dds_write_ts(writers[1]->handle(), messages.right(), stamp) != DDS_RETCODE_OK;
+      } else {
+        failed += dds_write_ts(writers[0]->handle(), messages.joints(), stamp) != DDS_RETCODE_OK;
+      }
     }
-    if (o.batch && period > 0) {
+    ++bursts;
+    if (o.batch && o.flush_bursts) {
       for (const auto& w : writers) dds_write_flush(w->handle());
     }
   }
@@ -288,10 +309,15 @@ int Publish(const Options& o) {
     for (const auto& w : writers) dds_write_flush(w->handle());
   }
   const double elapsed = static_cast<double>(MonotonicNanos() - start) * 1e-9;
+  const double cpu = ProcessCpuSeconds() - cpu_start;
   const auto per_sample = static_cast<double>(writers.size());
-  fmt::print("pub: {} {} samples ({} messages) in {:.2f} s = {:.0f} messages/s, {} failed writes\n",
-             seq, o.type, static_cast<double>(seq) * per_sample, elapsed,
-             static_cast<double>(seq) * per_sample / elapsed, failed);
+  const double sent = static_cast<double>(seq) * per_sample;
+  fmt::print(
+      "pub: {} {} samples ({} messages, {} bursts of {}) in {:.2f} s = {:.0f} messages/s, {} "
+      "failed writes, process cpu {:.2f} s = {:.2f} us/message{}\n",
+      seq, o.type, sent, bursts, o.burst, elapsed, sent / elapsed, failed, cpu,
+      sent > 0 ? cpu / sent * 1e6 : 0.0,
+      o.batch ? (o.flush_bursts ? ", batched, flushed per burst" : ", batched") : "");
   std::fflush(stdout);
   // Reliable: let the readers have the last samples before the participant goes.
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
@@ -330,32 +356,45 @@ struct ReaderStats {
 };
 
 constexpr int kTakeMax = 64;
+/// joint_states: one message in this many (by sequence number) has its latency recorded, and
+/// only for it is the clock read: a uniform sample of the messages, without a clock read per
+/// message (at several hundred thousand messages a second the reads and the growing vector
+/// were a cost of ours that ddsperf's sub, which reads no clock unless asked to, does not
+/// have). Images: every message.
+constexpr std::uint64_t kLatencyEvery = 16;
 
+/// One dds_take per data-available call, as ddsperf's listener does (process_data): Cyclone
+/// calls the listener for every sample it delivers, so a loop until the reader is empty spent
+/// a second, empty take on nearly every call. Only a full take (kTakeMax) can leave samples
+/// behind, and only then is another one made.
 void TakeAll(dds_entity_t reader, bool images, ReaderStats* stats) {
   void** samples = stats->buffers.data();
   dds_sample_info_t infos[kTakeMax];
-  while (true) {
-    const dds_return_t n = dds_take(reader, samples, infos, kTakeMax, kTakeMax);
-    if (n <= 0) return;
-    const std::int64_t now = RealtimeNanos();
+  dds_return_t n;
+  do {
+    n = dds_take(reader, samples, infos, kTakeMax, kTakeMax);
     for (int i = 0; i < n; ++i) {
       if (!infos[i].valid_data) continue;
       const std_msgs_msg_dds__Header_& header =
           images ? static_cast<const sensor_msgs_msg_dds__Image_*>(samples[i])->header
                  : static_cast<const sensor_msgs_msg_dds__JointState_*>(samples[i])->header;
-      const auto seq = std::strtoull(header.frame_id, nullptr, 10);
+      std::uint64_t seq = 0;
+      const char* id = header.frame_id != nullptr ? header.frame_id : "";
+      std::from_chars(id, id + std::strlen(id), seq);
       if (stats->last_seq != 0 && seq > stats->last_seq + 1)
         stats->lost += seq - stats->last_seq - 1;
       if (stats->first_seq == 0) stats->first_seq = seq;
       stats->last_seq = std::max<std::uint64_t>(stats->last_seq, seq);
-      stats->received.fetch_add(1, std::memory_order_relaxed);
-      const std::int64_t sent = static_cast<std::int64_t>(header.stamp.sec) * 1'000'000'000 +
-                                static_cast<std::int64_t>(header.stamp.nanosec);
-      if (stats->latency_us.size() < 2'000'000) {
-        stats->latency_us.push_back(static_cast<double>(now - sent) * 1e-3);
+      stats->received.store(stats->received.load(std::memory_order_relaxed) + 1,
+                            std::memory_order_relaxed);  // one writer: this thread
+      if ((images || seq % kLatencyEvery == 0) &&
+          stats->latency_us.size() < stats->latency_us.capacity()) {
+        const std::int64_t sent = static_cast<std::int64_t>(header.stamp.sec) * 1'000'000'000 +
+                                  static_cast<std::int64_t>(header.stamp.nanosec);
+        stats->latency_us.push_back(static_cast<double>(RealtimeNanos() - sent) * 1e-3);
       }
     }
-  }
+  } while (n == kTakeMax);
 }
 
 /// Takes on Cyclone's receive thread, as `ddsperf sub` does by default (its listener mode):
@@ -374,6 +413,7 @@ int Subscribe(const Options& o) {
     stats[i].images = IsImages(o);
     stats[i].descriptor = DescriptorOf(o);
     stats[i].buffers = SampleBuffers(stats[i].descriptor, kTakeMax);
+    stats[i].latency_us.reserve(1 << 20);  // no growing on the receive thread
     dds_listener_t* listener = dds_create_listener(&stats[i]);
     dds_lset_data_available(listener, OnDataAvailable);
     dds_set_listener(readers[i]->handle(), listener);
@@ -387,6 +427,7 @@ int Subscribe(const Options& o) {
   std::int64_t first = 0, next_report = 0;
   std::uint64_t received_at_report = 0;
   std::vector<double> per_second;  // messages in each whole second after the first
+  double cpu_at_first = 0;
   const std::int64_t give_up = MonotonicNanos() + static_cast<std::int64_t>(o.wait_match_s * 1e9);
   while (true) {
     const std::int64_t now = MonotonicNanos();
@@ -398,6 +439,7 @@ int Subscribe(const Options& o) {
     const std::int64_t t = MonotonicNanos();
     if (first == 0 && total > 0) {
       first = t;
+      cpu_at_first = ProcessCpuSeconds();
       next_report = t + 1'000'000'000;
       received_at_report = total;
     }
@@ -412,6 +454,8 @@ int Subscribe(const Options& o) {
       next_report += 1'000'000'000;
     }
   }
+  // Every thread of this process (Cyclone's receive thread, where the listener takes, most).
+  const double cpu = first != 0 ? ProcessCpuSeconds() - cpu_at_first : 0.0;
   for (const auto& reader : readers) dds_set_listener(reader->handle(), nullptr);
   std::uint64_t received = 0, lost = 0, first_seq = 0, last_seq = 0;
   std::vector<double> latency;
@@ -433,10 +477,10 @@ int Subscribe(const Options& o) {
   }
   fmt::print(
       "summary: received {} lost {} seq {}..{} messages_per_s {:.1f} MB_per_s {:.3f} payload_bytes "
-      "{} "
-      "latency_us_p50 {:.1f} p99 {:.1f} max {:.1f}\n",
+      "{} latency_us_p50 {:.1f} p99 {:.1f} max {:.1f} cpu_s {:.2f} cpu_us_per_message {:.2f}\n",
       received, lost, first_seq, last_seq, rate, rate * static_cast<double>(bytes) * 1e-6, bytes,
-      Quantile(latency, 0.5), Quantile(latency, 0.99), Quantile(latency, 1.0));
+      Quantile(latency, 0.5), Quantile(latency, 0.99), Quantile(latency, 1.0), cpu,
+      received > 0 ? cpu / static_cast<double>(received) * 1e6 : 0.0);
   return received > 0 ? 0 : 1;
 }
 
@@ -614,8 +658,13 @@ int main(int argc, char** argv) {
   };
   CLI::App* pub = app.add_subcommand("pub", "Publish samples");
   pub->add_flag("--batch", o.batch,
-                "Cyclone's write batching on (as ddsperf has it), flushed after each sample "
-                "when --rate is set, else only when a packet is full");
+                "Cyclone's write batching on (as ddsperf has it), flushed after each burst "
+                "when --rate or --burst is set, else only when a packet is full");
+  CLI::Option* burst =
+      pub->add_option("--burst", o.burst,
+                      "Samples written back to back per period (--rate is bursts per second)")
+          ->check(CLI::Range(1, 100000))
+          ->capture_default_str();
   CLI::App* sub = app.add_subcommand("sub", "Receive and count samples");
   CLI::App* ping = app.add_subcommand("ping", "Round trips against a pong");
   CLI::App* pong = app.add_subcommand("pong", "Answer pings");
@@ -625,6 +674,7 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   signal(SIGTERM, OnSignal);
   signal(SIGINT, OnSignal);
+  o.flush_bursts = o.rate_hz > 0 || burst->count() > 0;
   o.dds.enabled = true;
   o.dds.allow_multicast = false;
   o.dds.peers = {peer};
