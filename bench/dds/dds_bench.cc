@@ -88,9 +88,11 @@ struct Options {
   int width{320};
   int height{240};
   bool batch{false};
-  int burst{1};              // pub: samples written back to back per period
-  bool flush_bursts{false};  // pub --batch: one dds_write_flush per burst (--rate or --burst)
-  std::string qos{"auto"};   // auto: the daemon's (default for joint_states, image QoS for images)
+  int burst{1};  // pub: samples written back to back per period
+  bool flush_bursts{false};
+  int latency_every{16};    // sub, joint_states: the latency of every Nth message  // pub --batch:
+                            // one dds_write_flush per burst (--rate or --burst)
+  std::string qos{"auto"};  // auto: the daemon's (default for joint_states, image QoS for images)
   cubreach::dds::DdsConfig dds;
 };
 
@@ -342,6 +344,7 @@ std::vector<void*> SampleBuffers(const dds_topic_descriptor_t* descriptor, int n
 /// while running, the rest after the listener is gone.
 struct ReaderStats {
   bool images{false};
+  std::uint64_t latency_every{16};
   std::atomic<std::uint64_t> received{0};
   std::uint64_t lost{0}, first_seq{0}, last_seq{0};
   std::vector<double> latency_us;
@@ -356,12 +359,11 @@ struct ReaderStats {
 };
 
 constexpr int kTakeMax = 64;
-/// joint_states: one message in this many (by sequence number) has its latency recorded, and
-/// only for it is the clock read: a uniform sample of the messages, without a clock read per
-/// message (at several hundred thousand messages a second the reads and the growing vector
-/// were a cost of ours that ddsperf's sub, which reads no clock unless asked to, does not
-/// have). Images: every message.
-constexpr std::uint64_t kLatencyEvery = 16;
+/// joint_states: one message in this many (sub --latency-every, by sequence number) has its
+/// latency recorded, and only for it is the clock read: a uniform sample of the messages,
+/// without a clock read per message (at several hundred thousand messages a second the reads
+/// and the growing vector were a cost of ours that ddsperf's sub, which reads no clock unless
+/// asked to, does not have). Images: every message.
 
 /// One dds_take per data-available call, as ddsperf's listener does (process_data): Cyclone
 /// calls the listener for every sample it delivers, so a loop until the reader is empty spent
@@ -387,7 +389,7 @@ void TakeAll(dds_entity_t reader, bool images, ReaderStats* stats) {
       stats->last_seq = std::max<std::uint64_t>(stats->last_seq, seq);
       stats->received.store(stats->received.load(std::memory_order_relaxed) + 1,
                             std::memory_order_relaxed);  // one writer: this thread
-      if ((images || seq % kLatencyEvery == 0) &&
+      if ((images || seq % stats->latency_every == 0) &&
           stats->latency_us.size() < stats->latency_us.capacity()) {
         const std::int64_t sent = static_cast<std::int64_t>(header.stamp.sec) * 1'000'000'000 +
                                   static_cast<std::int64_t>(header.stamp.nanosec);
@@ -411,6 +413,7 @@ int Subscribe(const Options& o) {
   std::vector<ReaderStats> stats(readers.size());
   for (std::size_t i = 0; i < readers.size(); ++i) {
     stats[i].images = IsImages(o);
+    stats[i].latency_every = static_cast<std::uint64_t>(o.latency_every);
     stats[i].descriptor = DescriptorOf(o);
     stats[i].buffers = SampleBuffers(stats[i].descriptor, kTakeMax);
     stats[i].latency_us.reserve(1 << 20);  // no growing on the receive thread
@@ -666,6 +669,10 @@ int main(int argc, char** argv) {
           ->check(CLI::Range(1, 100000))
           ->capture_default_str();
   CLI::App* sub = app.add_subcommand("sub", "Receive and count samples");
+  sub->add_option("--latency-every", o.latency_every,
+                  "joint_states: record the latency of every Nth message (by sequence number)")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
   CLI::App* ping = app.add_subcommand("ping", "Round trips against a pong");
   CLI::App* pong = app.add_subcommand("pong", "Answer pings");
   CLI::App* size = app.add_subcommand("size", "Print one message's CDR payload bytes");
