@@ -340,7 +340,8 @@ void DaemonCycle::FollowTrajectory(const rt::CycleInfo& cycle) {
     for (std::size_t k = 0; k < trajectory_.num_joints; ++k) {
       trajectory_from_[k] = from[trajectory_.joints[k]];
     }
-    trajectory_start_ns_ = cycle.deadline_ns;
+    trajectory_start_ns_ =
+        cycle.deadline_ns + static_cast<std::int64_t>(std::llround(trajectory_.start_in_s * 1e9));
     trajectory_active_ = true;
     ++trajectories_started_;
     restart = true;

@@ -109,24 +109,12 @@ void DdsCommandSubscriber::HandleTrajectory(const void* sample) {
     request.points.push_back({values(p.positions), values(p.velocities),
                               p.time_from_start.sec + p.time_from_start.nanosec * 1e-9});
   }
-  // joint_trajectory_controller's stamp: 0 starts now; a start in the past whose end is still
-  // ahead starts now too (the points are not shifted); a later start is not supported.
+  // joint_trajectory_controller's stamp: 0 starts now; another is the trajectory's time 0 on
+  // the wall clock: later, or earlier (then sampled that far along). One that ends in the past
+  // or starts more than kMaxTrajectoryStartInS ahead is refused by the daemon's validation.
   const std::int64_t stamp_ns = ros2::NanosOf({msg.header.stamp.sec, msg.header.stamp.nanosec});
-  std::string problem;
-  if (stamp_ns != 0) {
-    const std::int64_t now_ns = rt::RealtimeNanos();
-    const double end_s = request.points.empty() ? 0.0 : request.points.back().time_from_start_s;
-    if (stamp_ns > now_ns) {
-      problem = "its stamp starts it later; only a start now (stamp 0) is followed";
-    } else if (static_cast<double>(stamp_ns - now_ns) * 1e-9 + end_s < 0.0) {
-      problem = "it ends in the past";
-    }
-  }
-  if (!problem.empty()) {
-    trajectory_counters_.ignored.fetch_add(1, std::memory_order_relaxed);
-    spdlog::warn("cubreachd: dds: cubreach/joint_trajectory ignored: {}", problem);
-    return;
-  }
+  if (stamp_ns != 0)
+    request.start_in_s = static_cast<double>(stamp_ns - rt::RealtimeNanos()) * 1e-9;
   Forward(request,
           fmt::format("cubreach/joint_trajectory ({} joints, {} points)",
                       request.joint_names.size(), request.points.size()),

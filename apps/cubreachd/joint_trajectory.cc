@@ -93,6 +93,22 @@ std::string ValidateTrajectory(const Request& request, std::span<hal::JointGroup
       goal->positions[p][k] = q;
     }
   }
+  goal->has_velocities = std::all_of(
+      points.begin(), points.end(), [](const TrajectoryPoint& p) { return !p.velocities.empty(); });
+  if (goal->has_velocities) {
+    for (std::size_t p = 0; p < points.size(); ++p) {
+      std::copy(points[p].velocities.begin(), points[p].velocities.end(),
+                goal->velocities[p].begin());
+    }
+  }
+  if (!(request.start_in_s <= kMaxTrajectoryStartInS)) {
+    return fmt::format("it starts in {} s; at most {} s ahead", request.start_in_s,
+                       kMaxTrajectoryStartInS);
+  }
+  if (request.start_in_s + last_time <= 0.0) {
+    return fmt::format("it ended {} s ago", -(request.start_in_s + last_time));
+  }
+  goal->start_in_s = request.start_in_s;
   const std::vector<double>& last_velocities = points.back().velocities;
   if (std::any_of(last_velocities.begin(), last_velocities.end(),
                   [](double v) { return v != 0.0; })) {
@@ -102,12 +118,20 @@ std::string ValidateTrajectory(const Request& request, std::span<hal::JointGroup
 }
 
 double TrajectoryPosition(const TrajectoryGoal& goal, std::size_t k, double from_k, double t_s) {
-  double t0 = 0.0, q0 = from_k;
+  double t0 = 0.0, q0 = from_k, v0 = 0.0;
   for (std::size_t p = 0; p < goal.num_points; ++p) {
     const double t1 = goal.time_s[p], q1 = goal.positions[p][k];
-    if (t_s < t1) return q0 + (q1 - q0) * std::max(0.0, t_s - t0) / (t1 - t0);
+    const double v1 = goal.has_velocities ? goal.velocities[p][k] : 0.0;
+    if (t_s < t1) {
+      const double h = t1 - t0, s = std::max(0.0, t_s - t0) / h;
+      if (!goal.has_velocities) return q0 + (q1 - q0) * s;
+      const double s2 = s * s, s3 = s2 * s;
+      return (2 * s3 - 3 * s2 + 1) * q0 + (s3 - 2 * s2 + s) * h * v0 + (-2 * s3 + 3 * s2) * q1 +
+             (s3 - s2) * h * v1;
+    }
     t0 = t1;
     q0 = q1;
+    v0 = v1;
   }
   return q0;
 }

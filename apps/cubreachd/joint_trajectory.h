@@ -30,6 +30,11 @@ struct TrajectoryGoal {
   /// Seconds from the start, strictly increasing, the first > 0.
   std::array<double, kMaxTrajectoryPoints> time_s{};
   std::array<std::array<double, kMaxTrajectoryJoints>, kMaxTrajectoryPoints> positions{};  // rad
+  /// Every point has velocities: the path is the cubic through positions and velocities.
+  bool has_velocities{false};
+  std::array<std::array<double, kMaxTrajectoryJoints>, kMaxTrajectoryPoints> velocities{};  // rad/s
+  /// Time 0 from the decision [s] (Request::start_in_s).
+  double start_in_s{0.0};
 };
 
 /// Checks `request`'s trajectory as joint_trajectory_controller's validate_trajectory_msg does,
@@ -38,13 +43,16 @@ struct TrajectoryGoal {
 /// groups, no point or more than kMaxTrajectoryPoints, a point whose positions (or velocities)
 /// are not one per joint or not finite, times not strictly increasing from > 0, a last point
 /// that does not end at rest (velocities given and not zero), a position outside the joint's
-/// limits less the margin (named with its point, value and range).
+/// limits less the margin (named with its point, value and range), a start more than
+/// kMaxTrajectoryStartInS ahead or an end already past (start_in_s + the last time ≤ 0).
 std::string ValidateTrajectory(const Request& request, std::span<hal::JointGroup* const> groups,
                                const control::SetpointLimiterConfig& limits, TrajectoryGoal* goal);
 
-/// Where `goal` puts its joint k `t_s` seconds after it started from `from_k` (the joint's
-/// position then): linear between the points (from `from_k` towards the first), the last
-/// point's position after the end.
+/// Where `goal` puts its joint k at `t_s` seconds of its time (0 at its start; `from_k`, the
+/// joint's position when it was taken, until then), as joint_trajectory_controller
+/// interpolates: linear between positions, or, when every point has velocities, the cubic
+/// (Hermite) through each segment's end positions and velocities (at rest at `from_k`); the
+/// last point's position after the end.
 double TrajectoryPosition(const TrajectoryGoal& goal, std::size_t k, double from_k, double t_s);
 
 }  // namespace cubreach::daemon

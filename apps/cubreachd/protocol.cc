@@ -39,7 +39,8 @@ bool KeyAllowed(Command command, const std::string& key) {
     case Command::kReach: return key == "target" || key == "file" || key == "point";
     case Command::kRecord: return key == "action" || key == "dir";
     case Command::kBall: return key == "action";
-    case Command::kTrajectory: return key == "joint_names" || key == "points";
+    case Command::kTrajectory:
+      return key == "joint_names" || key == "points" || key == "start_in_s";
     default: return false;
   }
 }
@@ -203,6 +204,15 @@ std::variant<Request, ProtocolError> ParseRequest(std::string_view line) {
         point.time_from_start_s = time->get<double>();
         request.points.push_back(std::move(point));
       }
+      if (const auto start = doc.find("start_in_s"); start != doc.end()) {
+        if (!start->is_number() || !std::isfinite(start->get<double>()) ||
+            start->get<double>() > kMaxTrajectoryStartInS) {
+          return ProtocolError{request.id,
+                               fmt::format("'start_in_s' must be a number of seconds, at most {}",
+                                           kMaxTrajectoryStartInS)};
+        }
+        request.start_in_s = start->get<double>();
+      }
       break;
     }
     default: break;
@@ -239,6 +249,7 @@ std::string FormatRequest(const Request& request) {
         points.push_back(std::move(point));
       }
       doc["points"] = std::move(points);
+      if (request.start_in_s != 0.0) doc["start_in_s"] = request.start_in_s;
       break;
     }
     default: break;

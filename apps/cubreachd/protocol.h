@@ -71,7 +71,14 @@ struct Request {
   /// trajectory: the joints, and the points to pass (joint_trajectory.h)
   std::vector<std::string> joint_names;
   std::vector<TrajectoryPoint> points;
+  /// trajectory: when its time 0 is, from the request's decision [s]: later (> 0, at most
+  /// kMaxTrajectoryStartInS) or earlier (< 0: the points that far along, as a JointTrajectory
+  /// stamped in the past is sampled).
+  double start_in_s{0.0};
 };
+
+/// A trajectory starts at most this long after it was sent [s].
+inline constexpr double kMaxTrajectoryStartInS = 60.0;
 
 struct ProtocolError {
   std::int64_t id{0};

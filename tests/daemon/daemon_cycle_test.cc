@@ -523,6 +523,54 @@ TEST(DaemonCycle, ATrajectoryTakesItsJointsThroughItsPointsWithinTheLimiterThenH
   EXPECT_EQ(status.trajectories_started, 1u);
 }
 
+// A trajectory stamped later (start_in_s) holds its joints where they are until its time 0.
+TEST(DaemonCycle, ATrajectoryStartingLaterHoldsItsJointsUntilThen) {
+  Rig rig;
+  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
+  std::int64_t t_ns = 0;
+  const auto run = [&] {
+    rt::CycleInfo info = rig.Next();
+    info.deadline_ns = info.wake_ns = t_ns;
+    cycle.Run(info);
+    rig.robot.Step(1'000'000);
+    t_ns += 1'000'000;
+  };
+  run();
+  Request request;
+  request.id = 5;
+  request.command = Command::kTrajectory;
+  request.joint_names = {"right_arm_0"};
+  request.points = {{{0.3}, {}, 0.5}};
+  request.start_in_s = 0.3;
+  nlohmann::json reply;
+  std::atomic<bool> answered{false};
+  std::thread socket([&] {
+    reply = ReplyToJson(cycle.Handle(request, 5000ms));
+    answered = true;
+  });
+  std::int64_t decided_ns = -1;
+  while (!answered || decided_ns < 0) {
+    run();
+    if (decided_ns < 0 && cycle.status().trajectories_started == 1) decided_ns = t_ns - 1'000'000;
+    std::this_thread::sleep_for(100us);
+  }
+  socket.join();
+  ASSERT_EQ(reply["ok"], true) << reply.dump();
+  const double from = rig.arm->last_command()[0];
+  for (int i = 0; i < 1000; ++i) {
+    run();
+    const double t_s = static_cast<double>(t_ns - 1'000'000 - decided_ns) * 1e-9;
+    const double command = rig.arm->last_command()[0];
+    if (t_s <= 0.3 + 1e-9) {
+      EXPECT_DOUBLE_EQ(command, from) << "before its start, at " << t_s << " s";
+    }
+    if (std::abs(t_s - 0.55) < 1e-9) {
+      EXPECT_NEAR(command, from + (0.3 - from) * 0.5, 1e-9) << "half way at 0.25 s of its time";
+    }
+  }
+  EXPECT_NEAR(rig.arm->last_command()[0], 0.3, 1e-12);
+}
+
 // A trajectory the checks refuse changes nothing: the supervisor is not asked.
 TEST(DaemonCycle, ATrajectoryOutsideTheLimitsOrMalformedIsRefusedAndNothingMoves) {
   Rig rig;

@@ -70,6 +70,12 @@ TEST(Protocol, FormatThenParseIsIdentity) {
   EXPECT_EQ(trajectory_back.points[1].velocities, trajectory.points[1].velocities);
   EXPECT_TRUE(trajectory_back.points[0].velocities.empty());
   EXPECT_EQ(trajectory_back.points[1].time_from_start_s, 1.25);
+  EXPECT_EQ(trajectory_back.start_in_s, 0.0);
+  trajectory.start_in_s = -0.75;
+  EXPECT_EQ(Parse(FormatRequest(trajectory)).start_in_s, -0.75);
+  EXPECT_EQ(ErrorOf(R"({"command":"trajectory","joint_names":["a"],)"
+                    R"("points":[{"positions":[0],"time_from_start_s":1}],"start_in_s":61})"),
+            "'start_in_s' must be a number of seconds, at most 60");
   Request ball;
   ball.command = Command::kBall;
   ball.ball_aside = false;
