@@ -12,7 +12,53 @@
 
 #include "apps/cubreach/verbs.h"
 #include "apps/cubreachd/control_socket.h"
+#include "apps/cubreachd/joint_trajectory.h"
 #include "apps/cubreachd/protocol.h"
+#include "core/config_checks.h"
+#include "core/config_schema.h"
+
+namespace cubreach::cli {
+
+/// `ctl trajectory FILE`: a JointTrajectory as YAML, e.g.
+///   joint_names: [r_elbow, r_wrist_prosup]
+///   points:
+///     - {positions: [1.2, 0.1], time_from_start_s: 1.0}
+///     - {positions: [1.3, 0.0], velocities: [0, 0], time_from_start_s: 2.5}
+struct TrajectoryFilePoint {
+  std::vector<double> positions;
+  std::vector<double> velocities;
+  double time_from_start_s{0.0};
+};
+struct TrajectoryFile {
+  std::vector<std::string> joint_names;
+  std::vector<TrajectoryFilePoint> points;
+};
+
+}  // namespace cubreach::cli
+
+namespace cubreach::config {
+template <>
+struct Schema<cli::TrajectoryFilePoint> {
+  static void Describe(Fields<cli::TrajectoryFilePoint>* f) {
+    using P = cli::TrajectoryFilePoint;
+    f->Add("positions", &P::positions, "One position per joint [rad]", Required{},
+           MaxSize{daemon::kMaxTrajectoryJoints, "a trajectory's joints at most"});
+    f->Add("velocities", &P::velocities, "None, or one velocity per joint [rad/s]",
+           MaxSize{daemon::kMaxTrajectoryJoints, "a trajectory's joints at most"});
+    f->Add("time_from_start_s", &P::time_from_start_s, "When the point is reached [s]", Required{});
+  }
+};
+template <>
+struct Schema<cli::TrajectoryFile> {
+  static void Describe(Fields<cli::TrajectoryFile>* f) {
+    using T = cli::TrajectoryFile;
+    f->Add("joint_names", &T::joint_names, "The joints, all of one group", Required{},
+           MaxSize{daemon::kMaxTrajectoryJoints, "a trajectory's joints at most"});
+    f->Add("points", &T::points, "The points, in time order", Required{},
+           MaxSize{daemon::kMaxTrajectoryPoints, "a trajectory's points at most"});
+  }
+};
+}  // namespace cubreach::config
 
 namespace cubreach::cli {
 
@@ -187,6 +233,32 @@ void AddCtlVerb(CLI::App* app) {
     } else if (!target->empty() && ((*target)[0] != "ball" || target->size() != 1)) {
       throw ExitError{2, "expected: reach [ball | pose FILE | point X Y Z]"};
     }
+    Send(*options, request);
+  });
+
+  auto trajectory_file = std::make_shared<std::string>();
+  auto start_in_s = std::make_shared<double>(0.0);
+  CLI::App* trajectory = ctl->add_subcommand(
+      "trajectory",
+      "Move one joint group along the timed points of FILE (YAML: joint_names, points of "
+      "positions, time_from_start_s and optional velocities), as a JointTrajectory");
+  trajectory->add_option("FILE", *trajectory_file, "The trajectory (YAML)")->required();
+  trajectory->add_option("--start-in", *start_in_s,
+                         "Start this many seconds after the daemon takes it (at most 60)");
+  trajectory->callback([options, trajectory_file, start_in_s] {
+    TrajectoryFile file;
+    try {
+      file = config::LoadFile<TrajectoryFile>(*trajectory_file);
+    } catch (const config::ConfigError& e) {
+      throw ExitError{2, e.what()};
+    }
+    daemon::Request request;
+    request.command = daemon::Command::kTrajectory;
+    request.joint_names = file.joint_names;
+    for (const TrajectoryFilePoint& point : file.points) {
+      request.points.push_back({point.positions, point.velocities, point.time_from_start_s});
+    }
+    request.start_in_s = *start_in_s;
     Send(*options, request);
   });
 

@@ -201,6 +201,46 @@ TEST(CubreachdRecording, TheCtlClientRecordsIntoAFolderAndSigtermFinishesTheReco
   EXPECT_EQ(ReadText(run / "report.md").find("no set-points"), std::string::npos);
 }
 
+// `ctl trajectory FILE`: a JointTrajectory as YAML through the socket, the supervisor and the
+// limiter; a file that is not one is refused at its line and key before anything is sent.
+TEST(CubreachdCtl, TrajectoryFromAFileIsFollowedAndABadFileNamesItsLineAndKey) {
+  Daemon d("ctl-trajectory");
+  json status = StatusUntil(d.socket, [](const json& r) { return r["running"] == true; });
+  ASSERT_EQ(status["result"]["running"], true) << status.dump() << d.log();
+  const fs::path file = d.dir / "move.yaml";
+  std::ofstream(file) << "joint_names: [right_arm_1]\npoints:\n"
+                         "  - {positions: [0.2], time_from_start_s: 0.2}\n"
+                         "  - {positions: [0.1], velocities: [0], time_from_start_s: 0.4}\n";
+  std::string out, err;
+  int code = test_support::Run(
+      Cubreach({"ctl", "--socket", d.socket.string(), "trajectory", file.string()}),
+      d.dir / "ctl-trajectory", &out, &err);
+  ASSERT_EQ(code, 0) << out << err;
+  EXPECT_NE(out.find("\"HOLD\""), std::string::npos) << out;
+  status = StatusUntil(d.socket, [](const json& r) {
+    return r["trajectory"]["started"] == 1 && r["trajectory"]["active"] == false;
+  });
+  EXPECT_EQ(status["result"]["trajectory"]["started"], 1) << status.dump();
+  EXPECT_EQ(status["result"]["trajectory"]["active"], false) << status.dump();
+
+  code = test_support::Run(Cubreach({"ctl", "--socket", d.socket.string(), "trajectory",
+                                     file.string(), "--start-in", "61"}),
+                           d.dir / "ctl-later", &out, &err);
+  EXPECT_EQ(code, 1) << out << err;
+  EXPECT_NE(err.find("at most 60"), std::string::npos) << err;
+
+  const fs::path bad = d.dir / "bad.yaml";
+  std::ofstream(bad) << "joint_names: [right_arm_1]\npoints:\n  - {positions: [0.2]}\n";
+  code = test_support::Run(
+      Cubreach({"ctl", "--socket", d.socket.string(), "trajectory", bad.string()}),
+      d.dir / "ctl-bad", &out, &err);
+  EXPECT_EQ(code, 2) << out << err;
+  EXPECT_NE(err.find("bad.yaml:3"), std::string::npos) << err;
+  EXPECT_NE(err.find("time_from_start_s"), std::string::npos) << err;
+  status = StatusUntil(d.socket, [](const json& r) { return r["running"] == true; });
+  EXPECT_EQ(status["result"]["trajectory"]["started"], 1) << "nothing more was sent";
+}
+
 // Complete lines of a table being written (a killed writer may leave half a last line).
 std::size_t CompleteRows(const fs::path& table) {
   const std::string text = ReadText(table);
