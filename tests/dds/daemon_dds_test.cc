@@ -29,6 +29,7 @@
 #include "tests/support/build_paths.h"
 #include "tests/support/daemon_status.h"
 #include "tests/support/dds_loopback.h"
+#include "tests/support/netns_pair.h"
 #include "tests/support/process.h"
 #include "tests/support/ros_peers.h"
 #include "tests/support/temp_dir.h"
@@ -49,7 +50,9 @@ using test_support::JsonLines;
 
 class DaemonDds : public ::testing::Test {
  protected:
-  void StartDaemon(const std::string& dds_section) {
+  // `netns`: the daemon runs in its namespace a (and the listeners in b).
+  void StartDaemon(const std::string& dds_section, const test_support::NetnsPair* netns = nullptr) {
+    netns_ = netns;
     const std::filesystem::path config = dir_ / "cubreachd.yaml";
     std::ofstream(config) << fmt::format(
         "loop:\n  period_s: 0.002\n"
@@ -62,8 +65,9 @@ class DaemonDds : public ::testing::Test {
         "safety:\n  overrun_streak: 100000\n"
         "{}",
         kArmHome, kHeadHome, socket_.string(), (dir_ / "recordings").string(), dds_section);
-    daemon_ = std::make_unique<test_support::Process>(
-        std::vector<std::string>{CUBREACHD_EXE, "--config", config.string()}, dir_ / "cubreachd");
+    const std::vector<std::string> argv{CUBREACHD_EXE, "--config", config.string()};
+    daemon_ = std::make_unique<test_support::Process>(netns_ ? netns_->InA(argv) : argv,
+                                                      dir_ / "cubreachd");
     ASSERT_TRUE(daemon_->started());
     const auto deadline = Clock::now() + 30s;
     while (Clock::now() < deadline) {
@@ -87,13 +91,21 @@ class DaemonDds : public ::testing::Test {
   std::vector<nlohmann::json> Listen(int domain, const std::string& topic, const std::string& type,
                                      int count, double timeout_s) {
     std::string out, err;
-    const int code =
-        test_support::Run({test_support::RosListenerExe().string(), "--domain",
-                           std::to_string(domain), "--topic", topic, "--type", type, "--count",
-                           std::to_string(count), "--timeout-s", std::to_string(timeout_s)},
-                          dir_ / ("listener-" + std::to_string(listeners_++)), &out, &err,
-                          test_support::DdsLoopbackEnv(),
-                          std::chrono::milliseconds(static_cast<int>(timeout_s * 1000) + 30000));
+    const std::vector<std::string> argv{test_support::RosListenerExe().string(),
+                                        "--domain",
+                                        std::to_string(domain),
+                                        "--topic",
+                                        topic,
+                                        "--type",
+                                        type,
+                                        "--count",
+                                        std::to_string(count),
+                                        "--timeout-s",
+                                        std::to_string(timeout_s)};
+    const int code = test_support::Run(
+        netns_ ? netns_->InB(argv) : argv, dir_ / ("listener-" + std::to_string(listeners_++)),
+        &out, &err, netns_ ? netns_->CycloneEnvInB() : test_support::DdsLoopbackEnv(),
+        std::chrono::milliseconds(static_cast<int>(timeout_s * 1000) + 30000));
     EXPECT_EQ(code, 0) << err;
     return JsonLines(out);
   }
@@ -147,6 +159,8 @@ class DaemonDds : public ::testing::Test {
         domain);
   }
 
+  void ExpectJointStatesAsTheRecordingHasThem(int domain);
+
   void SetUp() override {
     dir_ = test_support::FreshTempDir(
         "dds", ::testing::UnitTest::GetInstance()->current_test_info()->name());
@@ -154,13 +168,14 @@ class DaemonDds : public ::testing::Test {
   }
 
   std::filesystem::path dir_, socket_;
+  const test_support::NetnsPair* netns_{nullptr};
   std::unique_ptr<test_support::Process> daemon_;
   int listeners_{0};
 };
 
-TEST_F(DaemonDds, JointStatesReachASubscriberOfItsOwnAsTheRecordingHasThem) {
-  const int domain = test_support::LockDdsDomain();
-  StartDaemon(Section(domain));
+// Records while an independent subscriber takes 60 joint states; they must be what the
+// recording says, and the recording's MCAP file must be its table.
+void DaemonDds::ExpectJointStatesAsTheRecordingHasThem(int domain) {
   const std::filesystem::path recording = dir_ / "recordings" / "rec";
   const nlohmann::json started =
       Ask("record", R"(,"action":"start","dir":")" + recording.string() + "\"");
@@ -265,6 +280,27 @@ TEST_F(DaemonDds, JointStatesReachASubscriberOfItsOwnAsTheRecordingHasThem) {
   const nlohmann::json& topic = status["result"]["dds"]["topics"]["rt/joint_states"];
   EXPECT_GE(topic["published"].get<int>(), 60);
   EXPECT_EQ(topic["failed"], 0);
+}
+
+TEST_F(DaemonDds, JointStatesReachASubscriberOfItsOwnAsTheRecordingHasThem) {
+  const int domain = test_support::LockDdsDomain();
+  StartDaemon(Section(domain));
+  ExpectJointStatesAsTheRecordingHasThem(domain);
+}
+
+// The same across a network interface: the daemon in one network namespace, bound to its end
+// of a veth pair, the subscriber in another (namespaces this test makes: it needs root).
+TEST_F(DaemonDds, JointStatesCrossTwoNetworkNamespacesAsTheRecordingHasThem) {
+  const test_support::NetnsPair netns;
+  if (!netns.ok()) GTEST_SKIP() << "no network namespaces here: " << netns.why();
+  const int domain = test_support::LockDdsDomain();
+  StartDaemon(fmt::format("dds:\n  enabled: true\n  domain_id: {}\n  interface: {}\n"
+                          "  peers: [{}]\n  joint_states_rate_hz: 100\n  status_rate_hz: 20\n",
+                          domain, netns.veth_a(), test_support::NetnsPair::kAddressB),
+              &netns);
+  ExpectJointStatesAsTheRecordingHasThem(domain);
+  daemon_.reset();  // out of the namespace before it goes
+  netns_ = nullptr;
 }
 
 TEST_F(DaemonDds, StatusIsTheStatusRepliesJson) {
