@@ -464,18 +464,50 @@ class CyclesInBackground {
 // `trajectory`: the joints named go through the points at their times, each step within the
 // limiter's speed (a leg too fast for it lags and arrives after the end), the others hold,
 // and after the last point the group holds there; HOLD throughout.
-TEST(DaemonCycle, ATrajectoryTakesItsJointsThroughItsPointsWithinTheLimiterThenHolds) {
+// A DaemonCycle on its own clock (1 ms a cycle, from 0) that takes `trajectory` requests as
+// the socket's thread hands them over.
+struct TrajectoryBench {
   Rig rig;
-  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
-  std::int64_t t_ns = 0;
-  const auto run = [&] {
+  DaemonCycle cycle{rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr};
+  std::int64_t t_ns{0};
+
+  TrajectoryBench() { Run(); }
+  void Run() {
     rt::CycleInfo info = rig.Next();
     info.deadline_ns = info.wake_ns = t_ns;
     cycle.Run(info);
     rig.robot.Step(1'000'000);
     t_ns += 1'000'000;
-  };
-  run();
+  }
+  /// The last cycle's deadline.
+  std::int64_t last_deadline_ns() const { return t_ns - 1'000'000; }
+  /// Hands `request` over from another thread and cycles until it is answered and started;
+  /// the reply, and in `decided_ns` the deadline of the cycle that started it.
+  nlohmann::json Submit(const Request& request, std::int64_t* decided_ns) {
+    nlohmann::json reply;
+    std::atomic<bool> answered{false};
+    std::thread socket([&] {
+      reply = ReplyToJson(cycle.Handle(request, 5000ms));
+      answered = true;
+    });
+    const std::uint64_t started = cycle.status().trajectories_started;
+    *decided_ns = -1;
+    while (!answered || *decided_ns < 0) {
+      Run();
+      if (*decided_ns < 0 && cycle.status().trajectories_started == started + 1) {
+        *decided_ns = last_deadline_ns();
+      }
+      std::this_thread::sleep_for(100us);
+    }
+    socket.join();
+    return reply;
+  }
+};
+
+TEST(DaemonCycle, ATrajectoryTakesItsJointsThroughItsPointsWithinTheLimiterThenHolds) {
+  TrajectoryBench bench;
+  Rig& rig = bench.rig;
+  DaemonCycle& cycle = bench.cycle;
   Request request;
   request.id = 4;
   request.command = Command::kTrajectory;
@@ -483,28 +515,17 @@ TEST(DaemonCycle, ATrajectoryTakesItsJointsThroughItsPointsWithinTheLimiterThenH
   // Joint 2 from 0.3 to 0.5 in 0.5 s (0.4 rad/s), then to 0.1 in 0.5 s (0.8 rad/s: beyond the
   // limiter's 0.5 rad/s); joint 0 from 0.1 to 0.3, then 0.2.
   request.points = {{{0.5, 0.3}, {}, 0.5}, {{0.1, 0.2}, {0.0, 0.0}, 1.0}};
-  nlohmann::json reply;
-  std::atomic<bool> answered{false};
-  std::thread socket([&] {
-    reply = ReplyToJson(cycle.Handle(request, 5000ms));
-    answered = true;
-  });
   // The cycle that decides starts it (its deadline is the trajectory's time 0).
   std::int64_t start_ns = -1;
-  while (!answered || start_ns < 0) {
-    run();
-    if (start_ns < 0 && cycle.status().trajectories_started == 1) start_ns = t_ns - 1'000'000;
-    std::this_thread::sleep_for(100us);
-  }
-  socket.join();
+  const nlohmann::json reply = bench.Submit(request, &start_ns);
   ASSERT_EQ(reply["ok"], true) << reply.dump();
   EXPECT_EQ(reply["result"]["state"], "HOLD");
   double previous2 = rig.arm->last_command()[2];
   double at_half0 = 0.0, at_end0 = 0.0;
   for (int i = 0; i < 2000; ++i) {
-    run();
+    bench.Run();
     const std::vector<double> command = rig.arm->last_command();
-    const double t_s = static_cast<double>(t_ns - 1'000'000 - start_ns) * 1e-9;
+    const double t_s = static_cast<double>(bench.last_deadline_ns() - start_ns) * 1e-9;
     EXPECT_LE(std::abs(command[2] - previous2), 0.0005 + 1e-12) << "at " << t_s << " s";
     previous2 = command[2];
     EXPECT_DOUBLE_EQ(command[1], 0.2) << "a joint the trajectory does not name holds";
@@ -525,42 +546,21 @@ TEST(DaemonCycle, ATrajectoryTakesItsJointsThroughItsPointsWithinTheLimiterThenH
 
 // A trajectory stamped later (start_in_s) holds its joints where they are until its time 0.
 TEST(DaemonCycle, ATrajectoryStartingLaterHoldsItsJointsUntilThen) {
-  Rig rig;
-  DaemonCycle cycle(rig.groups, Rig::Config(control::SafeStateAction::kHold), nullptr);
-  std::int64_t t_ns = 0;
-  const auto run = [&] {
-    rt::CycleInfo info = rig.Next();
-    info.deadline_ns = info.wake_ns = t_ns;
-    cycle.Run(info);
-    rig.robot.Step(1'000'000);
-    t_ns += 1'000'000;
-  };
-  run();
+  TrajectoryBench bench;
   Request request;
   request.id = 5;
   request.command = Command::kTrajectory;
   request.joint_names = {"right_arm_0"};
   request.points = {{{0.3}, {}, 0.5}};
   request.start_in_s = 0.3;
-  nlohmann::json reply;
-  std::atomic<bool> answered{false};
-  std::thread socket([&] {
-    reply = ReplyToJson(cycle.Handle(request, 5000ms));
-    answered = true;
-  });
   std::int64_t decided_ns = -1;
-  while (!answered || decided_ns < 0) {
-    run();
-    if (decided_ns < 0 && cycle.status().trajectories_started == 1) decided_ns = t_ns - 1'000'000;
-    std::this_thread::sleep_for(100us);
-  }
-  socket.join();
+  const nlohmann::json reply = bench.Submit(request, &decided_ns);
   ASSERT_EQ(reply["ok"], true) << reply.dump();
-  const double from = rig.arm->last_command()[0];
+  const double from = bench.rig.arm->last_command()[0];
   for (int i = 0; i < 1000; ++i) {
-    run();
-    const double t_s = static_cast<double>(t_ns - 1'000'000 - decided_ns) * 1e-9;
-    const double command = rig.arm->last_command()[0];
+    bench.Run();
+    const double t_s = static_cast<double>(bench.last_deadline_ns() - decided_ns) * 1e-9;
+    const double command = bench.rig.arm->last_command()[0];
     if (t_s <= 0.3 + 1e-9) {
       EXPECT_DOUBLE_EQ(command, from) << "before its start, at " << t_s << " s";
     }
@@ -568,7 +568,7 @@ TEST(DaemonCycle, ATrajectoryStartingLaterHoldsItsJointsUntilThen) {
       EXPECT_NEAR(command, from + (0.3 - from) * 0.5, 1e-9) << "half way at 0.25 s of its time";
     }
   }
-  EXPECT_NEAR(rig.arm->last_command()[0], 0.3, 1e-12);
+  EXPECT_NEAR(bench.rig.arm->last_command()[0], 0.3, 1e-12);
 }
 
 // A trajectory the checks refuse changes nothing: the supervisor is not asked.
