@@ -18,5 +18,8 @@ inline constexpr char kBallRecordingTopic[] = "/cubreach/ball";
 /// geometry_msgs/PointStamped (frame "root"): `/cubreach/markers/<name>`, a hand marker
 /// triangulated from a frame.
 inline constexpr char kMarkersRecordingTopicPrefix[] = "/cubreach/markers/";
+/// The frame of the ball's and the markers' positions, in recordings and on DDS: the iCub's
+/// root frame (kinematics/).
+inline constexpr char kPointsFrame[] = "root";
 
 }  // namespace cubreach::app

@@ -8,6 +8,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "apps/common/recording_files.h"
 #include "ros2/message_types.h"
 #include "ros2/messages.h"
 #include "ros_types.h"
@@ -197,7 +198,8 @@ void DdsPublisher::PublishStatus() {
 }
 
 void DdsPublisher::PublishFrame(const FrameSample& sample) {
-  char frame[] = "root";
+  char frame[sizeof(app::kPointsFrame)];  // the generated type's frame_id is not const
+  std::copy_n(app::kPointsFrame, sizeof(frame), frame);
   geometry_msgs_msg_dds__PointStamped_ msg{};
   msg.header.stamp = StampOf(sample.stamp_ns);
   msg.header.frame_id = frame;

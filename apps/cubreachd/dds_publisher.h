@@ -40,8 +40,6 @@ namespace cubreach::daemon {
 /// Joints published, over all groups; further joints are left out (the iCub has 53).
 inline constexpr std::size_t kMaxPublishedJoints = 64;
 
-/// The frame of the ball's position: the iCub's root frame (kinematics/).
-inline constexpr char kBallFrame[] = "root";
 
 /// One cycle's joints as the ring carries them. Plain.
 struct JointSample {

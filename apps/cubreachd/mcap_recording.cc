@@ -32,7 +32,7 @@ McapRecordingSink::McapRecordingSink(std::filesystem::path path, McapRecordingLa
         writer_.AddChannel(app::kMarkersRecordingTopicPrefix + layout_.marker_names[m],
                            point_schema, {{"offered_qos_profiles", reliable}});
   }
-  point_.header.frame_id = "root";
+  point_.header.frame_id = app::kPointsFrame;
   joints_.name = layout_.joint_names;
   joints_.position.resize(layout_.joint_names.size());
   joints_.velocity.resize(layout_.joint_names.size());

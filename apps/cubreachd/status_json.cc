@@ -25,6 +25,11 @@ nlohmann::json ActivityToJson(const DaemonStatus& s) {
   if (c.ball_known) {
     ball = {{"p_root_m", c.p_RootBall}, {"spread_m", c.ball_spread_m}, {"frames", c.ball_frames}};
   }
+  nlohmann::json markers = nlohmann::json::array();
+  for (std::size_t m = 0; m < c.p_RootMarkers.size(); ++m) {
+    markers.push_back((c.markers_seen >> m) & 1u ? nlohmann::json(c.p_RootMarkers[m])
+                                                 : nlohmann::json(nullptr));
+  }
   return {{"mode", control::ToString(c.mode)},
           {"phase", control::ToString(c.phase)},
           {"outcome", control::ToString(c.outcome)},
@@ -36,6 +41,7 @@ nlohmann::json ActivityToJson(const DaemonStatus& s) {
             {"steps", c.servo_steps},
             {"elapsed_s", c.servo_elapsed_s}}},
           {"ball", std::move(ball)},
+          {"markers_root_m", std::move(markers)},
           {"workspace_guard",
            {{"stops", c.guard_stops},
             {"last", c.guard_stops > 0 ? nlohmann::json(control::Describe(c.guard_clearance))

@@ -63,6 +63,8 @@ DaemonStatus FullStatus() {
   s.controller.p_RootBall = {-0.3, 0.1, 0.05};
   s.controller.ball_spread_m = 0.002;
   s.controller.ball_frames = 10;
+  s.controller.markers_seen = 0b10;  // marker 1 only
+  s.controller.p_RootMarkers[1] = {0.125, -0.25, 0.5};
   s.controller.frames = 77;
   s.controller.guard_stops = 3;
   s.controller.contacts = 1;
@@ -87,7 +89,7 @@ TEST(StatusJson, AStatusWithAFaultAndTheControllersStatusIsEncodedAsBefore) {
       R"(10,"p_root_m":[-0.3,0.1,0.05],"spread_m":0.002},"contacts":{"count":1,"last":{"err)"
       R"(or_deg":12.5,"joint":3}},"frames":77,"gaze":"idle","head_deg")"
       R"(:[0.0,0.0,-14.32394487827058,0.0,0.0,0.0],"last_reach":"failed","last_reach_cycle":4)"
-      R"(000,"mode":"reach","outcome":"none","phase":"servoing","servo":{"elapsed_s":0.5,"err)"
+      R"(000,"markers_root_m":[null,[0.125,-0.25,0.5],null,null,null],"mode":"reach","outcome":"none","phase":"servoing","servo":{"elapsed_s":0.5,"err)"
       R"(or_px":2.5,"rms_px":1.25,"status":"running","steps":42},"vision_age_s":0.02,"workspa)"
       R"x(ce_guard":{"last":"the hand 4 mm from the table (clearance 10 mm)","stops":3}},"cycle")x"
       R"(:5030,"fault":{"cause":"joint fault","cycle":5021,"description":"right_arm joint 3: )"
