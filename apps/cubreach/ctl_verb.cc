@@ -19,32 +19,29 @@
 
 namespace cubreach::cli {
 
-/// `ctl trajectory FILE`: a JointTrajectory as YAML, e.g.
+/// `ctl trajectory FILE`: a JointTrajectory as YAML, the socket request's keys, e.g.
 ///   joint_names: [r_elbow, r_wrist_prosup]
 ///   points:
 ///     - {positions: [1.2, 0.1], time_from_start_s: 1.0}
 ///     - {positions: [1.3, 0.0], velocities: [0, 0], time_from_start_s: 2.5}
-struct TrajectoryFilePoint {
-  std::vector<double> positions;
-  std::vector<double> velocities;
-  double time_from_start_s{0.0};
-};
 struct TrajectoryFile {
   std::vector<std::string> joint_names;
-  std::vector<TrajectoryFilePoint> points;
+  std::vector<daemon::TrajectoryPoint> points;
 };
 
 }  // namespace cubreach::cli
 
 namespace cubreach::config {
+inline constexpr MaxSize kTrajectoryJointsAtMost{daemon::kMaxTrajectoryJoints,
+                                                 "a trajectory's joints at most"};
 template <>
-struct Schema<cli::TrajectoryFilePoint> {
-  static void Describe(Fields<cli::TrajectoryFilePoint>* f) {
-    using P = cli::TrajectoryFilePoint;
+struct Schema<daemon::TrajectoryPoint> {
+  static void Describe(Fields<daemon::TrajectoryPoint>* f) {
+    using P = daemon::TrajectoryPoint;
     f->Add("positions", &P::positions, "One position per joint [rad]", Required{},
-           MaxSize{daemon::kMaxTrajectoryJoints, "a trajectory's joints at most"});
+           kTrajectoryJointsAtMost);
     f->Add("velocities", &P::velocities, "None, or one velocity per joint [rad/s]",
-           MaxSize{daemon::kMaxTrajectoryJoints, "a trajectory's joints at most"});
+           kTrajectoryJointsAtMost);
     f->Add("time_from_start_s", &P::time_from_start_s, "When the point is reached [s]", Required{});
   }
 };
@@ -53,7 +50,7 @@ struct Schema<cli::TrajectoryFile> {
   static void Describe(Fields<cli::TrajectoryFile>* f) {
     using T = cli::TrajectoryFile;
     f->Add("joint_names", &T::joint_names, "The joints, all of one group", Required{},
-           MaxSize{daemon::kMaxTrajectoryJoints, "a trajectory's joints at most"});
+           kTrajectoryJointsAtMost);
     f->Add("points", &T::points, "The points, in time order", Required{},
            MaxSize{daemon::kMaxTrajectoryPoints, "a trajectory's points at most"});
   }
@@ -254,10 +251,8 @@ void AddCtlVerb(CLI::App* app) {
     }
     daemon::Request request;
     request.command = daemon::Command::kTrajectory;
-    request.joint_names = file.joint_names;
-    for (const TrajectoryFilePoint& point : file.points) {
-      request.points.push_back({point.positions, point.velocities, point.time_from_start_s});
-    }
+    request.joint_names = std::move(file.joint_names);
+    request.points = std::move(file.points);
     request.start_in_s = *start_in_s;
     Send(*options, request);
   });
