@@ -9,9 +9,9 @@
 /// the samples and hands each command to the daemon's own control socket, as `cubreach ctl`
 /// would: it passes the same protocol checks, the supervisor and the limiters as every other
 /// command, and nothing of the loop is touched from here. A malformed goal (not in the root
-/// frame, a coordinate not finite) is logged and ignored, as is a trajectory stamped to start
-/// later or ending in the past (only a zero stamp, "now", or a past start whose end is still
-/// ahead, which starts now, is followed); the daemon's answer is logged.
+/// frame, a coordinate not finite) is logged and ignored. A trajectory's stamp is its time 0
+/// (0: now), handed over as the request's `start_in_s`; the daemon's answer, a refusal of one
+/// starting too late or already ended among them, is logged.
 
 #include <atomic>
 #include <cstdint>
