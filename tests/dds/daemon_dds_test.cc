@@ -91,17 +91,8 @@ class DaemonDds : public ::testing::Test {
   std::vector<nlohmann::json> Listen(int domain, const std::string& topic, const std::string& type,
                                      int count, double timeout_s) {
     std::string out, err;
-    const std::vector<std::string> argv{test_support::RosListenerExe().string(),
-                                        "--domain",
-                                        std::to_string(domain),
-                                        "--topic",
-                                        topic,
-                                        "--type",
-                                        type,
-                                        "--count",
-                                        std::to_string(count),
-                                        "--timeout-s",
-                                        std::to_string(timeout_s)};
+    const std::vector<std::string> argv =
+        test_support::RosListenerArgs(domain, topic, type, count, timeout_s);
     const int code = test_support::Run(
         netns_ ? netns_->InB(argv) : argv, dir_ / ("listener-" + std::to_string(listeners_++)),
         &out, &err, netns_ ? netns_->CycloneEnvInB() : test_support::DdsLoopbackEnv(),

@@ -32,17 +32,31 @@ inline std::vector<nlohmann::json> JsonLines(const std::string& text) {
   return lines;
 }
 
-/// ros_listener on `topic` (`type`: joint_states, string or point), started and left running
-/// until it has `count` samples or `timeout_s` has passed; its output at `output_base`.out.
+/// ros_listener's command line to take `count` samples of `topic` (`type`: joint_states,
+/// string or point), or as many as come within `timeout_s`.
+inline std::vector<std::string> RosListenerArgs(int domain, const std::string& topic,
+                                                const std::string& type, int count,
+                                                double timeout_s) {
+  return {RosListenerExe().string(),
+          "--domain",
+          std::to_string(domain),
+          "--topic",
+          topic,
+          "--type",
+          type,
+          "--count",
+          std::to_string(count),
+          "--timeout-s",
+          std::to_string(timeout_s)};
+}
+
+/// RosListenerArgs started on loopback and left running; its output at `output_base`.out.
 inline std::unique_ptr<Process> StartRosListener(int domain, const std::string& topic,
                                                  const std::string& type, int count,
                                                  double timeout_s,
                                                  const std::filesystem::path& output_base) {
-  return std::make_unique<Process>(
-      std::vector<std::string>{RosListenerExe().string(), "--domain", std::to_string(domain),
-                               "--topic", topic, "--type", type, "--count", std::to_string(count),
-                               "--timeout-s", std::to_string(timeout_s)},
-      output_base, DdsLoopbackEnv());
+  return std::make_unique<Process>(RosListenerArgs(domain, topic, type, count, timeout_s),
+                                   output_base, DdsLoopbackEnv());
 }
 
 /// The messages of MCAP `file` as JSON lines (dump_mcap.cjs: topic, schema, sequence, times,
