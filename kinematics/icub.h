@@ -59,6 +59,19 @@ enum HeadJoint : int {
 /// The 10-link arm chain (3 torso links + 7 arm links), iKin `iCubArm`. Throws
 /// std::invalid_argument for an unsupported version.
 DhChain MakeArm(Side side, HardwareVersion version = {});
+/// The left arm is the right arm's mirror image through the root's x–z plane at equal joint
+/// angles, with the hand frame's z (the palm's normal) reversed:
+/// X_RootHand(left, q) = M·X_RootHand(right, q)·diag(1, 1, −1), M = diag(1, −1, 1). So a point
+/// fixed at p on the right hand is at MirroredHandPoint(p) on the left hand.
+inline std::array<double, 3> MirroredHandPoint(const std::array<double, 3>& p) {
+  return {p[0], p[1], -p[2]};
+}
+/// The head posture (board order [rad]) whose eyes are `head`'s mirrored through the root's
+/// x–z plane, left and right eye swapped (each image flipped left–right): neck roll, neck yaw
+/// and the eyes' version change sign.
+inline std::array<double, 6> MirroredHead(const std::array<double, 6>& head) {
+  return {head[0], -head[1], -head[2], head[3], -head[4], head[5]};
+}
 /// The 3-link torso chain, iKin `iCubTorso`.
 DhChain MakeTorso(HardwareVersion version = {});
 /// The 8-link eye chain (3 torso links, neck pitch/roll/yaw, eye tilt, eye pan), iKin

@@ -245,16 +245,16 @@ class Builder {
         case 9: {  // hand, in the hand frame: x towards the fingers, the palm facing s·z
           b.shapes.push_back(LocalBox({-0.01, 0.0, -0.025 * s}, {0.08, 0.065, 0.03}, kHandColour));
           b.shapes.push_back(LocalBox({0.06, 0.0, -0.025 * s}, {0.06, 0.06, 0.02}, kHandColour));
-          if (side == Side::kRight) {
-            for (std::size_t m = 0; m < config_.markers.size(); ++m) {
-              const MarkerConfig& mc = config_.markers[m];
-              Shape marker = LocalSphere({mc.position[0], mc.position[1], mc.position[2]},
-                                         mc.radius, mc.colour);
-              marker.role = ShapeRole::kMarker;
-              marker.index = static_cast<int>(m);
-              marker.density = 300.0;
-              b.shapes.push_back(marker);
-            }
+          // The left hand carries the right hand's markers mirrored (same colours).
+          for (std::size_t m = 0; m < config_.markers.size(); ++m) {
+            const MarkerConfig& mc = config_.markers[m];
+            const std::array<double, 3> p =
+                side == Side::kRight ? mc.position : kinematics::MirroredHandPoint(mc.position);
+            Shape marker = LocalSphere({p[0], p[1], p[2]}, mc.radius, mc.colour);
+            marker.role = ShapeRole::kMarker;
+            marker.index = static_cast<int>(m);
+            marker.density = 300.0;
+            b.shapes.push_back(marker);
           }
           break;
         }

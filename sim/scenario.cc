@@ -43,8 +43,8 @@ Colour Named(const std::string& name) {
 
 RobotConfig::RobotConfig() {
   // Five markers on the right hand, in the hand frame (x towards the fingers, +z out of the
-  // palm, −y the thumb's side): on the palm, on the back, on the back of the finger tips, and on both
-  // sides, so that any view of the hand shows at least three of them.
+  // palm, −y the thumb's side): on the palm, on the back, on the back of the finger tips, and on
+  // both sides, so that any view of the hand shows at least three of them.
   markers = {
       {"palm", Named("green"), {0.0, 0.0, -0.003}, 0.009},
       {"back", Named("blue"), {-0.01, 0.0, -0.047}, 0.009},
@@ -314,7 +314,10 @@ void Schema<RobotConfig>::Describe(Fields<RobotConfig>* f) {
   f->Add("left_arm_deg", &RobotConfig::left_arm_deg, "Initial left arm angles, board order [deg]");
   f->Add("head_deg", &RobotConfig::head_deg,
          "Initial head: neck pitch, roll, yaw, eyes tilt, version, vergence [deg]");
-  f->Add("markers", &RobotConfig::markers, "Coloured markers on the right hand", NonEmpty{});
+  f->Add(
+      "markers", &RobotConfig::markers,
+      "Coloured markers on the right hand (the left hand, when simulated, carries them mirrored)",
+      NonEmpty{});
   f->Add("arm_motors", &RobotConfig::arm_motors, "Motor boards of the arms");
   f->Add("head_motors", &RobotConfig::head_motors, "Motor boards of the head");
   f->Add("torso_motors", &RobotConfig::torso_motors, "Motor boards of the torso");
@@ -435,10 +438,9 @@ void Schema<CalibrationBoardConfig>::Describe(Fields<CalibrationBoardConfig>* f)
   f->Add("inner_corners", &CalibrationBoardConfig::inner_corners,
          "Corners where four squares meet, along the board's x and y (OpenCV's pattern size)",
          EachInRange{2, 40});
-  f->Add("square_m", &CalibrationBoardConfig::square_m, "Side of a square [m]",
-         Range{0.002, 0.5});
-  f->Add("margin_m", &CalibrationBoardConfig::margin_m,
-         "White border beyond the outer squares [m]", Range{0.0, 0.5});
+  f->Add("square_m", &CalibrationBoardConfig::square_m, "Side of a square [m]", Range{0.002, 0.5});
+  f->Add("margin_m", &CalibrationBoardConfig::margin_m, "White border beyond the outer squares [m]",
+         Range{0.0, 0.5});
   f->Add("poses", &CalibrationBoardConfig::poses, "Where the board is held, in turn",
          MaxSize{1000, "poses"});
   f->Add("head_poses_deg", &CalibrationBoardConfig::head_poses_deg,

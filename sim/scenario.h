@@ -81,7 +81,9 @@ struct RobotConfig {
   std::array<double, 7> left_arm_deg{0.0, 40.0, 0.0, 15.0, 0.0, 0.0, 0.0};
   /// The head pose the demo babbles with: looking down at the table in front of the right hand.
   std::array<double, 6> head_deg{-32.0, 0.0, -16.0, -25.0, 0.0, 11.0};
-  std::vector<MarkerConfig> markers;  ///< on the right hand; defaults in the constructor
+  /// On the right hand; defaults in the constructor. The left hand carries them mirrored
+  /// (kinematics::MirroredHandPoint), in the same colours.
+  std::vector<MarkerConfig> markers;
   MotorConfig arm_motors{};
   MotorConfig head_motors{};
   MotorConfig torso_motors{};

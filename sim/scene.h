@@ -14,6 +14,7 @@
 
 #include "hal/stereo_camera.h"
 #include "kinematics/camera.h"
+#include "kinematics/icub.h"
 #include "sim/robot_model.h"
 #include "sim/scenario.h"
 
@@ -85,7 +86,22 @@ struct GroundTruth {
   std::array<double, 7> right_arm{};                             ///< encoders, board order [rad]
   std::array<double, 6> head{};                                  ///< encoders, board order [rad]
   BallTruth ball{};
-  std::vector<MarkerTruth> markers;
+  std::vector<MarkerTruth> markers;  ///< on the right hand
+  /// The left hand's, when the left arm is simulated (else identity, zeros and empty): its
+  /// markers are the right hand's mirrored (MirroredMarkerPosition).
+  Eigen::Isometry3d X_WorldLeftHand{Eigen::Isometry3d::Identity()};
+  std::array<double, 7> left_arm{};
+  std::vector<MarkerTruth> left_markers;
+
+  const std::vector<MarkerTruth>& hand_markers(kinematics::Side side) const {
+    return side == kinematics::Side::kLeft ? left_markers : markers;
+  }
+  const Eigen::Isometry3d& X_WorldHandOf(kinematics::Side side) const {
+    return side == kinematics::Side::kLeft ? X_WorldLeftHand : X_WorldHand;
+  }
+  const std::array<double, 7>& arm(kinematics::Side side) const {
+    return side == kinematics::Side::kLeft ? left_arm : right_arm;
+  }
 };
 
 }  // namespace cubreach::sim

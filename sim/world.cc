@@ -798,6 +798,11 @@ GroundTruth World::MakeGroundTruth() const {
     m.p_Hand = Eigen::Vector3d(mc.position[0], mc.position[1], mc.position[2]);
     m.radius = mc.radius;
     t.markers.push_back(m);
+    if (scenario_.robot.left_arm) {
+      const std::array<double, 3> p = kinematics::MirroredHandPoint(mc.position);
+      m.p_Hand = Eigen::Vector3d(p[0], p[1], p[2]);
+      t.left_markers.push_back(m);
+    }
   }
   return t;
 }
@@ -811,6 +816,10 @@ void World::ComputeGroundTruth(GroundTruth* t) const {
   t->right_arm = ArmAngles(Side::kRight);
   t->head = HeadAngles();
   t->X_WorldHand = X_WorldHandFromPhysics(Side::kRight);
+  if (left_arm_group_ >= 0) {
+    t->left_arm = ArmAngles(Side::kLeft);
+    t->X_WorldLeftHand = X_WorldHandFromPhysics(Side::kLeft);
+  }
   for (Side eye : {Side::kLeft, Side::kRight}) {
     t->X_WorldCamera[static_cast<std::size_t>(eye)] = kin_.X_WorldCamera(eye, t->torso, t->head);
   }
@@ -850,10 +859,14 @@ void World::ComputeGroundTruth(GroundTruth* t) const {
           kinematics::ProjectSphere(t->intrinsics, p_cam, t->ball.radius, &t->ball.outline[e]);
     }
   }
-  for (std::size_t i = 0; i < t->markers.size(); ++i) {
-    MarkerTruth& mk = t->markers[i];
-    mk.p_World = t->X_WorldHand * mk.p_Hand;
-    fill(&mk, mk.radius, i < m.marker_geoms.size() ? m.marker_geoms[i] : nullptr);
+  // marker_geoms holds the right hand's markers, then the left hand's (the arms' build order).
+  std::size_t geom = 0;
+  for (Side side : {Side::kRight, Side::kLeft}) {
+    for (MarkerTruth& mk : side == Side::kRight ? t->markers : t->left_markers) {
+      mk.p_World = t->X_WorldHandOf(side) * mk.p_Hand;
+      fill(&mk, mk.radius, geom < m.marker_geoms.size() ? m.marker_geoms[geom] : nullptr);
+      ++geom;
+    }
   }
 }
 

@@ -232,5 +232,43 @@ TEST(Frames, HandPoseFromBoardAngles) {
                   .isApprox(kin.X_WorldRoot() * kin.arm(Side::kRight).EndPose(q)));
 }
 
+// The demo's left arm carries the right hand's markers mirrored and babbles at the mirrored
+// head: a scene and its mirror image through the root's x–z plane.
+TEST(Frames, MirroredHandPointAndHeadSeeTheLeftArmAsTheRightMirrored) {
+  const IcubKinematics kin;
+  const Eigen::Matrix3d M = Eigen::Vector3d(1, -1, 1).asDiagonal();
+  const Eigen::Matrix3d flip_image_x = Eigen::Vector3d(-1, 1, 1).asDiagonal();
+  const TorsoAngles torso{0.0, 0.0, 0.1};
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  auto within = [&](const std::vector<BoardJoint>& joints, auto* q) {
+    for (std::size_t j = 0; j < q->size(); ++j)
+      (*q)[j] =
+          joints[j].min_position + unit(rng) * (joints[j].max_position - joints[j].min_position);
+  };
+  for (int trial = 0; trial < 20; ++trial) {
+    ArmAngles arm{};
+    within(ArmBoardJoints(Side::kRight), &arm);
+    const std::array<double, 3> p{unit(rng) * 0.1 - 0.05, unit(rng) * 0.1 - 0.05,
+                                  unit(rng) * 0.1 - 0.05};
+    const std::array<double, 3> p_left = MirroredHandPoint(p);
+    const Eigen::Vector3d on_right =
+        kin.X_RootHand(Side::kRight, torso, arm) * Eigen::Vector3d(p[0], p[1], p[2]);
+    const Eigen::Vector3d on_left =
+        kin.X_RootHand(Side::kLeft, torso, arm) * Eigen::Vector3d(p_left[0], p_left[1], p_left[2]);
+    EXPECT_LT((M * on_right - on_left).norm(), 1e-12) << "trial " << trial;
+
+    HeadAngles head{};
+    within(HeadBoardJoints(), &head);
+    for (Side eye : {Side::kLeft, Side::kRight}) {
+      const Side other = eye == Side::kLeft ? Side::kRight : Side::kLeft;
+      const Eigen::Isometry3d X = kin.X_RootCamera(eye, torso, head);
+      const Eigen::Isometry3d X_mirrored = kin.X_RootCamera(other, torso, MirroredHead(head));
+      EXPECT_LT((M * X.translation() - X_mirrored.translation()).norm(), 1e-12);
+      EXPECT_TRUE((X_mirrored.linear().transpose() * M * X.linear()).isApprox(flip_image_x, 1e-12));
+    }
+  }
+}
+
 }  // namespace
 }  // namespace cubreach::kinematics

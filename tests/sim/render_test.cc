@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 
 #include "kinematics/camera.h"
+#include "kinematics/frames.h"
 #include "sim/world.h"
 #include "tests/support/build_paths.h"
 
@@ -188,8 +189,9 @@ TEST(Renderer, EveryShippedScenarioRendersTheBallOrTheBoardWhereTheTruthSaysInBo
   }
 }
 
-TEST(Renderer, MarkersAppearWhereTheTruthProjectsThem) {
-  World world(Scenario{});
+// The markers of `side`'s hand, rendered, have their colour where the truth projects them;
+// returns how many (marker, eye) pairs were visible.
+int MarkersSeenWhereTheTruthProjectsThem(const World& world, kinematics::Side side) {
   Renderer renderer(world.scene());
   ScenePose pose;
   world.CapturePose(&pose);
@@ -197,16 +199,18 @@ TEST(Renderer, MarkersAppearWhereTheTruthProjectsThem) {
   world.ComputeGroundTruth(&truth);
   cv::Mat left, right;
   renderer.RenderStereo(pose, &left, &right);
+  const std::vector<MarkerTruth>& markers = truth.hand_markers(side);
+  EXPECT_EQ(markers.size(), world.scenario().robot.markers.size());
   int seen = 0;
-  for (const MarkerTruth& m : truth.markers) {
+  for (std::size_t i = 0; i < markers.size(); ++i) {
+    const MarkerTruth& m = markers[i];
     for (int eye = 0; eye < 2; ++eye) {
       if (!m.visible(static_cast<hal::Eye>(eye))) continue;
       const cv::Mat& img = eye == 0 ? left : right;
       const Eigen::Vector2d uv = m.uv[static_cast<std::size_t>(eye)];
       const cv::Vec3b p = img.at<cv::Vec3b>(static_cast<int>(std::lround(uv.y())),
                                             static_cast<int>(std::lround(uv.x())));
-      const Colour& c =
-          world.scenario().robot.markers[static_cast<std::size_t>(&m - &truth.markers[0])].colour;
+      const Colour& c = world.scenario().robot.markers[i].colour;
       // The pixel at the projection has the marker's hue: its strongest channel is the colour's.
       const double rgb[3] = {c.r, c.g, c.b};
       const int bgr[3] = {p[2], p[1], p[0]};
@@ -222,7 +226,44 @@ TEST(Renderer, MarkersAppearWhereTheTruthProjectsThem) {
       ++seen;
     }
   }
-  EXPECT_GE(seen, 4);
+  return seen;
+}
+
+TEST(Renderer, MarkersAppearWhereTheTruthProjectsThem) {
+  const World world(Scenario{});
+  EXPECT_GE(MarkersSeenWhereTheTruthProjectsThem(world, kinematics::Side::kRight), 4);
+}
+
+// The left hand carries the right hand's markers mirrored: with the left arm at the right
+// arm's default posture and the head mirrored, each left marker is the mirror image (world
+// y → −y) of where the kinematics put the right one, and it is rendered there.
+TEST(Renderer, TheLeftHandsMarkersAreTheRightHandsMirrored) {
+  Scenario scenario;
+  scenario.robot.left_arm = true;
+  scenario.robot.left_arm_deg = scenario.robot.right_arm_deg;
+  scenario.robot.right_arm_deg = {0.0, 40.0, 0.0, 15.0, 0.0, 0.0, 0.0};  // hanging aside
+  std::array<double, 6> head{};
+  for (std::size_t j = 0; j < 6; ++j) head[j] = scenario.robot.head_deg[j] * M_PI / 180.0;
+  head = kinematics::MirroredHead(head);
+  for (std::size_t j = 0; j < 6; ++j) scenario.robot.head_deg[j] = head[j] * 180.0 / M_PI;
+  const World world(scenario);
+  GroundTruth truth = world.MakeGroundTruth();
+  world.ComputeGroundTruth(&truth);
+  ASSERT_EQ(truth.left_markers.size(), scenario.robot.markers.size());
+
+  const kinematics::IcubKinematics kin;
+  std::array<double, 7> arm{};
+  for (std::size_t j = 0; j < 7; ++j) arm[j] = scenario.robot.left_arm_deg[j] * M_PI / 180.0;
+  const Eigen::Isometry3d X_WorldRightHand =
+      kin.X_WorldHand(kinematics::Side::kRight, std::array<double, 3>{}, arm);
+  for (std::size_t i = 0; i < truth.left_markers.size(); ++i) {
+    const auto& p = scenario.robot.markers[i].position;
+    Eigen::Vector3d mirrored = X_WorldRightHand * Eigen::Vector3d(p[0], p[1], p[2]);
+    mirrored.y() = -mirrored.y();
+    EXPECT_LT((truth.left_markers[i].p_World - mirrored).norm(), 2e-3)
+        << truth.left_markers[i].name;
+  }
+  EXPECT_GE(MarkersSeenWhereTheTruthProjectsThem(world, kinematics::Side::kLeft), 4);
 }
 
 TEST(Renderer, WorldViewLooksAtItsTarget) {
