@@ -56,6 +56,10 @@ void Schema<demo::DemoConfig>::Describe(Fields<demo::DemoConfig>* f) {
          "Workspace tiles: the babbling box shifted by these angles (six model joints) [deg], "
          "each learnt by a model of its own; --quick learns the first only",
          NonEmpty{});
+  f->Add("arms", &C::arms,
+         "The arms that learn and reach (right, left), each over every tile; the left arm's "
+         "tiles are the right's mirrored",
+         NonEmpty{});
   f->Add("quick", &C::quick, "Sizes of `cubreach demo --quick`");
   f->Add("controller", &C::controller, "The real-time controller");
   f->Add("home_deg", &C::home_deg, "Where the arm waits while the head looks (board order) [deg]");

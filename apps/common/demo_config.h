@@ -71,6 +71,10 @@ struct DemoConfig {
   /// Each workspace tile after the first, in the full demo: the quick recipe, which learns a
   /// box to ~0.7 px from 500 poses.
   StageSizes tile_sizes{500, {0.85, 40, 0.2, 60, 1}};
+  /// The arms that learn and reach, each over every tile: the left arm's tiles are the right's
+  /// mirrored (the same joint angles, the head mirrored: kinematics::MirroredHead), named
+  /// "left-base", "left-tile-1", …. `cubreach demo --arm` keeps one.
+  std::vector<kinematics::Side> arms{kinematics::Side::kRight, kinematics::Side::kLeft};
   control::ControllerConfig controller{};
   /// Where the arm waits while the head looks for the ball (board order [deg]).
   std::array<double, 7> home_deg{-50.0, 35.0, 30.0, 70.0, -10.0, -20.0, 0.0};

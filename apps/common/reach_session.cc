@@ -34,15 +34,21 @@ hal::JointGroup* Group(sim::SimRobot& robot, std::string_view name) {
   return g;
 }
 
+// The arm's simulated group, enabled in position mode.
+sim::SimJointGroup* PositionModeArm(sim::SimRobot& robot, std::string_view group) {
+  auto* arm = dynamic_cast<sim::SimJointGroup*>(Group(robot, group));
+  if (arm == nullptr) throw std::runtime_error(fmt::format("'{}' is not a simulated group", group));
+  if (!arm->enabled() && arm->Enable() != hal::Status::kOk)
+    throw std::runtime_error(fmt::format("cannot enable the '{}' group", group));
+  if (arm->SetControlMode(hal::ControlMode::kPosition) != hal::Status::kOk) {
+    throw std::runtime_error(fmt::format("the '{}' group refuses position mode", group));
+  }
+  return arm;
+}
+
 // Steps the lock-step world until the arm's position-mode move is done (or `timeout_s`).
 void MoveArm(sim::SimRobot& robot, const std::array<double, 7>& posture, double timeout_s) {
-  auto* arm = dynamic_cast<sim::SimJointGroup*>(Group(robot, hal::kRightArm));
-  if (arm == nullptr) throw std::runtime_error("the right arm is not a simulated group");
-  if (!arm->enabled() && arm->Enable() != hal::Status::kOk)
-    throw std::runtime_error("cannot enable the arm");
-  if (arm->SetControlMode(hal::ControlMode::kPosition) != hal::Status::kOk) {
-    throw std::runtime_error("the arm refuses position mode");
-  }
+  sim::SimJointGroup* arm = PositionModeArm(robot, hal::kRightArm);
   if (arm->WritePositions(posture) != hal::Status::kOk)
     throw std::runtime_error("the arm refuses the posture");
   const std::int64_t step = 10'000'000;
@@ -188,11 +194,32 @@ ColourLearningResult LearnColours(sim::SimRobot& robot,
   return result;
 }
 
+void HoldArm(sim::SimRobot& robot, kin::Side side) {
+  sim::SimJointGroup* arm = PositionModeArm(robot, ArmGroup(side));
+  hal::JointState state;
+  state.Resize(arm->num_joints());
+  if (arm->Read(&state) != hal::Status::kOk ||
+      arm->WritePositions({state.position.data(), state.position.size()}) != hal::Status::kOk)
+    throw std::runtime_error(fmt::format("the '{}' group cannot hold its posture", arm->name()));
+}
+
+std::string_view ArmGroup(kin::Side arm) {
+  return arm == kin::Side::kLeft ? hal::kLeftArm : hal::kRightArm;
+}
+
+std::vector<std::array<double, 3>> HandMarkerPositions(const sim::Scenario& scenario,
+                                                       kin::Side arm) {
+  std::vector<std::array<double, 3>> positions;
+  for (const auto& m : scenario.robot.markers)
+    positions.push_back(arm == kin::Side::kLeft ? kin::MirroredHandPoint(m.position) : m.position);
+  return positions;
+}
+
 control::OracleModelConfig OracleConfig(const sim::Scenario& scenario,
-                                        const std::array<double, 6>& head_rad,
-                                        double wrist_yaw_rad) {
+                                        const std::array<double, 6>& head_rad, double wrist_yaw_rad,
+                                        kin::Side arm) {
   control::OracleModelConfig c;
-  c.arm = kin::Side::kRight;
+  c.arm = arm;
   for (int i = 0; i < 3; ++i)
     c.torso[static_cast<std::size_t>(i)] =
         scenario.robot.torso_deg[static_cast<std::size_t>(i)] * kDegToRad;
@@ -200,8 +227,9 @@ control::OracleModelConfig OracleConfig(const sim::Scenario& scenario,
   c.head = head_rad;
   c.intrinsics = sim::EyeIntrinsics(scenario.cameras);
   const auto names = ObjectColourNames(scenario);  // checks the marker count
+  const auto positions = HandMarkerPositions(scenario, arm);
   for (int m = 0; m < kNumMarkers; ++m) {
-    const auto& p = scenario.robot.markers[static_cast<std::size_t>(m)].position;
+    const auto& p = positions[static_cast<std::size_t>(m)];
     c.p_HandMarker[static_cast<std::size_t>(m)] = Eigen::Vector3d(p[0], p[1], p[2]);
   }
   return c;
@@ -214,11 +242,12 @@ LockStepRig::LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
     : robot_(robot),
       pipeline_(pipeline),
       options_(options),
+      arm_side_(config.arm_side),
       period_ns_(static_cast<std::int64_t>(std::llround(options.control_period_s * 1e9))) {
   if (period_ns_ <= 0) throw std::invalid_argument("control period must be positive");
   if (robot_->simulation().options().paced)
     throw std::invalid_argument("the rig needs a lock-step simulation");
-  hal::JointGroup* arm = Group(*robot_, hal::kRightArm);
+  hal::JointGroup* arm = Group(*robot_, ArmGroup(arm_side_));
   hal::JointGroup* head = Group(*robot_, hal::kHead);
   hal::JointGroup* torso = robot_->joint_group(hal::kTorso);
   for (hal::JointGroup* g : {arm, head}) {
@@ -291,13 +320,14 @@ void LockStepRig::Vision() {
   if (recording_) {
     FrameTruth t;
     t.time_ns = capture;
+    const std::vector<sim::MarkerTruth>& markers = truth_.hand_markers(arm_side_);
     for (int m = 0; m < kNumMarkers; ++m) {
-      const auto& mk = truth_.markers[static_cast<std::size_t>(m)];
+      const auto& mk = markers[static_cast<std::size_t>(m)];
       t.markers[static_cast<std::size_t>(m)] = {mk.uv[0].x(), mk.uv[0].y(), mk.uv[1].x(),
                                                 mk.uv[1].y()};
     }
     t.p_WorldBall = {truth_.ball.p_World.x(), truth_.ball.p_World.y(), truth_.ball.p_World.z()};
-    const Eigen::Vector3d& palm = truth_.markers[0].p_World;
+    const Eigen::Vector3d& palm = markers[0].p_World;
     t.p_WorldPalm = {palm.x(), palm.y(), palm.z()};
     truth_log_.push_back(t);
   }
@@ -480,7 +510,7 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
         Eigen::Map<const control::JointVector>(servo_start.data()), controller.fixed_rig(),
         p_RootBall, kinematics.X_RootWorld().linear(), config.ball_target, options.prediction);
     if (r.prediction && !r.prediction->reachable) {
-      const auto& names = rig.robot().joint_group(hal::kRightArm)->joint_names();
+      const auto& names = rig.robot().joint_group(ArmGroup(config.arm_side))->joint_names();
       r.refused = "unreachable: " +
                   control::DescribeReachPrediction(*r.prediction, {names.begin(), names.end()});
       r.outcome = control::Outcome::kServoFailed;
@@ -489,7 +519,8 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
       r.steps = 0;
       r.time_s = 0.0;
       const sim::GroundTruth truth = rig.simulation().Truth();
-      r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
+      r.hand_ball_distance_m =
+          (truth.hand_markers(config.arm_side)[0].p_World - truth.ball.p_World).norm();
       r.hand_target_distance_m = kNaN;
       r.true_image_error_px = kNaN;
       if (options.pictures) {
@@ -548,7 +579,8 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
 
   const sim::GroundTruth truth1 = rig.simulation().Truth();
   r.ball_displacement_m = (truth1.ball.p_World - truth0.ball.p_World).norm();
-  const Eigen::Vector3d palm_World = truth1.markers[0].p_World;
+  const sim::MarkerTruth& palm_truth = truth1.hand_markers(config.arm_side)[0];
+  const Eigen::Vector3d palm_World = palm_truth.p_World;
   r.hand_ball_distance_m = (palm_World - truth1.ball.p_World).norm();
   const Eigen::Vector3d approach_World(config.ball_target.approach_world[0],
                                        config.ball_target.approach_world[1],
@@ -563,8 +595,8 @@ ReachResult RunReach(LockStepRig& rig, const std::array<double, 7>& home,
   for (int e = 0; e < 2; ++e) {
     const Eigen::Vector2d target(r.target[static_cast<std::size_t>(2 * e)],
                                  r.target[static_cast<std::size_t>(2 * e + 1)]);
-    r.true_image_error_px = std::max(
-        r.true_image_error_px, (truth1.markers[0].uv[static_cast<std::size_t>(e)] - target).norm());
+    r.true_image_error_px = std::max(r.true_image_error_px,
+                                     (palm_truth.uv[static_cast<std::size_t>(e)] - target).norm());
   }
   if (!std::isfinite(r.true_image_error_px)) r.true_image_error_px = kNaN;
   r.success = r.outcome == control::Outcome::kSucceeded &&
@@ -600,9 +632,10 @@ BallReachability::BallReachability(const sim::Scenario& scenario,
     head[static_cast<std::size_t>(i)] =
         config.fixed_head_deg[static_cast<std::size_t>(i)] * kDegToRad;
   oracle_ = std::make_unique<control::OracleModel>(
-      kinematics_, OracleConfig(scenario, head, config.fixed_wrist_yaw_deg * kDegToRad));
+      kinematics_,
+      OracleConfig(scenario, head, config.fixed_wrist_yaw_deg * kDegToRad, config.arm_side));
   const auto joints =
-      kin::ArmBoardJoints(kin::Side::kRight, kin::ParseHardwareVersion(scenario.robot.arm_version));
+      kin::ArmBoardJoints(config.arm_side, kin::ParseHardwareVersion(scenario.robot.arm_version));
   for (int j = 0; j < control::kNumModelJoints; ++j) {
     const auto k = static_cast<std::size_t>(j);
     const double margin = config.arm_limits.position_margin_deg * kDegToRad;
@@ -686,10 +719,9 @@ bool BallReachability::Reachable(const Eigen::Vector3d& p_World,
   return true;
 }
 
-Eigen::Vector3d HandMarkerCentroid(const sim::Scenario& scenario) {
+Eigen::Vector3d HandMarkerCentroid(const sim::Scenario& scenario, kin::Side arm) {
   Eigen::Vector3d p = Eigen::Vector3d::Zero();
-  for (const auto& m : scenario.robot.markers)
-    p += Eigen::Vector3d(m.position[0], m.position[1], m.position[2]);
+  for (const auto& m : HandMarkerPositions(scenario, arm)) p += Eigen::Vector3d(m[0], m[1], m[2]);
   return p / static_cast<double>(scenario.robot.markers.size());
 }
 
@@ -709,8 +741,8 @@ std::array<double, 6> HeadLookingAtHand(const sim::Scenario& scenario,
   }
   control::GazeController gaze;
   gaze.Configure(kinematics, torso, sim::EyeIntrinsics(scenario.cameras), lo, hi, config.gaze);
-  const control::KinematicHandGaze aim(kinematics, kin::Side::kRight, torso,
-                                       HandMarkerCentroid(scenario), gaze);
+  const control::KinematicHandGaze aim(kinematics, config.arm_side, torso,
+                                       HandMarkerCentroid(scenario, config.arm_side), gaze);
   std::array<double, 6> from{};
   for (std::size_t j = 0; j < 6; ++j) from[j] = from_deg[j] * kDegToRad;
   std::array<double, 6> head = aim.HeadFor(arm, from);

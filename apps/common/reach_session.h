@@ -66,11 +66,23 @@ ColourLearningResult LearnColours(sim::SimRobot& robot,
                                   const std::vector<std::array<double, 7>>& arm_postures,
                                   double mask_shrink = 0.7);
 
-/// The oracle feature model for the scenario's robot at head pose `head_rad` with the wrist
-/// yaw at `wrist_yaw_rad`.
+/// The oracle feature model for the scenario's robot's `arm` at head pose `head_rad` with the
+/// wrist yaw at `wrist_yaw_rad` (the left hand's markers: the right's mirrored).
 control::OracleModelConfig OracleConfig(const sim::Scenario& scenario,
-                                        const std::array<double, 6>& head_rad,
-                                        double wrist_yaw_rad);
+                                        const std::array<double, 6>& head_rad, double wrist_yaw_rad,
+                                        kinematics::Side arm = kinematics::Side::kRight);
+
+/// The joint group of an arm ("right_arm", "left_arm").
+std::string_view ArmGroup(kinematics::Side arm);
+
+/// Enables `side`'s arm in position mode at its measured posture: a disabled arm falls (only
+/// its gearbox friction holds it, as on the robot's boards), onto the table for a hanging arm.
+void HoldArm(sim::SimRobot& robot, kinematics::Side side);
+
+/// The scenario's hand markers on `arm` in its hand frame [m] (the left hand's: the right's
+/// mirrored, kinematics::MirroredHandPoint), in the scenario's order.
+std::vector<std::array<double, 3>> HandMarkerPositions(const sim::Scenario& scenario,
+                                                       kinematics::Side arm);
 
 struct RigOptions {
   double control_period_s{0.002};  ///< controller cycle (the physics steps at the scenario's)
@@ -90,8 +102,8 @@ struct FrameTruth {
 /// The controller over the simulator with vision in the loop, in lock-step. Not copyable.
 class LockStepRig {
  public:
-  /// `robot` (lock-step, rendering) and `pipeline` must outlive the rig. Enables the arm and
-  /// head groups; makes the controller.
+  /// `robot` (lock-step, rendering) and `pipeline` must outlive the rig. Enables the arm
+  /// (config.arm_side's) and head groups; makes the controller.
   LockStepRig(sim::SimRobot* robot, vision::Pipeline* pipeline,
               const control::ControllerConfig& config, const RigOptions& options = {});
   ~LockStepRig();
@@ -144,6 +156,7 @@ class LockStepRig {
   sim::SimRobot* robot_;
   vision::Pipeline* pipeline_;
   RigOptions options_;
+  kinematics::Side arm_side_;
   std::unique_ptr<control::Controller> controller_;
   std::unique_ptr<control::ControllerCycle> cycle_;  // the cycle around it
   control::ForwardModelAdapter* adapter_{nullptr};
@@ -305,12 +318,13 @@ class BallReachability {
   double table_z_{0.0};
 };
 
-/// The centroid of the scenario's hand markers in the hand frame [m]: where the head looks for
-/// the hand.
-Eigen::Vector3d HandMarkerCentroid(const sim::Scenario& scenario);
+/// The centroid of the scenario's hand markers on `arm` in its hand frame [m]: where the head
+/// looks for the hand.
+Eigen::Vector3d HandMarkerCentroid(const sim::Scenario& scenario,
+                                   kinematics::Side arm = kinematics::Side::kRight);
 
-/// The head posture (board order [deg]) that looks at the right hand at arm posture `arm` (board
-/// order [rad]): the scenario markers' centroid centred in both eyes by the gaze's own law
+/// The head posture (board order [deg]) that looks at config.arm_side's hand at arm posture `arm`
+/// (board order [rad]): the scenario markers' centroid centred in both eyes by the gaze's own law
 /// (control::KinematicHandGaze), within the head's joint limits less config.head_limits' margin,
 /// found from `from_deg`. Where a workspace tile's babbling and reaches look.
 std::array<double, 6> HeadLookingAtHand(const sim::Scenario& scenario,

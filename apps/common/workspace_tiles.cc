@@ -29,11 +29,15 @@ double InteriorMargin(const control::JointVector& q, const JointRange& box) {
 
 control::ControllerConfig DemoControllerConfig(const DemoConfig& config,
                                                const sim::Scenario& scenario,
-                                               const control::BabblingConfig& babbling) {
+                                               const control::BabblingConfig& babbling,
+                                               kinematics::Side arm) {
   control::ControllerConfig c = config.controller;
-  // One set-up for the model and the servo: the head pose the scenario babbles with, the
-  // babbling's wrist yaw and joint box.
-  for (std::size_t i = 0; i < 6; ++i) c.fixed_head_deg[i] = scenario.robot.head_deg[i];
+  c.arm_side = arm;
+  // One set-up for the model and the servo: the head pose the scenario babbles with (its
+  // mirror image for the left arm), the babbling's wrist yaw and joint box.
+  std::array<double, 6> head = scenario.robot.head_deg;
+  if (arm == kinematics::Side::kLeft) head = kinematics::MirroredHead(head);
+  for (std::size_t i = 0; i < 6; ++i) c.fixed_head_deg[i] = head[i];
   c.fixed_wrist_yaw_deg = babbling.wrist_yaw_deg;
   c.arm_box_min_deg.assign(babbling.box_min_deg.begin(), babbling.box_min_deg.end());
   c.arm_box_max_deg.assign(babbling.box_max_deg.begin(), babbling.box_max_deg.end());
@@ -41,8 +45,7 @@ control::ControllerConfig DemoControllerConfig(const DemoConfig& config,
   c.marker_objects = {1, 2, 3, 4, 5};
   c.ball_target.ball_radius_m = scenario.ball.radius;
   c.ball_target.marker_radius_m = scenario.robot.markers.at(0).radius;
-  c.hand_markers_m.clear();
-  for (const auto& marker : scenario.robot.markers) c.hand_markers_m.push_back(marker.position);
+  c.hand_markers_m = HandMarkerPositions(scenario, arm);
   // The workspace guard knows the scenario's table, as a robot's config knows its own.
   c.workspace_guard.table = scenario.table.enabled;
   c.workspace_guard.table_top_centre_m = scenario.table.top_centre;
@@ -55,42 +58,47 @@ std::vector<WorkspaceTile> MakeWorkspaceTiles(const DemoConfig& config,
                                               const std::filesystem::path& config_file) {
   const control::BabblingConfig base =
       config::LoadSection<control::BabblingConfig>(config.babbling);
-  const auto joints = kinematics::ArmBoardJoints(
-      kinematics::Side::kRight, kinematics::ParseHardwareVersion(scenario.robot.arm_version));
   const std::size_t n = count < 0 ? config.tile_shifts_deg.size()
                                   : std::min<std::size_t>(static_cast<std::size_t>(count),
                                                           config.tile_shifts_deg.size());
   std::vector<WorkspaceTile> tiles;
-  for (std::size_t t = 0; t < n; ++t) {
-    WorkspaceTile tile;
-    tile.shift_deg = config.tile_shifts_deg[t];
-    const bool shifted = std::any_of(tile.shift_deg.begin(), tile.shift_deg.end(),
-                                     [](double d) { return d != 0.0; });
-    tile.name = t == 0 && !shifted ? std::string("base") : fmt::format("tile-{}", t);
-    tile.babbling = base;
-    tile.babbling.marker_objects = {1, 2, 3, 4, 5};
-    for (std::size_t j = 0; j < 6; ++j) {
-      tile.babbling.box_min_deg[j] += tile.shift_deg[j];
-      tile.babbling.box_max_deg[j] += tile.shift_deg[j];
-      const double lo = joints[j].min_position / kDegToRad, hi = joints[j].max_position / kDegToRad;
-      if (tile.babbling.box_min_deg[j] < lo || tile.babbling.box_max_deg[j] > hi) {
-        const std::string key = fmt::format("tile_shifts_deg[{}]", t);
-        const std::string message = fmt::format(
-            "the shifted box of joint {} ({:.1f} … {:.1f} deg) leaves its limits ({:.1f} … "
-            "{:.1f} deg)",
-            j, tile.babbling.box_min_deg[j], tile.babbling.box_max_deg[j], lo, hi);
-        if (!config_file.empty()) throw app::ConfigErrorAt(config_file, key, message);
-        throw std::invalid_argument(key + ": " + message);
+  for (const kinematics::Side arm : config.arms) {
+    const auto joints = kinematics::ArmBoardJoints(
+        arm, kinematics::ParseHardwareVersion(scenario.robot.arm_version));
+    for (std::size_t t = 0; t < n; ++t) {
+      WorkspaceTile tile;
+      tile.arm = arm;
+      tile.shift_deg = config.tile_shifts_deg[t];
+      const bool shifted = std::any_of(tile.shift_deg.begin(), tile.shift_deg.end(),
+                                       [](double d) { return d != 0.0; });
+      tile.name = t == 0 && !shifted ? std::string("base") : fmt::format("tile-{}", t);
+      if (arm == kinematics::Side::kLeft) tile.name = "left-" + tile.name;
+      tile.babbling = base;
+      tile.babbling.marker_objects = {1, 2, 3, 4, 5};
+      for (std::size_t j = 0; j < 6; ++j) {
+        tile.babbling.box_min_deg[j] += tile.shift_deg[j];
+        tile.babbling.box_max_deg[j] += tile.shift_deg[j];
+        const double lo = joints[j].min_position / kDegToRad,
+                     hi = joints[j].max_position / kDegToRad;
+        if (tile.babbling.box_min_deg[j] < lo || tile.babbling.box_max_deg[j] > hi) {
+          const std::string key = fmt::format("tile_shifts_deg[{}]", t);
+          const std::string message = fmt::format(
+              "the shifted box of joint {} ({:.1f} … {:.1f} deg) leaves its limits ({:.1f} … "
+              "{:.1f} deg)",
+              j, tile.babbling.box_min_deg[j], tile.babbling.box_max_deg[j], lo, hi);
+          if (!config_file.empty()) throw app::ConfigErrorAt(config_file, key, message);
+          throw std::invalid_argument(key + ": " + message);
+        }
       }
+      tile.servo_start = BabblingBoxCentre(tile.babbling);
+      tile.controller = DemoControllerConfig(config, scenario, tile.babbling, arm);
+      if (shifted) {
+        const std::array<double, 6> head = HeadLookingAtHand(
+            scenario, tile.controller, tile.servo_start, tile.controller.fixed_head_deg);
+        for (std::size_t j = 0; j < 6; ++j) tile.controller.fixed_head_deg[j] = head[j];
+      }
+      tiles.push_back(std::move(tile));
     }
-    tile.servo_start = BabblingBoxCentre(tile.babbling);
-    tile.controller = DemoControllerConfig(config, scenario, tile.babbling);
-    if (shifted) {
-      const std::array<double, 6> head = HeadLookingAtHand(
-          scenario, tile.controller, tile.servo_start, tile.controller.fixed_head_deg);
-      for (std::size_t j = 0; j < 6; ++j) tile.controller.fixed_head_deg[j] = head[j];
-    }
-    tiles.push_back(std::move(tile));
   }
   return tiles;
 }
@@ -134,8 +142,8 @@ TileChoice ChooseTile(const std::vector<LockStepRig*>& rigs,
   for (const Candidate& c : candidates) choice.ranked.push_back(c.tile);
   if (!choice.ranked.empty()) choice.tile = choice.ranked.front();
   if (choice.tile < 0) {
-    const auto names = rigs.front()->robot().joint_group(hal::kRightArm)->joint_names();
     for (std::size_t t = 0; t < tiles.size(); ++t) {
+      const auto names = rigs[t]->robot().joint_group(ArmGroup(tiles[t].arm))->joint_names();
       if (!choice.refused.empty()) choice.refused += "; ";
       choice.refused += tiles[t].name + ": ";
       choice.refused += choice.predictions[t]

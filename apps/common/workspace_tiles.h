@@ -26,24 +26,28 @@
 
 namespace cubreach::demo {
 
-/// The demo's controller config for babbling `babbling`'s box at the scenario's head: the box,
-/// the fixed head and wrist yaw, the ball's and markers' objects and sizes, the markers' layout
-/// and the workspace guard's table, all from the scenario and the babbling config.
+/// The demo's controller config for `arm` babbling `babbling`'s box at the scenario's head
+/// (mirrored for the left arm): the box, the fixed head and wrist yaw, the ball's and markers'
+/// objects and sizes, the markers' layout and the workspace guard's table, all from the
+/// scenario and the babbling config.
 control::ControllerConfig DemoControllerConfig(const DemoConfig& config,
                                                const sim::Scenario& scenario,
-                                               const control::BabblingConfig& babbling);
+                                               const control::BabblingConfig& babbling,
+                                               kinematics::Side arm = kinematics::Side::kRight);
 
 struct WorkspaceTile {
-  std::string name;                      ///< "base", then "tile-1", …
+  std::string name;  ///< "base", then "tile-1", …; the left arm's "left-base", "left-tile-1", …
+  kinematics::Side arm{kinematics::Side::kRight};
   std::array<double, 6> shift_deg{};     ///< of the babbling box
   control::BabblingConfig babbling;      ///< its box, at its head
   control::ControllerConfig controller;  ///< its box and fixed head (the model's view)
   std::array<double, 7> servo_start{};   ///< the box centre at the wrist yaw [rad]
 };
 
-/// The tiles of config.tile_shifts_deg (the first `count` of them; all when count < 0). A tile's
-/// head looks at the hand at its box's centre (HeadLookingAtHand), except the base tile (no
-/// shift) which keeps the scenario's head. A tile whose box leaves the arm's joint limits
+/// The tiles of config.tile_shifts_deg (the first `count` of them; all when count < 0) for each
+/// of config.arms, arm by arm. A tile's head looks at the hand at its box's centre
+/// (HeadLookingAtHand), except the base tile (no shift) which keeps the scenario's head
+/// (mirrored for the left arm). A tile whose box leaves the arm's joint limits
 /// throws config::ConfigError at `config_file`'s line of that tile (std::invalid_argument when
 /// the config came from no file).
 std::vector<WorkspaceTile> MakeWorkspaceTiles(const DemoConfig& config,

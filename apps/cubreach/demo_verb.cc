@@ -51,6 +51,7 @@ struct DemoOptions {
   bool oracle{false};
   std::string jacobian;
   std::uint64_t seed{0};
+  std::string arm;           // "left" or "right": that arm only; empty: the config's arms
   bool colours_only{false};  // learn the colours into OUT/colors.yaml, then stop
 };
 
@@ -91,14 +92,14 @@ json Vec(const std::array<double, 3>& v) {
   return json::array({v[0], v[1], v[2]});
 }
 
-// The dataset header for the scenario's robot babbling at the fixed head pose (the reference
-// view, when the head moves).
+// The dataset header for the scenario's robot babbling `side`'s arm at the fixed head pose (the
+// reference view, when the head moves).
 control::DatasetHeader MakeHeader(const sim::Scenario& scenario, const sim::SimRobot& robot,
-                                  double wrist_yaw, bool head_moves) {
+                                  kinematics::Side side, double wrist_yaw, bool head_moves) {
   control::DatasetHeader h;
   h.SetHeadMoves(head_moves);
   h.robot = scenario.name;
-  const hal::JointGroup* arm = robot.joint_group(hal::kRightArm);
+  const hal::JointGroup* arm = robot.joint_group(demo::ArmGroup(side));
   const auto names = arm->joint_names();
   for (int j = 0; j < control::kNumModelJoints; ++j)
     h.joint_names.push_back(names[static_cast<std::size_t>(j)]);
@@ -113,7 +114,9 @@ control::DatasetHeader MakeHeader(const sim::Scenario& scenario, const sim::SimR
   const hal::CameraIntrinsics k = sim::EyeIntrinsics(scenario.cameras);
   h.cameras = {control::DatasetCamera::FromIntrinsics(k),
                control::DatasetCamera::FromIntrinsics(k)};
-  for (const auto& m : scenario.robot.markers) h.markers.push_back({m.name, m.position});
+  const auto positions = demo::HandMarkerPositions(scenario, side);
+  for (std::size_t m = 0; m < positions.size(); ++m)
+    h.markers.push_back({scenario.robot.markers[m].name, positions[m]});
   return h;
 }
 
@@ -170,7 +173,9 @@ json Babble(demo::LockStepRig& rig, control::Babbler& babbler, control::DatasetW
     out["timeouts"] = s.timeouts;
     out["contacts"] = s.contacts;
     if (s.contacts > 0) {
-      const auto names = rig.robot().joint_group(hal::kRightArm)->joint_names();
+      const auto names = rig.robot()
+                             .joint_group(demo::ArmGroup(rig.controller().config().arm_side))
+                             ->joint_names();
       const std::string joint = s.last_contact_joint >= 0
                                     ? names[static_cast<std::size_t>(s.last_contact_joint)]
                                     : std::string("?");
@@ -302,15 +307,15 @@ TileModel LearnTile(demo::LockStepRig& rig, const demo::WorkspaceTile& tile,
   double t = progress.elapsed();
   control::BabblingConfig babbling = tile.babbling;
   babbling.num_poses = sizes.babble_poses;
-  const auto limits = robot.joint_group(hal::kRightArm)->limits();
+  const auto limits = robot.joint_group(demo::ArmGroup(tile.arm))->limits();
   // With gaze_follows_hand, the head looks at the markers' centroid at each pose.
   const control::KinematicHandGaze hand_gaze(
-      simulation.kinematics(), kinematics::Side::kRight, rig.controller().torso_angles(),
-      demo::HandMarkerCentroid(scenario), rig.controller().gaze());
+      simulation.kinematics(), tile.arm, rig.controller().torso_angles(),
+      demo::HandMarkerCentroid(scenario, tile.arm), rig.controller().gaze());
   control::Babbler babbler(babbling, limits, nullptr, {k, k}, &hand_gaze,
                            &rig.controller().workspace_guard());
-  control::DatasetHeader header =
-      MakeHeader(scenario, robot, babbling.wrist_yaw_deg * kDegToRad, babbling.head_moves());
+  control::DatasetHeader header = MakeHeader(
+      scenario, robot, tile.arm, babbling.wrist_yaw_deg * kDegToRad, babbling.head_moves());
   // The tile's model is babbled and used at its own head.
   for (std::size_t j = 0; j < 6; ++j)
     header.head_rad[j] = rig.controller().fixed_head()(static_cast<int>(j));
@@ -389,7 +394,9 @@ demo::ReachResult Refused(demo::LockStepRig& rig, const demo::BallTrack& track,
   r.refused = "unreachable by every tile's model: " + choice.refused;
   r.steps = 0;
   r.time_s = 0.0;
-  r.hand_ball_distance_m = (truth.markers[0].p_World - truth.ball.p_World).norm();
+  r.hand_ball_distance_m =
+      (truth.hand_markers(rig.controller().config().arm_side)[0].p_World - truth.ball.p_World)
+          .norm();
   r.hand_target_distance_m = std::nan("");
   r.true_image_error_px = std::nan("");
   if (choice.predictions.front()) {
@@ -405,7 +412,42 @@ demo::ReachResult Refused(demo::LockStepRig& rig, const demo::BallTrack& track,
   return r;
 }
 
-// One tile: demo::RunReach. Tiles: the ball is tracked from the first tile's head, the tiles
+// The arms share the eyes and the markers' colours: every arm waits at home (the same joint
+// angles, mirrored), out of the views, before either babbles a tile or the eyes look for the
+// ball. Each arm is moved by the rig of its first tile.
+void AllArmsHome(const std::vector<demo::LockStepRig*>& rigs,
+                 const std::vector<demo::WorkspaceTile>& tiles, const std::array<double, 7>& home,
+                 double timeout_s) {
+  std::vector<kinematics::Side> done;
+  for (std::size_t t = 0; t < tiles.size(); ++t) {
+    if (std::find(done.begin(), done.end(), tiles[t].arm) != done.end()) continue;
+    demo::GoHome(*rigs[t], home, timeout_s);
+    done.push_back(tiles[t].arm);
+  }
+}
+
+// Looks for the ball from each arm's first tile's head in turn (the right arm's looks at the
+// table's right half, the left's at its left), both arms home, until one triangulates it.
+// Returns that tile's index with the track (the first tile's, not known, when none did).
+std::pair<int, demo::BallTrack> TrackFromEachArm(const std::vector<demo::LockStepRig*>& rigs,
+                                                 const std::vector<demo::WorkspaceTile>& tiles,
+                                                 const std::array<double, 7>& home,
+                                                 const demo::ReachOptions& options) {
+  AllArmsHome(rigs, tiles, home, options.home_timeout_s);
+  std::pair<int, demo::BallTrack> first_try{-1, {}};
+  std::vector<kinematics::Side> looked;
+  for (std::size_t t = 0; t < tiles.size(); ++t) {
+    if (std::find(looked.begin(), looked.end(), tiles[t].arm) != looked.end()) continue;
+    looked.push_back(tiles[t].arm);
+    const demo::BallTrack track = demo::TrackBall(*rigs[t], options.track_timeout_s);
+    if (track.known) return {static_cast<int>(t), track};
+    if (first_try.first < 0) first_try = {static_cast<int>(t), track};
+  }
+  return first_try;
+}
+
+// One tile: demo::RunReach. Tiles: the ball is tracked from each arm's first tile's head in
+// turn (TrackFromEachArm), the tiles
 // whose models reach it are ranked (demo::ChooseTile), and the best one's rig reaches the
 // tracked ball from the tile's servo start (the next one's, the ball looked at again, when it
 // stops short); a ball no tile's model reaches is refused with every tile's reason.
@@ -419,9 +461,8 @@ TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
     out.result = demo::RunReach(*rigs.front(), home, options, index);
     return out;
   }
-  demo::LockStepRig& first = *rigs.front();
-  demo::GoHome(first, home, options.home_timeout_s);
-  demo::BallTrack track = demo::TrackBall(first, options.track_timeout_s);
+  auto [looker, track] = TrackFromEachArm(rigs, tiles, home, options);
+  demo::LockStepRig& first = *rigs[static_cast<std::size_t>(looker)];
   if (!track.known) {
     // RunReach's own answer for a ball the eyes do not find.
     out.result = demo::RunReach(first, home, options, index);
@@ -466,10 +507,9 @@ TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
                          (out.result.servo == control::ServoStatus::kOutOfReach ||
                           out.result.servo == control::ServoStatus::kNoProgress);
     if (!stalled && o != control::Outcome::kGuarded && o != control::Outcome::kContact) break;
-    demo::GoHome(first, home, options.home_timeout_s);
     // Only a ball centred again counts: the gaze keeps its last estimate of a ball it has lost
     // (knocked off the table, it is not where it was).
-    track = demo::TrackBall(first, options.track_timeout_s);
+    std::tie(looker, track) = TrackFromEachArm(rigs, tiles, home, options);
     if (!track.tracked) break;
   }
   out.result.attempts = attempts;
@@ -513,7 +553,21 @@ int RunDemo(const DemoOptions& opt) {
   // The workspace as tiles, each its own box, head and model (apps/common/workspace_tiles.h);
   // --quick and a given model file: the first tile only.
   int tile_count = opt.tiles > 0 ? opt.tiles : -1;
-  if (opt.quick || (!opt.model.empty() && !fs::is_directory(opt.model))) tile_count = 1;
+  if (!opt.arm.empty()) {
+    cfg.arms = {opt.arm == "left" ? kinematics::Side::kLeft : kinematics::Side::kRight};
+  }
+  if (opt.quick || (!opt.model.empty() && !fs::is_directory(opt.model))) {
+    tile_count = 1;
+    cfg.arms.resize(1);
+  }
+  // The left arm is simulated when it learns (it carries the right hand's markers mirrored),
+  // starting as the right arm's mirror image: the simulator's default hangs its hand below the
+  // table's edge, where the move home would lift it into the table.
+  if (!scenario.robot.left_arm &&
+      std::find(cfg.arms.begin(), cfg.arms.end(), kinematics::Side::kLeft) != cfg.arms.end()) {
+    scenario.robot.left_arm = true;
+    scenario.robot.left_arm_deg = scenario.robot.right_arm_deg;
+  }
   const std::vector<demo::WorkspaceTile> tiles =
       demo::MakeWorkspaceTiles(cfg, scenario, tile_count, config_file);
   const control::BabblingConfig& babbling = tiles.front().babbling;
@@ -543,6 +597,8 @@ int RunDemo(const DemoOptions& opt) {
   sim_options.render = true;
   auto simulation = std::make_shared<sim::Simulation>(scenario, sim_options);
   auto robot = sim::MakeSimRobot(simulation);
+  // The left arm holds its posture (the right's is moved for colour learning next).
+  if (scenario.robot.left_arm) demo::HoldArm(*robot, kinematics::Side::kLeft);
 
   // --- colours
   double t = progress.elapsed();
@@ -582,7 +638,7 @@ int RunDemo(const DemoOptions& opt) {
   }
   demo::LockStepRig& rig = *rigs.front();
   summary["joint_names"] = json::array();
-  for (const auto& n : robot->joint_group(hal::kRightArm)->joint_names())
+  for (const auto& n : robot->joint_group(demo::ArmGroup(tiles.front().arm))->joint_names())
     summary["joint_names"].push_back(n);
 
   // --- the models: learnt (babble + train), loaded, or the oracle; one per tile
@@ -594,7 +650,8 @@ int RunDemo(const DemoOptions& opt) {
         head[j] = tiles[i].controller.fixed_head_deg[j] * kDegToRad;
       models[i].model = std::make_unique<control::OracleModel>(
           simulation->kinematics(),
-          demo::OracleConfig(scenario, head, tiles[i].controller.fixed_wrist_yaw_deg * kDegToRad));
+          demo::OracleConfig(scenario, head, tiles[i].controller.fixed_wrist_yaw_deg * kDegToRad,
+                             tiles[i].arm));
     }
     summary["model"] = {{"kind", "oracle"}};
     progress.Say("model: the oracle (exact kinematics) — a diagnostic run, nothing is learnt");
@@ -631,6 +688,7 @@ int RunDemo(const DemoOptions& opt) {
       // The first tile's files stay at the top of the run folder, where the report reads them.
       const fs::path dir = i == 0 ? run_dir : run_dir / "tiles" / tiles[i].name;
       const demo::StageSizes& tile_sizes = i == 0 ? sizes : cfg.tile_sizes;
+      AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
       json tile_summary;
       models[i] = LearnTile(*rigs[i], tiles[i], tile_sizes, scenario, dir, progress, &tile_summary,
                             &timing);
@@ -640,7 +698,8 @@ int RunDemo(const DemoOptions& opt) {
         summary["model"] = tile_summary["model"];
       }
     }
-    // The last pose may hold the hand where the ball was: the arm goes home first.
+    // The last pose may hold the hand where the ball was: the arms go home first.
+    AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
     if (ball_parked &&
         !demo::PlaceBall(rig, home, demo::ReachOptions{}.home_timeout_s, ball_home)) {
       throw std::runtime_error("the ball cannot be put back where it was before babbling");
@@ -669,9 +728,18 @@ int RunDemo(const DemoOptions& opt) {
   std::vector<Eigen::Vector3d> balls;
   if (cfg.targets > 1) {
     // One tile: the part of the table in front of the right hand, as always; tiles: the table
-    // the right arm reaches over its whole range (bench/reach/workspace_coverage).
-    const demo::TableArea area =
-        tiles.size() == 1 ? demo::TableArea{} : demo::TableArea{0.12, 0.34, -0.36, 0.08};
+    // the right arm reaches over its whole range (bench/reach/workspace_coverage), and its
+    // mirror image for the left arm.
+    const bool left = std::any_of(tiles.begin(), tiles.end(), [](const auto& tile) {
+      return tile.arm == kinematics::Side::kLeft;
+    });
+    const bool right = std::any_of(tiles.begin(), tiles.end(), [](const auto& tile) {
+      return tile.arm == kinematics::Side::kRight;
+    });
+    const demo::TableArea area = tiles.size() == 1 ? demo::TableArea{}
+                                 : !left           ? demo::TableArea{0.12, 0.34, -0.36, 0.08}
+                                 : !right          ? demo::TableArea{0.12, 0.34, -0.08, 0.36}
+                                                   : demo::TableArea{0.12, 0.34, -0.36, 0.36};
     balls = demo::SampleReachableBalls(scenario, reachable, cfg.targets - 1, cfg.seed, area);
   }
   int succeeded = 0;
@@ -679,6 +747,7 @@ int RunDemo(const DemoOptions& opt) {
   for (int i = 1; i <= cfg.targets; ++i) {
     if (i > 1) {
       const Eigen::Vector3d& p = balls[static_cast<std::size_t>(i - 2)];
+      AllArmsHome(rig_list, tiles, home, reach_options.home_timeout_s);
       if (!demo::PlaceBall(rig, home, reach_options.home_timeout_s, p)) {
         progress.Say("reach {}: the ball cannot be put at ({:.3f}, {:.3f}, {:.3f}); skipped", i,
                      p.x(), p.y(), p.z());
@@ -775,6 +844,9 @@ void AddDemoVerb(CLI::App* app) {
                  "Diagnostic: servo with the exact kinematics instead of a learnt model");
   demo->add_option("--jacobian", opt->jacobian, "Servo Jacobian: model, model+broyden or broyden");
   demo->add_option("--seed", opt->seed, "Seed of the random ball positions");
+  demo->add_option("--arm", opt->arm,
+                   "Learn and reach with this arm only (default: the config's arms, both)")
+      ->check(CLI::IsMember({"left", "right"}));
   demo->add_flag("--colours-only", opt->colours_only,
                  "Only learn the colours (colors.yaml in the --out folder, e.g. for cubreachd on "
                  "the simulator), then stop");

@@ -132,6 +132,33 @@ TEST(World, HandAndEyesAgreeWithTheDhTablesAtRest) {
   RecordProperty("worst_hand_rotation_error_rad", std::to_string(worst_r));
 }
 
+// The left arm is the right's mirror image in the simulator as in the kinematics: at random
+// postures (the right arm held hanging aside) its hand agrees with the left DH chain.
+TEST(World, TheLeftHandAgreesWithItsDhTableAtRest) {
+  Scenario scenario = FreeSpace();
+  scenario.robot.left_arm = true;
+  scenario.robot.right_arm_deg = scenario.robot.left_arm_deg;  // hanging aside
+  World world(scenario);
+  Driver left(&world, "left_arm"), right(&world, "right_arm");
+  left.Mode(hal::ControlMode::kPosition);
+  right.Mode(hal::ControlMode::kPosition);
+  const GroupState hanging = right.State();
+  right.Positions(std::vector<double>(hanging.position.begin(), hanging.position.begin() + 7));
+  left.ReferenceSpeed(1.5);
+  std::mt19937_64 rng(43);
+  for (int trial = 0; trial < 6; ++trial) {
+    const std::vector<double> q = RandomWithin(left.limits(), 0.02, &rng);
+    left.Positions(q);
+    ASSERT_TRUE(StepFor(&world, 3.0)) << world.failure();
+    const GroupState st = left.State();
+    for (std::size_t j = 0; j < 7; ++j) EXPECT_NEAR(st.position[j], q[j], 1e-4) << "joint " << j;
+    const Eigen::Isometry3d physics = world.X_WorldHandFromPhysics(Side::kLeft);
+    const Eigen::Isometry3d dh = world.X_WorldHandFromEncoders(Side::kLeft);
+    EXPECT_LT((physics.translation() - dh.translation()).norm(), 1e-4) << "trial " << trial;
+    EXPECT_LT(Eigen::AngleAxisd(physics.linear().transpose() * dh.linear()).angle(), 1e-4);
+  }
+}
+
 // Commands meant to break the limits: targets far outside them, velocities at full speed into
 // them, direct set-points flipping between the extremes, and idle joints falling under gravity.
 // The encoders must stay within the published limits at every single step.
