@@ -46,6 +46,8 @@ control::ControllerConfig DemoControllerConfig(const DemoConfig& config,
   c.ball_target.ball_radius_m = scenario.ball.radius;
   c.ball_target.marker_radius_m = scenario.robot.markers.at(0).radius;
   c.hand_markers_m = HandMarkerPositions(scenario, arm);
+  // The left hand comes to the ball from the left: the approach direction mirrored.
+  if (arm == kinematics::Side::kLeft) c.ball_target.approach_world[1] *= -1.0;
   // The workspace guard knows the scenario's table, as a robot's config knows its own.
   c.workspace_guard.table = scenario.table.enabled;
   c.workspace_guard.table_top_centre_m = scenario.table.top_centre;
@@ -153,6 +155,33 @@ TileChoice ChooseTile(const std::vector<LockStepRig*>& rigs,
     }
   }
   return choice;
+}
+
+void AllArmsHome(const std::vector<LockStepRig*>& rigs, const std::vector<WorkspaceTile>& tiles,
+                 const std::array<double, 7>& home, double timeout_s) {
+  std::vector<kinematics::Side> done;
+  for (std::size_t t = 0; t < tiles.size(); ++t) {
+    if (std::find(done.begin(), done.end(), tiles[t].arm) != done.end()) continue;
+    GoHome(*rigs[t], home, timeout_s);
+    done.push_back(tiles[t].arm);
+  }
+}
+
+std::pair<int, BallTrack> TrackFromEachArm(const std::vector<LockStepRig*>& rigs,
+                                           const std::vector<WorkspaceTile>& tiles,
+                                           const std::array<double, 7>& home,
+                                           const ReachOptions& options) {
+  AllArmsHome(rigs, tiles, home, options.home_timeout_s);
+  std::pair<int, BallTrack> first_try{-1, {}};
+  std::vector<kinematics::Side> looked;
+  for (std::size_t t = 0; t < tiles.size(); ++t) {
+    if (std::find(looked.begin(), looked.end(), tiles[t].arm) != looked.end()) continue;
+    looked.push_back(tiles[t].arm);
+    const BallTrack track = TrackBall(*rigs[t], options.track_timeout_s);
+    if (track.known) return {static_cast<int>(t), track};
+    if (first_try.first < 0) first_try = {static_cast<int>(t), track};
+  }
+  return first_try;
 }
 
 }  // namespace cubreach::demo

@@ -12,6 +12,7 @@
 #include <array>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <optional>
@@ -28,8 +29,9 @@ namespace cubreach::demo {
 
 /// The demo's controller config for `arm` babbling `babbling`'s box at the scenario's head
 /// (mirrored for the left arm): the box, the fixed head and wrist yaw, the ball's and markers'
-/// objects and sizes, the markers' layout and the workspace guard's table, all from the
-/// scenario and the babbling config.
+/// objects and sizes, the markers' layout (mirrored for the left hand) and the approach to the
+/// ball (mirrored for the left arm), and the workspace guard's table, all from the scenario and
+/// the babbling config.
 control::ControllerConfig DemoControllerConfig(const DemoConfig& config,
                                                const sim::Scenario& scenario,
                                                const control::BabblingConfig& babbling,
@@ -75,5 +77,20 @@ struct TileChoice {
 TileChoice ChooseTile(const std::vector<LockStepRig*>& rigs,
                       const std::vector<WorkspaceTile>& tiles, const Eigen::Vector3d& p_RootBall,
                       const control::ReachPredictionOptions& options = {});
+
+/// The arms share the eyes and the markers' colours, so every arm waits at `home` (board order
+/// [rad]; the same joint angles are the left arm's mirror image) out of the views before either
+/// babbles a tile or the eyes look for the ball. Each arm is moved by its first tile's rig
+/// (`rigs[t]` is tile t's).
+void AllArmsHome(const std::vector<LockStepRig*>& rigs, const std::vector<WorkspaceTile>& tiles,
+                 const std::array<double, 7>& home, double timeout_s);
+
+/// Looks for the ball from each arm's first tile's head in turn (the right arm's looks at the
+/// table's right half, the left's at its left), every arm home, until one triangulates it.
+/// Returns that tile's index and its track (the first tile's, not known, when none did).
+std::pair<int, BallTrack> TrackFromEachArm(const std::vector<LockStepRig*>& rigs,
+                                           const std::vector<WorkspaceTile>& tiles,
+                                           const std::array<double, 7>& home,
+                                           const ReachOptions& options);
 
 }  // namespace cubreach::demo

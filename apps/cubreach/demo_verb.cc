@@ -325,6 +325,7 @@ TileModel LearnTile(demo::LockStepRig& rig, const demo::WorkspaceTile& tile,
   progress.Say("babbling{}: {} poses in the box [{}] … [{}] deg", label, sizes.babble_poses,
                fmt::join(babbling.box_min_deg, ", "), fmt::join(babbling.box_max_deg, ", "));
   (*out)["name"] = tile.name;
+  (*out)["arm"] = kinematics::ToString(tile.arm);
   (*out)["shift_deg"] = tile.shift_deg;
   (*out)["head_deg"] = tile.controller.fixed_head_deg;
   (*out)["babbling"] = Babble(rig, babbler, writer, sizes.babble_poses, progress);
@@ -412,45 +413,11 @@ demo::ReachResult Refused(demo::LockStepRig& rig, const demo::BallTrack& track,
   return r;
 }
 
-// The arms share the eyes and the markers' colours: every arm waits at home (the same joint
-// angles, mirrored), out of the views, before either babbles a tile or the eyes look for the
-// ball. Each arm is moved by the rig of its first tile.
-void AllArmsHome(const std::vector<demo::LockStepRig*>& rigs,
-                 const std::vector<demo::WorkspaceTile>& tiles, const std::array<double, 7>& home,
-                 double timeout_s) {
-  std::vector<kinematics::Side> done;
-  for (std::size_t t = 0; t < tiles.size(); ++t) {
-    if (std::find(done.begin(), done.end(), tiles[t].arm) != done.end()) continue;
-    demo::GoHome(*rigs[t], home, timeout_s);
-    done.push_back(tiles[t].arm);
-  }
-}
-
-// Looks for the ball from each arm's first tile's head in turn (the right arm's looks at the
-// table's right half, the left's at its left), both arms home, until one triangulates it.
-// Returns that tile's index with the track (the first tile's, not known, when none did).
-std::pair<int, demo::BallTrack> TrackFromEachArm(const std::vector<demo::LockStepRig*>& rigs,
-                                                 const std::vector<demo::WorkspaceTile>& tiles,
-                                                 const std::array<double, 7>& home,
-                                                 const demo::ReachOptions& options) {
-  AllArmsHome(rigs, tiles, home, options.home_timeout_s);
-  std::pair<int, demo::BallTrack> first_try{-1, {}};
-  std::vector<kinematics::Side> looked;
-  for (std::size_t t = 0; t < tiles.size(); ++t) {
-    if (std::find(looked.begin(), looked.end(), tiles[t].arm) != looked.end()) continue;
-    looked.push_back(tiles[t].arm);
-    const demo::BallTrack track = demo::TrackBall(*rigs[t], options.track_timeout_s);
-    if (track.known) return {static_cast<int>(t), track};
-    if (first_try.first < 0) first_try = {static_cast<int>(t), track};
-  }
-  return first_try;
-}
-
-// One tile: demo::RunReach. Tiles: the ball is tracked from each arm's first tile's head in
-// turn (TrackFromEachArm), the tiles
-// whose models reach it are ranked (demo::ChooseTile), and the best one's rig reaches the
-// tracked ball from the tile's servo start (the next one's, the ball looked at again, when it
-// stops short); a ball no tile's model reaches is refused with every tile's reason.
+// One tile: demo::RunReach. Tiles: the ball is looked for from each arm's base head in turn
+// (demo::TrackFromEachArm), the tiles whose models reach it are ranked (demo::ChooseTile), and
+// the best one's rig reaches the tracked ball from the tile's servo start (the next one's, the
+// ball looked for again, when it stops short); a ball no tile's model reaches is refused with
+// every tile's reason.
 TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
                           const std::vector<demo::WorkspaceTile>& tiles,
                           const std::array<double, 7>& home, demo::ReachOptions options,
@@ -461,7 +428,7 @@ TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
     out.result = demo::RunReach(*rigs.front(), home, options, index);
     return out;
   }
-  auto [looker, track] = TrackFromEachArm(rigs, tiles, home, options);
+  auto [looker, track] = demo::TrackFromEachArm(rigs, tiles, home, options);
   demo::LockStepRig& first = *rigs[static_cast<std::size_t>(looker)];
   if (!track.known) {
     // RunReach's own answer for a ball the eyes do not find.
@@ -509,7 +476,7 @@ TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
     if (!stalled && o != control::Outcome::kGuarded && o != control::Outcome::kContact) break;
     // Only a ball centred again counts: the gaze keeps its last estimate of a ball it has lost
     // (knocked off the table, it is not where it was).
-    std::tie(looker, track) = TrackFromEachArm(rigs, tiles, home, options);
+    std::tie(looker, track) = demo::TrackFromEachArm(rigs, tiles, home, options);
     if (!track.tracked) break;
   }
   out.result.attempts = attempts;
@@ -672,6 +639,15 @@ int RunDemo(const DemoOptions& opt) {
       const fs::path babble = file.parent_path() / "babble.dat";
       if (fs::exists(babble)) {
         models[i].dataset = control::LoadBabblingDataset(babble);
+        // A model file does not say which arm learnt it; the babbling data beside it does.
+        const auto arm_joints = robot->joint_group(demo::ArmGroup(tiles[i].arm))->joint_names();
+        const auto& learnt = models[i].dataset->header().joint_names;
+        if (!learnt.empty() && learnt.front() != arm_joints.front()) {
+          throw std::runtime_error(fmt::format(
+              "{}: learnt with {} …, not {}'s {} … (--arm, or the config's arms, differ from "
+              "the run that learnt it)",
+              file.string(), learnt.front(), tiles[i].name, arm_joints.front()));
+        }
         models[i].adapter = std::make_unique<control::ForwardModelAdapter>(
             forward.get(), control::AdaptationOptions{}, &*models[i].dataset);
         progress.Say("model: online adaptation primed with {}", babble.string());
@@ -688,7 +664,7 @@ int RunDemo(const DemoOptions& opt) {
       // The first tile's files stay at the top of the run folder, where the report reads them.
       const fs::path dir = i == 0 ? run_dir : run_dir / "tiles" / tiles[i].name;
       const demo::StageSizes& tile_sizes = i == 0 ? sizes : cfg.tile_sizes;
-      AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
+      demo::AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
       json tile_summary;
       models[i] = LearnTile(*rigs[i], tiles[i], tile_sizes, scenario, dir, progress, &tile_summary,
                             &timing);
@@ -699,7 +675,7 @@ int RunDemo(const DemoOptions& opt) {
       }
     }
     // The last pose may hold the hand where the ball was: the arms go home first.
-    AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
+    demo::AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
     if (ball_parked &&
         !demo::PlaceBall(rig, home, demo::ReachOptions{}.home_timeout_s, ball_home)) {
       throw std::runtime_error("the ball cannot be put back where it was before babbling");
@@ -747,7 +723,7 @@ int RunDemo(const DemoOptions& opt) {
   for (int i = 1; i <= cfg.targets; ++i) {
     if (i > 1) {
       const Eigen::Vector3d& p = balls[static_cast<std::size_t>(i - 2)];
-      AllArmsHome(rig_list, tiles, home, reach_options.home_timeout_s);
+      demo::AllArmsHome(rig_list, tiles, home, reach_options.home_timeout_s);
       if (!demo::PlaceBall(rig, home, reach_options.home_timeout_s, p)) {
         progress.Say("reach {}: the ball cannot be put at ({:.3f}, {:.3f}, {:.3f}); skipped", i,
                      p.x(), p.y(), p.z());

@@ -17,6 +17,10 @@ if(NOT CUBREACH_SANITIZE)
   add_test(NAME apps.demo_tiles
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_tiles_test.sh $<TARGET_FILE:cubreach>)
   set_tests_properties(apps.demo_tiles PROPERTIES LABELS "apps;control;slow" TIMEOUT 900)
+  # The left arm's base tile learnt (about a minute): a ball on the left of the table reached.
+  add_test(NAME apps.demo_left_arm
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_left_arm_test.sh $<TARGET_FILE:cubreach>)
+  set_tests_properties(apps.demo_left_arm PROPERTIES LABELS "apps;control;slow" TIMEOUT 900)
 endif()
 
 # `cubreach report RUN_DIR` run as a process on folders written by the demo's writers.

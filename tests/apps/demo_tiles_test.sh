@@ -18,6 +18,7 @@ printf 'name: ball-beside-the-box\nball: {colour: red, radius: 0.04, position: [
 cat > "$tmp/demo.yaml" <<YAML
 scenario: $tmp/ball.yaml
 targets: 1
+arms: [right]   # the right arm's tiles; demo_left_arm_test.sh covers the left arm
 full: {babble_poses: 500, training: {radius: 0.85, epochs: 40}}
 tile_sizes: {babble_poses: 500, training: {radius: 0.85, epochs: 40}}
 tile_shifts_deg:
