@@ -31,7 +31,8 @@ struct Run {
 
 Run Load(const std::string& argument) {
   const std::size_t eq = argument.find('=');
-  if (eq == std::string::npos) throw std::invalid_argument("expected LABEL=SUMMARY.json: " + argument);
+  if (eq == std::string::npos)
+    throw std::invalid_argument("expected LABEL=SUMMARY.json: " + argument);
   Run run;
   run.label = argument.substr(0, eq);
   const std::string path = argument.substr(eq + 1);
@@ -41,7 +42,8 @@ Run Load(const std::string& argument) {
   if (summary.is_discarded() || !summary.contains("reaches"))
     throw std::runtime_error(path + ": not a demo summary (no \"reaches\")");
   run.jacobian = summary.value("servo", json::object()).value("jacobian", "?");
-  if (summary.value("model", json::object()).value("kind", "") == "oracle") run.jacobian += " (oracle)";
+  if (summary.value("model", json::object()).value("kind", "") == "oracle")
+    run.jacobian += " (oracle)";
   for (const json& r : summary["reaches"]) run.reaches[r.at("index").get<int>()] = r;
   return run;
 }
@@ -59,7 +61,7 @@ double Quantile(std::vector<double> v, double q) {
 double Number(const json& reach, const char* key) {
   const auto it = reach.find(key);
   return it != reach.end() && it->is_number() ? it->get<double>()
-                                               : std::numeric_limits<double>::quiet_NaN();
+                                              : std::numeric_limits<double>::quiet_NaN();
 }
 
 std::vector<double> Column(const Run& run, const char* key, bool succeeded_only) {
@@ -92,9 +94,10 @@ int main(int argc, char** argv) {
     return 1;
   }
   const Run& anchor = runs.front();
-  fmt::print("reach benchmark: {} ball positions (the demo's ball, then random reachable ones); "
-             "anchor '{}'\n\n",
-             anchor.reaches.size(), anchor.label);
+  fmt::print(
+      "reach benchmark: {} ball positions (the demo's ball, then random reachable ones); "
+      "anchor '{}'\n\n",
+      anchor.reaches.size(), anchor.label);
   fmt::print("{:<10} {:<20} {:>12} {:>17} {:>17} {:>17} {:>17} {:>15} {:>15} {:>17}\n", "run",
              "jacobian", "success", "image px med/p95", "true px med/p95", "hand-pt mm m/p95",
              "hand-ball mm m/p95", "steps med/p95", "sim s med/p95", "steps / anchor's");
@@ -111,30 +114,32 @@ int main(int argc, char** argv) {
         continue;
       ratios.push_back(Number(r, "steps") / Number(a->second, "steps"));
     }
-    fmt::print("{:<10} {:<20} {:>5}/{:<3} {:>3.0f}% {:>17} {:>17} {:>17} {:>17} {:>15} {:>15} {:>17}\n",
-               run.label, run.jacobian, succeeded, n, n > 0 ? 100.0 * succeeded / n : 0.0,
-               MedianP95(Column(run, "image_error_px", false), "{:.2f} / {:.2f}"),
-               MedianP95(Column(run, "true_image_error_px", false), "{:.2f} / {:.2f}"),
-               MedianP95(Column(run, "hand_target_distance_mm", false), "{:.1f} / {:.1f}"),
-               MedianP95(Column(run, "hand_ball_distance_mm", false), "{:.1f} / {:.1f}"),
-               MedianP95(Column(run, "steps", true), "{:.0f} / {:.0f}"),
-               MedianP95(Column(run, "time_s", true), "{:.2f} / {:.2f}"),
-               ratios.empty() ? std::string("–")
-                              : fmt::format("{:.2f}x ({} both)", Quantile(ratios, 0.5),
-                                            ratios.size()));
+    fmt::print(
+        "{:<10} {:<20} {:>5}/{:<3} {:>3.0f}% {:>17} {:>17} {:>17} {:>17} {:>15} {:>15} {:>17}\n",
+        run.label, run.jacobian, succeeded, n, n > 0 ? 100.0 * succeeded / n : 0.0,
+        MedianP95(Column(run, "image_error_px", false), "{:.2f} / {:.2f}"),
+        MedianP95(Column(run, "true_image_error_px", false), "{:.2f} / {:.2f}"),
+        MedianP95(Column(run, "hand_target_distance_mm", false), "{:.1f} / {:.1f}"),
+        MedianP95(Column(run, "hand_ball_distance_mm", false), "{:.1f} / {:.1f}"),
+        MedianP95(Column(run, "steps", true), "{:.0f} / {:.0f}"),
+        MedianP95(Column(run, "time_s", true), "{:.2f} / {:.2f}"),
+        ratios.empty() ? std::string("–")
+                       : fmt::format("{:.2f}x ({} both)", Quantile(ratios, 0.5), ratios.size()));
   }
-  fmt::print("\ngoals: success ≥ 99 %, final image error < 1 px, steps within 1.2x of the "
-             "oracle's (medians; image errors and distances over every reach, steps and time over "
-             "the successful ones)\n");
+  fmt::print(
+      "\ngoals: success ≥ 99 %, final image error < 1 px, steps within 1.2x of the "
+      "oracle's (medians; image errors and distances over every reach, steps and time over "
+      "the successful ones)\n");
   fmt::print("failures:\n");
   for (const Run& run : runs) {
     for (const auto& [index, r] : run.reaches) {
       if (r.value("success", false)) continue;
       const json p = r.value("p_world_ball", json::array());
-      fmt::print("  {:<10} reach {:>3}: {} / {}, image {:.2f} px, hand {:.1f} mm from its point, "
-                 "ball at {}\n",
-                 run.label, index, r.value("outcome", "?"), r.value("servo", "?"),
-                 Number(r, "image_error_px"), Number(r, "hand_target_distance_mm"), p.dump());
+      fmt::print(
+          "  {:<10} reach {:>3}: {} / {}, image {:.2f} px, hand {:.1f} mm from its point, "
+          "ball at {}\n",
+          run.label, index, r.value("outcome", "?"), r.value("servo", "?"),
+          Number(r, "image_error_px"), Number(r, "hand_target_distance_mm"), p.dump());
     }
   }
   return 0;
