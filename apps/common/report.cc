@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -356,7 +357,8 @@ std::string ReachesScript(const std::string& data) {
 
 // The table from above (world frame: x forward, y left; the robot at the origin, seen from
 // behind it): every ball, reached, failed or refused before the arm moved; with workspace tiles,
-// each label says which tile reached or tried it ("3/t2").
+// each label says which arm's tile reached or tried it ("3/R2": ball 3, the right arm's tile 2;
+// "4/L0": the left arm's base).
 std::string TableMapScript(const std::string& data, const json& table, bool tiles) {
   std::string s = "set size ratio -1\nset grid lc rgb '#dddddd'\n";
   s += "set xlabel 'y [m] (left of the robot)'\nset ylabel 'x [m] (in front of the robot)'\n";
@@ -383,7 +385,9 @@ std::string TableMapScript(const std::string& data, const json& table, bool tile
       "'#d7191c' title 'failed', \\\n  {0} using ($4==2 ? $3 : 1/0):2 with points pt 9 ps 1.8 "
       "lc rgb '#fdae61' title 'refused (unreachable)', \\\n  {0} using 3:2:({1}) "
       "with labels offset 0,1 font ',8' notitle\n",
-      d, tiles ? "$5 >= 0 ? sprintf('%d/t%d', $1, $5) : sprintf('%d', $1)" : "sprintf('%d', $1)");
+      d,
+      tiles ? "$5 >= 0 ? sprintf('%d/%s%d', $1, $6 > 0 ? 'L' : 'R', $5) : sprintf('%d', $1)"
+            : "sprintf('%d', $1)");
   return s;
 }
 
@@ -429,10 +433,11 @@ std::string SummaryMarkdown(const json& summary) {
     md +=
         "## Workspace tiles\n\nEach tile is the babbling box shifted, babbled at a head looking "
         "at its centre and learnt by a model of its own; a ball goes to the tile whose model "
-        "reaches it most centrally in its box, the next when its reach stops short.\n\n| tile | "
+        "reaches it most centrally in its box, the next when its reach stops short. The left "
+        "arm's tiles are the right's mirrored.\n\n| tile | arm | "
         "box shift [deg] | head [deg] | poses "
         "| observations | worst held-out RMSE [px] | babbling [s] | training [s] |\n"
-        "|---|---|---|---|---|---|---|---|\n";
+        "|---|---|---|---|---|---|---|---|---|\n";
     for (const auto& t : tiles) {
       const json& b = t.value("babbling", json::object());
       const json& m = t.value("model", json::object());
@@ -441,10 +446,10 @@ std::string SummaryMarkdown(const json& summary) {
         shift += (shift.empty() ? "" : ", ") + fmt::format("{:.0f}", v.get<double>());
       for (const auto& v : t.value("head_deg", json::array()))
         head += (head.empty() ? "" : ", ") + fmt::format("{:.1f}", v.get<double>());
-      md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} |\n", t.value("name", "?"), shift,
-                        head, Fmt(b, "poses", "{:.0f}"), Fmt(b, "observations", "{:.0f}"),
-                        Fmt(m, "worst_check_rmse_px", "{:.2f}"), Fmt(b, "wall_s", "{:.1f}"),
-                        Fmt(m, "wall_s", "{:.1f}"));
+      md += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n", t.value("name", "?"),
+                        t.value("arm", "right"), shift, head, Fmt(b, "poses", "{:.0f}"),
+                        Fmt(b, "observations", "{:.0f}"), Fmt(m, "worst_check_rmse_px", "{:.2f}"),
+                        Fmt(b, "wall_s", "{:.1f}"), Fmt(m, "wall_s", "{:.1f}"));
     }
     md += "\n";
   }
@@ -532,14 +537,21 @@ ReportFiles WriteReport(const fs::path& run_dir) {
       const json& p = r.value("p_world_ball", json::array());
       if (p.size() < 2) continue;
       const double result = r.value("success", false) ? 1.0 : r.contains("refused") ? 2.0 : 0.0;
-      // Column 5: the tile (its index in the summary's tiles), -1 none.
-      double tile = -1.0;
-      for (std::size_t t = 0; t < tiles.size(); ++t)
-        if (r.value("tile", std::string()) == tiles[t].value("name", std::string()))
-          tile = static_cast<double>(t);
-      rows.push_back({r.value("index", 0.0), p[0].get<double>(), p[1].get<double>(), result, tile});
+      // Column 5: the tile (its index among its arm's tiles), -1 none; column 6: its arm (1 left).
+      double tile = -1.0, left = 0.0;
+      std::map<std::string, int> per_arm;
+      for (std::size_t t = 0; t < tiles.size(); ++t) {
+        const std::string arm = tiles[t].value("arm", "right");
+        const int within = per_arm[arm]++;
+        if (r.value("tile", std::string()) != tiles[t].value("name", std::string())) continue;
+        tile = within;
+        left = arm == "left" ? 1.0 : 0.0;
+      }
+      rows.push_back(
+          {r.value("index", 0.0), p[0].get<double>(), p[1].get<double>(), result, tile, left});
     }
-    WriteTable(run_dir / "data" / "table-map.tsv", {"index", "x_m", "y_m", "result", "tile"}, rows);
+    WriteTable(run_dir / "data" / "table-map.tsv",
+               {"index", "x_m", "y_m", "result", "tile", "left_arm"}, rows);
     WriteScript(
         plots / "table-map.gp",
         TableMapScript("../data/table-map.tsv", summary.value("table", json()), tiles.size() > 1));
@@ -548,7 +560,9 @@ ReportFiles WriteReport(const fs::path& run_dir) {
         "## The table from above\n\nEach ball where it lay: reached, failed (the reaches' table "
         "says how) or refused before the arm moved (the model knows no posture for it){}.\n\n"
         "![table map]({})\n\n",
-        tiles.size() > 1 ? "; labelled ball/tile, the tile's number in the tiles' table" : "",
+        tiles.size() > 1 ? "; labelled ball/arm and tile: R the right arm's, L the left's, the "
+                           "tile's number among its arm's in the tiles' table (0 the base)"
+                         : "",
         relative(plots / "table-map.png"));
   }
   if (summary.value("reaches", json::array()).size() > 1) {

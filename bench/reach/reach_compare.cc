@@ -79,6 +79,61 @@ std::string MedianP95(const std::vector<double>& v, const char* format) {
   return fmt::format(fmt::runtime(format), Quantile(v, 0.5), Quantile(v, 0.95));
 }
 
+// Which arm reached (or tried last): the tile's name says it ("left-…"); none without tiles.
+std::string Arm(const json& reach) {
+  const std::string tile = reach.value("tile", "");
+  if (tile.empty()) return "–";
+  return tile.rfind("left-", 0) == 0 ? "left" : "right";
+}
+
+// Success by region of the table, seen from above (the robot at the bottom, its left on the
+// left): 4 cm cells, each "reached/balls" of `run`, and per arm.
+void PrintRegions(const Run& run) {
+  constexpr double kCell = 0.04;
+  std::map<std::pair<int, int>, std::pair<int, int>> cells;  // (row, column) → reached, balls
+  std::map<std::string, std::pair<int, int>> arms;
+  int row_min = 1 << 20, row_max = -(1 << 20), col_min = 1 << 20, col_max = -(1 << 20);
+  for (const auto& [index, r] : run.reaches) {
+    const json p = r.value("p_world_ball", json::array());
+    if (p.size() != 3) continue;
+    const int row = static_cast<int>(std::floor(p[0].get<double>() / kCell));
+    const int col = static_cast<int>(std::floor(-p[1].get<double>() / kCell));  // left first
+    const bool ok = r.value("success", false);
+    auto& cell = cells[{row, col}];
+    cell.first += ok ? 1 : 0;
+    ++cell.second;
+    auto& arm = arms[Arm(r)];
+    arm.first += ok ? 1 : 0;
+    ++arm.second;
+    row_min = std::min(row_min, row);
+    row_max = std::max(row_max, row);
+    col_min = std::min(col_min, col);
+    col_max = std::max(col_max, col);
+  }
+  if (cells.empty()) return;
+  fmt::print(
+      "\nsuccess by region, run '{}' (reached/balls per {:.0f} cm cell; seen from above, "
+      "the robot below the last row, its left on the left):\n",
+      run.label, 100 * kCell);
+  fmt::print("{:>12}", "x \\ y [m]");
+  for (int c = col_min; c <= col_max; ++c) fmt::print(" {:>6.2f}", -(c + 0.5) * kCell);
+  fmt::print("\n");
+  for (int row = row_max; row >= row_min; --row) {
+    fmt::print("{:>12.2f}", (row + 0.5) * kCell);
+    for (int c = col_min; c <= col_max; ++c) {
+      const auto it = cells.find({row, c});
+      if (it == cells.end()) {
+        fmt::print(" {:>6}", "·");
+      } else {
+        fmt::print(" {:>6}", fmt::format("{}/{}", it->second.first, it->second.second));
+      }
+    }
+    fmt::print("\n");
+  }
+  for (const auto& [arm, count] : arms)
+    fmt::print("  arm {:<5}: {}/{} reached\n", arm, count.first, count.second);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -137,10 +192,12 @@ int main(int argc, char** argv) {
       const json p = r.value("p_world_ball", json::array());
       fmt::print(
           "  {:<10} reach {:>3}: {} / {}, image {:.2f} px, hand {:.1f} mm from its point, "
-          "ball at {}\n",
+          "ball at {}, tile {}\n",
           run.label, index, r.value("outcome", "?"), r.value("servo", "?"),
-          Number(r, "image_error_px"), Number(r, "hand_target_distance_mm"), p.dump());
+          Number(r, "image_error_px"), Number(r, "hand_target_distance_mm"), p.dump(),
+          r.value("tile", "–"));
     }
   }
+  for (const Run& run : runs) PrintRegions(run);
   return 0;
 }
