@@ -567,10 +567,14 @@ ReportFiles WriteReport(const fs::path& run_dir) {
   }
   if (summary.value("reaches", json::array()).size() > 1) {
     std::vector<std::vector<double>> rows;
+    // A reach refused before the arm moved has null errors.
+    auto number = [](const json& r, const char* key) {
+      return r.contains(key) && r[key].is_number() ? r[key].get<double>() : std::nan("");
+    };
     for (const auto& r : summary["reaches"]) {
       rows.push_back({r.value("index", 0.0), r.value("success", false) ? 1.0 : 0.0,
-                      r.value("true_image_error_px", std::nan("")),
-                      r.value("hand_target_distance_mm", std::nan("")) / 1000.0});
+                      number(r, "true_image_error_px"),
+                      number(r, "hand_target_distance_mm") / 1000.0});
     }
     WriteTable(run_dir / "data" / "reaches.tsv",
                {"index", "success", "true_image_error_px", "hand_target_m"}, rows);

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "apps/common/report.h"
@@ -95,6 +96,63 @@ TEST(ReportVerb, RemakesTheDemoPlotsAndReportFromTheData) {
   EXPECT_NE(out.find("demo run: 10 plots"), std::string::npos) << out;
   // What was not there is said, not fatal.
   EXPECT_NE(err.find("babble.dat is missing"), std::string::npos) << err;
+}
+
+// Both arms' tiles and a ball refused before the arm moved (its errors null): the tiles table
+// says each tile's arm, the table map's data labels each ball with its arm and its tile among
+// that arm's, and the refused ball does not stop the report.
+TEST(ReportVerb, TilesOfBothArmsAndARefusedBallAreReported) {
+  const fs::path dir = TempDir("arms");
+  const fs::path run = dir / "run";
+  WriteDemoRun(run);
+  const json ball = json::array({0.25, -0.1, 0.59});
+  WriteSummary(run, {{"scenario", {{"name", "test"}}},
+                     {"model", {{"kind", "anfis"}}},
+                     {"result", {{"reaches", 3}, {"succeeded", 2}}},
+                     {"cameras", {{"width", 320}, {"height", 240}}},
+                     {"table", {{"top_centre", {0.45, 0.0, 0.55}}, {"top_size", {0.6, 1.0}}}},
+                     {"tiles",
+                      {{{"name", "base"}, {"arm", "right"}},
+                       {{"name", "tile-1"}, {"arm", "right"}},
+                       {{"name", "left-base"}, {"arm", "left"}},
+                       {{"name", "left-tile-1"}, {"arm", "left"}}}},
+                     {"reaches",
+                      {{{"index", 1},
+                        {"success", true},
+                        {"tile", "tile-1"},
+                        {"true_image_error_px", 0.4},
+                        {"hand_target_distance_mm", 1.5},
+                        {"p_world_ball", ball}},
+                       {{"index", 2},
+                        {"success", false},
+                        {"refused", "unreachable"},
+                        {"true_image_error_px", nullptr},
+                        {"hand_target_distance_mm", nullptr},
+                        {"p_world_ball", {0.4, 0.0, 0.59}}},
+                       {{"index", 3},
+                        {"success", true},
+                        {"tile", "left-tile-1"},
+                        {"p_world_ball", {0.25, 0.1, 0.59}}}}}});
+  std::string out, err;
+  ASSERT_EQ(Report(run, dir / "report", &out, &err), 0) << out << err;
+  const std::string md = ReadText(run / "report.md");
+  EXPECT_NE(md.find("| left-tile-1 | left |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| tile-1 | right |"), std::string::npos) << md;
+  // index x y result tile left_arm: ball 1 the right arm's tile 1, ball 3 the left arm's tile 1.
+  std::istringstream map(ReadText(run / "data" / "table-map.tsv"));
+  std::map<int, std::pair<double, double>> labels;
+  for (std::string line; std::getline(map, line);) {
+    if (line.empty() || line[0] == '#' || line[0] == 'i') continue;
+    std::istringstream row(line);
+    double index = 0, x = 0, y = 0, result = 0, tile = 0, left = 0;
+    if (row >> index >> x >> y >> result >> tile >> left)
+      labels[static_cast<int>(index)] = {tile, left};
+  }
+  ASSERT_EQ(labels.size(), 3u) << ReadText(run / "data" / "table-map.tsv");
+  EXPECT_EQ(labels[1], (std::pair<double, double>{1.0, 0.0}));
+  EXPECT_EQ(labels[2].first, -1.0);
+  EXPECT_EQ(labels[3], (std::pair<double, double>{1.0, 1.0}));
+  ExpectPlot(run / "plots" / "reaches");
 }
 
 TEST(ReportVerb, AMissingFolderIsAClearErrorWithANonzeroExit) {
