@@ -12,6 +12,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -488,6 +489,43 @@ TiledReach ReachWithTiles(const std::vector<demo::LockStepRig*>& rigs,
   return out;
 }
 
+// One lock-step rig (controller) per tile on one simulated robot.
+struct TileRigs {
+  TileRigs(sim::SimRobot* robot, vision::Pipeline* pipeline,
+           const std::vector<demo::WorkspaceTile>& tiles, const demo::RigOptions& options) {
+    for (const auto& tile : tiles) {
+      owned.push_back(
+          std::make_unique<demo::LockStepRig>(robot, pipeline, tile.controller, options));
+      rigs.push_back(owned.back().get());
+    }
+  }
+  std::vector<std::unique_ptr<demo::LockStepRig>> owned;
+  std::vector<demo::LockStepRig*> rigs;  // rigs[t]: tile t's
+};
+
+// A simulation of its own where an arm learns its tiles, beside the demo's: the same scenario
+// and colours, every arm held where it starts (a disabled arm falls), a rig per tile.
+struct LearningSimulation {
+  LearningSimulation(const sim::Scenario& scenario, const sim::SimulationOptions& options,
+                     const vision::ColorDatabase& colours,
+                     const std::vector<demo::WorkspaceTile>& tiles,
+                     const demo::RigOptions& rig_options)
+      : simulation(std::make_shared<sim::Simulation>(scenario, options)),
+        robot(sim::MakeSimRobot(simulation)),
+        pipeline(colours, demo::DemoPipelineConfig(scenario)),
+        rigs((HoldArms(*robot, scenario), robot.get()), &pipeline, tiles, rig_options) {}
+
+  static void HoldArms(sim::SimRobot& robot, const sim::Scenario& scenario) {
+    demo::HoldArm(robot, kinematics::Side::kRight);
+    if (scenario.robot.left_arm) demo::HoldArm(robot, kinematics::Side::kLeft);
+  }
+
+  std::shared_ptr<sim::Simulation> simulation;
+  std::unique_ptr<sim::SimRobot> robot;
+  vision::Pipeline pipeline;
+  TileRigs rigs;
+};
+
 int RunDemo(const DemoOptions& opt) {
   Progress progress;
   json summary;
@@ -596,14 +634,9 @@ int RunDemo(const DemoOptions& opt) {
   rig_options.vision_latency_s = cfg.vision_latency_s;
   rig_options.search_windows = cfg.search_windows;
   // One rig (controller) per tile on the one simulated robot; only one steps at a time.
-  std::vector<std::unique_ptr<demo::LockStepRig>> rigs;
-  std::vector<demo::LockStepRig*> rig_list;
-  for (const auto& tile : tiles) {
-    rigs.push_back(
-        std::make_unique<demo::LockStepRig>(robot.get(), &pipeline, tile.controller, rig_options));
-    rig_list.push_back(rigs.back().get());
-  }
-  demo::LockStepRig& rig = *rigs.front();
+  TileRigs main_rigs(robot.get(), &pipeline, tiles, rig_options);
+  const std::vector<demo::LockStepRig*>& rig_list = main_rigs.rigs;
+  demo::LockStepRig& rig = *rig_list.front();
   summary["joint_names"] = json::array();
   for (const auto& n : robot->joint_group(demo::ArmGroup(tiles.front().arm))->joint_names())
     summary["joint_names"].push_back(n);
@@ -655,35 +688,69 @@ int RunDemo(const DemoOptions& opt) {
       models[i].model = std::move(forward);
     }
   } else {
-    // The arm explores boxes that reach over the ball: as on the robot, the workspace is
-    // cleared while it babbles, and the ball put back afterwards.
-    const Eigen::Vector3d ball_home = simulation->world().BallPosition();
-    const bool ball_parked = demo::PutBallAside(simulation->world());
-    summary["tiles"] = json::array();
-    for (std::size_t i = 0; i < tiles.size(); ++i) {
-      // The first tile's files stay at the top of the run folder, where the report reads them.
-      const fs::path dir = i == 0 ? run_dir : run_dir / "tiles" / tiles[i].name;
-      const demo::StageSizes& tile_sizes = i == 0 ? sizes : cfg.tile_sizes;
-      demo::AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
-      json tile_summary;
-      models[i] = LearnTile(*rigs[i], tiles[i], tile_sizes, scenario, dir, progress, &tile_summary,
-                            &timing);
-      summary["tiles"].push_back(tile_summary);
-      if (i == 0) {
-        summary["babbling"] = tile_summary["babbling"];
-        summary["model"] = tile_summary["model"];
+    // The first arm learns on this simulation; each other arm on a simulation of its own, on a
+    // thread of its own (the arms' learning shares nothing but the colours: the machine's second
+    // core learns the left arm while the first learns the right).
+    std::vector<kinematics::Side> arms;
+    for (const auto& tile : tiles)
+      if (std::find(arms.begin(), arms.end(), tile.arm) == arms.end()) arms.push_back(tile.arm);
+    std::vector<json> tile_summaries(tiles.size());
+    std::vector<json> arm_timing(arms.size(), json::object());
+    std::vector<std::exception_ptr> errors(arms.size());
+    const double learning_start = progress.elapsed();
+    auto learn_arm = [&](std::size_t a, const std::vector<demo::LockStepRig*>& arm_rigs) {
+      // The arm explores boxes that reach over the ball: as on the robot, the workspace is
+      // cleared while it babbles, and the ball put back afterwards.
+      sim::World& world = arm_rigs.front()->simulation().world();
+      const Eigen::Vector3d ball_home = world.BallPosition();
+      const bool ball_parked = demo::PutBallAside(world);
+      for (std::size_t i = 0; i < tiles.size(); ++i) {
+        if (tiles[i].arm != arms[a]) continue;
+        // The first tile's files stay at the top of the run folder, where the report reads them.
+        const fs::path dir = i == 0 ? run_dir : run_dir / "tiles" / tiles[i].name;
+        const demo::StageSizes& tile_sizes = i == 0 ? sizes : cfg.tile_sizes;
+        demo::AllArmsHome(arm_rigs, tiles, home, demo::ReachOptions{}.home_timeout_s);
+        models[i] = LearnTile(*arm_rigs[i], tiles[i], tile_sizes, scenario, dir, progress,
+                              &tile_summaries[i], &arm_timing[a]);
       }
+      // The last pose may hold the hand where the ball was: the arms go home first.
+      demo::AllArmsHome(arm_rigs, tiles, home, demo::ReachOptions{}.home_timeout_s);
+      if (ball_parked && !demo::PlaceBall(*arm_rigs.front(), home,
+                                          demo::ReachOptions{}.home_timeout_s, ball_home)) {
+        throw std::runtime_error("the ball cannot be put back where it was before babbling");
+      }
+    };
+    std::vector<std::thread> workers;
+    for (std::size_t a = 1; a < arms.size(); ++a) {
+      workers.emplace_back([&, a] {
+        try {
+          LearningSimulation other(scenario, sim_options, colours.database, tiles, rig_options);
+          learn_arm(a, other.rigs.rigs);
+        } catch (...) {
+          errors[a] = std::current_exception();
+        }
+      });
     }
-    // The last pose may hold the hand where the ball was: the arms go home first.
-    demo::AllArmsHome(rig_list, tiles, home, demo::ReachOptions{}.home_timeout_s);
-    if (ball_parked &&
-        !demo::PlaceBall(rig, home, demo::ReachOptions{}.home_timeout_s, ball_home)) {
-      throw std::runtime_error("the ball cannot be put back where it was before babbling");
+    try {
+      learn_arm(0, rig_list);
+    } catch (...) {
+      errors[0] = std::current_exception();
     }
+    for (std::thread& w : workers) w.join();
+    for (const std::exception_ptr& e : errors)
+      if (e) std::rethrow_exception(e);
+    summary["tiles"] = tile_summaries;
+    summary["babbling"] = tile_summaries.front()["babbling"];
+    summary["model"] = tile_summaries.front()["model"];
+    // Each stage's time summed over the tiles, and the learning's wall time (arms in parallel).
+    for (const json& stages : arm_timing)
+      for (const auto& [stage, seconds] : stages.items())
+        timing[stage] = timing.value(stage, 0.0) + seconds.get<double>();
+    timing["learning_s"] = progress.elapsed() - learning_start;
   }
   for (std::size_t i = 0; i < tiles.size(); ++i) {
-    rigs[i]->controller().SetModel(models[i].model.get());
-    if (models[i].adapter) rigs[i]->AttachAdapter(models[i].adapter.get());
+    rig_list[i]->controller().SetModel(models[i].model.get());
+    if (models[i].adapter) rig_list[i]->AttachAdapter(models[i].adapter.get());
   }
 
   // --- reaches
