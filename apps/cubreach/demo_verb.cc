@@ -771,18 +771,21 @@ int RunDemo(const DemoOptions& opt) {
   std::vector<Eigen::Vector3d> balls;
   if (cfg.targets > 1) {
     // One tile: the part of the table in front of the right hand, as always; tiles: the table
-    // the right arm reaches over its whole range (bench/reach/workspace_coverage), and its
-    // mirror image for the left arm.
+    // the right arm reaches over its whole range (bench/reach/workspace_coverage). The left
+    // arm's is its mirror image; both arms', the two together.
     const bool left = std::any_of(tiles.begin(), tiles.end(), [](const auto& tile) {
       return tile.arm == kinematics::Side::kLeft;
     });
     const bool right = std::any_of(tiles.begin(), tiles.end(), [](const auto& tile) {
       return tile.arm == kinematics::Side::kRight;
     });
-    const demo::TableArea area = tiles.size() == 1 ? demo::TableArea{}
-                                 : !left           ? demo::TableArea{0.12, 0.34, -0.36, 0.08}
-                                 : !right          ? demo::TableArea{0.12, 0.34, -0.08, 0.36}
-                                                   : demo::TableArea{0.12, 0.34, -0.36, 0.36};
+    demo::TableArea area =
+        tiles.size() == 1 ? demo::TableArea{} : demo::TableArea{0.12, 0.34, -0.36, 0.08};
+    if (!right) {
+      area = {area.x_min, area.x_max, -area.y_max, -area.y_min};
+    } else if (left) {
+      area.y_max = -area.y_min;
+    }
     balls = demo::SampleReachableBalls(scenario, reachable, cfg.targets - 1, cfg.seed, area);
   }
   int succeeded = 0;
