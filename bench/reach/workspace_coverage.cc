@@ -1,8 +1,8 @@
 // Which part of the table the demo's workspace tiles make reachable: a grid of ball positions
-// over the table in front of the right arm, each checked by demo::BallReachability (the oracle
-// servo inside a tile's box, the ball in view at the tile's head) for every tile; printed as a map
-// (one character per cell: the first tile that reaches it, '.' none) and as the fraction of the
-// cells that the base box alone and the tiles together reach.
+// over the whole table, each checked by demo::BallReachability (the oracle servo inside a tile's
+// box, the ball in view at the tile's head) for every tile of each arm of the config; printed as a
+// map (one character per cell: the first tile that reaches it, '.' none) and as the fraction of
+// the cells that the base box alone, each arm's tiles and all of them reach.
 //
 //   reach_workspace_coverage [--config config/demo.yaml] [--step 0.02]
 //                            [--tiles "s0,…,s5;s0,…,s5;…"]   (the config's tile_shifts_deg)
@@ -40,7 +40,9 @@ std::vector<Eigen::Vector3d> Cells(const sim::Scenario& scenario, double step) {
   const double x1 = scenario.table.top_centre[0] + 0.5 * scenario.table.top_size[0];
   std::vector<Eigen::Vector3d> cells;
   for (double x = x1 - 0.5 * step; x > x0; x -= step)
-    for (double y = 0.25; y > -0.55; y -= step) cells.emplace_back(x, y, z);
+    for (double y = scenario.table.top_centre[1] + 0.5 * scenario.table.top_size[1];
+         y > scenario.table.top_centre[1] - 0.5 * scenario.table.top_size[1]; y -= step)
+      cells.emplace_back(x, y, z);
   return cells;
 }
 
@@ -204,7 +206,7 @@ int main(int argc, char** argv) {
                  checks[t]->Reachable(ball) ? "reaches it" : "does not reach it");
     return 0;
   }
-  int cells = 0, base = 0, any = 0;
+  int cells = 0, base = 0, any = 0, right = 0, left = 0;
   // Rows far (large x) to near, columns left (+y) to right (−y): the robot's view from above.
   std::string row;
   double row_x = std::nan("");
@@ -216,20 +218,24 @@ int main(int argc, char** argv) {
     }
     ++cells;
     char c = '.';
+    bool by_right = false, by_left = false;
     for (std::size_t t = 0; t < checks.size(); ++t) {
-      if (!checks[t]->Reachable(cell)) continue;
-      c = static_cast<char>('0' + t);
+      bool& by_arm = tiles[t].arm == kinematics::Side::kLeft ? by_left : by_right;
+      if (by_arm || !checks[t]->Reachable(cell)) continue;
+      if (c == '.') c = static_cast<char>(t < 10 ? '0' + t : 'a' + (t - 10));
       if (t == 0) ++base;
-      ++any;
-      break;
+      by_arm = true;
     }
+    right += by_right ? 1 : 0;
+    left += by_left ? 1 : 0;
+    any += by_right || by_left ? 1 : 0;
     row += c;
   }
   fmt::print("{}\n", row);
   fmt::print(
       "cells {} (step {:.3f} m): the base box reaches {} ({:.1f} %), the {} tiles {} ({:.1f} %), "
-      "{:.1f}x\n",
+      "{:.1f}x; the right arm's tiles {}, the left arm's {}\n",
       cells, step, base, 100.0 * base / cells, tiles.size(), any, 100.0 * any / cells,
-      base > 0 ? static_cast<double>(any) / base : 0.0);
+      base > 0 ? static_cast<double>(any) / base : 0.0, right, left);
   return 0;
 }
