@@ -157,14 +157,19 @@ TileChoice ChooseTile(const std::vector<LockStepRig*>& rigs,
   return choice;
 }
 
+std::vector<std::size_t> FirstTileOfEachArm(const std::vector<WorkspaceTile>& tiles) {
+  std::vector<std::size_t> first;
+  for (std::size_t t = 0; t < tiles.size(); ++t) {
+    if (std::none_of(first.begin(), first.end(),
+                     [&](std::size_t f) { return tiles[f].arm == tiles[t].arm; }))
+      first.push_back(t);
+  }
+  return first;
+}
+
 void AllArmsHome(const std::vector<LockStepRig*>& rigs, const std::vector<WorkspaceTile>& tiles,
                  const std::array<double, 7>& home, double timeout_s) {
-  std::vector<kinematics::Side> done;
-  for (std::size_t t = 0; t < tiles.size(); ++t) {
-    if (std::find(done.begin(), done.end(), tiles[t].arm) != done.end()) continue;
-    GoHome(*rigs[t], home, timeout_s);
-    done.push_back(tiles[t].arm);
-  }
+  for (const std::size_t t : FirstTileOfEachArm(tiles)) GoHome(*rigs[t], home, timeout_s);
 }
 
 std::pair<int, BallTrack> TrackFromEachArm(const std::vector<LockStepRig*>& rigs,
@@ -173,10 +178,7 @@ std::pair<int, BallTrack> TrackFromEachArm(const std::vector<LockStepRig*>& rigs
                                            const ReachOptions& options) {
   AllArmsHome(rigs, tiles, home, options.home_timeout_s);
   std::pair<int, BallTrack> first_try{-1, {}};
-  std::vector<kinematics::Side> looked;
-  for (std::size_t t = 0; t < tiles.size(); ++t) {
-    if (std::find(looked.begin(), looked.end(), tiles[t].arm) != looked.end()) continue;
-    looked.push_back(tiles[t].arm);
+  for (const std::size_t t : FirstTileOfEachArm(tiles)) {
     const BallTrack track = TrackBall(*rigs[t], options.track_timeout_s);
     if (track.known) return {static_cast<int>(t), track};
     if (first_try.first < 0) first_try = {static_cast<int>(t), track};

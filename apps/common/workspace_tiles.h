@@ -78,6 +78,9 @@ TileChoice ChooseTile(const std::vector<LockStepRig*>& rigs,
                       const std::vector<WorkspaceTile>& tiles, const Eigen::Vector3d& p_RootBall,
                       const control::ReachPredictionOptions& options = {});
 
+/// The index of each arm's first tile, in the tiles' order (one per arm).
+std::vector<std::size_t> FirstTileOfEachArm(const std::vector<WorkspaceTile>& tiles);
+
 /// The arms share the eyes and the markers' colours, so every arm waits at `home` (board order
 /// [rad]; the same joint angles are the left arm's mirror image) out of the views before either
 /// babbles a tile or the eyes look for the ball. Each arm is moved by its first tile's rig

@@ -575,6 +575,8 @@ int RunDemo(const DemoOptions& opt) {
   }
   const std::vector<demo::WorkspaceTile> tiles =
       demo::MakeWorkspaceTiles(cfg, scenario, tile_count, config_file);
+  // With one arm nothing else is in the eyes' way: its runs move as they always have.
+  const bool both_arms = demo::FirstTileOfEachArm(tiles).size() > 1;
   const control::BabblingConfig& babbling = tiles.front().babbling;
   cfg.controller = tiles.front().controller;
   std::array<double, 7> home = Rad(cfg.home_deg);
@@ -692,8 +694,8 @@ int RunDemo(const DemoOptions& opt) {
     // thread of its own (the arms' learning shares nothing but the colours: the machine's second
     // core learns the left arm while the first learns the right).
     std::vector<kinematics::Side> arms;
-    for (const auto& tile : tiles)
-      if (std::find(arms.begin(), arms.end(), tile.arm) == arms.end()) arms.push_back(tile.arm);
+    for (const std::size_t first : demo::FirstTileOfEachArm(tiles))
+      arms.push_back(tiles[first].arm);
     std::vector<json> tile_summaries(tiles.size());
     std::vector<json> arm_timing(arms.size(), json::object());
     std::vector<std::exception_ptr> errors(arms.size());
@@ -709,12 +711,14 @@ int RunDemo(const DemoOptions& opt) {
         // The first tile's files stay at the top of the run folder, where the report reads them.
         const fs::path dir = i == 0 ? run_dir : run_dir / "tiles" / tiles[i].name;
         const demo::StageSizes& tile_sizes = i == 0 ? sizes : cfg.tile_sizes;
-        demo::AllArmsHome(arm_rigs, tiles, home, demo::ReachOptions{}.home_timeout_s);
+        if (both_arms)
+          demo::AllArmsHome(arm_rigs, tiles, home, demo::ReachOptions{}.home_timeout_s);
         models[i] = LearnTile(*arm_rigs[i], tiles[i], tile_sizes, scenario, dir, progress,
                               &tile_summaries[i], &arm_timing[a]);
       }
-      // The last pose may hold the hand where the ball was: the arms go home first.
-      demo::AllArmsHome(arm_rigs, tiles, home, demo::ReachOptions{}.home_timeout_s);
+      // The last pose may hold the hand where the ball was: the arm goes home first (PlaceBall),
+      // and the other arm too.
+      if (both_arms) demo::AllArmsHome(arm_rigs, tiles, home, demo::ReachOptions{}.home_timeout_s);
       if (ball_parked && !demo::PlaceBall(*arm_rigs.front(), home,
                                           demo::ReachOptions{}.home_timeout_s, ball_home)) {
         throw std::runtime_error("the ball cannot be put back where it was before babbling");
@@ -793,7 +797,7 @@ int RunDemo(const DemoOptions& opt) {
   for (int i = 1; i <= cfg.targets; ++i) {
     if (i > 1) {
       const Eigen::Vector3d& p = balls[static_cast<std::size_t>(i - 2)];
-      demo::AllArmsHome(rig_list, tiles, home, reach_options.home_timeout_s);
+      if (both_arms) demo::AllArmsHome(rig_list, tiles, home, reach_options.home_timeout_s);
       if (!demo::PlaceBall(rig, home, reach_options.home_timeout_s, p)) {
         progress.Say("reach {}: the ball cannot be put at ({:.3f}, {:.3f}, {:.3f}); skipped", i,
                      p.x(), p.y(), p.z());
