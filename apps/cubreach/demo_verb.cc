@@ -513,11 +513,9 @@ struct LearningSimulation {
       : simulation(std::make_shared<sim::Simulation>(scenario, options)),
         robot(sim::MakeSimRobot(simulation)),
         pipeline(colours, demo::DemoPipelineConfig(scenario)),
-        rigs((HoldArms(*robot, scenario), robot.get()), &pipeline, tiles, rig_options) {}
-
-  static void HoldArms(sim::SimRobot& robot, const sim::Scenario& scenario) {
-    demo::HoldArm(robot, kinematics::Side::kRight);
-    if (scenario.robot.left_arm) demo::HoldArm(robot, kinematics::Side::kLeft);
+        rigs(robot.get(), &pipeline, tiles, rig_options) {
+    demo::HoldArm(*robot, kinematics::Side::kRight);
+    if (scenario.robot.left_arm) demo::HoldArm(*robot, kinematics::Side::kLeft);
   }
 
   std::shared_ptr<sim::Simulation> simulation;
@@ -575,8 +573,11 @@ int RunDemo(const DemoOptions& opt) {
   }
   const std::vector<demo::WorkspaceTile> tiles =
       demo::MakeWorkspaceTiles(cfg, scenario, tile_count, config_file);
-  // With one arm nothing else is in the eyes' way: its runs move as they always have.
-  const bool both_arms = demo::FirstTileOfEachArm(tiles).size() > 1;
+  // The arms the tiles are of, in the tiles' order. With one arm nothing else is in the eyes'
+  // way: its runs move as they always have.
+  std::vector<kinematics::Side> arms;
+  for (const std::size_t first : demo::FirstTileOfEachArm(tiles)) arms.push_back(tiles[first].arm);
+  const bool both_arms = arms.size() > 1;
   const control::BabblingConfig& babbling = tiles.front().babbling;
   cfg.controller = tiles.front().controller;
   std::array<double, 7> home = Rad(cfg.home_deg);
@@ -693,16 +694,15 @@ int RunDemo(const DemoOptions& opt) {
     // The first arm learns on this simulation; each other arm on a simulation of its own, on a
     // thread of its own (the arms' learning shares nothing but the colours: the machine's second
     // core learns the left arm while the first learns the right).
-    std::vector<kinematics::Side> arms;
-    for (const std::size_t first : demo::FirstTileOfEachArm(tiles))
-      arms.push_back(tiles[first].arm);
     std::vector<json> tile_summaries(tiles.size());
     std::vector<json> arm_timing(arms.size(), json::object());
     std::vector<std::exception_ptr> errors(arms.size());
     const double learning_start = progress.elapsed();
     auto learn_arm = [&](std::size_t a, const std::vector<demo::LockStepRig*>& arm_rigs) {
       // The arm explores boxes that reach over the ball: as on the robot, the workspace is
-      // cleared while it babbles, and the ball put back afterwards.
+      // cleared while it babbles, and the ball put back afterwards on the demo's simulation (the
+      // others are done with once learnt).
+      const bool reaches_here = a == 0;
       sim::World& world = arm_rigs.front()->simulation().world();
       const Eigen::Vector3d ball_home = world.BallPosition();
       const bool ball_parked = demo::PutBallAside(world);
@@ -716,6 +716,7 @@ int RunDemo(const DemoOptions& opt) {
         models[i] = LearnTile(*arm_rigs[i], tiles[i], tile_sizes, scenario, dir, progress,
                               &tile_summaries[i], &arm_timing[a]);
       }
+      if (!reaches_here) return;
       // The last pose may hold the hand where the ball was: the arm goes home first (PlaceBall),
       // and the other arm too.
       if (both_arms) demo::AllArmsHome(arm_rigs, tiles, home, demo::ReachOptions{}.home_timeout_s);
@@ -777,18 +778,12 @@ int RunDemo(const DemoOptions& opt) {
     // One tile: the part of the table in front of the right hand, as always; tiles: the table
     // the right arm reaches over its whole range (bench/reach/workspace_coverage). The left
     // arm's is its mirror image; both arms', the two together.
-    const bool left = std::any_of(tiles.begin(), tiles.end(), [](const auto& tile) {
-      return tile.arm == kinematics::Side::kLeft;
-    });
-    const bool right = std::any_of(tiles.begin(), tiles.end(), [](const auto& tile) {
-      return tile.arm == kinematics::Side::kRight;
-    });
     demo::TableArea area =
         tiles.size() == 1 ? demo::TableArea{} : demo::TableArea{0.12, 0.34, -0.36, 0.08};
-    if (!right) {
-      area = {area.x_min, area.x_max, -area.y_max, -area.y_min};
-    } else if (left) {
+    if (both_arms) {
       area.y_max = -area.y_min;
+    } else if (arms.front() == kinematics::Side::kLeft) {
+      area = {area.x_min, area.x_max, -area.y_max, -area.y_min};
     }
     balls = demo::SampleReachableBalls(scenario, reachable, cfg.targets - 1, cfg.seed, area);
   }
