@@ -585,9 +585,12 @@ void Controller::StartServo(std::int64_t now_ns) {
       p_ball =
           Eigen::Vector3d(request_.p_RootBall[0], request_.p_RootBall[1], request_.p_RootBall[2]);
     } else {
+      // What the gaze saw when it was last centred on the ball, head still; not the frames on
+      // the head's way to the reach's view since (see GazeController::fixation_estimate).
       double spread = 0.0;
       int frames = 0;
-      if (!gaze_.centred_estimate(&p_ball, &spread, &frames)) {
+      if (!gaze_.fixation_estimate(&p_ball, &spread, &frames) &&
+          !gaze_.centred_estimate(&p_ball, &spread, &frames)) {
         if (!gaze_.ball_known()) {
           Finish(Phase::kFailed, Outcome::kNoBall);
           return;

@@ -83,6 +83,7 @@ void GazeController::Start(double now_s) {
   status_ = ball_known_ ? GazeStatus::kTracking : GazeStatus::kSearching;
   centred_since_s_ = -1.0;
   num_samples_ = next_sample_ = 0;
+  has_fixation_ = false;
 }
 
 void GazeController::Observe(const BallObservation& obs, double now_s) {
@@ -131,6 +132,9 @@ void GazeController::Observe(const BallObservation& obs, double now_s) {
       num_samples_ >= std::min(3, config_.average_frames)) {
     status_ = GazeStatus::kCentred;
   }
+  if (status_ == GazeStatus::kCentred) {
+    has_fixation_ = centred_estimate(&fixation_mean_, &fixation_spread_m_, &fixation_frames_);
+  }
 }
 
 bool GazeController::centred_estimate(Eigen::Vector3d* mean, double* spread_m, int* frames) const {
@@ -144,6 +148,14 @@ bool GazeController::centred_estimate(Eigen::Vector3d* mean, double* spread_m, i
   *mean = m;
   *spread_m = std::sqrt(s2 / num_samples_);
   *frames = num_samples_;
+  return true;
+}
+
+bool GazeController::fixation_estimate(Eigen::Vector3d* mean, double* spread_m, int* frames) const {
+  if (!has_fixation_) return false;
+  *mean = fixation_mean_;
+  *spread_m = fixation_spread_m_;
+  *frames = fixation_frames_;
   return true;
 }
 

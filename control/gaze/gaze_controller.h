@@ -114,6 +114,11 @@ class GazeController {
   const Triangulation& last_triangulation() const { return last_; }
   /// Mean and spread (RMS distance from the mean) of the triangulations while centred.
   bool centred_estimate(Eigen::Vector3d* mean, double* spread_m, int* frames) const;
+  /// The centred estimate as it was the last time the gaze was centred (since Start): what the
+  /// head saw when it was still and on the ball. It outlives the frames after it — the head
+  /// turning away to a reach's view, a frame that put the ball off centre — which triangulate
+  /// the ball only as well as their stamps match the head's encoders.
+  bool fixation_estimate(Eigen::Vector3d* mean, double* spread_m, int* frames) const;
   /// Image error of the last frame in each eye [px] (−1 when unseen).
   const std::array<double, 2>& frame_error_px() const { return frame_error_px_; }
   /// The predicted image points at the last step.
@@ -143,6 +148,10 @@ class GazeController {
   std::array<Eigen::Vector3d, kMaxAverage> samples_{};
   int num_samples_{0};
   int next_sample_{0};
+  bool has_fixation_{false};
+  Eigen::Vector3d fixation_mean_{0, 0, 0};
+  double fixation_spread_m_{0.0};
+  int fixation_frames_{0};
 };
 
 }  // namespace cubreach::control

@@ -96,15 +96,26 @@ class Bench {
   }
   /// The synthetic vision never finds marker m (as the palm turned to the table).
   void hide_marker(int m) { hidden_marker_ = m; }
+  /// Frames stamped this much later than the joints they show (a loaded machine's camera
+  /// thread): while the head moves, their triangulation is wrong.
+  void set_stamp_lag_ns(std::int64_t lag_ns) { stamp_lag_ns_ = lag_ns; }
+  /// The next `frames` frames see the ball `px` to the right in the left eye (a hand in front
+  /// of it, a window cutting it).
+  void shift_ball_in_next_frames(int frames, double px) {
+    shifted_ball_frames_ = frames;
+    ball_shift_px_ = px;
+  }
 
   // One 2 ms cycle; frames every 1/30 s, delivered 30 ms after capture.
   void Step() {
     const std::int64_t now = robot_.now_ns();
     if (now >= next_frame_ns_) {
       in_flight_.push_back(Render(now));
+      for (auto& eye : in_flight_.back().eyes) eye.capture_ns += stamp_lag_ns_;
       next_frame_ns_ += 33'333'333;
     }
-    while (!in_flight_.empty() && in_flight_.front().eyes[0].capture_ns + 30'000'000 <= now) {
+    while (!in_flight_.empty() &&
+           in_flight_.front().eyes[0].capture_ns - stamp_lag_ns_ + 30'000'000 <= now) {
       controller_->detections().Write(in_flight_.front());
       in_flight_.pop_front();
     }
@@ -177,8 +188,10 @@ class Bench {
         det.v_px = uv.y();
         det.semi_major_px = det.semi_minor_px = 12.0;
         det.area_px = 400;
+        if (e == 0 && shifted_ball_frames_ > 0) det.u_px += ball_shift_px_;
       }
     }
+    if (shifted_ball_frames_ > 0) --shifted_ball_frames_;
     return d;
   }
 
@@ -193,6 +206,9 @@ class Bench {
   hal::fake::FakeJointGroup* head_;
   ControllerConfig config_;
   int hidden_marker_{-1};
+  std::int64_t stamp_lag_ns_{0};
+  int shifted_ball_frames_{0};
+  double ball_shift_px_{0.0};
   std::unique_ptr<OracleModel> oracle_;
   std::unique_ptr<Controller> controller_;
   std::unique_ptr<ControllerCycle> cycle_;
@@ -393,6 +409,62 @@ TEST(Controller, TracksTheBallThenReachesItWithTheOracle) {
     b.CountAllocations(false);
     EXPECT_EQ(test_support::CountedAllocations(), 0) << ToString(mode);
   }
+}
+
+// The reach's ball is the one the gaze centred on, with the head still: the frames on the head's
+// way back to the fixed pose triangulate it only as well as their stamps match the encoders.
+// cubreachd under load took such a frame's ball, 4 cm off, and its servo stalled at the box's
+// edges short of it.
+TEST(Controller, AReachAimsAtTheBallTheGazeCentredOnNotAtTheHeadsMovingFrames) {
+  Bench b;
+  b.controller().SetModel(&b.oracle());
+  b.set_stamp_lag_ns(60'000'000);
+  JointVector goal;
+  goal << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+  const Eigen::Vector3d ball = BallBelowPosture(b, goal);
+  b.set_ball(ball);
+  ModeRequest track;
+  track.mode = Mode::kTrack;
+  ASSERT_TRUE(b.RunUntil(b.Request(track), 8.0));
+  ASSERT_EQ(b.status().gaze, GazeStatus::kCentred);
+  double head_away = 0.0;
+  for (std::size_t j = 0; j < 6; ++j) {
+    head_away = std::max(head_away, std::abs(b.status().head[j] - b.oracle().config().head[j]));
+  }
+  ASSERT_GT(head_away, 5 * kDeg) << "the head must move back to the fixed pose for the reach";
+  // One frame puts the ball off centre: the gaze is no longer centred when the reach comes.
+  b.shift_ball_in_next_frames(1, 6.0);
+  for (int i = 0; i < 60 && b.status().gaze == GazeStatus::kCentred; ++i) b.Step();
+  ASSERT_EQ(b.status().gaze, GazeStatus::kTracking);
+
+  ModeRequest reach;
+  reach.mode = Mode::kReach;
+  const auto id = b.Request(reach);
+  double worst_estimate_m = 0.0;  // what the head's moving frames made of the ball
+  bool servoing = false;
+  while (!servoing) {
+    b.Step();
+    const Eigen::Vector3d p(b.status().p_RootBall[0], b.status().p_RootBall[1],
+                            b.status().p_RootBall[2]);
+    worst_estimate_m = std::max(worst_estimate_m, (p - ball).norm());
+    servoing = b.status().phase == Phase::kServoing;
+    ASSERT_LT(b.status().time_ns, 30'000'000'000) << "no servo";
+  }
+  EXPECT_GT(worst_estimate_m, 0.01) << "the lagging stamps must corrupt the moving frames";
+  ASSERT_TRUE(b.RunUntil(id, 20.0));
+  EXPECT_EQ(b.status().outcome, Outcome::kSucceeded) << ToString(b.status().servo);
+  // The palm at its point for the true ball: the palm marker at `goal` (the servo's own error
+  // is against the target it took).
+  JointVector q;
+  for (int j = 0; j < 6; ++j) q(j) = b.status().arm[static_cast<std::size_t>(j)];
+  std::array<Eigen::Vector3d, kNumMarkers> at_end, at_goal;
+  b.oracle().MarkerPositions(q, &at_end);
+  b.oracle().MarkerPositions(goal, &at_goal);
+  const double palm_off_m = (at_end[0] - at_goal[0]).norm();
+  EXPECT_LT(palm_off_m, 0.003) << "palm " << at_end[0].transpose() << ", its point "
+                               << at_goal[0].transpose();
+  std::printf("moving frames' ball up to %.1f mm off; the palm %.1f mm from its point\n",
+              worst_estimate_m * 1e3, palm_off_m * 1e3);
 }
 
 TEST(Controller, TriangulatesTheMarkersEachFrameShowsInBothEyes) {
