@@ -177,13 +177,17 @@ std::pair<int, BallTrack> TrackFromEachArm(const std::vector<LockStepRig*>& rigs
                                            const std::array<double, 7>& home,
                                            const ReachOptions& options) {
   AllArmsHome(rigs, tiles, home, options.home_timeout_s);
-  std::pair<int, BallTrack> first_try{-1, {}};
+  // A look that only saw the ball (not centred in time: at its head box's edge, or behind a
+  // hand) gives the other arm's look its turn; after a failed reach, the tiles' fallback goes on
+  // only with a ball centred again.
+  std::pair<int, BallTrack> first_try{-1, {}}, first_known{-1, {}};
   for (const std::size_t t : FirstTileOfEachArm(tiles)) {
     const BallTrack track = TrackBall(*rigs[t], options.track_timeout_s);
-    if (track.known) return {static_cast<int>(t), track};
+    if (track.tracked) return {static_cast<int>(t), track};
+    if (track.known && first_known.first < 0) first_known = {static_cast<int>(t), track};
     if (first_try.first < 0) first_try = {static_cast<int>(t), track};
   }
-  return first_try;
+  return first_known.first >= 0 ? first_known : first_try;
 }
 
 }  // namespace cubreach::demo

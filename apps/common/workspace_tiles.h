@@ -89,8 +89,9 @@ void AllArmsHome(const std::vector<LockStepRig*>& rigs, const std::vector<Worksp
                  const std::array<double, 7>& home, double timeout_s);
 
 /// Looks for the ball from each arm's first tile's head in turn (the right arm's looks at the
-/// table's right half, the left's at its left), every arm home, until one triangulates it.
-/// Returns that tile's index and its track (the first tile's, not known, when none did).
+/// table's right half, the left's at its left), every arm home, until one centres it.
+/// Returns that tile's index and its track; when none centred it in time, the first look's that
+/// triangulated it at all (the first tile's, not known, when none did).
 std::pair<int, BallTrack> TrackFromEachArm(const std::vector<LockStepRig*>& rigs,
                                            const std::vector<WorkspaceTile>& tiles,
                                            const std::array<double, 7>& home,
