@@ -427,6 +427,7 @@ void Controller::ApplyRequest(const ModeRequest& r, std::int64_t now_ns) {
       phase_ = Phase::kHeadToFixed;
       ChooseReachView();
       have_target_ = false;
+      at_standoff_ = false;
       ball_seen_frames_ = 0;
       request_.arm_target[6] = fixed_wrist_yaw_;
       arm_desired_ = request_.arm_target;
@@ -602,15 +603,14 @@ void Controller::StartServo(std::int64_t now_ns) {
                                          config_.ball_target.approach_world[1],
                                          config_.ball_target.approach_world[2]);
     const Eigen::Vector3d approach_Root = kinematics_.X_RootWorld().linear() * approach_World;
-    const BallTarget bt = MakeBallTarget(reach_rig_, p_ball, approach_Root, config_.ball_target);
-    if (!bt.valid) {
+    if (!AimAtBall(p_ball, approach_Root, /*from_standoff=*/true)) {
       Finish(Phase::kFailed, Outcome::kBadTarget);
       return;
     }
-    target_ = bt.servo;
     p_RootBallTarget_ = p_ball;
     p_RootBallSeen_ = p_ball;
   } else {
+    at_standoff_ = false;
     target_ = ServoTarget::Pose(Eigen::Map<const FeatureVector>(request_.pose_features.data()));
     if (!target_.features.allFinite()) {
       Finish(Phase::kFailed, Outcome::kBadTarget);
@@ -632,6 +632,25 @@ void Controller::StartServo(std::int64_t now_ns) {
   broyden_correction_.Reset();
   servo_.Start(target_);
   phase_ = Phase::kServoing;
+}
+
+bool Controller::AimAtBall(const Eigen::Vector3d& p_RootBall, const Eigen::Vector3d& approach_Root,
+                           bool from_standoff) {
+  const BallTarget final_target =
+      MakeBallTarget(reach_rig_, p_RootBall, approach_Root, config_.ball_target);
+  if (!final_target.valid) return false;
+  final_target_ = final_target.servo;
+  target_ = final_target.servo;
+  at_standoff_ = false;
+  if (from_standoff && config_.ball_target.standoff_m > 0.0) {
+    const BallTarget standoff =
+        MakeStandoffTarget(reach_rig_, p_RootBall, approach_Root, config_.ball_target);
+    if (standoff.valid) {
+      target_ = standoff.servo;
+      at_standoff_ = true;
+    }
+  }
+  return true;
 }
 
 void Controller::StepReach(std::int64_t now_ns, double dt_s) {
@@ -679,11 +698,8 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
         const Eigen::Vector3d approach_World(config_.ball_target.approach_world[0],
                                              config_.ball_target.approach_world[1],
                                              config_.ball_target.approach_world[2]);
-        const BallTarget bt = MakeBallTarget(reach_rig_, p_RootBallSeen_,
-                                             kinematics_.X_RootWorld().linear() * approach_World,
-                                             config_.ball_target);
-        if (bt.valid) {
-          target_ = bt.servo;
+        if (AimAtBall(p_RootBallSeen_, kinematics_.X_RootWorld().linear() * approach_World,
+                      at_standoff_)) {
           p_RootBallTarget_ = p_RootBallSeen_;
           servo_.UpdateTarget(target_);
           if (phase_ == Phase::kDone) phase_ = Phase::kServoing;
@@ -698,7 +714,15 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
       if (config_.jacobian == JacobianSource::kModelBroyden)
         in.jacobian += broyden_correction_.delta();
       JointVector next;
-      const ServoStatus s = servo_.Step(in, &next);
+      ServoStatus s = servo_.Step(in, &next);
+      // The waypoint passed, or out of the servo's reach: on to the pre-grasp point.
+      if (at_standoff_ && (servo_.max_error_px() < config_.ball_target.standoff_px ||
+                           (Finished(s) && s != ServoStatus::kFault))) {
+        at_standoff_ = false;
+        target_ = final_target_;
+        servo_.UpdateTarget(target_);
+        s = servo_.status();
+      }
       for (int j = 0; j < kNumModelJoints; ++j) arm_desired_[static_cast<std::size_t>(j)] = next(j);
       arm_desired_[6] = fixed_wrist_yaw_;
       FromHead(reach_head_, &head_desired_);

@@ -433,6 +433,11 @@ class Controller {
   void StepTrack(double now_s, double dt_s);
   void StepReach(std::int64_t now_ns, double dt_s);
   void StartServo(std::int64_t now_ns);
+  /// The ball task's targets for a ball at `p_RootBall` (final_target_, and target_: the
+  /// approach's waypoint first when `from_standoff` and ball_target.standoff_m > 0). False when
+  /// the pre-grasp point is behind an eye.
+  bool AimAtBall(const Eigen::Vector3d& p_RootBall, const Eigen::Vector3d& approach_Root,
+                 bool from_standoff);
   void Finish(Phase phase, Outcome outcome);
   bool Settled(const std::array<double, 7>& arm_target, double dt_s);
   /// The head is at `head_target` (clamped into its limiter's box) and still.
@@ -509,6 +514,10 @@ class Controller {
   bool estimate_valid_{false};
   ServoTarget target_{};
   bool have_target_{false};
+  // A ball reach's pre-grasp target while the palm is still on its way to the approach's
+  // waypoint (target_ then), and whether it is.
+  ServoTarget final_target_{};
+  bool at_standoff_{false};
   Eigen::Vector3d p_RootBallTarget_{0, 0, 0};
   Eigen::Vector3d p_RootBallSeen_{0, 0, 0};
   int ball_seen_frames_{0};

@@ -49,6 +49,13 @@ BallTarget MakeBallTarget(const StereoRig& rig, const Eigen::Vector3d& p_RootBal
   return t;
 }
 
+BallTarget MakeStandoffTarget(const StereoRig& rig, const Eigen::Vector3d& p_RootBall,
+                              const Eigen::Vector3d& approach_Root, const BallTargetConfig& c) {
+  BallTargetConfig farther = c;
+  farther.clearance_m += c.standoff_m;
+  return MakeBallTarget(rig, p_RootBall, approach_Root, farther);
+}
+
 }  // namespace cubreach::control
 
 namespace cubreach::config {
@@ -58,6 +65,13 @@ void Schema<control::BallTargetConfig>::Describe(Fields<control::BallTargetConfi
   f->Add("marker_radius_m", &C::marker_radius_m, "Palm marker radius [m]", Range{0.0, 0.1});
   f->Add("clearance_m", &C::clearance_m, "Gap left between the palm marker and the ball [m]",
          Range{-0.05, 0.5});
+  f->Add("standoff_m", &C::standoff_m,
+         "The palm's waypoint this much farther out along the approach, before the pre-grasp "
+         "point (0: straight there) [m]",
+         Range{0.0, 0.3});
+  f->Add("standoff_px", &C::standoff_px,
+         "The waypoint is passed once the palm is this close to it in both eyes [px]",
+         Range{0.1, 100.0});
   f->Add("approach_world", &C::approach_world,
          "Direction from the ball towards the pre-grasp point, world frame (normalised)");
   f->Add("orient_palm", &C::orient_palm,

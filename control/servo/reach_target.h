@@ -28,6 +28,14 @@ struct BallTargetConfig {
   double ball_radius_m{0.04};    ///< known ball radius [m]
   double marker_radius_m{0.009};  ///< the palm marker's radius [m]
   double clearance_m{0.01};       ///< gap between the palm marker and the ball [m]
+  /// The palm goes first to a waypoint this much farther out along the approach, then in to the
+  /// pre-grasp point along it: a path straight at the pre-grasp point from below or the side
+  /// runs the fingers into the ball and rolls it away (27 of the 37 learnt failures of the
+  /// workspace benchmark had moved it) [m]. 0: straight to the pre-grasp point.
+  double standoff_m{0.03};
+  /// The waypoint is passed once the palm is this close to it in both eyes [px]; a servo that
+  /// stalls short of it (the waypoint outside the box) goes on to the pre-grasp point.
+  double standoff_px{3.0};
   /// Direction from the ball towards the pre-grasp point, in the world frame (x forward, y
   /// left, z up); normalised on use.
   std::array<double, 3> approach_world{0.0, -0.5, 1.0};
@@ -55,6 +63,12 @@ Eigen::Matrix4d StereoPointProjector(const StereoRig& rig, const Eigen::Vector3d
 /// Real-time safe.
 BallTarget MakeBallTarget(const StereoRig& fixed_rig, const Eigen::Vector3d& p_RootBall,
                           const Eigen::Vector3d& approach_Root, const BallTargetConfig& config);
+
+/// The approach's waypoint: MakeBallTarget with the palm `standoff_m` farther out along the
+/// approach (the palm's orientation target moved with it).
+BallTarget MakeStandoffTarget(const StereoRig& fixed_rig, const Eigen::Vector3d& p_RootBall,
+                              const Eigen::Vector3d& approach_Root,
+                              const BallTargetConfig& config);
 
 }  // namespace cubreach::control
 

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <deque>
+#include <functional>
 #include <new>
 #include <numbers>
 #include <random>
@@ -51,7 +52,9 @@ class Bench {
  public:
   /// Without `workspace_guard`, postures anywhere in the fake arm's ±1.5 rad are allowed: most
   /// tests here hold postures that the iCub's covers could not take over a table.
-  explicit Bench(JacobianSource source = JacobianSource::kModel, bool workspace_guard = false)
+  /// `configure` changes the controller's config last (e.g. the ball target's).
+  explicit Bench(JacobianSource source = JacobianSource::kModel, bool workspace_guard = false,
+                 const std::function<void(ControllerConfig*)>& configure = {})
       : robot_(Options()) {
     arm_ = robot_.fake_group("right_arm");
     head_ = robot_.fake_group("head");
@@ -72,6 +75,7 @@ class Bench {
     if (std::getenv("GAIN")) config_.servo.gain_end_per_s = std::atof(std::getenv("GAIN"));
     for (const Eigen::Vector3d& p : oc.p_HandMarker)
       config_.hand_markers_m.push_back({p.x(), p.y(), p.z()});
+    if (configure) configure(&config_);
     oracle_ = std::make_unique<OracleModel>(kinematics_, oc);
     controller_ = std::make_unique<Controller>(config_, kinematics_, oc.intrinsics, arm_, head_);
     cycle_ = std::make_unique<ControllerCycle>(controller_.get(), arm_, head_);
@@ -125,7 +129,14 @@ class Bench {
     robot_.Step(2'000'000);
     controller_->PollStatus(&status_);
     TelemetryRecord r;
-    while (controller_->PopTelemetry(&r)) ++telemetry_;
+    while (controller_->PopTelemetry(&r)) {
+      ++telemetry_;
+      if (r.phase == Phase::kServoing) {
+        palm_target_.push_back(Eigen::Vector4d(r.target[0], r.target[1], r.target[2], r.target[3]));
+        palm_estimate_.push_back(
+            Eigen::Vector4d(r.estimate[0], r.estimate[1], r.estimate[2], r.estimate[3]));
+      }
+    }
     CheckLimits();
   }
 
@@ -145,6 +156,9 @@ class Bench {
 
   const ControllerStatus& status() const { return status_; }
   long telemetry() const { return telemetry_; }
+  /// The palm marker's target and estimate (u_L, v_L, u_R, v_R) each servoing cycle.
+  const std::vector<Eigen::Vector4d>& palm_target() const { return palm_target_; }
+  const std::vector<Eigen::Vector4d>& palm_estimate() const { return palm_estimate_; }
   /// Count operator new calls inside the cycle (read, Controller::Cycle, limit, write, publish).
   void CountAllocations(bool on) { count_allocations_ = on; }
   bool limits_ok() const { return limits_ok_; }
@@ -217,6 +231,7 @@ class Bench {
   ControllerStatus status_{};
   std::uint64_t next_id_{0};
   long telemetry_{0};
+  std::vector<Eigen::Vector4d> palm_target_, palm_estimate_;
   bool limits_ok_{true};
   bool count_allocations_{false};
   Eigen::Vector3d ball_{0, 0, 0};
@@ -465,6 +480,56 @@ TEST(Controller, AReachAimsAtTheBallTheGazeCentredOnNotAtTheHeadsMovingFrames) {
                                << at_goal[0].transpose();
   std::printf("moving frames' ball up to %.1f mm off; the palm %.1f mm from its point\n",
               worst_estimate_m * 1e3, palm_off_m * 1e3);
+}
+
+// The palm goes to the approach's waypoint first, then in to the pre-grasp point; a waypoint
+// the arm cannot reach (outside its box) is given up when the servo stalls short of it.
+TEST(Controller, ABallReachPassesTheApproachsWaypointThenArrives) {
+  for (const double standoff_m : {0.03, 0.4}) {
+    Bench b(JacobianSource::kModel, false,
+            [&](ControllerConfig* c) { c->ball_target.standoff_m = standoff_m; });
+    b.controller().SetModel(&b.oracle());
+    JointVector goal;
+    goal << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+    const Eigen::Vector3d ball = BallBelowPosture(b, goal);
+    ModeRequest reach;
+    reach.mode = Mode::kReach;
+    reach.has_ball = true;
+    reach.p_RootBall = {ball.x(), ball.y(), ball.z()};
+    const auto id = b.Request(reach);
+    ASSERT_TRUE(b.RunUntil(id, 30.0)) << standoff_m;
+    EXPECT_EQ(b.status().outcome, Outcome::kSucceeded) << ToString(b.status().servo);
+    const auto& target = b.palm_target();
+    ASSERT_FALSE(target.empty());
+    // Two targets in turn: the waypoint, then the pre-grasp point.
+    std::size_t switched = 0;
+    int switches = 0;
+    for (std::size_t k = 1; k < target.size(); ++k) {
+      if ((target[k] - target[k - 1]).norm() > 1e-9) {
+        switched = k;
+        ++switches;
+      }
+    }
+    ASSERT_EQ(switches, 1) << standoff_m;
+    const Eigen::Vector4d waypoint = target.front(), final_target = target.back();
+    const double far_px = (waypoint - final_target).norm();
+    EXPECT_GT(far_px, 5.0) << "the waypoint is not the pre-grasp point";
+    // Where the palm was when the target changed: at the waypoint (within standoff_px, 3 px, of
+    // it as the servo measures a 3D point's error: the raw image distance may be a hair more),
+    // or, for the unreachable one, stalled short of it.
+    const Eigen::Vector4d at_switch = b.palm_estimate()[switched - 1];
+    const double left = (at_switch.head<2>() - waypoint.head<2>()).norm();
+    const double right = (at_switch.tail<2>() - waypoint.tail<2>()).norm();
+    if (standoff_m < 0.1) {
+      EXPECT_LT(std::max(left, right), 3.5) << "switched " << left << ", " << right << " px away";
+    } else {
+      EXPECT_GT(std::max(left, right), 100.0) << "a waypoint 40 cm out is out of reach";
+    }
+    std::printf(
+        "standoff %.2f m: waypoint %.0f px from the pre-grasp point, switched %.1f px "
+        "from it after %.2f s\n",
+        standoff_m, far_px, std::max(left, right), static_cast<double>(switched) * 0.002);
+  }
 }
 
 TEST(Controller, TriangulatesTheMarkersEachFrameShowsInBothEyes) {

@@ -326,6 +326,26 @@ TEST(ReachTarget, PreGraspPointStandsOffTheBall) {
   EXPECT_EQ(t.servo.secondary.segment<4>(4).minCoeff(), config.secondary_weight);
 }
 
+TEST(ReachTarget, TheWaypointIsThePreGraspPointFartherOutAlongTheApproach) {
+  OracleModel model(kin::IcubKinematics{}, DefaultOracle());
+  std::array<Eigen::Vector3d, kNumMarkers> markers;
+  model.MarkerPositions(Deg(kScenarios[0].goal), &markers);
+  const Eigen::Vector3d ball = markers[0] + Eigen::Vector3d(0.0, 0.0, -0.06);
+  BallTargetConfig config;
+  config.standoff_m = 0.05;
+  const Eigen::Vector3d a = Eigen::Vector3d(0.0, -0.5, 1.0).normalized();
+  const BallTarget final_target = MakeBallTarget(model.rig(), ball, a, config);
+  const BallTarget waypoint = MakeStandoffTarget(model.rig(), ball, a, config);
+  ASSERT_TRUE(final_target.valid && waypoint.valid);
+  EXPECT_LT((waypoint.p_RootPalm - (final_target.p_RootPalm + 0.05 * a)).norm(), 1e-12);
+  EXPECT_LT((waypoint.p_RootBack - (final_target.p_RootBack + 0.05 * a)).norm(), 1e-12);
+  StereoPoint uv;
+  ASSERT_TRUE(model.rig().ProjectBoth(waypoint.p_RootPalm, &uv));
+  EXPECT_LT((waypoint.servo.features.segment<2>(0) - uv[0]).norm(), 1e-9);
+  EXPECT_LT((waypoint.servo.features.segment<2>(2) - uv[1]).norm(), 1e-9);
+  EXPECT_GT((waypoint.servo.features - final_target.servo.features).norm(), 5.0);
+}
+
 TEST(ReachTarget, StereoPointProjectorKeepsWhatA3dPointCanDo) {
   OracleModel model(kin::IcubKinematics{}, DefaultOracle());
   std::array<Eigen::Vector3d, kNumMarkers> markers;
