@@ -382,11 +382,26 @@ TEST(Controller, ReachWithoutAModelFailsCleanly) {
   EXPECT_EQ(b.status().outcome, Outcome::kNoBall);
 }
 
+// A posture well inside the Bench's box, the goal of most reaches here.
+JointVector PostureInsideTheBox() {
+  JointVector q;
+  q << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+  return q;
+}
+
+// A reach to the ball at `p_Root`, given (not tracked).
+ModeRequest BallReach(const Eigen::Vector3d& p_Root) {
+  ModeRequest reach;
+  reach.mode = Mode::kReach;
+  reach.has_ball = true;
+  reach.p_RootBall = {p_Root.x(), p_Root.y(), p_Root.z()};
+  return reach;
+}
+
 TEST(Controller, TracksTheBallThenReachesItWithTheOracle) {
   Bench b;
   b.controller().SetModel(&b.oracle());
-  JointVector goal;
-  goal << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+  const JointVector goal = PostureInsideTheBox();
   const Eigen::Vector3d ball = BallBelowPosture(b, goal);
   b.set_ball(ball);
   ModeRequest track;
@@ -434,8 +449,7 @@ TEST(Controller, AReachAimsAtTheBallTheGazeCentredOnNotAtTheHeadsMovingFrames) {
   Bench b;
   b.controller().SetModel(&b.oracle());
   b.set_stamp_lag_ns(60'000'000);
-  JointVector goal;
-  goal << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+  const JointVector goal = PostureInsideTheBox();
   const Eigen::Vector3d ball = BallBelowPosture(b, goal);
   b.set_ball(ball);
   ModeRequest track;
@@ -489,14 +503,9 @@ TEST(Controller, ABallReachPassesTheApproachsWaypointThenArrives) {
     Bench b(JacobianSource::kModel, false,
             [&](ControllerConfig* c) { c->ball_target.standoff_m = standoff_m; });
     b.controller().SetModel(&b.oracle());
-    JointVector goal;
-    goal << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+    const JointVector goal = PostureInsideTheBox();
     const Eigen::Vector3d ball = BallBelowPosture(b, goal);
-    ModeRequest reach;
-    reach.mode = Mode::kReach;
-    reach.has_ball = true;
-    reach.p_RootBall = {ball.x(), ball.y(), ball.z()};
-    const auto id = b.Request(reach);
+    const auto id = b.Request(BallReach(ball));
     ASSERT_TRUE(b.RunUntil(id, 30.0)) << standoff_m;
     EXPECT_EQ(b.status().outcome, Outcome::kSucceeded) << ToString(b.status().servo);
     const auto& target = b.palm_target();
@@ -566,13 +575,9 @@ TEST(Controller, AReachServoesFromWhereTheArmWasSent) {
   // starts: the servo must not start on the way there.
   Bench b;
   b.controller().SetModel(&b.oracle());
-  JointVector goal;
-  goal << -40 * kDeg, 30 * kDeg, 40 * kDeg, 62 * kDeg, 0.0, -15 * kDeg;
+  const JointVector goal = PostureInsideTheBox();
   const Eigen::Vector3d ball = BallBelowPosture(b, goal);
-  ModeRequest reach;
-  reach.mode = Mode::kReach;
-  reach.has_ball = true;
-  reach.p_RootBall = {ball.x(), ball.y(), ball.z()};
+  ModeRequest reach = BallReach(ball);
   reach.has_arm_target = true;
   reach.arm_target = {-45 * kDeg, 40 * kDeg, 30 * kDeg, 75 * kDeg, 0.0, -25 * kDeg, 0.0};
   const auto id = b.Request(reach);
@@ -598,11 +603,7 @@ TEST(Controller, ReachesWithTheBroydenOnlyJacobian) {
   goal << -45 * kDeg, 40 * kDeg, 25 * kDeg, 75 * kDeg, -5 * kDeg, -20 * kDeg;
   const Eigen::Vector3d ball = BallBelowPosture(b, goal);
   b.set_ball(ball);
-  ModeRequest reach;
-  reach.mode = Mode::kReach;
-  reach.has_ball = true;
-  reach.p_RootBall = {ball.x(), ball.y(), ball.z()};
-  const auto id = b.Request(reach);
+  const auto id = b.Request(BallReach(ball));
   ASSERT_TRUE(b.RunUntil(id, 30.0));
   EXPECT_EQ(b.status().outcome, Outcome::kSucceeded)
       << ToString(b.status().servo) << " after " << b.status().servo_elapsed_s << " s, error "
