@@ -297,6 +297,7 @@ controller:
     ball_radius_m: 0.04        # MEASURE: the ball's radius [m]
     marker_radius_m: 0.009     # MEASURE: the palm marker's radius [m]
     clearance_m: 0.01          # gap left between palm marker and ball [m]
+    standoff_m: 0.03           # the palm comes in through a waypoint this much farther out [m]
   # The arm's set-points and babbling's paths checked against the table and the body. World
   # frame [m]: x forward, y to the robot's left, z up, origin 0.5976 m below the root frame's
   # (torso pitch axis) and 0.026 m in front of it: x = -x_root - 0.026, y = -y_root,
