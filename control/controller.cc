@@ -599,18 +599,13 @@ void Controller::StartServo(std::int64_t now_ns) {
         p_ball = gaze_.p_RootBall();
       }
     }
-    const Eigen::Vector3d approach_World(config_.ball_target.approach_world[0],
-                                         config_.ball_target.approach_world[1],
-                                         config_.ball_target.approach_world[2]);
-    const Eigen::Vector3d approach_Root = kinematics_.X_RootWorld().linear() * approach_World;
-    if (!AimAtBall(p_ball, approach_Root, /*from_standoff=*/true)) {
+    if (!AimAtBall(p_ball, /*from_standoff=*/true)) {
       Finish(Phase::kFailed, Outcome::kBadTarget);
       return;
     }
     p_RootBallTarget_ = p_ball;
     p_RootBallSeen_ = p_ball;
   } else {
-    at_standoff_ = false;
     target_ = ServoTarget::Pose(Eigen::Map<const FeatureVector>(request_.pose_features.data()));
     if (!target_.features.allFinite()) {
       Finish(Phase::kFailed, Outcome::kBadTarget);
@@ -634,8 +629,10 @@ void Controller::StartServo(std::int64_t now_ns) {
   phase_ = Phase::kServoing;
 }
 
-bool Controller::AimAtBall(const Eigen::Vector3d& p_RootBall, const Eigen::Vector3d& approach_Root,
-                           bool from_standoff) {
+bool Controller::AimAtBall(const Eigen::Vector3d& p_RootBall, bool from_standoff) {
+  const auto& a = config_.ball_target.approach_world;
+  const Eigen::Vector3d approach_Root =
+      kinematics_.X_RootWorld().linear() * Eigen::Vector3d(a[0], a[1], a[2]);
   const BallTarget final_target =
       MakeBallTarget(reach_rig_, p_RootBall, approach_Root, config_.ball_target);
   if (!final_target.valid) return false;
@@ -695,11 +692,7 @@ void Controller::StepReach(std::int64_t now_ns, double dt_s) {
       // Re-target when the ball, seen again at the fixed pose, has clearly moved.
       if (request_.reach == ReachKind::kBall && ball_seen_frames_ >= 3 &&
           (p_RootBallSeen_ - p_RootBallTarget_).norm() > config_.retarget_m) {
-        const Eigen::Vector3d approach_World(config_.ball_target.approach_world[0],
-                                             config_.ball_target.approach_world[1],
-                                             config_.ball_target.approach_world[2]);
-        if (AimAtBall(p_RootBallSeen_, kinematics_.X_RootWorld().linear() * approach_World,
-                      at_standoff_)) {
+        if (AimAtBall(p_RootBallSeen_, at_standoff_)) {
           p_RootBallTarget_ = p_RootBallSeen_;
           servo_.UpdateTarget(target_);
           if (phase_ == Phase::kDone) phase_ = Phase::kServoing;

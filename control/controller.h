@@ -433,11 +433,11 @@ class Controller {
   void StepTrack(double now_s, double dt_s);
   void StepReach(std::int64_t now_ns, double dt_s);
   void StartServo(std::int64_t now_ns);
-  /// The ball task's targets for a ball at `p_RootBall` (final_target_, and target_: the
-  /// approach's waypoint first when `from_standoff` and ball_target.standoff_m > 0). False when
-  /// the pre-grasp point is behind an eye.
-  bool AimAtBall(const Eigen::Vector3d& p_RootBall, const Eigen::Vector3d& approach_Root,
-                 bool from_standoff);
+  /// The ball task's targets for a ball at `p_RootBall`, approached along
+  /// ball_target.approach_world (final_target_, and target_: the approach's waypoint first when
+  /// `from_standoff` and ball_target.standoff_m > 0). False when the pre-grasp point is behind an
+  /// eye.
+  bool AimAtBall(const Eigen::Vector3d& p_RootBall, bool from_standoff);
   void Finish(Phase phase, Outcome outcome);
   bool Settled(const std::array<double, 7>& arm_target, double dt_s);
   /// The head is at `head_target` (clamped into its limiter's box) and still.
