@@ -307,11 +307,16 @@ TEST(ImageServo, FaultsOnNonFiniteFeatures) {
   EXPECT_EQ(servo.Step(in, &next), ServoStatus::kRunning);
 }
 
-TEST(ReachTarget, PreGraspPointStandsOffTheBall) {
-  OracleModel model(kin::IcubKinematics{}, DefaultOracle());
+// A ball 6 cm below the palm marker at the first scenario's goal posture.
+Eigen::Vector3d BallBelowThePalm(const OracleModel& model) {
   std::array<Eigen::Vector3d, kNumMarkers> markers;
   model.MarkerPositions(Deg(kScenarios[0].goal), &markers);
-  const Eigen::Vector3d ball = markers[0] + Eigen::Vector3d(0.0, 0.0, -0.06);
+  return markers[0] + Eigen::Vector3d(0.0, 0.0, -0.06);
+}
+
+TEST(ReachTarget, PreGraspPointStandsOffTheBall) {
+  OracleModel model(kin::IcubKinematics{}, DefaultOracle());
+  const Eigen::Vector3d ball = BallBelowThePalm(model);
   BallTargetConfig config;
   const Eigen::Vector3d a(0.0, 0.0, 1.0);
   const BallTarget t = MakeBallTarget(model.rig(), ball, a, config);
@@ -328,9 +333,7 @@ TEST(ReachTarget, PreGraspPointStandsOffTheBall) {
 
 TEST(ReachTarget, TheWaypointIsThePreGraspPointFartherOutAlongTheApproach) {
   OracleModel model(kin::IcubKinematics{}, DefaultOracle());
-  std::array<Eigen::Vector3d, kNumMarkers> markers;
-  model.MarkerPositions(Deg(kScenarios[0].goal), &markers);
-  const Eigen::Vector3d ball = markers[0] + Eigen::Vector3d(0.0, 0.0, -0.06);
+  const Eigen::Vector3d ball = BallBelowThePalm(model);
   BallTargetConfig config;
   config.standoff_m = 0.05;
   const Eigen::Vector3d a = Eigen::Vector3d(0.0, -0.5, 1.0).normalized();
